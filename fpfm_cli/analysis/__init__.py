@@ -1,0 +1,1 @@
+"""From trace files to the paper's statistics, tables, figures and reports."""

@@ -1,0 +1,340 @@
+"""Per-robot statistics of a run: the paper's E_t, E_f and accuracy, and the facts it omits.
+
+Definitions — the paper's (Section 5.1, Tables 1–2) where it gives one, ours where it is silent:
+
+- Tracking error ``E_t(t) = |p_R(t) − p_T(t)|``: robot to its own moving target (Table 1).
+- Formation error of robot i: ``E_f(t)`` = mean over its formation neighbours j of
+  ``|d_ij(t) − d*_ij|`` on true positions, ``d*_ij`` the pair's desired distance (``r_form`` for
+  the paper's triangle). The paper does not say how it attributes E_f to a robot (Table 2).
+- Accuracy = ``100 · (1 − mean(E) / L)``, L the length of the reference path. The paper prints
+  percentages only; this definition with L ≈ 5 m reproduces all six of Section 5.1
+  (4.96 m ≤ L ≤ 5.01 m fits every one, see ``fpfm_cli/data/paper.yaml``).
+- Per robot per run: ``max_E_t``, ``avg_E_t`` (mean over steps), ``accuracy_t``; ``min_E_f``,
+  ``max_E_f``, ``avg_E_f``, ``accuracy_f``.
+- Safety: ``min_clearance`` = min of the trace's body clearance (m, negative = overlap);
+  ``min_robot_distance`` = min centre distance to any other robot; ``collision_steps`` = steps
+  flagged ``collided``; ``collided`` = any such step.
+- Stuck: a step is stuck when ``E_t > stuck_e_t`` and ``|v| < stuck_speed``; ``stuck_time`` =
+  dt × stuck steps, ``longest_stuck`` = dt × the longest run of consecutive stuck steps.
+- Oscillation: ``omega_reversals_per_s`` = sign changes of ω between consecutive samples with
+  ``|ω| > omega_deadband`` (samples inside the deadband are skipped) per second of run, the run
+  lasting dt × steps; ``dheading_near_obstacles`` = mean ``|wrap(θ_k − θ_{k−1})|`` [rad per step]
+  over the steps that start with ``d_obs < r_obs``.
+- Success: the final target is the robot's target at ``reference_end_time`` (the last step if
+  the trace ends earlier); ``arrival_time`` = first t ≤ reference_end_time + success_grace with
+  ``|p_R − final target| ≤ success_tolerance``; ``success`` = arrived and never collided.
+
+Statistics that are undefined (no formation neighbour, never near an obstacle, no obstacle at
+all, a single robot, never arrived) are ``None``. Everything is vectorised over steps; the only
+Python loops run over robots or pairs.
+
+This module needs only numpy and pydantic at import time: the config loader embeds
+:class:`MetricSettings` as an experiment's ``metrics:`` section.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+TRACE_COLUMNS = (
+    "t", "robot", "x", "y", "theta", "v", "omega", "target_x", "target_y",
+    "d_tar", "d_obs", "d_neb1", "d_neb2", "k_tar", "k_obs", "k_form", "clearance", "collided",
+)
+
+STAT_KEYS = (
+    "robot", "max_E_t", "avg_E_t", "accuracy_t", "min_E_f", "max_E_f", "avg_E_f", "accuracy_f",
+    "min_clearance", "min_robot_distance", "collision_steps", "collided", "stuck_time",
+    "longest_stuck", "omega_reversals_per_s", "dheading_near_obstacles", "success", "arrival_time",
+)
+
+
+class MetricSettings(BaseModel):
+    """Thresholds of the statistics the paper does not define (stuck, oscillation, success)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    stuck_e_t: float = Field(
+        0.25, gt=0,
+        description="m: a robot is 'stuck' when its tracking error E_t exceeds this while its "
+        "speed is below stuck_speed",
+    )
+    stuck_speed: float = Field(
+        0.02, gt=0,
+        description="m/s: the speed |v| below which a robot far from its target is stuck",
+    )
+    omega_deadband: float = Field(
+        0.05, gt=0,
+        description="rad/s: ω sign changes count only between samples with |ω| above this",
+    )
+    success_tolerance: float = Field(
+        0.2, gt=0, description="m: how close a robot must come to its final target to arrive"
+    )
+    success_grace: float = Field(
+        20.0, gt=0,
+        description="s after the reference reaches the end of its path: the arrival deadline",
+    )
+    regain_tolerance: float = Field(
+        0.05, gt=0,
+        description="m of E_f: the formation is regained once every robot's E_f stays below this",
+    )
+
+
+@dataclass(frozen=True)
+class _Panel:
+    """A trace as (steps, robots) arrays; column ``i`` is ``robots[i]``."""
+
+    trace: pd.DataFrame
+    order: np.ndarray  # row order that makes the trace step-major, robot-minor
+    robots: np.ndarray  # (N,) sorted robot ids
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return len(self.order) // len(self.robots), len(self.robots)
+
+    def __getitem__(self, column: str) -> np.ndarray:
+        return self.trace[column].to_numpy(dtype=float)[self.order].reshape(self.shape)
+
+    @property
+    def t(self) -> np.ndarray:
+        return self["t"][:, 0]
+
+
+def _panel(trace: pd.DataFrame) -> _Panel:
+    """Check that ``trace`` holds one row per robot per step and view it as arrays."""
+    if len(trace) == 0:
+        raise ValueError("the trace has no rows")
+    ids = trace["robot"].to_numpy()
+    robots = np.unique(ids)
+    if len(ids) % len(robots):
+        raise ValueError("the trace is not one row per robot per step")
+    order = np.arange(len(ids))
+    if not (ids.reshape(-1, len(robots)) == robots).all():
+        order = np.lexsort((ids, trace["t"].to_numpy()))
+    panel = _Panel(trace, order, robots)
+    same_step = np.ptp(panel["t"], axis=1).max() <= 1e-9
+    if not (same_step and (ids[order].reshape(panel.shape) == robots).all()):
+        raise ValueError("the trace is not one row per robot per step")
+    return panel
+
+
+def accuracy(mean_error: float | np.ndarray, path_length: float) -> float | np.ndarray:
+    """Accuracy [%] = 100 · (1 − mean(E) / L) (our reading of Section 5.1, L = path length)."""
+    return 100.0 * (1.0 - np.asarray(mean_error, dtype=float) / path_length)
+
+
+def formation_pairs(geometry: dict[str, Any]) -> list[tuple[int, int, float]]:
+    """The formation neighbours ``(i, j, d*_ij)``, 1-based robot ids."""
+    return [(int(i), int(j), float(d)) for i, j, d in geometry["formation_pairs"]]
+
+
+def _columns(panel: _Panel, ids: list[int]) -> np.ndarray:
+    """Column indices of robot ids in the panel."""
+    cols = np.minimum(np.searchsorted(panel.robots, ids), len(panel.robots) - 1)
+    if (panel.robots[cols] != ids).any():
+        raise ValueError(f"formation_pairs name robots {sorted(set(ids))} not all in the trace")
+    return cols
+
+
+def _tracking_error(panel: _Panel) -> np.ndarray:
+    """E_t (steps, robots)."""
+    return np.hypot(panel["x"] - panel["target_x"], panel["y"] - panel["target_y"])
+
+
+def _pair_deviation(panel: _Panel, geometry: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    """``d_ij − d*_ij`` (steps, pairs) of the formation pairs, and their (pairs, 2) columns."""
+    pairs = formation_pairs(geometry)
+    ends = _columns(panel, [p for i, j, _ in pairs for p in (i, j)]).reshape(-1, 2)
+    x, y = panel["x"], panel["y"]
+    d = np.hypot(x[:, ends[:, 0]] - x[:, ends[:, 1]], y[:, ends[:, 0]] - y[:, ends[:, 1]])
+    return d - np.array([p[2] for p in pairs]), ends
+
+
+def _formation_error(panel: _Panel, geometry: dict[str, Any]) -> np.ndarray:
+    """E_f (steps, robots): mean |d_ij − d*_ij| over each robot's neighbours (NaN: none)."""
+    deviation, ends = _pair_deviation(panel, geometry)
+    incidence = np.zeros((len(ends), panel.shape[1]))
+    np.add.at(incidence, (np.repeat(np.arange(len(ends)), 2), ends.ravel()), 1.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return (np.abs(deviation) @ incidence) / incidence.sum(axis=0)
+
+
+def _nearest_robot(panel: _Panel) -> tuple[np.ndarray, np.ndarray]:
+    """Centre distance to the nearest other robot and that robot's column, both (steps, robots)."""
+    x, y = panel["x"], panel["y"]
+    dist = np.full(x.shape, np.inf)
+    nearest = np.zeros(x.shape, dtype=int)
+    for i in range(x.shape[1]):  # a loop over robots; each pass is vectorised over steps
+        d = np.hypot(x - x[:, [i]], y - y[:, [i]])
+        d[:, i] = np.inf
+        nearest[:, i] = d.argmin(axis=1)
+        dist[:, i] = np.take_along_axis(d, nearest[:, [i]], axis=1)[:, 0]
+    return dist, nearest
+
+
+def _longest_runs(mask: np.ndarray) -> np.ndarray:
+    """Length of the longest run of consecutive True per column of a (steps, robots) mask."""
+    edges = np.diff(np.pad(mask.T.astype(np.int8), ((0, 0), (1, 1))), axis=1)
+    row, start = np.nonzero(edges == 1)
+    _, stop = np.nonzero(edges == -1)
+    longest = np.zeros(mask.shape[1], dtype=int)
+    np.maximum.at(longest, row, stop - start)
+    return longest
+
+
+def _sign_changes(omega: np.ndarray, deadband: float) -> np.ndarray:
+    """Sign changes per column between consecutive samples with |ω| > deadband."""
+    row, col = np.nonzero(np.abs(omega.T) > deadband)
+    sign = np.sign(omega.T[row, col])
+    change = (row[1:] == row[:-1]) & (sign[1:] != sign[:-1])
+    return np.bincount(row[1:][change], minlength=omega.shape[1])
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    """Wrap angles to (−π, π]."""
+    return np.pi - np.mod(np.pi - angle, 2 * np.pi)
+
+
+def _heading_change_near_obstacles(panel: _Panel, r_obs: float) -> np.ndarray:
+    """Mean |Δθ| per step over the steps that start with d_obs < r_obs, per robot (NaN if none)."""
+    step = np.abs(_wrap(np.diff(panel["theta"], axis=0)))
+    near = panel["d_obs"][:-1] < r_obs
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(near, step, 0.0).sum(axis=0) / near.sum(axis=0)
+
+
+def _arrival(
+    panel: _Panel, geometry: dict[str, Any], settings: MetricSettings
+) -> tuple[np.ndarray, np.ndarray]:
+    """Whether and when (first t) each robot came within tolerance of its final target in time."""
+    t, dt = panel.t, float(geometry["dt"])
+    end = float(geometry["reference_end_time"])
+    k_end = min(int(np.searchsorted(t, end - dt / 2)), len(t) - 1)
+    gap = np.hypot(panel["x"] - panel["target_x"][k_end], panel["y"] - panel["target_y"][k_end])
+    deadline = end + settings.success_grace + 1e-6 * dt
+    close = (gap <= settings.success_tolerance) & (t <= deadline)[:, None]
+    return close.any(axis=0), t[close.argmax(axis=0)]
+
+
+def _num(value: Any) -> float | None:
+    """A JSON-ready float, None when undefined (NaN) or unbounded (inf)."""
+    value = float(value)
+    return value if np.isfinite(value) else None
+
+
+def robot_statistics(
+    trace: pd.DataFrame, geometry: dict[str, Any], settings: MetricSettings
+) -> list[dict[str, Any]]:
+    """One dict per robot with the keys of :data:`STAT_KEYS` (Tables 1–2 and ours), JSON-ready."""
+    panel = _panel(trace)
+    dt, length = float(geometry["dt"]), float(geometry["path_length"])
+    e_t, e_f = _tracking_error(panel), _formation_error(panel, geometry)  # E_f: NaN column = none
+    stuck = (e_t > settings.stuck_e_t) & (np.abs(panel["v"]) < settings.stuck_speed)
+    collisions = (panel["collided"] > 0).sum(axis=0)
+    arrived, arrival_t = _arrival(panel, geometry, settings)
+    reversals = _sign_changes(panel["omega"], settings.omega_deadband) / (panel.shape[0] * dt)
+    columns = {
+        "max_E_t": e_t.max(axis=0),
+        "avg_E_t": e_t.mean(axis=0),
+        "accuracy_t": accuracy(e_t.mean(axis=0), length),
+        "min_E_f": e_f.min(axis=0),
+        "max_E_f": e_f.max(axis=0),
+        "avg_E_f": e_f.mean(axis=0),
+        "accuracy_f": accuracy(e_f.mean(axis=0), length),
+        "min_clearance": panel["clearance"].min(axis=0),
+        "min_robot_distance": _nearest_robot(panel)[0].min(axis=0),
+        "stuck_time": stuck.sum(axis=0) * dt,
+        "longest_stuck": _longest_runs(stuck) * dt,
+        "omega_reversals_per_s": reversals,
+        "dheading_near_obstacles": _heading_change_near_obstacles(panel, float(geometry["r_obs"])),
+    }
+    rows = []
+    for i, robot in enumerate(panel.robots):
+        row = {key: _num(values[i]) for key, values in columns.items()} | {
+            "robot": int(robot),
+            "collision_steps": int(collisions[i]),
+            "collided": bool(collisions[i] > 0),
+            "success": bool(arrived[i] and collisions[i] == 0),
+            "arrival_time": float(arrival_t[i]) if arrived[i] else None,
+        }
+        rows.append({key: row[key] for key in STAT_KEYS})
+    return rows
+
+
+def formation_timeline(
+    trace: pd.DataFrame, geometry: dict[str, Any], settings: MetricSettings
+) -> dict[str, Any]:
+    """Group facts of one run for the scenario verdict (Figures 9 and 11).
+
+    - ``min_pair_distance`` [m] over all robot pairs, ``min_pair_t`` [s] and ``min_pair``
+      ("R1-R2") when and where it happened (None with a single robot);
+    - ``regained_t``: the first t ≥ ``min_pair_t`` from which max over robots of E_f stays below
+      ``regain_tolerance`` to the end of the trace (None if never, or without formation pairs);
+    - ``fraction_in_formation``: the fraction of steps with max over robots of E_f below it;
+    - ``r_form_crossings``: sign changes of ``d_ij − d*_ij`` over all formation pairs (each one
+      sends a pair's |d_ij − d*_ij| through 0, hence min E_f ≈ 0, DESIGN.md §2).
+    """
+    panel = _panel(trace)
+    t = panel.t
+    facts: dict[str, Any] = dict.fromkeys(
+        ("min_pair_distance", "min_pair_t", "min_pair", "regained_t", "fraction_in_formation")
+    ) | {"r_form_crossings": 0}
+    if panel.shape[1] < 2:
+        return facts
+    nearest_d, nearest = _nearest_robot(panel)
+    k = int(nearest_d.min(axis=1).argmin())
+    i = int(nearest_d[k].argmin())
+    facts |= {
+        "min_pair_distance": float(nearest_d[k, i]),
+        "min_pair_t": float(t[k]),
+        "min_pair": "-".join(f"R{r}" for r in sorted(panel.robots[[i, nearest[k, i]]])),
+    }
+    deviation, _ = _pair_deviation(panel, geometry)
+    if deviation.shape[1] == 0:
+        return facts
+    worst_e_f = np.fmax.reduce(_formation_error(panel, geometry), axis=1)
+    in_formation = worst_e_f < settings.regain_tolerance
+    out_after = np.nonzero(~in_formation[k:])[0]
+    regained = k if len(out_after) == 0 else k + int(out_after[-1]) + 1
+    side = np.sign(deviation)
+    facts |= {
+        "regained_t": float(t[regained]) if regained < len(t) else None,
+        "fraction_in_formation": float(in_formation.mean()),
+        "r_form_crossings": int((side[1:] * side[:-1] < 0).sum()),
+    }
+    return facts
+
+
+def error_series(trace: pd.DataFrame, geometry: dict[str, Any]) -> pd.DataFrame:
+    """Long table ``t, robot, E_t, E_f`` in step-then-robot order (Figure 8)."""
+    import pandas as pd
+
+    panel = _panel(trace)
+    steps, n = panel.shape
+    return pd.DataFrame({
+        "t": np.repeat(panel.t, n),
+        "robot": np.tile(panel.robots, steps),
+        "E_t": _tracking_error(panel).ravel(),
+        "E_f": _formation_error(panel, geometry).ravel(),
+    })
+
+
+def pairwise_distances(trace: pd.DataFrame) -> pd.DataFrame:
+    """Long table ``t, pair, distance`` of all robot pairs ("R1-R2"), step then pair (Figure 9)."""
+    import pandas as pd
+
+    panel = _panel(trace)
+    a, b = np.triu_indices(panel.shape[1], k=1)
+    x, y = panel["x"], panel["y"]
+    labels = [f"R{panel.robots[i]}-R{panel.robots[j]}" for i, j in zip(a, b, strict=True)]
+    return pd.DataFrame({
+        "t": np.repeat(panel.t, len(a)),
+        "pair": np.tile(np.array(labels, dtype=object), panel.shape[0]),
+        "distance": np.hypot(x[:, a] - x[:, b], y[:, a] - y[:, b]).ravel(),
+    })

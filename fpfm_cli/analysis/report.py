@@ -1,0 +1,498 @@
+"""An experiment's report from its folder: Tables 1–2, figures and verdict beside the paper.
+
+:func:`build_report` reads ``<exp>/summary.json`` and the traces it lists (it never reruns a
+simulation) and writes ``table1.csv``, ``table2.csv``, four figures and ``report.md``;
+:func:`write_index` links every report from ``reports/index.md``. Every number in a report is
+computed from the traces (directly, or by the runner into ``summary.json``) or is one of the
+paper's labelled reference values (``fpfm_cli/data/paper.yaml``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+from pydantic import BaseModel, Field, ValidationError, field_validator
+
+from fpfm_cli.analysis import metrics, plots, tables
+from fpfm_cli.analysis.reference import load_paper_reference
+from fpfm_cli.errors import FpfmError, problem
+from fpfm_cli.io import atomic_savefig, atomic_write, atomic_write_text
+
+FIGURES = {
+    "trajectories.png": "Trajectories in the x–y plane (cf. the paper's Figures 7, 10, 13, 14)",
+    "tracking_error.png": "Tracking error E_t(t) per robot (cf. Figure 8)",
+    "pairwise_distance.png": "Distance between every two robots (cf. Figures 9, 11)",
+    "gains.png": "FIS gains k_tar, k_obs, k_form over time",
+}
+_LABELS = {
+    "max_E_t": "Max. E_t", "avg_E_t": "Avg. E_t", "min_E_f": "Min. E_f", "max_E_f": "Max. E_f",
+    "avg_E_f": "Avg. E_f", "accuracy_t": "tracking accuracy [%]",
+    "accuracy_f": "formation accuracy [%]",
+}
+
+
+# --- summary.json schema (what the report relies on; the runner may write more) --------------
+
+
+class _Obstacles(BaseModel):
+    circles: list[tuple[float, float, float]] = []
+    polygons: list[list[tuple[float, float]]] = []
+    segments: list[tuple[float, float, float, float]] = []
+
+
+class _Geometry(BaseModel):
+    dt: float = Field(gt=0)
+    duration: float = Field(gt=0)
+    robot_radius: float = Field(gt=0)
+    n_robots: int = Field(ge=1)
+    path_length: float = Field(gt=0)
+    reference_end_time: float
+    r_form: float = Field(gt=0)
+    r_obs: float = Field(gt=0)
+    r_tar: float = Field(gt=0)
+    formation_pairs: list[tuple[int, int, float]]
+    reference_polyline: list[tuple[float, float]] = Field(min_length=1)
+    obstacles: _Obstacles
+
+
+class _Run(BaseModel):
+    controller: str
+    run: int
+    seed: int
+    trace: str
+    robots: list[dict[str, Any]] = Field(min_length=1)
+
+    @field_validator("robots")
+    @classmethod
+    def _complete(cls, robots: list[dict[str, Any]]) -> list[dict[str, Any]]:
+        for stats in robots:
+            missing = [key for key in metrics.STAT_KEYS if key not in stats]
+            if missing:
+                raise ValueError(f"per-robot statistics lack {', '.join(missing)}")
+        return robots
+
+
+class _Summary(BaseModel):
+    experiment: str
+    description: str = ""
+    geometry: _Geometry
+    settings: dict[str, Any] = {}
+    runs: list[_Run] = Field(min_length=1)
+
+
+def _where(loc: tuple[Any, ...]) -> str:
+    return "".join(f"[{part}]" if isinstance(part, int) else f".{part}" for part in loc).lstrip(".")
+
+
+def _invalid(source: Path, error: ValidationError) -> FpfmError:
+    return FpfmError([f"{source}: {_where(e['loc'])}: {e['msg']}" for e in error.errors()])
+
+
+def load_summary(path: Path) -> dict[str, Any]:
+    """``summary.json`` as a dict, checked; :class:`FpfmError` naming the file if it is not."""
+    try:
+        summary = json.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise FpfmError(f"{path}: no such file (run the experiment first)") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise FpfmError(problem(str(path), "", "a JSON summary", str(exc))) from None
+    if not isinstance(summary, dict):
+        raise FpfmError(problem(str(path), "", "a JSON object", type(summary).__name__))
+    try:
+        _Summary.model_validate(summary)
+    except ValidationError as exc:
+        raise _invalid(path, exc) from None
+    return summary
+
+
+def _metric_settings(summary: dict[str, Any], source: Path) -> metrics.MetricSettings:
+    try:
+        return metrics.MetricSettings.model_validate(summary["settings"].get("metrics", {}))
+    except ValidationError as exc:
+        raise _invalid(source, exc) from None
+
+
+def load_trace(path: Path) -> pd.DataFrame:
+    """A trace CSV with every column numeric; :class:`FpfmError` naming the file if not."""
+    if not path.is_file():
+        raise FpfmError(f"{path}: no such trace file (listed in summary.json)")
+    try:
+        trace = pd.read_csv(path)
+    except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise FpfmError(problem(str(path), "", "a CSV trace", str(exc).strip())) from None
+    missing = [name for name in metrics.TRACE_COLUMNS if name not in trace.columns]
+    if missing:
+        raise FpfmError(problem(str(path), "columns", "the trace columns", f"no {missing}"))
+    text = [c for c in metrics.TRACE_COLUMNS if not pd.api.types.is_numeric_dtype(trace[c])]
+    if text:
+        raise FpfmError(problem(str(path), "columns", "numbers", f"non-numeric {text}"))
+    return trace
+
+
+@dataclass(frozen=True)
+class _Experiment:
+    """Everything a report is made of, read from the folder."""
+
+    folder: Path
+    summary: dict[str, Any]
+    settings: metrics.MetricSettings
+    controller: str  # the one analysed in the tables and figures
+    traces: dict[int, pd.DataFrame]  # run → trace of the analysed controller
+    timelines: dict[tuple[str, int], dict[str, Any]]  # (controller, run) → formation_timeline
+    paper: dict[str, Any] | None  # paper.yaml's entry for this experiment
+
+    @property
+    def geometry(self) -> dict[str, Any]:
+        return self.summary["geometry"]
+
+
+def _load(folder: Path) -> _Experiment:
+    source = folder / "summary.json"
+    summary = load_summary(source)
+    settings = _metric_settings(summary, source)
+    controller = tables.analysed_controller(summary)
+    traces, timelines = {}, {}
+    for run in summary["runs"]:
+        path = folder / run["trace"]
+        trace = load_trace(path)
+        try:
+            timelines[run["controller"], run["run"]] = metrics.formation_timeline(
+                trace, summary["geometry"], settings
+            )
+        except ValueError as exc:
+            expected = "a trace matching summary.json"
+            raise FpfmError(problem(str(path), "", expected, str(exc))) from None
+        if run["controller"] == controller:
+            traces[run["run"]] = trace
+    paper = load_paper_reference()["experiments"].get(summary["experiment"])
+    return _Experiment(folder, summary, settings, controller, traces, timelines, paper)
+
+
+# --- markdown -------------------------------------------------------------------------------
+
+
+def _escape(text: str) -> str:
+    return text.replace("|", "\\|")
+
+
+def _cell(value: Any, decimals: int) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "—"
+    if isinstance(value, float):
+        return f"{value:.{decimals}f}"
+    return _escape(str(value))
+
+
+def _header(column: Any) -> str:
+    if isinstance(column, tuple):
+        return " ".join(_header(part) for part in column)
+    return _escape(_LABELS.get(str(column), str(column)))
+
+
+def markdown_table(frame: pd.DataFrame, decimals: int = 4, index: bool = True) -> str:
+    """A pipe table of ``frame`` (MultiIndex columns joined, floats to ``decimals``)."""
+    head = ([""] if index else []) + [_header(c) for c in frame.columns]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for label, row in zip(frame.index, frame.itertuples(index=False), strict=True):
+        cells = ([_escape(str(label))] if index else []) + [_cell(v, decimals) for v in row]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _percent(value: float) -> str:
+    return _cell(value, 2) + " %"
+
+
+# --- sections -------------------------------------------------------------------------------
+
+
+def _runs_by_controller(summary: dict[str, Any]) -> str:
+    return ", ".join(
+        f"{c} × {len(tables.controller_runs(summary, c))}" for c in tables.controllers(summary)
+    )
+
+
+def _settings_section(exp: _Experiment) -> list[str]:
+    g, summary = exp.geometry, exp.summary
+    runs = tables.controller_runs(summary, exp.controller)
+    why = "" if exp.controller == "fis" else " (no `fis` runs: the first controller present)"
+    obstacles = ", ".join(f"{k}: {len(v)}" for k, v in g["obstacles"].items() if v)
+    seeds = sorted({run["seed"] for run in runs})
+    streams = f" (runs {runs[0]['run']}–{runs[-1]['run']}, one random stream each)"
+    d_star = sorted({d for _, _, d in metrics.formation_pairs(g)})
+    rows = {
+        "analysed controller (tables, figures)": f"`{exp.controller}`{why}",
+        "runs": _runs_by_controller(summary),
+        "seed(s)": ", ".join(map(str, seeds)) + (streams if len(seeds) == 1 else ""),
+        "robots": g["n_robots"],
+        "dt; duration": f"{g['dt']} s; {g['duration']} s",
+        "r_tar / r_obs / r_form": f"{g['r_tar']} / {g['r_obs']} / {g['r_form']} m",
+        "formation pairs (d*)": f"{len(g['formation_pairs'])} ({', '.join(map(str, d_star))} m)",
+        "reference path length L; end time": f"{g['path_length']} m; {g['reference_end_time']} s",
+        "obstacles": obstacles or "none",
+        "metric settings": ", ".join(f"{k} = {v}" for k, v in exp.settings.model_dump().items()),
+    }
+    frame = pd.DataFrame({"value": [str(v) for v in rows.values()]}, index=list(rows))
+    return ["## Settings", "", markdown_table(frame)]
+
+
+def _table_section(
+    number: int, computed: pd.DataFrame, exp: _Experiment, statistics: tuple[str, ...]
+) -> list[str]:
+    """Table 1 or 2: computed, and where the paper has it, the paper's and the difference."""
+    shown = [s for s in statistics if not s.startswith("accuracy")]
+    lines = [f"## Table {number}", "", f"Computed (`{exp.controller}`), m:", "",
+             markdown_table(tables.wide(computed, shown))]
+    if exp.paper is None:
+        return [*lines, "The paper gives no values for this experiment.", ""]
+    pair = tables.compare(computed, exp.paper[f"table{number}"])
+    lines += [f"Paper, Table {number} (Section {exp.paper['section']}), m:", "",
+              markdown_table(tables.wide(pair["paper"])),
+              "Difference (computed − paper), m:", "",
+              markdown_table(tables.wide(pair["difference"]))]
+    if len(pair["computed"]) < len(computed):
+        lines += ["Only runs and robots the paper also reports are compared.", ""]
+    return lines
+
+
+def _e_f_note(exp: _Experiment, table2: pd.DataFrame) -> list[str]:
+    """What the data say about min E_f (DESIGN.md §2: ~0 whenever a distance crosses r_form)."""
+    if table2["min_E_f"].isna().all():
+        return []
+    r_form = float(exp.geometry["r_form"])
+    crossings = [exp.timelines[exp.controller, run]["r_form_crossings"] for run in exp.traces]
+    near_zero = int((table2["min_E_f"] < 0.01 * r_form).sum())
+    text = (f"Computed min E_f spans {table2['min_E_f'].min():.4f}–"
+            f"{table2['min_E_f'].max():.4f} m")
+    if exp.paper is not None:
+        paper_min = exp.paper["table2"]["min_E_f"]
+        text += f" (paper: {paper_min.min():.4f}–{paper_min.max():.4f} m)"
+    text += "."
+    if near_zero and sum(crossings):
+        text += (f" In {near_zero} of {len(table2)} robot-runs min E_f is below 1 % of r_form, "
+                 f"i.e. ~0: a formation distance crossed its desired distance "
+                 f"{sum(crossings)} times in {sum(c > 0 for c in crossings)} of "
+                 f"{len(crossings)} runs, and each crossing sends |d_ij − d*_ij| through 0. "
+                 "The paper's larger minima suggest it sampled or filtered E_f differently "
+                 "(DESIGN.md §2).")
+    return ["**Note on min E_f.** " + text, ""]
+
+
+def _with_overall(frame: pd.DataFrame, overall: dict[str, float] | None = None) -> pd.DataFrame:
+    """Append a row "overall": the given values, or the mean over robots."""
+    overall = overall or frame.drop(columns="robot").mean().to_dict()
+    return pd.concat([frame, pd.DataFrame([{"robot": "overall", **overall}])], ignore_index=True)
+
+
+def _accuracy_section(exp: _Experiment, t1: pd.DataFrame, t2: pd.DataFrame) -> list[str]:
+    length = float(exp.geometry["path_length"])
+    ours = _with_overall(
+        tables.accuracy_over_runs(t1, length).merge(tables.accuracy_over_runs(t2, length))
+    )
+    lines = ["## Accuracy over the runs", "",
+             f"Per robot, 100 · (1 − mean over runs of avg E / L), L = {length} m; overall = "
+             "mean over robots.", ""]
+    if exp.paper is None:
+        return [*lines, markdown_table(ours.set_index("robot"), 2)]
+    pair = tables.compare(ours, _with_overall(exp.paper["accuracy"], exp.paper["overall"]))
+    frame = pd.concat({kind: part.set_index("robot") for kind, part in pair.items()}, axis=1)
+    frame = frame.swaplevel(axis=1)[[(name, kind) for name in ("accuracy_t", "accuracy_f")
+                                     for kind in pair]]
+    discussion = load_paper_reference()["discussion"]
+    return [*lines, markdown_table(frame, 2),
+            f"Paper values from Section {exp.paper['section']} (its overall values are "
+            "\"approximately\"). Sections 6–7 state "
+            f"{discussion['accuracy_t']:g} % tracking and {discussion['accuracy_f']:g} % "
+            "formation accuracy over all experiments (inconsistent with Table 2's 99.4 %, "
+            "see paper.yaml).", ""]
+
+
+def _band_section(exp: _Experiment, t1: pd.DataFrame, t2: pd.DataFrame) -> list[str]:
+    if exp.paper is None:
+        return []
+    check = tables.band_check([t1, t2], exp.paper["bands"], float(exp.geometry["path_length"]))
+    rows = []
+    for band in check.itertuples():
+        decimals = 2 if band.statistic.startswith("accuracy") else 4
+        rows.append({
+            "statistic": _LABELS[band.statistic], "robot": band.robot,
+            "computed": _cell(band.computed, decimals),
+            "band": f"[{band.low:.{decimals}f}, {band.high:.{decimals}f}]",
+            "rule": f"{band.basis} {band.center:.{decimals}f} {band.rule}",
+            "result": "pass" if band.passed else "**FAIL**",
+        })
+    return ["## Band check", "",
+            "Claims about this simulation, written once from the paper (`paper.yaml` → bands, "
+            "each justified there), checked on the per-robot mean over runs.", "",
+            markdown_table(pd.DataFrame(rows), index=False),
+            f"{int(check['passed'].sum())} of {len(check)} bands pass.", ""]
+
+
+def _extreme(found: list[tuple[float | None, str]], pick: Any, unit: str, decimals: int = 4) -> str:
+    """The ``pick`` (min or max) of (value, where) pairs as "value unit (where)"; "—" if none."""
+    defined = [(value, where) for value, where in found if value is not None]
+    if not defined:
+        return "—"
+    value, where = pick(defined, key=lambda item: item[0])
+    return f"{value:.{decimals}f} {unit} ({where})"
+
+
+def _mean(values: list[float | None], unit: str, decimals: int, none: str = "—") -> str:
+    defined = [v for v in values if v is not None]
+    return f"{sum(defined) / len(defined):.{decimals}f} {unit}" if defined else none
+
+
+def _regained(timeline: dict[str, Any]) -> str:
+    if timeline["regained_t"] is None:
+        return "not regained"
+    if timeline["regained_t"] == timeline["min_pair_t"]:
+        return "never lost"
+    return f"{timeline['regained_t']:.1f} s"
+
+
+def _verdict(exp: _Experiment, controller: str) -> dict[str, str]:
+    """The scenario facts of one controller over its runs: safety, formation, progress."""
+    runs = tables.controller_runs(exp.summary, controller)
+    robots = [(run["run"], stats) for run in runs for stats in run["robots"]]
+    timelines = {run["run"]: exp.timelines[controller, run["run"]] for run in runs}
+    located = [(f"run {r}, R{s['robot']}", s) for r, s in robots]
+    ids = sorted({s["robot"] for _, s in robots})
+    collided_runs = sum(any(s["collided"] for s in run["robots"]) for run in runs)
+    arrivals = [s["arrival_time"] for _, s in robots if s["arrival_time"] is not None]
+    longest = max(s["longest_stuck"] for _, s in robots)
+    return {
+        "runs with a collision": f"{collided_runs} of {len(runs)}",
+        "robot-runs with a collision (steps)": f"{sum(s['collided'] for _, s in robots)} of "
+        f"{len(robots)} ({sum(s['collision_steps'] for _, s in robots)})",
+        "min body clearance": _extreme([(s["min_clearance"], w) for w, s in located], min, "m"),
+        "min pairwise distance": _extreme(
+            [(tl["min_pair_distance"], f"run {r}, {tl['min_pair']} at t = {tl['min_pair_t']:.1f} s")
+             for r, tl in timelines.items() if tl["min_pair_t"] is not None], min, "m"),
+        "formation regained after the closest approach": "; ".join(
+            f"run {r}: {_regained(tl)}" for r, tl in timelines.items()),
+        "time in formation (mean over runs)": _mean(
+            [None if tl["fraction_in_formation"] is None else 100 * tl["fraction_in_formation"]
+             for tl in timelines.values()], "%", 2),
+        "longest stuck episode": "none" if longest == 0
+        else _extreme([(s["longest_stuck"], w) for w, s in located], max, "s", 1),
+        "success (arrived, no collision)": ", ".join(
+            f"R{i} {sum(s['success'] for _, s in robots if s['robot'] == i)}/{len(runs)}"
+            for i in ids),
+        "arrival time (min–max)": f"{min(arrivals):.1f}–{max(arrivals):.1f} s"
+        if arrivals else "never",
+        "ω reversals (mean over robot-runs)": _mean(
+            [s["omega_reversals_per_s"] for _, s in robots], "/s", 3),
+        "mean |Δθ| per step near obstacles": _mean(
+            [s["dheading_near_obstacles"] for _, s in robots], "rad", 4,
+            none="never near an obstacle"),
+    }
+
+
+def _verdict_section(exp: _Experiment) -> list[str]:
+    frame = pd.DataFrame({f"`{c}`": _verdict(exp, c) for c in tables.controllers(exp.summary)})
+    return ["## Scenario verdict", "",
+            "All controllers, all runs. Formation is regained at the first time after the "
+            "closest approach of two robots from which every robot's E_f stays below "
+            f"{exp.settings.regain_tolerance} m to the end of the run (\"never lost\": below it "
+            "from the closest approach on).", "", markdown_table(frame)]
+
+
+def _figures_section(exp: _Experiment) -> list[str]:
+    run = min(exp.traces)
+    lines = ["## Figures", "", f"Run {run} of `{exp.controller}`"
+             + (" (other runs drawn thinly in the trajectories)." if len(exp.traces) > 1 else "."),
+             ""]
+    for name, caption in FIGURES.items():
+        lines += [f"![{caption}]({name})", "", f"*{caption}.*", ""]
+    return lines
+
+
+def headline(summary: dict[str, Any], controller: str | None = None) -> str:
+    """One line: accuracies, collisions and arrivals of a controller (default: the analysed)."""
+    controller = controller or tables.analysed_controller(summary)
+    length = float(summary["geometry"]["path_length"])
+    acc_t = tables.accuracy_over_runs(tables.table1(summary, controller), length)
+    acc_f = tables.accuracy_over_runs(tables.table2(summary, controller), length)
+    runs = tables.controller_runs(summary, controller)
+    robots = [stats for run in runs for stats in run["robots"]]
+    collided = sum(any(stats["collided"] for stats in run["robots"]) for run in runs)
+    return (f"`{controller}`: tracking accuracy {_percent(acc_t['accuracy_t'].mean())}, "
+            f"formation accuracy {_percent(acc_f['accuracy_f'].mean())}, "
+            f"collisions in {collided} of {len(runs)} runs, "
+            f"{sum(stats['success'] for stats in robots)} of {len(robots)} robot-runs arrived")
+
+
+def _report_text(exp: _Experiment, t1: pd.DataFrame, t2: pd.DataFrame) -> str:
+    summary = exp.summary
+    versions = ", ".join(f"{k} {v}" for k, v in summary.get("versions", {}).items())
+    lines = [f"# {summary['experiment']}", "", summary.get("description", ""), "",
+             f"Source `{summary.get('source', '?')}`, fpfm {summary.get('fpfm_version', '?')}"
+             + (f" ({versions})" if versions else "") + ".", "",
+             f"**Headline.** {headline(summary, exp.controller)}.", ""]
+    if exp.paper is not None:
+        lines += [f"Compared with the paper's Section {exp.paper['section']} "
+                  f"({load_paper_reference()['citation']}), Figures "
+                  f"{', '.join(map(str, exp.paper['figures']))}.", ""]
+    lines += _settings_section(exp)
+    lines += _table_section(1, t1, exp, tables.TABLE1)
+    lines += _table_section(2, t2, exp, tables.TABLE2)
+    lines += _e_f_note(exp, t2)
+    lines += _accuracy_section(exp, t1, t2)
+    lines += _band_section(exp, t1, t2)
+    lines += _verdict_section(exp)
+    lines += _figures_section(exp)
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def _figures(exp: _Experiment) -> dict[str, Any]:
+    run = min(exp.traces)
+    primary, name = exp.traces[run], exp.summary["experiment"]
+    label = f"{name}, {exp.controller} run {run}"
+    overlay = {f"run {r}": exp.traces[r] for r in sorted(exp.traces, key=lambda r: r != run)}
+    return {
+        "trajectories.png": plots.plot_trajectories(overlay, exp.geometry, label),
+        "tracking_error.png": plots.plot_tracking_error(primary, exp.geometry, label),
+        "pairwise_distance.png": plots.plot_pairwise_distance(primary, exp.geometry, label),
+        "gains.png": plots.plot_gains(primary, label),
+    }
+
+
+def _write_csv(path: Path, frame: pd.DataFrame) -> Path:
+    return atomic_write(path, lambda fh: frame.to_csv(fh, index=False))
+
+
+def build_report(exp_dir: Path) -> list[Path]:
+    """Write the report of the experiment folder ``exp_dir``; return the files written."""
+    exp = _load(Path(exp_dir))
+    t1 = tables.table1(exp.summary, exp.controller)
+    t2 = tables.table2(exp.summary, exp.controller)
+    written = [_write_csv(exp.folder / "table1.csv", t1), _write_csv(exp.folder / "table2.csv", t2)]
+    for name, fig in _figures(exp).items():
+        written.append(atomic_savefig(fig, exp.folder / name, dpi=130))
+    written.append(atomic_write_text(exp.folder / "report.md", _report_text(exp, t1, t2)))
+    return written
+
+
+def write_index(reports_root: Path) -> Path:
+    """Write ``reports_root/index.md``: one line per ``*/report.md`` with its headline numbers."""
+    root = Path(reports_root)
+    lines = ["# fpfm reports", ""]
+    for report in sorted(root.glob("*/report.md")):
+        folder = report.parent.name
+        try:
+            summary = load_summary(report.parent / "summary.json")
+        except FpfmError as exc:
+            lines.append(f"- [{folder}]({folder}/report.md) — summary unreadable: {exc.lines[0]}")
+            continue
+        description = summary.get("description", "").rstrip(".")
+        lines.append(f"- [{summary['experiment']}]({folder}/report.md) — "
+                     + (f"{description}. " if description else "")
+                     + f"Runs: {_runs_by_controller(summary)}. {headline(summary)}.")
+    if len(lines) == 2:
+        lines.append("No reports yet.")
+    return atomic_write_text(root / "index.md", "\n".join(lines) + "\n")

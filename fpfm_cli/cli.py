@@ -1,0 +1,317 @@
+"""The ``fpfm`` command line: run, report, compare, sweep, validate, scan, fis, list, init."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+import yaml
+from rich.console import Console
+from rich.table import Table
+
+from fpfm_cli.errors import FpfmError, user_errors
+from fpfm_cli.fis_cli import fis_app
+
+app = typer.Typer(
+    help="Fuzzy-tuned potential-field formation control of TurtleBot3 robots "
+    "(Elkilany et al., Robotics 2020, 9(1), 10).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+app.add_typer(fis_app, name="fis")
+console = Console()
+err_console = Console(stderr=True)
+
+FileArg = Annotated[str, typer.Argument(help="experiment YAML, or the name of a bundled one")]
+OutOpt = Annotated[Path, typer.Option("--out", help="output folder")]
+JobsOpt = Annotated[int | None, typer.Option("--jobs", "-j", help="worker processes [CPUs]")]
+
+
+def _load(file: str):
+    from fpfm_cli.catalog import resolve_experiment
+    from fpfm_cli.config import parse_experiment, read_yaml
+
+    path = resolve_experiment(file)
+    exp = parse_experiment(read_yaml(path), str(path))
+    return path, exp
+
+
+def _positive(name: str, value: int | None) -> None:
+    if value is not None and value < 1:
+        raise FpfmError(f"{name}: expected a whole number >= 1, found {value}")
+
+
+@app.command()
+def run(
+    file: FileArg,
+    runs: Annotated[int | None, typer.Option(help="number of seeded runs [YAML: runs]")] = None,
+    seed: Annotated[int | None, typer.Option(help="base seed [YAML: seed]")] = None,
+    controller: Annotated[
+        str | None, typer.Option(help="fis or fixed [YAML: controller.kind]")
+    ] = None,
+    jobs: JobsOpt = None,
+    out: OutOpt = Path("reports"),
+) -> None:
+    """Simulate the experiment's seeded runs; write traces and summary.json."""
+    from fpfm_cli import runner
+
+    with user_errors():
+        _positive("--runs", runs)
+        _positive("--jobs", jobs)
+        if seed is not None and seed < 0:
+            raise FpfmError(f"--seed: expected a whole number >= 0, found {seed}")
+        if controller is not None and controller not in runner.CONTROLLERS:
+            raise FpfmError(f"--controller: expected one of fis, fixed, found {controller!r}")
+        path, exp = _load(file)
+        updates: dict[str, Any] = {}
+        if runs is not None:
+            updates["runs"] = runs
+        if seed is not None:
+            updates["seed"] = seed
+        exp = exp.model_copy(update=updates)
+        kind = controller or exp.controller.kind
+        console.print(
+            f"[bold]{exp.name}[/] from {path}: {exp.n_robots} robots, "
+            f"{exp.runs} runs × {exp.steps} steps, controller {kind}"
+        )
+        out_dir = out / exp.name
+        job_list = [runner.RunJob(exp, kind, k, out_dir) for k in range(1, exp.runs + 1)]
+        results = _execute(job_list, jobs)
+        record = runner.summary_record(exp, str(path), results)
+        summary = runner.write_summary(out_dir, record)
+    _print_results(results)
+    console.print(f"traces: {out_dir / 'runs'}   summary: {summary}")
+    console.print(f"next: fpfm report {out_dir}")
+
+
+def _execute(job_list: list, jobs: int | None) -> list[dict[str, Any]]:
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+    from fpfm_cli import runner
+
+    workers = jobs or runner.default_jobs()
+    with Progress(
+        "[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(),
+        TimeElapsedColumn(), console=err_console, transient=False,
+    ) as bar:  # fmt: skip
+        task = bar.add_task(f"simulating ({workers} workers)", total=len(job_list))
+        return runner.execute(job_list, workers, on_done=lambda _r: bar.advance(task))
+
+
+def _fmt(value: Any, digits: int = 4) -> str:
+    if value is None:
+        return "—"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        return "inf" if math.isinf(value) else f"{value:.{digits}f}"
+    return str(value)
+
+
+def _print_results(results: list[dict[str, Any]]) -> None:
+    table = Table(title="per run × robot", show_lines=False)
+    cols = [
+        ("controller", None), ("run", None), ("robot", None), ("max E_t [m]", "max_E_t"),
+        ("avg E_t [m]", "avg_E_t"), ("avg E_f [m]", "avg_E_f"), ("acc_t [%]", "accuracy_t"),
+        ("min clearance [m]", "min_clearance"), ("stuck [s]", "stuck_time"),
+        ("collided", "collided"),
+    ]  # fmt: skip
+    for name, _ in cols:
+        table.add_column(name, justify="right")
+    for r in results:
+        for rob in r["robots"]:
+            cells = [r["controller"], str(r["run"]), f"R{rob['robot']}"]
+            cells += [_fmt(rob[key], 2 if key == "accuracy_t" else 4) for _, key in cols[3:]]
+            table.add_row(*cells)
+    console.print(table)
+
+
+@app.command()
+def validate(
+    files: Annotated[list[str], typer.Argument(help="experiment YAML files or names")],
+    resolved: Annotated[
+        bool, typer.Option(help="print the experiment with defaults filled")
+    ] = False,
+    as_json: Annotated[
+        bool, typer.Option("--json", help="with --resolved: JSON, not YAML")
+    ] = False,
+) -> None:
+    """Check experiment files; print one OK line each, or one line per problem (exit 2)."""
+    from fpfm_cli.config import resolved_dict
+
+    failed: list[str] = []
+    for file in files:
+        try:
+            path, exp = _load(file)
+        except FpfmError as exc:
+            failed += exc.lines
+            continue
+        if resolved:
+            data = resolved_dict(exp)
+            text = json.dumps(data, indent=2) if as_json else yaml.safe_dump(data, sort_keys=False)
+            typer.echo(text)
+        else:
+            typer.echo(
+                f"OK {path}: {exp.name}: {exp.n_robots} robots, "
+                f"{len(exp.world.obstacles)} obstacles, {exp.steps} steps of {exp.dt} s, "
+                f"{exp.runs} runs"
+            )
+    if failed:
+        for line in failed:
+            typer.echo(f"error: {line}", err=True)
+        raise typer.Exit(2)
+
+
+def _parse_pose(text: str) -> tuple[float, float, float]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise FpfmError(
+            f"--pose: expected X,Y,THETA (three numbers, metres and radians), found {text!r}"
+        )
+    return values  # type: ignore[return-value]
+
+
+@app.command()
+def scan(
+    file: FileArg,
+    pose: Annotated[str, typer.Option(help="X,Y,THETA of the scanning robot [m, m, rad]")],
+    robot: Annotated[int, typer.Option(help="which robot stands at POSE (1-based)")] = 1,
+    alone: Annotated[bool, typer.Option(help="leave the other robots out")] = False,
+    no_noise: Annotated[bool, typer.Option("--no-noise", help="noise-free ranges")] = False,
+    seed: Annotated[int, typer.Option(help="noise seed")] = 0,
+    as_json: Annotated[bool, typer.Option("--json", help="JSON: angles and ranges")] = False,
+) -> None:
+    """Print the LiDAR scan a robot at POSE would get at t = 0 (others at their starts)."""
+    import numpy as np
+
+    from fpfm_cli.scene import build_scene
+    from fpfm_cli.sim.lidar import LidarModel
+
+    with user_errors():
+        xyz = _parse_pose(pose)
+        _, exp = _load(file)
+        if not 1 <= robot <= exp.n_robots:
+            raise FpfmError(f"--robot: expected 1..{exp.n_robots}, found {robot}")
+        scene = build_scene(exp)
+        poses = np.array([xyz]) if alone else scene.starts.copy()
+        poses[0 if alone else robot - 1] = xyz
+        lid = exp.lidar
+        model = LidarModel(lid.beams, lid.range_min, lid.range_max, lid.noise, lid.sigma)
+        noisy = not no_noise and lid.noise != "none"
+        rng = np.random.default_rng(seed) if noisy else None
+        ranges = model.scan(poses, scene.shapes, exp.robot.radius, rng, noisy=noisy)
+        ranges = ranges[0 if alone else robot - 1]
+    angles = np.degrees(model.angles)
+    if as_json:
+        enc = [r if math.isfinite(r) else ("inf" if r > 0 else "-inf") for r in ranges.tolist()]
+        typer.echo(
+            json.dumps(
+                {
+                    "pose": list(xyz),
+                    "angles_deg": angles.tolist(),
+                    "ranges": enc,
+                    "range_min": lid.range_min,
+                    "range_max": lid.range_max,
+                }
+            )
+        )
+        return
+    finite = np.isfinite(ranges)
+    typer.echo(
+        f"pose {xyz}, {len(ranges)} beams: {int(finite.sum())} hits, "
+        f"{int((ranges == np.inf).sum())} +inf (no hit), {int((ranges == -np.inf).sum())} "
+        f"-inf (closer than range_min {lid.range_min} m)"
+    )
+    if finite.any():
+        k = int(np.argmin(np.where(finite, ranges, np.inf)))
+        typer.echo(f"nearest: {ranges[k]:.4f} m at {angles[k]:.0f}°")
+    for a, r in zip(angles, ranges, strict=True):
+        typer.echo(f"{a:6.1f}  {r:.4f}" if math.isfinite(r) else f"{a:6.1f}  {r}")
+
+
+def _report_dirs(targets: list[str], root: Path) -> list[Path]:
+    if not targets:
+        dirs = sorted(p.parent for p in root.glob("*/summary.json"))
+        if not dirs:
+            raise FpfmError(
+                f"{root}: no experiment folders with summary.json (run `fpfm run` first)"
+            )
+        return dirs
+    out = []
+    for t in targets:
+        p = Path(t)
+        if (p / "summary.json").exists():
+            out.append(p)
+            continue
+        name = p.name.removesuffix(".yaml")
+        if (root / name / "summary.json").exists():
+            out.append(root / name)
+            continue
+        raise FpfmError(
+            f"{t}: expected an experiment folder with summary.json or a name under {root}/"
+        )
+    return out
+
+
+@app.command()
+def report(
+    targets: Annotated[
+        list[str] | None, typer.Argument(help="experiment names or folders [all under --reports]")
+    ] = None,
+    reports: Annotated[Path, typer.Option(help="the reports folder")] = Path("reports"),
+) -> None:
+    """Tables 1–2, figures and report.md from the traces (never reruns)."""
+    from fpfm_cli.analysis.report import build_report, write_index
+
+    with user_errors():
+        for d in _report_dirs(targets or [], reports):
+            written = build_report(d)
+            console.print(f"{d}: wrote {', '.join(p.name for p in written)}")
+        if reports.is_dir():
+            console.print(f"index: {write_index(reports)}")
+
+
+@app.command("list")
+def list_experiments() -> None:
+    """The bundled experiments, with their paper section and figures."""
+    from fpfm_cli.catalog import bundled
+    from fpfm_cli.config import read_yaml
+
+    table = Table(title="bundled experiments (fpfm run NAME)")
+    for col in ("name", "paper", "description"):
+        table.add_column(col)
+    for name, path in bundled().items():
+        data = read_yaml(path)
+        paper = data.get("paper", {})
+        ref = ", ".join(f"{k} {v}" for k, v in paper.items())
+        table.add_row(name, ref, str(data.get("description", "")))
+    console.print(table)
+
+
+@app.command()
+def init(
+    name: Annotated[str, typer.Argument(help="bundled experiment to copy")],
+    directory: Annotated[Path, typer.Argument(help="where to put it")] = Path("."),
+    force: Annotated[bool, typer.Option(help="overwrite an existing file")] = False,
+) -> None:
+    """Copy a bundled experiment into DIRECTORY to edit it."""
+    from fpfm_cli.catalog import bundled, resolve_experiment
+
+    with user_errors():
+        key = Path(name).name.removesuffix(".yaml")
+        shipped = bundled()
+        source = shipped.get(key) or resolve_experiment(f"{key}.yaml")
+        dest = directory / f"{key}.yaml"
+        if dest.exists() and not force:
+            raise FpfmError(f"{dest}: already exists (use --force to overwrite)")
+        directory.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(source, dest)
+    console.print(f"wrote {dest}; edit it, then: fpfm run {dest}")

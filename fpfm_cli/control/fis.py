@@ -1,0 +1,587 @@
+"""The Mamdani FIS of Section 3.2 as data, and a fast vectorised evaluator of it.
+
+The FIS (Section 3.2, rules in Figure 4) maps the four distances ``d_tar``, ``d_obs``,
+``d_neb1``, ``d_neb2`` to the potential-field gains ``k_tar``, ``k_obs``, ``k_form`` of
+Eq. (4) with min AND, min implication, max aggregation and centroid defuzzification.
+
+:class:`FastFis` computes exactly what scikit-fuzzy's ``ControlSystemSimulation``
+computes (see :mod:`fpfm_cli.control.fis_reference`), batched over robots:
+
+* every membership function is sampled on ``resolution`` points of its universe and an
+  input's membership is the linear interpolation of those samples (``np.interp``);
+* a rule fires with ``weight × min`` over its clauses; a term's cut is the max over the
+  rules that conclude it;
+* the aggregated output ``max_t min(cut_t, mf_t)`` is sampled on the universe plus the
+  points where a cut line crosses its sampled term, and its centroid is that of the
+  piecewise-linear curve through those points;
+* an output whose aggregate is empty (no rule fired) takes the midpoint of its universe,
+  as MATLAB does (scikit-fuzzy drops such an output).
+"""
+
+from __future__ import annotations
+
+from itertools import combinations, pairwise
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic_core import InitErrorDetails, PydanticCustomError
+from pydantic_core.core_schema import ValidationInfo
+
+INPUT_NAMES = ("d_tar", "d_obs", "d_neb1", "d_neb2")
+OUTPUT_NAMES = ("k_tar", "k_obs", "k_form")
+MAX_OUTPUT_SETS = 8  # FastFis precomputes every overlapping subset of an output's sets
+
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+
+_EPS = np.finfo(float).eps
+_PARAM_FORMS = {"trimf": "[a, b, c]", "trapmf": "[a, b, c, d]", "gaussmf": "[mean, sigma]"}
+
+
+class MembershipFunction(BaseModel):
+    """One fuzzy set: a scikit-fuzzy membership-function name and its parameters."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    mf: Literal["trimf", "trapmf", "gaussmf"]
+    params: list[FiniteFloat]
+
+    @field_validator("params")
+    @classmethod
+    def _check_params(cls, params: list[float], info: ValidationInfo) -> list[float]:
+        mf = info.data.get("mf")
+        if mf is None:
+            return params
+        form = _PARAM_FORMS[mf]
+        if len(params) != len(form.split(",")):
+            raise PydanticCustomError(
+                "mf_params", "{n} parameters {form} for {mf}",
+                {"mf": mf, "form": form, "n": len(form.split(","))},
+            )
+        if mf == "gaussmf":
+            if params[1] <= 0:
+                raise PydanticCustomError("mf_params", "gaussmf [mean, sigma] with sigma > 0")
+        elif any(b < a for a, b in pairwise(params)):
+            raise PydanticCustomError(
+                "mf_params", "{mf} breakpoints {form} in non-decreasing order",
+                {"mf": mf, "form": form},
+            )
+        elif params[0] == params[-1]:
+            raise PydanticCustomError(
+                "mf_params", "{mf} breakpoints with first < last (a set of non-zero width)",
+                {"mf": mf},
+            )
+        return params
+
+    def sample(self, x: np.ndarray) -> np.ndarray:
+        """Membership on the points ``x``, computed as scikit-fuzzy's generator of that name."""
+        if self.mf == "gaussmf":
+            mean, sigma = self.params
+            return np.exp(-((x - mean) ** 2.0) / (2 * sigma**2.0))
+        if self.mf == "trimf":
+            return _trimf(x, *self.params)
+        a, b, c, d = self.params
+        y = np.ones(len(x))
+        y[x <= b] = _trimf(x[x <= b], a, b, b)
+        y[x >= c] = _trimf(x[x >= c], c, c, d)
+        y[(x < a) | (x > d)] = 0.0
+        return y
+
+
+def _trimf(x: np.ndarray, a: float, b: float, c: float) -> np.ndarray:
+    """``skfuzzy.trimf`` operation for operation (so the samples are bit-identical)."""
+    y = np.zeros(len(x))
+    if a != b:
+        left = (a < x) & (x < b)
+        y[left] = (x[left] - a) / float(b - a)
+    if b != c:
+        right = (b < x) & (x < c)
+        y[right] = (c - x[right]) / float(c - b)
+    y[x == b] = 1
+    return y
+
+
+class FuzzyVariable(BaseModel):
+    """A universe of discourse ``(lo, hi)`` and its named fuzzy sets."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    universe: tuple[FiniteFloat, FiniteFloat]
+    sets: dict[str, MembershipFunction] = Field(min_length=1)
+
+    @field_validator("universe")
+    @classmethod
+    def _check_universe(cls, universe: tuple[float, float]) -> tuple[float, float]:
+        if not universe[0] < universe[1]:
+            raise PydanticCustomError("universe", "a universe [lo, hi] with lo < hi")
+        return universe
+
+    def grid(self, resolution: int) -> np.ndarray:
+        """The sampled universe, as scikit-fuzzy's Antecedent/Consequent hold it."""
+        return np.linspace(*self.universe, resolution)
+
+
+class Rule(BaseModel):
+    """``If (var is set) and … then (out is set) … (weight)``: one line of Figure 4."""
+
+    model_config = ConfigDict(extra="forbid", populate_by_name=True)
+
+    if_: dict[str, str] = Field(alias="if", min_length=1)
+    then: dict[str, str] = Field(min_length=1)
+    weight: float = Field(1.0, gt=0, le=1)
+
+    def showrule(self, number: int) -> str:
+        """MATLAB ``showrule`` style, as printed in Figure 4."""
+        cond = " and ".join(f"({var} is {term})" for var, term in self.if_.items())
+        then = "".join(f"({var} is {term})" for var, term in self.then.items())
+        return f"{number}. If {cond} then {then} ({self.weight:g})"
+
+
+class FisSpec(BaseModel):
+    """The whole FIS: four inputs, three outputs, the rules and the sampling resolution."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    inputs: dict[str, FuzzyVariable]
+    outputs: dict[str, FuzzyVariable]
+    rules: list[Rule] = Field(min_length=1)
+    resolution: int = Field(1001, ge=101, le=100_001)
+
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        """Input order of :meth:`FastFis.evaluate`'s columns."""
+        return INPUT_NAMES
+
+    @property
+    def output_names(self) -> tuple[str, ...]:
+        """Output order of :meth:`FastFis.evaluate`'s columns."""
+        return OUTPUT_NAMES
+
+    @model_validator(mode="after")
+    def _check_consistency(self) -> FisSpec:
+        errors = [
+            *_variable_errors("inputs", self.inputs, INPUT_NAMES),
+            *_variable_errors("outputs", self.outputs, OUTPUT_NAMES),
+            *_empty_set_errors(self),
+            *_rule_errors(self),
+        ]
+        if errors:
+            raise ValidationError.from_exception_data("FisSpec", errors)
+        return self
+
+
+def _error(loc: tuple[str | int, ...], message: str, found: Any) -> InitErrorDetails:
+    return InitErrorDetails(type=PydanticCustomError("fis", message), loc=loc, input=found)
+
+
+def _variable_errors(
+    section: str, variables: dict[str, FuzzyVariable], needed: tuple[str, ...]
+) -> list[InitErrorDetails]:
+    expected = ", ".join(needed)
+    errors = [
+        _error((section, name), f"one of the {section} {expected}", name)
+        for name in variables
+        if name not in needed
+    ]
+    errors += [
+        _error((section,), f"the {section} {expected} (the controller needs all)", list(variables))
+        for name in needed
+        if name not in variables
+    ][:1]
+    if section == "outputs":
+        errors += [
+            _error((section, name, "sets"), f"at most {MAX_OUTPUT_SETS} sets per output", n)
+            for name, var in variables.items()
+            if (n := len(var.sets)) > MAX_OUTPUT_SETS
+        ]
+    return errors
+
+
+def _empty_set_errors(spec: FisSpec) -> list[InitErrorDetails]:
+    errors = []
+    for section, variables in (("inputs", spec.inputs), ("outputs", spec.outputs)):
+        for name, var in variables.items():
+            x = var.grid(spec.resolution)
+            errors += [
+                _error(
+                    (section, name, "sets", set_name),
+                    f"a set that is not 0 on the whole universe {list(var.universe)}",
+                    mf.params,
+                )
+                for set_name, mf in var.sets.items()
+                if not mf.sample(x).any()
+            ]
+    return errors
+
+
+def _rule_errors(spec: FisSpec) -> list[InitErrorDetails]:
+    section = {"if": "inputs", "then": "outputs"}
+    errors = []
+    for i, rule in enumerate(spec.rules):
+        for part, variables, clauses in (
+            ("if", spec.inputs, rule.if_),
+            ("then", spec.outputs, rule.then),
+        ):
+            for name, term in clauses.items():
+                loc = ("rules", i, part, name)
+                if name not in variables:
+                    known = ", ".join(variables)
+                    errors.append(_error(loc, f"a variable of the {section[part]} ({known})", name))
+                elif term not in variables[name].sets:
+                    known = ", ".join(variables[name].sets)
+                    errors.append(_error(loc, f"a set of {name} ({known})", term))
+    return errors
+
+
+def _trap(a: float, b: float, c: float, d: float) -> MembershipFunction:
+    return MembershipFunction(mf="trapmf", params=[a, b, c, d])
+
+
+def _tri(a: float, b: float, c: float) -> MembershipFunction:
+    return MembershipFunction(mf="trimf", params=[a, b, c])
+
+
+def _variable(lo: float, hi: float, **sets: MembershipFunction) -> FuzzyVariable:
+    return FuzzyVariable(universe=(lo, hi), sets=sets)
+
+
+def _neighbour_distance(r: float) -> FuzzyVariable:
+    return _variable(
+        0.0, 2 * r,
+        Danger=_trap(0.0, 0.0, 0.4 * r, 0.8 * r),
+        Swarm=_tri(0.6 * r, r, 1.4 * r),
+        Remote=_trap(1.2 * r, 1.6 * r, 2 * r, 2 * r),
+    )
+
+
+def _small_medium_large() -> FuzzyVariable:
+    return _variable(
+        0.0, 1.0, S=_trap(0, 0, 0.1, 0.3), M=_tri(0.25, 0.5, 0.75), L=_trap(0.7, 0.9, 1, 1)
+    )
+
+
+def _rule(if_: dict[str, str], **then: str) -> Rule:
+    return Rule(if_=if_, then=then)
+
+
+def default_fis(r_form: float) -> FisSpec:
+    """fpfm's default FIS (DESIGN.md §6) with the 12 rules of the paper's Figure 4.
+
+    ``d_neb1``/``d_neb2`` live on ``[0, 2 r_form]`` with breakpoints scaled by ``r_form``.
+    """
+    if not (np.isfinite(r_form) and r_form > 0):
+        raise ValueError(f"r_form must be a positive finite distance, got {r_form!r}")
+    # The breakpoints are fpfm's choice: the paper's Figures 2-3 that drew them did not
+    # survive. The set names, the universes' extents and the rules are the paper's.
+    inputs = {
+        "d_tar": _variable(
+            0.0, 1.0,
+            Target=_trap(0, 0, 0.03, 0.10),
+            Nearby=_trap(0.03, 0.10, 0.25, 0.45),
+            Remote=_trap(0.25, 0.45, 1, 1),
+        ),
+        "d_obs": _variable(  # the paper's "0.1 mm to 0.5 mm" is metres (DESIGN.md §1)
+            0.1, 0.5,
+            Danger=_trap(0.1, 0.1, 0.15, 0.25),
+            Caution=_tri(0.15, 0.275, 0.40),
+            Safety=_trap(0.30, 0.45, 0.5, 0.5),
+        ),
+        "d_neb1": _neighbour_distance(float(r_form)),
+        "d_neb2": _neighbour_distance(float(r_form)),
+    }
+    outputs = {
+        "k_tar": _variable(
+            0.0, 1.0,
+            S=_tri(0, 0.15, 0.3),
+            M=_tri(0.25, 0.45, 0.65),
+            L=_tri(0.5, 0.7, 0.9),
+            VL=_trap(0.8, 0.95, 1, 1),
+        ),
+        "k_obs": _small_medium_large(),
+        "k_form": _small_medium_large(),
+    }
+    rules = [  # Figure 4, rules 1-12 (the paper's "V.L" is spelled "VL")
+        _rule({"d_tar": "Target"}, k_tar="M"),
+        _rule({"d_tar": "Nearby"}, k_tar="L"),
+        _rule({"d_tar": "Remote"}, k_tar="VL", k_obs="S", k_form="S"),
+        _rule({"d_obs": "Danger"}, k_tar="S", k_obs="L", k_form="S"),
+        _rule({"d_obs": "Caution"}, k_obs="M"),
+        _rule({"d_obs": "Safety"}, k_obs="S"),
+        _rule({"d_neb1": "Danger"}, k_tar="S", k_obs="S", k_form="L"),
+        _rule({"d_neb1": "Swarm"}, k_form="S"),
+        _rule({"d_neb1": "Remote"}, k_form="M"),
+        _rule({"d_neb2": "Danger"}, k_tar="S", k_obs="S", k_form="L"),
+        _rule({"d_neb2": "Swarm"}, k_form="S"),
+        _rule({"d_neb2": "Remote"}, k_form="M"),
+    ]
+    return FisSpec(inputs=inputs, outputs=outputs, rules=rules)
+
+
+def spec_to_dict(spec: FisSpec) -> dict[str, Any]:
+    """JSON-ready form (rules show ``if``/``then``); ``FisSpec.model_validate`` rebuilds it."""
+    return spec.model_dump(mode="json", by_alias=True)
+
+
+def resolve_fis(override: dict[str, Any] | None, r_form: float) -> FisSpec:
+    """The default FIS for ``r_form`` with a config's ``controller.fis`` section applied.
+
+    ``inputs``/``outputs`` replace the variables they name (whole), ``rules`` replaces the
+    rule list, ``resolution`` the resolution. Errors are a pydantic ``ValidationError`` with
+    ``loc`` relative to the fis section.
+    """
+    merged = spec_to_dict(default_fis(r_form))
+    if override is None:
+        return FisSpec.model_validate(merged)
+    if not isinstance(override, dict):
+        return FisSpec.model_validate(override)  # raises: not a mapping
+    for key, value in override.items():
+        if key in ("inputs", "outputs") and isinstance(value, dict):
+            merged[key] = {**merged[key], **value}
+        else:
+            merged[key] = value
+    return FisSpec.model_validate(merged)
+
+
+class FastFis:
+    """Vectorised Mamdani evaluator of a :class:`FisSpec`, batched over robots.
+
+    Agrees with scikit-fuzzy's ``ControlSystemSimulation`` to rounding error (~1e-14).
+    The grid part of the centroid integrals uses inclusion–exclusion: with
+    ``h_t = min(c_t, m_t)``, ``max_t h_t = Σ_S ±min(c_S, m_S)`` over the subsets ``S`` of
+    overlapping terms, ``c_S = min_S c_t``, ``m_S = min_S m_t``, and ``Σ_k w_k min(c, m_k)``
+    is a prefix-sum lookup in ``m_S`` sorted, so the cost per row does not grow with the
+    resolution. The points where a cut line crosses its term are then spliced into the few
+    grid segments that hold them, as scikit-fuzzy does.
+
+    Input terms are indexed ``v * T_in + t`` and output terms ``o * T + t`` (``T`` the most
+    sets of any output; missing ones are all-zero padding). Tables are flattened so that
+    each lookup is one ``take``; no step loops over rows.
+    """
+
+    def __init__(self, spec: FisSpec):
+        self.spec = spec
+        self._res = spec.resolution
+        self._n_out_terms = max(len(spec.outputs[o].sets) for o in OUTPUT_NAMES)
+        grids = np.array([spec.outputs[o].grid(self._res) for o in OUTPUT_NAMES])
+        mfs = np.zeros((len(OUTPUT_NAMES), self._n_out_terms, self._res))
+        for o, name in enumerate(OUTPUT_NAMES):
+            for t, mf in enumerate(spec.outputs[name].sets.values()):
+                mfs[o, t] = mf.sample(grids[o])
+        self._mid = grids[:, [0, -1]].mean(axis=1)
+        self._build_inputs(spec)
+        self._build_rules(spec)
+        self._build_subsets(grids, mfs)
+        self._build_crossings(grids, mfs)
+
+    # -- precomputation ----------------------------------------------------------------
+    def _build_inputs(self, spec: FisSpec) -> None:
+        """Per input and grid segment: each term's value at the left end and its increment."""
+        res, variables = self._res, [spec.inputs[name] for name in INPUT_NAMES]
+        self._lo = np.array([v.universe[0] for v in variables])
+        self._hi = np.array([v.universe[1] for v in variables])
+        self._inv_step = (res - 1) / (self._hi - self._lo)
+        # one extra all-zero term per input: the clause of a dummy rule that never fires
+        self._n_in_terms = n_terms = max(len(v.sets) for v in variables) + 1
+        mfs = np.zeros((len(variables), res, n_terms))
+        for i, var in enumerate(variables):
+            for j, mf in enumerate(var.sets.values()):
+                mfs[i, :, j] = mf.sample(var.grid(res))
+        table = np.concatenate([mfs[:, :-1], np.diff(mfs, axis=1)], axis=2)
+        self._in_table = table.reshape(-1, 2 * n_terms)  # row: input * (R - 1) + segment
+        self._in_row0 = np.arange(len(variables)) * (res - 1)
+
+    def _build_rules(self, spec: FisSpec) -> None:
+        """Clause indices into the memberships, weights, and the rules concluding each term."""
+
+        def index(var: str, term: str) -> int:
+            position = list(spec.inputs[var].sets).index(term)
+            return INPUT_NAMES.index(var) * self._n_in_terms + position
+
+        clauses = [[index(v, t) for v, t in rule.if_.items()] for rule in spec.rules]
+        clauses.append([self._n_in_terms - 1])  # the dummy rule: d_tar's all-zero term
+        width = max(len(c) for c in clauses)
+        # (width, rules): numpy reduces across a leading axis faster than along a short last one
+        self._clauses = np.array([c + c[:1] * (width - len(c)) for c in clauses]).T
+        if width == 1:  # as in Figure 4: a rule's strength is its clause's membership
+            self._clauses = self._clauses[0]
+        weights = np.array([rule.weight for rule in spec.rules] + [1.0])
+        self._weights = None if np.all(weights == 1.0) else weights
+        n_terms = self._n_out_terms
+        concluding: list[list[int]] = [[] for _ in range(len(OUTPUT_NAMES) * n_terms)]
+        for r, rule in enumerate(spec.rules):
+            for out, term in rule.then.items():
+                t = list(spec.outputs[out].sets).index(term)
+                concluding[OUTPUT_NAMES.index(out) * n_terms + t].append(r)
+        depth = max(len(rs) for rs in concluding)
+        padded = [rs + [len(spec.rules)] * (depth - len(rs)) for rs in concluding]
+        self._cut_rules = np.array(padded).T  # (depth, terms)
+
+    def _build_subsets(self, grids: np.ndarray, mfs: np.ndarray) -> None:
+        """Prefix sums giving ``Σ_k w_k min(c, m_S[k])`` (area and moment weights ``w``)."""
+        n_out, n_terms, res = mfs.shape
+        seg = np.diff(grids, axis=1)
+        weights = np.zeros((n_out, 2, res))  # trapezoid rule for ∫ f and ∫ x f
+        weights[:, 0, :-1] += seg / 2
+        weights[:, 0, 1:] += seg / 2
+        weights[:, 1, :-1] += seg * (2 * grids[:, :-1] + grids[:, 1:]) / 6
+        weights[:, 1, 1:] += seg * (grids[:, :-1] + 2 * grids[:, 1:]) / 6
+        members, signs, keys, tables = [], [], [], []
+        for o, name in enumerate(OUTPUT_NAMES):
+            size = len(self.spec.outputs[name].sets)
+            for subset in (s for k in range(1, size + 1) for s in combinations(range(size), k)):
+                m = mfs[o, list(subset)].min(axis=0)
+                if not m.any():
+                    continue
+                order = np.argsort(m, kind="stable")
+                m, w = m[order], weights[o][:, order]
+                table = np.zeros((res + 1, 4))
+                table[1:, 0::2] = np.cumsum(w * m, axis=1).T  # Σ_{m_k < c} w_k m_k
+                table[:, 1::2] = w.sum(axis=1) - np.cumsum(np.pad(w, ((0, 0), (1, 0))), axis=1).T
+                keys.append(len(members) + 1j * m)  # see _build_crossings
+                members.append([o * n_terms + t for t in subset])
+                signs.append((o, (-1.0) ** (len(subset) + 1)))
+                tables.append(table)
+        width = max(len(m) for m in members)
+        self._sub_members = np.array([m + m[:1] * (width - len(m)) for m in members]).T
+        self._sub_sign = np.zeros((len(members), n_out))
+        for g, (o, sign) in enumerate(signs):
+            self._sub_sign[g, o] = sign
+        self._sub_offset = np.arange(len(members), dtype=float)
+        self._sub_keys = np.concatenate(keys)
+        self._sub_tables = np.concatenate(tables)
+        self._sub_shift = np.arange(len(members))  # key index g*R + j -> table row g*(R+1) + j
+
+    def _build_crossings(self, grids: np.ndarray, mfs: np.ndarray) -> None:
+        """Search keys for where a cut line crosses the rising/falling side of a sampled term
+        (every MF here is unimodal), and per-segment tables to splice such points in."""
+        n_out, n_terms, res = mfs.shape
+        flat = mfs.reshape(n_out * n_terms, res)
+        peak = flat.argmax(axis=1)  # the first maximum
+        top = flat.max(axis=1)
+        # candidate columns: the (term, side) pairs a cut line can cross
+        terms, side = np.nonzero(np.stack([peak > 0, flat[:, -1] < top], axis=1))
+        peak = peak[terms]
+        # column j's keys: the rising side, or the falling side reversed, as complex numbers
+        # j + i m, which numpy orders lexicographically: one search serves all columns and,
+        # unlike a float offset j + m, keeps tiny memberships (1e-16 ...) apart
+        keys = [
+            j + 1j * (flat[q, : k + 1] if s == 0 else flat[q, k:][::-1])
+            for j, (q, s, k) in enumerate(zip(terms, side, peak, strict=True))
+        ]
+        start = np.cumsum([0] + [len(k) for k in keys[:-1]])
+        self._cross_terms = terms
+        self._cross_out = terms // n_terms
+        self._cross_keys = np.concatenate(keys)
+        self._cross_offset = np.arange(len(terms), dtype=float)
+        # rising: segment = (first index with m >= cut) - 1, valid in [0, peak - 1];
+        # falling: segment = last index with m >= cut = R - 1 - #(m < cut), in [peak, R - 2]
+        self._cross_sign = np.where(side == 0, 1, -1)
+        self._cross_base = np.where(side == 0, -1 - start, res - 1 + start)
+        self._seg_min = np.where(side == 0, 0, peak)
+        self._seg_max = np.where(side == 0, peak - 1, res - 2)
+        dm = np.diff(flat, axis=1)
+        inv_dm = np.divide(1.0, dm, out=np.zeros_like(dm), where=dm != 0)
+        self._cross_table = np.stack([flat[:, :-1], inv_dm], -1).reshape(-1, 2)
+        self._cross_row0 = terms * (res - 1)  # row: term * (R - 1) + segment
+        # row: output * (R - 1) + segment
+        self._seg_ends = np.stack([grids[:, :-1], grids[:, 1:]], axis=-1).reshape(-1, 2)
+        values = np.stack([mfs[:, :, :-1], np.diff(mfs, axis=2), mfs[:, :, 1:]], axis=-1)
+        self._seg_values = values.transpose(0, 2, 1, 3).reshape(-1, 3 * n_terms)  # (T, 3)
+        self._seg_row0 = self._cross_out * (res - 1)
+
+    # -- evaluation ------------------------------------------------------------------
+    def evaluate(self, x: np.ndarray) -> np.ndarray:
+        """Gains ``(n, 3)`` [k_tar, k_obs, k_form] for distances ``(n, 4)`` [d_tar, d_obs,
+        d_neb1, d_neb2]; inputs are clipped to their universes (``inf`` → upper end)."""
+        x = np.asarray(x, dtype=float)
+        if x.ndim != 2 or x.shape[1] != len(INPUT_NAMES):
+            raise ValueError(f"expected inputs of shape (n, 4), got {x.shape}")
+        if x.size and np.isnan(x.min()):
+            raise ValueError("FIS input is NaN")
+        cuts = self._cuts(self._memberships(x))
+        area_moment = self._grid_integrals(cuts)
+        area_moment += self._crossing_corrections(cuts)
+        area, moment = area_moment
+        return np.where(area > 0, moment / np.maximum(area, _EPS), self._mid)
+
+    __call__ = evaluate
+
+    def evaluate_one(
+        self, d_tar: float, d_obs: float, d_neb1: float, d_neb2: float
+    ) -> dict[str, float]:
+        """One robot's gains by name."""
+        out = self.evaluate(np.array([[d_tar, d_obs, d_neb1, d_neb2]]))[0]
+        return dict(zip(OUTPUT_NAMES, out.tolist(), strict=True))
+
+    def _memberships(self, x: np.ndarray) -> np.ndarray:
+        """Fuzzification, ``np.interp`` of each sampled input term: ``(n, 4 * T_in)``."""
+        pos = (np.minimum(np.maximum(x, self._lo), self._hi) - self._lo) * self._inv_step
+        seg = np.minimum(pos.astype(np.intp), self._res - 2)
+        tab = self._in_table.take(seg + self._in_row0, axis=0)  # (n, 4, 2 T_in)
+        n_terms = self._n_in_terms
+        mu = tab[..., :n_terms] + (pos - seg)[..., None] * tab[..., n_terms:]
+        return mu.reshape(len(x), len(INPUT_NAMES) * n_terms)
+
+    def _cuts(self, mu: np.ndarray) -> np.ndarray:
+        """Rule strengths (weight × min of clauses) → each output term's cut (max): ``(n, 3T)``."""
+        strength = mu.take(self._clauses, axis=1)
+        if strength.ndim == 3:
+            strength = strength.min(axis=1)
+        if self._weights is not None:
+            strength *= self._weights
+        return strength.take(self._cut_rules, axis=1).max(axis=1)
+
+    def _grid_integrals(self, cuts: np.ndarray) -> np.ndarray:
+        """Area and moment of the aggregate interpolated through the grid: ``(2, n, 3)``."""
+        c = cuts.take(self._sub_members, axis=1).min(axis=1)
+        rows = np.searchsorted(self._sub_keys, c * 1j + self._sub_offset) + self._sub_shift
+        tab = self._sub_tables.take(rows, axis=0)  # (n, G, 4)
+        parts = tab[..., 0::2] + c[..., None] * tab[..., 1::2]  # (n, G, 2)
+        return np.matmul(parts.transpose(2, 0, 1), self._sub_sign)
+
+    def _crossing_corrections(self, cuts: np.ndarray) -> np.ndarray:
+        """Area and moment ``(2, n, 3)`` added by the points where a cut crosses its term.
+
+        Splicing nodes ``p_i`` into a grid segment adds piecewise-linear "hats" of heights
+        ``δ_i = f(p_i) - chord(p_i)``: area ``δ_i (r_i - l_i) / 2`` and moment
+        ``area × (l_i + p_i + r_i) / 3``, ``l_i``, ``r_i`` being the neighbouring nodes.
+        """
+        n, n_out, n_terms, res = len(cuts), len(OUTPUT_NAMES), self._n_out_terms, self._res
+        col_cuts = cuts.take(self._cross_terms, axis=1)
+        pos = np.searchsorted(self._cross_keys, col_cuts * 1j + self._cross_offset)
+        seg = pos * self._cross_sign + self._cross_base
+        idx = np.flatnonzero((seg >= self._seg_min) & (seg <= self._seg_max))
+        seg = seg.take(idx)
+        row, col = np.divmod(idx, len(self._cross_terms))
+        m0, inv_dm = self._cross_table.take(self._cross_row0[col] + seg, axis=0).T
+        frac = (col_cuts.take(idx) - m0) * inv_dm  # where the cut crosses, within the segment
+        group = row * n_out + self._cross_out[col]
+        # order the points of each (row, output) along the universe; a float key is exact
+        # enough: points closer than ~1e-9 of a segment may swap, which changes nothing
+        order = np.argsort(group * res + seg + frac, kind="stable")
+        group, col, seg, frac = group[order], col[order], seg[order], frac[order]
+        rows = self._seg_row0[col] + seg
+        x0, x1 = self._seg_ends.take(rows, axis=0).T
+        p = x0 + frac * (x1 - x0)
+        values = self._seg_values.take(rows, axis=0).reshape(-1, n_terms, 3)
+        values[..., 1] *= frac[:, None]  # m(x1) - m(x0) -> m(p)
+        values[..., 1] += values[..., 0]
+        group_cuts = cuts.reshape(n * n_out, n_terms).take(group, axis=0)[..., None]
+        np.minimum(values, group_cuts, out=values)
+        agg = values[:, 0].copy()  # a loop over terms beats a reduction along a short axis
+        for t in range(1, n_terms):
+            np.maximum(agg, values[:, t], out=agg)
+        f0, fp, f1 = agg.T
+        delta = fp - f0 - frac * (f1 - f0)
+        left, right = x0.copy(), x1.copy()  # neighbouring nodes
+        same = (group[1:] == group[:-1]) & (seg[1:] == seg[:-1])
+        np.copyto(left[1:], p[:-1], where=same)
+        np.copyto(right[:-1], p[1:], where=same)
+        area = delta * (right - left) / 2
+        moment = area * (left + p + right) / 3
+        size = n * n_out
+        sums = np.bincount(
+            np.concatenate([group, group + size]), np.concatenate([area, moment]), 2 * size
+        )
+        return sums.reshape(2, n, n_out)
+

@@ -1,0 +1,1 @@
+"""Reference data: the paper's own published values."""

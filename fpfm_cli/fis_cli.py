@@ -1,0 +1,217 @@
+"""``fpfm fis``: show, evaluate and plot the fuzzy inference system of Section 3.2."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+
+from fpfm_cli.control.fis import (
+    INPUT_NAMES,
+    OUTPUT_NAMES,
+    FastFis,
+    FisSpec,
+    default_fis,
+    spec_to_dict,
+)
+from fpfm_cli.errors import FpfmError, problem, user_errors
+
+DEFAULT_R_FORM = 0.5  # m, DESIGN.md §6
+
+fis_app = typer.Typer(
+    help="Inspect and evaluate the fuzzy inference system", no_args_is_help=True
+)
+
+FileArg = Annotated[
+    str | None,
+    typer.Argument(help="experiment YAML (or a bundled experiment's name) [default FIS]"),
+]
+
+
+def _load(file: str | None) -> tuple[FisSpec, str]:
+    """The FIS in force and a one-line description of where it comes from."""
+    if file is None:
+        spec = default_fis(DEFAULT_R_FORM)
+        return spec, f"default FIS (fpfm's breakpoints, r_form = {DEFAULT_R_FORM} m)"
+    from fpfm_cli.config import load_experiment
+
+    experiment = load_experiment(file)
+    return experiment.controller.fis, f"FIS of {file} (r_form = {experiment.formation.r_form} m)"
+
+
+def _params(values: list[float]) -> str:
+    return "[" + ", ".join(f"{v:g}" for v in values) + "]"
+
+
+@fis_app.command()
+def show(
+    file: FileArg = None,
+    as_json: Annotated[bool, typer.Option("--json", help="the FIS as JSON")] = False,
+) -> None:
+    """Membership functions and rules in force (Section 3.2, Figure 4)."""
+    with user_errors():
+        spec, origin = _load(file)
+        if as_json:
+            typer.echo(json.dumps(spec_to_dict(spec), indent=2))
+            return
+        from rich.console import Console
+        from rich.table import Table
+
+        console = Console()
+        console.print(f"{origin}, resolution {spec.resolution} points per universe")
+        table = Table("variable", "universe", "set", "mf", "params")
+        for section in (spec.inputs, spec.outputs):
+            for name in INPUT_NAMES if section is spec.inputs else OUTPUT_NAMES:
+                var = section[name]
+                for i, (set_name, mf) in enumerate(var.sets.items()):
+                    first = i == 0
+                    table.add_row(
+                        name if first else "",
+                        _params(list(var.universe)) if first else "",
+                        set_name,
+                        mf.mf,
+                        _params(mf.params),
+                    )
+            table.add_section()
+        console.print(table)
+        console.print("Rules:")
+        for number, rule in enumerate(spec.rules, start=1):
+            console.print(rule.showrule(number), markup=False, highlight=False)
+
+
+DistanceOpt = Annotated[float | None, typer.Option(help="distance [m]; inf allowed")]
+
+
+@fis_app.command("eval")
+def evaluate(
+    file: FileArg = None,
+    d_tar: DistanceOpt = None,
+    d_obs: DistanceOpt = None,
+    d_neb1: DistanceOpt = None,
+    d_neb2: DistanceOpt = None,
+    input_csv: Annotated[
+        Path | None,
+        typer.Option("--input", help="CSV with columns d_tar,d_obs,d_neb1,d_neb2"),
+    ] = None,
+    reference: Annotated[
+        bool, typer.Option("--reference", help="evaluate with scikit-fuzzy (slow)")
+    ] = False,
+) -> None:
+    """Gains k_tar, k_obs, k_form for given distances (inputs clipped to their universes)."""
+    with user_errors():
+        given = {"d_tar": d_tar, "d_obs": d_obs, "d_neb1": d_neb1, "d_neb2": d_neb2}
+        if input_csv is not None and any(v is not None for v in given.values()):
+            raise FpfmError("give either --input CSV or the four distances, not both")
+        x = _read_inputs(input_csv) if input_csv is not None else _single_input(given)
+        spec, _ = _load(file)
+        if reference:
+            from fpfm_cli.control.fis_reference import ReferenceFis
+
+            gains = ReferenceFis(spec).evaluate(x)
+        else:
+            gains = FastFis(spec).evaluate(x)
+        if input_csv is None:
+            for name, value in zip(OUTPUT_NAMES, gains[0], strict=True):
+                typer.echo(f"{name} = {value:.10g}")
+        else:
+            typer.echo(_csv_text(x, gains), nl=False)
+
+
+def _single_input(given: dict[str, float | None]) -> np.ndarray:
+    missing = [f"--{name.replace('_', '-')}" for name, v in given.items() if v is None]
+    if missing:
+        raise FpfmError(f"missing {', '.join(missing)} (or give --input CSV)")
+    x = np.array([[given[name] for name in INPUT_NAMES]], dtype=float)
+    if np.isnan(x).any():
+        raise FpfmError("distances must be numbers, found nan")
+    return x
+
+
+def _read_inputs(path: Path) -> np.ndarray:
+    """Rows of d_tar, d_obs, d_neb1, d_neb2 from a CSV with that header (any column order)."""
+    source = str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise FpfmError(f"{source}: cannot read file ({exc.__class__.__name__})") from None
+    rows = list(csv.reader(io.StringIO(text)))
+    if not rows:
+        raise FpfmError(problem(source, "", "a header d_tar,d_obs,d_neb1,d_neb2", "an empty file"))
+    header = [h.strip() for h in rows[0]]
+    expected = ",".join(INPUT_NAMES)
+    unknown = [h for h in header if h not in INPUT_NAMES]
+    if unknown:
+        raise FpfmError(problem(source, "header", f"only the columns {expected}", unknown[0]))
+    if sorted(header) != sorted(INPUT_NAMES):
+        raise FpfmError(problem(source, "header", f"the columns {expected}", ",".join(header)))
+    order = [header.index(name) for name in INPUT_NAMES]
+    x = np.empty((len(rows) - 1, len(INPUT_NAMES)))
+    for r, row in enumerate(rows[1:], start=2):
+        if len(row) != len(header):
+            raise FpfmError(
+                problem(source, f"line {r}", f"{len(header)} values", f"{len(row)} values")
+            )
+        for c, column in enumerate(order):
+            x[r - 2, c] = _number(row[column], source, f"line {r}, {INPUT_NAMES[c]}")
+    return x
+
+
+def _number(text: str, source: str, where: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise FpfmError(problem(source, where, "a distance in m (or inf)", text)) from None
+    if math.isnan(value):
+        raise FpfmError(problem(source, where, "a distance in m (or inf)", text))
+    return value
+
+
+def _csv_text(x: np.ndarray, gains: np.ndarray) -> str:
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow([*INPUT_NAMES, *OUTPUT_NAMES])
+    for row in np.hstack([x, gains]).tolist():
+        writer.writerow([repr(v) for v in row])
+    return out.getvalue()
+
+
+@fis_app.command()
+def plot(
+    file: FileArg = None,
+    out: Annotated[Path, typer.Option("--out", help="PNG to write")] = Path("fis_membership.png"),
+) -> None:
+    """Membership functions of the 4 inputs and 3 outputs (the paper's Figures 2-3)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from fpfm_cli.io import atomic_savefig
+
+    with user_errors():
+        spec, origin = _load(file)
+        fig = Figure(figsize=(16, 7), layout="constrained")
+        FigureCanvasAgg(fig)
+        axes = fig.subplots(2, 4)
+        panels = [(n, spec.inputs[n], "m") for n in INPUT_NAMES]
+        panels += [(n, spec.outputs[n], "gain") for n in OUTPUT_NAMES]
+        for ax, (name, var, unit) in zip(axes.flat, panels, strict=False):
+            x = var.grid(spec.resolution)
+            for set_name, mf in var.sets.items():
+                ax.plot(x, mf.sample(x), label=set_name)
+            ax.set_xlim(*var.universe)
+            ax.set_ylim(0, 1.05)
+            ax.set_xlabel(f"{name} [{unit}]")
+            ax.set_ylabel("membership")
+            ax.legend(fontsize="small")
+        axes.flat[-1].set_axis_off()
+        fig.suptitle(f"Membership functions: {origin}")
+        try:
+            atomic_savefig(fig, out, dpi=100)
+        except OSError as exc:
+            raise FpfmError(f"{out}: cannot write ({exc.__class__.__name__}: {exc})") from None
+        typer.echo(str(out))

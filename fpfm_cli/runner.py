@@ -1,0 +1,207 @@
+"""Seeded runs of an experiment, in parallel processes, written as traces and summary.json.
+
+Run k of an experiment with base seed S draws from ``SeedSequence(S, spawn_key=(k,))``,
+split into one stream per noise source (start jitter, LiDAR, communication). A run's
+trace therefore depends only on the YAML, the controller and (S, k): never on how many
+runs there are, which controller ran before, or how many worker processes share the work.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import platform
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fpfm_cli import __version__
+from fpfm_cli.analysis.metrics import robot_statistics
+from fpfm_cli.config import Experiment, Gains, resolved_dict
+from fpfm_cli.control.controller import (
+    ControllerParams,
+    FisGains,
+    FixedGains,
+    GainSchedule,
+    PotentialFieldController,
+)
+from fpfm_cli.control.fis import FastFis
+from fpfm_cli.io import atomic_write_json
+from fpfm_cli.scene import Scene, build_scene, geometry_record
+from fpfm_cli.sim.lidar import LidarModel
+from fpfm_cli.sim.simulation import Body, Noise, Simulation
+from fpfm_cli.trace import MemoryTrace, TraceWriter, read_trace
+
+CONTROLLERS = ("fis", "fixed")
+
+
+@dataclass(frozen=True)
+class RunJob:
+    """One seeded run of one controller."""
+
+    experiment: Experiment
+    controller: str
+    run: int
+    out_dir: Path | None  # None: keep the trace in memory, write nothing
+    gains: Gains | None = None  # fixed gains overriding the experiment's
+
+    @property
+    def trace_name(self) -> str:
+        return f"runs/{self.controller}-seed{self.run}.csv"
+
+
+def free_space_gains(exp: Experiment) -> Gains:
+    """The FIS's output in free space: no obstacle, neighbours at r_form, d_tar = r_tar / 3."""
+    r_form = exp.formation.r_form
+    out = FastFis(exp.fis).evaluate_one(
+        d_tar=exp.controller.r_tar / 3, d_obs=math.inf, d_neb1=r_form, d_neb2=r_form
+    )
+    return Gains(k_tar=out["k_tar"], k_obs=out["k_obs"], k_form=out["k_form"])
+
+
+def fixed_gains(exp: Experiment, override: Gains | None = None) -> Gains:
+    """The baseline's gains: an override, the YAML's, or the FIS free-space output."""
+    if override is not None:
+        return override
+    gains = exp.controller.gains
+    return free_space_gains(exp) if gains == "fis_free_space" else gains
+
+
+def build_controller(
+    exp: Experiment, scene: Scene, kind: str, gains: Gains | None = None
+) -> PotentialFieldController:
+    """The team's controllers from the experiment's settings."""
+    c = exp.controller
+    params = ControllerParams(
+        r_tar=c.r_tar, r_obs=c.r_obs, pairs=scene.pairs, k_v=c.k_v, k_omega=c.k_omega,
+        v_max=exp.robot.v_max, omega_max=exp.robot.omega_max, epsilon=c.epsilon,
+        force_clip=c.force_clip, blend=c.blend, perception=c.perception.model,
+        jump=c.perception.jump, neighbour_reach=exp.robot.radius + c.perception.neighbour_margin,
+    )  # fmt: skip
+    schedule: GainSchedule
+    if kind == "fis":
+        schedule = FisGains(FastFis(exp.fis))
+    else:
+        g = fixed_gains(exp, gains)
+        schedule = FixedGains(g.k_tar, g.k_obs, g.k_form)
+    return PotentialFieldController(params, schedule)
+
+
+def build_simulation(exp: Experiment, scene: Scene) -> Simulation:
+    """The world of the experiment."""
+    lid = exp.lidar
+    lidar = LidarModel(lid.beams, lid.range_min, lid.range_max, lid.noise, lid.sigma)
+    delay = exp.comms.delay_steps
+    if delay is None:
+        delay = round(exp.comms.delay / exp.dt)
+    return Simulation(
+        scene.shapes, lidar, Body(exp.robot.radius, exp.robot.v_max, exp.robot.omega_max),
+        scene.targets, exp.dt, scan_every=max(1, round(1.0 / (lid.rate * exp.dt))),
+        comms_delay=delay, comms_drop=exp.comms.drop,
+    )  # fmt: skip
+
+
+def run_streams(seed: int, run: int) -> tuple[np.random.Generator, ...]:
+    """Independent generators (start jitter, LiDAR, comms) of run ``run``."""
+    children = np.random.SeedSequence(seed, spawn_key=(run,)).spawn(3)
+    return tuple(np.random.default_rng(s) for s in children)
+
+
+def start_poses(scene: Scene, rng: np.random.Generator) -> np.ndarray:
+    """Nominal start poses plus uniform jitter (x, y within +-xy, theta within +-theta)."""
+    n = len(scene.starts)
+    u = rng.uniform(-1.0, 1.0, size=(n, 3))
+    scale = np.column_stack([scene.jitter[:, 0], scene.jitter[:, 0], scene.jitter[:, 1]])
+    return scene.starts + u * scale
+
+
+def simulate(job: RunJob) -> dict[str, Any]:
+    """Run one job, write its trace, return its summary entry."""
+    exp = job.experiment
+    scene = build_scene(exp)
+    start_rng, lidar_rng, comms_rng = run_streams(exp.seed, job.run)
+    noisy = exp.lidar.noise != "none" and exp.lidar.sigma > 0
+    noise = Noise(lidar_rng if noisy else None, comms_rng)
+    sim = build_simulation(exp, scene)
+    controller = build_controller(exp, scene, job.controller, job.gains)
+    start = start_poses(scene, start_rng)
+    if job.out_dir is None:
+        memory = MemoryTrace(exp.n_robots)
+        sim.run(start, controller, exp.steps, noise, memory)
+        trace = memory.frame()
+    else:
+        path = job.out_dir / job.trace_name
+        with TraceWriter(path, exp.n_robots) as sink:
+            sim.run(start, controller, exp.steps, noise, sink)
+        trace = read_trace(path)
+    robots = robot_statistics(trace, geometry_record(exp, scene), exp.metrics)
+    return {
+        "controller": job.controller, "run": job.run, "seed": exp.seed,
+        "trace": job.trace_name if job.out_dir is not None else None, "robots": robots,
+    }  # fmt: skip
+
+
+def versions() -> dict[str, str]:
+    """Versions of Python and the packages that shape the numbers."""
+    out = {"python": platform.python_version()}
+    for pkg in ("numpy", "scipy", "scikit-fuzzy", "pandas", "pydantic"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            out[pkg] = "not installed"
+    return out
+
+
+def default_jobs() -> int:
+    """One worker per CPU."""
+    return os.cpu_count() or 1
+
+
+def execute(
+    jobs: list[RunJob], workers: int, on_done: Callable[[dict[str, Any]], None] | None = None
+) -> list[dict[str, Any]]:
+    """Run ``jobs`` on ``workers`` processes (in this process for 1); results in job order.
+
+    ``on_done`` is called once per finished job (for progress bars), in completion order.
+    """
+    notify = on_done or (lambda _result: None)
+    if workers <= 1 or len(jobs) <= 1:
+        results = []
+        for job in jobs:
+            results.append(simulate(job))
+            notify(results[-1])
+        return results
+    with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as pool:
+        futures = {pool.submit(simulate, job): k for k, job in enumerate(jobs)}
+        results: list[dict[str, Any] | None] = [None] * len(jobs)
+        for future in as_completed(futures):
+            results[futures[future]] = future.result()
+            notify(future.result())
+    return results  # type: ignore[return-value]
+
+
+def summary_record(exp: Experiment, source: str, runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """The content of summary.json."""
+    scene = build_scene(exp)
+    settings = resolved_dict(exp)
+    return {
+        "fpfm_version": __version__,
+        "versions": versions(),
+        "experiment": exp.name,
+        "source": source,
+        "description": exp.description,
+        "settings": settings,
+        "fixed_gains": fixed_gains(exp).model_dump(),
+        "geometry": geometry_record(exp, scene),
+        "runs": runs,
+    }
+
+
+def write_summary(out_dir: Path, record: dict[str, Any]) -> Path:
+    """Write summary.json atomically."""
+    return atomic_write_json(out_dir / "summary.json", record)

@@ -1,0 +1,1 @@
+"""The world: geometry, LiDAR, unicycle kinematics, communication, the step loop."""

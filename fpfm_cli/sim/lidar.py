@@ -1,0 +1,122 @@
+"""The ROBOTIS LDS-01 360° laser distance sensor of the TurtleBot3 Burger, emulated in 2D.
+
+Beam k points at k·2π/B in the robot frame (counter-clockwise, 0 = heading), as the LDS-01
+ROS driver publishes it (angle_min 0, angle_increment 1°). Ranges follow ROS REP 117: a
+reading below ``range_min`` is -inf, a reading above ``range_max`` or no return is +inf.
+
+Noise models (zero-mean Gaussian, added to the true range before REP 117 is applied):
+
+- ``"none"``: exact ranges.
+- ``"gaussian"``: constant σ = ``sigma`` (ROBOTIS' own Gazebo model: σ = 0.01 m).
+- ``"lds01"``: the datasheet's *precision* read as one standard deviation: σ = 0.010 m for a
+  true range below 0.5 m, σ = 0.035 · r from 0.5 m on (the datasheet's ±10 mm for 120–499 mm
+  and ±3.5 % for 500–3500 mm). Its accuracy figures (±15 mm, ±5 %) describe a bias that varies
+  from unit to unit; it is not modelled.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from fpfm_cli.sim.geometry import Shapes, ray_cast
+
+NoiseModel = Literal["none", "gaussian", "lds01"]
+NOISE_MODELS: tuple[str, ...] = ("none", "gaussian", "lds01")
+LDS01_NEAR = 0.5  # [m] the datasheet's boundary between absolute and relative precision
+LDS01_SIGMA_NEAR = 0.010  # [m]
+LDS01_SIGMA_RELATIVE = 0.035
+NOISE_REACH = 6.0  # noisy scans look this many σ beyond range_max
+
+
+@dataclass(frozen=True)
+class LidarModel:
+    """Beam layout, range limits and noise of a 2D scanning LiDAR (LDS-01 defaults)."""
+
+    beams: int = 360
+    range_min: float = 0.12  # [m]
+    range_max: float = 3.5  # [m]
+    noise: NoiseModel = "gaussian"
+    sigma: float = 0.01  # [m] standard deviation of the "gaussian" model
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.beams, int | np.integer) and self.beams >= 1):
+            raise ValueError(f"beams must be a positive integer, found {self.beams!r}")
+        if not 0 <= self.range_min < self.range_max < np.inf:
+            raise ValueError(
+                f"expected 0 <= range_min < range_max < inf, found {self.range_min}, "
+                f"{self.range_max}"
+            )
+        if self.noise not in NOISE_MODELS:
+            raise ValueError(f"noise must be one of {NOISE_MODELS}, found {self.noise!r}")
+        if not 0 <= self.sigma < np.inf:
+            raise ValueError(f"sigma must be >= 0, found {self.sigma}")
+
+    @cached_property
+    def angles(self) -> np.ndarray:
+        """(B,) beam angles in the robot frame [rad]: k·2π/B, counter-clockwise from heading."""
+        angles = np.arange(self.beams) * (2.0 * np.pi / self.beams)
+        angles.setflags(write=False)
+        return angles
+
+    def sigma_at(self, ranges: ArrayLike) -> np.ndarray:
+        """Noise standard deviation [m] at the given true (finite) ranges."""
+        ranges = np.asarray(ranges, dtype=np.float64)
+        if self.noise == "none":
+            return np.zeros_like(ranges)
+        if self.noise == "gaussian":
+            return np.full_like(ranges, self.sigma)
+        return np.where(ranges < LDS01_NEAR, LDS01_SIGMA_NEAR, LDS01_SIGMA_RELATIVE * ranges)
+
+    def scan(
+        self,
+        poses: ArrayLike,
+        shapes: Shapes,
+        radius: float | ArrayLike,
+        rng: np.random.Generator | None,
+        noisy: bool = True,
+    ) -> np.ndarray:
+        """(R, B) ranges seen from each robot centre (poses (R, 3) [x, y, theta]).
+
+        Each robot sees ``shapes`` and the bodies of the other robots (circles of ``radius``,
+        a float or (R,), at their positions), never its own. With noise, exactly one
+        ``rng.standard_normal((R, B))`` is drawn per call whatever the scene, so the random
+        stream does not depend on what was hit; without noise (``noise="none"`` or
+        ``noisy=False``) nothing is drawn and ``rng`` may be None. A noisy scan casts up to
+        :attr:`reach`, so a true range just beyond range_max can still read within range.
+        """
+        poses = np.asarray(poses, dtype=np.float64)
+        if poses.ndim != 2 or poses.shape[1] != 3:
+            raise ValueError(f"poses: expected shape (R, 3), found {poses.shape}")
+        noisy = noisy and self.noise != "none"
+        if noisy and rng is None:
+            raise ValueError("a noisy scan needs an rng (or noisy=False)")
+        n = len(poses)
+        bodies = np.empty((n, n, 3))  # [i, j]: robot j's body as robot i sees it
+        bodies[..., :2] = poses[:, :2]
+        bodies[..., 2] = radius
+        bodies.reshape(-1, 3)[:: n + 1, 2] = 0.0  # a robot does not see itself
+        angles = poses[:, 2:] + self.angles
+        ranges = ray_cast(
+            poses[:, :2], angles, shapes, bodies, self.reach if noisy else self.range_max
+        )
+        if noisy:
+            noise = rng.standard_normal(ranges.shape)  # type: ignore[union-attr]
+            noise *= self.sigma_at(np.minimum(ranges, self.reach))  # finite σ where nothing is hit
+            ranges += noise
+        return self.rep117(ranges)
+
+    @cached_property
+    def reach(self) -> float:
+        """[m] how far a noisy scan looks: range_max + 6σ can still be read within range."""
+        return self.range_max + NOISE_REACH * float(self.sigma_at(np.array(self.range_max)))
+
+    def rep117(self, ranges: np.ndarray) -> np.ndarray:
+        """Measured ranges → REP 117: -inf below range_min, +inf above range_max (in place)."""
+        ranges[ranges > self.range_max] = np.inf
+        ranges[ranges < self.range_min] = -np.inf
+        return ranges

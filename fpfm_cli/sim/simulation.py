@@ -1,0 +1,107 @@
+"""The step loop: sense, communicate, let the controllers act, move, log.
+
+The simulation knows nothing about how the robots decide: it hands each step's
+:class:`~fpfm_cli.interfaces.Observation` to a controller and applies the
+:class:`~fpfm_cli.interfaces.Command` it gets back.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from fpfm_cli.interfaces import Controller, Observation
+from fpfm_cli.sim.comms import Broadcasts
+from fpfm_cli.sim.geometry import Shapes, distance_to_shapes
+from fpfm_cli.sim.lidar import LidarModel
+from fpfm_cli.sim.unicycle import integrate, saturate
+
+STATE_COLUMNS = ("x", "y", "theta", "v", "omega", "target_x", "target_y")
+WORLD_COLUMNS = ("clearance", "collided")
+
+
+@dataclass(frozen=True)
+class Body:
+    """The robots' shared body and velocity limits."""
+
+    radius: float
+    v_max: float
+    omega_max: float
+
+
+@dataclass(frozen=True)
+class Noise:
+    """The random streams of one run, one per noise source."""
+
+    lidar: np.random.Generator | None
+    comms: np.random.Generator
+
+
+StepSink = Callable[[float, dict[str, np.ndarray]], None]
+
+
+class Simulation:
+    """N unicycle robots with LiDARs in a static world, following moving targets."""
+
+    def __init__(
+        self,
+        shapes: Shapes,
+        lidar: LidarModel,
+        body: Body,
+        targets: Callable[[float], np.ndarray],
+        dt: float,
+        scan_every: int = 1,
+        comms_delay: int = 0,
+        comms_drop: float = 0.0,
+    ) -> None:
+        self.shapes = shapes
+        self.lidar = lidar
+        self.body = body
+        self.targets = targets
+        self.dt = dt
+        self.scan_every = max(1, scan_every)
+        self.comms_delay = comms_delay
+        self.comms_drop = comms_drop
+
+    def clearance(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Body clearance to obstacles (N,) and whether each robot overlaps anything (N,)."""
+        clear = distance_to_shapes(pose[:, :2], self.shapes) - self.body.radius
+        d = pose[:, None, :2] - pose[None, :, :2]
+        dist = np.hypot(d[..., 0], d[..., 1])
+        np.fill_diagonal(dist, np.inf)
+        return clear, (clear < 0) | (dist.min(axis=1) < 2 * self.body.radius)
+
+    def run(
+        self, start: np.ndarray, controller: Controller, steps: int, noise: Noise, sink: StepSink
+    ) -> np.ndarray:
+        """Simulate ``steps`` steps from ``start`` (N, 3); log steps 0..steps to ``sink``.
+
+        Each logged row holds the state at ``t`` and the command applied over [t, t + dt].
+        Returns the final poses.
+        """
+        pose = np.array(start, dtype=float)
+        comms = Broadcasts(pose[:, :2], self.comms_delay, self.comms_drop, noise.comms)
+        angles = self.lidar.angles
+        scan = None
+        for k in range(steps + 1):
+            t = k * self.dt
+            if k % self.scan_every == 0:
+                scan = self.lidar.scan(
+                    pose, self.shapes, self.body.radius, noise.lidar, noisy=noise.lidar is not None
+                )
+            target = self.targets(t)
+            view = comms.exchange(pose[:, :2])
+            obs = Observation(t, pose.copy(), scan, angles, self.lidar.range_min, target, view)
+            cmd = controller(obs)
+            v, omega = saturate(cmd.v, cmd.omega, self.body.v_max, self.body.omega_max)
+            clear, collided = self.clearance(pose)
+            row = dict(zip(STATE_COLUMNS, (*pose.T, v, omega, *target.T), strict=True))
+            row.update(cmd.diagnostics)
+            row["clearance"] = clear
+            row["collided"] = collided
+            sink(t, row)
+            if k < steps:
+                pose = integrate(pose, v, omega, self.dt)
+        return pose

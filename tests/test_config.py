@@ -1,0 +1,144 @@
+"""Experiment YAML: defaults, and one clear line per problem for every kind of bad input."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import pytest
+import yaml
+from conftest import MINIMAL
+
+from fpfm_cli.config import load_experiment
+from fpfm_cli.errors import FpfmError
+
+
+def with_(path: str, value):
+    """MINIMAL with the dotted ``path`` set to ``value``."""
+    data = copy.deepcopy(MINIMAL)
+    node = data
+    keys = path.split(".")
+    for k in keys[:-1]:
+        node = node.setdefault(k, {}) if not k.isdigit() else node[int(k)]
+    if keys[-1].isdigit():
+        node[int(keys[-1])] = value
+    else:
+        node[keys[-1]] = value
+    return data
+
+
+def test_defaults_are_the_documented_ones(write_yaml):
+    exp = load_experiment(write_yaml(MINIMAL))
+    assert (exp.dt, exp.runs, exp.n_robots, exp.steps) == (0.1, 2, 3, 50)
+    assert (exp.robot.v_max, exp.robot.omega_max, exp.robot.radius) == (0.22, 2.84, 0.105)
+    assert exp.robot.wheel_separation == 0.160
+    assert (exp.lidar.beams, exp.lidar.range_min, exp.lidar.range_max) == (360, 0.12, 3.5)
+    assert (exp.lidar.noise, exp.lidar.sigma) == ("gaussian", 0.01)
+    assert (exp.comms.delay, exp.comms.drop) == (0.0, 0.0)
+    assert exp.controller.kind == "fis" and len(exp.fis.rules) == 12
+
+
+def test_duration_defaults_to_path_time_plus_20_s(write_yaml):
+    data = copy.deepcopy(MINIMAL)
+    del data["duration"]
+    assert load_experiment(write_yaml(data)).duration == 40.0  # 2 m at 0.1 m/s + 20 s
+
+
+BROKEN = [
+    (with_("dt", -0.1), "dt", "greater than 0"),
+    (with_("dt", 0), "dt", "greater than 0"),
+    (with_("duration", 0), "duration", "greater than 0"),
+    (with_("runs", "five"), "runs", "integer"),
+    (with_("lidar", {"range_min": 4.0}), "lidar", "range_min (4.0) must be smaller"),
+    (with_("lidar", {"range_max": -1}), "lidar.range_max", "greater than 0"),
+    (with_("world.obstacles.0.radius", -0.1), "world.obstacles[0].radius", "greater than 0"),
+    (with_("world.obstacles.0", {"type": "blob"}), "world.obstacles[0]", "tag 'blob'"),
+    (with_("reference.speed", "fast"), "reference.speed", "number"),
+    (with_("colour", "red"), "colour", "unknown key"),
+    (
+        with_("robots", {"count": 3, "starts": [{"pose": [0, 0]}] * 3}),
+        "robots.starts[0].pose",
+        "too few items",
+    ),
+    (
+        with_("controller.fis", {"inputs": {"d_obs": {"universe": [0.5, 0.1], "sets": {}}}}),
+        "controller.fis.inputs.d_obs",
+        "",
+    ),
+    (with_("comms.drop", 1.5), "comms.drop", "less than 1"),
+]
+
+
+@pytest.mark.parametrize(("data", "where", "what"), BROKEN, ids=[b[1] for b in BROKEN])
+def test_each_problem_names_file_field_and_expectation(write_yaml, data, where, what):
+    path = write_yaml(data)
+    with pytest.raises(FpfmError) as info:
+        load_experiment(path)
+    line = next(x for x in info.value.lines if where in x)
+    assert line.startswith(f"{path}: {where}")
+    assert what in line
+
+
+def test_robot_starting_inside_an_obstacle(write_yaml):
+    data = with_("robots", {"starts": [{"pose": [0, 0, 0]}, {"pose": [1.5, 0.05, 0]},
+                                       {"pose": [0, 1, 0]}]})  # fmt: skip
+    with pytest.raises(FpfmError) as info:
+        load_experiment(write_yaml(data))
+    assert "robots.starts[1].pose" in str(info.value)
+    assert "overlapping world.obstacles[0]" in str(info.value)
+
+
+def test_robots_overlapping_each_other(write_yaml):
+    data = with_("robots", {"starts": [{"pose": [0, 0, 0]}, {"pose": [0.1, 0, 0]},
+                                       {"pose": [0, 1, 0]}]})  # fmt: skip
+    with pytest.raises(FpfmError, match=r"starts\[1\].pose: expected robots to start apart"):
+        load_experiment(write_yaml(data))
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [("", "file is empty"), ("name: [unclosed", "not valid YAML: line"),
+     ("- a\n- b\n", "a mapping of settings"), ("\x00\x01", "not valid YAML")],
+)  # fmt: skip
+def test_unreadable_files(write_yaml, text, expected):
+    with pytest.raises(FpfmError, match=expected):
+        load_experiment(write_yaml(text))
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(FpfmError, match="file not found"):
+        load_experiment(tmp_path / "nope.yaml")
+
+
+def test_validate_ok_line(cli, write_yaml):
+    result = cli("validate", write_yaml(MINIMAL))
+    assert result.exit_code == 0, result.output
+    assert "OK" in result.output and "3 robots, 1 obstacles, 50 steps" in result.output
+
+
+def test_validate_errors_exit_2_without_traceback(cli, write_yaml):
+    result = cli("validate", write_yaml(with_("dt", -1)))
+    assert result.exit_code == 2
+    assert "Traceback" not in result.output
+    assert result.output.count("error:") == 1
+
+
+def test_resolved_round_trips(cli, write_yaml, tmp_path):
+    result = cli("validate", write_yaml(MINIMAL), "--resolved")
+    assert result.exit_code == 0, result.output
+    resolved = yaml.safe_load(result.output)
+    assert resolved["lidar"]["beams"] == 360 and len(resolved["controller"]["fis"]["rules"]) == 12
+    again = load_experiment(write_yaml(resolved, "again.yaml"))
+    assert again == load_experiment(write_yaml(MINIMAL))
+    as_json = json.loads(cli("validate", write_yaml(MINIMAL), "--resolved", "--json").output)
+    assert as_json == resolved
+
+
+def test_every_bundled_experiment_validates(cli):
+    from fpfm_cli.catalog import bundled
+
+    names = list(bundled())
+    assert "narrow_passage" in names
+    result = cli("validate", *names)
+    assert result.exit_code == 0, result.output
+    assert result.output.count("OK") == len(names)

@@ -1,0 +1,322 @@
+"""Metrics on synthetic traces with known answers (Section 5.1 definitions, fpfm_cli.analysis)."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from pydantic import ValidationError
+
+from fpfm_cli.analysis import tables
+from fpfm_cli.analysis.metrics import (
+    STAT_KEYS,
+    TRACE_COLUMNS,
+    MetricSettings,
+    accuracy,
+    error_series,
+    formation_timeline,
+    pairwise_distances,
+    robot_statistics,
+)
+from fpfm_cli.analysis.reference import load_paper_reference
+
+DT = 0.1
+TRIANGLE = [[1, 2, 0.5], [1, 3, 0.5], [2, 3, 0.5]]
+
+
+def geometry(**changes: object) -> dict:
+    """A summary.json ``geometry`` section for synthetic traces."""
+    base = {
+        "dt": DT, "duration": 20.0, "robot_radius": 0.105, "n_robots": 3, "path_length": 5.0,
+        "reference_end_time": 10.0, "r_form": 0.5, "r_obs": 0.3, "r_tar": 0.3,
+        "formation_pairs": TRIANGLE, "reference_polyline": [[0.0, 0.0], [5.0, 0.0]],
+        "obstacles": {"circles": [], "polygons": [], "segments": []},
+    }
+    return base | changes
+
+
+def make_trace(x: np.ndarray, y: np.ndarray, **columns: np.ndarray | float) -> pd.DataFrame:
+    """A trace from (steps, robots) arrays; unspecified columns get harmless defaults
+    (target on the robot, moving at 0.1 m/s, nothing seen, no collision)."""
+    x, y = np.atleast_2d(np.asarray(x, dtype=float)), np.atleast_2d(np.asarray(y, dtype=float))
+    steps, n = x.shape
+    defaults = {
+        "t": np.arange(steps)[:, None] * DT, "robot": np.arange(1, n + 1), "x": x, "y": y,
+        "theta": 0.0, "v": 0.1, "omega": 0.0, "target_x": x, "target_y": y, "d_tar": 0.0,
+        "d_obs": np.inf, "d_neb1": 0.5, "d_neb2": 0.5, "k_tar": 0.45, "k_obs": 0.11,
+        "k_form": 0.11, "clearance": 1.0, "collided": 0,
+    }
+    data = {name: np.broadcast_to(columns.get(name, value), (steps, n)).ravel()
+            for name, value in defaults.items()}
+    return pd.DataFrame(data)[list(TRACE_COLUMNS)]
+
+
+def column(values: list[float]) -> np.ndarray:
+    """One robot's series as a (steps, 1) array."""
+    return np.asarray(values, dtype=float)[:, None]
+
+
+def stats_of(trace: pd.DataFrame, geo: dict | None = None, **settings_: float) -> list[dict]:
+    return robot_statistics(trace, geo or geometry(), MetricSettings(**settings_))
+
+
+def single(steps: int, **columns: np.ndarray | float) -> dict:
+    """Statistics of one robot at the origin (no formation neighbours)."""
+    trace = make_trace(np.zeros((steps, 1)), np.zeros((steps, 1)), **columns)
+    return stats_of(trace, geometry(formation_pairs=[], n_robots=1))[0]
+
+
+def triangle(side: np.ndarray | float, steps: int = 10) -> tuple[np.ndarray, np.ndarray]:
+    """Equilateral triangle of the given side(s) per step, R1 at the origin."""
+    s = np.broadcast_to(np.asarray(side, dtype=float), (steps,))[:, None]
+    unit_x, unit_y = np.array([0.0, 1.0, 0.5]), np.array([0.0, 0.0, math.sqrt(3) / 2])
+    return s * unit_x, s * unit_y
+
+
+# --- tracking error, accuracy, keys ---------------------------------------------------------
+
+
+def test_keys_types_and_tracking_error() -> None:
+    x = np.linspace(0.0, 1.0, 50)[:, None]
+    offset = np.linspace(0.7, 0.1, 50)[:, None]  # E_t from 0.7 m down to 0.1 m
+    row = stats_of(make_trace(x, 0 * x, target_x=x + offset), geometry(formation_pairs=[]))[0]
+    assert tuple(row) == STAT_KEYS
+    assert row["max_E_t"] == pytest.approx(0.7)
+    assert row["avg_E_t"] == pytest.approx(0.4)
+    assert row["accuracy_t"] == pytest.approx(100 * (1 - 0.4 / 5.0))
+    assert row["min_E_f"] is None and row["accuracy_f"] is None
+    assert row["min_robot_distance"] is None and row["dheading_near_obstacles"] is None
+    assert all(isinstance(v, float) for k, v in row.items() if k in ("max_E_t", "stuck_time"))
+    assert isinstance(row["collided"], bool) and isinstance(row["collision_steps"], int)
+
+
+def test_accuracy_reproduces_paper_percentages() -> None:
+    paper = load_paper_reference()["experiments"]["narrow_passage"]
+    length = paper["path_length"]
+    acc_t = tables.accuracy_over_runs(paper["table1"], length)
+    acc_f = tables.accuracy_over_runs(paper["table2"], length)
+    assert acc_t["accuracy_t"].round(1).tolist() == [97.9, 98.3, 97.8]
+    assert acc_f["accuracy_f"].round(1).tolist() == [99.5, 99.4, 99.2]
+    assert acc_t["accuracy_t"].round(1).tolist() == paper["accuracy"]["accuracy_t"].tolist()
+    assert acc_f["accuracy_f"].round(1).tolist() == paper["accuracy"]["accuracy_f"].tolist()
+    assert round(acc_t["accuracy_t"].mean()) == paper["overall"]["accuracy_t"]
+    assert round(acc_f["accuracy_f"].mean(), 1) == paper["overall"]["accuracy_f"]
+
+
+@given(st.floats(0, 10), st.floats(0, 10), st.floats(0.5, 50))
+def test_accuracy_decreases_as_error_grows(e1: float, e2: float, length: float) -> None:
+    low, high = sorted((e1, e2))
+    assert accuracy(low, length) >= accuracy(high, length)
+    assert accuracy(0.0, length) == 100.0
+
+
+# --- formation error ------------------------------------------------------------------------
+
+
+def test_formation_error_of_perfect_and_scaled_triangle() -> None:
+    for side, expected in ((0.5, 0.0), (0.6, 0.1), (0.35, 0.15)):
+        for row in stats_of(make_trace(*triangle(side))):
+            assert row["min_E_f"] == pytest.approx(expected)
+            assert row["avg_E_f"] == pytest.approx(expected)
+            assert row["accuracy_f"] == pytest.approx(100 * (1 - expected / 5.0))
+            assert row["min_robot_distance"] == pytest.approx(side)
+
+
+def test_formation_error_is_mean_over_neighbours() -> None:
+    # d12 = 0.6, d13 = d23 = 0.5
+    x, y = np.tile([0.0, 0.6, 0.3], (5, 1)), np.tile([0.0, 0.0, 0.4], (5, 1))
+    e_f = [row["avg_E_f"] for row in stats_of(make_trace(x, y))]
+    assert e_f == pytest.approx([0.05, 0.05, 0.0])
+    series = error_series(make_trace(x, y), geometry())
+    assert list(series.columns) == ["t", "robot", "E_t", "E_f"]
+    assert series["E_f"].to_numpy()[:3] == pytest.approx([0.05, 0.05, 0.0])
+    pairs = pairwise_distances(make_trace(x, y))
+    assert pairs["pair"].tolist()[:3] == ["R1-R2", "R1-R3", "R2-R3"]
+    assert pairs["distance"].to_numpy()[:3] == pytest.approx([0.6, 0.5, 0.5])
+
+
+def test_shuffled_rows_give_the_same_statistics() -> None:
+    trace = make_trace(*triangle(np.linspace(0.4, 0.6, 30), steps=30))
+    shuffled = trace.sample(frac=1.0, random_state=3)
+    assert stats_of(shuffled) == stats_of(trace)
+
+
+def test_malformed_trace_is_rejected() -> None:
+    trace = make_trace(*triangle(0.5))
+    with pytest.raises(ValueError, match="one row per robot per step"):
+        stats_of(trace.drop(index=4))
+    with pytest.raises(ValueError, match="no rows"):
+        stats_of(trace.iloc[:0])
+
+
+# --- safety ---------------------------------------------------------------------------------
+
+
+def test_clearance_collisions_and_robot_distance() -> None:
+    x = np.column_stack([np.zeros(20), np.linspace(1.0, 0.15, 20)])
+    clearance = np.column_stack([np.linspace(0.5, -0.01, 20), np.full(20, 0.3)])
+    collided = np.zeros((20, 2), dtype=int)
+    collided[-3:, 0] = 1
+    rows = stats_of(make_trace(x, 0 * x, clearance=clearance, collided=collided),
+                    geometry(formation_pairs=[[1, 2, 0.5]]))
+    assert [r["min_clearance"] for r in rows] == pytest.approx([-0.01, 0.3])
+    assert [r["collision_steps"] for r in rows] == [3, 0]
+    assert [r["collided"] for r in rows] == [True, False]
+    assert [r["min_robot_distance"] for r in rows] == pytest.approx([0.15, 0.15])
+
+
+def test_unbounded_clearance_is_none() -> None:
+    assert single(5, clearance=np.inf)["min_clearance"] is None
+
+
+# --- stuck ----------------------------------------------------------------------------------
+
+
+def test_standing_still_far_from_target_is_stuck() -> None:
+    row = single(100, target_x=1.0, v=0.0)  # 100 steps of 0.1 s = 10 s
+    assert row["stuck_time"] == pytest.approx(10.0)
+    assert row["longest_stuck"] == pytest.approx(10.0)
+
+
+def test_two_stuck_episodes() -> None:
+    v = np.full(100, 0.1)
+    v[0:20] = 0.0  # 2 s
+    v[50:80] = 0.01  # 3 s, below stuck_speed
+    row = single(100, target_x=1.0, v=column(v))
+    assert row["stuck_time"] == pytest.approx(5.0)
+    assert row["longest_stuck"] == pytest.approx(3.0)
+
+
+def test_near_target_or_moving_is_not_stuck() -> None:
+    assert single(50, target_x=0.2, v=0.0)["stuck_time"] == 0.0  # E_t below stuck_e_t
+    assert single(50, target_x=1.0, v=-0.1)["stuck_time"] == 0.0  # reversing at speed
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.booleans(), min_size=1, max_size=80))
+def test_stuck_time_bounds_and_longest_episode(stuck: list[bool]) -> None:
+    v = np.where(stuck, 0.0, 0.1)
+    row = single(len(stuck), target_x=1.0, v=column(v))
+    longest, run = 0, 0
+    for s in stuck:
+        run = run + 1 if s else 0
+        longest = max(longest, run)
+    assert row["longest_stuck"] == pytest.approx(longest * DT)
+    assert row["longest_stuck"] <= row["stuck_time"] + 1e-12 <= len(stuck) * DT + 1e-9
+
+
+# --- oscillation ----------------------------------------------------------------------------
+
+
+def test_omega_reversals_skip_the_deadband() -> None:
+    # out of the 0.05 deadband: 0.3, -0.4, -0.2, 0.5, 0.5, -0.1 -> 3 sign changes in 1 s;
+    # counting the in-deadband 0.01 -> -0.02 and -0.1 -> 0.04 would give more.
+    w1 = [0.3, 0.01, -0.02, -0.4, 0.04, -0.2, 0.5, 0.5, 0.0, -0.1]
+    w2 = [0.3] * 10  # robot 2 never reverses; its first sample follows robot 1's last
+    x = np.zeros((10, 2))
+    rows = stats_of(make_trace(x, x, omega=np.column_stack([w1, w2])), geometry(formation_pairs=[]))
+    assert [r["omega_reversals_per_s"] for r in rows] == pytest.approx([3.0, 0.0])
+
+
+def _reference_reversals(omega: list[float], deadband: float) -> int:
+    signs = [math.copysign(1, w) for w in omega if abs(w) > deadband]
+    return sum(a != b for a, b in itertools.pairwise(signs))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(-1, 1), min_size=1, max_size=60))
+def test_omega_reversals_match_a_plain_loop(omega: list[float]) -> None:
+    row = single(len(omega), omega=column(omega))
+    expected = _reference_reversals(omega, 0.05) / (len(omega) * DT)
+    assert row["omega_reversals_per_s"] == pytest.approx(expected)
+
+
+def test_heading_change_near_obstacles_is_wrapped() -> None:
+    theta = np.concatenate([np.tile([math.pi - 0.05, -math.pi + 0.05], 6)[:11],
+                            -math.pi + 0.05 + 0.3 * np.arange(1, 10)])
+    d_obs = np.where(np.arange(20) < 10, 0.2, np.inf)  # steps 1..10 start near an obstacle
+    row = single(20, theta=column(theta), d_obs=column(d_obs))
+    assert row["dheading_near_obstacles"] == pytest.approx(0.1)
+    assert single(20, theta=column(theta))["dheading_near_obstacles"] is None
+
+
+# --- success --------------------------------------------------------------------------------
+
+
+def _approach(speed: float, steps: int = 200) -> pd.DataFrame:
+    """The target moves at 0.05 m/s for ever; the robot heads for where it is at t = 10 s."""
+    t = np.arange(steps) * DT
+    x = np.minimum(speed * t + 0.002, 0.5)[:, None]
+    return make_trace(x, 0 * x, target_x=(0.05 * t)[:, None])
+
+
+def test_arrival_at_the_target_of_reference_end_time() -> None:
+    geo = geometry(formation_pairs=[], n_robots=1, reference_end_time=10.0)
+    row = robot_statistics(_approach(0.04), geo, MetricSettings(success_grace=5.0))[0]
+    assert row["success"] is True
+    assert row["arrival_time"] == pytest.approx(7.5)  # 0.5 - (0.04 t + 0.002) <= 0.2
+
+
+def test_late_or_colliding_robot_does_not_succeed() -> None:
+    geo = geometry(formation_pairs=[], n_robots=1, reference_end_time=10.0)
+    late = robot_statistics(_approach(0.01), geo, MetricSettings(success_grace=5.0))[0]
+    assert late["success"] is False and late["arrival_time"] is None
+    trace = _approach(0.04)
+    trace.loc[50, "collided"] = 1
+    hit = robot_statistics(trace, geo, MetricSettings(success_grace=5.0))[0]
+    assert hit["success"] is False and hit["arrival_time"] == pytest.approx(7.5)
+
+
+# --- group facts ----------------------------------------------------------------------------
+
+
+def test_formation_timeline_squeeze_and_regain() -> None:
+    t = np.arange(60) * DT
+    side = np.interp(t, [0, 2, 3, 4, 6], [0.5, 0.5, 0.3, 0.5, 0.5])
+    facts = formation_timeline(make_trace(*triangle(side, 60)), geometry(), MetricSettings())
+    assert facts["min_pair_distance"] == pytest.approx(0.3)
+    assert facts["min_pair_t"] == pytest.approx(3.0)
+    assert facts["min_pair"] == "R1-R2"
+    assert facts["regained_t"] == pytest.approx(3.8)  # first side > 0.45 on the way back
+    in_formation = np.abs(side - 0.5) < 0.05
+    assert facts["fraction_in_formation"] == pytest.approx(in_formation.mean())
+    assert facts["r_form_crossings"] == 0
+
+
+def test_formation_timeline_not_regained_and_crossings() -> None:
+    t = np.arange(40) * DT
+    squeezed = formation_timeline(make_trace(*triangle(np.interp(t, [0, 2], [0.5, 0.3]), 40)),
+                                  geometry(), MetricSettings())
+    assert squeezed["regained_t"] is None
+    wobble = 0.5 + 0.1 * np.sin(2 * np.pi * 0.5 * t + 0.1)  # crosses r_form at t = 0.9, 1.9, 2.9
+    facts = formation_timeline(make_trace(*triangle(wobble, 40)), geometry(), MetricSettings())
+    assert facts["r_form_crossings"] == 3 * 3  # three crossings of each of three pairs
+
+
+def test_formation_timeline_single_robot() -> None:
+    trace = make_trace(np.zeros((5, 1)), np.zeros((5, 1)))
+    facts = formation_timeline(trace, geometry(formation_pairs=[]), MetricSettings())
+    assert facts["min_pair_distance"] is None and facts["regained_t"] is None
+
+
+# --- settings and scale ---------------------------------------------------------------------
+
+
+def test_metric_settings_are_documented_positive_and_closed() -> None:
+    assert all(field.description for field in MetricSettings.model_fields.values())
+    with pytest.raises(ValidationError):
+        MetricSettings(stuck_speed=0.0)
+    with pytest.raises(ValidationError):
+        MetricSettings(unknown=1.0)
+
+
+def test_hundred_robots() -> None:
+    rng = np.random.default_rng(0)
+    x = rng.uniform(0, 20, (400, 100))
+    rows = stats_of(make_trace(x, rng.uniform(0, 20, x.shape)), geometry(formation_pairs=[]))
+    assert len(rows) == 100 and all(r["min_robot_distance"] > 0 for r in rows)
