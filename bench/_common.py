@@ -118,9 +118,7 @@ def prepare_run(exp: Experiment, controller: str = "fis", run: int = 1) -> Prepa
     noise = Noise(lidar_rng if noisy else None, comms_rng)
     sim = build_simulation(exp, scene)
     ctrl = build_controller(exp, scene, controller)
-    return PreparedRun(
-        sim, ctrl, start_poses(scene, start_rng), noise, exp.steps, exp.n_robots
-    )
+    return PreparedRun(sim, ctrl, start_poses(scene, start_rng), noise, exp.steps, exp.n_robots)
 
 
 def time_run(prepared: PreparedRun) -> float:
@@ -160,7 +158,7 @@ class Split:
     def fractions(self) -> dict[str, float]:
         """Share of the total per part, the controller's own remainder and the loop's."""
         parts = dict(self.seconds)
-        inner = sum(parts.pop(k, 0.0) for k in ("perception", "fis"))
+        inner = sum(parts.get(k, 0.0) for k in ("perception", "fis"))
         parts["controller (forces, rest)"] = parts.pop("controller", 0.0) - inner
         parts["loop (targets, comms, kinematics, rest)"] = self.total - sum(
             self.seconds.get(k, 0.0) for k in ("lidar", "controller", "clearance", "logging")

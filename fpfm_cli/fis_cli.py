@@ -24,9 +24,7 @@ from fpfm_cli.errors import FpfmError, problem, user_errors
 
 DEFAULT_R_FORM = 0.5  # m, DESIGN.md §6
 
-fis_app = typer.Typer(
-    help="Inspect and evaluate the fuzzy inference system", no_args_is_help=True
-)
+fis_app = typer.Typer(help="Inspect and evaluate the fuzzy inference system", no_args_is_help=True)
 
 FileArg = Annotated[
     str | None,

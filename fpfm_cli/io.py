@@ -10,6 +10,9 @@ from pathlib import Path
 from typing import IO, Any
 
 
+FILE_MODE = 0o644  # mkstemp creates 0600; outputs are meant to be shared
+
+
 def atomic_write(path: Path, write: Callable[[IO[str]], Any]) -> Path:
     """Call ``write(fh)`` on a temporary file beside ``path``, then rename it over ``path``."""
     path = Path(path)
@@ -18,6 +21,7 @@ def atomic_write(path: Path, write: Callable[[IO[str]], Any]) -> Path:
     try:
         with os.fdopen(fd, "w", newline="") as fh:
             write(fh)
+        os.chmod(tmp, FILE_MODE)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -43,6 +47,7 @@ def atomic_savefig(fig: Any, path: Path, **kwargs: Any) -> Path:
     os.close(fd)
     try:
         fig.savefig(tmp, format=kwargs.pop("format", path.suffix.lstrip(".") or "png"), **kwargs)
+        os.chmod(tmp, FILE_MODE)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -10,6 +10,8 @@ from types import TracebackType
 import numpy as np
 import pandas as pd
 
+from fpfm_cli.io import FILE_MODE
+
 COLUMNS = (
     "t", "robot", "x", "y", "theta", "v", "omega", "target_x", "target_y",
     "d_tar", "d_obs", "d_neb1", "d_neb2", "k_tar", "k_obs", "k_form", "clearance", "collided",
@@ -62,6 +64,7 @@ class TraceWriter:
         if kind is None:
             self._flush()
             self._fh.close()
+            os.chmod(self._tmp, FILE_MODE)
             os.replace(self._tmp, self.path)
         else:
             self._fh.close()

@@ -55,7 +55,8 @@ class MembershipFunction(BaseModel):
         form = _PARAM_FORMS[mf]
         if len(params) != len(form.split(",")):
             raise PydanticCustomError(
-                "mf_params", "{n} parameters {form} for {mf}",
+                "mf_params",
+                "{n} parameters {form} for {mf}",
                 {"mf": mf, "form": form, "n": len(form.split(","))},
             )
         if mf == "gaussmf":
@@ -63,12 +64,14 @@ class MembershipFunction(BaseModel):
                 raise PydanticCustomError("mf_params", "gaussmf [mean, sigma] with sigma > 0")
         elif any(b < a for a, b in pairwise(params)):
             raise PydanticCustomError(
-                "mf_params", "{mf} breakpoints {form} in non-decreasing order",
+                "mf_params",
+                "{mf} breakpoints {form} in non-decreasing order",
                 {"mf": mf, "form": form},
             )
         elif params[0] == params[-1]:
             raise PydanticCustomError(
-                "mf_params", "{mf} breakpoints with first < last (a set of non-zero width)",
+                "mf_params",
+                "{mf} breakpoints with first < last (a set of non-zero width)",
                 {"mf": mf},
             )
         return params
@@ -124,7 +127,7 @@ class FuzzyVariable(BaseModel):
 class Rule(BaseModel):
     """``If (var is set) and … then (out is set) … (weight)``: one line of Figure 4."""
 
-    model_config = ConfigDict(extra="forbid", populate_by_name=True)
+    model_config = ConfigDict(extra="forbid", populate_by_name=True, serialize_by_alias=True)
 
     if_: dict[str, str] = Field(alias="if", min_length=1)
     then: dict[str, str] = Field(min_length=1)
@@ -247,7 +250,8 @@ def _variable(lo: float, hi: float, **sets: MembershipFunction) -> FuzzyVariable
 
 def _neighbour_distance(r: float) -> FuzzyVariable:
     return _variable(
-        0.0, 2 * r,
+        0.0,
+        2 * r,
         Danger=_trap(0.0, 0.0, 0.4 * r, 0.8 * r),
         Swarm=_tri(0.6 * r, r, 1.4 * r),
         Remote=_trap(1.2 * r, 1.6 * r, 2 * r, 2 * r),
@@ -275,13 +279,15 @@ def default_fis(r_form: float) -> FisSpec:
     # survive. The set names, the universes' extents and the rules are the paper's.
     inputs = {
         "d_tar": _variable(
-            0.0, 1.0,
+            0.0,
+            1.0,
             Target=_trap(0, 0, 0.03, 0.10),
             Nearby=_trap(0.03, 0.10, 0.25, 0.45),
             Remote=_trap(0.25, 0.45, 1, 1),
         ),
         "d_obs": _variable(  # the paper's "0.1 mm to 0.5 mm" is metres (DESIGN.md §1)
-            0.1, 0.5,
+            0.1,
+            0.5,
             Danger=_trap(0.1, 0.1, 0.15, 0.25),
             Caution=_tri(0.15, 0.275, 0.40),
             Safety=_trap(0.30, 0.45, 0.5, 0.5),
@@ -291,7 +297,8 @@ def default_fis(r_form: float) -> FisSpec:
     }
     outputs = {
         "k_tar": _variable(
-            0.0, 1.0,
+            0.0,
+            1.0,
             S=_tri(0, 0.15, 0.3),
             M=_tri(0.25, 0.45, 0.65),
             L=_tri(0.5, 0.7, 0.9),
@@ -479,9 +486,7 @@ class FastFis:
         self._cross_base = np.where(side == 0, -1 - start, res - 1 + start)
         self._seg_min = np.where(side == 0, 0, peak)
         self._seg_max = np.where(side == 0, peak - 1, res - 2)
-        dm = np.diff(flat, axis=1)
-        inv_dm = np.divide(1.0, dm, out=np.zeros_like(dm), where=dm != 0)
-        self._cross_table = np.stack([flat[:, :-1], inv_dm], -1).reshape(-1, 2)
+        self._cross_table = np.stack([flat[:, :-1], np.diff(flat, axis=1)], -1).reshape(-1, 2)
         self._cross_row0 = terms * (res - 1)  # row: term * (R - 1) + segment
         # row: output * (R - 1) + segment
         self._seg_ends = np.stack([grids[:, :-1], grids[:, 1:]], axis=-1).reshape(-1, 2)
@@ -553,8 +558,8 @@ class FastFis:
         idx = np.flatnonzero((seg >= self._seg_min) & (seg <= self._seg_max))
         seg = seg.take(idx)
         row, col = np.divmod(idx, len(self._cross_terms))
-        m0, inv_dm = self._cross_table.take(self._cross_row0[col] + seg, axis=0).T
-        frac = (col_cuts.take(idx) - m0) * inv_dm  # where the cut crosses, within the segment
+        m0, dm = self._cross_table.take(self._cross_row0[col] + seg, axis=0).T
+        frac = (col_cuts.take(idx) - m0) / dm  # where the cut crosses, within the segment
         group = row * n_out + self._cross_out[col]
         # order the points of each (row, output) along the universe; a float key is exact
         # enough: points closer than ~1e-9 of a segment may swap, which changes nothing
@@ -584,4 +589,3 @@ class FastFis:
             np.concatenate([group, group + size]), np.concatenate([area, moment]), 2 * size
         )
         return sums.reshape(2, n, n_out)
-

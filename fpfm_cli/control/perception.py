@@ -28,57 +28,64 @@ class Obstacles:
 
 
 def beam_directions(pose: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    """World-frame unit vectors (N, B, 2) of every beam."""
-    phi = pose[:, 2:3] + angles[None, :]
-    return np.stack([np.cos(phi), np.sin(phi)], axis=-1)
+    """World-frame unit vectors (N, B, 2) of every beam (rotating the beams' own directions)."""
+    c, s = np.cos(pose[:, 2:3]), np.sin(pose[:, 2:3])
+    ca, sa = np.cos(angles)[None, :], np.sin(angles)[None, :]
+    return np.stack([c * ca - s * sa, s * ca + c * sa], axis=-1)
+
+
+def _neighbour_offsets(pose: np.ndarray, view: np.ndarray) -> np.ndarray:
+    """(N, K, 2) positions of each robot's K nearest neighbours, relative to it (K <= 8)."""
+    n = len(pose)
+    rel = view - pose[:, None, :2]
+    if n - 1 <= MAX_NEIGHBOURS_CHECKED:
+        others = np.arange(1, n)[None, :] + np.arange(n)[:, None]
+        return rel[np.arange(n)[:, None], others % n]
+    dist = rel[..., 0] ** 2 + rel[..., 1] ** 2
+    dist[np.arange(n), np.arange(n)] = np.inf
+    nearest = np.argpartition(dist, MAX_NEIGHBOURS_CHECKED - 1, axis=1)
+    return np.take_along_axis(rel, nearest[:, :MAX_NEIGHBOURS_CHECKED, None], axis=1)
 
 
 def neighbour_beams(
     pose: np.ndarray, ranges: np.ndarray, dirs: np.ndarray, view: np.ndarray, reach: float
 ) -> np.ndarray:
-    """(N, B) bool: the beam ends within ``reach`` of a neighbour's broadcast position."""
-    n = len(pose)
-    if n == 1:
-        return np.zeros(ranges.shape, dtype=bool)
-    own = pose[:, None, :2]
-    rel = view - own  # (N, N, 2) neighbours relative to each robot
-    dist = np.hypot(rel[..., 0], rel[..., 1])
-    dist[np.arange(n), np.arange(n)] = np.inf
-    k = min(n - 1, MAX_NEIGHBOURS_CHECKED)
-    nearest = np.argpartition(dist, k - 1, axis=1)[:, :k] if k < n - 1 else np.argsort(dist)[:, :k]
-    rel_k = np.take_along_axis(rel, nearest[..., None], axis=1)  # (N, K, 2)
-    hit = np.where(np.isfinite(ranges), ranges, 0.0)[..., None] * dirs  # (N, B, 2) beam ends
-    gap = hit[:, :, None, :] - rel_k[:, None, :, :]  # (N, B, K, 2)
-    near = (gap[..., 0] ** 2 + gap[..., 1] ** 2) <= reach * reach
-    return near.any(axis=2) & np.isfinite(ranges)
+    """(N, B) bool: the beam ends within ``reach`` of a neighbour's broadcast position.
 
-
-def group_minima(ranges: np.ndarray, jump: float) -> tuple[np.ndarray, np.ndarray]:
-    """Nearest beam of each contiguous group, per robot (the scan is circular).
-
-    ``ranges`` (N, B) holds +inf for beams that are not obstacles. Returns (robot, beam)
-    index arrays, one entry per group.
+    |r e - q|^2 = r^2 - 2 r (e . q) + |q|^2 for a beam of range r and direction e.
     """
-    n, b = ranges.shape
+    if len(pose) == 1:
+        return np.zeros(ranges.shape, dtype=bool)
+    q = _neighbour_offsets(pose, view)  # (N, K, 2)
+    finite = np.isfinite(ranges)
+    r = np.where(finite, ranges, 0.0)
+    along = dirs @ q.transpose(0, 2, 1)  # (N, B, K)
+    qq = (q[..., 0] ** 2 + q[..., 1] ** 2)[:, None, :]
+    gap = (r * r)[..., None] - 2 * r[..., None] * along + qq
+    return (gap <= reach * reach).any(axis=2) & finite
+
+
+def group_minima(ranges: np.ndarray, jump: float, limit: float = np.inf) -> tuple[np.ndarray, ...]:
+    """Nearest beam of each contiguous group closer than ``limit``, per robot (circular scan).
+
+    ``ranges`` (N, B) holds +inf for beams that are not obstacles. A group starts at a valid
+    beam whose predecessor is invalid or differs by more than ``jump``. Returns (robot, beam)
+    index arrays, one entry per group whose nearest beam is closer than ``limit``.
+    """
     valid = np.isfinite(ranges)
     finite = np.where(valid, ranges, 0.0)
     jumps = np.abs(finite - np.roll(finite, 1, axis=1)) > jump
     starts = valid & (~np.roll(valid, 1, axis=1) | jumps)
-    ring = valid.all(axis=1) & ~starts.any(axis=1)  # one unbroken ring of hits
-    starts[ring, 0] = True
-    # Rotate each scan so that it begins at a group start; the groups are then contiguous.
-    first = np.where(starts.any(axis=1), starts.argmax(axis=1), 0)
-    order = (first[:, None] + np.arange(b)[None, :]) % b
-    r = np.take_along_axis(ranges, order, axis=1)
-    s = np.take_along_axis(starts, order, axis=1)
-    group = np.cumsum(s, axis=1) + (np.arange(n) * b)[:, None]  # unique id per robot group
-    keep = np.isfinite(r)
-    gid, rr = group[keep], r[keep]
-    robot = np.repeat(np.arange(n), keep.sum(axis=1))
-    beam = order[keep]
-    pick = np.lexsort((rr, gid))
-    first_of_group = np.diff(gid[pick], prepend=-1) != 0
-    chosen = pick[first_of_group]
+    group = np.cumsum(starts, axis=1)
+    # Valid beams before a row's first start continue the row's last group (the scan wraps).
+    group = np.where(group == 0, group[:, -1:], group)
+    robot, beam = np.nonzero(ranges < limit)
+    if len(robot) == 0:
+        return robot, beam
+    gid = robot * (ranges.shape[1] + 1) + group[robot, beam]
+    pick = np.lexsort((ranges[robot, beam], gid))
+    first = np.diff(gid[pick], prepend=-1) != 0
+    chosen = pick[first]
     return robot[chosen], beam[chosen]
 
 
@@ -105,7 +112,5 @@ def perceive(
     if model == "per_beam":
         robot, beam = np.nonzero(ranges < r_obs)
     else:
-        robot, beam = group_minima(ranges, jump)
-        close = ranges[robot, beam] < r_obs
-        robot, beam = robot[close], beam[close]
+        robot, beam = group_minima(ranges, jump, limit=r_obs)
     return Obstacles(robot, ranges[robot, beam], -dirs[robot, beam], d_obs)

@@ -2,7 +2,7 @@
 #
 # Source: Elkilany et al., "Potential Field Method Parameters Tuning Using Fuzzy Inference System
 # for Adaptive Formation Control of Multi-Mobile Robots", Robotics 2020, 9(1), 10
-# (/work/shared/paper/fis_pfm_formation_control.txt). Values are copied as printed; every
+# (doi:10.3390/robotics9010010). Values are copied as printed; every
 # reading we had to make is stated in a comment beside it. Robots R1..R3, runs 1..5, metres.
 #
 # Accuracy: the paper prints percentages without a formula. Ours is
