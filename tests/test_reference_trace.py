@@ -1,7 +1,7 @@
 """Behaviour is pinned: one short run must match the stored reference trace to 1e-9.
 
 Regenerate ``tests/data/reference_trace.csv`` only when behaviour changes on purpose, and
-say why in the commit: narrow_passage with ``duration: 30``, run 1, controller fis.
+say why in the commit: narrow_passage with ``duration: 60`` (the robots enter the passage at ~45 s), run 1, controller fis.
 """
 
 from pathlib import Path
@@ -18,7 +18,7 @@ REFERENCE = Path(__file__).parent / "data" / "reference_trace.csv"
 
 def test_short_run_matches_the_stored_reference(tmp_path):
     data = read_yaml(resolve_experiment("narrow_passage"))
-    data["duration"] = 30.0
+    data["duration"] = 60.0
     exp = parse_experiment(data, "reference")
     runner.simulate(runner.RunJob(exp, "fis", 1, tmp_path))
     now = pd.read_csv(tmp_path / "runs/fis-seed1.csv")

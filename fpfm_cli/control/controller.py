@@ -81,7 +81,7 @@ def to_velocity(
     norm = np.hypot(u[:, 0], u[:, 1])
     e = (np.arctan2(u[:, 1], u[:, 0]) - theta + np.pi) % (2 * np.pi) - np.pi
     e = np.where(norm > 0, e, 0.0)
-    omega = np.clip(p.k_omega * e, -p.omega_max, p.omega_max)
+    omega = np.minimum(np.maximum(p.k_omega * e, -p.omega_max), p.omega_max)
     v = np.minimum(p.v_max, p.k_v * norm) * np.maximum(np.cos(e), 0.0)
     return v, omega
 

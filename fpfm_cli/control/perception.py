@@ -28,10 +28,9 @@ class Obstacles:
 
 
 def beam_directions(pose: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    """World-frame unit vectors (N, B, 2) of every beam (rotating the beams' own directions)."""
-    c, s = np.cos(pose[:, 2:3]), np.sin(pose[:, 2:3])
-    ca, sa = np.cos(angles)[None, :], np.sin(angles)[None, :]
-    return np.stack([c * ca - s * sa, s * ca + c * sa], axis=-1)
+    """World-frame unit vectors (N, B, 2) of every beam."""
+    phi = pose[:, 2:3] + angles[None, :]
+    return np.stack([np.cos(phi), np.sin(phi)], axis=-1)
 
 
 def _neighbour_offsets(pose: np.ndarray, view: np.ndarray) -> np.ndarray:
@@ -65,6 +64,11 @@ def neighbour_beams(
     return (gap <= reach * reach).any(axis=2) & finite
 
 
+def _previous(x: np.ndarray) -> np.ndarray:
+    """Each beam's predecessor on the circular scan (``np.roll(x, 1, axis=1)``, cheaper)."""
+    return np.concatenate([x[:, -1:], x[:, :-1]], axis=1)
+
+
 def group_minima(ranges: np.ndarray, jump: float, limit: float = np.inf) -> tuple[np.ndarray, ...]:
     """Nearest beam of each contiguous group closer than ``limit``, per robot (circular scan).
 
@@ -74,8 +78,8 @@ def group_minima(ranges: np.ndarray, jump: float, limit: float = np.inf) -> tupl
     """
     valid = np.isfinite(ranges)
     finite = np.where(valid, ranges, 0.0)
-    jumps = np.abs(finite - np.roll(finite, 1, axis=1)) > jump
-    starts = valid & (~np.roll(valid, 1, axis=1) | jumps)
+    jumps = np.abs(finite - _previous(finite)) > jump
+    starts = valid & (~_previous(valid) | jumps)
     group = np.cumsum(starts, axis=1)
     # Valid beams before a row's first start continue the row's last group (the scan wraps).
     group = np.where(group == 0, group[:, -1:], group)

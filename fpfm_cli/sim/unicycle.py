@@ -16,7 +16,9 @@ def saturate(
     v: np.ndarray, omega: np.ndarray, v_max: float, omega_max: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """Clip |v| <= v_max and |omega| <= omega_max (TurtleBot3 Burger limits by default)."""
-    return np.clip(v, -v_max, v_max), np.clip(omega, -omega_max, omega_max)
+    return np.minimum(np.maximum(v, -v_max), v_max), np.minimum(
+        np.maximum(omega, -omega_max), omega_max
+    )
 
 
 def integrate(pose: np.ndarray, v: np.ndarray, omega: np.ndarray, dt: float) -> np.ndarray:
