@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
+from contextlib import ExitStack
 from pathlib import Path
 from types import TracebackType
 
 import numpy as np
 import pandas as pd
 
-from fpfm_cli.io import FILE_MODE
+from fpfm_cli.io import replacing
 
 COLUMNS = (
     "t", "robot", "x", "y", "theta", "v", "omega", "target_x", "target_y",
@@ -30,16 +29,10 @@ class TraceWriter:
 
     def __init__(self, path: Path, n_robots: int) -> None:
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(
-            dir=self.path.parent, prefix=f".{self.path.name}.", suffix=".tmp"
-        )
-        self._tmp = Path(tmp)
-        self._fh = os.fdopen(fd, "w", newline="")
-        self._fh.write(",".join(COLUMNS) + "\n")
         self._robot = np.arange(1, n_robots + 1, dtype=float)
         self._rows: list[np.ndarray] = []
         self._fmt = ",".join("%d" if c in INTEGER_COLUMNS else FLOAT_FORMAT for c in COLUMNS)
+        self._stack = ExitStack()
 
     def __call__(self, t: float, row: dict[str, np.ndarray]) -> None:
         """Add one step (arrays of shape (N,) per column; missing columns are NaN)."""
@@ -56,6 +49,9 @@ class TraceWriter:
             self._rows.clear()
 
     def __enter__(self) -> TraceWriter:
+        tmp = self._stack.enter_context(replacing(self.path))
+        self._fh = self._stack.enter_context(open(tmp, "w", newline=""))
+        self._fh.write(",".join(COLUMNS) + "\n")
         return self
 
     def __exit__(
@@ -63,12 +59,7 @@ class TraceWriter:
     ) -> None:
         if kind is None:
             self._flush()
-            self._fh.close()
-            os.chmod(self._tmp, FILE_MODE)
-            os.replace(self._tmp, self.path)
-        else:
-            self._fh.close()
-            self._tmp.unlink(missing_ok=True)
+        self._stack.__exit__(kind, exc, tb)
 
 
 class MemoryTrace:

@@ -113,3 +113,16 @@ def test_each_robot_uses_only_its_own_inputs():
     assert np.array_equal(a.v[:2], b.v[:2]) and np.array_equal(a.omega[:2], b.omega[:2])
     for key in ("d_tar", "d_obs"):  # robot 2 itself did see the change
         assert a.diagnostics[key][2] != b.diagnostics[key][2]
+
+
+def test_an_interrupted_trace_leaves_nothing_behind(tmp_path):
+    import pytest
+
+    from fpfm_cli.trace import TraceWriter
+
+    path = tmp_path / "runs" / "fis-seed1.csv"
+    with pytest.raises(KeyboardInterrupt), TraceWriter(path, 2) as sink:
+        for k in range(300):  # past one flush to disk
+            sink(k * 0.1, {"x": np.zeros(2), "collided": np.zeros(2)})
+        raise KeyboardInterrupt
+    assert list((tmp_path / "runs").iterdir()) == []
