@@ -121,9 +121,9 @@ def prepare_run(exp: Experiment, controller: str = "fis", run: int = 1) -> Prepa
     return PreparedRun(sim, ctrl, start_poses(scene, start_rng), noise, exp.steps, exp.n_robots)
 
 
-def time_run(prepared: PreparedRun) -> float:
-    """Wall time [s] of one ``Simulation.run`` logging to a :class:`MemoryTrace`."""
-    sink = MemoryTrace(prepared.n_robots)
+def time_run(prepared: PreparedRun, sink: MemoryTrace | None = None) -> float:
+    """Wall time [s] of one ``Simulation.run`` logging to ``sink`` (a new MemoryTrace)."""
+    sink = MemoryTrace(prepared.n_robots) if sink is None else sink
     begin = time.perf_counter()
     prepared.sim.run(prepared.start, prepared.controller, prepared.steps, prepared.noise, sink)
     return time.perf_counter() - begin

@@ -323,7 +323,7 @@ def main() -> int:
     obstacles = [ring(o.geometry) for o in env.obstacle_list]
     print(
         f"world: {len(obstacles)} obstacles ({sum(len(p) for p in obstacles)} edges: "
-        f"circles are IR-SIM's {len(ring(env.obstacle_list[2].geometry))}-gons), "
+        f"circles are IR-SIM's {len(ring(env.obstacle_list[len(WALLS)].geometry))}-gons), "
         f"{len(poses)} robots at " + ", ".join(f"({x:.3f}, {y:.3f}, {t:.2f})" for x, y, t in poses)
     )
     world = Shapes.build(polygons=obstacles)

@@ -23,7 +23,7 @@ MAX_STUCK_S = 5.0  # no robot may be stuck (far from its target, not moving) lon
 # failures (strict xfail): if a change moves them into their band, this list must shrink.
 KNOWN_MISSES: dict[tuple[str, str], str] = {
     ("accuracy_t", "R1"): "measured 98.97 %: R1 (front) tracks better than the paper's 97.9 %",
-    ("accuracy_t", "R2"): "measured 97.24 %: R2 (rear left) tracks worse than the paper's 98.3 %",
+    ("accuracy_t", "R2"): "measured 97.23 %: R2 (rear left) tracks worse than the paper's 98.3 %",
 }
 
 

@@ -14,8 +14,13 @@ computes (see :mod:`fpfm_cli.control.fis_reference`), batched over robots:
 * the aggregated output ``max_t min(cut_t, mf_t)`` is sampled on the universe plus the
   points where a cut line crosses its sampled term, and its centroid is that of the
   piecewise-linear curve through those points;
-* an output whose aggregate is empty (no rule fired) takes the midpoint of its universe,
+* an output none of whose rules fired (all its cuts 0) takes the midpoint of its universe,
   as MATLAB does (scikit-fuzzy drops such an output).
+
+Where every rule of an output fires below ~1e-9 (a Gaussian input set's far tail),
+scikit-fuzzy's own crossing points lose precision (the cut is close to the rounding of
+``1 - p``) and the two drift apart, by roughly ``1e-18 / cut``; both then divide by
+``max(area, eps)`` as scikit-fuzzy does.
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ MAX_OUTPUT_SETS = 8  # FastFis precomputes every overlapping subset of an output
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
 
 _EPS = np.finfo(float).eps
+_BLOCK = 2048  # rows per block in FastFis.evaluate
 _PARAM_FORMS = {"trimf": "[a, b, c]", "trapmf": "[a, b, c, d]", "gaussmf": "[mean, sigma]"}
 
 
@@ -352,7 +358,8 @@ def resolve_fis(override: dict[str, Any] | None, r_form: float) -> FisSpec:
 class FastFis:
     """Vectorised Mamdani evaluator of a :class:`FisSpec`, batched over robots.
 
-    Agrees with scikit-fuzzy's ``ControlSystemSimulation`` to rounding error (~1e-14).
+    Agrees with scikit-fuzzy's ``ControlSystemSimulation`` to rounding error (~1e-14);
+    the memberships are bit-identical to its ``np.interp``.
     The grid part of the centroid integrals uses inclusion–exclusion: with
     ``h_t = min(c_t, m_t)``, ``max_t h_t = Σ_S ±min(c_S, m_S)`` over the subsets ``S`` of
     overlapping terms, ``c_S = min_S c_t``, ``m_S = min_S m_t``, and ``Σ_k w_k min(c, m_k)``
@@ -382,20 +389,26 @@ class FastFis:
 
     # -- precomputation ----------------------------------------------------------------
     def _build_inputs(self, spec: FisSpec) -> None:
-        """Per input and grid segment: each term's value at the left end and its increment."""
+        """Per input and grid point ``x_j``: each term's ``m(x_j)``, slope to ``x_{j+1}`` (0 at
+        the last point) and ``x_j``, to interpolate exactly as ``np.interp`` does."""
         res, variables = self._res, [spec.inputs[name] for name in INPUT_NAMES]
         self._lo = np.array([v.universe[0] for v in variables])
         self._hi = np.array([v.universe[1] for v in variables])
-        self._inv_step = (res - 1) / (self._hi - self._lo)
         # one extra all-zero term per input: the clause of a dummy rule that never fires
         self._n_in_terms = n_terms = max(len(v.sets) for v in variables) + 1
+        grids = np.array([v.grid(res) for v in variables])  # (4, R)
         mfs = np.zeros((len(variables), res, n_terms))
         for i, var in enumerate(variables):
             for j, mf in enumerate(var.sets.values()):
-                mfs[i, :, j] = mf.sample(var.grid(res))
-        table = np.concatenate([mfs[:, :-1], np.diff(mfs, axis=1)], axis=2)
-        self._in_table = table.reshape(-1, 2 * n_terms)  # row: input * (R - 1) + segment
-        self._in_row0 = np.arange(len(variables)) * (res - 1)
+                mfs[i, :, j] = mf.sample(grids[i])
+        slopes = np.zeros_like(mfs)
+        slopes[:, :-1] = np.diff(mfs, axis=1) / np.diff(grids, axis=1)[..., None]
+        table = np.concatenate([mfs, slopes, grids[..., None]], axis=2)
+        self._in_table = table.reshape(-1, 2 * n_terms + 1)  # row: input * R + j
+        # input i's grid as complex keys i + 1j x (ordered lexicographically, as in
+        # _build_crossings): one search finds every input's segment, as np.interp does
+        self._in_keys = (np.arange(len(variables))[:, None] + 1j * grids).ravel()
+        self._in_offset = np.arange(len(variables), dtype=float)
 
     def _build_rules(self, spec: FisSpec) -> None:
         """Clause indices into the memberships, weights, and the rules concluding each term."""
@@ -503,13 +516,22 @@ class FastFis:
             raise ValueError(f"expected inputs of shape (n, 4), got {x.shape}")
         if x.size and np.isnan(x.min()):
             raise ValueError("FIS input is NaN")
+        if len(x) > _BLOCK:  # blocks of rows keep the work arrays in cache (~15 % faster)
+            blocks = [self._evaluate(x[i : i + _BLOCK]) for i in range(0, len(x), _BLOCK)]
+            return np.concatenate(blocks)
+        return self._evaluate(x)
+
+    __call__ = evaluate
+
+    def _evaluate(self, x: np.ndarray) -> np.ndarray:
+        """:meth:`evaluate` on a checked block of rows."""
         cuts = self._cuts(self._memberships(x))
         area_moment = self._grid_integrals(cuts)
         area_moment += self._crossing_corrections(cuts)
         area, moment = area_moment
-        return np.where(area > 0, moment / np.maximum(area, _EPS), self._mid)
-
-    __call__ = evaluate
+        fired = cuts.reshape(len(x), len(OUTPUT_NAMES), -1).max(axis=2) > 0
+        # scikit-fuzzy's centroid divides by max(area, eps); MATLAB's rule when nothing fired
+        return np.where(fired, moment / np.maximum(area, _EPS), self._mid)
 
     def evaluate_one(
         self, d_tar: float, d_obs: float, d_neb1: float, d_neb2: float
@@ -520,11 +542,11 @@ class FastFis:
 
     def _memberships(self, x: np.ndarray) -> np.ndarray:
         """Fuzzification, ``np.interp`` of each sampled input term: ``(n, 4 * T_in)``."""
-        pos = (np.minimum(np.maximum(x, self._lo), self._hi) - self._lo) * self._inv_step
-        seg = np.minimum(pos.astype(np.intp), self._res - 2)
-        tab = self._in_table.take(seg + self._in_row0, axis=0)  # (n, 4, 2 T_in)
+        x = np.minimum(np.maximum(x, self._lo), self._hi)
+        rows = np.searchsorted(self._in_keys, x * 1j + self._in_offset, side="right") - 1
+        tab = self._in_table.take(rows, axis=0)  # (n, 4, 2 T_in + 1)
         n_terms = self._n_in_terms
-        mu = tab[..., :n_terms] + (pos - seg)[..., None] * tab[..., n_terms:]
+        mu = tab[..., n_terms:-1] * (x - tab[..., -1])[..., None] + tab[..., :n_terms]
         return mu.reshape(len(x), len(INPUT_NAMES) * n_terms)
 
     def _cuts(self, mu: np.ndarray) -> np.ndarray:
