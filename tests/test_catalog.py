@@ -23,7 +23,7 @@ def fpfm(*args: str, cwd: Path) -> subprocess.CompletedProcess:
 
 
 def test_the_paper_experiments_are_bundled():
-    assert PAPER <= set(bundled())
+    assert set(bundled()) >= PAPER
 
 
 def test_run_by_name_from_an_empty_folder(tmp_path):

@@ -1,7 +1,8 @@
 """Behaviour is pinned: one short run must match the stored reference trace to 1e-9.
 
 Regenerate ``tests/data/reference_trace.csv`` only when behaviour changes on purpose, and
-say why in the commit: narrow_passage with ``duration: 60`` (the robots enter the passage at ~45 s), run 1, controller fis.
+say why in the commit. The run: narrow_passage with ``duration: 60`` (the robots enter the
+passage at ~45 s), run 1, controller fis.
 """
 
 from pathlib import Path
