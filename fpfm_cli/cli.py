@@ -15,6 +15,7 @@ from rich.table import Table
 
 from fpfm_cli.errors import FpfmError, user_errors
 from fpfm_cli.fis_cli import fis_app
+from fpfm_cli.study_cli import compare, sweep
 
 app = typer.Typer(
     help="Fuzzy-tuned potential-field formation control of TurtleBot3 robots "
@@ -23,7 +24,6 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
-app.add_typer(fis_app, name="fis")
 console = Console()
 err_console = Console(stderr=True)
 
@@ -315,3 +315,8 @@ def init(
         directory.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(source, dest)
     console.print(f"wrote {dest}; edit it, then: fpfm run {dest}")
+
+
+app.command()(compare)
+app.command()(sweep)
+app.add_typer(fis_app, name="fis")

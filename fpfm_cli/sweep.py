@@ -25,6 +25,7 @@ import copy
 import itertools
 import math
 import re
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -48,14 +49,14 @@ _PATH = re.compile(rf"^{_NAME}(\[\d+\])*(\.{_NAME}(\[\d+\])*)*$")
 _PART = re.compile(rf"({_NAME})|\[(\d+)\]")
 _LABEL = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
-Path_ = tuple[str | int, ...]
+KeyPath = tuple[str | int, ...]
 
 
 @dataclass(frozen=True)
 class Target:
     """One YAML path an axis sets, negated or not."""
 
-    path: Path_
+    path: KeyPath
     text: str  # the path as written, without the sign
     negate: bool = False
 
@@ -81,7 +82,7 @@ def fmt(value: float) -> str:
     return f"{value:.12g}"
 
 
-def parse_path(text: str) -> Path_:
+def parse_path(text: str) -> KeyPath:
     """``world.obstacles[0].center[1]`` → ``('world', 'obstacles', 0, 'center', 1)``."""
     if not _PATH.match(text):
         raise ValueError(f"expected a dotted YAML path like lidar.sigma or "
@@ -129,7 +130,7 @@ def parse_vary(argument: str) -> Axis:
         raise FpfmError(f"--vary {argument!r}: {exc}") from None
 
 
-def _where(path: Path_) -> str:
+def _where(path: KeyPath) -> str:
     return "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in path).lstrip(".")
 
 
@@ -164,7 +165,7 @@ def check_axes(axes: list[Axis], resolved: dict[str, Any]) -> None:
     labels = [axis.label for axis in axes]
     if len(set(labels)) < len(labels):
         raise FpfmError(f"--vary: two axes are both named {labels[0]!r}")
-    seen: set[Path_] = set()
+    seen: set[KeyPath] = set()
     for axis in axes:
         for target in axis.targets:
             why = _check_target(target, resolved)
@@ -175,18 +176,20 @@ def check_axes(axes: list[Axis], resolved: dict[str, Any]) -> None:
             seen.add(target.path)
 
 
-def set_value(data: dict[str, Any], path: Path_, value: float) -> None:
+def set_value(data: dict[str, Any], path: KeyPath, value: float) -> None:
     """Set ``path`` in a raw YAML mapping, creating missing mappings (defaults) on the way."""
     node: Any = data
-    for k, part in enumerate(path[:-1]):
-        if isinstance(part, str) and part not in node:
-            node[part] = {}
-        child = node[part]
-        if not isinstance(child, dict | list):
-            raise FpfmError(f"{_where(path[:k + 1])}: the YAML gives {child!r} here; write it as a "
-                            f"mapping to vary {_where(path)}")
-        node = child
-    node[path[-1]] = value
+    try:
+        for k, part in enumerate(path[:-1]):
+            if isinstance(part, str) and part not in node:
+                node[part] = {}
+            node = node[part]
+            if not isinstance(node, dict | list):
+                raise FpfmError(f"{_where(path[:k + 1])}: the YAML gives {node!r} here; write it "
+                                f"as a mapping to vary {_where(path)}")
+        node[path[-1]] = value
+    except (KeyError, IndexError, TypeError):
+        raise FpfmError(f"{_where(path)}: the YAML has no such place to set") from None
 
 
 @dataclass(frozen=True)
@@ -196,8 +199,10 @@ class Cell:
     values: tuple[float, ...]
     experiment: Experiment
 
-    def describe(self, axes: list[Axis]) -> str:
-        return ", ".join(f"{a.label} = {fmt(v)}" for a, v in zip(axes, self.values, strict=True))
+
+def cell_text(axes: list[Axis], values: Iterable[float]) -> str:
+    """``gap = 0.3, lidar.sigma = 0``."""
+    return ", ".join(f"{a.label} = {fmt(v)}" for a, v in zip(axes, values, strict=True))
 
 
 def build_cells(raw: dict[str, Any], axes: list[Axis], source: str) -> list[Cell]:
@@ -205,7 +210,6 @@ def build_cells(raw: dict[str, Any], axes: list[Axis], source: str) -> list[Cell
     cells = []
     for values in itertools.product(*(axis.values for axis in axes)):
         data = copy.deepcopy(raw)
-        where = ", ".join(f"{a.label} = {fmt(v)}" for a, v in zip(axes, values, strict=True))
         try:
             for axis, value in zip(axes, values, strict=True):
                 for target in axis.targets:
@@ -214,7 +218,7 @@ def build_cells(raw: dict[str, Any], axes: list[Axis], source: str) -> list[Cell
         except FpfmError as exc:
             problems = "; ".join(line.removeprefix(f"{source}: ") for line in exc.lines)
             arguments = " ".join(f"--vary {a.argument!r}" for a in axes)
-            raise FpfmError(f"{arguments}: cell {where}: {problems}") from None
+            raise FpfmError(f"{arguments}: cell {cell_text(axes, values)}: {problems}") from None
         cells.append(Cell(values, experiment))
     return cells
 
@@ -254,15 +258,16 @@ def sweep_table(
 
 def _spans(values: list[float], chosen: set[float]) -> str:
     """The chosen values as ranges of consecutive axis values: "0.5–0.6, 0.7"; "none"."""
-    spans, start, prev = [], None, None
-    for v in [*values, None]:
-        if v is not None and v in chosen:
-            start, prev = (v if start is None else start), v
-            continue
-        if start is not None:
-            spans.append(fmt(start) if start == prev else f"{fmt(start)}–{fmt(prev)}")
-            start = None
+    spans = []
+    for inside, group in itertools.groupby(values, key=lambda v: v in chosen):
+        run = list(group)
+        if inside:
+            spans.append(fmt(run[0]) if len(run) == 1 else f"{fmt(run[0])}–{fmt(run[-1])}")
     return ", ".join(spans) or "none"
+
+
+def _row_text(row: pd.Series, axes: list[Axis]) -> str:
+    return cell_text(axes, (row[a.label] for a in axes))
 
 
 def holds_summary(table: pd.DataFrame, axes: list[Axis], controller: str) -> str:
@@ -273,29 +278,28 @@ def holds_summary(table: pd.DataFrame, axes: list[Axis], controller: str) -> str
     n = len(rows)
     if n == 1:
         verb = "holds" if len(held) else "does not hold"
-        return (f"**{name}**: {verb} in the only cell ({_cell_text(rows.iloc[0], axes)}): one "
+        return (f"**{name}**: {verb} in the only cell ({_row_text(rows.iloc[0], axes)}): one "
                 "geometry, no range.")
     text = f"**{name}**: holds in {len(held)} of {n} cells"
+    if held.empty:
+        return text + "."
     if len(held) == 1:
-        return text + f", only at {_cell_text(held.iloc[0], axes)}: a single geometry, not a range."
+        return text + f", only at {_row_text(held.iloc[0], axes)}: one geometry, not a range."
     if len(axes) == 1:
-        return text + f": {axes[0].label} = {_spans(list(axes[0].values), set(held[axes[0].label]))}."
+        (axis,) = axes
+        return text + f": {axis.label} = {_spans(list(axis.values), set(held[axis.label]))}."
     parts = []
-    for axis in axes:
-        others = rows.groupby(axis.label)["holds"]
-        every = {v for v, h in others.all().items() if h}
-        some = {v for v, h in others.any().items() if h}
-        parts.append(f"`{axis.label}` = {_spans(list(axis.values), every)} for every other value, "
-                     f"{_spans(list(axis.values), some)} for some")
+    for axis, other in zip(axes, axes[::-1], strict=True):
+        by_value = rows.groupby(axis.label)["holds"]
+        every = {v for v, h in by_value.all().items() if h}
+        some = {v for v, h in by_value.any().items() if h}
+        parts.append(f"`{axis.label}` = {_spans(list(axis.values), every)} for every "
+                     f"`{other.label}`, {_spans(list(axis.values), some)} for some")
     return text + "; " + "; ".join(parts) + "."
 
 
-def _cell_text(row: pd.Series, axes: list[Axis]) -> str:
-    return ", ".join(f"{a.label} = {fmt(row[a.label])}" for a in axes)
-
-
 def _pass_grid(table: pd.DataFrame, axes: list[Axis], controller: str) -> pd.DataFrame:
-    """Success rate per cell with ✓ (holds) / ✗; rows the second axis (if any), columns the first."""
+    """Success rate per cell, ✓ holds / ✗; rows the second axis (if any), columns the first."""
     rows = table[table["controller"] == controller]
     mark = [("✓ " if h else "✗ ") + f"{100 * s:.0f} %"
             for h, s in zip(rows["holds"], rows["success_rate"], strict=True)]
@@ -312,20 +316,31 @@ def _pass_grid(table: pd.DataFrame, axes: list[Axis], controller: str) -> pd.Dat
 
 
 def _contrast(table: pd.DataFrame, axes: list[Axis]) -> list[str]:
-    """Cells where exactly one of FIS and fixed gains holds."""
+    """Mean success of each controller, and the cells where FIS and fixed gains differ."""
     if not {"fis", "fixed"} <= set(table["controller"]):
         return []
     keys = [a.label for a in axes]
-    wide = table.pivot_table(index=keys, columns="controller", values="holds", aggfunc="first")
-    out = []
+    holds = table.pivot_table(index=keys, columns="controller", values="holds", aggfunc="first")
+    rate = table.pivot_table(index=keys, columns="controller", values="success_rate")
+    means = ", ".join(f"{compare.NAMES[c]} {100 * rate[c].mean():.1f} %" for c in compare.NAMES)
+    out = [f"Mean success rate over the grid: {means}; cells where the FIS's success rate is "
+           f"higher: {int((rate['fis'] > rate['fixed']).sum())}, lower: "
+           f"{int((rate['fis'] < rate['fixed']).sum())}."]
     for better, worse in (("fis", "fixed"), ("fixed", "fis")):
-        only = wide[wide[better].astype(bool) & ~wide[worse].astype(bool)]
+        only = holds[holds[better].astype(bool) & ~holds[worse].astype(bool)]
         cells = ["(" + ", ".join(map(fmt, k if isinstance(k, tuple) else (k,))) + ")"
                  for k in only.index]
-        out.append(f"Cells where {compare.NAMES[better]} hold and {compare.NAMES[worse]} do "
-                   f"not: {len(cells)}" + (f" — ({', '.join(keys)}) = {', '.join(cells)}"
-                                           if cells else "") + ".")
+        out.append(f"Cells where the claim holds for {compare.NAMES[better]} but not for "
+                   f"{compare.NAMES[worse]}: {len(cells)}"
+                   + (f" — ({', '.join(keys)}) = {', '.join(cells)}" if cells else "") + ".")
     return out
+
+
+def _display(table: pd.DataFrame, axes: list[Axis]) -> pd.DataFrame:
+    """The table for markdown: axis values exact, success rate in %."""
+    shown = table.assign(success_rate=[f"{100 * v:.0f}" for v in table["success_rate"]])
+    shown = shown.rename(columns={"success_rate": "success [%]"})
+    return shown.assign(**{a.label: shown[a.label].map(fmt) for a in axes})
 
 
 def sweep_markdown(exp: Experiment, source: str, axes: list[Axis], table: pd.DataFrame) -> str:
@@ -341,14 +356,15 @@ def sweep_markdown(exp: Experiment, source: str, axes: list[Axis], table: pd.Dat
              f"Claim tested: the robots {claim.text}. A cell **holds** for a controller when all "
              "its robot-runs arrive in time without collision and no run stalls (a stuck "
              f"episode over {compare.STALL:g} s). Oscillation (ω reversals) is in the table but "
-             "has no pass mark.", "", "## Where the claim holds", ""]
+             f"has no pass mark. {compare.JITTER_NOTE}", "", "## Where the claim holds", ""]
     lines += [f"- {holds_summary(table, axes, c)}" for c in controllers]
     lines += ["", *_contrast(table, axes), ""]
     for c in controllers:
         lines += [f"Success rate per cell, {compare.NAMES.get(c, c)} (✓ holds):", "",
                   markdown_table(_pass_grid(table, axes, c))]
     lines += ["## Table", "", "Per cell × controller; a run's value is its worst robot, _mean over "
-              "runs, _worst the worst run.", "", markdown_table(table, 3, index=False),
+              "runs, _worst the worst run.", "",
+              markdown_table(_display(table, axes), 3, index=False),
               "## Figures", "", "![success rate](sweep_success.png)", "",
               "![stuck time](sweep_stuck.png)", ""]
     return "\n".join(lines)
@@ -357,7 +373,7 @@ def sweep_markdown(exp: Experiment, source: str, axes: list[Axis], table: pd.Dat
 # --- heat maps -------------------------------------------------------------------------------
 
 
-def _heat_panel(fig: Figure, ax: Axes, grid: np.ndarray, axes: list[Axis], vmax: float,
+def _heat_panel(ax: Axes, grid: np.ndarray, axes: list[Axis], vmax: float,
                 cmap: str, digits: int) -> Any:  # fmt: skip
     """One annotated heat map: columns the first axis, rows the second."""
     image = ax.imshow(grid, origin="lower", cmap=cmap, vmin=0.0, vmax=vmax, aspect="auto")
@@ -373,7 +389,7 @@ def _heat_panel(fig: Figure, ax: Axes, grid: np.ndarray, axes: list[Axis], vmax:
 
 def plot_sweep(table: pd.DataFrame, axes: list[Axis], column: str, label: str, vmax: float,
                cmap: str, digits: int, scale: float = 1.0) -> Figure:  # fmt: skip
-    """Heat map of ``column`` × ``scale`` per cell, one panel per controller (a line plot in 1-D)."""
+    """Heat map of ``column`` × ``scale`` per cell, a panel per controller (1-D: a line plot)."""
     controllers = list(dict.fromkeys(table["controller"]))
     if len(axes) == 1:
         fig = Figure(figsize=(7.0, 4.0), layout="constrained")
@@ -393,7 +409,7 @@ def plot_sweep(table: pd.DataFrame, axes: list[Axis], column: str, label: str, v
         rows = table[table["controller"] == c]
         grid = (scale * rows.pivot(index=axes[1].label, columns=axes[0].label, values=column))
         grid = grid.reindex(index=list(axes[1].values), columns=list(axes[0].values))
-        image = _heat_panel(fig, ax, grid.to_numpy(dtype=float), axes, vmax, cmap, digits)
+        image = _heat_panel(ax, grid.to_numpy(dtype=float), axes, vmax, cmap, digits)
         ax.set_title(compare.NAMES.get(c, c))
     fig.colorbar(image, ax=list(panels), label=label)
     return fig

@@ -183,31 +183,46 @@ def test_standing_still_far_from_target_is_stuck() -> None:
     assert row["longest_stuck"] == pytest.approx(10.0)
 
 
+def moving(v: list[float] | np.ndarray, target_x: float = 10.0) -> dict:
+    """One robot driving along x at speeds ``v`` (positions integrate v), far from its target."""
+    v = np.asarray(v, dtype=float)
+    x = np.concatenate([[0.0], np.cumsum(v[:-1]) * DT])[:, None]
+    trace = make_trace(x, np.zeros_like(x), v=v[:, None], target_x=target_x)
+    return stats_of(trace, geometry(formation_pairs=[], n_robots=1))[0]
+
+
 def test_two_stuck_episodes() -> None:
-    v = np.full(100, 0.1)
+    v = np.full(200, 0.1)
     v[0:20] = 0.0  # 2 s
-    v[50:80] = 0.01  # 3 s, below stuck_speed
-    row = single(100, target_x=1.0, v=column(v))
-    assert row["stuck_time"] == pytest.approx(5.0)
-    assert row["longest_stuck"] == pytest.approx(3.0)
+    v[100:130] = 0.0  # 3 s
+    row = moving(v)
+    # After a stop, a robot is free again once it has moved stuck_speed x window (4 cm) within
+    # the window: at 0.1 m/s the first 0.5 s still count (x lags v by one step).
+    assert row["longest_stuck"] == pytest.approx(3.0 + 0.5)
+    assert row["stuck_time"] == pytest.approx(2.0 + 0.4 + 3.0 + 0.5)  # 0.4: at the start, the
+    # window reaches back only to t = 0
+
+
+def test_jittering_in_place_is_stuck() -> None:
+    """|v| = 0.1 m/s back and forth over 1 cm for 10 s: it goes nowhere."""
+    x = (0.01 * (np.arange(100) % 2))[:, None]
+    trace = make_trace(x, np.zeros_like(x), v=0.1, target_x=10.0)
+    row = stats_of(trace, geometry(formation_pairs=[], n_robots=1))[0]
+    # The first 0.5 s have too short a history (1 cm in < 0.5 s is >= 0.02 m/s); then stuck.
+    assert row["stuck_time"] == pytest.approx(10.0 - 0.4)
 
 
 def test_near_target_or_moving_is_not_stuck() -> None:
     assert single(50, target_x=0.2, v=0.0)["stuck_time"] == 0.0  # E_t below stuck_e_t
-    assert single(50, target_x=1.0, v=-0.1)["stuck_time"] == 0.0  # reversing at speed
+    assert moving(np.full(100, 0.05))["stuck_time"] == 0.0  # slow but steady
 
 
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.booleans(), min_size=1, max_size=80))
-def test_stuck_time_bounds_and_longest_episode(stuck: list[bool]) -> None:
-    v = np.where(stuck, 0.0, 0.1)
-    row = single(len(stuck), target_x=1.0, v=column(v))
-    longest, run = 0, 0
-    for s in stuck:
-        run = run + 1 if s else 0
-        longest = max(longest, run)
-    assert row["longest_stuck"] == pytest.approx(longest * DT)
+def test_stuck_time_bounds(stuck: list[bool]) -> None:
+    row = moving(np.where(stuck, 0.0, 0.1))
     assert row["longest_stuck"] <= row["stuck_time"] + 1e-12 <= len(stuck) * DT + 1e-9
+    assert row["stuck_time"] >= sum(stuck) * DT - 1e-9  # every standing step is stuck
 
 
 # --- oscillation ----------------------------------------------------------------------------

@@ -119,7 +119,7 @@ def test_cells_set_values_negated_and_create_missing_sections():
     assert [ob.center for ob in last.world.obstacles] == [(1.5, 0.5), (1.5, -0.5)]
     assert last.lidar.sigma == 0.02  # TWO_POSTS has no lidar section
     assert "lidar" not in TWO_POSTS and TWO_POSTS["world"]["obstacles"][0]["center"] == [1.5, 0.4]
-    assert cells[0].describe(axes) == "gap = 0.3, lidar.sigma = 0"
+    assert sweep.cell_text(axes, cells[0].values) == "gap = 0.3, lidar.sigma = 0"
 
 
 def test_a_cell_that_fails_validation_is_one_line_naming_vary_and_cell():

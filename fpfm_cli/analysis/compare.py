@@ -35,6 +35,9 @@ STALL = 5.0  # s: a stuck episode longer than this is a stall
 RELATIVE = 0.10  # differences within 10 % of the larger mean count as "the same"
 NAMES = {"fis": "FIS", "fixed": "fixed gains"}
 FIGURE = "compare_trajectories.png"
+JITTER_NOTE = ("A robot blocked at an entrance often creeps and jitters above the speed threshold, "
+               "which splits its stuck time into short episodes: high stuck time with a short "
+               "longest episode and a failed arrival is a block, not a pass.")
 OVERVIEW = "compare_overview.md"
 
 
@@ -69,22 +72,23 @@ class Claim:
     measures: tuple[str, ...]
 
 
-_MINIMA = Claim("escape local minima", ("success", "longest_stuck", "stuck_time"))
+_MINIMA = Claim("escape local minima", ("success", "stuck_time", "longest_stuck"))
 CLAIMS = {
     "narrow_passage": Claim(
         "pass a narrow passage without oscillating",
-        ("success", "longest_stuck", "omega_reversals_per_s", "dheading_near_obstacles"),
+        ("success", "stuck_time", "longest_stuck", "omega_reversals_per_s",
+         "dheading_near_obstacles"),
     ),
     "close_obstacles": Claim(
         "pass between two closely placed obstacles",
-        ("success", "longest_stuck", "collisions", "min_clearance"),
+        ("success", "stuck_time", "longest_stuck", "collisions", "min_clearance"),
     ),
     "local_minimum_line": _MINIMA,
     "local_minimum_sine": _MINIMA,
 }
 GENERIC = Claim(
     "reach the end of the path without stalling, oscillating or colliding",
-    ("success", "longest_stuck", "omega_reversals_per_s", "collisions"),
+    ("success", "stuck_time", "longest_stuck", "omega_reversals_per_s", "collisions"),
 )
 
 
@@ -185,18 +189,22 @@ def _aspect(key: str, rows: dict[str, pd.Series]) -> tuple[str, str]:
     return outcome, f"{text} — {_SAYS[outcome]}."
 
 
-def _overall(outcomes: list[str]) -> str:
+def _overall(outcomes: list[str], fis_passes: bool, baseline_passes: bool) -> str:
+    """Does the baseline fail where the FIS passes, and how do the measures compare."""
     n = len(outcomes)
     better, same, worse = (outcomes.count(k) for k in ("better", "same", "worse"))
+    counts = f"the FIS is better on {better}, the same on {same} and worse on {worse} of {n} " \
+             "measures"
+    if baseline_passes:
+        return (f"not shown: the fixed-gain baseline passes every run too; {counts}" if fis_passes
+                else f"not supported: the fixed-gain baseline passes every run, the FIS does not; "
+                f"{counts}")
+    tail = "" if fis_passes else "; and the FIS itself does not pass every run"
     if better and not worse:
-        return f"supported against this baseline: the FIS is better on {better} and the same " \
-               f"on {same} of {n} measures"
+        return f"supported against this baseline: {counts}{tail}"
     if worse and not better:
-        return f"not supported: the FIS is worse on {worse} and better on none of {n} measures"
-    if worse:
-        return f"mixed: the FIS is better on {better}, the same on {same} and worse on " \
-               f"{worse} of {n} measures"
-    return f"not shown: the FIS and fixed gains are the same on all {n} comparable measures"
+        return f"not supported: {counts}{tail}"
+    return (f"mixed: {counts}" if worse else f"not shown: {counts}") + tail
 
 
 @dataclass(frozen=True)
@@ -226,13 +234,13 @@ def verdict(table: pd.DataFrame, experiment: str) -> Verdict | None:
             details.append(f"{NAMES[c]} fails the scenario: {r['robot_runs'] - r['successes']} of "
                            f"{r['robot_runs']} robot-runs did not arrive in time without "
                            f"collision, {r['stall_runs']} of {r['runs']} runs stalled.")
-    if rows["fixed"]["holds"]:
+    baseline_passes = bool(rows["fixed"]["holds"])
+    if baseline_passes:
         details.append("The fixed-gain baseline passes every run without a stall: here the claim "
                        "that the traditional PFM fails is not borne out.")
-    overall = _overall([o for o, _ in judged if o != "not comparable"])
-    if not rows["fis"]["holds"]:
-        overall += "; and the FIS itself does not pass every run"
-    return Verdict(claim.text, overall, details)
+    comparable = [o for o, _ in judged if o != "not comparable"]
+    return Verdict(claim.text, _overall(comparable, bool(rows["fis"]["holds"]), baseline_passes),
+                   details)
 
 
 # --- compare.md, compare.csv, the figure ----------------------------------------------------
@@ -292,7 +300,8 @@ def _markdown_text(summary: dict[str, Any], table: pd.DataFrame) -> str:
              f"a stall is a stuck episode over {STALL:g} s; success: within "
              f"{metric.get('success_tolerance', '?')} m of the final target at most "
              f"{metric.get('success_grace', '?')} s after the reference stopped, no collision; "
-             f"ω reversals outside a {metric.get('omega_deadband', '?')} rad/s dead band.", "",
+             f"ω reversals outside a {metric.get('omega_deadband', '?')} rad/s dead band. "
+             f"{JITTER_NOTE}", "",
              markdown_table(display_table(table)), "## Verdict", ""]
     found = verdict(table, name)
     if found is None:
@@ -327,17 +336,16 @@ def plot_comparison(traces: dict[str, dict[int, pd.DataFrame]], summary: dict[st
     for k, (ax, (controller, runs)) in enumerate(zip(axes, traces.items(), strict=True)):
         first = min(runs)
         overlay = {f"run {r}": runs[r] for r in sorted(runs, key=lambda r: r != first)}
-        title = (f"{NAMES.get(controller, controller)} "
-                 f"({gains_text(controller, summary['fixed_gains'])}), run {first}")
+        title = f"{NAMES.get(controller, controller)}, run {first}" if controller == "fis" \
+            else f"{NAMES.get(controller, controller)} " \
+                 f"({gains_text(controller, summary['fixed_gains'])}), run {first}"
         plots.draw_trajectories(ax, overlay, summary["geometry"], title,
                                 legend=k == (0 if stacked else n - 1))
-    bounds = [ax.dataLim for ax in axes]
-    x0, x1 = min(b.x0 for b in bounds), max(b.x1 for b in bounds)
-    y0, y1 = min(b.y0 for b in bounds), max(b.y1 for b in bounds)
-    pad = 0.04 * max(x1 - x0, y1 - y0)
-    for ax in axes:
-        ax.set_aspect("equal", adjustable="box")
-        ax.set(xlim=(x0 - pad, x1 + pad), ylim=(y0 - pad, y1 + pad))
+    limits = [ax.dataLim for ax in axes]
+    corners = [(b.x0, b.y0) for b in limits] + [(b.x1, b.y1) for b in limits]
+    for ax in axes:  # the same data limits and box: the same axes limits after equal aspect
+        ax.update_datalim(corners)
+        ax.autoscale_view()
     return fig
 
 
@@ -358,8 +366,8 @@ def write_compare(exp_dir: Path) -> list[Path]:
 
 # --- all experiments ------------------------------------------------------------------------
 
-_OVERVIEW_STATISTICS = ("longest_stuck", "omega_reversals_per_s", "dheading_near_obstacles",
-                        "min_clearance", "avg_E_t")
+_OVERVIEW_STATISTICS = ("stuck_time", "longest_stuck", "omega_reversals_per_s",
+                        "dheading_near_obstacles", "min_clearance", "avg_E_t")
 
 
 def overview_text(root: Path) -> str:

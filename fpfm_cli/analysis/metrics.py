@@ -14,8 +14,11 @@ Definitions — the paper's (Section 5.1, Tables 1–2) where it gives one, ours
 - Safety: ``min_clearance`` = min of the trace's body clearance (m, negative = overlap);
   ``min_robot_distance`` = min centre distance to any other robot; ``collision_steps`` = steps
   flagged ``collided``; ``collided`` = any such step.
-- Stuck: a step is stuck when ``E_t > stuck_e_t`` and ``|v| < stuck_speed``; ``stuck_time`` =
-  dt × stuck steps, ``longest_stuck`` = dt × the longest run of consecutive stuck steps.
+- Stuck: a step is stuck when ``E_t > stuck_e_t`` and the robot barely moves: ``|v| <
+  stuck_speed``, or its net displacement over the trailing ``stuck_window`` is below
+  ``stuck_speed`` × window (a blocked robot that jitters back and forth at the entrance of a
+  passage has |v| > 0 but goes nowhere); ``stuck_time`` = dt × stuck steps, ``longest_stuck`` =
+  dt × the longest run of consecutive stuck steps.
 - Oscillation: ``omega_reversals_per_s`` = sign changes of ω between consecutive samples with
   ``|ω| > omega_deadband`` (samples inside the deadband are skipped) per second of run, the run
   lasting dt × steps; ``dheading_near_obstacles`` = mean ``|wrap(θ_k − θ_{k−1})|`` [rad per step]
@@ -68,6 +71,11 @@ class MetricSettings(BaseModel):
     stuck_speed: float = Field(
         0.02, gt=0,
         description="m/s: the speed |v| below which a robot far from its target is stuck",
+    )
+    stuck_window: float = Field(
+        2.0, gt=0,
+        description="s: the trailing window over which net displacement below stuck_speed × "
+        "window also counts as barely moving",
     )
     omega_deadband: float = Field(
         0.05, gt=0,
@@ -228,6 +236,17 @@ def _num(value: Any) -> float | None:
     return value if np.isfinite(value) else None
 
 
+def _net_speed(panel: _Panel, window: int, dt: float) -> np.ndarray:
+    """(steps, robots) net displacement rate over the trailing ``window`` steps (fewer at the
+    start; the first step has no history and gets +inf: only |v| can make it stuck)."""
+    x, y = panel["x"], panel["y"]
+    k = np.arange(len(x))
+    back = np.maximum(k - window, 0)
+    span = ((k - back) * dt)[:, None]
+    moved = np.hypot(x - x[back], y - y[back])
+    return np.divide(moved, span, out=np.full_like(moved, np.inf), where=span > 0)
+
+
 def robot_statistics(
     trace: pd.DataFrame, geometry: dict[str, Any], settings: MetricSettings
 ) -> list[dict[str, Any]]:
@@ -235,7 +254,10 @@ def robot_statistics(
     panel = _panel(trace)
     dt, length = float(geometry["dt"]), float(geometry["path_length"])
     e_t, e_f = _tracking_error(panel), _formation_error(panel, geometry)  # E_f: NaN column = none
-    stuck = (e_t > settings.stuck_e_t) & (np.abs(panel["v"]) < settings.stuck_speed)
+    slow = (np.abs(panel["v"]) < settings.stuck_speed) | (
+        _net_speed(panel, max(1, round(settings.stuck_window / dt)), dt) < settings.stuck_speed
+    )
+    stuck = (e_t > settings.stuck_e_t) & slow
     collisions = (panel["collided"] > 0).sum(axis=0)
     arrived, arrival_t = _arrival(panel, geometry, settings)
     reversals = _sign_changes(panel["omega"], settings.omega_deadband) / (panel.shape[0] * dt)

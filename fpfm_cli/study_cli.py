@@ -1,0 +1,176 @@
+"""``fpfm compare`` and ``fpfm sweep``: the FIS against the fixed-gain PFM, and over a grid.
+
+Mounted on the main app by ``fpfm_cli.cli``; the helpers of that module are imported inside
+the commands so that either module may be imported first.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.table import Table
+
+from fpfm_cli.config import Experiment, Gains
+from fpfm_cli.errors import FpfmError, user_errors
+
+FileArg = Annotated[str, typer.Argument(help="experiment YAML, or the name of a bundled one")]
+ControllersOpt = Annotated[
+    str, typer.Option(help="comma-separated controllers to run on the same seeds: fis, fixed")
+]
+RunsOpt = Annotated[int | None, typer.Option(help="seeded runs per controller [YAML: runs]")]
+SeedOpt = Annotated[int | None, typer.Option(help="base seed [YAML: seed]")]
+JobsOpt = Annotated[int | None, typer.Option("--jobs", "-j", help="worker processes [CPUs]")]
+OutOpt = Annotated[Path, typer.Option("--out", help="output folder")]
+
+
+def parse_controllers(text: str) -> list[str]:
+    """``fis,fixed`` → ["fis", "fixed"]: known, distinct, at least one."""
+    from fpfm_cli.runner import CONTROLLERS
+
+    kinds = [k.strip() for k in text.split(",")]
+    bad = [k for k in kinds if k not in CONTROLLERS]
+    if bad or len(set(kinds)) < len(kinds):
+        raise FpfmError(f"--controllers: expected distinct names from {', '.join(CONTROLLERS)}, "
+                        f"comma-separated, found {text!r}")
+    return kinds
+
+
+def parse_gains(text: str) -> Gains:
+    """``K_TAR,K_OBS,K_FORM`` → :class:`Gains` (three finite numbers >= 0)."""
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != 3 or not all(math.isfinite(v) and v >= 0 for v in values):
+        raise FpfmError(f"--fixed-gains: expected K_TAR,K_OBS,K_FORM (three numbers >= 0), "
+                        f"found {text!r}")
+    return Gains(k_tar=values[0], k_obs=values[1], k_form=values[2])
+
+
+def _check_counts(runs: int | None, jobs: int | None, seed: int | None) -> None:
+    from fpfm_cli.cli import _positive
+
+    _positive("--runs", runs)
+    _positive("--jobs", jobs)
+    if seed is not None and seed < 0:
+        raise FpfmError(f"--seed: expected a whole number >= 0, found {seed}")
+
+
+def _overridden(exp: Experiment, runs: int | None, seed: int | None,
+                gains: Gains | None = None) -> Experiment:  # fmt: skip
+    """The experiment with --runs, --seed and --fixed-gains applied (as `fpfm run` does)."""
+    updates: dict[str, Any] = {k: v for k, v in (("runs", runs), ("seed", seed)) if v is not None}
+    if gains is not None:
+        updates["controller"] = exp.controller.model_copy(update={"gains": gains})
+    return exp.model_copy(update=updates)
+
+
+def _fmt(value: float, digits: int) -> str:
+    return "—" if math.isnan(value) else f"{value:.{digits}f}"
+
+
+def compare(
+    file: FileArg,
+    controllers: ControllersOpt = "fis,fixed",
+    runs: RunsOpt = None,
+    jobs: JobsOpt = None,
+    out: OutOpt = Path("reports"),
+    fixed_gains: Annotated[
+        str | None,
+        typer.Option(help="the baseline's K_TAR,K_OBS,K_FORM [YAML: controller.gains; default: "
+                     "the FIS's output in free space]"),
+    ] = None,
+    seed: SeedOpt = None,
+) -> None:
+    """Run every controller on the same seeds; write traces, summary.json and compare.md/.csv."""
+    from fpfm_cli import runner
+    from fpfm_cli.analysis.compare import NAMES, compare_table, write_compare, write_overview
+    from fpfm_cli.analysis.report import load_summary
+    from fpfm_cli.cli import _execute, _load, console
+
+    with user_errors():
+        _check_counts(runs, jobs, seed)
+        kinds = parse_controllers(controllers)
+        gains = None if fixed_gains is None else parse_gains(fixed_gains)
+        path, exp = _load(file)
+        exp = _overridden(exp, runs, seed, gains)
+        console.print(f"[bold]{exp.name}[/] from {path}: {exp.n_robots} robots, {exp.runs} runs "
+                      f"× {exp.steps} steps × controllers {', '.join(kinds)} (same seeds)")
+        out_dir = out / exp.name
+        job_list = [runner.RunJob(exp, kind, k, out_dir)
+                    for kind in kinds for k in range(1, exp.runs + 1)]  # fmt: skip
+        results = _execute(job_list, jobs)
+        summary = runner.write_summary(out_dir, runner.summary_record(exp, str(path), results))
+        written = [summary, *write_compare(out_dir), write_overview(out)]
+    table = Table(title=f"{exp.name}: mean over runs / worst run (a run's worst robot)")
+    for col in ("controller", "success", "collision runs", "longest stuck [s]",
+                "ω reversals [1/s]", "min clearance [m]"):  # fmt: skip
+        table.add_column(col, justify="right")
+    rows = compare_table(load_summary(summary))
+    for _, r in rows.iterrows():
+        table.add_row(
+            NAMES.get(r["controller"], r["controller"]),
+            f"{r['successes']}/{r['robot_runs']}", f"{r['collision_runs']}/{r['runs']}",
+            f"{_fmt(r['longest_stuck_mean'], 1)} / {_fmt(r['longest_stuck_worst'], 1)}",
+            f"{_fmt(r['omega_reversals_per_s_mean'], 3)} / "
+            f"{_fmt(r['omega_reversals_per_s_worst'], 3)}",
+            f"{_fmt(r['min_clearance_mean'], 3)} / {_fmt(r['min_clearance_worst'], 3)}",
+        )  # fmt: skip
+    console.print(table)
+    if "fixed" in kinds:
+        console.print(f"fixed gains: {rows.loc[rows['controller'] == 'fixed', 'gains'].iloc[0]}")
+    console.print(f"traces: {out_dir / 'runs'}   wrote: {', '.join(map(str, written))}")
+
+
+def sweep(
+    file: FileArg,
+    vary: Annotated[
+        list[str],
+        typer.Option(help="[LABEL:]PATH[&[-]PATH...]=VALUES, VALUES = a,b,c or START:STOP:COUNT;"
+                     " e.g. wall_y:world.obstacles[0].center[1]&-world.obstacles[1].center[1]="
+                     "0.5:0.6:5 (repeat for a second axis)"),
+    ],
+    controllers: ControllersOpt = "fis,fixed",
+    runs: RunsOpt = None,
+    jobs: JobsOpt = None,
+    out: OutOpt = Path("reports"),
+    seed: SeedOpt = None,
+) -> None:
+    """Run the grid of --vary values × seeds × controllers; write sweep.csv/.md and heat maps."""
+    from fpfm_cli import sweep as grid
+    from fpfm_cli.analysis.compare import NAMES
+    from fpfm_cli.catalog import resolve_experiment
+    from fpfm_cli.cli import _execute, console
+    from fpfm_cli.config import parse_experiment, read_yaml, resolved_dict
+
+    with user_errors():
+        _check_counts(runs, jobs, seed)
+        kinds = parse_controllers(controllers)
+        axes = [grid.parse_vary(v) for v in vary]
+        path = resolve_experiment(file)
+        raw = read_yaml(path) | {k: v for k, v in (("runs", runs), ("seed", seed)) if v is not None}
+        base = parse_experiment(raw, str(path))
+        grid.check_axes(axes, resolved_dict(base))
+        cells = grid.build_cells(raw, axes, str(path))
+        job_list = grid.sweep_jobs(cells, kinds)
+        console.print(f"[bold]{base.name}[/] from {path}: {len(cells)} cells × {base.runs} runs × "
+                      f"{len(kinds)} controllers = {len(job_list)} runs of {base.steps} steps")
+        start = time.perf_counter()
+        results = _execute(job_list, jobs)
+        wall = time.perf_counter() - start
+        table = grid.sweep_table(axes, cells, kinds, results)
+        written = grid.write_sweep(out / base.name / "sweep", base, str(path), axes, table)
+    summary = Table(title=f"{base.name}: where the claim holds (all robot-runs arrive, no stall)")
+    for col in ("controller", "cells held", "mean success [%]", "mean stuck time [s]"):
+        summary.add_column(col, justify="right")
+    for kind in kinds:
+        rows = table[table["controller"] == kind]
+        summary.add_row(NAMES.get(kind, kind), f"{int(rows['holds'].sum())}/{len(rows)}",
+                        f"{100 * rows['success_rate'].mean():.1f}",
+                        f"{rows['stuck_time_mean'].mean():.1f}")  # fmt: skip
+    console.print(summary)
+    console.print(f"{len(job_list)} runs in {wall:.1f} s; wrote: {', '.join(map(str, written))}")
