@@ -97,7 +97,7 @@ def main() -> None:
 
     def perception(o: Observation, _c: Command, _k: int = 0) -> object:
         return perceive(
-            o.pose, o.scan, o.scan_angles, o.range_min, o.neighbours,
+            o.pose, o.scan_pose, o.scan, o.scan_angles, o.range_min, o.neighbours,
             model=p.perception, jump=p.jump, reach=p.neighbour_reach, r_obs=p.r_obs,
         )  # fmt: skip
 

@@ -19,7 +19,8 @@ class Observation:
 
     t: float
     pose: np.ndarray  # (N, 3) own pose x, y, theta [m, m, rad]
-    scan: np.ndarray  # (N, B) LiDAR ranges, ROS REP 117 (+inf no hit, -inf below range_min)
+    scan: np.ndarray  # (N, B) latest LiDAR ranges, ROS REP 117 (+inf no hit, -inf < range_min)
+    scan_pose: np.ndarray  # (N, 3) own pose when that scan was taken
     scan_angles: np.ndarray  # (B,) beam angles in the robot frame [rad]
     range_min: float  # LiDAR minimum range [m]
     target: np.ndarray  # (N, 2) own moving target position [m]

@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -14,7 +15,7 @@ ANGLES = np.radians(np.arange(360.0))
 def _perceive(scan, pose=(0.0, 0.0, 0.0), view=None, model="grouped", r_obs=0.3):
     pose = np.array([pose])
     view = pose[:, None, :2] if view is None else view
-    return perceive(pose, np.array([scan]), ANGLES, 0.12, view, model=model, jump=0.15,
+    return perceive(pose, pose, np.array([scan]), ANGLES, 0.12, view, model=model, jump=0.15,
                     reach=0.155, r_obs=r_obs)  # fmt: skip
 
 
@@ -32,6 +33,18 @@ def test_a_wall_is_one_obstacle_at_its_nearest_point():
     assert math.isclose(obs.distance[0], 0.2)
     assert np.allclose(obs.away[0], [0.0, -1.0])
     assert math.isclose(obs.d_obs[0], 0.2)
+
+
+def test_a_held_scan_is_placed_where_it_was_taken():
+    """The scan was taken 5 cm further from the wall and facing +x; the robot has since
+    turned to face +y and moved: the wall is 5 cm nearer, still straight ahead in y."""
+    scan_pose = np.array([[0.0, -0.05, 0.0]])
+    pose = np.array([[0.0, 0.0, np.pi / 2]])
+    scan = np.array([_wall_scan(0.25)])
+    obs = perceive(pose, scan_pose, scan, ANGLES, 0.12, pose[:, None, :2], model="grouped",
+                   jump=0.15, reach=0.155, r_obs=0.3)  # fmt: skip
+    assert math.isclose(obs.d_obs[0], 0.2)
+    assert math.isclose(obs.distance[0], 0.2) and np.allclose(obs.away[0], [0.0, -1.0])
 
 
 def test_per_beam_counts_every_beam_inside_r_obs():
@@ -86,7 +99,7 @@ def test_beams_on_a_known_neighbour_are_dropped():
 
     def d_obs(neighbour_at):
         view = np.array([[[0.0, 0.0], neighbour_at], [[0.0, 0.0], [0.5, 0.0]]])
-        obs = perceive(pose, scan, ANGLES, 0.12, view, model="grouped", jump=0.15,
+        obs = perceive(pose, pose, scan, ANGLES, 0.12, view, model="grouped", jump=0.15,
                        reach=0.155, r_obs=0.5)  # fmt: skip
         return obs.d_obs[0]
 
@@ -99,10 +112,10 @@ def test_rows_are_independent():
     pose = np.array([[0.0, 0.0, 0.0], [5.0, 5.0, 0.0]])
     view = np.broadcast_to(pose[:, :2], (2, 2, 2)).copy()
     scans = np.stack([_wall_scan(), np.full(360, np.inf)])
-    a = perceive(pose, scans, ANGLES, 0.12, view, model="grouped", jump=0.15, reach=0.15,
+    a = perceive(pose, pose, scans, ANGLES, 0.12, view, model="grouped", jump=0.15, reach=0.15,
                  r_obs=0.3)  # fmt: skip
     scans[1, :] = 0.15
-    b = perceive(pose, scans, ANGLES, 0.12, view, model="grouped", jump=0.15, reach=0.15,
+    b = perceive(pose, pose, scans, ANGLES, 0.12, view, model="grouped", jump=0.15, reach=0.15,
                  r_obs=0.3)  # fmt: skip
     assert a.d_obs[0] == b.d_obs[0]
     assert np.array_equal(a.distance[a.robot == 0], b.distance[b.robot == 0])
@@ -114,7 +127,7 @@ def test_group_minima_are_the_minimum_of_the_scan(values):
     scan = np.array(values)
     obs = _perceive(scan, r_obs=10.0)
     finite = np.where(scan == -np.inf, 0.12, scan)
-    assert obs.d_obs[0] == finite.min()
+    assert obs.d_obs[0] == pytest.approx(finite.min(), rel=1e-12)
     if np.isfinite(finite.min()):
-        assert obs.distance.min() == finite.min()
+        assert obs.distance.min() == pytest.approx(finite.min(), rel=1e-12)
     assert np.all(np.isfinite(obs.distance)) and np.all(np.isfinite(obs.away))

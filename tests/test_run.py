@@ -105,11 +105,11 @@ def test_each_robot_uses_only_its_own_inputs():
     view = np.broadcast_to(pose[:, :2], (3, 3, 2)).copy()
     angles = np.radians(np.arange(360.0))
     target = scene.targets(0.0)
-    a = ctrl(Observation(0.0, pose, scan, angles, 0.12, target, view))
+    a = ctrl(Observation(0.0, pose, scan, pose, angles, 0.12, target, view))
     scan2, target2 = scan.copy(), target.copy()
     scan2[2] = 0.13
     target2[2] += 1.0
-    b = ctrl(Observation(0.0, pose, scan2, angles, 0.12, target2, view))
+    b = ctrl(Observation(0.0, pose, scan2, pose, angles, 0.12, target2, view))
     assert np.array_equal(a.v[:2], b.v[:2]) and np.array_equal(a.omega[:2], b.omega[:2])
     for key in ("d_tar", "d_obs"):  # robot 2 itself did see the change
         assert a.diagnostics[key][2] != b.diagnostics[key][2]

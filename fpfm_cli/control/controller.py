@@ -97,7 +97,7 @@ class PotentialFieldController:
         p = self.params
         pos = obs.pose[:, :2]
         obstacles = perceive(
-            obs.pose, obs.scan, obs.scan_angles, obs.range_min, obs.neighbours,
+            obs.pose, obs.scan_pose, obs.scan, obs.scan_angles, obs.range_min, obs.neighbours,
             model=p.perception, jump=p.jump, reach=p.neighbour_reach, r_obs=p.r_obs,
         )  # fmt: skip
         diff = pos - obs.target

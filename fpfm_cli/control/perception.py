@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 MAX_NEIGHBOURS_CHECKED = 8  # beams are tested against each robot's 8 nearest neighbours
+SCAN_AGE_MARGIN = 0.1  # [m] groups this much beyond r_obs are kept: the robot moved since
 
 
 @dataclass(frozen=True)
@@ -95,6 +96,7 @@ def group_minima(ranges: np.ndarray, jump: float, limit: float = np.inf) -> tupl
 
 def perceive(
     pose: np.ndarray,
+    scan_pose: np.ndarray,
     scan: np.ndarray,
     angles: np.ndarray,
     range_min: float,
@@ -107,14 +109,21 @@ def perceive(
 ) -> Obstacles:
     """Turn each robot's scan into obstacles (only those within ``r_obs`` exert force).
 
-    A ``-inf`` beam (closer than range_min, REP 117) is an obstacle at range_min.
+    The scan was taken at ``scan_pose`` (the LiDAR runs slower than the controller): its
+    beams are placed in the world from there, and distances and directions are measured
+    from the robot's current ``pose``. A ``-inf`` beam (closer than range_min, REP 117) is an
+    obstacle at range_min.
     """
     ranges = np.where(scan == -np.inf, range_min, scan)
-    dirs = beam_directions(pose, angles)
-    ranges = np.where(neighbour_beams(pose, ranges, dirs, view, reach), np.inf, ranges)
-    d_obs = ranges.min(axis=1)
+    dirs = beam_directions(scan_pose, angles)
+    ranges = np.where(neighbour_beams(scan_pose, ranges, dirs, view, reach), np.inf, ranges)
+    offset = (pose[:, :2] - scan_pose[:, :2])[:, None, :]  # how far each robot moved since
+    away = offset - np.where(np.isfinite(ranges), ranges, 0.0)[..., None] * dirs
+    distance = np.where(np.isfinite(ranges), np.hypot(away[..., 0], away[..., 1]), np.inf)
+    d_obs = distance.min(axis=1)
     if model == "per_beam":
-        robot, beam = np.nonzero(ranges < r_obs)
+        robot, beam = np.nonzero(distance < r_obs)
     else:
-        robot, beam = group_minima(ranges, jump, limit=r_obs)
-    return Obstacles(robot, ranges[robot, beam], -dirs[robot, beam], d_obs)
+        robot, beam = group_minima(ranges, jump, limit=r_obs + SCAN_AGE_MARGIN)
+    d = np.maximum(distance[robot, beam], 1e-12)
+    return Obstacles(robot, distance[robot, beam], away[robot, beam] / d[:, None], d_obs)

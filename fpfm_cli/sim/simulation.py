@@ -84,16 +84,19 @@ class Simulation:
         pose = np.array(start, dtype=float)
         comms = Broadcasts(pose[:, :2], self.comms_delay, self.comms_drop, noise.comms)
         angles = self.lidar.angles
-        scan = None
+        scan = scan_pose = None
         for k in range(steps + 1):
             t = k * self.dt
             if k % self.scan_every == 0:
                 scan = self.lidar.scan(
                     pose, self.shapes, self.body.radius, noise.lidar, noisy=noise.lidar is not None
                 )
+                scan_pose = pose.copy()
             target = self.targets(t)
             view = comms.exchange(pose[:, :2])
-            obs = Observation(t, pose.copy(), scan, angles, self.lidar.range_min, target, view)
+            obs = Observation(
+                t, pose.copy(), scan, scan_pose, angles, self.lidar.range_min, target, view
+            )
             cmd = controller(obs)
             v, omega = saturate(cmd.v, cmd.omega, self.body.v_max, self.body.omega_max)
             clear, collided = self.clearance(pose)
