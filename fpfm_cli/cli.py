@@ -113,20 +113,22 @@ def _fmt(value: Any, digits: int = 4) -> str:
     return str(value)
 
 
+RESULT_COLUMNS = (
+    ("max E_t", "max_E_t", 3), ("avg E_t", "avg_E_t", 3), ("avg E_f", "avg_E_f", 3),
+    ("acc_t %", "accuracy_t", 2), ("clr", "min_clearance", 3), ("stuck s", "stuck_time", 1),
+    ("hit", "collided", 0),
+)  # fmt: skip
+
+
 def _print_results(results: list[dict[str, Any]]) -> None:
-    table = Table(title="per run × robot", show_lines=False)
-    cols = [
-        ("controller", None), ("run", None), ("robot", None), ("max E_t [m]", "max_E_t"),
-        ("avg E_t [m]", "avg_E_t"), ("avg E_f [m]", "avg_E_f"), ("acc_t [%]", "accuracy_t"),
-        ("min clearance [m]", "min_clearance"), ("stuck [s]", "stuck_time"),
-        ("collided", "collided"),
-    ]  # fmt: skip
-    for name, _ in cols:
-        table.add_column(name, justify="right")
+    kinds = ", ".join(sorted({r["controller"] for r in results}))
+    table = Table(title=f"{kinds}: per run × robot (metres, seconds)")
+    for name in ("run", "robot", *(c[0] for c in RESULT_COLUMNS)):
+        table.add_column(name, justify="right", no_wrap=True)
     for r in results:
         for rob in r["robots"]:
-            cells = [r["controller"], str(r["run"]), f"R{rob['robot']}"]
-            cells += [_fmt(rob[key], 2 if key == "accuracy_t" else 4) for _, key in cols[3:]]
+            cells = [str(r["run"]), f"R{rob['robot']}"]
+            cells += [_fmt(rob[key], digits) for _, key, digits in RESULT_COLUMNS]
             table.add_row(*cells)
     console.print(table)
 
