@@ -379,22 +379,24 @@ def validation_lines(source: str, exc: ValidationError, prefix: tuple = ()) -> l
     """One line per pydantic error: file, field path, what was expected, what was found."""
     lines = []
     for err in exc.errors(include_url=False):
-        where = format_loc(prefix + tuple(err["loc"]))
-        msg = err["msg"]
-        if err["type"] == "extra_forbidden":
-            lines.append(
-                f"{source}: {where}: unknown key (check spelling; see fpfm validate --resolved)"
-            )
-            continue
-        if err["type"] == "missing" and isinstance(err["loc"][-1], int):
-            parent = format_loc(prefix + tuple(err["loc"][:-1]))
-            lines.append(f"{source}: {parent}: too few items (item {err['loc'][-1]} is missing)")
-            continue
-        if err["type"] == "missing":
+        loc, kind, msg = prefix + tuple(err["loc"]), err["type"], err["msg"]
+        where = format_loc(loc)
+        if kind == "extra_forbidden":
+            lines.append(f"{source}: {where}: unknown key (see fpfm validate FILE --resolved)")
+        elif kind == "missing" and isinstance(loc[-1], int):
+            lines.append(f"{source}: {format_loc(loc[:-1])}: too few items (item {loc[-1]} missing)")
+        elif kind == "missing":
             lines.append(f"{source}: {where}: required field is missing")
-            continue
-        msg = msg.removeprefix("Value error, ")
-        lines.append(problem(source, where, msg[0].lower() + msg[1:], _short(err.get("input"))))
+        elif kind.startswith("union_tag"):
+            tags = "line, sine, waypoints" if "path" in loc else "circle, wall, box, polygon"
+            found = err["input"].get("type") if isinstance(err["input"], dict) else err["input"]
+            lines.append(problem(source, where, f"a 'type' key, one of {tags}", found))
+        elif kind == "value_error":
+            text = msg.removeprefix("Value error, ")
+            lines.append(f"{source}: {where}: {text}, found {_short(err.get('input'))!r}")
+        else:
+            text = msg.removeprefix("Input should be ").removeprefix("Input ")
+            lines.append(problem(source, where, text[0].lower() + text[1:], _short(err.get("input"))))
     return lines
 
 

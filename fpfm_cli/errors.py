@@ -33,3 +33,6 @@ def user_errors() -> Iterator[None]:
         for line in exc.lines:
             typer.echo(f"error: {line}", err=True)
         raise typer.Exit(code=2) from None
+    except OSError as exc:  # an output folder that cannot be written, a vanished file
+        typer.echo(f"error: {exc.filename or ''}: {exc.strerror or exc}", err=True)
+        raise typer.Exit(code=2) from None

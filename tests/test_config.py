@@ -52,7 +52,9 @@ BROKEN = [
     (with_("lidar", {"range_min": 4.0}), "lidar", "range_min (4.0) must be smaller"),
     (with_("lidar", {"range_max": -1}), "lidar.range_max", "greater than 0"),
     (with_("world.obstacles.0.radius", -0.1), "world.obstacles[0].radius", "greater than 0"),
-    (with_("world.obstacles.0", {"type": "blob"}), "world.obstacles[0]", "tag 'blob'"),
+    (with_("world.obstacles.0", {"type": "blob"}), "world.obstacles[0]",
+     "expected a 'type' key, one of circle, wall, box, polygon, found 'blob'"),
+    (with_("world.obstacles.0", {"center": [1, 1]}), "world.obstacles[0]", "a 'type' key"),
     (with_("reference.speed", "fast"), "reference.speed", "number"),
     (with_("colour", "red"), "colour", "unknown key"),
     (

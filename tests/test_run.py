@@ -126,3 +126,11 @@ def test_an_interrupted_trace_leaves_nothing_behind(tmp_path):
             sink(k * 0.1, {"x": np.zeros(2), "collided": np.zeros(2)})
         raise KeyboardInterrupt
     assert list((tmp_path / "runs").iterdir()) == []
+
+
+def test_an_unwritable_output_folder_is_one_error_line(cli, write_yaml, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    result = cli("run", write_yaml(MINIMAL), "--runs", "1", "--jobs", "1", "--out", blocker)
+    assert result.exit_code == 2
+    assert "error:" in result.output and "Traceback" not in result.output
