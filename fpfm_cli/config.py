@@ -384,7 +384,8 @@ def validation_lines(source: str, exc: ValidationError, prefix: tuple = ()) -> l
         if kind == "extra_forbidden":
             lines.append(f"{source}: {where}: unknown key (see fpfm validate FILE --resolved)")
         elif kind == "missing" and isinstance(loc[-1], int):
-            lines.append(f"{source}: {format_loc(loc[:-1])}: too few items (item {loc[-1]} missing)")
+            parent = format_loc(loc[:-1])
+            lines.append(f"{source}: {parent}: too few items (item {loc[-1]} missing)")
         elif kind == "missing":
             lines.append(f"{source}: {where}: required field is missing")
         elif kind.startswith("union_tag"):
@@ -396,7 +397,8 @@ def validation_lines(source: str, exc: ValidationError, prefix: tuple = ()) -> l
             lines.append(f"{source}: {where}: {text}, found {_short(err.get('input'))!r}")
         else:
             text = msg.removeprefix("Input should be ").removeprefix("Input ")
-            lines.append(problem(source, where, text[0].lower() + text[1:], _short(err.get("input"))))
+            expected = text[0].lower() + text[1:]
+            lines.append(problem(source, where, expected, _short(err.get("input"))))
     return lines
 
 
