@@ -90,17 +90,30 @@ def run(
 
 
 def _execute(job_list: list, jobs: int | None) -> list[dict[str, Any]]:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+    """Run the jobs with a progress bar over all their steps."""
+    from rich.progress import BarColumn, Progress, TimeElapsedColumn, TimeRemainingColumn
 
     from fpfm_cli import runner
 
     workers = jobs or runner.default_jobs()
+    total = sum(job.experiment.steps + 1 for job in job_list)
     with Progress(
-        "[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(),
-        TimeElapsedColumn(), console=err_console, transient=False,
+        "[progress.description]{task.description}", BarColumn(),
+        "[progress.percentage]{task.percentage:>3.0f}%", TimeElapsedColumn(),
+        TimeRemainingColumn(), console=err_console,
     ) as bar:  # fmt: skip
-        task = bar.add_task(f"simulating ({workers} workers)", total=len(job_list))
-        return runner.execute(job_list, workers, on_done=lambda _r: bar.advance(task))
+        label = f"{len(job_list)} runs on {min(workers, len(job_list))} workers"
+        task = bar.add_task(f"{label}: 0 done", total=total)
+        finished = 0
+
+        def on_done(_result: dict[str, Any]) -> None:
+            nonlocal finished
+            finished += 1
+            bar.update(task, description=f"{label}: {finished} done")
+
+        return runner.execute(
+            job_list, workers, on_done=on_done, on_steps=lambda n: bar.advance(task, n)
+        )
 
 
 def _fmt(value: Any, digits: int = 4) -> str:

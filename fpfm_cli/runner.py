@@ -9,10 +9,11 @@ runs there are, which controller ran before, or how many worker processes share 
 from __future__ import annotations
 
 import math
+import multiprocessing
 import os
 import platform
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -34,10 +35,11 @@ from fpfm_cli.control.fis import FastFis
 from fpfm_cli.io import atomic_write_json
 from fpfm_cli.scene import Scene, build_scene, geometry_record
 from fpfm_cli.sim.lidar import LidarModel
-from fpfm_cli.sim.simulation import Body, Noise, Simulation
+from fpfm_cli.sim.simulation import Body, Noise, Simulation, StepSink
 from fpfm_cli.trace import MemoryTrace, TraceWriter, read_trace
 
 CONTROLLERS = ("fis", "fixed")
+PROGRESS_EVERY = 100  # steps between progress reports from a run
 
 
 @dataclass(frozen=True)
@@ -120,8 +122,34 @@ def start_poses(scene: Scene, rng: np.random.Generator) -> np.ndarray:
     return scene.starts + u * scale
 
 
-def simulate(job: RunJob) -> dict[str, Any]:
-    """Run one job, write its trace, return its summary entry."""
+class _Counted:
+    """A step sink that also reports progress every ``PROGRESS_EVERY`` steps."""
+
+    def __init__(self, sink: StepSink, report: Callable[[int], None]) -> None:
+        self.sink, self.report, self.steps = sink, report, 0
+
+    def __call__(self, t: float, row: dict[str, np.ndarray]) -> None:
+        self.sink(t, row)
+        self.steps += 1
+        if self.steps % PROGRESS_EVERY == 0:
+            self.report(PROGRESS_EVERY)
+
+    def finish(self) -> None:
+        self.report(self.steps % PROGRESS_EVERY)
+
+
+class _QueueReport:
+    """Progress from a worker process, through a manager queue."""
+
+    def __init__(self, queue: Any) -> None:
+        self.queue = queue
+
+    def __call__(self, steps: int) -> None:
+        self.queue.put(steps)
+
+
+def simulate(job: RunJob, report: Callable[[int], None] | None = None) -> dict[str, Any]:
+    """Run one job, write its trace, return its summary entry; ``report(n)`` after n steps."""
     exp = job.experiment
     scene = build_scene(exp)
     start_rng, lidar_rng, comms_rng = run_streams(exp.seed, job.run)
@@ -130,15 +158,19 @@ def simulate(job: RunJob) -> dict[str, Any]:
     sim = build_simulation(exp, scene)
     controller = build_controller(exp, scene, job.controller, job.gains)
     start = start_poses(scene, start_rng)
+    report = report or (lambda _steps: None)
     if job.out_dir is None:
         memory = MemoryTrace(exp.n_robots)
-        sim.run(start, controller, exp.steps, noise, memory)
+        counted = _Counted(memory, report)
+        sim.run(start, controller, exp.steps, noise, counted)
         trace = memory.frame()
     else:
         path = job.out_dir / job.trace_name
         with TraceWriter(path, exp.n_robots) as sink:
-            sim.run(start, controller, exp.steps, noise, sink)
+            counted = _Counted(sink, report)
+            sim.run(start, controller, exp.steps, noise, counted)
         trace = read_trace(path)
+    counted.finish()
     robots = robot_statistics(trace, geometry_record(exp, scene), exp.metrics)
     return {
         "controller": job.controller, "run": job.run, "seed": exp.seed,
@@ -163,25 +195,36 @@ def default_jobs() -> int:
 
 
 def execute(
-    jobs: list[RunJob], workers: int, on_done: Callable[[dict[str, Any]], None] | None = None
+    jobs: list[RunJob],
+    workers: int,
+    on_done: Callable[[dict[str, Any]], None] | None = None,
+    on_steps: Callable[[int], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Run ``jobs`` on ``workers`` processes (in this process for 1); results in job order.
 
-    ``on_done`` is called once per finished job (for progress bars), in completion order.
+    ``on_done`` is called once per finished job, ``on_steps(n)`` as steps complete (for
+    progress bars); neither affects the results.
     """
-    notify = on_done or (lambda _result: None)
+    done = on_done or (lambda _result: None)
+    steps = on_steps or (lambda _n: None)
     if workers <= 1 or len(jobs) <= 1:
         results = []
         for job in jobs:
-            results.append(simulate(job))
-            notify(results[-1])
+            results.append(simulate(job, steps))
+            done(results[-1])
         return results
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as pool:
-        futures = {pool.submit(simulate, job): k for k, job in enumerate(jobs)}
-        results: list[dict[str, Any] | None] = [None] * len(jobs)
-        for future in as_completed(futures):
-            results[futures[future]] = future.result()
-            notify(future.result())
+    results: list[dict[str, Any] | None] = [None] * len(jobs)
+    with multiprocessing.Manager() as manager, ProcessPoolExecutor(min(workers, len(jobs))) as pool:
+        queue = manager.Queue()
+        futures = {pool.submit(simulate, job, _QueueReport(queue)): k for k, job in enumerate(jobs)}
+        pending = set(futures)
+        while pending:
+            finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+            while not queue.empty():
+                steps(queue.get())
+            for future in finished:
+                results[futures[future]] = future.result()
+                done(future.result())
     return results  # type: ignore[return-value]
 
 
