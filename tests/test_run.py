@@ -134,3 +134,13 @@ def test_an_unwritable_output_folder_is_one_error_line(cli, write_yaml, tmp_path
     result = cli("run", write_yaml(MINIMAL), "--runs", "1", "--jobs", "1", "--out", blocker)
     assert result.exit_code == 2
     assert "error:" in result.output and "Traceback" not in result.output
+
+
+def test_progress_counts_every_step_in_and_out_of_process():
+    exp = parse_experiment(MINIMAL, "mini")
+    jobs = [runner.RunJob(exp, "fis", k, None) for k in (1, 2)]
+    for workers in (1, 2):
+        counted: list[int] = []
+        results = runner.execute(jobs, workers, on_steps=counted.append)
+        assert sum(counted) == 2 * (exp.steps + 1)
+        assert [r["run"] for r in results] == [1, 2]
