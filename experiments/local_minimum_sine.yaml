@@ -9,7 +9,6 @@ name: local_minimum_sine
 description: A sinusoidal path with four posts on it; the robots escape each local minimum
 paper: {section: "5.3", figures: "14"}
 dt: 0.1
-duration: 140
 runs: 5
 seed: 2020
 robots: {count: 3, start_behind: 0.7}

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import shutil
 from pathlib import Path
 from typing import Annotated, Any
@@ -79,7 +80,7 @@ def run(
             f"[bold]{exp.name}[/] from {path}: {exp.n_robots} robots, "
             f"{exp.runs} runs × {exp.steps} steps, controller {kind}"
         )
-        out_dir = out / exp.name
+        out_dir = prepare_output(out / exp.name, [kind])
         job_list = [runner.RunJob(exp, kind, k, out_dir) for k in range(1, exp.runs + 1)]
         results = _execute(job_list, jobs)
         record = runner.summary_record(exp, str(path), results)
@@ -87,6 +88,19 @@ def run(
     _print_results(results)
     console.print(f"traces: {out_dir / 'runs'}   summary: {summary}")
     console.print(f"next: fpfm report {out_dir}")
+
+
+def prepare_output(folder: Path, controllers: list[str]) -> Path:
+    """Make ``folder`` (failing now, not after the simulation, if it cannot be written) and
+    remove the traces of ``controllers`` left there by an earlier run: they are rewritten."""
+    runs = folder / "runs" if controllers else folder
+    runs.mkdir(parents=True, exist_ok=True)
+    if not os.access(runs, os.W_OK):
+        raise FpfmError(f"{runs}: folder is not writable (choose another --out)")
+    for kind in controllers:
+        for old in runs.glob(f"{kind}-seed*.csv"):
+            old.unlink()
+    return folder
 
 
 def _execute(job_list: list, jobs: int | None) -> list[dict[str, Any]]:
@@ -220,7 +234,7 @@ def scan(
         poses[0 if alone else robot - 1] = xyz
         lid = exp.lidar
         model = LidarModel(lid.beams, lid.range_min, lid.range_max, lid.noise, lid.sigma)
-        noisy = not no_noise and lid.noise != "none"
+        noisy = not no_noise and lid.noisy
         rng = np.random.default_rng(seed) if noisy else None
         ranges = model.scan(poses, scene.shapes, exp.robot.radius, rng, noisy=noisy)
         ranges = ranges[0 if alone else robot - 1]
@@ -287,11 +301,12 @@ def report(
     from fpfm_cli.analysis.report import build_report, write_index
 
     with user_errors():
-        for d in _report_dirs(targets or [], reports):
+        dirs = _report_dirs(targets or [], reports)
+        for d in dirs:
             written = build_report(d)
             console.print(f"{d}: wrote {', '.join(p.name for p in written)}")
-        if reports.is_dir():
-            console.print(f"index: {write_index(reports)}")
+        for root in sorted({d.parent for d in dirs}):
+            console.print(f"index: {write_index(root)}")
 
 
 @app.command("list")

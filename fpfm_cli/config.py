@@ -43,6 +43,11 @@ class Strict(BaseModel):
 class RobotModel(Strict):
     """TurtleBot3 Burger limits (ROBOTIS e-Manual); all overridable."""
 
+    saturation: Literal["wheels", "box"] = Field(
+        "wheels",
+        description="wheels: each wheel's speed |v +- omega L/2| <= v_max, scaling (v, omega)"
+        " together (keeps the curvature); box: |v| <= v_max and |omega| <= omega_max only",
+    )
     v_max: PositiveFloat = Field(0.22, description="max |v| [m/s]")
     omega_max: PositiveFloat = Field(2.84, description="max |omega| [rad/s]")
     radius: PositiveFloat = Field(0.105, description="body radius [m]")
@@ -71,7 +76,7 @@ class Robots(Strict):
     starts ``start_behind`` metres behind its formation slot at the path's start.
     """
 
-    count: Annotated[int, Field(ge=1)] | None = None
+    count: Annotated[int, Field(ge=1, strict=True)] | None = None
     start_behind: NonNegFloat = Field(0.7, description="start offset behind the target [m]")
     jitter: Jitter = Jitter()
     starts: list[RobotStart] | None = None
@@ -155,12 +160,17 @@ class World(Strict):
 class Lidar(Strict):
     """LDS-01: 360 beams at 1 deg, 0.12-3.5 m, 5 Hz (ROBOTIS Gazebo model: Gaussian 0.01 m)."""
 
-    beams: Annotated[int, Field(ge=4)] = 360
+    beams: Annotated[int, Field(ge=4, strict=True)] = 360
     range_min: PositiveFloat = 0.12
     range_max: PositiveFloat = 3.5
     noise: Literal["none", "gaussian", "lds01"] = "gaussian"
     sigma: NonNegFloat = 0.01
     rate: PositiveFloat = Field(5.0, description="scan rate [Hz]; held between scans")
+
+    @property
+    def noisy(self) -> bool:
+        """Whether scans get noise (``lds01`` is range-dependent; ``gaussian`` needs sigma > 0)."""
+        return self.noise == "lds01" or (self.noise == "gaussian" and self.sigma > 0)
 
     @model_validator(mode="after")
     def _range_order(self) -> Lidar:
@@ -221,6 +231,12 @@ class WaypointPath(Strict):
 
     type: Literal["waypoints"]
     points: list[Point] = Field(min_length=2)
+
+    @model_validator(mode="after")
+    def _has_length(self) -> WaypointPath:
+        if all(p == self.points[0] for p in self.points):
+            raise ValueError("points must not all coincide (the path needs a length)")
+        return self
 
 
 PathSpec = Annotated[LinePath | SinePath | WaypointPath, Field(discriminator="type")]
@@ -292,8 +308,8 @@ class ControllerSpec(Strict):
     )
     gains: Gains | Literal["fis_free_space"] = Field(
         "fis_free_space",
-        description="fixed gains, or the FIS output in free space (d_obs = inf, neighbours at"
-        " r_form, d_tar = r_tar / 3)",
+        description="fixed gains, or the FIS output in formation in free space (d_tar = 0,"
+        " d_obs = inf, neighbours at r_form)",
     )
     perception: Perception = Perception()
     fis: FisSpec | None = Field(None, description="membership functions and rules (Figure 4)")
@@ -312,8 +328,8 @@ class Experiment(Strict):
     duration: PositiveFloat | None = Field(
         None, description="simulated time [s]; default: path length / speed + 20 s"
     )
-    runs: Annotated[int, Field(ge=1)] = 5
-    seed: Annotated[int, Field(ge=0)] = 0
+    runs: Annotated[int, Field(ge=1, strict=True)] = 5
+    seed: Annotated[int, Field(ge=0, strict=True)] = 0
     robots: Robots = Robots()
     robot: RobotModel = RobotModel()
     world: World = World()

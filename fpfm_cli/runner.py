@@ -50,7 +50,6 @@ class RunJob:
     controller: str
     run: int
     out_dir: Path | None  # None: keep the trace in memory, write nothing
-    gains: Gains | None = None  # fixed gains overriding the experiment's
 
     @property
     def trace_name(self) -> str:
@@ -58,25 +57,23 @@ class RunJob:
 
 
 def free_space_gains(exp: Experiment) -> Gains:
-    """The FIS's output in free space: no obstacle, neighbours at r_form, d_tar = r_tar / 3."""
+    """The FIS's output in formation in free space: on target, no obstacle, neighbours at r_form.
+
+    That is the state the robots spend most of a run in (free-space E_t is ~0.02 m), so the
+    baseline pulls as hard as the FIS does there.
+    """
     r_form = exp.formation.r_form
-    out = FastFis(exp.fis).evaluate_one(
-        d_tar=exp.controller.r_tar / 3, d_obs=math.inf, d_neb1=r_form, d_neb2=r_form
-    )
+    out = FastFis(exp.fis).evaluate_one(d_tar=0.0, d_obs=math.inf, d_neb1=r_form, d_neb2=r_form)
     return Gains(k_tar=out["k_tar"], k_obs=out["k_obs"], k_form=out["k_form"])
 
 
-def fixed_gains(exp: Experiment, override: Gains | None = None) -> Gains:
-    """The baseline's gains: an override, the YAML's, or the FIS free-space output."""
-    if override is not None:
-        return override
+def fixed_gains(exp: Experiment) -> Gains:
+    """The baseline's gains: the YAML's, or the FIS free-space output."""
     gains = exp.controller.gains
     return free_space_gains(exp) if gains == "fis_free_space" else gains
 
 
-def build_controller(
-    exp: Experiment, scene: Scene, kind: str, gains: Gains | None = None
-) -> PotentialFieldController:
+def build_controller(exp: Experiment, scene: Scene, kind: str) -> PotentialFieldController:
     """The team's controllers from the experiment's settings."""
     c = exp.controller
     params = ControllerParams(
@@ -89,7 +86,7 @@ def build_controller(
     if kind == "fis":
         schedule = FisGains(FastFis(exp.fis))
     else:
-        g = fixed_gains(exp, gains)
+        g = fixed_gains(exp)
         schedule = FixedGains(g.k_tar, g.k_obs, g.k_form)
     return PotentialFieldController(params, schedule)
 
@@ -101,8 +98,12 @@ def build_simulation(exp: Experiment, scene: Scene) -> Simulation:
     delay = exp.comms.delay_steps
     if delay is None:
         delay = round(exp.comms.delay / exp.dt)
+    body = Body(
+        exp.robot.radius, exp.robot.v_max, exp.robot.omega_max,
+        exp.robot.wheel_separation if exp.robot.saturation == "wheels" else None,
+    )  # fmt: skip
     return Simulation(
-        scene.shapes, lidar, Body(exp.robot.radius, exp.robot.v_max, exp.robot.omega_max),
+        scene.shapes, lidar, body,
         scene.targets, exp.dt, scan_every=max(1, round(1.0 / (lid.rate * exp.dt))),
         comms_delay=delay, comms_drop=exp.comms.drop,
     )  # fmt: skip
@@ -153,10 +154,9 @@ def simulate(job: RunJob, report: Callable[[int], None] | None = None) -> dict[s
     exp = job.experiment
     scene = build_scene(exp)
     start_rng, lidar_rng, comms_rng = run_streams(exp.seed, job.run)
-    noisy = exp.lidar.noise != "none" and exp.lidar.sigma > 0
-    noise = Noise(lidar_rng if noisy else None, comms_rng)
+    noise = Noise(lidar_rng if exp.lidar.noisy else None, comms_rng)
     sim = build_simulation(exp, scene)
-    controller = build_controller(exp, scene, job.controller, job.gains)
+    controller = build_controller(exp, scene, job.controller)
     start = start_poses(scene, start_rng)
     report = report or (lambda _steps: None)
     if job.out_dir is None:

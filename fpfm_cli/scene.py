@@ -102,7 +102,7 @@ def build_scene(exp: Experiment) -> Scene:
 
 def check_scene(exp: Experiment) -> list[str]:
     """Problems that need the whole experiment: formation, polygons, start poses."""
-    problems: list[str] = []
+    problems: list[str] = _timing_problems(exp)
     n = exp.n_robots
     f = exp.formation
     if exp.robots.count is not None and f.count is not None and f.count != exp.robots.count:
@@ -134,6 +134,29 @@ def check_scene(exp: Experiment) -> list[str]:
                 " (use neighbours: all, or adjust offsets)"
             )
     problems += _start_problems(exp, scene)
+    return problems
+
+
+def _whole_steps(seconds: float, dt: float) -> bool:
+    return abs(seconds / dt - round(seconds / dt)) < 1e-6 and round(seconds / dt) >= 1
+
+
+def _timing_problems(exp: Experiment) -> list[str]:
+    """The scan period, the comms delay and the duration must be whole steps of dt."""
+    problems = []
+    if exp.lidar.rate * exp.dt < 1 and not _whole_steps(1 / exp.lidar.rate, exp.dt):
+        problems.append(
+            f"lidar.rate: expected a scan period that is a whole number of dt = {exp.dt} s "
+            f"(e.g. {1 / (2 * exp.dt):g} or {1 / exp.dt:g} Hz), found {exp.lidar.rate:g} Hz"
+        )
+    if exp.comms.delay > 0 and not _whole_steps(exp.comms.delay, exp.dt):
+        problems.append(
+            f"comms.delay: expected a whole number of dt = {exp.dt} s (or use delay_steps), "
+            f"found {exp.comms.delay:g} s"
+        )
+    if exp.duration is not None and exp.duration < exp.dt:
+        problems.append(f"duration: expected at least one step of dt = {exp.dt} s, "
+                        f"found {exp.duration:g} s")  # fmt: skip
     return problems
 
 

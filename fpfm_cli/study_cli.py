@@ -90,7 +90,7 @@ def compare(
     from fpfm_cli import runner
     from fpfm_cli.analysis.compare import NAMES, compare_table, write_compare, write_overview
     from fpfm_cli.analysis.report import load_summary
-    from fpfm_cli.cli import _execute, _load, console
+    from fpfm_cli.cli import _execute, _load, console, prepare_output
 
     with user_errors():
         _check_counts(runs, jobs, seed)
@@ -100,7 +100,7 @@ def compare(
         exp = _overridden(exp, runs, seed, gains)
         console.print(f"[bold]{exp.name}[/] from {path}: {exp.n_robots} robots, {exp.runs} runs "
                       f"× {exp.steps} steps × controllers {', '.join(kinds)} (same seeds)")
-        out_dir = out / exp.name
+        out_dir = prepare_output(out / exp.name, kinds)
         job_list = [runner.RunJob(exp, kind, k, out_dir)
                     for kind in kinds for k in range(1, exp.runs + 1)]  # fmt: skip
         results = _execute(job_list, jobs)
@@ -144,7 +144,7 @@ def sweep(
     from fpfm_cli import sweep as grid
     from fpfm_cli.analysis.compare import NAMES
     from fpfm_cli.catalog import resolve_experiment
-    from fpfm_cli.cli import _execute, console
+    from fpfm_cli.cli import _execute, console, prepare_output
     from fpfm_cli.config import parse_experiment, read_yaml, resolved_dict
 
     with user_errors():
@@ -157,13 +157,14 @@ def sweep(
         grid.check_axes(axes, resolved_dict(base))
         cells = grid.build_cells(raw, axes, str(path))
         job_list = grid.sweep_jobs(cells, kinds)
+        folder = prepare_output(out / base.name / grid.folder_name(axes), [])
         console.print(f"[bold]{base.name}[/] from {path}: {len(cells)} cells × {base.runs} runs × "
                       f"{len(kinds)} controllers = {len(job_list)} runs of {base.steps} steps")
         start = time.perf_counter()
         results = _execute(job_list, jobs)
         wall = time.perf_counter() - start
         table = grid.sweep_table(axes, cells, kinds, results)
-        written = grid.write_sweep(out / base.name / "sweep", base, str(path), axes, table)
+        written = grid.write_sweep(folder, base, str(path), axes, table)
     summary = Table(title=f"{base.name}: where the claim holds (all robot-runs arrive, no stall)")
     for col in ("controller", "cells held", "mean success [%]", "mean stuck time [s]"):
         summary.add_column(col, justify="right")

@@ -155,6 +155,11 @@ def _check_target(target: Target, resolved: dict[str, Any]) -> str | None:
     return None
 
 
+def folder_name(axes: list[Axis]) -> str:
+    """One folder per grid: ``sweep-<label>-<label>`` (so sweeps don't overwrite each other)."""
+    return "sweep-" + "-".join(re.sub(r"[^A-Za-z0-9_.]+", "_", a.label) for a in axes)
+
+
 def check_axes(axes: list[Axis], resolved: dict[str, Any]) -> None:
     """Every axis's paths name distinct numbers of the experiment; at most :data:`MAX_AXES`."""
     if not axes:
@@ -169,6 +174,9 @@ def check_axes(axes: list[Axis], resolved: dict[str, Any]) -> None:
     for axis in axes:
         for target in axis.targets:
             why = _check_target(target, resolved)
+            if why is None and target.path[:2] == ("controller", "fis"):
+                why = (f"{target.text}: FIS settings cannot be swept (an override replaces a "
+                       "whole variable); copy the experiment and edit controller.fis instead")
             if why is None and target.path in seen:
                 why = f"{target.text}: already varied by another --vary"
             if why is not None:

@@ -9,12 +9,10 @@ from types import TracebackType
 import numpy as np
 import pandas as pd
 
+from fpfm_cli.analysis.metrics import TRACE_COLUMNS
 from fpfm_cli.io import replacing
 
-COLUMNS = (
-    "t", "robot", "x", "y", "theta", "v", "omega", "target_x", "target_y",
-    "d_tar", "d_obs", "d_neb1", "d_neb2", "k_tar", "k_obs", "k_form", "clearance", "collided",
-)  # fmt: skip
+COLUMNS = TRACE_COLUMNS
 INTEGER_COLUMNS = frozenset({"robot", "collided"})
 FLOAT_FORMAT = "%.12g"
 FLUSH_STEPS = 256

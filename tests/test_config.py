@@ -68,6 +68,12 @@ BROKEN = [
         "",
     ),
     (with_("comms.drop", 1.5), "comms.drop", "less than 1"),
+    (with_("runs", True), "runs", "valid integer"),
+    (with_("reference.path", {"type": "waypoints", "points": [[0, 0], [0, 0]]}),
+     "reference.path", "must not all coincide"),
+    (with_("lidar", {"rate": 4.0}), "lidar.rate", "whole number of dt"),
+    (with_("comms", {"delay": 0.04}), "comms.delay", "whole number of dt"),
+    (with_("duration", 0.01), "duration", "at least one step"),
 ]
 
 

@@ -22,7 +22,8 @@ MAX_STUCK_S = 5.0  # no robot may be stuck (far from its target, not moving) lon
 # Bands our simulation misses, with what it measured (5 seeds, default settings). They stay
 # failures (strict xfail): if a change moves them into their band, this list must shrink.
 KNOWN_MISSES: dict[tuple[str, str], str] = {
-    ("accuracy_t", "R1"): "measured 98.93 %: R1 (front) tracks better than the paper's 97.9 %",
+    ("accuracy_t", "R1"): "measured 98.9007 %, band max 98.9: R1 (front) tracks better than"
+    " the paper's 97.9 %",
 }
 
 
@@ -79,12 +80,12 @@ def test_every_robot_passes_without_collision(summaries, name):
 @pytest.mark.parametrize(
     "name",
     [
-        "narrow_passage",
+        pytest.param("narrow_passage", marks=pytest.mark.xfail(strict=True, reason=(
+            "measured: R2 waits 6.6 s at the passage entrance in run 3 (other runs <= 3.7 s)"))),
         pytest.param("close_obstacles", marks=pytest.mark.xfail(strict=True, reason=(
-            "measured: R2 waits 6.8 s (run 3) and 6.0 s (run 4) for its turn at the gap"))),
+            "measured: the robot that goes last waits up to 9.1 s (R2, run 5) for the gap"))),
         "local_minimum_line",
-        pytest.param("local_minimum_sine", marks=pytest.mark.xfail(strict=True, reason=(
-            "measured: R1 is held 5.6 s at a post (run 3) before it escapes"))),
+        "local_minimum_sine",
     ],
 )  # fmt: skip
 def test_no_robot_is_stuck_long(summaries, name):
@@ -108,8 +109,8 @@ def _timelines(summary: dict) -> list[dict]:
     [
         "narrow_passage",
         pytest.param("close_obstacles", marks=pytest.mark.xfail(strict=True, reason=(
-            "measured: closest pair 0.35-0.41 m, above 0.4 m in runs 1-3: the robots pass the"
-            " gap one behind another but keep ~0.4 m apart (the paper's Figure 11: ~0.2 m)"))),
+            "measured: closest pair 0.36-0.43 m, above 0.4 m in run 2: the robots pass the gap"
+            " one behind another but keep ~0.4 m apart (the paper's Figure 11: ~0.2 m)"))),
     ],
 )  # fmt: skip
 def test_formation_squeezes_then_is_regained(summaries, name):

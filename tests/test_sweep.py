@@ -158,7 +158,7 @@ def test_a_2x2_sweep_writes_table_report_and_heat_maps(study, write_yaml, tmp_pa
     result = study("sweep", write_yaml(TWO_POSTS), "--vary", f"{GAP}=0.35,0.45",
                    "--vary", "controller.r_obs=0.2:0.3:2", "--jobs", "2", "--out", tmp_path)
     assert result.exit_code == 0, result.output
-    folder = tmp_path / "mini/sweep"
+    folder = tmp_path / "mini/sweep-gap-controller.r_obs"
     table = pd.read_csv(folder / "sweep.csv")
     assert len(table) == 4 * 2
     assert list(table.columns[:4]) == ["gap", "controller.r_obs", "controller", "gains"]
@@ -178,5 +178,12 @@ def test_one_cell_is_reported_as_one_geometry(study, write_yaml, tmp_path):
     result = study("sweep", write_yaml(TWO_POSTS), "--vary", "lidar.sigma=0.01", "--runs", "1",
                    "--controllers", "fis", "--jobs", "1", "--out", tmp_path)  # fmt: skip
     assert result.exit_code == 0, result.output
-    text = (tmp_path / "mini/sweep/sweep.md").read_text()
+    text = (tmp_path / "mini/sweep-lidar.sigma/sweep.md").read_text()
     assert "in the only cell (lidar.sigma = 0.01): one geometry, no range." in text
+
+
+def test_fis_settings_cannot_be_swept(study, write_yaml, tmp_path):
+    result = study("sweep", write_yaml(TWO_POSTS), "--vary",
+                   "controller.fis.resolution=101,201", "--out", tmp_path)  # fmt: skip
+    assert result.exit_code == 2
+    assert "FIS settings cannot be swept" in result.output

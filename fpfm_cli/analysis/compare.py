@@ -296,7 +296,9 @@ def _markdown_text(summary: dict[str, Any], table: pd.DataFrame) -> str:
              _gains_note(summary), "", "## Table", "",
              "A run's value is that of its worst robot (max of stuck, oscillation and error, min "
              "of clearance and distance); cells are mean over runs / worst run. Stuck: E_t > "
-             f"{metric.get('stuck_e_t', '?')} m while |v| < {metric.get('stuck_speed', '?')} m/s; "
+             f"{metric.get('stuck_e_t', '?')} m while |v| < {metric.get('stuck_speed', '?')} m/s "
+             f"or the net displacement over the last {metric.get('stuck_window', '?')} s is "
+             "below that speed; "
              f"a stall is a stuck episode over {STALL:g} s; success: within "
              f"{metric.get('success_tolerance', '?')} m of the final target at most "
              f"{metric.get('success_grace', '?')} s after the reference stopped, no collision; "

@@ -23,7 +23,7 @@ Definitions — the paper's (Section 5.1, Tables 1–2) where it gives one, ours
   ``|ω| > omega_deadband`` (samples inside the deadband are skipped) per second of run, the run
   lasting dt × steps; ``dheading_near_obstacles`` = mean ``|wrap(θ_k − θ_{k−1})|`` [rad per step]
   over the steps that start with ``d_obs < r_obs``.
-- Success: the final target is the robot's target at ``reference_end_time`` (the last step if
+- Success: the final target is the robot's target at ``reference_end_time`` (no success if
   the trace ends earlier); ``arrival_time`` = first t ≤ reference_end_time + success_grace with
   ``|p_R − final target| ≤ success_tolerance``; ``success`` = arrived and never collided.
 
@@ -223,7 +223,10 @@ def _arrival(
     """Whether and when (first t) each robot came within tolerance of its final target in time."""
     t, dt = panel.t, float(geometry["dt"])
     end = float(geometry["reference_end_time"])
-    k_end = min(int(np.searchsorted(t, end - dt / 2)), len(t) - 1)
+    if t[-1] < end - dt / 2:  # the run stopped before the reference reached the end
+        n = panel.shape[1]
+        return np.zeros(n, dtype=bool), np.full(n, np.nan)
+    k_end = int(np.searchsorted(t, end - dt / 2))
     gap = np.hypot(panel["x"] - panel["target_x"][k_end], panel["y"] - panel["target_y"][k_end])
     deadline = end + settings.success_grace + 1e-6 * dt
     close = (gap <= settings.success_tolerance) & (t <= deadline)[:, None]

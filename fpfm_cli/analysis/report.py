@@ -308,8 +308,8 @@ def _accuracy_section(exp: _Experiment, t1: pd.DataFrame, t2: pd.DataFrame) -> l
             f"Paper values from Section {exp.paper['section']} (its overall values are "
             "\"approximately\"). Sections 6–7 state "
             f"{discussion['accuracy_t']:g} % tracking and {discussion['accuracy_f']:g} % "
-            "formation accuracy over all experiments (inconsistent with Table 2's 99.4 %, "
-            "see paper.yaml).", ""]
+            "formation accuracy over all experiments (inconsistent with Section 5.1's "
+            f"{exp.paper['overall']['accuracy_f']:g} %, see paper.yaml).", ""]
 
 
 def _band_section(exp: _Experiment, t1: pd.DataFrame, t2: pd.DataFrame) -> list[str]:

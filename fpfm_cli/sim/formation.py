@@ -12,11 +12,12 @@ NEIGHBOUR_TOLERANCE = 1.05  # slots within 5 % of r_form are formation neighbour
 def formation_offsets(
     shape: str, n: int, r_form: float, offsets: list[tuple[float, float]] | None = None
 ) -> np.ndarray:
-    """Slot offsets (n, 2), centred on their centroid, adjacent slots ``r_form`` apart."""
+    """Slot offsets (n, 2): named shapes centred on their centroid with adjacent slots
+    ``r_form`` apart; ``custom`` offsets are used as given (the reference point is their
+    origin, e.g. a leader's slot)."""
     s = r_form
     if shape == "custom":
-        pts = np.array(offsets, dtype=float)
-        return pts
+        return np.array(offsets, dtype=float)
     if shape == "triangle":
         if n != 3:
             raise ValueError(f"shape 'triangle' needs exactly 3 robots, not {n}")

@@ -16,7 +16,7 @@ from fpfm_cli.interfaces import Controller, Observation
 from fpfm_cli.sim.comms import Broadcasts
 from fpfm_cli.sim.geometry import Shapes, distance_to_shapes
 from fpfm_cli.sim.lidar import LidarModel
-from fpfm_cli.sim.unicycle import integrate, saturate
+from fpfm_cli.sim.unicycle import integrate, saturate, saturate_wheels
 
 STATE_COLUMNS = ("x", "y", "theta", "v", "omega", "target_x", "target_y")
 WORLD_COLUMNS = ("clearance", "collided")
@@ -24,11 +24,17 @@ WORLD_COLUMNS = ("clearance", "collided")
 
 @dataclass(frozen=True)
 class Body:
-    """The robots' shared body and velocity limits."""
+    """The robots' shared body and velocity limits.
+
+    With ``wheel_separation`` set, each wheel's speed |v +- omega L/2| is also kept within
+    v_max by scaling (v, omega) together (the curvature is kept): a TurtleBot3 cannot drive
+    at full speed and turn at full rate at once.
+    """
 
     radius: float
     v_max: float
     omega_max: float
+    wheel_separation: float | None = None
 
 
 @dataclass(frozen=True)
@@ -99,6 +105,8 @@ class Simulation:
             )
             cmd = controller(obs)
             v, omega = saturate(cmd.v, cmd.omega, self.body.v_max, self.body.omega_max)
+            if self.body.wheel_separation is not None:
+                v, omega = saturate_wheels(v, omega, self.body.v_max, self.body.wheel_separation)
             clear, collided = self.clearance(pose)
             row = dict(zip(STATE_COLUMNS, (*pose.T, v, omega, *target.T), strict=True))
             row.update(cmd.diagnostics)

@@ -21,6 +21,16 @@ def saturate(
     )
 
 
+def saturate_wheels(
+    v: np.ndarray, omega: np.ndarray, wheel_max: float, wheel_separation: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Scale (v, omega) so that both wheels' speeds |v +- omega L/2| stay within ``wheel_max``."""
+    fastest = np.abs(v) + np.abs(omega) * (wheel_separation / 2)
+    over = fastest > wheel_max
+    scale = np.where(over, wheel_max / np.where(over, fastest, 1.0), 1.0)
+    return v * scale, omega * scale
+
+
 def integrate(pose: np.ndarray, v: np.ndarray, omega: np.ndarray, dt: float) -> np.ndarray:
     """Pose (N, 3) after ``dt`` at constant (v, omega): the exact arc, a line when omega ~ 0."""
     x, y, theta = pose.T
