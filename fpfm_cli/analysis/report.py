@@ -250,14 +250,22 @@ def _table_section(
              markdown_table(tables.wide(computed, shown))]
     if exp.paper is None:
         return [*lines, "The paper gives no values for this experiment.", ""]
-    pair = tables.compare(computed, exp.paper[f"table{number}"])
+    paper = exp.paper[f"table{number}"]
     lines += [f"Paper, Table {number} (Section {exp.paper['section']}), m:", "",
-              markdown_table(tables.wide(pair["paper"])),
-              "Difference (computed − paper), m:", "",
-              markdown_table(tables.wide(pair["difference"]))]
-    if len(pair["computed"]) < len(computed):
-        lines += ["Only runs and robots the paper also reports are compared.", ""]
-    return lines
+              markdown_table(tables.wide(paper)),
+              "Per-robot mean over the runs (our run k and the paper's run k are unrelated "
+              "draws, so only these means are compared), m:", ""]
+    means = {name: frame.drop(columns="run").groupby("robot").mean()
+             for name, frame in (("computed", computed), ("paper", paper))}
+    pair = tables.compare(means["computed"].reset_index(), means["paper"].reset_index())
+    columns = {}
+    for stat in [c for c in pair["computed"].columns if c in shown]:
+        label = _LABELS.get(stat, stat)
+        columns[f"{label} computed"] = pair["computed"][stat].to_numpy()
+        columns[f"{label} paper"] = pair["paper"][stat].to_numpy()
+        columns[f"{label} difference"] = pair["difference"][stat].to_numpy()
+    frame = pd.DataFrame(columns, index=pair["computed"]["robot"].to_numpy())
+    return [*lines, markdown_table(frame)]
 
 
 def _e_f_note(exp: _Experiment, table2: pd.DataFrame) -> list[str]:
