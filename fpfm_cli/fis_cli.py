@@ -12,6 +12,7 @@ from typing import Annotated
 import numpy as np
 import typer
 
+from fpfm_cli.config import Formation
 from fpfm_cli.control.fis import (
     INPUT_NAMES,
     OUTPUT_NAMES,
@@ -22,7 +23,7 @@ from fpfm_cli.control.fis import (
 )
 from fpfm_cli.errors import FpfmError, problem, user_errors
 
-DEFAULT_R_FORM = 0.5  # m, DESIGN.md §6
+DEFAULT_R_FORM = Formation.model_fields["r_form"].default  # the experiment schema's default
 
 fis_app = typer.Typer(help="Inspect and evaluate the fuzzy inference system", no_args_is_help=True)
 
