@@ -35,9 +35,10 @@ STALL = 5.0  # s: a stuck episode longer than this is a stall
 RELATIVE = 0.10  # differences within 10 % of the larger mean count as "the same"
 NAMES = {"fis": "FIS", "fixed": "fixed gains"}
 FIGURE = "compare_trajectories.png"
-JITTER_NOTE = ("A robot blocked at an entrance often creeps and jitters above the speed threshold, "
-               "which splits its stuck time into short episodes: high stuck time with a short "
-               "longest episode and a failed arrival is a block, not a pass.")
+JITTER_NOTE = ("A robot blocked at an entrance jitters in place; the net-displacement test "
+               "counts that as stuck, but a robot that creeps forward between pushes can still "
+               "split a block into shorter episodes: high stuck time with a failed arrival is a "
+               "block, not a pass.")
 OVERVIEW = "compare_overview.md"
 
 
@@ -278,8 +279,9 @@ def display_table(table: pd.DataFrame, statistics: tuple[str, ...] = tuple(_SHOW
 def _gains_note(summary: dict[str, Any]) -> str:
     g = summary["fixed_gains"]
     source = summary["settings"]["controller"]["gains"]
-    why = ("the FIS's own output in free space (no obstacle seen, both neighbours at r_form, "
-           "d_tar = r_tar / 3): fair by construction") if source == "fis_free_space" \
+    why = ("the FIS's own output in formation in free space (on target, no obstacle seen, both "
+           "neighbours at r_form): the gains the FIS applies most of a run") \
+        if source == "fis_free_space" \
         else "set explicitly (`controller.gains` in the YAML, or `fpfm compare --fixed-gains`)"
     return f"The baseline's fixed gains are {gains_text('fixed', g)}, {why}."
 
