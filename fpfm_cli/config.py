@@ -52,7 +52,6 @@ class RobotModel(Strict):
     omega_max: PositiveFloat = Field(2.84, description="max |omega| [rad/s]")
     radius: PositiveFloat = Field(0.105, description="body radius [m]")
     wheel_separation: PositiveFloat = Field(0.160, description="wheel separation [m]")
-    wheel_radius: PositiveFloat = Field(0.033, description="wheel radius [m]")
 
 
 class Jitter(Strict):

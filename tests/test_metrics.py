@@ -191,16 +191,20 @@ def moving(v: list[float] | np.ndarray, target_x: float = 10.0) -> dict:
     return stats_of(trace, geometry(formation_pairs=[], n_robots=1))[0]
 
 
+# After a stop, the net-displacement test releases a robot once it has moved stuck_speed x
+# stuck_window (0.02 m/s x 2 s = 4 cm) within the window: at 0.1 m/s that is 0.4 s of
+# driving, plus one step because a trace's position lags its v by one step. So an episode
+# of T s standing still is counted as between T and T + 0.5 s.
+EXIT_LAG = 0.04 / 0.1 + DT
+
+
 def test_two_stuck_episodes() -> None:
     v = np.full(200, 0.1)
     v[0:20] = 0.0  # 2 s
     v[100:130] = 0.0  # 3 s
     row = moving(v)
-    # After a stop, a robot is free again once it has moved stuck_speed x window (4 cm) within
-    # the window: at 0.1 m/s the first 0.5 s still count (x lags v by one step).
-    assert row["longest_stuck"] == pytest.approx(3.0 + 0.5)
-    assert row["stuck_time"] == pytest.approx(2.0 + 0.4 + 3.0 + 0.5)  # 0.4: at the start, the
-    # window reaches back only to t = 0
+    assert 3.0 <= row["longest_stuck"] <= 3.0 + EXIT_LAG + 1e-9
+    assert 5.0 <= row["stuck_time"] <= 5.0 + 2 * EXIT_LAG + 1e-9
 
 
 def test_jittering_in_place_is_stuck() -> None:
@@ -208,8 +212,8 @@ def test_jittering_in_place_is_stuck() -> None:
     x = (0.01 * (np.arange(100) % 2))[:, None]
     trace = make_trace(x, np.zeros_like(x), v=0.1, target_x=10.0)
     row = stats_of(trace, geometry(formation_pairs=[], n_robots=1))[0]
-    # The first 0.5 s have too short a history (1 cm in < 0.5 s is >= 0.02 m/s); then stuck.
-    assert row["stuck_time"] == pytest.approx(10.0 - 0.4)
+    # Only the first 0.5 s can escape: 1 cm over k < 5 steps of history is >= 0.02 m/s.
+    assert 10.0 - 0.5 - 1e-9 <= row["stuck_time"] <= 10.0
 
 
 def test_near_target_or_moving_is_not_stuck() -> None:

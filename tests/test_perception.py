@@ -47,6 +47,17 @@ def test_a_held_scan_is_placed_where_it_was_taken():
     assert math.isclose(obs.distance[0], 0.2) and np.allclose(obs.away[0], [0.0, -1.0])
 
 
+def test_a_robot_that_moved_far_since_the_scan_still_sees_the_wall():
+    """1 Hz scans: the robot drove 0.15 m towards a wall first seen 0.4 m away (> r_obs)."""
+    scan_pose = np.array([[0.0, -0.15, np.pi / 2]])
+    pose = np.array([[0.0, 0.0, np.pi / 2]])
+    scan = np.array([np.roll(_wall_scan(0.4), -90)])  # the wall straight ahead of the robot
+    obs = perceive(pose, scan_pose, scan, ANGLES, 0.12, pose[:, None, :2], model="grouped",
+                   jump=0.15, reach=0.155, r_obs=0.3)  # fmt: skip
+    assert len(obs.distance) == 1 and math.isclose(obs.distance[0], 0.25)
+    assert np.allclose(obs.away[0], [0.0, -1.0])
+
+
 def test_per_beam_counts_every_beam_inside_r_obs():
     scan = _wall_scan()
     obs = _perceive(scan, model="per_beam")

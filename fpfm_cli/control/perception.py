@@ -15,7 +15,6 @@ from dataclasses import dataclass
 import numpy as np
 
 MAX_NEIGHBOURS_CHECKED = 8  # beams are tested against each robot's 8 nearest neighbours
-SCAN_AGE_MARGIN = 0.1  # [m] groups this much beyond r_obs are kept: the robot moved since
 
 
 @dataclass(frozen=True)
@@ -70,12 +69,15 @@ def _previous(x: np.ndarray) -> np.ndarray:
     return np.concatenate([x[:, -1:], x[:, :-1]], axis=1)
 
 
-def group_minima(ranges: np.ndarray, jump: float, limit: float = np.inf) -> tuple[np.ndarray, ...]:
+def group_minima(
+    ranges: np.ndarray, jump: float, limit: float | np.ndarray = np.inf
+) -> tuple[np.ndarray, ...]:
     """Nearest beam of each contiguous group closer than ``limit``, per robot (circular scan).
 
     ``ranges`` (N, B) holds +inf for beams that are not obstacles. A group starts at a valid
     beam whose predecessor is invalid or differs by more than ``jump``. Returns (robot, beam)
-    index arrays, one entry per group whose nearest beam is closer than ``limit``.
+    index arrays, one entry per group whose nearest beam is closer than ``limit`` (a number,
+    or one per robot).
     """
     valid = np.isfinite(ranges)
     finite = np.where(valid, ranges, 0.0)
@@ -84,7 +86,7 @@ def group_minima(ranges: np.ndarray, jump: float, limit: float = np.inf) -> tupl
     group = np.cumsum(starts, axis=1)
     # Valid beams before a row's first start continue the row's last group (the scan wraps).
     group = np.where(group == 0, group[:, -1:], group)
-    robot, beam = np.nonzero(ranges < limit)
+    robot, beam = np.nonzero(ranges < np.reshape(limit, (-1, 1)))
     if len(robot) == 0:
         return robot, beam
     gid = robot * (ranges.shape[1] + 1) + group[robot, beam]
@@ -124,6 +126,8 @@ def perceive(
     if model == "per_beam":
         robot, beam = np.nonzero(distance < r_obs)
     else:
-        robot, beam = group_minima(ranges, jump, limit=r_obs + SCAN_AGE_MARGIN)
+        # A beam now closer than r_obs was closer than r_obs + |offset| when the scan was taken.
+        moved = np.hypot(offset[:, 0, 0], offset[:, 0, 1])
+        robot, beam = group_minima(ranges, jump, limit=r_obs + moved)
     d = np.maximum(distance[robot, beam], 1e-12)
     return Obstacles(robot, distance[robot, beam], away[robot, beam] / d[:, None], d_obs)

@@ -19,7 +19,6 @@ from fpfm_cli.sim.lidar import LidarModel
 from fpfm_cli.sim.unicycle import integrate, saturate, saturate_wheels
 
 STATE_COLUMNS = ("x", "y", "theta", "v", "omega", "target_x", "target_y")
-WORLD_COLUMNS = ("clearance", "collided")
 
 
 @dataclass(frozen=True)
