@@ -1,11 +1,12 @@
-"""2D obstacle shapes, ray casting and signed distances, vectorised with numpy.
+"""2D obstacle shapes, ray casting and signed distances (compiled with numba).
 
-Ray casting never loops over beams or shapes in Python. Each (origin, shape) pair that can be
-hit (within range and, for an edge, facing the origin) becomes the interval of angles it covers
-as seen from that origin; one ``searchsorted`` over the sorted beam angles finds the beams inside
-each interval, only those (beam, shape) candidates are tested exactly, and ``np.maximum.at``
-keeps the nearest hit (largest inverse distance) of each beam. The cost grows with the number
-of candidates, not with beams × shapes, so many robots in a big world stay cheap.
+Ray casting and distances are numba kernels looping over origins, shapes and beams; shapes
+are plain arrays prepared once per :class:`Shapes`. For each (origin, shape) pair that can be
+hit (within range and, for an edge, facing the origin), only the beams inside the interval of
+angles the shape covers as seen from the origin (found by a binary search in the origin's
+sorted beam angles) are tested exactly, and each beam keeps its nearest hit (largest inverse
+distance). The cost grows with the number of candidates, not with beams × shapes, so many
+robots in a big world stay cheap.
 
 Conventions:
 
@@ -23,19 +24,17 @@ Conventions:
 
 from __future__ import annotations
 
-import functools
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike
 
 TWO_PI = 2.0 * np.pi
 TOUCH = 1e-12  # [m] an origin this close to a surface counts as touching it
 _MARGIN = 1e-9  # [rad] widening of the candidate intervals; the exact test decides
-_ROW_STRIDE = 8.0 * np.pi  # key offset between origins in the sorted beam table
-_COPIES = np.array([[-TWO_PI], [0.0], [TWO_PI]])  # the beam angles, three turns
 
 
 def _as_rows(values: ArrayLike, width: int, name: str) -> np.ndarray:
@@ -220,25 +219,55 @@ def _segments_intersect(p: np.ndarray, r: np.ndarray, q: np.ndarray, s: np.ndarr
 # Distances
 
 
-def _segment_distance(px: np.ndarray, py: np.ndarray, rays: _RayData, edges: slice) -> np.ndarray:
-    """(P, E) distance from points (px, py as (P, 1) columns) to the edges ``edges``."""
-    (ax, ay), (bx, by) = rays.ab[..., edges]
-    ex, ey = bx - ax, by - ay
+@njit(cache=True, inline="always")
+def _segment_distance(px: float, py: float, ab: np.ndarray, inv_len2: np.ndarray, e: int) -> float:
+    """Distance from (px, py) to edge ``e``."""
+    ax, ay = ab[0, 0, e], ab[0, 1, e]
+    ex, ey = ab[1, 0, e] - ax, ab[1, 1, e] - ay
     wx, wy = px - ax, py - ay
-    s = np.minimum(np.maximum((wx * ex + wy * ey) * rays.inv_len2[edges], 0.0), 1.0)
+    s = min(max((wx * ex + wy * ey) * inv_len2[e], 0.0), 1.0)
     dx, dy = wx - s * ex, wy - s * ey
-    return np.sqrt(dx * dx + dy * dy)
+    return math.sqrt(dx * dx + dy * dy)
 
 
-def _winding(py: np.ndarray, cross: np.ndarray, rays: _RayData) -> np.ndarray:
-    """(P, E) winding-number contribution of each polygon edge (Sunday's crossing test).
+@njit(cache=True, inline="always")
+def _winding(ab: np.ndarray, e: int, py: float, cross: float) -> int:
+    """Winding-number contribution of polygon edge ``e`` (Sunday's crossing test).
 
-    ``cross`` is (b − a) × (p − a) for the polygon edges: > 0 when p is left of the edge.
-    An upward edge with p on its left counts +1, a downward edge with p on its right −1.
+    ``cross`` is (b − a) × (p − a): > 0 when p is left of the edge. An upward edge with p on
+    its left counts +1, a downward edge with p on its right −1.
     """
-    poly = rays.poly
-    direction = np.subtract(rays.ab[0, 1, poly] <= py, rays.ab[1, 1, poly] <= py, dtype=np.int8)
-    return direction * (np.sign(cross) == direction)
+    direction = (1 if ab[0, 1, e] <= py else 0) - (1 if ab[1, 1, e] <= py else 0)
+    side = 1 if cross > 0 else (-1 if cross < 0 else 0)
+    return direction if side == direction else 0
+
+
+@njit(cache=True)
+def _distances(
+    p: np.ndarray, circles: np.ndarray, ab: np.ndarray, inv_len2: np.ndarray, n_plain: int,
+    poly_starts: np.ndarray,
+) -> np.ndarray:  # fmt: skip
+    n_edges, n_poly = inv_len2.size, poly_starts.size
+    out = np.empty(len(p))
+    for i in range(len(p)):
+        px, py = p[i, 0], p[i, 1]
+        best = np.inf
+        for c in range(len(circles)):
+            dx, dy = px - circles[c, 0], py - circles[c, 1]
+            best = min(best, math.sqrt(dx * dx + dy * dy) - circles[c, 2])
+        for e in range(n_plain):
+            best = min(best, _segment_distance(px, py, ab, inv_len2, e))
+        for k in range(n_poly):
+            first = 2 * n_plain + poly_starts[k]
+            last = 2 * n_plain + poly_starts[k + 1] if k + 1 < n_poly else n_edges
+            winding, boundary = 0, np.inf
+            for e in range(first, last):
+                ax, ay, bx, by = ab[0, 0, e], ab[0, 1, e], ab[1, 0, e], ab[1, 1, e]
+                winding += _winding(ab, e, py, (bx - ax) * (py - ay) - (by - ay) * (px - ax))
+                boundary = min(boundary, _segment_distance(px, py, ab, inv_len2, e))
+            best = min(best, -boundary if winding != 0 else boundary)
+        out[i] = best + 0.0  # turns -0.0 into 0.0
+    return out
 
 
 def distance_to_shapes(points: ArrayLike, shapes: Shapes) -> np.ndarray:
@@ -248,25 +277,9 @@ def distance_to_shapes(points: ArrayLike, shapes: Shapes) -> np.ndarray:
     surface, +inf when there are no shapes. With overlapping shapes it is the smallest of the
     per-shape signed distances.
     """
-    p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-    px, py = p[:, :1], p[:, 1:]
-    best = np.full(len(p), np.inf)
-    c = shapes.circles
-    if len(c):
-        to_circle = np.sqrt((px - c[:, 0]) ** 2 + (py - c[:, 1]) ** 2) - c[:, 2]
-        best = np.minimum(best, to_circle.min(axis=1))
+    p = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
     rays = shapes._rays
-    if rays.n_plain:
-        plain = _segment_distance(px, py, rays, slice(rays.n_plain))
-        best = np.minimum(best, plain.min(axis=1))
-    if shapes.polygons:
-        (ax, ay), (bx, by) = rays.ab[..., rays.poly]
-        cross = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
-        winding = np.add.reduceat(_winding(py, cross, rays), rays.poly_starts, axis=1, dtype=int)
-        boundary = _segment_distance(px, py, rays, rays.poly)
-        boundary = np.minimum.reduceat(boundary, rays.poly_starts, axis=1)
-        best = np.minimum(best, np.where(winding != 0, -boundary, boundary).min(axis=1))
-    return best + 0.0  # turns -0.0 into 0.0
+    return _distances(p, shapes.circles, rays.ab, rays.inv_len2, rays.n_plain, rays.poly_starts)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -279,52 +292,107 @@ def distance_to_shapes(points: ArrayLike, shapes: Shapes) -> np.ndarray:
 #   circle (centre w relative to the origin, q = |w|² − r² > 0):  x = d·w / q,
 #       y = (d × w) / q; hit when x >= 0 and (r/q)² − y² >= 0, at 1 / (x + sqrt((r/q)² − y²))
 #       (the near root q / (d·w + sqrt(…)) of the quadratic, free of cancellation).
-# A pair's inverse distance is 0 when it misses, so the nearest hit is the largest.
+# A pair's inverse distance is 0 when it misses, so the nearest hit is the largest. Only the
+# beams inside the angular interval a pair covers (widened by _MARGIN) are tested.
 
-_UV = [1, 0, 3, 2, 0]  # u = (−ay, ax), v = (by, −bx), and a zero row
-_UV_SIGN = np.array([[-1.0], [1.0], [1.0], [-1.0], [0.0]])
 _MIN_CROSS = 1e-200  # an edge seen under a smaller a × b can only be grazed
 _TINY = 5e-324  # the smallest positive float
 
 
-@functools.lru_cache(maxsize=16)
-def _table_offsets(n_rows: int, n_beams: int) -> tuple[np.ndarray, np.ndarray]:
-    """(R, 1) flat index of each origin's first beam; (R, 3, 1) key offsets of its table."""
-    row = np.arange(n_rows)[:, None]
-    row_start, key_offset = n_beams * row, _ROW_STRIDE * row[:, None] + _COPIES
-    row_start.setflags(write=False)
-    key_offset.setflags(write=False)
-    return row_start, key_offset
+@njit(cache=True, inline="always")
+def _test_beams(
+    best: np.ndarray, wrapped: np.ndarray, order: np.ndarray, cos_sin: np.ndarray,
+    lo: float, width: float, coef: np.ndarray, circle: bool,
+) -> None:  # fmt: skip
+    """Raise ``best`` (B,) to the pair's inverse hit distance on the beams in [lo, lo + width]."""
+    n_beams = len(wrapped)
+    start = lo - _MARGIN
+    start -= math.floor(start * (1 / TWO_PI)) * TWO_PI
+    stop = start + (width + 2 * _MARGIN)
+    j = np.searchsorted(wrapped, start)
+    for step in range(n_beams):
+        m = j + step
+        angle = wrapped[m - n_beams] + TWO_PI if m >= n_beams else wrapped[m]
+        if angle > stop:
+            break
+        b = order[m % n_beams]
+        dx, dy = cos_sin[b, 0], cos_sin[b, 1]
+        x = dx * coef[0] + dy * coef[1]
+        y = dx * coef[2] + dy * coef[3]
+        if circle:
+            disc = coef[4] - y * y
+            if x >= 0 and disc >= 0:
+                best[b] = max(best[b], x + math.sqrt(disc))
+        elif x >= 0 and y >= 0:
+            best[b] = max(best[b], x + y)
 
 
-class _Beams(NamedTuple):
-    """The rays of one call: directions and, per origin, a sorted table of their angles."""
-
-    direction: np.ndarray  # (2, R*B) cos, sin
-    keys: np.ndarray  # (R*3B,) per origin: angles in [0, 2π] − 2π, + 0, + 2π; + origin * stride
-    index: np.ndarray  # (R*3B,) flat beam index of each key
-
-    @classmethod
-    def from_angles(cls, angles: np.ndarray) -> _Beams:
-        row_start, key_offset = _table_offsets(*angles.shape)
-        wrapped = angles - np.floor(angles * (1 / TWO_PI)) * TWO_PI
-        flat = wrapped.argsort(axis=1, kind="stable")
-        flat += row_start
-        keys = wrapped.take(flat)[:, None, :] + key_offset
-        direction = np.empty((2, *angles.shape))
-        np.cos(angles, out=direction[0])
-        np.sin(angles, out=direction[1])
-        index = flat[:, None, :].repeat(3, axis=1)
-        return cls(direction.reshape(2, -1), keys.ravel(), index.ravel())
-
-    def within(self, row: np.ndarray, lo: np.ndarray, width: np.ndarray) -> tuple[np.ndarray, ...]:
-        """(count, beam): how many beams of origin ``row`` are in [lo, lo + width] (lo >= −2π,
-        lo + width <= 4π), and which, pair after pair. Widened a little: they are candidates."""
-        start_key = lo + (_ROW_STRIDE * row - _MARGIN)
-        start = self.keys.searchsorted(start_key, side="left")
-        count = self.keys.searchsorted(start_key + (width + 2 * _MARGIN), side="right") - start
-        first = (start - count.cumsum() + count).repeat(count)
-        return count, self.index[np.arange(len(first)) + first]
+@njit(cache=True)
+def _ray_cast(
+    o: np.ndarray, angles: np.ndarray, shared: np.ndarray, extra: np.ndarray, ab: np.ndarray,
+    length: np.ndarray, n_plain: int, max_range: float,
+) -> np.ndarray:  # fmt: skip
+    n_rows, n_beams = angles.shape
+    n_shared, n_edges = len(shared), length.size
+    out = np.empty((n_rows, n_beams))
+    best = np.empty(n_beams)
+    cos_sin = np.empty((n_beams, 2))
+    coef = np.empty(5)
+    reach = max(1.0 / max_range if max_range > 0 else np.inf, _TINY)  # hit <=> inverse >= reach
+    for i in range(n_rows):
+        ox, oy = o[i, 0], o[i, 1]
+        wrapped = angles[i] - np.floor(angles[i] * (1 / TWO_PI)) * TWO_PI
+        order = np.argsort(wrapped, kind="mergesort")
+        wrapped = wrapped[order]
+        for b in range(n_beams):
+            cos_sin[b, 0], cos_sin[b, 1] = math.cos(angles[i, b]), math.sin(angles[i, b])
+            best[b] = 0.0
+        inside = False
+        for c in range(n_shared + extra.shape[1]):
+            circle = shared[c] if c < n_shared else extra[i, c - n_shared]
+            cx, cy, r = circle[0], circle[1], circle[2]
+            if not r > 0:
+                continue
+            wx, wy = cx - ox, cy - oy
+            dist = wx * wx
+            dist += wy * wy
+            dist = math.sqrt(dist)
+            gap = dist - r
+            inside |= gap <= TOUCH
+            if not TOUCH < gap <= max_range:
+                continue
+            inv_q = 1.0 / (gap * (dist + r))  # 1 / (|w|² − r²), > 0
+            coef[0], coef[1], coef[2], coef[3] = wx * inv_q, wy * inv_q, -wy * inv_q, wx * inv_q
+            coef[4] = r * r * inv_q * inv_q
+            half = math.asin(r / dist)
+            lo = math.atan2(wy, wx) - half
+            _test_beams(best, wrapped, order, cos_sin, lo, 2 * half, coef, True)
+        winding = 0
+        for e in range(n_edges):
+            ax, ay = ab[0, 0, e] - ox, ab[0, 1, e] - oy
+            bx, by = ab[1, 0, e] - ox, ab[1, 1, e] - oy
+            cross = ax * by
+            cross -= ay * bx  # (a − o) × (b − o) = (b − a) × (o − a)
+            dot = ax * bx
+            dot += ay * by
+            inside |= abs(cross) <= TOUCH * length[e] and dot <= 0
+            if e >= 2 * n_plain:
+                winding += _winding(ab, e, oy, cross)
+            if not cross > _MIN_CROSS:
+                continue
+            bound = max_range + length[e]  # cheap bound: |a − o| <= max_range + length
+            if max_range < np.inf and not ax * ax + ay * ay <= bound * bound:
+                continue
+            coef[0], coef[1] = ay * (-1.0 / cross), ax * (1.0 / cross)
+            coef[2], coef[3] = by * (1.0 / cross), bx * (-1.0 / cross)
+            lo, width = math.atan2(ay, ax), math.atan2(cross, dot)
+            _test_beams(best, wrapped, order, cos_sin, lo, width, coef, False)
+        for b in range(n_beams):
+            if inside or winding != 0:
+                out[i, b] = 0.0
+            else:
+                out[i, b] = 1.0 / best[b] if best[b] >= reach else np.inf
+    return out
 
 
 def ray_cast(
@@ -340,113 +408,19 @@ def ray_cast(
     (R, K, 3) per-origin circles [cx, cy, r] (e.g. the other robots), rows with r <= 0 ignored.
     An origin inside or touching a shape gets 0 on every ray (see the module notes).
     """
-    o = np.asarray(origins, dtype=np.float64)
-    angles = np.asarray(angles, dtype=np.float64)
+    o = np.ascontiguousarray(origins, dtype=np.float64)
+    angles = np.ascontiguousarray(angles, dtype=np.float64)
     if o.ndim != 2 or o.shape[1] != 2 or angles.ndim != 2 or len(angles) != len(o):
         raise ValueError(f"expected origins (R, 2), angles (R, B); found {o.shape}, {angles.shape}")
     if not max_range >= 0:
         raise ValueError(f"max_range must be >= 0, found {max_range}")
-    in_circle, row_c, lo_c, width_c, uv_c = _circle_pairs(
-        o, shapes.circles, extra_circles, max_range
-    )
-    in_polygon, row_s, lo_s, width_s, uv_s = _edge_pairs(o, shapes._rays, max_range)
-    beams = _Beams.from_angles(angles)
-    count, beam = beams.within(
-        np.concatenate([row_c, row_s]),
-        np.concatenate([lo_c, lo_s]),
-        np.concatenate([width_c, width_s]),
-    )
-    inverse = _inverse_hits(beams, count, beam, np.concatenate([uv_c, uv_s], axis=1), len(row_c))
-    inverse = inverse.reshape(angles.shape)
-    reach = max(1.0 / max_range if max_range > 0 else np.inf, _TINY)  # hit <=> inverse >= reach
-    ranges = np.divide(1.0, inverse, out=np.full(angles.shape, np.inf), where=inverse >= reach)
-    ranges[in_circle | in_polygon] = 0.0
-    return ranges
-
-
-def _circle_pairs(
-    o: np.ndarray, shared: np.ndarray, extra: np.ndarray | None, max_range: float
-) -> tuple[np.ndarray, ...]:
-    """Origins inside (or touching) a circle; the (origin, circle) pairs that may be hit.
-
-    Returns inside (R,), and per pair: origin row, start angle and width of the angles the
-    circle covers, and the test coefficients (5, P): u, v and (r/q)².
-    """
-    n_shared = len(shared)
-    if extra is not None:
-        extra = np.asarray(extra, dtype=np.float64)
+    if extra_circles is None:
+        extra = np.zeros((len(o), 0, 3))
+    else:
+        extra = np.ascontiguousarray(extra_circles, dtype=np.float64)
         if extra.ndim != 3 or extra.shape[0] != len(o) or extra.shape[2] != 3:
             raise ValueError(f"extra_circles: expected shape (R, K, 3), found {extra.shape}")
-    n_extra = 0 if extra is None else extra.shape[1]
-    pairs = np.empty((4, len(o), n_shared + n_extra))  # wx, wy, r, |w| per (origin, circle)
-    np.subtract(shared.T[:2, None, :], o.T[:, :, None], out=pairs[:2, :, :n_shared])
-    pairs[2, :, :n_shared] = shared[:, 2]
-    if n_extra:
-        np.subtract(extra.transpose(2, 0, 1)[:2], o.T[:, :, None], out=pairs[:2, :, n_shared:])
-        pairs[2, :, n_shared:] = extra[..., 2]
-    wx, wy, r, dist = pairs
-    np.multiply(wx, wx, out=dist)
-    dist += wy * wy
-    np.sqrt(dist, out=dist)
-    gap = np.where(r > 0, dist - r, np.nan)  # NaN: no circle, fails every comparison
-    inside = (gap <= TOUCH).any(axis=1)
-    pick = ((gap > TOUCH) & (gap <= max_range)).ravel().nonzero()[0]
-    (wx, wy, r, dist), gap = pairs.reshape(4, -1).take(pick, axis=1), gap.take(pick)
-    half = np.arcsin(r / dist)
-    inv_q = 1.0 / (gap * (dist + r))  # 1 / (|w|² − r²), > 0
-    coef = np.array((wx, wy, -wy, wx, r * r * inv_q)) * inv_q
-    lo = np.arctan2(wy, wx) - half
-    return inside, pick // pairs.shape[2], lo, 2.0 * half, coef
-
-
-def _edge_pairs(o: np.ndarray, rays: _RayData, max_range: float) -> tuple[np.ndarray, ...]:
-    """Origins touching an edge or inside a polygon; the (origin, edge) pairs that may be hit.
-
-    Returns inside (R,), and per pair: origin row, start angle and width of the angles the
-    edge covers (from a counter-clockwise to b), and the test coefficients (5, P): u, v, 0.
-    """
-    pairs = np.empty((6, len(o), rays.length.size))  # a − o, b − o, cross, dot
-    np.subtract(
-        rays.ab[:, :, None, :], o.T[:, :, None], out=pairs[:4].reshape(2, 2, *pairs.shape[1:])
+    rays = shapes._rays
+    return _ray_cast(
+        o, angles, shapes.circles, extra, rays.ab, rays.length, rays.n_plain, float(max_range)
     )
-    ax, ay, bx, by, cross, dot = pairs
-    np.multiply(ax, by, out=cross)
-    cross -= ay * bx  # (a − o) × (b − o) = (b − a) × (o − a)
-    np.multiply(ax, bx, out=dot)
-    dot += ay * by
-    inside = ((np.abs(cross) <= TOUCH * rays.length) & (dot <= 0)).any(axis=1)
-    if rays.poly_starts.size:
-        inside |= _winding(o[:, 1:], cross[:, rays.poly], rays).sum(axis=1) != 0
-    facing = cross > _MIN_CROSS
-    if max_range < np.inf:  # cheap bound: |a − o| <= max_range + length
-        facing &= ax * ax + ay * ay <= (max_range + rays.length) ** 2
-    pick = facing.ravel().nonzero()[0]
-    picked = pairs.reshape(6, -1).take(pick, axis=1)
-    ax, ay, cross, dot = picked[0], picked[1], picked[4], picked[5]
-    coef = picked[_UV] * (_UV_SIGN / cross)
-    lo = np.arctan2(ay, ax)
-    return inside, pick // rays.length.size, lo, np.arctan2(cross, dot), coef
-
-
-def _inverse_hits(
-    beams: _Beams, count: np.ndarray, beam: np.ndarray, coef: np.ndarray, n_circles: int
-) -> np.ndarray:
-    """(R*B,) largest inverse hit distance of each beam over its candidates (0: no hit).
-
-    The first ``n_circles`` pairs are circles, the others edges; see the notes above.
-    """
-    c = coef.repeat(count, axis=1)
-    dx, dy = beams.direction.take(beam, axis=1)
-    x = dx * c[0] + dy * c[1]
-    y = dx * c[2] + dy * c[3]
-    n = count[:n_circles].sum()
-    best = np.zeros(beams.direction.shape[1])
-    xc, yc = x[:n], y[:n]
-    disc = c[4, :n] - yc * yc
-    ok = np.minimum(xc, disc) >= 0
-    inverse = xc + np.sqrt(disc * ok)  # disc * ok is ±0 where it misses: no NaN
-    inverse *= ok
-    np.maximum.at(best, beam[:n], inverse)
-    xs, ys = x[n:], y[n:]
-    np.maximum.at(best, beam[n:], (xs + ys) * (np.minimum(xs, ys) >= 0))
-    return best
