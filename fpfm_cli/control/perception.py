@@ -4,8 +4,8 @@ The paper counts up to 360 obstacles (Section 3.2) but does not say how beams be
 obstacles. Counting every beam makes a wall push with ~100x the force of a post, so the
 default groups contiguous beams (a group breaks at a range jump or at a beam with no
 hit) and keeps the nearest point of each group. Beams that land on a known neighbour
-(its broadcast position, within body radius + margin) are removed first. Everything is
-batched over robots and beams; each robot uses only its own scan and its own view.
+(its broadcast position, within body radius + margin) are removed first. A numba kernel
+loops over robots and beams; each robot uses only its own scan and its own view.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 MAX_NEIGHBOURS_CHECKED = 8  # beams are tested against each robot's 8 nearest neighbours
 
@@ -27,73 +28,131 @@ class Obstacles:
     d_obs: np.ndarray  # (N,) nearest obstacle distance per robot, inf when none is seen
 
 
-def beam_directions(pose: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    """World-frame unit vectors (N, B, 2) of every beam."""
-    phi = pose[:, 2:3] + angles[None, :]
-    return np.stack([np.cos(phi), np.sin(phi)], axis=-1)
-
-
-def _neighbour_offsets(pose: np.ndarray, view: np.ndarray) -> np.ndarray:
-    """(N, K, 2) positions of each robot's K nearest neighbours, relative to it (K <= 8)."""
-    n = len(pose)
-    rel = view - pose[:, None, :2]
+@njit(cache=True)
+def _neighbour_offsets(scan_pose: np.ndarray, view: np.ndarray, i: int) -> np.ndarray:
+    """(K, 2) positions of robot i's K nearest neighbours relative to it (K <= 8)."""
+    n = len(scan_pose)
+    rel = view[i] - scan_pose[i, :2]
     if n - 1 <= MAX_NEIGHBOURS_CHECKED:
-        others = np.arange(1, n)[None, :] + np.arange(n)[:, None]
-        return rel[np.arange(n)[:, None], others % n]
-    dist = rel[..., 0] ** 2 + rel[..., 1] ** 2
-    dist[np.arange(n), np.arange(n)] = np.inf
-    nearest = np.argpartition(dist, MAX_NEIGHBOURS_CHECKED - 1, axis=1)
-    return np.take_along_axis(rel, nearest[:, :MAX_NEIGHBOURS_CHECKED, None], axis=1)
+        return rel[(np.arange(1, n) + i) % n]
+    dist = rel[:, 0] ** 2 + rel[:, 1] ** 2
+    dist[i] = np.inf
+    return rel[np.argsort(dist)[:MAX_NEIGHBOURS_CHECKED]]
 
 
-def neighbour_beams(
-    pose: np.ndarray, ranges: np.ndarray, dirs: np.ndarray, view: np.ndarray, reach: float
-) -> np.ndarray:
-    """(N, B) bool: the beam ends within ``reach`` of a neighbour's broadcast position.
+@njit(cache=True)
+def _drop_neighbour_beams(
+    ranges: np.ndarray, dirs: np.ndarray, scan_pose: np.ndarray, view: np.ndarray, reach: float
+) -> None:
+    """Set to +inf (in place) the beams that end within ``reach`` of a neighbour's broadcast
+    position: |r e - q|^2 = r^2 - 2 r (e . q) + |q|^2 for a beam of range r, direction e."""
+    n, n_beams = ranges.shape
+    if n == 1:
+        return
+    for i in range(n):
+        q = _neighbour_offsets(scan_pose, view, i)
+        qq = q[:, 0] ** 2 + q[:, 1] ** 2
+        for b in range(n_beams):
+            r = ranges[i, b]
+            if not np.isfinite(r):
+                continue
+            for k in range(len(q)):
+                along = dirs[i, b, 0] * q[k, 0] + dirs[i, b, 1] * q[k, 1]
+                if r * r - 2 * r * along + qq[k] <= reach * reach:
+                    ranges[i, b] = np.inf
+                    break
 
-    |r e - q|^2 = r^2 - 2 r (e . q) + |q|^2 for a beam of range r and direction e.
-    """
-    if len(pose) == 1:
-        return np.zeros(ranges.shape, dtype=bool)
-    q = _neighbour_offsets(pose, view)  # (N, K, 2)
-    finite = np.isfinite(ranges)
-    r = np.where(finite, ranges, 0.0)
-    along = dirs @ q.transpose(0, 2, 1)  # (N, B, K)
-    qq = (q[..., 0] ** 2 + q[..., 1] ** 2)[:, None, :]
-    gap = (r * r)[..., None] - 2 * r[..., None] * along + qq
-    return (gap <= reach * reach).any(axis=2) & finite
 
-
-def _previous(x: np.ndarray) -> np.ndarray:
-    """Each beam's predecessor on the circular scan (``np.roll(x, 1, axis=1)``, cheaper)."""
-    return np.concatenate([x[:, -1:], x[:, :-1]], axis=1)
+@njit(cache=True)
+def _group_minima(
+    ranges: np.ndarray, jump: float, limit: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    n, n_beams = ranges.shape
+    robot = np.empty(n * n_beams, dtype=np.intp)
+    beam = np.empty(n * n_beams, dtype=np.intp)
+    group = np.empty(n_beams, dtype=np.intp)
+    nearest = np.empty(n_beams + 1, dtype=np.intp)  # per group: its nearest beam, -1 if none
+    count = 0
+    for i in range(n):
+        g = 0
+        for b in range(n_beams):
+            here, before = ranges[i, b], ranges[i, b - 1]  # b - 1 = -1: the scan wraps
+            starts = not np.isfinite(before) or abs(here - before) > jump
+            if np.isfinite(here) and starts:
+                g += 1
+            group[b] = g
+        for b in range(n_beams):  # beams before the first start continue the last group
+            if group[b] != 0:
+                break
+            group[b] = g
+        nearest[:] = -1
+        for b in range(n_beams):
+            if ranges[i, b] < limit[i]:
+                k = group[b]
+                if nearest[k] < 0 or ranges[i, b] < ranges[i, nearest[k]]:
+                    nearest[k] = b
+        for k in range(n_beams + 1):
+            if nearest[k] >= 0:
+                robot[count], beam[count] = i, nearest[k]
+                count += 1
+    return robot[:count].copy(), beam[:count].copy()
 
 
 def group_minima(
     ranges: np.ndarray, jump: float, limit: float | np.ndarray = np.inf
-) -> tuple[np.ndarray, ...]:
+) -> tuple[np.ndarray, np.ndarray]:
     """Nearest beam of each contiguous group closer than ``limit``, per robot (circular scan).
 
     ``ranges`` (N, B) holds +inf for beams that are not obstacles. A group starts at a valid
     beam whose predecessor is invalid or differs by more than ``jump``. Returns (robot, beam)
     index arrays, one entry per group whose nearest beam is closer than ``limit`` (a number,
-    or one per robot).
+    or one per robot), ordered by robot and then by group.
     """
-    valid = np.isfinite(ranges)
-    finite = np.where(valid, ranges, 0.0)
-    jumps = np.abs(finite - _previous(finite)) > jump
-    starts = valid & (~_previous(valid) | jumps)
-    group = np.cumsum(starts, axis=1)
-    # Valid beams before a row's first start continue the row's last group (the scan wraps).
-    group = np.where(group == 0, group[:, -1:], group)
-    robot, beam = np.nonzero(ranges < np.reshape(limit, (-1, 1)))
-    if len(robot) == 0:
-        return robot, beam
-    gid = robot * (ranges.shape[1] + 1) + group[robot, beam]
-    pick = np.lexsort((ranges[robot, beam], gid))
-    first = np.diff(gid[pick], prepend=-1) != 0
-    chosen = pick[first]
-    return robot[chosen], beam[chosen]
+    ranges = np.ascontiguousarray(ranges, dtype=np.float64)
+    limit = np.broadcast_to(np.asarray(limit, dtype=np.float64), len(ranges)).copy()
+    return _group_minima(ranges, float(jump), limit)
+
+
+@njit(cache=True)
+def _perceive(
+    pose: np.ndarray, scan_pose: np.ndarray, scan: np.ndarray, angles: np.ndarray,
+    range_min: float, view: np.ndarray, per_beam: bool, jump: float, reach: float,
+    r_obs: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    n, n_beams = scan.shape
+    ranges = np.where(scan == -np.inf, range_min, scan)
+    dirs = np.empty((n, n_beams, 2))
+    for i in range(n):
+        for b in range(n_beams):
+            phi = scan_pose[i, 2] + angles[b]
+            dirs[i, b, 0], dirs[i, b, 1] = np.cos(phi), np.sin(phi)
+    _drop_neighbour_beams(ranges, dirs, scan_pose, view, reach)
+    away = np.empty((n, n_beams, 2))
+    distance = np.full((n, n_beams), np.inf)
+    moved = np.empty(n)
+    for i in range(n):
+        dx, dy = pose[i, 0] - scan_pose[i, 0], pose[i, 1] - scan_pose[i, 1]  # moved since
+        moved[i] = np.hypot(dx, dy)
+        for b in range(n_beams):
+            r = ranges[i, b] if np.isfinite(ranges[i, b]) else 0.0
+            away[i, b, 0], away[i, b, 1] = dx - r * dirs[i, b, 0], dy - r * dirs[i, b, 1]
+            if np.isfinite(ranges[i, b]):
+                distance[i, b] = np.hypot(away[i, b, 0], away[i, b, 1])
+    if per_beam:
+        robot, beam = np.nonzero(distance < r_obs)
+    else:
+        # A beam now closer than r_obs was closer than r_obs + moved when the scan was taken.
+        robot, beam = _group_minima(ranges, jump, r_obs + moved)
+    m = len(robot)
+    near, unit = np.empty(m), np.empty((m, 2))
+    for k in range(m):
+        near[k] = distance[robot[k], beam[k]]
+        d = max(near[k], 1e-12)
+        unit[k, 0], unit[k, 1] = away[robot[k], beam[k], 0] / d, away[robot[k], beam[k], 1] / d
+    d_obs = np.empty(n)
+    for i in range(n):
+        d_obs[i] = distance[i].min()
+    return robot, near, unit, d_obs
 
 
 def perceive(
@@ -116,18 +175,9 @@ def perceive(
     from the robot's current ``pose``. A ``-inf`` beam (closer than range_min, REP 117) is an
     obstacle at range_min.
     """
-    ranges = np.where(scan == -np.inf, range_min, scan)
-    dirs = beam_directions(scan_pose, angles)
-    ranges = np.where(neighbour_beams(scan_pose, ranges, dirs, view, reach), np.inf, ranges)
-    offset = (pose[:, :2] - scan_pose[:, :2])[:, None, :]  # how far each robot moved since
-    away = offset - np.where(np.isfinite(ranges), ranges, 0.0)[..., None] * dirs
-    distance = np.where(np.isfinite(ranges), np.hypot(away[..., 0], away[..., 1]), np.inf)
-    d_obs = distance.min(axis=1)
-    if model == "per_beam":
-        robot, beam = np.nonzero(distance < r_obs)
-    else:
-        # A beam now closer than r_obs was closer than r_obs + |offset| when the scan was taken.
-        moved = np.hypot(offset[:, 0, 0], offset[:, 0, 1])
-        robot, beam = group_minima(ranges, jump, limit=r_obs + moved)
-    d = np.maximum(distance[robot, beam], 1e-12)
-    return Obstacles(robot, distance[robot, beam], away[robot, beam] / d[:, None], d_obs)
+    robot, distance, away, d_obs = _perceive(
+        *(np.ascontiguousarray(a, dtype=np.float64) for a in (pose, scan_pose, scan, angles)),
+        float(range_min), np.ascontiguousarray(view, dtype=np.float64), model == "per_beam",
+        float(jump), float(reach), float(r_obs),
+    )  # fmt: skip
+    return Obstacles(robot, distance, away, d_obs)
