@@ -24,10 +24,10 @@ import numpy as np
 
 from fpfm_cli import runner
 from fpfm_cli.config import load_experiment
-from fpfm_cli.control.controller import nearest_two, to_velocity
+from fpfm_cli.control.controller import fis_inputs, to_velocity
 from fpfm_cli.control.fis import FastFis
 from fpfm_cli.control.fis_reference import ReferenceFis
-from fpfm_cli.control.forces import formation_force, obstacle_force, target_force
+from fpfm_cli.control.forces import control_input
 from fpfm_cli.control.perception import perceive
 from fpfm_cli.interfaces import Command, Observation
 from fpfm_cli.scene import build_scene
@@ -107,15 +107,13 @@ def main() -> None:
     inputs = np.concatenate([distances(o, c) for o, c in samples])
     obstacles = [perception(o, c) for o, c in samples]
 
-    def forces(o: Observation, _c: Command, k: int) -> object:
+    def forces(o: Observation, c: Command, k: int) -> object:
         ob = obstacles[k]
-        pos = o.pose[:, :2]
-        nearest_two(o.pose, o.neighbours)
-        u = (
-            target_force(pos, o.target, p.r_tar, p.epsilon)
-             + obstacle_force(len(pos), ob.robot, ob.distance, ob.away, p.r_obs, p.epsilon,
-                              p.force_clip)
-             + formation_force(pos, o.neighbours, p.pairs, p.epsilon, p.force_clip, p.blend)
+        fis_inputs(o.pose, o.target, o.neighbours, ob.d_obs)
+        gains = np.column_stack([c.diagnostics[g] for g in ("k_tar", "k_obs", "k_form")])
+        u = control_input(
+            gains, o.pose[:, :2], o.target, o.neighbours, p.pairs, ob.robot, ob.distance,
+            ob.away, p.r_tar, p.r_obs, p.epsilon, p.force_clip, p.blend,
         )  # fmt: skip
         return to_velocity(u, o.pose[:, 2], p)
 
@@ -137,7 +135,7 @@ def main() -> None:
         / sim.scan_every,
         "perception": each(perception),
         "FIS": each(lambda o, c, _k: fis.evaluate(distances(o, c))),
-        "forces + (v, omega)": each(forces),
+        "FIS inputs, forces, (v, omega)": each(forces),
         "kinematics + collisions": each(kinematics),
         "logging (CSV)": median_time(logging_stage, args.repeats) / len(samples),
     }

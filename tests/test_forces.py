@@ -21,7 +21,7 @@ def test_eq1_outside_tracking_range_is_unit():
 
 def test_eq2_hand_computed():
     """d = 0.1, r_O = 0.3: (1/0.01)(10 - 10/3) - (0.1 - 0.3) = 666.67 + 0.2."""
-    assert math.isclose(repulsion(np.array(0.1), 0.3, 1e-3), 100 * (10 - 10 / 3) + 0.2)
+    assert math.isclose(repulsion(0.1, 0.3, 1e-3), 100 * (10 - 10 / 3) + 0.2)
     f = obstacle_force(
         1, np.array([0]), np.array([0.2]), np.array([[0.0, 1.0]]), r_obs=0.3, eps=1e-3, clip=1e9
     )

@@ -11,9 +11,10 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
+from numba import njit
 
 from fpfm_cli.control.fis import FastFis
-from fpfm_cli.control.forces import formation_force, obstacle_force, target_force
+from fpfm_cli.control.forces import control_input
 from fpfm_cli.control.perception import perceive
 from fpfm_cli.interfaces import Command, Observation
 
@@ -63,27 +64,51 @@ class FixedGains:
         return np.broadcast_to(self.gains, (len(distances), 3))
 
 
-def nearest_two(pose: np.ndarray, view: np.ndarray) -> np.ndarray:
-    """d_neb1, d_neb2 (N, 2): each robot's two nearest neighbours by received position."""
+@njit(cache=True)
+def fis_inputs(
+    pose: np.ndarray, target: np.ndarray, view: np.ndarray, d_obs: np.ndarray
+) -> np.ndarray:
+    """The FIS inputs (N, 4) [d_tar, d_obs, d_neb1, d_neb2]; d_neb1 <= d_neb2 are each robot's
+    two nearest neighbours by received position (inf when missing)."""
     n = len(pose)
-    rel = view - pose[:, None, :2]
-    dist = np.hypot(rel[..., 0], rel[..., 1])
-    dist[np.arange(n), np.arange(n)] = np.inf
-    if n < 3:
-        dist = np.concatenate([dist, np.full((n, 3 - n), np.inf)], axis=1)
-    return np.sort(np.partition(dist, 1, axis=1)[:, :2], axis=1)
+    out = np.empty((n, 4))
+    for i in range(n):
+        out[i, 0] = np.hypot(pose[i, 0] - target[i, 0], pose[i, 1] - target[i, 1])
+        out[i, 1] = d_obs[i]
+        first = second = np.inf
+        for j in range(n):
+            if j != i:
+                d = np.hypot(view[i, j, 0] - pose[i, 0], view[i, j, 1] - pose[i, 1])
+                if d < first:
+                    first, second = d, first
+                elif d < second:
+                    second = d
+        out[i, 2], out[i, 3] = first, second
+    return out
+
+
+@njit(cache=True)
+def _velocity(
+    norm: np.ndarray, heading: np.ndarray, theta: np.ndarray, k_v: float, k_omega: float,
+    v_max: float, omega_max: float,
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    v, omega = np.empty(len(norm)), np.empty(len(norm))
+    for i in range(len(norm)):
+        e = (heading[i] - theta[i] + np.pi) % (2 * np.pi) - np.pi if norm[i] > 0 else 0.0
+        omega[i] = min(max(k_omega * e, -omega_max), omega_max)
+        v[i] = min(v_max, k_v * norm[i]) * max(np.cos(e), 0.0)
+    return v, omega
 
 
 def to_velocity(
     u: np.ndarray, theta: np.ndarray, p: ControllerParams
 ) -> tuple[np.ndarray, np.ndarray]:
     """u -> (v, omega): heading error e, omega = sat(k_omega e), forward-only v."""
-    norm = np.hypot(u[:, 0], u[:, 1])
-    e = (np.arctan2(u[:, 1], u[:, 0]) - theta + np.pi) % (2 * np.pi) - np.pi
-    e = np.where(norm > 0, e, 0.0)
-    omega = np.minimum(np.maximum(p.k_omega * e, -p.omega_max), p.omega_max)
-    v = np.minimum(p.v_max, p.k_v * norm) * np.maximum(np.cos(e), 0.0)
-    return v, omega
+    # numpy's arctan2 (SIMD) and libm's differ in the last bit: keep numpy's
+    heading = np.arctan2(u[:, 1], u[:, 0])
+    return _velocity(
+        np.hypot(u[:, 0], u[:, 1]), heading, theta, p.k_v, p.k_omega, p.v_max, p.omega_max
+    )
 
 
 class PotentialFieldController:
@@ -100,25 +125,16 @@ class PotentialFieldController:
             obs.pose, obs.scan_pose, obs.scan, obs.scan_angles, obs.range_min, obs.neighbours,
             model=p.perception, jump=p.jump, reach=p.neighbour_reach, r_obs=p.r_obs,
         )  # fmt: skip
-        diff = pos - obs.target
-        d_tar = np.hypot(diff[:, 0], diff[:, 1])
-        d_neb = nearest_two(obs.pose, obs.neighbours)
-        distances = np.column_stack([d_tar, obstacles.d_obs, d_neb])
-        k = self.gains(distances)
-        n = len(pos)
-        u = (
-            k[:, 0:1] * target_force(pos, obs.target, p.r_tar, p.epsilon)
-            + k[:, 1:2] * obstacle_force(
-                n, obstacles.robot, obstacles.distance, obstacles.away,
-                p.r_obs, p.epsilon, p.force_clip,
-            )
-            + k[:, 2:3] * formation_force(
-                pos, obs.neighbours, p.pairs, p.epsilon, p.force_clip, p.blend
-            )
+        distances = fis_inputs(obs.pose, obs.target, obs.neighbours, obstacles.d_obs)
+        k = np.ascontiguousarray(self.gains(distances))
+        u = control_input(
+            k, pos, obs.target, obs.neighbours, p.pairs, obstacles.robot, obstacles.distance,
+            obstacles.away, p.r_tar, p.r_obs, p.epsilon, p.force_clip, p.blend,
         )  # fmt: skip
         v, omega = to_velocity(u, obs.pose[:, 2], p)
         diagnostics = {
-            "d_tar": d_tar, "d_obs": obstacles.d_obs, "d_neb1": d_neb[:, 0], "d_neb2": d_neb[:, 1],
+            "d_tar": distances[:, 0], "d_obs": distances[:, 1], "d_neb1": distances[:, 2],
+            "d_neb2": distances[:, 3],
             "k_tar": k[:, 0], "k_obs": k[:, 1], "k_form": k[:, 2],
         }  # fmt: skip
         return Command(v, omega, diagnostics)

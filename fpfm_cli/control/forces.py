@@ -1,46 +1,58 @@
-"""The three potential forces of the paper, Eqs. (1)-(3), batched over robots.
+"""The three potential forces of the paper, Eqs. (1)-(3), and their weighted sum u of Eq. (4).
 
 Distances are floored at ``eps`` and every single force is clipped to ``clip`` in
-magnitude, so that no force is ever NaN or inf (Eqs. (2)-(3) grow as 1/d^3).
+magnitude, so that no force is ever NaN or inf (Eqs. (2)-(3) grow as 1/d^3). numba kernels,
+looping over robots, obstacles and formation pairs.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 
-def clip_norm(f: np.ndarray, clip: float) -> np.ndarray:
-    """Scale vectors (..., 2) down to at most ``clip`` in magnitude."""
-    norm = np.hypot(f[..., 0], f[..., 1])
-    over = norm > clip
-    scale = np.where(over, clip / np.where(over, norm, 1.0), 1.0)
-    return f * scale[..., None]
+@njit(cache=True, inline="always")
+def _add_clipped(total: np.ndarray, i: int, fx: float, fy: float, clip: float) -> None:
+    """Add force (fx, fy), scaled down to at most ``clip`` in magnitude, to robot i's total."""
+    norm = np.hypot(fx, fy)
+    scale = clip / norm if norm > clip else 1.0
+    total[i, 0] += fx * scale
+    total[i, 1] += fy * scale
 
 
+@njit(cache=True)
+def repulsion(d: float, r: float, eps: float) -> float:
+    """The magnitude (1/d^2)(1/d - 1/r) - (d - r) shared by Eqs. (2) and (3) for d < r."""
+    d = max(d, eps)
+    return (1.0 / (d * d)) * (1.0 / d - 1.0 / r) - (d - r) if d < r else 0.0
+
+
+@njit(cache=True)
 def target_force(p_r: np.ndarray, p_t: np.ndarray, r_tar: float, eps: float) -> np.ndarray:
     """Eq. (1): -(p_R - p_T) / r^T within the tracking range, the unit vector to p_T outside."""
-    diff = p_r - p_t
-    d = np.hypot(diff[:, 0], diff[:, 1])
-    return -diff / np.where(d < r_tar, r_tar, np.maximum(d, eps))[:, None]
+    f = np.empty((len(p_r), 2))
+    for i in range(len(p_r)):
+        dx, dy = p_r[i, 0] - p_t[i, 0], p_r[i, 1] - p_t[i, 1]
+        d = np.hypot(dx, dy)
+        scale = r_tar if d < r_tar else max(d, eps)
+        f[i, 0], f[i, 1] = -dx / scale, -dy / scale
+    return f
 
 
-def repulsion(d: np.ndarray, r: np.ndarray | float, eps: float) -> np.ndarray:
-    """The magnitude (1/d^2)(1/d - 1/r) - (d - r) shared by Eqs. (2) and (3) for d < r."""
-    d = np.maximum(d, eps)
-    return np.where(d < r, (1.0 / d**2) * (1.0 / d - 1.0 / r) - (d - r), 0.0)
-
-
+@njit(cache=True)
 def obstacle_force(
     n: int, robot: np.ndarray, distance: np.ndarray, away: np.ndarray,
     r_obs: float, eps: float, clip: float,
 ) -> np.ndarray:  # fmt: skip
     """Eq. (2) summed over each robot's perceived obstacles: (N, 2)."""
-    f = clip_norm(repulsion(distance, r_obs, eps)[:, None] * away, clip)
     total = np.zeros((n, 2))
-    np.add.at(total, robot, f)
+    for k in range(len(robot)):
+        m = repulsion(distance[k], r_obs, eps)
+        _add_clipped(total, robot[k], m * away[k, 0], m * away[k, 1], clip)
     return total
 
 
+@njit(cache=True)
 def formation_force(
     p_r: np.ndarray,
     view: np.ndarray,
@@ -56,20 +68,36 @@ def formation_force(
     attraction; with ``blend`` > 0 the attraction ramps up linearly over [r^F, r^F + blend]
     so that the force is continuous (opt-in; the paper's equation is ``blend = 0``).
     """
-    n = len(p_r)
-    if len(pairs) == 0:
-        return np.zeros((n, 2))
-    i = pairs[:, 0].astype(int)
-    j = pairs[:, 1].astype(int)
-    me = np.concatenate([i, j])
-    other = np.concatenate([j, i])
-    r_f = np.concatenate([pairs[:, 2], pairs[:, 2]])
-    diff = p_r[me] - view[me, other]
-    d = np.hypot(diff[:, 0], diff[:, 1])
-    unit = diff / np.maximum(d, eps)[:, None]
-    ramp = 1.0 if blend <= 0 else np.clip((d - r_f) / blend, 0.0, 1.0)
-    magnitude = np.where(d < r_f, repulsion(d, r_f, eps), -ramp)
-    f = clip_norm(magnitude[:, None] * unit, clip)
-    total = np.zeros((n, 2))
-    np.add.at(total, me, f)
+    total = np.zeros((len(p_r), 2))
+    for side in range(2):  # every pair pulls on i first, then on j
+        for k in range(len(pairs)):
+            me, other = int(pairs[k, side]), int(pairs[k, 1 - side])
+            r_f = pairs[k, 2]
+            dx, dy = p_r[me, 0] - view[me, other, 0], p_r[me, 1] - view[me, other, 1]
+            d = np.hypot(dx, dy)
+            floor = max(d, eps)
+            if d < r_f:
+                m = repulsion(d, r_f, eps)
+            elif blend <= 0:
+                m = -1.0
+            else:
+                m = -min(max((d - r_f) / blend, 0.0), 1.0)
+            _add_clipped(total, me, m * (dx / floor), m * (dy / floor), clip)
     return total
+
+
+@njit(cache=True)
+def control_input(
+    k: np.ndarray, p_r: np.ndarray, p_t: np.ndarray, view: np.ndarray, pairs: np.ndarray,
+    robot: np.ndarray, distance: np.ndarray, away: np.ndarray,
+    r_tar: float, r_obs: float, eps: float, clip: float, blend: float,
+) -> np.ndarray:  # fmt: skip
+    """Eq. (4): u = k_tar f^T + k_obs sum f^O + k_form sum f^F, gains ``k`` (N, 3)."""
+    f_t = target_force(p_r, p_t, r_tar, eps)
+    f_o = obstacle_force(len(p_r), robot, distance, away, r_obs, eps, clip)
+    f_f = formation_force(p_r, view, pairs, eps, clip, blend)
+    u = np.empty((len(p_r), 2))
+    for i in range(len(p_r)):
+        for c in range(2):
+            u[i, c] = k[i, 0] * f_t[i, c] + k[i, 1] * f_o[i, c] + k[i, 2] * f_f[i, c]
+    return u
