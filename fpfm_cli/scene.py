@@ -69,10 +69,11 @@ class Scene:
         """When the reference point reaches the end of the path [s]."""
         return self.path.length / self.speed
 
-    def targets(self, t: float) -> np.ndarray:
-        """Every robot's target (N, 2) at time ``t``: its slot around the reference point."""
-        centre, heading = self.path.at(self.speed * t)
-        return slot_positions(centre, float(heading), self.offsets)
+    def targets(self, t: np.ndarray | float) -> np.ndarray:
+        """Every robot's target (..., N, 2) at times ``t`` (...): its slot around the reference
+        point."""
+        centre, heading = self.path.at(self.speed * np.asarray(t, dtype=float))
+        return slot_positions(centre, heading, self.offsets)
 
 
 def build_scene(exp: Experiment) -> Scene:
@@ -93,7 +94,7 @@ def build_scene(exp: Experiment) -> Scene:
         )
     else:
         centre, heading = path.at(0.0)
-        slots = slot_positions(centre, float(heading), offsets)
+        slots = slot_positions(centre, heading, offsets)
         back = exp.robots.start_behind * np.array([math.cos(heading), math.sin(heading)])
         starts = np.column_stack([slots - back, np.full(n, float(heading))])
         jitter = np.tile(default, (n, 1))

@@ -6,7 +6,12 @@ from pathlib import Path
 
 import pytest
 import yaml
+from hypothesis import settings
 from typer.testing import CliRunner
+
+# The first call of a numba kernel compiles it (seconds on a fresh install): no deadlines.
+settings.register_profile("fpfm", deadline=None)
+settings.load_profile("fpfm")
 
 MINIMAL = {
     "name": "mini",

@@ -17,7 +17,7 @@ def test_straight_line_is_closed_form(x, y, th, v):
     assert np.allclose(
         out[:2], [x + v * 0.5 * math.cos(th), y + v * 0.5 * math.sin(th)], atol=1e-12
     )
-    assert math.isclose(out[2], wrap_angle(np.array(th)), abs_tol=1e-12)
+    assert math.isclose(out[2], wrap_angle(th), abs_tol=1e-12)
 
 
 @given(v=st.floats(0.01, 0.22), omega=st.floats(0.05, 2.84), steps=st.integers(1, 200))
@@ -28,7 +28,7 @@ def test_constant_command_stays_on_its_circle(v, omega, steps):
     for _ in range(steps):
         pose = integrate(pose, np.array([v]), np.array([omega]), 0.1)
     assert math.isclose(np.hypot(*(pose[0, :2] - centre)), v / omega, rel_tol=1e-9)
-    expected = wrap_angle(np.array(0.3 + omega * 0.1 * steps))
+    expected = wrap_angle(0.3 + omega * 0.1 * steps)
     assert math.isclose(math.cos(pose[0, 2]), math.cos(expected), abs_tol=1e-9)
     assert math.isclose(math.sin(pose[0, 2]), math.sin(expected), abs_tol=1e-9)
 

@@ -11,6 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from fpfm_cli.interfaces import Controller, Observation
 from fpfm_cli.sim.comms import Broadcasts
@@ -19,6 +20,21 @@ from fpfm_cli.sim.lidar import LidarModel
 from fpfm_cli.sim.unicycle import integrate, saturate, saturate_wheels
 
 STATE_COLUMNS = ("x", "y", "theta", "v", "omega", "target_x", "target_y")
+TARGET_CHUNK = 1000  # the targets are computed this many steps at a time
+
+
+@njit(cache=True)
+def _overlaps(pose: np.ndarray, clear: np.ndarray, radius: float) -> np.ndarray:
+    """(N,) bool: the body overlaps an obstacle (``clear`` < 0) or another robot's body."""
+    n = len(pose)
+    out = np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        nearest = np.inf
+        for j in range(n):
+            if j != i:
+                nearest = min(nearest, np.hypot(pose[i, 0] - pose[j, 0], pose[i, 1] - pose[j, 1]))
+        out[i] = clear[i] < 0 or nearest < 2 * radius
+    return out
 
 
 @dataclass(frozen=True)
@@ -55,7 +71,7 @@ class Simulation:
         shapes: Shapes,
         lidar: LidarModel,
         body: Body,
-        targets: Callable[[float], np.ndarray],
+        targets: Callable[[np.ndarray], np.ndarray],  # times (T,) -> targets (T, N, 2)
         dt: float,
         scan_every: int = 1,
         comms_delay: int = 0,
@@ -73,10 +89,7 @@ class Simulation:
     def clearance(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Body clearance to obstacles (N,) and whether each robot overlaps anything (N,)."""
         clear = distance_to_shapes(pose[:, :2], self.shapes) - self.body.radius
-        d = pose[:, None, :2] - pose[None, :, :2]
-        dist = np.hypot(d[..., 0], d[..., 1])
-        np.fill_diagonal(dist, np.inf)
-        return clear, (clear < 0) | (dist.min(axis=1) < 2 * self.body.radius)
+        return clear, _overlaps(pose, clear, self.body.radius)
 
     def run(
         self, start: np.ndarray, controller: Controller, steps: int, noise: Noise, sink: StepSink
@@ -92,12 +105,15 @@ class Simulation:
         scan = scan_pose = None
         for k in range(steps + 1):
             t = k * self.dt
+            if k % TARGET_CHUNK == 0:
+                chunk = np.arange(k, min(k + TARGET_CHUNK, steps + 1)) * self.dt
+                targets = self.targets(chunk)
             if k % self.scan_every == 0:
                 scan = self.lidar.scan(
                     pose, self.shapes, self.body.radius, noise.lidar, noisy=noise.lidar is not None
                 )
                 scan_pose = pose.copy()
-            target = self.targets(t)
+            target = targets[k % TARGET_CHUNK]
             view = comms.exchange(pose[:, :2])
             obs = Observation(
                 t, pose.copy(), scan, scan_pose, angles, self.lidar.range_min, target, view

@@ -1,43 +1,58 @@
-"""Unicycle kinematics of a differential-drive robot, integrated exactly over a step."""
+"""Unicycle kinematics of a differential-drive robot, integrated exactly over a step.
+
+numba kernels, looping over robots.
+"""
 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 STRAIGHT_OMEGA = 1e-9  # below this |omega| [rad/s] a step is integrated as a straight line
 
 
-def wrap_angle(a: np.ndarray) -> np.ndarray:
-    """Wrap angles to [-pi, pi)."""
+@njit(cache=True)
+def wrap_angle(a: float) -> float:
+    """Wrap an angle to [-pi, pi)."""
     return (a + np.pi) % (2 * np.pi) - np.pi
 
 
+@njit(cache=True)
 def saturate(
     v: np.ndarray, omega: np.ndarray, v_max: float, omega_max: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """Clip |v| <= v_max and |omega| <= omega_max (TurtleBot3 Burger limits by default)."""
-    return np.minimum(np.maximum(v, -v_max), v_max), np.minimum(
-        np.maximum(omega, -omega_max), omega_max
-    )
+    v_out, omega_out = np.empty(len(v)), np.empty(len(v))
+    for i in range(len(v)):
+        v_out[i] = min(max(v[i], -v_max), v_max)
+        omega_out[i] = min(max(omega[i], -omega_max), omega_max)
+    return v_out, omega_out
 
 
+@njit(cache=True)
 def saturate_wheels(
     v: np.ndarray, omega: np.ndarray, wheel_max: float, wheel_separation: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """Scale (v, omega) so that both wheels' speeds |v +- omega L/2| stay within ``wheel_max``."""
-    fastest = np.abs(v) + np.abs(omega) * (wheel_separation / 2)
-    over = fastest > wheel_max
-    scale = np.where(over, wheel_max / np.where(over, fastest, 1.0), 1.0)
-    return v * scale, omega * scale
+    v_out, omega_out = np.empty(len(v)), np.empty(len(v))
+    for i in range(len(v)):
+        fastest = abs(v[i]) + abs(omega[i]) * (wheel_separation / 2)
+        scale = wheel_max / fastest if fastest > wheel_max else 1.0
+        v_out[i], omega_out[i] = v[i] * scale, omega[i] * scale
+    return v_out, omega_out
 
 
+@njit(cache=True)
 def integrate(pose: np.ndarray, v: np.ndarray, omega: np.ndarray, dt: float) -> np.ndarray:
     """Pose (N, 3) after ``dt`` at constant (v, omega): the exact arc, a line when omega ~ 0."""
-    x, y, theta = pose.T
-    turn = omega * dt
-    arc = np.abs(omega) > STRAIGHT_OMEGA
-    safe = np.where(arc, omega, 1.0)
-    theta_new = theta + turn
-    dx = np.where(arc, v / safe * (np.sin(theta_new) - np.sin(theta)), v * dt * np.cos(theta))
-    dy = np.where(arc, -v / safe * (np.cos(theta_new) - np.cos(theta)), v * dt * np.sin(theta))
-    return np.column_stack([x + dx, y + dy, wrap_angle(theta_new)])
+    out = np.empty((len(pose), 3))
+    for i in range(len(pose)):
+        x, y, theta = pose[i, 0], pose[i, 1], pose[i, 2]
+        theta_new = theta + omega[i] * dt
+        if abs(omega[i]) > STRAIGHT_OMEGA:
+            dx = v[i] / omega[i] * (np.sin(theta_new) - np.sin(theta))
+            dy = -v[i] / omega[i] * (np.cos(theta_new) - np.cos(theta))
+        else:
+            dx, dy = v[i] * dt * np.cos(theta), v[i] * dt * np.sin(theta)
+        out[i, 0], out[i, 1], out[i, 2] = x + dx, y + dy, wrap_angle(theta_new)
+    return out
