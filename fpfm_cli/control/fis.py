@@ -1,4 +1,4 @@
-"""The Mamdani FIS of Section 3.2 as data, and a fast vectorised evaluator of it.
+"""The Mamdani FIS of Section 3.2 as data, and a fast (numba-compiled) evaluator of it.
 
 The FIS (Section 3.2, rules in Figure 4) maps the four distances ``d_tar``, ``d_obs``,
 ``d_neb1``, ``d_neb2`` to the potential-field gains ``k_tar``, ``k_obs``, ``k_form`` of
@@ -33,14 +33,15 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from pydantic_core import InitErrorDetails, PydanticCustomError
 from pydantic_core.core_schema import ValidationInfo
 
+from fpfm_cli.control import fis_kernel
+
 INPUT_NAMES = ("d_tar", "d_obs", "d_neb1", "d_neb2")
 OUTPUT_NAMES = ("k_tar", "k_obs", "k_form")
 MAX_OUTPUT_SETS = 8  # FastFis precomputes every overlapping subset of an output's sets
 
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
 
-_EPS = np.finfo(float).eps
-_BLOCK = 2048  # rows per block in FastFis.evaluate
+_BLOCK = 2048  # rows per FastFis kernel call (the numpy evaluator's block: same sums)
 _PARAM_FORMS = {"trimf": "[a, b, c]", "trapmf": "[a, b, c, d]", "gaussmf": "[mean, sigma]"}
 
 
@@ -356,7 +357,7 @@ def resolve_fis(override: dict[str, Any] | None, r_form: float) -> FisSpec:
 
 
 class FastFis:
-    """Vectorised Mamdani evaluator of a :class:`FisSpec`, batched over robots.
+    """Mamdani evaluator of a :class:`FisSpec`, batched over robots (compiled with numba).
 
     Agrees with scikit-fuzzy's ``ControlSystemSimulation`` to rounding error (~1e-14);
     the memberships are bit-identical to its ``np.interp``.
@@ -365,11 +366,11 @@ class FastFis:
     overlapping terms, ``c_S = min_S c_t``, ``m_S = min_S m_t``, and ``Σ_k w_k min(c, m_k)``
     is a prefix-sum lookup in ``m_S`` sorted, so the cost per row does not grow with the
     resolution. The points where a cut line crosses its term are then spliced into the few
-    grid segments that hold them, as scikit-fuzzy does.
+    grid segments that hold them, as scikit-fuzzy does. The evaluation is in
+    :mod:`fpfm_cli.control.fis_kernel`; this class builds its tables.
 
     Input terms are indexed ``v * T_in + t`` and output terms ``o * T + t`` (``T`` the most
-    sets of any output; missing ones are all-zero padding). Tables are flattened so that
-    each lookup is one ``take``; no step loops over rows.
+    sets of any output; missing ones are all-zero padding).
     """
 
     def __init__(self, spec: FisSpec):
@@ -382,6 +383,7 @@ class FastFis:
             for t, mf in enumerate(spec.outputs[name].sets.values()):
                 mfs[o, t] = mf.sample(grids[o])
         self._mid = grids[:, [0, -1]].mean(axis=1)
+        self._out_grid, self._out_mf = grids, mfs
         self._build_inputs(spec)
         self._build_rules(spec)
         self._build_subsets(grids, mfs)
@@ -389,43 +391,33 @@ class FastFis:
 
     # -- precomputation ----------------------------------------------------------------
     def _build_inputs(self, spec: FisSpec) -> None:
-        """Per input and grid point ``x_j``: each term's ``m(x_j)``, slope to ``x_{j+1}`` (0 at
-        the last point) and ``x_j``, to interpolate exactly as ``np.interp`` does."""
+        """Per input and grid point ``x_j``: each term's ``m(x_j)`` and slope to ``x_{j+1}``
+        (0 at the last point), to interpolate exactly as ``np.interp`` does."""
         res, variables = self._res, [spec.inputs[name] for name in INPUT_NAMES]
         self._lo = np.array([v.universe[0] for v in variables])
         self._hi = np.array([v.universe[1] for v in variables])
-        # one extra all-zero term per input: the clause of a dummy rule that never fires
-        self._n_in_terms = n_terms = max(len(v.sets) for v in variables) + 1
-        grids = np.array([v.grid(res) for v in variables])  # (4, R)
+        self._n_in_terms = n_terms = max(len(v.sets) for v in variables)
+        self._in_grid = grids = np.array([v.grid(res) for v in variables])  # (4, R)
         mfs = np.zeros((len(variables), res, n_terms))
         for i, var in enumerate(variables):
             for j, mf in enumerate(var.sets.values()):
                 mfs[i, :, j] = mf.sample(grids[i])
         slopes = np.zeros_like(mfs)
         slopes[:, :-1] = np.diff(mfs, axis=1) / np.diff(grids, axis=1)[..., None]
-        table = np.concatenate([mfs, slopes, grids[..., None]], axis=2)
-        self._in_table = table.reshape(-1, 2 * n_terms + 1)  # row: input * R + j
-        # input i's grid as complex keys i + 1j x (ordered lexicographically, as in
-        # _build_crossings): one search finds every input's segment, as np.interp does
-        self._in_keys = (np.arange(len(variables))[:, None] + 1j * grids).ravel()
-        self._in_offset = np.arange(len(variables), dtype=float)
+        self._in_mu, self._in_slope = mfs, slopes
 
     def _build_rules(self, spec: FisSpec) -> None:
-        """Clause indices into the memberships, weights, and the rules concluding each term."""
+        """Clause indices into the memberships, weights, and the rules concluding each term
+        (padded with the index ``len(rules)``: a rule of strength 0)."""
 
         def index(var: str, term: str) -> int:
             position = list(spec.inputs[var].sets).index(term)
             return INPUT_NAMES.index(var) * self._n_in_terms + position
 
         clauses = [[index(v, t) for v, t in rule.if_.items()] for rule in spec.rules]
-        clauses.append([self._n_in_terms - 1])  # the dummy rule: d_tar's all-zero term
         width = max(len(c) for c in clauses)
-        # (width, rules): numpy reduces across a leading axis faster than along a short last one
-        self._clauses = np.array([c + c[:1] * (width - len(c)) for c in clauses]).T
-        if width == 1:  # as in Figure 4: a rule's strength is its clause's membership
-            self._clauses = self._clauses[0]
-        weights = np.array([rule.weight for rule in spec.rules] + [1.0])
-        self._weights = None if np.all(weights == 1.0) else weights
+        self._clauses = np.array([c + c[:1] * (width - len(c)) for c in clauses])
+        self._weights = np.array([rule.weight for rule in spec.rules])
         n_terms = self._n_out_terms
         concluding: list[list[int]] = [[] for _ in range(len(OUTPUT_NAMES) * n_terms)]
         for r, rule in enumerate(spec.rules):
@@ -434,7 +426,7 @@ class FastFis:
                 concluding[OUTPUT_NAMES.index(out) * n_terms + t].append(r)
         depth = max(len(rs) for rs in concluding)
         padded = [rs + [len(spec.rules)] * (depth - len(rs)) for rs in concluding]
-        self._cut_rules = np.array(padded).T  # (depth, terms)
+        self._cut_rules = np.array(padded)  # (terms, depth)
 
     def _build_subsets(self, grids: np.ndarray, mfs: np.ndarray) -> None:
         """Prefix sums giving ``Σ_k w_k min(c, m_S[k])`` (area and moment weights ``w``)."""
@@ -445,7 +437,7 @@ class FastFis:
         weights[:, 0, 1:] += seg / 2
         weights[:, 1, :-1] += seg * (2 * grids[:, :-1] + grids[:, 1:]) / 6
         weights[:, 1, 1:] += seg * (grids[:, :-1] + 2 * grids[:, 1:]) / 6
-        members, signs, keys, tables = [], [], [], []
+        members, signs, sorted_m, tables = [], [], [], []
         for o, name in enumerate(OUTPUT_NAMES):
             size = len(self.spec.outputs[name].sets)
             for subset in (s for k in range(1, size + 1) for s in combinations(range(size), k)):
@@ -457,55 +449,41 @@ class FastFis:
                 table = np.zeros((res + 1, 4))
                 table[1:, 0::2] = np.cumsum(w * m, axis=1).T  # Σ_{m_k < c} w_k m_k
                 table[:, 1::2] = w.sum(axis=1) - np.cumsum(np.pad(w, ((0, 0), (1, 0))), axis=1).T
-                keys.append(len(members) + 1j * m)  # see _build_crossings
+                sorted_m.append(m)
                 members.append([o * n_terms + t for t in subset])
                 signs.append((o, (-1.0) ** (len(subset) + 1)))
                 tables.append(table)
         width = max(len(m) for m in members)
-        self._sub_members = np.array([m + m[:1] * (width - len(m)) for m in members]).T
+        self._sub_members = np.array([m + m[:1] * (width - len(m)) for m in members])
         self._sub_sign = np.zeros((len(members), n_out))
         for g, (o, sign) in enumerate(signs):
             self._sub_sign[g, o] = sign
-        self._sub_offset = np.arange(len(members), dtype=float)
-        self._sub_keys = np.concatenate(keys)
-        self._sub_tables = np.concatenate(tables)
-        self._sub_shift = np.arange(len(members))  # key index g*R + j -> table row g*(R+1) + j
+        self._sub_m = np.array(sorted_m)  # (G, R)
+        self._sub_tables = np.array(tables)  # (G, R + 1, 4)
 
     def _build_crossings(self, grids: np.ndarray, mfs: np.ndarray) -> None:
         """Search keys for where a cut line crosses the rising/falling side of a sampled term
-        (every MF here is unimodal), and per-segment tables to splice such points in."""
+        (every MF here is unimodal), and the segments such a crossing can lie in."""
         n_out, n_terms, res = mfs.shape
         flat = mfs.reshape(n_out * n_terms, res)
         peak = flat.argmax(axis=1)  # the first maximum
         top = flat.max(axis=1)
-        # candidate columns: the (term, side) pairs a cut line can cross
+        # columns: the (term, side) pairs a cut line can cross
         terms, side = np.nonzero(np.stack([peak > 0, flat[:, -1] < top], axis=1))
         peak = peak[terms]
-        # column j's keys: the rising side, or the falling side reversed, as complex numbers
-        # j + i m, which numpy orders lexicographically: one search serves all columns and,
-        # unlike a float offset j + m, keeps tiny memberships (1e-16 ...) apart
+        # column j's keys, ascending: the rising side, or the falling side reversed
         keys = [
-            j + 1j * (flat[q, : k + 1] if s == 0 else flat[q, k:][::-1])
-            for j, (q, s, k) in enumerate(zip(terms, side, peak, strict=True))
+            flat[q, : k + 1] if s == 0 else flat[q, k:][::-1]
+            for q, s, k in zip(terms, side, peak, strict=True)
         ]
-        start = np.cumsum([0] + [len(k) for k in keys[:-1]])
         self._cross_terms = terms
-        self._cross_out = terms // n_terms
+        self._cross_rising = side == 0
+        self._cross_start = np.cumsum([0] + [len(k) for k in keys])
         self._cross_keys = np.concatenate(keys)
-        self._cross_offset = np.arange(len(terms), dtype=float)
         # rising: segment = (first index with m >= cut) - 1, valid in [0, peak - 1];
         # falling: segment = last index with m >= cut = R - 1 - #(m < cut), in [peak, R - 2]
-        self._cross_sign = np.where(side == 0, 1, -1)
-        self._cross_base = np.where(side == 0, -1 - start, res - 1 + start)
         self._seg_min = np.where(side == 0, 0, peak)
         self._seg_max = np.where(side == 0, peak - 1, res - 2)
-        self._cross_table = np.stack([flat[:, :-1], np.diff(flat, axis=1)], -1).reshape(-1, 2)
-        self._cross_row0 = terms * (res - 1)  # row: term * (R - 1) + segment
-        # row: output * (R - 1) + segment
-        self._seg_ends = np.stack([grids[:, :-1], grids[:, 1:]], axis=-1).reshape(-1, 2)
-        values = np.stack([mfs[:, :, :-1], np.diff(mfs, axis=2), mfs[:, :, 1:]], axis=-1)
-        self._seg_values = values.transpose(0, 2, 1, 3).reshape(-1, 3 * n_terms)  # (T, 3)
-        self._seg_row0 = self._cross_out * (res - 1)
 
     # -- evaluation ------------------------------------------------------------------
     def evaluate(self, x: np.ndarray) -> np.ndarray:
@@ -516,7 +494,7 @@ class FastFis:
             raise ValueError(f"expected inputs of shape (n, 4), got {x.shape}")
         if x.size and np.isnan(x.min()):
             raise ValueError("FIS input is NaN")
-        if len(x) > _BLOCK:  # blocks of rows keep the work arrays in cache (~15 % faster)
+        if len(x) > _BLOCK:
             blocks = [self._evaluate(x[i : i + _BLOCK]) for i in range(0, len(x), _BLOCK)]
             return np.concatenate(blocks)
         return self._evaluate(x)
@@ -524,14 +502,20 @@ class FastFis:
     __call__ = evaluate
 
     def _evaluate(self, x: np.ndarray) -> np.ndarray:
-        """:meth:`evaluate` on a checked block of rows."""
-        cuts = self._cuts(self._memberships(x))
-        area_moment = self._grid_integrals(cuts)
-        area_moment += self._crossing_corrections(cuts)
-        area, moment = area_moment
-        fired = cuts.reshape(len(x), len(OUTPUT_NAMES), -1).max(axis=2) > 0
-        # scikit-fuzzy's centroid divides by max(area, eps); MATLAB's rule when nothing fired
-        return np.where(fired, moment / np.maximum(area, _EPS), self._mid)
+        """:meth:`evaluate` on a checked block of at most ``_BLOCK`` rows."""
+        cuts, parts = fis_kernel.rule_parts(
+            np.ascontiguousarray(x), self._lo, self._hi, self._in_grid, self._in_mu,
+            self._in_slope, self._clauses, self._weights, self._cut_rules, self._sub_members,
+            self._sub_m, self._sub_tables,
+        )  # fmt: skip
+        # Σ_S ±(area, moment) per output: this BLAS call (its summation order depends on the
+        # number of rows and the CPU) is the numpy evaluator's, so the sums are bit-identical
+        grid_sums = np.matmul(parts.transpose(2, 0, 1), self._sub_sign)
+        return fis_kernel.centroids(
+            cuts, grid_sums, self._cross_terms, self._cross_rising, self._cross_start,
+            self._cross_keys, self._seg_min, self._seg_max, self._out_grid, self._out_mf,
+            self._mid,
+        )  # fmt: skip
 
     def evaluate_one(
         self, d_tar: float, d_obs: float, d_neb1: float, d_neb2: float
@@ -539,75 +523,3 @@ class FastFis:
         """One robot's gains by name."""
         out = self.evaluate(np.array([[d_tar, d_obs, d_neb1, d_neb2]]))[0]
         return dict(zip(OUTPUT_NAMES, out.tolist(), strict=True))
-
-    def _memberships(self, x: np.ndarray) -> np.ndarray:
-        """Fuzzification, ``np.interp`` of each sampled input term: ``(n, 4 * T_in)``."""
-        x = np.minimum(np.maximum(x, self._lo), self._hi)
-        rows = np.searchsorted(self._in_keys, x * 1j + self._in_offset, side="right") - 1
-        tab = self._in_table.take(rows, axis=0)  # (n, 4, 2 T_in + 1)
-        n_terms = self._n_in_terms
-        mu = tab[..., n_terms:-1] * (x - tab[..., -1])[..., None] + tab[..., :n_terms]
-        return mu.reshape(len(x), len(INPUT_NAMES) * n_terms)
-
-    def _cuts(self, mu: np.ndarray) -> np.ndarray:
-        """Rule strengths (weight × min of clauses) → each output term's cut (max): ``(n, 3T)``."""
-        strength = mu.take(self._clauses, axis=1)
-        if strength.ndim == 3:
-            strength = strength.min(axis=1)
-        if self._weights is not None:
-            strength *= self._weights
-        return strength.take(self._cut_rules, axis=1).max(axis=1)
-
-    def _grid_integrals(self, cuts: np.ndarray) -> np.ndarray:
-        """Area and moment of the aggregate interpolated through the grid: ``(2, n, 3)``."""
-        c = cuts.take(self._sub_members, axis=1).min(axis=1)
-        rows = np.searchsorted(self._sub_keys, c * 1j + self._sub_offset) + self._sub_shift
-        tab = self._sub_tables.take(rows, axis=0)  # (n, G, 4)
-        parts = tab[..., 0::2] + c[..., None] * tab[..., 1::2]  # (n, G, 2)
-        return np.matmul(parts.transpose(2, 0, 1), self._sub_sign)
-
-    def _crossing_corrections(self, cuts: np.ndarray) -> np.ndarray:
-        """Area and moment ``(2, n, 3)`` added by the points where a cut crosses its term.
-
-        Splicing nodes ``p_i`` into a grid segment adds piecewise-linear "hats" of heights
-        ``δ_i = f(p_i) - chord(p_i)``: area ``δ_i (r_i - l_i) / 2`` and moment
-        ``area × (l_i + p_i + r_i) / 3``, ``l_i``, ``r_i`` being the neighbouring nodes.
-        """
-        n, n_out, n_terms, res = len(cuts), len(OUTPUT_NAMES), self._n_out_terms, self._res
-        col_cuts = cuts.take(self._cross_terms, axis=1)
-        pos = np.searchsorted(self._cross_keys, col_cuts * 1j + self._cross_offset)
-        seg = pos * self._cross_sign + self._cross_base
-        idx = np.flatnonzero((seg >= self._seg_min) & (seg <= self._seg_max))
-        seg = seg.take(idx)
-        row, col = np.divmod(idx, len(self._cross_terms))
-        m0, dm = self._cross_table.take(self._cross_row0[col] + seg, axis=0).T
-        frac = (col_cuts.take(idx) - m0) / dm  # where the cut crosses, within the segment
-        group = row * n_out + self._cross_out[col]
-        # order the points of each (row, output) along the universe; a float key is exact
-        # enough: points closer than ~1e-9 of a segment may swap, which changes nothing
-        order = np.argsort(group * res + seg + frac, kind="stable")
-        group, col, seg, frac = group[order], col[order], seg[order], frac[order]
-        rows = self._seg_row0[col] + seg
-        x0, x1 = self._seg_ends.take(rows, axis=0).T
-        p = x0 + frac * (x1 - x0)
-        values = self._seg_values.take(rows, axis=0).reshape(-1, n_terms, 3)
-        values[..., 1] *= frac[:, None]  # m(x1) - m(x0) -> m(p)
-        values[..., 1] += values[..., 0]
-        group_cuts = cuts.reshape(n * n_out, n_terms).take(group, axis=0)[..., None]
-        np.minimum(values, group_cuts, out=values)
-        agg = values[:, 0].copy()  # a loop over terms beats a reduction along a short axis
-        for t in range(1, n_terms):
-            np.maximum(agg, values[:, t], out=agg)
-        f0, fp, f1 = agg.T
-        delta = fp - f0 - frac * (f1 - f0)
-        left, right = x0.copy(), x1.copy()  # neighbouring nodes
-        same = (group[1:] == group[:-1]) & (seg[1:] == seg[:-1])
-        np.copyto(left[1:], p[:-1], where=same)
-        np.copyto(right[:-1], p[1:], where=same)
-        area = delta * (right - left) / 2
-        moment = area * (left + p + right) / 3
-        size = n * n_out
-        sums = np.bincount(
-            np.concatenate([group, group + size]), np.concatenate([area, moment]), 2 * size
-        )
-        return sums.reshape(2, n, n_out)
