@@ -1,7 +1,7 @@
 """Per-step cost of the FIS-PFM simulation, split by stage (narrow-passage world, 3 robots).
 
-1. The whole loop: ``Simulation.run`` with the FIS controller and an in-memory trace,
-   median over repeats, per step.
+1. The whole loop: ``Simulation.run`` with the FIS controller writing a CSV trace (as
+   ``fpfm run`` does), median over repeats, per step.
 2. The stages, each timed on the same observations recorded from that run: LiDAR scan,
    perception (scan -> obstacles), FIS, forces + (v, omega), kinematics + collision check,
    logging. "other" is the loop's remainder (observation building, comms, targets).
@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import platform
 import statistics
+import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -32,7 +33,7 @@ from fpfm_cli.control.perception import perceive
 from fpfm_cli.interfaces import Command, Observation
 from fpfm_cli.scene import build_scene
 from fpfm_cli.sim.unicycle import integrate
-from fpfm_cli.trace import MemoryTrace, TraceWriter
+from fpfm_cli.trace import TraceWriter
 
 SAMPLES = 200  # observations recorded for the per-stage timings
 
@@ -75,9 +76,13 @@ def main() -> None:
     start = scene.starts
     steps = exp.steps
 
+    trace = Path(tempfile.gettempdir()) / "fpfm-bench-step.csv"
+
     def whole_run(ctrl: Callable[[Observation], Command] = controller) -> None:
+        """The loop of ``fpfm run``: streamed to a CSV trace."""
         noise = runner.Noise(np.random.default_rng(1), np.random.default_rng(2))
-        sim.run(start, ctrl, steps, noise, MemoryTrace(exp.n_robots))
+        with TraceWriter(trace, exp.n_robots) as sink:
+            sim.run(start, ctrl, steps, noise, sink)
 
     loop = median_time(whole_run, args.repeats) / (steps + 1)
     recorder = Recorder(controller, max(1, steps // SAMPLES))
@@ -121,10 +126,8 @@ def main() -> None:
         sim.clearance(o.pose)
         return integrate(o.pose, c.v, c.omega, exp.dt)
 
-    tmp = Path("/tmp/fpfm-bench-step.csv")
-
     def logging_stage() -> None:
-        with TraceWriter(tmp, exp.n_robots) as sink:
+        with TraceWriter(trace, exp.n_robots) as sink:
             for o, c in samples:
                 sink(o.t, {"x": o.pose[:, 0], "collided": np.zeros(exp.n_robots), **c.diagnostics})
 
@@ -139,7 +142,7 @@ def main() -> None:
         "kinematics + collisions": each(kinematics),
         "logging (CSV)": median_time(logging_stage, args.repeats) / len(samples),
     }
-    tmp.unlink(missing_ok=True)
+    trace.unlink(missing_ok=True)
     stages["other (loop, comms, targets)"] = max(0.0, loop - sum(stages.values()))
 
     print(
