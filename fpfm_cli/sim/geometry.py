@@ -130,12 +130,7 @@ class _RayData:
     length: np.ndarray  # (E,)
     inv_len2: np.ndarray  # (E,) 1 / length², 0 for a zero-length edge
     n_plain: int
-    poly_starts: np.ndarray  # (P,) first edge of each polygon, counted from ``poly``
-
-    @property
-    def poly(self) -> slice:
-        """The polygon edges."""
-        return slice(2 * self.n_plain, None)
+    poly_starts: np.ndarray  # (P,) first edge of each polygon, counted from edge 2 n_plain
 
     @classmethod
     def prepare(cls, segments: np.ndarray, polygons: tuple[np.ndarray, ...]) -> _RayData:
