@@ -117,7 +117,8 @@ def _execute(job_list: list, jobs: int | None) -> list[dict[str, Any]]:
         TimeRemainingColumn(), console=err_console,
     ) as bar:  # fmt: skip
         label = f"{len(job_list)} runs on {min(workers, len(job_list))} workers"
-        task = bar.add_task(f"{label}: 0 done", total=total)
+        # until the first steps arrive: numba compiles the step on its first use (~10 s)
+        task = bar.add_task(f"{label}: starting (first use compiles, ~10 s)", total=total)
         finished = 0
 
         def on_done(_result: dict[str, Any]) -> None:
@@ -125,9 +126,10 @@ def _execute(job_list: list, jobs: int | None) -> list[dict[str, Any]]:
             finished += 1
             bar.update(task, description=f"{label}: {finished} done")
 
-        return runner.execute(
-            job_list, workers, on_done=on_done, on_steps=lambda n: bar.advance(task, n)
-        )
+        def on_steps(n: int) -> None:
+            bar.update(task, advance=n, description=f"{label}: {finished} done")
+
+        return runner.execute(job_list, workers, on_done=on_done, on_steps=on_steps)
 
 
 def _fmt(value: Any, digits: int = 4) -> str:

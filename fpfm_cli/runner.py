@@ -181,7 +181,7 @@ def simulate(job: RunJob, report: Callable[[int], None] | None = None) -> dict[s
 def versions() -> dict[str, str]:
     """Versions of Python and the packages that shape the numbers."""
     out = {"python": platform.python_version()}
-    for pkg in ("numpy", "scipy", "scikit-fuzzy", "pandas", "pydantic"):
+    for pkg in ("numpy", "numba", "scipy", "scikit-fuzzy", "pandas", "pydantic"):
         try:
             out[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:
