@@ -72,8 +72,13 @@ class Scene:
     def targets(self, t: np.ndarray | float) -> np.ndarray:
         """Every robot's target (..., N, 2) at times ``t`` (...): its slot around the reference
         point."""
-        centre, heading = self.path.at(self.speed * np.asarray(t, dtype=float))
-        return slot_positions(centre, heading, self.offsets)
+        t = np.asarray(t, dtype=float)
+        centre, heading = self.path.at(self.speed * t.ravel())
+        # one heading at a time: a batched product rounds differently (BLAS)
+        slots = [
+            slot_positions(c, float(h), self.offsets) for c, h in zip(centre, heading, strict=True)
+        ]
+        return np.array(slots).reshape(*t.shape, len(self.offsets), 2)
 
 
 def build_scene(exp: Experiment) -> Scene:
@@ -94,7 +99,7 @@ def build_scene(exp: Experiment) -> Scene:
         )
     else:
         centre, heading = path.at(0.0)
-        slots = slot_positions(centre, heading, offsets)
+        slots = slot_positions(centre, float(heading), offsets)
         back = exp.robots.start_behind * np.array([math.cos(heading), math.sin(heading)])
         starts = np.column_stack([slots - back, np.full(n, float(heading))])
         jitter = np.tile(default, (n, 1))

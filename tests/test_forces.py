@@ -1,11 +1,14 @@
 """The forces of Eqs. (1)-(3) against hand-computed values, both branches each."""
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from fpfm_cli.control.controller import to_velocity
 from fpfm_cli.control.forces import formation_force, obstacle_force, repulsion, target_force
 
 
@@ -74,3 +77,24 @@ def test_forces_are_finite_and_clipped(d, r):
     f = obstacle_force(1, np.array([0]), np.array([d]), np.array([[1.0, 0.0]]), r, 1e-3, 50.0)
     assert np.all(np.isfinite(f)) and np.hypot(*f[0]) <= 50.0 + 1e-9
     assert np.all(np.isfinite(_pair_force(d, r)))
+
+
+def test_pairs_must_name_robots_of_the_team():
+    """1-based pairs (as in geometry_record) are an error, not a write past the array."""
+    pos = np.zeros((3, 2))
+    view = np.broadcast_to(pos, (3, 3, 2)).copy()
+    with pytest.raises(ValueError, match="0-based"):
+        formation_force(pos, view, np.array([[1.0, 3.0, 0.5]]), 1e-3, 50.0)
+    with pytest.raises(ValueError, match="out of range"):
+        obstacle_force(2, np.array([2]), np.array([0.2]), np.array([[1.0, 0.0]]), 0.3, 1e-3, 50.0)
+
+
+def test_u_to_velocity_closed_form_and_nan_stays_nan():
+    """u at 30 deg off the heading: omega = k_omega e, v = min(k_v |u|, v_max) cos e; a NaN u
+    gives a NaN speed (it shows in the trace), not full speed."""
+    p = SimpleNamespace(k_v=2.0, k_omega=3.0, v_max=0.22, omega_max=2.84)
+    e = math.radians(30)
+    u = np.array([[0.05 * math.cos(e), 0.05 * math.sin(e)], [np.nan, 0.1]])
+    v, omega = to_velocity(u, np.zeros(2), p)
+    assert math.isclose(omega[0], 3.0 * e) and math.isclose(v[0], 0.1 * math.cos(e))
+    assert np.isnan(v[1])

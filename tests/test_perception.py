@@ -142,3 +142,10 @@ def test_group_minima_are_the_minimum_of_the_scan(values):
     if np.isfinite(finite.min()):
         assert obs.distance.min() == pytest.approx(finite.min(), rel=1e-12)
     assert np.all(np.isfinite(obs.distance)) and np.all(np.isfinite(obs.away))
+
+
+def test_a_scan_that_does_not_match_its_angles_is_an_error():
+    pose = np.zeros((1, 3))
+    with pytest.raises(ValueError, match="angles"):
+        perceive(pose, pose, np.full((1, 360), np.inf), ANGLES[:90], 0.12, pose[:, None, :2],
+                 model="grouped", jump=0.15, reach=0.155, r_obs=0.3)  # fmt: skip

@@ -71,6 +71,8 @@ def fis_inputs(
     """The FIS inputs (N, 4) [d_tar, d_obs, d_neb1, d_neb2]; d_neb1 <= d_neb2 are each robot's
     two nearest neighbours by received position (inf when missing)."""
     n = len(pose)
+    if target.shape != (n, 2) or view.shape != (n, n, 2) or d_obs.shape != (n,):
+        raise ValueError("fis_inputs: expected target (N, 2), view (N, N, 2), d_obs (N,)")
     out = np.empty((n, 4))
     for i in range(n):
         out[i, 0] = np.hypot(pose[i, 0] - target[i, 0], pose[i, 1] - target[i, 1])
@@ -96,7 +98,7 @@ def _velocity(
     for i in range(len(norm)):
         e = (heading[i] - theta[i] + np.pi) % (2 * np.pi) - np.pi if norm[i] > 0 else 0.0
         omega[i] = min(max(k_omega * e, -omega_max), omega_max)
-        v[i] = min(v_max, k_v * norm[i]) * max(np.cos(e), 0.0)
+        v[i] = min(k_v * norm[i], v_max) * max(np.cos(e), 0.0)  # NaN-first: NaN stays NaN
     return v, omega
 
 
@@ -120,7 +122,7 @@ class PotentialFieldController:
 
     def __call__(self, obs: Observation) -> Command:
         p = self.params
-        pos = obs.pose[:, :2]
+        pos = np.ascontiguousarray(obs.pose[:, :2])  # one kernel signature whatever N
         obstacles = perceive(
             obs.pose, obs.scan_pose, obs.scan, obs.scan_angles, obs.range_min, obs.neighbours,
             model=p.perception, jump=p.jump, reach=p.neighbour_reach, r_obs=p.r_obs,
@@ -131,7 +133,7 @@ class PotentialFieldController:
             k, pos, obs.target, obs.neighbours, p.pairs, obstacles.robot, obstacles.distance,
             obstacles.away, p.r_tar, p.r_obs, p.epsilon, p.force_clip, p.blend,
         )  # fmt: skip
-        v, omega = to_velocity(u, obs.pose[:, 2], p)
+        v, omega = to_velocity(u, np.ascontiguousarray(obs.pose[:, 2]), p)
         diagnostics = {
             "d_tar": distances[:, 0], "d_obs": distances[:, 1], "d_neb1": distances[:, 2],
             "d_neb2": distances[:, 3],

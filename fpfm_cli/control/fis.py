@@ -41,7 +41,7 @@ MAX_OUTPUT_SETS = 8  # FastFis precomputes every overlapping subset of an output
 
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
 
-_BLOCK = 2048  # rows per FastFis kernel call (the numpy evaluator's block: same sums)
+_BLOCK = 2048  # rows per kernel call: a row's sums depend on its place in the block (BLAS)
 _PARAM_FORMS = {"trimf": "[a, b, c]", "trapmf": "[a, b, c, d]", "gaussmf": "[mean, sigma]"}
 
 

@@ -30,6 +30,8 @@ def repulsion(d: float, r: float, eps: float) -> float:
 @njit(cache=True)
 def target_force(p_r: np.ndarray, p_t: np.ndarray, r_tar: float, eps: float) -> np.ndarray:
     """Eq. (1): -(p_R - p_T) / r^T within the tracking range, the unit vector to p_T outside."""
+    if p_t.shape != p_r.shape:
+        raise ValueError("target_force: expected p_r and p_t of the same shape (N, 2)")
     f = np.empty((len(p_r), 2))
     for i in range(len(p_r)):
         dx, dy = p_r[i, 0] - p_t[i, 0], p_r[i, 1] - p_t[i, 1]
@@ -45,8 +47,12 @@ def obstacle_force(
     r_obs: float, eps: float, clip: float,
 ) -> np.ndarray:  # fmt: skip
     """Eq. (2) summed over each robot's perceived obstacles: (N, 2)."""
+    if len(distance) != len(robot) or away.shape != (len(robot), 2):
+        raise ValueError("obstacle_force: expected robot (M,), distance (M,), away (M, 2)")
     total = np.zeros((n, 2))
     for k in range(len(robot)):
+        if not 0 <= robot[k] < n:
+            raise ValueError("obstacle_force: robot index out of range")
         m = repulsion(distance[k], r_obs, eps)
         _add_clipped(total, robot[k], m * away[k, 0], m * away[k, 1], clip)
     return total
@@ -68,10 +74,15 @@ def formation_force(
     attraction; with ``blend`` > 0 the attraction ramps up linearly over [r^F, r^F + blend]
     so that the force is continuous (opt-in; the paper's equation is ``blend = 0``).
     """
-    total = np.zeros((len(p_r), 2))
+    n = len(p_r)
+    if view.shape != (n, n, 2) or pairs.shape[1] != 3:
+        raise ValueError("formation_force: expected view (N, N, 2) and pairs (P, 3)")
+    total = np.zeros((n, 2))
     for side in range(2):  # every pair pulls on i first, then on j
         for k in range(len(pairs)):
             me, other = int(pairs[k, side]), int(pairs[k, 1 - side])
+            if not (0 <= me < n and 0 <= other < n):
+                raise ValueError("formation_force: pairs hold 0-based robot indices < N")
             r_f = pairs[k, 2]
             dx, dy = p_r[me, 0] - view[me, other, 0], p_r[me, 1] - view[me, other, 1]
             d = np.hypot(dx, dy)
@@ -93,6 +104,8 @@ def control_input(
     r_tar: float, r_obs: float, eps: float, clip: float, blend: float,
 ) -> np.ndarray:  # fmt: skip
     """Eq. (4): u = k_tar f^T + k_obs sum f^O + k_form sum f^F, gains ``k`` (N, 3)."""
+    if k.shape != (len(p_r), 3):
+        raise ValueError("control_input: expected gains k of shape (N, 3)")
     f_t = target_force(p_r, p_t, r_tar, eps)
     f_o = obstacle_force(len(p_r), robot, distance, away, r_obs, eps, clip)
     f_f = formation_force(p_r, view, pairs, eps, clip, blend)

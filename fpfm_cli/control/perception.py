@@ -15,7 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-MAX_NEIGHBOURS_CHECKED = 8  # beams are tested against each robot's 8 nearest neighbours
+# beams are tested against each robot's 8 nearest neighbours (compiled into the kernel)
+MAX_NEIGHBOURS_CHECKED = 8
 
 
 @dataclass(frozen=True)
@@ -37,7 +38,7 @@ def _neighbour_offsets(scan_pose: np.ndarray, view: np.ndarray, i: int) -> np.nd
         return rel[(np.arange(1, n) + i) % n]
     dist = rel[:, 0] ** 2 + rel[:, 1] ** 2
     dist[i] = np.inf
-    return rel[np.argsort(dist)[:MAX_NEIGHBOURS_CHECKED]]
+    return rel[np.argsort(dist, kind="mergesort")[:MAX_NEIGHBOURS_CHECKED]]  # ties: lower index
 
 
 @njit(cache=True)
@@ -175,9 +176,21 @@ def perceive(
     from the robot's current ``pose``. A ``-inf`` beam (closer than range_min, REP 117) is an
     obstacle at range_min.
     """
+    pose, scan_pose, scan, angles, view = (
+        np.ascontiguousarray(a, dtype=np.float64) for a in (pose, scan_pose, scan, angles, view)
+    )
+    n = len(pose)
+    if not (
+        pose.shape == scan_pose.shape == (n, 3) and scan.ndim == 2 and len(scan) == n
+        and angles.shape == scan.shape[1:] and view.shape == (n, n, 2)
+    ):  # fmt: skip
+        raise ValueError(
+            "perceive: expected pose and scan_pose (N, 3), scan (N, B), angles (B,), view "
+            f"(N, N, 2); found {pose.shape}, {scan_pose.shape}, {scan.shape}, {angles.shape}, "
+            f"{view.shape}"
+        )
     robot, distance, away, d_obs = _perceive(
-        *(np.ascontiguousarray(a, dtype=np.float64) for a in (pose, scan_pose, scan, angles)),
-        float(range_min), np.ascontiguousarray(view, dtype=np.float64), model == "per_beam",
+        pose, scan_pose, scan, angles, float(range_min), view, model == "per_beam",
         float(jump), float(reach), float(r_obs),
     )  # fmt: skip
     return Obstacles(robot, distance, away, d_obs)

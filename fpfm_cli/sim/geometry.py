@@ -33,6 +33,7 @@ from numba import njit
 from numpy.typing import ArrayLike
 
 TWO_PI = 2.0 * np.pi
+# The constants below are compiled into the kernels: change them in the source, not at run time.
 TOUCH = 1e-12  # [m] an origin this close to a surface counts as touching it
 _MARGIN = 1e-9  # [rad] widening of the candidate intervals; the exact test decides
 

@@ -55,13 +55,8 @@ class ReferencePath:
         return self.points[i] + seg * frac / seg_len, self._heading[i]
 
 
-def slot_positions(
-    centre: np.ndarray, heading: np.ndarray | float, offsets: np.ndarray
-) -> np.ndarray:
-    """Formation slots (..., N, 2): path-frame ``offsets`` (N, 2) rotated by ``heading`` (...),
-    about ``centre`` (..., 2)."""
-    c, s = np.cos(heading)[..., None], np.sin(heading)[..., None]
-    ox, oy = offsets[:, 0], offsets[:, 1]
-    x = centre[..., None, 0] + (ox * c + oy * -s)
-    y = centre[..., None, 1] + (ox * s + oy * c)
-    return np.stack([x, y], axis=-1)
+def slot_positions(centre: np.ndarray, heading: float, offsets: np.ndarray) -> np.ndarray:
+    """Formation slots (N, 2): path-frame ``offsets`` rotated by ``heading``, about ``centre``."""
+    c, s = np.cos(heading), np.sin(heading)
+    rot = np.array([[c, -s], [s, c]])
+    return centre + offsets @ rot.T

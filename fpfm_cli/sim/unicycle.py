@@ -8,7 +8,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-STRAIGHT_OMEGA = 1e-9  # below this |omega| [rad/s] a step is integrated as a straight line
+# below this |omega| [rad/s] a step is integrated as a straight line (compiled into integrate)
+STRAIGHT_OMEGA = 1e-9
 
 
 @njit(cache=True)
