@@ -117,8 +117,8 @@ def _execute(job_list: list, jobs: int | None) -> list[dict[str, Any]]:
         TimeRemainingColumn(), console=err_console,
     ) as bar:  # fmt: skip
         label = f"{len(job_list)} runs on {min(workers, len(job_list))} workers"
-        # until the first steps arrive: numba compiles the step on its first use (~10 s)
-        task = bar.add_task(f"{label}: starting (first use compiles, ~10 s)", total=total)
+        # until the first steps arrive: numba compiles the step on its first use (10-20 s)
+        task = bar.add_task(f"{label}: starting (first use compiles, 10-20 s)", total=total)
         finished = 0
 
         def on_done(_result: dict[str, Any]) -> None:

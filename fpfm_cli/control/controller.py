@@ -94,6 +94,7 @@ def _velocity(
     norm: np.ndarray, heading: np.ndarray, theta: np.ndarray, k_v: float, k_omega: float,
     v_max: float, omega_max: float,
 ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """:func:`to_velocity` from |u| and its heading."""
     v, omega = np.empty(len(norm)), np.empty(len(norm))
     for i in range(len(norm)):
         e = (heading[i] - theta[i] + np.pi) % (2 * np.pi) - np.pi if norm[i] > 0 else 0.0

@@ -68,6 +68,7 @@ def _drop_neighbour_beams(
 def _group_minima(
     ranges: np.ndarray, jump: float, limit: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`group_minima` with one limit per robot (N,)."""
     n, n_beams = ranges.shape
     robot = np.empty(n * n_beams, dtype=np.intp)
     beam = np.empty(n * n_beams, dtype=np.intp)
@@ -120,6 +121,7 @@ def _perceive(
     range_min: float, view: np.ndarray, per_beam: bool, jump: float, reach: float,
     r_obs: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """:func:`perceive` on checked arrays: (robot, distance, away, d_obs) of :class:`Obstacles`."""
     n, n_beams = scan.shape
     ranges = np.where(scan == -np.inf, range_min, scan)
     dirs = np.empty((n, n_beams, 2))

@@ -243,6 +243,7 @@ def _distances(
     p: np.ndarray, circles: np.ndarray, ab: np.ndarray, inv_len2: np.ndarray, n_plain: int,
     poly_starts: np.ndarray,
 ) -> np.ndarray:  # fmt: skip
+    """:func:`distance_to_shapes` on the shapes' arrays (see :class:`_RayData`)."""
     n_edges, n_poly = inv_len2.size, poly_starts.size
     out = np.empty(len(p))
     for i in range(len(p)):
@@ -328,6 +329,8 @@ def _ray_cast(
     o: np.ndarray, angles: np.ndarray, shared: np.ndarray, extra: np.ndarray, ab: np.ndarray,
     length: np.ndarray, n_plain: int, max_range: float,
 ) -> np.ndarray:  # fmt: skip
+    """:func:`ray_cast` on the shapes' arrays: per origin, sort its beams by angle, then test
+    each circle (shared, then its own extra ones) and each facing edge on its interval."""
     n_rows, n_beams = angles.shape
     n_shared, n_edges = len(shared), length.size
     out = np.empty((n_rows, n_beams))
