@@ -15,7 +15,7 @@ from numba import njit
 
 from fpfm_cli.control.fis import FastFis
 from fpfm_cli.control.forces import control_input
-from fpfm_cli.control.perception import perceive
+from fpfm_cli.control.perception import BeamDirections, perceive
 from fpfm_cli.interfaces import Command, Observation
 
 
@@ -120,6 +120,7 @@ class PotentialFieldController:
     def __init__(self, params: ControllerParams, gains: GainSchedule) -> None:
         self.params = params
         self.gains = gains
+        self.directions = BeamDirections()
 
     def __call__(self, obs: Observation) -> Command:
         p = self.params
@@ -127,6 +128,7 @@ class PotentialFieldController:
         obstacles = perceive(
             obs.pose, obs.scan_pose, obs.scan, obs.scan_angles, obs.range_min, obs.neighbours,
             model=p.perception, jump=p.jump, reach=p.neighbour_reach, r_obs=p.r_obs,
+            directions=self.directions,
         )  # fmt: skip
         distances = fis_inputs(obs.pose, obs.target, obs.neighbours, obstacles.d_obs)
         k = np.ascontiguousarray(self.gains(distances))

@@ -116,19 +116,40 @@ def group_minima(
 
 
 @njit(cache=True)
+def _beam_directions(scan_pose: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    dirs = np.empty((len(scan_pose), len(angles), 2))
+    for i in range(len(scan_pose)):
+        for b in range(len(angles)):
+            phi = scan_pose[i, 2] + angles[b]
+            dirs[i, b, 0], dirs[i, b, 1] = np.cos(phi), np.sin(phi)
+    return dirs
+
+
+class BeamDirections:
+    """World-frame unit vectors (N, B, 2) of the beams of the scan in use, kept while that
+    scan is held: the LiDAR runs slower than the controller (by default every other step
+    sees the same scan, taken from the same pose)."""
+
+    def __init__(self) -> None:
+        self._key: tuple[bytes, bytes] | None = None
+        self._dirs = np.empty((0, 0, 2))
+
+    def __call__(self, scan_pose: np.ndarray, angles: np.ndarray) -> np.ndarray:
+        key = (scan_pose[:, 2].tobytes(), angles.tobytes())
+        if key != self._key:
+            self._key, self._dirs = key, _beam_directions(scan_pose, angles)
+        return self._dirs
+
+
+@njit(cache=True)
 def _perceive(
-    pose: np.ndarray, scan_pose: np.ndarray, scan: np.ndarray, angles: np.ndarray,
+    pose: np.ndarray, scan_pose: np.ndarray, scan: np.ndarray, dirs: np.ndarray,
     range_min: float, view: np.ndarray, per_beam: bool, jump: float, reach: float,
     r_obs: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
     """:func:`perceive` on checked arrays: (robot, distance, away, d_obs) of :class:`Obstacles`."""
     n, n_beams = scan.shape
     ranges = np.where(scan == -np.inf, range_min, scan)
-    dirs = np.empty((n, n_beams, 2))
-    for i in range(n):
-        for b in range(n_beams):
-            phi = scan_pose[i, 2] + angles[b]
-            dirs[i, b, 0], dirs[i, b, 1] = np.cos(phi), np.sin(phi)
     _drop_neighbour_beams(ranges, dirs, scan_pose, view, reach)
     away = np.empty((n, n_beams, 2))
     distance = np.full((n, n_beams), np.inf)
@@ -170,13 +191,15 @@ def perceive(
     jump: float,
     reach: float,
     r_obs: float,
+    directions: BeamDirections | None = None,
 ) -> Obstacles:
     """Turn each robot's scan into obstacles (only those within ``r_obs`` exert force).
 
     The scan was taken at ``scan_pose`` (the LiDAR runs slower than the controller): its
     beams are placed in the world from there, and distances and directions are measured
     from the robot's current ``pose``. A ``-inf`` beam (closer than range_min, REP 117) is an
-    obstacle at range_min.
+    obstacle at range_min. A controller passes its own ``directions`` to reuse them while a
+    scan is held.
     """
     pose, scan_pose, scan, angles, view = (
         np.ascontiguousarray(a, dtype=np.float64) for a in (pose, scan_pose, scan, angles, view)
@@ -191,8 +214,9 @@ def perceive(
             f"(N, N, 2); found {pose.shape}, {scan_pose.shape}, {scan.shape}, {angles.shape}, "
             f"{view.shape}"
         )
+    dirs = (directions or BeamDirections())(scan_pose, angles)
     robot, distance, away, d_obs = _perceive(
-        pose, scan_pose, scan, angles, float(range_min), view, model == "per_beam",
+        pose, scan_pose, scan, dirs, float(range_min), view, model == "per_beam",
         float(jump), float(reach), float(r_obs),
     )  # fmt: skip
     return Obstacles(robot, distance, away, d_obs)
