@@ -29,7 +29,7 @@ from fpfm_cli.control.controller import fis_inputs, to_velocity
 from fpfm_cli.control.fis import FastFis
 from fpfm_cli.control.fis_reference import ReferenceFis
 from fpfm_cli.control.forces import control_input
-from fpfm_cli.control.perception import perceive
+from fpfm_cli.control.perception import BeamDirections, perceive
 from fpfm_cli.interfaces import Command, Observation
 from fpfm_cli.scene import build_scene
 from fpfm_cli.sim.unicycle import integrate
@@ -49,7 +49,9 @@ def median_time(fn: Callable[[], object], repeats: int) -> float:
 
 
 class Recorder:
-    """Wraps a controller and keeps a sample of the observations and commands it saw."""
+    """Wraps a controller and keeps a sample of the observations and commands it saw: steps
+    k and k + 1 for every ``every``-th k, so that held scans are sampled as often as fresh
+    ones."""
 
     def __init__(self, inner: Callable[[Observation], Command], every: int) -> None:
         self.inner, self.every, self.k = inner, every, 0
@@ -57,7 +59,7 @@ class Recorder:
 
     def __call__(self, obs: Observation) -> Command:
         cmd = self.inner(obs)
-        if self.k % self.every == 0:
+        if self.k % self.every in (0, 1):
             self.samples.append((obs, cmd))
         self.k += 1
         return cmd
@@ -85,7 +87,7 @@ def main() -> None:
             sim.run(start, ctrl, steps, noise, sink)
 
     loop = median_time(whole_run, args.repeats) / (steps + 1)
-    recorder = Recorder(controller, max(1, steps // SAMPLES))
+    recorder = Recorder(controller, max(2, 2 * steps // SAMPLES))
     whole_run(recorder)
     samples = recorder.samples
     p = controller.params
@@ -100,10 +102,13 @@ def main() -> None:
 
         return median_time(sweep, args.repeats) / len(samples)
 
+    directions = BeamDirections()  # as the controller keeps them
+
     def perception(o: Observation, _c: Command, _k: int = 0) -> object:
         return perceive(
             o.pose, o.scan_pose, o.scan, o.scan_angles, o.range_min, o.neighbours,
             model=p.perception, jump=p.jump, reach=p.neighbour_reach, r_obs=p.r_obs,
+            directions=directions,
         )  # fmt: skip
 
     def distances(o: Observation, c: Command, _k: int = 0) -> np.ndarray:
