@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from fpfm_cli.sim.unicycle import integrate, saturate, saturate_wheels, wrap_angle
+from fpfm_cli.sim.unicycle import integrate, saturate, wrap_angle
 
 finite = st.floats(-10, 10, allow_nan=False)
 
@@ -56,7 +56,7 @@ def test_batched_rows_are_independent():
 @given(v=st.floats(0, 0.22), omega=st.floats(-2.84, 2.84))
 def test_wheel_limits_keep_the_curvature(v, omega):
     """Both wheels of a TurtleBot3 (L = 0.16 m) stay within 0.22 m/s; v/omega is unchanged."""
-    sv, so = saturate_wheels(np.array([v]), np.array([omega]), 0.22, 0.160)
+    sv, so = saturate(np.array([v]), np.array([omega]), 0.22, 2.84, 0.160)
     assert abs(sv[0]) + abs(so[0]) * 0.08 <= 0.22 + 1e-12
     assert math.isclose(sv[0] * omega, so[0] * v, abs_tol=1e-12)
     if v + abs(omega) * 0.08 <= 0.22:

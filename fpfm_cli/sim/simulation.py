@@ -17,7 +17,7 @@ from fpfm_cli.interfaces import Controller, Observation
 from fpfm_cli.sim.comms import Broadcasts
 from fpfm_cli.sim.geometry import Shapes, distance_to_shapes
 from fpfm_cli.sim.lidar import LidarModel
-from fpfm_cli.sim.unicycle import integrate, saturate, saturate_wheels
+from fpfm_cli.sim.unicycle import integrate, saturate
 
 STATE_COLUMNS = ("x", "y", "theta", "v", "omega", "target_x", "target_y")
 TARGET_CHUNK = 1000  # the targets are computed this many steps at a time
@@ -119,9 +119,8 @@ class Simulation:
                 t, pose.copy(), scan, scan_pose, angles, self.lidar.range_min, target, view
             )
             cmd = controller(obs)
-            v, omega = saturate(cmd.v, cmd.omega, self.body.v_max, self.body.omega_max)
-            if self.body.wheel_separation is not None:
-                v, omega = saturate_wheels(v, omega, self.body.v_max, self.body.wheel_separation)
+            b = self.body
+            v, omega = saturate(cmd.v, cmd.omega, b.v_max, b.omega_max, b.wheel_separation or 0.0)
             clear, collided = self.clearance(pose)
             row = dict(zip(STATE_COLUMNS, (*pose.T, v, omega, *target.T), strict=True))
             row.update(cmd.diagnostics)

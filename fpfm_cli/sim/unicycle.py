@@ -20,26 +20,18 @@ def wrap_angle(a: float) -> float:
 
 @njit(cache=True)
 def saturate(
-    v: np.ndarray, omega: np.ndarray, v_max: float, omega_max: float
+    v: np.ndarray, omega: np.ndarray, v_max: float, omega_max: float, wheel_separation: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Clip |v| <= v_max and |omega| <= omega_max (TurtleBot3 Burger limits by default)."""
+    """Clip |v| <= v_max and |omega| <= omega_max (TurtleBot3 Burger limits by default); with
+    a ``wheel_separation`` L > 0, then scale (v, omega) together (the curvature is kept) so
+    that both wheels' speeds |v +- omega L/2| stay within v_max."""
     v_out, omega_out = np.empty(len(v)), np.empty(len(v))
     for i in range(len(v)):
-        v_out[i] = min(max(v[i], -v_max), v_max)
-        omega_out[i] = min(max(omega[i], -omega_max), omega_max)
-    return v_out, omega_out
-
-
-@njit(cache=True)
-def saturate_wheels(
-    v: np.ndarray, omega: np.ndarray, wheel_max: float, wheel_separation: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """Scale (v, omega) so that both wheels' speeds |v +- omega L/2| stay within ``wheel_max``."""
-    v_out, omega_out = np.empty(len(v)), np.empty(len(v))
-    for i in range(len(v)):
-        fastest = abs(v[i]) + abs(omega[i]) * (wheel_separation / 2)
-        scale = wheel_max / fastest if fastest > wheel_max else 1.0
-        v_out[i], omega_out[i] = v[i] * scale, omega[i] * scale
+        v_i = min(max(v[i], -v_max), v_max)
+        omega_i = min(max(omega[i], -omega_max), omega_max)
+        fastest = abs(v_i) + abs(omega_i) * (wheel_separation / 2)  # |v_i| <= v_max if L = 0
+        scale = v_max / fastest if fastest > v_max else 1.0
+        v_out[i], omega_out[i] = v_i * scale, omega_i * scale
     return v_out, omega_out
 
 
