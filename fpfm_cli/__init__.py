@@ -25,7 +25,7 @@ def _numba_cache_fallback() -> None:
     if os.environ.get("NUMBA_CACHE_DIR"):
         return
     here = Path(__file__).parent
-    in_tree = [here / sub / "__pycache__" for sub in (".", "sim", "control")]
+    in_tree = [here / sub / "__pycache__" for sub in ("sim", "control")]  # where kernels are
     user = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "numba"
     if all(_writable(d) for d in in_tree) or _writable(user):
         return
