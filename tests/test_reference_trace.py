@@ -1,28 +1,17 @@
 """Behaviour is pinned: one short run must match the stored reference trace to 1e-9.
 
-Regenerate ``tests/data/reference_trace.csv`` only when behaviour changes on purpose, and
-say why in the commit. The run: narrow_passage with ``duration: 60`` (the robots enter the
-passage at ~45 s), run 1, controller fis.
+Re-pin ``tests/data/reference_trace.csv`` with ``python tools/pin_reference_trace.py`` only
+when behaviour changes on purpose, and say why in the commit. The run: narrow_passage with
+``duration: 60`` (the robots enter the passage at ~45 s), run 1, controller fis.
 """
-
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
-
-from fpfm_cli import runner
-from fpfm_cli.catalog import resolve_experiment
-from fpfm_cli.config import parse_experiment, read_yaml
-
-REFERENCE = Path(__file__).parent / "data" / "reference_trace.csv"
+from reference_run import REFERENCE, run_reference
 
 
 def test_short_run_matches_the_stored_reference(tmp_path):
-    data = read_yaml(resolve_experiment("narrow_passage"))
-    data["duration"] = 60.0
-    exp = parse_experiment(data, "reference")
-    runner.simulate(runner.RunJob(exp, "fis", 1, tmp_path))
-    now = pd.read_csv(tmp_path / "runs/fis-seed1.csv")
+    now = pd.read_csv(run_reference(tmp_path))
     ref = pd.read_csv(REFERENCE)
     assert list(now.columns) == list(ref.columns) and len(now) == len(ref)
     for column in ref.columns:

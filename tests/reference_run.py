@@ -1,0 +1,21 @@
+"""The pinned reference run, shared by the test and ``tools/pin_reference_trace.py``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from fpfm_cli import runner
+from fpfm_cli.catalog import resolve_experiment
+from fpfm_cli.config import parse_experiment, read_yaml
+
+REFERENCE = Path(__file__).parent / "data" / "reference_trace.csv"
+DURATION = 60.0  # [s] the robots enter the passage at ~45 s
+
+
+def run_reference(out_dir: Path) -> Path:
+    """Run narrow_passage (duration 60 s, run 1, fis) into ``out_dir``; the trace's path."""
+    data = read_yaml(resolve_experiment("narrow_passage"))
+    data["duration"] = DURATION
+    exp = parse_experiment(data, "reference")
+    runner.simulate(runner.RunJob(exp, "fis", 1, out_dir))
+    return out_dir / "runs" / "fis-seed1.csv"
