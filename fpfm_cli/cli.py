@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import shutil
 from pathlib import Path
 from typing import Annotated, Any
@@ -14,7 +13,7 @@ import yaml
 from rich.console import Console
 from rich.table import Table
 
-from fpfm_cli.errors import FpfmError, user_errors
+from fpfm_cli.errors import FpfmError, markup, user_errors
 from fpfm_cli.fis_cli import fis_app
 from fpfm_cli.study_cli import compare, sweep
 
@@ -60,6 +59,8 @@ def run(
 ) -> None:
     """Simulate the experiment's seeded runs; write traces and summary.json."""
     from fpfm_cli import runner
+    from fpfm_cli.limits import check_command
+    from fpfm_cli.outputs import transaction
 
     with user_errors():
         _positive("--runs", runs)
@@ -76,60 +77,63 @@ def run(
             updates["seed"] = seed
         exp = exp.model_copy(update=updates)
         kind = controller or exp.controller.kind
+        check_command(f"--runs {exp.runs}", exp, exp.runs)
         console.print(
-            f"[bold]{exp.name}[/] from {path}: {exp.n_robots} robots, "
+            f"[bold]{markup(exp.name)}[/] from {markup(path)}: {exp.n_robots} robots, "
             f"{exp.runs} runs × {exp.steps} steps, controller {kind}"
         )
-        out_dir = prepare_output(out / exp.name, [kind])
-        job_list = [runner.RunJob(exp, kind, k, out_dir) for k in range(1, exp.runs + 1)]
-        results = _execute(job_list, jobs)
-        record = runner.summary_record(exp, str(path), results)
-        summary = runner.write_summary(out_dir, record)
+        out_dir = out / exp.name
+        with transaction(out_dir) as staging:
+            job_list = [runner.RunJob(exp, kind, k, staging) for k in range(1, exp.runs + 1)]
+            results = _execute(job_list, jobs)
+            runner.write_summary(staging, runner.summary_record(exp, str(path), results))
     _print_results(results)
-    console.print(f"traces: {out_dir / 'runs'}   summary: {summary}")
-    console.print(f"next: fpfm report {out_dir}")
+    console.print(f"traces: {markup(out_dir / 'runs')}   summary: "
+                  f"{markup(out_dir / 'summary.json')}")
+    console.print(f"next: fpfm report {markup(out_dir)}")
 
 
-def prepare_output(folder: Path, controllers: list[str]) -> Path:
-    """Make ``folder`` (failing now, not after the simulation, if it cannot be written) and
-    remove the traces of ``controllers`` left there by an earlier run: they are rewritten."""
-    runs = folder / "runs" if controllers else folder
-    runs.mkdir(parents=True, exist_ok=True)
-    if not os.access(runs, os.W_OK):
-        raise FpfmError(f"{runs}: folder is not writable (choose another --out)")
-    for kind in controllers:
-        for old in runs.glob(f"{kind}-seed*.csv"):
-            old.unlink()
-    return folder
+def workers_for(jobs: int | None, n_jobs: int) -> int:
+    """--jobs (default: the CPUs), capped at the CPU count (with a note) and the job count."""
+    from fpfm_cli import runner
+
+    cpus = runner.cpu_count()
+    if jobs is not None and jobs > cpus:
+        err_console.print(f"note: --jobs {jobs} capped at {cpus} (the CPU count)")
+    return max(1, min(jobs or cpus, cpus, n_jobs))
 
 
-def _execute(job_list: list, jobs: int | None) -> list[dict[str, Any]]:
-    """Run the jobs with a progress bar over all their steps."""
+def _execute(
+    job_list: list, jobs: int | None, on_done: Any = None
+) -> list[dict[str, Any]]:
+    """Run the jobs with a progress bar over all their steps; ``on_done(k, result)``."""
     from rich.progress import BarColumn, Progress, TimeElapsedColumn, TimeRemainingColumn
 
     from fpfm_cli import runner
 
-    workers = jobs or runner.default_jobs()
+    workers = workers_for(jobs, len(job_list))
     total = sum(job.experiment.steps + 1 for job in job_list)
     with Progress(
         "[progress.description]{task.description}", BarColumn(),
         "[progress.percentage]{task.percentage:>3.0f}%", TimeElapsedColumn(),
         TimeRemainingColumn(), console=err_console,
     ) as bar:  # fmt: skip
-        label = f"{len(job_list)} runs on {min(workers, len(job_list))} workers"
+        label = f"{len(job_list)} runs on {workers} worker{'s' if workers > 1 else ''}"
         # until the first steps arrive: numba compiles the step on its first use (10-20 s)
         task = bar.add_task(f"{label}: starting (first use compiles, 10-20 s)", total=total)
         finished = 0
 
-        def on_done(_result: dict[str, Any]) -> None:
+        def done(k: int, result: dict[str, Any]) -> None:
             nonlocal finished
             finished += 1
             bar.update(task, description=f"{label}: {finished} done")
+            if on_done is not None:
+                on_done(k, result)
 
         def on_steps(n: int) -> None:
             bar.update(task, advance=n, description=f"{label}: {finished} done")
 
-        return runner.execute(job_list, workers, on_done=on_done, on_steps=on_steps)
+        return runner.execute(job_list, workers, on_done=done, on_steps=on_steps)
 
 
 def _fmt(value: Any, digits: int = 4) -> str:
@@ -227,6 +231,8 @@ def scan(
     from fpfm_cli.sim.lidar import LidarModel
 
     with user_errors():
+        if seed < 0:
+            raise FpfmError(f"--seed: expected a whole number >= 0, found {seed}")
         xyz = _parse_pose(pose)
         _, exp = _load(file)
         if not 1 <= robot <= exp.n_robots:
@@ -301,14 +307,16 @@ def report(
 ) -> None:
     """Tables 1–2, figures and report.md from the traces (never reruns)."""
     from fpfm_cli.analysis.report import build_report, write_index
+    from fpfm_cli.outputs import locked
 
     with user_errors():
         dirs = _report_dirs(targets or [], reports)
         for d in dirs:
-            written = build_report(d)
-            console.print(f"{d}: wrote {', '.join(p.name for p in written)}")
+            with locked(d):
+                written = build_report(d)
+            console.print(f"{markup(d)}: wrote {', '.join(markup(p.name) for p in written)}")
         for root in sorted({d.parent for d in dirs}):
-            console.print(f"index: {write_index(root)}")
+            console.print(f"index: {markup(write_index(root))}")
 
 
 @app.command("list")
@@ -324,7 +332,7 @@ def list_experiments() -> None:
         data = read_yaml(path)
         paper = data.get("paper", {})
         ref = ", ".join(f"{k} {v}" for k, v in paper.items())
-        table.add_row(name, ref, str(data.get("description", "")))
+        table.add_row(markup(name), markup(ref), markup(data.get("description", "")))
     console.print(table)
 
 
@@ -346,7 +354,7 @@ def init(
             raise FpfmError(f"{dest}: already exists (use --force to overwrite)")
         directory.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(source, dest)
-    console.print(f"wrote {dest}; edit it, then: fpfm run {dest}")
+    console.print(f"wrote {markup(dest)}; edit it, then: fpfm run {markup(dest)}")
 
 
 app.command()(compare)

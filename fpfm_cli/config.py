@@ -8,6 +8,7 @@ path of the field, what was expected and what was found (:class:`FpfmError`).
 from __future__ import annotations
 
 import math
+import reprlib
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -128,10 +129,18 @@ class Box(Strict):
 
 
 class Polygon(Strict):
-    """A simple polygon given by its vertices (closed automatically)."""
+    """A simple polygon given by its vertices (closed automatically; a last vertex that
+    repeats the first is the same polygon written closed)."""
 
     type: Literal["polygon"]
     points: list[Point] = Field(min_length=3)
+
+    @field_validator("points")
+    @classmethod
+    def _open(cls, points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        if len(points) > 3 and points[-1] == points[0]:
+            return points[:-1]
+        return points
 
 
 Obstacle = Annotated[Circle | Wall | Box | Polygon, Field(discriminator="type")]
@@ -417,9 +426,81 @@ def validation_lines(source: str, exc: ValidationError, prefix: tuple = ()) -> l
     return lines
 
 
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxlist, _REPR.maxdict, _REPR.maxstring = 3, 6, 6, 40
+
+
 def _short(value: Any) -> Any:
-    text = repr(value)
-    return value if len(text) <= 60 else text[:57] + "..."
+    """``value``, or its repr cut to about 60 characters (never the repr of a huge value)."""
+    if isinstance(value, str | int | float | bool) and len(repr(value)) <= 60:
+        return value
+    text = _REPR.repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+MAX_YAML_NODES = 1_000_000  # values in a file once its aliases are expanded
+
+
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader that refuses duplicate keys."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: dict[Any, int] = {}
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.construct_object(key_node, deep=deep)
+            try:
+                if key in seen:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"duplicate key {key!r} (first on line {seen[key]})",
+                        key_node.start_mark)
+                seen[key] = key_node.start_mark.line + 1
+            except TypeError:  # an unhashable key: the base class says so
+                break
+        return super().construct_mapping(node, deep=deep)
+
+
+def _expanded_size(root: yaml.Node) -> int:
+    """Number of values ``root`` stands for with every alias expanded (memoised: a billion-
+    value alias bomb is counted in a few steps); ValueError for a recursive alias."""
+    sizes: dict[int, int] = {}
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, children_done = stack.pop()
+        if id(node) in sizes and sizes[id(node)] >= 0:
+            continue
+        children = ([c for pair in node.value for c in pair] if isinstance(node, yaml.MappingNode)
+                    else node.value if isinstance(node, yaml.SequenceNode) else [])
+        if children_done:
+            sizes[id(node)] = 1 + sum(sizes[id(c)] for c in children)
+            continue
+        if sizes.get(id(node)) == -1:
+            raise ValueError("a recursive alias (a value that contains itself)")
+        sizes[id(node)] = -1
+        stack.append((node, True))
+        for child in children:
+            if sizes.get(id(child)) == -1:
+                raise ValueError("a recursive alias (a value that contains itself)")
+            if id(child) not in sizes:
+                stack.append((child, False))
+    return sizes[id(root)]
+
+
+def _parse_yaml(text: str) -> Any:
+    """``yaml.safe_load`` without duplicate keys, recursive aliases or alias bombs."""
+    loader = _Loader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        size = _expanded_size(node)
+        if size > MAX_YAML_NODES:
+            raise ValueError(f"{size:,} values once its aliases are expanded; at most "
+                             f"{MAX_YAML_NODES:,}")
+        return loader.construct_document(node)
+    finally:
+        loader.dispose()
 
 
 def read_yaml(path: Path) -> dict[str, Any]:
@@ -434,7 +515,11 @@ def read_yaml(path: Path) -> dict[str, Any]:
     except (OSError, UnicodeDecodeError) as exc:
         raise FpfmError(f"{source}: cannot read file ({exc.__class__.__name__}: {exc})") from None
     try:
-        data = yaml.safe_load(text)
+        data = _parse_yaml(text)
+    except ValueError as exc:
+        raise FpfmError(f"{source}: not a usable YAML file: {exc}") from None
+    except RecursionError:
+        raise FpfmError(f"{source}: not a usable YAML file: nested too deeply") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         at = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
@@ -471,17 +556,73 @@ def parse_experiment(data: dict[str, Any], source: str) -> Experiment:
     except ValidationError as exc:
         raise FpfmError(validation_lines(source, exc, ("controller", "fis"))) from None
     exp.controller.fis = fis
-    if exp.duration is None:
-        from fpfm_cli.sim.reference import ReferencePath
-
-        length = ReferencePath.from_spec(exp.reference.path).length
-        exp.duration = math.ceil(length / exp.reference.speed + 20.0)
+    problems = _bool_problems(data, resolved_dict(exp)) + _finite_problems(resolved_dict(exp))
+    if problems:
+        raise FpfmError([f"{source}: {p}" for p in problems])
+    _bound(exp, source)
     from fpfm_cli.scene import check_scene
 
     problems = check_scene(exp)
     if problems:
         raise FpfmError([f"{source}: {p}" for p in problems])
     return exp
+
+
+def _bool_problems(raw: Any, resolved: Any, where: str = "") -> list[str]:
+    """Where the YAML gives true/false for what the schema read as a number."""
+    if isinstance(raw, bool):
+        if isinstance(resolved, int | float) and not isinstance(resolved, bool):
+            return [problem(where, "", "a number", raw).removeprefix(": ")]
+        return []
+    pairs: list[tuple[str, Any, Any]] = []
+    if isinstance(raw, dict) and isinstance(resolved, dict):
+        pairs = [(f"{where}.{k}" if where else str(k), v, resolved[k])
+                 for k, v in raw.items() if k in resolved]  # fmt: skip
+    elif isinstance(raw, list) and isinstance(resolved, list | tuple):
+        pairs = [(f"{where}[{i}]", v, r)
+                 for i, (v, r) in enumerate(zip(raw, resolved, strict=False))]
+    return [line for w, v, r in pairs for line in _bool_problems(v, r, w)]
+
+
+def _finite_problems(resolved: Any, where: str = "") -> list[str]:
+    """Where a resolved setting is not a finite number (e.g. a metrics window of .inf)."""
+    if isinstance(resolved, float):
+        return [] if math.isfinite(resolved) else [problem(where, "", "a finite number",
+                                                              resolved).removeprefix(": ")]
+    items = (resolved.items() if isinstance(resolved, dict)
+             else enumerate(resolved) if isinstance(resolved, list) else ())
+    return [line for k, v in items
+            for line in _finite_problems(v, f"{where}[{k}]" if isinstance(k, int)
+                                         else f"{where}.{k}" if where else k)]  # fmt: skip
+
+
+def _bound(exp: Experiment, source: str) -> None:
+    """Fill the default duration and check every derived count before anything allocates it:
+    duration/dt, 1/(rate dt), delay/dt, path samples, and one run's memory."""
+    from fpfm_cli import limits
+    from fpfm_cli.sim.reference import SINE_SAMPLES_PER_METRE, ReferencePath
+
+    path = exp.reference.path
+    if path.type == "sine":
+        limits.check_path_samples(source, path.length * SINE_SAMPLES_PER_METRE)
+    if exp.duration is None:
+        length = ReferencePath.from_spec(path).length
+        exp.duration = math.ceil(length / exp.reference.speed + 20.0)
+    limits.check_steps(source, exp.duration, exp.dt)
+    steps = exp.duration / exp.dt
+    if steps < 1:
+        return  # check_scene says: at least one step
+    per_scan = 1.0 / (exp.lidar.rate * exp.dt) if exp.lidar.rate * exp.dt > 0 else math.inf
+    if not per_scan <= steps + 1:
+        raise FpfmError(problem(source, "lidar.rate", f"at least one scan per run (>= 1 / "
+                                f"duration = {1 / exp.duration:.3g} Hz)", exp.lidar.rate))
+    delay = exp.comms.delay_steps if exp.comms.delay_steps is not None else (
+        exp.comms.delay / exp.dt)  # fmt: skip
+    if not delay <= steps:
+        raise FpfmError(problem(source, "comms.delay", f"at most the duration "
+                                f"({exp.duration:g} s = {steps:.0f} steps)",
+                                exp.comms.delay_steps or exp.comms.delay))
+    limits.check_run(source, exp)
 
 
 def load_experiment(name_or_path: str | Path) -> Experiment:

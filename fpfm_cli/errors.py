@@ -1,17 +1,50 @@
-"""User-facing errors: one line per problem, exit code 2, no traceback."""
+"""User-facing errors: one line per problem, exit code 2, no traceback.
+
+Exit codes of every command: 0 done; 1 a run failed for a reason that is not the input (a
+worker process killed, a bug); 2 bad input, or an output folder in use or not writable;
+128 + N stopped by signal N (130 Ctrl-C, 143 SIGTERM).
+"""
 
 from __future__ import annotations
 
+import signal
 from collections.abc import Iterator
 from contextlib import contextmanager
+
+from rich.markup import escape
 
 
 class FpfmError(Exception):
     """An error caused by the user's input; the CLI prints it and exits with code 2."""
 
+    code = 2
+
     def __init__(self, lines: str | list[str]):
         self.lines = [lines] if isinstance(lines, str) else list(lines)
         super().__init__("\n".join(self.lines))
+
+
+class RunFailed(FpfmError):
+    """A run failed for a reason that is not the input (e.g. a worker process was killed)."""
+
+    code = 1
+
+
+class Interrupted(Exception):
+    """SIGINT or SIGTERM arrived; ``done`` of ``total`` work items had finished, ``kept`` says
+    what was written."""
+
+    def __init__(self, signum: int, done: int = 0, total: int = 0, unit: str = "runs",
+                 kept: str = "nothing written") -> None:  # fmt: skip
+        self.signum, self.done, self.total, self.unit, self.kept = signum, done, total, unit, kept
+        super().__init__(self.line())
+
+    @property
+    def code(self) -> int:
+        return 128 + self.signum
+
+    def line(self) -> str:
+        return f"interrupted: {self.done} of {self.total} {self.unit} finished; {self.kept}"
 
 
 def problem(source: str, where: str, expected: str, found: object | None = None) -> str:
@@ -22,17 +55,47 @@ def problem(source: str, where: str, expected: str, found: object | None = None)
     return text
 
 
+def _raise_interrupted(signum: int, _frame: object) -> None:
+    raise Interrupted(signum)
+
+
+@contextmanager
+def interruptible() -> Iterator[None]:
+    """SIGINT and SIGTERM raise :class:`Interrupted` in the main thread while inside."""
+    watched = (signal.SIGINT, signal.SIGTERM)
+    try:
+        previous = {s: signal.signal(s, _raise_interrupted) for s in watched}
+    except ValueError:  # not the main thread: leave the handlers alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
 @contextmanager
 def user_errors() -> Iterator[None]:
-    """Turn an :class:`FpfmError` into its lines on stderr and exit code 2 (for CLI commands)."""
+    """Turn an :class:`FpfmError` into its lines on stderr and its exit code, an
+    :class:`Interrupted` into one line and 128 + the signal (for CLI commands)."""
     import typer
 
     try:
-        yield
+        with interruptible():
+            yield
     except FpfmError as exc:
         for line in exc.lines:
             typer.echo(f"error: {line}", err=True)
-        raise typer.Exit(code=2) from None
+        raise typer.Exit(code=exc.code) from None
+    except Interrupted as exc:
+        typer.echo(exc.line(), err=True)
+        raise typer.Exit(code=exc.code) from None
     except OSError as exc:  # an output folder that cannot be written, a vanished file
-        typer.echo(f"error: {exc.filename or ''}: {exc.strerror or exc}", err=True)
+        typer.echo(f"error: {exc.filename or '?'}: {exc.strerror or exc}", err=True)
         raise typer.Exit(code=2) from None
+
+
+def markup(value: object) -> str:
+    """``value`` as text that rich prints literally (a path may contain ``[/]``)."""
+    return escape(str(value))

@@ -12,11 +12,14 @@ import math
 import multiprocessing
 import os
 import platform
+import signal
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
+from queue import Empty
 from typing import Any
 
 import numpy as np
@@ -32,6 +35,7 @@ from fpfm_cli.control.controller import (
     PotentialFieldController,
 )
 from fpfm_cli.control.fis import FastFis
+from fpfm_cli.errors import Interrupted, RunFailed
 from fpfm_cli.io import atomic_write_json
 from fpfm_cli.scene import Scene, build_scene, geometry_record
 from fpfm_cli.sim.lidar import LidarModel
@@ -139,14 +143,23 @@ class _Counted:
         self.report(self.steps % PROGRESS_EVERY)
 
 
-class _QueueReport:
-    """Progress from a worker process, through a manager queue."""
+_PROGRESS: Any = None  # in a worker process: the queue its progress goes to
 
-    def __init__(self, queue: Any) -> None:
-        self.queue = queue
 
-    def __call__(self, steps: int) -> None:
-        self.queue.put(steps)
+def _init_worker(queue: Any) -> None:
+    """A worker leaves Ctrl-C to the main process (which stops it) and dies on SIGTERM."""
+    global _PROGRESS
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _PROGRESS = queue
+
+
+def _report_to_queue(steps: int) -> None:
+    _PROGRESS.put(steps)
+
+
+def _simulate_in_worker(job: RunJob) -> dict[str, Any]:
+    return simulate(job, _report_to_queue)
 
 
 def simulate(job: RunJob, report: Callable[[int], None] | None = None) -> dict[str, Any]:
@@ -164,17 +177,20 @@ def simulate(job: RunJob, report: Callable[[int], None] | None = None) -> dict[s
         counted = _Counted(memory, report)
         sim.run(start, controller, exp.steps, noise, counted)
         trace = memory.frame()
+        check = None
     else:
         path = job.out_dir / job.trace_name
         with TraceWriter(path, exp.n_robots) as sink:
             counted = _Counted(sink, report)
             sim.run(start, controller, exp.steps, noise, counted)
         trace = read_trace(path)
+        check = sink.record
     counted.finish()
     robots = robot_statistics(trace, geometry_record(exp, scene), exp.metrics)
     return {
         "controller": job.controller, "run": job.run, "seed": exp.seed,
-        "trace": job.trace_name if job.out_dir is not None else None, "robots": robots,
+        "trace": job.trace_name if job.out_dir is not None else None, "trace_check": check,
+        "robots": robots,
     }  # fmt: skip
 
 
@@ -189,43 +205,92 @@ def versions() -> dict[str, str]:
     return out
 
 
+def cpu_count() -> int:
+    """CPUs this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
+
+
 def default_jobs() -> int:
     """One worker per CPU."""
-    return os.cpu_count() or 1
+    return cpu_count()
 
 
 def execute(
     jobs: list[RunJob],
     workers: int,
-    on_done: Callable[[dict[str, Any]], None] | None = None,
+    on_done: Callable[[int, dict[str, Any]], None] | None = None,
     on_steps: Callable[[int], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Run ``jobs`` on ``workers`` processes (in this process for 1); results in job order.
 
-    ``on_done`` is called once per finished job, ``on_steps(n)`` as steps complete (for
-    progress bars); neither affects the results.
+    ``on_done(k, result)`` is called once per finished job k, ``on_steps(n)`` as steps complete (for
+    progress bars); neither affects the results. On SIGINT/SIGTERM (:class:`Interrupted`,
+    see :func:`fpfm_cli.errors.interruptible`) or any error the queued jobs are cancelled and
+    the workers terminated before the exception goes on, carrying how many jobs finished; a
+    worker that dies raises :class:`RunFailed`.
     """
-    done = on_done or (lambda _result: None)
+    done = on_done or (lambda _k, _result: None)
     steps = on_steps or (lambda _n: None)
-    if workers <= 1 or len(jobs) <= 1:
-        results = []
-        for job in jobs:
-            results.append(simulate(job, steps))
-            done(results[-1])
-        return results
     results: list[dict[str, Any] | None] = [None] * len(jobs)
-    with multiprocessing.Manager() as manager, ProcessPoolExecutor(min(workers, len(jobs))) as pool:
-        queue = manager.Queue()
-        futures = {pool.submit(simulate, job, _QueueReport(queue)): k for k, job in enumerate(jobs)}
-        pending = set(futures)
-        while pending:
-            finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
-            while not queue.empty():
-                steps(queue.get())
-            for future in finished:
-                results[futures[future]] = future.result()
-                done(future.result())
-    return results  # type: ignore[return-value]
+    finished = 0
+    try:
+        if workers <= 1 or len(jobs) <= 1:
+            for k, job in enumerate(jobs):
+                results[k] = simulate(job, steps)
+                finished += 1
+                done(k, results[k])
+            return results  # type: ignore[return-value]
+        context = multiprocessing.get_context("fork")
+        queue = context.Queue()
+        pool = ProcessPoolExecutor(min(workers, len(jobs)), mp_context=context,
+                                   initializer=_init_worker, initargs=(queue,))  # fmt: skip
+        try:
+            futures = {pool.submit(_simulate_in_worker, job): k for k, job in enumerate(jobs)}
+            pending = set(futures)
+            while pending:
+                ready, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+                _drain(queue, steps)
+                for future in ready:
+                    k = futures[future]
+                    try:
+                        results[k] = future.result()
+                    except BrokenProcessPool:
+                        raise RunFailed(f"a worker process died (killed, or out of memory) after "
+                                        f"{finished} of {len(jobs)} runs had finished") from None
+                    finished += 1
+                    done(k, results[k])
+            return results  # type: ignore[return-value]
+        finally:
+            _stop(pool)
+            queue.close()
+    except Interrupted as exc:
+        exc.done, exc.total = finished, len(jobs)
+        raise
+
+
+def _drain(queue: Any, steps: Callable[[int], None]) -> None:
+    while True:
+        try:
+            steps(queue.get_nowait())
+        except Empty:
+            return
+
+
+def _stop(pool: ProcessPoolExecutor) -> None:
+    """Cancel the queued jobs and end the workers now (SIGTERM, then SIGKILL after 1 s)."""
+    processes = list((pool._processes or {}).values())  # no public handle before Python 3.14
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    for process in processes:
+        process.join(timeout=1.0)
+        if process.is_alive():
+            process.kill()
+            process.join()
 
 
 def summary_record(exp: Experiment, source: str, runs: list[dict[str, Any]]) -> dict[str, Any]:

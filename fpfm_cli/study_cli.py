@@ -15,7 +15,7 @@ import typer
 from rich.table import Table
 
 from fpfm_cli.config import Experiment, Gains
-from fpfm_cli.errors import FpfmError, user_errors
+from fpfm_cli.errors import FpfmError, markup, user_errors
 
 FileArg = Annotated[str, typer.Argument(help="experiment YAML, or the name of a bundled one")]
 ControllersOpt = Annotated[
@@ -90,7 +90,9 @@ def compare(
     from fpfm_cli import runner
     from fpfm_cli.analysis.compare import NAMES, compare_table, write_compare, write_overview
     from fpfm_cli.analysis.report import load_summary
-    from fpfm_cli.cli import _execute, _load, console, prepare_output
+    from fpfm_cli.cli import _execute, _load, console
+    from fpfm_cli.limits import check_command
+    from fpfm_cli.outputs import transaction
 
     with user_errors():
         _check_counts(runs, jobs, seed)
@@ -98,14 +100,19 @@ def compare(
         gains = None if fixed_gains is None else parse_gains(fixed_gains)
         path, exp = _load(file)
         exp = _overridden(exp, runs, seed, gains)
-        console.print(f"[bold]{exp.name}[/] from {path}: {exp.n_robots} robots, {exp.runs} runs "
-                      f"× {exp.steps} steps × controllers {', '.join(kinds)} (same seeds)")
-        out_dir = prepare_output(out / exp.name, kinds)
-        job_list = [runner.RunJob(exp, kind, k, out_dir)
-                    for kind in kinds for k in range(1, exp.runs + 1)]  # fmt: skip
-        results = _execute(job_list, jobs)
-        summary = runner.write_summary(out_dir, runner.summary_record(exp, str(path), results))
-        written = [summary, *write_compare(out_dir), write_overview(out)]
+        check_command(f"--runs {exp.runs} × {len(kinds)} controllers", exp, exp.runs * len(kinds))
+        console.print(f"[bold]{markup(exp.name)}[/] from {markup(path)}: {exp.n_robots} robots, "
+                      f"{exp.runs} runs × {exp.steps} steps × controllers {', '.join(kinds)} "
+                      "(same seeds)")
+        out_dir = out / exp.name
+        with transaction(out_dir) as staging:
+            job_list = [runner.RunJob(exp, kind, k, staging)
+                        for kind in kinds for k in range(1, exp.runs + 1)]  # fmt: skip
+            results = _execute(job_list, jobs)
+            runner.write_summary(staging, runner.summary_record(exp, str(path), results))
+            names = [p.name for p in write_compare(staging)]
+        summary = out_dir / "summary.json"
+        written = [summary, *(out_dir / name for name in names), write_overview(out)]
     table = Table(title=f"{exp.name}: mean over runs / worst run (a run's worst robot)")
     for col in ("controller", "success", "collision runs", "longest stuck [s]",
                 "ω reversals [1/s]", "min clearance [m]"):  # fmt: skip
@@ -123,7 +130,8 @@ def compare(
     console.print(table)
     if "fixed" in kinds:
         console.print(f"fixed gains: {rows.loc[rows['controller'] == 'fixed', 'gains'].iloc[0]}")
-    console.print(f"traces: {out_dir / 'runs'}   wrote: {', '.join(map(str, written))}")
+    console.print(f"traces: {markup(out_dir / 'runs')}   wrote: "
+                  f"{markup(', '.join(map(str, written)))}")
 
 
 def sweep(
@@ -144,8 +152,11 @@ def sweep(
     from fpfm_cli import sweep as grid
     from fpfm_cli.analysis.compare import NAMES
     from fpfm_cli.catalog import resolve_experiment
-    from fpfm_cli.cli import _execute, console, prepare_output
+    from fpfm_cli.cli import _execute, console
     from fpfm_cli.config import parse_experiment, read_yaml, resolved_dict
+    from fpfm_cli.errors import Interrupted
+    from fpfm_cli.limits import check_command, check_grid
+    from fpfm_cli.outputs import Staged, locked, recover
 
     with user_errors():
         _check_counts(runs, jobs, seed)
@@ -155,16 +166,36 @@ def sweep(
         raw = read_yaml(path) | {k: v for k, v in (("runs", runs), ("seed", seed)) if v is not None}
         base = parse_experiment(raw, str(path))
         grid.check_axes(axes, resolved_dict(base))
+        check_grid(" ".join(f"--vary {a.argument!r}" for a in axes), [len(a.values) for a in axes])
         cells = grid.build_cells(raw, axes, str(path))
-        job_list = grid.sweep_jobs(cells, kinds)
-        folder = prepare_output(out / base.name / grid.folder_name(axes), [])
-        console.print(f"[bold]{base.name}[/] from {path}: {len(cells)} cells × {base.runs} runs × "
-                      f"{len(kinds)} controllers = {len(job_list)} runs of {base.steps} steps")
-        start = time.perf_counter()
-        results = _execute(job_list, jobs)
-        wall = time.perf_counter() - start
-        table = grid.sweep_table(axes, cells, kinds, results)
-        written = grid.write_sweep(folder, base, str(path), axes, table)
+        n_cells = len(cells) * len(kinds)
+        check_command(f"{n_cells} cells × {base.runs} runs", base, n_cells * base.runs)
+        folder = out / base.name / grid.folder_name(axes)
+        with locked(out / base.name):
+            recover(folder)
+            store = grid.CellStore(folder / "cells", cells, kinds)
+            job_list = store.pending_jobs()
+            console.print(f"[bold]{markup(base.name)}[/] from {markup(path)}: {len(cells)} cells × "
+                          f"{base.runs} runs × {len(kinds)} controllers = "
+                          f"{n_cells * base.runs} runs of {base.steps} steps; "
+                          f"{store.kept} cells × controllers kept from an earlier sweep")
+            start = time.perf_counter()
+            try:
+                _execute(job_list, jobs, on_done=store.on_done)
+            except Interrupted as exc:
+                exc.done, exc.total, exc.unit = store.kept, n_cells, "cells × controllers"
+                exc.kept = f"those kept in {folder / 'cells'}; run the same sweep to resume"
+                raise
+            wall = time.perf_counter() - start
+            table = grid.sweep_table(axes, cells, kinds, store.results())
+            staged = Staged(folder)
+            try:
+                staged.path.mkdir(parents=True)
+                written = grid.write_sweep(staged.path, base, str(path), axes, table)
+                staged.publish()
+            finally:
+                recover(folder)
+            written = [folder / p.name for p in written]
     summary = Table(title=f"{base.name}: where the claim holds (all robot-runs arrive, no stall)")
     for col in ("controller", "cells held", "mean success [%]", "mean stuck time [s]"):
         summary.add_column(col, justify="right")
@@ -174,4 +205,5 @@ def sweep(
                         f"{100 * rows['success_rate'].mean():.1f}",
                         f"{rows['stuck_time_mean'].mean():.1f}")  # fmt: skip
     console.print(summary)
-    console.print(f"{len(job_list)} runs in {wall:.1f} s; wrote: {', '.join(map(str, written))}")
+    console.print(f"{len(job_list)} runs in {wall:.1f} s; wrote: "
+                  f"{markup(', '.join(map(str, written)))}")

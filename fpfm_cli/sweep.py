@@ -15,14 +15,18 @@ An axis is one ``--vary`` argument, ``[LABEL:]PATH[&PATH...]=VALUES``:
   evenly spaced values from START to STOP inclusive (``0.15:0.35:5``).
 
 At most two axes (a heat map has two). Each cell's experiment is the YAML with the cell's
-values set, validated like a user's file. Runs keep their traces in memory; only the table,
-``sweep.md`` and the heat maps are written.
+values set, validated like a user's file (a whole number where the setting is an integer).
+Runs keep their traces in memory; each finished cell × controller is kept as one file in
+``cells/`` (:class:`CellStore`), so an interrupted sweep resumes where it stopped; the
+table, ``sweep.md`` and the heat maps are written when every cell is done.
 """
 
 from __future__ import annotations
 
 import copy
+import hashlib
 import itertools
+import json
 import math
 import re
 from collections.abc import Iterable
@@ -35,11 +39,13 @@ import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from fpfm_cli import __version__
 from fpfm_cli.analysis import compare
 from fpfm_cli.analysis.report import markdown_table
-from fpfm_cli.config import Experiment, parse_experiment
+from fpfm_cli.config import Experiment, parse_experiment, resolved_dict
 from fpfm_cli.errors import FpfmError
-from fpfm_cli.io import atomic_savefig, atomic_write, atomic_write_text
+from fpfm_cli.io import atomic_savefig, atomic_write, atomic_write_json, atomic_write_text
+from fpfm_cli.limits import MAX_AXIS_VALUES
 from fpfm_cli.runner import RunJob, fixed_gains
 
 MAX_AXES = 2
@@ -98,9 +104,14 @@ def parse_values(text: str) -> tuple[float, ...]:
             start, stop, count = text.split(":")
             if int(count) < 2:
                 raise ValueError
+            if int(count) > MAX_AXIS_VALUES:
+                raise OverflowError
             values = [float(fmt(v)) for v in np.linspace(float(start), float(stop), int(count))]
         else:
             values = [float(v) for v in text.split(",")]
+    except OverflowError:
+        raise ValueError(f"values: {int(count):,} values on one axis; at most "
+                         f"{MAX_AXIS_VALUES:,} (each cell is validated, ~5 ms each)") from None
     except ValueError:
         raise ValueError(f"values: expected {expected}") from None
     if not all(math.isfinite(v) for v in values):
@@ -213,15 +224,28 @@ def cell_text(axes: list[Axis], values: Iterable[float]) -> str:
     return ", ".join(f"{a.label} = {fmt(v)}" for a, v in zip(axes, values, strict=True))
 
 
+def _lookup(resolved: dict[str, Any], path: KeyPath) -> Any:
+    node: Any = resolved
+    for part in path:
+        node = node[part]
+    return node
+
+
 def build_cells(raw: dict[str, Any], axes: list[Axis], source: str) -> list[Cell]:
-    """Every grid point's experiment (first axis slowest), each validated like a user's file."""
+    """Every grid point's experiment (first axis slowest), each validated like a user's file
+    (a value goes in as a whole number where the base experiment has an integer)."""
+    resolved = resolved_dict(parse_experiment(copy.deepcopy(raw), source))
+    whole = {t.path for a in axes for t in a.targets
+             if type(_lookup(resolved, t.path)) is int}  # fmt: skip
     cells = []
     for values in itertools.product(*(axis.values for axis in axes)):
         data = copy.deepcopy(raw)
         try:
             for axis, value in zip(axes, values, strict=True):
                 for target in axis.targets:
-                    set_value(data, target.path, -value if target.negate else value)
+                    v = -value if target.negate else value
+                    set_value(data, target.path, int(v) if target.path in whole and
+                              float(v).is_integer() else v)  # fmt: skip
             experiment = parse_experiment(data, source)
         except FpfmError as exc:
             problems = "; ".join(line.removeprefix(f"{source}: ") for line in exc.lines)
@@ -231,11 +255,59 @@ def build_cells(raw: dict[str, Any], axes: list[Axis], source: str) -> list[Cell
     return cells
 
 
-def sweep_jobs(cells: list[Cell], controllers: list[str]) -> list[RunJob]:
-    """cells × controllers × runs 1..K, traces in memory."""
-    return [RunJob(cell.experiment, c, k, None)
-            for cell in cells for c in controllers
-            for k in range(1, cell.experiment.runs + 1)]  # fmt: skip
+def cell_key(exp: Experiment, controller: str) -> str:
+    """What a cell's results depend on: the resolved experiment, the controller, fpfm."""
+    text = json.dumps([resolved_dict(exp), controller, __version__], sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+class CellStore:
+    """The finished cells × controllers of a sweep, one JSON file each in ``folder``: written
+    as each completes (never a partial one), reused when the same sweep runs again."""
+
+    def __init__(self, folder: Path, cells: list[Cell], controllers: list[str]) -> None:
+        self.folder = Path(folder)
+        self.groups = [(cell, c) for cell in cells for c in controllers]  # the table's order
+        self.keys = [cell_key(cell.experiment, c) for cell, c in self.groups]
+        self.done: dict[int, list[dict[str, Any]]] = {}
+        for g, (cell, _) in enumerate(self.groups):
+            runs = self._read(self.folder / f"{self.keys[g]}.json")
+            if runs is not None and len(runs) == cell.experiment.runs:
+                self.done[g] = runs
+        self.kept = len(self.done)
+        self._jobs = [(g, RunJob(cell.experiment, c, k, None))
+                      for g, (cell, c) in enumerate(self.groups) if g not in self.done
+                      for k in range(1, cell.experiment.runs + 1)]  # fmt: skip
+        self._partial: dict[int, dict[int, dict[str, Any]]] = {}
+
+    @staticmethod
+    def _read(path: Path) -> list[dict[str, Any]] | None:
+        try:
+            runs = json.loads(path.read_text(encoding="utf-8"))["runs"]
+        except (OSError, ValueError, KeyError, TypeError):
+            return None  # absent or damaged: run the cell again
+        return runs if isinstance(runs, list) else None
+
+    def pending_jobs(self) -> list[RunJob]:
+        """The runs of the cells not kept, in table order."""
+        return [job for _, job in self._jobs]
+
+    def on_done(self, k: int, result: dict[str, Any]) -> None:
+        """Job k of :meth:`pending_jobs` finished; a completed cell × controller is written."""
+        g, job = self._jobs[k]
+        part = self._partial.setdefault(g, {})
+        part[job.run] = result
+        cell, controller = self.groups[g]
+        if len(part) == cell.experiment.runs:
+            self.done[g] = [part[r] for r in sorted(part)]
+            atomic_write_json(self.folder / f"{self.keys[g]}.json", {
+                "controller": controller, "values": list(cell.values), "runs": self.done[g]})
+            del self._partial[g]
+            self.kept += 1
+
+    def results(self) -> list[dict[str, Any]]:
+        """Every run's summary entry: cells × controllers × runs 1..K."""
+        return [run for g in range(len(self.groups)) for run in self.done[g]]
 
 
 _COLUMNS = ("runs", "success_rate", "longest_stuck_mean", "longest_stuck_worst",

@@ -1,7 +1,12 @@
-"""Trace files: one CSV row per robot per step, streamed to disk and renamed when complete."""
+"""Trace files: one CSV row per robot per step, streamed to disk and renamed when complete.
+
+The writer records the file's row count, time range and SHA-256 (:attr:`TraceWriter.record`,
+stored in summary.json as ``trace_check``); :func:`trace_problems` checks a file against it.
+"""
 
 from __future__ import annotations
 
+import hashlib
 from contextlib import ExitStack
 from pathlib import Path
 from types import TracebackType
@@ -31,10 +36,17 @@ class TraceWriter:
         self._rows: list[np.ndarray] = []
         self._fmt = ",".join("%d" if c in INTEGER_COLUMNS else FLOAT_FORMAT for c in COLUMNS)
         self._stack = ExitStack()
+        self._hash = hashlib.sha256()
+        self._count = 0
+        self._first: float | None = None
+        self._last: float | None = None
+        self.record: dict[str, object] | None = None  # set when the file is complete
 
     def __call__(self, t: float, row: dict[str, np.ndarray]) -> None:
         """Add one step (arrays of shape (N,) per column; missing columns are NaN)."""
         n = len(self._robot)
+        self._first = t if self._first is None else self._first
+        self._last = t
         values = {"t": np.full(n, t), "robot": self._robot, **row}
         nan = np.full(n, np.nan)
         self._rows.append(np.column_stack([np.asarray(values.get(c, nan), float) for c in COLUMNS]))
@@ -45,13 +57,18 @@ class TraceWriter:
         if self._rows:
             block = np.concatenate(self._rows)
             # one %-format of the whole block: the text of np.savetxt, ~1.5x faster
-            self._fh.write((self._fmt + "\n") * len(block) % tuple(block.ravel().tolist()))
+            self._write((self._fmt + "\n") * len(block) % tuple(block.ravel().tolist()))
+            self._count += len(block)
             self._rows.clear()
+
+    def _write(self, text: str) -> None:
+        self._fh.write(text)
+        self._hash.update(text.encode())
 
     def __enter__(self) -> TraceWriter:
         tmp = self._stack.enter_context(replacing(self.path))
         self._fh = self._stack.enter_context(open(tmp, "w", newline=""))
-        self._fh.write(",".join(COLUMNS) + "\n")
+        self._write(",".join(COLUMNS) + "\n")
         return self
 
     def __exit__(
@@ -60,6 +77,9 @@ class TraceWriter:
         if kind is None:
             self._flush()
         self._stack.__exit__(kind, exc, tb)
+        if kind is None:
+            self.record = {"rows": self._count, "t_first": self._first, "t_last": self._last,
+                           "sha256": self._hash.hexdigest()}  # fmt: skip
 
 
 class MemoryTrace:
@@ -87,3 +107,37 @@ class MemoryTrace:
 def read_trace(path: Path) -> pd.DataFrame:
     """Read a trace CSV written by :class:`TraceWriter`."""
     return pd.read_csv(path)
+
+
+def file_sha256(path: Path) -> str:
+    """SHA-256 of a file's bytes."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def trace_problems(
+    trace: pd.DataFrame, n_robots: int, steps: int, dt: float, record: dict | None = None
+) -> list[str]:
+    """What is wrong with a trace of ``steps`` steps of ``n_robots`` robots (empty if nothing):
+    rows in step order with robots 1..N each step, t = k dt, and (if given) the row count and
+    time range recorded at write time. The checksum is compared by the caller."""
+    rows = (steps + 1) * n_robots
+    problems = []
+    if len(trace) != rows:
+        problems.append(f"one row per robot per step: {rows} rows ({steps + 1} steps × "
+                        f"{n_robots} robots), found {len(trace)}")
+    elif not np.array_equal(trace["robot"].to_numpy(), np.tile(np.arange(1, n_robots + 1),
+                                                                steps + 1)):
+        problems.append(f"robots 1..{n_robots} in order at every step")
+    else:
+        t = trace["t"].to_numpy()[::n_robots]
+        if not np.allclose(t, np.arange(steps + 1) * dt, rtol=1e-9, atol=1e-9 * dt):
+            problems.append(f"t = 0, {dt:g}, ..., {steps * dt:g} s in order")
+    if record is not None and not problems and record.get("rows") != rows:
+        problems.append(f"the {record.get('rows')} rows recorded in summary.json")
+    if trace[["t", "robot", "x", "y", "theta"]].isna().any().any():
+        problems.append("no missing values in t, robot, x, y, theta (a row cut short?)")
+    return problems

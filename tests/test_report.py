@@ -18,7 +18,7 @@ from fpfm_cli.errors import FpfmError
 
 STEPS = 300
 GEOMETRY = geometry(
-    duration=STEPS * DT, path_length=1.25, reference_end_time=25.0,
+    duration=(STEPS - 1) * DT, path_length=1.25, reference_end_time=25.0,
     reference_polyline=[[0.0, 0.0], [1.25, 0.0]],
     obstacles={"circles": [[0.6, 0.65, 0.2], [0.6, -0.65, 0.2]],
                "polygons": [[[1.0, 0.7], [1.3, 0.7], [1.3, 0.9], [1.0, 0.9]]],
@@ -158,7 +158,7 @@ def test_missing_trace_names_the_file(built: tuple[Path, list[Path]], tmp_path: 
 @pytest.mark.parametrize(("break_it", "expected"), [
     (lambda s: s.pop("geometry"), "summary.json: geometry: Field required"),
     (lambda s: s["runs"][1].pop("trace"), "summary.json: runs[1].trace: Field required"),
-    (lambda s: s["runs"][0]["robots"][0].pop("avg_E_t"), "lack avg_E_t"),
+    (lambda s: s["runs"][0]["robots"][0].pop("avg_E_t"), "robots[0].avg_E_t: Field required"),
     (lambda s: s["settings"]["metrics"].update(stuck_speed=-1), "stuck_speed"),
 ])
 def test_malformed_summary_names_the_file(built: tuple[Path, list[Path]], tmp_path: Path,
