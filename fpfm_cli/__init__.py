@@ -1,6 +1,7 @@
 """fpfm: fuzzy-tuned potential-field formation control (Elkilany et al., Robotics 2020)."""
 
 import os
+import stat
 import sys
 import tempfile
 from pathlib import Path
@@ -18,22 +19,46 @@ def _writable(directory: Path) -> bool:
         return False
 
 
+def _private(directory: Path) -> bool:
+    """Whether ``directory`` is ours alone: made with mode 0700 if missing, else owned by this
+    user and writable by nobody else (numba's cache is pickled: a planted one runs code)."""
+    try:
+        directory.mkdir(mode=0o700, exist_ok=True)
+        info = os.lstat(directory)
+    except OSError:
+        return False
+    mine = not hasattr(os, "getuid") or info.st_uid == os.getuid()
+    return stat.S_ISDIR(info.st_mode) and mine and not info.st_mode & 0o022 and _writable(directory)
+
+
+def _use(directory: Path) -> None:
+    os.environ["NUMBA_CACHE_DIR"] = str(directory)
+    if "numba" in sys.modules:  # imported before fpfm: its configuration is already read
+        sys.modules["numba"].config.CACHE_DIR = str(directory)
+
+
 def _numba_cache_fallback() -> None:
     """numba caches the compiled kernels in ``__pycache__`` next to the sources, else in the
     user's cache directory, and refuses to import them if neither is writable (a read-only
-    install and home): then use a directory under the system's temporary directory."""
-    if os.environ.get("NUMBA_CACHE_DIR"):
+    install and home): then use ``fpfm-numba-cache-<uid>`` in the temporary directory if it is
+    private to this user, else a fresh private one. A ``NUMBA_CACHE_DIR`` that cannot be
+    written falls back the same way, with one warning."""
+    given = os.environ.get("NUMBA_CACHE_DIR")
+    if given and _writable(Path(given)):
         return
     here = Path(__file__).parent
     in_tree = [here / sub / "__pycache__" for sub in ("sim", "control")]  # where kernels are
     user = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "numba"
-    if all(_writable(d) for d in in_tree) or _writable(user):
+    if not given and (all(_writable(d) for d in in_tree) or _writable(user)):
         return
     user_id = os.getuid() if hasattr(os, "getuid") else os.getpid()
     fallback = Path(tempfile.gettempdir()) / f"fpfm-numba-cache-{user_id}"
-    os.environ["NUMBA_CACHE_DIR"] = str(fallback)
-    if "numba" in sys.modules:  # imported before fpfm: its configuration is already read
-        sys.modules["numba"].config.CACHE_DIR = str(fallback)
+    if not _private(fallback):
+        fallback = Path(tempfile.mkdtemp(prefix=f"fpfm-numba-cache-{user_id}-"))
+    if given:
+        print(f"fpfm: warning: NUMBA_CACHE_DIR={given} is not writable; caching compiled "
+              f"kernels in {fallback}", file=sys.stderr)
+    _use(fallback)
 
 
 _numba_cache_fallback()

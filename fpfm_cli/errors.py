@@ -44,6 +44,8 @@ class Interrupted(Exception):
         return 128 + self.signum
 
     def line(self) -> str:
+        if not self.total:
+            return f"interrupted before any of the {self.unit} started; {self.kept}"
         return f"interrupted: {self.done} of {self.total} {self.unit} finished; {self.kept}"
 
 
@@ -55,16 +57,30 @@ def problem(source: str, where: str, expected: str, found: object | None = None)
     return text
 
 
+WATCHED = frozenset({signal.SIGINT, signal.SIGTERM})
+_received: list[int] = []
+_holding = [0]  # depth of held_signals blocks
+
+
 def _raise_interrupted(signum: int, _frame: object) -> None:
-    raise Interrupted(signum)
+    _received.append(signum)
+    if not _holding[0]:
+        raise Interrupted(signum)
+
+
+def check_interrupted() -> None:
+    """Raise :class:`Interrupted` if a signal arrived where its exception was swallowed (a
+    handler runs between any two bytecodes, e.g. in an at-fork callback that ignores errors)."""
+    if _received:
+        raise Interrupted(_received[-1])
 
 
 @contextmanager
 def interruptible() -> Iterator[None]:
     """SIGINT and SIGTERM raise :class:`Interrupted` in the main thread while inside."""
-    watched = (signal.SIGINT, signal.SIGTERM)
+    _received.clear()
     try:
-        previous = {s: signal.signal(s, _raise_interrupted) for s in watched}
+        previous = {s: signal.signal(s, _raise_interrupted) for s in WATCHED}
     except ValueError:  # not the main thread: leave the handlers alone
         yield
         return
@@ -73,6 +89,7 @@ def interruptible() -> Iterator[None]:
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
+        _received.clear()
 
 
 @contextmanager
@@ -94,6 +111,20 @@ def user_errors() -> Iterator[None]:
     except OSError as exc:  # an output folder that cannot be written, a vanished file
         typer.echo(f"error: {exc.filename or '?'}: {exc.strerror or exc}", err=True)
         raise typer.Exit(code=2) from None
+
+
+@contextmanager
+def held_signals() -> Iterator[None]:
+    """Defer SIGINT and SIGTERM until the block is done (a publication is never cut; a
+    process forked inside starts with them blocked). One that arrived is recorded for
+    :func:`check_interrupted`."""
+    _holding[0] += 1  # a signal that arrived just before runs its handler inside: no raise
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, WATCHED)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+        _holding[0] -= 1
 
 
 def markup(value: object) -> str:

@@ -53,8 +53,11 @@ def check_path_samples(source: str, samples: float) -> None:
     need = samples * PATH_POINT_BYTES
     if need > MEMORY_BUDGET:
         most = int(MEMORY_BUDGET / PATH_POINT_BYTES)
-        raise _refuse(f"{source}: reference.path", f"{gib(need)} for {samples:.3g} samples",
-                      f"{gib(MEMORY_BUDGET)} ({most:,} samples, 200 per metre of a sine)")
+        raise _refuse(
+            f"{source}: reference.path",
+            f"{gib(need)} for {samples:.3g} samples",
+            f"{gib(MEMORY_BUDGET)} ({most:,} samples, 200 per metre of a sine)",
+        )
 
 
 def run_memory(exp: Experiment) -> dict[str, float]:
@@ -87,10 +90,13 @@ def check_run(source: str, exp: Experiment) -> None:
             "robot pairs": f"{exp.n_robots}² robot pairs × {exp.duration / exp.dt:.3g} steps",
             "scan": f"{exp.n_robots} robots × {exp.lidar.beams:,} beams (lidar.beams)",
             "FIS tables": f"controller.fis: resolution {exp.fis.resolution:,} × the subsets "
-                          "of each output's sets",
+            "of each output's sets",
         }[what]
-        raise _refuse(f"{source}: {hint}", f"{gib(sum(parts.values()))} per run ({what} "
-                      f"{gib(need)})", f"{gib(MEMORY_BUDGET)} per run")
+        raise _refuse(
+            f"{source}: {hint}",
+            f"{gib(sum(parts.values()))} per run ({what} {gib(need)})",
+            f"{gib(MEMORY_BUDGET)} per run",
+        )
 
 
 def check_command(what: str, exp: Experiment, runs: int) -> None:
@@ -98,23 +104,32 @@ def check_command(what: str, exp: Experiment, runs: int) -> None:
     hours = runs * run_seconds(exp) / 3600
     if hours > CPU_HOURS_BUDGET:
         most = max(1, int(CPU_HOURS_BUDGET * 3600 / run_seconds(exp)))
-        raise _refuse(what, f"about {hours:.3g} CPU hours for {runs:,} runs of ~"
-                      f"{run_seconds(exp):.2g} s", f"{CPU_HOURS_BUDGET:g} CPU hours "
-                      f"({most:,} such runs)")
+        raise _refuse(
+            what,
+            f"about {hours:.3g} CPU hours for {runs:,} runs of ~{run_seconds(exp):.2g} s",
+            f"{CPU_HOURS_BUDGET:g} CPU hours ({most:,} such runs)",
+        )
     need = runs * exp.n_robots * SUMMARY_ROBOT_BYTES
     if need > MEMORY_BUDGET:
         most = int(MEMORY_BUDGET / (exp.n_robots * SUMMARY_ROBOT_BYTES))
-        raise _refuse(what, f"{gib(need)} of statistics for {runs:,} runs",
-                      f"{gib(MEMORY_BUDGET)} ({most:,} runs)")
+        raise _refuse(
+            what,
+            f"{gib(need)} of statistics for {runs:,} runs",
+            f"{gib(MEMORY_BUDGET)} ({most:,} runs)",
+        )
 
 
 def check_grid(argument: str, counts: list[int]) -> None:
     """A sweep grid of ``counts`` values per axis stays within the cell limits."""
     for count in counts:
         if count > MAX_AXIS_VALUES:
-            raise FpfmError(f"{argument}: {count:,} values on one axis; at most "
-                            f"{MAX_AXIS_VALUES:,} (each cell is validated, ~5 ms each)")
+            raise FpfmError(
+                f"{argument}: {count:,} values on one axis; at most "
+                f"{MAX_AXIS_VALUES:,} (each cell is validated, ~5 ms each)"
+            )
     cells = math.prod(counts)
     if cells > MAX_CELLS:
-        raise FpfmError(f"{argument}: {cells:,} cells would need ~{cells * 0.005:.3g} s to "
-                        f"validate before any run; at most {MAX_CELLS:,} cells")
+        raise FpfmError(
+            f"{argument}: {cells:,} cells would need ~{cells * 0.005:.3g} s to "
+            f"validate before any run; at most {MAX_CELLS:,} cells"
+        )

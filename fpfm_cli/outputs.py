@@ -17,12 +17,11 @@ import errno
 import fcntl
 import os
 import shutil
-import signal
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from fpfm_cli.errors import FpfmError
+from fpfm_cli.errors import FpfmError, held_signals
 
 REPLACED = frozenset({"runs"})  # sub-folders a publication replaces; the others are carried over
 _RENAME_EXCHANGE = 2
@@ -55,7 +54,8 @@ class FolderLock:
                     raise
                 raise FpfmError(
                     f"{self.folder}: in use by another fpfm process (pid {owner}, lock "
-                    f"{self.path}); wait for it to finish or choose another --out") from None
+                    f"{self.path}); wait for it to finish or choose another --out"
+                ) from None
             try:
                 same = os.fstat(fd).st_ino == os.stat(self.path).st_ino
             except FileNotFoundError:  # its owner released (and unlinked) it meanwhile
@@ -122,17 +122,6 @@ def _exchange(a: Path, b: Path) -> bool:
     if code in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
         return False
     raise OSError(code, os.strerror(code), str(b))
-
-
-@contextmanager
-def held_signals() -> Iterator[None]:
-    """Defer SIGINT and SIGTERM until the block is done (a publication is never cut)."""
-    watched = {signal.SIGINT, signal.SIGTERM}
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, watched)
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 class Staged:

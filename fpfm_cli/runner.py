@@ -35,7 +35,7 @@ from fpfm_cli.control.controller import (
     PotentialFieldController,
 )
 from fpfm_cli.control.fis import FastFis
-from fpfm_cli.errors import Interrupted, RunFailed
+from fpfm_cli.errors import WATCHED, Interrupted, RunFailed, check_interrupted, held_signals
 from fpfm_cli.io import atomic_write_json
 from fpfm_cli.scene import Scene, build_scene, geometry_record
 from fpfm_cli.sim.lidar import LidarModel
@@ -151,6 +151,7 @@ def _init_worker(queue: Any) -> None:
     global _PROGRESS
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, WATCHED)  # blocked by the parent while forking
     _PROGRESS = queue
 
 
@@ -242,16 +243,20 @@ def execute(
                 results[k] = simulate(job, steps)
                 finished += 1
                 done(k, results[k])
+                check_interrupted()
             return results  # type: ignore[return-value]
         context = multiprocessing.get_context("fork")
         queue = context.Queue()
         pool = ProcessPoolExecutor(min(workers, len(jobs)), mp_context=context,
                                    initializer=_init_worker, initargs=(queue,))  # fmt: skip
         try:
-            futures = {pool.submit(_simulate_in_worker, job): k for k, job in enumerate(jobs)}
+            with held_signals():  # the workers start with them blocked, then ignore SIGINT
+                futures = {pool.submit(_simulate_in_worker, job): k
+                           for k, job in enumerate(jobs)}  # fmt: skip
             pending = set(futures)
             while pending:
                 ready, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+                check_interrupted()
                 _drain(queue, steps)
                 for future in ready:
                     k = futures[future]

@@ -74,12 +74,13 @@ class TraceWriter:
     def __exit__(
         self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
-        if kind is None:
+        if kind is not None:  # the run failed: the temporary file goes
+            self._stack.__exit__(kind, exc, tb)
+            return
+        with self._stack:  # an error of the last write also removes it
             self._flush()
-        self._stack.__exit__(kind, exc, tb)
-        if kind is None:
-            self.record = {"rows": self._count, "t_first": self._first, "t_last": self._last,
-                           "sha256": self._hash.hexdigest()}  # fmt: skip
+        self.record = {"rows": self._count, "t_first": self._first, "t_last": self._last,
+                       "sha256": self._hash.hexdigest()}  # fmt: skip
 
 
 class MemoryTrace:

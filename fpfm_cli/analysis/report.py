@@ -152,7 +152,8 @@ def _where(loc: tuple[Any, ...]) -> str:
 
 
 def _invalid(source: Path, error: ValidationError) -> FpfmError:
-    return FpfmError([f"{source}: {_where(e['loc'])}: {e['msg']}" for e in error.errors()])
+    return FpfmError([f"{source}: " + (f"{_where(e['loc'])}: " if e["loc"] else "")
+                      + e["msg"].removeprefix("Value error, ") for e in error.errors()])
 
 
 def load_summary(path: Path) -> dict[str, Any]:
