@@ -8,6 +8,8 @@ runs there are, which controller ran before, or how many worker processes share 
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import math
 import multiprocessing
 import os
@@ -146,9 +148,15 @@ class _Counted:
 _PROGRESS: Any = None  # in a worker process: the queue its progress goes to
 
 
+_PR_SET_PDEATHSIG = 1
+
+
 def _init_worker(queue: Any) -> None:
-    """A worker leaves Ctrl-C to the main process (which stops it) and dies on SIGTERM."""
+    """A worker leaves Ctrl-C to the main process (which stops it), dies on SIGTERM, and on
+    Linux also when the main process dies (even of SIGKILL)."""
     global _PROGRESS
+    with contextlib.suppress(OSError, AttributeError):  # not Linux: idle workers may outlive it
+        ctypes.CDLL(None).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, WATCHED)  # blocked by the parent while forking

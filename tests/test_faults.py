@@ -137,10 +137,11 @@ def test_fault_leaves_the_previous_result(before, how: str, point: str, code: in
 
 def test_sigkill_of_the_main_process_leaves_debris_the_next_start_removes(before) -> None:
     out, long, snapshot = before
-    process = _start("run", long, "--jobs", "1", "--out", out)
+    process = _start("run", long, "--jobs", "2", "--out", out)
     _until(lambda: _staged_traces(out) >= 1, "a finished trace")
-    os.killpg(process.pid, signal.SIGKILL)
+    process.kill()  # the main process only: its workers follow it
     process.communicate(timeout=WAIT)
+    _until(lambda: not _group(process.pid), "no worker left")
     assert _only_debris(out, snapshot)
     _assert_unchanged_after_next_start(out, snapshot, long)
 

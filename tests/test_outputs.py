@@ -1,0 +1,150 @@
+"""Locks, crash recovery, resumable sweeps and the compile-cache fallback."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+from conftest import MINIMAL
+
+from fpfm_cli import _private
+from fpfm_cli.errors import FpfmError
+from fpfm_cli.outputs import FolderLock, Staged, locked, recover, transaction
+
+
+def test_a_held_lock_refuses_a_second_holder_naming_the_pid(tmp_path: Path) -> None:
+    folder = tmp_path / "exp"
+    with locked(folder):
+        assert (tmp_path / ".exp.lock").read_text() == f"{os.getpid()}\n"
+        with pytest.raises(FpfmError, match=f"in use by another fpfm process \\(pid {os.getpid()}"):
+            FolderLock(folder).acquire()
+    assert not (tmp_path / ".exp.lock").exists()
+    with locked(folder):  # free again
+        pass
+
+
+def test_a_failed_transaction_leaves_the_folder_as_it_was(tmp_path: Path) -> None:
+    folder = tmp_path / "exp"
+    (folder / "runs").mkdir(parents=True)
+    (folder / "runs" / "a.csv").write_text("old")
+    with pytest.raises(RuntimeError), transaction(folder) as staging:
+        (staging / "runs").mkdir()
+        (staging / "runs" / "b.csv").write_text("new")
+        raise RuntimeError
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["exp"]
+    assert [p.name for p in (folder / "runs").iterdir()] == ["a.csv"]
+
+
+def test_a_publication_replaces_runs_and_keeps_other_sub_folders(tmp_path: Path) -> None:
+    folder = tmp_path / "exp"
+    (folder / "runs").mkdir(parents=True)
+    (folder / "runs" / "a.csv").write_text("old")
+    (folder / "report.md").write_text("old report")
+    (folder / "sweep-x").mkdir()
+    (folder / "sweep-x" / "sweep.md").write_text("sweep")
+    with transaction(folder) as staging:
+        (staging / "runs").mkdir()
+        (staging / "runs" / "b.csv").write_text("new")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["exp"]
+    assert sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file()) == [
+        "runs/b.csv", "sweep-x/sweep.md"]  # fmt: skip
+
+
+def test_recovery_from_a_crash_between_the_two_renames(tmp_path: Path) -> None:
+    """Without an exchange call: target renamed away, new version not yet in place."""
+    folder = tmp_path / "exp"
+    old = tmp_path / ".exp.old-99"
+    (old / "runs").mkdir(parents=True)
+    (old / "runs" / "a.csv").write_text("old")
+    staging = Staged(folder).path
+    (staging / "sweep-x").mkdir(parents=True)  # carried over before the crash
+    (staging / "sweep-x" / "sweep.md").write_text("sweep")
+    recover(folder)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["exp"]
+    assert (folder / "runs" / "a.csv").read_text() == "old"
+    assert (folder / "sweep-x" / "sweep.md").read_text() == "sweep"
+
+
+def _sweep(cli, exp: Path, out: Path):
+    return cli("sweep", exp, "--vary", "controller.r_obs=0.2,0.3", "--controllers", "fis,fixed",
+               "--runs", "2", "--jobs", "1", "--out", out)  # fmt: skip
+
+
+def test_a_sweep_keeps_finished_cells_and_resumes(cli, tmp_path: Path, monkeypatch) -> None:
+    from fpfm_cli import runner
+
+    exp = tmp_path / "mini.yaml"
+    exp.write_text(yaml.safe_dump(MINIMAL | {"duration": 2.0}))
+    first = _sweep(cli, exp, tmp_path / "a")
+    assert first.exit_code == 0, first.output
+    folder = tmp_path / "a" / "mini" / "sweep-controller.r_obs"
+    cells = sorted((folder / "cells").glob("*.json"))
+    assert len(cells) == 2 * 2  # cells × controllers
+    complete = (folder / "sweep.csv").read_text()
+    cells[0].unlink()
+    (folder / "sweep.csv").unlink()
+    ran = []
+    simulate = runner.simulate
+    monkeypatch.setattr(runner, "simulate", lambda job, report=None: ran.append(job.run)
+                        or simulate(job, report))  # fmt: skip
+    second = _sweep(cli, exp, tmp_path / "a")
+    assert second.exit_code == 0, second.output
+    assert "3 cells × controllers kept" in second.output
+    assert sorted(ran) == [1, 2]  # only the missing cell's two runs
+    assert (folder / "sweep.csv").read_text() == complete
+
+
+def test_an_interrupted_sweep_keeps_only_whole_cells(tmp_path: Path) -> None:
+    import signal
+    import time
+
+    exp = tmp_path / "mini.yaml"
+    exp.write_text(yaml.safe_dump(MINIMAL | {"duration": 120.0}))
+    args = [sys.executable, "-m", "fpfm_cli", "sweep", str(exp), "--vary",
+            "controller.r_obs=0.2,0.25,0.3", "--runs", "2", "--jobs", "2", "--out",
+            str(tmp_path / "o")]  # fmt: skip
+    process = subprocess.Popen(args, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                               text=True, start_new_session=True)  # fmt: skip
+    cells = tmp_path / "o" / "mini" / "sweep-controller.r_obs" / "cells"
+    deadline = time.monotonic() + 60
+    while not list(cells.glob("*.json")) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    os.killpg(process.pid, signal.SIGINT)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130
+    assert "cells × controllers finished; those kept in" in err
+    kept = list(cells.glob("*.json"))
+    assert kept and not (cells.parent / "sweep.csv").exists()
+    for cell in kept:  # whole cells only: every run of it
+        assert len(yaml.safe_load(cell.read_text())["runs"]) == 2
+
+
+def test_cache_folder_of_another_user_or_open_to_others_is_refused(tmp_path: Path) -> None:
+    mine = tmp_path / "mine"
+    assert _private(mine) and mine.stat().st_mode & 0o777 == 0o700
+    shared = tmp_path / "shared"
+    shared.mkdir(mode=0o777)
+    shared.chmod(0o777)
+    assert not _private(shared)
+    if os.getuid() == 0:  # root can hand a folder to another user
+        planted = tmp_path / "planted"
+        planted.mkdir(mode=0o700)
+        os.chown(planted, 65534, 65534)
+        assert not _private(planted)
+
+
+def test_unwritable_numba_cache_dir_falls_back_with_one_warning(tmp_path: Path) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(blocker / "cache"), TMPDIR=str(tmp_path))
+    done = subprocess.run([sys.executable, "-c", "import fpfm_cli, os; "
+                           "print(os.environ['NUMBA_CACHE_DIR'])"], env=env,
+                          capture_output=True, text=True)  # fmt: skip
+    assert done.returncode == 0
+    assert done.stderr.count("warning") == 1 and "is not writable" in done.stderr
+    fallback = Path(done.stdout.strip())
+    assert fallback.parent == tmp_path and fallback.stat().st_mode & 0o777 == 0o700
