@@ -31,9 +31,11 @@ MAX_CELLS = 10_000  # cells of a sweep grid: ~1 min of validation alone
 
 
 def gib(n_bytes: float) -> str:
-    """Bytes as "15 GiB" (or "3e+20 GiB")."""
-    value = n_bytes / GIB
-    return f"{value:.3g} GiB"
+    """Bytes as "2,053 MiB" below 10 GiB (so an estimate just over the budget shows it), else
+    as "15 GiB" or "3e+20 GiB"."""
+    if n_bytes < 10 * GIB:
+        return f"{n_bytes / 2**20:,.0f} MiB"
+    return f"{n_bytes / GIB:.3g} GiB"
 
 
 def _refuse(where: str, need: str, most: str) -> FpfmError:

@@ -42,9 +42,14 @@ class FolderLock:
 
     def acquire(self) -> None:
         """Take the lock, or raise :class:`FpfmError` naming the process that holds it."""
-        self.folder.parent.mkdir(parents=True, exist_ok=True)
-        while True:
+        try:
+            self.folder.parent.mkdir(parents=True, exist_ok=True)
             fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        except PermissionError:
+            raise FpfmError(
+                f"{self.folder.parent}: folder is not writable (choose another --out)"
+            ) from None
+        while True:
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except OSError as exc:
@@ -63,6 +68,7 @@ class FolderLock:
             if same:
                 break
             os.close(fd)
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
         self._fd = fd
@@ -155,8 +161,6 @@ def transaction(target: Path) -> Iterator[Path]:
         staged = Staged(target)
         try:
             staged.path.mkdir()
-            if not os.access(staged.path, os.W_OK):
-                raise FpfmError(f"{target.parent}: folder is not writable (choose another --out)")
             yield staged.path
             staged.publish()
         finally:
