@@ -32,6 +32,7 @@ from fpfm_cli.control.controller import (
     PotentialFieldController,
 )
 from fpfm_cli.control.fis import FastFis
+from fpfm_cli.interfaces import Controller
 from fpfm_cli.io import atomic_write_json
 from fpfm_cli.scene import Scene, build_scene, geometry_record
 from fpfm_cli.sim.lidar import LidarModel
@@ -149,26 +150,43 @@ class _QueueReport:
         self.queue.put(steps)
 
 
+def run_into(
+    exp: Experiment,
+    kind: str,
+    run: int,
+    sink: StepSink,
+    watch: Callable[[Controller], Controller] | None = None,
+) -> Scene:
+    """Simulate run ``run`` of ``exp`` with controller ``kind``, logging every step to ``sink``.
+
+    ``watch`` may wrap the controller (to see each step's observation, e.g. the scans); it must
+    return the wrapped controller's commands unchanged. Returns the scene.
+    """
+    scene = build_scene(exp)
+    start_rng, lidar_rng, comms_rng = run_streams(exp.seed, run)
+    noise = Noise(lidar_rng if exp.lidar.noisy else None, comms_rng)
+    controller: Controller = build_controller(exp, scene, kind)
+    if watch is not None:
+        controller = watch(controller)
+    start = start_poses(scene, start_rng)
+    build_simulation(exp, scene).run(start, controller, exp.steps, noise, sink)
+    return scene
+
+
 def simulate(job: RunJob, report: Callable[[int], None] | None = None) -> dict[str, Any]:
     """Run one job, write its trace, return its summary entry; ``report(n)`` after n steps."""
     exp = job.experiment
-    scene = build_scene(exp)
-    start_rng, lidar_rng, comms_rng = run_streams(exp.seed, job.run)
-    noise = Noise(lidar_rng if exp.lidar.noisy else None, comms_rng)
-    sim = build_simulation(exp, scene)
-    controller = build_controller(exp, scene, job.controller)
-    start = start_poses(scene, start_rng)
     report = report or (lambda _steps: None)
     if job.out_dir is None:
         memory = MemoryTrace(exp.n_robots)
         counted = _Counted(memory, report)
-        sim.run(start, controller, exp.steps, noise, counted)
+        scene = run_into(exp, job.controller, job.run, counted)
         trace = memory.frame()
     else:
         path = job.out_dir / job.trace_name
         with TraceWriter(path, exp.n_robots) as sink:
             counted = _Counted(sink, report)
-            sim.run(start, controller, exp.steps, noise, counted)
+            scene = run_into(exp, job.controller, job.run, counted)
         trace = read_trace(path)
     counted.finish()
     robots = robot_statistics(trace, geometry_record(exp, scene), exp.metrics)

@@ -1,0 +1,1 @@
+"""ROS 2 bags (the ``ros`` extra): write a run as a bag, score a recorded bag."""
