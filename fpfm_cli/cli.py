@@ -14,6 +14,7 @@ import yaml
 from rich.console import Console
 from rich.table import Table
 
+from fpfm_cli import media_cli
 from fpfm_cli.errors import FpfmError, user_errors
 from fpfm_cli.fis_cli import fis_app
 from fpfm_cli.study_cli import compare, sweep
@@ -352,3 +353,5 @@ def init(
 app.command()(compare)
 app.command()(sweep)
 app.add_typer(fis_app, name="fis")
+app.command()(media_cli.export)
+app.command()(media_cli.score)

@@ -1,0 +1,121 @@
+"""``fpfm animate``, ``fpfm export`` and ``fpfm score``: see a run, share it, score a recording.
+
+Mounted on the main app by ``fpfm_cli.cli``; the heavy or optional imports (matplotlib, the
+``video`` and ``ros`` extras) happen inside the commands.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from fpfm_cli.errors import FpfmError, user_errors
+
+RunArg = Annotated[
+    str, typer.Argument(help="a results folder (with summary.json) or one of its trace CSVs")
+]
+ControllerOpt = Annotated[
+    str | None, typer.Option(help="which controller's run [the analysed one: fis if present]")
+]
+RunOpt = Annotated[int | None, typer.Option("--run", help="which run [the first]")]
+
+
+@contextmanager
+def _progress(label: str, total: int) -> Iterator[Callable[[int], None]]:
+    """A rich progress bar on stderr; yields ``advance(n)``."""
+    from rich.progress import BarColumn, Progress, TimeElapsedColumn, TimeRemainingColumn
+
+    from fpfm_cli.cli import err_console
+
+    with Progress(
+        "[progress.description]{task.description}", BarColumn(),
+        "[progress.percentage]{task.percentage:>3.0f}%", TimeElapsedColumn(),
+        TimeRemainingColumn(), console=err_console,
+    ) as bar:  # fmt: skip
+        task = bar.add_task(label, total=total)
+        yield lambda n: bar.update(task, advance=n)
+
+
+def export(
+    target: RunArg,
+    fmt: Annotated[str, typer.Option("--format", help="mcap (a ROS 2 bag)")] = "mcap",
+    controller: ControllerOpt = None,
+    run: RunOpt = None,
+    out: Annotated[Path, typer.Option("--out", help="folder for the bag")] = Path("bags"),
+    bag_version: Annotated[
+        int,
+        typer.Option(help="rosbag2 metadata version: 8 (Iron and later) or 9 (Jazzy and later)"),
+    ] = 8,
+) -> None:
+    """Write a stored run as a ROS 2 bag (scans, odometry, cmd_vel, tf, targets, gains,
+    obstacles), re-simulating it to recover the scans; exit 2 if the re-simulation differs."""
+    from fpfm_cli.cli import console
+    from fpfm_cli.ros.export import export_run
+    from fpfm_cli.stored_run import find_run
+
+    with user_errors():
+        if fmt != "mcap":
+            raise FpfmError(f"--format: expected mcap, found {fmt!r}")
+        stored = find_run(target, controller, run)
+        steps = stored.experiment.steps + 1
+        with _progress(f"{stored.label}: simulating again, writing the bag", steps) as advance:
+            bag = export_run(stored, out, bag_version, on_steps=advance)
+    console.print(f"wrote {bag} (re-simulated trace identical to {stored.trace_path})")
+    console.print(f"view: open {bag} in Foxglove; play: ros2 bag play {bag}")
+
+
+def score(
+    bag: Annotated[
+        Path, typer.Argument(help="a rosbag2 folder, .mcap or .db3 file, or ROS 1 .bag")
+    ],
+    experiment: Annotated[
+        str, typer.Option(help="the experiment the robots ran: a YAML or a bundled name")
+    ],
+    odom: Annotated[
+        str | None,
+        typer.Option(
+            help="comma-separated odometry topics, robot 1 first [/tb3_0/odom,/tb3_1/odom,...]"
+        ),
+    ] = None,
+    topics: Annotated[
+        Path | None,
+        typer.Option(
+            help="YAML: robots: [{odom: TOPIC, frame_offset: [x, y, theta]}, ...], t0: SECONDS"
+        ),
+    ] = None,
+    t0: Annotated[
+        float | None, typer.Option(help="bag time [s] of t = 0 [first time all robots report]")
+    ] = None,
+    label: Annotated[str, typer.Option(help="the run's controller name in the results")] = "bag",
+    run: Annotated[int, typer.Option("--run", help="the run number in the results")] = 1,
+    out: Annotated[Path, typer.Option("--out", help="reports folder")] = Path("reports"),
+) -> None:
+    """Score a recording of N robots' /odom against an experiment: the same statistics, trace
+    and summary.json as a simulated run, in OUT/<experiment>-<label>/ for `fpfm report`."""
+    from fpfm_cli.cli import _load, _print_results, console
+    from fpfm_cli.ros.score import RobotTopics, TopicMap, score_bag
+
+    with user_errors():
+        if odom is not None and topics is not None:
+            raise FpfmError("--odom, --topics: expected one of them, found both")
+        path, exp = _load(experiment)
+        if topics is not None:
+            mapping = TopicMap.from_yaml(topics)
+        elif odom is not None:
+            mapping = TopicMap([RobotTopics(t.strip()) for t in odom.split(",")])
+        else:
+            mapping = TopicMap.default(exp.n_robots)
+        if t0 is not None:
+            mapping = TopicMap(mapping.robots, t0)
+        folder = out / f"{exp.name}-{label}"
+        summary, entry, robots = score_bag(bag, exp, str(path), mapping, folder, label, run)
+    for r in robots:
+        console.print(f"{r.topic}: {r.samples} messages, largest gap {r.largest_gap:.3f} s, "
+                      f"odom frame placed by {r.frame_source}")  # fmt: skip
+    _print_results([entry])
+    console.print(f"trace: {folder / entry['trace']}   summary: {summary}")
+    console.print(f"next: fpfm report {folder}")

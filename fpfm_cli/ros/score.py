@@ -1,0 +1,319 @@
+"""``fpfm score``: a recorded bag of N robots' odometry, scored like a simulated run.
+
+The recording (``.mcap`` or ``.db3`` rosbag2, or a ROS 1 ``.bag``; read with ``rosbags``'
+AnyReader) gives each robot's ``nav_msgs/msg/Odometry`` in its own odom frame. Scoring:
+
+1. **Frames.** Each robot's odom frame is placed in the world by, in this order: the
+   ``frame_offset`` of the topic map, the bag's ``/tf_static`` or ``/tf`` transform
+   ``world → <odom frame>``, or else the assumption that the robot started on its nominal
+   start pose (its first sample at t = 0 is mapped there).
+2. **Time.** t = 0 is ``t0`` (bag time of the reference's start) or, by default, the first
+   time every robot has reported. The odometry (header stamps) is interpolated linearly onto
+   the experiment's steps t_k = k·dt (heading unwrapped first), up to the last time every
+   robot has reported and at most the experiment's duration; gaps from dropped messages are
+   bridged and reported.
+3. **The trace.** Targets, body clearance and contacts follow from the experiment's scene as in
+   a simulated run; d_obs (for |Δθ| near obstacles) is the robot's own ``fis_inputs`` topic if
+   the bag has it (an fpfm export, or a robot running fpfm's controller), else the distance
+   from the robot's centre to the nearest obstacle; gains come from ``gains`` if present.
+4. **Statistics** of :func:`fpfm_cli.analysis.metrics.robot_statistics`, written with the
+   trace into a results folder that ``fpfm report`` reads like any other.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from fpfm_cli.analysis.metrics import TRACE_COLUMNS, robot_statistics
+from fpfm_cli.analysis.report import load_summary
+from fpfm_cli.config import Experiment, read_yaml
+from fpfm_cli.errors import FpfmError, problem
+from fpfm_cli.optional import require
+from fpfm_cli.ros.frames import to_world
+from fpfm_cli.ros.messages import WORLD, namespace, yaw
+from fpfm_cli.runner import build_simulation, summary_record, write_summary
+from fpfm_cli.scene import Scene, build_scene, geometry_record
+from fpfm_cli.sim.geometry import distance_to_shapes
+from fpfm_cli.trace import TraceWriter, read_trace
+
+LABEL = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+
+
+@dataclass(frozen=True)
+class RobotTopics:
+    """Where one robot's data are in the bag."""
+
+    odom: str
+    frame_offset: tuple[float, float, float] | None = None  # the odom frame's world pose
+
+    @property
+    def fis_inputs(self) -> str:
+        return self.odom.rsplit("/", 1)[0] + "/fis_inputs"
+
+    @property
+    def gains(self) -> str:
+        return self.odom.rsplit("/", 1)[0] + "/gains"
+
+
+@dataclass(frozen=True)
+class TopicMap:
+    """The robots' topics in formation order (robot 1 first) and the bag time of t = 0."""
+
+    robots: list[RobotTopics]
+    t0: float | None = None  # [s] bag time; None: the first time every robot has reported
+
+    @classmethod
+    def default(cls, n: int) -> TopicMap:
+        """``/tb3_0/odom`` … ``/tb3_{n-1}/odom``, fpfm export's and TurtleBot3's namespaces."""
+        return cls([RobotTopics(f"/{namespace(i + 1)}/odom") for i in range(n)])
+
+    @classmethod
+    def from_yaml(cls, path: Path) -> TopicMap:
+        """``robots: [{odom: TOPIC, frame_offset: [x, y, theta]}, …]`` and optional ``t0``."""
+        data = read_yaml(path)
+        source = str(path)
+        robots = data.get("robots") if isinstance(data, dict) else None
+        if not isinstance(robots, list) or not robots:
+            raise FpfmError(problem(source, "robots", "a list of {odom: TOPIC} entries"))
+        out = []
+        for k, entry in enumerate(robots):
+            if not isinstance(entry, dict) or not isinstance(entry.get("odom"), str):
+                raise FpfmError(problem(source, f"robots[{k}].odom", "a topic name", entry))
+            offset = entry.get("frame_offset")
+            if offset is not None and not (
+                isinstance(offset, list) and len(offset) == 3
+                and all(isinstance(v, int | float) for v in offset)
+            ):  # fmt: skip
+                raise FpfmError(problem(source, f"robots[{k}].frame_offset", "[x, y, theta]",
+                                        offset))  # fmt: skip
+            out.append(RobotTopics(entry["odom"], None if offset is None else tuple(offset)))
+        t0 = data.get("t0")
+        if t0 is not None and not isinstance(t0, int | float):
+            raise FpfmError(problem(source, "t0", "a bag time in seconds", t0))
+        return cls(out, None if t0 is None else float(t0))
+
+
+@dataclass
+class _Series:
+    """One topic's samples: header stamps [ns] and values (samples, columns)."""
+
+    stamps: list[int] = field(default_factory=list)
+    values: list[list[float]] = field(default_factory=list)
+    frame: str = ""
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        order = np.argsort(np.array(self.stamps, dtype=np.int64), kind="stable")
+        return np.array(self.stamps, dtype=np.int64)[order], np.array(self.values)[order]
+
+
+@dataclass(frozen=True)
+class ScoredRobot:
+    """What scoring found about one robot's recording."""
+
+    topic: str
+    samples: int
+    largest_gap: float  # [s] between consecutive odometry stamps
+    frame_source: str  # "topic map", "tf", "start pose"
+
+
+def _stamp(msg: Any) -> int:
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+def _frame(name: str) -> str:
+    return name.lstrip("/")
+
+
+def read_bag(bag: Path, topics: TopicMap) -> tuple[dict[str, _Series], dict[str, np.ndarray]]:
+    """The mapped topics' samples, and ``world → frame`` poses found on /tf_static or /tf."""
+    highlevel = require("rosbags.highlevel", "ros")
+    wanted = {r.odom for r in topics.robots} | {r.fis_inputs for r in topics.robots}
+    wanted |= {r.gains for r in topics.robots}
+    series: dict[str, _Series] = {}
+    frames: dict[str, np.ndarray] = {}
+    try:
+        reader = highlevel.AnyReader([Path(bag)])
+        reader.open()
+    except Exception as exc:  # rosbags raises several types for an unreadable bag
+        raise FpfmError(problem(str(bag), "", "a rosbag2 folder, .mcap, .db3 or ROS 1 .bag",
+                                str(exc))) from None  # fmt: skip
+    try:
+        present = {c.topic for c in reader.connections}
+        missing = [r.odom for r in topics.robots if r.odom not in present]
+        if missing:
+            odoms = sorted(c.topic for c in reader.connections if c.msgtype.endswith("Odometry"))
+            raise FpfmError(problem(str(bag), "odom topics", "topics in the bag",
+                                    f"no {missing}; odometry topics: {odoms}"))  # fmt: skip
+        conns = [c for c in reader.connections
+                 if c.topic in wanted or c.topic in ("/tf", "/tf_static")]  # fmt: skip
+        for conn, received, raw in reader.messages(connections=conns):
+            msg = reader.deserialize(raw, conn.msgtype)
+            if conn.topic in ("/tf", "/tf_static"):
+                for tf in msg.transforms:
+                    child = _frame(tf.child_frame_id)
+                    if _frame(tf.header.frame_id) == WORLD and child not in frames:
+                        t, q = tf.transform.translation, tf.transform.rotation
+                        frames[child] = np.array([t.x, t.y, yaw(q)])
+                continue
+            s = series.setdefault(conn.topic, _Series())
+            if conn.topic in {r.odom for r in topics.robots}:
+                p, tw = msg.pose.pose, msg.twist.twist
+                s.frame = _frame(msg.header.frame_id)
+                s.stamps.append(_stamp(msg))
+                s.values.append([p.position.x, p.position.y, yaw(p.orientation),
+                                 tw.linear.x, tw.angular.z])  # fmt: skip
+            else:  # Float64MultiArray: no header, the bag's receive time is the only stamp
+                s.stamps.append(received)
+                s.values.append(list(msg.data))
+    finally:
+        reader.close()
+    return series, frames
+
+
+def _interpolate(stamps: np.ndarray, values: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """Linear interpolation of each column of ``values`` onto ``grid`` (both in ns)."""
+    x = stamps.astype(np.float64)
+    return np.column_stack([np.interp(grid, x, values[:, c]) for c in range(values.shape[1])])
+
+
+@dataclass(frozen=True)
+class Aligned:
+    """A recording on the experiment's steps: times (steps,) and trace columns (steps, N)."""
+
+    t: np.ndarray
+    columns: dict[str, np.ndarray]
+    robots: list[ScoredRobot]
+
+    def frame(self) -> pd.DataFrame:
+        """As a trace DataFrame (the columns of a trace file)."""
+        steps, n = self.columns["x"].shape
+        data = {"t": np.repeat(self.t, n), "robot": np.tile(np.arange(1, n + 1), steps)}
+        data |= {c: self.columns[c].ravel() for c in TRACE_COLUMNS[2:]}
+        data["collided"] = data["collided"].astype(int)
+        return pd.DataFrame(data, columns=list(TRACE_COLUMNS))
+
+
+def aligned_trace(bag: Path, exp: Experiment, topics: TopicMap, scene: Scene) -> Aligned:
+    """The recording as a trace on the experiment's steps (see the module docstring)."""
+    n = exp.n_robots
+    if len(topics.robots) != n:
+        raise FpfmError(f"odom topics: expected {n} (the experiment's robots), found "
+                        f"{len(topics.robots)}")  # fmt: skip
+    series, frames = read_bag(bag, topics)
+    odom = [series[r.odom].arrays() for r in topics.robots]
+    for r, (stamps, _) in zip(topics.robots, odom, strict=True):
+        if len(stamps) < 2:
+            raise FpfmError(problem(str(bag), r.odom, "at least 2 odometry messages",
+                                    len(stamps)))  # fmt: skip
+    t0 = (max(int(s[0]) for s, _ in odom) if topics.t0 is None
+          else round(topics.t0 * 1e9))  # fmt: skip
+    end = min(int(s[-1]) for s, _ in odom)
+    steps = min(exp.steps, int(np.floor((end - t0) / (exp.dt * 1e9) + 1e-9)))
+    if steps < 1:
+        raise FpfmError(problem(str(bag), "t0", "a time before the last odometry message",
+                                (end - t0) / 1e9))  # fmt: skip
+    t = np.arange(steps + 1) * exp.dt
+    grid = np.array([round(v * 1e9) for v in t], dtype=np.float64)  # [ns] after t0
+    pose = np.empty((steps + 1, n, 3))
+    vel = np.empty((steps + 1, n, 2))
+    robots = []
+    for i, (r, (stamps, values)) in enumerate(zip(topics.robots, odom, strict=True)):
+        values = values.copy()
+        values[:, 2] = np.unwrap(values[:, 2])
+        local = _interpolate(stamps - t0, values, grid)
+        if r.frame_offset is not None:
+            origin, source = np.array(r.frame_offset, dtype=float), "topic map"
+        elif series[r.odom].frame in frames:
+            origin, source = frames[series[r.odom].frame], "tf"
+        else:  # the robot's first pose is its nominal start pose
+            start, first = scene.starts[i], local[0, :3]
+            c, s = np.cos(start[2] - first[2]), np.sin(start[2] - first[2])
+            origin = np.array([start[0] - (c * first[0] - s * first[1]),
+                               start[1] - (s * first[0] + c * first[1]),
+                               start[2] - first[2]])  # fmt: skip
+            source = "start pose"
+        pose[:, i] = to_world(origin, local[:, :3])
+        vel[:, i] = local[:, 3:]
+        gap = float(np.diff(stamps).max()) / 1e9
+        robots.append(ScoredRobot(r.odom, len(stamps), gap, source))
+    return Aligned(t, _columns(exp, scene, series, topics, t0, grid, pose, vel), robots)
+
+
+def _columns(exp: Experiment, scene: Scene, series: dict[str, _Series], topics: TopicMap,
+             t0: int, grid: np.ndarray, pose: np.ndarray, vel: np.ndarray,
+             ) -> dict[str, np.ndarray]:  # fmt: skip
+    """(steps, N) arrays of every trace column but t and robot."""
+    t = grid / 1e9
+    target = scene.targets(np.arange(len(grid)) * exp.dt)
+    sim = build_simulation(exp, scene)
+    clearance, collided = np.empty(pose.shape[:2]), np.empty(pose.shape[:2])
+    for k in range(len(t)):
+        clearance[k], collided[k] = sim.clearance(pose[k])
+    xy = pose[..., :2]
+    gaps = np.linalg.norm(xy[:, :, None] - xy[:, None, :], axis=-1)
+    gaps[:, np.arange(exp.n_robots), np.arange(exp.n_robots)] = np.inf
+    nearest = np.sort(gaps, axis=2)
+    cols = {
+        "x": pose[..., 0], "y": pose[..., 1], "theta": pose[..., 2],
+        "v": vel[..., 0], "omega": vel[..., 1],
+        "target_x": target[..., 0], "target_y": target[..., 1],
+        "d_tar": np.hypot(*(xy - target).transpose(2, 0, 1)),
+        "d_obs": distance_to_shapes(xy.reshape(-1, 2), scene.shapes).reshape(xy.shape[:2]),
+        "d_neb1": nearest[..., 0] if exp.n_robots > 1 else np.full(xy.shape[:2], np.inf),
+        "d_neb2": nearest[..., 1] if exp.n_robots > 2 else np.full(xy.shape[:2], np.inf),
+        "k_tar": np.full(xy.shape[:2], np.nan), "k_obs": np.full(xy.shape[:2], np.nan),
+        "k_form": np.full(xy.shape[:2], np.nan),
+        "clearance": clearance, "collided": collided,
+    }  # fmt: skip
+    recorded = (("fis_inputs", ("d_tar", "d_obs", "d_neb1", "d_neb2")),
+                ("gains", ("k_tar", "k_obs", "k_form")))  # fmt: skip
+    for i, r in enumerate(topics.robots):
+        for attr, names in recorded:
+            s = series.get(getattr(r, attr))
+            if s is None or len(s.stamps) < 2:
+                continue
+            stamps, values = s.arrays()
+            values = _interpolate(stamps - t0, values[:, : len(names)], grid)
+            for c, name in enumerate(names):
+                cols[name][:, i] = values[:, c]
+    return cols
+
+
+def score_bag(
+    bag: Path, exp: Experiment, source: str, topics: TopicMap, out_dir: Path,
+    label: str = "bag", run: int = 1,
+) -> tuple[Path, dict[str, Any], list[ScoredRobot]]:  # fmt: skip
+    """Score ``bag`` against ``exp``; write ``out_dir/runs/<label>-seed<run>.csv`` and the run's
+    entry in ``out_dir/summary.json`` (added to the runs already there, replacing the same
+    label and run). Returns the summary path, the entry and what was found per robot."""
+    if not LABEL.match(label):
+        raise FpfmError(f"--label: expected letters, digits, '_', '.', '-', found {label!r}")
+    if run < 1:
+        raise FpfmError(f"--run: expected a whole number >= 1, found {run}")
+    path = out_dir / "summary.json"
+    old = load_summary(path) if path.exists() else None
+    if old is not None and old["experiment"] != exp.name:
+        raise FpfmError(f"{path}: holds experiment {old['experiment']!r}, not {exp.name!r} "
+                        "(choose another --out)")  # fmt: skip
+    scene = build_scene(exp)
+    aligned = aligned_trace(bag, exp, topics, scene)
+    name = f"runs/{label}-seed{run}.csv"
+    with TraceWriter(out_dir / name, exp.n_robots) as writer:
+        for k, t in enumerate(aligned.t):
+            writer(float(t), {c: values[k] for c, values in aligned.columns.items()})
+    stats = robot_statistics(read_trace(out_dir / name), geometry_record(exp, scene), exp.metrics)
+    entry = {"controller": label, "run": run, "seed": exp.seed, "trace": name, "robots": stats,
+             "bag": str(bag), "topics": [r.odom for r in topics.robots]}  # fmt: skip
+    runs = (
+        []
+        if old is None
+        else [e for e in old["runs"] if (e["controller"], e["run"]) != (label, run)]
+    )
+    record = summary_record(exp, source, [*runs, entry])
+    return write_summary(out_dir, record), entry, aligned.robots
