@@ -14,6 +14,7 @@ from typing import Annotated
 import typer
 
 from fpfm_cli.errors import FpfmError, user_errors
+from fpfm_cli.optional import require
 
 RunArg = Annotated[
     str, typer.Argument(help="a results folder (with summary.json) or one of its trace CSVs")
@@ -60,6 +61,7 @@ def export(
     with user_errors():
         if fmt != "mcap":
             raise FpfmError(f"--format: expected mcap, found {fmt!r}")
+        require("rosbags.rosbag2", "ros")  # before the progress bar: one line if missing
         stored = find_run(target, controller, run)
         steps = stored.experiment.steps + 1
         with _progress(f"{stored.label}: simulating again, writing the bag", steps) as advance:
