@@ -154,6 +154,7 @@ def test_a_hand_written_recording_scores_to_the_closed_form(cli, write_yaml, tmp
                  "--label", "real", "--out", tmp_path / "out")  # fmt: skip
     assert result.exit_code == 0, result.output
     assert "/robot2/odom" in result.output and "largest gap 1.2" in result.output
+    assert result.output.count("placed by tf") == 2 and "placed by topic map" in result.output
     summary = json.loads((tmp_path / "out/line-real/summary.json").read_text())
     (run,) = summary["runs"]
     r_form = exp.formation.r_form
