@@ -353,5 +353,6 @@ def init(
 app.command()(compare)
 app.command()(sweep)
 app.add_typer(fis_app, name="fis")
+app.command()(media_cli.animate)
 app.command()(media_cli.export)
 app.command()(media_cli.score)

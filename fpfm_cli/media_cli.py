@@ -41,6 +41,99 @@ def _progress(label: str, total: int) -> Iterator[Callable[[int], None]]:
         yield lambda n: bar.update(task, advance=n)
 
 
+SHOWABLE = ("beams", "forces")
+
+
+def _parse_show(text: str | None) -> set[str]:
+    shown = {part.strip() for part in (text or "").split(",") if part.strip()}
+    if not shown <= set(SHOWABLE):
+        raise FpfmError(f"--show: expected a comma-separated subset of beams, forces, found "
+                        f"{text!r}")  # fmt: skip
+    return shown
+
+
+def animate(
+    target: RunArg,
+    controller: ControllerOpt = None,
+    run: RunOpt = None,
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out", help="FILE.gif or FILE.mp4 [RUN_FOLDER/animate-<controller>-seed<k>.gif]"
+        ),
+    ] = None,
+    fps: Annotated[float, typer.Option(help="frames per second of the video")] = 10.0,
+    speed: Annotated[
+        float | None, typer.Option(help="× real time [4, or faster so that it lasts <= 30 s]")
+    ] = None,
+    every: Annotated[
+        int | None, typer.Option(help="draw every k-th step (overrides --speed)")
+    ] = None,
+    show: Annotated[
+        str | None,
+        typer.Option(
+            help="beams,forces: the LiDAR beams and the three weighted "
+            "forces of Eq. (4) (simulates the run again)"
+        ),
+    ] = None,
+    vs: Annotated[
+        str | None,
+        typer.Option("--vs", help="a second controller of the same folder and run, drawn beside"),
+    ] = None,
+    width: Annotated[int, typer.Option(help="frame width [px]")] = 720,
+) -> None:
+    """Replay a run as a GIF or MP4: obstacles, reference path, bodies, headings, targets,
+    trails, contacts; streamed frame by frame."""
+    import math
+
+    from fpfm_cli.cli import console
+    from fpfm_cli.stored_run import find_run
+
+    with user_errors():
+        shown = _parse_show(show)
+        for name, value, low in (("--fps", fps, 0), ("--speed", speed, 0)):
+            if value is not None and not (math.isfinite(value) and value > low):
+                raise FpfmError(f"{name}: expected a number > {low}, found {value}")
+        if every is not None and every < 1:
+            raise FpfmError(f"--every: expected a whole number >= 1, found {every}")
+        if width < 160:
+            raise FpfmError(f"--width: expected at least 160 px, found {width}")
+        stored = find_run(target, controller, run)
+        runs = [stored] + (
+            [] if vs is None else [find_run(str(stored.folder), vs, int(stored.entry["run"]))]
+        )
+        if out is None:
+            kinds = "-vs-".join(r.entry["controller"] for r in runs)
+            out = stored.folder / f"animate-{kinds}-seed{stored.entry['run']}.gif"
+        require("PIL", "video")
+        if out.suffix.lower() == ".mp4":
+            require("imageio_ffmpeg", "video")
+        from fpfm_cli.analysis.animate import Options, Panel, auto_every, write_animation
+        from fpfm_cli.replay import simulated_steps, trace_steps
+
+        exp = stored.experiment
+        step_count = _trace_steps(stored.trace_path, exp.n_robots)
+        k = every or auto_every(step_count * exp.dt, exp.dt, fps, speed)
+        opts = Options(fps=fps, every=k, width=width, beams="beams" in shown,
+                       forces="forces" in shown)  # fmt: skip
+        panels = [Panel(r.label, simulated_steps(r) if shown else
+                        trace_steps(r.trace_path, exp.n_robots)) for r in runs]  # fmt: skip
+        frames = math.ceil(step_count / k)
+        label = f"{' vs '.join(r.label for r in runs)}: {frames} frames"
+        with _progress(label, frames) as advance:
+            write_animation(panels, stored.summary["geometry"], out, opts, lambda: advance(1))
+    console.print(f"wrote {out} ({frames} frames, every {k} steps = "
+                  f"{k * exp.dt * fps:g}× real time at {fps:g} fps)")  # fmt: skip
+
+
+def _trace_steps(path: Path, n_robots: int) -> int:
+    """The number of steps in a trace CSV (its rows, read without keeping them)."""
+    if not path.is_file():
+        raise FpfmError(f"{path}: no such trace file (listed in summary.json)")
+    with path.open() as fh:
+        return max(0, sum(1 for _ in fh) - 1) // n_robots
+
+
 def export(
     target: RunArg,
     fmt: Annotated[str, typer.Option("--format", help="mcap (a ROS 2 bag)")] = "mcap",
