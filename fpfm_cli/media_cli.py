@@ -105,11 +105,18 @@ def animate(
         if out is None:
             kinds = "-vs-".join(r.entry["controller"] for r in runs)
             out = stored.folder / f"animate-{kinds}-seed{stored.entry['run']}.gif"
-        require("PIL", "video")
-        if out.suffix.lower() == ".mp4":
-            require("imageio_ffmpeg", "video")
-        from fpfm_cli.analysis.animate import Options, Panel, auto_every, write_animation
+        from fpfm_cli.analysis.animate import (
+            Options,
+            Panel,
+            auto_every,
+            check_output,
+            write_animation,
+        )  # fmt: skip
         from fpfm_cli.replay import simulated_steps, trace_steps
+
+        require("PIL", "video")
+        if check_output(out).suffix.lower() == ".mp4":
+            require("imageio_ffmpeg", "video")
 
         exp = stored.experiment
         step_count = _trace_steps(stored.trace_path, exp.n_robots)

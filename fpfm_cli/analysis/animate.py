@@ -291,12 +291,17 @@ def frames(panels: list[Panel], geometry: dict[str, Any], opts: Options,
             yield np.asarray(canvas.buffer_rgba())[..., :3]
 
 
+def check_output(path: Path) -> Path:
+    """``path`` if it names a .gif or .mp4 file, else an :class:`FpfmError`."""
+    if Path(path).suffix.lower() not in FORMATS:
+        raise FpfmError(f"--out: expected a .gif or .mp4 file, found {str(path)!r}")
+    return Path(path)
+
+
 def write_animation(panels: list[Panel], geometry: dict[str, Any], path: Path, opts: Options,
                     on_frame: Callable[[], None] | None = None) -> Path:  # fmt: skip
     """Draw the panels into ``path`` (.gif or .mp4), atomically; return ``path``."""
-    path = Path(path)
-    if path.suffix.lower() not in FORMATS:
-        raise FpfmError(f"--out: expected a .gif or .mp4 file, found {str(path)!r}")
+    path = check_output(path)
     size = _layout(geometry, len(panels), opts.width)
     done = on_frame or (lambda: None)
     with replacing(path) as tmp:
