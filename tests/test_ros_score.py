@@ -182,3 +182,52 @@ def test_missing_topics_are_one_line_naming_the_bag(cli, write_yaml, tmp_path):
     assert result.exit_code == 2
     (line,) = result.output.strip().splitlines()
     assert str(bag) in line and "/tb3_0/odom" in line and "/robot1/odom" in line
+
+
+def test_a_ros1_bag_with_robots_on_their_start_poses(cli, write_yaml, tmp_path):
+    """No frame information at all: each robot's first pose is its nominal start pose."""
+    from rosbags.rosbag1 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS1_NOETIC)
+    ty = store.types
+    exp = parse_experiment(LINE, "line")
+    starts = build_scene(exp).starts  # 0.7 m behind the slots, heading 0
+    bag = tmp_path / "recording.bag"
+    with Writer(bag) as writer:
+        conns = [writer.add_connection(f"/tb3_{i}/odom", "nav_msgs/msg/Odometry", typestore=store)
+                 for i in range(3)]  # fmt: skip
+        for k in range(0, 21 * 30):  # 30 Hz from t = 0
+            ns = EPOCH * 10**9 + round(k * 1e9 / 30)
+            for i, conn in enumerate(conns):
+                x, y, theta = _in_frame(OFFSETS[i], starts[i, 0] + 0.05 * k / 30, starts[i, 1], 0.0)
+                header = ty["std_msgs/msg/Header"](
+                    seq=k,
+                    stamp=ty["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9),
+                    frame_id="odom",
+                )
+                pose = ty["geometry_msgs/msg/Pose"](
+                    position=ty["geometry_msgs/msg/Point"](x=x, y=y, z=0.0),
+                    orientation=ty["geometry_msgs/msg/Quaternion"](
+                        x=0.0, y=0.0, z=math.sin(theta / 2), w=math.cos(theta / 2)
+                    ),
+                )
+                v3 = ty["geometry_msgs/msg/Vector3"]
+                msg = ty["nav_msgs/msg/Odometry"](
+                    header=header, child_frame_id="base_footprint",
+                    pose=ty["geometry_msgs/msg/PoseWithCovariance"](pose=pose,
+                                                                    covariance=np.zeros(36)),
+                    twist=ty["geometry_msgs/msg/TwistWithCovariance"](
+                        twist=ty["geometry_msgs/msg/Twist"](linear=v3(x=0.05, y=0.0, z=0.0),
+                                                            angular=v3(x=0.0, y=0.0, z=0.0)),
+                        covariance=np.zeros(36)))  # fmt: skip
+                writer.write(conn, ns, store.serialize_ros1(msg, "nav_msgs/msg/Odometry"))
+    result = cli("score", bag, "--experiment", write_yaml(LINE), "--out", tmp_path / "out")
+    assert result.exit_code == 0, result.output
+    assert result.output.count("placed by start pose") == 3
+    (run,) = json.loads((tmp_path / "out/line-bag/summary.json").read_text())["runs"]
+    for stats in run["robots"]:  # every robot 0.7 m behind its slot, the triangle intact
+        assert stats["max_E_t"] == pytest.approx(0.7, abs=1e-9)
+        assert stats["avg_E_t"] == pytest.approx(0.7, abs=1e-9)
+        assert stats["max_E_f"] == pytest.approx(0.0, abs=1e-9)
+        assert stats["stuck_time"] == 0
