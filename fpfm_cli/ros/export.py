@@ -141,8 +141,9 @@ class _Bag:
             ))  # fmt: skip
             self._write(f"/{ns}/cmd_vel", ns_t, velocity)
             target = m.pose(float(row["target_x"][i]), float(row["target_y"][i]), 0.0)
-            self._write(f"/{ns}/target", ns_t, m.make(
-                "geometry_msgs/msg/PoseStamped", header=m.header(ns_t, m.WORLD), pose=target))
+            stamped = m.make("geometry_msgs/msg/PoseStamped", header=m.header(ns_t, m.WORLD))
+            stamped.pose = target
+            self._write(f"/{ns}/target", ns_t, stamped)
             for topic, names in (("gains", GAINS), ("fis_inputs", FIS_INPUTS)):
                 values = np.array([row.get(name, nan)[i] for name in names])
                 self._write(f"/{ns}/{topic}", ns_t, m.float_array(",".join(names), values))
@@ -167,8 +168,8 @@ def obstacle_markers(geometry: dict[str, Any]) -> Any:
     grey, green = (0.35, 0.35, 0.35, 1.0), (0.1, 0.6, 0.2, 1.0)
     obstacles = geometry["obstacles"]
     for x, y, radius in obstacles["circles"]:
-        add(3, "obstacles", [], grey, pose=m.pose(x, y, 0.0),
-            scale=m.make("geometry_msgs/msg/Vector3", x=2 * radius, y=2 * radius, z=0.2))
+        size = m.make("geometry_msgs/msg/Vector3", x=2 * radius, y=2 * radius, z=0.2)
+        add(3, "obstacles", [], grey, pose=m.pose(x, y, 0.0), scale=size)
     for polygon in obstacles["polygons"]:
         add(4, "obstacles", [*map(tuple, polygon), tuple(polygon[0])], grey)
     for x0, y0, x1, y1 in obstacles["segments"]:

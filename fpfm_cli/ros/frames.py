@@ -19,3 +19,11 @@ def to_world(origin: np.ndarray, poses: np.ndarray) -> np.ndarray:
     return np.stack(
         [origin[0] + c * x - s * y, origin[1] + s * x + c * y, poses[..., 2] + origin[2]], axis=-1
     )
+
+
+def frame_origin(world: np.ndarray, local: np.ndarray) -> np.ndarray:
+    """The world pose (3,) of the frame in which the world pose ``world`` reads ``local``."""
+    theta = world[2] - local[2]
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([world[0] - (c * local[0] - s * local[1]),
+                     world[1] - (s * local[0] + c * local[1]), theta])  # fmt: skip

@@ -28,14 +28,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
-from fpfm_cli.analysis.metrics import TRACE_COLUMNS, robot_statistics
+from fpfm_cli.analysis.metrics import robot_statistics
 from fpfm_cli.analysis.report import load_summary
 from fpfm_cli.config import Experiment, read_yaml
 from fpfm_cli.errors import FpfmError, problem
 from fpfm_cli.optional import require
-from fpfm_cli.ros.frames import to_world
+from fpfm_cli.ros.frames import frame_origin, to_world
 from fpfm_cli.ros.messages import WORLD, namespace, yaw
 from fpfm_cli.runner import build_simulation, summary_record, write_summary
 from fpfm_cli.scene import Scene, build_scene, geometry_record
@@ -190,14 +189,6 @@ class Aligned:
     columns: dict[str, np.ndarray]
     robots: list[ScoredRobot]
 
-    def frame(self) -> pd.DataFrame:
-        """As a trace DataFrame (the columns of a trace file)."""
-        steps, n = self.columns["x"].shape
-        data = {"t": np.repeat(self.t, n), "robot": np.tile(np.arange(1, n + 1), steps)}
-        data |= {c: self.columns[c].ravel() for c in TRACE_COLUMNS[2:]}
-        data["collided"] = data["collided"].astype(int)
-        return pd.DataFrame(data, columns=list(TRACE_COLUMNS))
-
 
 def aligned_trace(bag: Path, exp: Experiment, topics: TopicMap, scene: Scene) -> Aligned:
     """The recording as a trace on the experiment's steps (see the module docstring)."""
@@ -232,12 +223,7 @@ def aligned_trace(bag: Path, exp: Experiment, topics: TopicMap, scene: Scene) ->
         elif series[r.odom].frame in frames:
             origin, source = frames[series[r.odom].frame], "tf"
         else:  # the robot's first pose is its nominal start pose
-            start, first = scene.starts[i], local[0, :3]
-            c, s = np.cos(start[2] - first[2]), np.sin(start[2] - first[2])
-            origin = np.array([start[0] - (c * first[0] - s * first[1]),
-                               start[1] - (s * first[0] + c * first[1]),
-                               start[2] - first[2]])  # fmt: skip
-            source = "start pose"
+            origin, source = frame_origin(scene.starts[i], local[0, :3]), "start pose"
         pose[:, i] = to_world(origin, local[:, :3])
         vel[:, i] = local[:, 3:]
         gap = float(np.diff(stamps).max()) / 1e9
@@ -249,11 +235,10 @@ def _columns(exp: Experiment, scene: Scene, series: dict[str, _Series], topics: 
              t0: int, grid: np.ndarray, pose: np.ndarray, vel: np.ndarray,
              ) -> dict[str, np.ndarray]:  # fmt: skip
     """(steps, N) arrays of every trace column but t and robot."""
-    t = grid / 1e9
     target = scene.targets(np.arange(len(grid)) * exp.dt)
     sim = build_simulation(exp, scene)
     clearance, collided = np.empty(pose.shape[:2]), np.empty(pose.shape[:2])
-    for k in range(len(t)):
+    for k in range(len(grid)):
         clearance[k], collided[k] = sim.clearance(pose[k])
     xy = pose[..., :2]
     gaps = np.linalg.norm(xy[:, :, None] - xy[:, None, :], axis=-1)
