@@ -118,6 +118,8 @@ def animate(
         if check_output(out).suffix.lower() == ".mp4":
             require("imageio_ffmpeg", "video")
 
+        for r in runs if shown else []:
+            r.check_simulated()
         exp = stored.experiment
         step_count = _trace_steps(stored.trace_path, exp.n_robots)
         k = every or auto_every(step_count * exp.dt, exp.dt, fps, speed)
@@ -163,6 +165,7 @@ def export(
             raise FpfmError(f"--format: expected mcap, found {fmt!r}")
         require("rosbags.rosbag2", "ros")  # before the progress bar: one line if missing
         stored = find_run(target, controller, run)
+        stored.check_simulated()
         steps = stored.experiment.steps + 1
         with _progress(f"{stored.label}: simulating again, writing the bag", steps) as advance:
             bag = export_run(stored, out, bag_version, on_steps=advance)

@@ -90,6 +90,7 @@ _DONE = object()
 def simulated_steps(stored: StoredRun) -> Iterator[Step]:
     """The run simulated again, with scans and forces; checked step by step against its trace
     (:class:`FpfmError` at the first step that differs)."""
+    stored.check_simulated()
     exp, entry = stored.experiment, stored.entry
     out: queue.Queue = queue.Queue(maxsize=2)
     stop = threading.Event()

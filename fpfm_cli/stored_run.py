@@ -11,6 +11,7 @@ from fpfm_cli.analysis.report import load_summary
 from fpfm_cli.analysis.tables import analysed_controller
 from fpfm_cli.config import Experiment, parse_experiment
 from fpfm_cli.errors import FpfmError
+from fpfm_cli.runner import CONTROLLERS
 
 
 @dataclass(frozen=True)
@@ -29,6 +30,15 @@ class StoredRun:
     def label(self) -> str:
         """``<experiment> <controller> run <k>``."""
         return f"{self.summary['experiment']} {self.entry['controller']} run {self.entry['run']}"
+
+    def check_simulated(self) -> None:
+        """An :class:`FpfmError` unless the run came from fpfm's simulator (a scored recording
+        cannot be simulated again)."""
+        if self.entry["controller"] not in CONTROLLERS:
+            raise FpfmError(
+                f"{self.trace_path}: {self.label} is not a simulated run (controllers "
+                f"{', '.join(CONTROLLERS)}): there is nothing to simulate again"
+            )
 
     @cached_property
     def experiment(self) -> Experiment:

@@ -173,3 +173,8 @@ def test_a_scored_recording_replays(results, cli, tmp_path):
                "--out", tmp_path).exit_code == 0  # fmt: skip
     result = cli("animate", tmp_path / "mini-bag", "--every", "10", "--out", tmp_path / "b.gif")
     assert result.exit_code == 0, result.output
+    for command in (["animate", "--show", "beams", "--out", tmp_path / "x.gif"], ["export"]):
+        result = cli(command[0], tmp_path / "mini-bag", *command[1:])  # nothing to simulate
+        assert result.exit_code == 2
+        (line,) = result.output.strip().splitlines()
+        assert "is not a simulated run" in line

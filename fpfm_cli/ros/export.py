@@ -199,6 +199,7 @@ def export_run(
     rosbag2 = require("rosbags.rosbag2", "ros")
     if version not in BAG_VERSIONS:
         raise FpfmError(f"--bag-version: expected 8 or 9, found {version}")
+    stored.check_simulated()
     if not stored.trace_path.is_file():
         raise FpfmError(f"{stored.trace_path}: no such trace file (listed in summary.json)")
     exp, entry = stored.experiment, stored.entry
