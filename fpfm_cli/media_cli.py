@@ -199,8 +199,10 @@ def score(
     run: Annotated[int, typer.Option("--run", help="the run number in the results")] = 1,
     out: Annotated[Path, typer.Option("--out", help="reports folder")] = Path("reports"),
 ) -> None:
-    """Score a recording of N robots' /odom against an experiment: the same statistics, trace
-    and summary.json as a simulated run, in OUT/<experiment>-<label>/ for `fpfm report`."""
+    """Score a recording of N robots' /odom against an experiment: the same trace, statistics,
+    summary.json, Tables 1-2, figures and report.md as a simulated run, in
+    OUT/<experiment>-<label>/."""
+    from fpfm_cli.analysis.report import build_report
     from fpfm_cli.cli import _load, _print_results, console
     from fpfm_cli.ros.score import RobotTopics, TopicMap, score_bag
 
@@ -218,9 +220,10 @@ def score(
             mapping = TopicMap(mapping.robots, t0)
         folder = out / f"{exp.name}-{label}"
         summary, entry, robots = score_bag(bag, exp, str(path), mapping, folder, label, run)
+        written = build_report(folder)
     for r in robots:
         console.print(f"{r.topic}: {r.samples} messages, largest gap {r.largest_gap:.3f} s, "
                       f"odom frame placed by {r.frame_source}")  # fmt: skip
     _print_results([entry])
     console.print(f"trace: {folder / entry['trace']}   summary: {summary}")
-    console.print(f"next: fpfm report {folder}")
+    console.print(f"{folder}: wrote {', '.join(p.name for p in written)}")

@@ -35,8 +35,9 @@ def test_scoring_an_exported_run_reproduces_its_statistics(cli, write_yaml, tmp_
                 assert bag[key] == pytest.approx(value, abs=1e-6), key
             else:
                 assert bag[key] == value, key
-    assert cli("report", tmp_path / "scored/mini-bag").exit_code == 0
-    assert "bag" in (tmp_path / "scored/mini-bag/report.md").read_text()
+    for name in ("table1.csv", "table2.csv", "trajectories.png", "report.md"):
+        assert (tmp_path / "scored/mini-bag" / name).is_file()
+    assert "`bag`" in (tmp_path / "scored/mini-bag/report.md").read_text()
 
 
 # A hand-written recording: three robots on a line reference, robot 1 held 0.1 m ahead of its
