@@ -111,7 +111,7 @@ def animate(
             auto_every,
             check_output,
             write_animation,
-        )  # fmt: skip
+        )
         from fpfm_cli.replay import simulated_steps, trace_steps
 
         require("PIL", "video")
