@@ -125,7 +125,8 @@ def main() -> None:
             gains, o.pose[:, :2], o.target, o.neighbours, p.pairs, ob.robot, ob.distance,
             ob.away, p.r_tar, p.r_obs, p.epsilon, p.force_clip, p.blend,
         )  # fmt: skip
-        return to_velocity(u, o.pose[:, 2], p)
+        theta = np.ascontiguousarray(o.pose[:, 2])
+        return to_velocity(u, theta, p.k_v, p.k_omega, p.v_max, p.omega_max)
 
     def kinematics(o: Observation, c: Command, _k: int) -> object:
         sim.clearance(o.pose)

@@ -37,3 +37,14 @@ def _numba_cache_fallback() -> None:
 
 
 _numba_cache_fallback()
+
+
+def _portable_kernels() -> None:
+    """The same bits on any x86-64 CPU: numba may vectorise math calls with Intel's SVML
+    (when ``icc_rt`` is installed), whose rounding differs from libm's; never let it."""
+    os.environ.setdefault("NUMBA_DISABLE_INTEL_SVML", "1")
+    if "numba" in sys.modules:
+        sys.modules["numba"].config.DISABLE_INTEL_SVML = True
+
+
+_portable_kernels()

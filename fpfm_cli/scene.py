@@ -73,12 +73,8 @@ class Scene:
         """Every robot's target (..., N, 2) at times ``t`` (...): its slot around the reference
         point."""
         t = np.asarray(t, dtype=float)
-        centre, heading = self.path.at(self.speed * t.ravel())
-        # one heading at a time: a batched product rounds differently (BLAS)
-        slots = [
-            slot_positions(c, float(h), self.offsets) for c, h in zip(centre, heading, strict=True)
-        ]
-        return np.array(slots).reshape(*t.shape, len(self.offsets), 2)
+        centre, _, tangent = self.path.at(self.speed * t)
+        return slot_positions(centre, tangent, self.offsets)
 
 
 def build_scene(exp: Experiment) -> Scene:
@@ -98,9 +94,9 @@ def build_scene(exp: Experiment) -> Scene:
             ]
         )
     else:
-        centre, heading = path.at(0.0)
-        slots = slot_positions(centre, float(heading), offsets)
-        back = exp.robots.start_behind * np.array([math.cos(heading), math.sin(heading)])
+        centre, heading, tangent = path.at(0.0)
+        slots = slot_positions(centre, tangent, offsets)
+        back = exp.robots.start_behind * tangent
         starts = np.column_stack([slots - back, np.full(n, float(heading))])
         jitter = np.tile(default, (n, 1))
     return Scene(world_shapes(exp), path, offsets, pairs, starts, jitter, exp.reference.speed)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -46,3 +47,30 @@ def cli():
         return runner.invoke(app, [str(a) for a in args])
 
     return invoke
+
+
+# -- the base seed of the seeded-run tests ------------------------------------------------
+# Tests that run the paper's experiments draw their runs from this base seed (the
+# experiments' own, 2020, by default): ``--fpfm-seed N`` or ``FPFM_TEST_SEED=N`` reruns the
+# suite on another draw, and its conclusions must not change.
+DEFAULT_BASE_SEED = 2020
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    parser.addoption(
+        "--fpfm-seed", type=int, default=None, help="base seed of the seeded-run tests"
+    )
+
+
+@pytest.fixture(scope="session")
+def base_seed(request: pytest.FixtureRequest) -> int:
+    """The base seed of every test that runs an experiment for its conclusions."""
+    option = request.config.getoption("--fpfm-seed")
+    if option is not None:
+        return int(option)
+    return int(os.environ.get("FPFM_TEST_SEED", DEFAULT_BASE_SEED))
+
+
+def pytest_report_header(config: pytest.Config) -> str:
+    seed = config.getoption("--fpfm-seed") or os.environ.get("FPFM_TEST_SEED", DEFAULT_BASE_SEED)
+    return f"fpfm base seed: {seed}"

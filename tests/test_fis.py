@@ -177,6 +177,8 @@ def test_fast_matches_skfuzzy_when_crossings_share_a_segment():
 
 
 def test_sampled_membership_functions_are_skfuzzys():
+    """trimf/trapmf bit for bit; gaussmf to an ulp or two (libm's exp, not numpy's SIMD exp,
+    so that the samples are the same on every CPU)."""
     x = np.linspace(-0.3, 1.3, 1601)
     rng = np.random.default_rng(3)
     for _ in range(50):
@@ -186,8 +188,10 @@ def test_sampled_membership_functions_are_skfuzzys():
             (MembershipFunction(mf="trapmf", params=[a, b, c, d]), fuzz.trapmf(x, [a, b, c, d])),
             (MembershipFunction(mf="gaussmf", params=[a, d - a]), fuzz.gaussmf(x, a, d - a)),
         ]
-        for mf, expected in cases:
+        for mf, expected in cases[:2]:
             np.testing.assert_array_equal(mf.sample(x), expected)
+        gauss, expected = cases[2]
+        np.testing.assert_allclose(gauss.sample(x), expected, rtol=4e-16, atol=1e-300)
 
 
 # -- closed forms, independent of both evaluators -------------------------------------------

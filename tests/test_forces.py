@@ -1,7 +1,6 @@
 """The forces of Eqs. (1)-(3) against hand-computed values, both branches each."""
 
 import math
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -92,9 +91,8 @@ def test_pairs_must_name_robots_of_the_team():
 def test_u_to_velocity_closed_form_and_nan_stays_nan():
     """u at 30 deg off the heading: omega = k_omega e, v = min(k_v |u|, v_max) cos e; a NaN u
     gives a NaN speed (it shows in the trace), not full speed."""
-    p = SimpleNamespace(k_v=2.0, k_omega=3.0, v_max=0.22, omega_max=2.84)
     e = math.radians(30)
     u = np.array([[0.05 * math.cos(e), 0.05 * math.sin(e)], [np.nan, 0.1]])
-    v, omega = to_velocity(u, np.zeros(2), p)
+    v, omega = to_velocity(u, np.zeros(2), 2.0, 3.0, 0.22, 2.84)
     assert math.isclose(omega[0], 3.0 * e) and math.isclose(v[0], 0.1 * math.cos(e))
     assert np.isnan(v[1])

@@ -7,6 +7,7 @@ observation: its pose, its scan, its target and the broadcasts it received.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -75,12 +76,12 @@ def fis_inputs(
         raise ValueError("fis_inputs: expected target (N, 2), view (N, N, 2), d_obs (N,)")
     out = np.empty((n, 4))
     for i in range(n):
-        out[i, 0] = np.hypot(pose[i, 0] - target[i, 0], pose[i, 1] - target[i, 1])
+        out[i, 0] = math.hypot(pose[i, 0] - target[i, 0], pose[i, 1] - target[i, 1])
         out[i, 1] = d_obs[i]
         first = second = np.inf
         for j in range(n):
             if j != i:
-                d = np.hypot(view[i, j, 0] - pose[i, 0], view[i, j, 1] - pose[i, 1])
+                d = math.hypot(view[i, j, 0] - pose[i, 0], view[i, j, 1] - pose[i, 1])
                 if d < first:
                     first, second = d, first
                 elif d < second:
@@ -90,28 +91,22 @@ def fis_inputs(
 
 
 @njit(cache=True)
-def _velocity(
-    norm: np.ndarray, heading: np.ndarray, theta: np.ndarray, k_v: float, k_omega: float,
-    v_max: float, omega_max: float,
-) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
-    """:func:`to_velocity` from |u| and its heading."""
-    v, omega = np.empty(len(norm)), np.empty(len(norm))
-    for i in range(len(norm)):
-        e = (heading[i] - theta[i] + np.pi) % (2 * np.pi) - np.pi if norm[i] > 0 else 0.0
-        omega[i] = min(max(k_omega * e, -omega_max), omega_max)
-        v[i] = min(k_v * norm[i], v_max) * max(np.cos(e), 0.0)  # NaN-first: NaN stays NaN
-    return v, omega
-
-
 def to_velocity(
-    u: np.ndarray, theta: np.ndarray, p: ControllerParams
+    u: np.ndarray, theta: np.ndarray, k_v: float, k_omega: float, v_max: float, omega_max: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """u -> (v, omega): heading error e, omega = sat(k_omega e), forward-only v."""
-    # numpy's arctan2 (SIMD) and libm's differ in the last bit: keep numpy's
-    heading = np.arctan2(u[:, 1], u[:, 0])
-    return _velocity(
-        np.hypot(u[:, 0], u[:, 1]), heading, theta, p.k_v, p.k_omega, p.v_max, p.omega_max
-    )
+    """u (N, 2) -> (v, omega): heading error ``e = wrap(atan2 u - theta)``,
+    ``omega = sat(k_omega e)``, forward-only ``v = min(k_v |u|, v_max) max(cos e, 0)``."""
+    n = len(u)
+    if theta.shape != (n,):
+        raise ValueError("to_velocity: expected u (N, 2) and theta (N,)")
+    v, omega = np.empty(n), np.empty(n)
+    for i in range(n):
+        norm = math.hypot(u[i, 0], u[i, 1])
+        heading = math.atan2(u[i, 1], u[i, 0])
+        e = (heading - theta[i] + math.pi) % (2 * math.pi) - math.pi if norm > 0 else 0.0
+        omega[i] = min(max(k_omega * e, -omega_max), omega_max)
+        v[i] = min(k_v * norm, v_max) * max(math.cos(e), 0.0)  # NaN-first: NaN stays NaN
+    return v, omega
 
 
 class PotentialFieldController:
@@ -136,7 +131,8 @@ class PotentialFieldController:
             k, pos, obs.target, obs.neighbours, p.pairs, obstacles.robot, obstacles.distance,
             obstacles.away, p.r_tar, p.r_obs, p.epsilon, p.force_clip, p.blend,
         )  # fmt: skip
-        v, omega = to_velocity(u, np.ascontiguousarray(obs.pose[:, 2]), p)
+        theta = np.ascontiguousarray(obs.pose[:, 2])
+        v, omega = to_velocity(u, theta, p.k_v, p.k_omega, p.v_max, p.omega_max)
         diagnostics = {
             "d_tar": distances[:, 0], "d_obs": distances[:, 1], "d_neb1": distances[:, 2],
             "d_neb2": distances[:, 3],

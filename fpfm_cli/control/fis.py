@@ -25,6 +25,7 @@ scikit-fuzzy's own crossing points lose precision (the cut is close to the round
 
 from __future__ import annotations
 
+import math
 from itertools import combinations, pairwise
 from typing import Annotated, Any, Literal
 
@@ -41,7 +42,6 @@ MAX_OUTPUT_SETS = 8  # FastFis precomputes every overlapping subset of an output
 
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
 
-_BLOCK = 2048  # rows per kernel call: a row's sums depend on its place in the block (BLAS)
 _PARAM_FORMS = {"trimf": "[a, b, c]", "trapmf": "[a, b, c, d]", "gaussmf": "[mean, sigma]"}
 
 
@@ -85,9 +85,10 @@ class MembershipFunction(BaseModel):
 
     def sample(self, x: np.ndarray) -> np.ndarray:
         """Membership on the points ``x``, computed as scikit-fuzzy's generator of that name."""
-        if self.mf == "gaussmf":
+        if self.mf == "gaussmf":  # libm's exp, element by element: the same bits on any CPU
             mean, sigma = self.params
-            return np.exp(-((x - mean) ** 2.0) / (2 * sigma**2.0))
+            z = (x - mean) ** 2.0 / (2 * sigma**2.0)
+            return np.array([math.exp(-v) for v in z.tolist()])
         if self.mf == "trimf":
             return _trimf(x, *self.params)
         a, b, c, d = self.params
@@ -455,9 +456,8 @@ class FastFis:
                 tables.append(table)
         width = max(len(m) for m in members)
         self._sub_members = np.array([m + m[:1] * (width - len(m)) for m in members])
-        self._sub_sign = np.zeros((len(members), n_out))
-        for g, (o, sign) in enumerate(signs):
-            self._sub_sign[g, o] = sign
+        self._sub_out = np.array([o for o, _ in signs], dtype=np.int64)
+        self._sub_sign = np.array([sign for _, sign in signs])
         self._sub_m = np.array(sorted_m)  # (G, R)
         self._sub_tables = np.array(tables)  # (G, R + 1, 4)
 
@@ -494,28 +494,15 @@ class FastFis:
             raise ValueError(f"expected inputs of shape (n, 4), got {x.shape}")
         if x.size and np.isnan(x.min()):
             raise ValueError("FIS input is NaN")
-        if len(x) > _BLOCK:
-            blocks = [self._evaluate(x[i : i + _BLOCK]) for i in range(0, len(x), _BLOCK)]
-            return np.concatenate(blocks)
-        return self._evaluate(x)
-
-    __call__ = evaluate
-
-    def _evaluate(self, x: np.ndarray) -> np.ndarray:
-        """:meth:`evaluate` on a checked block of at most ``_BLOCK`` rows."""
-        cuts, parts = fis_kernel.rule_parts(
+        return fis_kernel.mamdani(
             np.ascontiguousarray(x), self._lo, self._hi, self._in_grid, self._in_mu,
             self._in_slope, self._clauses, self._weights, self._cut_rules, self._sub_members,
-            self._sub_m, self._sub_tables,
+            self._sub_out, self._sub_sign, self._sub_m, self._sub_tables, self._cross_terms,
+            self._cross_rising, self._cross_start, self._cross_keys, self._seg_min,
+            self._seg_max, self._out_grid, self._out_mf, self._mid,
         )  # fmt: skip
-        # Σ_S ±(area, moment) per output: this BLAS call (its summation order depends on the
-        # number of rows and the CPU) is the numpy evaluator's, so the sums are bit-identical
-        grid_sums = np.matmul(parts.transpose(2, 0, 1), self._sub_sign)
-        return fis_kernel.centroids(
-            cuts, grid_sums, self._cross_terms, self._cross_rising, self._cross_start,
-            self._cross_keys, self._seg_min, self._seg_max, self._out_grid, self._out_mf,
-            self._mid,
-        )  # fmt: skip
+
+    __call__ = evaluate
 
     def evaluate_one(
         self, d_tar: float, d_obs: float, d_neb1: float, d_neb2: float

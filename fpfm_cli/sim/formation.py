@@ -39,8 +39,8 @@ def formation_offsets(
             pts = np.zeros((1, 2))
         else:
             radius = s / (2 * math.sin(math.pi / n))
-            a = 2 * math.pi * np.arange(n) / n
-            pts = radius * np.column_stack([np.cos(a), np.sin(a)])
+            a = [2 * math.pi * k / n for k in range(n)]
+            pts = radius * np.array([[math.cos(ak), math.sin(ak)] for ak in a])
     else:
         raise ValueError(f"unknown formation shape {shape!r}")
     return pts - pts.mean(axis=0)
@@ -53,6 +53,7 @@ def formation_pairs(offsets: np.ndarray, r_form: float, mode: str) -> np.ndarray
     """
     n = len(offsets)
     i, j = np.triu_indices(n, k=1)
-    d = np.hypot(*(offsets[i] - offsets[j]).T)
+    dx, dy = (offsets[i] - offsets[j]).T
+    d = np.sqrt(dx * dx + dy * dy)
     keep = np.ones_like(d, dtype=bool) if mode == "all" else d <= NEIGHBOUR_TOLERANCE * r_form
     return np.column_stack([i[keep], j[keep], d[keep]])

@@ -52,9 +52,9 @@ def _as_rows(values: ArrayLike, width: int, name: str) -> np.ndarray:
 
 
 def _signed_area(vertices: np.ndarray) -> float:
-    """Shoelace area: positive for counter-clockwise vertices."""
+    """Shoelace area: positive for counter-clockwise vertices (an exact sum: no BLAS)."""
     x, y = vertices[:, 0], vertices[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+    return 0.5 * math.fsum((x * np.roll(y, -1) - y * np.roll(x, -1)).tolist())
 
 
 def _polygon_edges(vertices: np.ndarray) -> np.ndarray:
@@ -162,15 +162,16 @@ def box_polygon(center: ArrayLike, size: ArrayLike, angle: float = 0.0) -> np.nd
     if not (width > 0 and height > 0):
         raise ValueError(f"box size must be positive, found {(width, height)}")
     corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * (0.5 * width, 0.5 * height)
-    c, s = np.cos(angle), np.sin(angle)
-    return corners @ np.array([[c, s], [-s, c]]) + (cx, cy)
+    c, s = math.cos(angle), math.sin(angle)
+    x, y = corners[:, 0], corners[:, 1]
+    return np.column_stack([x * c - y * s + cx, x * s + y * c + cy])
 
 
 def wall_polygon(start: ArrayLike, end: ArrayLike, thickness: float) -> np.ndarray:
     """(4, 2) counter-clockwise rectangle of ``thickness`` centred on the segment start→end."""
     p, q = np.asarray(start, dtype=np.float64), np.asarray(end, dtype=np.float64)
     along = q - p
-    length = float(np.hypot(*along))
+    length = math.hypot(*along.tolist())
     if length == 0 or not thickness > 0:
         raise ValueError("a wall needs distinct end points and a positive thickness")
     normal = np.array([-along[1], along[0]]) * (0.5 * thickness / length)
@@ -191,7 +192,7 @@ def polygon_is_simple(vertices: ArrayLike) -> bool:
     # Adjacent edges share a vertex; they only overlap if the ring doubles back on itself.
     first, second = np.where(j == i + 1, i, j), np.where(j == i + 1, j, i)
     u, w = e[first], e[second]
-    backtrack = (_cross(u, w) == 0) & (np.einsum("ij,ij->i", u, w) < 0)
+    backtrack = (_cross(u, w) == 0) & ((u * w).sum(axis=1) < 0)
     crossing = _segments_intersect(a[i], e[i], a[j], e[j])
     return not np.any(np.where(adjacent, backtrack, crossing))
 

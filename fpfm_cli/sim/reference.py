@@ -1,8 +1,13 @@
-"""The moving target: a point travelling along a polyline at constant speed."""
+"""The moving target: a point travelling along a polyline at constant speed.
+
+Only IEEE-exact numpy arithmetic (``+ - * /``, ``sqrt``) and libm's scalar ``math``
+functions are used, so the path, its headings and the slots are the same bits on any CPU.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -10,21 +15,31 @@ import numpy as np
 SINE_SAMPLES_PER_METRE = 200  # a sine path is sampled as a polyline at 5 mm in x
 
 
+def _lengths(seg: np.ndarray) -> np.ndarray:
+    """Euclidean lengths of the rows of ``seg`` (K, 2), correctly rounded on any CPU."""
+    return np.sqrt(seg[:, 0] * seg[:, 0] + seg[:, 1] * seg[:, 1])
+
+
 @dataclass(frozen=True)
 class ReferencePath:
-    """A polyline parametrised by arc length."""
+    """A polyline parametrised by arc length (repeated points are dropped)."""
 
     points: np.ndarray  # (P, 2)
+    _cum: np.ndarray = field(init=False, repr=False)  # (P,) arc length at each point
+    _heading: np.ndarray = field(init=False, repr=False)  # (P - 1,) segment headings [rad]
+    _tangent: np.ndarray = field(init=False, repr=False)  # (P - 1, 2) unit [cos, sin]
 
     def __post_init__(self) -> None:
-        seg = np.diff(self.points, axis=0)
-        lengths = np.hypot(seg[:, 0], seg[:, 1])
-        keep = np.concatenate([[True], lengths > 0])
-        pts = self.points[keep]
+        pts = np.asarray(self.points, dtype=float)
+        keep = np.concatenate([[True], _lengths(np.diff(pts, axis=0)) > 0])
+        pts = pts[keep]
         seg = np.diff(pts, axis=0)
+        lengths = _lengths(seg)
         object.__setattr__(self, "points", pts)
-        object.__setattr__(self, "_cum", np.concatenate([[0.0], np.cumsum(np.hypot(*seg.T))]))
-        object.__setattr__(self, "_heading", np.arctan2(seg[:, 1], seg[:, 0]))
+        object.__setattr__(self, "_cum", np.concatenate([[0.0], np.cumsum(lengths)]))
+        headings = [math.atan2(dy, dx) for dx, dy in seg.tolist()]
+        object.__setattr__(self, "_heading", np.array(headings))
+        object.__setattr__(self, "_tangent", seg / lengths[:, None])
 
     @classmethod
     def from_spec(cls, spec: Any) -> ReferencePath:
@@ -36,7 +51,8 @@ class ReferencePath:
         else:
             n = max(2, int(np.ceil(spec.length * SINE_SAMPLES_PER_METRE)) + 1)
             x = np.linspace(0.0, spec.length, n)
-            y = spec.amplitude * np.sin(2 * np.pi * x / spec.wavelength)
+            phase = (2 * math.pi / spec.wavelength) * x
+            y = spec.amplitude * np.array([math.sin(p) for p in phase.tolist()])
             pts = np.column_stack([x + spec.start[0], y + spec.start[1]])
         return cls(pts)
 
@@ -45,18 +61,25 @@ class ReferencePath:
         """Total arc length L [m] (the L of the accuracy definition)."""
         return float(self._cum[-1])
 
-    def at(self, s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
-        """Position (..., 2) and tangent heading (...) at arc length ``s`` (clipped to [0, L])."""
+    def _segment(self, s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
         s = np.clip(np.asarray(s, dtype=float), 0.0, self.length)
         i = np.clip(np.searchsorted(self._cum, s, side="right") - 1, 0, len(self._heading) - 1)
+        return s, i
+
+    def at(self, s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position (..., 2), tangent heading (...) [rad] and unit tangent (..., 2)
+        [cos, sin] at arc length ``s`` (clipped to [0, L])."""
+        s, i = self._segment(s)
         frac = (s - self._cum[i])[..., None]
         seg = self.points[i + 1] - self.points[i]
         seg_len = (self._cum[i + 1] - self._cum[i])[..., None]
-        return self.points[i] + seg * frac / seg_len, self._heading[i]
+        return self.points[i] + seg * frac / seg_len, self._heading[i], self._tangent[i]
 
 
-def slot_positions(centre: np.ndarray, heading: float, offsets: np.ndarray) -> np.ndarray:
-    """Formation slots (N, 2): path-frame ``offsets`` rotated by ``heading``, about ``centre``."""
-    c, s = np.cos(heading), np.sin(heading)
-    rot = np.array([[c, -s], [s, c]])
-    return centre + offsets @ rot.T
+def slot_positions(centre: np.ndarray, tangent: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """Formation slots (..., N, 2): path-frame ``offsets`` (N, 2) rotated by the unit
+    ``tangent`` (..., 2) [cos, sin] about ``centre`` (..., 2), element by element."""
+    c, s = tangent[..., None, 0], tangent[..., None, 1]
+    cx, cy = centre[..., None, 0], centre[..., None, 1]
+    ox, oy = offsets[:, 0], offsets[:, 1]
+    return np.stack([cx + (ox * c - oy * s), cy + (ox * s + oy * c)], axis=-1)
