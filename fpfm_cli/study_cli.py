@@ -76,7 +76,7 @@ def _fmt(value: float, digits: int) -> str:
 def compare(
     file: FileArg,
     controllers: ControllersOpt = "fis,fixed",
-    runs: RunsOpt = None,
+    runs: Annotated[int, typer.Option(help="seeded runs per controller, paired by seed")] = 20,
     jobs: JobsOpt = None,
     out: OutOpt = Path("reports"),
     fixed_gains: Annotated[

@@ -1,23 +1,21 @@
-"""`fpfm compare`: same seeds for every controller, the table's numbers, verdicts, gains."""
+"""`fpfm compare`: same seeds for every controller, 20 pairs by default, tidy tables with
+intervals, and verdicts that follow the paired rule, not a count of threshold crossings."""
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 import typer
 from conftest import MINIMAL
 from typer.testing import CliRunner
 
-from fpfm_cli.analysis import compare
+from fpfm_cli.analysis import compare, stats
 from fpfm_cli.study_cli import compare as compare_command
 from fpfm_cli.study_cli import sweep as sweep_command
-
-COLUMNS = ["controller", "gains", "runs", "robot_runs", "successes", "success_rate",
-           "collision_runs", "stall_runs", "holds"] + [
-    f"{s}_{kind}" for s in compare.MEASURES for kind in ("mean", "worst")]  # fmt: skip
 
 
 def study_app() -> typer.Typer:
@@ -37,7 +35,8 @@ def study():
 
 @pytest.fixture(scope="module")
 def compared(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    """MINIMAL compared with --jobs 1 and --jobs 2, and run alone with `fpfm run` per controller."""
+    """MINIMAL compared (default runs) with --jobs 1 and --jobs 2, and run alone with
+    `fpfm run` per controller (its YAML's two runs)."""
     import yaml
 
     from fpfm_cli.cli import app
@@ -57,47 +56,62 @@ def compared(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     return {"root": root, "j1": root / "j1/mini", "j2": root / "j2/mini"}
 
 
-def test_writes_one_row_per_controller_with_the_expected_columns(compared):
+def test_twenty_paired_runs_by_default_in_tidy_tables(compared):
     folder = compared["j1"]
+    summary = json.loads((folder / "summary.json").read_text())
+    for kind in ("fis", "fixed"):
+        runs = [r for r in summary["runs"] if r["controller"] == kind]
+        assert [r["run"] for r in runs] == list(range(1, 21)) and MINIMAL["runs"] == 2
     table = pd.read_csv(folder / "compare.csv")
-    assert list(table.columns) == COLUMNS
-    assert table["controller"].tolist() == ["fis", "fixed"]
-    assert table["runs"].tolist() == [2, 2] and table["robot_runs"].tolist() == [6, 6]
-    for name in ("compare.md", "compare_trajectories.png", "summary.json"):
+    assert list(table.columns) == list(compare.COLUMNS)
+    assert table["controller"].unique().tolist() == ["fis", "fixed", compare.DIFFERENCE]
+    assert (table.groupby("controller")["measure"].apply(list) == [list(compare.ALL)] * 3).all()
+    assert table["n"].isin([0, 20]).all() and (table["experiment"] == "mini").all()  # 0: undefined
+    claims = pd.read_csv(folder / compare.CLAIMS_FILE)
+    assert claims.loc[0, "claim"] == compare.GENERIC.text and claims.loc[0, "pairs"] == 20
+    assert claims.loc[0, "verdict"] in stats.VERDICTS
+    assert (table.loc[table["controller"] == compare.DIFFERENCE, "verdict"]
+            == claims.loc[0, "verdict"]).all()  # fmt: skip
+    for name in ("compare.md", "compare_trajectories.png"):
         assert (folder / name).stat().st_size > 0
     assert (folder.parent / compare.OVERVIEW).read_text().count("mini — ") == 2
 
 
-def test_numbers_equal_the_summary(compared):
+def test_numbers_equal_an_independent_computation(compared):
     summary = json.loads((compared["j1"] / "summary.json").read_text())
-    table = pd.read_csv(compared["j1"] / "compare.csv").set_index("controller")
+    table = pd.read_csv(compared["j1"] / "compare.csv").set_index(["controller", "measure"])
+    worst = {}
     for kind in ("fis", "fixed"):
-        runs = [r for r in summary["runs"] if r["controller"] == kind]
-        robots = [s for r in runs for s in r["robots"]]
-        row = table.loc[kind]
-        assert row["success_rate"] == pytest.approx(sum(s["success"] for s in robots) / 6)
-        worst_stuck = [max(s["stuck_time"] for s in r["robots"]) for r in runs]
-        assert row["stuck_time_mean"] == pytest.approx(sum(worst_stuck) / 2)
-        assert row["stuck_time_worst"] == pytest.approx(max(worst_stuck))
+        runs = sorted((r for r in summary["runs"] if r["controller"] == kind),
+                      key=lambda r: r["run"])  # fmt: skip
+        worst[kind] = np.array([max(s["stuck_time"] for s in r["robots"]) for r in runs])
+        row = table.loc[(kind, "stuck_time")]
+        assert row["mean"] == pytest.approx(worst[kind].mean())
+        assert row["worst"] == pytest.approx(worst[kind].max())
+        assert row["ci_low"] <= row["mean"] <= row["ci_high"]
         closest = [min(s["min_clearance"] for s in r["robots"]) for r in runs]
-        assert row["min_clearance_mean"] == pytest.approx(sum(closest) / 2)
-        assert row["min_clearance_worst"] == pytest.approx(min(closest))
-        assert row["collision_runs"] == sum(any(s["collided"] for s in r["robots"]) for r in runs)
-    fixed = summary["fixed_gains"]
-    assert table.loc["fixed", "gains"] == compare.gains_text("fixed", fixed)
-    assert table.loc["fis", "gains"] == "FIS-tuned"
+        assert table.loc[(kind, "min_clearance"), "worst"] == pytest.approx(min(closest))
+        collided = sum(any(s["collided"] for s in r["robots"]) for r in runs)
+        assert table.loc[(kind, "collision"), "mean"] == pytest.approx(collided / 20)
+    diff = table.loc[(compare.DIFFERENCE, "stuck_time")]
+    assert diff["mean"] == pytest.approx((worst["fis"] - worst["fixed"]).mean())
+    assert table.loc[("fixed", "stuck_time"), "gains"] == compare.gains_text(
+        "fixed", summary["fixed_gains"])
 
 
-def test_markdown_states_gains_and_verdicts(compared):
+def test_markdown_states_gains_intervals_verdict_and_rule(compared):
     text = (compared["j1"] / "compare.md").read_text()
     assert "fixed gains are k_tar=" in text and "free space" in text
     assert f"the FIS lets the robots {compare.GENERIC.text}" in text  # "mini" has no paper claim
-    assert "Verdict:" in text and "arrival (in time, no collision): FIS " in text
+    assert "Verdict: **" in text and "(20 runs paired by seed)" in text
+    assert "| FIS − fixed | Wilcoxon | margin | FIS is |" in text and " (decides) |" in text
+    assert compare.RULE in text and "docs/statistics.md" in text
+    assert "Stalls (stuck episodes over 5 s), a count shown beside" in text
     assert "](compare_trajectories.png)" in text
 
 
 def test_jobs_do_not_change_results(compared):
-    for name in ("compare.csv", "compare.md"):
+    for name in ("compare.csv", compare.CLAIMS_FILE, "compare.md"):
         assert (compared["j1"] / name).read_bytes() == (compared["j2"] / name).read_bytes()
     one = json.loads((compared["j1"] / "summary.json").read_text())
     two = json.loads((compared["j2"] / "summary.json").read_text())
@@ -113,16 +127,16 @@ def test_traces_are_byte_identical_to_fpfm_run(compared):
 
 
 def test_fixed_gains_option(study, write_yaml, tmp_path):
-    data = MINIMAL | {"runs": 1}
-    result = study("compare", write_yaml(data), "--fixed-gains", "0.5, 0.2,0.1", "--jobs", "1",
-                   "--controllers", "fixed", "--out", tmp_path)  # fmt: skip
+    result = study("compare", write_yaml(MINIMAL), "--fixed-gains", "0.5, 0.2,0.1", "--jobs", "1",
+                   "--runs", "1", "--controllers", "fixed", "--out", tmp_path)  # fmt: skip
     assert result.exit_code == 0, result.output
     summary = json.loads((tmp_path / "mini/summary.json").read_text())
     assert summary["fixed_gains"] == {"k_tar": 0.5, "k_obs": 0.2, "k_form": 0.1}
-    assert {r["controller"] for r in summary["runs"]} == {"fixed"}
+    assert {r["controller"] for r in summary["runs"]} == {"fixed"} and len(summary["runs"]) == 1
     text = (tmp_path / "mini/compare.md").read_text()
     assert "k_tar=0.5, k_obs=0.2, k_form=0.1, set explicitly" in text
     assert "A verdict needs runs of both" in text
+    assert pd.read_csv(tmp_path / "mini" / compare.CLAIMS_FILE).empty
 
 
 @pytest.mark.parametrize(("args", "message"), [
@@ -142,53 +156,107 @@ def test_bad_options_are_one_line_and_exit_2(study, write_yaml, tmp_path, args, 
     assert not (tmp_path / "mini").exists()
 
 
-def _table(fis: dict, fixed: dict) -> pd.DataFrame:
-    """A two-row compare table: every count and statistic neutral unless given."""
-    base = {"gains": "", "runs": 5, "robot_runs": 15, "successes": 15, "success_rate": 1.0,
-            "collision_runs": 0, "stall_runs": 0, "holds": True}
-    base |= {f"{s}_{k}": 0.1 for s in compare.MEASURES for k in ("mean", "worst")}
-    return pd.DataFrame([base | {"controller": "fis"} | fis,
-                         base | {"controller": "fixed"} | fixed])
+# --- verdicts on synthetic summaries: known answers ---------------------------------------
 
 
-def test_verdict_says_worse_plainly_with_both_numbers():
-    table = _table({"longest_stuck_mean": 19.0, "longest_stuck_worst": 21.0, "stall_runs": 5,
-                    "successes": 10, "holds": False}, {"longest_stuck_mean": 0.0})
-    v = compare.verdict(table, "local_minimum_line")
-    assert v.claim == "escape local minima"
-    assert v.overall == ("not supported: the fixed-gain baseline passes every run, the FIS "
-                         "does not; the FIS is better on 0, the same on 1 and worse on 2 of 3 "
-                         "measures")
-    stuck = next(line for line in v.details if line.startswith("longest stuck"))
-    assert "FIS 19.0 s (worst run 21.0 s, stalls > 5 s in 5/5 runs)" in stuck
-    assert "fixed gains 0.0 s" in stuck and stuck.endswith("— FIS worse.")
-    assert any("FIS fails the scenario: 5 of 15 robot-runs" in line for line in v.details)
+def _robot(**given: float) -> dict:
+    """One robot's statistics: arrived, never collided, small values unless given."""
+    return {"success": True, "collided": False, "stuck_time": 2.0, "longest_stuck": 1.0,
+            "omega_reversals_per_s": 3.0, "dheading_near_obstacles": 0.2, "avg_E_t": 0.1,
+            "avg_E_f": 0.04, "min_clearance": 0.1, "min_robot_distance": 0.4} | given
 
 
-def test_verdict_better_and_same():
-    table = _table({}, {"omega_reversals_per_s_mean": 3.0, "successes": 12, "holds": False})
-    v = compare.verdict(table, "narrow_passage")
-    assert v.claim == "pass a narrow passage without oscillating"
-    assert v.overall == ("supported against this baseline: the FIS is better on 2, the same "
-                         "on 3 and worse on 0 of 5 measures")
-    assert "FIS 15/15 robot-runs, fixed gains 12/15 robot-runs — FIS better." in v.details[0]
+def _summary(experiment: str, fis: list[dict], fixed: list[dict]) -> dict:
+    """A summary with one single-robot run per entry of each controller (run k ↔ seed k)."""
+    runs = [{"controller": c, "run": k, "seed": 7, "robots": [robot]}
+            for c, robots in (("fis", fis), ("fixed", fixed))
+            for k, robot in enumerate(robots, start=1)]  # fmt: skip
+    return {"experiment": experiment, "runs": runs,
+            "fixed_gains": {"k_tar": 0.45, "k_obs": 0.1, "k_form": 0.1}}
 
 
-def test_verdict_within_tolerance_is_the_same_and_notes_a_passing_baseline():
-    table = _table({"longest_stuck_mean": 1.0}, {"longest_stuck_mean": 1.3})
-    v = compare.verdict(table, "close_obstacles")
-    assert v.overall.startswith("not shown: the fixed-gain baseline passes every run too; the "
-                                "FIS is better on 0, the same on 5")
-    assert v.details[-1].startswith("The fixed-gain baseline passes every run")
+def _noise(n: int, seed: int, scale: float) -> np.ndarray:
+    """Normal noise rounded to quarters, so that adding a shift of quarters is exact."""
+    return np.round(4 * np.random.default_rng(seed).normal(0.0, scale, n)) / 4
 
 
-def test_verdict_worse_when_the_baseline_fails_less():
-    table = _table({"successes": 9, "holds": False, "collision_runs": 2},
-                   {"successes": 12, "holds": False, "min_clearance_mean": 0.05})
-    v = compare.verdict(table, "close_obstacles")
-    assert v.overall == ("mixed: the FIS is better on 1, the same on 2 and worse on 2 of 5 "
-                         "measures; and the FIS itself does not pass every run")
-    assert "FIS 9/15 robot-runs, fixed gains 12/15 robot-runs — FIS worse." in v.details[0]
+def _verdict(summary: dict) -> tuple[str, dict[str, str]]:
+    frame = compare.compare_frame(summary)
+    diff = frame[frame["controller"] == compare.DIFFERENCE].set_index("measure")
+    return diff["verdict"].iloc[0], diff["outcome"].to_dict()
+
+
+def test_identical_controllers_are_the_same_and_the_claim_not_supported():
+    stuck = 5.0 + np.abs(_noise(20, 1, 2.0))
+    robots = [_robot(stuck_time=s, longest_stuck=s / 2) for s in stuck]
+    verdict, outcomes = _verdict(_summary("local_minimum_line", robots, robots))
+    assert all(o == "same" for o in outcomes.values())
+    assert verdict == "not supported"
+
+
+def test_a_shifted_copy_supports_the_claim():
+    stuck = 5.0 + np.abs(_noise(20, 2, 2.0))
+    fixed = [_robot(stuck_time=s + 3.0, longest_stuck=s) for s in stuck]  # 3 s more stuck
+    fis = [_robot(stuck_time=s, longest_stuck=s) for s in stuck]
+    verdict, outcomes = _verdict(_summary("local_minimum_line", fis, fixed))
+    assert outcomes["stuck_time"] == "better" and outcomes["longest_stuck"] == "same"
+    assert verdict == "supported"
+    verdict, outcomes = _verdict(_summary("local_minimum_line", fixed, fis))  # roles swapped
+    assert outcomes["stuck_time"] == "worse" and verdict == "not supported"
+
+
+def test_noise_without_a_shift_is_inconclusive():
+    fis = [_robot(stuck_time=5 + s) for s in np.abs(_noise(20, 3, 4.0))]
+    fixed = [_robot(stuck_time=5 + s) for s in np.abs(_noise(20, 4, 4.0))]
+    verdict, outcomes = _verdict(_summary("local_minimum_line", fis, fixed))
+    assert outcomes["stuck_time"] == "inconclusive" and verdict == "inconclusive"
+
+
+def test_a_stall_count_alone_decides_nothing():
+    """Every fixed-gain run stalls (5.05 s > 5 s) and no FIS run does (4.95 s): the stuck
+    episodes differ by 0.1 s, inside the margin, so the claim is not supported."""
+    fis = [_robot(longest_stuck=4.95 - e) for e in np.random.default_rng(5).uniform(0, 0.1, 20)]
+    fixed = [_robot(longest_stuck=5.05 + e) for e in np.random.default_rng(6).uniform(0, 0.1, 20)]
+    summary = _summary("narrow_passage", fis, fixed)
+    frame = compare.compare_frame(summary).set_index(["controller", "measure"])
+    assert frame.loc[("fis", "stall"), "mean"] == 0 and frame.loc[("fixed", "stall"), "mean"] == 1
+    assert frame.loc[(compare.DIFFERENCE, "stall"), "outcome"] == "better"
+    assert not frame.loc[(compare.DIFFERENCE, "stall"), "decides"]
+    verdict, outcomes = _verdict(summary)
+    assert outcomes["longest_stuck"] == "same" and verdict == "not supported"
+
+
+def test_pairs_follow_the_run_number_not_the_order_of_the_summary():
+    stuck = 5.0 + np.abs(_noise(20, 7, 3.0))
+    summary = _summary("local_minimum_sine", [_robot(stuck_time=s) for s in stuck],
+                       [_robot(stuck_time=s + 1.5) for s in stuck])  # fmt: skip
+    fis, fixed = summary["runs"][:20], summary["runs"][20:]
+    shuffled = summary | {"runs": fis[::-1] + fixed[::2] + fixed[1::2]}
+    ours = compare.compare_frame(summary)
+    assert ours.equals(compare.compare_frame(shuffled))
+    diff = ours.set_index(["controller", "measure"]).loc[(compare.DIFFERENCE, "stuck_time")]
+    assert (diff["mean"], diff["ci_low"], diff["ci_high"]) == (-1.5, -1.5, -1.5)
+
+
+def test_five_runs_decide_nothing():
+    stuck = [5.0, 6.0, 7.0, 8.0, 9.0]
+    summary = _summary("local_minimum_line", [_robot(stuck_time=s) for s in stuck],
+                       [_robot(stuck_time=s + 10) for s in stuck])  # fmt: skip
+    verdict, outcomes = _verdict(summary)
+    assert verdict == "inconclusive" and set(outcomes.values()) == {"inconclusive"}
+    text = compare.verdict_lines(compare.compare_frame(summary), "local_minimum_line")
+    assert any(f"5 pairs are fewer than {stats.MIN_PAIRS}" in line for line in text)
+
+
+def test_claims_table_names_the_deciding_measures():
+    stuck = 5.0 + np.abs(_noise(20, 8, 2.0))
+    robots = [_robot(stuck_time=s) for s in stuck]
+    claims = compare.claims_frame(compare.compare_frame(_summary("close_obstacles", robots,
+                                                                 robots)))  # fmt: skip
+    assert claims.to_dict("records") == [{
+        "experiment": "close_obstacles", "claim": compare.CLAIMS["close_obstacles"].text,
+        "verdict": "not supported", "pairs": 20,
+        "decided_by": "success=same; collision=same; stuck_time=same; longest_stuck=same"}]
 
 
 def test_run_value_is_the_worst_robot():

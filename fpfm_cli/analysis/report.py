@@ -20,9 +20,11 @@ from pydantic import BaseModel, Field, ValidationError, field_validator
 
 from fpfm_cli.analysis import metrics, plots, tables
 from fpfm_cli.analysis.reference import load_paper_reference
+from fpfm_cli.analysis.stats import MIN_PAIRS, PERCENT, RESAMPLES, SEED, mean_interval
 from fpfm_cli.errors import FpfmError, problem
 from fpfm_cli.io import atomic_savefig, atomic_write, atomic_write_text
 
+TABLE_RUNS = 5  # the paper's Tables 1-2 list five runs; reports lay out as many
 FIGURES = {
     "trajectories.png": "Trajectories in the x–y plane (cf. the paper's Figures 7, 10, 13, 14)",
     "tracking_error.png": "Tracking error E_t(t) per robot (cf. Figure 8)",
@@ -246,7 +248,8 @@ def _table_section(
 ) -> list[str]:
     """Table 1 or 2: computed, and where the paper has it, the paper's and the difference."""
     shown = [s for s in statistics if not s.startswith("accuracy")]
-    lines = [f"## Table {number}", "", f"Computed (`{exp.controller}`), m:", "",
+    lines = [f"## Table {number}", "",
+             f"Computed (`{exp.controller}`, {_tabled(computed)}), m:", "",
              markdown_table(tables.wide(computed, shown))]
     if exp.paper is None:
         return [*lines, "The paper gives no values for this experiment.", ""]
@@ -320,10 +323,13 @@ def _accuracy_section(exp: _Experiment, t1: pd.DataFrame, t2: pd.DataFrame) -> l
             f"{exp.paper['overall']['accuracy_f']:g} %, see paper.yaml).", ""]
 
 
-def _band_section(exp: _Experiment, t1: pd.DataFrame, t2: pd.DataFrame) -> list[str]:
+def _band_section(exp: _Experiment, tabled: list[pd.DataFrame],
+                  every: list[pd.DataFrame]) -> list[str]:  # fmt: skip
+    """The paper's bands on the tabled runs' per-robot means, and each mean over every run."""
     if exp.paper is None:
         return []
-    check = tables.band_check([t1, t2], exp.paper["bands"], float(exp.geometry["path_length"]))
+    check = tables.band_check(tabled, exp.paper["bands"], float(exp.geometry["path_length"]))
+    more = len(every[0]) > len(tabled[0])
     rows = []
     for band in check.itertuples():
         decimals = 2 if band.statistic.startswith("accuracy") else 4
@@ -333,12 +339,51 @@ def _band_section(exp: _Experiment, t1: pd.DataFrame, t2: pd.DataFrame) -> list[
             "band": f"[{band.low:.{decimals}f}, {band.high:.{decimals}f}]",
             "rule": f"{band.basis} {band.center:.{decimals}f} {band.rule}",
             "result": "pass" if band.passed else "**FAIL**",
-        })
+        } | ({f"all {_run_count(every[0])} runs [{PERCENT}]":
+              _interval_cell(every, band.statistic, band.robot, decimals)} if more else {}))
     return ["## Band check", "",
             "Claims about this simulation, written once from the paper (`paper.yaml` → bands, "
-            "each justified there), checked on the per-robot mean over runs.", "",
-            markdown_table(pd.DataFrame(rows), index=False),
+            f"each justified there), checked on the per-robot mean over {_tabled(tabled[0])}"
+            + (", with the mean and its interval over every run beside" if more else "") + ".",
+            "", markdown_table(pd.DataFrame(rows), index=False),
             f"{int(check['passed'].sum())} of {len(check)} bands pass.", ""]
+
+
+def _run_count(table: pd.DataFrame) -> int:
+    return table["run"].nunique()
+
+
+def _tabled(table: pd.DataFrame) -> str:
+    """"runs 1–5" (or "run 1") of a long table."""
+    runs = sorted(table["run"].unique())
+    return f"runs {runs[0]}–{runs[-1]}" if len(runs) > 1 else f"run {runs[0]}"
+
+
+def _first_runs(table: pd.DataFrame) -> pd.DataFrame:
+    """The rows of the first :data:`TABLE_RUNS` runs: the paper's layout."""
+    return table[table["run"].isin(sorted(table["run"].unique())[:TABLE_RUNS])]
+
+
+def _interval_cell(every: list[pd.DataFrame], statistic: str, robot: str, decimals: int) -> str:
+    """"mean [low, high]" over every run of one robot's statistic (from Table 1 or 2)."""
+    table = next(t for t in every if statistic in t.columns)
+    return mean_interval(table.loc[table["robot"] == robot, statistic].dropna()).text(decimals)
+
+
+def _intervals_section(exp: _Experiment, every: list[pd.DataFrame]) -> list[str]:
+    """Each statistic of Tables 1-2 per robot: mean over every run with its 95 % interval."""
+    robots = list(dict.fromkeys(every[0]["robot"]))  # R1, R2, ...: tables sort by robot
+    rows = {_LABELS[s] + ("" if s.startswith("accuracy") else " [m]"):
+            {r: _interval_cell(every, s, r, 2 if s.startswith("accuracy") else 4)
+             for r in robots} for s in (*tables.TABLE1, *tables.TABLE2)}  # fmt: skip
+    n = _run_count(every[0])
+    few = (f" With {n} runs an interval covers the true mean less often than it says "
+           f"(docs/statistics.md); `fpfm compare` runs 20.") if n < MIN_PAIRS else ""
+    return [f"## Every run: mean [{PERCENT} interval]", "",
+            f"`{exp.controller}`, per robot, over all {n} runs (BCa bootstrap over runs, "
+            f"{RESAMPLES:,} resamples, generator seed {SEED}); Tables 1–2 above lay out "
+            f"{_tabled(_first_runs(every[0]))} as the paper does.{few}", "",
+            markdown_table(pd.DataFrame.from_dict(rows, orient="index"))]
 
 
 def _extreme(found: list[tuple[float | None, str]], pick: Any, unit: str, decimals: int = 4) -> str:
@@ -446,12 +491,14 @@ def _report_text(exp: _Experiment, t1: pd.DataFrame, t2: pd.DataFrame) -> str:
         lines += [f"Compared with the paper's Section {exp.paper['section']} "
                   f"({load_paper_reference()['citation']}), Figures "
                   f"{', '.join(map(str, exp.paper['figures']))}.", ""]
+    s1, s2 = _first_runs(t1), _first_runs(t2)
     lines += _settings_section(exp)
-    lines += _table_section(1, t1, exp, tables.TABLE1)
-    lines += _table_section(2, t2, exp, tables.TABLE2)
+    lines += _table_section(1, s1, exp, tables.TABLE1)
+    lines += _table_section(2, s2, exp, tables.TABLE2)
     lines += _e_f_note(exp, t2)
-    lines += _accuracy_section(exp, t1, t2)
-    lines += _band_section(exp, t1, t2)
+    lines += _accuracy_section(exp, s1, s2)
+    lines += _band_section(exp, [s1, s2], [t1, t2])
+    lines += _intervals_section(exp, [t1, t2])
     lines += _verdict_section(exp)
     lines += _figures_section(exp)
     return "\n".join(lines).rstrip() + "\n"
