@@ -103,7 +103,7 @@ def test_markdown_states_gains_intervals_verdict_and_rule(compared):
     text = (compared["j1"] / "compare.md").read_text()
     assert "fixed gains are k_tar=" in text and "free space" in text
     assert f"the FIS lets the robots {compare.GENERIC.text}" in text  # "mini" has no paper claim
-    assert "Verdict: **" in text and "(20 runs paired by seed)" in text
+    assert "Verdict: **" in text and "(runs paired by seed: 20)" in text
     assert "| FIS − fixed | Wilcoxon | margin | FIS is |" in text and " (decides) |" in text
     assert compare.RULE in text and "docs/statistics.md" in text
     assert "Stalls (stuck episodes over 5 s), a count shown beside" in text
@@ -245,7 +245,8 @@ def test_five_runs_decide_nothing():
     verdict, outcomes = _verdict(summary)
     assert verdict == "inconclusive" and set(outcomes.values()) == {"inconclusive"}
     text = compare.verdict_lines(compare.compare_frame(summary), "local_minimum_line")
-    assert any(f"5 pairs are fewer than {stats.MIN_PAIRS}" in line for line in text)
+    assert any(f"Fewer than {stats.MIN_PAIRS} pairs decide nothing (here 5" in line
+               for line in text)  # fmt: skip
 
 
 def test_claims_table_names_the_deciding_measures():

@@ -192,21 +192,20 @@ def _row(experiment: str, controller: str, measure: str, ci: stats.Interval,
 
 def _differences(experiment: str, values: dict[str, dict[str, dict[int, float]]]) -> list[dict]:
     """The difference rows FIS − fixed per measure, paired by run number, with the verdict."""
-    claim, rows = claim_of(experiment), []
+    claim, rows, deciding = claim_of(experiment), [], []
     for key, m in ALL.items():
         fis, fixed = values["fis"][key], values["fixed"][key]
         pairs = sorted(fis.keys() & fixed.keys())
         test = stats.paired([fis[k] for k in pairs], [fixed[k] for k in pairs])
-        rows.append(_row(experiment, DIFFERENCE, key, test.difference, margin=m.margin,
-                         p_value=test.p_value,
-                         outcome=stats.outcome(test.difference, m.margin, m.higher_is_better),
-                         decides=key in claim.measures,
-                         non_inferior=stats.non_inferior(test.difference, m.margin,
+        outcome = stats.outcome(test.difference, m.margin, m.higher_is_better)
+        if key in claim.measures:
+            deciding.append((outcome, stats.non_inferior(test.difference, m.margin,
                                                          m.higher_is_better)))  # fmt: skip
-    deciding = [r for r in rows if r["decides"]]
-    verdict = stats.verdict([r["outcome"] for r in deciding], [r["non_inferior"] for r in deciding])
-    return [{k: v for k, v in r.items() if k != "non_inferior"} | {"verdict": verdict}
-            for r in rows]
+        rows.append(_row(experiment, DIFFERENCE, key, test.difference, margin=m.margin,
+                         p_value=test.p_value, outcome=outcome,
+                         decides=key in claim.measures))  # fmt: skip
+    verdict = stats.verdict(*zip(*deciding, strict=True))
+    return [row | {"verdict": verdict} for row in rows]
 
 
 def compare_frame(summary: dict[str, Any]) -> pd.DataFrame:
@@ -319,10 +318,10 @@ def verdict_lines(frame: pd.DataFrame, experiment: str) -> list[str]:
     deciding = diff[diff["decides"].astype(bool)]
     pairs = int(deciding["n"].min())
     lines = [f"**Claim: the FIS lets the robots {claim_of(experiment).text}.** Verdict: "
-             f"**{deciding['verdict'].iloc[0]}** ({pairs} runs paired by seed).", ""]
+             f"**{deciding['verdict'].iloc[0]}** (runs paired by seed: {pairs}).", ""]
     if pairs < stats.MIN_PAIRS:
-        lines += [f"{pairs} pairs are fewer than {stats.MIN_PAIRS}: they decide nothing "
-                  f"(`fpfm compare {experiment} --runs 20`).", ""]
+        lines += [f"Fewer than {stats.MIN_PAIRS} pairs decide nothing (here {pairs}; "
+                  "`fpfm compare` runs 20 by default).", ""]
     lines += [f"Deciding measures, FIS − fixed gains (mean over the pairs [{stats.PERCENT} "
               "interval]):", ""]
     for key, r in deciding.iterrows():
