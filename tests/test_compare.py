@@ -266,3 +266,19 @@ def test_run_value_is_the_worst_robot():
     assert compare.run_value(run, "stuck_time") == 3.0
     assert compare.run_value(run, "min_clearance") == 0.1
     assert compare.run_value(run, "dheading_near_obstacles") is None
+
+
+def test_overview_gathers_every_experiment_and_names_old_tables(tmp_path: Path):
+    stuck = 5.0 + np.abs(_noise(20, 9, 2.0))
+    summary = _summary("local_minimum_line", [_robot(stuck_time=s) for s in stuck],
+                       [_robot(stuck_time=s + 3.0) for s in stuck])  # fmt: skip
+    (tmp_path / "local_minimum_line").mkdir()
+    compare.compare_frame(summary).to_csv(tmp_path / "local_minimum_line/compare.csv",
+                                          index=False)  # fmt: skip
+    (tmp_path / "old").mkdir()
+    (tmp_path / "old/compare.csv").write_text("controller,gains,runs\nfis,FIS-tuned,5\n")
+    text = compare.overview_text(tmp_path)
+    assert "| local_minimum_line — FIS | 1.00 [1.00, 1.00] | 0/20 | 0/20 |" in text
+    assert ("- **local_minimum_line** — the FIS lets the robots escape local minima: "
+            "**supported** (20 pairs; ") in text and "stuck time -3.0 [-3.0, -3.0] s better" in text
+    assert "- **old**: compare.csv predates the intervals; rerun `fpfm compare old`." in text
