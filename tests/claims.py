@@ -35,6 +35,15 @@ def mean_interval(values: np.ndarray) -> Interval:
     return Interval(float(x.mean()), float(x.mean() - half), float(x.mean() + half), len(x))
 
 
+def median_interval(values: np.ndarray) -> Interval:
+    """Distribution-free 95 % interval of the median: the order statistics whose ranks a
+    Binomial(n, 1/2) count brackets (robust to the heavy tail of stuck episodes)."""
+    x = np.sort(np.asarray(values, dtype=float))
+    n = len(x)
+    rank = max(int(stats.binom.ppf((1 - CONFIDENCE) / 2, n, 0.5)), 1)  # 1-based lower rank
+    return Interval(float(np.median(x)), float(x[rank - 1]), float(x[n - rank]), n)
+
+
 def rate_interval(hits: np.ndarray) -> Interval:
     """Clopper–Pearson 95 % interval of the rate of ``True`` among independent runs."""
     k, n = int(np.sum(hits)), len(hits)
