@@ -560,3 +560,15 @@ def test_file_argument_uses_the_experiments_fis(write_yaml):
     bad["controller"]["fis"]["resolution"] = 5
     result = runner.invoke(fis_app, ["show", str(write_yaml(bad, "bad.yaml"))])
     assert result.exit_code == 2 and "controller.fis.resolution" in result.stderr
+
+
+def test_a_rows_gains_do_not_depend_on_the_batch():
+    """Each row is evaluated on its own: alone, in a batch of 5,000 or shuffled, the same
+    bits (no BLAS sums or batch-dependent keys)."""
+    x = random_inputs(DEFAULT, 5000, seed=11)
+    fis = FastFis(DEFAULT)
+    batch = fis.evaluate(x)
+    order = np.random.default_rng(1).permutation(len(x))
+    assert np.array_equal(fis.evaluate(x[order]), batch[order])
+    alone = np.concatenate([fis.evaluate(x[i : i + 1]) for i in range(0, len(x), 97)])
+    assert np.array_equal(alone, batch[::97])

@@ -96,3 +96,12 @@ def test_u_to_velocity_closed_form_and_nan_stays_nan():
     v, omega = to_velocity(u, np.zeros(2), 2.0, 3.0, 0.22, 2.84)
     assert math.isclose(omega[0], 3.0 * e) and math.isclose(v[0], 0.1 * math.cos(e))
     assert np.isnan(v[1])
+
+
+def test_velocity_of_a_row_does_not_depend_on_the_batch():
+    rng = np.random.default_rng(4)
+    u, theta = rng.normal(size=(500, 2)), rng.uniform(-4, 4, 500)
+    v, omega = to_velocity(u, theta, 2.0, 3.0, 0.22, 2.84)
+    for i in (0, 7, 499):
+        vi, oi = to_velocity(u[i : i + 1].copy(), theta[i : i + 1].copy(), 2.0, 3.0, 0.22, 2.84)
+        assert vi[0] == v[i] and oi[0] == omega[i]

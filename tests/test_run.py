@@ -144,3 +144,13 @@ def test_progress_counts_every_step_in_and_out_of_process():
         results = runner.execute(jobs, workers, on_steps=counted.append)
         assert sum(counted) == 2 * (exp.steps + 1)
         assert [r["run"] for r in results] == [1, 2]
+
+
+def test_targets_do_not_depend_on_how_many_steps_are_computed_at_once():
+    from fpfm_cli.catalog import resolve_experiment
+    from fpfm_cli.config import load_experiment
+
+    scene = build_scene(load_experiment(resolve_experiment("local_minimum_sine")))
+    t = np.arange(0, 1600) * 0.1
+    together = scene.targets(t)
+    assert np.array_equal(np.stack([scene.targets(s) for s in t[::131]]), together[::131])
