@@ -46,8 +46,10 @@ def check_steps(source: str, duration: float, dt: float) -> None:
     """``duration / dt`` is a number of steps a run can hold (before anything counts them)."""
     steps = duration / dt
     if not math.isfinite(steps):
-        raise FpfmError(f"{source}: duration / dt: expected a finite number of steps, found "
-                        f"{duration!r} / {dt!r}")  # fmt: skip
+        raise FpfmError(
+            f"{source}: duration / dt: expected a finite number of steps, found "
+            f"{duration!r} / {dt!r}"
+        )
 
 
 def check_path_samples(source: str, samples: float) -> None:

@@ -245,8 +245,9 @@ def _change_one_digit(text: str) -> str:
         (lambda s: s["runs"][0].update(trace="../../etc/passwd"), "trace: String should match"),
     ],
 )
-def test_report_refuses_a_bad_summary(cli, report_folder: Path, tmp_path: Path, edit,
-                                      expected) -> None:  # fmt: skip
+def test_report_refuses_a_bad_summary(
+    cli, report_folder: Path, tmp_path: Path, edit, expected
+) -> None:
     folder = tmp_path / "mini"
     import shutil
 
@@ -282,8 +283,9 @@ def test_report_refuses_deep_or_non_strict_json(cli, report_folder: Path, tmp_pa
         (_change_one_digit, "changed after it was written"),
     ],
 )
-def test_report_checks_traces_against_summary(cli, report_folder: Path, tmp_path: Path,
-                                              change, expected) -> None:  # fmt: skip
+def test_report_checks_traces_against_summary(
+    cli, report_folder: Path, tmp_path: Path, change, expected
+) -> None:
     import shutil
 
     folder = tmp_path / "mini"

@@ -26,8 +26,11 @@ WAIT = 60.0  # seconds before a test gives up on a point it waits for (not a tim
 
 def _snapshot(root: Path) -> dict[str, str]:
     """Every file under ``root`` (names starting with "." too) → its SHA-256."""
-    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(root.rglob("*")) if p.is_file()}  # fmt: skip
+    return {
+        str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(root.rglob("*"))
+        if p.is_file()
+    }
 
 
 def _write(tmp_path: Path, name: str, **changes: object) -> Path:
@@ -37,8 +40,13 @@ def _write(tmp_path: Path, name: str, **changes: object) -> Path:
 
 
 def _start(*args: object) -> subprocess.Popen:
-    return subprocess.Popen([*FPFM, *map(str, args)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)  # fmt: skip
+    return subprocess.Popen(
+        [*FPFM, *map(str, args)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
 
 
 def _until(condition, what: str) -> None:
@@ -86,8 +94,11 @@ def _assert_unchanged_after_next_start(out: Path, snapshot: dict[str, str], long
     assert _only_debris(out, snapshot)
     # the next start clears the debris and publishes exactly its own complete result
     short = long.with_name("short.yaml")
-    done = subprocess.run([*FPFM, "run", short, "--runs", "1", "--seed", "3", "--jobs", "1",
-                           "--out", out], capture_output=True, text=True)  # fmt: skip
+    done = subprocess.run(
+        [*FPFM, "run", short, "--runs", "1", "--seed", "3", "--jobs", "1", "--out", out],
+        capture_output=True,
+        text=True,
+    )
     assert done.returncode == 0, done.stderr
     after = _snapshot(out)
     assert sorted(after) == [
@@ -150,8 +161,11 @@ def test_two_runs_into_one_folder(before, tmp_path: Path) -> None:
     out, long, snapshot = before
     first = _start("run", long, "--runs", "3", "--jobs", "1", "--out", out)
     _until(lambda: any(out.glob(".mini.staging-*")), "the first run's staging folder")
-    second = subprocess.run([*FPFM, "run", _write(tmp_path, "other", duration=1.0), "--seed",
-                             "9", "--out", out], capture_output=True, text=True)  # fmt: skip
+    second = subprocess.run(
+        [*FPFM, "run", _write(tmp_path, "other", duration=1.0), "--seed", "9", "--out", out],
+        capture_output=True,
+        text=True,
+    )
     assert second.returncode == 2
     assert f"in use by another fpfm process (pid {first.pid}" in second.stderr
     _, err = first.communicate(timeout=WAIT)
@@ -169,14 +183,18 @@ def test_a_stale_lock_is_taken_over(tmp_path: Path) -> None:
     out = tmp_path / "out"
     out.mkdir()
     (out / ".mini.lock").write_text("4194311\n")  # a pid above Linux's pid_max: no process
-    done = subprocess.run([*FPFM, "run", _write(tmp_path, "s", duration=1.0, runs=1), "--jobs",
-                           "1", "--out", out], capture_output=True, text=True)  # fmt: skip
+    done = subprocess.run(
+        [*FPFM, "run", _write(tmp_path, "s", duration=1.0, runs=1), "--jobs", "1", "--out", out],
+        capture_output=True,
+        text=True,
+    )
     assert done.returncode == 0, done.stderr
     assert not (out / ".mini.lock").exists()
 
 
-def test_full_disk_names_the_file_and_keeps_the_previous_result(cli, tmp_path: Path,
-                                                                monkeypatch) -> None:  # fmt: skip
+def test_full_disk_names_the_file_and_keeps_the_previous_result(
+    cli, tmp_path: Path, monkeypatch
+) -> None:
     from fpfm_cli import trace
 
     exp = _write(tmp_path, "s", duration=1.0, runs=2)
@@ -197,3 +215,51 @@ def test_full_disk_names_the_file_and_keeps_the_previous_result(cli, tmp_path: P
     assert result.exit_code == 2
     assert "No space left on device" in result.output and "fis-seed" in result.output
     assert _snapshot(out) == snapshot
+
+
+def test_a_real_full_disk_keeps_the_previous_result(tmp_path: Path) -> None:
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    mounted = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(disk)], capture_output=True
+    )
+    if mounted.returncode != 0:
+        pytest.skip("cannot mount a tmpfs here (needs root)")
+    try:
+        out = disk / "out"
+        done = subprocess.run(
+            [
+                *FPFM,
+                "run",
+                _write(tmp_path, "s", duration=1.0, runs=2),
+                "--jobs",
+                "1",
+                "--out",
+                out,
+            ],
+            capture_output=True,
+            text=True,
+        )
+        assert done.returncode == 0, done.stderr
+        snapshot = _snapshot(out)
+        # 601 steps × 3 robots × ~200 bytes per row: a trace larger than the disk
+        full = subprocess.run(
+            [
+                *FPFM,
+                "run",
+                _write(tmp_path, "l", duration=60.0, runs=2),
+                "--jobs",
+                "1",
+                "--out",
+                out,
+            ],
+            capture_output=True,
+            text=True,
+        )
+        assert full.returncode == 2, full.stderr
+        lines = [line for line in full.stderr.splitlines() if line.startswith("error")]
+        assert len(lines) == 1 and "No space left on device" in lines[0]
+        assert "/runs/fis-seed1.csv" in lines[0] and "Traceback" not in full.stderr
+        assert _snapshot(out) == snapshot  # nothing left behind either
+    finally:
+        subprocess.run(["umount", str(disk)], check=True)

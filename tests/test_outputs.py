@@ -51,7 +51,9 @@ def test_a_publication_replaces_runs_and_keeps_other_sub_folders(tmp_path: Path)
         (staging / "runs" / "b.csv").write_text("new")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["exp"]
     assert sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file()) == [
-        "runs/b.csv", "sweep-x/sweep.md"]  # fmt: skip
+        "runs/b.csv",
+        "sweep-x/sweep.md",
+    ]
 
 
 def test_recovery_from_a_crash_between_the_two_renames(tmp_path: Path) -> None:
@@ -70,8 +72,20 @@ def test_recovery_from_a_crash_between_the_two_renames(tmp_path: Path) -> None:
 
 
 def _sweep(cli, exp: Path, out: Path):
-    return cli("sweep", exp, "--vary", "controller.r_obs=0.2,0.3", "--controllers", "fis,fixed",
-               "--runs", "2", "--jobs", "1", "--out", out)  # fmt: skip
+    return cli(
+        "sweep",
+        exp,
+        "--vary",
+        "controller.r_obs=0.2,0.3",
+        "--controllers",
+        "fis,fixed",
+        "--runs",
+        "2",
+        "--jobs",
+        "1",
+        "--out",
+        out,
+    )
 
 
 def test_a_sweep_keeps_finished_cells_and_resumes(cli, tmp_path: Path, monkeypatch) -> None:
@@ -89,8 +103,9 @@ def test_a_sweep_keeps_finished_cells_and_resumes(cli, tmp_path: Path, monkeypat
     (folder / "sweep.csv").unlink()
     ran = []
     simulate = runner.simulate
-    monkeypatch.setattr(runner, "simulate", lambda job, report=None: ran.append(job.run)
-                        or simulate(job, report))  # fmt: skip
+    monkeypatch.setattr(
+        runner, "simulate", lambda job, report=None: ran.append(job.run) or simulate(job, report)
+    )
     second = _sweep(cli, exp, tmp_path / "a")
     assert second.exit_code == 0, second.output
     assert "3 cells × controllers kept" in second.output
@@ -104,11 +119,24 @@ def test_an_interrupted_sweep_keeps_only_whole_cells(tmp_path: Path) -> None:
 
     exp = tmp_path / "mini.yaml"
     exp.write_text(yaml.safe_dump(MINIMAL | {"duration": 120.0}))
-    args = [sys.executable, "-m", "fpfm_cli", "sweep", str(exp), "--vary",
-            "controller.r_obs=0.2,0.25,0.3", "--runs", "2", "--jobs", "2", "--out",
-            str(tmp_path / "o")]  # fmt: skip
-    process = subprocess.Popen(args, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL,
-                               text=True, start_new_session=True)  # fmt: skip
+    args = [
+        sys.executable,
+        "-m",
+        "fpfm_cli",
+        "sweep",
+        str(exp),
+        "--vary",
+        "controller.r_obs=0.2,0.25,0.3",
+        "--runs",
+        "2",
+        "--jobs",
+        "2",
+        "--out",
+        str(tmp_path / "o"),
+    ]
+    process = subprocess.Popen(
+        args, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, start_new_session=True
+    )
     cells = tmp_path / "o" / "mini" / "sweep-controller.r_obs" / "cells"
     deadline = time.monotonic() + 60
     while not list(cells.glob("*.json")) and time.monotonic() < deadline:
@@ -141,9 +169,12 @@ def test_unwritable_numba_cache_dir_falls_back_with_one_warning(tmp_path: Path) 
     blocker = tmp_path / "file"
     blocker.write_text("")
     env = dict(os.environ, NUMBA_CACHE_DIR=str(blocker / "cache"), TMPDIR=str(tmp_path))
-    done = subprocess.run([sys.executable, "-c", "import fpfm_cli, os; "
-                           "print(os.environ['NUMBA_CACHE_DIR'])"], env=env,
-                          capture_output=True, text=True)  # fmt: skip
+    done = subprocess.run(
+        [sys.executable, "-c", "import fpfm_cli, os; print(os.environ['NUMBA_CACHE_DIR'])"],
+        env=env,
+        capture_output=True,
+        text=True,
+    )
     assert done.returncode == 0
     assert done.stderr.count("warning") == 1 and "is not writable" in done.stderr
     fallback = Path(done.stdout.strip())
