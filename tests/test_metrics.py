@@ -127,17 +127,37 @@ def test_formation_error_of_perfect_and_scaled_triangle() -> None:
             assert row["min_robot_distance"] == pytest.approx(side)
 
 
-def test_formation_error_is_mean_over_neighbours() -> None:
-    # d12 = 0.6, d13 = d23 = 0.5
+@pytest.mark.parametrize(
+    ("definition", "expected"),
+    [  # d12 = 0.6, d13 = d23 = 0.5: deviations e12 = 0.1, e13 = e23 = 0
+        ("mean", [0.05, 0.05, 0.0]),
+        ("sum", [0.1, 0.1, 0.0]),
+        ("max", [0.1, 0.1, 0.0]),
+        ("nearest", [0.0, 0.0, 0.0]),  # R1's and R2's nearest is R3 (0.5 < 0.6)
+        ("assigned", [0.1, 0.0, 0.0]),  # R1->R2, R2->R3, R3->R1
+    ],
+)
+def test_formation_error_definitions(definition: str, expected: list[float]) -> None:
     x, y = np.tile([0.0, 0.6, 0.3], (5, 1)), np.tile([0.0, 0.0, 0.4], (5, 1))
-    e_f = [row["avg_E_f"] for row in stats_of(make_trace(x, y))]
-    assert e_f == pytest.approx([0.05, 0.05, 0.0])
-    series = error_series(make_trace(x, y), geometry())
+    trace = make_trace(x, y)
+    e_f = [row["avg_E_f"] for row in stats_of(trace, formation_error=definition)]
+    assert e_f == pytest.approx(expected)
+    series = error_series(trace, geometry(), definition)
     assert list(series.columns) == ["t", "robot", "E_t", "E_f"]
-    assert series["E_f"].to_numpy()[:3] == pytest.approx([0.05, 0.05, 0.0])
-    pairs = pairwise_distances(make_trace(x, y))
+    assert series["E_f"].to_numpy()[:3] == pytest.approx(expected)
+    pairs = pairwise_distances(trace)
     assert pairs["pair"].tolist()[:3] == ["R1-R2", "R1-R3", "R2-R3"]
     assert pairs["distance"].to_numpy()[:3] == pytest.approx([0.6, 0.5, 0.5])
+
+
+def test_nearest_formation_error_follows_the_nearest_neighbour() -> None:
+    # R3 moves from R1's side (d13 = 0.3) to far away (d13 = 1.2): R1's nearest switches to R2
+    x = np.array([[0.0, 0.55, 0.0], [0.0, 0.55, 0.0]])
+    y = np.array([[0.0, 0.0, 0.3], [0.0, 0.0, 1.2]])
+    series = error_series(make_trace(x, y), geometry(), "nearest")["E_f"].to_numpy()
+    d23 = [math.hypot(0.55, 0.3), math.hypot(0.55, 1.2)]
+    assert series[:3] == pytest.approx([0.2, 0.05, 0.2])
+    assert series[3:] == pytest.approx([0.05, 0.05, abs(min(1.2, d23[1]) - 0.5)])
 
 
 def test_shuffled_rows_give_the_same_statistics() -> None:

@@ -3,9 +3,15 @@
 Definitions — the paper's (Section 5.1, Tables 1–2) where it gives one, ours where it is silent:
 
 - Tracking error ``E_t(t) = |p_R(t) − p_T(t)|``: robot to its own moving target (Table 1).
-- Formation error of robot i: ``E_f(t)`` = mean over its formation neighbours j of
-  ``|d_ij(t) − d*_ij|`` on true positions, ``d*_ij`` the pair's desired distance (``r_form`` for
-  the paper's triangle). The paper does not say how it attributes E_f to a robot (Table 2).
+- Formation error of robot i: ``E_f(t) = |d_ij(t) − d*_ij|`` on true positions for one formation
+  neighbour j, ``d*_ij`` the pair's desired distance (``r_form`` for the paper's triangle). The
+  paper does not say how it attributes E_f to a robot; ``formation_error`` picks j (or combines
+  the neighbours): ``nearest`` (default) the nearest formation neighbour, the FIS's ``d_neb1``;
+  ``assigned`` the next robot (R1→R2, R2→R3, …, RN→R1); ``mean``, ``sum``, ``max`` over all
+  formation neighbours. Only ``nearest`` and ``assigned`` fit Table 2: under the three others
+  robot k's E_f is bounded by its neighbours' (mean, sum: E_k ≤ Σ_{j≠k} E_j; max:
+  E_k ≤ max_{j≠k} E_j), and R3's max E_f of 0.4 m exceeds both bounds in all five runs
+  (docs/reconstruction.md, "E_f").
 - Accuracy = ``100 · (1 − mean(E) / L)``, L the length of the reference path. The paper prints
   percentages only; this definition with L ≈ 5 m reproduces all six of Section 5.1
   (4.96 m ≤ L ≤ 5.01 m fits every one, see ``fpfm_cli/data/paper.yaml``).
@@ -38,13 +44,15 @@ This module needs only numpy and pydantic at import time: the config loader embe
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 if TYPE_CHECKING:
     import pandas as pd
+
+FormationError = Literal["nearest", "assigned", "mean", "sum", "max"]
 
 TRACE_COLUMNS = (
     "t", "robot", "x", "y", "theta", "v", "omega", "target_x", "target_y",
@@ -91,6 +99,12 @@ class MetricSettings(BaseModel):
     regain_tolerance: float = Field(
         0.05, gt=0,
         description="m of E_f: the formation is regained once every robot's E_f stays below this",
+    )
+    formation_error: FormationError = Field(
+        "nearest",
+        description="E_f of robot i: |d_ij - d*_ij| for its nearest formation neighbour j "
+        "(nearest, the FIS's d_neb1), for the next robot (assigned: R1->R2, ..., RN->R1), or the "
+        "mean, sum or max over its formation neighbours",
     )
 
 
@@ -164,13 +178,32 @@ def _pair_deviation(panel: _Panel, geometry: dict[str, Any]) -> tuple[np.ndarray
     return d - np.array([p[2] for p in pairs]), ends
 
 
-def _formation_error(panel: _Panel, geometry: dict[str, Any]) -> np.ndarray:
-    """E_f (steps, robots): mean |d_ij − d*_ij| over each robot's neighbours (NaN: none)."""
+def _formation_error(
+    panel: _Panel, geometry: dict[str, Any], definition: FormationError
+) -> np.ndarray:
+    """E_f (steps, robots) of :data:`FormationError` ``definition`` (NaN: no neighbour)."""
     deviation, ends = _pair_deviation(panel, geometry)
-    incidence = np.zeros((len(ends), panel.shape[1]))
-    np.add.at(incidence, (np.repeat(np.arange(len(ends)), 2), ends.ravel()), 1.0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return (np.abs(deviation) @ incidence) / incidence.sum(axis=0)
+    steps, n = panel.shape
+    x, y = panel["x"], panel["y"]
+    out = np.full((steps, n), np.nan)
+    for i in range(n):  # a loop over robots; each pass is vectorised over steps
+        dev = np.full((steps, n), np.nan)  # |d_ij − d*_ij| to each formation neighbour j
+        for side, other in ((0, 1), (1, 0)):
+            mine = ends[:, side] == i
+            dev[:, ends[mine, other]] = np.abs(deviation[:, mine])
+        has = ~np.isnan(dev[0])
+        if not has.any():
+            continue
+        if definition == "nearest":
+            d = np.where(has, np.hypot(x - x[:, [i]], y - y[:, [i]]), np.inf)
+            out[:, i] = np.take_along_axis(dev, d.argmin(axis=1)[:, None], axis=1)[:, 0]
+        elif definition == "assigned":
+            out[:, i] = dev[:, (i + 1) % n]
+        else:
+            out[:, i] = {"mean": np.mean, "sum": np.sum, "max": np.max}[definition](
+                dev[:, has], axis=1
+            )
+    return out
 
 
 def _nearest_robot(panel: _Panel) -> tuple[np.ndarray, np.ndarray]:
@@ -256,7 +289,9 @@ def robot_statistics(
     """One dict per robot with the keys of :data:`STAT_KEYS` (Tables 1–2 and ours), JSON-ready."""
     panel = _panel(trace)
     dt, length = float(geometry["dt"]), float(geometry["path_length"])
-    e_t, e_f = _tracking_error(panel), _formation_error(panel, geometry)  # E_f: NaN column = none
+    e_t, e_f = _tracking_error(panel), _formation_error(
+        panel, geometry, settings.formation_error
+    )  # E_f: NaN column = none
     slow = (np.abs(panel["v"]) < settings.stuck_speed) | (
         _net_speed(panel, max(1, round(settings.stuck_window / dt)), dt) < settings.stuck_speed
     )
@@ -323,7 +358,9 @@ def formation_timeline(
     deviation, _ = _pair_deviation(panel, geometry)
     if deviation.shape[1] == 0:
         return facts
-    worst_e_f = np.fmax.reduce(_formation_error(panel, geometry), axis=1)
+    worst_e_f = np.fmax.reduce(
+        _formation_error(panel, geometry, settings.formation_error), axis=1
+    )
     in_formation = worst_e_f < settings.regain_tolerance
     out_after = np.nonzero(~in_formation[k:])[0]
     regained = k if len(out_after) == 0 else k + int(out_after[-1]) + 1
@@ -336,7 +373,9 @@ def formation_timeline(
     return facts
 
 
-def error_series(trace: pd.DataFrame, geometry: dict[str, Any]) -> pd.DataFrame:
+def error_series(
+    trace: pd.DataFrame, geometry: dict[str, Any], formation_error: FormationError = "nearest"
+) -> pd.DataFrame:
     """Long table ``t, robot, E_t, E_f`` in step-then-robot order (Figure 8)."""
     import pandas as pd
 
@@ -346,7 +385,7 @@ def error_series(trace: pd.DataFrame, geometry: dict[str, Any]) -> pd.DataFrame:
         "t": np.repeat(panel.t, n),
         "robot": np.tile(panel.robots, steps),
         "E_t": _tracking_error(panel).ravel(),
-        "E_f": _formation_error(panel, geometry).ravel(),
+        "E_f": _formation_error(panel, geometry, formation_error).ravel(),
     })
 
 

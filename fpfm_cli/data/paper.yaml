@@ -58,9 +58,12 @@ experiments:
     #   0.0038, is the only one compatible with min <= avg (that run's R1 avg E_f is 0.0274), but
     #   the table is not self-consistent anyway (next point), so min <= avg cannot decide it.
     #   Neither reading changes any accuracy or band: those use avg E_f only.
-    # - Run 3, R1: min E_f 0.0202 > avg E_f 0.0132, impossible for one series; printed as is.
-    # - R3's max E_f is 0.3999 or 0.4 in all five runs (R1, R2: 0.106..0.161 m): it looks like a
-    #   start configuration or a saturation, not a response; the paper does not say.
+    # - Run 2, R3 (min 0.0487 > avg 0.0396) and run 3, R1 (min 0.0202 > avg 0.0132): min above
+    #   avg is impossible for one series under any E_f definition; printed as is.
+    # - R3's max E_f is 0.3999 or 0.4 in all five runs (R1, R2: 0.106..0.161 m), above
+    #   max E_f(R1) + max E_f(R2) in every run: no E_f that is a mean, sum or max over a robot's
+    #   neighbours can give it; the nearest neighbour's (our default) or an assigned neighbour's
+    #   can. We read it as the start configuration (docs/reconstruction.md, "E_f", "Start").
     # - The text's "the maximum E_f value of the maximum is 0.4 m, and the minimum value reaches
     #   0.11 m" matches the table (0.1059 rounds to 0.11), as do "the maximum value of the
     #   minimum E_f is 0.0487 m" and "the average E_f ranges from 0.0132 to 0.0451 m".
@@ -114,7 +117,7 @@ experiments:
         factor: 2.5
       avg_E_f:
         # The paper's spread is a factor 3.4 (0.0132..0.0451 m) and it does not define how E_f
-        # is attributed to a robot; ours is the mean over its neighbours of |d_ij - d*_ij|.
+        # is attributed to a robot; ours is |d_ij - d*_ij| to its nearest formation neighbour j.
         factor: 3.0
       accuracy_t:
         # The headline tracking accuracy to its printed precision class. With L = 5 m one
