@@ -52,6 +52,12 @@ class RobotModel(Strict):
     omega_max: PositiveFloat = Field(2.84, description="max |omega| [rad/s]")
     radius: PositiveFloat = Field(0.105, description="body radius [m]")
     wheel_separation: PositiveFloat = Field(0.160, description="wheel separation [m]")
+    contact: bool = Field(
+        True,
+        description="true: a body stops at contact with an obstacle or another robot (the"
+        " velocity component into it is removed); false: bodies pass through (contacts are"
+        " recorded either way)",
+    )
 
 
 class Jitter(Strict):

@@ -101,6 +101,7 @@ def build_simulation(exp: Experiment, scene: Scene) -> Simulation:
     body = Body(
         exp.robot.radius, exp.robot.v_max, exp.robot.omega_max,
         exp.robot.wheel_separation if exp.robot.saturation == "wheels" else None,
+        exp.robot.contact,
     )  # fmt: skip
     return Simulation(
         scene.shapes, lidar, body,

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from fpfm_cli.config import Experiment, Obstacle
+from fpfm_cli.sim.contact import CONTACT_GAP
 from fpfm_cli.sim.formation import formation_offsets, formation_pairs
 from fpfm_cli.sim.geometry import (
     Shapes,
@@ -218,6 +219,7 @@ def geometry_record(exp: Experiment, scene: Scene) -> dict[str, Any]:
         "dt": exp.dt,
         "duration": exp.duration,
         "robot_radius": exp.robot.radius,
+        "contact_gap": CONTACT_GAP,
         "n_robots": exp.n_robots,
         "path_length": scene.path.length,
         "reference_end_time": scene.reference_end_time,

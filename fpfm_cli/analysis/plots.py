@@ -23,6 +23,8 @@ from fpfm_cli.analysis.metrics import error_series, formation_pairs, pairwise_di
 _ROBOT_COLOURS = mpl.colormaps["tab10"]
 _PAIR_COLOURS = mpl.colormaps["Dark2"]
 _OBSTACLE = {"facecolor": "0.6", "edgecolor": "0.25", "linewidth": 1.0, "zorder": 1}
+_CONTACT = {"marker": "x", "color": "red", "s": 18, "lw": 1.0, "zorder": 6}
+_CONTACT_KEY = {"marker": "x", "color": "red", "markersize": 5}
 _GAINS = {"k_tar": r"$k_{tar}$ (target)", "k_obs": r"$k_{obs}$ (obstacle)",
           "k_form": r"$k_{form}$ (formation)"}
 
@@ -107,8 +109,13 @@ def draw_trajectories(
         ax.plot(path["target_x"], path["target_y"], color=colour, lw=0.7, ls=":", zorder=2)
         ax.plot(path["x"], path["y"], color=colour, lw=1.8, label=f"R{robot}", zorder=3)
     _draw_bodies(ax, primary, float(geometry["robot_radius"]))
+    touching = primary[primary["collided"] > 0]
+    ax.scatter(touching["x"], touching["y"], **_CONTACT)
     extra = [Line2D([], [], color="0.3", lw=0.7, ls=":", label="targets"),
              Patch(label="obstacles", **{k: v for k, v in _OBSTACLE.items() if k != "zorder"})]
+    if len(touching):
+        extra.append(Line2D([], [], ls="", label=f"contact ({len(touching)} robot-steps)",
+                            **_CONTACT_KEY))
     if others:
         extra.append(Line2D([], [], color="0.3", lw=0.6, alpha=0.35,
                             label=f"other runs ({len(others)})"))
@@ -134,15 +141,22 @@ def plot_tracking_error(trace: pd.DataFrame, geometry: dict[str, Any], title: st
 def plot_pairwise_distance(
     trace: pd.DataFrame, geometry: dict[str, Any], title: str = ""
 ) -> Figure:
-    """Distance d_ij(t) of every robot pair, the desired distance marked "r_form" (Figs. 9, 11)."""
+    """Distance d_ij(t) of every robot pair (Figs. 9, 11) with each formation pair's own desired
+    distance d*_ij (dashed, the pair's colour), the contact distance of two bodies (solid red) and
+    the instants of contact (red crosses)."""
     fig, (ax,) = _figure()
+    desired = {f"R{i}-R{j}": d for i, j, d in formation_pairs(geometry)}
+    contact = 2 * float(geometry["robot_radius"])
+    gap = float(geometry.get("contact_gap", 0.0))
     for k, (pair, group) in enumerate(pairwise_distances(trace).groupby("pair", sort=False)):
-        ax.plot(group["t"], group["distance"], color=_PAIR_COLOURS(k % _PAIR_COLOURS.N), lw=1.3,
-                label=pair)
-    r_form = float(geometry["r_form"])
-    for d in sorted({d for _, _, d in formation_pairs(geometry)} | {r_form}):
-        label = r"$r_{form}$" if np.isclose(d, r_form) else rf"$d^*_{{ij}}$ = {d:.2f} m"
-        ax.axhline(d, color="k", ls="--", lw=1.0, label=label)
+        colour = _PAIR_COLOURS(k % _PAIR_COLOURS.N)
+        ax.plot(group["t"], group["distance"], color=colour, lw=1.3, label=pair)
+        if pair in desired:
+            ax.axhline(desired[pair], color=colour, ls="--", lw=1.0,
+                       label=rf"$d^*$ {pair} = {desired[pair]:.2f} m")
+        touching = group[group["distance"] < contact + gap]
+        ax.scatter(touching["t"], touching["distance"], **_CONTACT)
+    ax.axhline(contact, color="red", lw=1.0, label=f"contact (2 × body radius = {contact:.2f} m)")
     _finish(ax, r"$d_{ij}$ [m]", title)
     return fig
 

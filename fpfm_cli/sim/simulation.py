@@ -11,10 +11,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from fpfm_cli.interfaces import Controller, Observation
 from fpfm_cli.sim.comms import Broadcasts
+from fpfm_cli.sim.contact import in_contact, resolve_contacts
 from fpfm_cli.sim.geometry import Shapes, distance_to_shapes
 from fpfm_cli.sim.lidar import LidarModel
 from fpfm_cli.sim.unicycle import integrate, saturate
@@ -23,33 +23,22 @@ STATE_COLUMNS = ("x", "y", "theta", "v", "omega", "target_x", "target_y")
 TARGET_CHUNK = 1000  # the targets are computed this many steps at a time
 
 
-@njit(cache=True)
-def _overlaps(pose: np.ndarray, clear: np.ndarray, radius: float) -> np.ndarray:
-    """(N,) bool: the body overlaps an obstacle (``clear`` < 0) or another robot's body."""
-    n = len(pose)
-    out = np.empty(n, dtype=np.bool_)
-    for i in range(n):
-        nearest = np.inf
-        for j in range(n):
-            if j != i:
-                nearest = min(nearest, np.hypot(pose[i, 0] - pose[j, 0], pose[i, 1] - pose[j, 1]))
-        out[i] = clear[i] < 0 or nearest < 2 * radius
-    return out
-
-
 @dataclass(frozen=True)
 class Body:
     """The robots' shared body and velocity limits.
 
     With ``wheel_separation`` set, each wheel's speed |v +- omega L/2| is also kept within
     v_max by scaling (v, omega) together (the curvature is kept): a TurtleBot3 cannot drive
-    at full speed and turn at full rate at once.
+    at full speed and turn at full rate at once. With ``contact``, a body stops at contact
+    with an obstacle or another body (:mod:`fpfm_cli.sim.contact`); without, bodies pass
+    through each other and contacts are only recorded.
     """
 
     radius: float
     v_max: float
     omega_max: float
     wheel_separation: float | None = None
+    contact: bool = True
 
 
 @dataclass(frozen=True)
@@ -87,9 +76,19 @@ class Simulation:
         self.comms_drop = comms_drop
 
     def clearance(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Body clearance to obstacles (N,) and whether each robot overlaps anything (N,)."""
+        """Body clearance to obstacles (N,) and whether each robot is in contact with (within
+        1 mm of, or overlapping) an obstacle or another robot (N,)."""
         clear = distance_to_shapes(pose[:, :2], self.shapes) - self.body.radius
-        return clear, _overlaps(pose, clear, self.body.radius)
+        return clear, in_contact(pose, clear, self.body.radius)
+
+    def move(self, pose: np.ndarray, v: np.ndarray, omega: np.ndarray) -> np.ndarray:
+        """Poses after one step of (v, omega), contacts resolved if the body has them."""
+        moved = integrate(pose, v, omega, self.dt)
+        if not self.body.contact:
+            return moved
+        return resolve_contacts(
+            pose, moved, self.body.radius, self.shapes.circles, self.shapes.segments
+        )
 
     def run(
         self, start: np.ndarray, controller: Controller, steps: int, noise: Noise, sink: StepSink
@@ -128,5 +127,5 @@ class Simulation:
             row["collided"] = collided
             sink(t, row)
             if k < steps:
-                pose = integrate(pose, v, omega, self.dt)
+                pose = self.move(pose, v, omega)
         return pose

@@ -1,0 +1,130 @@
+"""Rigid contact: a robot's body cannot move into an obstacle or into another robot's body.
+
+Each step, every robot's displacement ``delta`` (from the unicycle over dt) meets one constraint
+per obstacle feature (circle, segment or polygon edge) and per other robot: ``delta · n <= g``,
+``n`` the unit vector from the robot's centre towards the other body's nearest point and ``g``
+the gap between the two surfaces. A displacement that breaks one loses the part of its
+component along ``n`` beyond ``g``: at contact (``g = 0``) the velocity component into the other
+body is removed and the tangential one kept (a frictionless slide). Robots are resolved in
+index order against the others' latest positions (Gauss–Seidel, fixed order), the constraints
+of one robot cyclically for up to :data:`PASSES` passes; where the linearised move then ends in
+an overlap (a slide round a curve), the body is moved out of it along the normal there. The
+heading is not constrained.
+
+numba kernels without fastmath, math.* functions only: the arithmetic does not depend on the
+CPU (docs/reconstruction.md, "Contact").
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+PASSES = 8  # cyclic projection passes over one robot's constraints
+CONTACT_GAP = 1e-3  # m: a body this close to another (or overlapping) is in contact
+
+
+@njit(cache=True, inline="always")
+def _towards_segment(
+    px: float, py: float, x1: float, y1: float, x2: float, y2: float
+) -> tuple[float, float, float]:
+    """Distance from (px, py) to segment (x1, y1)-(x2, y2) and the unit vector towards it."""
+    ex, ey = x2 - x1, y2 - y1
+    length2 = ex * ex + ey * ey
+    s = 0.0 if length2 == 0.0 else min(max(((px - x1) * ex + (py - y1) * ey) / length2, 0.0), 1.0)
+    dx, dy = x1 + s * ex - px, y1 + s * ey - py
+    d = math.sqrt(dx * dx + dy * dy)
+    if d == 0.0:
+        return 0.0, 0.0, 0.0
+    return d, dx / d, dy / d
+
+
+@njit(cache=True)
+def _constraints(
+    px: float, py: float, i: int, pose: np.ndarray, radius: float, circles: np.ndarray,
+    segments: np.ndarray, normals: np.ndarray, gaps: np.ndarray,
+) -> int:  # fmt: skip
+    """Fill ``normals``/``gaps`` with the constraints of robot ``i`` at (px, py), the other
+    robots at ``pose``; return their count."""
+    m = 0
+    for c in range(len(circles)):
+        dx, dy = circles[c, 0] - px, circles[c, 1] - py
+        d = math.sqrt(dx * dx + dy * dy)
+        if d > 0.0:
+            normals[m, 0], normals[m, 1], gaps[m] = dx / d, dy / d, d - circles[c, 2] - radius
+            m += 1
+    for s in range(len(segments)):
+        d, nx, ny = _towards_segment(
+            px, py, segments[s, 0], segments[s, 1], segments[s, 2], segments[s, 3]
+        )
+        if d > 0.0:
+            normals[m, 0], normals[m, 1], gaps[m] = nx, ny, d - radius
+            m += 1
+    for j in range(len(pose)):
+        if j != i:
+            dx, dy = pose[j, 0] - px, pose[j, 1] - py
+            d = math.sqrt(dx * dx + dy * dy)
+            if d > 0.0:
+                normals[m, 0], normals[m, 1], gaps[m] = dx / d, dy / d, d - 2.0 * radius
+                m += 1
+    return m
+
+
+@njit(cache=True)
+def resolve_contacts(
+    pose: np.ndarray, moved: np.ndarray, radius: float, circles: np.ndarray,
+    segments: np.ndarray,
+) -> np.ndarray:  # fmt: skip
+    """Poses (N, 3) after the move from ``pose`` to ``moved`` with every contact resolved.
+
+    ``circles`` (C, 3) [cx, cy, r] and ``segments`` (S, 4) [x1, y1, x2, y2] are the obstacles'
+    surfaces (a polygon as its edges). The headings are ``moved``'s.
+    """
+    n = len(pose)
+    out = pose.copy()
+    size = len(circles) + len(segments) + n
+    normals, gaps = np.empty((size, 2)), np.empty(size)
+    for i in range(n):
+        px, py = pose[i, 0], pose[i, 1]
+        dx, dy = moved[i, 0] - px, moved[i, 1] - py
+        m = _constraints(px, py, i, out, radius, circles, segments, normals, gaps)
+        for _ in range(PASSES):  # the move against the constraints where it starts
+            changed = False
+            for k in range(m):
+                excess = dx * normals[k, 0] + dy * normals[k, 1] - gaps[k]
+                if excess > 0.0:
+                    dx -= excess * normals[k, 0]
+                    dy -= excess * normals[k, 1]
+                    changed = True
+            if not changed:
+                break
+        for _ in range(PASSES):  # out of any overlap where it ends (a slide round a curve)
+            m = _constraints(px + dx, py + dy, i, out, radius, circles, segments, normals, gaps)
+            changed = False
+            for k in range(m):
+                if gaps[k] < 0.0:
+                    dx += gaps[k] * normals[k, 0]
+                    dy += gaps[k] * normals[k, 1]
+                    changed = True
+            if not changed:
+                break
+        out[i, 0], out[i, 1], out[i, 2] = px + dx, py + dy, moved[i, 2]
+    return out
+
+
+@njit(cache=True)
+def in_contact(pose: np.ndarray, clear: np.ndarray, radius: float) -> np.ndarray:
+    """(N,) bool: the body is within :data:`CONTACT_GAP` of an obstacle (``clear`` is its
+    clearance) or of another robot's body, or overlaps one."""
+    n = len(pose)
+    out = np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        nearest = math.inf
+        for j in range(n):
+            if j != i:
+                dx, dy = pose[i, 0] - pose[j, 0], pose[i, 1] - pose[j, 1]
+                nearest = min(nearest, math.sqrt(dx * dx + dy * dy))
+        out[i] = clear[i] < CONTACT_GAP or nearest < 2.0 * radius + CONTACT_GAP
+    return out
