@@ -186,6 +186,9 @@ def validate(
         if resolved:
             data = resolved_dict(exp)
             text = json.dumps(data, indent=2) if as_json else yaml.safe_dump(data, sort_keys=False)
+            if not as_json and data["controller"]["fis"] is None:
+                text = (f"# controller.fis: derived from formation.r_form, controller.r_tar and"
+                        f" controller.r_obs (fpfm fis show {file} prints it)\n") + text
             typer.echo(text)
         else:
             typer.echo(

@@ -16,6 +16,7 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    PrivateAttr,
     ValidationError,
     field_validator,
     model_validator,
@@ -290,7 +291,9 @@ class Perception(Strict):
     """How a scan becomes the M obstacles of Eq. (4)."""
 
     model: Literal["grouped", "per_beam"] = Field(
-        "grouped", description="grouped: nearest point per contiguous beam group; per_beam: all"
+        "per_beam",
+        description="per_beam: every reading within r_obs is an obstacle of Eq. (2)'s sum (the"
+        " paper's up to 360); grouped: the nearest point of each contiguous beam group",
     )
     jump: PositiveFloat = Field(0.15, description="range jump that splits a group [m]")
     neighbour_margin: NonNegFloat = Field(
@@ -344,6 +347,7 @@ class Experiment(Strict):
     comms: Comms = Comms()
     controller: ControllerSpec = ControllerSpec()
     metrics: MetricSettings = MetricSettings()
+    _fis_override: dict[str, Any] | None = PrivateAttr(None)  # the YAML's controller.fis
 
     @model_validator(mode="before")
     @classmethod
@@ -473,10 +477,12 @@ def parse_experiment(data: dict[str, Any], source: str) -> Experiment:
     if fis_override is not None and not isinstance(fis_override, dict):
         raise FpfmError(problem(source, "controller.fis", "a mapping", type(fis_override).__name__))
     try:
-        fis = resolve_fis(fis_override, exp.formation.r_form)
+        c = exp.controller
+        fis = resolve_fis(fis_override, exp.formation.r_form, c.r_tar, c.r_obs)
     except ValidationError as exc:
         raise FpfmError(validation_lines(source, exc, ("controller", "fis"))) from None
     exp.controller.fis = fis
+    exp._fis_override = fis_override
     if exp.duration is None:
         from fpfm_cli.sim.reference import ReferencePath
 
@@ -499,5 +505,9 @@ def load_experiment(name_or_path: str | Path) -> Experiment:
 
 
 def resolved_dict(exp: Experiment) -> dict[str, Any]:
-    """The experiment with every default filled in, JSON/YAML-ready."""
-    return exp.model_dump(mode="json", by_alias=True)
+    """The experiment with every default filled in, JSON/YAML-ready, except the FIS: its sets
+    derive from r_form, r_tar and r_obs, so ``controller.fis`` holds only the YAML's own
+    override (None if none) and editing those ranges in the output still moves the sets."""
+    data = exp.model_dump(mode="json", by_alias=True)
+    data["controller"]["fis"] = exp._fis_override
+    return data

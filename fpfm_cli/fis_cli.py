@@ -12,7 +12,7 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from fpfm_cli.config import Formation
+from fpfm_cli.config import ControllerSpec, Formation
 from fpfm_cli.control.fis import (
     INPUT_NAMES,
     OUTPUT_NAMES,
@@ -23,7 +23,9 @@ from fpfm_cli.control.fis import (
 )
 from fpfm_cli.errors import FpfmError, problem, user_errors
 
-DEFAULT_R_FORM = Formation.model_fields["r_form"].default  # the experiment schema's default
+DEFAULT_R_FORM = Formation.model_fields["r_form"].default  # the experiment schema's defaults
+DEFAULT_R_TAR = ControllerSpec.model_fields["r_tar"].default
+DEFAULT_R_OBS = ControllerSpec.model_fields["r_obs"].default
 
 fis_app = typer.Typer(help="Inspect and evaluate the fuzzy inference system", no_args_is_help=True)
 
@@ -36,12 +38,17 @@ FileArg = Annotated[
 def _load(file: str | None) -> tuple[FisSpec, str]:
     """The FIS in force and a one-line description of where it comes from."""
     if file is None:
-        spec = default_fis(DEFAULT_R_FORM)
-        return spec, f"default FIS (fpfm's breakpoints, r_form = {DEFAULT_R_FORM} m)"
+        spec = default_fis(DEFAULT_R_FORM, DEFAULT_R_TAR, DEFAULT_R_OBS)
+        return spec, (f"default FIS (fpfm's breakpoints, r_form = {DEFAULT_R_FORM} m, "
+                      f"r_tar = {DEFAULT_R_TAR} m, r_obs = {DEFAULT_R_OBS} m)")
     from fpfm_cli.config import load_experiment
 
     experiment = load_experiment(file)
-    return experiment.controller.fis, f"FIS of {file} (r_form = {experiment.formation.r_form} m)"
+    c = experiment.controller
+    return experiment.controller.fis, (
+        f"FIS of {file} (r_form = {experiment.formation.r_form} m, r_tar = {c.r_tar} m, "
+        f"r_obs = {c.r_obs} m)"
+    )
 
 
 def _params(values: list[float]) -> str:

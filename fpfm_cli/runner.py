@@ -31,7 +31,7 @@ from fpfm_cli.control.controller import (
     GainSchedule,
     PotentialFieldController,
 )
-from fpfm_cli.control.fis import FastFis
+from fpfm_cli.control.fis import FastFis, spec_to_dict
 from fpfm_cli.io import atomic_write_json
 from fpfm_cli.scene import Scene, build_scene, geometry_record
 from fpfm_cli.sim.lidar import LidarModel
@@ -240,6 +240,7 @@ def summary_record(exp: Experiment, source: str, runs: list[dict[str, Any]]) -> 
         "source": source,
         "description": exp.description,
         "settings": settings,
+        "fis": spec_to_dict(exp.fis),
         "fixed_gains": fixed_gains(exp).model_dump(),
         "geometry": geometry_record(exp, scene),
         "runs": runs,

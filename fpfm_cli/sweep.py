@@ -174,7 +174,7 @@ def check_axes(axes: list[Axis], resolved: dict[str, Any]) -> None:
     for axis in axes:
         for target in axis.targets:
             why = _check_target(target, resolved)
-            if why is None and target.path[:2] == ("controller", "fis"):
+            if target.path[:2] == ("controller", "fis"):
                 why = (f"{target.text}: FIS settings cannot be swept (an override replaces a "
                        "whole variable); copy the experiment and edit controller.fis instead")
             if why is None and target.path in seen:

@@ -135,11 +135,35 @@ def test_resolved_round_trips(cli, write_yaml, tmp_path):
     result = cli("validate", write_yaml(MINIMAL), "--resolved")
     assert result.exit_code == 0, result.output
     resolved = yaml.safe_load(result.output)
-    assert resolved["lidar"]["beams"] == 360 and len(resolved["controller"]["fis"]["rules"]) == 12
+    assert resolved["lidar"]["beams"] == 360 and resolved["controller"]["fis"] is None
+    assert result.output.startswith("# controller.fis: derived from formation.r_form")
     again = load_experiment(write_yaml(resolved, "again.yaml"))
     assert again == load_experiment(write_yaml(MINIMAL))
     as_json = json.loads(cli("validate", write_yaml(MINIMAL), "--resolved", "--json").output)
     assert as_json == resolved
+
+
+def test_editing_the_ranges_of_resolved_output_moves_the_fis_sets(cli, write_yaml):
+    # the FIS derives from r_form, r_tar, r_obs: resolving must not freeze it
+    resolved = yaml.safe_load(cli("validate", write_yaml(MINIMAL), "--resolved").output)
+    resolved["formation"]["r_form"] = 0.8
+    resolved["controller"] |= {"r_tar": 0.4, "r_obs": 0.35}
+    fis = load_experiment(write_yaml(resolved, "edited.yaml")).fis
+    assert fis.inputs["d_neb1"].sets["Swarm"].params == pytest.approx([0.48, 0.8, 1.12])
+    assert fis.inputs["d_tar"].sets["Target"].params == pytest.approx([0, 0, 0.2, 0.4])
+    assert fis.inputs["d_obs"].sets["Safety"].params[1] == pytest.approx(0.35)
+
+
+def test_a_fis_override_survives_resolving(cli, write_yaml):
+    override = {"inputs": {"d_obs": {"universe": [0.1, 0.5], "sets": {
+        "Danger": {"mf": "trapmf", "params": [0.1, 0.1, 0.15, 0.25]},
+        "Caution": {"mf": "trimf", "params": [0.15, 0.275, 0.4]},
+        "Safety": {"mf": "trapmf", "params": [0.3, 0.45, 0.5, 0.5]}}}}}
+    data = MINIMAL | {"controller": {"fis": override}}
+    resolved = yaml.safe_load(cli("validate", write_yaml(data), "--resolved").output)
+    assert resolved["controller"]["fis"] == override
+    again = load_experiment(write_yaml(resolved, "again.yaml"))
+    assert again.fis == load_experiment(write_yaml(data)).fis
 
 
 def test_every_bundled_experiment_validates(cli):

@@ -202,7 +202,7 @@ def test_one_clipped_trapezoid_has_the_hand_computed_centroid():
     VL = trap(0.8, 0.95, 1, 1) clipped at 0.37; its crossing 0.8555 lies between samples."""
     fis = only([rule({"d_tar": "Target"}, {"k_tar": "VL"})])
     cut, (a, b) = 0.37, (0.8, 0.95)
-    d_tar = 0.1 - cut * 0.07  # on Target's falling side, trap(0, 0, 0.03, 0.1)
+    d_tar = 0.3 - cut * 0.15  # on Target's falling side, trap(0, 0, 0.15, 0.3)
     xc = a + cut * (b - a)
     ramp, flat = cut * (xc - a) / 2, cut * (1 - xc)
     centroid = (ramp * (a + 2 / 3 * (xc - a)) + flat * (1 + xc) / 2) / (ramp + flat)
@@ -556,3 +556,18 @@ def test_file_argument_uses_the_experiments_fis(write_yaml):
     bad["controller"]["fis"]["resolution"] = 5
     result = runner.invoke(fis_app, ["show", str(write_yaml(bad, "bad.yaml"))])
     assert result.exit_code == 2 and "controller.fis.resolution" in result.stderr
+
+
+@pytest.mark.parametrize("r_tar", [0.1, 0.3, 0.5])
+@pytest.mark.parametrize("r_obs", [0.15, 0.25, 0.4])
+def test_target_and_safety_regions_follow_r_tar_and_r_obs(r_tar: float, r_obs: float) -> None:
+    # "Target, where the robot is close to its target as determined by r^T": Target > 0 exactly
+    # inside r_tar; "Safety, where the obstacle is ... not detected": Safety = 1 from r_obs on
+    spec = default_fis(R_FORM, r_tar, r_obs)
+    target, safety = spec.inputs["d_tar"].sets["Target"], spec.inputs["d_obs"].sets["Safety"]
+    inside, outside = np.linspace(0, r_tar, 50, endpoint=False), np.linspace(r_tar, 3 * r_tar, 50)
+    assert (target.sample(inside) > 0).all() and (target.sample(outside) == 0).all()
+    lo, hi = spec.inputs["d_obs"].universe
+    assert (safety.sample(np.linspace(r_obs, hi, 50)) == 1).all()
+    assert (spec.inputs["d_obs"].sets["Caution"].sample(np.linspace(r_obs, hi, 50)) == 0).all()
+    assert safety.sample(np.array([lo]))[0] == 0

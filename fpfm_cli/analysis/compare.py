@@ -28,7 +28,13 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from fpfm_cli.analysis import plots, tables
-from fpfm_cli.analysis.report import headline, load_summary, load_trace, markdown_table
+from fpfm_cli.analysis.report import (
+    headline,
+    load_summary,
+    load_trace,
+    markdown_table,
+    model_text,
+)
 from fpfm_cli.io import atomic_savefig, atomic_write, atomic_write_text
 
 STALL = 5.0  # s: a stuck episode longer than this is a stall
@@ -295,7 +301,8 @@ def _markdown_text(summary: dict[str, Any], table: pd.DataFrame) -> str:
              f"Source `{summary.get('source', '?')}`, fpfm {summary.get('fpfm_version', '?')}. "
              f"Every controller ran runs {runs[0]['run']}–{runs[-1]['run']} of base seed {seed}: "
              "run k draws the same start jitter, LiDAR and comms noise streams for each.", "",
-             _gains_note(summary), "", "## Table", "",
+             _gains_note(summary), "", f"Perception and contact: {model_text(summary)}.", "",
+             "## Table", "",
              "A run's value is that of its worst robot (max of stuck, oscillation and error, min "
              "of clearance and distance); cells are mean over runs / worst run. Stuck: E_t > "
              f"{metric.get('stuck_e_t', '?')} m while |v| < {metric.get('stuck_speed', '?')} m/s "

@@ -217,6 +217,16 @@ def _runs_by_controller(summary: dict[str, Any]) -> str:
     )
 
 
+def model_text(summary: dict[str, Any]) -> str:
+    """Which perception model and contact model ran (docs/reconstruction.md)."""
+    settings = summary.get("settings", {})
+    model = settings.get("controller", {}).get("perception", {}).get("model", "?")
+    what = {"per_beam": "one obstacle per LiDAR reading", "grouped": "one per beam group"}
+    contact = settings.get("robot", {}).get("contact", False)
+    return (f"`{model}` ({what.get(model, model)}); bodies "
+            + ("stop at contact" if contact else "pass through each other (contacts recorded)"))
+
+
 def _settings_section(exp: _Experiment) -> list[str]:
     g, summary = exp.geometry, exp.summary
     runs = tables.controller_runs(summary, exp.controller)
@@ -235,6 +245,7 @@ def _settings_section(exp: _Experiment) -> list[str]:
         "formation pairs (d*)": f"{len(g['formation_pairs'])} ({', '.join(map(str, d_star))} m)",
         "reference path length L; end time": f"{g['path_length']} m; {g['reference_end_time']} s",
         "obstacles": obstacles or "none",
+        "perception; contact model": model_text(summary),
         "metric settings": ", ".join(f"{k} = {v}" for k, v in exp.settings.model_dump().items()),
     }
     frame = pd.DataFrame({"value": [str(v) for v in rows.values()]}, index=list(rows))

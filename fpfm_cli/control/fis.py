@@ -275,30 +275,51 @@ def _rule(if_: dict[str, str], **then: str) -> Rule:
     return Rule(if_=if_, then=then)
 
 
-def default_fis(r_form: float) -> FisSpec:
-    """fpfm's default FIS (DESIGN.md §6) with the 12 rules of the paper's Figure 4.
+def _target_distance(r_tar: float) -> FuzzyVariable:
+    """d_tar: Target is where d_tar < r_tar (Eq. (1)'s proportional region), Nearby beyond it,
+    Remote from 2 r_tar; universe [0, max(1, 3 r_tar)] m."""
+    r = r_tar
+    top = max(1.0, 3 * r)
+    return _variable(
+        0.0,
+        top,
+        Target=_trap(0.0, 0.0, 0.5 * r, r),
+        Nearby=_trap(0.5 * r, r, 1.5 * r, 2 * r),
+        Remote=_trap(1.5 * r, 2 * r, top, top),
+    )
 
-    ``d_neb1``/``d_neb2`` live on ``[0, 2 r_form]`` with breakpoints scaled by ``r_form``.
+
+def _obstacle_distance(r_obs: float) -> FuzzyVariable:
+    """d_obs: Safety from r_obs on (an obstacle beyond the detecting range r^O of Eq. (2) is not
+    detected), Caution below it, Danger in the lower half of [lo, r_obs]; universe
+    [min(0.1, r_obs / 2), max(0.5, r_obs)] m (the paper's 0.1-0.5, read as metres)."""
+    lo, hi = min(0.1, 0.5 * r_obs), max(0.5, r_obs)
+    w = r_obs - lo
+    return _variable(
+        lo,
+        hi,
+        Danger=_trap(lo, lo, lo + 0.25 * w, lo + 0.5 * w),
+        Caution=_tri(lo + 0.25 * w, lo + 0.5 * w, r_obs),
+        Safety=_trap(lo + 0.5 * w, r_obs, hi, hi),
+    )
+
+
+def default_fis(r_form: float, r_tar: float = 0.3, r_obs: float = 0.3) -> FisSpec:
+    """fpfm's default FIS (docs/reconstruction.md, "FIS") with the 12 rules of Figure 4.
+
+    Every input's sets derive from the range the paper ties it to: d_tar's from ``r_tar`` (r^T,
+    "Target ... as determined by r^T"), d_obs's from ``r_obs`` (r^O, the detecting range),
+    d_neb1/d_neb2's from ``r_form`` (r^F, "Swarm ... within the required range r^F") on
+    ``[0, 2 r_form]``.
     """
-    if not (np.isfinite(r_form) and r_form > 0):
-        raise ValueError(f"r_form must be a positive finite distance, got {r_form!r}")
-    # The breakpoints are fpfm's choice: the paper's Figures 2-3 that drew them did not
-    # survive. The set names, the universes' extents and the rules are the paper's.
+    for name, value in (("r_form", r_form), ("r_tar", r_tar), ("r_obs", r_obs)):
+        if not (np.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be a positive finite distance, got {value!r}")
+    # The breakpoints' shapes are fpfm's choice: the paper's Figures 2-3 that drew them did not
+    # survive. The set names, d_obs's extent and the rules are the paper's.
     inputs = {
-        "d_tar": _variable(
-            0.0,
-            1.0,
-            Target=_trap(0, 0, 0.03, 0.10),
-            Nearby=_trap(0.03, 0.10, 0.25, 0.45),
-            Remote=_trap(0.25, 0.45, 1, 1),
-        ),
-        "d_obs": _variable(  # the paper's "0.1 mm to 0.5 mm" is metres (DESIGN.md §1)
-            0.1,
-            0.5,
-            Danger=_trap(0.1, 0.1, 0.15, 0.25),
-            Caution=_tri(0.15, 0.275, 0.40),
-            Safety=_trap(0.30, 0.45, 0.5, 0.5),
-        ),
+        "d_tar": _target_distance(float(r_tar)),
+        "d_obs": _obstacle_distance(float(r_obs)),
         "d_neb1": _neighbour_distance(float(r_form)),
         "d_neb2": _neighbour_distance(float(r_form)),
     }
@@ -336,14 +357,17 @@ def spec_to_dict(spec: FisSpec) -> dict[str, Any]:
     return spec.model_dump(mode="json", by_alias=True)
 
 
-def resolve_fis(override: dict[str, Any] | None, r_form: float) -> FisSpec:
-    """The default FIS for ``r_form`` with a config's ``controller.fis`` section applied.
+def resolve_fis(
+    override: dict[str, Any] | None, r_form: float, r_tar: float = 0.3, r_obs: float = 0.3
+) -> FisSpec:
+    """The default FIS for ``r_form``, ``r_tar``, ``r_obs`` with a config's ``controller.fis``
+    section applied.
 
     ``inputs``/``outputs`` replace the variables they name (whole), ``rules`` replaces the
     rule list, ``resolution`` the resolution. Errors are a pydantic ``ValidationError`` with
     ``loc`` relative to the fis section.
     """
-    merged = spec_to_dict(default_fis(r_form))
+    merged = spec_to_dict(default_fis(r_form, r_tar, r_obs))
     if override is None:
         return FisSpec.model_validate(merged)
     if not isinstance(override, dict):
