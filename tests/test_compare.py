@@ -92,7 +92,7 @@ def test_markdown_states_gains_and_verdicts(compared):
     text = (compared["j1"] / "compare.md").read_text()
     assert "fixed gains are k_tar=" in text and "free space" in text
     assert f"the FIS lets the robots {compare.GENERIC.text}" in text  # "mini" has no paper claim
-    assert "Verdict:" in text and "arrival (in time, no collision): FIS " in text
+    assert "Verdict:" in text and "arrival (in time, no contact, through the gates): FIS " in text
     assert "](compare_trajectories.png)" in text
 
 

@@ -359,3 +359,17 @@ def test_hundred_robots() -> None:
     x = rng.uniform(0, 20, (400, 100))
     rows = stats_of(make_trace(x, rng.uniform(0, 20, x.shape)), geometry(formation_pairs=[]))
     assert len(rows) == 100 and all(r["min_robot_distance"] > 0 for r in rows)
+
+
+def test_gates_count_only_paths_that_cross_the_segment() -> None:
+    # R1 drives through y = 0 at x = 1 (inside the gate |y| <= 0.15), R2 at y = 0.4 (around it),
+    # R3 stops short of x = 1
+    x = np.column_stack([np.linspace(0, 2, 21), np.linspace(0, 2, 21), np.linspace(0, 0.9, 21)])
+    y = np.tile([0.0, 0.4, 0.0], (21, 1))
+    gate = [[[1.0, -0.15], [1.0, 0.15]]]
+    rows = stats_of(make_trace(x, y), gates=gate)
+    assert [row["passed_gates"] for row in rows] == [True, False, False]
+    assert [row["passed_gates"] for row in stats_of(make_trace(x, y))] == [None] * 3
+    ungated = [row["success"] for row in stats_of(make_trace(x, y))]
+    gated = [row["success"] for row in rows]
+    assert gated == [ok and passed for ok, passed in zip(ungated, [True, False, False], strict=True)]

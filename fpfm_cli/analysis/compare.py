@@ -9,7 +9,7 @@ Definitions (``compare.csv``, ``compare.md``, and the sweep's cells):
 - ``<statistic>_mean`` is the mean over runs of the run values, ``<statistic>_worst`` the worst
   run value (max, or min for clearance and distance); NaN when no run defines it.
 - ``success_rate`` = successful robot-runs / robot-runs (arrived in time, never collided);
-  ``collision_runs`` = runs in which a robot collided; ``stall_runs`` = runs whose longest stuck
+  ``collision_runs`` = runs in which a robot was in contact; ``stall_runs`` = runs whose longest stuck
   episode exceeds :data:`STALL` seconds. A controller *holds* (passes the scenario) when every
   robot-run succeeded and no run stalled.
 - Verdicts compare the means of the two controllers: "the same" when they differ by at most the
@@ -176,11 +176,11 @@ def _aspect(key: str, rows: dict[str, pd.Series]) -> tuple[str, str]:
     fis, fixed = rows["fis"], rows["fixed"]
     if key == "success":
         outcome = _outcome(fis["successes"], fixed["successes"], higher_is_better=True)
-        text = ("arrival (in time, no collision): " + ", ".join(
+        text = ("arrival (in time, no contact, through the gates): " + ", ".join(
             f"{NAMES[c]} {r['successes']}/{r['robot_runs']} robot-runs" for c, r in rows.items()))
     elif key == "collisions":
         outcome = _outcome(fis["collision_runs"], fixed["collision_runs"], higher_is_better=False)
-        text = "collisions: " + ", ".join(
+        text = "contacts: " + ", ".join(
             f"{NAMES[c]} in {r['collision_runs']}/{r['runs']} runs" for c, r in rows.items())
     else:
         m = MEASURES[key]
@@ -240,7 +240,7 @@ def verdict(table: pd.DataFrame, experiment: str) -> Verdict | None:
         if not r["holds"]:
             details.append(f"{NAMES[c]} fails the scenario: {r['robot_runs'] - r['successes']} of "
                            f"{r['robot_runs']} robot-runs did not arrive in time without "
-                           f"collision, {r['stall_runs']} of {r['runs']} runs stalled.")
+                           f"contact and through the gates, {r['stall_runs']} of {r['runs']} runs stalled.")
     baseline_passes = bool(rows["fixed"]["holds"])
     if baseline_passes:
         details.append("The fixed-gain baseline passes every run without a stall: here the claim "
@@ -275,7 +275,7 @@ def display_table(table: pd.DataFrame, statistics: tuple[str, ...] = tuple(_SHOW
     out = pd.DataFrame(index=[NAMES.get(r["controller"], r["controller"]) for r in rows])
     out["gains"] = [r["gains"] for r in rows]
     out["success (robot-runs)"] = [f"{r['successes']}/{r['robot_runs']}" for r in rows]
-    out["collision runs"] = [f"{r['collision_runs']}/{r['runs']}" for r in rows]
+    out["contact runs"] = [f"{r['collision_runs']}/{r['runs']}" for r in rows]
     out[f"stall runs (> {STALL:g} s)"] = [f"{r['stall_runs']}/{r['runs']}" for r in rows]
     for statistic in statistics:
         out[_SHOWN[statistic]] = [_pair(r, statistic) for r in rows]
@@ -310,7 +310,8 @@ def _markdown_text(summary: dict[str, Any], table: pd.DataFrame) -> str:
              "below that speed; "
              f"a stall is a stuck episode over {STALL:g} s; success: within "
              f"{metric.get('success_tolerance', '?')} m of the final target at most "
-             f"{metric.get('success_grace', '?')} s after the reference stopped, no collision; "
+             f"{metric.get('success_grace', '?')} s after the reference stopped, no contact (a body within 1 mm of an obstacle or another "
+             "robot), through every `metrics.gates` segment; "
              f"ω reversals outside a {metric.get('omega_deadband', '?')} rad/s dead band. "
              f"{JITTER_NOTE}", "",
              markdown_table(display_table(table)), "## Verdict", ""]

@@ -29,9 +29,12 @@ Definitions — the paper's (Section 5.1, Tables 1–2) where it gives one, ours
   ``|ω| > omega_deadband`` (samples inside the deadband are skipped) per second of run, the run
   lasting dt × steps; ``dheading_near_obstacles`` = mean ``|wrap(θ_k − θ_{k−1})|`` [rad per step]
   over the steps that start with ``d_obs < r_obs``.
+- Gates: ``passed_gates`` = the robot's path (its positions joined step by step) crosses every
+  segment of ``gates`` (e.g. the gap between two posts), None without gates.
 - Success: the final target is the robot's target at ``reference_end_time`` (no success if
   the trace ends earlier); ``arrival_time`` = first t ≤ reference_end_time + success_grace with
-  ``|p_R − final target| ≤ success_tolerance``; ``success`` = arrived and never collided.
+  ``|p_R − final target| ≤ success_tolerance``; ``success`` = arrived, never in contact
+  (``collided``: within 1 mm of an obstacle or another body) and through every gate.
 
 Statistics that are undefined (no formation neighbour, never near an obstacle, no obstacle at
 all, a single robot, never arrived) are ``None``. Everything is vectorised over steps; the only
@@ -62,7 +65,8 @@ TRACE_COLUMNS = (
 STAT_KEYS = (
     "robot", "max_E_t", "avg_E_t", "accuracy_t", "min_E_f", "max_E_f", "avg_E_f", "accuracy_f",
     "min_clearance", "min_robot_distance", "collision_steps", "collided", "stuck_time",
-    "longest_stuck", "omega_reversals_per_s", "dheading_near_obstacles", "success", "arrival_time",
+    "longest_stuck", "omega_reversals_per_s", "dheading_near_obstacles", "passed_gates", "success",
+    "arrival_time",
 )
 
 
@@ -99,6 +103,11 @@ class MetricSettings(BaseModel):
     regain_tolerance: float = Field(
         0.05, gt=0,
         description="m of E_f: the formation is regained once every robot's E_f stays below this",
+    )
+    gates: list[tuple[tuple[float, float], tuple[float, float]]] = Field(
+        [],
+        description="segments [[x1, y1], [x2, y2]] every robot's path must cross to succeed "
+        "(e.g. the gap between two posts)",
     )
     formation_error: FormationError = Field(
         "nearest",
@@ -266,6 +275,21 @@ def _arrival(
     return close.any(axis=0), t[close.argmax(axis=0)]
 
 
+def _crosses(panel: _Panel, gate: tuple[tuple[float, float], tuple[float, float]]) -> np.ndarray:
+    """(robots,) bool: some step's move p_k → p_{k+1} intersects the gate segment a-b."""
+    (ax, ay), (bx, by) = gate
+    x, y = panel["x"], panel["y"]
+    px, py, qx, qy = x[:-1], y[:-1], x[1:], y[1:]
+
+    def side(ux: Any, uy: Any, vx: Any, vy: Any, wx: Any, wy: Any) -> np.ndarray:
+        return np.sign((vx - ux) * (wy - uy) - (vy - uy) * (wx - ux))
+
+    across_gate = side(ax, ay, bx, by, px, py) * side(ax, ay, bx, by, qx, qy) <= 0
+    across_move = side(px, py, qx, qy, ax, ay) * side(px, py, qx, qy, bx, by) <= 0
+    moved = (px != qx) | (py != qy)
+    return (across_gate & across_move & moved).any(axis=0)
+
+
 def _num(value: Any) -> float | None:
     """A JSON-ready float, None when undefined (NaN) or unbounded (inf)."""
     value = float(value)
@@ -314,13 +338,16 @@ def robot_statistics(
         "omega_reversals_per_s": reversals,
         "dheading_near_obstacles": _heading_change_near_obstacles(panel, float(geometry["r_obs"])),
     }
+    gated = [_crosses(panel, gate) for gate in settings.gates]
+    passed = np.logical_and.reduce(gated) if gated else np.ones(panel.shape[1], dtype=bool)
     rows = []
     for i, robot in enumerate(panel.robots):
         row = {key: _num(values[i]) for key, values in columns.items()} | {
             "robot": int(robot),
             "collision_steps": int(collisions[i]),
             "collided": bool(collisions[i] > 0),
-            "success": bool(arrived[i] and collisions[i] == 0),
+            "passed_gates": bool(passed[i]) if gated else None,
+            "success": bool(arrived[i] and collisions[i] == 0 and passed[i]),
             "arrival_time": float(arrival_t[i]) if arrived[i] else None,
         }
         rows.append({key: row[key] for key in STAT_KEYS})

@@ -73,7 +73,8 @@ def _experiment(spec: dict[str, Any]) -> dict[str, Any]:
 def load_paper_reference() -> dict[str, Any]:
     """The paper's numbers: ``citation``, ``doi``, ``discussion`` (Sections 6–7 accuracies) and
     ``experiments[name]`` with ``table1``, ``table2`` (long DataFrames), ``accuracy`` (per robot,
-    Section 5.1), ``overall``, ``path_length`` (inferred L), ``bands`` (resolved per robot)."""
+    Section 5.1), ``overall``, ``path_length`` (inferred L), ``bands`` (resolved per robot), and
+    ``figure_values[name]``: numbers the text states about a lost figure."""
     text = resources.files("fpfm_cli.data").joinpath("paper.yaml").read_text(encoding="utf-8")
     data = yaml.safe_load(text)
     return {
@@ -81,4 +82,5 @@ def load_paper_reference() -> dict[str, Any]:
         "doi": data["paper"]["doi"],
         "discussion": {k: float(v) for k, v in data["discussion"].items()},
         "experiments": {name: _experiment(spec) for name, spec in data["experiments"].items()},
+        "figure_values": data.get("figure_values", {}),
     }

@@ -384,14 +384,18 @@ def _verdict(exp: _Experiment, controller: str) -> dict[str, str]:
     collided_runs = sum(any(s["collided"] for s in run["robots"]) for run in runs)
     arrivals = [s["arrival_time"] for _, s in robots if s["arrival_time"] is not None]
     longest = max(s["longest_stuck"] for _, s in robots)
-    return {
-        "runs with a collision": f"{collided_runs} of {len(runs)}",
-        "robot-runs with a collision (steps)": f"{sum(s['collided'] for _, s in robots)} of "
+    paper = load_paper_reference()["figure_values"].get(exp.summary["experiment"], {})
+    gated = [s["passed_gates"] for _, s in robots if s.get("passed_gates") is not None]
+    facts = {
+        "runs with a contact": f"{collided_runs} of {len(runs)}",
+        "robot-runs with a contact (steps)": f"{sum(s['collided'] for _, s in robots)} of "
         f"{len(robots)} ({sum(s['collision_steps'] for _, s in robots)})",
         "min body clearance": _extreme([(s["min_clearance"], w) for w, s in located], min, "m"),
         "min pairwise distance": _extreme(
             [(tl["min_pair_distance"], f"run {r}, {tl['min_pair']} at t = {tl['min_pair_t']:.1f} s")
-             for r, tl in timelines.items() if tl["min_pair_t"] is not None], min, "m"),
+             for r, tl in timelines.items() if tl["min_pair_t"] is not None], min, "m")
+        + (f"; mean over runs {_mean([tl['min_pair_distance'] for tl in timelines.values()], 'm', 3)}"
+           f"; paper {paper['min_pair_distance']} m" if "min_pair_distance" in paper else ""),
         "formation regained after the closest approach": "; ".join(
             f"run {r}: {_regained(tl)}" for r, tl in timelines.items()),
         "time in formation (mean over runs)": _mean(
@@ -399,7 +403,9 @@ def _verdict(exp: _Experiment, controller: str) -> dict[str, str]:
              for tl in timelines.values()], "%", 2),
         "longest stuck episode": "none" if longest == 0
         else _extreme([(s["longest_stuck"], w) for w, s in located], max, "s", 1),
-        "success (arrived, no collision)": ", ".join(
+        "passed through the gates (metrics.gates)": f"{sum(gated)} of {len(gated)} robot-runs"
+        if gated else None,
+        "success (arrived, no contact, through the gates)": ", ".join(
             f"R{i} {sum(s['success'] for _, s in robots if s['robot'] == i)}/{len(runs)}"
             for i in ids),
         "arrival time (min–max)": f"{min(arrivals):.1f}–{max(arrivals):.1f} s"
@@ -410,6 +416,7 @@ def _verdict(exp: _Experiment, controller: str) -> dict[str, str]:
             [s["dheading_near_obstacles"] for _, s in robots], "rad", 4,
             none="never near an obstacle"),
     }
+    return {key: value for key, value in facts.items() if value is not None}
 
 
 def _verdict_section(exp: _Experiment) -> list[str]:
@@ -442,7 +449,7 @@ def headline(summary: dict[str, Any], controller: str | None = None) -> str:
     collided = sum(any(stats["collided"] for stats in run["robots"]) for run in runs)
     return (f"`{controller}`: tracking accuracy {_percent(acc_t['accuracy_t'].mean())}, "
             f"formation accuracy {_percent(acc_f['accuracy_f'].mean())}, "
-            f"collisions in {collided} of {len(runs)} runs, "
+            f"contacts in {collided} of {len(runs)} runs, "
             f"{sum(stats['success'] for stats in robots)} of {len(robots)} robot-runs arrived")
 
 

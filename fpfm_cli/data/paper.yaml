@@ -129,3 +129,11 @@ experiments:
         # itself (~0.03 m), so this band only says "avg E_f below ~0.08 m"; the avg_E_f band is
         # the sharper formation claim.
         tolerance: 1.0
+
+# Values the paper states in the text about its figures (the figures themselves are lost).
+figure_values:
+  close_obstacles:
+    # Section 5.2 on Figure 11: "the distances reduce to reach 0.2 m while the robots pass the
+    # two closely placed obstacles". Two Burger bodies touch at 0.21 m, so 0.2 m is contact
+    # (or the robots' own position estimates). Reported beside our min pairwise distance.
+    min_pair_distance: 0.2
