@@ -47,6 +47,6 @@ def test_free_space_pull_never_balances_the_push_below_a_third_of_a_metre(r_obs:
 
 def test_at_the_papers_0_2_m_the_push_is_twenty_times_the_pull() -> None:
     assert push(0.2) == CLIP  # Eq. (3): (1/0.04)(5 - 2) + 0.3 = 75.3, clipped
-    assert (1 / 0.2**2) * (1 / 0.2 - 1 / R_FORM) - (0.2 - R_FORM) == pytest.approx(75.3)
+    assert pytest.approx(75.3) == (1 / 0.2**2) * (1 / 0.2 - 1 / R_FORM) - (0.2 - R_FORM)
     fis = FastFis(default_fis(R_FORM, 0.3, 0.14))
     assert largest_pull_over_push(fis, 0.2) < 1 / 20

@@ -372,4 +372,5 @@ def test_gates_count_only_paths_that_cross_the_segment() -> None:
     assert [row["passed_gates"] for row in stats_of(make_trace(x, y))] == [None] * 3
     ungated = [row["success"] for row in stats_of(make_trace(x, y))]
     gated = [row["success"] for row in rows]
-    assert gated == [ok and passed for ok, passed in zip(ungated, [True, False, False], strict=True)]
+    through = [True, False, False]
+    assert gated == [ok and passed for ok, passed in zip(ungated, through, strict=True)]

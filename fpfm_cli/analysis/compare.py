@@ -9,9 +9,9 @@ Definitions (``compare.csv``, ``compare.md``, and the sweep's cells):
 - ``<statistic>_mean`` is the mean over runs of the run values, ``<statistic>_worst`` the worst
   run value (max, or min for clearance and distance); NaN when no run defines it.
 - ``success_rate`` = successful robot-runs / robot-runs (arrived in time, never collided);
-  ``collision_runs`` = runs in which a robot was in contact; ``stall_runs`` = runs whose longest stuck
-  episode exceeds :data:`STALL` seconds. A controller *holds* (passes the scenario) when every
-  robot-run succeeded and no run stalled.
+  ``collision_runs`` = runs in which a robot was in contact; ``stall_runs`` = runs whose
+  longest stuck episode exceeds :data:`STALL` seconds. A controller *holds* (passes the
+  scenario) when every robot-run succeeded and no run stalled.
 - Verdicts compare the means of the two controllers: "the same" when they differ by at most the
   measure's absolute tolerance or :data:`RELATIVE` of the larger; counts (successes, collision
   runs) must be equal to be the same.
@@ -240,7 +240,8 @@ def verdict(table: pd.DataFrame, experiment: str) -> Verdict | None:
         if not r["holds"]:
             details.append(f"{NAMES[c]} fails the scenario: {r['robot_runs'] - r['successes']} of "
                            f"{r['robot_runs']} robot-runs did not arrive in time without "
-                           f"contact and through the gates, {r['stall_runs']} of {r['runs']} runs stalled.")
+                           f"contact and through the gates, {r['stall_runs']} of "
+                           f"{r['runs']} runs stalled.")
     baseline_passes = bool(rows["fixed"]["holds"])
     if baseline_passes:
         details.append("The fixed-gain baseline passes every run without a stall: here the claim "
@@ -310,8 +311,9 @@ def _markdown_text(summary: dict[str, Any], table: pd.DataFrame) -> str:
              "below that speed; "
              f"a stall is a stuck episode over {STALL:g} s; success: within "
              f"{metric.get('success_tolerance', '?')} m of the final target at most "
-             f"{metric.get('success_grace', '?')} s after the reference stopped, no contact (a body within 1 mm of an obstacle or another "
-             "robot), through every `metrics.gates` segment; "
+             f"{metric.get('success_grace', '?')} s after the reference stopped, no contact "
+             "(a body within 1 mm of an obstacle or another robot), through every "
+             "`metrics.gates` segment; "
              f"ω reversals outside a {metric.get('omega_deadband', '?')} rad/s dead band. "
              f"{JITTER_NOTE}", "",
              markdown_table(display_table(table)), "## Verdict", ""]

@@ -386,6 +386,7 @@ def _verdict(exp: _Experiment, controller: str) -> dict[str, str]:
     longest = max(s["longest_stuck"] for _, s in robots)
     paper = load_paper_reference()["figure_values"].get(exp.summary["experiment"], {})
     gated = [s["passed_gates"] for _, s in robots if s.get("passed_gates") is not None]
+    pair_minima = [tl["min_pair_distance"] for tl in timelines.values()]
     facts = {
         "runs with a contact": f"{collided_runs} of {len(runs)}",
         "robot-runs with a contact (steps)": f"{sum(s['collided'] for _, s in robots)} of "
@@ -394,8 +395,8 @@ def _verdict(exp: _Experiment, controller: str) -> dict[str, str]:
         "min pairwise distance": _extreme(
             [(tl["min_pair_distance"], f"run {r}, {tl['min_pair']} at t = {tl['min_pair_t']:.1f} s")
              for r, tl in timelines.items() if tl["min_pair_t"] is not None], min, "m")
-        + (f"; mean over runs {_mean([tl['min_pair_distance'] for tl in timelines.values()], 'm', 3)}"
-           f"; paper {paper['min_pair_distance']} m" if "min_pair_distance" in paper else ""),
+        + (f"; mean over runs {_mean(pair_minima, 'm', 3)}; paper {paper['min_pair_distance']} m"
+           if "min_pair_distance" in paper else ""),
         "formation regained after the closest approach": "; ".join(
             f"run {r}: {_regained(tl)}" for r, tl in timelines.items()),
         "time in formation (mean over runs)": _mean(
