@@ -280,7 +280,8 @@ def _table_section(
 
 
 def _e_f_note(exp: _Experiment, table2: pd.DataFrame) -> list[str]:
-    """What the data say about min E_f (DESIGN.md §2: ~0 whenever a distance crosses r_form)."""
+    """What the data say about min E_f (~0 whenever a distance crosses r_form;
+    docs/reconstruction.md, "min E_f")."""
     if table2["min_E_f"].isna().all():
         return []
     r_form = float(exp.geometry["r_form"])
@@ -298,7 +299,7 @@ def _e_f_note(exp: _Experiment, table2: pd.DataFrame) -> list[str]:
                  f"{sum(crossings)} times in {sum(c > 0 for c in crossings)} of "
                  f"{len(crossings)} runs, and each crossing sends |d_ij − d*_ij| through 0. "
                  "The paper's larger minima suggest it sampled or filtered E_f differently "
-                 "(DESIGN.md §2).")
+                 "(docs/reconstruction.md, \"min E_f\").")
     return ["**Note on min E_f.** " + text, ""]
 
 

@@ -104,10 +104,10 @@ experiments:
     bands:
       max_E_t:
         # The paper's max E_t is 0.6822..0.7043 m in all 15 robot-runs: it is the initial
-        # robot-target offset (~0.7 m; DESIGN.md §2), reached at t = 0, not a tracking excursion.
-        # Our experiment starts the robots ~0.7 m behind their targets, so the claim is that the
-        # error never grows beyond the start offset by more than 0.1 m (nor shrinks below it,
-        # which would mean a different start).
+        # robot-target offset (~0.7 m; docs/reconstruction.md, "Start"), reached at t = 0, not a
+        # tracking excursion. Our experiment starts each robot its five-run mean max E_t from its
+        # target, so the claim is that the error never grows beyond the start offset by more
+        # than 0.1 m on average (nor shrinks below it, which would mean a different start).
         center: 0.70
         tolerance: 0.10
       avg_E_t:
