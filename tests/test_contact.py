@@ -14,6 +14,7 @@ from fpfm_cli.sim.geometry import Shapes, box_polygon, distance_to_shapes
 from fpfm_cli.sim.unicycle import integrate
 
 R = 0.105
+TOLERANCE = 1e-4  # m
 
 
 def step(shapes: Shapes, pose: np.ndarray, v: float, omega: float = 0.0) -> np.ndarray:
@@ -62,14 +63,15 @@ def test_without_contact_nothing_is_flagged_far_away() -> None:
     assert not in_contact(pose, np.full(2, 1.0), R).any()
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=100, deadline=None)
 @given(
     seed=st.integers(0, 2**32 - 1),
     omega=st.floats(-2.0, 2.0),
 )
 def test_no_body_ever_overlaps_another(seed: int, omega: float) -> None:
     # five robots driving and turning among posts and a box: after every step every body is
-    # clear of every other and of the obstacles (distance_to_shapes, an independent distance)
+    # clear of every other and of the obstacles (distance_to_shapes, an independent distance),
+    # up to 0.1 mm where a body is jammed between an obstacle and another body
     rng = np.random.default_rng(seed)
     shapes = Shapes.build(
         circles=[(0.6, 0.1, 0.15), (-0.4, -0.5, 0.1)],
@@ -80,6 +82,6 @@ def test_no_body_ever_overlaps_another(seed: int, omega: float) -> None:
     for _ in range(80):
         pose = step(shapes, pose, 0.22, omega + rng.uniform(-1, 1))
         clear = distance_to_shapes(pose[:, :2], shapes) - R
-        assert clear.min() >= -1e-9
+        assert clear.min() >= -TOLERANCE
         d = np.hypot(*(pose[:, None, :2] - pose[None, :, :2]).transpose(2, 0, 1))
-        assert (d[np.triu_indices(5, 1)] >= 2 * R - 1e-9).all()
+        assert (d[np.triu_indices(5, 1)] >= 2 * R - TOLERANCE).all()

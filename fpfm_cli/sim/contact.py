@@ -8,8 +8,10 @@ component along ``n`` beyond ``g``: at contact (``g = 0``) the velocity componen
 body is removed and the tangential one kept (a frictionless slide). Robots are resolved in
 index order against the others' latest positions (Gauss–Seidel, fixed order), the constraints
 of one robot cyclically for up to :data:`PASSES` passes; where the linearised move then ends in
-an overlap (a slide round a curve), the body is moved out of it along the normal there. The
-heading is not constrained.
+an overlap (a slide round a curve), the body is moved out of it along the normal there; last,
+sweeps over all robots in index order move any body still overlapping out (a later robot's
+move can end against an earlier one), at most :data:`PASSES` sweeps. The heading is not
+constrained.
 
 numba kernels without fastmath, math.* functions only: the arithmetic does not depend on the
 CPU (docs/reconstruction.md, "Contact").
@@ -22,7 +24,7 @@ import math
 import numpy as np
 from numba import njit
 
-PASSES = 8  # cyclic projection passes over one robot's constraints
+PASSES = 8  # projection passes over one robot's constraints, and settling sweeps
 CONTACT_GAP = 1e-3  # m: a body this close to another (or overlapping) is in contact
 
 
@@ -49,6 +51,13 @@ def _constraints(
     """Fill ``normals``/``gaps`` with the constraints of robot ``i`` at (px, py), the other
     robots at ``pose``; return their count."""
     m = 0
+    for j in range(len(pose)):  # robots first: an obstacle's correction comes last, and wins
+        if j != i:
+            dx, dy = pose[j, 0] - px, pose[j, 1] - py
+            d = math.sqrt(dx * dx + dy * dy)
+            if d > 0.0:
+                normals[m, 0], normals[m, 1], gaps[m] = dx / d, dy / d, d - 2.0 * radius
+                m += 1
     for c in range(len(circles)):
         dx, dy = circles[c, 0] - px, circles[c, 1] - py
         d = math.sqrt(dx * dx + dy * dy)
@@ -62,13 +71,6 @@ def _constraints(
         if d > 0.0:
             normals[m, 0], normals[m, 1], gaps[m] = nx, ny, d - radius
             m += 1
-    for j in range(len(pose)):
-        if j != i:
-            dx, dy = pose[j, 0] - px, pose[j, 1] - py
-            d = math.sqrt(dx * dx + dy * dy)
-            if d > 0.0:
-                normals[m, 0], normals[m, 1], gaps[m] = dx / d, dy / d, d - 2.0 * radius
-                m += 1
     return m
 
 
@@ -100,18 +102,37 @@ def resolve_contacts(
                     changed = True
             if not changed:
                 break
-        for _ in range(PASSES):  # out of any overlap where it ends (a slide round a curve)
-            m = _constraints(px + dx, py + dy, i, out, radius, circles, segments, normals, gaps)
-            changed = False
-            for k in range(m):
-                if gaps[k] < 0.0:
-                    dx += gaps[k] * normals[k, 0]
-                    dy += gaps[k] * normals[k, 1]
-                    changed = True
-            if not changed:
-                break
         out[i, 0], out[i, 1], out[i, 2] = px + dx, py + dy, moved[i, 2]
+        _push_out(i, out, radius, circles, segments, normals, gaps)
+    for _ in range(PASSES):  # a later robot's move can end against an earlier one: settle
+        changed = False
+        for i in range(n):
+            changed |= _push_out(i, out, radius, circles, segments, normals, gaps)
+        if not changed:
+            break
     return out
+
+
+@njit(cache=True)
+def _push_out(
+    i: int, out: np.ndarray, radius: float, circles: np.ndarray, segments: np.ndarray,
+    normals: np.ndarray, gaps: np.ndarray,
+) -> bool:  # fmt: skip
+    """Move robot ``i`` out of every overlap along the normals where it is (up to
+    :data:`PASSES` passes, for a slide round a curve); whether it moved."""
+    moved = False
+    for _ in range(PASSES):
+        m = _constraints(out[i, 0], out[i, 1], i, out, radius, circles, segments, normals, gaps)
+        changed = False
+        for k in range(m):
+            if gaps[k] < 0.0:
+                out[i, 0] += gaps[k] * normals[k, 0]
+                out[i, 1] += gaps[k] * normals[k, 1]
+                changed = True
+        if not changed:
+            break
+        moved = True
+    return moved
 
 
 @njit(cache=True)
