@@ -85,3 +85,11 @@ def test_no_body_ever_overlaps_another(seed: int, omega: float) -> None:
         assert clear.min() >= -TOLERANCE
         d = np.hypot(*(pose[:, None, :2] - pose[None, :, :2]).transpose(2, 0, 1))
         assert (d[np.triu_indices(5, 1)] >= 2 * R - TOLERANCE).all()
+
+
+def test_free_moves_are_the_unicycles_bit_for_bit() -> None:
+    pose = np.array([[0.0, 0.0, 0.3], [1.0, 0.5, 2.0]])
+    moved = integrate(pose, np.array([0.2, 0.1]), np.array([0.7, -1.3]), 0.1)
+    shapes = Shapes.build(circles=[(3.0, 3.0, 0.2)])
+    out = resolve_contacts(pose, moved, R, shapes.circles, shapes.segments)
+    assert np.array_equal(out, moved)

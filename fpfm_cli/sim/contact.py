@@ -92,6 +92,7 @@ def resolve_contacts(
         px, py = pose[i, 0], pose[i, 1]
         dx, dy = moved[i, 0] - px, moved[i, 1] - py
         m = _constraints(px, py, i, out, radius, circles, segments, normals, gaps)
+        touched = False
         for _ in range(PASSES):  # the move against the constraints where it starts
             changed = False
             for k in range(m):
@@ -99,10 +100,14 @@ def resolve_contacts(
                 if excess > 0.0:
                     dx -= excess * normals[k, 0]
                     dy -= excess * normals[k, 1]
-                    changed = True
+                    changed = touched = True
             if not changed:
                 break
-        out[i, 0], out[i, 1], out[i, 2] = px + dx, py + dy, moved[i, 2]
+        out[i, 2] = moved[i, 2]
+        if touched:
+            out[i, 0], out[i, 1] = px + dx, py + dy
+        else:  # a free move is the unicycle's, bit for bit
+            out[i, 0], out[i, 1] = moved[i, 0], moved[i, 1]
         _push_out(i, out, radius, circles, segments, normals, gaps)
     for _ in range(PASSES):  # a later robot's move can end against an earlier one: settle
         changed = False
