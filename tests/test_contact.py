@@ -77,8 +77,9 @@ def test_no_body_ever_overlaps_another(seed: int, omega: float) -> None:
         circles=[(0.6, 0.1, 0.15), (-0.4, -0.5, 0.1)],
         polygons=[box_polygon((0.0, 0.9), (1.2, 0.3), 0.3)],
     )
-    pose = np.array([[-0.9, 0.0, 0.0], [-0.6, 0.3, 0.5], [-0.6, -0.3, -0.5], [0.0, -0.1, 2.0],
-                     [0.3, 0.4, -2.5]])
+    pose = np.array(
+        [[-0.9, 0.0, 0.0], [-0.6, 0.3, 0.5], [-0.6, -0.3, -0.5], [0.0, -0.1, 2.0], [0.3, 0.4, -2.5]]
+    )
     for _ in range(80):
         pose = step(shapes, pose, 0.22, omega + rng.uniform(-1, 1))
         clear = distance_to_shapes(pose[:, :2], shapes) - R

@@ -20,11 +20,16 @@ def _touching_trace():
 def test_pairwise_plot_draws_contact_line_desired_distances_and_contacts() -> None:
     geo = geometry(formation_pairs=[[1, 2, 0.5], [1, 3, 0.5], [2, 3, 0.7]], contact_gap=1e-3)
     ax = plot_pairwise_distance(_touching_trace(), geo).axes[0]
-    levels = {line.get_label(): line.get_ydata()[0] for line in ax.get_lines()
-              if len(set(line.get_ydata())) == 1 and not line.get_label().startswith("R")}
+    levels = {
+        line.get_label(): line.get_ydata()[0]
+        for line in ax.get_lines()
+        if len(set(line.get_ydata())) == 1 and not line.get_label().startswith("R")
+    }
     assert levels["contact (2 × body radius = 0.21 m)"] == 0.21
-    assert sorted(levels[f"$d^*$ {pair} = {d:.2f} m"] for pair, d in
-                  (("R1-R2", 0.5), ("R1-R3", 0.5), ("R2-R3", 0.7))) == [0.5, 0.5, 0.7]
+    assert sorted(
+        levels[f"$d^*$ {pair} = {d:.2f} m"]
+        for pair, d in (("R1-R2", 0.5), ("R1-R3", 0.5), ("R2-R3", 0.7))
+    ) == [0.5, 0.5, 0.7]
     marked = np.vstack([c.get_offsets() for c in ax.collections])
     assert marked[:, 1].tolist() == pytest.approx([0.21, 0.21])  # R1-R2 at t = 0.2, 0.3
 
