@@ -1,4 +1,4 @@
-"""build_report and write_index on a small synthetic experiment folder (the README's output layout)."""
+"""build_report and write_index on a small synthetic experiment folder (README: output layout)."""
 
 from __future__ import annotations
 

@@ -365,7 +365,8 @@ def formation_timeline(
       ``regain_tolerance`` to the end of the trace (None if never, or without formation pairs);
     - ``fraction_in_formation``: the fraction of steps with max over robots of E_f below it;
     - ``r_form_crossings``: sign changes of ``d_ij − d*_ij`` over all formation pairs (each one
-      sends a pair's |d_ij − d*_ij| through 0, hence min E_f ≈ 0; docs/reconstruction.md, "min E_f").
+      sends a pair's |d_ij − d*_ij| through 0, hence min E_f ≈ 0; docs/reconstruction.md,
+      "min E_f").
     """
     panel = _panel(trace)
     t = panel.t
