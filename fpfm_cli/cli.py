@@ -145,13 +145,13 @@ def _fmt(value: Any, digits: int = 4) -> str:
 RESULT_COLUMNS = (
     ("max E_t", "max_E_t", 3), ("avg E_t", "avg_E_t", 3), ("avg E_f", "avg_E_f", 3),
     ("acc_t %", "accuracy_t", 2), ("clr", "min_clearance", 3), ("stuck s", "stuck_time", 1),
-    ("contact steps", "collision_steps", 0),
+    ("contact", "collision_steps", 0),
 )  # fmt: skip
 
 
 def _print_results(results: list[dict[str, Any]]) -> None:
     kinds = ", ".join(sorted({r["controller"] for r in results}))
-    table = Table(title=f"{kinds}: per run × robot (metres, seconds; contact steps: steps"
+    table = Table(title=f"{kinds}: per run × robot (metres, seconds; contact: steps"
                         " in which the body touched an obstacle or another robot)")
     for name in ("run", "robot", *(c[0] for c in RESULT_COLUMNS)):
         table.add_column(name, justify="right", no_wrap=True)
