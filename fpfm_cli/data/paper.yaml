@@ -58,9 +58,12 @@ experiments:
     #   0.0038, is the only one compatible with min <= avg (that run's R1 avg E_f is 0.0274), but
     #   the table is not self-consistent anyway (next point), so min <= avg cannot decide it.
     #   Neither reading changes any accuracy or band: those use avg E_f only.
-    # - Run 3, R1: min E_f 0.0202 > avg E_f 0.0132, impossible for one series; printed as is.
-    # - R3's max E_f is 0.3999 or 0.4 in all five runs (R1, R2: 0.106..0.161 m): it looks like a
-    #   start configuration or a saturation, not a response; the paper does not say.
+    # - Run 2, R3 (min 0.0487 > avg 0.0396) and run 3, R1 (min 0.0202 > avg 0.0132): min above
+    #   avg is impossible for one series under any E_f definition; printed as is.
+    # - R3's max E_f is 0.3999 or 0.4 in all five runs (R1, R2: 0.106..0.161 m), above
+    #   max E_f(R1) + max E_f(R2) in every run: no E_f that is a mean, sum or max over a robot's
+    #   neighbours can give it; the nearest neighbour's (our default) or an assigned neighbour's
+    #   can. We read it as the start configuration (docs/reconstruction.md, "E_f", "Start").
     # - The text's "the maximum E_f value of the maximum is 0.4 m, and the minimum value reaches
     #   0.11 m" matches the table (0.1059 rounds to 0.11), as do "the maximum value of the
     #   minimum E_f is 0.0487 m" and "the average E_f ranges from 0.0132 to 0.0451 m".
@@ -101,10 +104,10 @@ experiments:
     bands:
       max_E_t:
         # The paper's max E_t is 0.6822..0.7043 m in all 15 robot-runs: it is the initial
-        # robot-target offset (~0.7 m; DESIGN.md §2), reached at t = 0, not a tracking excursion.
-        # Our experiment starts the robots ~0.7 m behind their targets, so the claim is that the
-        # error never grows beyond the start offset by more than 0.1 m (nor shrinks below it,
-        # which would mean a different start).
+        # robot-target offset (~0.7 m; docs/reconstruction.md, "Start"), reached at t = 0, not a
+        # tracking excursion. Our experiment starts each robot its five-run mean max E_t from its
+        # target, so the claim is that the error never grows beyond the start offset by more
+        # than 0.1 m on average (nor shrinks below it, which would mean a different start).
         center: 0.70
         tolerance: 0.10
       avg_E_t:
@@ -114,7 +117,7 @@ experiments:
         factor: 2.5
       avg_E_f:
         # The paper's spread is a factor 3.4 (0.0132..0.0451 m) and it does not define how E_f
-        # is attributed to a robot; ours is the mean over its neighbours of |d_ij - d*_ij|.
+        # is attributed to a robot; ours is |d_ij - d*_ij| to its nearest formation neighbour j.
         factor: 3.0
       accuracy_t:
         # The headline tracking accuracy to its printed precision class. With L = 5 m one
@@ -126,3 +129,11 @@ experiments:
         # itself (~0.03 m), so this band only says "avg E_f below ~0.08 m"; the avg_E_f band is
         # the sharper formation claim.
         tolerance: 1.0
+
+# Values the paper states in the text about its figures (the figures themselves are lost).
+figure_values:
+  close_obstacles:
+    # Section 5.2 on Figure 11: "the distances reduce to reach 0.2 m while the robots pass the
+    # two closely placed obstacles". Two Burger bodies touch at 0.21 m, so 0.2 m is contact
+    # (or the robots' own position estimates). Reported beside our min pairwise distance.
+    min_pair_distance: 0.2
