@@ -107,6 +107,7 @@ def test_markdown_states_gains_intervals_verdict_and_rule(compared):
     assert "| FIS − fixed | Wilcoxon | margin | FIS is |" in text and " (decides) |" in text
     assert compare.RULE in text and "docs/statistics.md" in text
     assert "Stalls (stuck episodes over 5 s), a count shown beside" in text
+    assert "Perception and contact: " in text
     assert "](compare_trajectories.png)" in text
 
 

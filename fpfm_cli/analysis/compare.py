@@ -7,9 +7,9 @@ Definitions (``compare.csv``, ``compare_claims.csv``, ``compare.md``, and the sw
   ``longest_stuck``, ``omega_reversals_per_s``, ``dheading_near_obstacles``, ``avg_E_t`` and
   ``avg_E_f``; the min of ``min_clearance`` and ``min_robot_distance``. Robots for which a
   statistic is undefined (never near an obstacle, no other robot) are skipped.
-- Per run also: ``success`` = the fraction of its robots that arrived in time and never
-  collided; ``collision`` = 1 if a robot collided; ``stall`` = 1 if the longest stuck episode
-  exceeds :data:`STALL` seconds.
+- Per run also: ``success`` = the fraction of its robots that arrived in time, through every
+  gate, without a contact; ``collision`` = 1 if a robot was in contact; ``stall`` = 1 if the
+  longest stuck episode exceeds :data:`STALL` seconds.
 - ``compare.csv`` (tidy): one row per experiment × controller × measure with the mean over runs,
   its 95 % interval (bootstrap; Wilson for the run counts ``collision`` and ``stall``) and the
   worst run; rows of controller :data:`DIFFERENCE` hold the mean of the per-seed differences
@@ -31,7 +31,13 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from fpfm_cli.analysis import plots, stats, tables
-from fpfm_cli.analysis.report import headline, load_summary, load_trace, markdown_table
+from fpfm_cli.analysis.report import (
+    headline,
+    load_summary,
+    load_trace,
+    markdown_table,
+    model_text,
+)
 from fpfm_cli.io import atomic_savefig, atomic_write, atomic_write_text
 
 STALL = 5.0  # s: a stuck episode longer than this is a stall
@@ -73,7 +79,7 @@ MEASURES = {  # per-robot statistics; a run's value is its worst robot's
 }
 RATES = {  # per-run rates: a fraction of the run's robots, or 0/1 per run
     "success": Measure("arrived (fraction of a run's robots)", "", 2, 0.05, True),
-    "collision": Measure("runs with a collision", "", 2, 0.05),
+    "collision": Measure("runs with a contact", "", 2, 0.05),
     "stall": Measure(f"runs with a stall (> {STALL:g} s)", "", 2, 0.05),
 }
 ALL = RATES | MEASURES
@@ -353,7 +359,7 @@ def _markdown_text(summary: dict[str, Any], frame: pd.DataFrame) -> str:
              f"Every controller ran runs {runs[0]['run']}–{runs[-1]['run']} of base seed "
              f"{runs[0]['seed']}: run k draws the same start jitter, LiDAR and comms noise "
              "streams for each, so runs pair by seed.", "", _gains_note(summary), "",
-             "## Measures", "",
+             f"Perception and contact: {model_text(summary)}.", "", "## Measures", "",
              f"Mean over runs [{stats.PERCENT} interval] of each run's worst robot (max "
              "of stuck, oscillation and error, min of clearance and distance); intervals are "
              "BCa bootstrap over runs, Wilson for the counts of runs (k/n · fraction). FIS − "
@@ -366,7 +372,8 @@ def _markdown_text(summary: dict[str, Any], frame: pd.DataFrame) -> str:
              f"{metric.get('stuck_window', '?')} s is below that speed; a stall is a stuck "
              f"episode over {STALL:g} s; success: within {metric.get('success_tolerance', '?')} m "
              f"of the final target at most {metric.get('success_grace', '?')} s after the "
-             f"reference stopped, no collision; ω reversals outside a "
+             "reference stopped, no contact (a body within 1 mm of an obstacle or another "
+             "robot), through every `metrics.gates` segment; ω reversals outside a "
              f"{metric.get('omega_deadband', '?')} rad/s dead band. {JITTER_NOTE}", "",
              "Headlines: " + "; ".join(headline(summary, c) for c in controllers) + ".", "",
              "## Figures", "", f"![Trajectories of run {runs[0]['run']} per controller]"

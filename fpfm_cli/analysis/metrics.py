@@ -3,9 +3,15 @@
 Definitions — the paper's (Section 5.1, Tables 1–2) where it gives one, ours where it is silent:
 
 - Tracking error ``E_t(t) = |p_R(t) − p_T(t)|``: robot to its own moving target (Table 1).
-- Formation error of robot i: ``E_f(t)`` = mean over its formation neighbours j of
-  ``|d_ij(t) − d*_ij|`` on true positions, ``d*_ij`` the pair's desired distance (``r_form`` for
-  the paper's triangle). The paper does not say how it attributes E_f to a robot (Table 2).
+- Formation error of robot i: ``E_f(t) = |d_ij(t) − d*_ij|`` on true positions for one formation
+  neighbour j, ``d*_ij`` the pair's desired distance (``r_form`` for the paper's triangle). The
+  paper does not say how it attributes E_f to a robot; ``formation_error`` picks j (or combines
+  the neighbours): ``nearest`` (default) the nearest formation neighbour, the FIS's ``d_neb1``;
+  ``assigned`` the next robot (R1→R2, R2→R3, …, RN→R1); ``mean``, ``sum``, ``max`` over all
+  formation neighbours. Only ``nearest`` and ``assigned`` fit Table 2: under the three others
+  robot k's E_f is bounded by its neighbours' (mean, sum: E_k ≤ Σ_{j≠k} E_j; max:
+  E_k ≤ max_{j≠k} E_j), and R3's max E_f of 0.4 m exceeds both bounds in all five runs
+  (docs/reconstruction.md, "E_f").
 - Accuracy = ``100 · (1 − mean(E) / L)``, L the length of the reference path. The paper prints
   percentages only; this definition with L ≈ 5 m reproduces all six of Section 5.1
   (4.96 m ≤ L ≤ 5.01 m fits every one, see ``fpfm_cli/data/paper.yaml``).
@@ -23,9 +29,12 @@ Definitions — the paper's (Section 5.1, Tables 1–2) where it gives one, ours
   ``|ω| > omega_deadband`` (samples inside the deadband are skipped) per second of run, the run
   lasting dt × steps; ``dheading_near_obstacles`` = mean ``|wrap(θ_k − θ_{k−1})|`` [rad per step]
   over the steps that start with ``d_obs < r_obs``.
+- Gates: ``passed_gates`` = the robot's path (its positions joined step by step) crosses every
+  segment of ``gates`` (e.g. the gap between two posts), None without gates.
 - Success: the final target is the robot's target at ``reference_end_time`` (no success if
   the trace ends earlier); ``arrival_time`` = first t ≤ reference_end_time + success_grace with
-  ``|p_R − final target| ≤ success_tolerance``; ``success`` = arrived and never collided.
+  ``|p_R − final target| ≤ success_tolerance``; ``success`` = arrived, never in contact
+  (``collided``: within 1 mm of an obstacle or another body) and through every gate.
 
 Statistics that are undefined (no formation neighbour, never near an obstacle, no obstacle at
 all, a single robot, never arrived) are ``None``. Everything is vectorised over steps; the only
@@ -38,13 +47,15 @@ This module needs only numpy and pydantic at import time: the config loader embe
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 if TYPE_CHECKING:
     import pandas as pd
+
+FormationError = Literal["nearest", "assigned", "mean", "sum", "max"]
 
 TRACE_COLUMNS = (
     "t", "robot", "x", "y", "theta", "v", "omega", "target_x", "target_y",
@@ -54,7 +65,8 @@ TRACE_COLUMNS = (
 STAT_KEYS = (
     "robot", "max_E_t", "avg_E_t", "accuracy_t", "min_E_f", "max_E_f", "avg_E_f", "accuracy_f",
     "min_clearance", "min_robot_distance", "collision_steps", "collided", "stuck_time",
-    "longest_stuck", "omega_reversals_per_s", "dheading_near_obstacles", "success", "arrival_time",
+    "longest_stuck", "omega_reversals_per_s", "dheading_near_obstacles", "passed_gates", "success",
+    "arrival_time",
 )
 
 
@@ -91,6 +103,17 @@ class MetricSettings(BaseModel):
     regain_tolerance: float = Field(
         0.05, gt=0,
         description="m of E_f: the formation is regained once every robot's E_f stays below this",
+    )
+    gates: list[tuple[tuple[float, float], tuple[float, float]]] = Field(
+        [],
+        description="segments [[x1, y1], [x2, y2]] every robot's path must cross to succeed "
+        "(e.g. the gap between two posts)",
+    )
+    formation_error: FormationError = Field(
+        "nearest",
+        description="E_f of robot i: |d_ij - d*_ij| for its nearest formation neighbour j "
+        "(nearest, the FIS's d_neb1), for the next robot (assigned: R1->R2, ..., RN->R1), or the "
+        "mean, sum or max over its formation neighbours",
     )
 
 
@@ -164,13 +187,32 @@ def _pair_deviation(panel: _Panel, geometry: dict[str, Any]) -> tuple[np.ndarray
     return d - np.array([p[2] for p in pairs]), ends
 
 
-def _formation_error(panel: _Panel, geometry: dict[str, Any]) -> np.ndarray:
-    """E_f (steps, robots): mean |d_ij − d*_ij| over each robot's neighbours (NaN: none)."""
+def _formation_error(
+    panel: _Panel, geometry: dict[str, Any], definition: FormationError
+) -> np.ndarray:
+    """E_f (steps, robots) of :data:`FormationError` ``definition`` (NaN: no neighbour)."""
     deviation, ends = _pair_deviation(panel, geometry)
-    incidence = np.zeros((len(ends), panel.shape[1]))
-    np.add.at(incidence, (np.repeat(np.arange(len(ends)), 2), ends.ravel()), 1.0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return (np.abs(deviation) @ incidence) / incidence.sum(axis=0)
+    steps, n = panel.shape
+    x, y = panel["x"], panel["y"]
+    out = np.full((steps, n), np.nan)
+    for i in range(n):  # a loop over robots; each pass is vectorised over steps
+        dev = np.full((steps, n), np.nan)  # |d_ij − d*_ij| to each formation neighbour j
+        for side, other in ((0, 1), (1, 0)):
+            mine = ends[:, side] == i
+            dev[:, ends[mine, other]] = np.abs(deviation[:, mine])
+        has = ~np.isnan(dev[0])
+        if not has.any():
+            continue
+        if definition == "nearest":
+            d = np.where(has, np.hypot(x - x[:, [i]], y - y[:, [i]]), np.inf)
+            out[:, i] = np.take_along_axis(dev, d.argmin(axis=1)[:, None], axis=1)[:, 0]
+        elif definition == "assigned":
+            out[:, i] = dev[:, (i + 1) % n]
+        else:
+            out[:, i] = {"mean": np.mean, "sum": np.sum, "max": np.max}[definition](
+                dev[:, has], axis=1
+            )
+    return out
 
 
 def _nearest_robot(panel: _Panel) -> tuple[np.ndarray, np.ndarray]:
@@ -233,6 +275,21 @@ def _arrival(
     return close.any(axis=0), t[close.argmax(axis=0)]
 
 
+def _crosses(panel: _Panel, gate: tuple[tuple[float, float], tuple[float, float]]) -> np.ndarray:
+    """(robots,) bool: some step's move p_k → p_{k+1} intersects the gate segment a-b."""
+    (ax, ay), (bx, by) = gate
+    x, y = panel["x"], panel["y"]
+    px, py, qx, qy = x[:-1], y[:-1], x[1:], y[1:]
+
+    def side(ux: Any, uy: Any, vx: Any, vy: Any, wx: Any, wy: Any) -> np.ndarray:
+        return np.sign((vx - ux) * (wy - uy) - (vy - uy) * (wx - ux))
+
+    across_gate = side(ax, ay, bx, by, px, py) * side(ax, ay, bx, by, qx, qy) <= 0
+    across_move = side(px, py, qx, qy, ax, ay) * side(px, py, qx, qy, bx, by) <= 0
+    moved = (px != qx) | (py != qy)
+    return (across_gate & across_move & moved).any(axis=0)
+
+
 def _num(value: Any) -> float | None:
     """A JSON-ready float, None when undefined (NaN) or unbounded (inf)."""
     value = float(value)
@@ -256,7 +313,9 @@ def robot_statistics(
     """One dict per robot with the keys of :data:`STAT_KEYS` (Tables 1–2 and ours), JSON-ready."""
     panel = _panel(trace)
     dt, length = float(geometry["dt"]), float(geometry["path_length"])
-    e_t, e_f = _tracking_error(panel), _formation_error(panel, geometry)  # E_f: NaN column = none
+    e_t, e_f = _tracking_error(panel), _formation_error(
+        panel, geometry, settings.formation_error
+    )  # E_f: NaN column = none
     slow = (np.abs(panel["v"]) < settings.stuck_speed) | (
         _net_speed(panel, max(1, round(settings.stuck_window / dt)), dt) < settings.stuck_speed
     )
@@ -279,13 +338,16 @@ def robot_statistics(
         "omega_reversals_per_s": reversals,
         "dheading_near_obstacles": _heading_change_near_obstacles(panel, float(geometry["r_obs"])),
     }
+    gated = [_crosses(panel, gate) for gate in settings.gates]
+    passed = np.logical_and.reduce(gated) if gated else np.ones(panel.shape[1], dtype=bool)
     rows = []
     for i, robot in enumerate(panel.robots):
         row = {key: _num(values[i]) for key, values in columns.items()} | {
             "robot": int(robot),
             "collision_steps": int(collisions[i]),
             "collided": bool(collisions[i] > 0),
-            "success": bool(arrived[i] and collisions[i] == 0),
+            "passed_gates": bool(passed[i]) if gated else None,
+            "success": bool(arrived[i] and collisions[i] == 0 and passed[i]),
             "arrival_time": float(arrival_t[i]) if arrived[i] else None,
         }
         rows.append({key: row[key] for key in STAT_KEYS})
@@ -303,7 +365,8 @@ def formation_timeline(
       ``regain_tolerance`` to the end of the trace (None if never, or without formation pairs);
     - ``fraction_in_formation``: the fraction of steps with max over robots of E_f below it;
     - ``r_form_crossings``: sign changes of ``d_ij − d*_ij`` over all formation pairs (each one
-      sends a pair's |d_ij − d*_ij| through 0, hence min E_f ≈ 0, DESIGN.md §2).
+      sends a pair's |d_ij − d*_ij| through 0, hence min E_f ≈ 0; docs/reconstruction.md,
+      "min E_f").
     """
     panel = _panel(trace)
     t = panel.t
@@ -323,7 +386,9 @@ def formation_timeline(
     deviation, _ = _pair_deviation(panel, geometry)
     if deviation.shape[1] == 0:
         return facts
-    worst_e_f = np.fmax.reduce(_formation_error(panel, geometry), axis=1)
+    worst_e_f = np.fmax.reduce(
+        _formation_error(panel, geometry, settings.formation_error), axis=1
+    )
     in_formation = worst_e_f < settings.regain_tolerance
     out_after = np.nonzero(~in_formation[k:])[0]
     regained = k if len(out_after) == 0 else k + int(out_after[-1]) + 1
@@ -336,7 +401,9 @@ def formation_timeline(
     return facts
 
 
-def error_series(trace: pd.DataFrame, geometry: dict[str, Any]) -> pd.DataFrame:
+def error_series(
+    trace: pd.DataFrame, geometry: dict[str, Any], formation_error: FormationError = "nearest"
+) -> pd.DataFrame:
     """Long table ``t, robot, E_t, E_f`` in step-then-robot order (Figure 8)."""
     import pandas as pd
 
@@ -346,7 +413,7 @@ def error_series(trace: pd.DataFrame, geometry: dict[str, Any]) -> pd.DataFrame:
         "t": np.repeat(panel.t, n),
         "robot": np.tile(panel.robots, steps),
         "E_t": _tracking_error(panel).ravel(),
-        "E_f": _formation_error(panel, geometry).ravel(),
+        "E_f": _formation_error(panel, geometry, formation_error).ravel(),
     })
 
 

@@ -302,6 +302,16 @@ def _runs_by_controller(summary: dict[str, Any]) -> str:
     )
 
 
+def model_text(summary: dict[str, Any]) -> str:
+    """Which perception model and contact model ran (docs/reconstruction.md)."""
+    settings = summary.get("settings", {})
+    model = settings.get("controller", {}).get("perception", {}).get("model", "?")
+    what = {"per_beam": "one obstacle per LiDAR reading", "grouped": "one per beam group"}
+    contact = settings.get("robot", {}).get("contact", False)
+    return (f"`{model}` ({what.get(model, model)}); bodies "
+            + ("stop at contact" if contact else "pass through each other (contacts recorded)"))
+
+
 def _settings_section(exp: _Experiment) -> list[str]:
     g, summary = exp.geometry, exp.summary
     runs = tables.controller_runs(summary, exp.controller)
@@ -320,6 +330,7 @@ def _settings_section(exp: _Experiment) -> list[str]:
         "formation pairs (d*)": f"{len(g['formation_pairs'])} ({', '.join(map(str, d_star))} m)",
         "reference path length L; end time": f"{g['path_length']} m; {g['reference_end_time']} s",
         "obstacles": obstacles or "none",
+        "perception; contact model": model_text(summary),
         "metric settings": ", ".join(f"{k} = {v}" for k, v in exp.settings.model_dump().items()),
     }
     frame = pd.DataFrame({"value": [str(v) for v in rows.values()]}, index=list(rows))
@@ -355,7 +366,8 @@ def _table_section(
 
 
 def _e_f_note(exp: _Experiment, table2: pd.DataFrame) -> list[str]:
-    """What the data say about min E_f (DESIGN.md §2: ~0 whenever a distance crosses r_form)."""
+    """What the data say about min E_f (~0 whenever a distance crosses r_form;
+    docs/reconstruction.md, "min E_f")."""
     if table2["min_E_f"].isna().all():
         return []
     r_form = float(exp.geometry["r_form"])
@@ -373,7 +385,7 @@ def _e_f_note(exp: _Experiment, table2: pd.DataFrame) -> list[str]:
                  f"{sum(crossings)} times in {sum(c > 0 for c in crossings)} of "
                  f"{len(crossings)} runs, and each crossing sends |d_ij − d*_ij| through 0. "
                  "The paper's larger minima suggest it sampled or filtered E_f differently "
-                 "(DESIGN.md §2).")
+                 "(docs/reconstruction.md, \"min E_f\").")
     return ["**Note on min E_f.** " + text, ""]
 
 
@@ -501,14 +513,19 @@ def _verdict(exp: _Experiment, controller: str) -> dict[str, str]:
     collided_runs = sum(any(s["collided"] for s in run["robots"]) for run in runs)
     arrivals = [s["arrival_time"] for _, s in robots if s["arrival_time"] is not None]
     longest = max(s["longest_stuck"] for _, s in robots)
-    return {
-        "runs with a collision": f"{collided_runs} of {len(runs)}",
-        "robot-runs with a collision (steps)": f"{sum(s['collided'] for _, s in robots)} of "
+    paper = load_paper_reference()["figure_values"].get(exp.summary["experiment"], {})
+    gated = [s["passed_gates"] for _, s in robots if s.get("passed_gates") is not None]
+    pair_minima = [tl["min_pair_distance"] for tl in timelines.values()]
+    facts = {
+        "runs with a contact": f"{collided_runs} of {len(runs)}",
+        "robot-runs with a contact (steps)": f"{sum(s['collided'] for _, s in robots)} of "
         f"{len(robots)} ({sum(s['collision_steps'] for _, s in robots)})",
         "min body clearance": _extreme([(s["min_clearance"], w) for w, s in located], min, "m"),
         "min pairwise distance": _extreme(
             [(tl["min_pair_distance"], f"run {r}, {tl['min_pair']} at t = {tl['min_pair_t']:.1f} s")
-             for r, tl in timelines.items() if tl["min_pair_t"] is not None], min, "m"),
+             for r, tl in timelines.items() if tl["min_pair_t"] is not None], min, "m")
+        + (f"; mean over runs {_mean(pair_minima, 'm', 3)}; paper {paper['min_pair_distance']} m"
+           if "min_pair_distance" in paper else ""),
         "formation regained after the closest approach": "; ".join(
             f"run {r}: {_regained(tl)}" for r, tl in timelines.items()),
         "time in formation (mean over runs)": _mean(
@@ -516,7 +533,9 @@ def _verdict(exp: _Experiment, controller: str) -> dict[str, str]:
              for tl in timelines.values()], "%", 2),
         "longest stuck episode": "none" if longest == 0
         else _extreme([(s["longest_stuck"], w) for w, s in located], max, "s", 1),
-        "success (arrived, no collision)": ", ".join(
+        "passed through the gates (metrics.gates)": f"{sum(gated)} of {len(gated)} robot-runs"
+        if gated else None,
+        "success (arrived, no contact, through the gates)": ", ".join(
             f"R{i} {sum(s['success'] for _, s in robots if s['robot'] == i)}/{len(runs)}"
             for i in ids),
         "arrival time (min–max)": f"{min(arrivals):.1f}–{max(arrivals):.1f} s"
@@ -527,6 +546,7 @@ def _verdict(exp: _Experiment, controller: str) -> dict[str, str]:
             [s["dheading_near_obstacles"] for _, s in robots], "rad", 4,
             none="never near an obstacle"),
     }
+    return {key: value for key, value in facts.items() if value is not None}
 
 
 def _verdict_section(exp: _Experiment) -> list[str]:
@@ -559,7 +579,7 @@ def headline(summary: dict[str, Any], controller: str | None = None) -> str:
     collided = sum(any(stats["collided"] for stats in run["robots"]) for run in runs)
     return (f"`{controller}`: tracking accuracy {_percent(acc_t['accuracy_t'].mean())}, "
             f"formation accuracy {_percent(acc_f['accuracy_f'].mean())}, "
-            f"collisions in {collided} of {len(runs)} runs, "
+            f"contacts in {collided} of {len(runs)} runs, "
             f"{sum(stats['success'] for stats in robots)} of {len(robots)} robot-runs arrived")
 
 
