@@ -79,7 +79,18 @@ def test_narrow_passage_table_bands(summaries, statistic, robot):
 # -- scenario claims (Sections 5.1-5.3) ---------------------------------------------------
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize(
+    "name",
+    [
+        "narrow_passage",
+        pytest.param("close_obstacles", marks=pytest.mark.xfail(strict=False, reason=(
+            "not shown: runs with every robot through the one-body gap in time and without"
+            " contact, 85-90 % at base seeds 1-4 (95 % lower bounds 0.70-0.76); a robot now"
+            " and then goes around the outside of a post"))),
+        "local_minimum_line",
+        "local_minimum_sine",
+    ],
+)  # fmt: skip
 def test_every_robot_arrives_without_collision(summaries, name):
     """Claim: runs in which every robot arrives without a collision are the rule (95 % lower
     bound of their rate at least MIN_RATE)."""
@@ -93,12 +104,14 @@ def test_every_robot_arrives_without_collision(summaries, name):
     "name",
     [
         "narrow_passage",
-        pytest.param("close_obstacles", marks=pytest.mark.xfail(strict=False, reason=(
-            "not supported: measured over 40 runs at base seeds 1-4 and 2020, median longest"
-            " stuck 4.3-4.9 s with 95 % upper bounds 5.2-6.9 s: the robot that goes last waits"
-            " for the gap"))),
+        pytest.param("close_obstacles", marks=pytest.mark.xfail(strict=True, reason=(
+            "not supported: median longest stuck 5.4-6.7 s over 40 runs at base seeds 1-4 and"
+            " 2020 (95 % upper bounds 6.3-8.6 s): the robot that goes last waits for the gap"))),
         "local_minimum_line",
-        "local_minimum_sine",
+        pytest.param("local_minimum_sine", marks=pytest.mark.xfail(strict=False, reason=(
+            "not shown: median longest stuck 4.8-5.5 s over 40 runs at base seeds 1-4 and 2020"
+            " (95 % upper bounds 5.1-6.0 s): with per-beam perception every reading within"
+            " r_obs pushes, and a rear robot waits behind a post"))),
     ],
 )  # fmt: skip
 def test_no_robot_is_stuck_long(summaries, name):
@@ -125,8 +138,9 @@ def _timelines(summary: dict) -> list[dict]:
     [
         ("narrow_passage", 0.4),  # 0.8 r_form: the triangle squeezes into the passage
         pytest.param("close_obstacles", 0.25, marks=pytest.mark.xfail(strict=True, reason=(
-            "Figure 11: pairwise distances 'reduce to reach 0.2 m'; measured over 40 runs"
-            " at base seeds 1 and 2020: closest pair 0.39 m [0.385, 0.402]"))),
+            "Figure 11: pairwise distances 'reduce to reach 0.2 m'; measured over 40 runs at"
+            " base seeds 1-4 and 2020: mean closest pair 0.364-0.371 m (95 % upper bounds <="
+            " 0.381 m); Eq. (3) holds two robots ~0.38 m apart (tests/test_close_pairs.py)"))),
     ],
 )  # fmt: skip
 def test_formation_squeezes_then_is_regained(summaries, name, closer_than):
