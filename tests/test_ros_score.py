@@ -161,7 +161,8 @@ def test_a_hand_written_recording_scores_to_the_closed_form(cli, write_yaml, tmp
     r_form = exp.formation.r_form
     slots = offsets + AHEAD
     d = {(i, j): np.hypot(*(slots[i] - slots[j])) for i, j in ((0, 1), (0, 2), (1, 2))}
-    e_f = [np.mean([abs(d[p] - r_form) for p in d if i in p]) for i in range(3)]
+    # E_f (metrics.formation_error: nearest): |d - d*| to the nearest formation neighbour
+    e_f = [abs(min(d[p] for p in d if i in p) - r_form) for i in range(3)]
     for i, stats in enumerate(run["robots"]):
         e_t = np.hypot(*AHEAD[i])
         assert stats["max_E_t"] == pytest.approx(e_t, abs=1e-9)
