@@ -21,7 +21,8 @@ from collections.abc import Callable
 import numpy as np
 import skfuzzy
 
-from fpfm_cli.control.fis import FastFis, FisSpec, default_fis
+from fpfm_cli.config.fis import FisSpec, default_fis
+from fpfm_cli.control.fis import FastFis
 from fpfm_cli.control.fis_reference import ReferenceFis
 
 BATCHES = (1, 3, 100, 10_000)

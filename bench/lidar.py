@@ -14,7 +14,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from fpfm_cli.sim.geometry import Shapes, box_polygon, distance_to_shapes, wall_polygon
+from fpfm_cli.config.outline import box_polygon, wall_polygon
+from fpfm_cli.sim.geometry import Shapes, distance_to_shapes
 from fpfm_cli.sim.lidar import LidarModel
 
 RADIUS = 0.105  # TurtleBot3 Burger body [m]

@@ -53,7 +53,8 @@ from _common import (
     time_split,
 )
 
-from fpfm_cli.config import Experiment, parse_experiment
+from fpfm_cli.config import Experiment
+from fpfm_cli.loading import parse_experiment
 from fpfm_cli.runner import RunJob, simulate
 from fpfm_cli.scene import build_scene
 from fpfm_cli.trace import MemoryTrace

@@ -79,10 +79,12 @@ from _common import (
     time_split,
 )
 
-from fpfm_cli.config import Experiment, parse_experiment
+from fpfm_cli.config import Experiment
+from fpfm_cli.config.outline import box_polygon
+from fpfm_cli.loading import parse_experiment
 from fpfm_cli.runner import RunJob, simulate
 from fpfm_cli.scene import build_scene
-from fpfm_cli.sim.geometry import Shapes, box_polygon, distance_to_shapes
+from fpfm_cli.sim.geometry import Shapes, distance_to_shapes
 from fpfm_cli.sim.lidar import LidarModel
 
 RADIUS = 0.105  # TurtleBot3 Burger body [m]

@@ -56,8 +56,11 @@ def _numba_cache_fallback() -> None:
     if not _private(fallback):
         fallback = Path(tempfile.mkdtemp(prefix=f"fpfm-numba-cache-{user_id}-"))
     if given:
-        print(f"fpfm: warning: NUMBA_CACHE_DIR={given} is not writable; caching compiled "
-              f"kernels in {fallback}", file=sys.stderr)
+        print(
+            f"fpfm: warning: NUMBA_CACHE_DIR={given} is not writable; caching compiled "
+            f"kernels in {fallback}",
+            file=sys.stderr,
+        )
     _use(fallback)
 
 

@@ -10,10 +10,19 @@ from typing import Annotated, Any
 
 import typer
 import yaml
-from rich.console import Console
 from rich.table import Table
 
 from fpfm_cli import media_cli
+from fpfm_cli.cli_core import (
+    FileArg,
+    JobsOpt,
+    OutOpt,
+    check_counts,
+    console,
+    execute,
+    load_file,
+    print_results,
+)
 from fpfm_cli.errors import FpfmError, markup, user_errors
 from fpfm_cli.fis_cli import fis_app
 from fpfm_cli.study_cli import compare, sweep
@@ -25,26 +34,6 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
-console = Console()
-err_console = Console(stderr=True)
-
-FileArg = Annotated[str, typer.Argument(help="experiment YAML, or the name of a bundled one")]
-OutOpt = Annotated[Path, typer.Option("--out", help="output folder")]
-JobsOpt = Annotated[int | None, typer.Option("--jobs", "-j", help="worker processes [CPUs]")]
-
-
-def _load(file: str):
-    from fpfm_cli.catalog import resolve_experiment
-    from fpfm_cli.config import parse_experiment, read_yaml
-
-    path = resolve_experiment(file)
-    exp = parse_experiment(read_yaml(path), str(path))
-    return path, exp
-
-
-def _positive(name: str, value: int | None) -> None:
-    if value is not None and value < 1:
-        raise FpfmError(f"{name}: expected a whole number >= 1, found {value}")
 
 
 @app.command()
@@ -64,13 +53,10 @@ def run(
     from fpfm_cli.outputs import transaction
 
     with user_errors():
-        _positive("--runs", runs)
-        _positive("--jobs", jobs)
-        if seed is not None and seed < 0:
-            raise FpfmError(f"--seed: expected a whole number >= 0, found {seed}")
+        check_counts(runs, jobs, seed)
         if controller is not None and controller not in runner.CONTROLLERS:
             raise FpfmError(f"--controller: expected one of fis, fixed, found {controller!r}")
-        path, exp = _load(file)
+        path, exp = load_file(file)
         updates: dict[str, Any] = {}
         if runs is not None:
             updates["runs"] = runs
@@ -86,86 +72,13 @@ def run(
         out_dir = out / exp.name
         with transaction(out_dir) as staging:
             job_list = [runner.RunJob(exp, kind, k, staging) for k in range(1, exp.runs + 1)]
-            results = _execute(job_list, jobs)
+            results = execute(job_list, jobs)
             runner.write_summary(staging, runner.summary_record(exp, str(path), results))
-    _print_results(results)
-    console.print(f"traces: {markup(out_dir / 'runs')}   summary: "
-                  f"{markup(out_dir / 'summary.json')}")
+    print_results(results)
+    console.print(
+        f"traces: {markup(out_dir / 'runs')}   summary: {markup(out_dir / 'summary.json')}"
+    )
     console.print(f"next: fpfm report {markup(out_dir)}")
-
-
-def workers_for(jobs: int | None, n_jobs: int) -> int:
-    """--jobs (default: the CPUs), capped at the CPU count (with a note) and the job count."""
-    from fpfm_cli import runner
-
-    cpus = runner.cpu_count()
-    if jobs is not None and jobs > cpus:
-        err_console.print(f"note: --jobs {jobs} capped at {cpus} (the CPU count)")
-    return max(1, min(jobs or cpus, cpus, n_jobs))
-
-
-def _execute(
-    job_list: list, jobs: int | None, on_done: Any = None
-) -> list[dict[str, Any]]:
-    """Run the jobs with a progress bar over all their steps; ``on_done(k, result)``."""
-    from rich.progress import BarColumn, Progress, TimeElapsedColumn, TimeRemainingColumn
-
-    from fpfm_cli import runner
-
-    workers = workers_for(jobs, len(job_list))
-    total = sum(job.experiment.steps + 1 for job in job_list)
-    with Progress(
-        "[progress.description]{task.description}", BarColumn(),
-        "[progress.percentage]{task.percentage:>3.0f}%", TimeElapsedColumn(),
-        TimeRemainingColumn(), console=err_console,
-    ) as bar:  # fmt: skip
-        label = f"{len(job_list)} runs on {workers} worker{'s' if workers > 1 else ''}"
-        # until the first steps arrive: numba compiles the step on its first use (10-20 s)
-        task = bar.add_task(f"{label}: starting (first use compiles, 10-20 s)", total=total)
-        finished = 0
-
-        def done(k: int, result: dict[str, Any]) -> None:
-            nonlocal finished
-            finished += 1
-            bar.update(task, description=f"{label}: {finished} done")
-            if on_done is not None:
-                on_done(k, result)
-
-        def on_steps(n: int) -> None:
-            bar.update(task, advance=n, description=f"{label}: {finished} done")
-
-        return runner.execute(job_list, workers, on_done=done, on_steps=on_steps)
-
-
-def _fmt(value: Any, digits: int = 4) -> str:
-    if value is None:
-        return "—"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, float):
-        return "inf" if math.isinf(value) else f"{value:.{digits}f}"
-    return str(value)
-
-
-RESULT_COLUMNS = (
-    ("max E_t", "max_E_t", 3), ("avg E_t", "avg_E_t", 3), ("avg E_f", "avg_E_f", 3),
-    ("acc_t %", "accuracy_t", 2), ("clr", "min_clearance", 3), ("stuck s", "stuck_time", 1),
-    ("contact", "collision_steps", 0),
-)  # fmt: skip
-
-
-def _print_results(results: list[dict[str, Any]]) -> None:
-    kinds = ", ".join(sorted({r["controller"] for r in results}))
-    table = Table(title=f"{kinds}: per run × robot (metres, seconds; contact: steps"
-                        " in which the body touched an obstacle or another robot)")
-    for name in ("run", "robot", *(c[0] for c in RESULT_COLUMNS)):
-        table.add_column(name, justify="right", no_wrap=True)
-    for r in results:
-        for rob in r["robots"]:
-            cells = [str(r["run"]), f"R{rob['robot']}"]
-            cells += [_fmt(rob[key], digits) for _, key, digits in RESULT_COLUMNS]
-            table.add_row(*cells)
-    console.print(table)
 
 
 @app.command()
@@ -179,12 +92,12 @@ def validate(
     ] = False,
 ) -> None:
     """Check experiment files; print one OK line each, or one line per problem (exit 2)."""
-    from fpfm_cli.config import resolved_dict
+    from fpfm_cli.loading import resolved_dict
 
     failed: list[str] = []
     for file in files:
         try:
-            path, exp = _load(file)
+            path, exp = load_file(file)
         except FpfmError as exc:
             failed += exc.lines
             continue
@@ -192,8 +105,10 @@ def validate(
             data = resolved_dict(exp)
             text = json.dumps(data, indent=2) if as_json else yaml.safe_dump(data, sort_keys=False)
             if not as_json and data["controller"]["fis"] is None:
-                text = (f"# controller.fis: derived from formation.r_form, controller.r_tar and"
-                        f" controller.r_obs (fpfm fis show {file} prints it)\n") + text
+                text = (
+                    f"# controller.fis: derived from formation.r_form, controller.r_tar and"
+                    f" controller.r_obs (fpfm fis show {file} prints it)\n"
+                ) + text
             typer.echo(text)
         else:
             typer.echo(
@@ -232,21 +147,20 @@ def scan(
     """Print the LiDAR scan a robot at POSE would get at t = 0 (others at their starts)."""
     import numpy as np
 
-    from fpfm_cli.scene import build_scene
-    from fpfm_cli.sim.lidar import LidarModel
+    from fpfm_cli.scene import build_scene, lidar_model
 
     with user_errors():
         if seed < 0:
             raise FpfmError(f"--seed: expected a whole number >= 0, found {seed}")
         xyz = _parse_pose(pose)
-        _, exp = _load(file)
+        _, exp = load_file(file)
         if not 1 <= robot <= exp.n_robots:
             raise FpfmError(f"--robot: expected 1..{exp.n_robots}, found {robot}")
         scene = build_scene(exp)
         poses = np.array([xyz]) if alone else scene.starts.copy()
         poses[0 if alone else robot - 1] = xyz
         lid = exp.lidar
-        model = LidarModel(lid.beams, lid.range_min, lid.range_max, lid.noise, lid.sigma)
+        model = lidar_model(exp)
         noisy = not no_noise and lid.noisy
         rng = np.random.default_rng(seed) if noisy else None
         ranges = model.scan(poses, scene.shapes, exp.robot.radius, rng, noisy=noisy)
@@ -328,7 +242,7 @@ def report(
 def list_experiments() -> None:
     """The bundled experiments, with their paper section and figures."""
     from fpfm_cli.catalog import bundled
-    from fpfm_cli.config import read_yaml
+    from fpfm_cli.loading import read_yaml
 
     table = Table(title="bundled experiments (fpfm run NAME)")
     for col in ("name", "paper", "description"):

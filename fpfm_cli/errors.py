@@ -130,3 +130,8 @@ def held_signals() -> Iterator[None]:
 def markup(value: object) -> str:
     """``value`` as text that rich prints literally (a path may contain ``[/]``)."""
     return escape(str(value))
+
+
+def yaml_path(loc: tuple[str | int, ...]) -> str:
+    """``('world', 'obstacles', 0, 'center')`` -> ``world.obstacles[0].center``."""
+    return "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in loc).lstrip(".")

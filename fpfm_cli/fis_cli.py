@@ -12,15 +12,10 @@ from typing import Annotated
 import numpy as np
 import typer
 
+from fpfm_cli.cli_core import console, load_file
 from fpfm_cli.config import ControllerSpec, Formation
-from fpfm_cli.control.fis import (
-    INPUT_NAMES,
-    OUTPUT_NAMES,
-    FastFis,
-    FisSpec,
-    default_fis,
-    spec_to_dict,
-)
+from fpfm_cli.config.fis import INPUT_NAMES, OUTPUT_NAMES, FisSpec, default_fis, spec_to_dict
+from fpfm_cli.control.fis import FastFis
 from fpfm_cli.errors import FpfmError, problem, user_errors
 
 DEFAULT_R_FORM = Formation.model_fields["r_form"].default  # the experiment schema's defaults
@@ -39,11 +34,11 @@ def _load(file: str | None) -> tuple[FisSpec, str]:
     """The FIS in force and a one-line description of where it comes from."""
     if file is None:
         spec = default_fis(DEFAULT_R_FORM, DEFAULT_R_TAR, DEFAULT_R_OBS)
-        return spec, (f"default FIS (fpfm's breakpoints, r_form = {DEFAULT_R_FORM} m, "
-                      f"r_tar = {DEFAULT_R_TAR} m, r_obs = {DEFAULT_R_OBS} m)")
-    from fpfm_cli.config import load_experiment
-
-    experiment = load_experiment(file)
+        return spec, (
+            f"default FIS (fpfm's breakpoints, r_form = {DEFAULT_R_FORM} m, "
+            f"r_tar = {DEFAULT_R_TAR} m, r_obs = {DEFAULT_R_OBS} m)"
+        )
+    _, experiment = load_file(file)
     c = experiment.controller
     return experiment.controller.fis, (
         f"FIS of {file} (r_form = {experiment.formation.r_form} m, r_tar = {c.r_tar} m, "
@@ -66,10 +61,8 @@ def show(
         if as_json:
             typer.echo(json.dumps(spec_to_dict(spec), indent=2))
             return
-        from rich.console import Console
         from rich.table import Table
 
-        console = Console()
         console.print(f"{origin}, resolution {spec.resolution} points per universe")
         table = Table("variable", "universe", "set", "mf", "params")
         for section in (spec.inputs, spec.outputs):
@@ -193,29 +186,12 @@ def plot(
     out: Annotated[Path, typer.Option("--out", help="PNG to write")] = Path("fis_membership.png"),
 ) -> None:
     """Membership functions of the 4 inputs and 3 outputs (the paper's Figures 2-3)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
+    from fpfm_cli.analysis.plots import plot_membership
     from fpfm_cli.io import atomic_savefig
 
     with user_errors():
         spec, origin = _load(file)
-        fig = Figure(figsize=(16, 7), layout="constrained")
-        FigureCanvasAgg(fig)
-        axes = fig.subplots(2, 4)
-        panels = [(n, spec.inputs[n], "m") for n in INPUT_NAMES]
-        panels += [(n, spec.outputs[n], "gain") for n in OUTPUT_NAMES]
-        for ax, (name, var, unit) in zip(axes.flat, panels, strict=False):
-            x = var.grid(spec.resolution)
-            for set_name, mf in var.sets.items():
-                ax.plot(x, mf.sample(x), label=set_name)
-            ax.set_xlim(*var.universe)
-            ax.set_ylim(0, 1.05)
-            ax.set_xlabel(f"{name} [{unit}]")
-            ax.set_ylabel("membership")
-            ax.legend(fontsize="small")
-        axes.flat[-1].set_axis_off()
-        fig.suptitle(f"Membership functions: {origin}")
+        fig = plot_membership(spec, f"Membership functions: {origin}")
         try:
             atomic_savefig(fig, out, dpi=100)
         except OSError as exc:

@@ -89,8 +89,10 @@ def atomic_savefig(fig: Any, path: Path, **kwargs: Any) -> Path:
     fmt = kwargs.pop("format", path.suffix.lstrip(".").lower() or "png")
     supported = fig.canvas.get_supported_filetypes()
     if fmt not in supported:
-        raise FpfmError(f"{path}: expected a figure file ending in one of "
-                        f"{', '.join('.' + k for k in sorted(supported))}, found .{fmt}")
+        raise FpfmError(
+            f"{path}: expected a figure file ending in one of "
+            f"{', '.join('.' + k for k in sorted(supported))}, found .{fmt}"
+        )
     with replacing(path) as tmp:
         fig.savefig(tmp, format=fmt, **kwargs)
     return path

@@ -13,6 +13,7 @@ from typing import Annotated
 
 import typer
 
+from fpfm_cli.cli_core import console, err_console, load_file, print_results
 from fpfm_cli.errors import FpfmError, user_errors
 from fpfm_cli.optional import require
 
@@ -29,8 +30,6 @@ RunOpt = Annotated[int | None, typer.Option("--run", help="which run [the first]
 def _progress(label: str, total: int) -> Iterator[Callable[[int], None]]:
     """A rich progress bar on stderr; yields ``advance(n)``."""
     from rich.progress import BarColumn, Progress, TimeElapsedColumn, TimeRemainingColumn
-
-    from fpfm_cli.cli import err_console
 
     with Progress(
         "[progress.description]{task.description}", BarColumn(),
@@ -86,7 +85,6 @@ def animate(
     trails, contacts; streamed frame by frame."""
     import math
 
-    from fpfm_cli.cli import console
     from fpfm_cli.stored_run import find_run
 
     with user_errors():
@@ -156,7 +154,6 @@ def export(
 ) -> None:
     """Write a stored run as a ROS 2 bag (scans, odometry, cmd_vel, tf, targets, gains,
     obstacles), re-simulating it to recover the scans; exit 2 if the re-simulation differs."""
-    from fpfm_cli.cli import console
     from fpfm_cli.ros.export import export_run
     from fpfm_cli.stored_run import find_run
 
@@ -203,13 +200,12 @@ def score(
     summary.json, Tables 1-2, figures and report.md as a simulated run, in
     OUT/<experiment>-<label>/."""
     from fpfm_cli.analysis.report import build_report
-    from fpfm_cli.cli import _load, _print_results, console
     from fpfm_cli.ros.score import RobotTopics, TopicMap, score_bag
 
     with user_errors():
         if odom is not None and topics is not None:
             raise FpfmError("--odom, --topics: expected one of them, found both")
-        path, exp = _load(experiment)
+        path, exp = load_file(experiment)
         if topics is not None:
             mapping = TopicMap.from_yaml(topics)
         elif odom is not None:
@@ -224,6 +220,6 @@ def score(
     for r in robots:
         console.print(f"{r.topic}: {r.samples} messages, largest gap {r.largest_gap:.3f} s, "
                       f"odom frame placed by {r.frame_source}")  # fmt: skip
-    _print_results([entry])
+    print_results([entry])
     console.print(f"trace: {folder / entry['trace']}   summary: {summary}")
     console.print(f"{folder}: wrote {', '.join(p.name for p in written)}")

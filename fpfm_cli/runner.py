@@ -28,7 +28,8 @@ import numpy as np
 
 from fpfm_cli import __version__
 from fpfm_cli.analysis.metrics import robot_statistics
-from fpfm_cli.config import Experiment, Gains, resolved_dict
+from fpfm_cli.config import Experiment, Gains
+from fpfm_cli.config.fis import spec_to_dict
 from fpfm_cli.control.controller import (
     ControllerParams,
     FisGains,
@@ -36,12 +37,12 @@ from fpfm_cli.control.controller import (
     GainSchedule,
     PotentialFieldController,
 )
-from fpfm_cli.control.fis import FastFis, spec_to_dict
+from fpfm_cli.control.fis import FastFis
 from fpfm_cli.errors import WATCHED, Interrupted, RunFailed, check_interrupted, held_signals
 from fpfm_cli.interfaces import Controller
 from fpfm_cli.io import atomic_write_json
-from fpfm_cli.scene import Scene, build_scene, geometry_record
-from fpfm_cli.sim.lidar import LidarModel
+from fpfm_cli.loading import resolved_dict
+from fpfm_cli.scene import Scene, build_scene, geometry_record, lidar_model
 from fpfm_cli.sim.simulation import Body, Noise, Simulation, StepSink
 from fpfm_cli.trace import MemoryTrace, TraceWriter, read_trace
 
@@ -101,7 +102,7 @@ def build_controller(exp: Experiment, scene: Scene, kind: str) -> PotentialField
 def build_simulation(exp: Experiment, scene: Scene) -> Simulation:
     """The world of the experiment."""
     lid = exp.lidar
-    lidar = LidarModel(lid.beams, lid.range_min, lid.range_max, lid.noise, lid.sigma)
+    lidar = lidar_model(exp)
     delay = exp.comms.delay_steps
     if delay is None:
         delay = round(exp.comms.delay / exp.dt)
@@ -290,8 +291,10 @@ def execute(
                     try:
                         results[k] = future.result()
                     except BrokenProcessPool:
-                        raise RunFailed(f"a worker process died (killed, or out of memory) after "
-                                        f"{finished} of {len(jobs)} runs had finished") from None
+                        raise RunFailed(
+                            f"a worker process died (killed, or out of memory) after "
+                            f"{finished} of {len(jobs)} runs had finished"
+                        ) from None
                     finished += 1
                     done(k, results[k])
             return results  # type: ignore[return-value]

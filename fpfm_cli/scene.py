@@ -11,29 +11,14 @@ import numpy as np
 from fpfm_cli.config import Experiment, Obstacle
 from fpfm_cli.sim.contact import CONTACT_GAP
 from fpfm_cli.sim.formation import formation_offsets, formation_pairs
-from fpfm_cli.sim.geometry import (
-    Shapes,
-    box_polygon,
-    distance_to_shapes,
-    polygon_is_simple,
-    wall_polygon,
-)
+from fpfm_cli.sim.geometry import Shapes, distance_to_shapes, polygon_is_simple
+from fpfm_cli.sim.lidar import LidarModel
 from fpfm_cli.sim.reference import ReferencePath, slot_positions
 
 
 def obstacle_shapes(obstacle: Obstacle) -> Shapes:
-    """The shapes of one obstacle entry."""
-    if obstacle.type == "circle":
-        return Shapes.build(circles=[(*obstacle.center, obstacle.radius)])
-    if obstacle.type == "wall":
-        if obstacle.thickness == 0:
-            return Shapes.build(segments=[(*obstacle.start, *obstacle.end)])
-        return Shapes.build(
-            polygons=[wall_polygon(obstacle.start, obstacle.end, obstacle.thickness)]
-        )
-    if obstacle.type == "box":
-        return Shapes.build(polygons=[box_polygon(obstacle.center, obstacle.size, obstacle.angle)])
-    return Shapes.build(polygons=[np.array(obstacle.points, dtype=float)])
+    """The shapes of one obstacle entry (its outline)."""
+    return Shapes.build(*obstacle.outline())
 
 
 def world_shapes(exp: Experiment) -> Shapes:
@@ -76,6 +61,12 @@ class Scene:
         t = np.asarray(t, dtype=float)
         centre, _, tangent = self.path.at(self.speed * t)
         return slot_positions(centre, tangent, self.offsets)
+
+
+def lidar_model(exp: Experiment) -> LidarModel:
+    """The LDS-01 model of the experiment's ``lidar:`` section."""
+    lid = exp.lidar
+    return LidarModel(lid.beams, lid.range_min, lid.range_max, lid.noise, lid.sigma)
 
 
 def build_scene(exp: Experiment) -> Scene:

@@ -7,10 +7,11 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any
 
-from fpfm_cli.analysis.report import load_summary
+from fpfm_cli.analysis.results import load_summary
 from fpfm_cli.analysis.tables import analysed_controller
-from fpfm_cli.config import Experiment, parse_experiment
+from fpfm_cli.config import Experiment
 from fpfm_cli.errors import FpfmError
+from fpfm_cli.loading import parse_experiment
 from fpfm_cli.runner import CONTROLLERS
 
 

@@ -1,7 +1,6 @@
 """``fpfm compare`` and ``fpfm sweep``: the FIS against the fixed-gain PFM, and over a grid.
 
-Mounted on the main app by ``fpfm_cli.cli``; the helpers of that module are imported inside
-the commands so that either module may be imported first.
+Mounted on the main app by ``fpfm_cli.cli``.
 """
 
 from __future__ import annotations
@@ -14,17 +13,23 @@ from typing import Annotated, Any
 import typer
 from rich.table import Table
 
+from fpfm_cli.cli_core import (
+    FileArg,
+    JobsOpt,
+    OutOpt,
+    RunsOpt,
+    SeedOpt,
+    check_counts,
+    console,
+    execute,
+    load_file,
+)
 from fpfm_cli.config import Experiment, Gains
 from fpfm_cli.errors import FpfmError, markup, user_errors
 
-FileArg = Annotated[str, typer.Argument(help="experiment YAML, or the name of a bundled one")]
 ControllersOpt = Annotated[
     str, typer.Option(help="comma-separated controllers to run on the same seeds: fis, fixed")
 ]
-RunsOpt = Annotated[int | None, typer.Option(help="seeded runs per controller [YAML: runs]")]
-SeedOpt = Annotated[int | None, typer.Option(help="base seed [YAML: seed]")]
-JobsOpt = Annotated[int | None, typer.Option("--jobs", "-j", help="worker processes [CPUs]")]
-OutOpt = Annotated[Path, typer.Option("--out", help="output folder")]
 
 
 def parse_controllers(text: str) -> list[str]:
@@ -34,8 +39,10 @@ def parse_controllers(text: str) -> list[str]:
     kinds = [k.strip() for k in text.split(",")]
     bad = [k for k in kinds if k not in CONTROLLERS]
     if bad or len(set(kinds)) < len(kinds):
-        raise FpfmError(f"--controllers: expected distinct names from {', '.join(CONTROLLERS)}, "
-                        f"comma-separated, found {text!r}")
+        raise FpfmError(
+            f"--controllers: expected distinct names from {', '.join(CONTROLLERS)}, "
+            f"comma-separated, found {text!r}"
+        )
     return kinds
 
 
@@ -46,18 +53,10 @@ def parse_gains(text: str) -> Gains:
     except ValueError:
         values = []
     if len(values) != 3 or not all(math.isfinite(v) and v >= 0 for v in values):
-        raise FpfmError(f"--fixed-gains: expected K_TAR,K_OBS,K_FORM (three numbers >= 0), "
-                        f"found {text!r}")
+        raise FpfmError(
+            f"--fixed-gains: expected K_TAR,K_OBS,K_FORM (three numbers >= 0), found {text!r}"
+        )
     return Gains(k_tar=values[0], k_obs=values[1], k_form=values[2])
-
-
-def _check_counts(runs: int | None, jobs: int | None, seed: int | None) -> None:
-    from fpfm_cli.cli import _positive
-
-    _positive("--runs", runs)
-    _positive("--jobs", jobs)
-    if seed is not None and seed < 0:
-        raise FpfmError(f"--seed: expected a whole number >= 0, found {seed}")
 
 
 def _overridden(exp: Experiment, runs: int | None, seed: int | None,
@@ -81,34 +80,37 @@ def compare(
     out: OutOpt = Path("reports"),
     fixed_gains: Annotated[
         str | None,
-        typer.Option(help="the baseline's K_TAR,K_OBS,K_FORM [YAML: controller.gains; default: "
-                     "the FIS's output in free space]"),
+        typer.Option(
+            help="the baseline's K_TAR,K_OBS,K_FORM [YAML: controller.gains; default: "
+            "the FIS's output in free space]"
+        ),
     ] = None,
     seed: SeedOpt = None,
 ) -> None:
     """Run every controller on the same seeds; write traces, summary.json and compare.md/.csv."""
     from fpfm_cli import runner
     from fpfm_cli.analysis.compare import NAMES, compare_table, write_compare, write_overview
-    from fpfm_cli.analysis.report import load_summary
-    from fpfm_cli.cli import _execute, _load, console
+    from fpfm_cli.analysis.results import load_summary
     from fpfm_cli.limits import check_command
     from fpfm_cli.outputs import transaction
 
     with user_errors():
-        _check_counts(runs, jobs, seed)
+        check_counts(runs, jobs, seed)
         kinds = parse_controllers(controllers)
         gains = None if fixed_gains is None else parse_gains(fixed_gains)
-        path, exp = _load(file)
+        path, exp = load_file(file)
         exp = _overridden(exp, runs, seed, gains)
         check_command(f"--runs {exp.runs} × {len(kinds)} controllers", exp, exp.runs * len(kinds))
-        console.print(f"[bold]{markup(exp.name)}[/] from {markup(path)}: {exp.n_robots} robots, "
-                      f"{exp.runs} runs × {exp.steps} steps × controllers {', '.join(kinds)} "
-                      "(same seeds)")
+        console.print(
+            f"[bold]{markup(exp.name)}[/] from {markup(path)}: {exp.n_robots} robots, "
+            f"{exp.runs} runs × {exp.steps} steps × controllers {', '.join(kinds)} "
+            "(same seeds)"
+        )
         out_dir = out / exp.name
         with transaction(out_dir) as staging:
             job_list = [runner.RunJob(exp, kind, k, staging)
                         for kind in kinds for k in range(1, exp.runs + 1)]  # fmt: skip
-            results = _execute(job_list, jobs)
+            results = execute(job_list, jobs)
             runner.write_summary(staging, runner.summary_record(exp, str(path), results))
             names = [p.name for p in write_compare(staging)]
         summary = out_dir / "summary.json"
@@ -130,17 +132,20 @@ def compare(
     console.print(table)
     if "fixed" in kinds:
         console.print(f"fixed gains: {rows.loc[rows['controller'] == 'fixed', 'gains'].iloc[0]}")
-    console.print(f"traces: {markup(out_dir / 'runs')}   wrote: "
-                  f"{markup(', '.join(map(str, written)))}")
+    console.print(
+        f"traces: {markup(out_dir / 'runs')}   wrote: {markup(', '.join(map(str, written)))}"
+    )
 
 
 def sweep(
     file: FileArg,
     vary: Annotated[
         list[str],
-        typer.Option(help="[LABEL:]PATH[&[-]PATH...]=VALUES, VALUES = a,b,c or START:STOP:COUNT;"
-                     " e.g. wall_y:world.obstacles[0].center[1]&-world.obstacles[1].center[1]="
-                     "0.5:0.6:5 (repeat for a second axis)"),
+        typer.Option(
+            help="[LABEL:]PATH[&[-]PATH...]=VALUES, VALUES = a,b,c or START:STOP:COUNT;"
+            " e.g. wall_y:world.obstacles[0].center[1]&-world.obstacles[1].center[1]="
+            "0.5:0.6:5 (repeat for a second axis)"
+        ),
     ],
     controllers: ControllersOpt = "fis,fixed",
     runs: RunsOpt = None,
@@ -150,16 +155,16 @@ def sweep(
 ) -> None:
     """Run the grid of --vary values × seeds × controllers; write sweep.csv/.md and heat maps."""
     from fpfm_cli import sweep as grid
+    from fpfm_cli.analysis import sweep_report
     from fpfm_cli.analysis.compare import NAMES
     from fpfm_cli.catalog import resolve_experiment
-    from fpfm_cli.cli import _execute, console
-    from fpfm_cli.config import parse_experiment, read_yaml, resolved_dict
     from fpfm_cli.errors import Interrupted
     from fpfm_cli.limits import check_command, check_grid
+    from fpfm_cli.loading import parse_experiment, read_yaml, resolved_dict
     from fpfm_cli.outputs import Staged, locked, recover
 
     with user_errors():
-        _check_counts(runs, jobs, seed)
+        check_counts(runs, jobs, seed)
         kinds = parse_controllers(controllers)
         axes = [grid.parse_vary(v) for v in vary]
         path = resolve_experiment(file)
@@ -175,23 +180,25 @@ def sweep(
             recover(folder)
             store = grid.CellStore(folder / "cells", cells, kinds)
             job_list = store.pending_jobs()
-            console.print(f"[bold]{markup(base.name)}[/] from {markup(path)}: {len(cells)} cells × "
-                          f"{base.runs} runs × {len(kinds)} controllers = "
-                          f"{n_cells * base.runs} runs of {base.steps} steps; "
-                          f"{store.kept} cells × controllers kept from an earlier sweep")
+            console.print(
+                f"[bold]{markup(base.name)}[/] from {markup(path)}: {len(cells)} cells × "
+                f"{base.runs} runs × {len(kinds)} controllers = "
+                f"{n_cells * base.runs} runs of {base.steps} steps; "
+                f"{store.kept} cells × controllers kept from an earlier sweep"
+            )
             start = time.perf_counter()
             try:
-                _execute(job_list, jobs, on_done=store.on_done)
+                execute(job_list, jobs, on_done=store.on_done)
             except Interrupted as exc:
                 exc.done, exc.total, exc.unit = store.kept, n_cells, "cells × controllers"
                 exc.kept = f"those kept in {folder / 'cells'}; run the same sweep to resume"
                 raise
             wall = time.perf_counter() - start
-            table = grid.sweep_table(axes, cells, kinds, store.results())
+            table = sweep_report.sweep_table(axes, cells, kinds, store.results())
             staged = Staged(folder)
             try:
                 staged.path.mkdir(parents=True)
-                written = grid.write_sweep(staged.path, base, str(path), axes, table)
+                written = sweep_report.write_sweep(staged.path, base, str(path), axes, table)
                 staged.publish()
             finally:
                 recover(folder)
@@ -205,5 +212,6 @@ def sweep(
                         f"{100 * rows['success_rate'].mean():.1f}",
                         f"{rows['stuck_time_mean'].mean():.1f}")  # fmt: skip
     console.print(summary)
-    console.print(f"{len(job_list)} runs in {wall:.1f} s; wrote: "
-                  f"{markup(', '.join(map(str, written)))}")
+    console.print(
+        f"{len(job_list)} runs in {wall:.1f} s; wrote: {markup(', '.join(map(str, written)))}"
+    )

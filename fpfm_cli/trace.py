@@ -14,10 +14,29 @@ from types import TracebackType
 import numpy as np
 import pandas as pd
 
-from fpfm_cli.analysis.metrics import TRACE_COLUMNS
 from fpfm_cli.io import replacing
 
-COLUMNS = TRACE_COLUMNS
+# One row per robot per step (README, "Output layout").
+COLUMNS = (
+    "t",
+    "robot",
+    "x",
+    "y",
+    "theta",
+    "v",
+    "omega",
+    "target_x",
+    "target_y",
+    "d_tar",
+    "d_obs",
+    "d_neb1",
+    "d_neb2",
+    "k_tar",
+    "k_obs",
+    "k_form",
+    "clearance",
+    "collided",
+)
 INTEGER_COLUMNS = frozenset({"robot", "collided"})
 FLOAT_FORMAT = "%.12g"
 FLUSH_STEPS = 256
@@ -128,10 +147,13 @@ def trace_problems(
     rows = (steps + 1) * n_robots
     problems = []
     if len(trace) != rows:
-        problems.append(f"one row per robot per step: {rows} rows ({steps + 1} steps × "
-                        f"{n_robots} robots), found {len(trace)}")
-    elif not np.array_equal(trace["robot"].to_numpy(), np.tile(np.arange(1, n_robots + 1),
-                                                                steps + 1)):
+        problems.append(
+            f"one row per robot per step: {rows} rows ({steps + 1} steps × "
+            f"{n_robots} robots), found {len(trace)}"
+        )
+    elif not np.array_equal(
+        trace["robot"].to_numpy(), np.tile(np.arange(1, n_robots + 1), steps + 1)
+    ):
         problems.append(f"robots 1..{n_robots} in order at every step")
     else:
         t = trace["t"].to_numpy()[::n_robots]

@@ -11,9 +11,9 @@ import yaml
 from conftest import MINIMAL
 
 from fpfm_cli import limits
-from fpfm_cli.config import MAX_YAML_NODES, load_experiment, read_yaml
 from fpfm_cli.errors import FpfmError
 from fpfm_cli.io import atomic_write_json
+from fpfm_cli.loading import MAX_YAML_NODES, load_experiment, read_yaml
 
 
 def _with(**changes: object) -> dict:
@@ -87,7 +87,7 @@ def _count(value: object) -> int:
 
 
 def test_expanded_size_counts_what_expansion_would_build() -> None:
-    from fpfm_cli.config import _expanded_size, _Loader
+    from fpfm_cli.loading import _expanded_size, _Loader
 
     text = "a: &a [1, 2]\nb: &b [*a, *a, {k: *a}]\nc: [*b, *b, 3]\n"
     loader = _Loader(text)

@@ -14,7 +14,8 @@ import math
 import numpy as np
 import pytest
 
-from fpfm_cli.control.fis import FastFis, default_fis
+from fpfm_cli.config.fis import default_fis
+from fpfm_cli.control.fis import FastFis
 from fpfm_cli.control.forces import formation_force
 
 R_FORM, CLIP = 0.5, 50.0

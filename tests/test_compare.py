@@ -96,7 +96,8 @@ def test_numbers_equal_an_independent_computation(compared):
     diff = table.loc[(compare.DIFFERENCE, "stuck_time")]
     assert diff["mean"] == pytest.approx((worst["fis"] - worst["fixed"]).mean())
     assert table.loc[("fixed", "stuck_time"), "gains"] == compare.gains_text(
-        "fixed", summary["fixed_gains"])
+        "fixed", summary["fixed_gains"]
+    )
 
 
 def test_markdown_states_gains_intervals_verdict_and_rule(compared):
@@ -162,9 +163,18 @@ def test_bad_options_are_one_line_and_exit_2(study, write_yaml, tmp_path, args, 
 
 def _robot(**given: float) -> dict:
     """One robot's statistics: arrived, never collided, small values unless given."""
-    return {"success": True, "collided": False, "stuck_time": 2.0, "longest_stuck": 1.0,
-            "omega_reversals_per_s": 3.0, "dheading_near_obstacles": 0.2, "avg_E_t": 0.1,
-            "avg_E_f": 0.04, "min_clearance": 0.1, "min_robot_distance": 0.4} | given
+    return {
+        "success": True,
+        "collided": False,
+        "stuck_time": 2.0,
+        "longest_stuck": 1.0,
+        "omega_reversals_per_s": 3.0,
+        "dheading_near_obstacles": 0.2,
+        "avg_E_t": 0.1,
+        "avg_E_f": 0.04,
+        "min_clearance": 0.1,
+        "min_robot_distance": 0.4,
+    } | given
 
 
 def _summary(experiment: str, fis: list[dict], fixed: list[dict]) -> dict:
@@ -172,8 +182,11 @@ def _summary(experiment: str, fis: list[dict], fixed: list[dict]) -> dict:
     runs = [{"controller": c, "run": k, "seed": 7, "robots": [robot]}
             for c, robots in (("fis", fis), ("fixed", fixed))
             for k, robot in enumerate(robots, start=1)]  # fmt: skip
-    return {"experiment": experiment, "runs": runs,
-            "fixed_gains": {"k_tar": 0.45, "k_obs": 0.1, "k_form": 0.1}}
+    return {
+        "experiment": experiment,
+        "runs": runs,
+        "fixed_gains": {"k_tar": 0.45, "k_obs": 0.1, "k_form": 0.1},
+    }
 
 
 def _noise(n: int, seed: int, scale: float) -> np.ndarray:
@@ -255,15 +268,24 @@ def test_claims_table_names_the_deciding_measures():
     robots = [_robot(stuck_time=s) for s in stuck]
     claims = compare.claims_frame(compare.compare_frame(_summary("close_obstacles", robots,
                                                                  robots)))  # fmt: skip
-    assert claims.to_dict("records") == [{
-        "experiment": "close_obstacles", "claim": compare.CLAIMS["close_obstacles"].text,
-        "verdict": "not supported", "pairs": 20,
-        "decided_by": "success=same; collision=same; stuck_time=same; longest_stuck=same"}]
+    assert claims.to_dict("records") == [
+        {
+            "experiment": "close_obstacles",
+            "claim": compare.CLAIMS["close_obstacles"].text,
+            "verdict": "not supported",
+            "pairs": 20,
+            "decided_by": "success=same; collision=same; stuck_time=same; longest_stuck=same",
+        }
+    ]
 
 
 def test_run_value_is_the_worst_robot():
-    run = {"robots": [{"stuck_time": 1.0, "min_clearance": 0.2, "dheading_near_obstacles": None},
-                      {"stuck_time": 3.0, "min_clearance": 0.1, "dheading_near_obstacles": None}]}
+    run = {
+        "robots": [
+            {"stuck_time": 1.0, "min_clearance": 0.2, "dheading_near_obstacles": None},
+            {"stuck_time": 3.0, "min_clearance": 0.1, "dheading_near_obstacles": None},
+        ]
+    }
     assert compare.run_value(run, "stuck_time") == 3.0
     assert compare.run_value(run, "min_clearance") == 0.1
     assert compare.run_value(run, "dheading_near_obstacles") is None
@@ -280,6 +302,8 @@ def test_overview_gathers_every_experiment_and_names_old_tables(tmp_path: Path):
     (tmp_path / "old/compare.csv").write_text("controller,gains,runs\nfis,FIS-tuned,5\n")
     text = compare.overview_text(tmp_path)
     assert "| local_minimum_line — FIS | 1.00 [1.00, 1.00] | 0/20 | 0/20 |" in text
-    assert ("- **local_minimum_line** — the FIS lets the robots escape local minima: "
-            "**supported** (20 pairs; ") in text and "stuck time -3.0 [-3.0, -3.0] s better" in text
+    assert (
+        "- **local_minimum_line** — the FIS lets the robots escape local minima: "
+        "**supported** (20 pairs; "
+    ) in text and "stuck time -3.0 [-3.0, -3.0] s better" in text
     assert "- **old**: compare.csv predates the intervals; rerun `fpfm compare old`." in text

@@ -9,8 +9,8 @@ import pytest
 import yaml
 from conftest import MINIMAL
 
-from fpfm_cli.config import load_experiment
 from fpfm_cli.errors import FpfmError
+from fpfm_cli.loading import load_experiment
 
 
 def with_(path: str, value):
@@ -52,8 +52,11 @@ BROKEN = [
     (with_("lidar", {"range_min": 4.0}), "lidar", "range_min (4.0) must be smaller"),
     (with_("lidar", {"range_max": -1}), "lidar.range_max", "greater than 0"),
     (with_("world.obstacles.0.radius", -0.1), "world.obstacles[0].radius", "greater than 0"),
-    (with_("world.obstacles.0", {"type": "blob"}), "world.obstacles[0]",
-     "expected a 'type' key, one of circle, wall, box, polygon, found 'blob'"),
+    (
+        with_("world.obstacles.0", {"type": "blob"}),
+        "world.obstacles[0]",
+        "expected a 'type' key, one of circle, wall, box, polygon, found 'blob'",
+    ),
     (with_("world.obstacles.0", {"center": [1, 1]}), "world.obstacles[0]", "a 'type' key"),
     (with_("reference.speed", "fast"), "reference.speed", "number"),
     (with_("colour", "red"), "colour", "unknown key"),
@@ -69,8 +72,11 @@ BROKEN = [
     ),
     (with_("comms.drop", 1.5), "comms.drop", "less than 1"),
     (with_("runs", True), "runs", "valid integer"),
-    (with_("reference.path", {"type": "waypoints", "points": [[0, 0], [0, 0]]}),
-     "reference.path", "must not all coincide"),
+    (
+        with_("reference.path", {"type": "waypoints", "points": [[0, 0], [0, 0]]}),
+        "reference.path",
+        "must not all coincide",
+    ),
     (with_("lidar", {"rate": 4.0}), "lidar.rate", "whole number of dt"),
     (with_("comms", {"delay": 0.04}), "comms.delay", "whole number of dt"),
     (with_("duration", 0.01), "duration", "at least one step"),
@@ -155,10 +161,18 @@ def test_editing_the_ranges_of_resolved_output_moves_the_fis_sets(cli, write_yam
 
 
 def test_a_fis_override_survives_resolving(cli, write_yaml):
-    override = {"inputs": {"d_obs": {"universe": [0.1, 0.5], "sets": {
-        "Danger": {"mf": "trapmf", "params": [0.1, 0.1, 0.15, 0.25]},
-        "Caution": {"mf": "trimf", "params": [0.15, 0.275, 0.4]},
-        "Safety": {"mf": "trapmf", "params": [0.3, 0.45, 0.5, 0.5]}}}}}
+    override = {
+        "inputs": {
+            "d_obs": {
+                "universe": [0.1, 0.5],
+                "sets": {
+                    "Danger": {"mf": "trapmf", "params": [0.1, 0.1, 0.15, 0.25]},
+                    "Caution": {"mf": "trimf", "params": [0.15, 0.275, 0.4]},
+                    "Safety": {"mf": "trapmf", "params": [0.3, 0.45, 0.5, 0.5]},
+                },
+            }
+        }
+    }
     data = MINIMAL | {"controller": {"fis": override}}
     resolved = yaml.safe_load(cli("validate", write_yaml(data), "--resolved").output)
     assert resolved["controller"]["fis"] == override

@@ -9,8 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from fpfm_cli.config.outline import box_polygon
 from fpfm_cli.sim.contact import CONTACT_GAP, in_contact, resolve_contacts
-from fpfm_cli.sim.geometry import Shapes, box_polygon, distance_to_shapes
+from fpfm_cli.sim.geometry import Shapes, distance_to_shapes
 from fpfm_cli.sim.unicycle import integrate
 
 R = 0.105

@@ -16,16 +16,16 @@ from hypothesis import strategies as st
 from pydantic import ValidationError
 from typer.testing import CliRunner
 
-from fpfm_cli.control.fis import (
+from fpfm_cli.config.fis import (
     INPUT_NAMES,
     OUTPUT_NAMES,
-    FastFis,
     FisSpec,
     MembershipFunction,
     default_fis,
     resolve_fis,
     spec_to_dict,
 )
+from fpfm_cli.control.fis import FastFis
 from fpfm_cli.control.fis_reference import ReferenceFis
 from fpfm_cli.fis_cli import fis_app
 

@@ -11,15 +11,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LinearRing, LineString, Point, Polygon
 
-from fpfm_cli.sim.geometry import (
-    TOUCH,
-    Shapes,
-    box_polygon,
-    distance_to_shapes,
-    polygon_is_simple,
-    ray_cast,
-    wall_polygon,
-)
+from fpfm_cli.config.outline import box_polygon, wall_polygon
+from fpfm_cli.sim.geometry import TOUCH, Shapes, distance_to_shapes, polygon_is_simple, ray_cast
 
 REACH = 12.0  # max range of the reference rays
 DEGENERATE = 1e-7  # beams this close to a vertex, a tangent or the range limit are skipped

@@ -9,7 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fpfm_cli.sim.geometry import Shapes, box_polygon
+from fpfm_cli.config.outline import box_polygon
+from fpfm_cli.sim.geometry import Shapes
 from fpfm_cli.sim.lidar import LidarModel
 
 RADIUS = 0.105

@@ -15,7 +15,6 @@ from pydantic import ValidationError
 from fpfm_cli.analysis import tables
 from fpfm_cli.analysis.metrics import (
     STAT_KEYS,
-    TRACE_COLUMNS,
     MetricSettings,
     accuracy,
     error_series,
@@ -24,6 +23,7 @@ from fpfm_cli.analysis.metrics import (
     robot_statistics,
 )
 from fpfm_cli.analysis.reference import load_paper_reference
+from fpfm_cli.trace import COLUMNS as TRACE_COLUMNS
 
 DT = 0.1
 TRIANGLE = [[1, 2, 0.5], [1, 3, 0.5], [2, 3, 0.5]]
@@ -32,9 +32,17 @@ TRIANGLE = [[1, 2, 0.5], [1, 3, 0.5], [2, 3, 0.5]]
 def geometry(**changes: object) -> dict:
     """A summary.json ``geometry`` section for synthetic traces."""
     base = {
-        "dt": DT, "duration": 20.0, "robot_radius": 0.105, "n_robots": 3, "path_length": 5.0,
-        "reference_end_time": 10.0, "r_form": 0.5, "r_obs": 0.3, "r_tar": 0.3,
-        "formation_pairs": TRIANGLE, "reference_polyline": [[0.0, 0.0], [5.0, 0.0]],
+        "dt": DT,
+        "duration": 20.0,
+        "robot_radius": 0.105,
+        "n_robots": 3,
+        "path_length": 5.0,
+        "reference_end_time": 10.0,
+        "r_form": 0.5,
+        "r_obs": 0.3,
+        "r_tar": 0.3,
+        "formation_pairs": TRIANGLE,
+        "reference_polyline": [[0.0, 0.0], [5.0, 0.0]],
         "obstacles": {"circles": [], "polygons": [], "segments": []},
     }
     return base | changes
@@ -46,13 +54,29 @@ def make_trace(x: np.ndarray, y: np.ndarray, **columns: np.ndarray | float) -> p
     x, y = np.atleast_2d(np.asarray(x, dtype=float)), np.atleast_2d(np.asarray(y, dtype=float))
     steps, n = x.shape
     defaults = {
-        "t": np.arange(steps)[:, None] * DT, "robot": np.arange(1, n + 1), "x": x, "y": y,
-        "theta": 0.0, "v": 0.1, "omega": 0.0, "target_x": x, "target_y": y, "d_tar": 0.0,
-        "d_obs": np.inf, "d_neb1": 0.5, "d_neb2": 0.5, "k_tar": 0.45, "k_obs": 0.11,
-        "k_form": 0.11, "clearance": 1.0, "collided": 0,
+        "t": np.arange(steps)[:, None] * DT,
+        "robot": np.arange(1, n + 1),
+        "x": x,
+        "y": y,
+        "theta": 0.0,
+        "v": 0.1,
+        "omega": 0.0,
+        "target_x": x,
+        "target_y": y,
+        "d_tar": 0.0,
+        "d_obs": np.inf,
+        "d_neb1": 0.5,
+        "d_neb2": 0.5,
+        "k_tar": 0.45,
+        "k_obs": 0.11,
+        "k_form": 0.11,
+        "clearance": 1.0,
+        "collided": 0,
     }
-    data = {name: np.broadcast_to(columns.get(name, value), (steps, n)).ravel()
-            for name, value in defaults.items()}
+    data = {
+        name: np.broadcast_to(columns.get(name, value), (steps, n)).ravel()
+        for name, value in defaults.items()
+    }
     return pd.DataFrame(data)[list(TRACE_COLUMNS)]
 
 
@@ -182,8 +206,10 @@ def test_clearance_collisions_and_robot_distance() -> None:
     clearance = np.column_stack([np.linspace(0.5, -0.01, 20), np.full(20, 0.3)])
     collided = np.zeros((20, 2), dtype=int)
     collided[-3:, 0] = 1
-    rows = stats_of(make_trace(x, 0 * x, clearance=clearance, collided=collided),
-                    geometry(formation_pairs=[[1, 2, 0.5]]))
+    rows = stats_of(
+        make_trace(x, 0 * x, clearance=clearance, collided=collided),
+        geometry(formation_pairs=[[1, 2, 0.5]]),
+    )
     assert [r["min_clearance"] for r in rows] == pytest.approx([-0.01, 0.3])
     assert [r["collision_steps"] for r in rows] == [3, 0]
     assert [r["collided"] for r in rows] == [True, False]
@@ -276,8 +302,12 @@ def test_omega_reversals_match_a_plain_loop(omega: list[float]) -> None:
 
 
 def test_heading_change_near_obstacles_is_wrapped() -> None:
-    theta = np.concatenate([np.tile([math.pi - 0.05, -math.pi + 0.05], 6)[:11],
-                            -math.pi + 0.05 + 0.3 * np.arange(1, 10)])
+    theta = np.concatenate(
+        [
+            np.tile([math.pi - 0.05, -math.pi + 0.05], 6)[:11],
+            -math.pi + 0.05 + 0.3 * np.arange(1, 10),
+        ]
+    )
     d_obs = np.where(np.arange(20) < 10, 0.2, np.inf)  # steps 1..10 start near an obstacle
     row = single(20, theta=column(theta), d_obs=column(d_obs))
     assert row["dheading_near_obstacles"] == pytest.approx(0.1)
@@ -329,8 +359,9 @@ def test_formation_timeline_squeeze_and_regain() -> None:
 
 def test_formation_timeline_not_regained_and_crossings() -> None:
     t = np.arange(40) * DT
-    squeezed = formation_timeline(make_trace(*triangle(np.interp(t, [0, 2], [0.5, 0.3]), 40)),
-                                  geometry(), MetricSettings())
+    squeezed = formation_timeline(
+        make_trace(*triangle(np.interp(t, [0, 2], [0.5, 0.3]), 40)), geometry(), MetricSettings()
+    )
     assert squeezed["regained_t"] is None
     wobble = 0.5 + 0.1 * np.sin(2 * np.pi * 0.5 * t + 0.1)  # crosses r_form at t = 0.9, 1.9, 2.9
     facts = formation_timeline(make_trace(*triangle(wobble, 40)), geometry(), MetricSettings())

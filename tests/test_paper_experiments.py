@@ -22,7 +22,7 @@ from fpfm_cli import runner
 from fpfm_cli.analysis.metrics import MetricSettings, formation_timeline
 from fpfm_cli.analysis.reference import load_paper_reference
 from fpfm_cli.analysis.tables import table1, table2
-from fpfm_cli.config import load_experiment
+from fpfm_cli.loading import load_experiment
 
 N_RUNS = 40  # per experiment: enough for the intervals below to decide every claim
 NAMES = ("narrow_passage", "close_obstacles", "local_minimum_line", "local_minimum_sine")

@@ -18,11 +18,15 @@ from fpfm_cli.errors import FpfmError
 
 STEPS = 300
 GEOMETRY = geometry(
-    duration=(STEPS - 1) * DT, path_length=1.25, reference_end_time=25.0,
+    duration=(STEPS - 1) * DT,
+    path_length=1.25,
+    reference_end_time=25.0,
     reference_polyline=[[0.0, 0.0], [1.25, 0.0]],
-    obstacles={"circles": [[0.6, 0.65, 0.2], [0.6, -0.65, 0.2]],
-               "polygons": [[[1.0, 0.7], [1.3, 0.7], [1.3, 0.9], [1.0, 0.9]]],
-               "segments": [[0.0, -1.0, 1.5, -1.0]]},
+    obstacles={
+        "circles": [[0.6, 0.65, 0.2], [0.6, -0.65, 0.2]],
+        "polygons": [[[1.0, 0.7], [1.3, 0.7], [1.3, 0.9], [1.0, 0.9]]],
+        "segments": [[0.0, -1.0, 1.5, -1.0]],
+    },
 )
 SLOT = np.array([[0.0, 0.0], [-0.433, 0.25], [-0.433, -0.25]])  # triangle of side r_form = 0.5
 
@@ -43,34 +47,52 @@ def synthetic_run(seed: int, collide: bool = False) -> pd.DataFrame:
     if collide:
         collided[100:104, 1] = 1
     return make_trace(
-        x, y, target_x=target_x, target_y=target_y,
+        x,
+        y,
+        target_x=target_x,
+        target_y=target_y,
         theta=np.arctan2(np.gradient(y, axis=0), np.gradient(x, axis=0)),
         v=np.hypot(np.gradient(x, DT, axis=0), np.gradient(y, DT, axis=0)),
-        omega=rng.normal(0, 0.2, x.shape), d_obs=np.where(d_obs < 3.5, d_obs, np.inf),
-        clearance=d_obs - GEOMETRY["robot_radius"], collided=collided,
-        k_tar=0.45 + 0.05 * rng.random(x.shape), k_obs=0.11 + 0.3 * (d_obs < 0.3),
+        omega=rng.normal(0, 0.2, x.shape),
+        d_obs=np.where(d_obs < 3.5, d_obs, np.inf),
+        clearance=d_obs - GEOMETRY["robot_radius"],
+        collided=collided,
+        k_tar=0.45 + 0.05 * rng.random(x.shape),
+        k_obs=0.11 + 0.3 * (d_obs < 0.3),
     )
 
 
-def make_experiment(folder: Path, name: str = "narrow_passage",
-                    controllers: tuple[str, ...] = ("fis", "fixed")) -> Path:
+def make_experiment(
+    folder: Path, name: str = "narrow_passage", controllers: tuple[str, ...] = ("fis", "fixed")
+) -> Path:
     """summary.json + 2 runs per controller, laid out as the runner writes them."""
     runs = []
     for controller in controllers:
         for run, seed in enumerate((1, 2), start=1):
-            trace = synthetic_run(seed + 10 * (controller != "fis"),
-                                  collide=controller == "fixed" and run == 2)
+            trace = synthetic_run(
+                seed + 10 * (controller != "fis"), collide=controller == "fixed" and run == 2
+            )
             relative = f"runs/{controller}-seed{seed}.csv"
             (folder / "runs").mkdir(parents=True, exist_ok=True)
             trace.to_csv(folder / relative, index=False)
-            runs.append({"controller": controller, "run": run, "seed": seed, "trace": relative,
-                         "robots": robot_statistics(trace, GEOMETRY, MetricSettings())})
+            runs.append(
+                {
+                    "controller": controller,
+                    "run": run,
+                    "seed": seed,
+                    "trace": relative,
+                    "robots": robot_statistics(trace, GEOMETRY, MetricSettings()),
+                }
+            )
     summary = {
-        "fpfm_version": "0.1.0", "versions": {"python": "3.11", "numpy": np.__version__},
-        "experiment": name, "source": f"experiments/{name}.yaml",
+        "fpfm_version": "0.1.0",
+        "versions": {"python": "3.11", "numpy": np.__version__},
+        "experiment": name,
+        "source": f"experiments/{name}.yaml",
         "description": "Synthetic formation through a gap.",
         "settings": {"metrics": MetricSettings().model_dump()},
-        "geometry": GEOMETRY, "runs": runs,
+        "geometry": GEOMETRY,
+        "runs": runs,
     }
     (folder / "summary.json").write_text(json.dumps(summary, indent=2))
     return folder
@@ -84,24 +106,36 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[Path]]:
 
 def test_report_files_exist(built: tuple[Path, list[Path]]) -> None:
     folder, written = built
-    names = {"table1.csv", "table2.csv", "trajectories.png", "tracking_error.png",
-             "pairwise_distance.png", "gains.png", "report.md"}
+    names = {
+        "table1.csv",
+        "table2.csv",
+        "trajectories.png",
+        "tracking_error.png",
+        "pairwise_distance.png",
+        "gains.png",
+        "report.md",
+    }
     assert {p.name for p in written} == names
     assert all(p.parent == folder and p.stat().st_size > 0 for p in written)
     assert not list(folder.glob(".*.tmp"))
 
 
-@pytest.mark.parametrize(("name", "columns"), [
-    ("table1.csv", ["run", "robot", "max_E_t", "avg_E_t", "accuracy_t"]),
-    ("table2.csv", ["run", "robot", "min_E_f", "max_E_f", "avg_E_f", "accuracy_f"]),
-])
-def test_tables_equal_the_summary(built: tuple[Path, list[Path]], name: str,
-                                  columns: list[str]) -> None:
+@pytest.mark.parametrize(
+    ("name", "columns"),
+    [
+        ("table1.csv", ["run", "robot", "max_E_t", "avg_E_t", "accuracy_t"]),
+        ("table2.csv", ["run", "robot", "min_E_f", "max_E_f", "avg_E_f", "accuracy_f"]),
+    ],
+)
+def test_tables_equal_the_summary(
+    built: tuple[Path, list[Path]], name: str, columns: list[str]
+) -> None:
     folder, _ = built
     table = pd.read_csv(folder / name)
     assert list(table.columns) == columns
     assert table[["run", "robot"]].values.tolist() == [
-        [run, f"R{robot}"] for run in (1, 2) for robot in (1, 2, 3)]
+        [run, f"R{robot}"] for run in (1, 2) for robot in (1, 2, 3)
+    ]
     summary = json.loads((folder / "summary.json").read_text())
     fis = [r for r in summary["runs"] if r["controller"] == "fis"]
     for row in table.itertuples(index=False):
@@ -112,8 +146,15 @@ def test_tables_equal_the_summary(built: tuple[Path, list[Path]], name: str,
 def test_report_has_tables_paper_values_and_verdict(built: tuple[Path, list[Path]]) -> None:
     folder, _ = built
     text = (folder / "report.md").read_text()
-    for heading in ("## Settings", "## Table 1", "## Table 2", "## Accuracy over the runs",
-                    "## Band check", "## Scenario verdict", "## Figures"):
+    for heading in (
+        "## Settings",
+        "## Table 1",
+        "## Table 2",
+        "## Accuracy over the runs",
+        "## Band check",
+        "## Scenario verdict",
+        "## Figures",
+    ):
         assert heading in text
     assert "Paper, Table 1" in text and "| Run 1 | 0.6837 | 0.6958 | 0.6836 |" in text
     assert "Paper, Table 2" in text and "0.0487" in text and "Per-robot mean over the runs" in text
@@ -155,14 +196,18 @@ def test_missing_trace_names_the_file(built: tuple[Path, list[Path]], tmp_path: 
     assert len(caught.value.lines) == 1 and "fixed-seed2.csv" in caught.value.lines[0]
 
 
-@pytest.mark.parametrize(("break_it", "expected"), [
-    (lambda s: s.pop("geometry"), "summary.json: geometry: Field required"),
-    (lambda s: s["runs"][1].pop("trace"), "summary.json: runs[1].trace: Field required"),
-    (lambda s: s["runs"][0]["robots"][0].pop("avg_E_t"), "robots[0].avg_E_t: Field required"),
-    (lambda s: s["settings"]["metrics"].update(stuck_speed=-1), "stuck_speed"),
-])
-def test_malformed_summary_names_the_file(built: tuple[Path, list[Path]], tmp_path: Path,
-                                          break_it, expected: str) -> None:
+@pytest.mark.parametrize(
+    ("break_it", "expected"),
+    [
+        (lambda s: s.pop("geometry"), "summary.json: geometry: Field required"),
+        (lambda s: s["runs"][1].pop("trace"), "summary.json: runs[1].trace: Field required"),
+        (lambda s: s["runs"][0]["robots"][0].pop("avg_E_t"), "robots[0].avg_E_t: Field required"),
+        (lambda s: s["settings"]["metrics"].update(stuck_speed=-1), "stuck_speed"),
+    ],
+)
+def test_malformed_summary_names_the_file(
+    built: tuple[Path, list[Path]], tmp_path: Path, break_it, expected: str
+) -> None:
     folder = tmp_path / "copy"
     shutil.copytree(built[0], folder)
     summary = json.loads((folder / "summary.json").read_text())
@@ -173,8 +218,9 @@ def test_malformed_summary_names_the_file(built: tuple[Path, list[Path]], tmp_pa
     assert len(caught.value.lines) == 1 and expected in caught.value.lines[0]
 
 
-def test_malformed_trace_and_missing_summary(built: tuple[Path, list[Path]],
-                                             tmp_path: Path) -> None:
+def test_malformed_trace_and_missing_summary(
+    built: tuple[Path, list[Path]], tmp_path: Path
+) -> None:
     with pytest.raises(FpfmError, match=r"summary\.json: no such file"):
         build_report(tmp_path)
     folder = tmp_path / "copy"

@@ -13,7 +13,7 @@ import yaml
 from conftest import MINIMAL
 
 from fpfm_cli import runner
-from fpfm_cli.config import parse_experiment
+from fpfm_cli.loading import parse_experiment
 from fpfm_cli.scene import build_scene
 from fpfm_cli.sim.lidar import LidarModel
 

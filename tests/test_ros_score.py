@@ -11,7 +11,7 @@ import pytest
 import yaml
 from conftest import MINIMAL
 
-from fpfm_cli.config import parse_experiment
+from fpfm_cli.loading import parse_experiment
 from fpfm_cli.scene import build_scene
 
 pytest.importorskip("rosbags")

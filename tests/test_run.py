@@ -12,8 +12,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from fpfm_cli import runner
-from fpfm_cli.config import parse_experiment
 from fpfm_cli.interfaces import Observation
+from fpfm_cli.loading import parse_experiment
 from fpfm_cli.scene import build_scene
 from fpfm_cli.trace import COLUMNS
 
@@ -148,7 +148,7 @@ def test_progress_counts_every_step_in_and_out_of_process():
 
 def test_targets_do_not_depend_on_how_many_steps_are_computed_at_once():
     from fpfm_cli.catalog import resolve_experiment
-    from fpfm_cli.config import load_experiment
+    from fpfm_cli.loading import load_experiment
 
     scene = build_scene(load_experiment(resolve_experiment("local_minimum_sine")))
     t = np.arange(0, 1600) * 0.1

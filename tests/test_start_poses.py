@@ -10,7 +10,7 @@ import pytest
 from fpfm_cli import runner
 from fpfm_cli.analysis.metrics import error_series
 from fpfm_cli.analysis.reference import load_paper_reference
-from fpfm_cli.config import load_experiment
+from fpfm_cli.loading import load_experiment
 from fpfm_cli.scene import build_scene, geometry_record
 from fpfm_cli.trace import read_trace
 

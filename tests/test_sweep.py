@@ -11,8 +11,9 @@ from test_compare import study_app
 from typer.testing import CliRunner
 
 from fpfm_cli import sweep
-from fpfm_cli.config import parse_experiment, resolved_dict
+from fpfm_cli.analysis import sweep_report
 from fpfm_cli.errors import FpfmError
+from fpfm_cli.loading import parse_experiment, resolved_dict
 
 TWO_POSTS = copy.deepcopy(MINIMAL) | {"world": {"obstacles": [
     {"type": "circle", "center": [1.5, 0.4], "radius": 0.1},
@@ -68,8 +69,9 @@ def test_parse_vary_label_ties_and_negation():
         (("world", "obstacles", 0, "center", 1), False),
         (("world", "obstacles", 1, "center", 1), True),
     ]
-    assert axis.describe() == ("`gap` = world.obstacles[0].center[1] = "
-                               "−world.obstacles[1].center[1] ∈ {0.3, 0.5}")
+    assert axis.describe() == (
+        "`gap` = world.obstacles[0].center[1] = −world.obstacles[1].center[1] ∈ {0.3, 0.5}"
+    )
     plain = sweep.parse_vary("lidar.sigma=0:0.02:3")
     assert plain.label == "lidar.sigma" and plain.values == (0.0, 0.01, 0.02)
     assert plain.describe() == "`lidar.sigma` ∈ {0, 0.01, 0.02}"
@@ -119,7 +121,7 @@ def test_cells_set_values_negated_and_create_missing_sections():
     assert [ob.center for ob in last.world.obstacles] == [(1.5, 0.5), (1.5, -0.5)]
     assert last.lidar.sigma == 0.02  # TWO_POSTS has no lidar section
     assert "lidar" not in TWO_POSTS and TWO_POSTS["world"]["obstacles"][0]["center"] == [1.5, 0.4]
-    assert sweep.cell_text(axes, cells[0].values) == "gap = 0.3, lidar.sigma = 0"
+    assert sweep_report.cell_text(axes, cells[0].values) == "gap = 0.3, lidar.sigma = 0"
 
 
 def test_a_cell_that_fails_validation_is_one_line_naming_vary_and_cell():
@@ -139,8 +141,8 @@ def test_set_value_refuses_a_shorthand_in_the_way():
 
 
 def test_spans():
-    assert sweep._spans([0.1, 0.2, 0.3, 0.4, 0.5], {0.1, 0.2, 0.4}) == "0.1–0.2, 0.4"
-    assert sweep._spans([1.0, 2.0], set()) == "none"
+    assert sweep_report._spans([0.1, 0.2, 0.3, 0.4, 0.5], {0.1, 0.2, 0.4}) == "0.1–0.2, 0.4"
+    assert sweep_report._spans([1.0, 2.0], set()) == "none"
 
 
 def test_bad_key_exits_2_with_one_line(study, write_yaml, tmp_path):
@@ -148,22 +150,38 @@ def test_bad_key_exits_2_with_one_line(study, write_yaml, tmp_path):
                    "--out", tmp_path)  # fmt: skip
     assert result.exit_code == 2
     lines = result.stderr.splitlines()
-    assert lines == ["error: --vary 'controller.r_obss=0.2,0.3': controller.r_obss: not a "
-                     "setting (controller has: kind, r_tar, r_obs, k_v, k_omega, epsilon, "
-                     "force_clip, blend, gains, perception, fis)"]
+    assert lines == [
+        "error: --vary 'controller.r_obss=0.2,0.3': controller.r_obss: not a "
+        "setting (controller has: kind, r_tar, r_obs, k_v, k_omega, epsilon, "
+        "force_clip, blend, gains, perception, fis)"
+    ]
     assert not (tmp_path / "mini").exists()
 
 
 def test_a_2x2_sweep_writes_table_report_and_heat_maps(study, write_yaml, tmp_path):
-    result = study("sweep", write_yaml(TWO_POSTS), "--vary", f"{GAP}=0.35,0.45",
-                   "--vary", "controller.r_obs=0.2:0.3:2", "--jobs", "2", "--out", tmp_path)
+    result = study(
+        "sweep",
+        write_yaml(TWO_POSTS),
+        "--vary",
+        f"{GAP}=0.35,0.45",
+        "--vary",
+        "controller.r_obs=0.2:0.3:2",
+        "--jobs",
+        "2",
+        "--out",
+        tmp_path,
+    )
     assert result.exit_code == 0, result.output
     folder = tmp_path / "mini/sweep-gap-controller.r_obs"
     table = pd.read_csv(folder / "sweep.csv")
     assert len(table) == 4 * 2
     assert list(table.columns[:4]) == ["gap", "controller.r_obs", "controller", "gains"]
     assert table[["gap", "controller.r_obs"]].drop_duplicates().values.tolist() == [
-        [0.35, 0.2], [0.35, 0.3], [0.45, 0.2], [0.45, 0.3]]
+        [0.35, 0.2],
+        [0.35, 0.3],
+        [0.45, 0.2],
+        [0.45, 0.3],
+    ]
     assert table["controller"].tolist() == ["fis", "fixed"] * 4
     assert (table["runs"] == 2).all()
     for name in ("sweep_success.png", "sweep_stuck.png"):

@@ -31,13 +31,8 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from fpfm_cli.analysis import plots, stats, tables
-from fpfm_cli.analysis.report import (
-    headline,
-    load_summary,
-    load_trace,
-    markdown_table,
-    model_text,
-)
+from fpfm_cli.analysis.markdown import headline, markdown_table, model_text
+from fpfm_cli.analysis.results import load_summary, load_trace
 from fpfm_cli.io import atomic_savefig, atomic_write, atomic_write_text
 
 STALL = 5.0  # s: a stuck episode longer than this is a stall
@@ -45,10 +40,12 @@ NAMES = {"fis": "FIS", "fixed": "fixed gains"}
 DIFFERENCE = "fis-fixed"  # compare.csv's controller of the paired differences
 FIGURE = "compare_trajectories.png"
 CLAIMS_FILE = "compare_claims.csv"
-JITTER_NOTE = ("A robot blocked at an entrance jitters in place; the net-displacement test "
-               "counts that as stuck, but a robot that creeps forward between pushes can still "
-               "split a block into shorter episodes: high stuck time with a failed arrival is a "
-               "block, not a pass.")
+JITTER_NOTE = (
+    "A robot blocked at an entrance jitters in place; the net-displacement test "
+    "counts that as stuck, but a robot that creeps forward between pushes can still "
+    "split a block into shorter episodes: high stuck time with a failed arrival is a "
+    "block, not a pass."
+)
 OVERVIEW = "compare_overview.md"
 
 
@@ -104,8 +101,10 @@ CLAIMS = {
     "local_minimum_line": _MINIMA,
     "local_minimum_sine": _MINIMA,
 }  # fmt: skip
-GENERIC = Claim("reach the end of the path without stalling, oscillating or colliding",
-                (*_PROGRESS, "omega_reversals_per_s", "collision"))
+GENERIC = Claim(
+    "reach the end of the path without stalling, oscillating or colliding",
+    (*_PROGRESS, "omega_reversals_per_s", "collision"),
+)
 
 
 def claim_of(experiment: str) -> Claim:
@@ -161,7 +160,7 @@ def controller_row(runs: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def gains_text(controller: str, fixed: dict[str, float]) -> str:
-    """"FIS-tuned", or the fixed gains as ``k_tar=…, k_obs=…, k_form=…``."""
+    """ "FIS-tuned", or the fixed gains as ``k_tar=…, k_obs=…, k_form=…``."""
     if controller == "fis":
         return "FIS-tuned"
     return ", ".join(f"{name}={fixed[name]:.4g}" for name in ("k_tar", "k_obs", "k_form"))
@@ -178,8 +177,23 @@ def compare_table(summary: dict[str, Any]) -> pd.DataFrame:
 
 # --- measures with intervals, paired differences, the verdict ------------------------------
 
-COLUMNS = ("experiment", "controller", "gains", "measure", "unit", "n", "mean", "ci_low",
-           "ci_high", "worst", "margin", "p_value", "outcome", "decides", "verdict")
+COLUMNS = (
+    "experiment",
+    "controller",
+    "gains",
+    "measure",
+    "unit",
+    "n",
+    "mean",
+    "ci_low",
+    "ci_high",
+    "worst",
+    "margin",
+    "p_value",
+    "outcome",
+    "decides",
+    "verdict",
+)
 
 
 def _interval(measure: str, values: list[float]) -> stats.Interval:
@@ -225,8 +239,16 @@ def compare_frame(summary: dict[str, Any]) -> pd.DataFrame:
         for key, m in ALL.items():
             found = list(values[c][key].values())
             worst = (min if m.higher_is_better else max)(found) if found else math.nan
-            rows.append(_row(experiment, c, key, _interval(key, found),
-                             gains=gains_text(c, summary["fixed_gains"]), worst=worst))
+            rows.append(
+                _row(
+                    experiment,
+                    c,
+                    key,
+                    _interval(key, found),
+                    gains=gains_text(c, summary["fixed_gains"]),
+                    worst=worst,
+                )
+            )
     if set(NAMES) <= set(present):
         rows += _differences(experiment, values)
     return pd.DataFrame(rows, columns=list(COLUMNS))
@@ -236,8 +258,9 @@ def claims_frame(frame: pd.DataFrame) -> pd.DataFrame:
     """``compare_claims.csv``: one row per experiment with a verdict (claim, verdict, pairs,
     the deciding measures with their outcomes)."""
     rows = []
-    for experiment, part in frame[frame["controller"] == DIFFERENCE].groupby("experiment",
-                                                                             sort=False):
+    for experiment, part in frame[frame["controller"] == DIFFERENCE].groupby(
+        "experiment", sort=False
+    ):
         deciding = part[part["decides"].astype(bool)]
         rows.append({
             "experiment": experiment, "claim": claim_of(str(experiment)).text,
@@ -250,29 +273,31 @@ def claims_frame(frame: pd.DataFrame) -> pd.DataFrame:
 
 # --- compare.md -------------------------------------------------------------------------------
 
-RULE = (f"How a verdict is reached: per measure, the per-seed differences FIS − fixed give a mean "
-        f"with a {stats.PERCENT} BCa bootstrap interval ({stats.RESAMPLES:,} resamples, "
-        f"generator seed {stats.SEED}). The FIS is *the same* when that interval lies inside "
-        "± the measure's margin, else *better* or *worse* when it lies wholly on the FIS's "
-        "favourable or unfavourable side of 0, else *inconclusive*. The claim is **not "
-        "supported** when the FIS is worse on a deciding measure or the same on all of them, "
-        "**supported** when it is better on one and no interval reaches a disadvantage beyond "
-        "the margin, and **inconclusive** otherwise, or with fewer than "
-        f"{stats.MIN_PAIRS} paired runs. Wilcoxon's signed-rank p-value of the same "
-        "differences is printed as a rank-based check; it does not decide. Counts of runs "
-        "(collisions, stalls) carry a Wilson interval and decide only as paired 0/1 "
-        "differences. See docs/statistics.md.")
+RULE = (
+    f"How a verdict is reached: per measure, the per-seed differences FIS − fixed give a mean "
+    f"with a {stats.PERCENT} BCa bootstrap interval ({stats.RESAMPLES:,} resamples, "
+    f"generator seed {stats.SEED}). The FIS is *the same* when that interval lies inside "
+    "± the measure's margin, else *better* or *worse* when it lies wholly on the FIS's "
+    "favourable or unfavourable side of 0, else *inconclusive*. The claim is **not "
+    "supported** when the FIS is worse on a deciding measure or the same on all of them, "
+    "**supported** when it is better on one and no interval reaches a disadvantage beyond "
+    "the margin, and **inconclusive** otherwise, or with fewer than "
+    f"{stats.MIN_PAIRS} paired runs. Wilcoxon's signed-rank p-value of the same "
+    "differences is printed as a rank-based check; it does not decide. Counts of runs "
+    "(collisions, stalls) carry a Wilson interval and decide only as paired 0/1 "
+    "differences. See docs/statistics.md."
+)
 
 
 def interval_text(measure: str, row: pd.Series, sign: bool = False) -> str:
-    """"mean [low, high]" of a ``compare.csv`` row in the measure's decimals."""
+    """ "mean [low, high]" of a ``compare.csv`` row in the measure's decimals."""
     ci = stats.Interval(int(row["n"]), float(row["mean"]), float(row["ci_low"]),
                         float(row["ci_high"]))  # fmt: skip
     return ci.text(ALL[measure].decimals, sign)
 
 
 def count_text(row: pd.Series) -> str:
-    """"k/n" runs of a count measure's row."""
+    """ "k/n" runs of a count measure's row."""
     return "—" if row["n"] == 0 else f"{round(row['mean'] * row['n'])}/{row['n']}"
 
 
@@ -319,33 +344,58 @@ def verdict_lines(frame: pd.DataFrame, experiment: str) -> list[str]:
     """compare.md's verdict: the claim, the verdict, the deciding differences, the rule."""
     diff = _by_measure(frame, DIFFERENCE)
     if diff.empty:
-        return ["A verdict needs runs of both `fis` and `fixed`; this summary has "
-                + ", ".join(f"`{c}`" for c in _controllers(frame)) + ".", ""]
+        return [
+            "A verdict needs runs of both `fis` and `fixed`; this summary has "
+            + ", ".join(f"`{c}`" for c in _controllers(frame))
+            + ".",
+            "",
+        ]
     deciding = diff[diff["decides"].astype(bool)]
     pairs = int(deciding["n"].min())
-    lines = [f"**Claim: the FIS lets the robots {claim_of(experiment).text}.** Verdict: "
-             f"**{deciding['verdict'].iloc[0]}** (runs paired by seed: {pairs}).", ""]
+    lines = [
+        f"**Claim: the FIS lets the robots {claim_of(experiment).text}.** Verdict: "
+        f"**{deciding['verdict'].iloc[0]}** (runs paired by seed: {pairs}).",
+        "",
+    ]
     if pairs < stats.MIN_PAIRS:
-        lines += [f"Fewer than {stats.MIN_PAIRS} pairs decide nothing (here {pairs}; "
-                  "`fpfm compare` runs 20 by default).", ""]
-    lines += [f"Deciding measures, FIS − fixed gains (mean over the pairs [{stats.PERCENT} "
-              "interval]):", ""]
+        lines += [
+            f"Fewer than {stats.MIN_PAIRS} pairs decide nothing (here {pairs}; "
+            "`fpfm compare` runs 20 by default).",
+            "",
+        ]
+    lines += [
+        f"Deciding measures, FIS − fixed gains (mean over the pairs [{stats.PERCENT} interval]):",
+        "",
+    ]
     for key, r in deciding.iterrows():
         m = ALL[key]
         unit = f" {m.unit}" if m.unit else ""
-        lines.append(f"- {m.label}: {interval_text(key, r, sign=True)}{unit}, Wilcoxon "
-                     f"{p_text(r['p_value'])}, margin ±{m.margin:g}{unit}: **{r['outcome']}**.")
-    return [*lines, "", f"Stalls (stuck episodes over {STALL:g} s), a count shown beside the "
-            f"stuck times and deciding nothing on its own: {_stall_counts(frame)}.", "", RULE, ""]
+        lines.append(
+            f"- {m.label}: {interval_text(key, r, sign=True)}{unit}, Wilcoxon "
+            f"{p_text(r['p_value'])}, margin ±{m.margin:g}{unit}: **{r['outcome']}**."
+        )
+    return [
+        *lines,
+        "",
+        f"Stalls (stuck episodes over {STALL:g} s), a count shown beside the "
+        f"stuck times and deciding nothing on its own: {_stall_counts(frame)}.",
+        "",
+        RULE,
+        "",
+    ]
 
 
 def _gains_note(summary: dict[str, Any]) -> str:
     g = summary["fixed_gains"]
     source = summary["settings"]["controller"]["gains"]
-    why = ("the FIS's own output in formation in free space (on target, no obstacle seen, both "
-           "neighbours at r_form): the gains the FIS applies most of a run") \
-        if source == "fis_free_space" \
+    why = (
+        (
+            "the FIS's own output in formation in free space (on target, no obstacle seen, both "
+            "neighbours at r_form): the gains the FIS applies most of a run"
+        )
+        if source == "fis_free_space"
         else "set explicitly (`controller.gains` in the YAML, or `fpfm compare --fixed-gains`)"
+    )
     return f"The baseline's fixed gains are {gains_text('fixed', g)}, {why}."
 
 
@@ -394,16 +444,21 @@ def plot_comparison(traces: dict[str, dict[int, pd.DataFrame]], summary: dict[st
     n = len(traces)
     size = (11.0, 0.6 + 3.2 * n) if stacked else (2.0 + 6.0 * n, 6.0)
     fig = Figure(figsize=size, layout="constrained")
-    axes = list(fig.subplots(n, 1) if stacked else fig.subplots(1, n)) if n > 1 \
-        else [fig.subplots()]
+    axes = (
+        list(fig.subplots(n, 1) if stacked else fig.subplots(1, n)) if n > 1 else [fig.subplots()]
+    )
     for k, (ax, (controller, runs)) in enumerate(zip(axes, traces.items(), strict=True)):
         first = min(runs)
         overlay = {f"run {r}": runs[r] for r in sorted(runs, key=lambda r: r != first)}
-        title = f"{NAMES.get(controller, controller)}, run {first}" if controller == "fis" \
-            else f"{NAMES.get(controller, controller)} " \
-                 f"({gains_text(controller, summary['fixed_gains'])}), run {first}"
-        plots.draw_trajectories(ax, overlay, summary["geometry"], title,
-                                legend=k == (0 if stacked else n - 1))
+        title = (
+            f"{NAMES.get(controller, controller)}, run {first}"
+            if controller == "fis"
+            else f"{NAMES.get(controller, controller)} "
+            f"({gains_text(controller, summary['fixed_gains'])}), run {first}"
+        )
+        plots.draw_trajectories(
+            ax, overlay, summary["geometry"], title, legend=k == (0 if stacked else n - 1)
+        )
     limits = [ax.dataLim for ax in axes]
     corners = [(b.x0, b.y0) for b in limits] + [(b.x1, b.y1) for b in limits]
     for ax in axes:  # the same data limits and box: the same axes limits after equal aspect
@@ -423,8 +478,7 @@ def write_compare(exp_dir: Path) -> list[Path]:
               for c in tables.controllers(summary)}  # fmt: skip
     return [
         atomic_write(folder / "compare.csv", lambda fh: frame.to_csv(fh, index=False)),
-        atomic_write(folder / CLAIMS_FILE,
-                     lambda fh: claims_frame(frame).to_csv(fh, index=False)),
+        atomic_write(folder / CLAIMS_FILE, lambda fh: claims_frame(frame).to_csv(fh, index=False)),
         atomic_savefig(plot_comparison(traces, summary), folder / FIGURE, dpi=130),
         atomic_write_text(folder / "compare.md", _markdown_text(summary, frame)),
     ]
@@ -432,8 +486,16 @@ def write_compare(exp_dir: Path) -> list[Path]:
 
 # --- all experiments ------------------------------------------------------------------------
 
-_OVERVIEW_MEASURES = ("success", "collision", "stall", "stuck_time", "longest_stuck",
-                      "omega_reversals_per_s", "min_clearance", "avg_E_t")
+_OVERVIEW_MEASURES = (
+    "success",
+    "collision",
+    "stall",
+    "stuck_time",
+    "longest_stuck",
+    "omega_reversals_per_s",
+    "min_clearance",
+    "avg_E_t",
+)
 
 
 def _overview_cell(key: str, row: pd.Series) -> str:
@@ -447,9 +509,12 @@ def _overview_verdict(name: str, frame: pd.DataFrame) -> str | None:
     deciding = diff[diff["decides"].astype(bool)]
     parts = [f"{ALL[k].label} {interval_text(k, r, sign=True)} {ALL[k].unit} {r['outcome']}"
              .replace("  ", " ") for k, r in deciding.iterrows()]  # fmt: skip
-    return (f"- **{name}** — the FIS lets the robots {claim_of(name).text}: "
-            f"**{deciding['verdict'].iloc[0]}** ({int(deciding['n'].min())} pairs; FIS − fixed: "
-            + "; ".join(parts) + ").")
+    return (
+        f"- **{name}** — the FIS lets the robots {claim_of(name).text}: "
+        f"**{deciding['verdict'].iloc[0]}** ({int(deciding['n'].min())} pairs; FIS − fixed: "
+        + "; ".join(parts)
+        + ")."
+    )
 
 
 def overview_text(root: Path) -> str:
@@ -469,7 +534,8 @@ def overview_text(root: Path) -> str:
         for c in _controllers(frame):
             by = _by_measure(frame, c)
             rows[f"{name} — {NAMES.get(c, c)}"] = {
-                ALL[k].heading: _overview_cell(k, by.loc[k]) for k in _OVERVIEW_MEASURES}
+                ALL[k].heading: _overview_cell(k, by.loc[k]) for k in _OVERVIEW_MEASURES
+            }
     lines = ["# FIS against fixed gains, every experiment", ""]
     if rows:
         lines += [markdown_table(pd.DataFrame.from_dict(rows, orient="index")),
@@ -479,8 +545,10 @@ def overview_text(root: Path) -> str:
                               for name, t in found.items() if (t["controller"] == "fixed").any())
                   + ".", ""]  # fmt: skip
     lines += [v for name, frame in found.items() if (v := _overview_verdict(name, frame))]
-    lines += [f"- **{name}**: compare.csv predates the intervals; rerun `fpfm compare {name}`."
-              for name in stale]
+    lines += [
+        f"- **{name}**: compare.csv predates the intervals; rerun `fpfm compare {name}`."
+        for name in stale
+    ]
     return "\n".join(lines) + "\n"
 
 

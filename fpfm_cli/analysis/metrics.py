@@ -40,81 +40,43 @@ Statistics that are undefined (no formation neighbour, never near an obstacle, n
 all, a single robot, never arrived) are ``None``. Everything is vectorised over steps; the only
 Python loops run over robots or pairs.
 
-This module needs only numpy and pydantic at import time: the config loader embeds
-:class:`MetricSettings` as an experiment's ``metrics:`` section.
+The thresholds are :class:`fpfm_cli.config.metrics.MetricSettings`, an experiment's
+``metrics:`` section.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+
+from fpfm_cli.config.metrics import FormationError, MetricSettings
 
 if TYPE_CHECKING:
     import pandas as pd
 
-FormationError = Literal["nearest", "assigned", "mean", "sum", "max"]
-
-TRACE_COLUMNS = (
-    "t", "robot", "x", "y", "theta", "v", "omega", "target_x", "target_y",
-    "d_tar", "d_obs", "d_neb1", "d_neb2", "k_tar", "k_obs", "k_form", "clearance", "collided",
-)
-
 STAT_KEYS = (
-    "robot", "max_E_t", "avg_E_t", "accuracy_t", "min_E_f", "max_E_f", "avg_E_f", "accuracy_f",
-    "min_clearance", "min_robot_distance", "collision_steps", "collided", "stuck_time",
-    "longest_stuck", "omega_reversals_per_s", "dheading_near_obstacles", "passed_gates", "success",
+    "robot",
+    "max_E_t",
+    "avg_E_t",
+    "accuracy_t",
+    "min_E_f",
+    "max_E_f",
+    "avg_E_f",
+    "accuracy_f",
+    "min_clearance",
+    "min_robot_distance",
+    "collision_steps",
+    "collided",
+    "stuck_time",
+    "longest_stuck",
+    "omega_reversals_per_s",
+    "dheading_near_obstacles",
+    "passed_gates",
+    "success",
     "arrival_time",
 )
-
-
-class MetricSettings(BaseModel):
-    """Thresholds of the statistics the paper does not define (stuck, oscillation, success)."""
-
-    model_config = ConfigDict(extra="forbid")
-
-    stuck_e_t: float = Field(
-        0.25, gt=0,
-        description="m: a robot is 'stuck' when its tracking error E_t exceeds this while its "
-        "speed is below stuck_speed",
-    )
-    stuck_speed: float = Field(
-        0.02, gt=0,
-        description="m/s: the speed |v| below which a robot far from its target is stuck",
-    )
-    stuck_window: float = Field(
-        2.0, gt=0,
-        description="s: the trailing window over which net displacement below stuck_speed × "
-        "window also counts as barely moving",
-    )
-    omega_deadband: float = Field(
-        0.05, gt=0,
-        description="rad/s: ω sign changes count only between samples with |ω| above this",
-    )
-    success_tolerance: float = Field(
-        0.2, gt=0, description="m: how close a robot must come to its final target to arrive"
-    )
-    success_grace: float = Field(
-        20.0, gt=0,
-        description="s after the reference reaches the end of its path: the arrival deadline",
-    )
-    regain_tolerance: float = Field(
-        0.05, gt=0,
-        description="m of E_f: the formation is regained once every robot's E_f stays below this",
-    )
-    gates: list[tuple[tuple[float, float], tuple[float, float]]] = Field(
-        [],
-        description="segments [[x1, y1], [x2, y2]] every robot's path must cross to succeed "
-        "(e.g. the gap between two posts)",
-    )
-    formation_error: FormationError = Field(
-        "nearest",
-        description="E_f of robot i: |d_ij - d*_ij| for its nearest formation neighbour j "
-        "(nearest, the FIS's d_neb1), for the next robot (assigned: R1->R2, ..., RN->R1), or the "
-        "mean, sum or max over its formation neighbours",
-    )
 
 
 @dataclass(frozen=True)
@@ -313,8 +275,9 @@ def robot_statistics(
     """One dict per robot with the keys of :data:`STAT_KEYS` (Tables 1–2 and ours), JSON-ready."""
     panel = _panel(trace)
     dt, length = float(geometry["dt"]), float(geometry["path_length"])
-    e_t, e_f = _tracking_error(panel), _formation_error(
-        panel, geometry, settings.formation_error
+    e_t, e_f = (
+        _tracking_error(panel),
+        _formation_error(panel, geometry, settings.formation_error),
     )  # E_f: NaN column = none
     slow = (np.abs(panel["v"]) < settings.stuck_speed) | (
         _net_speed(panel, max(1, round(settings.stuck_window / dt)), dt) < settings.stuck_speed
@@ -386,9 +349,7 @@ def formation_timeline(
     deviation, _ = _pair_deviation(panel, geometry)
     if deviation.shape[1] == 0:
         return facts
-    worst_e_f = np.fmax.reduce(
-        _formation_error(panel, geometry, settings.formation_error), axis=1
-    )
+    worst_e_f = np.fmax.reduce(_formation_error(panel, geometry, settings.formation_error), axis=1)
     in_formation = worst_e_f < settings.regain_tolerance
     out_after = np.nonzero(~in_formation[k:])[0]
     regained = k if len(out_after) == 0 else k + int(out_after[-1]) + 1
@@ -409,12 +370,14 @@ def error_series(
 
     panel = _panel(trace)
     steps, n = panel.shape
-    return pd.DataFrame({
-        "t": np.repeat(panel.t, n),
-        "robot": np.tile(panel.robots, steps),
-        "E_t": _tracking_error(panel).ravel(),
-        "E_f": _formation_error(panel, geometry, formation_error).ravel(),
-    })
+    return pd.DataFrame(
+        {
+            "t": np.repeat(panel.t, n),
+            "robot": np.tile(panel.robots, steps),
+            "E_t": _tracking_error(panel).ravel(),
+            "E_f": _formation_error(panel, geometry, formation_error).ravel(),
+        }
+    )
 
 
 def pairwise_distances(trace: pd.DataFrame) -> pd.DataFrame:
@@ -425,8 +388,10 @@ def pairwise_distances(trace: pd.DataFrame) -> pd.DataFrame:
     a, b = np.triu_indices(panel.shape[1], k=1)
     x, y = panel["x"], panel["y"]
     labels = [f"R{panel.robots[i]}-R{panel.robots[j]}" for i, j in zip(a, b, strict=True)]
-    return pd.DataFrame({
-        "t": np.repeat(panel.t, len(a)),
-        "pair": np.tile(np.array(labels, dtype=object), panel.shape[0]),
-        "distance": np.hypot(x[:, a] - x[:, b], y[:, a] - y[:, b]).ravel(),
-    })
+    return pd.DataFrame(
+        {
+            "t": np.repeat(panel.t, len(a)),
+            "pair": np.tile(np.array(labels, dtype=object), panel.shape[0]),
+            "distance": np.hypot(x[:, a] - x[:, b], y[:, a] - y[:, b]).ravel(),
+        }
+    )

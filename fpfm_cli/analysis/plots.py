@@ -14,19 +14,24 @@ import matplotlib as mpl
 import numpy as np
 import pandas as pd
 from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch, Polygon
 
 from fpfm_cli.analysis.metrics import error_series, formation_pairs, pairwise_distances
+from fpfm_cli.config.fis import INPUT_NAMES, OUTPUT_NAMES, FisSpec
 
 _ROBOT_COLOURS = mpl.colormaps["tab10"]
 _PAIR_COLOURS = mpl.colormaps["Dark2"]
 _OBSTACLE = {"facecolor": "0.6", "edgecolor": "0.25", "linewidth": 1.0, "zorder": 1}
 _CONTACT = {"marker": "x", "color": "red", "s": 18, "lw": 1.0, "zorder": 6}
 _CONTACT_KEY = {"marker": "x", "color": "red", "markersize": 5}
-_GAINS = {"k_tar": r"$k_{tar}$ (target)", "k_obs": r"$k_{obs}$ (obstacle)",
-          "k_form": r"$k_{form}$ (formation)"}
+_GAINS = {
+    "k_tar": r"$k_{tar}$ (target)",
+    "k_obs": r"$k_{obs}$ (obstacle)",
+    "k_form": r"$k_{form}$ (formation)",
+}
 
 
 def robot_colour(robot: int) -> tuple[float, float, float, float]:
@@ -44,8 +49,13 @@ def _finish(ax: Axes, ylabel: str, title: str = "", xlabel: str = "t [s]") -> No
     ax.set(xlabel=xlabel, ylabel=ylabel, title=title)
     ax.grid(alpha=0.3)
     handles, _ = ax.get_legend_handles_labels()
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False,
-              ncols=1 + len(handles) // 16)
+    ax.legend(
+        loc="upper left",
+        bbox_to_anchor=(1.01, 1.0),
+        fontsize="small",
+        frameon=False,
+        ncols=1 + len(handles) // 16,
+    )
 
 
 def _robot_lines(ax: Axes, frame: pd.DataFrame, value: str) -> None:
@@ -70,14 +80,30 @@ def _draw_bodies(ax: Axes, trace: pd.DataFrame, radius: float) -> None:
         step = trace[trace["t"] == t]
         for row in step.itertuples():
             colour = robot_colour(row.robot)
-            ax.add_patch(Circle((row.x, row.y), radius, facecolor=colour, edgecolor=colour,
-                                alpha=0.35, lw=1.0, zorder=3))
+            ax.add_patch(
+                Circle(
+                    (row.x, row.y),
+                    radius,
+                    facecolor=colour,
+                    edgecolor=colour,
+                    alpha=0.35,
+                    lw=1.0,
+                    zorder=3,
+                )
+            )
             tick = 1.4 * radius * np.array([np.cos(row.theta), np.sin(row.theta)])
-            ax.plot([row.x, row.x + tick[0]], [row.y, row.y + tick[1]], color=colour, lw=1.5,
-                    zorder=4)
-        ax.annotate(f"t = {t:.0f} s", (step["x"].mean(), step["y"].max() + 2.2 * radius),
-                    ha="center", va="bottom", fontsize="small", zorder=5,
-                    bbox={"boxstyle": "round,pad=0.2", "facecolor": "white", "alpha": 0.8, "lw": 0})
+            ax.plot(
+                [row.x, row.x + tick[0]], [row.y, row.y + tick[1]], color=colour, lw=1.5, zorder=4
+            )
+        ax.annotate(
+            f"t = {t:.0f} s",
+            (step["x"].mean(), step["y"].max() + 2.2 * radius),
+            ha="center",
+            va="bottom",
+            fontsize="small",
+            zorder=5,
+            bbox={"boxstyle": "round,pad=0.2", "facecolor": "white", "alpha": 0.8, "lw": 0},
+        )
 
 
 def plot_trajectories(
@@ -92,8 +118,11 @@ def plot_trajectories(
 
 
 def draw_trajectories(
-    ax: Axes, traces: dict[str, pd.DataFrame] | pd.DataFrame, geometry: dict[str, Any],
-    title: str, legend: bool = True,
+    ax: Axes,
+    traces: dict[str, pd.DataFrame] | pd.DataFrame,
+    geometry: dict[str, Any],
+    title: str,
+    legend: bool = True,
 ) -> None:
     """Draw :func:`plot_trajectories`' content into ``ax`` (the legend only if ``legend``)."""
     runs = {"": traces} if isinstance(traces, pd.DataFrame) else dict(traces)
@@ -111,20 +140,29 @@ def draw_trajectories(
     _draw_bodies(ax, primary, float(geometry["robot_radius"]))
     touching = primary[primary["collided"] > 0]
     ax.scatter(touching["x"], touching["y"], **_CONTACT)
-    extra = [Line2D([], [], color="0.3", lw=0.7, ls=":", label="targets"),
-             Patch(label="obstacles", **{k: v for k, v in _OBSTACLE.items() if k != "zorder"})]
+    extra = [
+        Line2D([], [], color="0.3", lw=0.7, ls=":", label="targets"),
+        Patch(label="obstacles", **{k: v for k, v in _OBSTACLE.items() if k != "zorder"}),
+    ]
     if len(touching):
-        extra.append(Line2D([], [], ls="", label=f"contact ({len(touching)} robot-steps)",
-                            **_CONTACT_KEY))
+        extra.append(
+            Line2D([], [], ls="", label=f"contact ({len(touching)} robot-steps)", **_CONTACT_KEY)
+        )
     if others:
-        extra.append(Line2D([], [], color="0.3", lw=0.6, alpha=0.35,
-                            label=f"other runs ({len(others)})"))
+        extra.append(
+            Line2D([], [], color="0.3", lw=0.6, alpha=0.35, label=f"other runs ({len(others)})")
+        )
     ax.set_aspect("equal", adjustable="datalim")
     ax.autoscale_view()
     if legend:
         handles, _ = ax.get_legend_handles_labels()
-        ax.legend(handles=handles + extra, loc="upper left", bbox_to_anchor=(1.01, 1.0),
-                  fontsize="small", frameon=False)
+        ax.legend(
+            handles=handles + extra,
+            loc="upper left",
+            bbox_to_anchor=(1.01, 1.0),
+            fontsize="small",
+            frameon=False,
+        )
     ax.set(xlabel="x [m]", ylabel="y [m]", title=title)
     ax.grid(alpha=0.3)
 
@@ -152,8 +190,13 @@ def plot_pairwise_distance(
         colour = _PAIR_COLOURS(k % _PAIR_COLOURS.N)
         ax.plot(group["t"], group["distance"], color=colour, lw=1.3, label=pair)
         if pair in desired:
-            ax.axhline(desired[pair], color=colour, ls="--", lw=1.0,
-                       label=rf"$d^*$ {pair} = {desired[pair]:.2f} m")
+            ax.axhline(
+                desired[pair],
+                color=colour,
+                ls="--",
+                lw=1.0,
+                label=rf"$d^*$ {pair} = {desired[pair]:.2f} m",
+            )
         touching = group[group["distance"] < contact + gap]
         ax.scatter(touching["t"], touching["distance"], **_CONTACT)
     ax.axhline(contact, color="red", lw=1.0, label=f"contact (2 × body radius = {contact:.2f} m)")
@@ -172,4 +215,25 @@ def plot_gains(trace: pd.DataFrame, title: str = "") -> Figure:
     axes[-1].set_xlabel("t [s]")
     for ax in axes[1:]:
         ax.get_legend().remove()
+    return fig
+
+
+def plot_membership(spec: FisSpec, title: str) -> Figure:
+    """Membership functions of the 4 inputs and 3 outputs (the paper's Figures 2-3)."""
+    fig = Figure(figsize=(16, 7), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(2, 4)
+    panels = [(n, spec.inputs[n], "m") for n in INPUT_NAMES]
+    panels += [(n, spec.outputs[n], "gain") for n in OUTPUT_NAMES]
+    for ax, (name, var, unit) in zip(axes.flat, panels, strict=False):
+        x = var.grid(spec.resolution)
+        for set_name, mf in var.sets.items():
+            ax.plot(x, mf.sample(x), label=set_name)
+        ax.set_xlim(*var.universe)
+        ax.set_ylim(0, 1.05)
+        ax.set_xlabel(f"{name} [{unit}]")
+        ax.set_ylabel("membership")
+        ax.legend(fontsize="small")
+    axes.flat[-1].set_axis_off()
+    fig.suptitle(title)
     return fig

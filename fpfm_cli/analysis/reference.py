@@ -18,16 +18,16 @@ def _long(columns: dict[str, list[list[float]]], robots: list[str]) -> pd.DataFr
     """``{statistic: rows of runs × robots}`` → long table ``run, robot, statistic…``."""
     grids = {name: np.asarray(rows, dtype=float) for name, rows in columns.items()}
     runs = len(next(iter(grids.values())))
-    return pd.DataFrame({
-        "run": np.repeat(np.arange(1, runs + 1), len(robots)),
-        "robot": robots * runs,
-        **{name: grid.ravel() for name, grid in grids.items()},
-    })
+    return pd.DataFrame(
+        {
+            "run": np.repeat(np.arange(1, runs + 1), len(robots)),
+            "robot": robots * runs,
+            **{name: grid.ravel() for name, grid in grids.items()},
+        }
+    )
 
 
-def _bands(
-    spec: dict[str, dict[str, float]], centres: dict[str, pd.Series]
-) -> pd.DataFrame:
+def _bands(spec: dict[str, dict[str, float]], centres: dict[str, pd.Series]) -> pd.DataFrame:
     """Resolve each band to ``statistic, robot, basis, center, low, high, rule`` rows, ``basis``
     "paper" (the paper's per-robot value) or "given" (the band's own ``center``)."""
     rows = []
@@ -41,11 +41,19 @@ def _bands(
         else:
             tol = band["tolerance"]
             low, high, rule = centre - tol, centre + tol, f"± {tol}"
-        rows.append(pd.DataFrame({
-            "statistic": statistic, "robot": centre.index, "basis": basis,
-            "center": centre.to_numpy(),
-            "low": low.to_numpy(), "high": high.to_numpy(), "rule": rule,
-        }))
+        rows.append(
+            pd.DataFrame(
+                {
+                    "statistic": statistic,
+                    "robot": centre.index,
+                    "basis": basis,
+                    "center": centre.to_numpy(),
+                    "low": low.to_numpy(),
+                    "high": high.to_numpy(),
+                    "rule": rule,
+                }
+            )
+        )
     return pd.concat(rows, ignore_index=True)
 
 
@@ -54,8 +62,11 @@ def _experiment(spec: dict[str, Any]) -> dict[str, Any]:
     table1, table2 = _long(spec["table1"], robots), _long(spec["table2"], robots)
     accuracy = pd.DataFrame({"robot": robots, **spec["accuracy"]})
     centres = {
-        **{name: table.groupby("robot", sort=False)[name].mean()
-           for table in (table1, table2) for name in table.columns[2:]},
+        **{
+            name: table.groupby("robot", sort=False)[name].mean()
+            for table in (table1, table2)
+            for name in table.columns[2:]
+        },
         **{name: accuracy.set_index("robot")[name] for name in spec["accuracy"]},
     }
     return {

@@ -9,21 +9,25 @@ paper's labelled reference values (``fpfm_cli/data/paper.yaml``).
 
 from __future__ import annotations
 
-import json
-import math
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from fpfm_cli.analysis import metrics, plots, tables
+from fpfm_cli.analysis.markdown import (
+    LABELS,
+    cell,
+    headline,
+    markdown_table,
+    model_text,
+    runs_by_controller,
+)
 from fpfm_cli.analysis.reference import load_paper_reference
+from fpfm_cli.analysis.results import Results, load_results, load_summary
 from fpfm_cli.analysis.stats import MIN_PAIRS, PERCENT, RESAMPLES, SEED, mean_interval
-from fpfm_cli.errors import FpfmError, problem
+from fpfm_cli.errors import FpfmError
 from fpfm_cli.io import atomic_savefig, atomic_write, atomic_write_text
-from fpfm_cli.trace import file_sha256, trace_problems
 
 TABLE_RUNS = 5  # the paper's Tables 1-2 list five runs; reports lay out as many
 FIGURES = {
@@ -32,287 +36,12 @@ FIGURES = {
     "pairwise_distance.png": "Distance between every two robots (cf. Figures 9, 11)",
     "gains.png": "FIS gains k_tar, k_obs, k_form over time",
 }
-_LABELS = {
-    "max_E_t": "Max. E_t", "avg_E_t": "Avg. E_t", "min_E_f": "Min. E_f", "max_E_f": "Max. E_f",
-    "avg_E_f": "Avg. E_f", "accuracy_t": "tracking accuracy [%]",
-    "accuracy_f": "formation accuracy [%]",
-}
-
-
-# --- summary.json schema (what the report relies on; the runner may write more) --------------
-
-
-class _Obstacles(BaseModel):
-    circles: list[tuple[float, float, float]] = []
-    polygons: list[list[tuple[float, float]]] = []
-    segments: list[tuple[float, float, float, float]] = []
-
-
-class _Geometry(BaseModel):
-    dt: float = Field(gt=0)
-    duration: float = Field(gt=0)
-    robot_radius: float = Field(gt=0)
-    n_robots: int = Field(ge=1)
-    path_length: float = Field(gt=0)
-    reference_end_time: float
-    r_form: float = Field(gt=0)
-    r_obs: float = Field(gt=0)
-    r_tar: float = Field(gt=0)
-    formation_pairs: list[tuple[int, int, float]]
-    reference_polyline: list[tuple[float, float]] = Field(min_length=1)
-    obstacles: _Obstacles
-
-
-Number = float  # finite: strict JSON has no NaN/Infinity; an undefined statistic is null
-_Strict = ConfigDict(strict=True)
-
-
-class _RobotStats(BaseModel):
-    """One robot of one run (:data:`fpfm_cli.analysis.metrics.STAT_KEYS`); null = undefined."""
-
-    model_config = ConfigDict(strict=True, extra="allow")
-
-    robot: int = Field(ge=1)
-    max_E_t: Number = Field(ge=0)
-    avg_E_t: Number = Field(ge=0)
-    accuracy_t: Number
-    min_E_f: Number | None
-    max_E_f: Number | None
-    avg_E_f: Number | None
-    accuracy_f: Number | None
-    min_clearance: Number | None
-    min_robot_distance: Number | None
-    collision_steps: int = Field(ge=0)
-    collided: bool
-    stuck_time: Number = Field(ge=0)
-    longest_stuck: Number = Field(ge=0)
-    omega_reversals_per_s: Number = Field(ge=0)
-    dheading_near_obstacles: Number | None
-    success: bool
-    arrival_time: Number | None
-
-    @field_validator("*", mode="before")
-    @classmethod
-    def _int_is_a_number(cls, value: Any, info: Any) -> Any:
-        # JSON writes 0.0 as 0.0 but hand-edited files may say 0; a bool is never a number
-        if isinstance(value, int) and not isinstance(value, bool) and info.field_name not in (
-            "robot", "collision_steps"):  # fmt: skip
-            return float(value)
-        return value
-
-
-class _TraceCheck(BaseModel):
-    model_config = _Strict
-
-    rows: int = Field(ge=1)
-    t_first: Number | None
-    t_last: Number | None
-    sha256: str = Field(pattern=r"^[0-9a-f]{64}$")
-
-
-class _Run(BaseModel):
-    controller: str = Field(min_length=1)
-    run: int = Field(ge=1, strict=True)
-    seed: int = Field(ge=0, strict=True)
-    trace: str = Field(pattern=r"^runs/[A-Za-z0-9_.-]+\.csv$")
-    trace_check: _TraceCheck | None = None  # absent in summaries of fpfm before 0.2
-    robots: list[_RobotStats] = Field(min_length=1)
-
-    @field_validator("robots")
-    @classmethod
-    def _distinct(cls, robots: list[_RobotStats]) -> list[_RobotStats]:
-        ids = [r.robot for r in robots]
-        if ids != list(range(1, len(ids) + 1)):
-            raise ValueError(f"robots numbered 1..{len(ids)} in order, found {ids}")
-        return robots
-
-
-class _Summary(BaseModel):
-    experiment: str
-    description: str = ""
-    geometry: _Geometry
-    settings: dict[str, Any] = {}
-    runs: list[_Run] = Field(min_length=1)
-
-    @model_validator(mode="after")
-    def _consistent(self) -> _Summary:
-        keys = [(run.controller, run.run) for run in self.runs]
-        twice = sorted({key for key in keys if keys.count(key) > 1})
-        if twice:
-            raise ValueError(f"each (controller, run) once, found {twice[0]} twice")
-        traces = [run.trace for run in self.runs]
-        if len(set(traces)) < len(traces):
-            raise ValueError("a distinct trace file per run")
-        n = self.geometry.n_robots
-        if any(len(run.robots) != n for run in self.runs):
-            raise ValueError(f"statistics of {n} robots (geometry.n_robots) in every run")
-        return self
-
-
-def _where(loc: tuple[Any, ...]) -> str:
-    return "".join(f"[{part}]" if isinstance(part, int) else f".{part}" for part in loc).lstrip(".")
-
-
-def _invalid(source: Path, error: ValidationError) -> FpfmError:
-    return FpfmError([f"{source}: " + (f"{_where(e['loc'])}: " if e["loc"] else "")
-                      + e["msg"].removeprefix("Value error, ") for e in error.errors()])
-
-
-def load_summary(path: Path) -> dict[str, Any]:
-    """``summary.json`` as a dict, checked; :class:`FpfmError` naming the file if it is not."""
-    try:
-        summary = json.loads(Path(path).read_text(encoding="utf-8"), parse_constant=_no_constant)
-    except FileNotFoundError:
-        raise FpfmError(f"{path}: no such file (run the experiment first)") from None
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        raise FpfmError(problem(str(path), "", "a JSON summary", str(exc))) from None
-    except RecursionError:
-        raise FpfmError(problem(str(path), "", "a JSON summary", "nesting too deep")) from None
-    if not isinstance(summary, dict):
-        raise FpfmError(problem(str(path), "", "a JSON object", type(summary).__name__))
-    try:
-        _Summary.model_validate(summary)
-    except ValidationError as exc:
-        raise _invalid(path, exc) from None
-    return summary
-
-
-def _no_constant(name: str) -> None:
-    raise ValueError(f"{name} is not a number in strict JSON (write null)")
-
-
-def _metric_settings(summary: dict[str, Any], source: Path) -> metrics.MetricSettings:
-    try:
-        return metrics.MetricSettings.model_validate(summary["settings"].get("metrics", {}))
-    except ValidationError as exc:
-        raise _invalid(source, exc) from None
-
-
-def load_trace(path: Path, run: dict[str, Any] | None = None,
-               geometry: dict[str, Any] | None = None) -> pd.DataFrame:  # fmt: skip
-    """A trace CSV with every column numeric; :class:`FpfmError` naming the file if not.
-
-    With the ``run`` entry of summary.json and its ``geometry``, also the trace summary.json
-    describes: every step of every robot in order, and the checksum recorded at write time.
-    """
-    if not path.is_file():
-        raise FpfmError(f"{path}: no such trace file (listed in summary.json)")
-    try:
-        trace = pd.read_csv(path)
-    except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-        raise FpfmError(problem(str(path), "", "a CSV trace", str(exc).strip())) from None
-    missing = [name for name in metrics.TRACE_COLUMNS if name not in trace.columns]
-    if missing:
-        raise FpfmError(problem(str(path), "columns", "the trace columns", f"no {missing}"))
-    text = [c for c in metrics.TRACE_COLUMNS if not pd.api.types.is_numeric_dtype(trace[c])]
-    if text:
-        raise FpfmError(problem(str(path), "columns", "numbers", f"non-numeric {text}"))
-    if run is not None and geometry is not None:
-        check = run.get("trace_check")
-        steps = round(float(geometry["duration"]) / float(geometry["dt"]))
-        why = trace_problems(trace, int(geometry["n_robots"]), steps, float(geometry["dt"]), check)
-        if not why and check is not None and file_sha256(path) != check["sha256"]:
-            why = [f"the file recorded in summary.json (sha256 {check['sha256'][:12]}…); it was "
-                   "changed after it was written"]
-        if why:
-            raise FpfmError(problem(str(path), "", "the trace summary.json describes: " + why[0]))
-    return trace
-
-
-@dataclass(frozen=True)
-class _Experiment:
-    """Everything a report is made of, read from the folder."""
-
-    folder: Path
-    summary: dict[str, Any]
-    settings: metrics.MetricSettings
-    controller: str  # the one analysed in the tables and figures
-    traces: dict[int, pd.DataFrame]  # run → trace of the analysed controller
-    timelines: dict[tuple[str, int], dict[str, Any]]  # (controller, run) → formation_timeline
-    paper: dict[str, Any] | None  # paper.yaml's entry for this experiment
-
-    @property
-    def geometry(self) -> dict[str, Any]:
-        return self.summary["geometry"]
-
-
-def _load(folder: Path) -> _Experiment:
-    source = folder / "summary.json"
-    summary = load_summary(source)
-    settings = _metric_settings(summary, source)
-    controller = tables.analysed_controller(summary)
-    traces, timelines = {}, {}
-    for run in summary["runs"]:
-        path = folder / run["trace"]
-        trace = load_trace(path, run, summary["geometry"])
-        try:
-            timelines[run["controller"], run["run"]] = metrics.formation_timeline(
-                trace, summary["geometry"], settings
-            )
-        except ValueError as exc:
-            expected = "a trace matching summary.json"
-            raise FpfmError(problem(str(path), "", expected, str(exc))) from None
-        if run["controller"] == controller:
-            traces[run["run"]] = trace
-    paper = load_paper_reference()["experiments"].get(summary["experiment"])
-    return _Experiment(folder, summary, settings, controller, traces, timelines, paper)
-
-
-# --- markdown -------------------------------------------------------------------------------
-
-
-def _escape(text: str) -> str:
-    return text.replace("|", "\\|")
-
-
-def _cell(value: Any, decimals: int) -> str:
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return "—"
-    if isinstance(value, float):
-        return f"{value:.{decimals}f}"
-    return _escape(str(value))
-
-
-def _header(column: Any) -> str:
-    if isinstance(column, tuple):
-        return " ".join(_header(part) for part in column)
-    return _escape(_LABELS.get(str(column), str(column)))
-
-
-def markdown_table(frame: pd.DataFrame, decimals: int = 4, index: bool = True) -> str:
-    """A pipe table of ``frame`` (MultiIndex columns joined, floats to ``decimals``)."""
-    head = ([""] if index else []) + [_header(c) for c in frame.columns]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for label, row in zip(frame.index, frame.itertuples(index=False), strict=True):
-        cells = ([_escape(str(label))] if index else []) + [_cell(v, decimals) for v in row]
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
-
-
-def _percent(value: float) -> str:
-    return _cell(value, 2) + " %"
 
 
 # --- sections -------------------------------------------------------------------------------
 
 
-def _runs_by_controller(summary: dict[str, Any]) -> str:
-    return ", ".join(
-        f"{c} × {len(tables.controller_runs(summary, c))}" for c in tables.controllers(summary)
-    )
-
-
-def model_text(summary: dict[str, Any]) -> str:
-    """Which perception model and contact model ran (docs/reconstruction.md)."""
-    settings = summary.get("settings", {})
-    model = settings.get("controller", {}).get("perception", {}).get("model", "?")
-    what = {"per_beam": "one obstacle per LiDAR reading", "grouped": "one per beam group"}
-    contact = settings.get("robot", {}).get("contact", False)
-    return (f"`{model}` ({what.get(model, model)}); bodies "
-            + ("stop at contact" if contact else "pass through each other (contacts recorded)"))
-
-
-def _settings_section(exp: _Experiment) -> list[str]:
+def _settings_section(exp: Results) -> list[str]:
     g, summary = exp.geometry, exp.summary
     runs = tables.controller_runs(summary, exp.controller)
     why = "" if exp.controller == "fis" else " (no `fis` runs: the first controller present)"
@@ -322,7 +51,7 @@ def _settings_section(exp: _Experiment) -> list[str]:
     d_star = sorted({d for _, _, d in metrics.formation_pairs(g)})
     rows = {
         "analysed controller (tables, figures)": f"`{exp.controller}`{why}",
-        "runs": _runs_by_controller(summary),
+        "runs": runs_by_controller(summary),
         "seed(s)": ", ".join(map(str, seeds)) + (streams if len(seeds) == 1 else ""),
         "robots": g["n_robots"],
         "dt; duration": f"{g['dt']} s; {g['duration']} s",
@@ -338,26 +67,36 @@ def _settings_section(exp: _Experiment) -> list[str]:
 
 
 def _table_section(
-    number: int, computed: pd.DataFrame, exp: _Experiment, statistics: tuple[str, ...]
+    number: int, computed: pd.DataFrame, exp: Results, statistics: tuple[str, ...]
 ) -> list[str]:
     """Table 1 or 2: computed, and where the paper has it, the paper's and the difference."""
     shown = [s for s in statistics if not s.startswith("accuracy")]
-    lines = [f"## Table {number}", "",
-             f"Computed (`{exp.controller}`, {_tabled(computed)}), m:", "",
-             markdown_table(tables.wide(computed, shown))]
+    lines = [
+        f"## Table {number}",
+        "",
+        f"Computed (`{exp.controller}`, {_tabled(computed)}), m:",
+        "",
+        markdown_table(tables.wide(computed, shown)),
+    ]
     if exp.paper is None:
         return [*lines, "The paper gives no values for this experiment.", ""]
     paper = exp.paper[f"table{number}"]
-    lines += [f"Paper, Table {number} (Section {exp.paper['section']}), m:", "",
-              markdown_table(tables.wide(paper)),
-              "Per-robot mean over the runs (our run k and the paper's run k are unrelated "
-              "draws, so only these means are compared), m:", ""]
-    means = {name: frame.drop(columns="run").groupby("robot").mean()
-             for name, frame in (("computed", computed), ("paper", paper))}
+    lines += [
+        f"Paper, Table {number} (Section {exp.paper['section']}), m:",
+        "",
+        markdown_table(tables.wide(paper)),
+        "Per-robot mean over the runs (our run k and the paper's run k are unrelated "
+        "draws, so only these means are compared), m:",
+        "",
+    ]
+    means = {
+        name: frame.drop(columns="run").groupby("robot").mean()
+        for name, frame in (("computed", computed), ("paper", paper))
+    }
     pair = tables.compare(means["computed"].reset_index(), means["paper"].reset_index())
     columns = {}
     for stat in [c for c in pair["computed"].columns if c in shown]:
-        label = _LABELS.get(stat, stat)
+        label = LABELS.get(stat, stat)
         columns[f"{label} computed"] = pair["computed"][stat].to_numpy()
         columns[f"{label} paper"] = pair["paper"][stat].to_numpy()
         columns[f"{label} difference"] = pair["difference"][stat].to_numpy()
@@ -365,7 +104,7 @@ def _table_section(
     return [*lines, markdown_table(frame)]
 
 
-def _e_f_note(exp: _Experiment, table2: pd.DataFrame) -> list[str]:
+def _e_f_note(exp: Results, table2: pd.DataFrame) -> list[str]:
     """What the data say about min E_f (~0 whenever a distance crosses r_form;
     docs/reconstruction.md, "min E_f")."""
     if table2["min_E_f"].isna().all():
@@ -373,19 +112,20 @@ def _e_f_note(exp: _Experiment, table2: pd.DataFrame) -> list[str]:
     r_form = float(exp.geometry["r_form"])
     crossings = [exp.timelines[exp.controller, run]["r_form_crossings"] for run in exp.traces]
     near_zero = int((table2["min_E_f"] < 0.01 * r_form).sum())
-    text = (f"Computed min E_f spans {table2['min_E_f'].min():.4f}–"
-            f"{table2['min_E_f'].max():.4f} m")
+    text = f"Computed min E_f spans {table2['min_E_f'].min():.4f}–{table2['min_E_f'].max():.4f} m"
     if exp.paper is not None:
         paper_min = exp.paper["table2"]["min_E_f"]
         text += f" (paper: {paper_min.min():.4f}–{paper_min.max():.4f} m)"
     text += "."
     if near_zero and sum(crossings):
-        text += (f" In {near_zero} of {len(table2)} robot-runs min E_f is below 1 % of r_form, "
-                 f"i.e. ~0: a formation distance crossed its desired distance "
-                 f"{sum(crossings)} times in {sum(c > 0 for c in crossings)} of "
-                 f"{len(crossings)} runs, and each crossing sends |d_ij − d*_ij| through 0. "
-                 "The paper's larger minima suggest it sampled or filtered E_f differently "
-                 "(docs/reconstruction.md, \"min E_f\").")
+        text += (
+            f" In {near_zero} of {len(table2)} robot-runs min E_f is below 1 % of r_form, "
+            f"i.e. ~0: a formation distance crossed its desired distance "
+            f"{sum(crossings)} times in {sum(c > 0 for c in crossings)} of "
+            f"{len(crossings)} runs, and each crossing sends |d_ij − d*_ij| through 0. "
+            "The paper's larger minima suggest it sampled or filtered E_f differently "
+            '(docs/reconstruction.md, "min E_f").'
+        )
     return ["**Note on min E_f.** " + text, ""]
 
 
@@ -395,30 +135,39 @@ def _with_overall(frame: pd.DataFrame, overall: dict[str, float] | None = None) 
     return pd.concat([frame, pd.DataFrame([{"robot": "overall", **overall}])], ignore_index=True)
 
 
-def _accuracy_section(exp: _Experiment, t1: pd.DataFrame, t2: pd.DataFrame) -> list[str]:
+def _accuracy_section(exp: Results, t1: pd.DataFrame, t2: pd.DataFrame) -> list[str]:
     length = float(exp.geometry["path_length"])
     ours = _with_overall(
         tables.accuracy_over_runs(t1, length).merge(tables.accuracy_over_runs(t2, length))
     )
-    lines = ["## Accuracy over the runs", "",
-             f"Per robot, 100 · (1 − mean over runs of avg E / L), L = {length} m; overall = "
-             "mean over robots.", ""]
+    lines = [
+        "## Accuracy over the runs",
+        "",
+        f"Per robot, 100 · (1 − mean over runs of avg E / L), L = {length} m; overall = "
+        "mean over robots.",
+        "",
+    ]
     if exp.paper is None:
         return [*lines, markdown_table(ours.set_index("robot"), 2)]
     pair = tables.compare(ours, _with_overall(exp.paper["accuracy"], exp.paper["overall"]))
     frame = pd.concat({kind: part.set_index("robot") for kind, part in pair.items()}, axis=1)
-    frame = frame.swaplevel(axis=1)[[(name, kind) for name in ("accuracy_t", "accuracy_f")
-                                     for kind in pair]]
+    frame = frame.swaplevel(axis=1)[
+        [(name, kind) for name in ("accuracy_t", "accuracy_f") for kind in pair]
+    ]
     discussion = load_paper_reference()["discussion"]
-    return [*lines, markdown_table(frame, 2),
-            f"Paper values from Section {exp.paper['section']} (its overall values are "
-            "\"approximately\"). Sections 6–7 state "
-            f"{discussion['accuracy_t']:g} % tracking and {discussion['accuracy_f']:g} % "
-            "formation accuracy over all experiments (inconsistent with Section 5.1's "
-            f"{exp.paper['overall']['accuracy_f']:g} %, see paper.yaml).", ""]
+    return [
+        *lines,
+        markdown_table(frame, 2),
+        f"Paper values from Section {exp.paper['section']} (its overall values are "
+        '"approximately"). Sections 6–7 state '
+        f"{discussion['accuracy_t']:g} % tracking and {discussion['accuracy_f']:g} % "
+        "formation accuracy over all experiments (inconsistent with Section 5.1's "
+        f"{exp.paper['overall']['accuracy_f']:g} %, see paper.yaml).",
+        "",
+    ]
 
 
-def _band_section(exp: _Experiment, tabled: list[pd.DataFrame],
+def _band_section(exp: Results, tabled: list[pd.DataFrame],
                   every: list[pd.DataFrame]) -> list[str]:  # fmt: skip
     """The paper's bands on the tabled runs' per-robot means, and each mean over every run."""
     if exp.paper is None:
@@ -428,20 +177,37 @@ def _band_section(exp: _Experiment, tabled: list[pd.DataFrame],
     rows = []
     for band in check.itertuples():
         decimals = 2 if band.statistic.startswith("accuracy") else 4
-        rows.append({
-            "statistic": _LABELS[band.statistic], "robot": band.robot,
-            "computed": _cell(band.computed, decimals),
-            "band": f"[{band.low:.{decimals}f}, {band.high:.{decimals}f}]",
-            "rule": f"{band.basis} {band.center:.{decimals}f} {band.rule}",
-            "result": "pass" if band.passed else "**FAIL**",
-        } | ({f"all {_run_count(every[0])} runs [{PERCENT}]":
-              _interval_cell(every, band.statistic, band.robot, decimals)} if more else {}))
-    return ["## Band check", "",
-            "Claims about this simulation, written once from the paper (`paper.yaml` → bands, "
-            f"each justified there), checked on the per-robot mean over {_tabled(tabled[0])}"
-            + (", with the mean and its interval over every run beside" if more else "") + ".",
-            "", markdown_table(pd.DataFrame(rows), index=False),
-            f"{int(check['passed'].sum())} of {len(check)} bands pass.", ""]
+        rows.append(
+            {
+                "statistic": LABELS[band.statistic],
+                "robot": band.robot,
+                "computed": cell(band.computed, decimals),
+                "band": f"[{band.low:.{decimals}f}, {band.high:.{decimals}f}]",
+                "rule": f"{band.basis} {band.center:.{decimals}f} {band.rule}",
+                "result": "pass" if band.passed else "**FAIL**",
+            }
+            | (
+                {
+                    f"all {_run_count(every[0])} runs [{PERCENT}]": _intervalcell(
+                        every, band.statistic, band.robot, decimals
+                    )
+                }
+                if more
+                else {}
+            )
+        )
+    return [
+        "## Band check",
+        "",
+        "Claims about this simulation, written once from the paper (`paper.yaml` → bands, "
+        f"each justified there), checked on the per-robot mean over {_tabled(tabled[0])}"
+        + (", with the mean and its interval over every run beside" if more else "")
+        + ".",
+        "",
+        markdown_table(pd.DataFrame(rows), index=False),
+        f"{int(check['passed'].sum())} of {len(check)} bands pass.",
+        "",
+    ]
 
 
 def _run_count(table: pd.DataFrame) -> int:
@@ -449,7 +215,7 @@ def _run_count(table: pd.DataFrame) -> int:
 
 
 def _tabled(table: pd.DataFrame) -> str:
-    """"runs 1–5" (or "run 1") of a long table."""
+    """ "runs 1–5" (or "run 1") of a long table."""
     runs = sorted(table["run"].unique())
     return f"runs {runs[0]}–{runs[-1]}" if len(runs) > 1 else f"run {runs[0]}"
 
@@ -459,26 +225,36 @@ def _first_runs(table: pd.DataFrame) -> pd.DataFrame:
     return table[table["run"].isin(sorted(table["run"].unique())[:TABLE_RUNS])]
 
 
-def _interval_cell(every: list[pd.DataFrame], statistic: str, robot: str, decimals: int) -> str:
-    """"mean [low, high]" over every run of one robot's statistic (from Table 1 or 2)."""
+def _intervalcell(every: list[pd.DataFrame], statistic: str, robot: str, decimals: int) -> str:
+    """ "mean [low, high]" over every run of one robot's statistic (from Table 1 or 2)."""
     table = next(t for t in every if statistic in t.columns)
     return mean_interval(table.loc[table["robot"] == robot, statistic].dropna()).text(decimals)
 
 
-def _intervals_section(exp: _Experiment, every: list[pd.DataFrame]) -> list[str]:
+def _intervals_section(exp: Results, every: list[pd.DataFrame]) -> list[str]:
     """Each statistic of Tables 1-2 per robot: mean over every run with its 95 % interval."""
     robots = list(dict.fromkeys(every[0]["robot"]))  # R1, R2, ...: tables sort by robot
-    rows = {_LABELS[s] + ("" if s.startswith("accuracy") else " [m]"):
-            {r: _interval_cell(every, s, r, 2 if s.startswith("accuracy") else 4)
+    rows = {LABELS[s] + ("" if s.startswith("accuracy") else " [m]"):
+            {r: _intervalcell(every, s, r, 2 if s.startswith("accuracy") else 4)
              for r in robots} for s in (*tables.TABLE1, *tables.TABLE2)}  # fmt: skip
     n = _run_count(every[0])
-    few = (f" With {n} runs an interval covers the true mean less often than it says "
-           f"(docs/statistics.md); `fpfm compare` runs 20.") if n < MIN_PAIRS else ""
-    return [f"## Every run: mean [{PERCENT} interval]", "",
-            f"`{exp.controller}`, per robot, over all {n} runs (BCa bootstrap over runs, "
-            f"{RESAMPLES:,} resamples, generator seed {SEED}); Tables 1–2 above lay out "
-            f"{_tabled(_first_runs(every[0]))} as the paper does.{few}", "",
-            markdown_table(pd.DataFrame.from_dict(rows, orient="index"))]
+    few = (
+        (
+            f" With {n} runs an interval covers the true mean less often than it says "
+            f"(docs/statistics.md); `fpfm compare` runs 20."
+        )
+        if n < MIN_PAIRS
+        else ""
+    )
+    return [
+        f"## Every run: mean [{PERCENT} interval]",
+        "",
+        f"`{exp.controller}`, per robot, over all {n} runs (BCa bootstrap over runs, "
+        f"{RESAMPLES:,} resamples, generator seed {SEED}); Tables 1–2 above lay out "
+        f"{_tabled(_first_runs(every[0]))} as the paper does.{few}",
+        "",
+        markdown_table(pd.DataFrame.from_dict(rows, orient="index")),
+    ]
 
 
 def _extreme(found: list[tuple[float | None, str]], pick: Any, unit: str, decimals: int = 4) -> str:
@@ -503,7 +279,7 @@ def _regained(timeline: dict[str, Any]) -> str:
     return f"{timeline['regained_t']:.1f} s"
 
 
-def _verdict(exp: _Experiment, controller: str) -> dict[str, str]:
+def _verdict(exp: Results, controller: str) -> dict[str, str]:
     """The scenario facts of one controller over its runs: safety, formation, progress."""
     runs = tables.controller_runs(exp.summary, controller)
     robots = [(run["run"], stats) for run in runs for stats in run["robots"]]
@@ -522,78 +298,109 @@ def _verdict(exp: _Experiment, controller: str) -> dict[str, str]:
         f"{len(robots)} ({sum(s['collision_steps'] for _, s in robots)})",
         "min body clearance": _extreme([(s["min_clearance"], w) for w, s in located], min, "m"),
         "min pairwise distance": _extreme(
-            [(tl["min_pair_distance"], f"run {r}, {tl['min_pair']} at t = {tl['min_pair_t']:.1f} s")
-             for r, tl in timelines.items() if tl["min_pair_t"] is not None], min, "m")
-        + (f"; mean over runs {_mean(pair_minima, 'm', 3)}; paper {paper['min_pair_distance']} m"
-           if "min_pair_distance" in paper else ""),
+            [
+                (
+                    tl["min_pair_distance"],
+                    f"run {r}, {tl['min_pair']} at t = {tl['min_pair_t']:.1f} s",
+                )
+                for r, tl in timelines.items()
+                if tl["min_pair_t"] is not None
+            ],
+            min,
+            "m",
+        )
+        + (
+            f"; mean over runs {_mean(pair_minima, 'm', 3)}; paper {paper['min_pair_distance']} m"
+            if "min_pair_distance" in paper
+            else ""
+        ),
         "formation regained after the closest approach": "; ".join(
-            f"run {r}: {_regained(tl)}" for r, tl in timelines.items()),
+            f"run {r}: {_regained(tl)}" for r, tl in timelines.items()
+        ),
         "time in formation (mean over runs)": _mean(
-            [None if tl["fraction_in_formation"] is None else 100 * tl["fraction_in_formation"]
-             for tl in timelines.values()], "%", 2),
-        "longest stuck episode": "none" if longest == 0
+            [
+                None if tl["fraction_in_formation"] is None else 100 * tl["fraction_in_formation"]
+                for tl in timelines.values()
+            ],
+            "%",
+            2,
+        ),
+        "longest stuck episode": "none"
+        if longest == 0
         else _extreme([(s["longest_stuck"], w) for w, s in located], max, "s", 1),
         "passed through the gates (metrics.gates)": f"{sum(gated)} of {len(gated)} robot-runs"
-        if gated else None,
+        if gated
+        else None,
         "success (arrived, no contact, through the gates)": ", ".join(
             f"R{i} {sum(s['success'] for _, s in robots if s['robot'] == i)}/{len(runs)}"
-            for i in ids),
+            for i in ids
+        ),
         "arrival time (min–max)": f"{min(arrivals):.1f}–{max(arrivals):.1f} s"
-        if arrivals else "never",
+        if arrivals
+        else "never",
         "ω reversals (mean over robot-runs)": _mean(
-            [s["omega_reversals_per_s"] for _, s in robots], "/s", 3),
+            [s["omega_reversals_per_s"] for _, s in robots], "/s", 3
+        ),
         "mean |Δθ| per step near obstacles": _mean(
-            [s["dheading_near_obstacles"] for _, s in robots], "rad", 4,
-            none="never near an obstacle"),
+            [s["dheading_near_obstacles"] for _, s in robots],
+            "rad",
+            4,
+            none="never near an obstacle",
+        ),
     }
     return {key: value for key, value in facts.items() if value is not None}
 
 
-def _verdict_section(exp: _Experiment) -> list[str]:
+def _verdict_section(exp: Results) -> list[str]:
     frame = pd.DataFrame({f"`{c}`": _verdict(exp, c) for c in tables.controllers(exp.summary)})
-    return ["## Scenario verdict", "",
-            "All controllers, all runs. Formation is regained at the first time after the "
-            "closest approach of two robots from which every robot's E_f stays below "
-            f"{exp.settings.regain_tolerance} m to the end of the run (\"never lost\": below it "
-            "from the closest approach on).", "", markdown_table(frame)]
+    return [
+        "## Scenario verdict",
+        "",
+        "All controllers, all runs. Formation is regained at the first time after the "
+        "closest approach of two robots from which every robot's E_f stays below "
+        f'{exp.settings.regain_tolerance} m to the end of the run ("never lost": below it '
+        "from the closest approach on).",
+        "",
+        markdown_table(frame),
+    ]
 
 
-def _figures_section(exp: _Experiment) -> list[str]:
+def _figures_section(exp: Results) -> list[str]:
     run = min(exp.traces)
-    lines = ["## Figures", "", f"Run {run} of `{exp.controller}`"
-             + (" (other runs drawn thinly in the trajectories)." if len(exp.traces) > 1 else "."),
-             ""]
+    lines = [
+        "## Figures",
+        "",
+        f"Run {run} of `{exp.controller}`"
+        + (" (other runs drawn thinly in the trajectories)." if len(exp.traces) > 1 else "."),
+        "",
+    ]
     for name, caption in FIGURES.items():
         lines += [f"![{caption}]({name})", "", f"*{caption}.*", ""]
     return lines
 
 
-def headline(summary: dict[str, Any], controller: str | None = None) -> str:
-    """One line: accuracies, collisions and arrivals of a controller (default: the analysed)."""
-    controller = controller or tables.analysed_controller(summary)
-    length = float(summary["geometry"]["path_length"])
-    acc_t = tables.accuracy_over_runs(tables.table1(summary, controller), length)
-    acc_f = tables.accuracy_over_runs(tables.table2(summary, controller), length)
-    runs = tables.controller_runs(summary, controller)
-    robots = [stats for run in runs for stats in run["robots"]]
-    collided = sum(any(stats["collided"] for stats in run["robots"]) for run in runs)
-    return (f"`{controller}`: tracking accuracy {_percent(acc_t['accuracy_t'].mean())}, "
-            f"formation accuracy {_percent(acc_f['accuracy_f'].mean())}, "
-            f"contacts in {collided} of {len(runs)} runs, "
-            f"{sum(stats['success'] for stats in robots)} of {len(robots)} robot-runs arrived")
-
-
-def _report_text(exp: _Experiment, t1: pd.DataFrame, t2: pd.DataFrame) -> str:
+def _report_text(exp: Results, t1: pd.DataFrame, t2: pd.DataFrame) -> str:
     summary = exp.summary
     versions = ", ".join(f"{k} {v}" for k, v in summary.get("versions", {}).items())
-    lines = [f"# {summary['experiment']}", "", summary.get("description", ""), "",
-             f"Source `{summary.get('source', '?')}`, fpfm {summary.get('fpfm_version', '?')}"
-             + (f" ({versions})" if versions else "") + ".", "",
-             f"**Headline.** {headline(summary, exp.controller)}.", ""]
+    lines = [
+        f"# {summary['experiment']}",
+        "",
+        summary.get("description", ""),
+        "",
+        f"Source `{summary.get('source', '?')}`, fpfm {summary.get('fpfm_version', '?')}"
+        + (f" ({versions})" if versions else "")
+        + ".",
+        "",
+        f"**Headline.** {headline(summary, exp.controller)}.",
+        "",
+    ]
     if exp.paper is not None:
-        lines += [f"Compared with the paper's Section {exp.paper['section']} "
-                  f"({load_paper_reference()['citation']}), Figures "
-                  f"{', '.join(map(str, exp.paper['figures']))}.", ""]
+        lines += [
+            f"Compared with the paper's Section {exp.paper['section']} "
+            f"({load_paper_reference()['citation']}), Figures "
+            f"{', '.join(map(str, exp.paper['figures']))}.",
+            "",
+        ]
     s1, s2 = _first_runs(t1), _first_runs(t2)
     lines += _settings_section(exp)
     lines += _table_section(1, s1, exp, tables.TABLE1)
@@ -607,7 +414,7 @@ def _report_text(exp: _Experiment, t1: pd.DataFrame, t2: pd.DataFrame) -> str:
     return "\n".join(lines).rstrip() + "\n"
 
 
-def _figures(exp: _Experiment) -> dict[str, Any]:
+def _figures(exp: Results) -> dict[str, Any]:
     run = min(exp.traces)
     primary, name = exp.traces[run], exp.summary["experiment"]
     label = f"{name}, {exp.controller} run {run}"
@@ -626,7 +433,7 @@ def _write_csv(path: Path, frame: pd.DataFrame) -> Path:
 
 def build_report(exp_dir: Path) -> list[Path]:
     """Write the report of the experiment folder ``exp_dir``; return the files written."""
-    exp = _load(Path(exp_dir))
+    exp = load_results(Path(exp_dir))
     t1 = tables.table1(exp.summary, exp.controller)
     t2 = tables.table2(exp.summary, exp.controller)
     written = [_write_csv(exp.folder / "table1.csv", t1), _write_csv(exp.folder / "table2.csv", t2)]
@@ -648,9 +455,11 @@ def write_index(reports_root: Path) -> Path:
             lines.append(f"- [{folder}]({folder}/report.md) — summary unreadable: {exc.lines[0]}")
             continue
         description = summary.get("description", "").rstrip(".")
-        lines.append(f"- [{summary['experiment']}]({folder}/report.md) — "
-                     + (f"{description}. " if description else "")
-                     + f"Runs: {_runs_by_controller(summary)}. {headline(summary)}.")
+        lines.append(
+            f"- [{summary['experiment']}]({folder}/report.md) — "
+            + (f"{description}. " if description else "")
+            + f"Runs: {runs_by_controller(summary)}. {headline(summary)}."
+        )
     if len(lines) == 2:
         lines.append("No reports yet.")
     return atomic_write_text(root / "index.md", "\n".join(lines) + "\n")

@@ -15,7 +15,7 @@ import numpy as np
 import skfuzzy as fuzz
 from skfuzzy import control as ctrl
 
-from fpfm_cli.control.fis import INPUT_NAMES, OUTPUT_NAMES, FisSpec, FuzzyVariable
+from fpfm_cli.config.fis import INPUT_NAMES, OUTPUT_NAMES, FisSpec, FuzzyVariable
 
 _MF = {"trimf": fuzz.trimf, "trapmf": fuzz.trapmf}
 

@@ -30,9 +30,10 @@ from typing import Any
 import numpy as np
 
 from fpfm_cli.analysis.metrics import robot_statistics
-from fpfm_cli.analysis.report import load_summary
-from fpfm_cli.config import Experiment, read_yaml
+from fpfm_cli.analysis.results import load_summary
+from fpfm_cli.config import Experiment
 from fpfm_cli.errors import FpfmError, problem
+from fpfm_cli.loading import read_yaml
 from fpfm_cli.optional import require
 from fpfm_cli.ros.frames import frame_origin, to_world
 from fpfm_cli.ros.messages import WORLD, namespace, yaw

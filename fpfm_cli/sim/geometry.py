@@ -155,29 +155,6 @@ class _RayData:
 # Polygon helpers
 
 
-def box_polygon(center: ArrayLike, size: ArrayLike, angle: float = 0.0) -> np.ndarray:
-    """(4, 2) counter-clockwise corners of a ``size`` = (width, height) box rotated by ``angle``."""
-    cx, cy = np.asarray(center, dtype=np.float64)
-    width, height = np.asarray(size, dtype=np.float64)
-    if not (width > 0 and height > 0):
-        raise ValueError(f"box size must be positive, found {(width, height)}")
-    corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * (0.5 * width, 0.5 * height)
-    c, s = math.cos(angle), math.sin(angle)
-    x, y = corners[:, 0], corners[:, 1]
-    return np.column_stack([x * c - y * s + cx, x * s + y * c + cy])
-
-
-def wall_polygon(start: ArrayLike, end: ArrayLike, thickness: float) -> np.ndarray:
-    """(4, 2) counter-clockwise rectangle of ``thickness`` centred on the segment start→end."""
-    p, q = np.asarray(start, dtype=np.float64), np.asarray(end, dtype=np.float64)
-    along = q - p
-    length = math.hypot(*along.tolist())
-    if length == 0 or not thickness > 0:
-        raise ValueError("a wall needs distinct end points and a positive thickness")
-    normal = np.array([-along[1], along[0]]) * (0.5 * thickness / length)
-    return np.array([p - normal, q - normal, q + normal, p + normal])
-
-
 def polygon_is_simple(vertices: ArrayLike) -> bool:
     """True for ≥ 3 distinct finite vertices enclosing a nonzero area without self-intersection."""
     v = np.asarray(vertices, dtype=np.float64)

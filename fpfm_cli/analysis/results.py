@@ -1,0 +1,240 @@
+"""Reading an experiment folder: summary.json against its schema, and the traces it lists."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from fpfm_cli.analysis import metrics, tables
+from fpfm_cli.analysis.reference import load_paper_reference
+from fpfm_cli.config.metrics import MetricSettings
+from fpfm_cli.errors import FpfmError, problem, yaml_path
+from fpfm_cli.trace import COLUMNS, file_sha256, trace_problems
+
+# --- summary.json schema (what the report relies on; the runner may write more) --------------
+
+
+class _Obstacles(BaseModel):
+    circles: list[tuple[float, float, float]] = []
+    polygons: list[list[tuple[float, float]]] = []
+    segments: list[tuple[float, float, float, float]] = []
+
+
+class _Geometry(BaseModel):
+    dt: float = Field(gt=0)
+    duration: float = Field(gt=0)
+    robot_radius: float = Field(gt=0)
+    n_robots: int = Field(ge=1)
+    path_length: float = Field(gt=0)
+    reference_end_time: float
+    r_form: float = Field(gt=0)
+    r_obs: float = Field(gt=0)
+    r_tar: float = Field(gt=0)
+    formation_pairs: list[tuple[int, int, float]]
+    reference_polyline: list[tuple[float, float]] = Field(min_length=1)
+    obstacles: _Obstacles
+
+
+Number = float  # finite: strict JSON has no NaN/Infinity; an undefined statistic is null
+_Strict = ConfigDict(strict=True)
+
+
+class _RobotStats(BaseModel):
+    """One robot of one run (:data:`fpfm_cli.analysis.metrics.STAT_KEYS`); null = undefined."""
+
+    model_config = ConfigDict(strict=True, extra="allow")
+
+    robot: int = Field(ge=1)
+    max_E_t: Number = Field(ge=0)
+    avg_E_t: Number = Field(ge=0)
+    accuracy_t: Number
+    min_E_f: Number | None
+    max_E_f: Number | None
+    avg_E_f: Number | None
+    accuracy_f: Number | None
+    min_clearance: Number | None
+    min_robot_distance: Number | None
+    collision_steps: int = Field(ge=0)
+    collided: bool
+    stuck_time: Number = Field(ge=0)
+    longest_stuck: Number = Field(ge=0)
+    omega_reversals_per_s: Number = Field(ge=0)
+    dheading_near_obstacles: Number | None
+    success: bool
+    arrival_time: Number | None
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _int_is_a_number(cls, value: Any, info: Any) -> Any:
+        # JSON writes 0.0 as 0.0 but hand-edited files may say 0; a bool is never a number
+        if isinstance(value, int) and not isinstance(value, bool) and info.field_name not in (
+            "robot", "collision_steps"):  # fmt: skip
+            return float(value)
+        return value
+
+
+class _TraceCheck(BaseModel):
+    model_config = _Strict
+
+    rows: int = Field(ge=1)
+    t_first: Number | None
+    t_last: Number | None
+    sha256: str = Field(pattern=r"^[0-9a-f]{64}$")
+
+
+class _Run(BaseModel):
+    controller: str = Field(min_length=1)
+    run: int = Field(ge=1, strict=True)
+    seed: int = Field(ge=0, strict=True)
+    trace: str = Field(pattern=r"^runs/[A-Za-z0-9_.-]+\.csv$")
+    trace_check: _TraceCheck | None = None  # absent in summaries of fpfm before 0.2
+    robots: list[_RobotStats] = Field(min_length=1)
+
+    @field_validator("robots")
+    @classmethod
+    def _distinct(cls, robots: list[_RobotStats]) -> list[_RobotStats]:
+        ids = [r.robot for r in robots]
+        if ids != list(range(1, len(ids) + 1)):
+            raise ValueError(f"robots numbered 1..{len(ids)} in order, found {ids}")
+        return robots
+
+
+class _Summary(BaseModel):
+    experiment: str
+    description: str = ""
+    geometry: _Geometry
+    settings: dict[str, Any] = {}
+    runs: list[_Run] = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _consistent(self) -> _Summary:
+        keys = [(run.controller, run.run) for run in self.runs]
+        twice = sorted({key for key in keys if keys.count(key) > 1})
+        if twice:
+            raise ValueError(f"each (controller, run) once, found {twice[0]} twice")
+        traces = [run.trace for run in self.runs]
+        if len(set(traces)) < len(traces):
+            raise ValueError("a distinct trace file per run")
+        n = self.geometry.n_robots
+        if any(len(run.robots) != n for run in self.runs):
+            raise ValueError(f"statistics of {n} robots (geometry.n_robots) in every run")
+        return self
+
+
+def _invalid(source: Path, error: ValidationError) -> FpfmError:
+    return FpfmError(
+        [
+            f"{source}: "
+            + (f"{yaml_path(e['loc'])}: " if e["loc"] else "")
+            + e["msg"].removeprefix("Value error, ")
+            for e in error.errors()
+        ]
+    )
+
+
+def load_summary(path: Path) -> dict[str, Any]:
+    """``summary.json`` as a dict, checked; :class:`FpfmError` naming the file if it is not."""
+    try:
+        summary = json.loads(Path(path).read_text(encoding="utf-8"), parse_constant=_no_constant)
+    except FileNotFoundError:
+        raise FpfmError(f"{path}: no such file (run the experiment first)") from None
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise FpfmError(problem(str(path), "", "a JSON summary", str(exc))) from None
+    except RecursionError:
+        raise FpfmError(problem(str(path), "", "a JSON summary", "nesting too deep")) from None
+    if not isinstance(summary, dict):
+        raise FpfmError(problem(str(path), "", "a JSON object", type(summary).__name__))
+    try:
+        _Summary.model_validate(summary)
+    except ValidationError as exc:
+        raise _invalid(path, exc) from None
+    return summary
+
+
+def _no_constant(name: str) -> None:
+    raise ValueError(f"{name} is not a number in strict JSON (write null)")
+
+
+def _metric_settings(summary: dict[str, Any], source: Path) -> MetricSettings:
+    try:
+        return MetricSettings.model_validate(summary["settings"].get("metrics", {}))
+    except ValidationError as exc:
+        raise _invalid(source, exc) from None
+
+
+def load_trace(path: Path, run: dict[str, Any] | None = None,
+               geometry: dict[str, Any] | None = None) -> pd.DataFrame:  # fmt: skip
+    """A trace CSV with every column numeric; :class:`FpfmError` naming the file if not.
+
+    With the ``run`` entry of summary.json and its ``geometry``, also the trace summary.json
+    describes: every step of every robot in order, and the checksum recorded at write time.
+    """
+    if not path.is_file():
+        raise FpfmError(f"{path}: no such trace file (listed in summary.json)")
+    try:
+        trace = pd.read_csv(path)
+    except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise FpfmError(problem(str(path), "", "a CSV trace", str(exc).strip())) from None
+    missing = [name for name in COLUMNS if name not in trace.columns]
+    if missing:
+        raise FpfmError(problem(str(path), "columns", "the trace columns", f"no {missing}"))
+    text = [c for c in COLUMNS if not pd.api.types.is_numeric_dtype(trace[c])]
+    if text:
+        raise FpfmError(problem(str(path), "columns", "numbers", f"non-numeric {text}"))
+    if run is not None and geometry is not None:
+        check = run.get("trace_check")
+        steps = round(float(geometry["duration"]) / float(geometry["dt"]))
+        why = trace_problems(trace, int(geometry["n_robots"]), steps, float(geometry["dt"]), check)
+        if not why and check is not None and file_sha256(path) != check["sha256"]:
+            why = [
+                f"the file recorded in summary.json (sha256 {check['sha256'][:12]}…); it was "
+                "changed after it was written"
+            ]
+        if why:
+            raise FpfmError(problem(str(path), "", "the trace summary.json describes: " + why[0]))
+    return trace
+
+
+@dataclass(frozen=True)
+class Results:
+    """Everything a report is made of, read from the folder."""
+
+    folder: Path
+    summary: dict[str, Any]
+    settings: MetricSettings
+    controller: str  # the one analysed in the tables and figures
+    traces: dict[int, pd.DataFrame]  # run → trace of the analysed controller
+    timelines: dict[tuple[str, int], dict[str, Any]]  # (controller, run) → formation_timeline
+    paper: dict[str, Any] | None  # paper.yaml's entry for this experiment
+
+    @property
+    def geometry(self) -> dict[str, Any]:
+        return self.summary["geometry"]
+
+
+def load_results(folder: Path) -> Results:
+    """summary.json, every trace it lists and their formation timelines, checked."""
+    source = folder / "summary.json"
+    summary = load_summary(source)
+    settings = _metric_settings(summary, source)
+    controller = tables.analysed_controller(summary)
+    traces, timelines = {}, {}
+    for run in summary["runs"]:
+        path = folder / run["trace"]
+        trace = load_trace(path, run, summary["geometry"])
+        try:
+            timelines[run["controller"], run["run"]] = metrics.formation_timeline(
+                trace, summary["geometry"], settings
+            )
+        except ValueError as exc:
+            expected = "a trace matching summary.json"
+            raise FpfmError(problem(str(path), "", expected, str(exc))) from None
+        if run["controller"] == controller:
+            traces[run["run"]] = trace
+    paper = load_paper_reference()["experiments"].get(summary["experiment"])
+    return Results(folder, summary, settings, controller, traces, timelines, paper)

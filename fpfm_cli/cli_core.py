@@ -1,0 +1,144 @@
+"""What every command shares: the consoles, argument types, input checks, loading an
+experiment, and running jobs under a progress bar.
+
+Each command group (``cli``, ``study_cli``, ``fis_cli``, ``media_cli``) builds on this module
+and on nothing of the others.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from fpfm_cli.errors import FpfmError
+
+if TYPE_CHECKING:
+    from fpfm_cli.config import Experiment
+    from fpfm_cli.runner import RunJob
+
+console = Console()
+err_console = Console(stderr=True)
+
+FileArg = Annotated[str, typer.Argument(help="experiment YAML, or the name of a bundled one")]
+OutOpt = Annotated[Path, typer.Option("--out", help="output folder")]
+JobsOpt = Annotated[int | None, typer.Option("--jobs", "-j", help="worker processes [CPUs]")]
+
+
+def _load(file: str):
+    from fpfm_cli.catalog import resolve_experiment
+    from fpfm_cli.loading import parse_experiment, read_yaml
+
+    path = resolve_experiment(file)
+    exp = parse_experiment(read_yaml(path), str(path))
+    return path, exp
+
+
+def _positive(name: str, value: int | None) -> None:
+    if value is not None and value < 1:
+        raise FpfmError(f"{name}: expected a whole number >= 1, found {value}")
+
+
+RunsOpt = Annotated[int | None, typer.Option(help="seeded runs per controller [YAML: runs]")]
+SeedOpt = Annotated[int | None, typer.Option(help="base seed [YAML: seed]")]
+
+
+def load_file(file: str) -> tuple[Path, Experiment]:
+    """The experiment FILE names (a path, ./experiments/FILE.yaml or a bundled name), checked."""
+    from fpfm_cli.catalog import resolve_experiment
+    from fpfm_cli.loading import parse_experiment, read_yaml
+
+    path = resolve_experiment(file)
+    return path, parse_experiment(read_yaml(path), str(path))
+
+
+def positive(name: str, value: int | None) -> None:
+    """``name`` must be a whole number >= 1 (or not given)."""
+    if value is not None and value < 1:
+        raise FpfmError(f"{name}: expected a whole number >= 1, found {value}")
+
+
+def check_counts(runs: int | None, jobs: int | None, seed: int | None) -> None:
+    """--runs and --jobs >= 1, --seed >= 0 (each when given)."""
+    positive("--runs", runs)
+    positive("--jobs", jobs)
+    if seed is not None and seed < 0:
+        raise FpfmError(f"--seed: expected a whole number >= 0, found {seed}")
+
+
+def workers_for(jobs: int | None, n_jobs: int) -> int:
+    """--jobs (default: the CPUs), capped at the CPU count (with a note) and the job count."""
+    from fpfm_cli import runner
+
+    cpus = runner.cpu_count()
+    if jobs is not None and jobs > cpus:
+        err_console.print(f"note: --jobs {jobs} capped at {cpus} (the CPU count)")
+    return max(1, min(jobs or cpus, cpus, n_jobs))
+
+
+def execute(job_list: list[RunJob], jobs: int | None, on_done: Any = None) -> list[dict[str, Any]]:
+    """Run the jobs with a progress bar over all their steps; ``on_done(k, result)``."""
+    from rich.progress import BarColumn, Progress, TimeElapsedColumn, TimeRemainingColumn
+
+    from fpfm_cli import runner
+
+    workers = workers_for(jobs, len(job_list))
+    total = sum(job.experiment.steps + 1 for job in job_list)
+    with Progress(
+        "[progress.description]{task.description}", BarColumn(),
+        "[progress.percentage]{task.percentage:>3.0f}%", TimeElapsedColumn(),
+        TimeRemainingColumn(), console=err_console,
+    ) as bar:  # fmt: skip
+        label = f"{len(job_list)} runs on {workers} worker{'s' if workers > 1 else ''}"
+        # until the first steps arrive: numba compiles the step on its first use (10-20 s)
+        task = bar.add_task(f"{label}: starting (first use compiles, 10-20 s)", total=total)
+        finished = 0
+
+        def done(k: int, result: dict[str, Any]) -> None:
+            nonlocal finished
+            finished += 1
+            bar.update(task, description=f"{label}: {finished} done")
+            if on_done is not None:
+                on_done(k, result)
+
+        def on_steps(n: int) -> None:
+            bar.update(task, advance=n, description=f"{label}: {finished} done")
+
+        return runner.execute(job_list, workers, on_done=done, on_steps=on_steps)
+
+
+def _fmt(value: Any, digits: int = 4) -> str:
+    if value is None:
+        return "—"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        return "inf" if math.isinf(value) else f"{value:.{digits}f}"
+    return str(value)
+
+
+RESULT_COLUMNS = (
+    ("max E_t", "max_E_t", 3), ("avg E_t", "avg_E_t", 3), ("avg E_f", "avg_E_f", 3),
+    ("acc_t %", "accuracy_t", 2), ("clr", "min_clearance", 3), ("stuck s", "stuck_time", 1),
+    ("contact", "collision_steps", 0),
+)  # fmt: skip
+
+
+def print_results(results: list[dict[str, Any]]) -> None:
+    kinds = ", ".join(sorted({r["controller"] for r in results}))
+    table = Table(
+        title=f"{kinds}: per run × robot (metres, seconds; contact: steps"
+        " in which the body touched an obstacle or another robot)"
+    )
+    for name in ("run", "robot", *(c[0] for c in RESULT_COLUMNS)):
+        table.add_column(name, justify="right", no_wrap=True)
+    for r in results:
+        for rob in r["robots"]:
+            cells = [str(r["run"]), f"R{rob['robot']}"]
+            cells += [_fmt(rob[key], digits) for _, key, digits in RESULT_COLUMNS]
+            table.add_row(*cells)
+    console.print(table)

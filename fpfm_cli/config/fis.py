@@ -1,0 +1,379 @@
+"""The Mamdani FIS of Section 3.2 as data: its schema, the default sets and rules, overrides.
+
+The FIS (Section 3.2, rules in Figure 4) maps the four distances ``d_tar``, ``d_obs``,
+``d_neb1``, ``d_neb2`` to the potential-field gains ``k_tar``, ``k_obs``, ``k_form`` of
+Eq. (4) with min AND, min implication, max aggregation and centroid defuzzification.
+
+:class:`FastFis` computes exactly what scikit-fuzzy's ``ControlSystemSimulation``
+computes (see :mod:`fpfm_cli.control.fis_reference`), batched over robots:
+
+* every membership function is sampled on ``resolution`` points of its universe and an
+  input's membership is the linear interpolation of those samples (``np.interp``);
+* a rule fires with ``weight × min`` over its clauses; a term's cut is the max over the
+  rules that conclude it;
+* the aggregated output ``max_t min(cut_t, mf_t)`` is sampled on the universe plus the
+  points where a cut line crosses its sampled term, and its centroid is that of the
+  piecewise-linear curve through those points;
+* an output none of whose rules fired (all its cuts 0) takes the midpoint of its universe,
+  as MATLAB does (scikit-fuzzy drops such an output).
+
+Where every rule of an output fires below ~1e-9 (a Gaussian input set's far tail),
+scikit-fuzzy's own crossing points lose precision (the cut is close to the rounding of
+``1 - p``) and the two drift apart, by roughly ``1e-18 / cut``; both then divide by
+``max(area, eps)`` as scikit-fuzzy does.
+"""
+
+from __future__ import annotations
+
+import math
+from itertools import pairwise
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic_core import InitErrorDetails, PydanticCustomError
+from pydantic_core.core_schema import ValidationInfo
+
+INPUT_NAMES = ("d_tar", "d_obs", "d_neb1", "d_neb2")
+OUTPUT_NAMES = ("k_tar", "k_obs", "k_form")
+MAX_OUTPUT_SETS = 8  # FastFis precomputes every overlapping subset of an output's sets
+
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+
+_PARAM_FORMS = {"trimf": "[a, b, c]", "trapmf": "[a, b, c, d]", "gaussmf": "[mean, sigma]"}
+
+
+class MembershipFunction(BaseModel):
+    """One fuzzy set: a scikit-fuzzy membership-function name and its parameters."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    mf: Literal["trimf", "trapmf", "gaussmf"]
+    params: list[FiniteFloat]
+
+    @field_validator("params")
+    @classmethod
+    def _check_params(cls, params: list[float], info: ValidationInfo) -> list[float]:
+        mf = info.data.get("mf")
+        if mf is None:
+            return params
+        form = _PARAM_FORMS[mf]
+        if len(params) != len(form.split(",")):
+            raise PydanticCustomError(
+                "mf_params",
+                "{n} parameters {form} for {mf}",
+                {"mf": mf, "form": form, "n": len(form.split(","))},
+            )
+        if mf == "gaussmf":
+            if params[1] <= 0:
+                raise PydanticCustomError("mf_params", "gaussmf [mean, sigma] with sigma > 0")
+        elif any(b < a for a, b in pairwise(params)):
+            raise PydanticCustomError(
+                "mf_params",
+                "{mf} breakpoints {form} in non-decreasing order",
+                {"mf": mf, "form": form},
+            )
+        elif params[0] == params[-1]:
+            raise PydanticCustomError(
+                "mf_params",
+                "{mf} breakpoints with first < last (a set of non-zero width)",
+                {"mf": mf},
+            )
+        return params
+
+    def sample(self, x: np.ndarray) -> np.ndarray:
+        """Membership on the points ``x``, computed as scikit-fuzzy's generator of that name."""
+        if self.mf == "gaussmf":  # libm's exp, element by element: the same bits on any CPU
+            mean, sigma = self.params
+            z = (x - mean) ** 2.0 / (2 * sigma**2.0)
+            return np.array([math.exp(-v) for v in z.tolist()])
+        if self.mf == "trimf":
+            return _trimf(x, *self.params)
+        a, b, c, d = self.params
+        y = np.ones(len(x))
+        y[x <= b] = _trimf(x[x <= b], a, b, b)
+        y[x >= c] = _trimf(x[x >= c], c, c, d)
+        y[(x < a) | (x > d)] = 0.0
+        return y
+
+
+def _trimf(x: np.ndarray, a: float, b: float, c: float) -> np.ndarray:
+    """``skfuzzy.trimf`` operation for operation (so the samples are bit-identical)."""
+    y = np.zeros(len(x))
+    if a != b:
+        left = (a < x) & (x < b)
+        y[left] = (x[left] - a) / float(b - a)
+    if b != c:
+        right = (b < x) & (x < c)
+        y[right] = (c - x[right]) / float(c - b)
+    y[x == b] = 1
+    return y
+
+
+class FuzzyVariable(BaseModel):
+    """A universe of discourse ``(lo, hi)`` and its named fuzzy sets."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    universe: tuple[FiniteFloat, FiniteFloat]
+    sets: dict[str, MembershipFunction] = Field(min_length=1)
+
+    @field_validator("universe")
+    @classmethod
+    def _check_universe(cls, universe: tuple[float, float]) -> tuple[float, float]:
+        if not universe[0] < universe[1]:
+            raise PydanticCustomError("universe", "a universe [lo, hi] with lo < hi")
+        return universe
+
+    def grid(self, resolution: int) -> np.ndarray:
+        """The sampled universe, as scikit-fuzzy's Antecedent/Consequent hold it."""
+        return np.linspace(*self.universe, resolution)
+
+
+class Rule(BaseModel):
+    """``If (var is set) and … then (out is set) … (weight)``: one line of Figure 4."""
+
+    model_config = ConfigDict(extra="forbid", populate_by_name=True, serialize_by_alias=True)
+
+    if_: dict[str, str] = Field(alias="if", min_length=1)
+    then: dict[str, str] = Field(min_length=1)
+    weight: float = Field(1.0, gt=0, le=1)
+
+    def showrule(self, number: int) -> str:
+        """MATLAB ``showrule`` style, as printed in Figure 4."""
+        cond = " and ".join(f"({var} is {term})" for var, term in self.if_.items())
+        then = "".join(f"({var} is {term})" for var, term in self.then.items())
+        return f"{number}. If {cond} then {then} ({self.weight:g})"
+
+
+class FisSpec(BaseModel):
+    """The whole FIS: four inputs, three outputs, the rules and the sampling resolution."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    inputs: dict[str, FuzzyVariable]
+    outputs: dict[str, FuzzyVariable]
+    rules: list[Rule] = Field(min_length=1)
+    resolution: int = Field(1001, ge=101, le=100_001)
+
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        """Input order of :meth:`FastFis.evaluate`'s columns."""
+        return INPUT_NAMES
+
+    @property
+    def output_names(self) -> tuple[str, ...]:
+        """Output order of :meth:`FastFis.evaluate`'s columns."""
+        return OUTPUT_NAMES
+
+    @model_validator(mode="after")
+    def _check_consistency(self) -> FisSpec:
+        errors = [
+            *_variable_errors("inputs", self.inputs, INPUT_NAMES),
+            *_variable_errors("outputs", self.outputs, OUTPUT_NAMES),
+            *_empty_set_errors(self),
+            *_rule_errors(self),
+        ]
+        if errors:
+            raise ValidationError.from_exception_data("FisSpec", errors)
+        return self
+
+
+def _error(loc: tuple[str | int, ...], message: str, found: Any) -> InitErrorDetails:
+    return InitErrorDetails(type=PydanticCustomError("fis", message), loc=loc, input=found)
+
+
+def _variable_errors(
+    section: str, variables: dict[str, FuzzyVariable], needed: tuple[str, ...]
+) -> list[InitErrorDetails]:
+    expected = ", ".join(needed)
+    errors = [
+        _error((section, name), f"one of the {section} {expected}", name)
+        for name in variables
+        if name not in needed
+    ]
+    errors += [
+        _error((section,), f"the {section} {expected} (the controller needs all)", list(variables))
+        for name in needed
+        if name not in variables
+    ][:1]
+    if section == "outputs":
+        errors += [
+            _error((section, name, "sets"), f"at most {MAX_OUTPUT_SETS} sets per output", n)
+            for name, var in variables.items()
+            if (n := len(var.sets)) > MAX_OUTPUT_SETS
+        ]
+    return errors
+
+
+def _empty_set_errors(spec: FisSpec) -> list[InitErrorDetails]:
+    errors = []
+    for section, variables in (("inputs", spec.inputs), ("outputs", spec.outputs)):
+        for name, var in variables.items():
+            x = var.grid(spec.resolution)
+            errors += [
+                _error(
+                    (section, name, "sets", set_name),
+                    f"a set that is not 0 on the whole universe {list(var.universe)}",
+                    mf.params,
+                )
+                for set_name, mf in var.sets.items()
+                if not mf.sample(x).any()
+            ]
+    return errors
+
+
+def _rule_errors(spec: FisSpec) -> list[InitErrorDetails]:
+    section = {"if": "inputs", "then": "outputs"}
+    errors = []
+    for i, rule in enumerate(spec.rules):
+        for part, variables, clauses in (
+            ("if", spec.inputs, rule.if_),
+            ("then", spec.outputs, rule.then),
+        ):
+            for name, term in clauses.items():
+                loc = ("rules", i, part, name)
+                if name not in variables:
+                    known = ", ".join(variables)
+                    errors.append(_error(loc, f"a variable of the {section[part]} ({known})", name))
+                elif term not in variables[name].sets:
+                    known = ", ".join(variables[name].sets)
+                    errors.append(_error(loc, f"a set of {name} ({known})", term))
+    return errors
+
+
+def _trap(a: float, b: float, c: float, d: float) -> MembershipFunction:
+    return MembershipFunction(mf="trapmf", params=[a, b, c, d])
+
+
+def _tri(a: float, b: float, c: float) -> MembershipFunction:
+    return MembershipFunction(mf="trimf", params=[a, b, c])
+
+
+def _variable(lo: float, hi: float, **sets: MembershipFunction) -> FuzzyVariable:
+    return FuzzyVariable(universe=(lo, hi), sets=sets)
+
+
+def _neighbour_distance(r: float) -> FuzzyVariable:
+    return _variable(
+        0.0,
+        2 * r,
+        Danger=_trap(0.0, 0.0, 0.4 * r, 0.8 * r),
+        Swarm=_tri(0.6 * r, r, 1.4 * r),
+        Remote=_trap(1.2 * r, 1.6 * r, 2 * r, 2 * r),
+    )
+
+
+def _small_medium_large() -> FuzzyVariable:
+    return _variable(
+        0.0, 1.0, S=_trap(0, 0, 0.1, 0.3), M=_tri(0.25, 0.5, 0.75), L=_trap(0.7, 0.9, 1, 1)
+    )
+
+
+def _rule(if_: dict[str, str], **then: str) -> Rule:
+    return Rule(if_=if_, then=then)
+
+
+def _target_distance(r_tar: float) -> FuzzyVariable:
+    """d_tar: Target is where d_tar < r_tar (Eq. (1)'s proportional region), Nearby beyond it,
+    Remote from 2 r_tar; universe [0, max(1, 3 r_tar)] m."""
+    r = r_tar
+    top = max(1.0, 3 * r)
+    return _variable(
+        0.0,
+        top,
+        Target=_trap(0.0, 0.0, 0.5 * r, r),
+        Nearby=_trap(0.5 * r, r, 1.5 * r, 2 * r),
+        Remote=_trap(1.5 * r, 2 * r, top, top),
+    )
+
+
+def _obstacle_distance(r_obs: float) -> FuzzyVariable:
+    """d_obs: Safety from r_obs on (an obstacle beyond the detecting range r^O of Eq. (2) is not
+    detected), Caution below it, Danger in the lower half of [lo, r_obs]; universe
+    [min(0.1, r_obs / 2), max(0.5, r_obs)] m (the paper's 0.1-0.5, read as metres)."""
+    lo, hi = min(0.1, 0.5 * r_obs), max(0.5, r_obs)
+    w = r_obs - lo
+    return _variable(
+        lo,
+        hi,
+        Danger=_trap(lo, lo, lo + 0.25 * w, lo + 0.5 * w),
+        Caution=_tri(lo + 0.25 * w, lo + 0.5 * w, r_obs),
+        Safety=_trap(lo + 0.5 * w, r_obs, hi, hi),
+    )
+
+
+def default_fis(r_form: float, r_tar: float = 0.3, r_obs: float = 0.3) -> FisSpec:
+    """fpfm's default FIS (docs/reconstruction.md, "FIS") with the 12 rules of Figure 4.
+
+    Every input's sets derive from the range the paper ties it to: d_tar's from ``r_tar`` (r^T,
+    "Target ... as determined by r^T"), d_obs's from ``r_obs`` (r^O, the detecting range),
+    d_neb1/d_neb2's from ``r_form`` (r^F, "Swarm ... within the required range r^F") on
+    ``[0, 2 r_form]``.
+    """
+    for name, value in (("r_form", r_form), ("r_tar", r_tar), ("r_obs", r_obs)):
+        if not (np.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be a positive finite distance, got {value!r}")
+    # The breakpoints' shapes are fpfm's choice: the paper's Figures 2-3 that drew them did not
+    # survive. The set names, d_obs's extent and the rules are the paper's.
+    inputs = {
+        "d_tar": _target_distance(float(r_tar)),
+        "d_obs": _obstacle_distance(float(r_obs)),
+        "d_neb1": _neighbour_distance(float(r_form)),
+        "d_neb2": _neighbour_distance(float(r_form)),
+    }
+    outputs = {
+        "k_tar": _variable(
+            0.0,
+            1.0,
+            S=_tri(0, 0.15, 0.3),
+            M=_tri(0.25, 0.45, 0.65),
+            L=_tri(0.5, 0.7, 0.9),
+            VL=_trap(0.8, 0.95, 1, 1),
+        ),
+        "k_obs": _small_medium_large(),
+        "k_form": _small_medium_large(),
+    }
+    rules = [  # Figure 4, rules 1-12 (the paper's "V.L" is spelled "VL")
+        _rule({"d_tar": "Target"}, k_tar="M"),
+        _rule({"d_tar": "Nearby"}, k_tar="L"),
+        _rule({"d_tar": "Remote"}, k_tar="VL", k_obs="S", k_form="S"),
+        _rule({"d_obs": "Danger"}, k_tar="S", k_obs="L", k_form="S"),
+        _rule({"d_obs": "Caution"}, k_obs="M"),
+        _rule({"d_obs": "Safety"}, k_obs="S"),
+        _rule({"d_neb1": "Danger"}, k_tar="S", k_obs="S", k_form="L"),
+        _rule({"d_neb1": "Swarm"}, k_form="S"),
+        _rule({"d_neb1": "Remote"}, k_form="M"),
+        _rule({"d_neb2": "Danger"}, k_tar="S", k_obs="S", k_form="L"),
+        _rule({"d_neb2": "Swarm"}, k_form="S"),
+        _rule({"d_neb2": "Remote"}, k_form="M"),
+    ]
+    return FisSpec(inputs=inputs, outputs=outputs, rules=rules)
+
+
+def spec_to_dict(spec: FisSpec) -> dict[str, Any]:
+    """JSON-ready form (rules show ``if``/``then``); ``FisSpec.model_validate`` rebuilds it."""
+    return spec.model_dump(mode="json", by_alias=True)
+
+
+def resolve_fis(
+    override: dict[str, Any] | None, r_form: float, r_tar: float = 0.3, r_obs: float = 0.3
+) -> FisSpec:
+    """The default FIS for ``r_form``, ``r_tar``, ``r_obs`` with a config's ``controller.fis``
+    section applied.
+
+    ``inputs``/``outputs`` replace the variables they name (whole), ``rules`` replaces the
+    rule list, ``resolution`` the resolution. Errors are a pydantic ``ValidationError`` with
+    ``loc`` relative to the fis section.
+    """
+    merged = spec_to_dict(default_fis(r_form, r_tar, r_obs))
+    if override is None:
+        return FisSpec.model_validate(merged)
+    if not isinstance(override, dict):
+        return FisSpec.model_validate(override)  # raises: not a mapping
+    for key, value in override.items():
+        if key in ("inputs", "outputs") and isinstance(value, dict):
+            merged[key] = {**merged[key], **value}
+        else:
+            merged[key] = value
+    return FisSpec.model_validate(merged)

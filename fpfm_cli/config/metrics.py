@@ -1,0 +1,62 @@
+"""The ``metrics:`` section: thresholds of the statistics the paper does not define."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+FormationError = Literal["nearest", "assigned", "mean", "sum", "max"]
+
+
+class MetricSettings(BaseModel):
+    """Thresholds of the statistics the paper does not define (stuck, oscillation, success)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    stuck_e_t: float = Field(
+        0.25,
+        gt=0,
+        description="m: a robot is 'stuck' when its tracking error E_t exceeds this while its "
+        "speed is below stuck_speed",
+    )
+    stuck_speed: float = Field(
+        0.02,
+        gt=0,
+        description="m/s: the speed |v| below which a robot far from its target is stuck",
+    )
+    stuck_window: float = Field(
+        2.0,
+        gt=0,
+        description="s: the trailing window over which net displacement below stuck_speed × "
+        "window also counts as barely moving",
+    )
+    omega_deadband: float = Field(
+        0.05,
+        gt=0,
+        description="rad/s: ω sign changes count only between samples with |ω| above this",
+    )
+    success_tolerance: float = Field(
+        0.2, gt=0, description="m: how close a robot must come to its final target to arrive"
+    )
+    success_grace: float = Field(
+        20.0,
+        gt=0,
+        description="s after the reference reaches the end of its path: the arrival deadline",
+    )
+    regain_tolerance: float = Field(
+        0.05,
+        gt=0,
+        description="m of E_f: the formation is regained once every robot's E_f stays below this",
+    )
+    gates: list[tuple[tuple[float, float], tuple[float, float]]] = Field(
+        [],
+        description="segments [[x1, y1], [x2, y2]] every robot's path must cross to succeed "
+        "(e.g. the gap between two posts)",
+    )
+    formation_error: FormationError = Field(
+        "nearest",
+        description="E_f of robot i: |d_ij - d*_ij| for its nearest formation neighbour j "
+        "(nearest, the FIS's d_neb1), for the next robot (assigned: R1->R2, ..., RN->R1), or the "
+        "mean, sum or max over its formation neighbours",
+    )
