@@ -19,7 +19,7 @@ from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import TYPE_CHECKING, Any, BinaryIO
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -30,7 +30,9 @@ from matplotlib.patches import Circle, Polygon
 from fpfm_cli.errors import FpfmError
 from fpfm_cli.io import replacing
 from fpfm_cli.optional import require
-from fpfm_cli.replay import Step
+
+if TYPE_CHECKING:
+    from fpfm_cli.replay import Step
 
 COLORS = ("#0066cc", "#cc3300", "#009933", "#9933cc", "#cc9900", "#006666")  # web-safe
 FORCE_COLORS = ("#00cc00", "#ff0000", "#0000ff")  # k_tar f^T, k_obs f^O, k_form f^F
