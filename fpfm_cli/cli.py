@@ -131,7 +131,7 @@ def _parse_pose(text: str) -> tuple[float, float, float]:
         raise FpfmError(
             f"--pose: expected X,Y,THETA (three numbers, metres and radians), found {text!r}"
         )
-    return values  # type: ignore[return-value]
+    return values[0], values[1], values[2]
 
 
 @app.command()

@@ -40,7 +40,7 @@ def _load(file: str | None) -> tuple[FisSpec, str]:
         )
     _, experiment = load_file(file)
     c = experiment.controller
-    return experiment.controller.fis, (
+    return experiment.fis, (
         f"FIS of {file} (r_form = {experiment.formation.r_form} m, r_tar = {c.r_tar} m, "
         f"r_obs = {c.r_obs} m)"
     )

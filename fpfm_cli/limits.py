@@ -64,9 +64,15 @@ def check_path_samples(source: str, samples: float) -> None:
         )
 
 
+def _steps(exp: Experiment) -> float:
+    """duration / dt, unrounded (the duration is resolved before any limit is checked)."""
+    assert exp.duration is not None
+    return exp.duration / exp.dt
+
+
 def run_memory(exp: Experiment) -> dict[str, float]:
     """Estimated peak bytes of one run, by what uses them."""
-    n, steps = exp.n_robots, exp.duration / exp.dt
+    n, steps = exp.n_robots, _steps(exp)
     sets = [len(exp.fis.outputs[o].sets) for o in exp.fis.outputs]
     subsets = sum(2**k - 1 for k in sets)
     return {
@@ -79,7 +85,7 @@ def run_memory(exp: Experiment) -> dict[str, float]:
 
 def run_seconds(exp: Experiment) -> float:
     """Estimated CPU seconds of one run."""
-    steps = exp.duration / exp.dt
+    steps = _steps(exp)
     beams = max(1.0, exp.lidar.beams / 360)
     return (steps + 1) * exp.n_robots * (beams + exp.n_robots / 100) * SECONDS_PER_ROBOT_STEP
 
@@ -90,8 +96,8 @@ def check_run(source: str, exp: Experiment) -> None:
     what, need = max(parts.items(), key=lambda item: item[1])
     if sum(parts.values()) > MEMORY_BUDGET:
         hint = {
-            "trace": f"{exp.n_robots} robots × {exp.duration / exp.dt:.3g} steps (duration/dt)",
-            "robot pairs": f"{exp.n_robots}² robot pairs × {exp.duration / exp.dt:.3g} steps",
+            "trace": f"{exp.n_robots} robots × {_steps(exp):.3g} steps (duration/dt)",
+            "robot pairs": f"{exp.n_robots}² robot pairs × {_steps(exp):.3g} steps",
             "scan": f"{exp.n_robots} robots × {exp.lidar.beams:,} beams (lidar.beams)",
             "FIS tables": f"controller.fis: resolution {exp.fis.resolution:,} × the subsets "
             "of each output's sets",

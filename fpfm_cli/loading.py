@@ -12,8 +12,9 @@ from pydantic import ValidationError
 
 from fpfm_cli import limits
 from fpfm_cli.catalog import resolve_experiment
-from fpfm_cli.config.experiment import Experiment, Obstacle, PathSpec, union_tags
+from fpfm_cli.config.experiment import Experiment, PathSpec, union_tags
 from fpfm_cli.config.fis import resolve_fis
+from fpfm_cli.config.world import Obstacle
 from fpfm_cli.errors import FpfmError, problem
 from fpfm_cli.scene import check_scene
 from fpfm_cli.sim.reference import SINE_SAMPLES_PER_METRE, ReferencePath

@@ -13,6 +13,7 @@ import threading
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -21,7 +22,7 @@ from fpfm_cli.control.controller import PotentialFieldController
 from fpfm_cli.control.forces import formation_force, obstacle_force, target_force
 from fpfm_cli.control.perception import perceive
 from fpfm_cli.errors import FpfmError
-from fpfm_cli.interfaces import Command, Observation
+from fpfm_cli.interfaces import Command, Controller, Observation
 from fpfm_cli.runner import run_into
 from fpfm_cli.stored_run import StoredRun
 
@@ -94,7 +95,7 @@ def simulated_steps(stored: StoredRun) -> Iterator[Step]:
     exp, entry = stored.experiment, stored.entry
     out: queue.Queue = queue.Queue(maxsize=2)
     stop = threading.Event()
-    seen: dict[str, object] = {}
+    seen: dict[str, Any] = {}
 
     def put(item: object) -> None:
         while not stop.is_set():
@@ -105,7 +106,7 @@ def simulated_steps(stored: StoredRun) -> Iterator[Step]:
                 continue
         raise _Stop
 
-    def watch(controller: PotentialFieldController):
+    def watch(controller: PotentialFieldController) -> Controller:
         def observe(obs: Observation) -> Command:
             cmd = controller(obs)
             seen.update(obs=obs, forces=weighted_forces(controller, obs, cmd))

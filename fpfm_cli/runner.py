@@ -179,7 +179,7 @@ def run_into(
     kind: str,
     run: int,
     sink: StepSink,
-    watch: Callable[[Controller], Controller] | None = None,
+    watch: Callable[[PotentialFieldController], Controller] | None = None,
 ) -> Scene:
     """Simulate run ``run`` of ``exp`` with controller ``kind``, logging every step to ``sink``.
 
@@ -189,9 +189,8 @@ def run_into(
     scene = build_scene(exp)
     start_rng, lidar_rng, comms_rng = run_streams(exp.seed, run)
     noise = Noise(lidar_rng if exp.lidar.noisy else None, comms_rng)
-    controller: Controller = build_controller(exp, scene, kind)
-    if watch is not None:
-        controller = watch(controller)
+    built = build_controller(exp, scene, kind)
+    controller: Controller = built if watch is None else watch(built)
     start = start_poses(scene, start_rng)
     build_simulation(exp, scene).run(start, controller, exp.steps, noise, sink)
     return scene
@@ -268,9 +267,9 @@ def execute(
     try:
         if workers <= 1 or len(jobs) <= 1:
             for k, job in enumerate(jobs):
-                results[k] = simulate(job, steps)
+                results[k] = result = simulate(job, steps)
                 finished += 1
-                done(k, results[k])
+                done(k, result)
                 check_interrupted()
             return results  # type: ignore[return-value]
         context = multiprocessing.get_context("fork")
@@ -289,14 +288,14 @@ def execute(
                 for future in ready:
                     k = futures[future]
                     try:
-                        results[k] = future.result()
+                        results[k] = result = future.result()
                     except BrokenProcessPool:
                         raise RunFailed(
                             f"a worker process died (killed, or out of memory) after "
                             f"{finished} of {len(jobs)} runs had finished"
                         ) from None
                     finished += 1
-                    done(k, results[k])
+                    done(k, result)
             return results  # type: ignore[return-value]
         finally:
             _stop(pool)

@@ -24,7 +24,7 @@ def obstacle_shapes(obstacle: Obstacle) -> Shapes:
 def world_shapes(exp: Experiment) -> Shapes:
     """All obstacles of the world plus the arena bounds as four walls."""
     circles: list[np.ndarray] = []
-    segments: list[np.ndarray] = []
+    segments: list[Any] = []
     polygons: list[np.ndarray] = []
     for ob in exp.world.obstacles:
         sh = obstacle_shapes(ob)
@@ -169,7 +169,7 @@ def _start_problems(exp: Experiment, scene: Scene) -> list[str]:
         clear = distance_to_shapes(scene.starts[:, :2], obstacle_shapes(ob)) - radius - reach
         for i in np.flatnonzero(clear < 0):
             problems.append(
-                f"{_start_field(exp, i)}: expected a start clear of obstacles, found robot "
+                f"{_start_field(exp, int(i))}: expected a start clear of obstacles, found robot "
                 f"{i + 1} at {_fmt(scene.starts[i, :2])} overlapping "
                 f"world.obstacles[{k}] ({ob.type})"
             )
@@ -181,16 +181,15 @@ def _start_problems(exp: Experiment, scene: Scene) -> list[str]:
         inside &= (p[:, 1] - margin >= y0) & (p[:, 1] + margin <= y1)
         for i in np.flatnonzero(~inside):
             problems.append(
-                f"{_start_field(exp, i)}: expected a start inside world.bounds, found robot "
+                f"{_start_field(exp, int(i))}: expected a start inside world.bounds, found robot "
                 f"{i + 1} at {_fmt(p[i])}"
             )
-    i, j = np.triu_indices(exp.n_robots, k=1)
-    gap = (
-        np.hypot(*(scene.starts[i, :2] - scene.starts[j, :2]).T) - 2 * radius - reach[i] - reach[j]
-    )
-    for a, b in zip(i[gap < 0], j[gap < 0], strict=True):
+    first, second = np.triu_indices(exp.n_robots, k=1)
+    apart = np.hypot(*(scene.starts[first, :2] - scene.starts[second, :2]).T)
+    gap = apart - 2 * radius - reach[first] - reach[second]
+    for a, b in zip(first[gap < 0], second[gap < 0], strict=True):
         problems.append(
-            f"{_start_field(exp, b)}: expected robots to start apart, found robot {b + 1} "
+            f"{_start_field(exp, int(b))}: expected robots to start apart, found robot {b + 1} "
             f"overlapping robot {a + 1} (body radius {radius} m)"
         )
     return problems

@@ -89,7 +89,8 @@ def compare(
 ) -> None:
     """Run every controller on the same seeds; write traces, summary.json and compare.md/.csv."""
     from fpfm_cli import runner
-    from fpfm_cli.analysis.compare import NAMES, compare_table, write_compare, write_overview
+    from fpfm_cli.analysis.compare import NAMES, compare_table
+    from fpfm_cli.analysis.compare_report import write_compare, write_overview
     from fpfm_cli.analysis.results import load_summary
     from fpfm_cli.limits import check_command
     from fpfm_cli.outputs import transaction

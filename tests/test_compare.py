@@ -13,7 +13,7 @@ import typer
 from conftest import MINIMAL
 from typer.testing import CliRunner
 
-from fpfm_cli.analysis import compare, stats
+from fpfm_cli.analysis import compare, compare_report, stats
 from fpfm_cli.study_cli import compare as compare_command
 from fpfm_cli.study_cli import sweep as sweep_command
 
@@ -67,14 +67,14 @@ def test_twenty_paired_runs_by_default_in_tidy_tables(compared):
     assert table["controller"].unique().tolist() == ["fis", "fixed", compare.DIFFERENCE]
     assert (table.groupby("controller")["measure"].apply(list) == [list(compare.ALL)] * 3).all()
     assert table["n"].isin([0, 20]).all() and (table["experiment"] == "mini").all()  # 0: undefined
-    claims = pd.read_csv(folder / compare.CLAIMS_FILE)
+    claims = pd.read_csv(folder / compare_report.CLAIMS_FILE)
     assert claims.loc[0, "claim"] == compare.GENERIC.text and claims.loc[0, "pairs"] == 20
     assert claims.loc[0, "verdict"] in stats.VERDICTS
     assert (table.loc[table["controller"] == compare.DIFFERENCE, "verdict"]
             == claims.loc[0, "verdict"]).all()  # fmt: skip
     for name in ("compare.md", "compare_trajectories.png"):
         assert (folder / name).stat().st_size > 0
-    assert (folder.parent / compare.OVERVIEW).read_text().count("mini — ") == 2
+    assert (folder.parent / compare_report.OVERVIEW).read_text().count("mini — ") == 2
 
 
 def test_numbers_equal_an_independent_computation(compared):
@@ -106,14 +106,14 @@ def test_markdown_states_gains_intervals_verdict_and_rule(compared):
     assert f"the FIS lets the robots {compare.GENERIC.text}" in text  # "mini" has no paper claim
     assert "Verdict: **" in text and "(runs paired by seed: 20)" in text
     assert "| FIS − fixed | Wilcoxon | margin | FIS is |" in text and " (decides) |" in text
-    assert compare.RULE in text and "docs/statistics.md" in text
+    assert compare_report.RULE in text and "docs/statistics.md" in text
     assert "Stalls (stuck episodes over 5 s), a count shown beside" in text
     assert "Perception and contact: " in text
     assert "](compare_trajectories.png)" in text
 
 
 def test_jobs_do_not_change_results(compared):
-    for name in ("compare.csv", compare.CLAIMS_FILE, "compare.md"):
+    for name in ("compare.csv", compare_report.CLAIMS_FILE, "compare.md"):
         assert (compared["j1"] / name).read_bytes() == (compared["j2"] / name).read_bytes()
     one = json.loads((compared["j1"] / "summary.json").read_text())
     two = json.loads((compared["j2"] / "summary.json").read_text())
@@ -138,7 +138,7 @@ def test_fixed_gains_option(study, write_yaml, tmp_path):
     text = (tmp_path / "mini/compare.md").read_text()
     assert "k_tar=0.5, k_obs=0.2, k_form=0.1, set explicitly" in text
     assert "A verdict needs runs of both" in text
-    assert pd.read_csv(tmp_path / "mini" / compare.CLAIMS_FILE).empty
+    assert pd.read_csv(tmp_path / "mini" / compare_report.CLAIMS_FILE).empty
 
 
 @pytest.mark.parametrize(("args", "message"), [
@@ -258,7 +258,7 @@ def test_five_runs_decide_nothing():
                        [_robot(stuck_time=s + 10) for s in stuck])  # fmt: skip
     verdict, outcomes = _verdict(summary)
     assert verdict == "inconclusive" and set(outcomes.values()) == {"inconclusive"}
-    text = compare.verdict_lines(compare.compare_frame(summary), "local_minimum_line")
+    text = compare_report.verdict_lines(compare.compare_frame(summary), "local_minimum_line")
     assert any(f"Fewer than {stats.MIN_PAIRS} pairs decide nothing (here 5" in line
                for line in text)  # fmt: skip
 
@@ -300,7 +300,7 @@ def test_overview_gathers_every_experiment_and_names_old_tables(tmp_path: Path):
                                           index=False)  # fmt: skip
     (tmp_path / "old").mkdir()
     (tmp_path / "old/compare.csv").write_text("controller,gains,runs\nfis,FIS-tuned,5\n")
-    text = compare.overview_text(tmp_path)
+    text = compare_report.overview_text(tmp_path)
     assert "| local_minimum_line — FIS | 1.00 [1.00, 1.00] | 0/20 | 0/20 |" in text
     assert (
         "- **local_minimum_line** — the FIS lets the robots escape local minima: "

@@ -115,7 +115,7 @@ class _View:
         self.headings = [ax.plot([], [], color="#000000", lw=1.2)[0] for _ in colors]
         self.targets = ax.scatter(np.zeros(n), np.zeros(n), marker="+", s=40, c=colors, lw=1.2)
         self.radius = radius
-        self.trails = deque(maxlen=trail_len)
+        self.trails: deque[np.ndarray] = deque(maxlen=trail_len)
         self.trail_art = ax.add_collection(LineCollection([], linewidths=1.2))
         self.contacts: deque[tuple[float, float]] = deque(maxlen=MAX_CONTACTS)
         self.contact_art = ax.scatter([], [], marker="x", s=30, c="#ff0000", lw=1.5, zorder=5)

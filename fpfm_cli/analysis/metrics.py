@@ -171,7 +171,7 @@ def _formation_error(
         elif definition == "assigned":
             out[:, i] = dev[:, (i + 1) % n]
         else:
-            out[:, i] = {"mean": np.mean, "sum": np.sum, "max": np.max}[definition](
+            out[:, i] = getattr(np, definition)(  # np.mean, np.sum or np.max
                 dev[:, has], axis=1
             )
     return out

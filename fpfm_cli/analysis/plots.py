@@ -24,9 +24,9 @@ from fpfm_cli.config.fis import INPUT_NAMES, OUTPUT_NAMES, FisSpec
 
 _ROBOT_COLOURS = mpl.colormaps["tab10"]
 _PAIR_COLOURS = mpl.colormaps["Dark2"]
-_OBSTACLE = {"facecolor": "0.6", "edgecolor": "0.25", "linewidth": 1.0, "zorder": 1}
-_CONTACT = {"marker": "x", "color": "red", "s": 18, "lw": 1.0, "zorder": 6}
-_CONTACT_KEY = {"marker": "x", "color": "red", "markersize": 5}
+_OBSTACLE: dict[str, Any] = {"facecolor": "0.6", "edgecolor": "0.25", "linewidth": 1.0, "zorder": 1}
+_CONTACT: dict[str, Any] = {"marker": "x", "color": "red", "s": 18, "lw": 1.0, "zorder": 6}
+_CONTACT_KEY: dict[str, Any] = {"marker": "x", "color": "red", "markersize": 5}
 _GAINS = {
     "k_tar": r"$k_{tar}$ (target)",
     "k_obs": r"$k_{obs}$ (obstacle)",
@@ -214,7 +214,9 @@ def plot_gains(trace: pd.DataFrame, title: str = "") -> Figure:
     axes[0].set_title(title)
     axes[-1].set_xlabel("t [s]")
     for ax in axes[1:]:
-        ax.get_legend().remove()
+        legend = ax.get_legend()
+        assert legend is not None  # _finish draws one
+        legend.remove()
     return fig
 
 

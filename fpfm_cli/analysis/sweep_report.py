@@ -289,6 +289,7 @@ def plot_sweep(table: pd.DataFrame, axes: list[Axis], column: str, label: str, v
         grid = grid.reindex(index=list(axes[1].values), columns=list(axes[0].values))
         image = _heat_panel(ax, grid.to_numpy(dtype=float), axes, vmax, cmap, digits)
         ax.set_title(compare.NAMES.get(c, c))
+    assert image is not None  # one panel per controller, at least one
     fig.colorbar(image, ax=list(panels), label=label)
     return fig
 

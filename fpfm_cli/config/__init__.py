@@ -4,16 +4,8 @@ Pure data: importing it loads pydantic and numpy, never numba, the simulator, th
 or the analysis. Reading and checking a file is :mod:`fpfm_cli.loading`.
 """
 
-from fpfm_cli.config.experiment import (
-    Circle,
-    ControllerSpec,
-    Experiment,
-    Formation,
-    Gains,
-    Obstacle,
-    Polygon,
-    Wall,
-)
+from fpfm_cli.config.experiment import ControllerSpec, Experiment, Formation, Gains
+from fpfm_cli.config.world import Circle, Obstacle, Polygon, Wall
 
 __all__ = [
     "Circle",

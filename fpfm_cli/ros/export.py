@@ -58,7 +58,8 @@ class _ScanTap:
     """Wraps a controller; calls ``on_scan(t, scan)`` whenever its observation holds a new scan."""
 
     def __init__(self, controller: Controller, on_scan: Callable[[float, np.ndarray], None]):
-        self.controller, self.on_scan, self._last = controller, on_scan, None
+        self.controller, self.on_scan = controller, on_scan
+        self._last: np.ndarray | None = None
 
     def __call__(self, obs: Observation) -> Command:
         if obs.scan is not self._last:
@@ -153,7 +154,7 @@ class _Bag:
 def obstacle_markers(geometry: dict[str, Any]) -> Any:
     """The obstacles (circles as cylinders, polygons and walls as lines) and the reference path."""
     point = "geometry_msgs/msg/Point"
-    markers = []
+    markers: list[Any] = []
 
     def add(kind: int, ns: str, points: list[tuple[float, float]], rgba: tuple, **extra) -> None:
         r, g, b, a = rgba

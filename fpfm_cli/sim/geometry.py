@@ -102,10 +102,10 @@ class Shapes:
         polygons: Iterable[ArrayLike] = (),
     ) -> Shapes:
         """Shapes from circles [cx, cy, r], plain segments [x1, y1, x2, y2] and polygons (K, 2)."""
-        polygons = tuple(_as_rows(p, 2, "polygon") for p in polygons)
+        rings = tuple(_as_rows(p, 2, "polygon") for p in polygons)
         plain = _as_rows(segments, 4, "segments")
-        edges = [_polygon_edges(p) for p in polygons if len(p) >= 3]
-        return cls(_as_rows(circles, 3, "circles"), np.vstack([plain, *edges]), polygons)
+        edges = [_polygon_edges(p) for p in rings if len(p) >= 3]
+        return cls(_as_rows(circles, 3, "circles"), np.vstack([plain, *edges]), rings)
 
     @classmethod
     def empty(cls) -> Shapes:

@@ -62,9 +62,9 @@ class ReferencePath:
         return float(self._cum[-1])
 
     def _segment(self, s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
-        s = np.clip(np.asarray(s, dtype=float), 0.0, self.length)
-        i = np.clip(np.searchsorted(self._cum, s, side="right") - 1, 0, len(self._heading) - 1)
-        return s, i
+        arc = np.clip(np.asarray(s, dtype=float), 0.0, self.length)
+        i = np.clip(np.searchsorted(self._cum, arc, side="right") - 1, 0, len(self._heading) - 1)
+        return arc, i
 
     def at(self, s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Position (..., 2), tangent heading (...) [rad] and unit tangent (..., 2)

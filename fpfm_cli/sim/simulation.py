@@ -114,6 +114,7 @@ class Simulation:
                 scan_pose = pose.copy()
             target = targets[k % TARGET_CHUNK]
             view = comms.exchange(pose[:, :2])
+            assert scan is not None and scan_pose is not None  # step 0 scans
             obs = Observation(
                 t, pose.copy(), scan, scan_pose, angles, self.lidar.range_min, target, view
             )

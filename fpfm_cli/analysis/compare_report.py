@@ -1,0 +1,317 @@
+"""compare.md/.csv, compare_claims.csv, the comparison figure and the overview of every
+experiment, from the measures and verdicts of :mod:`fpfm_cli.analysis.compare`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+from matplotlib.figure import Figure
+
+from fpfm_cli.analysis import plots, stats, tables
+from fpfm_cli.analysis.compare import (
+    ALL,
+    COUNTS,
+    DIFFERENCE,
+    JITTER_NOTE,
+    NAMES,
+    STALL,
+    claim_of,
+    claims_frame,
+    compare_frame,
+    gains_text,
+)
+from fpfm_cli.analysis.markdown import headline, markdown_table, model_text
+from fpfm_cli.analysis.results import load_summary, load_trace
+from fpfm_cli.io import atomic_savefig, atomic_write, atomic_write_text
+
+FIGURE = "compare_trajectories.png"
+CLAIMS_FILE = "compare_claims.csv"
+OVERVIEW = "compare_overview.md"
+
+
+# --- compare.md -------------------------------------------------------------------------------
+
+RULE = (
+    f"How a verdict is reached: per measure, the per-seed differences FIS − fixed give a mean "
+    f"with a {stats.PERCENT} BCa bootstrap interval ({stats.RESAMPLES:,} resamples, "
+    f"generator seed {stats.SEED}). The FIS is *the same* when that interval lies inside "
+    "± the measure's margin, else *better* or *worse* when it lies wholly on the FIS's "
+    "favourable or unfavourable side of 0, else *inconclusive*. The claim is **not "
+    "supported** when the FIS is worse on a deciding measure or the same on all of them, "
+    "**supported** when it is better on one and no interval reaches a disadvantage beyond "
+    "the margin, and **inconclusive** otherwise, or with fewer than "
+    f"{stats.MIN_PAIRS} paired runs. Wilcoxon's signed-rank p-value of the same "
+    "differences is printed as a rank-based check; it does not decide. Counts of runs "
+    "(collisions, stalls) carry a Wilson interval and decide only as paired 0/1 "
+    "differences. See docs/statistics.md."
+)
+
+
+def interval_text(measure: str, row: pd.Series, sign: bool = False) -> str:
+    """ "mean [low, high]" of a ``compare.csv`` row in the measure's decimals."""
+    ci = stats.Interval(int(row["n"]), float(row["mean"]), float(row["ci_low"]),
+                        float(row["ci_high"]))  # fmt: skip
+    return ci.text(ALL[measure].decimals, sign)
+
+
+def count_text(row: pd.Series) -> str:
+    """ "k/n" runs of a count measure's row."""
+    return "—" if row["n"] == 0 else f"{round(row['mean'] * row['n'])}/{row['n']}"
+
+
+def p_text(p: float) -> str:
+    """Wilcoxon's p-value as "p = 0.012", "p < 0.001", or "p —" when every difference is 0."""
+    if pd.isna(p):
+        return "p —"
+    return "p < 0.001" if p < 0.001 else f"p = {p:.3f}"
+
+
+def _controllers(frame: pd.DataFrame) -> list[str]:
+    return [c for c in dict.fromkeys(frame["controller"]) if c != DIFFERENCE]
+
+
+def _by_measure(frame: pd.DataFrame, controller: str) -> pd.DataFrame:
+    return frame[frame["controller"] == controller].set_index("measure")
+
+
+def measures_table(frame: pd.DataFrame) -> pd.DataFrame:
+    """compare.md's table: a row per measure, mean [95 % CI] per controller, then FIS − fixed,
+    Wilcoxon's p, the margin and the FIS's outcome (when both controllers ran)."""
+    out = pd.DataFrame(index=[m.heading for m in ALL.values()])
+    for c in _controllers(frame):
+        rows = _by_measure(frame, c)
+        out[NAMES.get(c, c)] = [
+            (f"{count_text(rows.loc[k])} · " if k in COUNTS else "") + interval_text(k, rows.loc[k])
+            for k in ALL]  # fmt: skip
+    diff = _by_measure(frame, DIFFERENCE)
+    if not diff.empty:
+        out["FIS − fixed"] = [interval_text(k, diff.loc[k], sign=True) for k in ALL]
+        out["Wilcoxon"] = [p_text(diff.loc[k, "p_value"]) for k in ALL]
+        out["margin"] = [f"±{m.margin:g}" for m in ALL.values()]
+        out["FIS is"] = [diff.loc[k, "outcome"] + (" (decides)" if diff.loc[k, "decides"] else "")
+                         for k in ALL]  # fmt: skip
+    return out
+
+
+def _stall_counts(frame: pd.DataFrame) -> str:
+    return ", ".join(f"{NAMES.get(c, c)} {count_text(_by_measure(frame, c).loc['stall'])} runs"
+                     for c in _controllers(frame))  # fmt: skip
+
+
+def verdict_lines(frame: pd.DataFrame, experiment: str) -> list[str]:
+    """compare.md's verdict: the claim, the verdict, the deciding differences, the rule."""
+    diff = _by_measure(frame, DIFFERENCE)
+    if diff.empty:
+        return [
+            "A verdict needs runs of both `fis` and `fixed`; this summary has "
+            + ", ".join(f"`{c}`" for c in _controllers(frame))
+            + ".",
+            "",
+        ]
+    deciding = diff[diff["decides"].astype(bool)]
+    pairs = int(deciding["n"].min())
+    lines = [
+        f"**Claim: the FIS lets the robots {claim_of(experiment).text}.** Verdict: "
+        f"**{deciding['verdict'].iloc[0]}** (runs paired by seed: {pairs}).",
+        "",
+    ]
+    if pairs < stats.MIN_PAIRS:
+        lines += [
+            f"Fewer than {stats.MIN_PAIRS} pairs decide nothing (here {pairs}; "
+            "`fpfm compare` runs 20 by default).",
+            "",
+        ]
+    lines += [
+        f"Deciding measures, FIS − fixed gains (mean over the pairs [{stats.PERCENT} interval]):",
+        "",
+    ]
+    for key, r in deciding.iterrows():
+        m = ALL[key]
+        unit = f" {m.unit}" if m.unit else ""
+        lines.append(
+            f"- {m.label}: {interval_text(key, r, sign=True)}{unit}, Wilcoxon "
+            f"{p_text(r['p_value'])}, margin ±{m.margin:g}{unit}: **{r['outcome']}**."
+        )
+    return [
+        *lines,
+        "",
+        f"Stalls (stuck episodes over {STALL:g} s), a count shown beside the "
+        f"stuck times and deciding nothing on its own: {_stall_counts(frame)}.",
+        "",
+        RULE,
+        "",
+    ]
+
+
+def _gains_note(summary: dict[str, Any]) -> str:
+    g = summary["fixed_gains"]
+    source = summary["settings"]["controller"]["gains"]
+    why = (
+        (
+            "the FIS's own output in formation in free space (on target, no obstacle seen, both "
+            "neighbours at r_form): the gains the FIS applies most of a run"
+        )
+        if source == "fis_free_space"
+        else "set explicitly (`controller.gains` in the YAML, or `fpfm compare --fixed-gains`)"
+    )
+    return f"The baseline's fixed gains are {gains_text('fixed', g)}, {why}."
+
+
+def _markdown_text(summary: dict[str, Any], frame: pd.DataFrame) -> str:
+    name = summary["experiment"]
+    controllers = _controllers(frame)
+    runs = tables.controller_runs(summary, controllers[0])
+    metric = summary["settings"].get("metrics", {})
+    lines = [f"# {name}: FIS against fixed gains", "", summary.get("description", ""), "",
+             f"Source `{summary.get('source', '?')}`, fpfm {summary.get('fpfm_version', '?')}. "
+             f"Every controller ran runs {runs[0]['run']}–{runs[-1]['run']} of base seed "
+             f"{runs[0]['seed']}: run k draws the same start jitter, LiDAR and comms noise "
+             "streams for each, so runs pair by seed.", "", _gains_note(summary), "",
+             f"Perception and contact: {model_text(summary)}.", "", "## Measures", "",
+             f"Mean over runs [{stats.PERCENT} interval] of each run's worst robot (max "
+             "of stuck, oscillation and error, min of clearance and distance); intervals are "
+             "BCa bootstrap over runs, Wilson for the counts of runs (k/n · fraction). FIS − "
+             "fixed: the mean of the per-seed differences with its bootstrap interval; "
+             "\"FIS is\" applies the margin (see the verdict's rule).", "",
+             markdown_table(measures_table(frame)), "## Verdict", "",
+             *verdict_lines(frame, name), "## Definitions", "",
+             f"Stuck: E_t > {metric.get('stuck_e_t', '?')} m while |v| < "
+             f"{metric.get('stuck_speed', '?')} m/s or the net displacement over the last "
+             f"{metric.get('stuck_window', '?')} s is below that speed; a stall is a stuck "
+             f"episode over {STALL:g} s; success: within {metric.get('success_tolerance', '?')} m "
+             f"of the final target at most {metric.get('success_grace', '?')} s after the "
+             "reference stopped, no contact (a body within 1 mm of an obstacle or another "
+             "robot), through every `metrics.gates` segment; ω reversals outside a "
+             f"{metric.get('omega_deadband', '?')} rad/s dead band. {JITTER_NOTE}", "",
+             "Headlines: " + "; ".join(headline(summary, c) for c in controllers) + ".", "",
+             "## Figures", "", f"![Trajectories of run {runs[0]['run']} per controller]"
+             f"({FIGURE})", "", f"*Run {runs[0]['run']} of each controller in full, the other "
+             "runs thinly; same axes.*", ""]  # fmt: skip
+    return "\n".join(lines)
+
+
+def _stacked(traces: list[pd.DataFrame]) -> bool:
+    """Panels one above the other when the scene is much wider than tall."""
+    frame = pd.concat(traces)
+    return bool(frame["x"].max() - frame["x"].min() > 2 * (frame["y"].max() - frame["y"].min()))
+
+
+def plot_comparison(traces: dict[str, dict[int, pd.DataFrame]], summary: dict[str, Any]) -> Figure:
+    """One trajectory panel per controller (first run in full, others thin), equal axes limits."""
+    stacked = _stacked([t for runs in traces.values() for t in runs.values()])
+    n = len(traces)
+    size = (11.0, 0.6 + 3.2 * n) if stacked else (2.0 + 6.0 * n, 6.0)
+    fig = Figure(figsize=size, layout="constrained")
+    axes = (
+        list(fig.subplots(n, 1) if stacked else fig.subplots(1, n)) if n > 1 else [fig.subplots()]
+    )
+    for k, (ax, (controller, runs)) in enumerate(zip(axes, traces.items(), strict=True)):
+        first = min(runs)
+        overlay = {f"run {r}": runs[r] for r in sorted(runs, key=lambda r: r != first)}
+        title = (
+            f"{NAMES.get(controller, controller)}, run {first}"
+            if controller == "fis"
+            else f"{NAMES.get(controller, controller)} "
+            f"({gains_text(controller, summary['fixed_gains'])}), run {first}"
+        )
+        plots.draw_trajectories(
+            ax, overlay, summary["geometry"], title, legend=k == (0 if stacked else n - 1)
+        )
+    limits = [ax.dataLim for ax in axes]
+    corners = [(b.x0, b.y0) for b in limits] + [(b.x1, b.y1) for b in limits]
+    for ax in axes:  # the same data limits and box: the same axes limits after equal aspect
+        ax.update_datalim(corners)
+        ax.autoscale_view()
+    return fig
+
+
+def write_compare(exp_dir: Path) -> list[Path]:
+    """Write compare.csv, compare_claims.csv, compare.md and the trajectory figure of
+    ``exp_dir``; return them."""
+    folder = Path(exp_dir)
+    summary = load_summary(folder / "summary.json")
+    frame = compare_frame(summary)
+    traces = {c: {run["run"]: load_trace(folder / run["trace"])
+                  for run in tables.controller_runs(summary, c)}
+              for c in tables.controllers(summary)}  # fmt: skip
+    return [
+        atomic_write(folder / "compare.csv", lambda fh: frame.to_csv(fh, index=False)),
+        atomic_write(folder / CLAIMS_FILE, lambda fh: claims_frame(frame).to_csv(fh, index=False)),
+        atomic_savefig(plot_comparison(traces, summary), folder / FIGURE, dpi=130),
+        atomic_write_text(folder / "compare.md", _markdown_text(summary, frame)),
+    ]
+
+
+# --- all experiments ------------------------------------------------------------------------
+
+_OVERVIEW_MEASURES = (
+    "success",
+    "collision",
+    "stall",
+    "stuck_time",
+    "longest_stuck",
+    "omega_reversals_per_s",
+    "min_clearance",
+    "avg_E_t",
+)
+
+
+def _overview_cell(key: str, row: pd.Series) -> str:
+    return count_text(row) if key in COUNTS else interval_text(key, row)
+
+
+def _overview_verdict(name: str, frame: pd.DataFrame) -> str | None:
+    diff = _by_measure(frame, DIFFERENCE)
+    if diff.empty:
+        return None
+    deciding = diff[diff["decides"].astype(bool)]
+    parts = [f"{ALL[k].label} {interval_text(k, r, sign=True)} {ALL[k].unit} {r['outcome']}"
+             .replace("  ", " ") for k, r in deciding.iterrows()]  # fmt: skip
+    return (
+        f"- **{name}** — the FIS lets the robots {claim_of(name).text}: "
+        f"**{deciding['verdict'].iloc[0]}** ({int(deciding['n'].min())} pairs; FIS − fixed: "
+        + "; ".join(parts)
+        + ")."
+    )
+
+
+def overview_text(root: Path) -> str:
+    """Markdown: one row per experiment × controller of every ``root/*/compare.csv`` (mean
+    [95 % CI], counts k/n runs), then each experiment's verdict with its deciding differences."""
+    found, stale = {}, []
+    for path in sorted(Path(root).glob("*/compare.csv")):
+        frame = pd.read_csv(path)
+        if "measure" in frame.columns:
+            found[path.parent.name] = frame
+        else:
+            stale.append(path.parent.name)
+    if not found and not stale:
+        return "No comparisons yet (run `fpfm compare FILE`).\n"
+    rows = {}
+    for name, frame in found.items():
+        for c in _controllers(frame):
+            by = _by_measure(frame, c)
+            rows[f"{name} — {NAMES.get(c, c)}"] = {
+                ALL[k].heading: _overview_cell(k, by.loc[k]) for k in _OVERVIEW_MEASURES
+            }
+    lines = ["# FIS against fixed gains, every experiment", ""]
+    if rows:
+        lines += [markdown_table(pd.DataFrame.from_dict(rows, orient="index")),
+                  f"Cells: mean over runs [{stats.PERCENT} interval] of each run's worst "
+                  "robot; collisions and stalls as k/n runs. Fixed gains: "
+                  + "; ".join(f"{name} {_by_measure(t, 'fixed')['gains'].iloc[0]}"
+                              for name, t in found.items() if (t["controller"] == "fixed").any())
+                  + ".", ""]  # fmt: skip
+    lines += [v for name, frame in found.items() if (v := _overview_verdict(name, frame))]
+    lines += [
+        f"- **{name}**: compare.csv predates the intervals; rerun `fpfm compare {name}`."
+        for name in stale
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def write_overview(root: Path) -> Path:
+    """Write ``root/compare_overview.md`` from every ``root/*/compare.csv``."""
+    return atomic_write_text(Path(root) / OVERVIEW, overview_text(root))
