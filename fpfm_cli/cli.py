@@ -55,7 +55,8 @@ def run(
     with user_errors():
         check_counts(runs, jobs, seed)
         if controller is not None and controller not in runner.CONTROLLERS:
-            raise FpfmError(f"--controller: expected one of fis, fixed, found {controller!r}")
+            names = ", ".join(runner.CONTROLLERS)
+            raise FpfmError(f"--controller: expected one of {names}, found {controller!r}")
         path, exp = load_file(file)
         updates: dict[str, Any] = {}
         if runs is not None:

@@ -46,7 +46,6 @@ from fpfm_cli.scene import Scene, build_scene, geometry_record, lidar_model
 from fpfm_cli.sim.simulation import Body, Noise, Simulation, StepSink
 from fpfm_cli.trace import MemoryTrace, TraceWriter, read_trace
 
-CONTROLLERS = ("fis", "fixed")
 PROGRESS_EVERY = 100  # steps between progress reports from a run
 
 
@@ -81,8 +80,29 @@ def fixed_gains(exp: Experiment) -> Gains:
     return free_space_gains(exp) if gains == "fis_free_space" else gains
 
 
+def _fixed_schedule(exp: Experiment) -> GainSchedule:
+    g = fixed_gains(exp)
+    return FixedGains(g.k_tar, g.k_obs, g.k_form)
+
+
+@dataclass(frozen=True)
+class ControllerEntry:
+    """A built-in controller of Eq. (4): how its gains k_tar, k_obs, k_form are scheduled."""
+
+    schedule: Callable[[Experiment], GainSchedule]
+
+
+# The built-in controllers by name: the choices of --controller, --controllers and
+# controller.kind (tests/test_layers.py checks they agree). A new one is one entry here, its
+# name in ControllerSpec.kind and its label in analysis.compare.NAMES.
+CONTROLLERS: dict[str, ControllerEntry] = {
+    "fis": ControllerEntry(lambda exp: FisGains(FastFis(exp.fis))),
+    "fixed": ControllerEntry(_fixed_schedule),
+}
+
+
 def build_controller(exp: Experiment, scene: Scene, kind: str) -> PotentialFieldController:
-    """The team's controllers from the experiment's settings."""
+    """The controller ``kind`` of :data:`CONTROLLERS` from the experiment's settings."""
     c = exp.controller
     params = ControllerParams(
         r_tar=c.r_tar, r_obs=c.r_obs, pairs=scene.pairs, k_v=c.k_v, k_omega=c.k_omega,
@@ -90,13 +110,7 @@ def build_controller(exp: Experiment, scene: Scene, kind: str) -> PotentialField
         force_clip=c.force_clip, blend=c.blend, perception=c.perception.model,
         jump=c.perception.jump, neighbour_reach=exp.robot.radius + c.perception.neighbour_margin,
     )  # fmt: skip
-    schedule: GainSchedule
-    if kind == "fis":
-        schedule = FisGains(FastFis(exp.fis))
-    else:
-        g = fixed_gains(exp)
-        schedule = FixedGains(g.k_tar, g.k_obs, g.k_form)
-    return PotentialFieldController(params, schedule)
+    return PotentialFieldController(params, CONTROLLERS[kind].schedule(exp))
 
 
 def build_simulation(exp: Experiment, scene: Scene) -> Simulation:

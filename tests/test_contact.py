@@ -48,7 +48,7 @@ def test_a_slanted_approach_keeps_the_tangential_component() -> None:
 def test_two_robots_head_on_stop_one_body_apart() -> None:
     pose = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, math.pi]])
     for _ in range(60):
-        pose = step(Shapes.empty(), pose, 0.22)
+        pose = step(Shapes.build(), pose, 0.22)
     assert math.dist(pose[0, :2], pose[1, :2]) == pytest.approx(2 * R, abs=1e-12)
     assert in_contact(pose, np.full(2, np.inf), R).all()
 

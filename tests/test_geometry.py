@@ -216,7 +216,7 @@ def test_extra_circles_are_per_origin_and_ignored_when_not_positive():
     origins = np.array([[0.0, 0.0], [0.0, 1.0]])
     angles = np.zeros((2, 1))
     extra = np.array([[[1.0, 0.0, 0.5], [0.0, 0.0, 0.0]], [[9.0, 9.0, 1.0], [0.0, 1.0, -1.0]]])
-    got = no_warnings(ray_cast, origins, angles, Shapes.empty(), extra)
+    got = no_warnings(ray_cast, origins, angles, Shapes.build(), extra)
     np.testing.assert_array_equal(got, [[0.5], [np.inf]])
 
 
@@ -242,16 +242,16 @@ def test_far_shapes_change_nothing():
 
 def test_bad_inputs_are_refused():
     with pytest.raises(ValueError):
-        ray_cast(np.zeros((2, 2)), np.zeros((3, 4)), Shapes.empty())
+        ray_cast(np.zeros((2, 2)), np.zeros((3, 4)), Shapes.build())
     with pytest.raises(ValueError):
-        ray_cast(np.zeros((2, 2)), np.zeros((2, 4)), Shapes.empty(), max_range=-1.0)
+        ray_cast(np.zeros((2, 2)), np.zeros((2, 4)), Shapes.build(), max_range=-1.0)
     with pytest.raises(ValueError):
-        ray_cast(np.zeros((2, 2)), np.zeros((2, 4)), Shapes.empty(), np.zeros((2, 3)))
+        ray_cast(np.zeros((2, 2)), np.zeros((2, 4)), Shapes.build(), np.zeros((2, 3)))
 
 
 def test_empty_world_and_empty_batches():
-    assert (cast((0, 0), [0.0, 1.0], Shapes.empty()) == np.inf).all()
-    assert ray_cast(np.zeros((0, 2)), np.zeros((0, 5)), Shapes.empty()).shape == (0, 5)
+    assert (cast((0, 0), [0.0, 1.0], Shapes.build()) == np.inf).all()
+    assert ray_cast(np.zeros((0, 2)), np.zeros((0, 5)), Shapes.build()).shape == (0, 5)
     assert ray_cast(np.zeros((2, 2)), np.zeros((2, 0)), Shapes.build([[1, 0, 0.1]])).shape == (2, 0)
 
 
@@ -283,7 +283,7 @@ def test_distance_signs():
     shapes = Shapes.build([[0, 0, 1]], [[5, -1, 5, 1]], [box_polygon((10, 0), (2, 2))])
     got = distance_to_shapes([[0, 0], [0, 2], [4, 0], [10, 0.5], [12, 0]], shapes)
     np.testing.assert_allclose(got, [-1, 1, 1, -0.5, 1], atol=1e-15)
-    assert distance_to_shapes([[0, 0]], Shapes.empty())[0] == np.inf
+    assert distance_to_shapes([[0, 0]], Shapes.build())[0] == np.inf
 
 
 # ---------------------------------------------------------------------------------------------
@@ -345,8 +345,8 @@ def test_shapes_build_appends_polygon_edges():
     np.testing.assert_array_equal(shapes.segments[1:, :2], square)
     np.testing.assert_array_equal(shapes.segments[1:, 2:], np.roll(square, -1, axis=0))
     assert not shapes.segments.flags.writeable
-    assert Shapes.empty().segments.shape == (0, 4)
-    assert Shapes.empty().circles.shape == (0, 3)
+    assert Shapes.build().segments.shape == (0, 4)
+    assert Shapes.build().circles.shape == (0, 3)
 
 
 def test_shapes_refuse_inconsistent_data():

@@ -167,3 +167,15 @@ def test_import_config_loads_no_numba() -> None:
     loaded = ast.literal_eval(out.stdout)
     assert not [m for m in loaded if m.startswith("numba")]
     assert all(m.startswith("fpfm_cli.config") for m in loaded), loaded
+
+
+def test_every_controller_name_is_registered_schema_and_label() -> None:
+    """The runner's registry, the schema's controller.kind and compare's labels agree."""
+    from typing import get_args
+
+    from fpfm_cli.analysis.compare import NAMES
+    from fpfm_cli.config import ControllerSpec
+    from fpfm_cli.runner import CONTROLLERS
+
+    kinds = get_args(ControllerSpec.model_fields["kind"].annotation)
+    assert set(CONTROLLERS) == set(kinds) == set(NAMES)

@@ -48,7 +48,7 @@ def test_beam_zero_is_the_heading_and_angles_turn_counter_clockwise():
 
 
 def test_rep117_no_hit_is_plus_inf():
-    ranges = scan(EXACT, [[0, 0, 0]], Shapes.empty())
+    ranges = scan(EXACT, [[0, 0, 0]], Shapes.build())
     assert np.isposinf(ranges).all()
 
 
@@ -70,17 +70,17 @@ def test_rep117_an_obstacle_touching_the_robot_is_minus_inf():
 
 def test_other_robots_are_seen_but_not_the_robot_itself():
     poses = [[0, 0, 0], [1, 0, np.pi]]
-    ranges = scan(EXACT, poses, Shapes.empty())
+    ranges = scan(EXACT, poses, Shapes.build())
     assert ranges[0, 0] == pytest.approx(1 - RADIUS)
     assert ranges[1, 0] == pytest.approx(1 - RADIUS)
     assert np.isposinf(ranges[0, 180]) and np.isposinf(ranges[1, 180])
-    alone = scan(EXACT, [[0, 0, 0]], Shapes.empty())
+    alone = scan(EXACT, [[0, 0, 0]], Shapes.build())
     assert np.isposinf(alone).all()
 
 
 def test_per_robot_radii():
     poses = np.array([[0, 0, 0], [1, 0, 0]], float)
-    ranges = EXACT.scan(poses, Shapes.empty(), np.array([0.1, 0.3]), None)
+    ranges = EXACT.scan(poses, Shapes.build(), np.array([0.1, 0.3]), None)
     assert ranges[0, 0] == pytest.approx(0.7)
     assert ranges[1, 180] == pytest.approx(0.9)
 
@@ -132,7 +132,7 @@ def _next_after_one_draw(seed: int, shape: tuple[int, int]) -> np.ndarray:
 def test_the_random_stream_does_not_depend_on_the_scene(noise):
     model, poses = LidarModel(noise=noise), np.array([[0, 0, 0], [0.5, 0.5, 1.0]])
     expected = _next_after_one_draw(3, (2, 360))
-    for shapes in [Shapes.empty(), room(1.0), Shapes.build(circles=[[0, 0, 2]]), room(10.0)]:
+    for shapes in [Shapes.build(), room(1.0), Shapes.build(circles=[[0, 0, 2]]), room(10.0)]:
         rng = np.random.default_rng(3)
         model.scan(poses, shapes, RADIUS, rng)
         np.testing.assert_array_equal(rng.random(4), expected)
@@ -151,7 +151,7 @@ def test_no_noise_draws_nothing(model, noisy):
 
 def test_noisy_scan_needs_an_rng():
     with pytest.raises(ValueError):
-        LidarModel().scan(np.zeros((1, 3)), Shapes.empty(), RADIUS, None)
+        LidarModel().scan(np.zeros((1, 3)), Shapes.build(), RADIUS, None)
 
 
 @pytest.mark.parametrize(

@@ -69,7 +69,7 @@ def test_group_wraps_around_beam_zero():
     scan[350:] = 0.25
     scan[:10] = 0.25
     scan[0] = 0.2
-    robot, beam = group_minima(np.array([scan]), 0.15)
+    robot, beam = group_minima(np.array([scan]), 0.15, np.array([np.inf]))
     assert robot.tolist() == [0] and beam.tolist() == [0]
 
 
@@ -79,14 +79,14 @@ def test_range_jump_splits_groups():
     scan[20:30] = 0.28  # 8 cm jump < 0.15: same object
     scan[40:50] = 0.25
     scan[50:60] = 0.9  # 65 cm jump: another object
-    _, beam = group_minima(np.array([scan]), 0.15)
+    _, beam = group_minima(np.array([scan]), 0.15, np.array([np.inf]))
     assert sorted(beam.tolist()) == [10, 40, 50]
 
 
 def test_ring_of_hits_is_one_obstacle():
     scan = np.full(360, 0.29)
     scan[123] = 0.28
-    _, beam = group_minima(np.array([scan]), 0.15)
+    _, beam = group_minima(np.array([scan]), 0.15, np.array([np.inf]))
     assert beam.tolist() == [123]
 
 

@@ -156,16 +156,6 @@ class FisSpec(BaseModel):
     rules: list[Rule] = Field(min_length=1)
     resolution: int = Field(1001, ge=101, le=100_001)
 
-    @property
-    def input_names(self) -> tuple[str, ...]:
-        """Input order of :meth:`FastFis.evaluate`'s columns."""
-        return INPUT_NAMES
-
-    @property
-    def output_names(self) -> tuple[str, ...]:
-        """Output order of :meth:`FastFis.evaluate`'s columns."""
-        return OUTPUT_NAMES
-
     @model_validator(mode="after")
     def _check_consistency(self) -> FisSpec:
         errors = [

@@ -65,10 +65,16 @@ def _drop_neighbour_beams(
 
 
 @njit(cache=True)
-def _group_minima(
+def group_minima(
     ranges: np.ndarray, jump: float, limit: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`group_minima` with one limit per robot (N,)."""
+    """Nearest beam of each contiguous group closer than ``limit``, per robot (circular scan).
+
+    ``ranges`` (N, B) holds +inf for beams that are not obstacles. A group starts at a valid
+    beam whose predecessor is invalid or differs by more than ``jump``. Returns (robot, beam)
+    index arrays, one entry per group whose nearest beam is closer than the robot's ``limit``
+    (N,), ordered by robot and then by group.
+    """
     n, n_beams = ranges.shape
     robot = np.empty(n * n_beams, dtype=np.intp)
     beam = np.empty(n * n_beams, dtype=np.intp)
@@ -98,21 +104,6 @@ def _group_minima(
                 robot[count], beam[count] = i, nearest[k]
                 count += 1
     return robot[:count].copy(), beam[:count].copy()
-
-
-def group_minima(
-    ranges: np.ndarray, jump: float, limit: float | np.ndarray = np.inf
-) -> tuple[np.ndarray, np.ndarray]:
-    """Nearest beam of each contiguous group closer than ``limit``, per robot (circular scan).
-
-    ``ranges`` (N, B) holds +inf for beams that are not obstacles. A group starts at a valid
-    beam whose predecessor is invalid or differs by more than ``jump``. Returns (robot, beam)
-    index arrays, one entry per group whose nearest beam is closer than ``limit`` (a number,
-    or one per robot), ordered by robot and then by group.
-    """
-    ranges = np.ascontiguousarray(ranges, dtype=np.float64)
-    limit = np.broadcast_to(np.asarray(limit, dtype=np.float64), len(ranges)).copy()
-    return _group_minima(ranges, float(jump), limit)
 
 
 @njit(cache=True)
@@ -166,7 +157,7 @@ def _perceive(
         robot, beam = np.nonzero(distance < r_obs)
     else:
         # A beam now closer than r_obs was closer than r_obs + moved when the scan was taken.
-        robot, beam = _group_minima(ranges, jump, r_obs + moved)
+        robot, beam = group_minima(ranges, jump, r_obs + moved)
     m = len(robot)
     near, unit = np.empty(m), np.empty((m, 2))
     for k in range(m):

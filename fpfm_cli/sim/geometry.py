@@ -107,11 +107,6 @@ class Shapes:
         edges = [_polygon_edges(p) for p in rings if len(p) >= 3]
         return cls(_as_rows(circles, 3, "circles"), np.vstack([plain, *edges]), rings)
 
-    @classmethod
-    def empty(cls) -> Shapes:
-        """No obstacles at all."""
-        return cls.build()
-
     @property
     def plain_segments(self) -> np.ndarray:
         """(S0, 4) the zero-thickness walls, without the polygon edges (for drawing)."""
