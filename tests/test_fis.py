@@ -359,7 +359,7 @@ def test_default_spec_round_trips_and_has_figure_4():
     assert DEFAULT.rules[2].showrule(3) == (
         "3. If (d_tar is Remote) then (k_tar is VL)(k_obs is S)(k_form is S) (1)"
     )
-    assert DEFAULT.input_names == INPUT_NAMES and DEFAULT.output_names == OUTPUT_NAMES
+    assert tuple(DEFAULT.inputs) == INPUT_NAMES and tuple(DEFAULT.outputs) == OUTPUT_NAMES
     assert DEFAULT.inputs["d_neb1"].sets["Swarm"].params == [0.3, 0.5, 0.7]
     assert default_fis(1.0).inputs["d_neb2"].universe == (0.0, 2.0)
 
