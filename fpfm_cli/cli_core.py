@@ -89,10 +89,13 @@ def execute(job_list: list[RunJob], jobs: int | None, on_done: Any = None) -> li
     workers = workers_for(jobs, len(job_list))
     total = sum(job.experiment.steps + 1 for job in job_list)
     with Progress(
-        "[progress.description]{task.description}", BarColumn(),
-        "[progress.percentage]{task.percentage:>3.0f}%", TimeElapsedColumn(),
-        TimeRemainingColumn(), console=err_console,
-    ) as bar:  # fmt: skip
+        "[progress.description]{task.description}",
+        BarColumn(),
+        "[progress.percentage]{task.percentage:>3.0f}%",
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=err_console,
+    ) as bar:
         label = f"{len(job_list)} runs on {workers} worker{'s' if workers > 1 else ''}"
         # until the first steps arrive: numba compiles the step on its first use (10-20 s)
         task = bar.add_task(f"{label}: starting (first use compiles, 10-20 s)", total=total)

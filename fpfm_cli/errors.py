@@ -34,8 +34,14 @@ class Interrupted(Exception):
     """SIGINT or SIGTERM arrived; ``done`` of ``total`` work items had finished, ``kept`` says
     what was written."""
 
-    def __init__(self, signum: int, done: int = 0, total: int = 0, unit: str = "runs",
-                 kept: str = "nothing written") -> None:  # fmt: skip
+    def __init__(
+        self,
+        signum: int,
+        done: int = 0,
+        total: int = 0,
+        unit: str = "runs",
+        kept: str = "nothing written",
+    ) -> None:
         self.signum, self.done, self.total, self.unit, self.kept = signum, done, total, unit, kept
         super().__init__(self.line())
 

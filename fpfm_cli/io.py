@@ -66,8 +66,9 @@ def finite_json(data: Any, where: str = "", found: list[str] | None = None) -> A
             found.append(f"{where or '(top)'}: {data}")
         return None
     if isinstance(data, dict):
-        return {k: finite_json(v, f"{where}.{k}" if where else str(k), found)
-                for k, v in data.items()}  # fmt: skip
+        return {
+            k: finite_json(v, f"{where}.{k}" if where else str(k), found) for k, v in data.items()
+        }
     if isinstance(data, list | tuple):
         return [finite_json(v, f"{where}[{i}]", found) for i, v in enumerate(data)]
     return data

@@ -230,8 +230,11 @@ def _bool_problems(raw: Any, resolved: Any, where: str = "") -> list[str]:
         return []
     pairs: list[tuple[str, Any, Any]] = []
     if isinstance(raw, dict) and isinstance(resolved, dict):
-        pairs = [(f"{where}.{k}" if where else str(k), v, resolved[k])
-                 for k, v in raw.items() if k in resolved]  # fmt: skip
+        pairs = [
+            (f"{where}.{k}" if where else str(k), v, resolved[k])
+            for k, v in raw.items()
+            if k in resolved
+        ]
     elif isinstance(raw, list) and isinstance(resolved, list | tuple):
         pairs = [
             (f"{where}[{i}]", v, r) for i, (v, r) in enumerate(zip(raw, resolved, strict=False))
@@ -254,9 +257,13 @@ def _finite_problems(resolved: Any, where: str = "") -> list[str]:
         if isinstance(resolved, list)
         else ()
     )
-    return [line for k, v in items
-            for line in _finite_problems(v, f"{where}[{k}]" if isinstance(k, int)
-                                         else f"{where}.{k}" if where else k)]  # fmt: skip
+    return [
+        line
+        for k, v in items
+        for line in _finite_problems(
+            v, f"{where}[{k}]" if isinstance(k, int) else f"{where}.{k}" if where else k
+        )
+    ]
 
 
 def _bound(exp: Experiment, source: str) -> None:
@@ -282,8 +289,9 @@ def _bound(exp: Experiment, source: str) -> None:
                 exp.lidar.rate,
             )
         )
-    delay = exp.comms.delay_steps if exp.comms.delay_steps is not None else (
-        exp.comms.delay / exp.dt)  # fmt: skip
+    delay = (
+        exp.comms.delay_steps if exp.comms.delay_steps is not None else (exp.comms.delay / exp.dt)
+    )
     if not delay <= steps:
         raise FpfmError(
             problem(

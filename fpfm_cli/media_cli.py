@@ -32,10 +32,13 @@ def _progress(label: str, total: int) -> Iterator[Callable[[int], None]]:
     from rich.progress import BarColumn, Progress, TimeElapsedColumn, TimeRemainingColumn
 
     with Progress(
-        "[progress.description]{task.description}", BarColumn(),
-        "[progress.percentage]{task.percentage:>3.0f}%", TimeElapsedColumn(),
-        TimeRemainingColumn(), console=err_console,
-    ) as bar:  # fmt: skip
+        "[progress.description]{task.description}",
+        BarColumn(),
+        "[progress.percentage]{task.percentage:>3.0f}%",
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=err_console,
+    ) as bar:
         task = bar.add_task(label, total=total)
         yield lambda n: bar.update(task, advance=n)
 
@@ -46,8 +49,9 @@ SHOWABLE = ("beams", "forces")
 def _parse_show(text: str | None) -> set[str]:
     shown = {part.strip() for part in (text or "").split(",") if part.strip()}
     if not shown <= set(SHOWABLE):
-        raise FpfmError(f"--show: expected a comma-separated subset of beams, forces, found "
-                        f"{text!r}")  # fmt: skip
+        raise FpfmError(
+            f"--show: expected a comma-separated subset of beams, forces, found {text!r}"
+        )
     return shown
 
 
@@ -121,16 +125,21 @@ def animate(
         exp = stored.experiment
         step_count = _trace_steps(stored.trace_path, exp.n_robots)
         k = every or auto_every(step_count * exp.dt, exp.dt, fps, speed)
-        opts = Options(fps=fps, every=k, width=width, beams="beams" in shown,
-                       forces="forces" in shown)  # fmt: skip
-        panels = [Panel(r.label, simulated_steps(r) if shown else
-                        trace_steps(r.trace_path, exp.n_robots)) for r in runs]  # fmt: skip
+        opts = Options(
+            fps=fps, every=k, width=width, beams="beams" in shown, forces="forces" in shown
+        )
+        panels = [
+            Panel(r.label, simulated_steps(r) if shown else trace_steps(r.trace_path, exp.n_robots))
+            for r in runs
+        ]
         frames = math.ceil(step_count / k)
         label = f"{' vs '.join(r.label for r in runs)}: {frames} frames"
         with _progress(label, frames) as advance:
             write_animation(panels, stored.summary["geometry"], out, opts, lambda: advance(1))
-    console.print(f"wrote {out} ({frames} frames, every {k} steps = "
-                  f"{k * exp.dt * fps:g}× real time at {fps:g} fps)")  # fmt: skip
+    console.print(
+        f"wrote {out} ({frames} frames, every {k} steps = "
+        f"{k * exp.dt * fps:g}× real time at {fps:g} fps)"
+    )
 
 
 def _trace_steps(path: Path, n_robots: int) -> int:
@@ -218,8 +227,10 @@ def score(
         summary, entry, robots = score_bag(bag, exp, str(path), mapping, folder, label, run)
         written = build_report(folder)
     for r in robots:
-        console.print(f"{r.topic}: {r.samples} messages, largest gap {r.largest_gap:.3f} s, "
-                      f"odom frame placed by {r.frame_source}")  # fmt: skip
+        console.print(
+            f"{r.topic}: {r.samples} messages, largest gap {r.largest_gap:.3f} s, "
+            f"odom frame placed by {r.frame_source}"
+        )
     print_results([entry])
     console.print(f"trace: {folder / entry['trace']}   summary: {summary}")
     console.print(f"{folder}: wrote {', '.join(p.name for p in written)}")

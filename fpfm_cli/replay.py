@@ -55,8 +55,9 @@ def trace_steps(path: Path, n_robots: int) -> Iterator[Step]:
             for block in values.reshape(-1, n_robots, len(columns)):
                 if np.ptp(block[:, 0]) > 1e-9:
                     raise FpfmError(f"{path}: expected {n_robots} rows per step")
-                yield Step(float(block[0, 0]), block[:, 1:4].copy(), block[:, 4:6].copy(),
-                           block[:, 6] > 0)  # fmt: skip
+                yield Step(
+                    float(block[0, 0]), block[:, 1:4].copy(), block[:, 4:6].copy(), block[:, 6] > 0
+                )
     except (ValueError, pd.errors.ParserError) as exc:
         raise FpfmError(f"{path}: expected a trace CSV ({exc})") from None
 
@@ -67,16 +68,30 @@ def weighted_forces(
     """(N, 3, 2): the three terms of Eq. (4) as the controller applied them at ``obs``."""
     p = controller.params
     pos = np.ascontiguousarray(obs.pose[:, :2])
-    seen = perceive(obs.pose, obs.scan_pose, obs.scan, obs.scan_angles, obs.range_min,
-                    obs.neighbours, model=p.perception, jump=p.jump, reach=p.neighbour_reach,
-                    r_obs=p.r_obs)  # fmt: skip
-    forces = np.stack([
-        target_force(pos, np.ascontiguousarray(obs.target), p.r_tar, p.epsilon),
-        obstacle_force(len(pos), seen.robot, seen.distance, seen.away, p.r_obs, p.epsilon,
-                       p.force_clip),
-        formation_force(pos, np.ascontiguousarray(obs.neighbours), p.pairs, p.epsilon,
-                        p.force_clip, p.blend),
-    ], axis=1)  # fmt: skip
+    seen = perceive(
+        obs.pose,
+        obs.scan_pose,
+        obs.scan,
+        obs.scan_angles,
+        obs.range_min,
+        obs.neighbours,
+        model=p.perception,
+        jump=p.jump,
+        reach=p.neighbour_reach,
+        r_obs=p.r_obs,
+    )
+    forces = np.stack(
+        [
+            target_force(pos, np.ascontiguousarray(obs.target), p.r_tar, p.epsilon),
+            obstacle_force(
+                len(pos), seen.robot, seen.distance, seen.away, p.r_obs, p.epsilon, p.force_clip
+            ),
+            formation_force(
+                pos, np.ascontiguousarray(obs.neighbours), p.pairs, p.epsilon, p.force_clip, p.blend
+            ),
+        ],
+        axis=1,
+    )
     gains = np.column_stack([cmd.diagnostics[k] for k in ("k_tar", "k_obs", "k_form")])
     return forces * gains[:, :, None]
 
@@ -117,9 +132,18 @@ def simulated_steps(stored: StoredRun) -> Iterator[Step]:
     def sink(t: float, row: dict[str, np.ndarray]) -> None:
         obs = seen["obs"]
         assert isinstance(obs, Observation)
-        put(Step(t, np.column_stack([row["x"], row["y"], row["theta"]]),
-                 np.column_stack([row["target_x"], row["target_y"]]), row["collided"],
-                 obs.scan, obs.scan_pose, obs.scan_angles, seen["forces"]))  # fmt: skip
+        put(
+            Step(
+                t,
+                np.column_stack([row["x"], row["y"], row["theta"]]),
+                np.column_stack([row["target_x"], row["target_y"]]),
+                row["collided"],
+                obs.scan,
+                obs.scan_pose,
+                obs.scan_angles,
+                seen["forces"],
+            )
+        )
 
     def work() -> None:
         try:
@@ -139,8 +163,7 @@ def simulated_steps(stored: StoredRun) -> Iterator[Step]:
                 raise item
             assert isinstance(item, Step)
             recorded = next(stored_steps, None)
-            if recorded is None or not np.allclose(recorded.pose, item.pose, rtol=1e-9,
-                                                   atol=1e-9):  # fmt: skip
+            if recorded is None or not np.allclose(recorded.pose, item.pose, rtol=1e-9, atol=1e-9):
                 raise FpfmError(
                     f"{stored.trace_path}: simulating {stored.label} again gives another trace "
                     f"at t = {item.t:g} s (made by another fpfm version, or edited): scans and "

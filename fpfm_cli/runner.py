@@ -105,11 +105,20 @@ def build_controller(exp: Experiment, scene: Scene, kind: str) -> PotentialField
     """The controller ``kind`` of :data:`CONTROLLERS` from the experiment's settings."""
     c = exp.controller
     params = ControllerParams(
-        r_tar=c.r_tar, r_obs=c.r_obs, pairs=scene.pairs, k_v=c.k_v, k_omega=c.k_omega,
-        v_max=exp.robot.v_max, omega_max=exp.robot.omega_max, epsilon=c.epsilon,
-        force_clip=c.force_clip, blend=c.blend, perception=c.perception.model,
-        jump=c.perception.jump, neighbour_reach=exp.robot.radius + c.perception.neighbour_margin,
-    )  # fmt: skip
+        r_tar=c.r_tar,
+        r_obs=c.r_obs,
+        pairs=scene.pairs,
+        k_v=c.k_v,
+        k_omega=c.k_omega,
+        v_max=exp.robot.v_max,
+        omega_max=exp.robot.omega_max,
+        epsilon=c.epsilon,
+        force_clip=c.force_clip,
+        blend=c.blend,
+        perception=c.perception.model,
+        jump=c.perception.jump,
+        neighbour_reach=exp.robot.radius + c.perception.neighbour_margin,
+    )
     return PotentialFieldController(params, CONTROLLERS[kind].schedule(exp))
 
 
@@ -121,15 +130,22 @@ def build_simulation(exp: Experiment, scene: Scene) -> Simulation:
     if delay is None:
         delay = round(exp.comms.delay / exp.dt)
     body = Body(
-        exp.robot.radius, exp.robot.v_max, exp.robot.omega_max,
+        exp.robot.radius,
+        exp.robot.v_max,
+        exp.robot.omega_max,
         exp.robot.wheel_separation if exp.robot.saturation == "wheels" else None,
         exp.robot.contact,
-    )  # fmt: skip
+    )
     return Simulation(
-        scene.shapes, lidar, body,
-        scene.targets, exp.dt, scan_every=max(1, round(1.0 / (lid.rate * exp.dt))),
-        comms_delay=delay, comms_drop=exp.comms.drop,
-    )  # fmt: skip
+        scene.shapes,
+        lidar,
+        body,
+        scene.targets,
+        exp.dt,
+        scan_every=max(1, round(1.0 / (lid.rate * exp.dt))),
+        comms_delay=delay,
+        comms_drop=exp.comms.drop,
+    )
 
 
 def run_streams(seed: int, run: int) -> tuple[np.random.Generator, ...]:
@@ -230,10 +246,13 @@ def simulate(job: RunJob, report: Callable[[int], None] | None = None) -> dict[s
     counted.finish()
     robots = robot_statistics(trace, geometry_record(exp, scene), exp.metrics)
     return {
-        "controller": job.controller, "run": job.run, "seed": exp.seed,
-        "trace": job.trace_name if job.out_dir is not None else None, "trace_check": check,
+        "controller": job.controller,
+        "run": job.run,
+        "seed": exp.seed,
+        "trace": job.trace_name if job.out_dir is not None else None,
+        "trace_check": check,
         "robots": robots,
-    }  # fmt: skip
+    }
 
 
 def versions() -> dict[str, str]:
@@ -288,12 +307,12 @@ def execute(
             return results  # type: ignore[return-value]
         context = multiprocessing.get_context("fork")
         queue = context.Queue()
-        pool = ProcessPoolExecutor(min(workers, len(jobs)), mp_context=context,
-                                   initializer=_init_worker, initargs=(queue,))  # fmt: skip
+        pool = ProcessPoolExecutor(
+            min(workers, len(jobs)), mp_context=context, initializer=_init_worker, initargs=(queue,)
+        )
         try:
             with held_signals():  # the workers start with them blocked, then ignore SIGINT
-                futures = {pool.submit(_simulate_in_worker, job): k
-                           for k, job in enumerate(jobs)}  # fmt: skip
+                futures = {pool.submit(_simulate_in_worker, job): k for k, job in enumerate(jobs)}
             pending = set(futures)
             while pending:
                 ready, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)

@@ -149,8 +149,9 @@ def _timing_problems(exp: Experiment) -> list[str]:
             f"found {exp.comms.delay:g} s"
         )
     if exp.duration is not None and exp.duration < exp.dt:
-        problems.append(f"duration: expected at least one step of dt = {exp.dt} s, "
-                        f"found {exp.duration:g} s")  # fmt: skip
+        problems.append(
+            f"duration: expected at least one step of dt = {exp.dt} s, found {exp.duration:g} s"
+        )
     return problems
 
 

@@ -59,8 +59,9 @@ def parse_gains(text: str) -> Gains:
     return Gains(k_tar=values[0], k_obs=values[1], k_form=values[2])
 
 
-def _overridden(exp: Experiment, runs: int | None, seed: int | None,
-                gains: Gains | None = None) -> Experiment:  # fmt: skip
+def _overridden(
+    exp: Experiment, runs: int | None, seed: int | None, gains: Gains | None = None
+) -> Experiment:
     """The experiment with --runs, --seed and --fixed-gains applied (as `fpfm run` does)."""
     updates: dict[str, Any] = {k: v for k, v in (("runs", runs), ("seed", seed)) if v is not None}
     if gains is not None:
@@ -109,27 +110,37 @@ def compare(
         )
         out_dir = out / exp.name
         with transaction(out_dir) as staging:
-            job_list = [runner.RunJob(exp, kind, k, staging)
-                        for kind in kinds for k in range(1, exp.runs + 1)]  # fmt: skip
+            job_list = [
+                runner.RunJob(exp, kind, k, staging)
+                for kind in kinds
+                for k in range(1, exp.runs + 1)
+            ]
             results = execute(job_list, jobs)
             runner.write_summary(staging, runner.summary_record(exp, str(path), results))
             names = [p.name for p in write_compare(staging)]
         summary = out_dir / "summary.json"
         written = [summary, *(out_dir / name for name in names), write_overview(out)]
     table = Table(title=f"{exp.name}: mean over runs / worst run (a run's worst robot)")
-    for col in ("controller", "success", "collision runs", "longest stuck [s]",
-                "ω reversals [1/s]", "min clearance [m]"):  # fmt: skip
+    for col in (
+        "controller",
+        "success",
+        "collision runs",
+        "longest stuck [s]",
+        "ω reversals [1/s]",
+        "min clearance [m]",
+    ):
         table.add_column(col, justify="right")
     rows = compare_table(load_summary(summary))
     for _, r in rows.iterrows():
         table.add_row(
             NAMES.get(r["controller"], r["controller"]),
-            f"{r['successes']}/{r['robot_runs']}", f"{r['collision_runs']}/{r['runs']}",
+            f"{r['successes']}/{r['robot_runs']}",
+            f"{r['collision_runs']}/{r['runs']}",
             f"{_fmt(r['longest_stuck_mean'], 1)} / {_fmt(r['longest_stuck_worst'], 1)}",
             f"{_fmt(r['omega_reversals_per_s_mean'], 3)} / "
             f"{_fmt(r['omega_reversals_per_s_worst'], 3)}",
             f"{_fmt(r['min_clearance_mean'], 3)} / {_fmt(r['min_clearance_worst'], 3)}",
-        )  # fmt: skip
+        )
     console.print(table)
     if "fixed" in kinds:
         console.print(f"fixed gains: {rows.loc[rows['controller'] == 'fixed', 'gains'].iloc[0]}")
@@ -209,9 +220,12 @@ def sweep(
         summary.add_column(col, justify="right")
     for kind in kinds:
         rows = table[table["controller"] == kind]
-        summary.add_row(NAMES.get(kind, kind), f"{int(rows['holds'].sum())}/{len(rows)}",
-                        f"{100 * rows['success_rate'].mean():.1f}",
-                        f"{rows['stuck_time_mean'].mean():.1f}")  # fmt: skip
+        summary.add_row(
+            NAMES.get(kind, kind),
+            f"{int(rows['holds'].sum())}/{len(rows)}",
+            f"{100 * rows['success_rate'].mean():.1f}",
+            f"{rows['stuck_time_mean'].mean():.1f}",
+        )
     console.print(summary)
     console.print(
         f"{len(job_list)} runs in {wall:.1f} s; wrote: {markup(', '.join(map(str, written)))}"

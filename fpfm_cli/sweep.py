@@ -191,8 +191,7 @@ def build_cells(raw: dict[str, Any], axes: list[Axis], source: str) -> list[Cell
     """Every grid point's experiment (first axis slowest), each validated like a user's file
     (a value goes in as a whole number where the base experiment has an integer)."""
     resolved = resolved_dict(parse_experiment(copy.deepcopy(raw), source))
-    whole = {t.path for a in axes for t in a.targets
-             if type(_lookup(resolved, t.path)) is int}  # fmt: skip
+    whole = {t.path for a in axes for t in a.targets if type(_lookup(resolved, t.path)) is int}
     cells = []
     for values in itertools.product(*(axis.values for axis in axes)):
         data = copy.deepcopy(raw)
@@ -200,8 +199,11 @@ def build_cells(raw: dict[str, Any], axes: list[Axis], source: str) -> list[Cell
             for axis, value in zip(axes, values, strict=True):
                 for target in axis.targets:
                     v = -value if target.negate else value
-                    set_value(data, target.path, int(v) if target.path in whole and
-                              float(v).is_integer() else v)  # fmt: skip
+                    set_value(
+                        data,
+                        target.path,
+                        int(v) if target.path in whole and float(v).is_integer() else v,
+                    )
             experiment = parse_experiment(data, source)
         except FpfmError as exc:
             problems = "; ".join(line.removeprefix(f"{source}: ") for line in exc.lines)
@@ -231,9 +233,12 @@ class CellStore:
             if runs is not None and len(runs) == cell.experiment.runs:
                 self.done[g] = runs
         self.kept = len(self.done)
-        self._jobs = [(g, RunJob(cell.experiment, c, k, None))
-                      for g, (cell, c) in enumerate(self.groups) if g not in self.done
-                      for k in range(1, cell.experiment.runs + 1)]  # fmt: skip
+        self._jobs = [
+            (g, RunJob(cell.experiment, c, k, None))
+            for g, (cell, c) in enumerate(self.groups)
+            if g not in self.done
+            for k in range(1, cell.experiment.runs + 1)
+        ]
         self._partial: dict[int, dict[int, dict[str, Any]]] = {}
 
     @staticmethod

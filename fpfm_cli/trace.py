@@ -98,8 +98,12 @@ class TraceWriter:
             return
         with self._stack:  # an error of the last write also removes it
             self._flush()
-        self.record = {"rows": self._count, "t_first": self._first, "t_last": self._last,
-                       "sha256": self._hash.hexdigest()}  # fmt: skip
+        self.record = {
+            "rows": self._count,
+            "t_first": self._first,
+            "t_last": self._last,
+            "sha256": self._hash.hexdigest(),
+        }
 
 
 class MemoryTrace:

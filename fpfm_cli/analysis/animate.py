@@ -71,8 +71,10 @@ def auto_every(duration: float, dt: float, fps: float, speed: float | None) -> i
     return max(1, round(speed / (fps * dt)))
 
 
-def _extent(geometry: dict[str, Any], margin: tuple[float, float] = (0.8, 0.5),
-            ) -> tuple[float, float, float, float]:  # fmt: skip
+def _extent(
+    geometry: dict[str, Any],
+    margin: tuple[float, float] = (0.8, 0.5),
+) -> tuple[float, float, float, float]:
     """x0, x1, y0, y1 [m] around the reference path and the obstacles."""
     points = [np.asarray(geometry["reference_polyline"], dtype=float)]
     ob = geometry["obstacles"]
@@ -89,8 +91,9 @@ def _extent(geometry: dict[str, Any], margin: tuple[float, float] = (0.8, 0.5),
 class _View:
     """The artists of one panel, updated in place every frame."""
 
-    def __init__(self, ax: Any, geometry: dict[str, Any], n: int, title: str, opts: Options,
-                 trail_len: int) -> None:  # fmt: skip
+    def __init__(
+        self, ax: Any, geometry: dict[str, Any], n: int, title: str, opts: Options, trail_len: int
+    ) -> None:
         self.ax, self.title, self.opts = ax, title, opts
         x0, x1, y0, y1 = _extent(geometry)
         ax.set_xlim(x0, x1)
@@ -110,8 +113,9 @@ class _View:
         colors = [COLORS[i % len(COLORS)] for i in range(n)]
         self.colors = colors
         radius = float(geometry["robot_radius"])
-        self.bodies = [ax.add_patch(Circle((0, 0), radius, fc=c, ec=c, alpha=0.6, lw=1.5))
-                       for c in colors]  # fmt: skip
+        self.bodies = [
+            ax.add_patch(Circle((0, 0), radius, fc=c, ec=c, alpha=0.6, lw=1.5)) for c in colors
+        ]
         self.headings = [ax.plot([], [], color="#000000", lw=1.2)[0] for _ in colors]
         self.targets = ax.scatter(np.zeros(n), np.zeros(n), marker="+", s=40, c=colors, lw=1.2)
         self.radius = radius
@@ -119,17 +123,33 @@ class _View:
         self.trail_art = ax.add_collection(LineCollection([], linewidths=1.2))
         self.contacts: deque[tuple[float, float]] = deque(maxlen=MAX_CONTACTS)
         self.contact_art = ax.scatter([], [], marker="x", s=30, c="#ff0000", lw=1.5, zorder=5)
-        self.beam_art = ax.add_collection(LineCollection([], linewidths=0.4, colors="#ff9900",
-                                                         alpha=0.25))  # fmt: skip
+        self.beam_art = ax.add_collection(
+            LineCollection([], linewidths=0.4, colors="#ff9900", alpha=0.25)
+        )
         self.force_art = None
         if opts.forces:
-            self.force_art = ax.quiver(np.zeros(3 * n), np.zeros(3 * n), np.zeros(3 * n),
-                                       np.zeros(3 * n), color=list(FORCE_COLORS) * n,
-                                       angles="xy", scale_units="xy", scale=1 / FORCE_SCALE,
-                                       width=0.004, zorder=6)  # fmt: skip
+            self.force_art = ax.quiver(
+                np.zeros(3 * n),
+                np.zeros(3 * n),
+                np.zeros(3 * n),
+                np.zeros(3 * n),
+                color=list(FORCE_COLORS) * n,
+                angles="xy",
+                scale_units="xy",
+                scale=1 / FORCE_SCALE,
+                width=0.004,
+                zorder=6,
+            )
         self.label = ax.set_title(title, fontsize=9, loc="left")
-        self.dynamic = [*self.bodies, *self.headings, self.targets, self.trail_art,
-                        self.contact_art, self.beam_art, self.label]  # fmt: skip
+        self.dynamic = [
+            *self.bodies,
+            *self.headings,
+            self.targets,
+            self.trail_art,
+            self.contact_art,
+            self.beam_art,
+            self.label,
+        ]
         if self.force_art is not None:
             self.dynamic.append(self.force_art)
         for artist in self.dynamic:  # drawn over a saved background every frame (blitting)
@@ -145,8 +165,9 @@ class _View:
             x, y, th = pose[i]
             body.center = (x, y)
             body.set_edgecolor("#ff0000" if step.collided[i] else self.colors[i])
-            heading.set_data([x, x + self.radius * 1.6 * math.cos(th)],
-                             [y, y + self.radius * 1.6 * math.sin(th)])  # fmt: skip
+            heading.set_data(
+                [x, x + self.radius * 1.6 * math.cos(th)], [y, y + self.radius * 1.6 * math.sin(th)]
+            )
             if step.collided[i]:
                 self.contacts.append((x, y))
         self.targets.set_offsets(step.target)
@@ -172,9 +193,13 @@ class _View:
         segs = np.stack([trail[:-1], trail[1:]], axis=2)  # (k-1, N, 2, 2)
         fade = np.linspace(0.05, 0.9, len(trail) - 1)
         rgba = np.array([_rgb(c) for c in self.colors])  # (N, 3)
-        colors = np.concatenate([np.broadcast_to(rgba, (*segs.shape[:2], 3)),
-                                 np.broadcast_to(fade[:, None, None], (*segs.shape[:2], 1))],
-                                axis=2)  # fmt: skip
+        colors = np.concatenate(
+            [
+                np.broadcast_to(rgba, (*segs.shape[:2], 3)),
+                np.broadcast_to(fade[:, None, None], (*segs.shape[:2], 1)),
+            ],
+            axis=2,
+        )
         self.trail_art.set_segments(segs.reshape(-1, 2, 2))
         self.trail_art.set_color(colors.reshape(-1, 4))
 
@@ -191,8 +216,10 @@ def _beam_segments(step: Step) -> np.ndarray:
     hit = np.isfinite(ranges)
     angle = step.scan_pose[:, 2:3] + step.scan_angles[::BEAM_EVERY]
     start = np.broadcast_to(step.scan_pose[:, None, :2], (*ranges.shape, 2))
-    end = start + np.stack([np.cos(angle), np.sin(angle)], axis=-1) * np.where(
-        hit, ranges, 0.0)[..., None]  # fmt: skip
+    end = (
+        start
+        + np.stack([np.cos(angle), np.sin(angle)], axis=-1) * np.where(hit, ranges, 0.0)[..., None]
+    )
     return np.stack([start[hit], end[hit]], axis=1)
 
 
@@ -210,8 +237,9 @@ class _GifWriter:
 
     def write(self, rgb: np.ndarray) -> None:
         Image = self.image
-        frame = Image.fromarray(rgb).convert("P", palette=Image.Palette.WEB,
-                                             dither=Image.Dither.NONE)  # fmt: skip
+        frame = Image.fromarray(rgb).convert(
+            "P", palette=Image.Palette.WEB, dither=Image.Dither.NONE
+        )
         index = np.asarray(frame)
         params: dict[str, Any] = {"duration": self.duration, "disposal": 1}
         if self.previous is None:
@@ -241,9 +269,15 @@ class _Mp4Writer:
 
     def __init__(self, path: Path, size: tuple[int, int], fps: float) -> None:
         ffmpeg = require("imageio_ffmpeg", "video")
-        self.gen = ffmpeg.write_frames(str(path), size, fps=fps, codec="libx264",
-                                       pix_fmt_out="yuv420p", macro_block_size=1,
-                                       output_params=["-f", "mp4"])  # fmt: skip
+        self.gen = ffmpeg.write_frames(
+            str(path),
+            size,
+            fps=fps,
+            codec="libx264",
+            pix_fmt_out="yuv420p",
+            macro_block_size=1,
+            output_params=["-f", "mp4"],
+        )
         self.gen.send(None)
 
     def write(self, rgb: np.ndarray) -> None:
@@ -263,22 +297,30 @@ def _layout(geometry: dict[str, Any], panels: int, width: int) -> tuple[int, int
     return width - width % 2, int(height) - int(height) % 2, columns
 
 
-def frames(panels: list[Panel], geometry: dict[str, Any], opts: Options,
-           size: tuple[int, int], columns: int) -> Iterator[np.ndarray]:  # fmt: skip
+def frames(
+    panels: list[Panel],
+    geometry: dict[str, Any],
+    opts: Options,
+    size: tuple[int, int],
+    columns: int,
+) -> Iterator[np.ndarray]:
     """RGB frames (H, W, 3) of the panels, every ``opts.every``-th step, drawn one at a time."""
     width, height = size
     fig = Figure(figsize=(width / DPI, height / DPI), dpi=DPI)
     canvas = FigureCanvasAgg(fig)
     rows = math.ceil(len(panels) / columns)
     axes = [fig.add_subplot(rows, columns, k + 1) for k in range(len(panels))]
-    fig.subplots_adjust(left=0.05, right=0.99, bottom=0.08 / rows, top=1 - 0.12 / rows,
-                        hspace=0.35, wspace=0.15)  # fmt: skip
+    fig.subplots_adjust(
+        left=0.05, right=0.99, bottom=0.08 / rows, top=1 - 0.12 / rows, hspace=0.35, wspace=0.15
+    )
     views: list[_View] = []
     trail = max(2, round(TRAIL_SECONDS / float(geometry["dt"])))
     for k, group in enumerate(zip(*(p.steps for p in panels), strict=False)):
         if not views:
-            views = [_View(ax, geometry, len(group[0].pose), p.title, opts, trail)
-                     for ax, p in zip(axes, panels, strict=True)]  # fmt: skip
+            views = [
+                _View(ax, geometry, len(group[0].pose), p.title, opts, trail)
+                for ax, p in zip(axes, panels, strict=True)
+            ]
             canvas.draw()  # everything static, once
             background = canvas.copy_from_bbox(fig.bbox)
         for view, step in zip(views, group, strict=True):
@@ -300,8 +342,13 @@ def check_output(path: Path) -> Path:
     return Path(path)
 
 
-def write_animation(panels: list[Panel], geometry: dict[str, Any], path: Path, opts: Options,
-                    on_frame: Callable[[], None] | None = None) -> Path:  # fmt: skip
+def write_animation(
+    panels: list[Panel],
+    geometry: dict[str, Any],
+    path: Path,
+    opts: Options,
+    on_frame: Callable[[], None] | None = None,
+) -> Path:
     """Draw the panels into ``path`` (.gif or .mp4), atomically; return ``path``."""
     path = check_output(path)
     size = _layout(geometry, len(panels), opts.width)

@@ -137,11 +137,13 @@ def controller_row(runs: list[dict[str, Any]]) -> dict[str, Any]:
     robots = [s for run in runs for s in run["robots"]]
     successes = sum(s["success"] for s in robots)
     row: dict[str, Any] = {
-        "runs": len(runs), "robot_runs": len(robots), "successes": successes,
+        "runs": len(runs),
+        "robot_runs": len(robots),
+        "successes": successes,
         "success_rate": successes / len(robots),
         "collision_runs": int(sum(_RATE_OF["collision"](run) for run in runs)),
         "stall_runs": int(sum(_RATE_OF["stall"](run) for run in runs)),
-    }  # fmt: skip
+    }
     row["holds"] = successes == len(robots) and row["stall_runs"] == 0
     for statistic, measure in MEASURES.items():
         values = list(run_values(runs, statistic).values())
@@ -160,11 +162,13 @@ def gains_text(controller: str, fixed: dict[str, float]) -> str:
 
 def compare_table(summary: dict[str, Any]) -> pd.DataFrame:
     """One row per controller of the summary: :func:`controller_row` (the console's table)."""
-    return pd.DataFrame([
-        {"controller": c, "gains": gains_text(c, summary["fixed_gains"])}
-        | controller_row(tables.controller_runs(summary, c))
-        for c in tables.controllers(summary)
-    ])  # fmt: skip
+    return pd.DataFrame(
+        [
+            {"controller": c, "gains": gains_text(c, summary["fixed_gains"])}
+            | controller_row(tables.controller_runs(summary, c))
+            for c in tables.controllers(summary)
+        ]
+    )
 
 
 # --- measures with intervals, paired differences, the verdict ------------------------------
@@ -194,12 +198,23 @@ def _interval(measure: str, values: list[float]) -> stats.Interval:
     return stats.mean_interval(values)
 
 
-def _row(experiment: str, controller: str, measure: str, ci: stats.Interval,
-         **extra: Any) -> dict[str, Any]:  # fmt: skip
-    return dict.fromkeys(COLUMNS) | {
-        "experiment": experiment, "controller": controller, "measure": measure,
-        "unit": ALL[measure].unit, "n": ci.n, "mean": ci.mean, "ci_low": ci.low,
-        "ci_high": ci.high} | extra  # fmt: skip
+def _row(
+    experiment: str, controller: str, measure: str, ci: stats.Interval, **extra: Any
+) -> dict[str, Any]:
+    return (
+        dict.fromkeys(COLUMNS)
+        | {
+            "experiment": experiment,
+            "controller": controller,
+            "measure": measure,
+            "unit": ALL[measure].unit,
+            "n": ci.n,
+            "mean": ci.mean,
+            "ci_low": ci.low,
+            "ci_high": ci.high,
+        }
+        | extra
+    )
 
 
 def _differences(experiment: str, values: dict[str, dict[str, dict[int, float]]]) -> list[dict]:
@@ -211,11 +226,21 @@ def _differences(experiment: str, values: dict[str, dict[str, dict[int, float]]]
         test = stats.paired([fis[k] for k in pairs], [fixed[k] for k in pairs])
         outcome = stats.outcome(test.difference, m.margin, m.higher_is_better)
         if key in claim.measures:
-            deciding.append((outcome, stats.non_inferior(test.difference, m.margin,
-                                                         m.higher_is_better)))  # fmt: skip
-        rows.append(_row(experiment, DIFFERENCE, key, test.difference, margin=m.margin,
-                         p_value=test.p_value, outcome=outcome,
-                         decides=key in claim.measures))  # fmt: skip
+            deciding.append(
+                (outcome, stats.non_inferior(test.difference, m.margin, m.higher_is_better))
+            )
+        rows.append(
+            _row(
+                experiment,
+                DIFFERENCE,
+                key,
+                test.difference,
+                margin=m.margin,
+                p_value=test.p_value,
+                outcome=outcome,
+                decides=key in claim.measures,
+            )
+        )
     verdict = stats.verdict(*zip(*deciding, strict=True))
     return [row | {"verdict": verdict} for row in rows]
 
@@ -224,8 +249,10 @@ def compare_frame(summary: dict[str, Any]) -> pd.DataFrame:
     """``compare.csv``: per controller × measure the mean, its 95 % interval and the worst run;
     with runs of both ``fis`` and ``fixed`` also the paired-difference rows and the verdict."""
     experiment, present = summary["experiment"], tables.controllers(summary)
-    values = {c: {key: run_values(tables.controller_runs(summary, c), key) for key in ALL}
-              for c in present}  # fmt: skip
+    values = {
+        c: {key: run_values(tables.controller_runs(summary, c), key) for key in ALL}
+        for c in present
+    }
     rows = []
     for c in present:
         for key, m in ALL.items():
@@ -254,10 +281,16 @@ def claims_frame(frame: pd.DataFrame) -> pd.DataFrame:
         "experiment", sort=False
     ):
         deciding = part[part["decides"].astype(bool)]
-        rows.append({
-            "experiment": experiment, "claim": claim_of(str(experiment)).text,
-            "verdict": deciding["verdict"].iloc[0], "pairs": int(deciding["n"].min()),
-            "decided_by": "; ".join(f"{m}={o}" for m, o in
-                                    zip(deciding["measure"], deciding["outcome"], strict=True)),
-        })  # fmt: skip
+        rows.append(
+            {
+                "experiment": experiment,
+                "claim": claim_of(str(experiment)).text,
+                "verdict": deciding["verdict"].iloc[0],
+                "pairs": int(deciding["n"].min()),
+                "decided_by": "; ".join(
+                    f"{m}={o}"
+                    for m, o in zip(deciding["measure"], deciding["outcome"], strict=True)
+                ),
+            }
+        )
     return pd.DataFrame(rows, columns=["experiment", "claim", "verdict", "pairs", "decided_by"])

@@ -51,8 +51,9 @@ RULE = (
 
 def interval_text(measure: str, row: pd.Series, sign: bool = False) -> str:
     """ "mean [low, high]" of a ``compare.csv`` row in the measure's decimals."""
-    ci = stats.Interval(int(row["n"]), float(row["mean"]), float(row["ci_low"]),
-                        float(row["ci_high"]))  # fmt: skip
+    ci = stats.Interval(
+        int(row["n"]), float(row["mean"]), float(row["ci_low"]), float(row["ci_high"])
+    )
     return ci.text(ALL[measure].decimals, sign)
 
 
@@ -84,20 +85,24 @@ def measures_table(frame: pd.DataFrame) -> pd.DataFrame:
         rows = _by_measure(frame, c)
         out[NAMES.get(c, c)] = [
             (f"{count_text(rows.loc[k])} · " if k in COUNTS else "") + interval_text(k, rows.loc[k])
-            for k in ALL]  # fmt: skip
+            for k in ALL
+        ]
     diff = _by_measure(frame, DIFFERENCE)
     if not diff.empty:
         out["FIS − fixed"] = [interval_text(k, diff.loc[k], sign=True) for k in ALL]
         out["Wilcoxon"] = [p_text(diff.loc[k, "p_value"]) for k in ALL]
         out["margin"] = [f"±{m.margin:g}" for m in ALL.values()]
-        out["FIS is"] = [diff.loc[k, "outcome"] + (" (decides)" if diff.loc[k, "decides"] else "")
-                         for k in ALL]  # fmt: skip
+        out["FIS is"] = [
+            diff.loc[k, "outcome"] + (" (decides)" if diff.loc[k, "decides"] else "") for k in ALL
+        ]
     return out
 
 
 def _stall_counts(frame: pd.DataFrame) -> str:
-    return ", ".join(f"{NAMES.get(c, c)} {count_text(_by_measure(frame, c).loc['stall'])} runs"
-                     for c in _controllers(frame))  # fmt: skip
+    return ", ".join(
+        f"{NAMES.get(c, c)} {count_text(_by_measure(frame, c).loc['stall'])} runs"
+        for c in _controllers(frame)
+    )
 
 
 def verdict_lines(frame: pd.DataFrame, experiment: str) -> list[str]:
@@ -164,31 +169,52 @@ def _markdown_text(summary: dict[str, Any], frame: pd.DataFrame) -> str:
     controllers = _controllers(frame)
     runs = tables.controller_runs(summary, controllers[0])
     metric = summary["settings"].get("metrics", {})
-    lines = [f"# {name}: FIS against fixed gains", "", summary.get("description", ""), "",
-             f"Source `{summary.get('source', '?')}`, fpfm {summary.get('fpfm_version', '?')}. "
-             f"Every controller ran runs {runs[0]['run']}–{runs[-1]['run']} of base seed "
-             f"{runs[0]['seed']}: run k draws the same start jitter, LiDAR and comms noise "
-             "streams for each, so runs pair by seed.", "", _gains_note(summary), "",
-             f"Perception and contact: {model_text(summary)}.", "", "## Measures", "",
-             f"Mean over runs [{stats.PERCENT} interval] of each run's worst robot (max "
-             "of stuck, oscillation and error, min of clearance and distance); intervals are "
-             "BCa bootstrap over runs, Wilson for the counts of runs (k/n · fraction). FIS − "
-             "fixed: the mean of the per-seed differences with its bootstrap interval; "
-             "\"FIS is\" applies the margin (see the verdict's rule).", "",
-             markdown_table(measures_table(frame)), "## Verdict", "",
-             *verdict_lines(frame, name), "## Definitions", "",
-             f"Stuck: E_t > {metric.get('stuck_e_t', '?')} m while |v| < "
-             f"{metric.get('stuck_speed', '?')} m/s or the net displacement over the last "
-             f"{metric.get('stuck_window', '?')} s is below that speed; a stall is a stuck "
-             f"episode over {STALL:g} s; success: within {metric.get('success_tolerance', '?')} m "
-             f"of the final target at most {metric.get('success_grace', '?')} s after the "
-             "reference stopped, no contact (a body within 1 mm of an obstacle or another "
-             "robot), through every `metrics.gates` segment; ω reversals outside a "
-             f"{metric.get('omega_deadband', '?')} rad/s dead band. {JITTER_NOTE}", "",
-             "Headlines: " + "; ".join(headline(summary, c) for c in controllers) + ".", "",
-             "## Figures", "", f"![Trajectories of run {runs[0]['run']} per controller]"
-             f"({FIGURE})", "", f"*Run {runs[0]['run']} of each controller in full, the other "
-             "runs thinly; same axes.*", ""]  # fmt: skip
+    lines = [
+        f"# {name}: FIS against fixed gains",
+        "",
+        summary.get("description", ""),
+        "",
+        f"Source `{summary.get('source', '?')}`, fpfm {summary.get('fpfm_version', '?')}. "
+        f"Every controller ran runs {runs[0]['run']}–{runs[-1]['run']} of base seed "
+        f"{runs[0]['seed']}: run k draws the same start jitter, LiDAR and comms noise "
+        "streams for each, so runs pair by seed.",
+        "",
+        _gains_note(summary),
+        "",
+        f"Perception and contact: {model_text(summary)}.",
+        "",
+        "## Measures",
+        "",
+        f"Mean over runs [{stats.PERCENT} interval] of each run's worst robot (max "
+        "of stuck, oscillation and error, min of clearance and distance); intervals are "
+        "BCa bootstrap over runs, Wilson for the counts of runs (k/n · fraction). FIS − "
+        "fixed: the mean of the per-seed differences with its bootstrap interval; "
+        '"FIS is" applies the margin (see the verdict\'s rule).',
+        "",
+        markdown_table(measures_table(frame)),
+        "## Verdict",
+        "",
+        *verdict_lines(frame, name),
+        "## Definitions",
+        "",
+        f"Stuck: E_t > {metric.get('stuck_e_t', '?')} m while |v| < "
+        f"{metric.get('stuck_speed', '?')} m/s or the net displacement over the last "
+        f"{metric.get('stuck_window', '?')} s is below that speed; a stall is a stuck "
+        f"episode over {STALL:g} s; success: within {metric.get('success_tolerance', '?')} m "
+        f"of the final target at most {metric.get('success_grace', '?')} s after the "
+        "reference stopped, no contact (a body within 1 mm of an obstacle or another "
+        "robot), through every `metrics.gates` segment; ω reversals outside a "
+        f"{metric.get('omega_deadband', '?')} rad/s dead band. {JITTER_NOTE}",
+        "",
+        "Headlines: " + "; ".join(headline(summary, c) for c in controllers) + ".",
+        "",
+        "## Figures",
+        "",
+        f"![Trajectories of run {runs[0]['run']} per controller]({FIGURE})",
+        "",
+        f"*Run {runs[0]['run']} of each controller in full, the other runs thinly; same axes.*",
+        "",
+    ]
     return "\n".join(lines)
 
 
@@ -233,9 +259,13 @@ def write_compare(exp_dir: Path) -> list[Path]:
     folder = Path(exp_dir)
     summary = load_summary(folder / "summary.json")
     frame = compare_frame(summary)
-    traces = {c: {run["run"]: load_trace(folder / run["trace"])
-                  for run in tables.controller_runs(summary, c)}
-              for c in tables.controllers(summary)}  # fmt: skip
+    traces = {
+        c: {
+            run["run"]: load_trace(folder / run["trace"])
+            for run in tables.controller_runs(summary, c)
+        }
+        for c in tables.controllers(summary)
+    }
     return [
         atomic_write(folder / "compare.csv", lambda fh: frame.to_csv(fh, index=False)),
         atomic_write(folder / CLAIMS_FILE, lambda fh: claims_frame(frame).to_csv(fh, index=False)),
@@ -267,8 +297,12 @@ def _overview_verdict(name: str, frame: pd.DataFrame) -> str | None:
     if diff.empty:
         return None
     deciding = diff[diff["decides"].astype(bool)]
-    parts = [f"{ALL[k].label} {interval_text(k, r, sign=True)} {ALL[k].unit} {r['outcome']}"
-             .replace("  ", " ") for k, r in deciding.iterrows()]  # fmt: skip
+    parts = [
+        f"{ALL[k].label} {interval_text(k, r, sign=True)} {ALL[k].unit} {r['outcome']}".replace(
+            "  ", " "
+        )
+        for k, r in deciding.iterrows()
+    ]
     return (
         f"- **{name}** — the FIS lets the robots {claim_of(name).text}: "
         f"**{deciding['verdict'].iloc[0]}** ({int(deciding['n'].min())} pairs; FIS − fixed: "
@@ -298,12 +332,18 @@ def overview_text(root: Path) -> str:
             }
     lines = ["# FIS against fixed gains, every experiment", ""]
     if rows:
-        lines += [markdown_table(pd.DataFrame.from_dict(rows, orient="index")),
-                  f"Cells: mean over runs [{stats.PERCENT} interval] of each run's worst "
-                  "robot; collisions and stalls as k/n runs. Fixed gains: "
-                  + "; ".join(f"{name} {_by_measure(t, 'fixed')['gains'].iloc[0]}"
-                              for name, t in found.items() if (t["controller"] == "fixed").any())
-                  + ".", ""]  # fmt: skip
+        lines += [
+            markdown_table(pd.DataFrame.from_dict(rows, orient="index")),
+            f"Cells: mean over runs [{stats.PERCENT} interval] of each run's worst "
+            "robot; collisions and stalls as k/n runs. Fixed gains: "
+            + "; ".join(
+                f"{name} {_by_measure(t, 'fixed')['gains'].iloc[0]}"
+                for name, t in found.items()
+                if (t["controller"] == "fixed").any()
+            )
+            + ".",
+            "",
+        ]
     lines += [v for name, frame in found.items() if (v := _overview_verdict(name, frame))]
     lines += [
         f"- **{name}**: compare.csv predates the intervals; rerun `fpfm compare {name}`."

@@ -168,8 +168,7 @@ def _accuracy_section(exp: Results, t1: pd.DataFrame, t2: pd.DataFrame) -> list[
     ]
 
 
-def _band_section(exp: Results, tabled: list[pd.DataFrame],
-                  every: list[pd.DataFrame]) -> list[str]:  # fmt: skip
+def _band_section(exp: Results, tabled: list[pd.DataFrame], every: list[pd.DataFrame]) -> list[str]:
     """The paper's bands on the tabled runs' per-robot means, and each mean over every run."""
     if exp.paper is None:
         return []
@@ -235,9 +234,12 @@ def _interval_cell(every: list[pd.DataFrame], statistic: str, robot: str, decima
 def _intervals_section(exp: Results, every: list[pd.DataFrame]) -> list[str]:
     """Each statistic of Tables 1-2 per robot: mean over every run with its 95 % interval."""
     robots = list(dict.fromkeys(every[0]["robot"]))  # R1, R2, ...: tables sort by robot
-    rows = {LABELS[s] + ("" if s.startswith("accuracy") else " [m]"):
-            {r: _interval_cell(every, s, r, 2 if s.startswith("accuracy") else 4)
-             for r in robots} for s in (*tables.TABLE1, *tables.TABLE2)}  # fmt: skip
+    rows = {
+        LABELS[s] + ("" if s.startswith("accuracy") else " [m]"): {
+            r: _interval_cell(every, s, r, 2 if s.startswith("accuracy") else 4) for r in robots
+        }
+        for s in (*tables.TABLE1, *tables.TABLE2)
+    }
     n = _run_count(every[0])
     few = (
         (

@@ -72,8 +72,11 @@ class _RobotStats(BaseModel):
     @classmethod
     def _int_is_a_number(cls, value: Any, info: Any) -> Any:
         # JSON writes 0.0 as 0.0 but hand-edited files may say 0; a bool is never a number
-        if isinstance(value, int) and not isinstance(value, bool) and info.field_name not in (
-            "robot", "collision_steps"):  # fmt: skip
+        if (
+            isinstance(value, int)
+            and not isinstance(value, bool)
+            and info.field_name not in ("robot", "collision_steps")
+        ):
             return float(value)
         return value
 
@@ -167,8 +170,9 @@ def _metric_settings(summary: dict[str, Any], source: Path) -> MetricSettings:
         raise _invalid(source, exc) from None
 
 
-def load_trace(path: Path, run: dict[str, Any] | None = None,
-               geometry: dict[str, Any] | None = None) -> pd.DataFrame:  # fmt: skip
+def load_trace(
+    path: Path, run: dict[str, Any] | None = None, geometry: dict[str, Any] | None = None
+) -> pd.DataFrame:
     """A trace CSV with every column numeric; :class:`FpfmError` naming the file if not.
 
     With the ``run`` entry of summary.json and its ``geometry``, also the trace summary.json

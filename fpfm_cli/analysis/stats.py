@@ -71,8 +71,14 @@ def mean_interval(values: Sequence[float], resamples: int = RESAMPLES) -> Interv
         return Interval(1, mean, math.nan, math.nan)
     if np.ptp(x) == 0:
         return Interval(x.size, mean, mean, mean)
-    result = sps.bootstrap((x,), np.mean, n_resamples=resamples, confidence_level=CONFIDENCE,
-                           method="BCa", rng=np.random.default_rng(SEED))  # fmt: skip
+    result = sps.bootstrap(
+        (x,),
+        np.mean,
+        n_resamples=resamples,
+        confidence_level=CONFIDENCE,
+        method="BCa",
+        rng=np.random.default_rng(SEED),
+    )
     low, high = result.confidence_interval
     return Interval(x.size, mean, float(low), float(high))
 

@@ -65,9 +65,17 @@ def cell_text(axes: list[Axis], values: Iterable[float]) -> str:
     return ", ".join(f"{a.label} = {fmt(v)}" for a, v in zip(axes, values, strict=True))
 
 
-_COLUMNS = ("runs", "success_rate", "longest_stuck_mean", "longest_stuck_worst",
-            "stuck_time_mean", "omega_reversals_per_s_mean", "collision_runs", "avg_E_t_mean",
-            "holds")  # fmt: skip
+_COLUMNS = (
+    "runs",
+    "success_rate",
+    "longest_stuck_mean",
+    "longest_stuck_worst",
+    "stuck_time_mean",
+    "omega_reversals_per_s_mean",
+    "collision_runs",
+    "avg_E_t_mean",
+    "holds",
+)
 
 
 def sweep_table(
@@ -82,9 +90,11 @@ def sweep_table(
             runs = results[k : k + cell.experiment.runs]
             k += cell.experiment.runs
             stats = compare.controller_row(runs)
-            rows.append(dict(zip((a.label for a in axes), cell.values, strict=True))
-                        | {"controller": c, "gains": compare.gains_text(c, fixed)}
-                        | {name: stats[name] for name in _COLUMNS})  # fmt: skip
+            rows.append(
+                dict(zip((a.label for a in axes), cell.values, strict=True))
+                | {"controller": c, "gains": compare.gains_text(c, fixed)}
+                | {name: stats[name] for name in _COLUMNS}
+            )
     return pd.DataFrame(rows)
 
 
@@ -245,8 +255,9 @@ def sweep_markdown(exp: Experiment, source: str, axes: list[Axis], table: pd.Dat
 # --- heat maps -------------------------------------------------------------------------------
 
 
-def _heat_panel(ax: Axes, grid: np.ndarray, axes: list[Axis], vmax: float,
-                cmap: str, digits: int) -> Any:  # fmt: skip
+def _heat_panel(
+    ax: Axes, grid: np.ndarray, axes: list[Axis], vmax: float, cmap: str, digits: int
+) -> Any:
     """One annotated heat map: columns the first axis, rows the second."""
     image = ax.imshow(grid, origin="lower", cmap=cmap, vmin=0.0, vmax=vmax, aspect="auto")
     for (i, j), value in np.ndenumerate(grid):
@@ -266,8 +277,16 @@ def _heat_panel(ax: Axes, grid: np.ndarray, axes: list[Axis], vmax: float,
     return image
 
 
-def plot_sweep(table: pd.DataFrame, axes: list[Axis], column: str, label: str, vmax: float,
-               cmap: str, digits: int, scale: float = 1.0) -> Figure:  # fmt: skip
+def plot_sweep(
+    table: pd.DataFrame,
+    axes: list[Axis],
+    column: str,
+    label: str,
+    vmax: float,
+    cmap: str,
+    digits: int,
+    scale: float = 1.0,
+) -> Figure:
     """Heat map of ``column`` × ``scale`` per cell, a panel per controller (1-D: a line plot)."""
     controllers = list(dict.fromkeys(table["controller"]))
     if len(axes) == 1:
@@ -294,17 +313,33 @@ def plot_sweep(table: pd.DataFrame, axes: list[Axis], column: str, label: str, v
     return fig
 
 
-def write_sweep(out_dir: Path, exp: Experiment, source: str, axes: list[Axis],
-                table: pd.DataFrame) -> list[Path]:  # fmt: skip
+def write_sweep(
+    out_dir: Path, exp: Experiment, source: str, axes: list[Axis], table: pd.DataFrame
+) -> list[Path]:
     """Write sweep.csv, sweep.md, sweep_success.png and sweep_stuck.png into ``out_dir``."""
     out = Path(out_dir)
     stuck_max = max(1.0, float(table["stuck_time_mean"].max()))
     return [
         atomic_write(out / "sweep.csv", lambda fh: table.to_csv(fh, index=False)),
-        atomic_savefig(plot_sweep(table, axes, "success_rate", "success rate [%]", 100.0,
-                                  "RdYlGn", 0, scale=100.0), out / "sweep_success.png", dpi=130),
-        atomic_savefig(plot_sweep(table, axes, "stuck_time_mean",
-                                  "stuck time, mean over runs [s]", stuck_max, "magma_r", 1),
-                       out / "sweep_stuck.png", dpi=130),
+        atomic_savefig(
+            plot_sweep(
+                table, axes, "success_rate", "success rate [%]", 100.0, "RdYlGn", 0, scale=100.0
+            ),
+            out / "sweep_success.png",
+            dpi=130,
+        ),
+        atomic_savefig(
+            plot_sweep(
+                table,
+                axes,
+                "stuck_time_mean",
+                "stuck time, mean over runs [s]",
+                stuck_max,
+                "magma_r",
+                1,
+            ),
+            out / "sweep_stuck.png",
+            dpi=130,
+        ),
         atomic_write_text(out / "sweep.md", sweep_markdown(exp, source, axes, table)),
-    ]  # fmt: skip
+    ]

@@ -121,21 +121,44 @@ class PotentialFieldController:
         p = self.params
         pos = np.ascontiguousarray(obs.pose[:, :2])  # one kernel signature whatever N
         obstacles = perceive(
-            obs.pose, obs.scan_pose, obs.scan, obs.scan_angles, obs.range_min, obs.neighbours,
-            model=p.perception, jump=p.jump, reach=p.neighbour_reach, r_obs=p.r_obs,
+            obs.pose,
+            obs.scan_pose,
+            obs.scan,
+            obs.scan_angles,
+            obs.range_min,
+            obs.neighbours,
+            model=p.perception,
+            jump=p.jump,
+            reach=p.neighbour_reach,
+            r_obs=p.r_obs,
             directions=self.directions,
-        )  # fmt: skip
+        )
         distances = fis_inputs(obs.pose, obs.target, obs.neighbours, obstacles.d_obs)
         k = np.ascontiguousarray(self.gains(distances))
         u = control_input(
-            k, pos, obs.target, obs.neighbours, p.pairs, obstacles.robot, obstacles.distance,
-            obstacles.away, p.r_tar, p.r_obs, p.epsilon, p.force_clip, p.blend,
-        )  # fmt: skip
+            k,
+            pos,
+            obs.target,
+            obs.neighbours,
+            p.pairs,
+            obstacles.robot,
+            obstacles.distance,
+            obstacles.away,
+            p.r_tar,
+            p.r_obs,
+            p.epsilon,
+            p.force_clip,
+            p.blend,
+        )
         theta = np.ascontiguousarray(obs.pose[:, 2])
         v, omega = to_velocity(u, theta, p.k_v, p.k_omega, p.v_max, p.omega_max)
         diagnostics = {
-            "d_tar": distances[:, 0], "d_obs": distances[:, 1], "d_neb1": distances[:, 2],
+            "d_tar": distances[:, 0],
+            "d_obs": distances[:, 1],
+            "d_neb1": distances[:, 2],
             "d_neb2": distances[:, 3],
-            "k_tar": k[:, 0], "k_obs": k[:, 1], "k_form": k[:, 2],
-        }  # fmt: skip
+            "k_tar": k[:, 0],
+            "k_obs": k[:, 1],
+            "k_form": k[:, 2],
+        }
         return Command(v, omega, diagnostics)

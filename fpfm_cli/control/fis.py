@@ -151,12 +151,30 @@ class FastFis:
         if x.size and np.isnan(x.min()):
             raise ValueError("FIS input is NaN")
         return fis_kernel.mamdani(
-            np.ascontiguousarray(x), self._lo, self._hi, self._in_grid, self._in_mu,
-            self._in_slope, self._clauses, self._weights, self._cut_rules, self._sub_members,
-            self._sub_out, self._sub_sign, self._sub_m, self._sub_tables, self._cross_terms,
-            self._cross_rising, self._cross_start, self._cross_keys, self._seg_min,
-            self._seg_max, self._out_grid, self._out_mf, self._mid,
-        )  # fmt: skip
+            np.ascontiguousarray(x),
+            self._lo,
+            self._hi,
+            self._in_grid,
+            self._in_mu,
+            self._in_slope,
+            self._clauses,
+            self._weights,
+            self._cut_rules,
+            self._sub_members,
+            self._sub_out,
+            self._sub_sign,
+            self._sub_m,
+            self._sub_tables,
+            self._cross_terms,
+            self._cross_rising,
+            self._cross_start,
+            self._cross_keys,
+            self._seg_min,
+            self._seg_max,
+            self._out_grid,
+            self._out_mf,
+            self._mid,
+        )
 
     __call__ = evaluate
 

@@ -197,9 +197,12 @@ def perceive(
     )
     n = len(pose)
     if not (
-        pose.shape == scan_pose.shape == (n, 3) and scan.ndim == 2 and len(scan) == n
-        and angles.shape == scan.shape[1:] and view.shape == (n, n, 2)
-    ):  # fmt: skip
+        pose.shape == scan_pose.shape == (n, 3)
+        and scan.ndim == 2
+        and len(scan) == n
+        and angles.shape == scan.shape[1:]
+        and view.shape == (n, n, 2)
+    ):
         raise ValueError(
             "perceive: expected pose and scan_pose (N, 3), scan (N, B), angles (B,), view "
             f"(N, N, 2); found {pose.shape}, {scan_pose.shape}, {scan.shape}, {angles.shape}, "
@@ -207,7 +210,15 @@ def perceive(
         )
     dirs = (directions or BeamDirections())(scan_pose, angles)
     robot, distance, away, d_obs = _perceive(
-        pose, scan_pose, scan, dirs, float(range_min), view, model == "per_beam",
-        float(jump), float(reach), float(r_obs),
-    )  # fmt: skip
+        pose,
+        scan_pose,
+        scan,
+        dirs,
+        float(range_min),
+        view,
+        model == "per_beam",
+        float(jump),
+        float(reach),
+        float(r_obs),
+    )
     return Obstacles(robot, distance, away, d_obs)

@@ -77,17 +77,21 @@ class _Bag:
         self.robots = [m.namespace(i + 1) for i in range(self.exp.n_robots)]
         self._conn: dict[str, tuple[Any, str]] = {}
         latched = m.qos(True)
-        for name, msgtype, qos in (("/tf_static", "tf2_msgs/msg/TFMessage", latched),
-                                   ("/obstacles", "visualization_msgs/msg/MarkerArray", latched),
-                                   ("/tf", "tf2_msgs/msg/TFMessage", m.qos(False))):  # fmt: skip
+        for name, msgtype, qos in (
+            ("/tf_static", "tf2_msgs/msg/TFMessage", latched),
+            ("/obstacles", "visualization_msgs/msg/MarkerArray", latched),
+            ("/tf", "tf2_msgs/msg/TFMessage", m.qos(False)),
+        ):
             self._add(name, msgtype, qos)
         for ns in self.robots:
-            for topic, msgtype in (("scan", "sensor_msgs/msg/LaserScan"),
-                                   ("odom", "nav_msgs/msg/Odometry"),
-                                   ("cmd_vel", "geometry_msgs/msg/Twist"),
-                                   ("target", "geometry_msgs/msg/PoseStamped"),
-                                   ("gains", "std_msgs/msg/Float64MultiArray"),
-                                   ("fis_inputs", "std_msgs/msg/Float64MultiArray")):  # fmt: skip
+            for topic, msgtype in (
+                ("scan", "sensor_msgs/msg/LaserScan"),
+                ("odom", "nav_msgs/msg/Odometry"),
+                ("cmd_vel", "geometry_msgs/msg/Twist"),
+                ("target", "geometry_msgs/msg/PoseStamped"),
+                ("gains", "std_msgs/msg/Float64MultiArray"),
+                ("fis_inputs", "std_msgs/msg/Float64MultiArray"),
+            ):
                 self._add(f"/{ns}/{topic}", msgtype, m.qos(False))
 
     def _add(self, topic: str, msgtype: str, qos: Any) -> None:
@@ -105,8 +109,11 @@ class _Bag:
         tfs = []
         for ns, start in zip(self.robots, self.starts, strict=True):
             tfs.append(m.transform(0, m.WORLD, f"{ns}/odom", start[0], start[1], 0.0, start[2]))
-            tfs.append(m.transform(0, f"{ns}/base_footprint", f"{ns}/base_scan", 0.0, 0.0,
-                                   m.LDS01_HEIGHT, 0.0))  # fmt: skip
+            tfs.append(
+                m.transform(
+                    0, f"{ns}/base_footprint", f"{ns}/base_scan", 0.0, 0.0, m.LDS01_HEIGHT, 0.0
+                )
+            )
         self._write("/tf_static", 0, m.make("tf2_msgs/msg/TFMessage", transforms=tfs))
         self._write("/obstacles", 0, obstacle_markers(geometry))
 
@@ -116,12 +123,17 @@ class _Bag:
         step = 2.0 * np.pi / lid.beams
         for ns, row in zip(self.robots, ranges, strict=True):
             msg = m.make(
-                "sensor_msgs/msg/LaserScan", header=m.header(ns_t, f"{ns}/base_scan"),
-                angle_min=0.0, angle_max=step * (lid.beams - 1), angle_increment=step,
-                time_increment=1.0 / (lid.rate * lid.beams), scan_time=1.0 / lid.rate,
-                range_min=lid.range_min, range_max=lid.range_max,
+                "sensor_msgs/msg/LaserScan",
+                header=m.header(ns_t, f"{ns}/base_scan"),
+                angle_min=0.0,
+                angle_max=step * (lid.beams - 1),
+                angle_increment=step,
+                time_increment=1.0 / (lid.rate * lid.beams),
+                scan_time=1.0 / lid.rate,
+                range_min=lid.range_min,
+                range_max=lid.range_max,
                 ranges=np.asarray(row, dtype=np.float32),
-            )  # fmt: skip
+            )
             self._write(f"/{ns}/scan", ns_t, msg)
 
     def step(self, t: float, row: dict[str, np.ndarray]) -> None:
@@ -135,11 +147,17 @@ class _Bag:
             odom, base = f"{ns}/odom", f"{ns}/base_footprint"
             tfs.append(m.transform(ns_t, odom, base, x, y, 0.0, theta))
             velocity = m.twist(float(row["v"][i]), float(row["omega"][i]))
-            self._write(f"/{ns}/odom", ns_t, m.make(
-                "nav_msgs/msg/Odometry", header=m.header(ns_t, odom), child_frame_id=base,
-                pose=m.make("geometry_msgs/msg/PoseWithCovariance", pose=m.pose(x, y, theta)),
-                twist=m.make("geometry_msgs/msg/TwistWithCovariance", twist=velocity),
-            ))  # fmt: skip
+            self._write(
+                f"/{ns}/odom",
+                ns_t,
+                m.make(
+                    "nav_msgs/msg/Odometry",
+                    header=m.header(ns_t, odom),
+                    child_frame_id=base,
+                    pose=m.make("geometry_msgs/msg/PoseWithCovariance", pose=m.pose(x, y, theta)),
+                    twist=m.make("geometry_msgs/msg/TwistWithCovariance", twist=velocity),
+                ),
+            )
             self._write(f"/{ns}/cmd_vel", ns_t, velocity)
             target = m.pose(float(row["target_x"][i]), float(row["target_y"][i]), 0.0)
             stamped = m.make("geometry_msgs/msg/PoseStamped", header=m.header(ns_t, m.WORLD))
@@ -158,13 +176,25 @@ def obstacle_markers(geometry: dict[str, Any]) -> Any:
 
     def add(kind: int, ns: str, points: list[tuple[float, float]], rgba: tuple, **extra) -> None:
         r, g, b, a = rgba
-        markers.append(m.make(
-            "visualization_msgs/msg/Marker", header=m.header(0, m.WORLD), ns=ns,
-            id=len(markers), type=kind, action=0, color=m.make("std_msgs/msg/ColorRGBA", r=r,
-            g=g, b=b, a=a), points=[m.make(point, x=x, y=y) for x, y in points],
-            **({"pose": m.pose(0.0, 0.0, 0.0), "scale": m.make("geometry_msgs/msg/Vector3",
-                x=0.02)} | extra),
-        ))  # fmt: skip
+        markers.append(
+            m.make(
+                "visualization_msgs/msg/Marker",
+                header=m.header(0, m.WORLD),
+                ns=ns,
+                id=len(markers),
+                type=kind,
+                action=0,
+                color=m.make("std_msgs/msg/ColorRGBA", r=r, g=g, b=b, a=a),
+                points=[m.make(point, x=x, y=y) for x, y in points],
+                **(
+                    {
+                        "pose": m.pose(0.0, 0.0, 0.0),
+                        "scale": m.make("geometry_msgs/msg/Vector3", x=0.02),
+                    }
+                    | extra
+                ),
+            )
+        )
 
     grey, green = (0.35, 0.35, 0.35, 1.0), (0.1, 0.6, 0.2, 1.0)
     obstacles = geometry["obstacles"]
@@ -211,8 +241,7 @@ def export_run(
     progress = on_steps or (lambda _n: None)
     with tempfile.TemporaryDirectory(dir=dest.parent, prefix=f".{dest.name}.") as tmp:
         bag_dir, trace_path = Path(tmp) / dest.name, Path(tmp) / "trace.csv"
-        writer = rosbag2.Writer(bag_dir, version=version,
-                                storage_plugin=rosbag2.StoragePlugin.MCAP)  # fmt: skip
+        writer = rosbag2.Writer(bag_dir, version=version, storage_plugin=rosbag2.StoragePlugin.MCAP)
         with ExitStack() as stack:
             stack.enter_context(writer)
             bag = _Bag(writer, stored, starts)
@@ -224,8 +253,13 @@ def export_run(
                 bag.step(t, row)
                 progress(1)
 
-            run_into(exp, entry["controller"], int(entry["run"]), sink,
-                     watch=lambda controller: _ScanTap(controller, bag.scan))  # fmt: skip
+            run_into(
+                exp,
+                entry["controller"],
+                int(entry["run"]),
+                sink,
+                watch=lambda controller: _ScanTap(controller, bag.scan),
+            )
         if trace_path.read_bytes() != stored.trace_path.read_bytes():
             raise FpfmError(
                 f"{stored.trace_path}: simulating {stored.label} again gives another trace "

@@ -25,5 +25,6 @@ def frame_origin(world: np.ndarray, local: np.ndarray) -> np.ndarray:
     """The world pose (3,) of the frame in which the world pose ``world`` reads ``local``."""
     theta = world[2] - local[2]
     c, s = np.cos(theta), np.sin(theta)
-    return np.array([world[0] - (c * local[0] - s * local[1]),
-                     world[1] - (s * local[0] + c * local[1]), theta])  # fmt: skip
+    return np.array(
+        [world[0] - (c * local[0] - s * local[1]), world[1] - (s * local[0] + c * local[1]), theta]
+    )

@@ -18,9 +18,18 @@ from fpfm_cli.optional import require
 WORLD = "world"
 LDS01_HEIGHT = 0.172  # [m] base_footprint -> base_scan of the TurtleBot3 Burger (z only: the
 # emulated LiDAR sits on the robot's centre, as in fpfm's simulator)
-_NUMPY = {"float32": np.float32, "float64": np.float64, "int8": np.int8, "uint8": np.uint8,
-          "int16": np.int16, "uint16": np.uint16, "int32": np.int32, "uint32": np.uint32,
-          "int64": np.int64, "uint64": np.uint64}  # fmt: skip
+_NUMPY = {
+    "float32": np.float32,
+    "float64": np.float64,
+    "int8": np.int8,
+    "uint8": np.uint8,
+    "int16": np.int16,
+    "uint16": np.uint16,
+    "int32": np.int32,
+    "uint32": np.uint32,
+    "int64": np.int64,
+    "uint64": np.uint64,
+}
 
 
 def namespace(robot: int) -> str:
@@ -76,16 +85,26 @@ def yaw(q: Any) -> float:
 
 
 def pose(x: float, y: float, theta: float) -> Any:
-    return make("geometry_msgs/msg/Pose", position=make("geometry_msgs/msg/Point", x=x, y=y),
-                orientation=quaternion(theta))  # fmt: skip
+    return make(
+        "geometry_msgs/msg/Pose",
+        position=make("geometry_msgs/msg/Point", x=x, y=y),
+        orientation=quaternion(theta),
+    )
 
 
 def transform(ns: int, parent: str, child: str, x: float, y: float, z: float, theta: float) -> Any:
     """``geometry_msgs/msg/TransformStamped`` of ``child`` in ``parent``."""
-    t = make("geometry_msgs/msg/Transform", translation=make("geometry_msgs/msg/Vector3", x=x,
-             y=y, z=z), rotation=quaternion(theta))  # fmt: skip
-    return make("geometry_msgs/msg/TransformStamped", header=header(ns, parent),
-                child_frame_id=child, transform=t)  # fmt: skip
+    t = make(
+        "geometry_msgs/msg/Transform",
+        translation=make("geometry_msgs/msg/Vector3", x=x, y=y, z=z),
+        rotation=quaternion(theta),
+    )
+    return make(
+        "geometry_msgs/msg/TransformStamped",
+        header=header(ns, parent),
+        child_frame_id=child,
+        transform=t,
+    )
 
 
 def twist(v: float, omega: float) -> Any:
@@ -95,11 +114,13 @@ def twist(v: float, omega: float) -> Any:
 
 def float_array(label: str, values: np.ndarray) -> Any:
     """``std_msgs/msg/Float64MultiArray`` with one dimension named ``label``."""
-    dim = make("std_msgs/msg/MultiArrayDimension", label=label, size=len(values),
-               stride=len(values))  # fmt: skip
+    dim = make(
+        "std_msgs/msg/MultiArrayDimension", label=label, size=len(values), stride=len(values)
+    )
     layout = make("std_msgs/msg/MultiArrayLayout", dim=[dim])
-    return make("std_msgs/msg/Float64MultiArray", layout=layout,
-                data=np.asarray(values, dtype=np.float64))  # fmt: skip
+    return make(
+        "std_msgs/msg/Float64MultiArray", layout=layout, data=np.asarray(values, dtype=np.float64)
+    )
 
 
 def qos(transient_local: bool) -> Any:
@@ -107,6 +128,14 @@ def qos(transient_local: bool) -> Any:
     i = require("rosbags.interfaces", "ros")
     zero = i.QosTime(0, 0)
     durability = i.QosDurability.TRANSIENT_LOCAL if transient_local else i.QosDurability.VOLATILE
-    return i.Qos(i.QosHistory.KEEP_LAST, 1 if transient_local else 10,
-                 i.QosReliability.RELIABLE, durability, zero, zero,
-                 i.QosLiveliness.AUTOMATIC, zero, False)  # fmt: skip
+    return i.Qos(
+        i.QosHistory.KEEP_LAST,
+        1 if transient_local else 10,
+        i.QosReliability.RELIABLE,
+        durability,
+        zero,
+        zero,
+        i.QosLiveliness.AUTOMATIC,
+        zero,
+        False,
+    )

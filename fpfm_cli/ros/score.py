@@ -87,11 +87,13 @@ class TopicMap:
                 raise FpfmError(problem(source, f"robots[{k}].odom", "a topic name", entry))
             offset = entry.get("frame_offset")
             if offset is not None and not (
-                isinstance(offset, list) and len(offset) == 3
+                isinstance(offset, list)
+                and len(offset) == 3
                 and all(isinstance(v, int | float) for v in offset)
-            ):  # fmt: skip
-                raise FpfmError(problem(source, f"robots[{k}].frame_offset", "[x, y, theta]",
-                                        offset))  # fmt: skip
+            ):
+                raise FpfmError(
+                    problem(source, f"robots[{k}].frame_offset", "[x, y, theta]", offset)
+                )
             out.append(RobotTopics(entry["odom"], None if offset is None else tuple(offset)))
         t0 = data.get("t0")
         if t0 is not None and not isinstance(t0, int | float):
@@ -141,17 +143,25 @@ def read_bag(bag: Path, topics: TopicMap) -> tuple[dict[str, _Series], dict[str,
         reader = highlevel.AnyReader([Path(bag)])
         reader.open()
     except Exception as exc:  # rosbags raises several types for an unreadable bag
-        raise FpfmError(problem(str(bag), "", "a rosbag2 folder, .mcap, .db3 or ROS 1 .bag",
-                                str(exc))) from None  # fmt: skip
+        raise FpfmError(
+            problem(str(bag), "", "a rosbag2 folder, .mcap, .db3 or ROS 1 .bag", str(exc))
+        ) from None
     try:
         present = {c.topic for c in reader.connections}
         missing = [r.odom for r in topics.robots if r.odom not in present]
         if missing:
             odoms = sorted(c.topic for c in reader.connections if c.msgtype.endswith("Odometry"))
-            raise FpfmError(problem(str(bag), "odom topics", "topics in the bag",
-                                    f"no {missing}; odometry topics: {odoms}"))  # fmt: skip
-        conns = [c for c in reader.connections
-                 if c.topic in wanted or c.topic in ("/tf", "/tf_static")]  # fmt: skip
+            raise FpfmError(
+                problem(
+                    str(bag),
+                    "odom topics",
+                    "topics in the bag",
+                    f"no {missing}; odometry topics: {odoms}",
+                )
+            )
+        conns = [
+            c for c in reader.connections if c.topic in wanted or c.topic in ("/tf", "/tf_static")
+        ]
         for conn, received, raw in reader.messages(connections=conns):
             msg = reader.deserialize(raw, conn.msgtype)
             if conn.topic in ("/tf", "/tf_static"):
@@ -166,8 +176,9 @@ def read_bag(bag: Path, topics: TopicMap) -> tuple[dict[str, _Series], dict[str,
                 p, tw = msg.pose.pose, msg.twist.twist
                 s.frame = _frame(msg.header.frame_id)
                 s.stamps.append(_stamp(msg))
-                s.values.append([p.position.x, p.position.y, yaw(p.orientation),
-                                 tw.linear.x, tw.angular.z])  # fmt: skip
+                s.values.append(
+                    [p.position.x, p.position.y, yaw(p.orientation), tw.linear.x, tw.angular.z]
+                )
             else:  # Float64MultiArray: no header, the bag's receive time is the only stamp
                 s.stamps.append(received)
                 s.values.append(list(msg.data))
@@ -195,21 +206,21 @@ def aligned_trace(bag: Path, exp: Experiment, topics: TopicMap, scene: Scene) ->
     """The recording as a trace on the experiment's steps (see the module docstring)."""
     n = exp.n_robots
     if len(topics.robots) != n:
-        raise FpfmError(f"odom topics: expected {n} (the experiment's robots), found "
-                        f"{len(topics.robots)}")  # fmt: skip
+        raise FpfmError(
+            f"odom topics: expected {n} (the experiment's robots), found {len(topics.robots)}"
+        )
     series, frames = read_bag(bag, topics)
     odom = [series[r.odom].arrays() for r in topics.robots]
     for r, (stamps, _) in zip(topics.robots, odom, strict=True):
         if len(stamps) < 2:
-            raise FpfmError(problem(str(bag), r.odom, "at least 2 odometry messages",
-                                    len(stamps)))  # fmt: skip
-    t0 = (max(int(s[0]) for s, _ in odom) if topics.t0 is None
-          else round(topics.t0 * 1e9))  # fmt: skip
+            raise FpfmError(problem(str(bag), r.odom, "at least 2 odometry messages", len(stamps)))
+    t0 = max(int(s[0]) for s, _ in odom) if topics.t0 is None else round(topics.t0 * 1e9)
     end = min(int(s[-1]) for s, _ in odom)
     steps = min(exp.steps, int(np.floor((end - t0) / (exp.dt * 1e9) + 1e-9)))
     if steps < 1:
-        raise FpfmError(problem(str(bag), "t0", "a time before the last odometry message",
-                                (end - t0) / 1e9))  # fmt: skip
+        raise FpfmError(
+            problem(str(bag), "t0", "a time before the last odometry message", (end - t0) / 1e9)
+        )
     t = np.arange(steps + 1) * exp.dt
     grid = np.array([round(v * 1e9) for v in t], dtype=np.float64)  # [ns] after t0
     pose = np.empty((steps + 1, n, 3))
@@ -232,9 +243,16 @@ def aligned_trace(bag: Path, exp: Experiment, topics: TopicMap, scene: Scene) ->
     return Aligned(t, _columns(exp, scene, series, topics, t0, grid, pose, vel), robots)
 
 
-def _columns(exp: Experiment, scene: Scene, series: dict[str, _Series], topics: TopicMap,
-             t0: int, grid: np.ndarray, pose: np.ndarray, vel: np.ndarray,
-             ) -> dict[str, np.ndarray]:  # fmt: skip
+def _columns(
+    exp: Experiment,
+    scene: Scene,
+    series: dict[str, _Series],
+    topics: TopicMap,
+    t0: int,
+    grid: np.ndarray,
+    pose: np.ndarray,
+    vel: np.ndarray,
+) -> dict[str, np.ndarray]:
     """(steps, N) arrays of every trace column but t and robot."""
     target = scene.targets(np.arange(len(grid)) * exp.dt)
     sim = build_simulation(exp, scene)
@@ -246,19 +264,27 @@ def _columns(exp: Experiment, scene: Scene, series: dict[str, _Series], topics: 
     gaps[:, np.arange(exp.n_robots), np.arange(exp.n_robots)] = np.inf
     nearest = np.sort(gaps, axis=2)
     cols = {
-        "x": pose[..., 0], "y": pose[..., 1], "theta": pose[..., 2],
-        "v": vel[..., 0], "omega": vel[..., 1],
-        "target_x": target[..., 0], "target_y": target[..., 1],
+        "x": pose[..., 0],
+        "y": pose[..., 1],
+        "theta": pose[..., 2],
+        "v": vel[..., 0],
+        "omega": vel[..., 1],
+        "target_x": target[..., 0],
+        "target_y": target[..., 1],
         "d_tar": np.hypot(*(xy - target).transpose(2, 0, 1)),
         "d_obs": distance_to_shapes(xy.reshape(-1, 2), scene.shapes).reshape(xy.shape[:2]),
         "d_neb1": nearest[..., 0] if exp.n_robots > 1 else np.full(xy.shape[:2], np.inf),
         "d_neb2": nearest[..., 1] if exp.n_robots > 2 else np.full(xy.shape[:2], np.inf),
-        "k_tar": np.full(xy.shape[:2], np.nan), "k_obs": np.full(xy.shape[:2], np.nan),
+        "k_tar": np.full(xy.shape[:2], np.nan),
+        "k_obs": np.full(xy.shape[:2], np.nan),
         "k_form": np.full(xy.shape[:2], np.nan),
-        "clearance": clearance, "collided": collided,
-    }  # fmt: skip
-    recorded = (("fis_inputs", ("d_tar", "d_obs", "d_neb1", "d_neb2")),
-                ("gains", ("k_tar", "k_obs", "k_form")))  # fmt: skip
+        "clearance": clearance,
+        "collided": collided,
+    }
+    recorded = (
+        ("fis_inputs", ("d_tar", "d_obs", "d_neb1", "d_neb2")),
+        ("gains", ("k_tar", "k_obs", "k_form")),
+    )
     for i, r in enumerate(topics.robots):
         for attr, names in recorded:
             s = series.get(getattr(r, attr))
@@ -285,8 +311,10 @@ def score_bag(
     path = out_dir / "summary.json"
     old = load_summary(path) if path.exists() else None
     if old is not None and old["experiment"] != exp.name:
-        raise FpfmError(f"{path}: holds experiment {old['experiment']!r}, not {exp.name!r} "
-                        "(choose another --out)")  # fmt: skip
+        raise FpfmError(
+            f"{path}: holds experiment {old['experiment']!r}, not {exp.name!r} "
+            "(choose another --out)"
+        )
     scene = build_scene(exp)
     aligned = aligned_trace(bag, exp, topics, scene)
     name = f"runs/{label}-seed{run}.csv"
@@ -294,8 +322,15 @@ def score_bag(
         for k, t in enumerate(aligned.t):
             writer(float(t), {c: values[k] for c, values in aligned.columns.items()})
     stats = robot_statistics(read_trace(out_dir / name), geometry_record(exp, scene), exp.metrics)
-    entry = {"controller": label, "run": run, "seed": exp.seed, "trace": name, "robots": stats,
-             "bag": str(bag), "topics": [r.odom for r in topics.robots]}  # fmt: skip
+    entry = {
+        "controller": label,
+        "run": run,
+        "seed": exp.seed,
+        "trace": name,
+        "robots": stats,
+        "bag": str(bag),
+        "topics": [r.odom for r in topics.robots],
+    }
     runs = (
         []
         if old is None
