@@ -103,9 +103,10 @@ def check_run(source: str, exp: Experiment) -> None:
         )
 
 
-def check_command(what: str, exp: Experiment, runs: int) -> None:
-    """``runs`` runs of ``exp`` fit the CPU-time budget and their statistics the memory."""
-    hours = runs * run_seconds(exp) / 3600
+def check_command(what: str, exp: Experiment, runs: int, seconds: float | None = None) -> None:
+    """``runs`` runs of ``exp`` fit the CPU-time budget and their statistics the memory;
+    ``seconds`` is their total CPU time when the runs differ (a sweep's cells)."""
+    hours = (runs * run_seconds(exp) if seconds is None else seconds) / 3600
     if hours > CPU_HOURS_BUDGET:
         most = max(1, int(CPU_HOURS_BUDGET * 3600 / run_seconds(exp)))
         raise _refuse(

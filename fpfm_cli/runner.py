@@ -40,6 +40,7 @@ from fpfm_cli.control.fis import FastFis, spec_to_dict
 from fpfm_cli.errors import WATCHED, Interrupted, RunFailed, check_interrupted, held_signals
 from fpfm_cli.interfaces import Controller
 from fpfm_cli.io import atomic_write_json
+from fpfm_cli.provenance import provenance
 from fpfm_cli.scene import Scene, build_scene, geometry_record
 from fpfm_cli.sim.lidar import LidarModel
 from fpfm_cli.sim.simulation import Body, Noise, Simulation, StepSink
@@ -223,8 +224,10 @@ def simulate(job: RunJob, report: Callable[[int], None] | None = None) -> dict[s
 
 
 def versions() -> dict[str, str]:
-    """Versions of Python and the packages that shape the numbers."""
+    """Versions of Python and the packages that shape the numbers, the digest of fpfm's code
+    and the platform's libm fingerprint (:mod:`fpfm_cli.provenance`)."""
     out = {"python": platform.python_version()}
+    out |= {k: v for k, v in provenance().items() if k != "fpfm"}
     for pkg in ("numpy", "numba", "scipy", "scikit-fuzzy", "pandas", "pydantic"):
         try:
             out[pkg] = metadata.version(pkg)

@@ -155,7 +155,7 @@ def sweep(
     from fpfm_cli.cli import _execute, console
     from fpfm_cli.config import parse_experiment, read_yaml, resolved_dict
     from fpfm_cli.errors import Interrupted
-    from fpfm_cli.limits import check_command, check_grid
+    from fpfm_cli.limits import check_command, check_grid, run_seconds
     from fpfm_cli.outputs import Staged, locked, recover
 
     with user_errors():
@@ -169,7 +169,9 @@ def sweep(
         check_grid(" ".join(f"--vary {a.argument!r}" for a in axes), [len(a.values) for a in axes])
         cells = grid.build_cells(raw, axes, str(path))
         n_cells = len(cells) * len(kinds)
-        check_command(f"{n_cells} cells × {base.runs} runs", base, n_cells * base.runs)
+        cell_seconds = sum(run_seconds(c.experiment) * c.experiment.runs for c in cells)
+        check_command(f"{n_cells} cells × {base.runs} runs", base, n_cells * base.runs,
+                      seconds=cell_seconds * len(kinds))  # fmt: skip
         folder = out / base.name / grid.folder_name(axes)
         with locked(out / base.name):
             recover(folder)

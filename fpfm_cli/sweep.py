@@ -39,13 +39,14 @@ import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from fpfm_cli import __version__
 from fpfm_cli.analysis import compare
 from fpfm_cli.analysis.report import markdown_table
 from fpfm_cli.config import Experiment, parse_experiment, resolved_dict
+from fpfm_cli.control.fis import spec_to_dict
 from fpfm_cli.errors import FpfmError
 from fpfm_cli.io import atomic_savefig, atomic_write, atomic_write_json, atomic_write_text
 from fpfm_cli.limits import MAX_AXIS_VALUES
+from fpfm_cli.provenance import provenance
 from fpfm_cli.runner import RunJob, fixed_gains
 
 MAX_AXES = 2
@@ -256,8 +257,10 @@ def build_cells(raw: dict[str, Any], axes: list[Axis], source: str) -> list[Cell
 
 
 def cell_key(exp: Experiment, controller: str) -> str:
-    """What a cell's results depend on: the resolved experiment, the controller, fpfm."""
-    text = json.dumps([resolved_dict(exp), controller, __version__], sort_keys=True)
+    """What a cell's results depend on: the resolved experiment, its FIS as derived, the
+    controller, fpfm's code and the platform's libm (:func:`~fpfm_cli.provenance.provenance`)."""
+    record = [resolved_dict(exp), spec_to_dict(exp.fis), controller, provenance()]
+    text = json.dumps(record, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 

@@ -13,9 +13,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-from reference_run import same_arithmetic
-
 AVX2 = {
     "NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR",
     "OPENBLAS_CORETYPE": "Haswell",
@@ -42,9 +39,6 @@ def test_full_run_is_byte_identical_on_an_avx2_cpu(tmp_path):
     here = _run(tmp_path / "here", dict(os.environ))
     there = _run(tmp_path / "avx2", dict(os.environ) | AVX2 | {"NUMBA_CACHE_DIR": cache})
     assert list(here) == ["fis-seed1.csv", "fixed-seed1.csv"] and list(there) == list(here)
-    if here != there:
-        same, message = same_arithmetic()
-        if not same:
-            pytest.skip(message)
+    # both runs use this machine's libm: a difference is the CPU's code path, never the platform
     for name in here:
         assert here[name] == there[name], f"{name} differs under {AVX2}"

@@ -203,7 +203,7 @@ def _differences(experiment: str, values: dict[str, dict[str, dict[int, float]]]
         fis, fixed = values["fis"][key], values["fixed"][key]
         pairs = sorted(fis.keys() & fixed.keys())
         test = stats.paired([fis[k] for k in pairs], [fixed[k] for k in pairs])
-        outcome = stats.outcome(test.difference, m.margin, m.higher_is_better)
+        outcome = stats.outcome(test.difference, m.margin, m.higher_is_better, test.p_value)
         if key in claim.measures:
             deciding.append((outcome, stats.non_inferior(test.difference, m.margin,
                                                          m.higher_is_better)))  # fmt: skip
@@ -254,12 +254,12 @@ RULE = (f"How a verdict is reached: per measure, the per-seed differences FIS âˆ
         f"with a {stats.PERCENT} BCa bootstrap interval ({stats.RESAMPLES:,} resamples, "
         f"generator seed {stats.SEED}). The FIS is *the same* when that interval lies inside "
         "Â± the measure's margin, else *better* or *worse* when it lies wholly on the FIS's "
-        "favourable or unfavourable side of 0, else *inconclusive*. The claim is **not "
+        "favourable or unfavourable side of 0 and Wilcoxon's signed-rank test of the same "
+        "differences agrees (p < 0.05), else *inconclusive*. The claim is **not "
         "supported** when the FIS is worse on a deciding measure or the same on all of them, "
         "**supported** when it is better on one and no interval reaches a disadvantage beyond "
         "the margin, and **inconclusive** otherwise, or with fewer than "
-        f"{stats.MIN_PAIRS} paired runs. Wilcoxon's signed-rank p-value of the same "
-        "differences is printed as a rank-based check; it does not decide. Counts of runs "
+        f"{stats.MIN_PAIRS} paired runs. Counts of runs "
         "(collisions, stalls) carry a Wilson interval and decide only as paired 0/1 "
         "differences. See docs/statistics.md.")
 

@@ -104,24 +104,29 @@ def paired(a: Sequence[float], b: Sequence[float], resamples: int = RESAMPLES) -
     return Paired(mean_interval(d, resamples), p)
 
 
-def outcome(difference: Interval, margin: float, higher_is_better: bool) -> str:
+def outcome(
+    difference: Interval, margin: float, higher_is_better: bool, p_value: float = math.nan
+) -> str:
     """better / same / worse / inconclusive for the first of a pair, from the interval of the
-    mean difference and the practical equivalence margin ``margin`` (> 0):
+    mean difference, the practical equivalence margin ``margin`` (> 0) and the paired
+    Wilcoxon test's ``p_value``:
 
     - ``same``: the interval lies inside (−margin, +margin): any difference is negligible;
     - ``better`` / ``worse``: otherwise, the interval lies wholly on the favourable /
-      unfavourable side of 0;
-    - ``inconclusive``: the interval contains 0 and reaches beyond the margin (or too few
-      pairs, fewer than :data:`MIN_PAIRS`).
+      unfavourable side of 0 *and* the Wilcoxon test agrees (p < 1 − :data:`CONFIDENCE`):
+      two tests, one on the mean and one on the ranks, so that a BCa interval of a few
+      sparse differences (three pairs at +1 s, seventeen at 0) does not decide alone;
+    - ``inconclusive``: otherwise (or too few pairs, fewer than :data:`MIN_PAIRS`).
     """
     if difference.n < MIN_PAIRS or math.isnan(difference.low):
         return "inconclusive"
     low, high = difference.oriented(higher_is_better)
     if -margin < low and high < margin:
         return "same"
-    if low > 0:
+    significant = not p_value >= 1 - CONFIDENCE  # NaN (no test) does not veto
+    if low > 0 and significant:
         return "better"
-    if high < 0:
+    if high < 0 and significant:
         return "worse"
     return "inconclusive"
 
