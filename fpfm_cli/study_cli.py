@@ -25,6 +25,11 @@ RunsOpt = Annotated[int | None, typer.Option(help="seeded runs per controller [Y
 SeedOpt = Annotated[int | None, typer.Option(help="base seed [YAML: seed]")]
 JobsOpt = Annotated[int | None, typer.Option("--jobs", "-j", help="worker processes [CPUs]")]
 OutOpt = Annotated[Path, typer.Option("--out", help="output folder")]
+SchedulerOpt = Annotated[
+    str | None,
+    typer.Option(help="run on Dask: tcp://HOST:8786 (a dask scheduler) or local:N (N worker "
+                 "processes here); default: the local process pool [needs fpfm[cluster]]"),
+]
 
 
 def parse_controllers(text: str) -> list[str]:
@@ -134,6 +139,19 @@ def compare(
                   f"{markup(', '.join(map(str, written)))}")
 
 
+def run_jobs(job_list: list, jobs: int | None, scheduler: str | None, on_done: Any = None
+             ) -> list[dict[str, Any]]:  # fmt: skip
+    """The jobs on the local process pool (``--jobs``), or on Dask with ``--scheduler``."""
+    from fpfm_cli.cli import _execute
+
+    if scheduler is None or not job_list:
+        return _execute(job_list, jobs, on_done=on_done)
+    from fpfm_cli import cluster
+
+    with cluster.connect(scheduler, warm=job_list[0]) as client:
+        return cluster.execute(client, job_list, on_done=on_done)
+
+
 def sweep(
     file: FileArg,
     vary: Annotated[
@@ -147,12 +165,13 @@ def sweep(
     jobs: JobsOpt = None,
     out: OutOpt = Path("reports"),
     seed: SeedOpt = None,
+    scheduler: SchedulerOpt = None,
 ) -> None:
     """Run the grid of --vary values × seeds × controllers; write sweep.csv/.md and heat maps."""
     from fpfm_cli import sweep as grid
     from fpfm_cli.analysis.compare import NAMES
     from fpfm_cli.catalog import resolve_experiment
-    from fpfm_cli.cli import _execute, console
+    from fpfm_cli.cli import console
     from fpfm_cli.config import parse_experiment, read_yaml, resolved_dict
     from fpfm_cli.errors import Interrupted
     from fpfm_cli.limits import check_command, check_grid
@@ -160,6 +179,10 @@ def sweep(
 
     with user_errors():
         _check_counts(runs, jobs, seed)
+        if scheduler is not None:
+            from fpfm_cli.cluster import parse_scheduler
+
+            parse_scheduler(scheduler)
         kinds = parse_controllers(controllers)
         axes = [grid.parse_vary(v) for v in vary]
         path = resolve_experiment(file)
@@ -181,7 +204,7 @@ def sweep(
                           f"{store.kept} cells × controllers kept from an earlier sweep")
             start = time.perf_counter()
             try:
-                _execute(job_list, jobs, on_done=store.on_done)
+                run_jobs(job_list, jobs, scheduler, on_done=store.on_done)
             except Interrupted as exc:
                 exc.done, exc.total, exc.unit = store.kept, n_cells, "cells × controllers"
                 exc.kept = f"those kept in {folder / 'cells'}; run the same sweep to resume"

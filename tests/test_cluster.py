@@ -1,0 +1,110 @@
+"""The Dask engine: a sweep on a two-worker LocalCluster equals the process pool's byte for
+byte, an interrupted study resumes without redoing finished tasks, bad schedulers and
+mismatched workers are refused in one line."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+from conftest import MINIMAL
+from test_compare import study_app
+from typer.testing import CliRunner
+
+from fpfm_cli import cluster, sweep
+from fpfm_cli.config import parse_experiment
+from fpfm_cli.errors import FpfmError, Interrupted
+from fpfm_cli.runner import RunJob
+
+pytest.importorskip("distributed")
+
+VARY = ("--vary", "lidar.sigma=0,0.02", "--vary", "controller.r_obs=0.2,0.3")
+
+
+@pytest.fixture(scope="module")
+def client():
+    """A two-worker LocalCluster over loopback (processes, one thread each), warmed up."""
+    exp = parse_experiment(copy.deepcopy(MINIMAL), "mini")
+    with cluster.connect("local:2", warm=RunJob(exp, "fis", 1, None)) as c:
+        yield c
+
+
+def test_local_cluster_sweep_is_byte_identical_to_the_process_pool(write_yaml, tmp_path):
+    path = write_yaml(MINIMAL)
+    app, runner = study_app(), CliRunner()
+    outputs = {}
+    for name, engine in (("pool", ("--jobs", "2")), ("dask", ("--scheduler", "local:2"))):
+        out = tmp_path / name
+        result = runner.invoke(app, ["sweep", str(path), *VARY, *engine, "--out", str(out)])
+        assert result.exit_code == 0, result.output
+        folder = out / "mini" / "sweep-lidar.sigma-controller.r_obs"
+        outputs[name] = {p.relative_to(folder): p.read_bytes() for p in folder.rglob("*")
+                         if p.suffix in (".csv", ".json", ".md")}  # fmt: skip
+    assert len(outputs["pool"]) == 2 + 4 * 2  # sweep.csv, sweep.md, 4 cells x 2 controllers
+    assert outputs["dask"] == outputs["pool"]
+
+
+def _store(folder, raw):
+    axes = [sweep.parse_vary(VARY[1]), sweep.parse_vary(VARY[3])]
+    cells = sweep.build_cells(raw, axes, "mini")
+    return sweep.CellStore(folder, cells, ["fis", "fixed"])
+
+
+def test_an_interrupted_study_resumes_without_redoing_finished_tasks(client, tmp_path):
+    raw = copy.deepcopy(MINIMAL)
+    store = _store(tmp_path / "cells", raw)
+    jobs = store.pending_jobs()
+    tasks = cluster.batches(jobs, 2)
+    assert len(tasks) > 1
+    finished: list[int] = []
+
+    def stop_after_first_task(k, result):
+        store.on_done(k, result)
+        finished.append(k)
+        if any(set(finished) == set(task) for task in tasks):  # the first task to arrive
+            raise Interrupted(2)
+
+    with pytest.raises(Interrupted):
+        cluster.execute(client, jobs, on_done=stop_after_first_task)
+    resumed = _store(tmp_path / "cells", raw)
+    assert 0 < resumed.kept < len(resumed.groups)  # whole tasks are whole cells, kept
+    left = resumed.pending_jobs()
+    assert len(left) == len(jobs) - len(finished)  # nothing that finished runs again
+    assert {(id(j.experiment), j.run) for j in left}.isdisjoint(
+        {(id(jobs[k].experiment), jobs[k].run) for k in finished})
+    cluster.execute(client, left, on_done=resumed.on_done)
+    fresh = _store(tmp_path / "fresh", raw)
+    cluster.execute(client, fresh.pending_jobs(), on_done=fresh.on_done)
+    assert resumed.results() == fresh.results()
+
+
+def test_batches_keep_cells_whole_and_cover_every_job():
+    raw = copy.deepcopy(MINIMAL) | {"runs": 3}
+    jobs = _store_jobs(raw)
+    for workers in (1, 2, 5):
+        tasks = cluster.batches(jobs, workers)
+        assert sorted(k for t in tasks for k in t) == list(range(len(jobs)))
+        for task in tasks:  # a task holds whole cells x controllers
+            groups = {(id(jobs[k].experiment), jobs[k].controller) for k in task}
+            assert sum(1 for j in jobs if (id(j.experiment), j.controller) in groups) == len(task)
+    assert len({cluster.task_key([j]) for j in jobs}) == len(jobs)
+
+
+def _store_jobs(raw):
+    axes = [sweep.parse_vary(VARY[1]), sweep.parse_vary(VARY[3])]
+    return sweep.CellStore("unused", sweep.build_cells(raw, axes, "mini"),
+                           ["fis", "fixed"]).pending_jobs()  # fmt: skip
+
+
+@pytest.mark.parametrize("text", ["local:0", "local", "tcp://host", "http://h:1", "h:8786"])
+def test_a_bad_scheduler_is_one_line(text):
+    with pytest.raises(FpfmError, match="--scheduler: expected tcp://HOST:PORT"):
+        cluster.parse_scheduler(text)
+
+
+def test_a_worker_with_other_versions_is_refused():
+    mine = cluster.stack_versions()
+    cluster.check_workers({"tcp://a:1": mine}, "tcp://s:8786")
+    with pytest.raises(FpfmError, match=r"worker tcp://b:2 has fpfm 0\.0\.0.*same versions"):
+        cluster.check_workers({"tcp://a:1": mine, "tcp://b:2": mine | {"fpfm": "0.0.0"}},
+                              "tcp://s:8786")
