@@ -17,6 +17,7 @@ from fpfm_cli import media_cli
 from fpfm_cli.errors import FpfmError, markup, user_errors
 from fpfm_cli.fis_cli import fis_app
 from fpfm_cli.study_cli import compare, sweep
+from fpfm_cli.tune_cli import tune
 
 app = typer.Typer(
     help="Fuzzy-tuned potential-field formation control of TurtleBot3 robots "
@@ -364,6 +365,7 @@ def init(
 
 app.command()(compare)
 app.command()(sweep)
+app.command()(tune)
 app.add_typer(fis_app, name="fis")
 app.command()(media_cli.animate)
 app.command()(media_cli.export)

@@ -41,8 +41,10 @@ def parse_scheduler(text: str) -> str | int:
         return int(local.group(1))
     if _REMOTE.match(text):
         return text
-    raise FpfmError(f"--scheduler: expected tcp://HOST:PORT (a dask scheduler) or local:N "
-                    f"(N >= 1 worker processes on this machine), found {text!r}")
+    raise FpfmError(
+        f"--scheduler: expected tcp://HOST:PORT (a dask scheduler) or local:N "
+        f"(N >= 1 worker processes on this machine), found {text!r}"
+    )
 
 
 def stack_versions() -> dict[str, str]:
@@ -68,8 +70,10 @@ def check_workers(found: dict[str, dict[str, str]], scheduler: str) -> None:
         if theirs != mine:
             have = ", ".join(f"{k} {v}" for k, v in theirs.items())
             want = ", ".join(f"{k} {v}" for k, v in mine.items())
-            raise FpfmError(f"--scheduler {scheduler}: worker {address} has {have}, this client "
-                            f"{want}; install the same versions on every worker")
+            raise FpfmError(
+                f"--scheduler {scheduler}: worker {address} has {have}, this client "
+                f"{want}; install the same versions on every worker"
+            )
 
 
 @contextlib.contextmanager
@@ -82,9 +86,12 @@ def connect(scheduler: str, warm: RunJob | None = None) -> Iterator[Any]:
     try:
         if isinstance(target, int):
             cluster = distributed.LocalCluster(
-                n_workers=target, threads_per_worker=1, processes=True, host="127.0.0.1",
+                n_workers=target,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
                 dashboard_address=None,
-            )  # fmt: skip
+            )
             client = distributed.Client(cluster)
         else:
             client = distributed.Client(target, timeout=WORKER_TIMEOUT)
@@ -94,8 +101,10 @@ def connect(scheduler: str, warm: RunJob | None = None) -> Iterator[Any]:
         try:
             client.wait_for_workers(1, timeout=WORKER_TIMEOUT)
         except TimeoutError:
-            raise FpfmError(f"--scheduler {scheduler}: no worker joined within "
-                            f"{WORKER_TIMEOUT:g} s; start `dask worker {scheduler}`") from None
+            raise FpfmError(
+                f"--scheduler {scheduler}: no worker joined within "
+                f"{WORKER_TIMEOUT:g} s; start `dask worker {scheduler}`"
+            ) from None
         check_workers(client.run(stack_versions), scheduler)
         if warm is not None:
             client.run(warm_up, warm)
@@ -130,8 +139,9 @@ def batches(jobs: list[RunJob], workers: int) -> list[list[int]]:
 
 def task_key(jobs: list[RunJob]) -> str:
     """A task's name from what its results depend on: each run's settings hash and seed."""
-    text = ";".join(f"{cell_key(j.experiment, j.controller)}:{j.experiment.seed}:{j.run}"
-                    for j in jobs)  # fmt: skip
+    text = ";".join(
+        f"{cell_key(j.experiment, j.controller)}:{j.experiment.seed}:{j.run}" for j in jobs
+    )
     return "fpfm-runs-" + hashlib.sha256(text.encode()).hexdigest()[:24]
 
 

@@ -38,8 +38,11 @@ def test_local_cluster_sweep_is_byte_identical_to_the_process_pool(write_yaml, t
         result = runner.invoke(app, ["sweep", str(path), *VARY, *engine, "--out", str(out)])
         assert result.exit_code == 0, result.output
         folder = out / "mini" / "sweep-lidar.sigma-controller.r_obs"
-        outputs[name] = {p.relative_to(folder): p.read_bytes() for p in folder.rglob("*")
-                         if p.suffix in (".csv", ".json", ".md")}  # fmt: skip
+        outputs[name] = {
+            p.relative_to(folder): p.read_bytes()
+            for p in folder.rglob("*")
+            if p.suffix in (".csv", ".json", ".md")
+        }
     assert len(outputs["pool"]) == 2 + 4 * 2  # sweep.csv, sweep.md, 4 cells x 2 controllers
     assert outputs["dask"] == outputs["pool"]
 
@@ -71,7 +74,8 @@ def test_an_interrupted_study_resumes_without_redoing_finished_tasks(client, tmp
     left = resumed.pending_jobs()
     assert len(left) == len(jobs) - len(finished)  # nothing that finished runs again
     assert {(id(j.experiment), j.run) for j in left}.isdisjoint(
-        {(id(jobs[k].experiment), jobs[k].run) for k in finished})
+        {(id(jobs[k].experiment), jobs[k].run) for k in finished}
+    )
     cluster.execute(client, left, on_done=resumed.on_done)
     fresh = _store(tmp_path / "fresh", raw)
     cluster.execute(client, fresh.pending_jobs(), on_done=fresh.on_done)
@@ -92,8 +96,9 @@ def test_batches_keep_cells_whole_and_cover_every_job():
 
 def _store_jobs(raw):
     axes = [sweep.parse_vary(VARY[1]), sweep.parse_vary(VARY[3])]
-    return sweep.CellStore("unused", sweep.build_cells(raw, axes, "mini"),
-                           ["fis", "fixed"]).pending_jobs()  # fmt: skip
+    return sweep.CellStore(
+        "unused", sweep.build_cells(raw, axes, "mini"), ["fis", "fixed"]
+    ).pending_jobs()
 
 
 @pytest.mark.parametrize("text", ["local:0", "local", "tcp://host", "http://h:1", "h:8786"])
@@ -106,5 +111,6 @@ def test_a_worker_with_other_versions_is_refused():
     mine = cluster.stack_versions()
     cluster.check_workers({"tcp://a:1": mine}, "tcp://s:8786")
     with pytest.raises(FpfmError, match=r"worker tcp://b:2 has fpfm 0\.0\.0.*same versions"):
-        cluster.check_workers({"tcp://a:1": mine, "tcp://b:2": mine | {"fpfm": "0.0.0"}},
-                              "tcp://s:8786")
+        cluster.check_workers(
+            {"tcp://a:1": mine, "tcp://b:2": mine | {"fpfm": "0.0.0"}}, "tcp://s:8786"
+        )

@@ -1,0 +1,163 @@
+"""``fpfm tune``: tune the FIS's membership functions and, with the same budget, the fixed
+gains over the four paper scenarios; re-score the winners on held-out seeds (:mod:`fpfm_cli.tune`).
+
+Mounted on the main app by ``fpfm_cli.cli``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+import yaml
+
+from fpfm_cli.errors import FpfmError, markup, user_errors
+from fpfm_cli.study_cli import JobsOpt, SchedulerOpt
+
+LABELS = {"hand": "hand-made FIS", "fis": "tuned FIS", "fixed": "tuned fixed gains"}
+
+
+@contextlib.contextmanager
+def engine(jobs: int | None, scheduler: str | None, warm: Any) -> Iterator[Any]:
+    """A function running a list of jobs: on the process pool, or on one Dask client."""
+    from fpfm_cli import runner
+    from fpfm_cli.cli import workers_for
+
+    if scheduler is None:
+        yield lambda job_list: runner.execute(job_list, workers_for(jobs, len(job_list)))
+        return
+    from fpfm_cli import cluster
+
+    with cluster.connect(scheduler, warm=warm) as client:
+        yield lambda job_list: cluster.execute(client, job_list)
+
+
+def _positive(name: str, value: int) -> None:
+    if value < 1:
+        raise FpfmError(f"{name}: expected a whole number >= 1, found {value}")
+
+
+def tune(
+    sampler: Annotated[
+        str, typer.Option(help="nsga2 (E_t, E_f, stuck time) or cmaes (score)")
+    ] = "nsga2",
+    trials: Annotated[int, typer.Option(help="trials per controller (the same budget)")] = 40,
+    runs: Annotated[int, typer.Option(help="tuning seeds per scenario (runs 1..N)")] = 3,
+    heldout: Annotated[int, typer.Option(help="held-out seeds per scenario (base seed + 1)")] = 20,
+    population: Annotated[int, typer.Option(help="trials evaluated together per batch")] = 8,
+    seed: Annotated[int, typer.Option(help="base seed of the tuning runs and the sampler")] = 2020,
+    scenarios: Annotated[str, typer.Option(help="comma-separated experiments")] = ",".join(
+        ("narrow_passage", "close_obstacles", "local_minimum_line", "local_minimum_sine")
+    ),
+    duration: Annotated[
+        float | None, typer.Option(help="simulated time [s] of every run [YAML: duration]")
+    ] = None,
+    jobs: JobsOpt = None,
+    scheduler: SchedulerOpt = None,
+    out: Annotated[Path, typer.Option("--out", help="output folder")] = Path("reports/tune"),
+) -> None:
+    """Tune FIS breakpoints and fixed gains; write tune.md, pareto.png and tuned YAMLs."""
+    from fpfm_cli import tune as study
+    from fpfm_cli.analysis import tune_report
+    from fpfm_cli.cli import console
+    from fpfm_cli.io import atomic_write_text
+    from fpfm_cli.optional import require
+
+    with user_errors():
+        if sampler not in study.SAMPLERS:
+            raise FpfmError(f"--sampler: expected nsga2 or cmaes, found {sampler!r}")
+        for name, value in (
+            ("--trials", trials),
+            ("--runs", runs),
+            ("--heldout", heldout),
+            ("--population", population),
+        ):
+            _positive(name, value)
+        if duration is not None and not duration > 0:
+            raise FpfmError(f"--duration: expected a time > 0 s, found {duration}")
+        require("optuna", "tune")
+        chosen = study.load_scenarios(tuple(s.strip() for s in scenarios.split(",")), duration)
+        out.mkdir(parents=True, exist_ok=True)
+        storage = out / "study.journal"
+        first = chosen[0].experiment("fis", None, seed, 1)
+        console.print(
+            f"tuning on {', '.join(s.name for s in chosen)}: {trials} trials × "
+            f"{len(chosen)} scenarios × {runs} seeds per controller ({sampler}); "
+            f"held out: {heldout} seeds (base seed {seed + 1}); study "
+            f"{markup(storage)}"
+        )
+        winners, trials_of, fronts = {}, {}, {}
+        from fpfm_cli.runner import RunJob
+
+        with engine(jobs, scheduler, RunJob(first, "fis", 1, None)) as run:
+            for kind in study.KINDS:
+                dims = len(study.space(first, kind))
+                s = study.open_study(storage, kind, sampler, seed, population, dims)
+                study.run_study(
+                    s,
+                    chosen,
+                    kind,
+                    sampler,
+                    trials,
+                    seed,
+                    runs,
+                    population,
+                    run,
+                    lambda line: console.print(line),
+                )
+                winners[kind] = study.winner(s).params
+                trials_of[LABELS[kind]] = [t.user_attrs for t in study.complete(s)]
+                fronts[LABELS[kind]] = [t.user_attrs for t in study.pareto(study.complete(s))]
+            hand, tuned_fis = study.evaluate(
+                chosen, "fis", [None, winners["fis"]], seed + 1, heldout, run
+            )
+            (tuned_fixed,) = study.evaluate(
+                chosen, "fixed", [winners["fixed"]], seed + 1, heldout, run
+            )
+        results = {LABELS["fis"]: tuned_fis, LABELS["hand"]: hand, LABELS["fixed"]: tuned_fixed}
+        written = []
+        for kind in study.KINDS:
+            for s in chosen:
+                data = s.yaml(kind, winners[kind]) | {"name": f"{s.name}-tuned-{kind}"}
+                written.append(
+                    atomic_write_text(
+                        out / f"tuned_{kind}" / f"{s.name}.yaml",
+                        yaml.safe_dump(data, sort_keys=False),
+                    )
+                )
+        gains = ", ".join(f"{k} = {v:.4f}" for k, v in winners["fixed"].items())
+        header = [
+            "# fpfm tune: tuned FIS against tuned fixed gains",
+            "",
+            f"Sampler {sampler}; budget {trials} trials per controller × {len(chosen)} scenarios"
+            f" × {runs} seeds (base seed {seed}, runs 1–{runs}, common to every candidate) = "
+            f"{trials * len(chosen) * runs} runs each; population {population}. Held out: "
+            f"{heldout} seeds per scenario (base seed {seed + 1}).",
+            "",
+            f"Scenarios: {', '.join(s.name for s in chosen)}"
+            + ("" if duration is None else f" (duration {duration:g} s)")
+            + ".",
+            "",
+            "Objectives: avg E_t, avg E_f, stuck time, each ½ (mean over scenarios + worst "
+            "scenario) of a run's worst robot; runs with a contact a constraint. Winner: the "
+            "feasible Pareto trial with the least Σ objective / scale (scales "
+            + ", ".join(f"{k} {v:g}" for k, v in study.SCALES.items())
+            + ").",
+            "",
+            f"Tuned fixed gains: {gains}. Tuned FIS: `tuned_fis/<scenario>.yaml` "
+            "(controller.fis), `fpfm run` accepts it.",
+        ]
+        table = tune_report.heldout_table(results)
+        text = tune_report.tune_markdown(
+            header,
+            table,
+            tune_report.difference_table(tuned_fis, tuned_fixed),
+            tune_report.difference_table(tuned_fis, hand),
+        )
+        written += tune_report.write_tune(
+            out, text, table, tune_report.plot_pareto(trials_of, fronts)
+        )
+    console.print(f"wrote: {markup(', '.join(map(str, written)))}")

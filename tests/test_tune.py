@@ -1,0 +1,155 @@
+"""`fpfm tune`: the search space keeps sets ordered and inside their universes (equal
+increments are the hand-made FIS), the objectives and Pareto front against hand-computed
+values, an end-to-end study at a tiny budget whose YAML validates and runs, and resume."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+import typer
+import yaml
+from conftest import MINIMAL
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from typer.testing import CliRunner
+
+from fpfm_cli import tune
+from fpfm_cli.config import load_experiment, parse_experiment
+from fpfm_cli.runner import RunJob, simulate
+from fpfm_cli.tune_cli import tune as tune_command
+
+optuna = pytest.importorskip("optuna")
+
+EXP = parse_experiment(copy.deepcopy(MINIMAL) | {"controller": {"r_obs": 0.14}}, "mini")
+
+
+def test_equal_increments_are_the_hand_made_fis():
+    for name in tune.TUNED_INPUTS:
+        var = EXP.fis.inputs[name]
+        assert tune.placed(var, [3.0] * (len(tune.interior(var)) + 1)) == var
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.data())
+def test_any_increments_keep_sets_ordered_inside_the_universe_and_valid(data):
+    params = {k: data.draw(st.floats(*r)) for k, r in tune.space(EXP, "fis").items()}
+    override = tune.fis_override(EXP, params)
+    for var in override["inputs"].values():
+        lo, hi = var["universe"]
+        points = [p for s in var["sets"].values() for p in s["params"]]
+        assert all(lo <= p <= hi for p in points)
+        for s in var["sets"].values():
+            assert s["params"] == sorted(s["params"])
+    raw = copy.deepcopy(MINIMAL) | {"controller": {"r_obs": 0.14, "fis": override}}
+    assert (
+        parse_experiment(raw, "mini").fis.inputs["d_neb2"]
+        == parse_experiment(raw, "mini").fis.inputs["d_neb1"]
+    )
+
+
+def _run(robots):
+    keys = ("avg_E_t", "avg_E_f", "stuck_time", "longest_stuck", "collided")
+    return {"run": 1, "robots": [dict(zip(keys, r, strict=True)) for r in robots]}
+
+
+def test_objectives_are_half_mean_plus_worst_scenario_of_worst_robots():
+    by_scenario = {  # worst robots: E_t 0.2 and 0.4 (mean 0.3); then 0.1
+        "a": [
+            _run([(0.2, 0.01, 1.0, 1.0, False), (0.1, 0.03, 0.0, 0.0, False)]),
+            _run([(0.4, 0.02, 3.0, 2.0, True)]),
+        ],
+        "b": [_run([(0.1, 0.05, 0.0, 0.0, False)])],
+    }
+    out = tune.objectives(by_scenario)
+    assert out["avg_E_t"] == pytest.approx(0.5 * ((0.3 + 0.1) / 2 + 0.3))
+    assert out["avg_E_f"] == pytest.approx(0.5 * ((0.025 + 0.05) / 2 + 0.05))
+    assert out["stuck_time"] == pytest.approx(0.5 * ((2.0 + 0.0) / 2 + 2.0))
+    assert out["collision_runs"] == 1
+    assert out["score"] == pytest.approx(
+        out["avg_E_t"] / 0.1
+        + out["avg_E_f"] / 0.05
+        + out["stuck_time"] / 10
+        + tune.COLLISION_PENALTY
+    )
+
+
+class _Trial:
+    def __init__(self, e_t, e_f, stuck, collisions=0.0):
+        self.user_attrs = {
+            "avg_E_t": e_t,
+            "avg_E_f": e_f,
+            "stuck_time": stuck,
+            "collision_runs": collisions,
+        }
+
+
+def test_pareto_front_drops_dominated_and_infeasible_trials():
+    a, b, c, d = _Trial(1, 1, 1), _Trial(2, 0.5, 1), _Trial(2, 1, 1), _Trial(0, 0, 0, 1)
+    assert tune.pareto([a, b, c, d]) == [a, b]
+
+
+@pytest.fixture
+def tune_cli(tmp_path):
+    app = typer.Typer(pretty_exceptions_enable=False)
+    app.command()(tune_command)
+    app.command("unused")(lambda: None)
+    runner = CliRunner()
+    args = [
+        "tune",
+        "--scenarios",
+        "narrow_passage,close_obstacles",
+        "--duration",
+        "3",
+        "--runs",
+        "1",
+        "--heldout",
+        "2",
+        "--population",
+        "2",
+        "--jobs",
+        "1",
+        "--out",
+        str(tmp_path / "tune"),
+    ]
+    return lambda *more: runner.invoke(app, [*args, *map(str, more)])
+
+
+@pytest.mark.parametrize("sampler", tune.SAMPLERS)
+def test_tune_end_to_end_writes_a_yaml_that_validates_and_runs(tune_cli, tmp_path, sampler):
+    result = tune_cli("--trials", 3, "--sampler", sampler)
+    assert result.exit_code == 0, result.output
+    out = tmp_path / "tune"
+    assert "## Held-out seeds" in (out / "tune.md").read_text()
+    assert (out / "pareto.png").stat().st_size > 0
+    for kind in tune.KINDS:
+        path = out / f"tuned_{kind}" / "close_obstacles.yaml"
+        assert yaml.safe_load(path.read_text())["controller"]["kind"] == kind
+        exp = load_experiment(path)
+        assert exp.duration == 120  # the study's --duration is not written out
+        short = exp.model_copy(update={"duration": 1.0})
+        entry = simulate(RunJob(short, kind, 1, None))
+        assert len(entry["robots"]) == exp.n_robots
+    written = yaml.safe_load((out / "tuned_fis" / "close_obstacles.yaml").read_text())
+    assert set(written["controller"]["fis"]["inputs"]) == {"d_tar", "d_obs", "d_neb1", "d_neb2"}
+
+
+def test_resume_continues_the_same_study(tune_cli, tmp_path):
+    assert tune_cli("--trials", 2).exit_code == 0
+    storage = optuna.storages.JournalStorage(
+        optuna.storages.journal.JournalFileBackend(str(tmp_path / "tune" / "study.journal"))
+    )
+    name = next(
+        s.study_name for s in optuna.get_all_study_summaries(storage) if "-fis-" in s.study_name
+    )
+    before = [t.params for t in optuna.load_study(study_name=name, storage=storage).trials]
+    assert tune_cli("--trials", 4).exit_code == 0
+    after = optuna.load_study(study_name=name, storage=storage).trials
+    assert len(after) == 4
+    assert [t.params for t in after[:2]] == before  # the first two kept, two new ones added
+
+
+def test_bad_sampler_is_one_line(tune_cli):
+    result = tune_cli("--sampler", "random")
+    assert result.exit_code == 2
+    assert "--sampler: expected nsga2 or cmaes" in result.output
