@@ -5,6 +5,7 @@ mismatched workers are refused in one line."""
 from __future__ import annotations
 
 import copy
+import sys
 
 import pytest
 from conftest import MINIMAL
@@ -114,3 +115,12 @@ def test_a_worker_with_other_versions_is_refused():
         cluster.check_workers(
             {"tcp://a:1": mine, "tcp://b:2": mine | {"fpfm": "0.0.0"}}, "tcp://s:8786"
         )
+
+
+def test_without_distributed_the_error_names_the_extra(monkeypatch):
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    with (
+        pytest.raises(FpfmError, match=r"pip install 'fpfm\[cluster\]'"),
+        cluster.connect("local:1"),
+    ):
+        pass

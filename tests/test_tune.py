@@ -5,6 +5,7 @@ values, an end-to-end study at a tiny budget whose YAML validates and runs, and 
 from __future__ import annotations
 
 import copy
+import sys
 
 import pytest
 import typer
@@ -153,3 +154,10 @@ def test_bad_sampler_is_one_line(tune_cli):
     result = tune_cli("--sampler", "random")
     assert result.exit_code == 2
     assert "--sampler: expected nsga2 or cmaes" in result.output
+
+
+def test_without_optuna_the_error_names_the_extra(tune_cli, monkeypatch):
+    monkeypatch.setitem(sys.modules, "optuna", None)
+    result = tune_cli("--trials", 1)
+    assert result.exit_code == 2
+    assert "pip install 'fpfm[tune]'" in result.output
