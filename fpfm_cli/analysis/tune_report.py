@@ -99,7 +99,9 @@ def plot_pareto(
         ylabel="stuck time objective [s]",
         title="Trials: ½ (mean over scenarios + worst scenario)",
     )
-    ax.grid(alpha=0.3)
+    ax.set_xscale("log")
+    ax.set_yscale("symlog", linthresh=1.0)  # a stuck time of 0 stays on the plot
+    ax.grid(alpha=0.3, which="both")
     ax.legend(frameon=False, fontsize="small")
     return fig
 
