@@ -264,9 +264,15 @@ def execute(
     worker that dies raises :class:`RunFailed`.
     """
     done = on_done or (lambda _k, _result: None)
-    steps = on_steps or (lambda _n: None)
+    report = on_steps or (lambda _n: None)
     results: list[dict[str, Any] | None] = [None] * len(jobs)
     finished = 0
+    counted = [0, sum(job.experiment.steps + 1 for job in jobs)]  # steps reported, to report
+
+    def steps(n: int) -> None:
+        counted[0] += n
+        report(n)
+
     try:
         if workers <= 1 or len(jobs) <= 1:
             for k, job in enumerate(jobs):
@@ -297,6 +303,8 @@ def execute(
                                         f"{finished} of {len(jobs)} runs had finished") from None
                     finished += 1
                     done(k, results[k])
+            # a worker's last reports may still be in the queue's pipe when its result is in
+            _drain(queue, steps, until=lambda: counted[0] >= counted[1])
             return results  # type: ignore[return-value]
         finally:
             _stop(pool)
@@ -306,10 +314,14 @@ def execute(
         raise
 
 
-def _drain(queue: Any, steps: Callable[[int], None]) -> None:
-    while True:
+def _drain(
+    queue: Any, steps: Callable[[int], None], until: Callable[[], bool] | None = None
+) -> None:
+    """Pass the queued step reports on; with ``until``, wait for more (up to 2 s) until it
+    holds."""
+    while until is None or not until():
         try:
-            steps(queue.get_nowait())
+            steps(queue.get(timeout=2.0) if until else queue.get_nowait())
         except Empty:
             return
 

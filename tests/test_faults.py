@@ -159,7 +159,8 @@ def test_sigkill_of_the_main_process_leaves_debris_the_next_start_removes(before
 
 def test_two_runs_into_one_folder(before, tmp_path: Path) -> None:
     out, long, snapshot = before
-    first = _start("run", long, "--runs", "3", "--jobs", "1", "--out", out)
+    # 8 runs of 300 s (~4 s): the second command's start-up (~1 s) must fall inside the first
+    first = _start("run", long, "--runs", "8", "--jobs", "1", "--out", out)
     _until(lambda: any(out.glob(".mini.staging-*")), "the first run's staging folder")
     second = subprocess.run(
         [*FPFM, "run", _write(tmp_path, "other", duration=1.0), "--seed", "9", "--out", out],
@@ -172,7 +173,7 @@ def test_two_runs_into_one_folder(before, tmp_path: Path) -> None:
     assert first.returncode == 0, err
     after = _snapshot(out)
     runs = sorted(k for k in after if k.startswith("mini/runs/"))
-    assert runs == [f"mini/runs/fis-seed{k}.csv" for k in (1, 2, 3)]  # exactly the new result
+    assert runs == [f"mini/runs/fis-seed{k}.csv" for k in range(1, 9)]  # exactly the new result
     assert after["mini/sweep-x/sweep.md"] == snapshot["mini/sweep-x/sweep.md"]
     assert not [k for k in after if k.startswith(".")]
     report = subprocess.run([*FPFM, "report", out / "mini"], capture_output=True, text=True)
