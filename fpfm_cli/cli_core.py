@@ -45,6 +45,13 @@ def _positive(name: str, value: int | None) -> None:
 
 RunsOpt = Annotated[int | None, typer.Option(help="seeded runs per controller [YAML: runs]")]
 SeedOpt = Annotated[int | None, typer.Option(help="base seed [YAML: seed]")]
+SchedulerOpt = Annotated[
+    str | None,
+    typer.Option(
+        help="run on Dask: tcp://HOST:8786 (a dask scheduler) or local:N (N worker "
+        "processes here); default: the local process pool [needs fpfm[cluster]]"
+    ),
+]
 
 
 def load_file(file: str) -> tuple[Path, Experiment]:

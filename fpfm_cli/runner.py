@@ -42,6 +42,7 @@ from fpfm_cli.errors import WATCHED, Interrupted, RunFailed, check_interrupted, 
 from fpfm_cli.interfaces import Controller
 from fpfm_cli.io import atomic_write_json
 from fpfm_cli.loading import resolved_dict
+from fpfm_cli.provenance import provenance
 from fpfm_cli.scene import Scene, build_scene, geometry_record, lidar_model
 from fpfm_cli.sim.simulation import Body, Noise, Simulation, StepSink
 from fpfm_cli.trace import MemoryTrace, TraceWriter, read_trace
@@ -256,8 +257,10 @@ def simulate(job: RunJob, report: Callable[[int], None] | None = None) -> dict[s
 
 
 def versions() -> dict[str, str]:
-    """Versions of Python and the packages that shape the numbers."""
+    """Versions of Python and the packages that shape the numbers, the digest of fpfm's code
+    and the platform's libm fingerprint (:mod:`fpfm_cli.provenance`)."""
     out = {"python": platform.python_version()}
+    out |= {k: v for k, v in provenance().items() if k != "fpfm"}
     for pkg in ("numpy", "numba", "scipy", "scikit-fuzzy", "pandas", "pydantic"):
         try:
             out[pkg] = metadata.version(pkg)
@@ -294,9 +297,15 @@ def execute(
     worker that dies raises :class:`RunFailed`.
     """
     done = on_done or (lambda _k, _result: None)
-    steps = on_steps or (lambda _n: None)
+    report = on_steps or (lambda _n: None)
     results: list[dict[str, Any] | None] = [None] * len(jobs)
     finished = 0
+    counted = [0, sum(job.experiment.steps + 1 for job in jobs)]  # steps reported, to report
+
+    def steps(n: int) -> None:
+        counted[0] += n
+        report(n)
+
     try:
         if workers <= 1 or len(jobs) <= 1:
             for k, job in enumerate(jobs):
@@ -329,6 +338,8 @@ def execute(
                         ) from None
                     finished += 1
                     done(k, result)
+            # a worker's last reports may still be in the queue's pipe when its result is in
+            _drain(queue, steps, until=lambda: counted[0] >= counted[1])
             return results  # type: ignore[return-value]
         finally:
             _stop(pool)
@@ -338,10 +349,14 @@ def execute(
         raise
 
 
-def _drain(queue: Any, steps: Callable[[int], None]) -> None:
-    while True:
+def _drain(
+    queue: Any, steps: Callable[[int], None], until: Callable[[], bool] | None = None
+) -> None:
+    """Pass the queued step reports on; with ``until``, wait for more (up to 2 s) until it
+    holds."""
+    while until is None or not until():
         try:
-            steps(queue.get_nowait())
+            steps(queue.get(timeout=2.0) if until else queue.get_nowait())
         except Empty:
             return
 

@@ -18,6 +18,7 @@ from fpfm_cli.cli_core import (
     JobsOpt,
     OutOpt,
     RunsOpt,
+    SchedulerOpt,
     SeedOpt,
     check_counts,
     console,
@@ -149,6 +150,18 @@ def compare(
     )
 
 
+def run_jobs(
+    job_list: list, jobs: int | None, scheduler: str | None, on_done: Any = None
+) -> list[dict[str, Any]]:
+    """The jobs on the local process pool (``--jobs``), or on Dask with ``--scheduler``."""
+    if scheduler is None or not job_list:
+        return execute(job_list, jobs, on_done=on_done)
+    from fpfm_cli import cluster
+
+    with cluster.connect(scheduler, warm=job_list[0]) as client:
+        return cluster.execute(client, job_list, on_done=on_done)
+
+
 def sweep(
     file: FileArg,
     vary: Annotated[
@@ -164,6 +177,7 @@ def sweep(
     jobs: JobsOpt = None,
     out: OutOpt = Path("reports"),
     seed: SeedOpt = None,
+    scheduler: SchedulerOpt = None,
 ) -> None:
     """Run the grid of --vary values × seeds × controllers; write sweep.csv/.md and heat maps."""
     from fpfm_cli import sweep as grid
@@ -171,12 +185,16 @@ def sweep(
     from fpfm_cli.analysis.compare import NAMES
     from fpfm_cli.catalog import resolve_experiment
     from fpfm_cli.errors import Interrupted
-    from fpfm_cli.limits import check_command, check_grid
+    from fpfm_cli.limits import check_command, check_grid, run_seconds
     from fpfm_cli.loading import parse_experiment, read_yaml, resolved_dict
     from fpfm_cli.outputs import Staged, locked, recover
 
     with user_errors():
         check_counts(runs, jobs, seed)
+        if scheduler is not None:
+            from fpfm_cli.cluster import parse_scheduler
+
+            parse_scheduler(scheduler)
         kinds = parse_controllers(controllers)
         axes = [grid.parse_vary(v) for v in vary]
         path = resolve_experiment(file)
@@ -186,7 +204,13 @@ def sweep(
         check_grid(" ".join(f"--vary {a.argument!r}" for a in axes), [len(a.values) for a in axes])
         cells = grid.build_cells(raw, axes, str(path))
         n_cells = len(cells) * len(kinds)
-        check_command(f"{n_cells} cells × {base.runs} runs", base, n_cells * base.runs)
+        cell_seconds = sum(run_seconds(c.experiment) * c.experiment.runs for c in cells)
+        check_command(
+            f"{n_cells} cells × {base.runs} runs",
+            base,
+            n_cells * base.runs,
+            seconds=cell_seconds * len(kinds),
+        )
         folder = out / base.name / grid.folder_name(axes)
         with locked(out / base.name):
             recover(folder)
@@ -200,7 +224,7 @@ def sweep(
             )
             start = time.perf_counter()
             try:
-                execute(job_list, jobs, on_done=store.on_done)
+                run_jobs(job_list, jobs, scheduler, on_done=store.on_done)
             except Interrupted as exc:
                 exc.done, exc.total, exc.unit = store.kept, n_cells, "cells × controllers"
                 exc.kept = f"those kept in {folder / 'cells'}; run the same sweep to resume"

@@ -34,13 +34,14 @@ from typing import Any
 
 import numpy as np
 
-from fpfm_cli import __version__
 from fpfm_cli.analysis.sweep_report import Axis, Cell, KeyPath, Target, cell_text, fmt
 from fpfm_cli.config import Experiment
+from fpfm_cli.config.fis import spec_to_dict
 from fpfm_cli.errors import FpfmError, yaml_path
 from fpfm_cli.io import atomic_write_json
 from fpfm_cli.limits import MAX_AXIS_VALUES
 from fpfm_cli.loading import parse_experiment, resolved_dict
+from fpfm_cli.provenance import provenance
 from fpfm_cli.runner import RunJob, fixed_gains
 
 MAX_AXES = 2
@@ -214,8 +215,10 @@ def build_cells(raw: dict[str, Any], axes: list[Axis], source: str) -> list[Cell
 
 
 def cell_key(exp: Experiment, controller: str) -> str:
-    """What a cell's results depend on: the resolved experiment, the controller, fpfm."""
-    text = json.dumps([resolved_dict(exp), controller, __version__], sort_keys=True)
+    """What a cell's results depend on: the resolved experiment, its FIS as derived, the
+    controller, fpfm's code and the platform's libm (:func:`~fpfm_cli.provenance.provenance`)."""
+    record = [resolved_dict(exp), spec_to_dict(exp.fis), controller, provenance()]
+    text = json.dumps(record, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 

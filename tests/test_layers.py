@@ -18,7 +18,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "fpfm_cli"
 
 # layer -> its modules, by dotted prefix under fpfm_cli ("" is the package itself)
 MODULES_OF = {
-    "base": ("", "errors", "io", "optional", "arithmetic", "interfaces", "data"),
+    "base": ("", "errors", "io", "optional", "arithmetic", "interfaces", "data", "provenance"),
     "config": ("config",),
     "catalog": ("catalog", "limits"),
     "sim": ("sim",),
@@ -28,9 +28,9 @@ MODULES_OF = {
     "trace": ("trace",),
     "analysis": ("analysis",),
     "runner": ("runner",),
-    "studies": ("stored_run", "replay", "sweep", "outputs", "ros"),
+    "studies": ("stored_run", "replay", "sweep", "outputs", "ros", "cluster", "tune"),
     "cli_core": ("cli_core",),
-    "commands": ("cli", "study_cli", "fis_cli", "media_cli", "__main__"),
+    "commands": ("cli", "study_cli", "fis_cli", "media_cli", "tune_cli", "__main__"),
 }
 # layer -> the layers it may import from (besides itself)
 BELOW = {
@@ -51,7 +51,10 @@ BELOW = {
     "commands": ("base", "config", "catalog", "sim", "control", "scene", "loading", "trace",
                  "analysis", "runner", "studies", "cli_core"),
 }  # fmt: skip
-MOUNTS = {"cli": {"study_cli", "fis_cli", "media_cli"}, "__main__": {"cli"}}  # the app's parts
+MOUNTS = {
+    "cli": {"study_cli", "fis_cli", "media_cli", "tune_cli"},
+    "__main__": {"cli"},
+}  # the app's parts
 
 
 def _module(path: Path) -> str:

@@ -224,7 +224,7 @@ def _differences(experiment: str, values: dict[str, dict[str, dict[int, float]]]
         fis, fixed = values["fis"][key], values["fixed"][key]
         pairs = sorted(fis.keys() & fixed.keys())
         test = stats.paired([fis[k] for k in pairs], [fixed[k] for k in pairs])
-        outcome = stats.outcome(test.difference, m.margin, m.higher_is_better)
+        outcome = stats.outcome(test.difference, m.margin, m.higher_is_better, test.p_value)
         if key in claim.measures:
             deciding.append(
                 (outcome, stats.non_inferior(test.difference, m.margin, m.higher_is_better))
