@@ -18,6 +18,8 @@ from rich.table import Table
 from fpfm_cli.errors import FpfmError
 
 if TYPE_CHECKING:
+    from rich.progress import Progress
+
     from fpfm_cli.config import Experiment
     from fpfm_cli.runner import RunJob
 
@@ -87,22 +89,27 @@ def workers_for(jobs: int | None, n_jobs: int) -> int:
     return max(1, min(jobs or cpus, cpus, n_jobs))
 
 
-def execute(job_list: list[RunJob], jobs: int | None, on_done: Any = None) -> list[dict[str, Any]]:
-    """Run the jobs with a progress bar over all their steps; ``on_done(k, result)``."""
+def progress_bar() -> Progress:
+    """The progress bar of every long command, on stderr: description, bar, %, times."""
     from rich.progress import BarColumn, Progress, TimeElapsedColumn, TimeRemainingColumn
 
-    from fpfm_cli import runner
-
-    workers = workers_for(jobs, len(job_list))
-    total = sum(job.experiment.steps + 1 for job in job_list)
-    with Progress(
+    return Progress(
         "[progress.description]{task.description}",
         BarColumn(),
         "[progress.percentage]{task.percentage:>3.0f}%",
         TimeElapsedColumn(),
         TimeRemainingColumn(),
         console=err_console,
-    ) as bar:
+    )
+
+
+def execute(job_list: list[RunJob], jobs: int | None, on_done: Any = None) -> list[dict[str, Any]]:
+    """Run the jobs with a progress bar over all their steps; ``on_done(k, result)``."""
+    from fpfm_cli import runner
+
+    workers = workers_for(jobs, len(job_list))
+    total = sum(job.experiment.steps + 1 for job in job_list)
+    with progress_bar() as bar:
         label = f"{len(job_list)} runs on {workers} worker{'s' if workers > 1 else ''}"
         # until the first steps arrive: numba compiles the step on its first use (10-20 s)
         task = bar.add_task(f"{label}: starting (first use compiles, 10-20 s)", total=total)

@@ -13,7 +13,7 @@ from typing import Annotated
 
 import typer
 
-from fpfm_cli.cli_core import console, err_console, load_file, print_results
+from fpfm_cli.cli_core import console, load_file, print_results, progress_bar
 from fpfm_cli.errors import FpfmError, user_errors
 from fpfm_cli.optional import require
 
@@ -28,17 +28,9 @@ RunOpt = Annotated[int | None, typer.Option("--run", help="which run [the first]
 
 @contextmanager
 def _progress(label: str, total: int) -> Iterator[Callable[[int], None]]:
-    """A rich progress bar on stderr; yields ``advance(n)``."""
-    from rich.progress import BarColumn, Progress, TimeElapsedColumn, TimeRemainingColumn
-
-    with Progress(
-        "[progress.description]{task.description}",
-        BarColumn(),
-        "[progress.percentage]{task.percentage:>3.0f}%",
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-        console=err_console,
-    ) as bar:
+    """The commands' progress bar (:func:`~fpfm_cli.cli_core.progress_bar`); yields
+    ``advance(n)``."""
+    with progress_bar() as bar:
         task = bar.add_task(label, total=total)
         yield lambda n: bar.update(task, advance=n)
 

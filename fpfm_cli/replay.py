@@ -20,7 +20,6 @@ import pandas as pd
 
 from fpfm_cli.control.controller import PotentialFieldController
 from fpfm_cli.control.forces import formation_force, obstacle_force, target_force
-from fpfm_cli.control.perception import perceive
 from fpfm_cli.errors import FpfmError
 from fpfm_cli.interfaces import Command, Controller, Observation
 from fpfm_cli.runner import run_into
@@ -68,18 +67,7 @@ def weighted_forces(
     """(N, 3, 2): the three terms of Eq. (4) as the controller applied them at ``obs``."""
     p = controller.params
     pos = np.ascontiguousarray(obs.pose[:, :2])
-    seen = perceive(
-        obs.pose,
-        obs.scan_pose,
-        obs.scan,
-        obs.scan_angles,
-        obs.range_min,
-        obs.neighbours,
-        model=p.perception,
-        jump=p.jump,
-        reach=p.neighbour_reach,
-        r_obs=p.r_obs,
-    )
+    seen = controller.obstacles(obs)
     forces = np.stack(
         [
             target_force(pos, np.ascontiguousarray(obs.target), p.r_tar, p.epsilon),

@@ -16,7 +16,7 @@ from numba import njit
 
 from fpfm_cli.control.fis import FastFis
 from fpfm_cli.control.forces import control_input
-from fpfm_cli.control.perception import BeamDirections, perceive
+from fpfm_cli.control.perception import BeamDirections, Obstacles, perceive
 from fpfm_cli.interfaces import Command, Observation
 
 
@@ -117,10 +117,10 @@ class PotentialFieldController:
         self.gains = gains
         self.directions = BeamDirections()
 
-    def __call__(self, obs: Observation) -> Command:
+    def obstacles(self, obs: Observation) -> Obstacles:
+        """The obstacles of Eq. (2) each robot perceives in ``obs`` (its scan, its model)."""
         p = self.params
-        pos = np.ascontiguousarray(obs.pose[:, :2])  # one kernel signature whatever N
-        obstacles = perceive(
+        return perceive(
             obs.pose,
             obs.scan_pose,
             obs.scan,
@@ -133,6 +133,11 @@ class PotentialFieldController:
             r_obs=p.r_obs,
             directions=self.directions,
         )
+
+    def __call__(self, obs: Observation) -> Command:
+        p = self.params
+        pos = np.ascontiguousarray(obs.pose[:, :2])  # one kernel signature whatever N
+        obstacles = self.obstacles(obs)
         distances = fis_inputs(obs.pose, obs.target, obs.neighbours, obstacles.d_obs)
         k = np.ascontiguousarray(self.gains(distances))
         u = control_input(
