@@ -39,6 +39,12 @@ def _write(tmp_path: Path, name: str, **changes: object) -> Path:
     return path
 
 
+def _run_one_job(experiment: Path, out: Path) -> subprocess.CompletedProcess:
+    """``fpfm run EXPERIMENT --jobs 1 --out OUT`` to completion, output captured."""
+    command = [*FPFM, "run", experiment, "--jobs", "1", "--out", out]
+    return subprocess.run(command, capture_output=True, text=True)
+
+
 def _start(*args: object) -> subprocess.Popen:
     return subprocess.Popen(
         [*FPFM, *map(str, args)],
@@ -228,35 +234,11 @@ def test_a_real_full_disk_keeps_the_previous_result(tmp_path: Path) -> None:
         pytest.skip("cannot mount a tmpfs here (needs root)")
     try:
         out = disk / "out"
-        done = subprocess.run(
-            [
-                *FPFM,
-                "run",
-                _write(tmp_path, "s", duration=1.0, runs=2),
-                "--jobs",
-                "1",
-                "--out",
-                out,
-            ],
-            capture_output=True,
-            text=True,
-        )
+        done = _run_one_job(_write(tmp_path, "s", duration=1.0, runs=2), out)
         assert done.returncode == 0, done.stderr
         snapshot = _snapshot(out)
         # 601 steps × 3 robots × ~200 bytes per row: a trace larger than the disk
-        full = subprocess.run(
-            [
-                *FPFM,
-                "run",
-                _write(tmp_path, "l", duration=60.0, runs=2),
-                "--jobs",
-                "1",
-                "--out",
-                out,
-            ],
-            capture_output=True,
-            text=True,
-        )
+        full = _run_one_job(_write(tmp_path, "l", duration=60.0, runs=2), out)
         assert full.returncode == 2, full.stderr
         lines = [line for line in full.stderr.splitlines() if line.startswith("error")]
         assert len(lines) == 1 and "No space left on device" in lines[0]
