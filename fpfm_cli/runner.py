@@ -300,10 +300,12 @@ def execute(
     report = on_steps or (lambda _n: None)
     results: list[dict[str, Any] | None] = [None] * len(jobs)
     finished = 0
-    counted = [0, sum(job.experiment.steps + 1 for job in jobs)]  # steps reported, to report
+    total = sum(job.experiment.steps + 1 for job in jobs)  # steps to report
+    reported = 0
 
     def steps(n: int) -> None:
-        counted[0] += n
+        nonlocal reported
+        reported += n
         report(n)
 
     try:
@@ -339,7 +341,7 @@ def execute(
                     finished += 1
                     done(k, result)
             # a worker's last reports may still be in the queue's pipe when its result is in
-            _drain(queue, steps, until=lambda: counted[0] >= counted[1])
+            _drain(queue, steps, until=lambda: reported >= total)
             return results  # type: ignore[return-value]
         finally:
             _stop(pool)
