@@ -21,11 +21,11 @@ from fpfm_cli.control.forces import formation_force
 R_FORM, CLIP = 0.5, 50.0
 
 
-def push(d: float) -> float:
+def push(d: float, clip: float = CLIP) -> float:
     """|Eq. (3)| between two robots d apart, clipped as the controller clips it."""
     pos = np.array([[0.0, 0.0], [d, 0.0]])
     force = formation_force(pos, np.broadcast_to(pos, (2, 2, 2)), np.array([[0, 1, R_FORM]]),
-                            1e-3, CLIP, 0.0)  # fmt: skip
+                            1e-3, clip, 0.0)  # fmt: skip
     return float(np.hypot(*force[0]))
 
 
@@ -48,6 +48,7 @@ def test_free_space_pull_never_balances_the_push_below_a_third_of_a_metre(r_obs:
 
 def test_at_the_papers_0_2_m_the_push_is_twenty_times_the_pull() -> None:
     assert push(0.2) == CLIP  # Eq. (3): (1/0.04)(5 - 2) + 0.3 = 75.3, clipped
-    assert pytest.approx(75.3) == (1 / 0.2**2) * (1 / 0.2 - 1 / R_FORM) - (0.2 - R_FORM)
+    closed_form = (1 / 0.2**2) * (1 / 0.2 - 1 / R_FORM) - (0.2 - R_FORM)  # 75.3
+    assert push(0.2, clip=1e9) == pytest.approx(closed_form)  # the unclipped force
     fis = FastFis(default_fis(R_FORM, 0.3, 0.14))
     assert largest_pull_over_push(fis, 0.2) < 1 / 20
