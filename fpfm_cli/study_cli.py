@@ -168,25 +168,39 @@ def sweep(
         list[str],
         typer.Option(
             help="[LABEL:]PATH[&[-]PATH...]=VALUES, VALUES = a,b,c or START:STOP:COUNT;"
-            " e.g. wall_y:world.obstacles[0].center[1]&-world.obstacles[1].center[1]="
-            "0.5:0.6:5 (repeat for a second axis)"
+            " e.g. formation.shape=line,wedge or wall_y:world.obstacles[0].center[1]&"
+            "-world.obstacles[1].center[1]=0.5:0.6:5 (repeat for more axes)"
         ),
     ],
-    controllers: ControllersOpt = "fis,fixed",
+    controllers: Annotated[
+        str | None,
+        typer.Option(
+            help="comma-separated controllers to run on the same seeds [default: fis,fixed;"
+            " with --vary controller.kind=...: each cell's own]"
+        ),
+    ] = None,
+    metric: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="a per-run statistic to map and tabulate, e.g. avg_E_f (repeatable)"
+            " [default: success, stuck_time]"
+        ),
+    ] = None,
     runs: RunsOpt = None,
     jobs: JobsOpt = None,
     out: OutOpt = Path("reports"),
     seed: SeedOpt = None,
     scheduler: SchedulerOpt = None,
 ) -> None:
-    """Run the grid of --vary values × seeds × controllers; write sweep.csv/.md and heat maps."""
+    """Run the grid of --vary values × seeds × controllers; write sweep_runs.csv, sweep.csv,
+    sweep.md and heat maps."""
     from fpfm_cli import sweep as grid
     from fpfm_cli.analysis import sweep_report
     from fpfm_cli.analysis.compare import NAMES
     from fpfm_cli.catalog import resolve_experiment
     from fpfm_cli.errors import Interrupted
     from fpfm_cli.limits import check_command, check_grid, run_seconds
-    from fpfm_cli.loading import parse_experiment, read_yaml, resolved_dict
+    from fpfm_cli.loading import parse_experiment, read_yaml
     from fpfm_cli.outputs import Staged, locked, recover
 
     with user_errors():
@@ -195,21 +209,31 @@ def sweep(
             from fpfm_cli.cluster import parse_scheduler
 
             parse_scheduler(scheduler)
-        kinds = parse_controllers(controllers)
+        metrics = grid.parse_metrics(metric or ["success", "stuck_time"])
         axes = [grid.parse_vary(v) for v in vary]
         path = resolve_experiment(file)
         raw = read_yaml(path) | {k: v for k, v in (("runs", runs), ("seed", seed)) if v is not None}
         base = parse_experiment(raw, str(path))
-        grid.check_axes(axes, resolved_dict(base))
+        axes = grid.check_axes(axes, grid.expanded(base))
+        if sweep_report.kind_axis(axes):
+            if controllers is not None:
+                raise FpfmError(
+                    "--controllers: not with --vary controller.kind=... (each cell runs its "
+                    "own controller.kind)"
+                )
+            kinds = None
+        else:
+            kinds = parse_controllers(controllers or "fis,fixed")
         check_grid(" ".join(f"--vary {a.argument!r}" for a in axes), [len(a.values) for a in axes])
         cells = grid.build_cells(raw, axes, str(path))
-        n_cells = len(cells) * len(kinds)
+        per_cell = 1 if kinds is None else len(kinds)
+        n_cells = len(cells) * per_cell
         cell_seconds = sum(run_seconds(c.experiment) * c.experiment.runs for c in cells)
         check_command(
             f"{n_cells} cells × {base.runs} runs",
             base,
             n_cells * base.runs,
-            seconds=cell_seconds * len(kinds),
+            seconds=cell_seconds * per_cell,
         )
         folder = out / base.name / grid.folder_name(axes)
         with locked(out / base.name):
@@ -218,8 +242,9 @@ def sweep(
             job_list = store.pending_jobs()
             console.print(
                 f"[bold]{markup(base.name)}[/] from {markup(path)}: {len(cells)} cells × "
-                f"{base.runs} runs × {len(kinds)} controllers = "
-                f"{n_cells * base.runs} runs of {base.steps} steps; "
+                f"{base.runs} runs × "
+                + ("each cell's controller" if kinds is None else f"{len(kinds)} controllers")
+                + f" = {n_cells * base.runs} runs of {base.steps} steps; "
                 f"{store.kept} cells × controllers kept from an earlier sweep"
             )
             start = time.perf_counter()
@@ -230,25 +255,29 @@ def sweep(
                 exc.kept = f"those kept in {folder / 'cells'}; run the same sweep to resume"
                 raise
             wall = time.perf_counter() - start
-            table = sweep_report.sweep_table(axes, cells, kinds, store.results())
             staged = Staged(folder)
             try:
                 staged.path.mkdir(parents=True)
-                written = sweep_report.write_sweep(staged.path, base, str(path), axes, table)
+                written, table = sweep_report.write_sweep(
+                    staged.path, base, str(path), axes, cells, store.runs(), metrics
+                )
                 staged.publish()
             finally:
                 recover(folder)
             written = [folder / p.name for p in written]
     summary = Table(title=f"{base.name}: where the claim holds (all robot-runs arrive, no stall)")
-    for col in ("controller", "cells held", "mean success [%]", "mean stuck time [s]"):
+    first = sweep_report.STATISTICS[metrics[0]]
+    for col in ("controller", "cells held", "mean success [%]", f"mean {first.heading}"):
         summary.add_column(col, justify="right")
-    for kind in kinds:
-        rows = table[table["controller"] == kind]
+    success = sweep_report.of_measure(table, "success")
+    chosen = sweep_report.of_measure(table, metrics[0])
+    for kind in dict.fromkeys(success["controller"]):
+        rows = success[success["controller"] == kind]
         summary.add_row(
             NAMES.get(kind, kind),
             f"{int(rows['holds'].sum())}/{len(rows)}",
-            f"{100 * rows['success_rate'].mean():.1f}",
-            f"{rows['stuck_time_mean'].mean():.1f}",
+            f"{100 * rows['mean'].mean():.1f}",
+            f"{chosen.loc[chosen['controller'] == kind, 'mean'].mean():.{first.decimals}f}",
         )
     console.print(summary)
     console.print(

@@ -1,24 +1,34 @@
-"""Robustness sweeps: an experiment over a grid of settings × seeds × controllers.
+"""Sweeps: an experiment over a grid of settings × seeds × controllers.
 
 An axis is one ``--vary`` argument, ``[LABEL:]PATH[&PATH...]=VALUES``:
 
-- ``PATH`` is a dotted YAML path with list indices, e.g. ``lidar.sigma``, ``comms.delay``,
-  ``controller.r_obs``, ``world.obstacles[0].center[1]``. It must name a number of the resolved
-  experiment (``fpfm validate FILE --resolved`` lists them); ``runs`` and ``seed`` are set
-  with ``--runs`` and ``--seed`` instead.
+- ``PATH`` is a dotted YAML path with list indices, e.g. ``lidar.sigma``, ``formation.shape``,
+  ``world.obstacles[0].center[1]``. It must name one setting (a number, a name or true/false)
+  of the resolved experiment (``fpfm validate FILE --resolved`` lists them); ``runs`` and
+  ``seed`` are set with ``--runs`` and ``--seed`` instead.
+- Settings the YAML leaves to a derivation are paths too (:func:`expanded`):
+  ``controller.fis.…`` spelled as ``controller.fis`` is written in a YAML (and as ``fpfm fis
+  show FILE --json`` prints it), e.g. ``controller.fis.inputs.d_obs.sets.Danger.params[3]``;
+  and ``controller.gains.k_tar`` when the gains are ``fis_free_space``. In each cell the
+  derived unit — the FIS variable (``inputs.d_obs``), the rule list, or the three gains — is
+  first written out as that cell derives it, then the axis value is set; the cell's YAML
+  says so (:attr:`Cell.notes`).
 - ``&`` ties several paths into one axis (they all take the axis value); a path prefixed with
   ``-`` takes the negated value. The narrow passage's walls move apart symmetrically with
   ``wall_y:world.obstacles[0].center[1]&-world.obstacles[1].center[1]=0.5,0.55,0.6``.
 - ``LABEL`` (letters, digits, ``_``) names the axis in tables and figures; without it the
   axis is named by its paths as written.
-- ``VALUES`` is comma-separated numbers (``0.1,0.2,0.3``) or ``START:STOP:COUNT``, COUNT
-  evenly spaced values from START to STOP inclusive (``0.15:0.35:5``).
+- ``VALUES`` is comma-separated values (``0.1,0.2,0.3``; ``line,wedge``; ``true,false``) or
+  ``START:STOP:COUNT``, COUNT evenly spaced numbers from START to STOP inclusive
+  (``0.15:0.35:5``). A value takes the type of the setting it goes to; any other name (a
+  custom ``controller.kind``) is left to the schema's validation of the cell.
 
-At most two axes (a heat map has two). Each cell's experiment is the YAML with the cell's
-values set, validated like a user's file (a whole number where the setting is an integer).
-Runs keep their traces in memory; each finished cell × controller is kept as one file in
-``cells/`` (:class:`CellStore`), so an interrupted sweep resumes where it stopped; the
-table, ``sweep.md`` and the heat maps are written when every cell is done.
+Any number of axes; the grid is their product (first axis slowest), bounded by
+:func:`fpfm_cli.limits.check_grid`. Each cell's experiment is the YAML with the cell's values
+set, validated like a user's file (a whole number where the setting is an integer); a cell
+that fails names the axes whose paths the problem concerns. Runs keep their traces in memory;
+each finished cell × controller is kept as one file in ``cells/`` (:class:`CellStore`), with
+the cell's resolved YAML beside it, so an interrupted sweep resumes where it stopped.
 """
 
 from __future__ import annotations
@@ -33,23 +43,33 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
-from fpfm_cli.analysis.sweep_report import Axis, Cell, KeyPath, Target, cell_text, fmt
+from fpfm_cli.analysis.sweep_report import (
+    STATISTICS,
+    Axis,
+    Cell,
+    KeyPath,
+    Target,
+    Value,
+    cell_text,
+    fmt,
+)
 from fpfm_cli.config import Experiment
 from fpfm_cli.config.fis import spec_to_dict
 from fpfm_cli.errors import FpfmError, yaml_path
-from fpfm_cli.io import atomic_write_json
+from fpfm_cli.io import atomic_write_json, atomic_write_text
 from fpfm_cli.limits import MAX_AXIS_VALUES
 from fpfm_cli.loading import parse_experiment, resolved_dict
 from fpfm_cli.provenance import provenance
 from fpfm_cli.runner import RunJob, fixed_gains
 
-MAX_AXES = 2
 RESERVED = {"runs": "--runs", "seed": "--seed"}
 _NAME = r"[A-Za-z_][A-Za-z0-9_]*"
 _PATH = re.compile(rf"^{_NAME}(\[\d+\])*(\.{_NAME}(\[\d+\])*)*$")
 _PART = re.compile(rf"({_NAME})|\[(\d+)\]")
 _LABEL = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+_BOOLS = {"true": True, "false": False}
 
 
 def parse_path(text: str) -> KeyPath:
@@ -62,30 +82,58 @@ def parse_path(text: str) -> KeyPath:
     return tuple(name or int(index) for name, index in _PART.findall(text))
 
 
-def parse_values(text: str) -> tuple[float, ...]:
-    """``0.1,0.2`` → (0.1, 0.2); ``START:STOP:COUNT`` → COUNT values, both ends included."""
-    expected = f"comma-separated numbers or START:STOP:COUNT (COUNT >= 2), found {text!r}"
+def _token(text: str) -> Value:
+    """A number where the text is one (finite), else the text itself."""
     try:
-        if ":" in text:
+        value = float(text)
+    except ValueError:
+        if not text:
+            raise ValueError("an empty value") from None
+        return text
+    if not math.isfinite(value):
+        raise ValueError(f"finite numbers, found {text!r}")
+    return value
+
+
+def _is_range(text: str) -> bool:
+    """``START:STOP:COUNT`` (a number before the first colon, no comma); ``pkg.mod:factory``
+    and lists are values."""
+    head, colon, _ = text.partition(":")
+    try:
+        float(head)
+    except ValueError:
+        return False
+    return bool(colon) and "," not in text
+
+
+def parse_values(text: str) -> tuple[Value, ...]:
+    """``0.1,0.2`` → (0.1, 0.2); ``line,wedge`` → ('line', 'wedge'); ``START:STOP:COUNT`` →
+    COUNT numbers, both ends included. Typed against the settings by :func:`check_axes`."""
+    expected = f"comma-separated values or START:STOP:COUNT (numbers, COUNT >= 2), found {text!r}"
+    try:
+        if _is_range(text):
             start, stop, count = text.split(":")
             if int(count) < 2:
                 raise ValueError
             if int(count) > MAX_AXIS_VALUES:
                 raise OverflowError
-            values = [float(fmt(v)) for v in np.linspace(float(start), float(stop), int(count))]
+            values: list[Value] = [
+                float(fmt(v)) for v in np.linspace(float(start), float(stop), int(count))
+            ]
         else:
-            values = [float(v) for v in text.split(",")]
+            values = [_token(v.strip()) for v in text.split(",")]
     except OverflowError:
         raise ValueError(
             f"values: {int(count):,} values on one axis; at most "
             f"{MAX_AXIS_VALUES:,} (each cell is validated, ~5 ms each)"
         ) from None
-    except ValueError:
-        raise ValueError(f"values: expected {expected}") from None
-    if not all(math.isfinite(v) for v in values):
+    except ValueError as exc:
+        why = str(exc) if str(exc).startswith(("finite", "an empty")) else expected
+        raise ValueError(f"values: expected {why}") from None
+    if not all(isinstance(v, str) or math.isfinite(v) for v in values):
         raise ValueError(f"values: expected finite numbers, found {text!r}")
     if len(set(values)) < len(values):
-        raise ValueError(f"values: expected distinct numbers, found {text!r}")
+        raise ValueError(f"values: expected distinct values, found {text!r}")
     return tuple(values)
 
 
@@ -109,11 +157,74 @@ def parse_vary(argument: str) -> Axis:
         raise FpfmError(f"--vary {argument!r}: {exc}") from None
 
 
-def _check_target(target: Target, resolved: dict[str, Any]) -> str | None:
-    """Why ``target`` is not a number of the resolved experiment (None if it is)."""
+def parse_metrics(names: list[str]) -> list[str]:
+    """``--metric`` names: distinct per-run statistics (:data:`STATISTICS`)."""
+    for name in names:
+        if name not in STATISTICS:
+            raise FpfmError(
+                f"--metric {name!r}: expected a per-run statistic, one of {', '.join(STATISTICS)}"
+            )
+    if len(set(names)) < len(names):
+        raise FpfmError(f"--metric: expected distinct names, found {', '.join(names)}")
+    return names
+
+
+# --- settings the YAML leaves to a derivation ---------------------------------------------
+
+
+def expanded(exp: Experiment) -> dict[str, Any]:
+    """The resolved experiment with its derived sections written out: ``controller.fis`` the
+    whole FIS in force, ``controller.gains`` the baseline's gains (``fis_free_space``
+    computed). The paths of ``--vary`` name settings of this mapping."""
+    data = resolved_dict(exp)
+    data["controller"]["fis"] = spec_to_dict(exp.fis)
+    data["controller"]["gains"] = fixed_gains(exp).model_dump()
+    return data
+
+
+def derived_unit(path: KeyPath) -> KeyPath | None:
+    """The part of a derived section that a cell writes out whole before setting ``path``: a
+    FIS variable (an override replaces a whole variable), the rule list, the resolution, or
+    the gains; None for a setting written as it is."""
+    if len(path) > 2 and path[:2] == ("controller", "gains"):
+        return path[:2]
+    if len(path) > 2 and path[:2] == ("controller", "fis"):
+        return path[:4] if path[2] in ("inputs", "outputs") else path[:3]
+    return None
+
+
+def _find(data: Any, path: KeyPath) -> tuple[bool, Any]:
+    """(found, value) of ``path`` in a raw YAML mapping."""
+    node = data
+    for part in path:
+        try:
+            node = node[part]
+        except (KeyError, IndexError, TypeError):
+            return False, None
+    return True, node
+
+
+def _lookup(data: dict[str, Any], path: KeyPath) -> Any:
+    return _find(data, path)[1]
+
+
+# --- checking the axes against the experiment ---------------------------------------------
+
+
+def _kind(node: Any) -> str:
+    """What a setting holds: ``number`` (also an unset optional one), ``bool`` or ``name``."""
+    if isinstance(node, bool):
+        return "bool"
+    if node is None or isinstance(node, int | float):
+        return "number"
+    return "name"
+
+
+def _check_target(target: Target, view: dict[str, Any]) -> str | None:
+    """Why ``target`` is not one setting of the expanded experiment (None if it is)."""
     if target.path[0] in RESERVED:
         return f"{target.text}: set it with {RESERVED[target.path[0]]}, not --vary"
-    node: Any = resolved
+    node: Any = view
     for k, part in enumerate(target.path):
         here = yaml_path(target.path[:k]) or "the experiment"
         if isinstance(part, int):
@@ -125,9 +236,63 @@ def _check_target(target: Target, resolved: dict[str, Any]) -> str | None:
             keys = ", ".join(node) if isinstance(node, dict) else "none"
             return f"{yaml_path(target.path[: k + 1])}: not a setting ({here} has: {keys})"
         node = node[part]
-    if isinstance(node, bool) or not (node is None or isinstance(node, int | float)):
-        return f"{target.text}: not a number ({node!r}); --vary sets numbers"
+    if isinstance(node, dict):
+        return f"{target.text}: a mapping; vary one of its keys ({', '.join(node)})"
+    if isinstance(node, list):
+        return f"{target.text}: a list; vary one of its entries ({target.text}[0], …)"
     return None
+
+
+def _typed(axis: Axis, kind: str) -> tuple[Value, ...]:
+    """The axis's values as the setting's type (ValueError naming the first misfit)."""
+    text = {v: fmt(v) for v in axis.values}
+    if kind == "number":
+        bad = [v for v in axis.values if isinstance(v, str)]
+        if bad:
+            raise ValueError(f"expected numbers (the setting is a number), found {bad[0]!r}")
+        return axis.values
+    if kind == "bool":
+        bad = [v for v in axis.values if str(text[v]).lower() not in _BOOLS]
+        if bad:
+            raise ValueError(f"expected true or false, found {text[bad[0]]!r}")
+        values = tuple(_BOOLS[text[v].lower()] for v in axis.values)
+        if len(set(values)) < len(values):
+            raise ValueError("expected distinct values")
+        return values
+    return tuple(text[v] for v in axis.values)
+
+
+def check_axes(axes: list[Axis], view: dict[str, Any]) -> list[Axis]:
+    """The axes typed against the expanded experiment ``view`` (:func:`expanded`): every path
+    names a distinct setting, tied paths hold the same type, each value fits it."""
+    if not axes:
+        raise FpfmError("--vary: give at least one KEY=VALUES")
+    labels = [axis.label for axis in axes]
+    twice = [label for label in labels if labels.count(label) > 1]
+    if twice:
+        raise FpfmError(f"--vary: two axes are both named {twice[0]!r}")
+    seen: set[KeyPath] = set()
+    typed = []
+    for axis in axes:
+        kinds = set()
+        for target in axis.targets:
+            why = _check_target(target, view)
+            if why is None and target.path in seen:
+                why = f"{target.text}: already varied by another --vary"
+            if why is not None:
+                raise FpfmError(f"--vary {axis.argument!r}: {why}")
+            seen.add(target.path)
+            kinds.add(_kind(_lookup(view, target.path)))
+        try:
+            if len(kinds) > 1:
+                raise ValueError(f"tied paths hold different types ({', '.join(sorted(kinds))})")
+            values = _typed(axis, kinds.pop())
+        except ValueError as exc:
+            raise FpfmError(f"--vary {axis.argument!r}: {exc}") from None
+        if any(t.negate for t in axis.targets) and not all(isinstance(v, float) for v in values):
+            raise FpfmError(f"--vary {axis.argument!r}: only numbers can be negated (-PATH)")
+        typed.append(Axis(axis.argument, axis.label, axis.targets, values))
+    return typed
 
 
 def folder_name(axes: list[Axis]) -> str:
@@ -135,35 +300,10 @@ def folder_name(axes: list[Axis]) -> str:
     return "sweep-" + "-".join(re.sub(r"[^A-Za-z0-9_.]+", "_", a.label) for a in axes)
 
 
-def check_axes(axes: list[Axis], resolved: dict[str, Any]) -> None:
-    """Every axis's paths name distinct numbers of the experiment; at most :data:`MAX_AXES`."""
-    if not axes:
-        raise FpfmError("--vary: give at least one KEY=VALUES")
-    if len(axes) > MAX_AXES:
-        raise FpfmError(
-            f"--vary: at most {MAX_AXES} axes (a heat map has two), found "
-            f"{len(axes)}; tie paths that move together with &"
-        )
-    labels = [axis.label for axis in axes]
-    if len(set(labels)) < len(labels):
-        raise FpfmError(f"--vary: two axes are both named {labels[0]!r}")
-    seen: set[KeyPath] = set()
-    for axis in axes:
-        for target in axis.targets:
-            why = _check_target(target, resolved)
-            if target.path[:2] == ("controller", "fis"):
-                why = (
-                    f"{target.text}: FIS settings cannot be swept (an override replaces a "
-                    "whole variable); copy the experiment and edit controller.fis instead"
-                )
-            if why is None and target.path in seen:
-                why = f"{target.text}: already varied by another --vary"
-            if why is not None:
-                raise FpfmError(f"--vary {axis.argument!r}: {why}")
-            seen.add(target.path)
+# --- building the cells -------------------------------------------------------------------
 
 
-def set_value(data: dict[str, Any], path: KeyPath, value: float) -> None:
+def set_value(data: dict[str, Any], path: KeyPath, value: Any) -> None:
     """Set ``path`` in a raw YAML mapping, creating missing mappings (defaults) on the way."""
     node: Any = data
     try:
@@ -181,37 +321,116 @@ def set_value(data: dict[str, Any], path: KeyPath, value: float) -> None:
         raise FpfmError(f"{yaml_path(path)}: the YAML has no such place to set") from None
 
 
-def _lookup(resolved: dict[str, Any], path: KeyPath) -> Any:
-    node: Any = resolved
-    for part in path:
-        node = node[part]
-    return node
+def _concerns(line: str, axes: list[Axis], source: str) -> list[Axis]:
+    """The axes whose paths a validation problem's field contains or lies in (all if none)."""
+    where = line.removeprefix(f"{source}: ").split(": ", 1)[0]
+    try:
+        field = parse_path(where)
+    except ValueError:
+        return axes
+    hit = [
+        a
+        for a in axes
+        if any(t.path[: len(field)] == field or field[: len(t.path)] == t.path for t in a.targets)
+    ]
+    return hit or axes
+
+
+def _parse_cell(data: dict[str, Any], axes: list[Axis], values: tuple[Value, ...], source: str):
+    try:
+        return parse_experiment(copy.deepcopy(data), source)
+    except FpfmError as exc:
+        named = _concerns(exc.lines[0], axes, source)
+        problems = "; ".join(line.removeprefix(f"{source}: ") for line in exc.lines)
+        arguments = " ".join(f"--vary {a.argument!r}" for a in named)
+        raise FpfmError(f"{arguments}: cell {cell_text(axes, values)}: {problems}") from None
+
+
+def _set_targets(
+    data: dict[str, Any], settings: list[tuple[Target, Value]], whole: set[KeyPath]
+) -> None:
+    for target, value in settings:
+        v = -value if target.negate else value
+        if target.path in whole and isinstance(v, float) and v.is_integer():
+            v = int(v)
+        set_value(data, target.path, v)
+
+
+def _derived_note(unit: KeyPath, written: Any, raw: dict[str, Any]) -> str | None:
+    """What a cell wrote out that the YAML did not give (None if the YAML gave it)."""
+    found, given = _find(raw, unit)
+    if found and (unit != ("controller", "gains") or isinstance(given, dict)):
+        return None
+    if unit == ("controller", "gains"):
+        gains = ", ".join(f"{k}={fmt(v)}" for k, v in written.items())
+        return (
+            "controller.gains: fis_free_space, written out as the FIS's output in free "
+            f"space ({gains})"
+        )
+    return f"{yaml_path(unit)}: not in the YAML, written out as derived in this cell"
+
+
+def _cell(
+    raw: dict[str, Any],
+    axes: list[Axis],
+    values: tuple[Value, ...],
+    source: str,
+    whole: set[KeyPath],
+) -> Cell:
+    """One grid point: the YAML with its values set (derived units written out first)."""
+    settings = [(t, v) for a, v in zip(axes, values, strict=True) for t in a.targets]
+    direct = [(t, v) for t, v in settings if derived_unit(t.path) is None]
+    derived = [(t, v) for t, v in settings if derived_unit(t.path) is not None]
+    data = copy.deepcopy(raw)
+    _set_targets(data, direct, whole)
+    notes = []
+    if derived:
+        view = expanded(_parse_cell(data, axes, values, source))
+        for unit in dict.fromkeys(derived_unit(t.path) for t, _ in derived):
+            assert unit is not None
+            written = copy.deepcopy(_lookup(view, unit))
+            note = _derived_note(unit, written, raw)
+            if note is not None:
+                notes.append(note)
+            set_value(data, unit, written)
+        _set_targets(data, derived, whole)
+    experiment = _parse_cell(data, axes, values, source)
+    return Cell(
+        values,
+        experiment,
+        fixed_gains(experiment).model_dump(),
+        cell_text(axes, values),
+        settings_hash(experiment),
+        tuple(notes),
+    )
 
 
 def build_cells(raw: dict[str, Any], axes: list[Axis], source: str) -> list[Cell]:
     """Every grid point's experiment (first axis slowest), each validated like a user's file
     (a value goes in as a whole number where the base experiment has an integer)."""
-    resolved = resolved_dict(parse_experiment(copy.deepcopy(raw), source))
-    whole = {t.path for a in axes for t in a.targets if type(_lookup(resolved, t.path)) is int}
-    cells = []
-    for values in itertools.product(*(axis.values for axis in axes)):
-        data = copy.deepcopy(raw)
-        try:
-            for axis, value in zip(axes, values, strict=True):
-                for target in axis.targets:
-                    v = -value if target.negate else value
-                    set_value(
-                        data,
-                        target.path,
-                        int(v) if target.path in whole and float(v).is_integer() else v,
-                    )
-            experiment = parse_experiment(data, source)
-        except FpfmError as exc:
-            problems = "; ".join(line.removeprefix(f"{source}: ") for line in exc.lines)
-            arguments = " ".join(f"--vary {a.argument!r}" for a in axes)
-            raise FpfmError(f"{arguments}: cell {cell_text(axes, values)}: {problems}") from None
-        cells.append(Cell(values, experiment, fixed_gains(experiment).model_dump()))
-    return cells
+    view = expanded(parse_experiment(copy.deepcopy(raw), source))
+    whole = {t.path for a in axes for t in a.targets if type(_lookup(view, t.path)) is int}
+    return [
+        _cell(raw, axes, values, source, whole)
+        for values in itertools.product(*(axis.values for axis in axes))
+    ]
+
+
+def settings_hash(exp: Experiment) -> str:
+    """A cell's settings: its resolved experiment and its FIS as derived (no controller)."""
+    text = json.dumps([resolved_dict(exp), spec_to_dict(exp.fis)], sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def cell_yaml(cell: Cell) -> str:
+    """The cell's resolved experiment as YAML (``fpfm run`` takes it), headed by its values
+    and what it wrote out that the base YAML did not give."""
+    head = [f"# sweep cell {cell.text} (settings {cell.settings})"]
+    head += [f"# {note}" for note in cell.notes]
+    if cell.experiment._fis_override is None:
+        head.append("# controller.fis: derived from formation.r_form, controller.r_tar, r_obs")
+    body = yaml.safe_dump(resolved_dict(cell.experiment), sort_keys=False, allow_unicode=True)
+    return "\n".join(head) + "\n" + body
 
 
 def cell_key(exp: Experiment, controller: str) -> str:
@@ -223,12 +442,16 @@ def cell_key(exp: Experiment, controller: str) -> str:
 
 
 class CellStore:
-    """The finished cells × controllers of a sweep, one JSON file each in ``folder``: written
-    as each completes (never a partial one), reused when the same sweep runs again."""
+    """The finished cells × controllers of a sweep, one JSON file each in ``folder`` with the
+    cell's YAML beside it (``<settings>.yaml``): written as each completes (never a partial
+    one), reused when the same sweep runs again. ``controllers`` None: each cell runs its own
+    ``controller.kind`` (an axis varies it)."""
 
-    def __init__(self, folder: Path, cells: list[Cell], controllers: list[str]) -> None:
+    def __init__(self, folder: Path, cells: list[Cell], controllers: list[str] | None) -> None:
         self.folder = Path(folder)
-        self.groups = [(cell, c) for cell in cells for c in controllers]  # the table's order
+        self.groups = [  # the table's order
+            (cell, c) for cell in cells for c in (controllers or [cell.experiment.controller.kind])
+        ]
         self.keys = [cell_key(cell.experiment, c) for cell, c in self.groups]
         self.done: dict[int, list[dict[str, Any]]] = {}
         for g, (cell, _) in enumerate(self.groups):
@@ -264,9 +487,17 @@ class CellStore:
         cell, controller = self.groups[g]
         if len(part) == cell.experiment.runs:
             self.done[g] = [part[r] for r in sorted(part)]
+            yaml_file = self.folder / f"{cell.settings}.yaml"
+            if not yaml_file.exists():
+                atomic_write_text(yaml_file, cell_yaml(cell))
             atomic_write_json(
                 self.folder / f"{self.keys[g]}.json",
-                {"controller": controller, "values": list(cell.values), "runs": self.done[g]},
+                {
+                    "controller": controller,
+                    "values": list(cell.values),
+                    "settings": cell.settings,
+                    "runs": self.done[g],
+                },
             )
             del self._partial[g]
             self.kept += 1
@@ -274,3 +505,7 @@ class CellStore:
     def results(self) -> list[dict[str, Any]]:
         """Every run's summary entry: cells × controllers × runs 1..K."""
         return [run for g in range(len(self.groups)) for run in self.done[g]]
+
+    def runs(self) -> list[tuple[Cell, str, list[dict[str, Any]]]]:
+        """(cell, controller, its runs' summary entries) per cell × controller, table order."""
+        return [(cell, c, self.done[g]) for g, (cell, c) in enumerate(self.groups)]

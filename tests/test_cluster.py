@@ -44,7 +44,7 @@ def test_local_cluster_sweep_is_byte_identical_to_the_process_pool(write_yaml, t
             for p in folder.rglob("*")
             if p.suffix in (".csv", ".json", ".md")
         }
-    assert len(outputs["pool"]) == 2 + 4 * 2  # sweep.csv, sweep.md, 4 cells x 2 controllers
+    assert len(outputs["pool"]) == 3 + 4 * 2  # sweep(_runs).csv, sweep.md, 4 cells x 2 controllers
     assert outputs["dask"] == outputs["pool"]
 
 

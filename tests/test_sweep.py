@@ -1,19 +1,26 @@
-"""`fpfm sweep`: --vary parsing (paths, indices, &, -, linspace), cells, and the written grid."""
+"""`fpfm sweep`: --vary parsing (paths, indices, &, -, linspace), typed and derived settings
+(categorical values, FIS paths, defaults not in the YAML), cells, per-run rows, the per-cell
+summary and the written grid of any number of axes."""
 
 from __future__ import annotations
 
 import copy
+import math
 
+import numpy as np
 import pandas as pd
 import pytest
+import yaml
 from conftest import MINIMAL
 from test_compare import study_app
 from typer.testing import CliRunner
 
 from fpfm_cli import sweep
-from fpfm_cli.analysis import sweep_report
+from fpfm_cli.analysis import stats, sweep_report
+from fpfm_cli.analysis.metrics import STAT_KEYS
+from fpfm_cli.config.fis import default_fis
 from fpfm_cli.errors import FpfmError
-from fpfm_cli.loading import parse_experiment, resolved_dict
+from fpfm_cli.loading import parse_experiment
 
 TWO_POSTS = copy.deepcopy(MINIMAL) | {"world": {"obstacles": [
     {"type": "circle", "center": [1.5, 0.4], "radius": 0.1},
@@ -47,6 +54,8 @@ def test_parse_path_rejects(text):
 
 @pytest.mark.parametrize(("text", "values"), [
     ("0.1,0.2,0.3", (0.1, 0.2, 0.3)),
+    ("line,wedge", ("line", "wedge")),
+    ("fis, fixed,pkg.mod:factory", ("fis", "fixed", "pkg.mod:factory")),
     ("-1", (-1.0,)),
     ("0:1:5", (0.0, 0.25, 0.5, 0.75, 1.0)),
     ("0.15:0.35:5", (0.15, 0.2, 0.25, 0.3, 0.35)),  # exact decimals, not 0.15000000000000002
@@ -56,7 +65,7 @@ def test_parse_values(text, values):
     assert sweep.parse_values(text) == values
 
 
-@pytest.mark.parametrize("text", ["", "a,b", "1,,2", "1:2", "1:2:1", "1:2:x", "1,1", "nan", "inf"])
+@pytest.mark.parametrize("text", ["", "1,,2", "1:2", "1:2:1", "1:2:x", "1,1", "a,a", "nan", "inf"])
 def test_parse_values_rejects(text):
     with pytest.raises(ValueError, match="values: expected"):
         sweep.parse_values(text)
@@ -91,30 +100,60 @@ def test_parse_vary_rejects_with_the_argument(argument, message):
     assert line.startswith(f"--vary {argument!r}: ") and message in line
 
 
-RESOLVED = resolved_dict(parse_experiment(TWO_POSTS, "two"))
+VIEW = sweep.expanded(parse_experiment(TWO_POSTS, "two"))
+DANGER = "controller.fis.inputs.d_obs.sets.Danger.params[3]"
 
 
 @pytest.mark.parametrize(("arguments", "message"), [
     (["lidar.sigmaa=1"], "lidar.sigmaa: not a setting (lidar has: beams, range_min"),
     (["world.obstacles[2].radius=1"], "world.obstacles[2]: world.obstacles has 2 entries"),
     (["lidar[0]=1"], "lidar[0]: lidar is not a list"),
-    (["controller.kind=1"], "controller.kind: not a number ('fis')"),
-    (["lidar=1"], "lidar: not a number"),
+    (["lidar=1"], "lidar: a mapping; vary one of its keys (beams, range_min"),
+    (["world.obstacles=1"], "world.obstacles: a list; vary one of its entries"),
+    (["lidar.sigma=0.1,abc"], "expected numbers (the setting is a number), found 'abc'"),
+    (["robot.contact=true,maybe"], "expected true or false, found 'maybe'"),
+    (["s:formation.shape&lidar.sigma=1"], "tied paths hold different types"),
+    (["-formation.shape=line"], "only numbers can be negated"),
+    (["controller.fis.inputs.d_ob.sets.Danger.params[3]=0.2"],
+     "controller.fis.inputs.d_ob: not a setting (controller.fis.inputs has: d_tar, d_obs, "
+     "d_neb1, d_neb2)"),
+    (["controller.fis.inputs.d_obs.sets.Danger.params[4]=0.2"],
+     "controller.fis.inputs.d_obs.sets.Danger.params has 4 entries"),
+    (["controller.gains.k_tarr=0.2"],
+     "controller.gains.k_tarr: not a setting (controller.gains has: k_tar, k_obs, k_form)"),
     (["runs=1,2"], "runs: set it with --runs"),
     (["lidar.sigma=1", "a:lidar.sigma=2"], "lidar.sigma: already varied"),
     (["a:lidar.sigma=1", "a:comms.delay=2"], "two axes are both named 'a'"),
-    (["lidar.sigma=1", "comms.delay=1", "dt=1"], "at most 2 axes"),
 ])  # fmt: skip
-def test_check_axes_rejects(arguments, message):
+def test_check_axes_rejects_in_one_line_naming_the_axis(arguments, message):
     with pytest.raises(FpfmError) as err:
-        sweep.check_axes([sweep.parse_vary(a) for a in arguments], RESOLVED)
+        sweep.check_axes([sweep.parse_vary(a) for a in arguments], VIEW)
     (line,) = err.value.lines
     assert message in line, line
+    if "two axes" not in line:
+        assert line.startswith(f"--vary {arguments[-1]!r}: "), line
+
+
+def test_values_take_the_type_of_their_setting():
+    arguments = ["formation.shape=line,wedge", "robot.contact=true,False",
+                 "lidar.beams=360,720", "controller.perception.model=per_beam,grouped"]  # fmt: skip
+    axes = sweep.check_axes([sweep.parse_vary(a) for a in arguments], VIEW)
+    assert [a.values for a in axes] == [
+        ("line", "wedge"), (True, False), (360.0, 720.0), ("per_beam", "grouped"),
+    ]  # fmt: skip
+    cells = sweep.build_cells(TWO_POSTS, axes, "two.yaml")
+    assert len(cells) == 2**4
+    last = cells[-1].experiment
+    assert (last.formation.shape, last.robot.contact, last.controller.perception.model) == (
+        "wedge", False, "grouped",
+    )  # fmt: skip
+    assert type(last.lidar.beams) is int and last.lidar.beams == 720
+    assert len({c.settings for c in cells}) == len(cells)  # every cell its own settings
 
 
 def test_cells_set_values_negated_and_create_missing_sections():
     axes = [sweep.parse_vary(f"{GAP}=0.3,0.5"), sweep.parse_vary("lidar.sigma=0,0.02")]
-    sweep.check_axes(axes, RESOLVED)
+    axes = sweep.check_axes(axes, VIEW)
     cells = sweep.build_cells(TWO_POSTS, axes, "two.yaml")
     assert [c.values for c in cells] == [(0.3, 0.0), (0.3, 0.02), (0.5, 0.0), (0.5, 0.02)]
     last = cells[-1].experiment
@@ -125,8 +164,7 @@ def test_cells_set_values_negated_and_create_missing_sections():
 
 
 def test_a_cell_that_fails_validation_is_one_line_naming_vary_and_cell():
-    axes = [sweep.parse_vary("lidar.range_min=0.12,5")]
-    sweep.check_axes(axes, RESOLVED)
+    axes = sweep.check_axes([sweep.parse_vary("lidar.range_min=0.12,5")], VIEW)
     with pytest.raises(FpfmError) as err:
         sweep.build_cells(TWO_POSTS, axes, "two.yaml")
     (line,) = err.value.lines
@@ -158,7 +196,230 @@ def test_bad_key_exits_2_with_one_line(study, write_yaml, tmp_path):
     assert not (tmp_path / "mini").exists()
 
 
-def test_a_2x2_sweep_writes_table_report_and_heat_maps(study, write_yaml, tmp_path):
+def test_a_cell_that_fails_names_the_axis_whose_setting_it_concerns():
+    axes = sweep.check_axes(
+        [sweep.parse_vary("lidar.sigma=0,0.01"), sweep.parse_vary("formation.shape=line,lin")],
+        VIEW,
+    )
+    with pytest.raises(FpfmError) as err:
+        sweep.build_cells(TWO_POSTS, axes, "two.yaml")
+    (line,) = err.value.lines
+    assert line.startswith(
+        "--vary 'formation.shape=line,lin': cell lidar.sigma = 0, formation.shape = lin: "
+        "formation.shape: expected "
+    ), line
+
+
+# --- derived settings: the FIS by path, defaults the YAML does not write -------------------
+
+
+def test_a_fis_path_sets_one_breakpoint_of_the_variable_each_cell_derives():
+    axes = sweep.check_axes(
+        [sweep.parse_vary(f"{DANGER}=0.21,0.24"), sweep.parse_vary("controller.r_obs=0.3,0.4")],
+        VIEW,
+    )
+    cells = sweep.build_cells(TWO_POSTS, axes, "two.yaml")
+    for cell in cells:
+        danger, r_obs = cell.values
+        exp = cell.experiment
+        fis = default_fis(exp.formation.r_form, exp.controller.r_tar, r_obs)  # as derived
+        derived = fis.inputs["d_obs"].sets
+        got = exp.fis.inputs["d_obs"].sets
+        assert got["Danger"].params == [*derived["Danger"].params[:3], danger]
+        assert got["Caution"] == derived["Caution"] and got["Safety"] == derived["Safety"]
+        assert exp.fis.inputs["d_tar"] == fis.inputs["d_tar"]  # other variables untouched
+        assert exp.fis.rules == fis.rules
+        assert cell.notes == (
+            "controller.fis.inputs.d_obs: not in the YAML, written out as derived in this cell",
+        )
+    assert "fis" not in TWO_POSTS.get("controller", {})
+
+
+def test_a_fis_path_in_the_yamls_own_override_is_set_there():
+    fis = default_fis(0.5).inputs["d_obs"].model_dump()
+    fis["sets"]["Danger"]["params"] = [0.1, 0.1, 0.12, 0.14]
+    raw = TWO_POSTS | {"controller": {"fis": {"inputs": {"d_obs": fis}}}}
+    view = sweep.expanded(parse_experiment(copy.deepcopy(raw), "two"))
+    axes = sweep.check_axes([sweep.parse_vary(f"{DANGER}=0.16")], view)
+    (cell,) = sweep.build_cells(raw, axes, "two.yaml")
+    assert cell.experiment.fis.inputs["d_obs"].sets["Danger"].params == [0.1, 0.1, 0.12, 0.16]
+    assert cell.notes == ()
+
+
+def test_a_fis_value_that_breaks_the_set_is_one_line_naming_the_axis():
+    axes = sweep.check_axes([sweep.parse_vary(f"{DANGER}=0.2,0.12")], VIEW)
+    with pytest.raises(FpfmError) as err:
+        sweep.build_cells(TWO_POSTS, axes, "two.yaml")
+    (line,) = err.value.lines
+    assert line.startswith(f"--vary '{DANGER}=0.2,0.12': cell {DANGER} = 0.12: ")
+    assert "non-decreasing order" in line
+
+
+def test_gains_left_to_the_fis_are_written_out_before_one_is_varied():
+    axes = sweep.check_axes([sweep.parse_vary("controller.gains.k_tar=0.2,0.6")], VIEW)
+    cells = sweep.build_cells(TWO_POSTS, axes, "two.yaml")
+    assert "gains" not in TWO_POSTS.get("controller", {})
+    # The default FIS on target, in free space, neighbours at r_form: rules 1, 6, 8, 11 fire
+    # fully, k_obs and k_form are S = trapmf(0, 0, .1, .3) whose centroid is 13/120.
+    for cell, k_tar in zip(cells, (0.2, 0.6), strict=True):
+        gains = cell.experiment.controller.gains
+        assert gains.k_tar == k_tar
+        assert gains.k_obs == pytest.approx(13 / 120, abs=1e-6)
+        assert gains.k_form == pytest.approx(13 / 120, abs=1e-6)
+        assert cell.fixed_gains["k_tar"] == k_tar
+        (note,) = cell.notes
+        assert note.startswith("controller.gains: fis_free_space, written out as the FIS's")
+        assert "k_tar=0.45, k_obs=0.108333333333" in note
+
+
+def test_a_cells_yaml_loads_as_the_same_settings():
+    axes = sweep.check_axes(
+        [sweep.parse_vary(f"{DANGER}=0.18"), sweep.parse_vary("controller.gains.k_obs=0.3")],
+        VIEW,
+    )
+    (cell,) = sweep.build_cells(TWO_POSTS, axes, "two.yaml")
+    text = sweep.cell_yaml(cell)
+    assert text.startswith(f"# sweep cell {DANGER} = 0.18, controller.gains.k_obs = 0.3")
+    assert "# controller.gains: fis_free_space, written out" in text
+    again = parse_experiment(yaml.safe_load(text), "cell.yaml")
+    assert sweep.settings_hash(again) == cell.settings
+    assert again.fis == cell.experiment.fis
+
+
+# --- per-run values and the per-cell summary -------------------------------------------------
+
+
+def _robot(**stats):
+    return dict.fromkeys(STAT_KEYS) | stats
+
+
+def test_every_per_robot_statistic_has_a_per_run_value():
+    assert set(STAT_KEYS) - {"robot"} <= set(sweep_report.STATISTICS)
+
+
+def test_a_runs_value_combines_its_robots_by_what_the_statistic_is():
+    robots = [
+        _robot(avg_E_f=0.01, max_E_t=0.7, min_clearance=0.2, collision_steps=2, collided=True,
+               success=True, longest_stuck=6.0, arrival_time=50.0, stuck_time=1.0),
+        _robot(avg_E_f=0.03, max_E_t=0.9, min_clearance=0.1, collision_steps=1, collided=False,
+               success=False, longest_stuck=1.0, arrival_time=None, stuck_time=3.0),
+        _robot(avg_E_f=None, max_E_t=0.8, min_clearance=0.3, collision_steps=0, collided=False,
+               success=True, longest_stuck=None, arrival_time=40.0, stuck_time=2.0),
+    ]  # fmt: skip
+    value = sweep_report.run_statistics({"robots": robots})
+    assert value["avg_E_f"] == pytest.approx(0.02)  # mean of the robots that define it
+    assert value["max_E_t"] == 0.9 and value["min_clearance"] == 0.1
+    assert value["collision_steps"] == 3 and value["collided"] == 1.0
+    assert value["success"] == pytest.approx(2 / 3) and value["stuck_time"] == 2.0
+    assert value["longest_stuck"] == 6.0 and value["stall"] == 1.0  # over 5 s
+    assert math.isnan(value["arrival_time"])  # one robot never arrived
+    assert math.isnan(value["dheading_near_obstacles"])  # no robot defines it
+    both = [r | {"arrival_time": 45.0} for r in robots]
+    assert sweep_report.run_statistics({"robots": both})["arrival_time"] == 45.0
+
+
+# --- the command ----------------------------------------------------------------------------
+
+THREE = ("--vary", "formation.shape=line,wedge", "--vary", f"{DANGER}=0.16,0.2",
+         "--vary", "k:controller.gains.k_tar=0.3,0.6")  # fmt: skip
+
+
+def test_a_three_axis_sweep_with_a_categorical_and_a_fis_axis_maps_the_metric(
+    study, write_yaml, tmp_path
+):
+    path = write_yaml(TWO_POSTS)
+    result = study("sweep", path, *THREE, "--runs", "2", "--metric", "avg_E_f",
+                   "--jobs", "2", "--out", tmp_path / "a")  # fmt: skip
+    assert result.exit_code == 0, result.output
+    folder = tmp_path / "a/mini" / sweep.folder_name([sweep.parse_vary(a) for a in THREE[1::2]])
+    runs = pd.read_csv(folder / "sweep_runs.csv")
+    labels = ["formation.shape", DANGER, "k"]
+    assert list(runs.columns[:5]) == [*labels, "controller", "run"]
+    assert len(runs) == 8 * 2 * 2  # cells × controllers × runs
+    assert runs[labels].drop_duplicates().values.tolist() == [
+        [s, d, k] for s in ("line", "wedge") for d in (0.16, 0.2) for k in (0.3, 0.6)
+    ]
+    # The FIS does not read controller.gains: its runs are the same for both values of k.
+    fis = runs[runs["controller"] == "fis"]
+    low, high = (fis[fis["k"] == k].drop(columns=["k", "settings"]) for k in (0.3, 0.6))
+    assert low.reset_index(drop=True).equals(high.reset_index(drop=True))
+    fixed = runs[runs["controller"] == "fixed"]
+    assert not fixed[fixed["k"] == 0.3]["avg_E_t"].equals(fixed[fixed["k"] == 0.6]["avg_E_t"])
+    summary = pd.read_csv(folder / "sweep.csv")
+    assert len(summary) == 8 * 2 * len(sweep_report.STATISTICS)
+    # The summary's mean is the mean of the per-run rows; its interval is stats'.
+    mine = sweep_report.of_measure(summary, "avg_E_f")
+    again = runs.groupby([*labels, "controller"], sort=False)["avg_E_f"]
+    assert np.allclose(mine["mean"], again.mean().to_numpy(), rtol=0, atol=1e-15)
+    first = runs[(runs[[*labels, "controller"]] == [*runs.iloc[0][labels], "fis"]).all(axis=1)]
+    interval = stats.mean_interval(first["avg_E_f"])
+    assert (mine.loc[0, "ci_low"], mine.loc[0, "ci_high"]) == pytest.approx(
+        (interval.low, interval.high)
+    )
+    assert (folder / "sweep_avg_E_f.png").stat().st_size > 0
+    assert not (folder / "sweep_success.png").exists()  # --metric chose what is drawn
+    text = (folder / "sweep.md").read_text()
+    assert "2 × 2 × 2 = 8 cells × 2 runs" in text and "## avg E_f [m] (`avg_E_f`)" in text
+    assert "FIS, k = 0.6:" in text and "fixed gains, k = 0.3:" in text
+    assert "controller.gains: fis_free_space, written out" in text
+    yamls = sorted((folder / "cells").glob("*.yaml"))
+    assert {p.stem for p in yamls} == set(runs["settings"])
+    # Resumed with another number of workers: every cell kept, the same bytes.
+    before = {p.name: p.read_bytes() for p in folder.glob("sweep*.*") if p.suffix != ".png"}
+    again_result = study("sweep", path, *THREE, "--runs", "2", "--metric", "avg_E_f",
+                         "--jobs", "1", "--out", tmp_path / "a")  # fmt: skip
+    assert "16 cells × controllers kept" in again_result.output
+    after = {p.name: p.read_bytes() for p in folder.glob("sweep*.*") if p.suffix != ".png"}
+    assert after == before
+
+
+def test_an_axis_over_controller_kind_runs_each_cells_own_controller(study, write_yaml, tmp_path):
+    args = ("sweep", write_yaml(TWO_POSTS), "--vary", "controller.kind=fis,fixed",
+            "--vary", "controller.r_obs=0.2,0.3", "--runs", "1", "--jobs", "1")  # fmt: skip
+    result = study(*args, "--out", tmp_path)
+    assert result.exit_code == 0, result.output
+    runs = pd.read_csv(tmp_path / "mini/sweep-controller.kind-controller.r_obs/sweep_runs.csv")
+    assert runs["controller"].tolist() == runs["controller.kind"].tolist() == [
+        "fis", "fis", "fixed", "fixed",
+    ]  # fmt: skip
+    both = study(*args, "--controllers", "fis", "--out", tmp_path)
+    assert both.exit_code == 2 and "--controllers: not with --vary controller.kind" in both.output
+
+
+def test_an_unknown_controller_kind_is_left_to_the_schema_and_names_the_axis(
+    study, write_yaml, tmp_path
+):
+    result = study("sweep", write_yaml(TWO_POSTS), "--vary", "controller.kind=fis,nosuch",
+                   "--out", tmp_path)  # fmt: skip
+    assert result.exit_code == 2
+    (line,) = result.stderr.splitlines()
+    assert line.startswith(
+        "error: --vary 'controller.kind=fis,nosuch': cell controller.kind = nosuch: "
+        "controller.kind: expected "
+    ), line
+
+
+def test_an_unknown_metric_lists_the_valid_ones_before_any_run(study, write_yaml, tmp_path):
+    result = study("sweep", write_yaml(TWO_POSTS), "--vary", "lidar.sigma=0,0.01",
+                   "--metric", "avg_Ef", "--out", tmp_path)  # fmt: skip
+    assert result.exit_code == 2
+    assert result.stderr.splitlines() == [
+        "error: --metric 'avg_Ef': expected a per-run statistic, one of "
+        + ", ".join(sweep_report.STATISTICS)
+    ]
+    assert not (tmp_path / "mini").exists()
+
+
+def test_three_axes_over_the_cell_limit_are_refused_in_one_line(study, write_yaml, tmp_path):
+    result = study("sweep", write_yaml(TWO_POSTS), "--vary", "lidar.sigma=0:0.1:30",
+                   "--vary", "controller.r_obs=0.2:0.4:30", "--vary", "formation.r_form=0.4:0.6:30",
+                   "--out", tmp_path)  # fmt: skip
+    assert result.exit_code == 2
+    (line,) = result.stderr.splitlines()
+    assert "27,000 cells" in line and "at most 10,000 cells" in line
+
+
+def test_a_2x2_sweep_writes_rows_summary_report_and_heat_maps(study, write_yaml, tmp_path):
     result = study(
         "sweep",
         write_yaml(TWO_POSTS),
@@ -173,7 +434,7 @@ def test_a_2x2_sweep_writes_table_report_and_heat_maps(study, write_yaml, tmp_pa
     )
     assert result.exit_code == 0, result.output
     folder = tmp_path / "mini/sweep-gap-controller.r_obs"
-    table = pd.read_csv(folder / "sweep.csv")
+    table = sweep_report.of_measure(pd.read_csv(folder / "sweep.csv"), "success")
     assert len(table) == 4 * 2
     assert list(table.columns[:4]) == ["gap", "controller.r_obs", "controller", "gains"]
     assert table[["gap", "controller.r_obs"]].drop_duplicates().values.tolist() == [
@@ -184,7 +445,7 @@ def test_a_2x2_sweep_writes_table_report_and_heat_maps(study, write_yaml, tmp_pa
     ]
     assert table["controller"].tolist() == ["fis", "fixed"] * 4
     assert (table["runs"] == 2).all()
-    for name in ("sweep_success.png", "sweep_stuck.png"):
+    for name in ("sweep_success.png", "sweep_stuck_time.png"):
         assert (folder / name).stat().st_size > 0
     text = (folder / "sweep.md").read_text()
     assert "2 × 2 = 4 cells × 2 runs" in text and "- **FIS**: holds in" in text
@@ -200,8 +461,8 @@ def test_one_cell_is_reported_as_one_geometry(study, write_yaml, tmp_path):
     assert "in the only cell (lidar.sigma = 0.01): one geometry, no range." in text
 
 
-def test_fis_settings_cannot_be_swept(study, write_yaml, tmp_path):
-    result = study("sweep", write_yaml(TWO_POSTS), "--vary",
-                   "controller.fis.resolution=101,201", "--out", tmp_path)  # fmt: skip
-    assert result.exit_code == 2
-    assert "FIS settings cannot be swept" in result.output
+def test_the_fis_resolution_is_swept_as_a_whole_number():
+    axes = sweep.check_axes([sweep.parse_vary("controller.fis.resolution=101,201")], VIEW)
+    cells = sweep.build_cells(TWO_POSTS, axes, "two.yaml")
+    assert [c.experiment.fis.resolution for c in cells] == [101, 201]
+    assert all(type(c.experiment.fis.resolution) is int for c in cells)

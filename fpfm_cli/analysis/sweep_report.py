@@ -1,9 +1,34 @@
-"""A sweep's results: the --vary axes as data, sweep.csv/.md and the heat maps."""
+"""A sweep's results: the --vary axes as data, the per-run rows, the per-cell summary with
+95 % intervals, sweep.md and the heat maps.
+
+Definitions (``sweep_runs.csv``, ``sweep.csv``, ``sweep.md``):
+
+- A run's value of a per-robot statistic (:data:`STATISTICS`) combines its robots by what the
+  statistic is: averages over the run (``avg_E_t``, ``avg_E_f``, the accuracies, ``stuck_time``,
+  ``omega_reversals_per_s``, ``dheading_near_obstacles``) are the mean over robots; maxima
+  (``max_E_t``, ``max_E_f``, ``longest_stuck``) the max over robots; minima (``min_E_f``,
+  ``min_clearance``, ``min_robot_distance``) the min; ``collision_steps`` the sum;
+  ``success`` and ``passed_gates`` the fraction of robots; ``collided`` 1 if any robot was in
+  contact; ``stall`` 1 if the longest stuck episode exceeds ``compare.STALL``;
+  ``arrival_time`` the last robot's (undefined unless all arrived). Robots for which a
+  statistic is undefined are skipped. (compare.md takes a run's worst robot instead.)
+- ``sweep_runs.csv``: one row per cell × controller × run: the axis values, controller, run,
+  seed, the cell's settings hash (``cells/<settings>.yaml`` is its YAML), then every
+  statistic.
+- ``sweep.csv``: one row per cell × controller × statistic: the mean over runs with its 95 %
+  interval (:mod:`fpfm_cli.analysis.stats`: BCa bootstrap; Wilson for the 0/1 statistics),
+  and whether the cell *holds* (every robot-run arrived, no run stalled).
+- Figures: with one axis a line per controller; with two a heat map per controller; each
+  further axis multiplies the panels (one per value combination, titled by it), up to
+  :data:`MAX_PANELS`; beyond that the figure is left out and sweep.md's tables carry the
+  values. When an axis varies ``controller.kind`` the controller is that axis, not a panel.
+"""
 
 from __future__ import annotations
 
 import itertools
-from collections.abc import Iterable
+import math
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -13,12 +38,15 @@ import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from fpfm_cli.analysis import compare
+from fpfm_cli.analysis import compare, stats
 from fpfm_cli.analysis.markdown import markdown_table
 from fpfm_cli.config import Experiment
 from fpfm_cli.io import atomic_savefig, atomic_write, atomic_write_text
 
 KeyPath = tuple[str | int, ...]
+Value = float | bool | str
+MAX_PANELS = 24  # heat maps in one figure; more is unreadable (sweep.md's tables instead)
+ANNOTATE_UP_TO = 12  # values written into heat-map cells up to this many rows and columns
 
 
 @dataclass(frozen=True)
@@ -37,7 +65,7 @@ class Axis:
     argument: str
     label: str
     targets: tuple[Target, ...]
-    values: tuple[float, ...]
+    values: tuple[Value, ...]
 
     def describe(self) -> str:
         """``label`` = path = −path ∈ {values}."""
@@ -46,62 +74,204 @@ class Axis:
         return f"{name} ∈ {{{', '.join(map(fmt, self.values))}}}"
 
 
-def fmt(value: float) -> str:
-    """A value as short as it is exact: 0.55, 1, 1e-05."""
+def fmt(value: Value) -> str:
+    """A value as short as it is exact: 0.55, 1, 1e-05, wedge, true."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return value
     return f"{value:.12g}"
 
 
 @dataclass(frozen=True)
 class Cell:
-    """One grid point: its axis values, its validated experiment and the baseline's gains."""
+    """One grid point: its axis values, its validated experiment, the baseline's gains, its
+    description, settings hash, and what it wrote out that the YAML did not give."""
 
-    values: tuple[float, ...]
+    values: tuple[Value, ...]
     experiment: Experiment
     fixed_gains: dict[str, float]  # k_tar, k_obs, k_form of the fixed-gain controller
+    text: str  # "gap = 0.3, formation.shape = wedge"
+    settings: str  # hash of the resolved experiment and FIS (cells/<settings>.yaml)
+    notes: tuple[str, ...] = ()
 
 
-def cell_text(axes: list[Axis], values: Iterable[float]) -> str:
+def cell_text(axes: list[Axis], values: Iterable[Value]) -> str:
     """``gap = 0.3, lidar.sigma = 0``."""
     return ", ".join(f"{a.label} = {fmt(v)}" for a, v in zip(axes, values, strict=True))
 
 
-_COLUMNS = (
-    "runs",
-    "success_rate",
-    "longest_stuck_mean",
-    "longest_stuck_worst",
-    "stuck_time_mean",
-    "omega_reversals_per_s_mean",
-    "collision_runs",
-    "avg_E_t_mean",
-    "holds",
-)
+KIND = ("controller", "kind")
 
 
-def sweep_table(
-    axes: list[Axis], cells: list[Cell], controllers: list[str], results: list[dict[str, Any]]
-) -> pd.DataFrame:
-    """One row per cell × controller: axis values, gains, then :data:`_COLUMNS`
-    (aggregated as in :func:`fpfm_cli.analysis.compare.controller_row`)."""
-    rows, k = [], 0
-    for cell in cells:
-        fixed = cell.fixed_gains
-        for c in controllers:
-            runs = results[k : k + cell.experiment.runs]
-            k += cell.experiment.runs
-            stats = compare.controller_row(runs)
-            rows.append(
-                dict(zip((a.label for a in axes), cell.values, strict=True))
-                | {"controller": c, "gains": compare.gains_text(c, fixed)}
-                | {name: stats[name] for name in _COLUMNS}
-            )
+def kind_axis(axes: list[Axis]) -> bool:
+    """Whether an axis varies ``controller.kind`` (each cell then runs its own controller)."""
+    return any(t.path == KIND for a in axes for t in a.targets)
+
+
+# --- per-run statistics ---------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Statistic:
+    """A run's value of a per-robot statistic: how its robots combine, label, unit, rounding."""
+
+    rule: str  # mean, max, min, sum, any, last (max if every robot defines it), stall
+    label: str
+    unit: str
+    decimals: int
+    higher_is_better: bool = False
+
+    @property
+    def heading(self) -> str:
+        return f"{self.label} [{self.unit}]" if self.unit else self.label
+
+
+STATISTICS = {
+    "success": Statistic("mean", "arrived", "fraction of robots", 2, True),
+    "collided": Statistic("any", "runs with a contact", "fraction of runs", 2),
+    "stall": Statistic("stall", f"runs with a stall > {compare.STALL:g} s", "fraction of runs", 2),
+    "avg_E_t": Statistic("mean", "avg E_t", "m", 4),
+    "max_E_t": Statistic("max", "max E_t", "m", 4),
+    "accuracy_t": Statistic("mean", "tracking accuracy", "%", 2, True),
+    "avg_E_f": Statistic("mean", "avg E_f", "m", 4),
+    "min_E_f": Statistic("min", "min E_f", "m", 4),
+    "max_E_f": Statistic("max", "max E_f", "m", 4),
+    "accuracy_f": Statistic("mean", "formation accuracy", "%", 2, True),
+    "min_clearance": Statistic("min", "min clearance", "m", 3, True),
+    "min_robot_distance": Statistic("min", "min robot–robot distance", "m", 3, True),
+    "collision_steps": Statistic("sum", "steps in contact", "robot-steps", 0),
+    "stuck_time": Statistic("mean", "stuck time", "s", 1),
+    "longest_stuck": Statistic("max", "longest stuck episode", "s", 1),
+    "omega_reversals_per_s": Statistic("mean", "ω reversals", "1/s", 3),
+    "dheading_near_obstacles": Statistic("mean", "|Δθ| per step near obstacles", "rad", 4),
+    "passed_gates": Statistic("mean", "through every gate", "fraction of robots", 2, True),
+    "arrival_time": Statistic("last", "arrival of the last robot", "s", 1),
+}
+BINARY = ("collided", "stall")  # 0/1 per run: Wilson intervals
+_COMBINE: dict[str, Callable[[list[float]], float]] = {
+    "mean": lambda v: sum(v) / len(v),
+    "max": max,
+    "min": min,
+    "sum": sum,
+    "any": lambda v: float(any(v)),
+}
+
+
+def run_statistics(run: dict[str, Any]) -> dict[str, float]:
+    """A run's value of every statistic of :data:`STATISTICS` (NaN where undefined)."""
+    robots = run["robots"]
+    out = {}
+    for name, stat in STATISTICS.items():
+        if stat.rule == "stall":
+            longest = [r["longest_stuck"] for r in robots if r["longest_stuck"] is not None]
+            out[name] = float(max(longest, default=0.0) > compare.STALL)
+            continue
+        values = [float(r[name]) for r in robots if r[name] is not None]
+        if stat.rule == "last":
+            out[name] = max(values) if len(values) == len(robots) else math.nan
+        else:
+            out[name] = _COMBINE[stat.rule](values) if values else math.nan
+    return out
+
+
+Group = tuple[Cell, str, list[dict[str, Any]]]  # a cell, a controller, its runs' entries
+
+
+def run_rows(axes: list[Axis], groups: list[Group]) -> pd.DataFrame:
+    """``sweep_runs.csv``: one row per cell × controller × run."""
+    rows = [
+        dict(zip((a.label for a in axes), cell.values, strict=True))
+        | {"controller": c, "run": run["run"], "seed": run["seed"], "settings": cell.settings}
+        | run_statistics(run)
+        for cell, c, runs in groups
+        for run in runs
+    ]
     return pd.DataFrame(rows)
+
+
+def _interval(name: str, values: np.ndarray) -> stats.Interval:
+    values = values[~np.isnan(values)]
+    if name in BINARY:
+        return stats.proportion_interval(int(values.sum()), len(values))
+    return stats.mean_interval(values)
+
+
+def cell_summary(axes: list[Axis], groups: list[Group], rows: pd.DataFrame) -> pd.DataFrame:
+    """``sweep.csv``: per cell × controller × statistic the mean over runs, its 95 % interval,
+    and whether the cell holds."""
+    out, start = [], 0
+    for cell, c, runs in groups:
+        part = rows.iloc[start : start + len(runs)]
+        start += len(runs)
+        head = dict(zip((a.label for a in axes), cell.values, strict=True)) | {
+            "controller": c,
+            "gains": compare.gains_text(c, cell.fixed_gains),
+            "runs": len(runs),
+            "holds": bool((part["success"] == 1).all() and (part["stall"] == 0).all()),
+        }
+        for name in STATISTICS:
+            ci = _interval(name, part[name].to_numpy(dtype=float))
+            out.append(
+                head
+                | {
+                    "measure": name,
+                    "n": ci.n,
+                    "mean": ci.mean,
+                    "ci_low": ci.low,
+                    "ci_high": ci.high,
+                }
+            )
+    return pd.DataFrame(out)
+
+
+def of_measure(summary: pd.DataFrame, name: str) -> pd.DataFrame:
+    """The summary's rows of one statistic: one row per cell × controller."""
+    return summary[summary["measure"] == name].reset_index(drop=True)
+
+
+# --- panels: controllers and axes beyond the second ---------------------------------------
+
+
+def panels(table: pd.DataFrame, axes: list[Axis]) -> list[tuple[str, pd.DataFrame]]:
+    """(title, rows) per panel: one per controller (unless an axis varies it) × value
+    combination of the axes beyond the second, in table order."""
+    keys = ([] if kind_axis(axes) else ["controller"]) + [a.label for a in axes[2:]]
+    if not keys:
+        return [("", table)]
+    out = []
+    for key, rows in table.groupby(keys, sort=False):
+        parts = key if isinstance(key, tuple) else (key,)
+        names = [compare.NAMES.get(parts[0], parts[0])] if keys[0] == "controller" else []
+        extra = parts[len(names) :]
+        names += [f"{a.label} = {fmt(v)}" for a, v in zip(axes[2:], extra, strict=True)]
+        out.append((", ".join(names), rows))
+    return out
+
+
+def _grid(rows: pd.DataFrame, axes: list[Axis], column: str) -> pd.DataFrame:
+    """``column`` per cell: rows the second axis, columns the first."""
+    grid = rows.pivot(index=axes[1].label, columns=axes[0].label, values=column)
+    return grid.reindex(index=list(axes[1].values), columns=list(axes[0].values))
+
+
+def _text_grid(rows: pd.DataFrame, axes: list[Axis], column: str, title: str) -> pd.DataFrame:
+    """A grid of ``column`` for markdown: highest second-axis value on top."""
+    first = axes[0].label
+    if len(axes) == 1:
+        grid = pd.DataFrame([list(rows[column])], columns=[fmt(v) for v in rows[first]])
+        grid.index = [title or "value"]
+        return grid
+    grid = _grid(rows, axes, column).iloc[::-1]
+    grid.index = [f"{axes[1].label} = {fmt(v)}" for v in grid.index]
+    grid.columns = [f"{first} = {fmt(v)}" for v in grid.columns]
+    return grid
 
 
 # --- where the claim holds -------------------------------------------------------------------
 
 
-def _spans(values: list[float], chosen: set[float]) -> str:
+def _spans(values: list[Value], chosen: set[Value]) -> str:
     """The chosen values as ranges of consecutive axis values: "0.5–0.6, 0.7"; "none"."""
     spans = []
     for inside, group in itertools.groupby(values, key=lambda v: v in chosen):
@@ -116,7 +286,8 @@ def _row_text(row: pd.Series, axes: list[Axis]) -> str:
 
 
 def holds_summary(table: pd.DataFrame, axes: list[Axis], controller: str) -> str:
-    """Where the claim holds for one controller, in words."""
+    """Where the claim holds for one controller, in words (``table``: one row per cell ×
+    controller with ``holds``)."""
     rows = table[table["controller"] == controller]
     held = rows[rows["holds"].astype(bool)]
     name = compare.NAMES.get(controller, controller)
@@ -136,43 +307,25 @@ def holds_summary(table: pd.DataFrame, axes: list[Axis], controller: str) -> str
         (axis,) = axes
         return text + f": {axis.label} = {_spans(list(axis.values), set(held[axis.label]))}."
     parts = []
-    for axis, other in zip(axes, axes[::-1], strict=True):
-        by_value = rows.groupby(axis.label)["holds"]
+    for axis in axes:
+        by_value = rows.groupby(axis.label, sort=False)["holds"]
         every = {v for v, h in by_value.all().items() if h}
         some = {v for v, h in by_value.any().items() if h}
+        others = ", ".join(f"`{o.label}`" for o in axes if o is not axis)
         parts.append(
             f"`{axis.label}` = {_spans(list(axis.values), every)} for every "
-            f"`{other.label}`, {_spans(list(axis.values), some)} for some"
+            f"{others}, {_spans(list(axis.values), some)} for some"
         )
     return text + "; " + "; ".join(parts) + "."
 
 
-def _pass_grid(table: pd.DataFrame, axes: list[Axis], controller: str) -> pd.DataFrame:
-    """Success rate per cell, ✓ holds / ✗; rows the second axis (if any), columns the first."""
-    rows = table[table["controller"] == controller]
-    mark = [
-        ("✓ " if h else "✗ ") + f"{100 * s:.0f} %"
-        for h, s in zip(rows["holds"], rows["success_rate"], strict=True)
-    ]
-    first = axes[0].label
-    if len(axes) == 1:
-        grid = pd.DataFrame([mark], columns=[fmt(v) for v in rows[first]], index=["success"])
-    else:
-        second = axes[1].label
-        grid = rows.assign(mark=mark).pivot(index=second, columns=first, values="mark")
-        grid = grid.reindex(index=list(axes[1].values)[::-1], columns=list(axes[0].values))
-        grid.index = [f"{second} = {fmt(v)}" for v in grid.index]
-        grid.columns = [f"{first} = {fmt(v)}" for v in grid.columns]
-    return grid
-
-
 def _contrast(table: pd.DataFrame, axes: list[Axis]) -> list[str]:
     """Mean success of each controller, and the cells where FIS and fixed gains differ."""
-    if not {"fis", "fixed"} <= set(table["controller"]):
+    if kind_axis(axes) or not {"fis", "fixed"} <= set(table["controller"]):
         return []
     keys = [a.label for a in axes]
     holds = table.pivot_table(index=keys, columns="controller", values="holds", aggfunc="first")
-    rate = table.pivot_table(index=keys, columns="controller", values="success_rate")
+    rate = table.pivot_table(index=keys, columns="controller", values="mean")
     means = ", ".join(f"{compare.NAMES[c]} {100 * rate[c].mean():.1f} %" for c in compare.NAMES)
     out = [
         f"Mean success rate over the grid: {means}; cells where the FIS's success rate is "
@@ -193,153 +346,222 @@ def _contrast(table: pd.DataFrame, axes: list[Axis]) -> list[str]:
     return out
 
 
-def _display(table: pd.DataFrame, axes: list[Axis]) -> pd.DataFrame:
-    """The table for markdown: axis values exact, success rate in %."""
-    shown = table.assign(success_rate=[f"{100 * v:.0f}" for v in table["success_rate"]])
-    shown = shown.rename(columns={"success_rate": "success [%]"})
-    return shown.assign(**{a.label: shown[a.label].map(fmt) for a in axes})
+# --- sweep.md --------------------------------------------------------------------------------
 
 
-def sweep_markdown(exp: Experiment, source: str, axes: list[Axis], table: pd.DataFrame) -> str:
-    """``sweep.md``: the grid, where the claim holds per controller, the table, the figures."""
-    controllers = list(dict.fromkeys(table["controller"]))
-    n_cells = len(table) // len(controllers)
+def _ci_text(rows: pd.DataFrame, decimals: int) -> list[str]:
+    """Each row's "mean [low, high]"."""
+    return [
+        stats.Interval(int(n), m, lo, hi).text(decimals)
+        for n, m, lo, hi in zip(
+            rows["n"], rows["mean"], rows["ci_low"], rows["ci_high"], strict=True
+        )
+    ]
+
+
+def _metric_section(summary: pd.DataFrame, axes: list[Axis], name: str, drawn: bool) -> list[str]:
+    stat = STATISTICS[name]
+    table = of_measure(summary, name)
+    lines = [f"## {stat.heading} (`{name}`)", "", "Mean over runs [95 % interval] per cell.", ""]
+    for title, rows in panels(table, axes):
+        shown = rows.assign(text=_ci_text(rows, stat.decimals))
+        if title:
+            lines += [f"{title}:", ""]
+        lines.append(markdown_table(_text_grid(shown, axes, "text", title)))
+    if drawn:
+        lines += [f"![{stat.label}](sweep_{name}.png)", ""]
+    else:
+        lines += [f"(No figure: more than {MAX_PANELS} panels.)", ""]
+    return lines
+
+
+def sweep_markdown(
+    exp: Experiment,
+    source: str,
+    axes: list[Axis],
+    cells: list[Cell],
+    summary: pd.DataFrame,
+    metrics: list[str],
+    drawn: set[str],
+) -> str:
+    """``sweep.md``: the grid, where the claim holds per controller, the chosen metrics per
+    cell with their intervals, the figures."""
+    success = of_measure(summary, "success")
+    controllers = list(dict.fromkeys(success["controller"]))
+    runs = int(success["runs"].sum())
     claim = compare.claim_of(exp.name)
+    per_cell = (
+        "each cell's own `controller.kind`"
+        if kind_axis(axes)
+        else f"{len(controllers)} controllers ({', '.join(controllers)})"
+    )
     lines = [
-        f"# {exp.name}: robustness sweep",
+        f"# {exp.name}: sweep",
         "",
         f"Source `{source}`. Grid: "
         + " × ".join(str(len(a.values)) for a in axes)
-        + f" = {n_cells} cells × {exp.runs} "
-        f"runs (base seed {exp.seed}, runs 1–{exp.runs}, the same noise streams in every "
-        f"cell) × {len(controllers)} controllers = {n_cells * exp.runs * len(controllers)} "
-        "runs.",
+        + f" = {len(cells)} cells × {exp.runs} runs (base seed {exp.seed}, runs 1–{exp.runs}, "
+        f"the same noise streams in every cell) × {per_cell} = {runs} runs.",
         "",
         "Axes:",
         "",
         *(f"- {a.describe()}" for a in axes),
         "",
+    ]
+    if cells[0].notes:
+        lines += [
+            "Written out in each cell before its values were set (the first cell's shown; "
+            "each cell's YAML, `cells/<settings>.yaml`, has its own):",
+            "",
+            *(f"- {note}" for note in cells[0].notes),
+            "",
+        ]
+    lines += [
         f"Claim tested: the robots {claim.text}. A cell **holds** for a controller when all "
         "its robot-runs arrive in time without collision and no run stalls (a stuck "
-        f"episode over {compare.STALL:g} s). Oscillation (ω reversals) is in the table but "
-        f"has no pass mark. {compare.JITTER_NOTE}",
+        f"episode over {compare.STALL:g} s). {compare.JITTER_NOTE}",
         "",
         "## Where the claim holds",
         "",
     ]
-    lines += [f"- {holds_summary(table, axes, c)}" for c in controllers]
-    lines += ["", *_contrast(table, axes), ""]
-    for c in controllers:
-        lines += [
-            f"Success rate per cell, {compare.NAMES.get(c, c)} (✓ holds):",
-            "",
-            markdown_table(_pass_grid(table, axes, c)),
+    lines += [f"- {holds_summary(success, axes, c)}" for c in controllers]
+    lines += ["", *_contrast(success, axes), ""]
+    for title, rows in panels(success, axes):
+        marks = [
+            ("✓ " if h else "✗ ") + f"{100 * s:.0f} %"
+            for h, s in zip(rows["holds"], rows["mean"], strict=True)
         ]
+        lines += [
+            f"Success rate per cell{', ' + title if title else ''} (✓ holds):",
+            "",
+            markdown_table(_text_grid(rows.assign(mark=marks), axes, "mark", "success")),
+        ]
+    for name in metrics:
+        lines += _metric_section(summary, axes, name, name in drawn)
     lines += [
-        "## Table",
+        "## Files",
         "",
-        "Per cell × controller; a run's value is its worst robot, _mean over "
-        "runs, _worst the worst run.",
-        "",
-        markdown_table(_display(table, axes), 3, index=False),
-        "## Figures",
-        "",
-        "![success rate](sweep_success.png)",
-        "",
-        "![stuck time](sweep_stuck.png)",
+        "- `sweep_runs.csv`: one row per cell × controller × run, every statistic (a run's "
+        "value: the mean over its robots for averages, the max of maxima, the min of minima; "
+        "docs/sweeps.md).",
+        "- `sweep.csv`: one row per cell × controller × statistic: mean, 95 % interval, holds.",
+        "- `cells/<settings>.yaml`: each cell's resolved experiment (`fpfm run` takes it); "
+        "`cells/<key>.json` its runs.",
         "",
     ]
     return "\n".join(lines)
 
 
-# --- heat maps -------------------------------------------------------------------------------
+# --- figures ---------------------------------------------------------------------------------
 
 
 def _heat_panel(
-    ax: Axes, grid: np.ndarray, axes: list[Axis], vmax: float, cmap: str, digits: int
+    ax: Axes,
+    grid: np.ndarray,
+    axes: list[Axis],
+    limits: tuple[float, float],
+    cmap: str,
+    digits: int,
 ) -> Any:
-    """One annotated heat map: columns the first axis, rows the second."""
-    image = ax.imshow(grid, origin="lower", cmap=cmap, vmin=0.0, vmax=vmax, aspect="auto")
-    for (i, j), value in np.ndenumerate(grid):
-        r, g, b, _ = image.cmap(image.norm(value))
-        ax.text(
-            j,
-            i,
-            f"{value:.{digits}f}",
-            ha="center",
-            va="center",
-            fontsize="small",
-            color="black" if 0.299 * r + 0.587 * g + 0.114 * b > 0.5 else "white",
-        )
+    """One heat map: columns the first axis, rows the second; values written in small grids."""
+    image = ax.imshow(
+        grid, origin="lower", cmap=cmap, vmin=limits[0], vmax=limits[1], aspect="auto"
+    )
+    if max(grid.shape) <= ANNOTATE_UP_TO:
+        for (i, j), value in np.ndenumerate(grid):
+            if math.isnan(value):
+                continue
+            r, g, b, _ = image.cmap(image.norm(value))
+            ax.text(
+                j,
+                i,
+                f"{value:.{digits}f}",
+                ha="center",
+                va="center",
+                fontsize="small",
+                color="black" if 0.299 * r + 0.587 * g + 0.114 * b > 0.5 else "white",
+            )
     ax.set_xticks(range(len(axes[0].values)), [fmt(v) for v in axes[0].values])
     ax.set_yticks(range(len(axes[1].values)), [fmt(v) for v in axes[1].values])
     ax.set(xlabel=axes[0].label, ylabel=axes[1].label)
     return image
 
 
-def plot_sweep(
-    table: pd.DataFrame,
-    axes: list[Axis],
-    column: str,
-    label: str,
-    vmax: float,
-    cmap: str,
-    digits: int,
-    scale: float = 1.0,
-) -> Figure:
-    """Heat map of ``column`` × ``scale`` per cell, a panel per controller (1-D: a line plot)."""
-    controllers = list(dict.fromkeys(table["controller"]))
+def _limits(values: pd.Series) -> tuple[float, float]:
+    finite = values[np.isfinite(values.astype(float))]
+    if finite.empty:
+        return 0.0, 1.0
+    low, high = float(finite.min()), float(finite.max())
+    return (low, high) if high > low else (low - 0.5, high + 0.5)
+
+
+def plot_metric(summary: pd.DataFrame, axes: list[Axis], name: str) -> Figure | None:
+    """The mean of statistic ``name`` per cell: a heat map per panel (one axis: a line per
+    controller with its 95 % interval); None beyond :data:`MAX_PANELS` panels."""
+    stat = STATISTICS[name]
+    table = of_measure(summary, name)
+    groups = panels(table, axes)
+    if len(groups) > MAX_PANELS:
+        return None
     if len(axes) == 1:
         fig = Figure(figsize=(7.0, 4.0), layout="constrained")
         ax = fig.subplots()
-        for c in controllers:
-            rows = table[table["controller"] == c]
-            ax.plot(rows[axes[0].label], scale * rows[column], "o-", label=compare.NAMES.get(c, c))
-        ax.set(xlabel=axes[0].label, ylabel=label, ylim=(0, 1.05 * vmax))
+        x = np.arange(len(axes[0].values))
+        for title, rows in groups:
+            rows = rows.set_index(axes[0].label).reindex(list(axes[0].values))
+            mean = rows["mean"].to_numpy(dtype=float)
+            err = np.abs(rows[["ci_low", "ci_high"]].to_numpy(dtype=float).T - mean)
+            ax.errorbar(x, mean, yerr=np.nan_to_num(err), fmt="o-", capsize=3, label=title)
+        ax.set_xticks(x, [fmt(v) for v in axes[0].values])
+        ax.set(xlabel=axes[0].label, ylabel=stat.heading)
         ax.grid(alpha=0.3)
-        ax.legend(frameon=False)
+        if any(title for title, _ in groups):
+            ax.legend(frameon=False)
         return fig
-    fig = Figure(figsize=(1.5 + 5.0 * len(controllers), 4.5), layout="constrained")
-    panels = fig.subplots(1, len(controllers), squeeze=False)[0]
+    columns = min(len(groups), 4)
+    if not kind_axis(axes) and len(axes) > 2:
+        columns = min(table["controller"].nunique(), 4)
+    rows_n = math.ceil(len(groups) / columns)
+    fig = Figure(figsize=(1.5 + 5.0 * columns, 0.5 + 4.0 * rows_n), layout="constrained")
+    grid_axes = fig.subplots(rows_n, columns, squeeze=False).ravel()
+    limits = _limits(table["mean"])
+    cmap = "RdYlGn" if stat.higher_is_better else "RdYlGn_r"
     image = None
-    for ax, c in zip(panels, controllers, strict=True):
-        rows = table[table["controller"] == c]
-        grid = scale * rows.pivot(index=axes[1].label, columns=axes[0].label, values=column)
-        grid = grid.reindex(index=list(axes[1].values), columns=list(axes[0].values))
-        image = _heat_panel(ax, grid.to_numpy(dtype=float), axes, vmax, cmap, digits)
-        ax.set_title(compare.NAMES.get(c, c))
-    assert image is not None  # one panel per controller, at least one
-    fig.colorbar(image, ax=list(panels), label=label)
+    for ax, (title, rows) in zip(grid_axes, groups, strict=False):
+        grid = _grid(rows, axes, "mean").to_numpy(dtype=float)
+        image = _heat_panel(ax, grid, axes, limits, cmap, stat.decimals)
+        ax.set_title(title)
+    for ax in grid_axes[len(groups) :]:
+        ax.set_visible(False)
+    assert image is not None  # at least one panel
+    fig.colorbar(image, ax=list(grid_axes[: len(groups)]), label=f"{stat.heading}, mean over runs")
     return fig
 
 
 def write_sweep(
-    out_dir: Path, exp: Experiment, source: str, axes: list[Axis], table: pd.DataFrame
-) -> list[Path]:
-    """Write sweep.csv, sweep.md, sweep_success.png and sweep_stuck.png into ``out_dir``."""
+    out_dir: Path,
+    exp: Experiment,
+    source: str,
+    axes: list[Axis],
+    cells: list[Cell],
+    groups: list[Group],
+    metrics: list[str],
+) -> tuple[list[Path], pd.DataFrame]:
+    """Write sweep_runs.csv, sweep.csv, a figure per metric and sweep.md into ``out_dir``;
+    returns the paths and the summary (sweep.csv's table)."""
     out = Path(out_dir)
-    stuck_max = max(1.0, float(table["stuck_time_mean"].max()))
-    return [
-        atomic_write(out / "sweep.csv", lambda fh: table.to_csv(fh, index=False)),
-        atomic_savefig(
-            plot_sweep(
-                table, axes, "success_rate", "success rate [%]", 100.0, "RdYlGn", 0, scale=100.0
-            ),
-            out / "sweep_success.png",
-            dpi=130,
-        ),
-        atomic_savefig(
-            plot_sweep(
-                table,
-                axes,
-                "stuck_time_mean",
-                "stuck time, mean over runs [s]",
-                stuck_max,
-                "magma_r",
-                1,
-            ),
-            out / "sweep_stuck.png",
-            dpi=130,
-        ),
-        atomic_write_text(out / "sweep.md", sweep_markdown(exp, source, axes, table)),
+    rows = run_rows(axes, groups)
+    summary = cell_summary(axes, groups, rows)
+    written = [
+        atomic_write(out / "sweep_runs.csv", lambda fh: rows.to_csv(fh, index=False)),
+        atomic_write(out / "sweep.csv", lambda fh: summary.to_csv(fh, index=False)),
     ]
+    drawn = set()
+    for name in metrics:
+        fig = plot_metric(summary, axes, name)
+        if fig is not None:
+            written.append(atomic_savefig(fig, out / f"sweep_{name}.png", dpi=130))
+            drawn.add(name)
+    text = sweep_markdown(exp, source, axes, cells, summary, metrics, drawn)
+    written.append(atomic_write_text(out / "sweep.md", text))
+    return written, summary
