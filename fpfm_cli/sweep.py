@@ -252,9 +252,9 @@ def _typed(axis: Axis, kind: str) -> tuple[Value, ...]:
             raise ValueError(f"expected numbers (the setting is a number), found {bad[0]!r}")
         return axis.values
     if kind == "bool":
-        bad = [v for v in axis.values if str(text[v]).lower() not in _BOOLS]
-        if bad:
-            raise ValueError(f"expected true or false, found {text[bad[0]]!r}")
+        misfits = [text[v] for v in axis.values if text[v].lower() not in _BOOLS]
+        if misfits:
+            raise ValueError(f"expected true or false, found {misfits[0]!r}")
         values = tuple(_BOOLS[text[v].lower()] for v in axis.values)
         if len(set(values)) < len(values):
             raise ValueError("expected distinct values")
@@ -350,7 +350,7 @@ def _set_targets(
     data: dict[str, Any], settings: list[tuple[Target, Value]], whole: set[KeyPath]
 ) -> None:
     for target, value in settings:
-        v = -value if target.negate else value
+        v = -float(value) if target.negate else value  # check_axes: numbers only
         if target.path in whole and isinstance(v, float) and v.is_integer():
             v = int(v)
         set_value(data, target.path, v)

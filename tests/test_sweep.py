@@ -5,6 +5,7 @@ summary and the written grid of any number of axes."""
 from __future__ import annotations
 
 import copy
+import itertools
 import math
 
 import numpy as np
@@ -466,3 +467,44 @@ def test_the_fis_resolution_is_swept_as_a_whole_number():
     cells = sweep.build_cells(TWO_POSTS, axes, "two.yaml")
     assert [c.experiment.fis.resolution for c in cells] == [101, 201]
     assert all(type(c.experiment.fis.resolution) is int for c in cells)
+
+
+def _summary(axes, controllers, name="avg_E_f"):
+    """A synthetic sweep.csv: the mean of each cell a distinct number from its position."""
+    rows = []
+    for k, values in enumerate(itertools.product(*(a.values for a in axes), controllers)):
+        rows.append(
+            dict(zip([a.label for a in axes] + ["controller"], values, strict=True))
+            | {"measure": name, "n": 2, "mean": float(k), "ci_low": k - 0.5, "ci_high": k + 0.5}
+        )
+    return pd.DataFrame(rows)
+
+
+def test_each_facet_of_a_four_axis_grid_shows_its_own_cells():
+    axes = [sweep.parse_vary(a) for a in ("a=1,2", "b=x,y", "c=3,4,5", "d=6,7")]
+    summary = _summary(axes, ["fis", "fixed"])
+    fig = sweep_report.plot_metric(summary, axes, "avg_E_f")
+    panels = [ax for ax in fig.axes if ax.images and ax.get_title()]
+    assert len(panels) == 2 * 3 * 2  # controllers × c × d
+    for ax in panels:
+        name, c, d = ax.get_title().split(", ")
+        controller = {"FIS": "fis", "fixed gains": "fixed"}[name]
+        rows = summary[
+            (summary["controller"] == controller)
+            & (summary["c"] == float(c.removeprefix("c = ")))
+            & (summary["d"] == float(d.removeprefix("d = ")))
+        ]
+        expected = [[rows[(rows["a"] == a) & (rows["b"] == b)]["mean"].item() for a in (1, 2)]
+                    for b in ("x", "y")]  # fmt: skip
+        assert ax.images[0].get_array().tolist() == expected
+
+
+def test_more_facets_than_a_figure_holds_leave_the_figure_out():
+    axes = [sweep.parse_vary(a) for a in ("a=1,2", "b=3,4", "c=1:5:5", "d=1,2,3")]
+    assert sweep_report.MAX_PANELS < 2 * 5 * 3  # controllers × c × d
+    assert sweep_report.plot_metric(_summary(axes, ["fis", "fixed"]), axes, "avg_E_f") is None
+    one_axis = [sweep.parse_vary("formation.shape=line,wedge,circle")]
+    fig = sweep_report.plot_metric(_summary(one_axis, ["fis"]), one_axis, "avg_E_f")
+    (bars,) = fig.axes[0].containers  # one line with its intervals, categorical x
+    assert bars.lines[0].get_ydata().tolist() == [0.0, 1.0, 2.0]
+    assert [t.get_text() for t in fig.axes[0].get_xticklabels()] == ["line", "wedge", "circle"]

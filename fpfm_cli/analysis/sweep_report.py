@@ -194,7 +194,7 @@ def _interval(name: str, values: np.ndarray) -> stats.Interval:
     values = values[~np.isnan(values)]
     if name in BINARY:
         return stats.proportion_interval(int(values.sum()), len(values))
-    return stats.mean_interval(values)
+    return stats.mean_interval(values.tolist())
 
 
 def cell_summary(axes: list[Axis], groups: list[Group], rows: pd.DataFrame) -> pd.DataFrame:
@@ -242,7 +242,7 @@ def panels(table: pd.DataFrame, axes: list[Axis]) -> list[tuple[str, pd.DataFram
     out = []
     for key, rows in table.groupby(keys, sort=False):
         parts = key if isinstance(key, tuple) else (key,)
-        names = [compare.NAMES.get(parts[0], parts[0])] if keys[0] == "controller" else []
+        names = [compare.NAMES.get(parts[0], str(parts[0]))] if keys[0] == "controller" else []
         extra = parts[len(names) :]
         names += [f"{a.label} = {fmt(v)}" for a, v in zip(axes[2:], extra, strict=True)]
         out.append((", ".join(names), rows))
