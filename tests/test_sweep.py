@@ -182,6 +182,7 @@ def test_set_value_refuses_a_shorthand_in_the_way():
 def test_spans():
     assert sweep_report._spans([0.1, 0.2, 0.3, 0.4, 0.5], {0.1, 0.2, 0.4}) == "0.1–0.2, 0.4"
     assert sweep_report._spans([1.0, 2.0], set()) == "none"
+    assert sweep_report._spans(["line", "wedge", "grid"], {"line", "wedge"}) == "line, wedge"
 
 
 def test_bad_key_exits_2_with_one_line(study, write_yaml, tmp_path):

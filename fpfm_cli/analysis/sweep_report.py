@@ -272,7 +272,10 @@ def _text_grid(rows: pd.DataFrame, axes: list[Axis], column: str, title: str) ->
 
 
 def _spans(values: list[Value], chosen: set[Value]) -> str:
-    """The chosen values as ranges of consecutive axis values: "0.5–0.6, 0.7"; "none"."""
+    """The chosen values as ranges of consecutive axis values: "0.5–0.6, 0.7"; names one by
+    one: "line, wedge"; "none"."""
+    if not all(isinstance(v, float) for v in values):
+        return ", ".join(fmt(v) for v in values if v in chosen) or "none"
     spans = []
     for inside, group in itertools.groupby(values, key=lambda v: v in chosen):
         run = list(group)
