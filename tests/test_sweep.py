@@ -366,13 +366,15 @@ def test_a_three_axis_sweep_with_a_categorical_and_a_fis_axis_maps_the_metric(
     assert "controller.gains: fis_free_space, written out" in text
     yamls = sorted((folder / "cells").glob("*.yaml"))
     assert {p.stem for p in yamls} == set(runs["settings"])
-    # Resumed with another number of workers: every cell kept, the same bytes.
-    before = {p.name: p.read_bytes() for p in folder.glob("sweep*.*") if p.suffix != ".png"}
+    # Resumed with one cell gone and another number of workers: the same bytes.
+    before = {p.name: p.read_bytes() for p in folder.rglob("*.*") if p.suffix != ".png"}
+    gone = sorted((folder / "cells").glob("*.json"))[0]
+    gone.unlink()
     again_result = study("sweep", path, *THREE, "--runs", "2", "--metric", "avg_E_f",
                          "--jobs", "1", "--out", tmp_path / "a")  # fmt: skip
-    assert "16 cells × controllers kept" in again_result.output
-    after = {p.name: p.read_bytes() for p in folder.glob("sweep*.*") if p.suffix != ".png"}
-    assert after == before
+    assert "15 cells × controllers kept" in again_result.output
+    after = {p.name: p.read_bytes() for p in folder.rglob("*.*") if p.suffix != ".png"}
+    assert after == before and gone.name in after
 
 
 def test_an_axis_over_controller_kind_runs_each_cells_own_controller(study, write_yaml, tmp_path):
