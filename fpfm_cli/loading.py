@@ -2,84 +2,125 @@
 
 from __future__ import annotations
 
+import copy
 import math
+import re
 import reprlib
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
 import yaml
 from pydantic import ValidationError
+from pydantic_core.core_schema import ErrorType
 
-from fpfm_cli import limits
+from fpfm_cli import limits, schema_doc
 from fpfm_cli.catalog import resolve_experiment
 from fpfm_cli.config.experiment import Experiment, PathSpec, union_tags
 from fpfm_cli.config.fis import resolve_fis
 from fpfm_cli.config.world import Obstacle
-from fpfm_cli.errors import FpfmError, problem
+from fpfm_cli.errors import FpfmError, problem, yaml_path
 from fpfm_cli.scene import check_scene
 from fpfm_cli.sim.reference import SINE_SAMPLES_PER_METRE, ReferencePath
 
 OBSTACLE_TAGS, PATH_TAGS = union_tags(Obstacle), union_tags(PathSpec)
-_UNION_TAGS = frozenset(OBSTACLE_TAGS + PATH_TAGS)
+_BUILT_IN_ERRORS = frozenset(get_args(ErrorType))  # pydantic's own error types; others are ours
+
+Loc = tuple[str | int, ...]
+Marks = dict[Loc, tuple[int, int]]  # YAML path -> (line, column), 1-based
 
 
-def format_loc(loc: tuple[int | str, ...]) -> str:
-    """``('robots', 'starts', 2, 'pose')`` -> ``robots.starts[2].pose`` (union tags dropped)."""
-    out = ""
-    for i, part in enumerate(loc):
-        if isinstance(part, int):
-            out += f"[{part}]"
-        elif (
-            (
-                part in _UNION_TAGS
-                and i > 0
-                and (isinstance(loc[i - 1], int) or loc[i - 1] == "path")
-            )
-            or part.startswith("function-")
-            or part in ("tagged-union",)
-        ):
-            continue
+def validation_lines(
+    source: str, exc: ValidationError, prefix: Loc = (), marks: YamlMarks | None = None
+) -> list[str]:
+    """One line per problem: file, field path, what was expected, what was found, and where
+    the field stands in the file. A value no member of a plain union accepts is one line."""
+    errors = exc.errors(include_url=False)
+    places = [schema_doc.place(prefix + tuple(err["loc"])) for err in errors]
+    # errors below a union member's root: the input was meant for that member
+    meant = {at.union for at in places if at.union is not None and len(at.loc) > len(at.union)}
+    lines: list[str] = []
+    for err, at in zip(errors, places, strict=True):
+        if at.union is not None and len(at.loc) == len(at.union):
+            if at.union in meant:
+                continue
+            text = _expected(schema_doc.place(at.union), err)
         else:
-            out += f".{part}" if out else part
-    return out
-
-
-def validation_lines(source: str, exc: ValidationError, prefix: tuple = ()) -> list[str]:
-    """One line per pydantic error: file, field path, what was expected, what was found."""
-    lines = []
-    for err in exc.errors(include_url=False):
-        loc, kind, msg = prefix + tuple(err["loc"]), err["type"], err["msg"]
-        where = format_loc(loc)
-        if kind == "extra_forbidden":
-            lines.append(f"{source}: {where}: unknown key (see fpfm validate FILE --resolved)")
-        elif kind == "missing" and isinstance(loc[-1], int):
-            parent = format_loc(loc[:-1])
-            lines.append(f"{source}: {parent}: too few items (item {loc[-1]} missing)")
-        elif kind == "missing":
-            lines.append(f"{source}: {where}: required field is missing")
-        elif kind.startswith("union_tag"):
-            tags = ", ".join(PATH_TAGS if "path" in loc else OBSTACLE_TAGS)
-            found = err["input"].get("type") if isinstance(err["input"], dict) else err["input"]
-            lines.append(problem(source, where, f"a 'type' key, one of {tags}", found))
-        elif kind == "value_error":
-            text = msg.removeprefix("Value error, ")
-            lines.append(f"{source}: {where}: {text}, found {_short(err.get('input'))!r}")
-        else:
-            text = msg.removeprefix("Input should be ").removeprefix("Input ")
-            expected = text[0].lower() + text[1:]
-            lines.append(problem(source, where, expected, _short(err.get("input"))))
+            text = _message(err, at)
+        line = located(source, text, marks)
+        if line not in lines:
+            lines.append(line)
     return lines
+
+
+def _expected(at: schema_doc.Place, err: Any, expected: str | None = None) -> str:
+    """``field: expected …, found …`` (``expected``: the schema's type at ``at``)."""
+    text = f"{yaml_path(at.loc)}: expected {expected or at.expected()}"
+    return text + (f", found {_found(err['input'])}" if "input" in err else "")
+
+
+def _message(err: Any, at: schema_doc.Place) -> str:
+    """The problem of one pydantic error in fpfm's words (never pydantic's)."""
+    kind, where, ctx = err["type"], yaml_path(at.loc), err.get("ctx") or {}
+    if kind == "extra_forbidden":
+        parent = schema_doc.place(at.raw[:-1]).model
+        names = schema_doc.field_names(parent) if parent else []
+        hint = schema_doc.suggest(str(at.loc[-1]), names)
+        text = f"{where}: unknown key"
+        if hint:
+            return f"{text}, did you mean {hint!r}?"
+        return f"{text} (expected one of {', '.join(names)})" if names else text
+    if kind == "missing" and isinstance(at.loc[-1], int):
+        parent = schema_doc.place(at.raw[:-1])
+        return f"{yaml_path(parent.loc)}: expected {parent.expected()}, found too few items"
+    if kind == "missing":
+        return f"{where}: required field is missing (expected {at.expected()})"
+    if kind.startswith("union_tag"):
+        tags = ", ".join(PATH_TAGS if "path" in at.loc else OBSTACLE_TAGS)
+        expected = f"a 'type' key, one of {tags}"
+        if kind == "union_tag_not_found":
+            return _expected(at, {}, expected)
+        found = err["input"].get("type") if isinstance(err["input"], dict) else err["input"]
+        return _expected(at, {"input": found}, expected)
+    if kind in ("value_error", "assertion_error"):
+        return f"{where}: {ctx.get('error', '')}, found {_found(err.get('input'))}"
+    if kind in ("too_short", "too_long"):
+        count = ctx.get("actual_length")
+        if ctx.get("field_type") == "Tuple":
+            return f"{where}: expected {at.expected()}, found {count} items"
+        bound = "at least" if kind == "too_short" else "at most"
+        limit = ctx.get("min_length" if kind == "too_short" else "max_length")
+        return f"{where}: expected {bound} {limit} item{'s' * (limit != 1)}, found {count}"
+    if kind not in _BUILT_IN_ERRORS:  # fpfm's own validators word their message themselves
+        return _expected(at, err, err["msg"])
+    return _expected(at, err, None if at.type is not None else "a valid setting")
+
+
+_FIELD = re.compile(r"[A-Za-z_]\w*(?:\.[A-Za-z_]\w*|\[\d+\])*")
+
+
+def located(source: str, text: str, marks: YamlMarks | None) -> str:
+    """``source: text``, with the line and column of the field ``text`` starts with (a YAML
+    path such as ``world.obstacles[0].radius``) when the file's marks know it."""
+    where = text.split(": ", 1)[0]
+    if marks is None or not _FIELD.fullmatch(where):
+        return f"{source}: {text}"
+    loc: Loc = tuple(
+        int(p[1:-1]) if p.startswith("[") else p for p in re.findall(r"\[\d+\]|\w+", where)
+    )
+    mark = marks.at(loc, key="unknown key" in text)
+    return f"{source}: {text}" + (f" (line {mark[0]}, column {mark[1]})" if mark else "")
 
 
 _REPR = reprlib.Repr()
 _REPR.maxlevel, _REPR.maxlist, _REPR.maxdict, _REPR.maxstring = 3, 6, 6, 40
 
 
-def _short(value: Any) -> Any:
-    """``value``, or its repr cut to about 60 characters (never the repr of a huge value)."""
-    if isinstance(value, str | int | float | bool) and len(repr(value)) <= 60:
-        return value
-    text = _REPR.repr(value)
+def _found(value: Any) -> str:
+    """``value`` as the message shows it: its repr cut to about 60 characters (never the repr
+    of a huge value); YAML's ``null`` for None."""
+    if value is None:
+        return "null"
+    text = repr(value) if isinstance(value, str | int | float | bool) else _REPR.repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
 
 
@@ -140,24 +181,72 @@ def _expanded_size(root: yaml.Node) -> int:
     return sizes[id(root)]
 
 
-def _parse_yaml(text: str) -> Any:
-    """``yaml.safe_load`` without duplicate keys, recursive aliases or alias bombs."""
+class YamlMarks:
+    """Where each value and each mapping key of a YAML document stands (line, column)."""
+
+    def __init__(self, loader: yaml.SafeLoader, root: yaml.Node) -> None:
+        self.values: Marks = {}
+        self.keys: Marks = {}
+        stack: list[tuple[Loc, yaml.Node]] = [((), root)]
+        while stack:
+            loc, node = stack.pop()
+            self.values[loc] = (node.start_mark.line + 1, node.start_mark.column + 1)
+            if isinstance(node, yaml.SequenceNode):
+                stack += [((*loc, i), item) for i, item in enumerate(node.value)]
+            elif isinstance(node, yaml.MappingNode):
+                for key_node, value in node.value:
+                    if not isinstance(key_node, yaml.ScalarNode) or key_node.tag.endswith("merge"):
+                        continue
+                    key = (*loc, loader.construct_object(key_node))
+                    self.keys[key] = (key_node.start_mark.line + 1, key_node.start_mark.column + 1)
+                    stack.append((key, value))
+
+    def at(self, loc: Loc, key: bool = False) -> tuple[int, int] | None:
+        """The line and column of ``loc`` (of its key if ``key``), else of its nearest
+        ancestor the file has."""
+        if key and loc in self.keys:
+            return self.keys[loc]
+        while loc:
+            if loc in self.values:
+                return self.values[loc]
+            loc = loc[:-1]
+        return None
+
+
+class YamlMapping(dict[str, Any]):
+    """A YAML file's top-level mapping and the file positions of its values (``marks``).
+    ``mapping | {...}`` keeps them; a deep copy is for editing, so it is a plain dict."""
+
+    def __init__(self, data: dict[str, Any], marks: YamlMarks | None) -> None:
+        super().__init__(data)
+        self.marks = marks
+
+    def __or__(self, other: Any) -> YamlMapping:  # type: ignore[override]
+        return YamlMapping({**self, **other}, self.marks)
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> dict[str, Any]:
+        return copy.deepcopy(dict(self), memo)
+
+
+def _parse_yaml(text: str) -> tuple[Any, YamlMarks | None]:
+    """``yaml.safe_load`` without duplicate keys, recursive aliases or alias bombs, and where
+    each value stands in the text."""
     loader = _Loader(text)
     try:
         node = loader.get_single_node()
         if node is None:
-            return None
+            return None, None
         size = _expanded_size(node)
         if size > MAX_YAML_NODES:
             raise ValueError(
                 f"{size:,} values once its aliases are expanded; at most {MAX_YAML_NODES:,}"
             )
-        return loader.construct_document(node)
+        return loader.construct_document(node), YamlMarks(loader, node)
     finally:
         loader.dispose()
 
 
-def read_yaml(path: Path) -> dict[str, Any]:
+def read_yaml(path: Path) -> YamlMapping:
     """Read a YAML mapping, turning every I/O and syntax problem into an FpfmError."""
     source = str(path)
     if not path.exists():
@@ -169,7 +258,7 @@ def read_yaml(path: Path) -> dict[str, Any]:
     except (OSError, UnicodeDecodeError) as exc:
         raise FpfmError(f"{source}: cannot read file ({exc.__class__.__name__}: {exc})") from None
     try:
-        data = _parse_yaml(text)
+        data, marks = _parse_yaml(text)
     except ValueError as exc:
         raise FpfmError(f"{source}: not a usable YAML file: {exc}") from None
     except RecursionError:
@@ -187,11 +276,13 @@ def read_yaml(path: Path) -> dict[str, Any]:
         raise FpfmError(
             problem(source, "", "a mapping of settings at the top level", type(data).__name__)
         )
-    return data
+    return YamlMapping(data, marks)
 
 
 def parse_experiment(data: dict[str, Any], source: str) -> Experiment:
-    """Validate a settings mapping, resolve defaults (duration, FIS) and check the scene."""
+    """Validate a settings mapping, resolve defaults (duration, FIS) and check the scene. The
+    lines of a :class:`YamlMapping` give each problem's line and column in the file."""
+    marks = data.marks if isinstance(data, YamlMapping) else None
     data = dict(data)
     controller = data.get("controller")
     fis_override = None
@@ -202,23 +293,24 @@ def parse_experiment(data: dict[str, Any], source: str) -> Experiment:
     try:
         exp = Experiment.model_validate(data)
     except ValidationError as exc:
-        raise FpfmError(validation_lines(source, exc)) from None
+        raise FpfmError(validation_lines(source, exc, marks=marks)) from None
     if fis_override is not None and not isinstance(fis_override, dict):
-        raise FpfmError(problem(source, "controller.fis", "a mapping", type(fis_override).__name__))
+        text = f"controller.fis: expected a mapping, found {type(fis_override).__name__}"
+        raise FpfmError(located(source, text, marks))
     try:
         c = exp.controller
         fis = resolve_fis(fis_override, exp.formation.r_form, c.r_tar, c.r_obs)
     except ValidationError as exc:
-        raise FpfmError(validation_lines(source, exc, ("controller", "fis"))) from None
+        raise FpfmError(validation_lines(source, exc, ("controller", "fis"), marks)) from None
     exp.controller.fis = fis
     exp._fis_override = fis_override
     problems = _bool_problems(data, resolved_dict(exp)) + _finite_problems(resolved_dict(exp))
     if problems:
-        raise FpfmError([f"{source}: {p}" for p in problems])
+        raise FpfmError([located(source, p, marks) for p in problems])
     _bound(exp, source)
     problems = check_scene(exp)
     if problems:
-        raise FpfmError([f"{source}: {p}" for p in problems])
+        raise FpfmError([located(source, p, marks) for p in problems])
     return exp
 
 

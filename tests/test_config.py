@@ -45,13 +45,13 @@ def test_duration_defaults_to_path_time_plus_20_s(write_yaml):
 
 
 BROKEN = [
-    (with_("dt", -0.1), "dt", "greater than 0"),
-    (with_("dt", 0), "dt", "greater than 0"),
-    (with_("duration", 0), "duration", "greater than 0"),
-    (with_("runs", "five"), "runs", "integer"),
+    (with_("dt", -0.1), "dt", "a number > 0"),
+    (with_("dt", 0), "dt", "a number > 0"),
+    (with_("duration", 0), "duration", "a number > 0"),
+    (with_("runs", "five"), "runs", "a whole number"),
     (with_("lidar", {"range_min": 4.0}), "lidar", "range_min (4.0) must be smaller"),
-    (with_("lidar", {"range_max": -1}), "lidar.range_max", "greater than 0"),
-    (with_("world.obstacles.0.radius", -0.1), "world.obstacles[0].radius", "greater than 0"),
+    (with_("lidar", {"range_max": -1}), "lidar.range_max", "a number > 0"),
+    (with_("world.obstacles.0.radius", -0.1), "world.obstacles[0].radius", "a number > 0"),
     (
         with_("world.obstacles.0", {"type": "blob"}),
         "world.obstacles[0]",
@@ -63,15 +63,15 @@ BROKEN = [
     (
         with_("robots", {"count": 3, "starts": [{"pose": [0, 0]}] * 3}),
         "robots.starts[0].pose",
-        "too few items",
+        "found too few items",
     ),
     (
         with_("controller.fis", {"inputs": {"d_obs": {"universe": [0.5, 0.1], "sets": {}}}}),
         "controller.fis.inputs.d_obs",
         "",
     ),
-    (with_("comms.drop", 1.5), "comms.drop", "less than 1"),
-    (with_("runs", True), "runs", "valid integer"),
+    (with_("comms.drop", 1.5), "comms.drop", "a number >= 0 and < 1"),
+    (with_("runs", True), "runs", "a whole number"),
     (
         with_("reference.path", {"type": "waypoints", "points": [[0, 0], [0, 0]]}),
         "reference.path",

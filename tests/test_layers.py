@@ -20,7 +20,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "fpfm_cli"
 MODULES_OF = {
     "base": ("", "errors", "io", "optional", "arithmetic", "interfaces", "data", "provenance"),
     "config": ("config",),
-    "catalog": ("catalog", "limits"),
+    "catalog": ("catalog", "limits", "schema_doc"),
     "sim": ("sim",),
     "control": ("control",),
     "scene": ("scene",),

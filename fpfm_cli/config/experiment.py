@@ -40,15 +40,15 @@ class RobotModel(Strict):
 class Jitter(Strict):
     """Uniform start-pose jitter: x and y in [-xy, xy] m, theta in [-theta, theta] rad."""
 
-    xy: NonNegFloat = 0.02
-    theta: NonNegFloat = 0.05
+    xy: NonNegFloat = Field(0.02, description="x and y each drawn from [-xy, xy] [m]")
+    theta: NonNegFloat = Field(0.05, description="heading drawn from [-theta, theta] [rad]")
 
 
 class RobotStart(Strict):
     """One robot's start pose [x, y, theta] and optional own jitter."""
 
-    pose: tuple[Finite, Finite, Finite]
-    jitter: Jitter | None = None
+    pose: tuple[Finite, Finite, Finite] = Field(description="x, y (m) and heading theta (rad)")
+    jitter: Jitter | None = Field(None, description="this robot's jitter; none: robots.jitter")
 
 
 class Robots(Strict):
@@ -58,10 +58,14 @@ class Robots(Strict):
     starts ``start_behind`` metres behind its formation slot at the path's start.
     """
 
-    count: Annotated[int, Field(ge=1, strict=True)] | None = None
+    count: Annotated[int, Field(ge=1, strict=True)] | None = Field(
+        None, description="number of robots (without starts); `robots: 5` is short for it"
+    )
     start_behind: NonNegFloat = Field(0.7, description="start offset behind the target [m]")
-    jitter: Jitter = Jitter()
-    starts: list[RobotStart] | None = None
+    jitter: Jitter = Field(Jitter(), description="start-pose jitter of every robot")
+    starts: list[RobotStart] | None = Field(
+        None, description="explicit start poses, one per robot (instead of start_behind)"
+    )
 
     @model_validator(mode="after")
     def _count_matches_starts(self) -> Robots:
@@ -81,12 +85,18 @@ class Robots(Strict):
 class Lidar(Strict):
     """LDS-01: 360 beams at 1 deg, 0.12-3.5 m, 5 Hz (ROBOTIS Gazebo model: Gaussian 0.01 m)."""
 
-    beams: Annotated[int, Field(ge=4, strict=True)] = 360
-    range_min: PositiveFloat = 0.12
-    range_max: PositiveFloat = 3.5
-    noise: Literal["none", "gaussian", "lds01"] = "gaussian"
-    sigma: NonNegFloat = 0.01
-    rate: PositiveFloat = Field(5.0, description="scan rate [Hz]; held between scans")
+    beams: Annotated[int, Field(ge=4, strict=True)] = Field(
+        360, description="beams per scan, evenly spaced over the full turn"
+    )
+    range_min: PositiveFloat = Field(0.12, description="closer readings are -inf (REP 117) [m]")
+    range_max: PositiveFloat = Field(3.5, description="farther readings are +inf [m]")
+    noise: Literal["none", "gaussian", "lds01"] = Field(
+        "gaussian",
+        description="range noise: none; gaussian with sigma; lds01, ROBOTIS' range-dependent"
+        " error bands",
+    )
+    sigma: NonNegFloat = Field(0.01, description="standard deviation of gaussian noise [m]")
+    rate: PositiveFloat = Field(5.0, description="scans per second, each held until the next [Hz]")
 
     @property
     def noisy(self) -> bool:
@@ -105,7 +115,9 @@ class Lidar(Strict):
 class Comms(Strict):
     """Position broadcasts over WLAN (paper Section 4.2): delay and loss."""
 
-    delay: NonNegFloat = Field(0.0, description="broadcast delay [s], rounded to whole steps")
+    delay: NonNegFloat = Field(
+        0.0, description="broadcast delay, a whole number of steps of dt [s]"
+    )
     delay_steps: Annotated[int, Field(ge=0)] | None = Field(
         None, description="broadcast delay in steps (instead of seconds)"
     )
@@ -127,8 +139,8 @@ class LinePath(Strict):
     """A straight line from ``start`` to ``end``."""
 
     type: Literal["line"]
-    start: Point
-    end: Point
+    start: Point = Field(description="first point (x, y) [m]")
+    end: Point = Field(description="last point (x, y) [m]")
 
     @model_validator(mode="after")
     def _has_length(self) -> LinePath:
@@ -141,17 +153,17 @@ class SinePath(Strict):
     """y = y0 + amplitude * sin(2 pi (x - x0) / wavelength) for x in [x0, x0 + length]."""
 
     type: Literal["sine"]
-    start: Point = (0.0, 0.0)
-    length: PositiveFloat
-    amplitude: Finite
-    wavelength: PositiveFloat
+    start: Point = Field((0.0, 0.0), description="(x0, y0) [m]")
+    length: PositiveFloat = Field(description="extent along x [m]")
+    amplitude: Finite = Field(description="peak offset in y [m]")
+    wavelength: PositiveFloat = Field(description="period along x [m]")
 
 
 class WaypointPath(Strict):
     """A polyline through the given points."""
 
     type: Literal["waypoints"]
-    points: list[Point] = Field(min_length=2)
+    points: list[Point] = Field(min_length=2, description="the corners (x, y) in order [m]")
 
     @model_validator(mode="after")
     def _has_length(self) -> WaypointPath:
@@ -172,16 +184,23 @@ def union_tags(union: Any) -> tuple[str, ...]:
 class Reference(Strict):
     """The moving target: a point travelling along ``path`` at ``speed``."""
 
-    path: PathSpec
+    path: PathSpec = Field(description="the path: a mapping whose type is line, sine or waypoints")
     speed: PositiveFloat = Field(0.05, description="reference speed [m/s]")
 
 
 class Formation(Strict):
     """Formation slots in the path frame (x forward, y left), centred on the reference point."""
 
-    shape: Literal["triangle", "line", "wedge", "grid", "circle", "custom"] = "triangle"
+    shape: Literal["triangle", "line", "wedge", "grid", "circle", "custom"] = Field(
+        "triangle",
+        description="triangle: 3 robots, equilateral, apex ahead; line: abreast, across the"
+        " path; wedge: a V behind a leader, arms at 30 deg to the path; grid: rows of"
+        " ceil(sqrt N) across the path; circle: a regular polygon; custom: formation.offsets",
+    )
     r_form: PositiveFloat = Field(0.5, description="formation range r^F of Eq. (3) [m]")
-    offsets: list[Point] | None = Field(None, description="per-robot offsets for shape: custom")
+    offsets: list[Point] | None = Field(
+        None, description="per-robot slot (x forward, y left) for shape: custom [m]"
+    )
     count: Annotated[int, Field(ge=1)] | None = Field(
         None, description="number of robots, when robots gives none"
     )
@@ -203,9 +222,9 @@ class Formation(Strict):
 class Gains(Strict):
     """Constant potential-field gains of Eq. (4) (the fixed-gain baseline)."""
 
-    k_tar: NonNegFloat
-    k_obs: NonNegFloat
-    k_form: NonNegFloat
+    k_tar: NonNegFloat = Field(description="target gain of Eq. (4)")
+    k_obs: NonNegFloat = Field(description="obstacle gain of Eq. (4)")
+    k_form: NonNegFloat = Field(description="formation gain of Eq. (4)")
 
 
 class Perception(Strict):
@@ -228,10 +247,16 @@ class ControllerSpec(Strict):
     kind: Literal["fis", "fixed"] = "fis"
     r_tar: PositiveFloat = Field(0.3, description="target tracking range r^T of Eq. (1) [m]")
     r_obs: PositiveFloat = Field(0.3, description="obstacle detecting range r^O of Eq. (2) [m]")
-    k_v: PositiveFloat = Field(2.0, description="v = min(v_max, k_v |u|) max(cos e, 0)")
-    k_omega: PositiveFloat = Field(3.0, description="omega = sat(k_omega e)")
+    k_v: PositiveFloat = Field(
+        2.0, description="speed gain: v = min(v_max, k_v |u|) max(cos e, 0) [1/s]"
+    )
+    k_omega: PositiveFloat = Field(
+        3.0, description="turn gain: omega = sat(k_omega e), e the heading error [1/s]"
+    )
     epsilon: PositiveFloat = Field(1e-3, description="distance floor of Eqs. (2)-(3) [m]")
-    force_clip: PositiveFloat = Field(50.0, description="max magnitude of any one force")
+    force_clip: PositiveFloat = Field(
+        50.0, description="max magnitude of any one force of Eqs. (1)-(3) (never inf)"
+    )
     blend: NonNegFloat = Field(
         0.0, description="width of a continuous blend of Eq. (3) above r_form [m]; 0 = paper"
     )
@@ -240,8 +265,13 @@ class ControllerSpec(Strict):
         description="fixed gains, or the FIS output in formation in free space (d_tar = 0,"
         " d_obs = inf, neighbours at r_form)",
     )
-    perception: Perception = Perception()
-    fis: FisSpec | None = Field(None, description="membership functions and rules (Figure 4)")
+    perception: Perception = Field(Perception(), description="scan -> obstacles of Eq. (2)")
+    fis: FisSpec | None = Field(
+        None,
+        description="membership functions and rules (Figure 4); none: derived from r_form,"
+        " r_tar, r_obs. A variable given here replaces that variable whole, rules the rule"
+        " list (fpfm fis show prints the FIS in force)",
+    )
 
 
 # --- experiment ---------------------------------------------------------------------------
@@ -250,24 +280,32 @@ class ControllerSpec(Strict):
 class Experiment(Strict):
     """One experiment: world, robots, reference, controller and seeds."""
 
-    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")]
-    description: str = ""
+    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")] = Field(
+        description="letters, digits, _ . - (first a letter or digit); names the output folder"
+    )
+    description: str = Field("", description="free text (fpfm list shows it)")
     paper: dict[str, str] = Field({}, description="paper section, figures, tables (free text)")
     dt: PositiveFloat = Field(0.1, description="time step [s]")
     duration: PositiveFloat | None = Field(
-        None, description="simulated time [s]; default: path length / speed + 20 s"
+        None, description="simulated time; none: path length / speed + 20 s [s]"
     )
-    runs: Annotated[int, Field(ge=1, strict=True)] = 5
-    seed: Annotated[int, Field(ge=0, strict=True)] = 0
-    robots: Robots = Robots()
-    robot: RobotModel = RobotModel()
-    world: World = World()
-    lidar: Lidar = Lidar()
-    reference: Reference
-    formation: Formation = Formation()
-    comms: Comms = Comms()
-    controller: ControllerSpec = ControllerSpec()
-    metrics: MetricSettings = MetricSettings()
+    runs: Annotated[int, Field(ge=1, strict=True)] = Field(5, description="seeded runs")
+    seed: Annotated[int, Field(ge=0, strict=True)] = Field(
+        0, description="base seed: run k draws from SeedSequence(seed, spawn_key=(k,))"
+    )
+    robots: Robots = Field(Robots(), description="how many robots and where they start")
+    robot: RobotModel = Field(RobotModel(), description="the TurtleBot3 Burger's limits")
+    world: World = Field(World(), description="obstacles and arena bounds")
+    lidar: Lidar = Field(Lidar(), description="the LDS-01 LiDAR of every robot")
+    reference: Reference = Field(description="the moving reference point the formation follows")
+    formation: Formation = Field(Formation(), description="the formation's slots and neighbours")
+    comms: Comms = Field(Comms(), description="position broadcasts between robots")
+    controller: ControllerSpec = Field(
+        ControllerSpec(), description="the controller of every robot"
+    )
+    metrics: MetricSettings = Field(
+        MetricSettings(), description="thresholds of the statistics the paper leaves open"
+    )
     _fis_override: dict[str, Any] | None = PrivateAttr(None)  # the YAML's controller.fis
 
     @model_validator(mode="before")

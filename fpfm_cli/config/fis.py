@@ -48,8 +48,10 @@ class MembershipFunction(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    mf: Literal["trimf", "trapmf", "gaussmf"]
-    params: list[FiniteFloat]
+    mf: Literal["trimf", "trapmf", "gaussmf"] = Field(description="scikit-fuzzy's generator")
+    params: list[FiniteFloat] = Field(
+        description="trimf [a, b, c], trapmf [a, b, c, d] (non-decreasing), gaussmf [mean, sigma]"
+    )
 
     @field_validator("params")
     @classmethod
@@ -115,8 +117,12 @@ class FuzzyVariable(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    universe: tuple[FiniteFloat, FiniteFloat]
-    sets: dict[str, MembershipFunction] = Field(min_length=1)
+    universe: tuple[FiniteFloat, FiniteFloat] = Field(
+        description="lo, hi: the range; an input outside it is clipped to it"
+    )
+    sets: dict[str, MembershipFunction] = Field(
+        min_length=1, description="set name -> membership function"
+    )
 
     @field_validator("universe")
     @classmethod
@@ -135,9 +141,11 @@ class Rule(BaseModel):
 
     model_config = ConfigDict(extra="forbid", populate_by_name=True, serialize_by_alias=True)
 
-    if_: dict[str, str] = Field(alias="if", min_length=1)
-    then: dict[str, str] = Field(min_length=1)
-    weight: float = Field(1.0, gt=0, le=1)
+    if_: dict[str, str] = Field(
+        alias="if", min_length=1, description="input -> set, joined by AND (min)"
+    )
+    then: dict[str, str] = Field(min_length=1, description="output -> set")
+    weight: float = Field(1.0, gt=0, le=1, description="scales the rule's firing strength")
 
     def showrule(self, number: int) -> str:
         """MATLAB ``showrule`` style, as printed in Figure 4."""
@@ -151,10 +159,10 @@ class FisSpec(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    inputs: dict[str, FuzzyVariable]
-    outputs: dict[str, FuzzyVariable]
-    rules: list[Rule] = Field(min_length=1)
-    resolution: int = Field(1001, ge=101, le=100_001)
+    inputs: dict[str, FuzzyVariable] = Field(description="d_tar, d_obs, d_neb1, d_neb2 (m)")
+    outputs: dict[str, FuzzyVariable] = Field(description="k_tar, k_obs, k_form")
+    rules: list[Rule] = Field(min_length=1, description="Figure 4's rules, in order")
+    resolution: int = Field(1001, ge=101, le=100_001, description="samples of each universe")
 
     @model_validator(mode="after")
     def _check_consistency(self) -> FisSpec:

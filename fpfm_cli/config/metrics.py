@@ -17,42 +17,42 @@ class MetricSettings(BaseModel):
     stuck_e_t: float = Field(
         0.25,
         gt=0,
-        description="m: a robot is 'stuck' when its tracking error E_t exceeds this while its "
-        "speed is below stuck_speed",
+        description="a robot is 'stuck' when its tracking error E_t exceeds this while it "
+        "barely moves [m]",
     )
     stuck_speed: float = Field(
         0.02,
         gt=0,
-        description="m/s: the speed |v| below which a robot far from its target is stuck",
+        description="the speed |v| below which a robot far from its target is stuck [m/s]",
     )
     stuck_window: float = Field(
         2.0,
         gt=0,
-        description="s: the trailing window over which net displacement below stuck_speed × "
-        "window also counts as barely moving",
+        description="the trailing window over which net displacement below stuck_speed × "
+        "window also counts as barely moving [s]",
     )
     omega_deadband: float = Field(
         0.05,
         gt=0,
-        description="rad/s: ω sign changes count only between samples with |ω| above this",
+        description="ω sign changes count only between samples with |ω| above this [rad/s]",
     )
     success_tolerance: float = Field(
-        0.2, gt=0, description="m: how close a robot must come to its final target to arrive"
+        0.2, gt=0, description="how close a robot must come to its final target to arrive [m]"
     )
     success_grace: float = Field(
         20.0,
         gt=0,
-        description="s after the reference reaches the end of its path: the arrival deadline",
+        description="the arrival deadline after the reference reaches the end of its path [s]",
     )
     regain_tolerance: float = Field(
         0.05,
         gt=0,
-        description="m of E_f: the formation is regained once every robot's E_f stays below this",
+        description="the formation is regained once every robot's E_f stays below this [m]",
     )
     gates: list[tuple[tuple[float, float], tuple[float, float]]] = Field(
         [],
         description="segments [[x1, y1], [x2, y2]] every robot's path must cross to succeed "
-        "(e.g. the gap between two posts)",
+        "(e.g. the gap between two posts), in metres",
     )
     formation_error: FormationError = Field(
         "nearest",

@@ -21,8 +21,8 @@ class Circle(Strict):
     """A round post: centre and radius [m]."""
 
     type: Literal["circle"]
-    center: Point
-    radius: PositiveFloat
+    center: Point = Field(description="(x, y) [m]")
+    radius: PositiveFloat = Field(description="[m]")
 
     def outline(self) -> Outline:
         """One circle."""
@@ -33,9 +33,9 @@ class Wall(Strict):
     """A wall from ``start`` to ``end``; zero thickness is a line the LiDAR sees."""
 
     type: Literal["wall"]
-    start: Point
-    end: Point
-    thickness: NonNegFloat = 0.0
+    start: Point = Field(description="one end (x, y) [m]")
+    end: Point = Field(description="the other end (x, y) [m]")
+    thickness: NonNegFloat = Field(0.0, description="0: a line the LiDAR sees [m]")
 
     @model_validator(mode="after")
     def _has_length(self) -> Wall:
@@ -54,9 +54,11 @@ class Box(Strict):
     """A rectangle: centre, size [width, height] and rotation angle [rad]."""
 
     type: Literal["box"]
-    center: Point
-    size: tuple[PositiveFloat, PositiveFloat]
-    angle: Finite = 0.0
+    center: Point = Field(description="(x, y) [m]")
+    size: tuple[PositiveFloat, PositiveFloat] = Field(
+        description="width along x, height along y [m]"
+    )
+    angle: Finite = Field(0.0, description="rotation about the centre, counter-clockwise [rad]")
 
     def outline(self) -> Outline:
         """One rotated rectangle."""
@@ -68,7 +70,9 @@ class Polygon(Strict):
     repeats the first is the same polygon written closed)."""
 
     type: Literal["polygon"]
-    points: list[Point] = Field(min_length=3)
+    points: list[Point] = Field(
+        min_length=3, description="the vertices (x, y) in order, a simple polygon [m]"
+    )
 
     @field_validator("points")
     @classmethod
@@ -88,8 +92,13 @@ Obstacle = Annotated[Circle | Wall | Box | Polygon, Field(discriminator="type")]
 class World(Strict):
     """Obstacles and optional arena bounds [xmin, ymin, xmax, ymax] (drawn as walls)."""
 
-    bounds: tuple[Finite, Finite, Finite, Finite] | None = None
-    obstacles: list[Obstacle] = Field(default_factory=list)
+    bounds: tuple[Finite, Finite, Finite, Finite] | None = Field(
+        None, description="arena xmin, ymin, xmax, ymax, drawn as four walls [m]"
+    )
+    obstacles: list[Obstacle] = Field(
+        default_factory=list,
+        description="each a mapping whose type is circle, wall, box or polygon",
+    )
 
     @field_validator("bounds")
     @classmethod
