@@ -1,4 +1,5 @@
-"""The ``fpfm`` command line: run, report, compare, sweep, validate, scan, fis, list, init."""
+"""The ``fpfm`` command line: run, report, compare, sweep, validate, scan, scene, schema, fis,
+list, init (and the groups mounted from their own modules)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from typing import Annotated, Any
 import typer
 import yaml
 from rich.table import Table
+from typer.core import TyperGroup
 
 from fpfm_cli import media_cli
 from fpfm_cli.cli_core import (
@@ -28,13 +30,53 @@ from fpfm_cli.fis_cli import fis_app
 from fpfm_cli.study_cli import compare, sweep
 from fpfm_cli.tune_cli import tune
 
+
+class Commands(TyperGroup):
+    """A command group whose list shows each command's first sentence whole (wrapped at the
+    terminal's width, at most 80 columns), not cut to fit one line."""
+
+    def format_commands(self, ctx: Any, formatter: Any) -> None:
+        rows = [
+            (name, command.get_short_help_str(limit=1_000))
+            for name in self.list_commands(ctx)
+            if (command := self.get_command(ctx, name)) is not None and not command.hidden
+        ]
+        if rows:
+            with formatter.section("Commands"):
+                formatter.write_dl(rows)
+
+
 app = typer.Typer(
-    help="Fuzzy-tuned potential-field formation control of TurtleBot3 robots "
-    "(Elkilany et al., Robotics 2020, 9(1), 10).",
+    cls=Commands,
     no_args_is_help=True,
-    add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # click's plain help: wrapped at <= 80 columns, [..] shown as written
 )
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        from fpfm_cli import __version__
+
+        typer.echo(f"fpfm {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", callback=_print_version, is_eager=True, help="Print fpfm's version."
+        ),
+    ] = False,
+) -> None:
+    """Fuzzy-tuned potential-field formation control of TurtleBot3 robots (Elkilany et al.,
+    Robotics 2020, 9(1), 10).
+
+    An experiment is a YAML file (fpfm schema lists its keys, fpfm list the bundled ones);
+    fpfm COMMAND --help shows a command's options, fpfm --install-completion adds tab
+    completion to your shell."""
 
 
 @app.command()
@@ -195,6 +237,56 @@ def scan(
         typer.echo(f"{a:6.1f}  {r:.4f}" if math.isfinite(r) else f"{a:6.1f}  {r}")
 
 
+@app.command()
+def scene(
+    file: FileArg,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="image to write (.png, .svg, .pdf) [NAME-scene.png]"),
+    ] = None,
+) -> None:
+    """Draw the world, start poses, reference path and formation slots (nothing runs)."""
+    from fpfm_cli.analysis.scene_plot import plot_scene
+    from fpfm_cli.io import atomic_savefig
+    from fpfm_cli.scene import build_scene, geometry_record
+
+    with user_errors():
+        path, exp = load_file(file)
+        target = out or Path(f"{exp.name}-scene.png")
+        built = build_scene(exp)
+        figure = plot_scene(
+            geometry_record(exp, built),
+            built.starts,
+            built.targets(0.0),
+            built.targets(built.reference_end_time),
+            f"{exp.name}: {exp.n_robots} robots, formation {exp.formation.shape}",
+        )
+        atomic_savefig(figure, target, dpi=120)
+    console.print(f"wrote {markup(target)} ({markup(path)})")
+
+
+@app.command()
+def schema(
+    key: Annotated[
+        str | None,
+        typer.Argument(help="a key (controller.r_obs) or a section (world.obstacles) [all]"),
+    ] = None,
+) -> None:
+    """Print the experiment YAML's keys: type, default, units and meaning of each."""
+    from fpfm_cli import schema_doc
+
+    with user_errors():
+        found = schema_doc.lookup(key) if key is not None else schema_doc.every_key()
+        if not found:
+            hint = schema_doc.similar_path(str(key))
+            guess = f"did you mean {hint!r}? " if hint else ""
+            raise FpfmError(
+                f"{key}: no such key in an experiment file ({guess}fpfm schema lists all)"
+            )
+    width = min(shutil.get_terminal_size().columns, 100) - 2
+    typer.echo("\n\n".join(schema_doc.entry_text(k, width) for k in found))
+
+
 def _report_dirs(targets: list[str], root: Path) -> list[Path]:
     if not targets:
         dirs = sorted(p.parent for p in root.glob("*/summary.json"))
@@ -281,7 +373,7 @@ def init(
 app.command()(compare)
 app.command()(sweep)
 app.command()(tune)
-app.add_typer(fis_app, name="fis")
+app.add_typer(fis_app, name="fis", cls=Commands)
 app.command()(media_cli.animate)
 app.command()(media_cli.export)
 app.command()(media_cli.score)

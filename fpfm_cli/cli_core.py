@@ -23,8 +23,8 @@ if TYPE_CHECKING:
     from fpfm_cli.config import Experiment
     from fpfm_cli.runner import RunJob
 
-console = Console()
-err_console = Console(stderr=True)
+console = Console(soft_wrap=True)  # a long path stays whole (the terminal wraps it)
+err_console = Console(stderr=True, soft_wrap=True)
 
 FileArg = Annotated[str, typer.Argument(help="experiment YAML, or the name of a bundled one")]
 OutOpt = Annotated[Path, typer.Option("--out", help="output folder")]

@@ -166,7 +166,9 @@ def _sections(tp: Any) -> list[tuple[str, type[BaseModel]]]:
     return []
 
 
-def keys(model: type[BaseModel] = Experiment, prefix: str = "", variant: str = "") -> list[Key]:
+def every_key(
+    model: type[BaseModel] = Experiment, prefix: str = "", variant: str = ""
+) -> list[Key]:
     """Every key of ``model`` and of the sections below it, in the models' order."""
     out: list[Key] = []
     for name, field in model.model_fields.items():
@@ -188,7 +190,7 @@ def keys(model: type[BaseModel] = Experiment, prefix: str = "", variant: str = "
             )
         )
         for suffix, sub in sections:
-            out += keys(sub, path + suffix, tag(sub) or "")
+            out += every_key(sub, path + suffix, tag(sub) or "")
     return out
 
 
@@ -201,7 +203,7 @@ def lookup(path: str) -> list[Key]:
     """The entry of ``path`` (list indices and ``[]`` ignored, ``world.obstacles[0].radius``)
     and every key below it; empty if the schema has no such key."""
     parts = tuple(p for p in re.sub(r"\[[^\]]*\]", "", path).split(".") if p)
-    return [k for k in keys() if _matches(k, parts)]
+    return [k for k in every_key() if _matches(k, parts)]
 
 
 def suggest(word: str, choices: list[str]) -> str | None:
@@ -212,7 +214,7 @@ def suggest(word: str, choices: list[str]) -> str | None:
 
 def similar_path(path: str) -> str | None:
     """The key path closest to an unknown ``path`` (for ``fpfm schema KEY``)."""
-    return suggest(path.replace("[]", ""), sorted({".".join(k.parts) for k in keys()}))
+    return suggest(path.replace("[]", ""), sorted({".".join(k.parts) for k in every_key()}))
 
 
 def entry_text(key: Key, width: int = 80) -> str:
@@ -299,6 +301,21 @@ def place(loc: tuple[str | int, ...], model: type[BaseModel] = Experiment) -> Pl
 
 FORMATION_PICTURE = "img/formation-{shape}.png"
 FORMATION_SHAPES: tuple[str, ...] = get_args(Formation.model_fields["shape"].annotation)
+FORMATION_EXAMPLE_ROBOTS = 5  # robots in each shape's picture (the triangle has 3)
+CUSTOM_EXAMPLE = ((0.0, 0.0), (-0.433, 0.25), (-0.433, -0.25), (-0.866, 0.0))  # a diamond
+
+
+def formation_example(shape: str) -> tuple[int, list[tuple[float, float]] | None]:
+    """The robot count (and for ``custom`` the offsets) of ``shape``'s picture."""
+    if shape == "custom":
+        return len(CUSTOM_EXAMPLE), list(CUSTOM_EXAMPLE)
+    return (3 if shape == "triangle" else FORMATION_EXAMPLE_ROBOTS), None
+
+
+def _shape_notes() -> dict[str, str]:
+    """``formation.shape``'s description, ``shape: meaning; ...``, split by shape."""
+    text = Formation.model_fields["shape"].description or ""
+    return dict(re.findall(r"(\w+): ([^;]+)", " ".join(text.split())))
 
 
 def _cell(text: str) -> str:
@@ -322,8 +339,10 @@ def markdown() -> str:
         "",
     ]
     heading = None
-    for key in keys():
-        section = key.parts[0] if len(key.parts) > 1 else ""
+    every = every_key()
+    sections = {k.parts[0] for k in every if len(k.parts) > 1}
+    for key in every:
+        section = key.parts[0] if key.parts[0] in sections else ""
         if section != heading:
             heading = section
             title = f"`{section}`" if section else "Top level"
@@ -339,7 +358,14 @@ def markdown() -> str:
         " join the formation neighbours of Eq. (3) (`formation.neighbours: formation`)."
         " `custom` uses `formation.offsets` as given."
     )
+    notes = _shape_notes()
     for shape in FORMATION_SHAPES:
+        n, offsets = formation_example(shape)
         picture = FORMATION_PICTURE.format(shape=shape)
-        lines += ["", f"### `{shape}`", "", f"![formation {shape}]({picture})"]
+        example = f" Drawn for {n} robots" + (
+            f", offsets {[list(o) for o in offsets]}" if offsets else ""
+        )
+        note = notes.get(shape, "").strip()
+        lines += ["", f"### `{shape}`", "", f"{note[:1].upper()}{note[1:]}.{example}.", ""]
+        lines.append(f"![formation {shape}, {n} robots]({picture})")
     return "\n".join(lines) + "\n"

@@ -195,7 +195,8 @@ class Formation(Strict):
         "triangle",
         description="triangle: 3 robots, equilateral, apex ahead; line: abreast, across the"
         " path; wedge: a V behind a leader, arms at 30 deg to the path; grid: rows of"
-        " ceil(sqrt N) across the path; circle: a regular polygon; custom: formation.offsets",
+        " ceil(sqrt N) across the path; circle: a regular polygon; custom: the slots"
+        " of formation.offsets, as given",
     )
     r_form: PositiveFloat = Field(0.5, description="formation range r^F of Eq. (3) [m]")
     offsets: list[Point] | None = Field(
@@ -244,7 +245,7 @@ class Perception(Strict):
 class ControllerSpec(Strict):
     """The FIS-PFM controller (paper Section 3) or the fixed-gain baseline."""
 
-    kind: Literal["fis", "fixed"] = "fis"
+    kind: Literal["fis", "fixed"] = Field("fis", description="fis: FIS-tuned; fixed: gains below")
     r_tar: PositiveFloat = Field(0.3, description="target tracking range r^T of Eq. (1) [m]")
     r_obs: PositiveFloat = Field(0.3, description="obstacle detecting range r^O of Eq. (2) [m]")
     k_v: PositiveFloat = Field(
@@ -258,7 +259,7 @@ class ControllerSpec(Strict):
         50.0, description="max magnitude of any one force of Eqs. (1)-(3) (never inf)"
     )
     blend: NonNegFloat = Field(
-        0.0, description="width of a continuous blend of Eq. (3) above r_form [m]; 0 = paper"
+        0.0, description="width of a continuous blend of Eq. (3) above r_form; 0: the paper's [m]"
     )
     gains: Gains | Literal["fis_free_space"] = Field(
         "fis_free_space",

@@ -22,7 +22,7 @@ class Circle(Strict):
 
     type: Literal["circle"]
     center: Point = Field(description="(x, y) [m]")
-    radius: PositiveFloat = Field(description="[m]")
+    radius: PositiveFloat = Field(description="radius [m]")
 
     def outline(self) -> Outline:
         """One circle."""
