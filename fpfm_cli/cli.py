@@ -3,9 +3,11 @@ list, init (and the groups mounted from their own modules)."""
 
 from __future__ import annotations
 
+import importlib
 import json
 import math
 import shutil
+import textwrap
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -29,6 +31,30 @@ from fpfm_cli.errors import FpfmError, markup, user_errors
 from fpfm_cli.fis_cli import fis_app
 from fpfm_cli.study_cli import compare, sweep
 from fpfm_cli.tune_cli import tune
+
+
+def _wrap_at_spaces_only() -> None:
+    """Help text breaks only at spaces: an option (--no-noise), a path or an example is never
+    split. click's help wrapper (vendored by typer) breaks at hyphens and inside long words and
+    takes no setting for it, so the wrapper class it looks up at each call is replaced by one
+    that does not."""
+    module = importlib.import_module(
+        typer.Context.formatter_class.__module__.rsplit(".", 1)[0] + "._textwrap"
+    )
+    base = module.TextWrapper
+
+    class SpacesOnly(base):  # type: ignore[misc, valid-type]
+        def __init__(self, *args: Any, **kwargs: Any) -> None:
+            super().__init__(*args, **kwargs, break_on_hyphens=False, break_long_words=False)
+
+        def _handle_long_word(self, *args: Any) -> None:  # click's own always cuts the word
+            textwrap.TextWrapper._handle_long_word(self, *args)
+
+    if base.__name__ != "SpacesOnly":
+        module.TextWrapper = SpacesOnly  # type: ignore[attr-defined]
+
+
+_wrap_at_spaces_only()
 
 
 class Commands(TyperGroup):

@@ -168,8 +168,8 @@ def sweep(
         list[str],
         typer.Option(
             help="[LABEL:]PATH[&[-]PATH...]=VALUES, VALUES = a,b,c or START:STOP:COUNT;"
-            " e.g. wall_y:world.obstacles[0].center[1]&-world.obstacles[1].center[1]="
-            "0.5:0.6:5 (repeat for a second axis)"
+            " e.g. controller.r_obs=0.15:0.35:5 or wall_y:world.obstacles[0].center[1]=0.5:0.6:5"
+            " (& ties paths to one axis, - negates one; repeat for a second axis)"
         ),
     ],
     controllers: ControllersOpt = "fis,fixed",

@@ -49,9 +49,9 @@ def tune(
     heldout: Annotated[int, typer.Option(help="held-out seeds per scenario (base seed + 1)")] = 20,
     population: Annotated[int, typer.Option(help="trials evaluated together per batch")] = 8,
     seed: Annotated[int, typer.Option(help="base seed of the tuning runs and the sampler")] = 2020,
-    scenarios: Annotated[str, typer.Option(help="comma-separated experiments")] = ",".join(
-        ("narrow_passage", "close_obstacles", "local_minimum_line", "local_minimum_sine")
-    ),
+    scenarios: Annotated[
+        str, typer.Option(help="comma-separated experiments", show_default="the paper's four")
+    ] = ",".join(("narrow_passage", "close_obstacles", "local_minimum_line", "local_minimum_sine")),
     duration: Annotated[
         float | None, typer.Option(help="simulated time [s] of every run [YAML: duration]")
     ] = None,
