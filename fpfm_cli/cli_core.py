@@ -26,7 +26,23 @@ if TYPE_CHECKING:
 console = Console(soft_wrap=True)  # a long path stays whole (the terminal wraps it)
 err_console = Console(stderr=True, soft_wrap=True)
 
-FileArg = Annotated[str, typer.Argument(help="experiment YAML, or the name of a bundled one")]
+
+def complete_experiment(incomplete: str) -> list[str]:
+    """Tab completion of an experiment: the bundled names and the YAML files where the typed
+    path points."""
+    from fpfm_cli.catalog import bundled
+
+    folder = Path(incomplete).parent if "/" in incomplete else Path()
+    files = [str(p) for p in sorted(folder.glob("*.yaml")) + sorted(folder.glob("*.yml"))]
+    return [name for name in [*bundled(), *files] if name.startswith(incomplete)]
+
+
+FileArg = Annotated[
+    str,
+    typer.Argument(
+        help="experiment YAML, or the name of a bundled one", autocompletion=complete_experiment
+    ),
+]
 OutOpt = Annotated[Path, typer.Option("--out", help="output folder")]
 JobsOpt = Annotated[int | None, typer.Option("--jobs", "-j", help="worker processes [CPUs]")]
 

@@ -193,6 +193,14 @@ def test_shell_completion_is_on(cli) -> None:
     assert result.exit_code == 0 and "_FPFM_COMPLETE" in result.output, result.output
 
 
+def test_tab_completion_offers_experiments(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "local_mine.yaml").write_text("name: x\n")
+    env = {"_FPFM_COMPLETE": "complete_bash", "COMP_WORDS": "fpfm run local_", "COMP_CWORD": "2"}
+    result = CliRunner().invoke(app, [], env=env, prog_name="fpfm")
+    assert result.output.split() == ["local_minimum_line", "local_minimum_sine", "local_mine.yaml"]
+
+
 def _commands(group: Any, path: tuple[str, ...] = ()) -> list[tuple[tuple[str, ...], Any]]:
     out = [(path, group)]
     for name, command in getattr(group, "commands", {}).items():
@@ -259,3 +267,17 @@ def test_scene_of_a_bad_file_is_one_line(cli, write_yaml) -> None:
     assert result.exit_code == 2
     expected = rf"{re.escape(str(path))}: dt: expected a number > 0, found 'fast'"
     assert re.fullmatch(rf"error: {expected} \(line \d+, column \d+\)\n", result.output)
+
+
+# --- numbers in reports ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("value", "text"),
+    [(0.49999999999999994, "0.5"), (0.1 + 0.2, "0.3"), (120.0, "120"), (0.5000001, "0.5000001"),
+     (1e-5, "1e-05"), (3, "3"), ("nearest", "nearest")],
+)  # fmt: skip
+def test_settings_read_as_written(value, text) -> None:
+    from fpfm_cli.analysis.markdown import number
+
+    assert number(value) == text

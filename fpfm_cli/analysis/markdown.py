@@ -24,6 +24,12 @@ def escape(text: str) -> str:
     return text.replace("|", "\\|")
 
 
+def number(value: Any) -> str:
+    """A setting or a length derived from settings as it was meant: 12 significant digits at
+    most, so floating-point noise (0.49999999999999994, 120.0) reads 0.5, 120."""
+    return f"{value:.12g}" if isinstance(value, float) else str(value)
+
+
 def cell(value: Any, decimals: int) -> str:
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return "—"

@@ -21,6 +21,7 @@ from fpfm_cli.analysis.markdown import (
     headline,
     markdown_table,
     model_text,
+    number,
     runs_by_controller,
 )
 from fpfm_cli.analysis.reference import load_paper_reference
@@ -49,19 +50,23 @@ def _settings_section(exp: Results) -> list[str]:
     obstacles = ", ".join(f"{k}: {len(v)}" for k, v in g["obstacles"].items() if v)
     seeds = sorted({run["seed"] for run in runs})
     streams = f" (runs {runs[0]['run']}–{runs[-1]['run']}, one random stream each)"
-    d_star = sorted({d for _, _, d in metrics.formation_pairs(g)})
+    d_star = sorted({float(number(d)) for _, _, d in metrics.formation_pairs(g)})
     rows = {
         "analysed controller (tables, figures)": f"`{exp.controller}`{why}",
         "runs": runs_by_controller(summary),
         "seed(s)": ", ".join(map(str, seeds)) + (streams if len(seeds) == 1 else ""),
         "robots": g["n_robots"],
-        "dt; duration": f"{g['dt']} s; {g['duration']} s",
-        "r_tar / r_obs / r_form": f"{g['r_tar']} / {g['r_obs']} / {g['r_form']} m",
-        "formation pairs (d*)": f"{len(g['formation_pairs'])} ({', '.join(map(str, d_star))} m)",
-        "reference path length L; end time": f"{g['path_length']} m; {g['reference_end_time']} s",
+        "dt; duration": f"{number(g['dt'])} s; {number(g['duration'])} s",
+        "r_tar / r_obs / r_form": " / ".join(number(g[k]) for k in ("r_tar", "r_obs", "r_form"))
+        + " m",
+        "formation pairs (d*)": f"{len(g['formation_pairs'])} ({', '.join(map(number, d_star))} m)",
+        "reference path length L; end time": f"{number(g['path_length'])} m; "
+        f"{number(g['reference_end_time'])} s",
         "obstacles": obstacles or "none",
         "perception; contact model": model_text(summary),
-        "metric settings": ", ".join(f"{k} = {v}" for k, v in exp.settings.model_dump().items()),
+        "metric settings": ", ".join(
+            f"{k} = {number(v)}" for k, v in exp.settings.model_dump().items()
+        ),
     }
     frame = pd.DataFrame({"value": [str(v) for v in rows.values()]}, index=list(rows))
     return ["## Settings", "", markdown_table(frame)]
