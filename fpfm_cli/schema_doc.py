@@ -274,8 +274,9 @@ def place(loc: tuple[str | int, ...], model: type[BaseModel] = Experiment) -> Pl
         tp, more = _unwrap(tp)
         meta += more
         members = _members(tp)
-        if members is not None and len(members) == 1:
-            tp, members = _unwrap(members[0])[0], None
+        if members is not None and len(members) == 1:  # an optional value
+            (tp, more), members = _unwrap(members[0]), None
+            meta += more
         if members is not None and isinstance(part, str) and (m := _member(members, part)):
             if not tag(m):
                 union = tuple(kept)
