@@ -48,9 +48,10 @@ def run(
     jobs: JobsOpt = None,
     out: OutOpt = Path("reports"),
 ) -> None:
-    """Simulate the experiment's seeded runs; write traces and summary.json."""
-    from fpfm_cli import runner
+    """Simulate the experiment's seeded runs; add them to the folder's traces and store."""
+    from fpfm_cli import runner, store
     from fpfm_cli.limits import check_command
+    from fpfm_cli.loading import resolved_dict
     from fpfm_cli.outputs import transaction
 
     with user_errors():
@@ -73,12 +74,14 @@ def run(
         )
         out_dir = out / exp.name
         with transaction(out_dir) as staging:
+            kept = store.carry_over(out_dir, staging, resolved_dict(exp))
             job_list = [runner.RunJob(exp, kind, k, staging) for k in range(1, exp.runs + 1)]
             results = execute(job_list, jobs)
-            runner.write_summary(staging, runner.summary_record(exp, str(path), results))
+            store.record(out_dir, staging, exp, str(path), kept, results, "run")
     print_results(results)
     console.print(
-        f"traces: {markup(out_dir / 'runs')}   summary: {markup(out_dir / 'summary.json')}"
+        f"traces: {markup(out_dir / 'runs')}   summary: {markup(out_dir / 'summary.json')}   "
+        f"store: {markup(out_dir / 'store')}"
     )
     console.print(f"next: fpfm report {markup(out_dir)}")
 

@@ -4,9 +4,10 @@ A command that writes the folder ``P/NAME`` first takes ``P/.NAME.lock`` (an exc
 ``flock`` on a file holding the owner's pid; a lock whose owner died is free again, so a
 stale lock is taken over), removes the debris of earlier interrupted commands, builds its
 results in ``P/.NAME.staging-PID`` and, when they are complete, publishes them: the
-sub-folders of the previous ``P/NAME`` other than ``runs/`` (sweeps, kept cells) move into
-the staging folder, which is then exchanged with ``P/NAME`` in one ``renameat2`` call
-(two renames where the system has none), and the previous version is deleted. SIGINT and
+sub-folders of the previous ``P/NAME`` other than ``runs/``, ``store/`` and ``earlier/``
+(which the staging folder rebuilds, :mod:`fpfm_cli.store`) move into the staging folder,
+which is then exchanged with ``P/NAME`` in one ``renameat2`` call (two renames where the
+system has none), and the previous version is deleted. SIGINT and
 SIGTERM are held back during the publication. See docs/outputs.md.
 """
 
@@ -23,7 +24,9 @@ from pathlib import Path
 
 from fpfm_cli.errors import FpfmError, held_signals
 
-REPLACED = frozenset({"runs"})  # sub-folders a publication replaces; the others are carried over
+# sub-folders a publication replaces (its staging folder builds them whole: fpfm_cli.store);
+# the others (sweeps) are carried over
+REPLACED = frozenset({"runs", "store", "earlier"})
 _RENAME_EXCHANGE = 2
 _AT_FDCWD = -100
 

@@ -89,12 +89,14 @@ def compare(
     ] = None,
     seed: SeedOpt = None,
 ) -> None:
-    """Run every controller on the same seeds; write traces, summary.json and compare.md/.csv."""
-    from fpfm_cli import runner
+    """Run every controller on the same seeds; add them to the folder's traces and store;
+    write compare.md/.csv."""
+    from fpfm_cli import runner, store
     from fpfm_cli.analysis.compare import NAMES, compare_table
     from fpfm_cli.analysis.compare_report import write_compare, write_overview
     from fpfm_cli.analysis.results import load_summary
     from fpfm_cli.limits import check_command
+    from fpfm_cli.loading import resolved_dict
     from fpfm_cli.outputs import transaction
 
     with user_errors():
@@ -111,13 +113,14 @@ def compare(
         )
         out_dir = out / exp.name
         with transaction(out_dir) as staging:
+            kept = store.carry_over(out_dir, staging, resolved_dict(exp))
             job_list = [
                 runner.RunJob(exp, kind, k, staging)
                 for kind in kinds
                 for k in range(1, exp.runs + 1)
             ]
             results = execute(job_list, jobs)
-            runner.write_summary(staging, runner.summary_record(exp, str(path), results))
+            store.record(out_dir, staging, exp, str(path), kept, results, "compare")
             names = [p.name for p in write_compare(staging)]
         summary = out_dir / "summary.json"
         written = [summary, *(out_dir / name for name in names), write_overview(out)]

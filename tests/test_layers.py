@@ -28,7 +28,7 @@ MODULES_OF = {
     "trace": ("trace",),
     "analysis": ("analysis",),
     "runner": ("runner",),
-    "studies": ("stored_run", "replay", "sweep", "outputs", "ros", "cluster", "tune"),
+    "studies": ("stored_run", "replay", "sweep", "outputs", "store", "ros", "cluster", "tune"),
     "cli_core": ("cli_core",),
     "commands": ("cli", "study_cli", "fis_cli", "media_cli", "tune_cli", "__main__"),
 }

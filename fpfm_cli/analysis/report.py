@@ -1,8 +1,11 @@
 """An experiment's report from its folder: Tables 1–2, figures and verdict beside the paper.
 
-:func:`build_report` reads ``<exp>/summary.json`` and the traces it lists (it never reruns a
-simulation) and writes ``table1.csv``, ``table2.csv``, four figures and ``report.md``;
-:func:`write_index` links every report from ``reports/index.md``. Every number in a report is
+:func:`build_report` reads ``<exp>/summary.json``, the traces it lists and the folder's
+results store (it never reruns a simulation) and writes ``table1.csv``, ``table2.csv``, four
+figures and ``report.md`` (and compare.md when the runs hold more than one controller);
+:func:`write_index` links every report from ``reports/index.md``. The tables and figures are
+of the settings and seed of ``summary.json``; the "Results store" section lists everything
+else the store holds, each table naming its settings hash. Every number in a report is
 computed from the traces (directly, or by the runner into ``summary.json``) or is one of the
 paper's labelled reference values (``fpfm_cli/data/paper.yaml``).
 """
@@ -15,6 +18,7 @@ from typing import Any
 import pandas as pd
 
 from fpfm_cli.analysis import metrics, plots, tables
+from fpfm_cli.analysis.compare_report import write_compare
 from fpfm_cli.analysis.markdown import (
     LABELS,
     cell,
@@ -24,8 +28,18 @@ from fpfm_cli.analysis.markdown import (
     runs_by_controller,
 )
 from fpfm_cli.analysis.reference import load_paper_reference
-from fpfm_cli.analysis.results import Results, load_results, load_summary
+from fpfm_cli.analysis.results import (
+    SETTINGS,
+    STORE,
+    Results,
+    Store,
+    load_results,
+    load_store,
+    load_summary,
+    settings_hash,
+)
 from fpfm_cli.analysis.stats import MIN_PAIRS, PERCENT, RESAMPLES, SEED, mean_interval
+from fpfm_cli.analysis.store_report import store_section
 from fpfm_cli.analysis.verdict import verdict_section
 from fpfm_cli.errors import FpfmError
 from fpfm_cli.io import atomic_savefig, atomic_write, atomic_write_text
@@ -274,7 +288,29 @@ def _figures_section(exp: Results) -> list[str]:
     return lines
 
 
-def _report_text(exp: Results, t1: pd.DataFrame, t2: pd.DataFrame) -> str:
+def _current(summary: dict[str, Any]) -> tuple[str, int]:
+    """The settings hash and base seed of summary.json's runs."""
+    return settings_hash(summary["settings"]), int(summary["settings"]["seed"])
+
+
+def _origin_note(exp: Results, store: Store | None) -> list[str]:
+    """Which settings the tables are from, and what else the store holds."""
+    if store is None:
+        return []
+    name, seed = _current(exp.summary)
+    groups = store.rows.groupby(["settings", "seed", "controller"]).ngroups
+    return [
+        f"**Settings.** Tables, figures and verdicts are from settings `{name}` "
+        f"(`{STORE}/{SETTINGS}/{name}.yaml`), base seed {seed}; the results store holds "
+        f"{len(store.rows)} robot-run rows of {groups} settings × seed × controller "
+        "groups, all listed under [Results store](#results-store).",
+        "",
+    ]
+
+
+def _report_text(
+    exp: Results, t1: pd.DataFrame, t2: pd.DataFrame, store: Store | None = None
+) -> str:
     summary = exp.summary
     versions = ", ".join(f"{k} {v}" for k, v in summary.get("versions", {}).items())
     lines = [
@@ -288,6 +324,7 @@ def _report_text(exp: Results, t1: pd.DataFrame, t2: pd.DataFrame) -> str:
         "",
         f"**Headline.** {headline(summary, exp.controller)}.",
         "",
+        *_origin_note(exp, store),
     ]
     if exp.paper is not None:
         lines += [
@@ -306,6 +343,8 @@ def _report_text(exp: Results, t1: pd.DataFrame, t2: pd.DataFrame) -> str:
     lines += _intervals_section(exp, [t1, t2])
     lines += verdict_section(exp)
     lines += _figures_section(exp)
+    if store is not None:
+        lines += store_section(store, _current(summary))
     return "\n".join(lines).rstrip() + "\n"
 
 
@@ -329,12 +368,15 @@ def _write_csv(path: Path, frame: pd.DataFrame) -> Path:
 def build_report(exp_dir: Path) -> list[Path]:
     """Write the report of the experiment folder ``exp_dir``; return the files written."""
     exp = load_results(Path(exp_dir))
+    store = load_store(exp.folder)
     t1 = tables.table1(exp.summary, exp.controller)
     t2 = tables.table2(exp.summary, exp.controller)
     written = [_write_csv(exp.folder / "table1.csv", t1), _write_csv(exp.folder / "table2.csv", t2)]
     for name, fig in _figures(exp).items():
         written.append(atomic_savefig(fig, exp.folder / name, dpi=130))
-    written.append(atomic_write_text(exp.folder / "report.md", _report_text(exp, t1, t2)))
+    if len(tables.controllers(exp.summary)) > 1:
+        written += write_compare(exp.folder)
+    written.append(atomic_write_text(exp.folder / "report.md", _report_text(exp, t1, t2, store)))
     return written
 
 

@@ -1,13 +1,17 @@
-"""Reading an experiment folder: summary.json against its schema, and the traces it lists."""
+"""Reading an experiment folder: summary.json against its schema, the traces it lists, and
+the folder's results store (docs/results.md; written by :mod:`fpfm_cli.store`)."""
 
 from __future__ import annotations
 
+import copy
+import hashlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
+import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from fpfm_cli.analysis import metrics, tables
@@ -15,6 +19,70 @@ from fpfm_cli.analysis.reference import load_paper_reference
 from fpfm_cli.config.metrics import MetricSettings
 from fpfm_cli.errors import FpfmError, problem, yaml_path
 from fpfm_cli.trace import COLUMNS, file_sha256, trace_problems
+
+# --- the results store: where it lives and how a setting is keyed --------------------------
+
+STORE = "store"  # <experiment>/store/: results.parquet, results.csv, settings/<hash>.yaml
+PARQUET, CSV, SETTINGS = "results.parquet", "results.csv", "settings"
+EARLIER = "earlier"  # <experiment>/earlier/<hash>-seed<S>/: an earlier setting's traces
+KEY = ("controller", "settings", "seed", "run", "robot")  # one store row per key
+UNHASHED = (("runs",), ("seed",), ("description",), ("paper",), ("controller", "kind"))
+
+
+def hashed_settings(settings: dict[str, Any]) -> dict[str, Any]:
+    """The resolved settings without what is not a setting of the runs themselves
+    (:data:`UNHASHED`: the run count, the seed and the controller are keys of their own)."""
+    out = copy.deepcopy(settings)
+    for path in UNHASHED:
+        parent = out
+        for part in path[:-1]:
+            parent = parent.get(part, {})
+        parent.pop(path[-1], None)
+    return out
+
+
+def settings_hash(settings: dict[str, Any]) -> str:
+    """12 hex digits of SHA-256 over :func:`hashed_settings` as canonical JSON (sorted keys)."""
+    text = json.dumps(hashed_settings(settings), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def group_name(settings: dict[str, Any]) -> str:
+    """``<hash>-seed<S>``: the settings and base seed a set of runs shares."""
+    return f"{settings_hash(settings)}-seed{settings['seed']}"
+
+
+@dataclass(frozen=True)
+class Store:
+    """An experiment folder's results store: the rows and the settings of each hash."""
+
+    rows: pd.DataFrame  # one row per KEY, in KEY order
+    settings: dict[str, dict[str, Any]]  # hash -> hashed_settings of that hash
+
+
+def load_store(folder: Path) -> Store | None:
+    """``folder/store`` (None if the folder has none); :class:`FpfmError` naming a bad file."""
+    root = Path(folder) / STORE
+    path = root / PARQUET
+    if not path.exists():
+        return None
+    try:
+        rows = pd.read_parquet(path)
+    except (OSError, ValueError) as exc:
+        raise FpfmError(problem(str(path), "", "a Parquet results store", str(exc))) from None
+    missing = [k for k in KEY if k not in rows.columns]
+    if missing:
+        raise FpfmError(problem(str(path), "columns", "the store's key", f"no {missing}"))
+    settings = {}
+    for name in sorted(set(rows["settings"])):
+        source = root / SETTINGS / f"{name}.yaml"
+        try:
+            settings[name] = yaml.safe_load(source.read_text(encoding="utf-8"))
+        except (OSError, yaml.YAMLError) as exc:
+            expected = "the settings of a stored hash"
+            raise FpfmError(problem(str(source), "", expected, exc)) from None
+    return Store(rows, settings)
+
 
 # --- summary.json schema (what the report relies on; the runner may write more) --------------
 
