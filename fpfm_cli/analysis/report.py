@@ -2,7 +2,8 @@
 
 :func:`build_report` reads ``<exp>/summary.json``, the traces it lists and the folder's
 results store (it never reruns a simulation) and writes ``table1.csv``, ``table2.csv``, four
-figures and ``report.md`` (and compare.md when the runs hold more than one controller);
+figures and ``report.md`` (and, in a folder with a store, compare.md when the runs hold more
+than one controller);
 :func:`write_index` links every report from ``reports/index.md``. The tables and figures are
 of the settings and seed of ``summary.json``; the "Results store" section lists everything
 else the store holds, each table naming its settings hash. Every number in a report is
@@ -374,8 +375,8 @@ def build_report(exp_dir: Path) -> list[Path]:
     written = [_write_csv(exp.folder / "table1.csv", t1), _write_csv(exp.folder / "table2.csv", t2)]
     for name, fig in _figures(exp).items():
         written.append(atomic_savefig(fig, exp.folder / name, dpi=130))
-    if len(tables.controllers(exp.summary)) > 1:
-        written += write_compare(exp.folder)
+    if store is not None and len(tables.controllers(exp.summary)) > 1:
+        written += write_compare(exp.folder)  # of the stored runs: a later `fpfm run` added some
     written.append(atomic_write_text(exp.folder / "report.md", _report_text(exp, t1, t2, store)))
     return written
 

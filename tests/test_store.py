@@ -1,0 +1,226 @@
+"""The results store of an experiment folder (docs/results.md): commands add rows keyed by
+controller × settings hash × seed × run × robot, the same key replaces, nothing else is lost,
+the Parquet file and its CSV twin agree, DuckDB reads it, and a failed append leaves the
+previous store as it was."""
+
+from __future__ import annotations
+
+import errno
+import hashlib
+import json
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from conftest import MINIMAL
+
+from fpfm_cli import store
+from fpfm_cli.analysis.metrics import STAT_KEYS
+from fpfm_cli.analysis.results import KEY, load_store, settings_hash
+from fpfm_cli.loading import parse_experiment, resolved_dict
+from fpfm_cli.trace import file_sha256
+
+SHORT = MINIMAL | {"duration": 1.0, "runs": 2}
+
+
+def _snapshot(root: Path) -> dict[str, str]:
+    return {
+        str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(root.rglob("*"))
+        if p.is_file()
+    }
+
+
+def _rows(folder: Path) -> pd.DataFrame:
+    found = load_store(folder)
+    assert found is not None
+    return found.rows
+
+
+def _summary(folder: Path) -> dict:
+    return json.loads((folder / "summary.json").read_text())
+
+
+def _stats_of(summary: dict) -> dict[tuple, float]:
+    """(controller, seed, run, robot) -> avg_E_t, as the command itself wrote it."""
+    return {
+        (run["controller"], run["seed"], run["run"], robot["robot"]): robot["avg_E_t"]
+        for run in summary["runs"]
+        for robot in run["robots"]
+    }
+
+
+def test_run_after_compare_keeps_both_controllers_in_the_store_and_the_report(
+    cli, write_yaml, tmp_path
+):
+    exp, out = write_yaml(SHORT), tmp_path / "out"
+    assert cli("compare", exp, "--runs", "3", "--jobs", "1", "--out", out).exit_code == 0
+    folder = out / "mini"
+    compared = _stats_of(_summary(folder))
+    before = _rows(folder)
+    assert cli("run", exp, "--runs", "1", "--jobs", "1", "--out", out).exit_code == 0
+    after = _rows(folder)
+    # fis run 1 replaced (the same key), every other row of compare kept byte for byte
+    assert len(after) == len(before) == 2 * 3 * 3
+    key = list(KEY)
+    replaced = (after["controller"] == "fis") & (after["run"] == 1)
+    assert set(after.loc[replaced, "command"]) == {"run"}
+    kept = after[~replaced].set_index(key)
+    pd.testing.assert_frame_equal(kept, before.set_index(key).loc[kept.index])
+    # every row is the statistic the command printed into its summary.json
+    stored = {
+        (r.controller, r.seed, r.run, r.robot): r.avg_E_t for r in after.itertuples(index=False)
+    }
+    assert stored == compared  # same settings and seed: run 1 of fis is run 1 of compare's fis
+    summary = _summary(folder)
+    assert {(r["controller"], r["run"]) for r in summary["runs"]} == {
+        (c, k) for c in ("fis", "fixed") for k in (1, 2, 3)
+    }
+    assert cli("report", folder).exit_code == 0
+    report = (folder / "report.md").read_text()
+    assert "| `fis` | `fixed` |" in report  # the verdict's columns
+    for controller in ("fis", "fixed"):
+        assert f"seed 0 `{controller}` | yes | 3 (runs 1–3)" in report
+    assert (folder / "compare.md").exists()  # rebuilt from the stored runs
+
+
+def test_a_second_settings_hash_is_kept_with_its_traces_and_reported_apart(
+    cli, write_yaml, tmp_path
+):
+    out = tmp_path / "out"
+    first = write_yaml(SHORT, "a.yaml")
+    second = write_yaml(SHORT | {"controller": {"r_obs": 0.25}}, "b.yaml")
+    assert cli("run", first, "--jobs", "1", "--out", out).exit_code == 0
+    folder = out / "mini"
+    earlier = _summary(folder)
+    assert cli("run", second, "--jobs", "1", "--out", out).exit_code == 0
+    rows = _rows(folder)
+    hashes = {settings_hash(earlier["settings"]), settings_hash(_summary(folder)["settings"])}
+    assert set(rows["settings"]) == hashes and len(hashes) == 2
+    assert len(rows) == 2 * 2 * 3
+    # the first setting's traces moved, unchanged, to earlier/<hash>-seed0/
+    moved = {run["trace_check"]["sha256"] for run in earlier["runs"]}
+    for path in rows["trace"]:
+        assert (folder / path).is_file()
+    old = rows[rows["settings"] == settings_hash(earlier["settings"])]
+    assert {file_sha256(folder / path) for path in old["trace"]} == moved
+    assert all(path.startswith("earlier/") for path in old["trace"])
+    assert cli("report", folder).exit_code == 0
+    report = (folder / "report.md").read_text()
+    for name in hashes:
+        assert f"`{name}` seed 0 `fis`" in report
+    assert "controller.r_obs = 0.3 (0.25)" in report
+    # back to the first settings: its runs return from earlier/, the second's go there
+    assert cli("run", first, "--runs", "1", "--jobs", "1", "--out", out).exit_code == 0
+    summary = _summary(folder)
+    assert settings_hash(summary["settings"]) == settings_hash(earlier["settings"])
+    assert sorted(run["run"] for run in summary["runs"]) == [1, 2]
+    assert len(list((folder / "earlier").iterdir())) == 1
+
+
+def _entry(controller: str, run: int, seed: int, value: float) -> dict:
+    robots = [
+        {k: (robot if k == "robot" else False if k in store.BOOLEAN else 0 if k ==
+             "collision_steps" else value) for k in STAT_KEYS}
+        for robot in (1, 2, 3)
+    ]  # fmt: skip
+    return {"controller": controller, "run": run, "seed": seed, "trace": None, "robots": robots}
+
+
+def _experiment(**changes):
+    return parse_experiment(SHORT | changes, "mini.yaml")
+
+
+def test_the_same_key_replaces_and_every_other_row_is_kept(tmp_path):
+    folder = tmp_path / "mini"
+    exp = _experiment()
+    store.append_runs(folder, [(exp, [_entry("fis", 1, 0, 1.0), _entry("fis", 2, 0, 2.0)])], "t", "")
+    store.append_runs(folder, [(exp, [_entry("fis", 1, 0, 5.0)])], "t", "")
+    other = _experiment(seed=7)
+    store.append_runs(folder, [(other, [_entry("fis", 1, 7, 9.0)])], "t", "")
+    rows = _rows(folder)
+    got = {(r.seed, r.run, r.robot): r.avg_E_t for r in rows.itertuples()}
+    assert got == {(0, 1, k): 5.0 for k in (1, 2, 3)} | {(0, 2, k): 2.0 for k in (1, 2, 3)} | {
+        (7, 1, k): 9.0 for k in (1, 2, 3)
+    }
+    assert not rows.duplicated(list(KEY)).any()
+    assert not [p for p in tmp_path.rglob(".*")]  # no staging debris
+
+
+def test_the_store_has_every_statistic_and_the_settings_it_hashes(tmp_path):
+    folder = tmp_path / "mini"
+    exp = _experiment()
+    store.append_runs(folder, [(exp, [_entry("fis", 1, 0, 1.0)])], "t", "")
+    found = load_store(folder)
+    assert found is not None
+    assert set(STAT_KEYS) <= set(found.rows.columns)
+    (name,) = found.settings
+    assert name == settings_hash(found.settings[name]) == settings_hash(resolved_dict(exp))
+
+
+def test_the_settings_hash_ignores_what_is_a_key_or_a_count():
+    base = resolved_dict(_experiment())
+    same = resolved_dict(
+        _experiment(seed=3, runs=9, description="other words", controller={"kind": "fixed"})
+    )
+    assert settings_hash(same) == settings_hash(base)
+    assert settings_hash(resolved_dict(_experiment(controller={"r_obs": 0.2}))) != (
+        settings_hash(base)
+    )
+
+
+def test_parquet_and_csv_agree_and_duckdb_reads_the_store(cli, write_yaml, tmp_path):
+    duckdb = pytest.importorskip("duckdb")
+    exp, out = write_yaml(SHORT), tmp_path / "out"
+    assert cli("compare", exp, "--runs", "2", "--jobs", "1", "--out", out).exit_code == 0
+    folder = out / "mini" / "store"
+    parquet = pd.read_parquet(folder / "results.parquet")
+    csv = pd.read_csv(folder / "results.csv")
+    assert list(csv.columns) == list(parquet.columns)
+    for column in parquet.columns:
+        ours, theirs = parquet[column], csv[column]
+        if pd.api.types.is_float_dtype(ours):
+            pd.testing.assert_series_equal(ours, theirs.astype(float), check_exact=True)
+        else:
+            assert ours.astype(str).tolist() == theirs.astype(str).tolist(), column
+    query = (
+        f"SELECT controller, count(*) AS n, avg(avg_E_t) AS e FROM '{folder}/results.parquet' "
+        "GROUP BY controller ORDER BY controller"
+    )
+    sql = duckdb.sql(query).df()
+    grouped = parquet.groupby("controller")["avg_E_t"].agg(["size", "mean"])
+    assert sql["controller"].tolist() == grouped.index.tolist()
+    assert sql["n"].tolist() == grouped["size"].tolist()
+    assert sql["e"].to_numpy() == pytest.approx(grouped["mean"].to_numpy(), rel=1e-12)
+
+
+def test_an_interrupted_append_leaves_the_previous_store_intact(tmp_path, monkeypatch):
+    folder = tmp_path / "mini"
+    exp = _experiment()
+    store.append_runs(folder, [(exp, [_entry("fis", 1, 0, 1.0)])], "t", "")
+    before = _snapshot(tmp_path)
+
+    def cut(*_args, **_kwargs):  # the Parquet file is written, then Ctrl-C
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(pd.DataFrame, "to_csv", cut)
+    with pytest.raises(KeyboardInterrupt):
+        store.append_runs(folder, [(exp, [_entry("fis", 2, 0, 2.0)])], "t", "")
+    assert _snapshot(tmp_path) == before  # the same files, the same bytes, no debris
+
+
+def test_a_full_disk_while_writing_the_store_keeps_the_previous_result(
+    cli, write_yaml, tmp_path, monkeypatch
+):
+    exp, out = write_yaml(SHORT), tmp_path / "out"
+    assert cli("run", exp, "--jobs", "1", "--out", out).exit_code == 0
+    before = _snapshot(out)
+
+    def full(*_args, **_kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(pd.DataFrame, "to_parquet", full)
+    result = cli("run", exp, "--seed", "4", "--jobs", "1", "--out", out)
+    assert result.exit_code == 2
+    assert "results.parquet: No space left on device" in result.output.replace("\n", "")
+    assert _snapshot(out) == before
