@@ -16,6 +16,7 @@ import sys
 import time
 from pathlib import Path
 
+import pandas as pd
 import pytest
 import yaml
 from conftest import MINIMAL
@@ -107,12 +108,18 @@ def _assert_unchanged_after_next_start(out: Path, snapshot: dict[str, str], long
     )
     assert done.returncode == 0, done.stderr
     after = _snapshot(out)
-    assert sorted(after) == [
+    # the new result is added: the previous one (another seed) kept byte for byte in earlier/
+    (group,) = [p.name for p in (out / "mini" / "earlier").iterdir()]
+    for name in ("runs/fis-seed1.csv", "runs/fis-seed2.csv", "summary.json"):
+        assert after[f"mini/earlier/{group}/{name}"] == snapshot[f"mini/{name}"]
+    assert sorted(k for k in after if not k.startswith(("mini/earlier/", "mini/store/"))) == [
         "mini/runs/fis-seed1.csv",
         "mini/summary.json",
         "mini/sweep-x/sweep.md",
     ]
     assert after["mini/sweep-x/sweep.md"] == snapshot["mini/sweep-x/sweep.md"]
+    rows = pd.read_parquet(out / "mini" / "store" / "results.parquet")
+    assert sorted(set(zip(rows["seed"], rows["run"], strict=True))) == [(0, 1), (0, 2), (3, 1)]
 
 
 def _only_debris(out: Path, snapshot: dict[str, str]) -> bool:
