@@ -17,7 +17,7 @@ from conftest import MINIMAL
 from fpfm_cli import store
 from fpfm_cli.analysis.metrics import STAT_KEYS
 from fpfm_cli.analysis.results import KEY, load_store, settings_hash
-from fpfm_cli.loading import parse_experiment, resolved_dict
+from fpfm_cli.loading import load_experiment, parse_experiment, resolved_dict
 from fpfm_cli.trace import file_sha256
 
 SHORT = MINIMAL | {"duration": 1.0, "runs": 2}
@@ -119,12 +119,19 @@ def test_a_second_settings_hash_is_kept_with_its_traces_and_reported_apart(
 
 
 def _entry(controller: str, run: int, seed: int, value: float) -> dict:
-    robots = [
-        {k: (robot if k == "robot" else False if k in store.BOOLEAN else 0 if k ==
-             "collision_steps" else value) for k in STAT_KEYS}
-        for robot in (1, 2, 3)
-    ]  # fmt: skip
+    """A runner entry whose statistics are all ``value`` (no contact, no success)."""
+
+    def stat(key: str, robot: int) -> object:
+        if key == "robot":
+            return robot
+        return False if key in store.BOOLEAN else 0 if key == "collision_steps" else value
+
+    robots = [{key: stat(key, robot) for key in STAT_KEYS} for robot in (1, 2, 3)]
     return {"controller": controller, "run": run, "seed": seed, "trace": None, "robots": robots}
+
+
+def _append(folder: Path, exp, *entries: dict) -> None:
+    store.append_runs(folder, [(exp, list(entries))], "test", "mini.yaml")
 
 
 def _experiment(**changes):
@@ -134,10 +141,9 @@ def _experiment(**changes):
 def test_the_same_key_replaces_and_every_other_row_is_kept(tmp_path):
     folder = tmp_path / "mini"
     exp = _experiment()
-    store.append_runs(folder, [(exp, [_entry("fis", 1, 0, 1.0), _entry("fis", 2, 0, 2.0)])], "t", "")
-    store.append_runs(folder, [(exp, [_entry("fis", 1, 0, 5.0)])], "t", "")
-    other = _experiment(seed=7)
-    store.append_runs(folder, [(other, [_entry("fis", 1, 7, 9.0)])], "t", "")
+    _append(folder, exp, _entry("fis", 1, 0, 1.0), _entry("fis", 2, 0, 2.0))
+    _append(folder, exp, _entry("fis", 1, 0, 5.0))
+    _append(folder, _experiment(seed=7), _entry("fis", 1, 7, 9.0))
     rows = _rows(folder)
     got = {(r.seed, r.run, r.robot): r.avg_E_t for r in rows.itertuples()}
     assert got == {(0, 1, k): 5.0 for k in (1, 2, 3)} | {(0, 2, k): 2.0 for k in (1, 2, 3)} | {
@@ -150,12 +156,15 @@ def test_the_same_key_replaces_and_every_other_row_is_kept(tmp_path):
 def test_the_store_has_every_statistic_and_the_settings_it_hashes(tmp_path):
     folder = tmp_path / "mini"
     exp = _experiment()
-    store.append_runs(folder, [(exp, [_entry("fis", 1, 0, 1.0)])], "t", "")
+    _append(folder, exp, _entry("fis", 1, 0, 1.0))
     found = load_store(folder)
     assert found is not None
     assert set(STAT_KEYS) <= set(found.rows.columns)
     (name,) = found.settings
     assert name == settings_hash(found.settings[name]) == settings_hash(resolved_dict(exp))
+    # the stored YAML is an experiment of its own, with the same hash
+    stored = folder / "store" / "settings" / f"{name}.yaml"
+    assert settings_hash(resolved_dict(load_experiment(stored))) == name
 
 
 def test_the_settings_hash_ignores_what_is_a_key_or_a_count():
@@ -197,7 +206,7 @@ def test_parquet_and_csv_agree_and_duckdb_reads_the_store(cli, write_yaml, tmp_p
 def test_an_interrupted_append_leaves_the_previous_store_intact(tmp_path, monkeypatch):
     folder = tmp_path / "mini"
     exp = _experiment()
-    store.append_runs(folder, [(exp, [_entry("fis", 1, 0, 1.0)])], "t", "")
+    _append(folder, exp, _entry("fis", 1, 0, 1.0))
     before = _snapshot(tmp_path)
 
     def cut(*_args, **_kwargs):  # the Parquet file is written, then Ctrl-C
@@ -205,7 +214,7 @@ def test_an_interrupted_append_leaves_the_previous_store_intact(tmp_path, monkey
 
     monkeypatch.setattr(pd.DataFrame, "to_csv", cut)
     with pytest.raises(KeyboardInterrupt):
-        store.append_runs(folder, [(exp, [_entry("fis", 2, 0, 2.0)])], "t", "")
+        _append(folder, exp, _entry("fis", 2, 0, 2.0))
     assert _snapshot(tmp_path) == before  # the same files, the same bytes, no debris
 
 
