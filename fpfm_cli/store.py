@@ -172,7 +172,7 @@ def _write_store(
     """Write into ``destination`` the store ``previous`` plus the rows ``new`` and the hashed
     ``settings`` they come from; traces are looked up in ``folder`` (as it will be published)."""
     old = load_store(previous.parent) if (previous / PARQUET).exists() else None
-    frame = _merged(None if old is None else old.rows, new.drop(columns="trace", errors="ignore"))
+    frame = _merged(None if old is None else old.rows, new)
     traces = _trace_paths(folder)
     frame["trace"] = [
         traces.get((c, h, int(s), int(r)))
@@ -236,10 +236,10 @@ def append_runs(
     folder = Path(folder)
     target = folder / STORE
     recover(target)
-    batches = list(batches)
-    new = pd.concat(
-        [rows(exp, runs, command, source) for exp, runs in batches if runs], ignore_index=True
-    )
+    batches = [(exp, runs) for exp, runs in batches if runs]
+    if not batches:
+        return target / PARQUET
+    new = pd.concat([rows(exp, runs, command, source) for exp, runs in batches], ignore_index=True)
     staged = Staged(target)
     try:
         staged.path.mkdir(parents=True)

@@ -84,6 +84,20 @@ def test_run_after_compare_keeps_both_controllers_in_the_store_and_the_report(
     assert (folder / "compare.md").exists()  # rebuilt from the stored runs
 
 
+def test_compare_after_run_compares_with_the_kept_runs(cli, write_yaml, tmp_path):
+    exp, out = write_yaml(SHORT), tmp_path / "out"
+    folder = out / "mini"
+    assert cli("run", exp, "--controller", "fixed", "--jobs", "1", "--out", out).exit_code == 0
+    fixed = _stats_of(_summary(folder))
+    result = cli("compare", exp, "--controllers", "fis", "--runs", "2", "--jobs", "1", "--out", out)
+    assert result.exit_code == 0
+    rows = _rows(folder)
+    assert sorted(set(rows["controller"])) == ["fis", "fixed"] and len(rows) == 2 * 2 * 3
+    assert {k: v for k, v in _stats_of(_summary(folder)).items() if k[0] == "fixed"} == fixed
+    compared = pd.read_csv(folder / "compare.csv")
+    assert {"fis", "fixed"} <= set(compared["controller"])  # fpfm compare used the kept runs
+
+
 def test_a_second_settings_hash_is_kept_with_its_traces_and_reported_apart(
     cli, write_yaml, tmp_path
 ):
