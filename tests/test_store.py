@@ -59,6 +59,7 @@ def test_run_after_compare_keeps_both_controllers_in_the_store_and_the_report(
     compared = _stats_of(_summary(folder))
     before = _rows(folder)
     assert cli("run", exp, "--runs", "1", "--jobs", "1", "--out", out).exit_code == 0
+    assert not (folder / "compare.md").exists()  # derived from the old runs: not carried over
     after = _rows(folder)
     # fis run 1 replaced (the same key), every other row of compare kept byte for byte
     assert len(after) == len(before) == 2 * 3 * 3
@@ -82,6 +83,7 @@ def test_run_after_compare_keeps_both_controllers_in_the_store_and_the_report(
     for controller in ("fis", "fixed"):
         assert f"seed 0 `{controller}` | yes | 3 (runs 1–3)" in report
     assert (folder / "compare.md").exists()  # rebuilt from the stored runs
+    assert "Computed (`fis`, settings `" in report  # Table 1 names its settings
 
 
 def test_compare_after_run_compares_with_the_kept_runs(cli, write_yaml, tmp_path):

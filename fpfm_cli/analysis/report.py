@@ -33,9 +33,7 @@ from fpfm_cli.analysis.results import (
     SETTINGS,
     STORE,
     Results,
-    Store,
     load_results,
-    load_store,
     load_summary,
     settings_hash,
 )
@@ -90,7 +88,7 @@ def _table_section(
     lines = [
         f"## Table {number}",
         "",
-        f"Computed (`{exp.controller}`, {_tabled(computed)}), m:",
+        f"Computed (`{exp.controller}`{_of(exp)}, {_tabled(computed)}), m:",
         "",
         markdown_table(tables.wide(computed, shown)),
     ]
@@ -159,7 +157,8 @@ def _accuracy_section(exp: Results, t1: pd.DataFrame, t2: pd.DataFrame) -> list[
     lines = [
         "## Accuracy over the runs",
         "",
-        f"Per robot, 100 · (1 − mean over runs of avg E / L), L = {length} m; overall = "
+        f"`{exp.controller}`{_of(exp)}: per robot, 100 · (1 − mean over runs of avg E / L), "
+        f"L = {length} m; overall = "
         "mean over robots.",
         "",
     ]
@@ -267,7 +266,7 @@ def _intervals_section(exp: Results, every: list[pd.DataFrame]) -> list[str]:
     return [
         f"## Every run: mean [{PERCENT} interval]",
         "",
-        f"`{exp.controller}`, per robot, over all {n} runs (BCa bootstrap over runs, "
+        f"`{exp.controller}`{_of(exp)}, per robot, over all {n} runs (BCa bootstrap over runs, "
         f"{RESAMPLES:,} resamples, generator seed {SEED}); Tables 1–2 above lay out "
         f"{_tabled(_first_runs(every[0]))} as the paper does.{few}",
         "",
@@ -280,7 +279,7 @@ def _figures_section(exp: Results) -> list[str]:
     lines = [
         "## Figures",
         "",
-        f"Run {run} of `{exp.controller}`"
+        f"Run {run} of `{exp.controller}`{_of(exp)}"
         + (" (other runs drawn thinly in the trajectories)." if len(exp.traces) > 1 else "."),
         "",
     ]
@@ -294,8 +293,18 @@ def _current(summary: dict[str, Any]) -> tuple[str, int]:
     return settings_hash(summary["settings"]), int(summary["settings"]["seed"])
 
 
-def _origin_note(exp: Results, store: Store | None) -> list[str]:
+def _of(exp: Results) -> str:
+    """ ", settings `<hash>` seed S": which stored settings a table is from ("" without a
+    store, whose settings/<hash>.yaml would name them)."""
+    if exp.store is None:
+        return ""
+    name, seed = _current(exp.summary)
+    return f", settings `{name}` seed {seed}"
+
+
+def _origin_note(exp: Results) -> list[str]:
     """Which settings the tables are from, and what else the store holds."""
+    store = exp.store
     if store is None:
         return []
     name, seed = _current(exp.summary)
@@ -309,9 +318,7 @@ def _origin_note(exp: Results, store: Store | None) -> list[str]:
     ]
 
 
-def _report_text(
-    exp: Results, t1: pd.DataFrame, t2: pd.DataFrame, store: Store | None = None
-) -> str:
+def _report_text(exp: Results, t1: pd.DataFrame, t2: pd.DataFrame) -> str:
     summary = exp.summary
     versions = ", ".join(f"{k} {v}" for k, v in summary.get("versions", {}).items())
     lines = [
@@ -325,7 +332,7 @@ def _report_text(
         "",
         f"**Headline.** {headline(summary, exp.controller)}.",
         "",
-        *_origin_note(exp, store),
+        *_origin_note(exp),
     ]
     if exp.paper is not None:
         lines += [
@@ -344,8 +351,8 @@ def _report_text(
     lines += _intervals_section(exp, [t1, t2])
     lines += verdict_section(exp)
     lines += _figures_section(exp)
-    if store is not None:
-        lines += store_section(store, _current(summary))
+    if exp.store is not None:
+        lines += store_section(exp.store, _current(summary))
     return "\n".join(lines).rstrip() + "\n"
 
 
@@ -369,15 +376,14 @@ def _write_csv(path: Path, frame: pd.DataFrame) -> Path:
 def build_report(exp_dir: Path) -> list[Path]:
     """Write the report of the experiment folder ``exp_dir``; return the files written."""
     exp = load_results(Path(exp_dir))
-    store = load_store(exp.folder)
     t1 = tables.table1(exp.summary, exp.controller)
     t2 = tables.table2(exp.summary, exp.controller)
     written = [_write_csv(exp.folder / "table1.csv", t1), _write_csv(exp.folder / "table2.csv", t2)]
     for name, fig in _figures(exp).items():
         written.append(atomic_savefig(fig, exp.folder / name, dpi=130))
-    if store is not None and len(tables.controllers(exp.summary)) > 1:
+    if exp.store is not None and len(tables.controllers(exp.summary)) > 1:
         written += write_compare(exp.folder)  # of the stored runs: a later `fpfm run` added some
-    written.append(atomic_write_text(exp.folder / "report.md", _report_text(exp, t1, t2, store)))
+    written.append(atomic_write_text(exp.folder / "report.md", _report_text(exp, t1, t2)))
     return written
 
 

@@ -283,6 +283,7 @@ class Results:
     traces: dict[int, pd.DataFrame]  # run → trace of the analysed controller
     timelines: dict[tuple[str, int], dict[str, Any]]  # (controller, run) → formation_timeline
     paper: dict[str, Any] | None  # paper.yaml's entry for this experiment
+    store: Store | None  # the folder's results store (None in a folder written without one)
 
     @property
     def geometry(self) -> dict[str, Any]:
@@ -290,7 +291,7 @@ class Results:
 
 
 def load_results(folder: Path) -> Results:
-    """summary.json, every trace it lists and their formation timelines, checked."""
+    """summary.json, every trace it lists and their formation timelines, checked; the store."""
     source = folder / "summary.json"
     summary = load_summary(source)
     settings = _metric_settings(summary, source)
@@ -309,4 +310,5 @@ def load_results(folder: Path) -> Results:
         if run["controller"] == controller:
             traces[run["run"]] = trace
     paper = load_paper_reference()["experiments"].get(summary["experiment"])
-    return Results(folder, summary, settings, controller, traces, timelines, paper)
+    store = load_store(folder)
+    return Results(folder, summary, settings, controller, traces, timelines, paper, store)
