@@ -198,26 +198,33 @@ def scan(
         typer.echo(f"{a:6.1f}  {r:.4f}" if math.isfinite(r) else f"{a:6.1f}  {r}")
 
 
+def _is_results(folder: Path) -> bool:
+    """An experiment folder: runs with traces (summary.json) or a results store."""
+    return (folder / "summary.json").exists() or (folder / "store" / "results.parquet").exists()
+
+
 def _report_dirs(targets: list[str], root: Path) -> list[Path]:
     if not targets:
-        dirs = sorted(p.parent for p in root.glob("*/summary.json"))
+        dirs = sorted(p for p in root.glob("*/") if _is_results(p))
         if not dirs:
             raise FpfmError(
-                f"{root}: no experiment folders with summary.json (run `fpfm run` first)"
+                f"{root}: no experiment folders with summary.json or a results store "
+                "(run `fpfm run` first)"
             )
         return dirs
     out = []
     for t in targets:
         p = Path(t)
-        if (p / "summary.json").exists():
+        if _is_results(p):
             out.append(p)
             continue
         name = p.name.removesuffix(".yaml")
-        if (root / name / "summary.json").exists():
+        if _is_results(root / name):
             out.append(root / name)
             continue
         raise FpfmError(
-            f"{t}: expected an experiment folder with summary.json or a name under {root}/"
+            f"{t}: expected an experiment folder with summary.json or a results store, or a "
+            f"name under {root}/"
         )
     return out
 

@@ -249,3 +249,17 @@ def test_a_full_disk_while_writing_the_store_keeps_the_previous_result(
     assert result.exit_code == 2
     assert "results.parquet: No space left on device" in result.output.replace("\n", "")
     assert _snapshot(out) == before
+
+
+def test_a_folder_with_only_a_store_is_reported(cli, tmp_path):
+    folder = tmp_path / "reports" / "mini"
+    _append(folder, _experiment(), _entry("fis", 1, 0, 1.0), _entry("fis", 2, 0, 3.0))
+    _append(folder, _experiment(controller={"r_obs": 0.2}), _entry("fixed", 1, 0, 2.0))
+    result = cli("report", "--reports", tmp_path / "reports")
+    assert result.exit_code == 0, result.output
+    report = (folder / "report.md").read_text()
+    assert "no Tables 1–2" in report
+    # avg E_t of fis: the mean over its two runs of the robots' mean (1.0 and 3.0)
+    assert "seed 0 `fis` | 2 (runs 1–2) | 2.0000 [" in report
+    assert "controller.r_obs = 0.2 (0.3)" in report or "controller.r_obs = 0.3 (0.2)" in report
+    assert "results store only" in (tmp_path / "reports" / "index.md").read_text()

@@ -33,7 +33,9 @@ from fpfm_cli.analysis.results import (
     SETTINGS,
     STORE,
     Results,
+    Store,
     load_results,
+    load_store,
     load_summary,
     settings_hash,
 )
@@ -373,9 +375,28 @@ def _write_csv(path: Path, frame: pd.DataFrame) -> Path:
     return atomic_write(path, lambda fh: frame.to_csv(fh, index=False))
 
 
+def _store_only_text(store: Store) -> str:
+    """report.md of a folder whose store holds runs but which keeps no traces (a sweep's)."""
+    name = str(store.rows["experiment"].iloc[0])
+    lines = [
+        f"# {name}",
+        "",
+        "This folder keeps no traces (no summary.json: `fpfm sweep` keeps none), so there are "
+        f"no Tables 1–2 or figures; `fpfm run` adds them. Its results store holds "
+        f"{len(store.rows)} robot-run rows.",
+        "",
+        *store_section(store, None),
+    ]
+    return "\n".join(lines).rstrip() + "\n"
+
+
 def build_report(exp_dir: Path) -> list[Path]:
     """Write the report of the experiment folder ``exp_dir``; return the files written."""
-    exp = load_results(Path(exp_dir))
+    folder = Path(exp_dir)
+    store = load_store(folder)
+    if store is not None and not (folder / "summary.json").exists():
+        return [atomic_write_text(folder / "report.md", _store_only_text(store))]
+    exp = load_results(folder)
     t1 = tables.table1(exp.summary, exp.controller)
     t2 = tables.table2(exp.summary, exp.controller)
     written = [_write_csv(exp.folder / "table1.csv", t1), _write_csv(exp.folder / "table2.csv", t2)]
@@ -393,6 +414,9 @@ def write_index(reports_root: Path) -> Path:
     lines = ["# fpfm reports", ""]
     for report in sorted(root.glob("*/report.md")):
         folder = report.parent.name
+        if not (report.parent / "summary.json").exists():
+            lines.append(f"- [{folder}]({folder}/report.md) — results store only (no traces).")
+            continue
         try:
             summary = load_summary(report.parent / "summary.json")
         except FpfmError as exc:

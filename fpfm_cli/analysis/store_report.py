@@ -65,16 +65,16 @@ def _origin(rows: pd.DataFrame) -> str:
     return f"{commands}, {rows['written'].max()}, fpfm {code}"
 
 
-def group_table(store: Store, current: tuple[str, int]) -> pd.DataFrame:
+def group_table(store: Store, current: tuple[str, int] | None) -> pd.DataFrame:
     """One row per settings × seed × controller: runs, measures (mean [95 % CI] over runs),
     arrivals and contacts, origin; "tables above" marks the settings the tables are from."""
     table = {}
     for (name, seed, controller), rows in store.rows.groupby(GROUP, sort=True):
         runs = _per_run(rows)
-        row = {
-            "tables above": "yes" if (name, int(seed)) == current else "",
-            "runs": f"{len(runs)} (runs {runs.index.min()}–{runs.index.max()})",
-        }
+        row = {}
+        if current is not None:
+            row["tables above"] = "yes" if (name, int(seed)) == current else ""
+        row["runs"] = f"{len(runs)} (runs {runs.index.min()}–{runs.index.max()})"
         for column, heading, decimals, _ in MEASURES:
             row[heading] = mean_interval(runs[column].dropna()).text(decimals)
         row["arrived (robot-runs)"] = f"{runs['arrived'].sum()}/{runs['robots'].sum()}"
@@ -84,17 +84,23 @@ def group_table(store: Store, current: tuple[str, int]) -> pd.DataFrame:
     return pd.DataFrame.from_dict(table, orient="index")
 
 
-def store_section(store: Store, current: tuple[str, int]) -> list[str]:
-    """The section: the table of every group, then each other hash's differing settings."""
-    name, seed = current
+def store_section(store: Store, current: tuple[str, int] | None) -> list[str]:
+    """The section: the table of every group, then each other hash's differing settings
+    (against ``current``'s, the settings of the report's tables, else the first hash)."""
+    name = current[0] if current is not None else min(store.settings)
+    marked = (
+        ""
+        if current is None
+        else f' "tables above": the settings and seed of the tables and figures above '
+        f"(`{name}`, seed {current[1]})."
+    )
     lines = [
         "## Results store",
         "",
         f"Every run this folder's store (`{STORE}/results.parquet`, docs/results.md) holds, "
         f"by settings hash (`{STORE}/{SETTINGS}/<hash>.yaml`), base seed and controller; "
         f"mean over runs [{PERCENT} interval] of each run's robot mean (clearance: the run's "
-        'minimum, stuck time: its maximum). "tables above": the settings and seed of the '
-        f"tables and figures above (`{name}`, seed {seed}).",
+        f"minimum, stuck time: its maximum).{marked}",
         "",
         markdown_table(group_table(store, current)),
     ]
