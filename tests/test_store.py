@@ -263,3 +263,15 @@ def test_a_folder_with_only_a_store_is_reported(cli, tmp_path):
     assert "seed 0 `fis` | 2 (runs 1–2) | 2.0000 [" in report
     assert "controller.r_obs = 0.2 (0.3)" in report or "controller.r_obs = 0.3 (0.2)" in report
     assert "results store only" in (tmp_path / "reports" / "index.md").read_text()
+
+
+def test_an_append_without_traces_keeps_the_trace_of_a_run_it_replaces(cli, write_yaml, tmp_path):
+    exp, out = write_yaml(SHORT), tmp_path / "out"
+    assert cli("run", exp, "--jobs", "1", "--out", out).exit_code == 0
+    folder = out / "mini"
+    _append(folder, _experiment(), _entry("fis", 1, 0, 7.0))  # as a sweep cell would
+    rows = _rows(folder)
+    first = rows[rows["run"] == 1]
+    assert set(first["avg_E_t"]) == {7.0} and set(first["command"]) == {"test"}
+    assert set(rows["trace"]) == {"runs/fis-seed1.csv", "runs/fis-seed2.csv"}
+    assert set(rows.loc[rows["run"] == 2, "command"]) == {"run"}
