@@ -51,7 +51,6 @@ def run(
     """Simulate the experiment's seeded runs; add them to the folder's traces and store."""
     from fpfm_cli import runner, store
     from fpfm_cli.limits import check_command
-    from fpfm_cli.loading import resolved_dict
     from fpfm_cli.outputs import transaction
 
     with user_errors():
@@ -74,7 +73,7 @@ def run(
         )
         out_dir = out / exp.name
         with transaction(out_dir) as staging:
-            kept = store.carry_over(out_dir, staging, resolved_dict(exp))
+            kept = store.carry_over(out_dir, staging, exp)
             job_list = [runner.RunJob(exp, kind, k, staging) for k in range(1, exp.runs + 1)]
             results = execute(job_list, jobs)
             store.record(out_dir, staging, exp, str(path), kept, results, "run")

@@ -15,7 +15,7 @@ group's earlier runs if there are any.
 
 For ``fpfm run`` and ``fpfm compare``, inside :func:`fpfm_cli.outputs.transaction`::
 
-    kept = carry_over(target, staging, settings)      # before the runs
+    kept = carry_over(target, staging, exp)           # before the runs
     record(target, staging, exp, source, kept, new, "run")
 
 For a command that keeps no traces (``fpfm sweep``), holding the folder's lock::
@@ -122,10 +122,10 @@ def _link_group(folder: Path, summary: dict[str, Any], destination: Path) -> lis
     return present
 
 
-def carry_over(target: Path, staging: Path, settings: dict[str, Any]) -> list[dict[str, Any]]:
-    """Fill ``staging`` with what ``target`` keeps; return the runs of ``settings``' group
-    already stored (their traces now in ``staging/runs``), to be merged by :func:`record`."""
-    group = group_name(settings)
+def carry_over(target: Path, staging: Path, exp: Experiment) -> list[dict[str, Any]]:
+    """Fill ``staging`` with what ``target`` keeps; return the runs of ``exp``'s group (its
+    settings and seed) already stored, their traces now in ``staging/runs``, for :func:`record`."""
+    group = group_name(resolved_dict(exp))
     if (target / EARLIER).is_dir():
         for path in sorted((target / EARLIER).rglob("*")):
             if path.is_file():

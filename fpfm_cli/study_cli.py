@@ -96,7 +96,6 @@ def compare(
     from fpfm_cli.analysis.compare_report import write_compare, write_overview
     from fpfm_cli.analysis.results import load_summary
     from fpfm_cli.limits import check_command
-    from fpfm_cli.loading import resolved_dict
     from fpfm_cli.outputs import transaction
 
     with user_errors():
@@ -113,7 +112,7 @@ def compare(
         )
         out_dir = out / exp.name
         with transaction(out_dir) as staging:
-            kept = store.carry_over(out_dir, staging, resolved_dict(exp))
+            kept = store.carry_over(out_dir, staging, exp)
             job_list = [
                 runner.RunJob(exp, kind, k, staging)
                 for kind in kinds
