@@ -275,3 +275,8 @@ def test_an_append_without_traces_keeps_the_trace_of_a_run_it_replaces(cli, writ
     assert set(first["avg_E_t"]) == {7.0} and set(first["command"]) == {"test"}
     assert set(rows["trace"]) == {"runs/fis-seed1.csv", "runs/fis-seed2.csv"}
     assert set(rows.loc[rows["run"] == 2, "command"]) == {"run"}
+    # a controller the sweep added is in the store, not in the tables (which are summary.json's)
+    _append(folder, _experiment(), _entry("fixed", 1, 0, 7.0))
+    assert cli("report", folder).exit_code == 0
+    report = (folder / "report.md").read_text()
+    assert "seed 0 `fis` | yes |" in report and "seed 0 `fixed` |  |" in report

@@ -354,7 +354,7 @@ def _report_text(exp: Results, t1: pd.DataFrame, t2: pd.DataFrame) -> str:
     lines += verdict_section(exp)
     lines += _figures_section(exp)
     if exp.store is not None:
-        lines += store_section(exp.store, _current(summary))
+        lines += store_section(exp.store, _current(summary), tables.controllers(summary))
     return "\n".join(lines).rstrip() + "\n"
 
 

@@ -4,6 +4,7 @@ change against those the report's tables are from."""
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from typing import Any
 
 import pandas as pd
@@ -65,15 +66,19 @@ def _origin(rows: pd.DataFrame) -> str:
     return f"{commands}, {rows['written'].max()}, fpfm {code}"
 
 
-def group_table(store: Store, current: tuple[str, int] | None) -> pd.DataFrame:
+def group_table(
+    store: Store, current: tuple[str, int] | None, shown: Collection[str] = ()
+) -> pd.DataFrame:
     """One row per settings × seed × controller: runs, measures (mean [95 % CI] over runs),
-    arrivals and contacts, origin; "tables above" marks the settings the tables are from."""
+    arrivals and contacts, origin; "tables above" marks the runs of the ``current`` settings and
+    seed whose controller is one of ``shown`` (those of summary.json: the report's tables)."""
     table = {}
     for (name, seed, controller), rows in store.rows.groupby(GROUP, sort=True):
         runs = _per_run(rows)
         row = {}
         if current is not None:
-            row["tables above"] = "yes" if (name, int(seed)) == current else ""
+            above = (name, int(seed)) == current and controller in shown
+            row["tables above"] = "yes" if above else ""
         row["runs"] = f"{len(runs)} (runs {runs.index.min()}–{runs.index.max()})"
         for column, heading, decimals, _ in MEASURES:
             row[heading] = mean_interval(runs[column].dropna()).text(decimals)
@@ -84,15 +89,17 @@ def group_table(store: Store, current: tuple[str, int] | None) -> pd.DataFrame:
     return pd.DataFrame.from_dict(table, orient="index")
 
 
-def store_section(store: Store, current: tuple[str, int] | None) -> list[str]:
-    """The section: the table of every group, then each other hash's differing settings
-    (against ``current``'s, the settings of the report's tables, else the first hash)."""
+def store_section(
+    store: Store, current: tuple[str, int] | None, shown: Collection[str] = ()
+) -> list[str]:
+    """The section: the table of every group (:func:`group_table`), then each other hash's
+    differing settings (against ``current``'s, the report's tables', else the first hash)."""
     name = current[0] if current is not None else min(store.settings)
     marked = (
         ""
         if current is None
-        else f' "tables above": the settings and seed of the tables and figures above '
-        f"(`{name}`, seed {current[1]})."
+        else f' "tables above": the runs the tables, figures and verdicts above are from '
+        f"(settings `{name}`, seed {current[1]}, with traces in `runs/`)."
     )
     lines = [
         "## Results store",
@@ -102,7 +109,7 @@ def store_section(store: Store, current: tuple[str, int] | None) -> list[str]:
         f"mean over runs [{PERCENT} interval] of each run's robot mean (clearance: the run's "
         f"minimum, stuck time: its maximum).{marked}",
         "",
-        markdown_table(group_table(store, current)),
+        markdown_table(group_table(store, current, shown)),
     ]
     reference = store.settings.get(name)
     others = [h for h in store.settings if h != name]
