@@ -116,8 +116,8 @@ def run(
     jobs: JobsOpt = None,
     out: OutOpt = Path("reports"),
 ) -> None:
-    """Simulate the experiment's seeded runs; write traces and summary.json."""
-    from fpfm_cli import runner
+    """Simulate the experiment's seeded runs; add them to the folder's traces and store."""
+    from fpfm_cli import runner, store
     from fpfm_cli.limits import check_command
     from fpfm_cli.outputs import transaction
 
@@ -141,12 +141,14 @@ def run(
         )
         out_dir = out / exp.name
         with transaction(out_dir) as staging:
+            kept = store.carry_over(out_dir, staging, exp)
             job_list = [runner.RunJob(exp, kind, k, staging) for k in range(1, exp.runs + 1)]
             results = execute(job_list, jobs)
-            runner.write_summary(staging, runner.summary_record(exp, str(path), results))
+            store.record(out_dir, staging, exp, str(path), kept, results, "run")
     print_results(results)
     console.print(
-        f"traces: {markup(out_dir / 'runs')}   summary: {markup(out_dir / 'summary.json')}"
+        f"traces: {markup(out_dir / 'runs')}   summary: {markup(out_dir / 'summary.json')}   "
+        f"store: {markup(out_dir / 'store')}"
     )
     console.print(f"next: fpfm report {markup(out_dir)}")
 
@@ -313,26 +315,33 @@ def schema(
     typer.echo("\n\n".join(schema_doc.entry_text(k, width) for k in found))
 
 
+def _is_results(folder: Path) -> bool:
+    """An experiment folder: runs with traces (summary.json) or a results store."""
+    return (folder / "summary.json").exists() or (folder / "store" / "results.parquet").exists()
+
+
 def _report_dirs(targets: list[str], root: Path) -> list[Path]:
     if not targets:
-        dirs = sorted(p.parent for p in root.glob("*/summary.json"))
+        dirs = sorted(p for p in root.glob("*/") if _is_results(p))
         if not dirs:
             raise FpfmError(
-                f"{root}: no experiment folders with summary.json (run `fpfm run` first)"
+                f"{root}: no experiment folders with summary.json or a results store "
+                "(run `fpfm run` first)"
             )
         return dirs
     out = []
     for t in targets:
         p = Path(t)
-        if (p / "summary.json").exists():
+        if _is_results(p):
             out.append(p)
             continue
         name = p.name.removesuffix(".yaml")
-        if (root / name / "summary.json").exists():
+        if _is_results(root / name):
             out.append(root / name)
             continue
         raise FpfmError(
-            f"{t}: expected an experiment folder with summary.json or a name under {root}/"
+            f"{t}: expected an experiment folder with summary.json or a results store, or a "
+            f"name under {root}/"
         )
     return out
 

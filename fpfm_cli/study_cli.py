@@ -89,8 +89,9 @@ def compare(
     ] = None,
     seed: SeedOpt = None,
 ) -> None:
-    """Run every controller on the same seeds; write traces, summary.json and compare.md/.csv."""
-    from fpfm_cli import runner
+    """Run every controller on the same seeds; add them to the folder's traces and store;
+    write compare.md/.csv."""
+    from fpfm_cli import runner, store
     from fpfm_cli.analysis.compare import NAMES, compare_table
     from fpfm_cli.analysis.compare_report import write_compare, write_overview
     from fpfm_cli.analysis.results import load_summary
@@ -111,13 +112,14 @@ def compare(
         )
         out_dir = out / exp.name
         with transaction(out_dir) as staging:
+            kept = store.carry_over(out_dir, staging, exp)
             job_list = [
                 runner.RunJob(exp, kind, k, staging)
                 for kind in kinds
                 for k in range(1, exp.runs + 1)
             ]
             results = execute(job_list, jobs)
-            runner.write_summary(staging, runner.summary_record(exp, str(path), results))
+            store.record(out_dir, staging, exp, str(path), kept, results, "compare")
             names = [p.name for p in write_compare(staging)]
         summary = out_dir / "summary.json"
         written = [summary, *(out_dir / name for name in names), write_overview(out)]
@@ -194,6 +196,7 @@ def sweep(
 ) -> None:
     """Run the grid of --vary values × seeds × controllers; write sweep_runs.csv, sweep.csv,
     sweep.md and heat maps."""
+    from fpfm_cli import store as results_store
     from fpfm_cli import sweep as grid
     from fpfm_cli.analysis import sweep_report
     from fpfm_cli.analysis.compare import NAMES
@@ -264,6 +267,12 @@ def sweep(
                 staged.publish()
             finally:
                 recover(folder)
+            results_store.append_runs(
+                out / base.name,
+                [(cell.experiment, entries) for cell, _, entries in store.runs()],
+                "sweep",
+                str(path),
+            )
             written = [folder / p.name for p in written]
     summary = Table(title=f"{base.name}: where the claim holds (all robot-runs arrive, no stall)")
     first = sweep_report.STATISTICS[metrics[0]]

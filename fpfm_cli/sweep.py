@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from fpfm_cli.analysis import results
 from fpfm_cli.analysis.sweep_report import (
     STATISTICS,
     Axis,
@@ -417,9 +418,9 @@ def build_cells(raw: dict[str, Any], axes: list[Axis], source: str) -> list[Cell
 
 
 def settings_hash(exp: Experiment) -> str:
-    """A cell's settings: its resolved experiment and its FIS as derived (no controller)."""
-    text = json.dumps([resolved_dict(exp), spec_to_dict(exp.fis)], sort_keys=True)
-    return hashlib.sha256(text.encode()).hexdigest()[:12]
+    """A cell's settings hash, the results store's (:func:`.results.settings_hash`): the
+    sweep's tables, its cells/ and the store join on it."""
+    return results.settings_hash(resolved_dict(exp))
 
 
 def cell_yaml(cell: Cell) -> str:

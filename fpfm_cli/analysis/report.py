@@ -1,8 +1,12 @@
 """An experiment's report from its folder: Tables 1–2, figures and verdict beside the paper.
 
-:func:`build_report` reads ``<exp>/summary.json`` and the traces it lists (it never reruns a
-simulation) and writes ``table1.csv``, ``table2.csv``, four figures and ``report.md``;
-:func:`write_index` links every report from ``reports/index.md``. Every number in a report is
+:func:`build_report` reads ``<exp>/summary.json``, the traces it lists and the folder's
+results store (it never reruns a simulation) and writes ``table1.csv``, ``table2.csv``, four
+figures and ``report.md`` (and, in a folder with a store, compare.md when the runs hold more
+than one controller);
+:func:`write_index` links every report from ``reports/index.md``. The tables and figures are
+of the settings and seed of ``summary.json``; the "Results store" section lists everything
+else the store holds, each table naming its settings hash. Every number in a report is
 computed from the traces (directly, or by the runner into ``summary.json``) or is one of the
 paper's labelled reference values (``fpfm_cli/data/paper.yaml``).
 """
@@ -15,6 +19,7 @@ from typing import Any
 import pandas as pd
 
 from fpfm_cli.analysis import metrics, plots, tables
+from fpfm_cli.analysis.compare_report import write_compare
 from fpfm_cli.analysis.markdown import (
     LABELS,
     cell,
@@ -25,8 +30,18 @@ from fpfm_cli.analysis.markdown import (
     runs_by_controller,
 )
 from fpfm_cli.analysis.reference import load_paper_reference
-from fpfm_cli.analysis.results import Results, load_results, load_summary
+from fpfm_cli.analysis.results import (
+    SETTINGS,
+    STORE,
+    Results,
+    Store,
+    load_results,
+    load_store,
+    load_summary,
+    settings_hash,
+)
 from fpfm_cli.analysis.stats import MIN_PAIRS, PERCENT, RESAMPLES, SEED, mean_interval
+from fpfm_cli.analysis.store_report import store_section
 from fpfm_cli.analysis.verdict import verdict_section
 from fpfm_cli.errors import FpfmError
 from fpfm_cli.io import atomic_savefig, atomic_write, atomic_write_text
@@ -80,7 +95,7 @@ def _table_section(
     lines = [
         f"## Table {number}",
         "",
-        f"Computed (`{exp.controller}`, {_tabled(computed)}), m:",
+        f"Computed (`{exp.controller}`{_of(exp)}, {_tabled(computed)}), m:",
         "",
         markdown_table(tables.wide(computed, shown)),
     ]
@@ -149,7 +164,8 @@ def _accuracy_section(exp: Results, t1: pd.DataFrame, t2: pd.DataFrame) -> list[
     lines = [
         "## Accuracy over the runs",
         "",
-        f"Per robot, 100 · (1 − mean over runs of avg E / L), L = {length} m; overall = "
+        f"`{exp.controller}`{_of(exp)}: per robot, 100 · (1 − mean over runs of avg E / L), "
+        f"L = {length} m; overall = "
         "mean over robots.",
         "",
     ]
@@ -257,7 +273,7 @@ def _intervals_section(exp: Results, every: list[pd.DataFrame]) -> list[str]:
     return [
         f"## Every run: mean [{PERCENT} interval]",
         "",
-        f"`{exp.controller}`, per robot, over all {n} runs (BCa bootstrap over runs, "
+        f"`{exp.controller}`{_of(exp)}, per robot, over all {n} runs (BCa bootstrap over runs, "
         f"{RESAMPLES:,} resamples, generator seed {SEED}); Tables 1–2 above lay out "
         f"{_tabled(_first_runs(every[0]))} as the paper does.{few}",
         "",
@@ -270,13 +286,43 @@ def _figures_section(exp: Results) -> list[str]:
     lines = [
         "## Figures",
         "",
-        f"Run {run} of `{exp.controller}`"
+        f"Run {run} of `{exp.controller}`{_of(exp)}"
         + (" (other runs drawn thinly in the trajectories)." if len(exp.traces) > 1 else "."),
         "",
     ]
     for name, caption in FIGURES.items():
         lines += [f"![{caption}]({name})", "", f"*{caption}.*", ""]
     return lines
+
+
+def _current(summary: dict[str, Any]) -> tuple[str, int]:
+    """The settings hash and base seed of summary.json's runs."""
+    return settings_hash(summary["settings"]), int(summary["settings"]["seed"])
+
+
+def _of(exp: Results) -> str:
+    """ ", settings `<hash>` seed S": which stored settings a table is from ("" without a
+    store, whose settings/<hash>.yaml would name them)."""
+    if exp.store is None:
+        return ""
+    name, seed = _current(exp.summary)
+    return f", settings `{name}` seed {seed}"
+
+
+def _origin_note(exp: Results) -> list[str]:
+    """Which settings the tables are from, and what else the store holds."""
+    store = exp.store
+    if store is None:
+        return []
+    name, seed = _current(exp.summary)
+    groups = store.rows.groupby(["settings", "seed", "controller"]).ngroups
+    return [
+        f"**Settings.** Tables, figures and verdicts are from settings `{name}` "
+        f"(`{STORE}/{SETTINGS}/{name}.yaml`), base seed {seed}; the results store holds "
+        f"{len(store.rows)} robot-run rows of {groups} settings × seed × controller "
+        "groups, all listed under [Results store](#results-store).",
+        "",
+    ]
 
 
 def _report_text(exp: Results, t1: pd.DataFrame, t2: pd.DataFrame) -> str:
@@ -293,6 +339,7 @@ def _report_text(exp: Results, t1: pd.DataFrame, t2: pd.DataFrame) -> str:
         "",
         f"**Headline.** {headline(summary, exp.controller)}.",
         "",
+        *_origin_note(exp),
     ]
     if exp.paper is not None:
         lines += [
@@ -311,6 +358,8 @@ def _report_text(exp: Results, t1: pd.DataFrame, t2: pd.DataFrame) -> str:
     lines += _intervals_section(exp, [t1, t2])
     lines += verdict_section(exp)
     lines += _figures_section(exp)
+    if exp.store is not None:
+        lines += store_section(exp.store, _current(summary), tables.controllers(summary))
     return "\n".join(lines).rstrip() + "\n"
 
 
@@ -331,14 +380,35 @@ def _write_csv(path: Path, frame: pd.DataFrame) -> Path:
     return atomic_write(path, lambda fh: frame.to_csv(fh, index=False))
 
 
+def _store_only_text(store: Store) -> str:
+    """report.md of a folder whose store holds runs but which keeps no traces (a sweep's)."""
+    name = str(store.rows["experiment"].iloc[0])
+    lines = [
+        f"# {name}",
+        "",
+        "This folder keeps no traces (no summary.json: `fpfm sweep` keeps none), so there are "
+        f"no Tables 1–2 or figures; `fpfm run` adds them. Its results store holds "
+        f"{len(store.rows)} robot-run rows.",
+        "",
+        *store_section(store, None),
+    ]
+    return "\n".join(lines).rstrip() + "\n"
+
+
 def build_report(exp_dir: Path) -> list[Path]:
     """Write the report of the experiment folder ``exp_dir``; return the files written."""
-    exp = load_results(Path(exp_dir))
+    folder = Path(exp_dir)
+    store = load_store(folder)
+    if store is not None and not (folder / "summary.json").exists():
+        return [atomic_write_text(folder / "report.md", _store_only_text(store))]
+    exp = load_results(folder)
     t1 = tables.table1(exp.summary, exp.controller)
     t2 = tables.table2(exp.summary, exp.controller)
     written = [_write_csv(exp.folder / "table1.csv", t1), _write_csv(exp.folder / "table2.csv", t2)]
     for name, fig in _figures(exp).items():
         written.append(atomic_savefig(fig, exp.folder / name, dpi=130))
+    if exp.store is not None and len(tables.controllers(exp.summary)) > 1:
+        written += write_compare(exp.folder)  # of the stored runs: a later `fpfm run` added some
     written.append(atomic_write_text(exp.folder / "report.md", _report_text(exp, t1, t2)))
     return written
 
@@ -349,6 +419,9 @@ def write_index(reports_root: Path) -> Path:
     lines = ["# fpfm reports", ""]
     for report in sorted(root.glob("*/report.md")):
         folder = report.parent.name
+        if not (report.parent / "summary.json").exists():
+            lines.append(f"- [{folder}]({folder}/report.md) — results store only (no traces).")
+            continue
         try:
             summary = load_summary(report.parent / "summary.json")
         except FpfmError as exc:
