@@ -26,7 +26,8 @@ import numpy as np
 
 from fpfm_cli.config import Experiment
 from fpfm_cli.interfaces import Command, Observation
-from fpfm_cli.runner import build_controller, build_simulation, run_streams, start_poses
+from fpfm_cli.controllers import build as build_controller
+from fpfm_cli.runner import build_simulation, run_streams, start_poses
 from fpfm_cli.scene import build_scene
 from fpfm_cli.sim.simulation import Noise, Simulation
 from fpfm_cli.trace import MemoryTrace

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fpfm_cli import runner
+from fpfm_cli import controllers, runner
 from fpfm_cli.control.controller import fis_inputs, to_velocity
 from fpfm_cli.control.fis import FastFis
 from fpfm_cli.control.fis_reference import ReferenceFis
@@ -74,7 +74,7 @@ def main() -> None:
     exp = load_experiment(args.experiment)
     scene = build_scene(exp)
     sim = runner.build_simulation(exp, scene)
-    controller = runner.build_controller(exp, scene, "fis")
+    controller = controllers.build(exp, scene, "fis")
     start = scene.starts
     steps = exp.steps
 

@@ -43,21 +43,21 @@ def run(
     runs: Annotated[int | None, typer.Option(help="number of seeded runs [YAML: runs]")] = None,
     seed: Annotated[int | None, typer.Option(help="base seed [YAML: seed]")] = None,
     controller: Annotated[
-        str | None, typer.Option(help="fis or fixed [YAML: controller.kind]")
+        str | None,
+        typer.Option(help="fis, fixed or package.module:attr [YAML: controller.kind]"),
     ] = None,
     jobs: JobsOpt = None,
     out: OutOpt = Path("reports"),
 ) -> None:
     """Simulate the experiment's seeded runs; write traces and summary.json."""
-    from fpfm_cli import runner
+    from fpfm_cli import controllers, runner
     from fpfm_cli.limits import check_command
     from fpfm_cli.outputs import transaction
 
     with user_errors():
         check_counts(runs, jobs, seed)
-        if controller is not None and controller not in runner.CONTROLLERS:
-            names = ", ".join(runner.CONTROLLERS)
-            raise FpfmError(f"--controller: expected one of {names}, found {controller!r}")
+        if controller is not None:
+            controllers.resolve(controller, "--controller")
         path, exp = load_file(file)
         updates: dict[str, Any] = {}
         if runs is not None:

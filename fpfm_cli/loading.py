@@ -10,7 +10,7 @@ from typing import Any
 import yaml
 from pydantic import ValidationError
 
-from fpfm_cli import limits
+from fpfm_cli import controllers, limits
 from fpfm_cli.catalog import resolve_experiment
 from fpfm_cli.config.experiment import Experiment, PathSpec, union_tags
 from fpfm_cli.config.fis import resolve_fis
@@ -215,6 +215,7 @@ def parse_experiment(data: dict[str, Any], source: str) -> Experiment:
     problems = _bool_problems(data, resolved_dict(exp)) + _finite_problems(resolved_dict(exp))
     if problems:
         raise FpfmError([f"{source}: {p}" for p in problems])
+    controllers.resolve(exp.controller.kind, f"{source}: controller.kind")
     _bound(exp, source)
     problems = check_scene(exp)
     if problems:

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
-import math
 import multiprocessing
 import os
 import platform
@@ -28,99 +27,40 @@ import numpy as np
 
 from fpfm_cli import __version__
 from fpfm_cli.analysis.metrics import robot_statistics
-from fpfm_cli.config import Experiment, Gains
+from fpfm_cli import controllers
+from fpfm_cli.config import Experiment
 from fpfm_cli.config.fis import spec_to_dict
-from fpfm_cli.control.controller import (
-    ControllerParams,
-    FisGains,
-    FixedGains,
-    GainSchedule,
-    PotentialFieldController,
-)
-from fpfm_cli.control.fis import FastFis
-from fpfm_cli.errors import WATCHED, Interrupted, RunFailed, check_interrupted, held_signals
+from fpfm_cli.controllers import Kind, fixed_gains, free_space_gains  # noqa: F401 (re-exported)
+from fpfm_cli.errors import WATCHED, FpfmError, Interrupted, RunFailed, check_interrupted, held_signals
 from fpfm_cli.interfaces import Controller
 from fpfm_cli.io import atomic_write_json
 from fpfm_cli.loading import resolved_dict
 from fpfm_cli.provenance import provenance
 from fpfm_cli.scene import Scene, build_scene, geometry_record, lidar_model
 from fpfm_cli.sim.simulation import Body, Noise, Simulation, StepSink
-from fpfm_cli.trace import MemoryTrace, TraceWriter, read_trace
+from fpfm_cli.trace import MemoryTrace, TraceWriter, UndeclaredDiagnostics, columns, read_trace
 
 PROGRESS_EVERY = 100  # steps between progress reports from a run
 
 
 @dataclass(frozen=True)
 class RunJob:
-    """One seeded run of one controller."""
+    """One seeded run of one controller: a registry name, ``module:attr``, or (from Python) a
+    factory ``(experiment, scene) -> controller`` or a :class:`ControllerEntry`."""
 
     experiment: Experiment
-    controller: str
+    controller: Kind
     run: int
     out_dir: Path | None  # None: keep the trace in memory, write nothing
 
     @property
+    def name(self) -> str:
+        """The controller's name in summary.json and the trace's file name."""
+        return controllers.name_of(self.controller)
+
+    @property
     def trace_name(self) -> str:
-        return f"runs/{self.controller}-seed{self.run}.csv"
-
-
-def free_space_gains(exp: Experiment) -> Gains:
-    """The FIS's output in formation in free space: on target, no obstacle, neighbours at r_form.
-
-    That is the state the robots spend most of a run in (free-space E_t is ~0.02 m), so the
-    baseline pulls as hard as the FIS does there.
-    """
-    r_form = exp.formation.r_form
-    out = FastFis(exp.fis).evaluate_one(d_tar=0.0, d_obs=math.inf, d_neb1=r_form, d_neb2=r_form)
-    return Gains(k_tar=out["k_tar"], k_obs=out["k_obs"], k_form=out["k_form"])
-
-
-def fixed_gains(exp: Experiment) -> Gains:
-    """The baseline's gains: the YAML's, or the FIS free-space output."""
-    gains = exp.controller.gains
-    return free_space_gains(exp) if gains == "fis_free_space" else gains
-
-
-def _fixed_schedule(exp: Experiment) -> GainSchedule:
-    g = fixed_gains(exp)
-    return FixedGains(g.k_tar, g.k_obs, g.k_form)
-
-
-@dataclass(frozen=True)
-class ControllerEntry:
-    """A built-in controller of Eq. (4): how its gains k_tar, k_obs, k_form are scheduled."""
-
-    schedule: Callable[[Experiment], GainSchedule]
-
-
-# The built-in controllers by name: the choices of --controller, --controllers and
-# controller.kind (tests/test_layers.py checks they agree). A new one is one entry here, its
-# name in ControllerSpec.kind and its label in analysis.compare.NAMES.
-CONTROLLERS: dict[str, ControllerEntry] = {
-    "fis": ControllerEntry(lambda exp: FisGains(FastFis(exp.fis))),
-    "fixed": ControllerEntry(_fixed_schedule),
-}
-
-
-def build_controller(exp: Experiment, scene: Scene, kind: str) -> PotentialFieldController:
-    """The controller ``kind`` of :data:`CONTROLLERS` from the experiment's settings."""
-    c = exp.controller
-    params = ControllerParams(
-        r_tar=c.r_tar,
-        r_obs=c.r_obs,
-        pairs=scene.pairs,
-        k_v=c.k_v,
-        k_omega=c.k_omega,
-        v_max=exp.robot.v_max,
-        omega_max=exp.robot.omega_max,
-        epsilon=c.epsilon,
-        force_clip=c.force_clip,
-        blend=c.blend,
-        perception=c.perception.model,
-        jump=c.perception.jump,
-        neighbour_reach=exp.robot.radius + c.perception.neighbour_margin,
-    )
-    return PotentialFieldController(params, CONTROLLERS[kind].schedule(exp))
+        return f"runs/{controllers.file_stem(self.name)}-seed{self.run}.csv"
 
 
 def build_simulation(exp: Experiment, scene: Scene) -> Simulation:
@@ -207,10 +147,10 @@ def _simulate_in_worker(job: RunJob) -> dict[str, Any]:
 
 def run_into(
     exp: Experiment,
-    kind: str,
+    kind: Kind,
     run: int,
     sink: StepSink,
-    watch: Callable[[PotentialFieldController], Controller] | None = None,
+    watch: Callable[[Any], Controller] | None = None,
 ) -> Scene:
     """Simulate run ``run`` of ``exp`` with controller ``kind``, logging every step to ``sink``.
 
@@ -220,7 +160,7 @@ def run_into(
     scene = build_scene(exp)
     start_rng, lidar_rng, comms_rng = run_streams(exp.seed, run)
     noise = Noise(lidar_rng if exp.lidar.noisy else None, comms_rng)
-    built = build_controller(exp, scene, kind)
+    built = controllers.build(exp, scene, kind)
     controller: Controller = built if watch is None else watch(built)
     start = start_poses(scene, start_rng)
     build_simulation(exp, scene).run(start, controller, exp.steps, noise, sink)
@@ -229,25 +169,32 @@ def run_into(
 
 def simulate(job: RunJob, report: Callable[[int], None] | None = None) -> dict[str, Any]:
     """Run one job, write its trace, return its summary entry; ``report(n)`` after n steps."""
-    exp = job.experiment
+    exp, name = job.experiment, job.name
     report = report or (lambda _steps: None)
-    if job.out_dir is None:
-        memory = MemoryTrace(exp.n_robots)
-        counted = _Counted(memory, report)
-        scene = run_into(exp, job.controller, job.run, counted)
-        trace = memory.frame()
-        check = None
-    else:
-        path = job.out_dir / job.trace_name
-        with TraceWriter(path, exp.n_robots) as sink:
-            counted = _Counted(sink, report)
+    entry = controllers.resolve(job.controller, "controller")
+    logged = columns(entry.diagnostics)
+    try:
+        if job.out_dir is None:
+            memory = MemoryTrace(exp.n_robots, logged)
+            counted = _Counted(memory, report)
             scene = run_into(exp, job.controller, job.run, counted)
-        trace = read_trace(path)
-        check = sink.record
+            trace = memory.frame()
+            check = None
+        else:
+            path = job.out_dir / job.trace_name
+            with TraceWriter(path, exp.n_robots, logged) as sink:
+                counted = _Counted(sink, report)
+                scene = run_into(exp, job.controller, job.run, counted)
+            trace = read_trace(path)
+            check = sink.record
+    except UndeclaredDiagnostics as exc:
+        raise FpfmError(f"controller {name}: {exc}") from None
     counted.finish()
     robots = robot_statistics(trace, geometry_record(exp, scene), exp.metrics)
     return {
-        "controller": job.controller,
+        "controller": name,
+        "label": entry.label or name,
+        "diagnostics": list(entry.diagnostics),
         "run": job.run,
         "seed": exp.seed,
         "trace": job.trace_name if job.out_dir is not None else None,

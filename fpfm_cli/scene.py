@@ -45,7 +45,7 @@ class Scene:
     shapes: Shapes
     path: ReferencePath
     offsets: np.ndarray  # (N, 2) slots in the path frame
-    pairs: np.ndarray  # (P, 3) formation neighbours [i, j, d*_ij], 0-based
+    pairs: np.ndarray  # (P, 3) formation neighbours [i, j, d*_ij], robot numbers 1..N
     starts: np.ndarray  # (N, 3) nominal start poses
     jitter: np.ndarray  # (N, 2) per-robot jitter bounds [xy, theta]
     speed: float
@@ -76,6 +76,7 @@ def build_scene(exp: Experiment) -> Scene:
     f = exp.formation
     offsets = formation_offsets(f.shape, n, f.r_form, f.offsets)
     pairs = formation_pairs(offsets, f.r_form, f.neighbours)
+    pairs[:, :2] += 1  # robot numbers, as in the trace and summary.json
     default = np.array([exp.robots.jitter.xy, exp.robots.jitter.theta])
     if exp.robots.starts is not None:
         starts = np.array([s.pose for s in exp.robots.starts], dtype=float)
@@ -121,7 +122,7 @@ def check_scene(exp: Experiment) -> list[str]:
         return [f"formation.shape: {exc}"]
     if n > 1:
         has_neighbour = np.zeros(n, dtype=bool)
-        has_neighbour[scene.pairs[:, :2].astype(int).ravel()] = True
+        has_neighbour[scene.pairs[:, :2].astype(int).ravel() - 1] = True
         for i in np.flatnonzero(~has_neighbour):
             problems.append(
                 f"formation: robot {i + 1} has no formation neighbour r_form = {f.r_form} m away"
@@ -213,7 +214,7 @@ def geometry_record(exp: Experiment, scene: Scene) -> dict[str, Any]:
         "r_form": exp.formation.r_form,
         "r_obs": exp.controller.r_obs,
         "r_tar": exp.controller.r_tar,
-        "formation_pairs": [[int(i) + 1, int(j) + 1, float(d)] for i, j, d in scene.pairs],
+        "formation_pairs": [[int(i), int(j), float(d)] for i, j, d in scene.pairs],
         "reference_polyline": scene.path.points.tolist(),
         "obstacles": {
             "circles": scene.shapes.circles.tolist(),

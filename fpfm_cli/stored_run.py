@@ -12,7 +12,7 @@ from fpfm_cli.analysis.tables import analysed_controller
 from fpfm_cli.config import Experiment
 from fpfm_cli.errors import FpfmError
 from fpfm_cli.loading import parse_experiment
-from fpfm_cli.runner import CONTROLLERS
+from fpfm_cli.controllers import CHOICES, CONTROLLERS, SPEC
 
 
 @dataclass(frozen=True)
@@ -35,10 +35,11 @@ class StoredRun:
     def check_simulated(self) -> None:
         """An :class:`FpfmError` unless the run came from fpfm's simulator (a scored recording
         cannot be simulated again)."""
-        if self.entry["controller"] not in CONTROLLERS:
+        name = self.entry["controller"]
+        if name not in CONTROLLERS and not SPEC.match(name):
             raise FpfmError(
                 f"{self.trace_path}: {self.label} is not a simulated run (controllers "
-                f"{', '.join(CONTROLLERS)}): there is nothing to simulate again"
+                f"{CHOICES}): there is nothing to simulate again"
             )
 
     @cached_property

@@ -29,21 +29,23 @@ from fpfm_cli.config import Experiment, Gains
 from fpfm_cli.errors import FpfmError, markup, user_errors
 
 ControllersOpt = Annotated[
-    str, typer.Option(help="comma-separated controllers to run on the same seeds: fis, fixed")
+    str,
+    typer.Option(
+        help="comma-separated controllers to run on the same seeds: fis, fixed, "
+        "package.module:attr (the first is the one the claim is about)"
+    ),
 ]
 
 
 def parse_controllers(text: str) -> list[str]:
-    """``fis,fixed`` → ["fis", "fixed"]: known, distinct, at least one."""
-    from fpfm_cli.runner import CONTROLLERS
+    """``fis,fixed`` → ["fis", "fixed"]: each registered or importable, distinct, at least one."""
+    from fpfm_cli.controllers import resolve
 
     kinds = [k.strip() for k in text.split(",")]
-    bad = [k for k in kinds if k not in CONTROLLERS]
-    if bad or len(set(kinds)) < len(kinds):
-        raise FpfmError(
-            f"--controllers: expected distinct names from {', '.join(CONTROLLERS)}, "
-            f"comma-separated, found {text!r}"
-        )
+    if len(set(kinds)) < len(kinds):
+        raise FpfmError(f"--controllers: expected distinct controllers, found {text!r}")
+    for kind in kinds:
+        resolve(kind, "--controllers")
     return kinds
 
 

@@ -14,29 +14,24 @@ from types import TracebackType
 import numpy as np
 import pandas as pd
 
+from fpfm_cli.errors import FpfmError
 from fpfm_cli.io import replacing
 
-# One row per robot per step (README, "Output layout").
-COLUMNS = (
-    "t",
-    "robot",
-    "x",
-    "y",
-    "theta",
-    "v",
-    "omega",
-    "target_x",
-    "target_y",
-    "d_tar",
-    "d_obs",
-    "d_neb1",
-    "d_neb2",
-    "k_tar",
-    "k_obs",
-    "k_form",
-    "clearance",
-    "collided",
-)
+# One row per robot per step (README, "Output layout"): the state, the controller's declared
+# diagnostics (fpfm_cli.controllers), the simulator's clearance and contact flag.
+STATE_COLUMNS = ("t", "robot", "x", "y", "theta", "v", "omega", "target_x", "target_y")
+WORLD_COLUMNS = ("clearance", "collided")
+# the potential-field controller's diagnostics (the built-in controllers, scored recordings)
+POTENTIAL_FIELD = ("d_tar", "d_obs", "d_neb1", "d_neb2", "k_tar", "k_obs", "k_form")
+
+
+def columns(diagnostics: tuple[str, ...]) -> tuple[str, ...]:
+    """The columns of a trace whose controller declares ``diagnostics``."""
+    return (*STATE_COLUMNS, *diagnostics, *WORLD_COLUMNS)
+
+
+COLUMNS = columns(POTENTIAL_FIELD)
+REQUIRED = STATE_COLUMNS + WORLD_COLUMNS  # in every trace, whatever its controller
 INTEGER_COLUMNS = frozenset({"robot", "collided"})
 FLOAT_FORMAT = "%.12g"
 FLUSH_STEPS = 256
@@ -49,11 +44,12 @@ class TraceWriter:
     is always complete.
     """
 
-    def __init__(self, path: Path, n_robots: int) -> None:
+    def __init__(self, path: Path, n_robots: int, columns: tuple[str, ...] = COLUMNS) -> None:
         self.path = Path(path)
+        self.columns = columns
         self._robot = np.arange(1, n_robots + 1, dtype=float)
         self._rows: list[np.ndarray] = []
-        self._fmt = ",".join("%d" if c in INTEGER_COLUMNS else FLOAT_FORMAT for c in COLUMNS)
+        self._fmt = ",".join("%d" if c in INTEGER_COLUMNS else FLOAT_FORMAT for c in columns)
         self._stack = ExitStack()
         self._hash = hashlib.sha256()
         self._count = 0
@@ -64,11 +60,15 @@ class TraceWriter:
     def __call__(self, t: float, row: dict[str, np.ndarray]) -> None:
         """Add one step (arrays of shape (N,) per column; missing columns are NaN)."""
         n = len(self._robot)
-        self._first = t if self._first is None else self._first
+        if self._first is None:
+            check_declared(row, self.columns)
+            self._first = t
         self._last = t
         values = {"t": np.full(n, t), "robot": self._robot, **row}
         nan = np.full(n, np.nan)
-        self._rows.append(np.column_stack([np.asarray(values.get(c, nan), float) for c in COLUMNS]))
+        self._rows.append(
+            np.column_stack([np.asarray(values.get(c, nan), float) for c in self.columns])
+        )
         if len(self._rows) >= FLUSH_STEPS:
             self._flush()
 
@@ -87,7 +87,7 @@ class TraceWriter:
     def __enter__(self) -> TraceWriter:
         tmp = self._stack.enter_context(replacing(self.path))
         self._fh = self._stack.enter_context(open(tmp, "w", newline=""))
-        self._write(",".join(COLUMNS) + "\n")
+        self._write(",".join(self.columns) + "\n")
         return self
 
     def __exit__(
@@ -109,12 +109,15 @@ class TraceWriter:
 class MemoryTrace:
     """Collects step rows in memory (for sweeps and benchmarks); ``frame()`` gives the trace."""
 
-    def __init__(self, n_robots: int) -> None:
+    def __init__(self, n_robots: int, columns: tuple[str, ...] = COLUMNS) -> None:
         self._robot = np.arange(1, n_robots + 1)
+        self.columns = columns
         self._rows: list[dict[str, np.ndarray]] = []
         self._t: list[float] = []
 
     def __call__(self, t: float, row: dict[str, np.ndarray]) -> None:
+        if not self._t:
+            check_declared(row, self.columns)
         self._t.append(t)
         self._rows.append(row)
 
@@ -122,10 +125,26 @@ class MemoryTrace:
         """The trace as a DataFrame with the columns of a trace file."""
         n, steps = len(self._robot), len(self._t)
         data = {"t": np.repeat(self._t, n), "robot": np.tile(self._robot, steps)}
-        for c in COLUMNS[2:]:
+        for c in self.columns[2:]:
             data[c] = np.concatenate([np.asarray(r.get(c, np.full(n, np.nan))) for r in self._rows])
         data["collided"] = data["collided"].astype(int)
-        return pd.DataFrame(data, columns=list(COLUMNS))
+        return pd.DataFrame(data, columns=list(self.columns))
+
+
+class UndeclaredDiagnostics(FpfmError):
+    """A step logged a column its trace does not have (a diagnostic the controller did not
+    declare)."""
+
+
+def check_declared(row: dict[str, np.ndarray], columns: tuple[str, ...]) -> None:
+    """:class:`UndeclaredDiagnostics` if ``row`` has keys that are not ``columns``."""
+    extra = [key for key in row if key not in columns]
+    if extra:
+        declared = [c for c in columns if c not in REQUIRED]
+        raise UndeclaredDiagnostics(
+            f"Command.diagnostics has {extra}, not among the diagnostics it declares "
+            f"({declared or 'none'}): declare them in its ControllerEntry"
+        )
 
 
 def read_trace(path: Path) -> pd.DataFrame:

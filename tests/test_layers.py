@@ -24,6 +24,7 @@ MODULES_OF = {
     "sim": ("sim",),
     "control": ("control",),
     "scene": ("scene",),
+    "controllers": ("controllers",),
     "loading": ("loading",),
     "trace": ("trace",),
     "analysis": ("analysis",),
@@ -40,16 +41,17 @@ BELOW = {
     "sim": ("base",),
     "control": ("base", "config"),
     "scene": ("base", "config", "sim"),
-    "loading": ("base", "config", "catalog", "sim", "scene"),
+    "controllers": ("base", "config", "control", "trace"),
+    "loading": ("base", "config", "catalog", "sim", "scene", "controllers"),
     "trace": ("base",),
     "analysis": ("base", "config", "trace"),
-    "runner": ("base", "config", "catalog", "sim", "control", "scene", "loading", "trace",
-               "analysis"),
-    "studies": ("base", "config", "catalog", "sim", "control", "scene", "loading", "trace",
-                "analysis", "runner"),
-    "cli_core": ("base", "config", "catalog", "loading", "runner"),
-    "commands": ("base", "config", "catalog", "sim", "control", "scene", "loading", "trace",
-                 "analysis", "runner", "studies", "cli_core"),
+    "runner": ("base", "config", "catalog", "sim", "control", "scene", "controllers", "loading",
+               "trace", "analysis"),
+    "studies": ("base", "config", "catalog", "sim", "control", "scene", "controllers", "loading",
+                "trace", "analysis", "runner"),
+    "cli_core": ("base", "config", "catalog", "controllers", "loading", "runner"),
+    "commands": ("base", "config", "catalog", "sim", "control", "scene", "controllers",
+                 "loading", "trace", "analysis", "runner", "studies", "cli_core"),
 }  # fmt: skip
 MOUNTS = {
     "cli": {"study_cli", "fis_cli", "media_cli", "tune_cli"},
@@ -170,15 +172,3 @@ def test_import_config_loads_no_numba() -> None:
     loaded = ast.literal_eval(out.stdout)
     assert not [m for m in loaded if m.startswith("numba")]
     assert all(m.startswith("fpfm_cli.config") for m in loaded), loaded
-
-
-def test_every_controller_name_is_registered_schema_and_label() -> None:
-    """The runner's registry, the schema's controller.kind and compare's labels agree."""
-    from typing import get_args
-
-    from fpfm_cli.analysis.compare import NAMES
-    from fpfm_cli.config import ControllerSpec
-    from fpfm_cli.runner import CONTROLLERS
-
-    kinds = get_args(ControllerSpec.model_fields["kind"].annotation)
-    assert set(CONTROLLERS) == set(kinds) == set(NAMES)

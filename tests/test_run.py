@@ -11,7 +11,7 @@ from conftest import MINIMAL
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from fpfm_cli import runner
+from fpfm_cli import controllers, runner
 from fpfm_cli.interfaces import Observation
 from fpfm_cli.loading import parse_experiment
 from fpfm_cli.scene import build_scene
@@ -98,7 +98,7 @@ def test_each_robot_uses_only_its_own_inputs():
     """Changing robot 2's scan and target leaves robots 0 and 1's commands unchanged."""
     exp = parse_experiment(MINIMAL, "mini")
     scene = build_scene(exp)
-    ctrl = runner.build_controller(exp, scene, "fis")
+    ctrl = controllers.build(exp, scene, "fis")
     rng = np.random.default_rng(0)
     pose = scene.starts.copy()
     scan = rng.uniform(0.12, 0.6, size=(3, 360))

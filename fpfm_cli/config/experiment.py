@@ -7,14 +7,17 @@ path of the field, what was expected and what was found (:class:`FpfmError`).
 
 from __future__ import annotations
 
+import re
 from typing import Annotated, Any, Literal, get_args
 
-from pydantic import Field, PrivateAttr, model_validator
+from pydantic import Field, PrivateAttr, field_validator, model_validator
 
 from fpfm_cli.config.base import Finite, NonNegFloat, Point, PositiveFloat, Strict
 from fpfm_cli.config.fis import FisSpec
 from fpfm_cli.config.metrics import MetricSettings
 from fpfm_cli.config.world import World
+
+KIND = re.compile(r"^[A-Za-z_]\w*$|^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")  # name, module:attr
 
 
 class RobotModel(Strict):
@@ -223,9 +226,13 @@ class Perception(Strict):
 
 
 class ControllerSpec(Strict):
-    """The FIS-PFM controller (paper Section 3) or the fixed-gain baseline."""
+    """The FIS-PFM controller (paper Section 3), the fixed-gain baseline, or one of your own."""
 
-    kind: Literal["fis", "fixed"] = "fis"
+    kind: str = Field(
+        "fis",
+        description="a registered controller (fis, fixed) or package.module:attr naming a"
+        " ControllerEntry or factory (docs/controllers.md)",
+    )
     r_tar: PositiveFloat = Field(0.3, description="target tracking range r^T of Eq. (1) [m]")
     r_obs: PositiveFloat = Field(0.3, description="obstacle detecting range r^O of Eq. (2) [m]")
     k_v: PositiveFloat = Field(2.0, description="v = min(v_max, k_v |u|) max(cos e, 0)")
@@ -242,6 +249,16 @@ class ControllerSpec(Strict):
     )
     perception: Perception = Perception()
     fis: FisSpec | None = Field(None, description="membership functions and rules (Figure 4)")
+
+    @field_validator("kind")
+    @classmethod
+    def _kind_form(cls, kind: str) -> str:
+        # the registry (fpfm_cli.controllers) is checked when the experiment is loaded
+        if not KIND.match(kind):
+            raise ValueError(
+                f"expected a controller name or package.module:attr, found {kind!r}"
+            )
+        return kind
 
 
 # --- experiment ---------------------------------------------------------------------------

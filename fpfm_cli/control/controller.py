@@ -26,7 +26,7 @@ class ControllerParams:
 
     r_tar: float
     r_obs: float
-    pairs: np.ndarray  # (P, 3) formation neighbours [i, j, r^F_ij] the robots agreed on
+    pairs: np.ndarray  # (P, 3) formation neighbours [i, j, r^F_ij], i, j rows of the observation
     k_v: float
     k_omega: float
     v_max: float
