@@ -54,11 +54,13 @@ class ControllerEntry:
     ``Command.diagnostics`` it returns, each an (N,) array per step, written as trace columns
     in this order; a key it returns but does not declare stops the run with an error. A
     diagnostic named ``k_tar``, ``k_obs`` or ``k_form`` is drawn in the gains figure.
+    ``about(experiment)`` is a short text of its settings that reports print beside the label.
     """
 
     factory: Factory
     label: str = ""  # reports' name for it (default: its registry name or module:attr)
     diagnostics: tuple[str, ...] = ()
+    about: Callable[[Experiment], str] | None = None
 
     def __post_init__(self) -> None:
         bad = [d for d in self.diagnostics if not NAME.match(d) or d in RESERVED]
@@ -123,10 +125,14 @@ def _fixed(exp: Experiment, scene: Scene) -> PotentialFieldController:
     return potential_field(exp, scene, FixedGains(g.k_tar, g.k_obs, g.k_form))
 
 
+def _fixed_about(exp: Experiment) -> str:
+    return ", ".join(f"{name}={value:.4g}" for name, value in fixed_gains(exp))
+
+
 # The built-in controllers by name. A new one is one entry here.
 CONTROLLERS: dict[str, ControllerEntry] = {
-    "fis": ControllerEntry(_fis, "FIS", POTENTIAL_FIELD),
-    "fixed": ControllerEntry(_fixed, "fixed gains", POTENTIAL_FIELD),
+    "fis": ControllerEntry(_fis, "FIS", POTENTIAL_FIELD, lambda _exp: "FIS-tuned"),
+    "fixed": ControllerEntry(_fixed, "fixed gains", POTENTIAL_FIELD, _fixed_about),
 }
 CHOICES = f"{', '.join(CONTROLLERS)} or package.module:attr"  # for help and error texts
 

@@ -194,6 +194,7 @@ def simulate(job: RunJob, report: Callable[[int], None] | None = None) -> dict[s
     return {
         "controller": name,
         "label": entry.label or name,
+        "about": entry.about(exp) if entry.about else "",
         "diagnostics": list(entry.diagnostics),
         "run": job.run,
         "seed": exp.seed,

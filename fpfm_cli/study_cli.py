@@ -93,7 +93,7 @@ def compare(
 ) -> None:
     """Run every controller on the same seeds; write traces, summary.json and compare.md/.csv."""
     from fpfm_cli import runner
-    from fpfm_cli.analysis.compare import NAMES, compare_table
+    from fpfm_cli.analysis.compare import compare_table
     from fpfm_cli.analysis.compare_report import write_compare, write_overview
     from fpfm_cli.analysis.results import load_summary
     from fpfm_cli.limits import check_command
@@ -136,7 +136,7 @@ def compare(
     rows = compare_table(load_summary(summary))
     for _, r in rows.iterrows():
         table.add_row(
-            NAMES.get(r["controller"], r["controller"]),
+            r["label"],
             f"{r['successes']}/{r['robot_runs']}",
             f"{r['collision_runs']}/{r['runs']}",
             f"{_fmt(r['longest_stuck_mean'], 1)} / {_fmt(r['longest_stuck_worst'], 1)}",
@@ -145,8 +145,8 @@ def compare(
             f"{_fmt(r['min_clearance_mean'], 3)} / {_fmt(r['min_clearance_worst'], 3)}",
         )
     console.print(table)
-    if "fixed" in kinds:
-        console.print(f"fixed gains: {rows.loc[rows['controller'] == 'fixed', 'gains'].iloc[0]}")
+    for _, r in rows[rows["gains"] != ""].iterrows():
+        console.print(f"{r['label']}: {r['gains']}")
     console.print(
         f"traces: {markup(out_dir / 'runs')}   wrote: {markup(', '.join(map(str, written)))}"
     )
@@ -184,7 +184,6 @@ def sweep(
     """Run the grid of --vary values × seeds × controllers; write sweep.csv/.md and heat maps."""
     from fpfm_cli import sweep as grid
     from fpfm_cli.analysis import sweep_report
-    from fpfm_cli.analysis.compare import NAMES
     from fpfm_cli.catalog import resolve_experiment
     from fpfm_cli.errors import Interrupted
     from fpfm_cli.limits import check_command, check_grid, run_seconds
@@ -247,7 +246,7 @@ def sweep(
     for kind in kinds:
         rows = table[table["controller"] == kind]
         summary.add_row(
-            NAMES.get(kind, kind),
+            rows["label"].iloc[0],
             f"{int(rows['holds'].sum())}/{len(rows)}",
             f"{100 * rows['success_rate'].mean():.1f}",
             f"{rows['stuck_time_mean'].mean():.1f}",

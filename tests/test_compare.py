@@ -14,6 +14,8 @@ from conftest import MINIMAL
 from typer.testing import CliRunner
 
 from fpfm_cli.analysis import compare, compare_report, stats
+
+DIFF = compare.difference_name("fis", "fixed")  # compare.csv's paired differences FIS − fixed
 from fpfm_cli.study_cli import compare as compare_command
 from fpfm_cli.study_cli import sweep as sweep_command
 
@@ -64,13 +66,13 @@ def test_twenty_paired_runs_by_default_in_tidy_tables(compared):
         assert [r["run"] for r in runs] == list(range(1, 21)) and MINIMAL["runs"] == 2
     table = pd.read_csv(folder / "compare.csv")
     assert list(table.columns) == list(compare.COLUMNS)
-    assert table["controller"].unique().tolist() == ["fis", "fixed", compare.DIFFERENCE]
+    assert table["controller"].unique().tolist() == ["fis", "fixed", DIFF]
     assert (table.groupby("controller")["measure"].apply(list) == [list(compare.ALL)] * 3).all()
     assert table["n"].isin([0, 20]).all() and (table["experiment"] == "mini").all()  # 0: undefined
     claims = pd.read_csv(folder / compare_report.CLAIMS_FILE)
     assert claims.loc[0, "claim"] == compare.GENERIC.text and claims.loc[0, "pairs"] == 20
     assert claims.loc[0, "verdict"] in stats.VERDICTS
-    assert (table.loc[table["controller"] == compare.DIFFERENCE, "verdict"]
+    assert (table.loc[table["controller"] == DIFF, "verdict"]
             == claims.loc[0, "verdict"]).all()  # fmt: skip
     for name in ("compare.md", "compare_trajectories.png"):
         assert (folder / name).stat().st_size > 0
@@ -93,19 +95,19 @@ def test_numbers_equal_an_independent_computation(compared):
         assert table.loc[(kind, "min_clearance"), "worst"] == pytest.approx(min(closest))
         collided = sum(any(s["collided"] for s in r["robots"]) for r in runs)
         assert table.loc[(kind, "collision"), "mean"] == pytest.approx(collided / 20)
-    diff = table.loc[(compare.DIFFERENCE, "stuck_time")]
+    diff = table.loc[(DIFF, "stuck_time")]
     assert diff["mean"] == pytest.approx((worst["fis"] - worst["fixed"]).mean())
-    assert table.loc[("fixed", "stuck_time"), "gains"] == compare.gains_text(
-        "fixed", summary["fixed_gains"]
-    )
+    gains = ", ".join(f"{k}={v:.4g}" for k, v in summary["fixed_gains"].items())
+    assert table.loc[("fixed", "stuck_time"), "gains"] == gains
 
 
 def test_markdown_states_gains_intervals_verdict_and_rule(compared):
     text = (compared["j1"] / "compare.md").read_text()
-    assert "fixed gains are k_tar=" in text and "free space" in text
-    assert f"the FIS lets the robots {compare.GENERIC.text}" in text  # "mini" has no paper claim
+    assert "fixed gains (`fixed`: k_tar=" in text and "free space" in text
+    claim = f"FIS lets the robots {compare.GENERIC.text}, against fixed gains"
+    assert claim in text  # "mini" has no paper claim
     assert "Verdict: **" in text and "(runs paired by seed: 20)" in text
-    assert "| FIS − fixed | Wilcoxon | margin | FIS is |" in text and " (decides) |" in text
+    assert "| FIS − fixed gains | Wilcoxon | margin | FIS is |" in text and " (decides) |" in text
     assert compare_report.RULE in text and "docs/statistics.md" in text
     assert "Stalls (stuck episodes over 5 s), a count shown beside" in text
     assert "Perception and contact: " in text
@@ -136,8 +138,8 @@ def test_fixed_gains_option(study, write_yaml, tmp_path):
     assert summary["fixed_gains"] == {"k_tar": 0.5, "k_obs": 0.2, "k_form": 0.1}
     assert {r["controller"] for r in summary["runs"]} == {"fixed"} and len(summary["runs"]) == 1
     text = (tmp_path / "mini/compare.md").read_text()
-    assert "k_tar=0.5, k_obs=0.2, k_form=0.1, set explicitly" in text
-    assert "A verdict needs runs of both" in text
+    assert "k_tar=0.5, k_obs=0.2, k_form=0.1)" in text and "set explicitly" in text
+    assert "A verdict needs runs of two controllers" in text
     assert pd.read_csv(tmp_path / "mini" / compare_report.CLAIMS_FILE).empty
 
 
@@ -146,8 +148,8 @@ def test_fixed_gains_option(study, write_yaml, tmp_path):
     (("--fixed-gains", "a,b,c"), "--fixed-gains: expected K_TAR,K_OBS,K_FORM"),
     (("--fixed-gains", "-1,0,0"), "--fixed-gains: expected K_TAR,K_OBS,K_FORM"),
     (("--fixed-gains", "nan,0,0"), "--fixed-gains: expected K_TAR,K_OBS,K_FORM"),
-    (("--controllers", "fis,pid"), "--controllers: expected distinct names"),
-    (("--controllers", "fis,fis"), "--controllers: expected distinct names"),
+    (("--controllers", "fis,pid"), "--controllers: expected fis, fixed or package.module"),
+    (("--controllers", "fis,fis"), "--controllers: expected distinct controllers"),
     (("--runs", "0"), "--runs: expected a whole number >= 1"),
 ])  # fmt: skip
 def test_bad_options_are_one_line_and_exit_2(study, write_yaml, tmp_path, args, message):
@@ -179,8 +181,8 @@ def _robot(**given: float) -> dict:
 
 def _summary(experiment: str, fis: list[dict], fixed: list[dict]) -> dict:
     """A summary with one single-robot run per entry of each controller (run k ↔ seed k)."""
-    runs = [{"controller": c, "run": k, "seed": 7, "robots": [robot]}
-            for c, robots in (("fis", fis), ("fixed", fixed))
+    runs = [{"controller": c, "label": label, "run": k, "seed": 7, "robots": [robot]}
+            for c, label, robots in (("fis", "FIS", fis), ("fixed", "fixed gains", fixed))
             for k, robot in enumerate(robots, start=1)]  # fmt: skip
     return {
         "experiment": experiment,
@@ -196,7 +198,7 @@ def _noise(n: int, seed: int, scale: float) -> np.ndarray:
 
 def _verdict(summary: dict) -> tuple[str, dict[str, str]]:
     frame = compare.compare_frame(summary)
-    diff = frame[frame["controller"] == compare.DIFFERENCE].set_index("measure")
+    diff = frame[frame["controller"] == DIFF].set_index("measure")
     return diff["verdict"].iloc[0], diff["outcome"].to_dict()
 
 
@@ -234,8 +236,8 @@ def test_a_stall_count_alone_decides_nothing():
     summary = _summary("narrow_passage", fis, fixed)
     frame = compare.compare_frame(summary).set_index(["controller", "measure"])
     assert frame.loc[("fis", "stall"), "mean"] == 0 and frame.loc[("fixed", "stall"), "mean"] == 1
-    assert frame.loc[(compare.DIFFERENCE, "stall"), "outcome"] == "better"
-    assert not frame.loc[(compare.DIFFERENCE, "stall"), "decides"]
+    assert frame.loc[(DIFF, "stall"), "outcome"] == "better"
+    assert not frame.loc[(DIFF, "stall"), "decides"]
     verdict, outcomes = _verdict(summary)
     assert outcomes["longest_stuck"] == "same" and verdict == "not supported"
 
@@ -248,7 +250,7 @@ def test_pairs_follow_the_run_number_not_the_order_of_the_summary():
     shuffled = summary | {"runs": fis[::-1] + fixed[::2] + fixed[1::2]}
     ours = compare.compare_frame(summary)
     assert ours.equals(compare.compare_frame(shuffled))
-    diff = ours.set_index(["controller", "measure"]).loc[(compare.DIFFERENCE, "stuck_time")]
+    diff = ours.set_index(["controller", "measure"]).loc[(DIFF, "stuck_time")]
     assert (diff["mean"], diff["ci_low"], diff["ci_high"]) == (-1.5, -1.5, -1.5)
 
 
@@ -271,6 +273,7 @@ def test_claims_table_names_the_deciding_measures():
     assert claims.to_dict("records") == [
         {
             "experiment": "close_obstacles",
+            "difference": DIFF,
             "claim": compare.CLAIMS["close_obstacles"].text,
             "verdict": "not supported",
             "pairs": 20,
@@ -303,7 +306,7 @@ def test_overview_gathers_every_experiment_and_names_old_tables(tmp_path: Path):
     text = compare_report.overview_text(tmp_path)
     assert "| local_minimum_line — FIS | 1.00 [1.00, 1.00] | 0/20 | 0/20 |" in text
     assert (
-        "- **local_minimum_line** — the FIS lets the robots escape local minima: "
-        "**supported** (20 pairs; "
+        "- **local_minimum_line** — FIS lets the robots escape local minima, against fixed "
+        "gains: **supported** (20 pairs; "
     ) in text and "stuck time -3.0 [-3.0, -3.0] s better" in text
     assert "- **old**: compare.csv predates the intervals; rerun `fpfm compare old`." in text

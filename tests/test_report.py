@@ -175,7 +175,7 @@ def test_index_links_every_report(built: tuple[Path, list[Path]]) -> None:
     (broken / "summary.json").write_text("{not json")
     index = write_index(root).read_text()
     assert "[narrow_passage](narrow_passage/report.md)" in index
-    assert "fis × 2, fixed × 2" in index and "tracking accuracy" in index
+    assert "fis × 2, fixed × 2" in index and "tracking accuracy" in index  # no labels: names
     assert "[broken](broken/report.md) — summary unreadable" in index
 
 
@@ -183,7 +183,8 @@ def test_report_without_fis_or_paper_values(tmp_path: Path) -> None:
     folder = make_experiment(tmp_path / "lmp", name="local_minimum", controllers=("fixed",))
     build_report(folder)
     text = (folder / "report.md").read_text()
-    assert "no `fis` runs" in text and "The paper gives no values" in text
+    assert "analysed controller (tables, figures) | fixed (`fixed`) |" in text
+    assert "The paper gives no values" in text
     assert "## Band check" not in text
 
 

@@ -1,5 +1,8 @@
-"""The FIS against the fixed-gain baseline on the same seeds: measures with 95 % intervals, the
-paired differences and the verdict on the paper's claim.
+"""Controllers on the same seeds: measures with 95 % intervals, the paired differences and the
+verdict on the paper's claim.
+
+The claim is about the first controller of a summary (the first of ``fpfm compare
+--controllers``, the FIS by default); every other controller is a baseline it is paired with.
 
 Definitions (``compare.csv``, ``compare_claims.csv``, ``compare.md``, and the sweep's cells):
 
@@ -12,9 +15,10 @@ Definitions (``compare.csv``, ``compare_claims.csv``, ``compare.md``, and the sw
   longest stuck episode exceeds :data:`STALL` seconds.
 - ``compare.csv`` (tidy): one row per experiment × controller × measure with the mean over runs,
   its 95 % interval (bootstrap; Wilson for the run counts ``collision`` and ``stall``) and the
-  worst run; rows of controller :data:`DIFFERENCE` hold the mean of the per-seed differences
-  FIS − fixed with their bootstrap interval, the Wilcoxon p-value, the FIS's outcome and the
-  claim's verdict (:mod:`fpfm_cli.analysis.stats`). ``compare_claims.csv``: one row per claim.
+  worst run; rows of controller ``A-B`` (:func:`difference_name`: ``fis-fixed`` by default)
+  hold the mean of the per-seed differences A − B with their bootstrap interval, the Wilcoxon
+  p-value, A's outcome and the claim's verdict (:mod:`fpfm_cli.analysis.stats`).
+  ``compare_claims.csv``: one row per claim and baseline.
 - For the sweep, :func:`controller_row` aggregates runs as mean / worst run, and a controller
   *holds* (passes the scenario) when every robot-run succeeded and no run stalled.
 """
@@ -31,8 +35,6 @@ import pandas as pd
 from fpfm_cli.analysis import stats, tables
 
 STALL = 5.0  # s: a stuck episode longer than this is a stall
-NAMES = {"fis": "FIS", "fixed": "fixed gains"}
-DIFFERENCE = "fis-fixed"  # compare.csv's controller of the paired differences
 JITTER_NOTE = (
     "A robot blocked at an entrance jitters in place; the net-displacement test "
     "counts that as stuck, but a robot that creeps forward between pushes can still "
@@ -153,22 +155,32 @@ def controller_row(runs: list[dict[str, Any]]) -> dict[str, Any]:
     return row
 
 
-def gains_text(controller: str, fixed: dict[str, float]) -> str:
-    """ "FIS-tuned", or the fixed gains as ``k_tar=…, k_obs=…, k_form=…``."""
-    if controller == "fis":
-        return "FIS-tuned"
-    return ", ".join(f"{name}={fixed[name]:.4g}" for name in ("k_tar", "k_obs", "k_form"))
+def about(runs: list[dict[str, Any]]) -> str:
+    """What the controller's registry entry says of its settings (e.g. its fixed gains), as
+    stored with its runs ("" if nothing)."""
+    return str(runs[0].get("about") or "")
+
+
+def difference_name(subject: str, baseline: str) -> str:
+    """compare.csv's controller of the paired differences subject − baseline: ``fis-fixed``."""
+    return f"{subject}-{baseline}"
+
+
+def is_difference(frame: pd.DataFrame) -> pd.Series:
+    """Which rows of a compare.csv frame are paired differences (they carry a margin)."""
+    return frame["margin"].notna()
 
 
 def compare_table(summary: dict[str, Any]) -> pd.DataFrame:
     """One row per controller of the summary: :func:`controller_row` (the console's table)."""
-    return pd.DataFrame(
-        [
-            {"controller": c, "gains": gains_text(c, summary["fixed_gains"])}
-            | controller_row(tables.controller_runs(summary, c))
-            for c in tables.controllers(summary)
-        ]
-    )
+    rows = []
+    for c in tables.controllers(summary):
+        runs = tables.controller_runs(summary, c)
+        rows.append(
+            {"controller": c, "label": tables.label(summary, c), "gains": about(runs)}
+            | controller_row(runs)
+        )
+    return pd.DataFrame(rows)
 
 
 # --- measures with intervals, paired differences, the verdict ------------------------------
@@ -176,6 +188,7 @@ def compare_table(summary: dict[str, Any]) -> pd.DataFrame:
 COLUMNS = (
     "experiment",
     "controller",
+    "label",
     "gains",
     "measure",
     "unit",
@@ -217,13 +230,16 @@ def _row(
     )
 
 
-def _differences(experiment: str, values: dict[str, dict[str, dict[int, float]]]) -> list[dict]:
-    """The difference rows FIS − fixed per measure, paired by run number, with the verdict."""
+def _differences(
+    experiment: str, values: dict[str, dict[int, float]], other: dict[str, dict[int, float]], name: str
+) -> list[dict]:
+    """The difference rows ``name`` (subject − baseline) per measure, paired by run number,
+    with the verdict."""
     claim, rows, deciding = claim_of(experiment), [], []
     for key, m in ALL.items():
-        fis, fixed = values["fis"][key], values["fixed"][key]
-        pairs = sorted(fis.keys() & fixed.keys())
-        test = stats.paired([fis[k] for k in pairs], [fixed[k] for k in pairs])
+        a, b = values[key], other[key]
+        pairs = sorted(a.keys() & b.keys())
+        test = stats.paired([a[k] for k in pairs], [b[k] for k in pairs])
         outcome = stats.outcome(test.difference, m.margin, m.higher_is_better, test.p_value)
         if key in claim.measures:
             deciding.append(
@@ -232,7 +248,7 @@ def _differences(experiment: str, values: dict[str, dict[str, dict[int, float]]]
         rows.append(
             _row(
                 experiment,
-                DIFFERENCE,
+                name,
                 key,
                 test.difference,
                 margin=m.margin,
@@ -247,7 +263,7 @@ def _differences(experiment: str, values: dict[str, dict[str, dict[int, float]]]
 
 def compare_frame(summary: dict[str, Any]) -> pd.DataFrame:
     """``compare.csv``: per controller × measure the mean, its 95 % interval and the worst run;
-    with runs of both ``fis`` and ``fixed`` also the paired-difference rows and the verdict."""
+    then the paired-difference rows first controller − each other one, and the verdicts."""
     experiment, present = summary["experiment"], tables.controllers(summary)
     values = {
         c: {key: run_values(tables.controller_runs(summary, c), key) for key in ALL}
@@ -264,26 +280,34 @@ def compare_frame(summary: dict[str, Any]) -> pd.DataFrame:
                     c,
                     key,
                     _interval(key, found),
-                    gains=gains_text(c, summary["fixed_gains"]),
+                    label=tables.label(summary, c),
+                    gains=about(tables.controller_runs(summary, c)),
                     worst=worst,
                 )
             )
-    if set(NAMES) <= set(present):
-        rows += _differences(experiment, values)
+    subject = present[0]
+    for baseline in present[1:]:
+        name = difference_name(subject, baseline)
+        label = f"{tables.label(summary, subject)} − {tables.label(summary, baseline)}"
+        rows += [
+            row | {"label": label}
+            for row in _differences(experiment, values[subject], values[baseline], name)
+        ]
     return pd.DataFrame(rows, columns=list(COLUMNS))
 
 
 def claims_frame(frame: pd.DataFrame) -> pd.DataFrame:
-    """``compare_claims.csv``: one row per experiment with a verdict (claim, verdict, pairs,
-    the deciding measures with their outcomes)."""
+    """``compare_claims.csv``: one row per experiment and baseline with a verdict (claim, the
+    difference, verdict, pairs, the deciding measures with their outcomes)."""
     rows = []
-    for experiment, part in frame[frame["controller"] == DIFFERENCE].groupby(
-        "experiment", sort=False
+    for (experiment, versus), part in frame[is_difference(frame)].groupby(
+        ["experiment", "controller"], sort=False
     ):
         deciding = part[part["decides"].astype(bool)]
         rows.append(
             {
                 "experiment": experiment,
+                "difference": versus,
                 "claim": claim_of(str(experiment)).text,
                 "verdict": deciding["verdict"].iloc[0],
                 "pairs": int(deciding["n"].min()),
@@ -293,4 +317,5 @@ def claims_frame(frame: pd.DataFrame) -> pd.DataFrame:
                 ),
             }
         )
-    return pd.DataFrame(rows, columns=["experiment", "claim", "verdict", "pairs", "decided_by"])
+    columns = ["experiment", "difference", "claim", "verdict", "pairs", "decided_by"]
+    return pd.DataFrame(rows, columns=columns)

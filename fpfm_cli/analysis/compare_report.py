@@ -13,14 +13,14 @@ from fpfm_cli.analysis import plots, stats, tables
 from fpfm_cli.analysis.compare import (
     ALL,
     COUNTS,
-    DIFFERENCE,
     JITTER_NOTE,
-    NAMES,
     STALL,
+    about,
     claim_of,
     claims_frame,
     compare_frame,
-    gains_text,
+    difference_name,
+    is_difference,
 )
 from fpfm_cli.analysis.markdown import headline, markdown_table, model_text
 from fpfm_cli.analysis.results import load_summary, load_trace
@@ -34,13 +34,14 @@ OVERVIEW = "compare_overview.md"
 # --- compare.md -------------------------------------------------------------------------------
 
 RULE = (
-    f"How a verdict is reached: per measure, the per-seed differences FIS − fixed give a mean "
+    f"How a verdict is reached: per measure, the per-seed differences A − B (the first "
+    f"controller against a baseline) give a mean "
     f"with a {stats.PERCENT} BCa bootstrap interval ({stats.RESAMPLES:,} resamples, "
-    f"generator seed {stats.SEED}). The FIS is *the same* when that interval lies inside "
-    "± the measure's margin, else *better* or *worse* when it lies wholly on the FIS's "
+    f"generator seed {stats.SEED}). A is *the same* when that interval lies inside "
+    "± the measure's margin, else *better* or *worse* when it lies wholly on A's "
     "favourable or unfavourable side of 0 and Wilcoxon's signed-rank test of the same "
     "differences agrees (p < 0.05), else *inconclusive*. The claim is **not "
-    "supported** when the FIS is worse on a deciding measure or the same on all of them, "
+    "supported** when A is worse on a deciding measure or the same on all of them, "
     "**supported** when it is better on one and no interval reaches a disadvantage beyond "
     "the margin, and **inconclusive** otherwise, or with fewer than "
     f"{stats.MIN_PAIRS} paired runs. Counts of runs "
@@ -70,29 +71,52 @@ def p_text(p: float) -> str:
 
 
 def _controllers(frame: pd.DataFrame) -> list[str]:
-    return [c for c in dict.fromkeys(frame["controller"]) if c != DIFFERENCE]
+    return list(dict.fromkeys(frame.loc[~is_difference(frame), "controller"]))
+
+
+def _label(frame: pd.DataFrame, controller: str) -> str:
+    """A controller's label in compare.csv (its name in files written before labels)."""
+    if "label" not in frame.columns:
+        return controller
+    return str(frame.loc[frame["controller"] == controller, "label"].iloc[0])
+
+
+def _baselines(frame: pd.DataFrame) -> list[str]:
+    """The controllers the first one is paired with, in order."""
+    return _controllers(frame)[1:]
 
 
 def _by_measure(frame: pd.DataFrame, controller: str) -> pd.DataFrame:
     return frame[frame["controller"] == controller].set_index("measure")
 
 
+def _difference(frame: pd.DataFrame, baseline: str) -> pd.DataFrame:
+    """The difference rows first controller − ``baseline``, by measure."""
+    return _by_measure(frame, difference_name(_controllers(frame)[0], baseline))
+
+
 def measures_table(frame: pd.DataFrame) -> pd.DataFrame:
-    """compare.md's table: a row per measure, mean [95 % CI] per controller, then FIS − fixed,
-    Wilcoxon's p, the margin and the FIS's outcome (when both controllers ran)."""
+    """compare.md's table: a row per measure, mean [95 % CI] per controller, then per baseline
+    B the first controller A − B, Wilcoxon's p, the margin and A's outcome."""
     out = pd.DataFrame(index=[m.heading for m in ALL.values()])
-    for c in _controllers(frame):
+    controllers = _controllers(frame)
+    labels = {c: _label(frame, c) for c in controllers}
+    for c in controllers:
         rows = _by_measure(frame, c)
-        out[NAMES.get(c, c)] = [
+        out[labels[c]] = [
             (f"{count_text(rows.loc[k])} · " if k in COUNTS else "") + interval_text(k, rows.loc[k])
             for k in ALL
         ]
-    diff = _by_measure(frame, DIFFERENCE)
-    if not diff.empty:
-        out["FIS − fixed"] = [interval_text(k, diff.loc[k], sign=True) for k in ALL]
-        out["Wilcoxon"] = [p_text(diff.loc[k, "p_value"]) for k in ALL]
-        out["margin"] = [f"±{m.margin:g}" for m in ALL.values()]
-        out["FIS is"] = [
+    baselines = _baselines(frame)
+    for b in baselines:
+        diff = _difference(frame, b)
+        a_minus_b = f"{labels[controllers[0]]} − {labels[b]}"
+        tag = "" if len(baselines) == 1 else f" ({labels[b]})"
+        out[a_minus_b] = [interval_text(k, diff.loc[k], sign=True) for k in ALL]
+        out[f"Wilcoxon{tag}"] = [p_text(diff.loc[k, "p_value"]) for k in ALL]
+        if b == baselines[0]:
+            out["margin"] = [f"±{m.margin:g}" for m in ALL.values()]
+        out[f"{labels[controllers[0]]} is{tag}"] = [
             diff.loc[k, "outcome"] + (" (decides)" if diff.loc[k, "decides"] else "") for k in ALL
         ]
     return out
@@ -100,25 +124,43 @@ def measures_table(frame: pd.DataFrame) -> pd.DataFrame:
 
 def _stall_counts(frame: pd.DataFrame) -> str:
     return ", ".join(
-        f"{NAMES.get(c, c)} {count_text(_by_measure(frame, c).loc['stall'])} runs"
+        f"{_label(frame, c)} {count_text(_by_measure(frame, c).loc['stall'])} runs"
         for c in _controllers(frame)
     )
 
 
 def verdict_lines(frame: pd.DataFrame, experiment: str) -> list[str]:
-    """compare.md's verdict: the claim, the verdict, the deciding differences, the rule."""
-    diff = _by_measure(frame, DIFFERENCE)
-    if diff.empty:
+    """compare.md's verdict: per baseline the claim, the verdict, the deciding differences;
+    then the rule."""
+    controllers = _controllers(frame)
+    if len(controllers) < 2:
         return [
-            "A verdict needs runs of both `fis` and `fixed`; this summary has "
-            + ", ".join(f"`{c}`" for c in _controllers(frame))
+            "A verdict needs runs of two controllers on the same seeds; this summary has "
+            + ", ".join(f"`{c}`" for c in controllers)
             + ".",
             "",
         ]
+    lines: list[str] = []
+    for baseline in _baselines(frame):
+        lines += _verdict_against(frame, experiment, baseline)
+    return [
+        *lines,
+        f"Stalls (stuck episodes over {STALL:g} s), a count shown beside the "
+        f"stuck times and deciding nothing on its own: {_stall_counts(frame)}.",
+        "",
+        RULE,
+        "",
+    ]
+
+
+def _verdict_against(frame: pd.DataFrame, experiment: str, baseline: str) -> list[str]:
+    subject, versus = _label(frame, _controllers(frame)[0]), _label(frame, baseline)
+    diff = _difference(frame, baseline)
     deciding = diff[diff["decides"].astype(bool)]
     pairs = int(deciding["n"].min())
     lines = [
-        f"**Claim: the FIS lets the robots {claim_of(experiment).text}.** Verdict: "
+        f"**Claim: {subject} lets the robots {claim_of(experiment).text}, against "
+        f"{versus}.** Verdict: "
         f"**{deciding['verdict'].iloc[0]}** (runs paired by seed: {pairs}).",
         "",
     ]
@@ -129,7 +171,8 @@ def verdict_lines(frame: pd.DataFrame, experiment: str) -> list[str]:
             "",
         ]
     lines += [
-        f"Deciding measures, FIS − fixed gains (mean over the pairs [{stats.PERCENT} interval]):",
+        f"Deciding measures, {subject} − {versus} (mean over the pairs "
+        f"[{stats.PERCENT} interval]):",
         "",
     ]
     for key, r in deciding.iterrows():
@@ -139,38 +182,33 @@ def verdict_lines(frame: pd.DataFrame, experiment: str) -> list[str]:
             f"- {m.label}: {interval_text(key, r, sign=True)}{unit}, Wilcoxon "
             f"{p_text(r['p_value'])}, margin ±{m.margin:g}{unit}: **{r['outcome']}**."
         )
-    return [
-        *lines,
-        "",
-        f"Stalls (stuck episodes over {STALL:g} s), a count shown beside the "
-        f"stuck times and deciding nothing on its own: {_stall_counts(frame)}.",
-        "",
-        RULE,
-        "",
-    ]
+    return [*lines, ""]
 
 
-def _gains_note(summary: dict[str, Any]) -> str:
-    g = summary["fixed_gains"]
+def _controllers_note(summary: dict[str, Any], labels: dict[str, str]) -> str:
+    """Each controller's label and settings; where the fixed-gain setting comes from."""
+    parts = []
+    for c, label in labels.items():
+        text = about(tables.controller_runs(summary, c))
+        parts.append(f"{label} (`{c}`" + (f": {text})" if text else ")"))
     source = summary["settings"]["controller"]["gains"]
     why = (
-        (
-            "the FIS's own output in formation in free space (on target, no obstacle seen, both "
-            "neighbours at r_form): the gains the FIS applies most of a run"
-        )
+        "the FIS's own output in formation in free space (on target, no obstacle seen, both "
+        "neighbours at r_form): the gains the FIS applies most of a run"
         if source == "fis_free_space"
         else "set explicitly (`controller.gains` in the YAML, or `fpfm compare --fixed-gains`)"
     )
-    return f"The baseline's fixed gains are {gains_text('fixed', g)}, {why}."
+    return f"Controllers: {'; '.join(parts)}. Fixed gains (`controller.gains`): {why}."
 
 
 def _markdown_text(summary: dict[str, Any], frame: pd.DataFrame) -> str:
     name = summary["experiment"]
     controllers = _controllers(frame)
+    labels = {c: tables.label(summary, c) for c in controllers}
     runs = tables.controller_runs(summary, controllers[0])
     metric = summary["settings"].get("metrics", {})
     lines = [
-        f"# {name}: FIS against fixed gains",
+        f"# {name}: {' against '.join(labels.values())}",
         "",
         summary.get("description", ""),
         "",
@@ -179,7 +217,7 @@ def _markdown_text(summary: dict[str, Any], frame: pd.DataFrame) -> str:
         f"{runs[0]['seed']}: run k draws the same start jitter, LiDAR and comms noise "
         "streams for each, so runs pair by seed.",
         "",
-        _gains_note(summary),
+        _controllers_note(summary, labels),
         "",
         f"Perception and contact: {model_text(summary)}.",
         "",
@@ -187,9 +225,9 @@ def _markdown_text(summary: dict[str, Any], frame: pd.DataFrame) -> str:
         "",
         f"Mean over runs [{stats.PERCENT} interval] of each run's worst robot (max "
         "of stuck, oscillation and error, min of clearance and distance); intervals are "
-        "BCa bootstrap over runs, Wilson for the counts of runs (k/n · fraction). FIS − "
-        "fixed: the mean of the per-seed differences with its bootstrap interval; "
-        '"FIS is" applies the margin (see the verdict\'s rule).',
+        "BCa bootstrap over runs, Wilson for the counts of runs (k/n · fraction). A − B "
+        "(the first controller against another): the mean of the per-seed differences with "
+        'its bootstrap interval; "A is" applies the margin (see the verdict\'s rule).',
         "",
         markdown_table(measures_table(frame)),
         "## Verdict",
@@ -236,12 +274,8 @@ def plot_comparison(traces: dict[str, dict[int, pd.DataFrame]], summary: dict[st
     for k, (ax, (controller, runs)) in enumerate(zip(axes, traces.items(), strict=True)):
         first = min(runs)
         overlay = {f"run {r}": runs[r] for r in sorted(runs, key=lambda r: r != first)}
-        title = (
-            f"{NAMES.get(controller, controller)}, run {first}"
-            if controller == "fis"
-            else f"{NAMES.get(controller, controller)} "
-            f"({gains_text(controller, summary['fixed_gains'])}), run {first}"
-        )
+        text = about(tables.controller_runs(summary, controller))
+        title = tables.label(summary, controller) + (f" ({text})" if text else "") + f", run {first}"
         plots.draw_trajectories(
             ax, overlay, summary["geometry"], title, legend=k == (0 if stacked else n - 1)
         )
@@ -292,28 +326,33 @@ def _overview_cell(key: str, row: pd.Series) -> str:
     return count_text(row) if key in COUNTS else interval_text(key, row)
 
 
-def _overview_verdict(name: str, frame: pd.DataFrame) -> str | None:
-    diff = _by_measure(frame, DIFFERENCE)
-    if diff.empty:
-        return None
-    deciding = diff[diff["decides"].astype(bool)]
-    parts = [
-        f"{ALL[k].label} {interval_text(k, r, sign=True)} {ALL[k].unit} {r['outcome']}".replace(
-            "  ", " "
+def _overview_verdicts(name: str, frame: pd.DataFrame) -> list[str]:
+    controllers = _controllers(frame)
+    lines = []
+    for baseline in controllers[1:]:
+        diff = _difference(frame, baseline)
+        deciding = diff[diff["decides"].astype(bool)]
+        parts = [
+            f"{ALL[k].label} {interval_text(k, r, sign=True)} {ALL[k].unit} {r['outcome']}".replace(
+                "  ", " "
+            )
+            for k, r in deciding.iterrows()
+        ]
+        lines.append(
+            f"- **{name}** — {_label(frame, controllers[0])} lets the robots "
+            f"{claim_of(name).text}, against {_label(frame, baseline)}: "
+            f"**{deciding['verdict'].iloc[0]}** ({int(deciding['n'].min())} pairs; "
+            f"{_label(frame, controllers[0])} − {_label(frame, baseline)}: "
+            + "; ".join(parts)
+            + ")."
         )
-        for k, r in deciding.iterrows()
-    ]
-    return (
-        f"- **{name}** — the FIS lets the robots {claim_of(name).text}: "
-        f"**{deciding['verdict'].iloc[0]}** ({int(deciding['n'].min())} pairs; FIS − fixed: "
-        + "; ".join(parts)
-        + ")."
-    )
+    return lines
 
 
 def overview_text(root: Path) -> str:
     """Markdown: one row per experiment × controller of every ``root/*/compare.csv`` (mean
-    [95 % CI], counts k/n runs), then each experiment's verdict with its deciding differences."""
+    [95 % CI], counts k/n runs), then each experiment's verdicts with their deciding
+    differences."""
     found, stale = {}, []
     for path in sorted(Path(root).glob("*/compare.csv")):
         frame = pd.read_csv(path)
@@ -323,28 +362,24 @@ def overview_text(root: Path) -> str:
             stale.append(path.parent.name)
     if not found and not stale:
         return "No comparisons yet (run `fpfm compare FILE`).\n"
-    rows = {}
+    rows, settings = {}, []
     for name, frame in found.items():
         for c in _controllers(frame):
             by = _by_measure(frame, c)
-            rows[f"{name} — {NAMES.get(c, c)}"] = {
+            rows[f"{name} — {_label(frame, c)}"] = {
                 ALL[k].heading: _overview_cell(k, by.loc[k]) for k in _OVERVIEW_MEASURES
             }
-    lines = ["# FIS against fixed gains, every experiment", ""]
+            if isinstance(text := by["gains"].iloc[0], str) and text:
+                settings.append(f"{name} {_label(frame, c)} {text}")
+    lines = ["# Controllers compared, every experiment", ""]
     if rows:
         lines += [
             markdown_table(pd.DataFrame.from_dict(rows, orient="index")),
             f"Cells: mean over runs [{stats.PERCENT} interval] of each run's worst "
-            "robot; collisions and stalls as k/n runs. Fixed gains: "
-            + "; ".join(
-                f"{name} {_by_measure(t, 'fixed')['gains'].iloc[0]}"
-                for name, t in found.items()
-                if (t["controller"] == "fixed").any()
-            )
-            + ".",
+            "robot; collisions and stalls as k/n runs. Settings: " + "; ".join(settings) + ".",
             "",
         ]
-    lines += [v for name, frame in found.items() if (v := _overview_verdict(name, frame))]
+    lines += [v for name, frame in found.items() for v in _overview_verdicts(name, frame)]
     lines += [
         f"- **{name}**: compare.csv predates the intervals; rerun `fpfm compare {name}`."
         for name in stale

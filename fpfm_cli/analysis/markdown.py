@@ -54,7 +54,8 @@ def percent(value: float) -> str:
 
 def runs_by_controller(summary: dict[str, Any]) -> str:
     return ", ".join(
-        f"{c} × {len(tables.controller_runs(summary, c))}" for c in tables.controllers(summary)
+        f"{tables.label(summary, c)} × {len(tables.controller_runs(summary, c))}"
+        for c in tables.controllers(summary)
     )
 
 
@@ -79,7 +80,7 @@ def headline(summary: dict[str, Any], controller: str | None = None) -> str:
     robots = [stats for run in runs for stats in run["robots"]]
     collided = sum(any(stats["collided"] for stats in run["robots"]) for run in runs)
     return (
-        f"`{controller}`: tracking accuracy {percent(acc_t['accuracy_t'].mean())}, "
+        f"{tables.label(summary, controller)} (`{controller}`): tracking accuracy {percent(acc_t['accuracy_t'].mean())}, "
         f"formation accuracy {percent(acc_f['accuracy_f'].mean())}, "
         f"contacts in {collided} of {len(runs)} runs, "
         f"{sum(stats['success'] for stats in robots)} of {len(robots)} robot-runs arrived"

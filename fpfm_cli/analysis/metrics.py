@@ -28,7 +28,7 @@ Definitions — the paper's (Section 5.1, Tables 1–2) where it gives one, ours
 - Oscillation: ``omega_reversals_per_s`` = sign changes of ω between consecutive samples with
   ``|ω| > omega_deadband`` (samples inside the deadband are skipped) per second of run, the run
   lasting dt × steps; ``dheading_near_obstacles`` = mean ``|wrap(θ_k − θ_{k−1})|`` [rad per step]
-  over the steps that start with ``d_obs < r_obs``.
+  over the steps that start with ``d_obs < r_obs`` (None for a controller that logs no ``d_obs``).
 - Gates: ``passed_gates`` = the robot's path (its positions joined step by step) crosses every
   segment of ``gates`` (e.g. the gap between two posts), None without gates.
 - Success: the final target is the robot's target at ``reference_end_time`` (no success if
@@ -214,7 +214,10 @@ def _wrap(angle: np.ndarray) -> np.ndarray:
 
 
 def _heading_change_near_obstacles(panel: _Panel, r_obs: float) -> np.ndarray:
-    """Mean |Δθ| per step over the steps that start with d_obs < r_obs, per robot (NaN if none)."""
+    """Mean |Δθ| per step over the steps that start with d_obs < r_obs, per robot (NaN if none,
+    or if the controller does not log ``d_obs``)."""
+    if "d_obs" not in panel.trace:
+        return np.full(panel.shape[1], np.nan)
     step = np.abs(_wrap(np.diff(panel["theta"], axis=0)))
     near = panel["d_obs"][:-1] < r_obs
     with np.errstate(invalid="ignore", divide="ignore"):

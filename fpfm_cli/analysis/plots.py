@@ -204,8 +204,14 @@ def plot_pairwise_distance(
     return fig
 
 
+def has_gains(trace: pd.DataFrame) -> bool:
+    """Whether the trace's controller logs the gains k_tar, k_obs, k_form of Eq. (4)."""
+    return set(_GAINS) <= set(trace.columns)
+
+
 def plot_gains(trace: pd.DataFrame, title: str = "") -> Figure:
-    """The FIS outputs k_tar, k_obs, k_form over time per robot (three stacked panels, shared t)."""
+    """The gains k_tar, k_obs, k_form of Eq. (4) over time per robot (three stacked panels,
+    shared t), of a controller that logs them (:func:`has_gains`)."""
     fig, axes = _figure(rows=len(_GAINS), height=7.0)
     for ax, (gain, label) in zip(axes, _GAINS.items(), strict=True):
         _robot_lines(ax, trace, gain)

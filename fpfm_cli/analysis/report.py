@@ -35,7 +35,7 @@ FIGURES = {
     "trajectories.png": "Trajectories in the x–y plane (cf. the paper's Figures 7, 10, 13, 14)",
     "tracking_error.png": "Tracking error E_t(t) per robot (cf. Figure 8)",
     "pairwise_distance.png": "Distance between every two robots (cf. Figures 9, 11)",
-    "gains.png": "FIS gains k_tar, k_obs, k_form over time",
+    "gains.png": "Gains k_tar, k_obs, k_form of Eq. (4) over time (controllers that log them)",
 }
 
 
@@ -45,13 +45,16 @@ FIGURES = {
 def _settings_section(exp: Results) -> list[str]:
     g, summary = exp.geometry, exp.summary
     runs = tables.controller_runs(summary, exp.controller)
-    why = "" if exp.controller == "fis" else " (no `fis` runs: the first controller present)"
+    many = len(tables.controllers(summary)) > 1
+    why = " (the first controller of the runs)" if many else ""
     obstacles = ", ".join(f"{k}: {len(v)}" for k, v in g["obstacles"].items() if v)
     seeds = sorted({run["seed"] for run in runs})
     streams = f" (runs {runs[0]['run']}–{runs[-1]['run']}, one random stream each)"
     d_star = sorted({d for _, _, d in metrics.formation_pairs(g)})
     rows = {
-        "analysed controller (tables, figures)": f"`{exp.controller}`{why}",
+        "analysed controller (tables, figures)": (
+            f"{tables.label(summary, exp.controller)} (`{exp.controller}`){why}"
+        ),
         "runs": runs_by_controller(summary),
         "seed(s)": ", ".join(map(str, seeds)) + (streams if len(seeds) == 1 else ""),
         "robots": g["n_robots"],
@@ -270,7 +273,8 @@ def _figures_section(exp: Results) -> list[str]:
         "",
     ]
     for name, caption in FIGURES.items():
-        lines += [f"![{caption}]({name})", "", f"*{caption}.*", ""]
+        if name != "gains.png" or plots.has_gains(exp.traces[run]):
+            lines += [f"![{caption}]({name})", "", f"*{caption}.*", ""]
     return lines
 
 
@@ -289,6 +293,9 @@ def _report_text(exp: Results, t1: pd.DataFrame, t2: pd.DataFrame) -> str:
         f"**Headline.** {headline(summary, exp.controller)}.",
         "",
     ]
+    others = [c for c in tables.controllers(summary) if c != exp.controller]
+    if others:
+        lines += ["Other controllers: " + "; ".join(headline(summary, c) for c in others) + ".", ""]
     if exp.paper is not None:
         lines += [
             f"Compared with the paper's Section {exp.paper['section']} "
@@ -314,12 +321,14 @@ def _figures(exp: Results) -> dict[str, Any]:
     primary, name = exp.traces[run], exp.summary["experiment"]
     label = f"{name}, {exp.controller} run {run}"
     overlay = {f"run {r}": exp.traces[r] for r in sorted(exp.traces, key=lambda r: r != run)}
-    return {
+    figures = {
         "trajectories.png": plots.plot_trajectories(overlay, exp.geometry, label),
         "tracking_error.png": plots.plot_tracking_error(primary, exp.geometry, label),
         "pairwise_distance.png": plots.plot_pairwise_distance(primary, exp.geometry, label),
-        "gains.png": plots.plot_gains(primary, label),
     }
+    if plots.has_gains(primary):
+        figures["gains.png"] = plots.plot_gains(primary, label)
+    return figures
 
 
 def _write_csv(path: Path, frame: pd.DataFrame) -> Path:

@@ -14,7 +14,7 @@ from fpfm_cli.analysis import metrics, tables
 from fpfm_cli.analysis.reference import load_paper_reference
 from fpfm_cli.config.metrics import MetricSettings
 from fpfm_cli.errors import FpfmError, problem, yaml_path
-from fpfm_cli.trace import COLUMNS, file_sha256, trace_problems
+from fpfm_cli.trace import REQUIRED, file_sha256, trace_problems
 
 # --- summary.json schema (what the report relies on; the runner may write more) --------------
 
@@ -92,6 +92,9 @@ class _TraceCheck(BaseModel):
 
 class _Run(BaseModel):
     controller: str = Field(min_length=1)
+    label: str | None = Field(None, min_length=1)  # absent in summaries written before labels
+    about: str | None = None  # its registry entry's text of its settings
+    diagnostics: list[str] | None = None  # the trace columns its controller declared
     run: int = Field(ge=1, strict=True)
     seed: int = Field(ge=0, strict=True)
     trace: str = Field(pattern=r"^runs/[A-Za-z0-9_.-]+\.csv$")
@@ -184,10 +187,12 @@ def load_trace(
         trace = pd.read_csv(path)
     except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
         raise FpfmError(problem(str(path), "", "a CSV trace", str(exc).strip())) from None
-    missing = [name for name in COLUMNS if name not in trace.columns]
+    missing = [name for name in REQUIRED if name not in trace.columns]
+    if run is not None and run.get("diagnostics") is not None:
+        missing += [name for name in run["diagnostics"] if name not in trace.columns]
     if missing:
         raise FpfmError(problem(str(path), "columns", "the trace columns", f"no {missing}"))
-    text = [c for c in COLUMNS if not pd.api.types.is_numeric_dtype(trace[c])]
+    text = [c for c in trace.columns if not pd.api.types.is_numeric_dtype(trace[c])]
     if text:
         raise FpfmError(problem(str(path), "columns", "numbers", f"non-numeric {text}"))
     if run is not None and geometry is not None:

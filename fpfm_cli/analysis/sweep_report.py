@@ -85,15 +85,15 @@ def sweep_table(
     (aggregated as in :func:`fpfm_cli.analysis.compare.controller_row`)."""
     rows, k = [], 0
     for cell in cells:
-        fixed = cell.fixed_gains
         for c in controllers:
             runs = results[k : k + cell.experiment.runs]
             k += cell.experiment.runs
             stats = compare.controller_row(runs)
             rows.append(
                 dict(zip((a.label for a in axes), cell.values, strict=True))
-                | {"controller": c, "gains": compare.gains_text(c, fixed)}
+                | {"controller": c, "gains": compare.about(runs)}
                 | {name: stats[name] for name in _COLUMNS}
+                | {"label": runs[0].get("label") or c}
             )
     return pd.DataFrame(rows)
 
@@ -119,7 +119,7 @@ def holds_summary(table: pd.DataFrame, axes: list[Axis], controller: str) -> str
     """Where the claim holds for one controller, in words."""
     rows = table[table["controller"] == controller]
     held = rows[rows["holds"].astype(bool)]
-    name = compare.NAMES.get(controller, controller)
+    name = _label(table, controller)
     n = len(rows)
     if n == 1:
         verb = "holds" if len(held) else "does not hold"
@@ -166,27 +166,33 @@ def _pass_grid(table: pd.DataFrame, axes: list[Axis], controller: str) -> pd.Dat
     return grid
 
 
+def _label(table: pd.DataFrame, controller: str) -> str:
+    return str(table.loc[table["controller"] == controller, "label"].iloc[0])
+
+
 def _contrast(table: pd.DataFrame, axes: list[Axis]) -> list[str]:
-    """Mean success of each controller, and the cells where FIS and fixed gains differ."""
-    if not {"fis", "fixed"} <= set(table["controller"]):
+    """Mean success of the first two controllers, and the cells where they differ."""
+    present = list(dict.fromkeys(table["controller"]))
+    if len(present) < 2:
         return []
-    keys = [a.label for a in axes]
+    first, second = present[:2]
+    keys = [axis.label for axis in axes]
     holds = table.pivot_table(index=keys, columns="controller", values="holds", aggfunc="first")
     rate = table.pivot_table(index=keys, columns="controller", values="success_rate")
-    means = ", ".join(f"{compare.NAMES[c]} {100 * rate[c].mean():.1f} %" for c in compare.NAMES)
+    means = ", ".join(f"{_label(table, c)} {100 * rate[c].mean():.1f} %" for c in (first, second))
     out = [
-        f"Mean success rate over the grid: {means}; cells where the FIS's success rate is "
-        f"higher: {int((rate['fis'] > rate['fixed']).sum())}, lower: "
-        f"{int((rate['fis'] < rate['fixed']).sum())}."
+        f"Mean success rate over the grid: {means}; cells where {_label(table, first)}'s "
+        f"success rate is higher: {int((rate[first] > rate[second]).sum())}, lower: "
+        f"{int((rate[first] < rate[second]).sum())}."
     ]
-    for better, worse in (("fis", "fixed"), ("fixed", "fis")):
+    for better, worse in ((first, second), (second, first)):
         only = holds[holds[better].astype(bool) & ~holds[worse].astype(bool)]
         cells = [
             "(" + ", ".join(map(fmt, k if isinstance(k, tuple) else (k,))) + ")" for k in only.index
         ]
         out.append(
-            f"Cells where the claim holds for {compare.NAMES[better]} but not for "
-            f"{compare.NAMES[worse]}: {len(cells)}"
+            f"Cells where the claim holds for {_label(table, better)} but not for "
+            f"{_label(table, worse)}: {len(cells)}"
             + (f" — ({', '.join(keys)}) = {', '.join(cells)}" if cells else "")
             + "."
         )
@@ -231,7 +237,7 @@ def sweep_markdown(exp: Experiment, source: str, axes: list[Axis], table: pd.Dat
     lines += ["", *_contrast(table, axes), ""]
     for c in controllers:
         lines += [
-            f"Success rate per cell, {compare.NAMES.get(c, c)} (✓ holds):",
+            f"Success rate per cell, {_label(table, c)} (✓ holds):",
             "",
             markdown_table(_pass_grid(table, axes, c)),
         ]
@@ -294,7 +300,7 @@ def plot_sweep(
         ax = fig.subplots()
         for c in controllers:
             rows = table[table["controller"] == c]
-            ax.plot(rows[axes[0].label], scale * rows[column], "o-", label=compare.NAMES.get(c, c))
+            ax.plot(rows[axes[0].label], scale * rows[column], "o-", label=_label(table, c))
         ax.set(xlabel=axes[0].label, ylabel=label, ylim=(0, 1.05 * vmax))
         ax.grid(alpha=0.3)
         ax.legend(frameon=False)
@@ -307,7 +313,7 @@ def plot_sweep(
         grid = scale * rows.pivot(index=axes[1].label, columns=axes[0].label, values=column)
         grid = grid.reindex(index=list(axes[1].values), columns=list(axes[0].values))
         image = _heat_panel(ax, grid.to_numpy(dtype=float), axes, vmax, cmap, digits)
-        ax.set_title(compare.NAMES.get(c, c))
+        ax.set_title(_label(table, c))
     assert image is not None  # one panel per controller, at least one
     fig.colorbar(image, ax=list(panels), label=label)
     return fig

@@ -34,10 +34,17 @@ def controllers(summary: dict[str, Any]) -> list[str]:
     return list(dict.fromkeys(run["controller"] for run in summary["runs"]))
 
 
-def analysed_controller(summary: dict[str, Any], preferred: str = "fis") -> str:
-    """``preferred`` if the summary has runs of it, else the first controller present."""
-    present = controllers(summary)
-    return preferred if preferred in present else present[0]
+def analysed_controller(summary: dict[str, Any]) -> str:
+    """The controller the tables and figures show: the first of the summary's runs (the first
+    of ``fpfm compare --controllers``)."""
+    return controllers(summary)[0]
+
+
+def label(summary: dict[str, Any], controller: str) -> str:
+    """How reports name a controller: the label its registry entry gave its runs (its name in
+    summaries written before runs carried labels)."""
+    found = (run.get("label") for run in summary["runs"] if run["controller"] == controller)
+    return next(found, None) or controller
 
 
 def controller_runs(summary: dict[str, Any], controller: str) -> list[dict[str, Any]]:
@@ -58,14 +65,16 @@ def _table(summary: dict[str, Any], controller: str, statistics: tuple[str, ...]
     return pd.DataFrame(rows).astype(dict.fromkeys(statistics, float))
 
 
-def table1(summary: dict[str, Any], controller: str = "fis") -> pd.DataFrame:
-    """Table 1: ``run, robot, max_E_t, avg_E_t, accuracy_t`` of one controller."""
-    return _table(summary, controller, TABLE1)
+def table1(summary: dict[str, Any], controller: str | None = None) -> pd.DataFrame:
+    """Table 1: ``run, robot, max_E_t, avg_E_t, accuracy_t`` of one controller (default: the
+    analysed one)."""
+    return _table(summary, controller or analysed_controller(summary), TABLE1)
 
 
-def table2(summary: dict[str, Any], controller: str = "fis") -> pd.DataFrame:
-    """Table 2: ``run, robot, min_E_f, max_E_f, avg_E_f, accuracy_f`` of one controller."""
-    return _table(summary, controller, TABLE2)
+def table2(summary: dict[str, Any], controller: str | None = None) -> pd.DataFrame:
+    """Table 2: ``run, robot, min_E_f, max_E_f, avg_E_f, accuracy_f`` of one controller
+    (default: the analysed one)."""
+    return _table(summary, controller or analysed_controller(summary), TABLE2)
 
 
 def _statistics(table: pd.DataFrame) -> list[str]:
