@@ -1,0 +1,49 @@
+"""A controller of your own: go to the target, turn away from the nearest LiDAR reading.
+
+Run it against the FIS (from the repository root, so that ``examples`` is importable)::
+
+    fpfm compare narrow_passage --controllers fis,examples.my_controller:make
+
+Every robot uses only its own row of the observation (its pose, its scan, its target), as a
+decentralised controller must.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fpfm_cli.controllers import ControllerEntry
+from fpfm_cli.interfaces import Command, Observation
+
+
+class GoToTarget:
+    """Proportional heading control to the target, slowed and deflected near obstacles."""
+
+    def __init__(self, v_max: float, omega_max: float, r_obs: float) -> None:
+        self.v_max, self.omega_max, self.r_obs = v_max, omega_max, r_obs
+
+    def __call__(self, obs: Observation) -> Command:
+        x, y, theta = obs.pose.T  # (N,) each, world frame [m, m, rad]
+        to_target = obs.target - obs.pose[:, :2]  # (N, 2) [m]
+        d_tar = np.hypot(to_target[:, 0], to_target[:, 1])
+        ranges = np.where(np.isfinite(obs.scan), obs.scan, np.inf)  # (N, B); inf = no hit
+        nearest = ranges.argmin(axis=1)  # (N,) beam index of the nearest reading
+        d_obs = ranges[np.arange(len(ranges)), nearest]
+        # the nearest reading's bearing, robot frame -> world frame
+        away = obs.scan_angles[nearest] + obs.scan_pose[:, 2] + np.pi
+        push = np.clip((self.r_obs - d_obs) / self.r_obs, 0.0, 1.0)  # 0 far, 1 touching
+        heading = np.arctan2(
+            to_target[:, 1] + push * np.sin(away), to_target[:, 0] + push * np.cos(away)
+        )
+        error = (heading - theta + np.pi) % (2 * np.pi) - np.pi
+        omega = np.clip(2.0 * error, -self.omega_max, self.omega_max)
+        v = np.minimum(self.v_max, 0.8 * d_tar) * np.maximum(np.cos(error), 0.0)
+        return Command(v, omega, {"d_tar": d_tar, "d_obs": d_obs})
+
+
+def _build(experiment, scene) -> GoToTarget:  # type: ignore[no-untyped-def]
+    robot = experiment.robot
+    return GoToTarget(robot.v_max, robot.omega_max, experiment.controller.r_obs)
+
+
+make = ControllerEntry(_build, label="go-to-target", diagnostics=("d_tar", "d_obs"))

@@ -1,0 +1,152 @@
+"""The controller registry and controllers of your own (docs/controllers.md).
+
+A controller from a file outside the package runs through ``fpfm compare`` against the FIS in
+worker processes and appears in compare.md and report.md; bad ``module:attr`` strings, a
+factory that raises and an undeclared diagnostic are one-line errors (exit 2).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from conftest import MINIMAL
+
+from fpfm_cli import controllers, runner
+from fpfm_cli.cli_core import execute
+from fpfm_cli.interfaces import Command, Observation
+from fpfm_cli.loading import parse_experiment
+from fpfm_cli.scene import build_scene
+from fpfm_cli.trace import REQUIRED
+
+REPO = Path(__file__).resolve().parents[1]
+EXAMPLE = "examples.my_controller:make"
+
+
+@pytest.fixture
+def in_repo(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Commands run from the repository root, where ``examples`` is importable."""
+    monkeypatch.chdir(REPO)
+
+
+def test_example_runs_through_compare_and_report(cli, write_yaml, tmp_path, in_repo):
+    result = cli("compare", write_yaml(MINIMAL), "--controllers", f"fis,{EXAMPLE}",
+                 "--runs", "3", "--jobs", "2", "--out", tmp_path)  # fmt: skip
+    assert result.exit_code == 0, result.output
+    folder = tmp_path / "mini"
+    summary = json.loads((folder / "summary.json").read_text())
+    mine = [r for r in summary["runs"] if r["controller"] == EXAMPLE]
+    assert [r["run"] for r in mine] == [1, 2, 3] and {r["label"] for r in mine} == {"go-to-target"}
+    compare_md = (folder / "compare.md").read_text()
+    assert "| FIS | go-to-target | FIS − go-to-target |" in compare_md
+    assert "against go-to-target.** Verdict: **" in compare_md
+    assert cli("report", folder).exit_code == 0
+    report_md = (folder / "report.md").read_text()
+    assert "FIS × 3, go-to-target × 3" in report_md and f"go-to-target (`{EXAMPLE}`)" in report_md
+    # the trace holds the declared diagnostics, and they are the controller's own numbers
+    trace = pd.read_csv(folder / mine[0]["trace"])
+    assert list(trace.columns) == [*REQUIRED[:-2], "d_tar", "d_obs", *REQUIRED[-2:]]
+    d_tar = np.hypot(trace["x"] - trace["target_x"], trace["y"] - trace["target_y"])
+    assert np.allclose(trace["d_tar"], d_tar, rtol=0, atol=1e-9)
+
+
+def test_run_takes_a_custom_controller_and_draws_no_gains(cli, write_yaml, tmp_path, in_repo):
+    assert cli("run", write_yaml(MINIMAL), "--controller", EXAMPLE, "--out", tmp_path).exit_code == 0
+    assert cli("report", tmp_path / "mini").exit_code == 0
+    assert "(gains.png)" not in (tmp_path / "mini/report.md").read_text()  # it logs no k_tar
+
+
+BAD_MODULE = "def make(experiment, scene):\n    raise RuntimeError('no wheels')\n"
+UNDECLARED = (
+    "import numpy as np\n"
+    "from fpfm_cli.interfaces import Command\n"
+    "def make(experiment, scene):\n"
+    "    return lambda obs: Command(np.zeros(len(obs.pose)), np.zeros(len(obs.pose)),\n"
+    "                               {'k_tar': np.zeros(len(obs.pose))})\n"
+)
+
+
+@pytest.mark.parametrize(("spec", "module", "message"), [
+    ("nosuchmodule_xyz:make", None, "--controllers: no module 'nosuchmodule_xyz'"),
+    ("examples.my_controller:nope", None, "--controllers: examples.my_controller has no "
+                                          "attribute 'nope'"),
+    ("pid", None, "--controllers: expected fis, fixed or package.module:attr, found 'pid'"),
+    ("raising_ctl:make", BAD_MODULE, "controller raising_ctl:make: its factory raised "
+                                     "RuntimeError: no wheels"),
+    ("undeclared_ctl:make", UNDECLARED, "controller undeclared_ctl:make: Command.diagnostics "
+                                        "has ['k_tar'], not among the diagnostics it declares"),
+])  # fmt: skip
+def test_bad_controllers_are_one_line(cli, write_yaml, tmp_path, monkeypatch, spec, module,
+                                      message):  # fmt: skip
+    monkeypatch.chdir(REPO if module is None else tmp_path)
+    if module is not None:
+        (tmp_path / f"{spec.partition(':')[0]}.py").write_text(module)
+    result = cli("compare", write_yaml(MINIMAL), "--controllers", f"fis,{spec}", "--runs", "2",
+                 "--jobs", "2", "--out", tmp_path / "out")  # fmt: skip
+    assert result.exit_code == 2
+    errors = [line for line in result.stderr.splitlines() if "error" in line]  # no progress bar
+    assert len(errors) == 1 and errors[0].startswith(f"error: {message}"), result.stderr
+
+
+def test_yaml_kind_is_checked_against_the_registry(write_yaml, cli):
+    bad = write_yaml(MINIMAL | {"controller": {"kind": "nosuchmodule_xyz:make"}})
+    result = cli("validate", bad)
+    assert result.exit_code == 2
+    assert result.stderr.splitlines() == [
+        f"error: {bad}: controller.kind: no module 'nosuchmodule_xyz' in {Path.cwd()} or the "
+        "installed packages (for nosuchmodule_xyz:make)"
+    ]
+    garbled = write_yaml(MINIMAL | {"controller": {"kind": "a b"}})
+    assert "controller.kind: expected a controller name or package.module:attr" in cli(
+        "validate", garbled
+    ).stderr
+
+
+class Still:
+    """Every robot stands still and logs its own x."""
+
+    def __call__(self, obs: Observation) -> Command:
+        n = len(obs.pose)
+        return Command(np.zeros(n), np.zeros(n), {"own_x": obs.pose[:, 0].copy()})
+
+
+def still(experiment, scene) -> Still:  # type: ignore[no-untyped-def]
+    return Still()
+
+
+def test_runjob_takes_a_factory_from_python_in_worker_processes(tmp_path):
+    exp = parse_experiment(MINIMAL, "mini")
+    entry = controllers.ControllerEntry(still, label="still", diagnostics=("own_x",))
+    jobs = [runner.RunJob(exp, entry, k, tmp_path) for k in (1, 2)]
+    results = execute(jobs, 2)
+    assert [r["controller"] for r in results] == [f"{__name__}:still"] * 2
+    trace = pd.read_csv(tmp_path / results[0]["trace"])
+    start = trace[trace["t"] == 0].set_index("robot")
+    final = trace[trace["t"] == trace["t"].max()].set_index("robot")
+    assert np.array_equal(start[["x", "y"]], final[["x", "y"]])  # v = ω = 0: nobody moves
+    assert np.array_equal(trace["own_x"], trace["x"])
+
+
+def test_builtin_controllers_log_exactly_what_they_declare():
+    exp = parse_experiment(MINIMAL, "mini")
+    scene = build_scene(exp)
+    n = exp.n_robots
+    pose = scene.starts.copy()
+    obs = Observation(0.0, pose, np.full((n, 360), np.inf), pose, np.radians(np.arange(360.0)),
+                      0.12, scene.targets(0.0), np.broadcast_to(pose[:, :2], (n, n, 2)).copy())  # fmt: skip
+    for name, entry in controllers.CONTROLLERS.items():
+        cmd = controllers.build(exp, scene, name)(obs)
+        assert tuple(cmd.diagnostics) == entry.diagnostics, name
+
+
+def test_formation_pairs_are_robot_numbers_in_python_and_summary(tmp_path):
+    exp = parse_experiment(MINIMAL, "mini")
+    entry = runner.simulate(runner.RunJob(exp, "fis", 1, None))
+    record = runner.summary_record(exp, "mini", [entry])
+    pairs = build_scene(exp).pairs
+    stored = record["geometry"]["formation_pairs"]
+    assert [p[:2] for p in stored] == pairs[:, :2].tolist() == [[1, 2], [1, 3], [2, 3]]
+    assert [p[2] for p in stored] == pytest.approx([0.5] * 3)  # the triangle's side r_form
