@@ -16,6 +16,7 @@ from __future__ import annotations
 import importlib
 import math
 import os
+import pickle
 import re
 import sys
 from collections.abc import Callable
@@ -203,6 +204,22 @@ def _imported(spec: str, where: str) -> Any:
             raise FpfmError(f"{where}: {module_name} has no attribute {attr!r} (for {spec})")
         found = getattr(found, part)
     return found
+
+
+def check_picklable(kinds: list[Kind]) -> None:
+    """:class:`FpfmError` unless every factory or entry from Python can be sent to a worker
+    process (pickle imports it by name: a module-level function, not a lambda or closure)."""
+    for kind in kinds:
+        if isinstance(kind, str):
+            continue
+        try:
+            pickle.dumps(kind)
+        except (pickle.PicklingError, AttributeError, TypeError) as exc:
+            raise FpfmError(
+                f"controller {name_of(kind)}: runs in worker processes need a factory pickle can "
+                f"import by name (a module-level function, not a lambda or closure; {exc}); "
+                "define it at module level, or run with one job"
+            ) from None
 
 
 def build(exp: Experiment, scene: Scene, kind: Kind) -> Controller:

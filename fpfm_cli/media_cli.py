@@ -92,12 +92,14 @@ def animate(
             raise FpfmError(f"--every: expected a whole number >= 1, found {every}")
         if width < 160:
             raise FpfmError(f"--width: expected at least 160 px, found {width}")
+        from fpfm_cli.controllers import file_stem
+
         stored = find_run(target, controller, run)
         runs = [stored] + (
             [] if vs is None else [find_run(str(stored.folder), vs, int(stored.entry["run"]))]
         )
         if out is None:
-            kinds = "-vs-".join(r.entry["controller"] for r in runs)
+            kinds = "-vs-".join(file_stem(r.entry["controller"]) for r in runs)
             out = stored.folder / f"animate-{kinds}-seed{stored.entry['run']}.gif"
         from fpfm_cli.analysis.animate import (
             Options,

@@ -109,10 +109,13 @@ def simulated_steps(stored: StoredRun) -> Iterator[Step]:
                 continue
         raise _Stop
 
-    def watch(controller: PotentialFieldController) -> Controller:
+    def watch(controller: Controller) -> Controller:
         def observe(obs: Observation) -> Command:
             cmd = controller(obs)
-            seen.update(obs=obs, forces=weighted_forces(controller, obs, cmd))
+            forces = None  # Eq. (4)'s forces exist for the potential-field controllers only
+            if isinstance(controller, PotentialFieldController):
+                forces = weighted_forces(controller, obs, cmd)
+            seen.update(obs=obs, forces=forces)
             return cmd
 
         return observe

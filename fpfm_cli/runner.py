@@ -264,6 +264,7 @@ def execute(
                 done(k, result)
                 check_interrupted()
             return results  # type: ignore[return-value]
+        controllers.check_picklable([job.controller for job in jobs])
         context = multiprocessing.get_context("fork")
         queue = context.Queue()
         pool = ProcessPoolExecutor(

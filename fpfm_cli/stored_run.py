@@ -12,6 +12,7 @@ from fpfm_cli.analysis.tables import analysed_controller
 from fpfm_cli.config import Experiment
 from fpfm_cli.errors import FpfmError
 from fpfm_cli.loading import parse_experiment
+from fpfm_cli.trace import COLUMNS, columns
 from fpfm_cli.controllers import CHOICES, CONTROLLERS, SPEC
 
 
@@ -26,6 +27,13 @@ class StoredRun:
     @property
     def trace_path(self) -> Path:
         return self.folder / self.entry["trace"]
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The trace's columns: those of the diagnostics its controller declared (all the
+        potential-field columns in summaries written before runs recorded them)."""
+        declared = self.entry.get("diagnostics")
+        return COLUMNS if declared is None else columns(tuple(declared))
 
     @property
     def label(self) -> str:

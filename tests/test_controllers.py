@@ -17,6 +17,7 @@ from conftest import MINIMAL
 
 from fpfm_cli import controllers, runner
 from fpfm_cli.cli_core import execute
+from fpfm_cli.errors import FpfmError
 from fpfm_cli.interfaces import Command, Observation
 from fpfm_cli.loading import parse_experiment
 from fpfm_cli.scene import build_scene
@@ -150,3 +151,12 @@ def test_formation_pairs_are_robot_numbers_in_python_and_summary(tmp_path):
     stored = record["geometry"]["formation_pairs"]
     assert [p[:2] for p in stored] == pairs[:, :2].tolist() == [[1, 2], [1, 3], [2, 3]]
     assert [p[2] for p in stored] == pytest.approx([0.5] * 3)  # the triangle's side r_form
+
+
+def test_a_lambda_factory_is_refused_for_worker_processes_but_runs_in_one(tmp_path):
+    exp = parse_experiment(MINIMAL, "mini")
+    entry = controllers.ControllerEntry(lambda e, s: Still(), diagnostics=("own_x",))
+    jobs = [runner.RunJob(exp, entry, k, None) for k in (1, 2)]
+    with pytest.raises(FpfmError, match="need a factory pickle can import by name"):
+        execute(jobs, 2)
+    assert len(execute(jobs, 1)) == 2

@@ -39,6 +39,7 @@ from fpfm_cli.interfaces import Command, Controller, Observation
 from fpfm_cli.optional import require
 from fpfm_cli.ros import messages as m
 from fpfm_cli.ros.frames import in_frame
+from fpfm_cli.controllers import file_stem
 from fpfm_cli.runner import run_into, run_streams, start_poses
 from fpfm_cli.scene import build_scene, geometry_record
 from fpfm_cli.stored_run import StoredRun
@@ -212,7 +213,7 @@ def obstacle_markers(geometry: dict[str, Any]) -> Any:
 def bag_name(stored: StoredRun) -> str:
     """``<experiment>-<controller>-seed<k>``: the bag folder of a run."""
     e = stored.entry
-    return f"{stored.summary['experiment']}-{e['controller']}-seed{e['run']}"
+    return f"{stored.summary['experiment']}-{file_stem(e['controller'])}-seed{e['run']}"
 
 
 def export_run(
@@ -246,7 +247,7 @@ def export_run(
             stack.enter_context(writer)
             bag = _Bag(writer, stored, starts)
             bag.static(geometry_record(exp, scene))
-            trace = stack.enter_context(TraceWriter(trace_path, exp.n_robots))
+            trace = stack.enter_context(TraceWriter(trace_path, exp.n_robots, stored.columns))
 
             def sink(t: float, row: dict[str, np.ndarray]) -> None:
                 trace(t, row)
