@@ -25,8 +25,8 @@ from typing import Any
 import numpy as np
 
 from fpfm_cli.config import Experiment
-from fpfm_cli.interfaces import Command, Observation
 from fpfm_cli.controllers import build as build_controller
+from fpfm_cli.interfaces import Command, Observation
 from fpfm_cli.runner import build_simulation, run_streams, start_poses
 from fpfm_cli.scene import build_scene
 from fpfm_cli.sim.simulation import Noise, Simulation

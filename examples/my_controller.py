@@ -23,7 +23,7 @@ class GoToTarget:
         self.v_max, self.omega_max, self.r_obs = v_max, omega_max, r_obs
 
     def __call__(self, obs: Observation) -> Command:
-        x, y, theta = obs.pose.T  # (N,) each, world frame [m, m, rad]
+        theta = obs.pose[:, 2]  # (N,) headings, world frame [rad]
         to_target = obs.target - obs.pose[:, :2]  # (N, 2) [m]
         d_tar = np.hypot(to_target[:, 0], to_target[:, 1])
         ranges = np.where(np.isfinite(obs.scan), obs.scan, np.inf)  # (N, B); inf = no hit

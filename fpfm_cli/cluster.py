@@ -140,7 +140,7 @@ def batches(jobs: list[RunJob], workers: int) -> list[list[int]]:
 def task_key(jobs: list[RunJob]) -> str:
     """A task's name from what its results depend on: each run's settings hash and seed."""
     text = ";".join(
-        f"{cell_key(j.experiment, j.controller)}:{j.experiment.seed}:{j.run}" for j in jobs
+        f"{cell_key(j.experiment, j.name)}:{j.experiment.seed}:{j.run}" for j in jobs
     )
     return "fpfm-runs-" + hashlib.sha256(text.encode()).hexdigest()[:24]
 

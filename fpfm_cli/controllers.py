@@ -77,6 +77,7 @@ Kind: TypeAlias = "str | ControllerEntry | Factory"
 
 # --- the built-in controllers: Eq. (4) with FIS-tuned or constant gains ---------------------
 
+
 def free_space_gains(exp: Experiment) -> Gains:
     """The FIS's output in formation in free space: on target, no obstacle, neighbours at r_form.
 
@@ -127,7 +128,9 @@ def _fixed(exp: Experiment, scene: Scene) -> PotentialFieldController:
 
 
 def _fixed_about(exp: Experiment) -> str:
-    return ", ".join(f"{name}={value:.4g}" for name, value in fixed_gains(exp))
+    gains = ", ".join(f"{name}={value:.4g}" for name, value in fixed_gains(exp))
+    free = exp.controller.gains == "fis_free_space"
+    return f"{gains} ({'the FIS output in free space' if free else 'controller.gains'})"
 
 
 # The built-in controllers by name. A new one is one entry here.
@@ -152,7 +155,7 @@ def name_of(kind: Kind) -> str:
 
 
 def file_stem(name: str) -> str:
-    """``name`` as a file-name part: ``examples.my_controller:make`` → ``examples.my_controller.make``."""
+    """``name`` as a file-name part: ``pkg.mod:make`` → ``pkg.mod.make``."""
     return re.sub(r"[^A-Za-z0-9_.-]", ".", name)
 
 
@@ -191,8 +194,7 @@ def _imported(spec: str, where: str) -> Any:
     except ModuleNotFoundError as exc:
         if exc.name is not None and module_name.startswith(exc.name):
             raise FpfmError(
-                f"{where}: no module {exc.name!r} in {here} or the installed packages "
-                f"(for {spec})"
+                f"{where}: no module {exc.name!r} in {here} or the installed packages (for {spec})"
             ) from None
         raise FpfmError(f"{where}: importing {module_name} failed: {exc}") from None
     except Exception as exc:  # the user's module itself fails

@@ -3,6 +3,9 @@
 Both packages import this module and never each other. Arrays are batched over
 the N robots of a team, but row ``i`` of every field is robot ``i``'s own
 knowledge: a controller must compute robot ``i``'s command from row ``i`` only.
+Row ``i`` is robot ``i + 1`` of the trace and the reports (R1 is row 0). Positions are
+in the world frame [m], angles in radians, counter-clockwise; docs/controllers.md has
+the reference and a complete example.
 """
 
 from __future__ import annotations
@@ -15,7 +18,27 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Observation:
-    """Everything the robots could know at time ``t`` (one row per robot)."""
+    """Everything the robots could know at time ``t`` (one row per robot).
+
+    - ``t`` [s]: simulated time, ``k · dt`` at step k.
+    - ``pose`` (N, 3): own true pose x, y [m] and heading theta [rad, wrapped to ±π], world
+      frame (odometry without drift).
+    - ``scan`` (N, B): the latest LiDAR ranges [m] from the robot's centre, B beams (360 for
+      the LDS-01), with the experiment's noise; held between scans (``lidar.rate``). ROS REP
+      117: ``+inf`` no hit within range_max, ``-inf`` closer than ``range_min``. Obstacles and
+      the other robots' bodies are seen, the robot's own body is not.
+    - ``scan_pose`` (N, 3): own pose when that scan was taken (beam k points at world angle
+      ``scan_pose[i, 2] + scan_angles[k]`` from ``scan_pose[i, :2]``).
+    - ``scan_angles`` (B,) [rad]: beam angles in the robot frame, ``k · 2π/B``
+      counter-clockwise from the heading (beam 0 straight ahead).
+    - ``range_min`` [m]: the LiDAR's minimum range.
+    - ``target`` (N, 2) [m]: own moving target, its formation slot around the reference
+      point at ``t``, world frame.
+    - ``neighbours`` (N, N, 2) [m]: ``[i, j]`` = position x, y of robot j as robot i last
+      received it (``comms.delay`` old, older when messages were lost; the start positions
+      before anything arrived). It includes the robot itself: ``[i, i]`` is robot i's own
+      true position now.
+    """
 
     t: float
     pose: np.ndarray  # (N, 3) own pose x, y, theta [m, m, rad]
@@ -24,12 +47,20 @@ class Observation:
     scan_angles: np.ndarray  # (B,) beam angles in the robot frame [rad]
     range_min: float  # LiDAR minimum range [m]
     target: np.ndarray  # (N, 2) own moving target position [m]
-    neighbours: np.ndarray  # (N, N, 2) [i, j] = last position of robot j received by robot i
+    neighbours: np.ndarray  # (N, N, 2) [i, j] = robot j's position as robot i received it
 
 
 @dataclass(frozen=True)
 class Command:
-    """Velocity commands and the controller's internals, logged in the trace."""
+    """Velocity commands and the controller's internals, logged in the trace.
+
+    - ``v`` (N,) [m/s]: forward speed, ``omega`` (N,) [rad/s]: turn rate, counter-clockwise;
+      applied over [t, t + dt]. The simulator saturates them to ``robot.v_max`` and
+      ``robot.omega_max`` (and each wheel's speed with ``robot.saturation: wheels``); the
+      trace logs the applied values.
+    - ``diagnostics``: name → (N,) array, one trace column each; the names must be those the
+      controller's registry entry declares (:class:`fpfm_cli.controllers.ControllerEntry`).
+    """
 
     v: np.ndarray  # (N,) linear velocity [m/s]
     omega: np.ndarray  # (N,) angular velocity [rad/s]
@@ -37,6 +68,7 @@ class Command:
 
 
 class Controller(Protocol):
-    """Anything that turns an observation into a command."""
+    """Anything that turns an observation into a command: the whole team's, once per step
+    (built once per run, so it may keep state between steps)."""
 
     def __call__(self, obs: Observation) -> Command: ...

@@ -25,13 +25,19 @@ from typing import Any
 
 import numpy as np
 
-from fpfm_cli import __version__
+from fpfm_cli import __version__, controllers
 from fpfm_cli.analysis.metrics import robot_statistics
-from fpfm_cli import controllers
 from fpfm_cli.config import Experiment
 from fpfm_cli.config.fis import spec_to_dict
 from fpfm_cli.controllers import Kind, fixed_gains, free_space_gains  # noqa: F401 (re-exported)
-from fpfm_cli.errors import WATCHED, FpfmError, Interrupted, RunFailed, check_interrupted, held_signals
+from fpfm_cli.errors import (
+    WATCHED,
+    FpfmError,
+    Interrupted,
+    RunFailed,
+    check_interrupted,
+    held_signals,
+)
 from fpfm_cli.interfaces import Controller
 from fpfm_cli.io import atomic_write_json
 from fpfm_cli.loading import resolved_dict

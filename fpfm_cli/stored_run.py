@@ -10,10 +10,10 @@ from typing import Any
 from fpfm_cli.analysis.results import load_summary
 from fpfm_cli.analysis.tables import analysed_controller
 from fpfm_cli.config import Experiment
+from fpfm_cli.controllers import CHOICES, CONTROLLERS, SPEC
 from fpfm_cli.errors import FpfmError
 from fpfm_cli.loading import parse_experiment
 from fpfm_cli.trace import COLUMNS, columns
-from fpfm_cli.controllers import CHOICES, CONTROLLERS, SPEC
 
 
 @dataclass(frozen=True)

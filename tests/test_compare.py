@@ -14,10 +14,10 @@ from conftest import MINIMAL
 from typer.testing import CliRunner
 
 from fpfm_cli.analysis import compare, compare_report, stats
-
-DIFF = compare.difference_name("fis", "fixed")  # compare.csv's paired differences FIS − fixed
 from fpfm_cli.study_cli import compare as compare_command
 from fpfm_cli.study_cli import sweep as sweep_command
+
+DIFF = compare.difference_name("fis", "fixed")  # compare.csv's paired differences FIS − fixed
 
 
 def study_app() -> typer.Typer:
@@ -98,12 +98,12 @@ def test_numbers_equal_an_independent_computation(compared):
     diff = table.loc[(DIFF, "stuck_time")]
     assert diff["mean"] == pytest.approx((worst["fis"] - worst["fixed"]).mean())
     gains = ", ".join(f"{k}={v:.4g}" for k, v in summary["fixed_gains"].items())
-    assert table.loc[("fixed", "stuck_time"), "gains"] == gains
+    assert table.loc[("fixed", "stuck_time"), "gains"].startswith(gains + " (")
 
 
 def test_markdown_states_gains_intervals_verdict_and_rule(compared):
     text = (compared["j1"] / "compare.md").read_text()
-    assert "fixed gains (`fixed`: k_tar=" in text and "free space" in text
+    assert "fixed gains (`fixed`: k_tar=" in text and "the FIS output in free space" in text
     claim = f"FIS lets the robots {compare.GENERIC.text}, against fixed gains"
     assert claim in text  # "mini" has no paper claim
     assert "Verdict: **" in text and "(runs paired by seed: 20)" in text
@@ -138,7 +138,7 @@ def test_fixed_gains_option(study, write_yaml, tmp_path):
     assert summary["fixed_gains"] == {"k_tar": 0.5, "k_obs": 0.2, "k_form": 0.1}
     assert {r["controller"] for r in summary["runs"]} == {"fixed"} and len(summary["runs"]) == 1
     text = (tmp_path / "mini/compare.md").read_text()
-    assert "k_tar=0.5, k_obs=0.2, k_form=0.1)" in text and "set explicitly" in text
+    assert "k_tar=0.5, k_obs=0.2, k_form=0.1 (controller.gains))" in text
     assert "A verdict needs runs of two controllers" in text
     assert pd.read_csv(tmp_path / "mini" / compare_report.CLAIMS_FILE).empty
 

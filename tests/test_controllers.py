@@ -55,7 +55,8 @@ def test_example_runs_through_compare_and_report(cli, write_yaml, tmp_path, in_r
 
 
 def test_run_takes_a_custom_controller_and_draws_no_gains(cli, write_yaml, tmp_path, in_repo):
-    assert cli("run", write_yaml(MINIMAL), "--controller", EXAMPLE, "--out", tmp_path).exit_code == 0
+    result = cli("run", write_yaml(MINIMAL), "--controller", EXAMPLE, "--out", tmp_path)
+    assert result.exit_code == 0, result.output
     assert cli("report", tmp_path / "mini").exit_code == 0
     assert "(gains.png)" not in (tmp_path / "mini/report.md").read_text()  # it logs no k_tar
 
@@ -101,9 +102,10 @@ def test_yaml_kind_is_checked_against_the_registry(write_yaml, cli):
         "installed packages (for nosuchmodule_xyz:make)"
     ]
     garbled = write_yaml(MINIMAL | {"controller": {"kind": "a b"}})
-    assert "controller.kind: expected a controller name or package.module:attr" in cli(
-        "validate", garbled
-    ).stderr
+    assert (
+        "controller.kind: expected a controller name or package.module:attr"
+        in cli("validate", garbled).stderr
+    )
 
 
 class Still:
@@ -136,8 +138,9 @@ def test_builtin_controllers_log_exactly_what_they_declare():
     scene = build_scene(exp)
     n = exp.n_robots
     pose = scene.starts.copy()
-    obs = Observation(0.0, pose, np.full((n, 360), np.inf), pose, np.radians(np.arange(360.0)),
-                      0.12, scene.targets(0.0), np.broadcast_to(pose[:, :2], (n, n, 2)).copy())  # fmt: skip
+    scan, angles = np.full((n, 360), np.inf), np.radians(np.arange(360.0))
+    view = np.broadcast_to(pose[:, :2], (n, n, 2)).copy()
+    obs = Observation(0.0, pose, scan, pose, angles, 0.12, scene.targets(0.0), view)
     for name, entry in controllers.CONTROLLERS.items():
         cmd = controllers.build(exp, scene, name)(obs)
         assert tuple(cmd.diagnostics) == entry.diagnostics, name
@@ -160,3 +163,9 @@ def test_a_lambda_factory_is_refused_for_worker_processes_but_runs_in_one(tmp_pa
     with pytest.raises(FpfmError, match="need a factory pickle can import by name"):
         execute(jobs, 2)
     assert len(execute(jobs, 1)) == 2
+
+
+def test_the_docs_list_the_example_as_it_is():
+    doc = (REPO / "docs/controllers.md").read_text()
+    example = (REPO / "examples/my_controller.py").read_text()
+    assert f"```python\n{example}```" in doc

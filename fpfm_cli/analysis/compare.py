@@ -231,7 +231,10 @@ def _row(
 
 
 def _differences(
-    experiment: str, values: dict[str, dict[int, float]], other: dict[str, dict[int, float]], name: str
+    experiment: str,
+    values: dict[str, dict[int, float]],
+    other: dict[str, dict[int, float]],
+    name: str,
 ) -> list[dict]:
     """The difference rows ``name`` (subject − baseline) per measure, paired by run number,
     with the verdict."""

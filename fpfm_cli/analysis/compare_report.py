@@ -186,19 +186,12 @@ def _verdict_against(frame: pd.DataFrame, experiment: str, baseline: str) -> lis
 
 
 def _controllers_note(summary: dict[str, Any], labels: dict[str, str]) -> str:
-    """Each controller's label and settings; where the fixed-gain setting comes from."""
+    """Each controller's label, name and settings (its registry entry's ``about``)."""
     parts = []
     for c, label in labels.items():
         text = about(tables.controller_runs(summary, c))
         parts.append(f"{label} (`{c}`" + (f": {text})" if text else ")"))
-    source = summary["settings"]["controller"]["gains"]
-    why = (
-        "the FIS's own output in formation in free space (on target, no obstacle seen, both "
-        "neighbours at r_form): the gains the FIS applies most of a run"
-        if source == "fis_free_space"
-        else "set explicitly (`controller.gains` in the YAML, or `fpfm compare --fixed-gains`)"
-    )
-    return f"Controllers: {'; '.join(parts)}. Fixed gains (`controller.gains`): {why}."
+    return f"Controllers: {'; '.join(parts)}."
 
 
 def _markdown_text(summary: dict[str, Any], frame: pd.DataFrame) -> str:
@@ -275,7 +268,8 @@ def plot_comparison(traces: dict[str, dict[int, pd.DataFrame]], summary: dict[st
         first = min(runs)
         overlay = {f"run {r}": runs[r] for r in sorted(runs, key=lambda r: r != first)}
         text = about(tables.controller_runs(summary, controller))
-        title = tables.label(summary, controller) + (f" ({text})" if text else "") + f", run {first}"
+        title = tables.label(summary, controller) + (f" ({text})" if text else "")
+        title += f", run {first}"
         plots.draw_trajectories(
             ax, overlay, summary["geometry"], title, legend=k == (0 if stacked else n - 1)
         )

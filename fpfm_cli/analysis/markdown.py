@@ -80,7 +80,8 @@ def headline(summary: dict[str, Any], controller: str | None = None) -> str:
     robots = [stats for run in runs for stats in run["robots"]]
     collided = sum(any(stats["collided"] for stats in run["robots"]) for run in runs)
     return (
-        f"{tables.label(summary, controller)} (`{controller}`): tracking accuracy {percent(acc_t['accuracy_t'].mean())}, "
+        f"{tables.label(summary, controller)} (`{controller}`): "
+        f"tracking accuracy {percent(acc_t['accuracy_t'].mean())}, "
         f"formation accuracy {percent(acc_f['accuracy_f'].mean())}, "
         f"contacts in {collided} of {len(runs)} runs, "
         f"{sum(stats['success'] for stats in robots)} of {len(robots)} robot-runs arrived"

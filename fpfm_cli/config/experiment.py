@@ -255,9 +255,7 @@ class ControllerSpec(Strict):
     def _kind_form(cls, kind: str) -> str:
         # the registry (fpfm_cli.controllers) is checked when the experiment is loaded
         if not KIND.match(kind):
-            raise ValueError(
-                f"expected a controller name or package.module:attr, found {kind!r}"
-            )
+            raise ValueError(f"expected a controller name or package.module:attr, found {kind!r}")
         return kind
 
 
