@@ -169,3 +169,39 @@ def test_the_docs_list_the_example_as_it_is():
     doc = (REPO / "docs/controllers.md").read_text()
     example = (REPO / "examples/my_controller.py").read_text()
     assert f"```python\n{example}```" in doc
+
+
+def test_the_schema_default_and_the_choices_come_from_the_registry():
+    from fpfm_cli.config import ControllerSpec
+
+    assert ControllerSpec().kind in controllers.CONTROLLERS
+    assert all(name in controllers.CHOICES for name in controllers.CONTROLLERS)
+
+
+def _stats(stuck: float) -> dict:
+    from fpfm_cli.analysis.metrics import STAT_KEYS
+
+    return dict.fromkeys(STAT_KEYS, 0.0) | {
+        "robot": 1, "collided": False, "success": True, "stuck_time": stuck,
+        "dheading_near_obstacles": None, "passed_gates": None, "arrival_time": 1.0,
+    }  # fmt: skip
+
+
+def test_three_controllers_pair_the_first_with_each_other():
+    from fpfm_cli.analysis import compare, compare_report
+
+    rng = np.random.default_rng(3)
+    stuck = {"a": rng.uniform(0, 5, 12), "b": rng.uniform(0, 5, 12), "c": rng.uniform(0, 5, 12)}
+    runs = [{"controller": c, "label": c.upper(), "run": k + 1, "seed": 7,
+             "robots": [_stats(float(values[k]))]}
+            for c, values in stuck.items() for k in range(12)]  # fmt: skip
+    frame = compare.compare_frame({"experiment": "x", "runs": runs})
+    for baseline in ("b", "c"):
+        row = frame.set_index(["controller", "measure"]).loc[(f"a-{baseline}", "stuck_time")]
+        assert row["mean"] == pytest.approx((stuck["a"] - stuck[baseline]).mean())
+        assert row["label"] == f"A − {baseline.upper()}"
+    assert compare.claims_frame(frame)["difference"].tolist() == ["a-b", "a-c"]
+    text = "\n".join(compare_report.verdict_lines(frame, "x"))
+    assert "against B.** Verdict" in text and "against C.** Verdict" in text
+    table = compare_report.measures_table(frame)
+    assert {"A", "B", "C", "A − B", "A − C", "A is (B)", "A is (C)"} <= set(table.columns)
