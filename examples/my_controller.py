@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from fpfm_cli.config import Experiment
 from fpfm_cli.controllers import ControllerEntry
 from fpfm_cli.interfaces import Command, Observation
+from fpfm_cli.scene import Scene
 
 
 class GoToTarget:
@@ -26,7 +28,8 @@ class GoToTarget:
         theta = obs.pose[:, 2]  # (N,) headings, world frame [rad]
         to_target = obs.target - obs.pose[:, :2]  # (N, 2) [m]
         d_tar = np.hypot(to_target[:, 0], to_target[:, 1])
-        ranges = np.where(np.isfinite(obs.scan), obs.scan, np.inf)  # (N, B); inf = no hit
+        # (N, B) [m]; REP 117: +inf no hit (stays inf), -inf closer than range_min
+        ranges = np.where(obs.scan == -np.inf, obs.range_min, obs.scan)
         nearest = ranges.argmin(axis=1)  # (N,) beam index of the nearest reading
         d_obs = ranges[np.arange(len(ranges)), nearest]
         # the nearest reading's bearing, robot frame -> world frame
@@ -41,9 +44,12 @@ class GoToTarget:
         return Command(v, omega, {"d_tar": d_tar, "d_obs": d_obs})
 
 
-def _build(experiment, scene) -> GoToTarget:  # type: ignore[no-untyped-def]
+def _build(experiment: Experiment, scene: Scene) -> GoToTarget:
+    """The factory: one controller for the whole team, from the experiment's settings."""
     robot = experiment.robot
     return GoToTarget(robot.v_max, robot.omega_max, experiment.controller.r_obs)
 
 
+# what `--controllers fis,examples.my_controller:make` names: the factory, the label reports
+# use, and the Command.diagnostics it logs as trace columns
 make = ControllerEntry(_build, label="go-to-target", diagnostics=("d_tar", "d_obs"))

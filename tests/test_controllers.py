@@ -17,10 +17,11 @@ from conftest import MINIMAL
 
 from fpfm_cli import controllers, runner
 from fpfm_cli.cli_core import execute
+from fpfm_cli.config import Experiment
 from fpfm_cli.errors import FpfmError
 from fpfm_cli.interfaces import Command, Observation
 from fpfm_cli.loading import parse_experiment
-from fpfm_cli.scene import build_scene
+from fpfm_cli.scene import Scene, build_scene
 from fpfm_cli.trace import REQUIRED
 
 REPO = Path(__file__).resolve().parents[1]
@@ -116,7 +117,7 @@ class Still:
         return Command(np.zeros(n), np.zeros(n), {"own_x": obs.pose[:, 0].copy()})
 
 
-def still(experiment, scene) -> Still:  # type: ignore[no-untyped-def]
+def still(experiment: Experiment, scene: Scene) -> Still:
     return Still()
 
 
