@@ -19,8 +19,10 @@ import os
 import pickle
 import re
 import sys
+import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeAlias
 
 from fpfm_cli.config import Gains
@@ -33,7 +35,7 @@ from fpfm_cli.control.controller import (
 )
 from fpfm_cli.control.fis import FastFis
 from fpfm_cli.errors import FpfmError
-from fpfm_cli.interfaces import Controller
+from fpfm_cli.interfaces import Command, Controller, Observation
 from fpfm_cli.trace import POTENTIAL_FIELD, STATE_COLUMNS, WORLD_COLUMNS
 
 if TYPE_CHECKING:
@@ -226,19 +228,49 @@ def check_picklable(kinds: list[Kind]) -> None:
 
 def build(exp: Experiment, scene: Scene, kind: Kind) -> Controller:
     """The controller of ``kind`` for one run; :class:`FpfmError` naming it if its factory
-    raises or returns something that is not a controller."""
-    entry = resolve(kind)
+    raises or returns something that is not a controller. A controller of your own (not a
+    built-in entry) is :class:`Guarded`: an exception it raises is one line too."""
+    entry, name = resolve(kind), name_of(kind)
     try:
         controller = entry.factory(exp, scene)
     except FpfmError:
         raise
     except Exception as exc:
-        raise FpfmError(
-            f"controller {name_of(kind)}: its factory raised {type(exc).__name__}: {exc}"
-        ) from None
+        raise FpfmError(f"controller {name}: its factory raised {_where(exc)}") from None
     if not callable(controller):
         raise FpfmError(
-            f"controller {name_of(kind)}: its factory returned a {type(controller).__name__}, "
+            f"controller {name}: its factory returned a {type(controller).__name__}, "
             "expected a controller (a callable Observation -> Command)"
         )
-    return controller
+    builtin = any(entry is e for e in CONTROLLERS.values())
+    return controller if builtin else Guarded(controller, name)
+
+
+def _where(exc: Exception) -> str:
+    """``Type: message (file.py:line)``, the line the exception was raised at."""
+    frames = traceback.extract_tb(exc.__traceback__)
+    at = f" ({Path(frames[-1].filename).name}:{frames[-1].lineno})" if frames else ""
+    return f"{type(exc).__name__}: {exc}{at}"
+
+
+class Guarded:
+    """A controller of your own: an exception it raises becomes one line naming it, the time
+    and the line; every other attribute is the controller's."""
+
+    def __init__(self, controller: Controller, name: str) -> None:
+        self.controller, self.name = controller, name
+
+    def __call__(self, obs: Observation) -> Command:
+        try:
+            return self.controller(obs)
+        except FpfmError:
+            raise
+        except Exception as exc:
+            raise FpfmError(
+                f"controller {self.name} raised at t = {obs.t:g} s: {_where(exc)}"
+            ) from None
+
+    def __getattr__(self, attr: str) -> Any:
+        if attr == "controller":  # not set yet (a copy being made)
+            raise AttributeError(attr)
+        return getattr(self.controller, attr)

@@ -63,6 +63,7 @@ def test_run_takes_a_custom_controller_and_draws_no_gains(cli, write_yaml, tmp_p
 
 
 BAD_MODULE = "def make(experiment, scene):\n    raise RuntimeError('no wheels')\n"
+FAILING = "def make(experiment, scene):\n    return lambda obs: 1 / 0\n"
 UNDECLARED = (
     "import numpy as np\n"
     "from fpfm_cli.interfaces import Command\n"
@@ -78,7 +79,9 @@ UNDECLARED = (
                                           "attribute 'nope'"),
     ("pid", None, "--controllers: expected fis, fixed or package.module:attr, found 'pid'"),
     ("raising_ctl:make", BAD_MODULE, "controller raising_ctl:make: its factory raised "
-                                     "RuntimeError: no wheels"),
+                                     "RuntimeError: no wheels (raising_ctl.py:2)"),
+    ("failing_ctl:make", FAILING, "controller failing_ctl:make raised at t = 0 s: "
+                                  "ZeroDivisionError: division by zero (failing_ctl.py:2)"),
     ("undeclared_ctl:make", UNDECLARED, "controller undeclared_ctl:make: Command.diagnostics "
                                         "has ['k_tar'], not among the diagnostics it declares"),
 ])  # fmt: skip
