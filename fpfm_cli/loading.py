@@ -13,7 +13,7 @@ import yaml
 from pydantic import ValidationError
 from pydantic_core.core_schema import ErrorType
 
-from fpfm_cli import limits, schema_doc
+from fpfm_cli import controllers, limits, schema_doc
 from fpfm_cli.catalog import resolve_experiment
 from fpfm_cli.config.experiment import Experiment, PathSpec, union_tags
 from fpfm_cli.config.fis import resolve_fis
@@ -307,6 +307,7 @@ def parse_experiment(data: dict[str, Any], source: str) -> Experiment:
     problems = _bool_problems(data, resolved_dict(exp)) + _finite_problems(resolved_dict(exp))
     if problems:
         raise FpfmError([located(source, p, marks) for p in problems])
+    controllers.resolve(exp.controller.kind, f"{source}: controller.kind")
     _bound(exp, source)
     problems = check_scene(exp)
     if problems:

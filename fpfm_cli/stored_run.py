@@ -10,9 +10,10 @@ from typing import Any
 from fpfm_cli.analysis.results import load_summary
 from fpfm_cli.analysis.tables import analysed_controller
 from fpfm_cli.config import Experiment
+from fpfm_cli.controllers import CHOICES, CONTROLLERS, SPEC
 from fpfm_cli.errors import FpfmError
 from fpfm_cli.loading import parse_experiment
-from fpfm_cli.runner import CONTROLLERS
+from fpfm_cli.trace import COLUMNS, columns
 
 
 @dataclass(frozen=True)
@@ -28,6 +29,13 @@ class StoredRun:
         return self.folder / self.entry["trace"]
 
     @property
+    def columns(self) -> tuple[str, ...]:
+        """The trace's columns: those of the diagnostics its controller declared (all the
+        potential-field columns in summaries written before runs recorded them)."""
+        declared = self.entry.get("diagnostics")
+        return COLUMNS if declared is None else columns(tuple(declared))
+
+    @property
     def label(self) -> str:
         """``<experiment> <controller> run <k>``."""
         return f"{self.summary['experiment']} {self.entry['controller']} run {self.entry['run']}"
@@ -35,10 +43,11 @@ class StoredRun:
     def check_simulated(self) -> None:
         """An :class:`FpfmError` unless the run came from fpfm's simulator (a scored recording
         cannot be simulated again)."""
-        if self.entry["controller"] not in CONTROLLERS:
+        name = self.entry["controller"]
+        if name not in CONTROLLERS and not SPEC.match(name):
             raise FpfmError(
                 f"{self.trace_path}: {self.label} is not a simulated run (controllers "
-                f"{', '.join(CONTROLLERS)}): there is nothing to simulate again"
+                f"{CHOICES}): there is nothing to simulate again"
             )
 
     @cached_property

@@ -29,21 +29,23 @@ from fpfm_cli.config import Experiment, Gains
 from fpfm_cli.errors import FpfmError, markup, user_errors
 
 ControllersOpt = Annotated[
-    str, typer.Option(help="comma-separated controllers to run on the same seeds: fis, fixed")
+    str,
+    typer.Option(
+        help="comma-separated controllers to run on the same seeds: fis, fixed, "
+        "package.module:attr (the first is the one the claim is about)"
+    ),
 ]
 
 
 def parse_controllers(text: str) -> list[str]:
-    """``fis,fixed`` → ["fis", "fixed"]: known, distinct, at least one."""
-    from fpfm_cli.runner import CONTROLLERS
+    """``fis,fixed`` → ["fis", "fixed"]: each registered or importable, distinct, at least one."""
+    from fpfm_cli.controllers import resolve
 
     kinds = [k.strip() for k in text.split(",")]
-    bad = [k for k in kinds if k not in CONTROLLERS]
-    if bad or len(set(kinds)) < len(kinds):
-        raise FpfmError(
-            f"--controllers: expected distinct names from {', '.join(CONTROLLERS)}, "
-            f"comma-separated, found {text!r}"
-        )
+    if len(set(kinds)) < len(kinds):
+        raise FpfmError(f"--controllers: expected distinct controllers, found {text!r}")
+    for kind in kinds:
+        resolve(kind, "--controllers")
     return kinds
 
 
@@ -92,7 +94,7 @@ def compare(
     """Run every controller on the same seeds; add them to the folder's traces and store;
     write compare.md/.csv."""
     from fpfm_cli import runner, store
-    from fpfm_cli.analysis.compare import NAMES, compare_table
+    from fpfm_cli.analysis.compare import compare_table
     from fpfm_cli.analysis.compare_report import write_compare, write_overview
     from fpfm_cli.analysis.results import load_summary
     from fpfm_cli.limits import check_command
@@ -136,7 +138,7 @@ def compare(
     rows = compare_table(load_summary(summary))
     for _, r in rows.iterrows():
         table.add_row(
-            NAMES.get(r["controller"], r["controller"]),
+            r["label"],
             f"{r['successes']}/{r['robot_runs']}",
             f"{r['collision_runs']}/{r['runs']}",
             f"{_fmt(r['longest_stuck_mean'], 1)} / {_fmt(r['longest_stuck_worst'], 1)}",
@@ -145,8 +147,8 @@ def compare(
             f"{_fmt(r['min_clearance_mean'], 3)} / {_fmt(r['min_clearance_worst'], 3)}",
         )
     console.print(table)
-    if "fixed" in kinds:
-        console.print(f"fixed gains: {rows.loc[rows['controller'] == 'fixed', 'gains'].iloc[0]}")
+    for _, r in rows[rows["gains"] != ""].iterrows():
+        console.print(f"{r['label']}: {r['gains']}")
     console.print(
         f"traces: {markup(out_dir / 'runs')}   wrote: {markup(', '.join(map(str, written)))}"
     )
@@ -199,7 +201,6 @@ def sweep(
     from fpfm_cli import store as results_store
     from fpfm_cli import sweep as grid
     from fpfm_cli.analysis import sweep_report
-    from fpfm_cli.analysis.compare import NAMES
     from fpfm_cli.catalog import resolve_experiment
     from fpfm_cli.errors import Interrupted
     from fpfm_cli.limits import check_command, check_grid, run_seconds
@@ -283,7 +284,7 @@ def sweep(
     for kind in dict.fromkeys(success["controller"]):
         rows = success[success["controller"] == kind]
         summary.add_row(
-            NAMES.get(kind, kind),
+            rows["label"].iloc[0],
             f"{int(rows['holds'].sum())}/{len(rows)}",
             f"{100 * rows['mean'].mean():.1f}",
             f"{chosen.loc[chosen['controller'] == kind, 'mean'].mean():.{first.decimals}f}",

@@ -479,6 +479,7 @@ def _summary(axes, controllers, name="avg_E_f"):
         rows.append(
             dict(zip([a.label for a in axes] + ["controller"], values, strict=True))
             | {"measure": name, "n": 2, "mean": float(k), "ci_low": k - 0.5, "ci_high": k + 0.5}
+            | {"label": {"fis": "FIS", "fixed": "fixed gains"}[values[-1]]}  # the registry's
         )
     return pd.DataFrame(rows)
 

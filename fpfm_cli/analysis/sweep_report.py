@@ -206,7 +206,7 @@ def cell_summary(axes: list[Axis], groups: list[Group], rows: pd.DataFrame) -> p
         start += len(runs)
         head = dict(zip((a.label for a in axes), cell.values, strict=True)) | {
             "controller": c,
-            "gains": compare.gains_text(c, cell.fixed_gains),
+            "gains": compare.about(runs),
             "runs": len(runs),
             "holds": bool((part["success"] == 1).all() and (part["stall"] == 0).all()),
         }
@@ -220,6 +220,7 @@ def cell_summary(axes: list[Axis], groups: list[Group], rows: pd.DataFrame) -> p
                     "mean": ci.mean,
                     "ci_low": ci.low,
                     "ci_high": ci.high,
+                    "label": runs[0].get("label") or c,
                 }
             )
     return pd.DataFrame(out)
@@ -242,7 +243,7 @@ def panels(table: pd.DataFrame, axes: list[Axis]) -> list[tuple[str, pd.DataFram
     out = []
     for key, rows in table.groupby(keys, sort=False):
         parts = key if isinstance(key, tuple) else (key,)
-        names = [compare.NAMES.get(parts[0], str(parts[0]))] if keys[0] == "controller" else []
+        names = [_label(table, str(parts[0]))] if keys[0] == "controller" else []
         extra = parts[len(names) :]
         names += [f"{a.label} = {fmt(v)}" for a, v in zip(axes[2:], extra, strict=True)]
         out.append((", ".join(names), rows))
@@ -293,7 +294,7 @@ def holds_summary(table: pd.DataFrame, axes: list[Axis], controller: str) -> str
     controller with ``holds``)."""
     rows = table[table["controller"] == controller]
     held = rows[rows["holds"].astype(bool)]
-    name = compare.NAMES.get(controller, controller)
+    name = _label(table, controller)
     n = len(rows)
     if n == 1:
         verb = "holds" if len(held) else "does not hold"
@@ -322,27 +323,34 @@ def holds_summary(table: pd.DataFrame, axes: list[Axis], controller: str) -> str
     return text + "; " + "; ".join(parts) + "."
 
 
+def _label(table: pd.DataFrame, controller: str) -> str:
+    """A controller's label in the table (its registry entry's, stored with its runs)."""
+    return str(table.loc[table["controller"] == controller, "label"].iloc[0])
+
+
 def _contrast(table: pd.DataFrame, axes: list[Axis]) -> list[str]:
-    """Mean success of each controller, and the cells where FIS and fixed gains differ."""
-    if kind_axis(axes) or not {"fis", "fixed"} <= set(table["controller"]):
+    """Mean success of the first two controllers, and the cells where they differ."""
+    present = list(dict.fromkeys(table["controller"]))
+    if kind_axis(axes) or len(present) < 2:
         return []
-    keys = [a.label for a in axes]
+    first, second = present[:2]
+    keys = [axis.label for axis in axes]
     holds = table.pivot_table(index=keys, columns="controller", values="holds", aggfunc="first")
     rate = table.pivot_table(index=keys, columns="controller", values="mean")
-    means = ", ".join(f"{compare.NAMES[c]} {100 * rate[c].mean():.1f} %" for c in compare.NAMES)
+    means = ", ".join(f"{_label(table, c)} {100 * rate[c].mean():.1f} %" for c in (first, second))
     out = [
-        f"Mean success rate over the grid: {means}; cells where the FIS's success rate is "
-        f"higher: {int((rate['fis'] > rate['fixed']).sum())}, lower: "
-        f"{int((rate['fis'] < rate['fixed']).sum())}."
+        f"Mean success rate over the grid: {means}; cells where {_label(table, first)}'s "
+        f"success rate is higher: {int((rate[first] > rate[second]).sum())}, lower: "
+        f"{int((rate[first] < rate[second]).sum())}."
     ]
-    for better, worse in (("fis", "fixed"), ("fixed", "fis")):
+    for better, worse in ((first, second), (second, first)):
         only = holds[holds[better].astype(bool) & ~holds[worse].astype(bool)]
         cells = [
             "(" + ", ".join(map(fmt, k if isinstance(k, tuple) else (k,))) + ")" for k in only.index
         ]
         out.append(
-            f"Cells where the claim holds for {compare.NAMES[better]} but not for "
-            f"{compare.NAMES[worse]}: {len(cells)}"
+            f"Cells where the claim holds for {_label(table, better)} but not for "
+            f"{_label(table, worse)}: {len(cells)}"
             + (f" — ({', '.join(keys)}) = {', '.join(cells)}" if cells else "")
             + "."
         )

@@ -1,0 +1,211 @@
+"""The controller registry and controllers of your own (docs/controllers.md).
+
+A controller from a file outside the package runs through ``fpfm compare`` against the FIS in
+worker processes and appears in compare.md and report.md; bad ``module:attr`` strings, a
+factory that raises and an undeclared diagnostic are one-line errors (exit 2).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from conftest import MINIMAL
+
+from fpfm_cli import controllers, runner
+from fpfm_cli.cli_core import execute
+from fpfm_cli.config import Experiment
+from fpfm_cli.errors import FpfmError
+from fpfm_cli.interfaces import Command, Observation
+from fpfm_cli.loading import parse_experiment
+from fpfm_cli.scene import Scene, build_scene
+from fpfm_cli.trace import REQUIRED
+
+REPO = Path(__file__).resolve().parents[1]
+EXAMPLE = "examples.my_controller:make"
+
+
+@pytest.fixture
+def in_repo(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Commands run from the repository root, where ``examples`` is importable."""
+    monkeypatch.chdir(REPO)
+
+
+def test_example_runs_through_compare_and_report(cli, write_yaml, tmp_path, in_repo):
+    result = cli("compare", write_yaml(MINIMAL), "--controllers", f"fis,{EXAMPLE}",
+                 "--runs", "3", "--jobs", "2", "--out", tmp_path)  # fmt: skip
+    assert result.exit_code == 0, result.output
+    folder = tmp_path / "mini"
+    summary = json.loads((folder / "summary.json").read_text())
+    mine = [r for r in summary["runs"] if r["controller"] == EXAMPLE]
+    assert [r["run"] for r in mine] == [1, 2, 3] and {r["label"] for r in mine} == {"go-to-target"}
+    compare_md = (folder / "compare.md").read_text()
+    assert "| FIS | go-to-target | FIS − go-to-target |" in compare_md
+    assert "against go-to-target.** Verdict: **" in compare_md
+    assert cli("report", folder).exit_code == 0
+    report_md = (folder / "report.md").read_text()
+    assert "FIS × 3, go-to-target × 3" in report_md and f"go-to-target (`{EXAMPLE}`)" in report_md
+    # the trace holds the declared diagnostics, and they are the controller's own numbers
+    trace = pd.read_csv(folder / mine[0]["trace"])
+    assert list(trace.columns) == [*REQUIRED[:-2], "d_tar", "d_obs", *REQUIRED[-2:]]
+    d_tar = np.hypot(trace["x"] - trace["target_x"], trace["y"] - trace["target_y"])
+    assert np.allclose(trace["d_tar"], d_tar, rtol=0, atol=1e-9)
+
+
+def test_run_takes_a_custom_controller_and_draws_no_gains(cli, write_yaml, tmp_path, in_repo):
+    result = cli("run", write_yaml(MINIMAL), "--controller", EXAMPLE, "--out", tmp_path)
+    assert result.exit_code == 0, result.output
+    assert cli("report", tmp_path / "mini").exit_code == 0
+    assert "(gains.png)" not in (tmp_path / "mini/report.md").read_text()  # it logs no k_tar
+
+
+BAD_MODULE = "def make(experiment, scene):\n    raise RuntimeError('no wheels')\n"
+FAILING = "def make(experiment, scene):\n    return lambda obs: 1 / 0\n"
+UNDECLARED = (
+    "import numpy as np\n"
+    "from fpfm_cli.interfaces import Command\n"
+    "def make(experiment, scene):\n"
+    "    return lambda obs: Command(np.zeros(len(obs.pose)), np.zeros(len(obs.pose)),\n"
+    "                               {'k_tar': np.zeros(len(obs.pose))})\n"
+)
+
+
+@pytest.mark.parametrize(("spec", "module", "message"), [
+    ("nosuchmodule_xyz:make", None, "--controllers: no module 'nosuchmodule_xyz'"),
+    ("examples.my_controller:nope", None, "--controllers: examples.my_controller has no "
+                                          "attribute 'nope'"),
+    ("pid", None, "--controllers: expected fis, fixed or package.module:attr, found 'pid'"),
+    ("raising_ctl:make", BAD_MODULE, "controller raising_ctl:make: its factory raised "
+                                     "RuntimeError: no wheels (raising_ctl.py:2)"),
+    ("failing_ctl:make", FAILING, "controller failing_ctl:make raised at t = 0 s: "
+                                  "ZeroDivisionError: division by zero (failing_ctl.py:2)"),
+    ("undeclared_ctl:make", UNDECLARED, "controller undeclared_ctl:make: Command.diagnostics "
+                                        "has ['k_tar'], not among the diagnostics it declares"),
+])  # fmt: skip
+def test_bad_controllers_are_one_line(cli, write_yaml, tmp_path, monkeypatch, spec, module,
+                                      message):  # fmt: skip
+    monkeypatch.chdir(REPO if module is None else tmp_path)
+    if module is not None:
+        (tmp_path / f"{spec.partition(':')[0]}.py").write_text(module)
+    result = cli("compare", write_yaml(MINIMAL), "--controllers", f"fis,{spec}", "--runs", "2",
+                 "--jobs", "2", "--out", tmp_path / "out")  # fmt: skip
+    assert result.exit_code == 2
+    errors = [line for line in result.stderr.splitlines() if "error" in line]  # no progress bar
+    assert len(errors) == 1 and errors[0].startswith(f"error: {message}"), result.stderr
+
+
+def test_yaml_kind_is_checked_against_the_registry(write_yaml, cli):
+    bad = write_yaml(MINIMAL | {"controller": {"kind": "nosuchmodule_xyz:make"}})
+    result = cli("validate", bad)
+    assert result.exit_code == 2
+    assert result.stderr.splitlines() == [
+        f"error: {bad}: controller.kind: no module 'nosuchmodule_xyz' in {Path.cwd()} or the "
+        "installed packages (for nosuchmodule_xyz:make)"
+    ]
+    garbled = write_yaml(MINIMAL | {"controller": {"kind": "a b"}})
+    assert (
+        "controller.kind: expected a controller name or package.module:attr"
+        in cli("validate", garbled).stderr
+    )
+
+
+class Still:
+    """Every robot stands still and logs its own x."""
+
+    def __call__(self, obs: Observation) -> Command:
+        n = len(obs.pose)
+        return Command(np.zeros(n), np.zeros(n), {"own_x": obs.pose[:, 0].copy()})
+
+
+def still(experiment: Experiment, scene: Scene) -> Still:
+    return Still()
+
+
+def test_runjob_takes_a_factory_from_python_in_worker_processes(tmp_path):
+    exp = parse_experiment(MINIMAL, "mini")
+    entry = controllers.ControllerEntry(still, label="still", diagnostics=("own_x",))
+    jobs = [runner.RunJob(exp, entry, k, tmp_path) for k in (1, 2)]
+    results = execute(jobs, 2)
+    assert [r["controller"] for r in results] == [f"{__name__}:still"] * 2
+    trace = pd.read_csv(tmp_path / results[0]["trace"])
+    start = trace[trace["t"] == 0].set_index("robot")
+    final = trace[trace["t"] == trace["t"].max()].set_index("robot")
+    assert np.array_equal(start[["x", "y"]], final[["x", "y"]])  # v = ω = 0: nobody moves
+    assert np.array_equal(trace["own_x"], trace["x"])
+
+
+def test_builtin_controllers_log_exactly_what_they_declare():
+    exp = parse_experiment(MINIMAL, "mini")
+    scene = build_scene(exp)
+    n = exp.n_robots
+    pose = scene.starts.copy()
+    scan, angles = np.full((n, 360), np.inf), np.radians(np.arange(360.0))
+    view = np.broadcast_to(pose[:, :2], (n, n, 2)).copy()
+    obs = Observation(0.0, pose, scan, pose, angles, 0.12, scene.targets(0.0), view)
+    for name, entry in controllers.CONTROLLERS.items():
+        cmd = controllers.build(exp, scene, name)(obs)
+        assert tuple(cmd.diagnostics) == entry.diagnostics, name
+
+
+def test_formation_pairs_are_robot_numbers_in_python_and_summary(tmp_path):
+    exp = parse_experiment(MINIMAL, "mini")
+    entry = runner.simulate(runner.RunJob(exp, "fis", 1, None))
+    record = runner.summary_record(exp, "mini", [entry])
+    pairs = build_scene(exp).pairs
+    stored = record["geometry"]["formation_pairs"]
+    assert [p[:2] for p in stored] == pairs[:, :2].tolist() == [[1, 2], [1, 3], [2, 3]]
+    assert [p[2] for p in stored] == pytest.approx([0.5] * 3)  # the triangle's side r_form
+
+
+def test_a_lambda_factory_is_refused_for_worker_processes_but_runs_in_one(tmp_path):
+    exp = parse_experiment(MINIMAL, "mini")
+    entry = controllers.ControllerEntry(lambda e, s: Still(), diagnostics=("own_x",))
+    jobs = [runner.RunJob(exp, entry, k, None) for k in (1, 2)]
+    with pytest.raises(FpfmError, match="need a factory pickle can import by name"):
+        execute(jobs, 2)
+    assert len(execute(jobs, 1)) == 2
+
+
+def test_the_docs_list_the_example_as_it_is():
+    doc = (REPO / "docs/controllers.md").read_text()
+    example = (REPO / "examples/my_controller.py").read_text()
+    assert f"```python\n{example}```" in doc
+
+
+def test_the_schema_default_and_the_choices_come_from_the_registry():
+    from fpfm_cli.config import ControllerSpec
+
+    assert ControllerSpec().kind in controllers.CONTROLLERS
+    assert all(name in controllers.CHOICES for name in controllers.CONTROLLERS)
+
+
+def _stats(stuck: float) -> dict:
+    from fpfm_cli.analysis.metrics import STAT_KEYS
+
+    return dict.fromkeys(STAT_KEYS, 0.0) | {
+        "robot": 1, "collided": False, "success": True, "stuck_time": stuck,
+        "dheading_near_obstacles": None, "passed_gates": None, "arrival_time": 1.0,
+    }  # fmt: skip
+
+
+def test_three_controllers_pair_the_first_with_each_other():
+    from fpfm_cli.analysis import compare, compare_report
+
+    rng = np.random.default_rng(3)
+    stuck = {"a": rng.uniform(0, 5, 12), "b": rng.uniform(0, 5, 12), "c": rng.uniform(0, 5, 12)}
+    runs = [{"controller": c, "label": c.upper(), "run": k + 1, "seed": 7,
+             "robots": [_stats(float(values[k]))]}
+            for c, values in stuck.items() for k in range(12)]  # fmt: skip
+    frame = compare.compare_frame({"experiment": "x", "runs": runs})
+    for baseline in ("b", "c"):
+        row = frame.set_index(["controller", "measure"]).loc[(f"a-{baseline}", "stuck_time")]
+        assert row["mean"] == pytest.approx((stuck["a"] - stuck[baseline]).mean())
+        assert row["label"] == f"A − {baseline.upper()}"
+    assert compare.claims_frame(frame)["difference"].tolist() == ["a-b", "a-c"]
+    text = "\n".join(compare_report.verdict_lines(frame, "x"))
+    assert "against B.** Verdict" in text and "against C.** Verdict" in text
+    table = compare_report.measures_table(frame)
+    assert {"A", "B", "C", "A − B", "A − C", "A is (B)", "A is (C)"} <= set(table.columns)
