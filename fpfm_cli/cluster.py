@@ -24,7 +24,7 @@ from typing import Any
 from fpfm_cli import __version__
 from fpfm_cli.errors import FpfmError, Interrupted, check_interrupted
 from fpfm_cli.optional import require
-from fpfm_cli.runner import RunJob, simulate
+from fpfm_cli.runner import RunJob, simulate, simulate_batch
 from fpfm_cli.sweep import cell_key
 
 MAX_BATCH = 1000  # runs per task at most
@@ -147,7 +147,7 @@ def task_key(jobs: list[RunJob]) -> str:
 
 def run_batch(jobs: list[RunJob]) -> list[dict[str, Any]]:
     """One task on a worker: the runs' summary entries, in order."""
-    return [simulate(job) for job in jobs]
+    return simulate_batch(jobs)
 
 
 def execute(

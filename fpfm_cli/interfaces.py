@@ -40,3 +40,16 @@ class Controller(Protocol):
     """Anything that turns an observation into a command."""
 
     def __call__(self, obs: Observation) -> Command: ...
+
+
+class BatchController(Protocol):
+    """A controller that can also step R independent runs at once (a capability: the
+    simulator calls any :class:`Controller` run by run otherwise).
+
+    ``batch`` takes an :class:`Observation` whose arrays have a leading run axis (pose
+    (R, N, 3), scan (R, N, B), target (R, N, 2), neighbours (R, N, N, 2); ``t``,
+    ``scan_angles`` and ``range_min`` are shared) and returns a :class:`Command` of (R, N)
+    arrays, run r's rows exactly those ``__call__`` gives for run r alone.
+    """
+
+    def batch(self, obs: Observation) -> Command: ...

@@ -45,9 +45,12 @@ from fpfm_cli.loading import resolved_dict
 from fpfm_cli.provenance import provenance
 from fpfm_cli.scene import Scene, build_scene, geometry_record, lidar_model
 from fpfm_cli.sim.simulation import Body, Noise, Simulation, StepSink
-from fpfm_cli.trace import MemoryTrace, TraceWriter, read_trace
+from fpfm_cli.trace import MemoryTrace, MemoryTraces, TraceWriter, read_trace
 
 PROGRESS_EVERY = 100  # steps between progress reports from a run
+# In-memory runs of one experiment and controller advance together in batches of up to this
+# many (runner.batches): the step's Python overhead is shared, the kernels' work is not.
+BATCH_RUNS = 32
 
 
 @dataclass(frozen=True)
@@ -201,8 +204,8 @@ def _report_to_queue(steps: int) -> None:
     _PROGRESS.put(steps)
 
 
-def _simulate_in_worker(job: RunJob) -> dict[str, Any]:
-    return simulate(job, _report_to_queue)
+def _simulate_in_worker(jobs: list[RunJob]) -> list[dict[str, Any]]:
+    return simulate_batch(jobs, _report_to_queue)
 
 
 def run_into(
@@ -227,6 +230,19 @@ def run_into(
     return scene
 
 
+def _entry(job: RunJob, trace: Any, geometry: dict[str, Any], check: Any) -> dict[str, Any]:
+    """A run's summary entry: its statistics and, for a trace file, the file's record."""
+    exp = job.experiment
+    return {
+        "controller": job.controller,
+        "run": job.run,
+        "seed": exp.seed,
+        "trace": job.trace_name if job.out_dir is not None else None,
+        "trace_check": check,
+        "robots": robot_statistics(trace, geometry, exp.metrics),
+    }
+
+
 def simulate(job: RunJob, report: Callable[[int], None] | None = None) -> dict[str, Any]:
     """Run one job, write its trace, return its summary entry; ``report(n)`` after n steps."""
     exp = job.experiment
@@ -245,15 +261,71 @@ def simulate(job: RunJob, report: Callable[[int], None] | None = None) -> dict[s
         trace = read_trace(path)
         check = sink.record
     counted.finish()
-    robots = robot_statistics(trace, geometry_record(exp, scene), exp.metrics)
-    return {
-        "controller": job.controller,
-        "run": job.run,
-        "seed": exp.seed,
-        "trace": job.trace_name if job.out_dir is not None else None,
-        "trace_check": check,
-        "robots": robots,
-    }
+    return _entry(job, trace, geometry_record(exp, scene), check)
+
+
+def simulate_batch(
+    jobs: list[RunJob], report: Callable[[int], None] | None = None
+) -> list[dict[str, Any]]:
+    """Run ``jobs``, consecutive in-memory runs of one experiment (the same object) and
+    controller together (:meth:`Simulation.run_batch`: one kernel call per stage and step for
+    all of them); their summary entries, in order.
+
+    Each run draws from its own streams and gets the entry :func:`simulate` gives it alone.
+    Jobs with a trace file, and runs of a controller without the ``batch`` capability, run
+    one by one.
+    """
+    report = report or (lambda _steps: None)
+    results: list[dict[str, Any]] = []
+    start = 0
+    for k in range(1, len(jobs) + 1):
+        first = jobs[start]
+        if (
+            k < len(jobs)
+            and first.out_dir is None
+            and jobs[k].out_dir is None
+            and (jobs[k].experiment is first.experiment and jobs[k].controller == first.controller)
+        ):
+            continue
+        results += _simulate_together(jobs[start:k], report)
+        start = k
+    return results
+
+
+def _simulate_together(jobs: list[RunJob], report: Callable[[int], None]) -> list[dict[str, Any]]:
+    """In-memory jobs of one experiment and controller as one batch (see :func:`simulate_batch`)."""
+    exp, kind = jobs[0].experiment, jobs[0].controller
+    scene = build_scene(exp)
+    controller = build_controller(exp, scene, kind)
+    if len(jobs) == 1 or not hasattr(controller, "batch"):
+        return [simulate(job, report) for job in jobs]
+    streams = [run_streams(exp.seed, job.run) for job in jobs]
+    starts = np.stack([start_poses(scene, start_rng) for start_rng, _, _ in streams])
+    noises = [Noise(lidar if exp.lidar.noisy else None, comms) for _, lidar, comms in streams]
+    traces = MemoryTraces(len(jobs), exp.n_robots)
+    counted = _Counted(traces, lambda steps: report(steps * len(jobs)))
+    build_simulation(exp, scene).run_batch(starts, controller, exp.steps, noises, counted)
+    counted.finish()
+    geometry = geometry_record(exp, scene)
+    return [_entry(job, traces.frame(r), geometry, None) for r, job in enumerate(jobs)]
+
+
+def batches(jobs: list[RunJob], workers: int, size: int = BATCH_RUNS) -> list[list[int]]:
+    """Job indices grouped into the tasks of :func:`execute`: in-memory jobs of one experiment
+    (the same object) and controller in batches of at most ``size`` (fewer when that keeps
+    every worker busy), every other job alone."""
+    groups: dict[tuple[int, str], list[int]] = {}
+    tasks: list[list[int]] = []
+    for k, job in enumerate(jobs):
+        if job.out_dir is None:
+            groups.setdefault((id(job.experiment), job.controller), []).append(k)
+        else:
+            tasks.append([k])
+    in_memory = sum(len(g) for g in groups.values())
+    size = max(1, min(size, math.ceil(in_memory / max(1, workers))))
+    for group in groups.values():
+        tasks += [group[i : i + size] for i in range(0, len(group), size)]
+    return sorted(tasks)
 
 
 def versions() -> dict[str, str]:
@@ -290,8 +362,10 @@ def execute(
 ) -> list[dict[str, Any]]:
     """Run ``jobs`` on ``workers`` processes (in this process for 1); results in job order.
 
-    ``on_done(k, result)`` is called once per finished job k, ``on_steps(n)`` as steps complete (for
-    progress bars); neither affects the results. On SIGINT/SIGTERM (:class:`Interrupted`,
+    In-memory jobs of one experiment and controller run in batches (:func:`batches`,
+    :func:`simulate_batch`); results do not depend on the batching. ``on_done(k, result)`` is
+    called once per finished job k, ``on_steps(n)`` as steps complete (for progress bars);
+    neither affects the results. On SIGINT/SIGTERM (:class:`Interrupted`,
     see :func:`fpfm_cli.errors.interruptible`) or any error the queued jobs are cancelled and
     the workers terminated before the exception goes on, carrying how many jobs finished; a
     worker that dies raises :class:`RunFailed`.
@@ -309,37 +383,45 @@ def execute(
         report(n)
 
     try:
-        if workers <= 1 or len(jobs) <= 1:
-            for k, job in enumerate(jobs):
-                results[k] = result = simulate(job, steps)
-                finished += 1
-                done(k, result)
+        tasks = batches(jobs, workers)
+        if workers <= 1 or len(tasks) <= 1:
+            for task in tasks:
+                for k, result in zip(task, simulate_batch([jobs[k] for k in task], steps),
+                                     strict=True):  # fmt: skip
+                    results[k] = result
+                    finished += 1
+                    done(k, result)
                 check_interrupted()
             return results  # type: ignore[return-value]
         context = multiprocessing.get_context("fork")
         queue = context.Queue()
         pool = ProcessPoolExecutor(
-            min(workers, len(jobs)), mp_context=context, initializer=_init_worker, initargs=(queue,)
-        )
+            min(workers, len(tasks)), mp_context=context, initializer=_init_worker,
+            initargs=(queue,),
+        )  # fmt: skip
         try:
             with held_signals():  # the workers start with them blocked, then ignore SIGINT
-                futures = {pool.submit(_simulate_in_worker, job): k for k, job in enumerate(jobs)}
+                futures = {
+                    pool.submit(_simulate_in_worker, [jobs[k] for k in task]): task
+                    for task in tasks
+                }
             pending = set(futures)
             while pending:
                 ready, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
                 check_interrupted()
                 _drain(queue, steps)
                 for future in ready:
-                    k = futures[future]
                     try:
-                        results[k] = result = future.result()
+                        batch = future.result()
                     except BrokenProcessPool:
                         raise RunFailed(
                             f"a worker process died (killed, or out of memory) after "
                             f"{finished} of {len(jobs)} runs had finished"
                         ) from None
-                    finished += 1
-                    done(k, result)
+                    for k, result in zip(futures[future], batch, strict=True):
+                        results[k] = result
+                        finished += 1
+                        done(k, result)
             # a worker's last reports may still be in the queue's pipe when its result is in
             _drain(queue, steps, until=lambda: reported >= total)
             return results  # type: ignore[return-value]

@@ -10,11 +10,14 @@ import hashlib
 from contextlib import ExitStack
 from pathlib import Path
 from types import TracebackType
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from fpfm_cli.io import replacing
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 # One row per robot per step (README, "Output layout").
 COLUMNS = (
@@ -106,30 +109,57 @@ class TraceWriter:
         }
 
 
-class MemoryTrace:
-    """Collects step rows in memory (for sweeps and benchmarks); ``frame()`` gives the trace."""
+class MemoryTraces:
+    """Collects the step rows of R runs advanced together ((R, N) arrays per column), in
+    memory; ``frame(r)`` gives run r's trace. No CSV text is made."""
 
-    def __init__(self, n_robots: int) -> None:
-        self._robot = np.arange(1, n_robots + 1)
+    def __init__(self, n_runs: int, n_robots: int) -> None:
+        self._shape = (n_runs, n_robots)
         self._rows: list[dict[str, np.ndarray]] = []
         self._t: list[float] = []
+        self._stacked: dict[str, np.ndarray] | None = None
 
     def __call__(self, t: float, row: dict[str, np.ndarray]) -> None:
         self._t.append(t)
         self._rows.append(row)
+        self._stacked = None
 
-    def frame(self) -> pd.DataFrame:
-        """The trace as a DataFrame with the columns of a trace file."""
-        n, steps = len(self._robot), len(self._t)
-        data = {"t": np.repeat(self._t, n), "robot": np.tile(self._robot, steps)}
+    def frame(self, run: int) -> pd.DataFrame:
+        """Run ``run``'s trace as a DataFrame with the columns of a trace file."""
+        import pandas as pd
+
+        if self._stacked is None:  # (steps, R, N) per column, once for all runs
+            nan = np.full(self._shape, np.nan)
+            self._stacked = {
+                c: np.stack([np.asarray(r.get(c, nan)) for r in self._rows]) for c in COLUMNS[2:]
+            }
+        n, steps = self._shape[1], len(self._t)
+        data = {"t": np.repeat(self._t, n), "robot": np.tile(np.arange(1, n + 1), steps)}
         for c in COLUMNS[2:]:
-            data[c] = np.concatenate([np.asarray(r.get(c, np.full(n, np.nan))) for r in self._rows])
+            data[c] = self._stacked[c][:, run].ravel()
         data["collided"] = data["collided"].astype(int)
         return pd.DataFrame(data, columns=list(COLUMNS))
 
 
+class MemoryTrace(MemoryTraces):
+    """Collects one run's step rows ((N,) arrays per column) in memory (for replays and
+    benchmarks); ``frame()`` gives the trace."""
+
+    def __init__(self, n_robots: int) -> None:
+        super().__init__(1, n_robots)
+
+    def __call__(self, t: float, row: dict[str, np.ndarray]) -> None:
+        super().__call__(t, {k: np.asarray(v)[None] for k, v in row.items()})
+
+    def frame(self, run: int = 0) -> pd.DataFrame:
+        """The trace as a DataFrame with the columns of a trace file."""
+        return super().frame(run)
+
+
 def read_trace(path: Path) -> pd.DataFrame:
     """Read a trace CSV written by :class:`TraceWriter`."""
+    import pandas as pd
+
     return pd.read_csv(path)
 
 

@@ -15,7 +15,7 @@ import numpy as np
 from numba import njit
 
 from fpfm_cli.control.fis import FastFis
-from fpfm_cli.control.forces import control_input
+from fpfm_cli.control.forces import control_input_runs
 from fpfm_cli.control.perception import BeamDirections, Obstacles, perceive
 from fpfm_cli.interfaces import Command, Observation
 
@@ -91,6 +91,17 @@ def fis_inputs(
 
 
 @njit(cache=True)
+def fis_inputs_runs(
+    pose: np.ndarray, target: np.ndarray, view: np.ndarray, d_obs: np.ndarray
+) -> np.ndarray:
+    """:func:`fis_inputs` of each of R independent runs: (R, N, 4)."""
+    out = np.empty((*target.shape[:2], 4))
+    for r in range(len(pose)):
+        out[r] = fis_inputs(pose[r], target[r], view[r], d_obs[r])
+    return out
+
+
+@njit(cache=True)
 def to_velocity(
     u: np.ndarray, theta: np.ndarray, k_v: float, k_omega: float, v_max: float, omega_max: float
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -110,7 +121,8 @@ def to_velocity(
 
 
 class PotentialFieldController:
-    """The potential-field controller of every robot of a team, batched over robots."""
+    """The potential-field controller of every robot of a team, batched over robots, and
+    over independent runs (:meth:`batch`)."""
 
     def __init__(self, params: ControllerParams, gains: GainSchedule) -> None:
         self.params = params
@@ -118,7 +130,8 @@ class PotentialFieldController:
         self.directions = BeamDirections()
 
     def obstacles(self, obs: Observation) -> Obstacles:
-        """The obstacles of Eq. (2) each robot perceives in ``obs`` (its scan, its model)."""
+        """The obstacles of Eq. (2) each robot perceives in ``obs`` (its scan, its model);
+        with a leading run axis, those of every run (:attr:`Obstacles.starts`)."""
         p = self.params
         return perceive(
             obs.pose,
@@ -135,35 +148,50 @@ class PotentialFieldController:
         )
 
     def __call__(self, obs: Observation) -> Command:
+        runs = Observation(obs.t, obs.pose[None], obs.scan[None], obs.scan_pose[None],
+                           obs.scan_angles, obs.range_min, obs.target[None],
+                           obs.neighbours[None])  # fmt: skip
+        cmd = self.batch(runs)
+        return Command(cmd.v[0], cmd.omega[0], {k: v[0] for k, v in cmd.diagnostics.items()})
+
+    def batch(self, obs: Observation) -> Command:
+        """Commands (R, N) of R independent runs (observation arrays with a leading run axis),
+        each run's computed from its own rows only."""
         p = self.params
-        pos = np.ascontiguousarray(obs.pose[:, :2])  # one kernel signature whatever N
+        pose = np.ascontiguousarray(obs.pose)
+        pos = np.ascontiguousarray(pose[..., :2])
+        target = np.ascontiguousarray(obs.target)
+        view = np.ascontiguousarray(obs.neighbours)
         obstacles = self.obstacles(obs)
-        distances = fis_inputs(obs.pose, obs.target, obs.neighbours, obstacles.d_obs)
-        k = np.ascontiguousarray(self.gains(distances))
-        u = control_input(
+        assert obstacles.starts is not None
+        distances = fis_inputs_runs(pose, target, view, obstacles.d_obs)
+        shape = distances.shape[:2]
+        k = np.ascontiguousarray(self.gains(distances.reshape(-1, 4))).reshape(*shape, 3)
+        u = control_input_runs(
             k,
             pos,
-            obs.target,
-            obs.neighbours,
+            target,
+            view,
             p.pairs,
             obstacles.robot,
             obstacles.distance,
             obstacles.away,
+            obstacles.starts,
             p.r_tar,
             p.r_obs,
             p.epsilon,
             p.force_clip,
             p.blend,
         )
-        theta = np.ascontiguousarray(obs.pose[:, 2])
-        v, omega = to_velocity(u, theta, p.k_v, p.k_omega, p.v_max, p.omega_max)
+        theta = np.ascontiguousarray(pose[..., 2]).ravel()
+        v, omega = to_velocity(u.reshape(-1, 2), theta, p.k_v, p.k_omega, p.v_max, p.omega_max)
         diagnostics = {
-            "d_tar": distances[:, 0],
-            "d_obs": distances[:, 1],
-            "d_neb1": distances[:, 2],
-            "d_neb2": distances[:, 3],
-            "k_tar": k[:, 0],
-            "k_obs": k[:, 1],
-            "k_form": k[:, 2],
+            "d_tar": distances[..., 0],
+            "d_obs": distances[..., 1],
+            "d_neb1": distances[..., 2],
+            "d_neb2": distances[..., 3],
+            "k_tar": k[..., 0],
+            "k_obs": k[..., 1],
+            "k_form": k[..., 2],
         }
-        return Command(v, omega, diagnostics)
+        return Command(v.reshape(shape), omega.reshape(shape), diagnostics)

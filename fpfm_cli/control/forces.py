@@ -114,3 +114,22 @@ def control_input(
         for c in range(2):
             u[i, c] = k[i, 0] * f_t[i, c] + k[i, 1] * f_o[i, c] + k[i, 2] * f_f[i, c]
     return u
+
+
+@njit(cache=True)
+def control_input_runs(
+    k: np.ndarray, p_r: np.ndarray, p_t: np.ndarray, view: np.ndarray, pairs: np.ndarray,
+    robot: np.ndarray, distance: np.ndarray, away: np.ndarray, starts: np.ndarray,
+    r_tar: float, r_obs: float, eps: float, clip: float, blend: float,
+) -> np.ndarray:  # fmt: skip
+    """:func:`control_input` of each of R independent runs: gains, positions and targets
+    (R, N, ...), views (R, N, N, 2); run r's obstacles are rows [starts[r], starts[r + 1])
+    with robot indices within the run. Returns u (R, N, 2)."""
+    u = np.empty(p_r.shape)
+    for r in range(len(p_r)):
+        lo, hi = starts[r], starts[r + 1]
+        u[r] = control_input(
+            k[r], p_r[r], p_t[r], view[r], pairs, robot[lo:hi], distance[lo:hi], away[lo:hi],
+            r_tar, r_obs, eps, clip, blend,
+        )  # fmt: skip
+    return u

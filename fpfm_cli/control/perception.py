@@ -27,6 +27,9 @@ class Obstacles:
     distance: np.ndarray  # (M,) distance d^O from the robot centre [m]
     away: np.ndarray  # (M, 2) unit vector n^O from the obstacle to the robot (Eq. (2))
     d_obs: np.ndarray  # (N,) nearest obstacle distance per robot, inf when none is seen
+    # batched over R runs: d_obs (R, N), robot indices within the run, run r's obstacles
+    # [starts[r], starts[r + 1]); None for one run
+    starts: np.ndarray | None = None
 
 
 @njit(cache=True)
@@ -126,9 +129,11 @@ class BeamDirections:
         self._dirs = np.empty((0, 0, 2))
 
     def __call__(self, scan_pose: np.ndarray, angles: np.ndarray) -> np.ndarray:
-        key = (scan_pose[:, 2].tobytes(), angles.tobytes())
+        """(..., N, B, 2) for scan poses (..., N, 3), row by row."""
+        key = (scan_pose[..., 2].tobytes(), angles.tobytes())
         if key != self._key:
-            self._key, self._dirs = key, _beam_directions(scan_pose, angles)
+            dirs = _beam_directions(scan_pose.reshape(-1, 3), angles)
+            self._key, self._dirs = key, dirs.reshape(scan_pose.shape[:-1] + dirs.shape[1:])
         return self._dirs
 
 
@@ -170,6 +175,32 @@ def _perceive(
     return robot, near, unit, d_obs
 
 
+@njit(cache=True)
+def _perceive_runs(
+    pose: np.ndarray, scan_pose: np.ndarray, scan: np.ndarray, dirs: np.ndarray,
+    range_min: float, view: np.ndarray, per_beam: bool, jump: float, reach: float,
+    r_obs: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """:func:`_perceive` of each of R independent runs (arrays with a leading run axis),
+    concatenated; plus where each run's obstacles start (R + 1,)."""
+    n_runs, n, n_beams = scan.shape
+    robot = np.empty(n_runs * n * n_beams, dtype=np.intp)
+    near = np.empty(n_runs * n * n_beams)
+    unit = np.empty((n_runs * n * n_beams, 2))
+    d_obs = np.empty((n_runs, n))
+    starts = np.zeros(n_runs + 1, dtype=np.intp)
+    for r in range(n_runs):
+        rob, dist, away, d_obs[r] = _perceive(
+            pose[r], scan_pose[r], scan[r], dirs[r], range_min, view[r], per_beam, jump, reach,
+            r_obs,
+        )  # fmt: skip
+        lo, hi = starts[r], starts[r] + len(rob)
+        robot[lo:hi], near[lo:hi], unit[lo:hi] = rob, dist, away
+        starts[r + 1] = hi
+    m = starts[n_runs]
+    return robot[:m].copy(), near[:m].copy(), unit[:m].copy(), d_obs, starts
+
+
 def perceive(
     pose: np.ndarray,
     scan_pose: np.ndarray,
@@ -190,26 +221,30 @@ def perceive(
     beams are placed in the world from there, and distances and directions are measured
     from the robot's current ``pose``. A ``-inf`` beam (closer than range_min, REP 117) is an
     obstacle at range_min. A controller passes its own ``directions`` to reuse them while a
-    scan is held.
+    scan is held. With a leading run axis on pose, scan_pose, scan and view (R independent
+    runs) the obstacles of all runs come back at once (:attr:`Obstacles.starts`).
     """
     pose, scan_pose, scan, angles, view = (
         np.ascontiguousarray(a, dtype=np.float64) for a in (pose, scan_pose, scan, angles, view)
     )
-    n = len(pose)
+    batched = pose.ndim == 3
+    if not batched:
+        pose, scan_pose, scan, view = pose[None], scan_pose[None], scan[None], view[None]
+    n_runs, n = pose.shape[:2]
     if not (
-        pose.shape == scan_pose.shape == (n, 3)
-        and scan.ndim == 2
-        and len(scan) == n
-        and angles.shape == scan.shape[1:]
-        and view.shape == (n, n, 2)
+        pose.shape == scan_pose.shape == (n_runs, n, 3)
+        and scan.ndim == 3
+        and scan.shape[:2] == (n_runs, n)
+        and angles.shape == scan.shape[2:]
+        and view.shape == (n_runs, n, n, 2)
     ):
         raise ValueError(
             "perceive: expected pose and scan_pose (N, 3), scan (N, B), angles (B,), view "
-            f"(N, N, 2); found {pose.shape}, {scan_pose.shape}, {scan.shape}, {angles.shape}, "
-            f"{view.shape}"
+            f"(N, N, 2) (each with a leading run axis, or none); found {pose.shape}, "
+            f"{scan_pose.shape}, {scan.shape}, {angles.shape}, {view.shape}"
         )
     dirs = (directions or BeamDirections())(scan_pose, angles)
-    robot, distance, away, d_obs = _perceive(
+    robot, distance, away, d_obs, starts = _perceive_runs(
         pose,
         scan_pose,
         scan,
@@ -221,4 +256,6 @@ def perceive(
         float(reach),
         float(r_obs),
     )
-    return Obstacles(robot, distance, away, d_obs)
+    if not batched:
+        return Obstacles(robot, distance, away, d_obs[0])
+    return Obstacles(robot, distance, away, d_obs, starts)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -12,29 +13,40 @@ class Broadcasts:
     and each (sender, receiver) message is lost with probability ``drop``.
 
     Before the run the robots exchange their start positions, so every view is defined.
+    Positions (N, 2) with one ``rng``, or (R, N, 2) for R independent runs with one rng per
+    run (each run's losses are drawn from its own stream, as if it ran alone).
     """
 
     def __init__(
-        self, positions: np.ndarray, delay: int, drop: float, rng: np.random.Generator
+        self,
+        positions: np.ndarray,
+        delay: int,
+        drop: float,
+        rng: np.random.Generator | Sequence[np.random.Generator],
     ) -> None:
-        n = len(positions)
-        self._view = np.broadcast_to(positions, (n, n, 2)).copy()
+        self._batched = positions.ndim == 3
+        runs = positions if self._batched else positions[None]
+        n_runs, n = runs.shape[:2]
+        self._view = np.broadcast_to(runs[:, None], (n_runs, n, n, 2)).copy()
         self._queue: deque[np.ndarray] = deque()
         self._delay = delay
         self._drop = drop
-        self._rng = rng
+        self._rngs = list(rng) if self._batched else [rng]  # type: ignore[arg-type]
         self._off_diagonal = ~np.eye(n, dtype=bool)
 
     def exchange(self, positions: np.ndarray) -> np.ndarray:
-        """Send this step's ``positions`` (N, 2); return the views (N, N, 2) after delivery."""
-        self._queue.append(positions.copy())
-        n = len(positions)
+        """Send this step's ``positions`` (N, 2) or (R, N, 2); return the views (N, N, 2) or
+        (R, N, N, 2) after delivery: ``[i, j]`` is robot j's position as robot i knows it."""
+        runs = positions if self._batched else positions[None]
+        self._queue.append(runs.copy())
+        n = runs.shape[1]
         own = np.arange(n)
-        self._view[own, own] = positions
+        self._view[:, own, own] = runs
         if len(self._queue) > self._delay:
             sent = self._queue.popleft()
-            deliver = self._off_diagonal
+            deliver = np.broadcast_to(self._off_diagonal, self._view.shape[:3])
             if self._drop > 0:
-                deliver = deliver & (self._rng.random((n, n)) >= self._drop)
-            self._view = np.where(deliver[..., None], sent[None, :, :], self._view)
-        return self._view
+                kept = np.stack([g.random((n, n)) >= self._drop for g in self._rngs])
+                deliver = deliver & kept
+            self._view = np.where(deliver[..., None], sent[:, None, :, :], self._view)
+        return self._view if self._batched else self._view[0]

@@ -154,3 +154,24 @@ def in_contact(pose: np.ndarray, clear: np.ndarray, radius: float) -> np.ndarray
                 nearest = min(nearest, math.sqrt(dx * dx + dy * dy))
         out[i] = clear[i] < CONTACT_GAP or nearest < 2.0 * radius + CONTACT_GAP
     return out
+
+
+@njit(cache=True)
+def resolve_contacts_runs(
+    pose: np.ndarray, moved: np.ndarray, radius: float, circles: np.ndarray,
+    segments: np.ndarray,
+) -> np.ndarray:  # fmt: skip
+    """:func:`resolve_contacts` of each of R independent runs: poses (R, N, 3)."""
+    out = np.empty_like(pose)
+    for r in range(len(pose)):
+        out[r] = resolve_contacts(pose[r], moved[r], radius, circles, segments)
+    return out
+
+
+@njit(cache=True)
+def in_contact_runs(pose: np.ndarray, clear: np.ndarray, radius: float) -> np.ndarray:
+    """:func:`in_contact` of each of R independent runs: (R, N) from poses (R, N, 3)."""
+    out = np.empty(clear.shape, dtype=np.bool_)
+    for r in range(len(pose)):
+        out[r] = in_contact(pose[r], clear[r], radius)
+    return out

@@ -16,6 +16,7 @@ Noise models (zero-mean Gaussian, added to the true range before REP 117 is appl
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Literal
@@ -77,38 +78,48 @@ class LidarModel:
         poses: ArrayLike,
         shapes: Shapes,
         radius: float | ArrayLike,
-        rng: np.random.Generator | None,
+        rng: np.random.Generator | Sequence[np.random.Generator | None] | None,
         noisy: bool = True,
     ) -> np.ndarray:
-        """(R, B) ranges seen from each robot centre (poses (R, 3) [x, y, theta]).
+        """(N, B) ranges seen from each robot centre (poses (N, 3) [x, y, theta]); for a
+        batch of R independent runs, poses (R, N, 3) and one ``rng`` per run give (R, N, B).
 
-        Each robot sees ``shapes`` and the bodies of the other robots (circles of ``radius``,
-        a float or (R,), at their positions), never its own. With noise, exactly one
-        ``rng.standard_normal((R, B))`` is drawn per call whatever the scene, so the random
-        stream does not depend on what was hit; without noise (``noise="none"`` or
-        ``noisy=False``) nothing is drawn and ``rng`` may be None. A noisy scan casts up to
-        :attr:`reach`, so a true range just beyond range_max can still read within range.
+        Each robot sees ``shapes`` and the bodies of the other robots of its run (circles of
+        ``radius``, a float or (N,), at their positions), never its own. With noise, exactly
+        one ``rng.standard_normal((N, B))`` is drawn per call and run whatever the scene, so
+        the random stream does not depend on what was hit, nor a run's scan on the batch it
+        is in; without noise (``noise="none"`` or ``noisy=False``) nothing is drawn and
+        ``rng`` may be None. A noisy scan casts up to :attr:`reach`, so a true range just
+        beyond range_max can still read within range.
         """
         poses = np.asarray(poses, dtype=np.float64)
-        if poses.ndim != 2 or poses.shape[1] != 3:
-            raise ValueError(f"poses: expected shape (R, 3), found {poses.shape}")
+        batched = poses.ndim == 3
+        runs = poses if batched else poses[None]
+        if runs.ndim != 3 or runs.shape[2] != 3:
+            raise ValueError(f"poses: expected shape (N, 3) or (R, N, 3), found {poses.shape}")
+        rngs = list(rng) if batched and rng is not None else [rng] * len(runs)  # type: ignore[arg-type]
         noisy = noisy and self.noise != "none"
-        if noisy and rng is None:
-            raise ValueError("a noisy scan needs an rng (or noisy=False)")
-        n = len(poses)
-        bodies = np.empty((n, n, 3))  # [i, j]: robot j's body as robot i sees it
-        bodies[..., :2] = poses[:, :2]
+        if noisy and (len(rngs) != len(runs) or any(g is None for g in rngs)):
+            raise ValueError("a noisy scan needs an rng per run (or noisy=False)")
+        n_runs, n = runs.shape[:2]
+        bodies = np.empty((n_runs, n, n, 3))  # [r, i, j]: run r's robot j as its robot i sees it
+        bodies[..., :2] = runs[:, None, :, :2]
         bodies[..., 2] = radius
-        bodies.reshape(-1, 3)[:: n + 1, 2] = 0.0  # a robot does not see itself
-        angles = poses[:, 2:] + self.angles
+        own = np.arange(n)
+        bodies[:, own, own, 2] = 0.0  # a robot does not see itself
+        flat = runs.reshape(-1, 3)
+        angles = flat[:, 2:] + self.angles
         ranges = ray_cast(
-            poses[:, :2], angles, shapes, bodies, self.reach if noisy else self.range_max
-        )
+            flat[:, :2], angles, shapes, bodies.reshape(-1, n, 3),
+            self.reach if noisy else self.range_max,
+        )  # fmt: skip
         if noisy:
-            noise = rng.standard_normal(ranges.shape)  # type: ignore[union-attr]
+            shape = (n, self.beams)
+            noise = np.concatenate([g.standard_normal(shape) for g in rngs])  # type: ignore[union-attr]
             noise *= self.sigma_at(np.minimum(ranges, self.reach))  # finite σ where nothing is hit
             ranges += noise
-        return self.rep117(ranges)
+        ranges = self.rep117(ranges).reshape(n_runs, n, self.beams)
+        return ranges if batched else ranges[0]
 
     @cached_property
     def reach(self) -> float:

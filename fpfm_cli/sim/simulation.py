@@ -7,14 +7,14 @@ The simulation knows nothing about how the robots decide: it hands each step's
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from fpfm_cli.interfaces import Controller, Observation
+from fpfm_cli.interfaces import BatchController, Command, Controller, Observation
 from fpfm_cli.sim.comms import Broadcasts
-from fpfm_cli.sim.contact import in_contact, resolve_contacts
+from fpfm_cli.sim.contact import in_contact_runs, resolve_contacts_runs
 from fpfm_cli.sim.geometry import Shapes, distance_to_shapes
 from fpfm_cli.sim.lidar import LidarModel
 from fpfm_cli.sim.unicycle import integrate, saturate
@@ -49,11 +49,43 @@ class Noise:
     comms: np.random.Generator
 
 
-StepSink = Callable[[float, dict[str, np.ndarray]], None]
+StepSink = Callable[[float, dict[str, np.ndarray]], None]  # (t, column -> (N,))
+BatchSink = Callable[[float, dict[str, np.ndarray]], None]  # (t, column -> (R, N))
+
+
+class PerRun:
+    """R per-run controllers seen as one batch controller: run r's observation goes to
+    controller r (any :class:`~fpfm_cli.interfaces.Controller`), the commands are stacked.
+    A held scan reaches each controller as the same array object until the next scan."""
+
+    def __init__(self, controllers: Sequence[Controller]) -> None:
+        self.controllers = list(controllers)
+        self._scan: np.ndarray | None = None
+        self._held: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def batch(self, obs: Observation) -> Command:
+        if obs.scan is not self._scan:
+            self._scan, self._held = obs.scan, list(zip(obs.scan, obs.scan_pose, strict=True))
+        cmds = [
+            c(Observation(obs.t, obs.pose[r], *self._held[r], obs.scan_angles, obs.range_min,
+                          obs.target[r], obs.neighbours[r]))
+            for r, c in enumerate(self.controllers)
+        ]  # fmt: skip
+        names = cmds[0].diagnostics.keys()
+        return Command(
+            np.stack([c.v for c in cmds]),
+            np.stack([c.omega for c in cmds]),
+            {k: np.stack([c.diagnostics[k] for c in cmds]) for k in names},
+        )
 
 
 class Simulation:
-    """N unicycle robots with LiDARs in a static world, following moving targets."""
+    """N unicycle robots with LiDARs in a static world, following moving targets.
+
+    :meth:`run_batch` advances R independent runs of the same world together (one kernel
+    call per stage and step for all R × N robots); every kernel computes a run's rows from
+    that run's state alone, so each run's trace is the one it has when run alone.
+    """
 
     def __init__(
         self,
@@ -76,17 +108,23 @@ class Simulation:
         self.comms_drop = comms_drop
 
     def clearance(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Body clearance to obstacles (N,) and whether each robot is in contact with (within
-        1 mm of, or overlapping) an obstacle or another robot (N,)."""
-        clear = distance_to_shapes(pose[:, :2], self.shapes) - self.body.radius
-        return clear, in_contact(pose, clear, self.body.radius)
+        """Body clearance to obstacles and whether each robot is in contact with (within 1 mm
+        of, or overlapping) an obstacle or another robot of its run: (N,) each for poses
+        (N, 3), (R, N) for (R, N, 3)."""
+        runs = pose if pose.ndim == 3 else pose[None]
+        clear = distance_to_shapes(runs[..., :2].reshape(-1, 2), self.shapes) - self.body.radius
+        clear = clear.reshape(runs.shape[:2])
+        collided = in_contact_runs(runs, clear, self.body.radius)
+        return (clear, collided) if pose.ndim == 3 else (clear[0], collided[0])
 
     def move(self, pose: np.ndarray, v: np.ndarray, omega: np.ndarray) -> np.ndarray:
-        """Poses after one step of (v, omega), contacts resolved if the body has them."""
-        moved = integrate(pose, v, omega, self.dt)
+        """Poses (R, N, 3) after one step of (v, omega) (R, N), contacts resolved if the body
+        has them."""
+        moved = integrate(pose.reshape(-1, 3), v.ravel(), omega.ravel(), self.dt)
+        moved = moved.reshape(pose.shape)
         if not self.body.contact:
             return moved
-        return resolve_contacts(
+        return resolve_contacts_runs(
             pose, moved, self.body.radius, self.shapes.circles, self.shapes.segments
         )
 
@@ -96,11 +134,38 @@ class Simulation:
         """Simulate ``steps`` steps from ``start`` (N, 3); log steps 0..steps to ``sink``.
 
         Each logged row holds the state at ``t`` and the command applied over [t, t + dt].
-        Returns the final poses.
+        Returns the final poses. A controller with a ``batch`` method is called through it.
         """
-        pose = np.array(start, dtype=float)
-        comms = Broadcasts(pose[:, :2], self.comms_delay, self.comms_drop, noise.comms)
+        batch = controller if hasattr(controller, "batch") else PerRun([controller])
+
+        def one(t: float, row: dict[str, np.ndarray]) -> None:
+            sink(t, {k: v[0] for k, v in row.items()})
+
+        start = np.asarray(start, dtype=float)
+        return self.run_batch(start[None], batch, steps, [noise], one)[0]  # type: ignore[arg-type]
+
+    def run_batch(
+        self,
+        starts: np.ndarray,
+        controller: BatchController,
+        steps: int,
+        noises: Sequence[Noise],
+        sink: BatchSink,
+    ) -> np.ndarray:
+        """:meth:`run` of R independent runs at once: ``starts`` (R, N, 3), run r drawing from
+        ``noises[r]``; ``controller.batch`` gets observations with a leading run axis and
+        ``sink`` rows of (R, N) arrays. Returns the final poses (R, N, 3)."""
+        pose = np.array(starts, dtype=float)
+        n_runs, n = pose.shape[:2]
+        if pose.shape != (n_runs, n, 3) or len(noises) != n_runs:
+            raise ValueError(f"run_batch: expected starts (R, N, 3) and R noises, found "
+                             f"{pose.shape} and {len(noises)}")  # fmt: skip
+        comms = Broadcasts(pose[..., :2], self.comms_delay, self.comms_drop,
+                           [z.comms for z in noises])  # fmt: skip
+        noisy = noises[0].lidar is not None
+        lidar_rngs = [z.lidar for z in noises]
         angles = self.lidar.angles
+        b = self.body
         scan = scan_pose = None
         for k in range(steps + 1):
             t = k * self.dt
@@ -108,21 +173,21 @@ class Simulation:
                 chunk = np.arange(k, min(k + TARGET_CHUNK, steps + 1)) * self.dt
                 targets = self.targets(chunk)
             if k % self.scan_every == 0:
-                scan = self.lidar.scan(
-                    pose, self.shapes, self.body.radius, noise.lidar, noisy=noise.lidar is not None
-                )
+                scan = self.lidar.scan(pose, self.shapes, b.radius, lidar_rngs, noisy=noisy)
                 scan_pose = pose.copy()
-            target = targets[k % TARGET_CHUNK]
-            view = comms.exchange(pose[:, :2])
+            target = np.broadcast_to(targets[k % TARGET_CHUNK], (n_runs, n, 2))
+            view = comms.exchange(pose[..., :2])
             assert scan is not None and scan_pose is not None  # step 0 scans
             obs = Observation(
                 t, pose.copy(), scan, scan_pose, angles, self.lidar.range_min, target, view
             )
-            cmd = controller(obs)
-            b = self.body
-            v, omega = saturate(cmd.v, cmd.omega, b.v_max, b.omega_max, b.wheel_separation or 0.0)
+            cmd = controller.batch(obs)
+            v, omega = saturate(np.ravel(cmd.v), np.ravel(cmd.omega), b.v_max, b.omega_max,
+                                b.wheel_separation or 0.0)  # fmt: skip
+            v, omega = v.reshape(n_runs, n), omega.reshape(n_runs, n)
             clear, collided = self.clearance(pose)
-            row = dict(zip(STATE_COLUMNS, (*pose.T, v, omega, *target.T), strict=True))
+            row = dict(zip(STATE_COLUMNS, (*np.moveaxis(pose, 2, 0), v, omega,
+                                           *np.moveaxis(target, 2, 0)), strict=True))  # fmt: skip
             row.update(cmd.diagnostics)
             row["clearance"] = clear
             row["collided"] = collided

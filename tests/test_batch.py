@@ -1,0 +1,140 @@
+"""Runs advanced together (a batch axis through every kernel) give each run's trace as alone.
+
+The reference is the single-run path: every run of a batch, in any order and batch size, must
+produce the same trace bytes and the same summary entry as when it is simulated by itself, and
+a controller without the ``batch`` capability must be run run by run with the same result.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+
+from fpfm_cli import runner
+from fpfm_cli.interfaces import Command, Observation
+from fpfm_cli.loading import parse_experiment
+from fpfm_cli.scene import build_scene
+from fpfm_cli.sim.simulation import Noise, PerRun
+from fpfm_cli.trace import MemoryTrace, MemoryTraces
+
+# An obstacle in the path and robots close together: perception, contact and the FIS all act
+# within the first seconds; message loss and delay draw on the comms streams.
+BUSY = {
+    "name": "busy",
+    "duration": 8.0,
+    "runs": 6,
+    "robots": 3,
+    "world": {"obstacles": [{"type": "circle", "center": [0.7, 0.05], "radius": 0.12}]},
+    "reference": {"path": {"type": "line", "start": [0, 0], "end": [2, 0]}, "speed": 0.15},
+    "formation": {"shape": "triangle", "r_form": 0.3},
+    "comms": {"drop": 0.2, "delay_steps": 2},
+    "lidar": {"noise": "lds01", "rate": 10},
+}
+VARIANTS = {
+    "per_beam": {},
+    "grouped": {"controller": {"perception": {"model": "grouped"}}},
+    "noise-free, no loss": {"lidar": {"noise": "none"}, "comms": {"drop": 0.0, "delay_steps": 0}},
+}
+
+
+def _experiment(variant: str):
+    data = copy.deepcopy(BUSY)
+    for key, value in VARIANTS[variant].items():
+        data[key] = {**data.get(key, {}), **value}
+    return parse_experiment(data, "busy")
+
+
+def _alone(exp, kind: str, run: int) -> np.ndarray:
+    memory = MemoryTrace(exp.n_robots)
+    runner.run_into(exp, kind, run, memory)
+    return memory.frame().to_numpy()
+
+
+@pytest.mark.parametrize("variant", list(VARIANTS))
+@pytest.mark.parametrize("order", [(1, 2), (3, 1, 2), (6, 4, 1, 5, 2, 3)])
+def test_every_run_of_a_batch_has_its_trace_from_alone(variant, order):
+    exp = _experiment(variant)
+    scene = build_scene(exp)
+    for kind in ("fis", "fixed"):
+        streams = [runner.run_streams(exp.seed, k) for k in order]
+        starts = np.stack([runner.start_poses(scene, s[0]) for s in streams])
+        noises = [Noise(s[1] if exp.lidar.noisy else None, s[2]) for s in streams]
+        traces = MemoryTraces(len(order), exp.n_robots)
+        controller = runner.build_controller(exp, scene, kind)
+        runner.build_simulation(exp, scene).run_batch(starts, controller, exp.steps, noises, traces)
+        for r, k in enumerate(order):
+            batched = traces.frame(r).to_numpy()
+            assert batched.tobytes() == _alone(exp, kind, k).tobytes(), (kind, k, order)
+
+
+def test_batched_entries_equal_single_ones_and_the_runs_differ():
+    exp = _experiment("per_beam")
+    jobs = [runner.RunJob(exp, kind, k, None) for kind in ("fis", "fixed") for k in (4, 1, 3)]
+    alone = [runner.simulate(job) for job in jobs]
+    assert runner.simulate_batch(jobs) == alone
+    assert alone[0]["robots"] != alone[1]["robots"]  # the runs are not copies of each other
+
+
+class _PerRunOnly:
+    """A controller with only the per-run protocol (what a user's own controller may be)."""
+
+    def __init__(self, inner):
+        self.inner, self.calls = inner, 0
+
+    def __call__(self, obs: Observation) -> Command:
+        self.calls += 1
+        return self.inner(obs)
+
+
+def test_a_controller_without_batch_runs_run_by_run(monkeypatch):
+    exp = _experiment("grouped")
+    jobs = [runner.RunJob(exp, "fis", k, None) for k in (1, 2, 3)]
+    expected = [runner.simulate(job) for job in jobs]
+    built = runner.build_controller
+    wrapped: list[_PerRunOnly] = []
+
+    def per_run_only(*args):
+        wrapped.append(_PerRunOnly(built(*args)))
+        return wrapped[-1]
+
+    monkeypatch.setattr(runner, "build_controller", per_run_only)
+    assert runner.simulate_batch(jobs) == expected
+    assert sum(c.calls for c in wrapped) == len(jobs) * (exp.steps + 1)
+
+
+def test_per_run_controllers_as_one_batch_equal_the_batch_controller():
+    exp = _experiment("per_beam")
+    scene = build_scene(exp)
+    sim = runner.build_simulation(exp, scene)
+    order = (2, 5, 1)
+    results = []
+    for make in (
+        lambda: runner.build_controller(exp, scene, "fis"),
+        lambda: PerRun([runner.build_controller(exp, scene, "fis") for _ in order]),
+    ):
+        streams = [runner.run_streams(exp.seed, k) for k in order]
+        starts = np.stack([runner.start_poses(scene, s[0]) for s in streams])
+        noises = [Noise(s[1], s[2]) for s in streams]
+        traces = MemoryTraces(len(order), exp.n_robots)
+        sim.run_batch(starts, make(), exp.steps, noises, traces)
+        results.append([traces.frame(r).to_numpy().tobytes() for r in range(len(order))])
+    assert results[0] == results[1]
+
+
+def test_execute_groups_in_memory_runs_and_keeps_file_runs_alone(tmp_path):
+    a, b = _experiment("per_beam"), _experiment("grouped")
+    jobs = [runner.RunJob(a, "fis", k, None) for k in range(1, 8)]
+    jobs += [runner.RunJob(b, "fis", k, None) for k in (1, 2)]
+    jobs += [runner.RunJob(a, "fixed", 1, tmp_path), runner.RunJob(a, "fis", 9, None)]
+    tasks = runner.batches(jobs, workers=2, size=4)
+    assert sorted(k for task in tasks for k in task) == list(range(len(jobs)))
+    for task in tasks:
+        first = jobs[task[0]]
+        assert len(task) <= 4
+        assert all(jobs[k].experiment is first.experiment for k in task)
+        assert all(jobs[k].controller == first.controller for k in task)
+        assert len(task) == 1 or all(jobs[k].out_dir is None for k in task)
+    assert [9] in tasks  # the file run alone
+    assert runner.execute(jobs, 2) == [runner.simulate(job) for job in jobs]
