@@ -28,7 +28,7 @@ from fpfm_cli.control.controller import fis_inputs, to_velocity
 from fpfm_cli.control.fis import FastFis
 from fpfm_cli.control.fis_reference import ReferenceFis
 from fpfm_cli.control.forces import control_input
-from fpfm_cli.control.perception import BeamDirections, perceive
+from fpfm_cli.control.perception import perceive
 from fpfm_cli.interfaces import Command, Observation
 from fpfm_cli.loading import load_experiment
 from fpfm_cli.scene import build_scene
@@ -102,13 +102,10 @@ def main() -> None:
 
         return median_time(sweep, args.repeats) / len(samples)
 
-    directions = BeamDirections()  # as the controller keeps them
-
     def perception(o: Observation, _c: Command, _k: int = 0) -> object:
         return perceive(
             o.pose, o.scan_pose, o.scan, o.scan_angles, o.range_min, o.neighbours,
             model=p.perception, jump=p.jump, reach=p.neighbour_reach, r_obs=p.r_obs,
-            directions=directions,
         )  # fmt: skip
 
     def distances(o: Observation, c: Command, _k: int = 0) -> np.ndarray:

@@ -149,18 +149,3 @@ def test_a_scan_that_does_not_match_its_angles_is_an_error():
     with pytest.raises(ValueError, match="angles"):
         perceive(pose, pose, np.full((1, 360), np.inf), ANGLES[:90], 0.12, pose[:, None, :2],
                  model="grouped", jump=0.15, reach=0.155, r_obs=0.3)  # fmt: skip
-
-
-def test_held_directions_are_those_of_the_scan_in_use():
-    """A controller's BeamDirections serves a held scan again, and a new scan pose anew:
-    the obstacles equal those computed from scratch either way."""
-    from fpfm_cli.control.perception import BeamDirections
-
-    directions = BeamDirections()
-    scan = np.array([_wall_scan(0.25)])
-    for theta in (0.0, 0.0, 0.3, 0.0):
-        pose = np.array([[0.0, 0.0, theta]])
-        args = (pose, pose, scan, ANGLES, 0.12, pose[:, None, :2])
-        kw = dict(model="grouped", jump=0.15, reach=0.155, r_obs=0.3)
-        held, fresh = perceive(*args, **kw, directions=directions), perceive(*args, **kw)
-        assert np.array_equal(held.away, fresh.away) and np.array_equal(held.d_obs, fresh.d_obs)

@@ -16,7 +16,7 @@ from numba import njit
 
 from fpfm_cli.control.fis import FastFis
 from fpfm_cli.control.forces import control_input_runs
-from fpfm_cli.control.perception import BeamDirections, Obstacles, perceive
+from fpfm_cli.control.perception import Obstacles, perceive
 from fpfm_cli.interfaces import Command, Observation
 
 
@@ -127,7 +127,6 @@ class PotentialFieldController:
     def __init__(self, params: ControllerParams, gains: GainSchedule) -> None:
         self.params = params
         self.gains = gains
-        self.directions = BeamDirections()
 
     def obstacles(self, obs: Observation) -> Obstacles:
         """The obstacles of Eq. (2) each robot perceives in ``obs`` (its scan, its model);
@@ -144,7 +143,6 @@ class PotentialFieldController:
             jump=p.jump,
             reach=p.neighbour_reach,
             r_obs=p.r_obs,
-            directions=self.directions,
         )
 
     def __call__(self, obs: Observation) -> Command:

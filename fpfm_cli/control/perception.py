@@ -17,6 +17,7 @@ from numba import njit
 
 # beams are tested against each robot's 8 nearest neighbours (compiled into the kernel)
 MAX_NEIGHBOURS_CHECKED = 8
+SURE = 1e-6  # [m] bound margins beyond which a beam cannot matter (see _perceive)
 
 
 @dataclass(frozen=True)
@@ -42,29 +43,6 @@ def _neighbour_offsets(scan_pose: np.ndarray, view: np.ndarray, i: int) -> np.nd
     dist = rel[:, 0] ** 2 + rel[:, 1] ** 2
     dist[i] = np.inf
     return rel[np.argsort(dist, kind="mergesort")[:MAX_NEIGHBOURS_CHECKED]]  # ties: lower index
-
-
-@njit(cache=True)
-def _drop_neighbour_beams(
-    ranges: np.ndarray, dirs: np.ndarray, scan_pose: np.ndarray, view: np.ndarray, reach: float
-) -> None:
-    """Set to +inf (in place) the beams that end within ``reach`` of a neighbour's broadcast
-    position: |r e - q|^2 = r^2 - 2 r (e . q) + |q|^2 for a beam of range r, direction e."""
-    n, n_beams = ranges.shape
-    if n == 1:
-        return
-    for i in range(n):
-        q = _neighbour_offsets(scan_pose, view, i)
-        qq = q[:, 0] ** 2 + q[:, 1] ** 2
-        for b in range(n_beams):
-            r = ranges[i, b]
-            if not np.isfinite(r):
-                continue
-            for k in range(len(q)):
-                along = dirs[i, b, 0] * q[k, 0] + dirs[i, b, 1] * q[k, 1]
-                if r * r - 2 * r * along + qq[k] <= reach * reach:
-                    ranges[i, b] = np.inf
-                    break
 
 
 @njit(cache=True)
@@ -109,75 +87,88 @@ def group_minima(
     return robot[:count].copy(), beam[:count].copy()
 
 
-@njit(cache=True)
-def _beam_directions(scan_pose: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    dirs = np.empty((len(scan_pose), len(angles), 2))
-    for i in range(len(scan_pose)):
-        for b in range(len(angles)):
-            phi = scan_pose[i, 2] + angles[b]
-            dirs[i, b, 0], dirs[i, b, 1] = np.cos(phi), np.sin(phi)
-    return dirs
-
-
-class BeamDirections:
-    """World-frame unit vectors (N, B, 2) of the beams of the scan in use, kept while that
-    scan is held: the LiDAR runs slower than the controller (by default every other step
-    sees the same scan, taken from the same pose)."""
-
-    def __init__(self) -> None:
-        self._key: tuple[bytes, bytes] | None = None
-        self._dirs = np.empty((0, 0, 2))
-
-    def __call__(self, scan_pose: np.ndarray, angles: np.ndarray) -> np.ndarray:
-        """(..., N, B, 2) for scan poses (..., N, 3), row by row."""
-        key = (scan_pose[..., 2].tobytes(), angles.tobytes())
-        if key != self._key:
-            dirs = _beam_directions(scan_pose.reshape(-1, 3), angles)
-            self._key, self._dirs = key, dirs.reshape(scan_pose.shape[:-1] + dirs.shape[1:])
-        return self._dirs
+@njit(cache=True, inline="always")
+def _direction(scan_pose: np.ndarray, angles: np.ndarray, i: int, b: int) -> tuple[float, float]:
+    """World-frame unit vector of robot i's beam b: (cos, sin)(scan heading + beam angle)."""
+    phi = scan_pose[i, 2] + angles[b]
+    return np.cos(phi), np.sin(phi)
 
 
 @njit(cache=True)
 def _perceive(
-    pose: np.ndarray, scan_pose: np.ndarray, scan: np.ndarray, dirs: np.ndarray,
+    pose: np.ndarray, scan_pose: np.ndarray, scan: np.ndarray, angles: np.ndarray,
     range_min: float, view: np.ndarray, per_beam: bool, jump: float, reach: float,
     r_obs: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
-    """:func:`perceive` on checked arrays: (robot, distance, away, d_obs) of :class:`Obstacles`."""
+    """:func:`perceive` on checked arrays: (robot, distance, away, d_obs) of :class:`Obstacles`.
+
+    Per finite beam of range r and direction e (from the scan pose s): it is dropped when
+    |r e - q|^2 = r^2 - 2 r (e . q) + |q|^2 <= reach^2 for a neighbour's broadcast offset q;
+    its obstacle point is s + r e, at distance |p - s - r e| from the robot's position p. A
+    beam's direction and distance are computed only where they can matter: by the triangle
+    inequality |r e - q| >= |r - |q|| and |p - s - r e| >= r - |p - s|, so a beam farther
+    than ``SURE`` beyond reach of every neighbour, or beyond both r_obs and the nearest
+    distance so far, is neither dropped, nor an obstacle, nor the nearest (the bounds exceed
+    the rounding of the exact tests by orders of magnitude).
+    """
     n, n_beams = scan.shape
     ranges = np.where(scan == -np.inf, range_min, scan)
-    _drop_neighbour_beams(ranges, dirs, scan_pose, view, reach)
-    away = np.empty((n, n_beams, 2))
-    distance = np.full((n, n_beams), np.inf)
+    robot = np.empty(n * n_beams, dtype=np.intp)
+    beam = np.empty(n * n_beams, dtype=np.intp)
+    d_obs = np.full(n, np.inf)
     moved = np.empty(n)
+    count = 0
     for i in range(n):
+        q = _neighbour_offsets(scan_pose, view, i) if n > 1 else np.empty((0, 2))
+        qq = q[:, 0] ** 2 + q[:, 1] ** 2
+        q_norm = np.sqrt(qq)
         dx, dy = pose[i, 0] - scan_pose[i, 0], pose[i, 1] - scan_pose[i, 1]  # moved since
         moved[i] = np.hypot(dx, dy)
         for b in range(n_beams):
-            r = ranges[i, b] if np.isfinite(ranges[i, b]) else 0.0
-            away[i, b, 0], away[i, b, 1] = dx - r * dirs[i, b, 0], dy - r * dirs[i, b, 1]
-            if np.isfinite(ranges[i, b]):
-                distance[i, b] = np.hypot(away[i, b, 0], away[i, b, 1])
-    if per_beam:
-        robot, beam = np.nonzero(distance < r_obs)
-    else:
+            r = ranges[i, b]
+            if not np.isfinite(r):
+                continue
+            known = False
+            ex = ey = 0.0
+            for k in range(len(q)):
+                if abs(r - q_norm[k]) > reach + SURE:
+                    continue
+                if not known:
+                    ex, ey = _direction(scan_pose, angles, i, b)
+                    known = True
+                if r * r - 2 * r * (ex * q[k, 0] + ey * q[k, 1]) + qq[k] <= reach * reach:
+                    ranges[i, b] = np.inf  # a neighbour, not an obstacle
+                    break
+            if not np.isfinite(ranges[i, b]):
+                continue
+            if r - moved[i] > max(r_obs, d_obs[i]) + SURE:
+                continue
+            if not known:
+                ex, ey = _direction(scan_pose, angles, i, b)
+            d = np.hypot(dx - r * ex, dy - r * ey)
+            d_obs[i] = min(d_obs[i], d)
+            if per_beam and d < r_obs:
+                robot[count], beam[count] = i, b
+                count += 1
+    if not per_beam:
         # A beam now closer than r_obs was closer than r_obs + moved when the scan was taken.
         robot, beam = group_minima(ranges, jump, r_obs + moved)
-    m = len(robot)
-    near, unit = np.empty(m), np.empty((m, 2))
-    for k in range(m):
-        near[k] = distance[robot[k], beam[k]]
+        count = len(robot)
+    near, unit = np.empty(count), np.empty((count, 2))
+    for k in range(count):
+        i, b = robot[k], beam[k]
+        ex, ey = _direction(scan_pose, angles, i, b)
+        ax = pose[i, 0] - scan_pose[i, 0] - ranges[i, b] * ex
+        ay = pose[i, 1] - scan_pose[i, 1] - ranges[i, b] * ey
+        near[k] = np.hypot(ax, ay)
         d = max(near[k], 1e-12)
-        unit[k, 0], unit[k, 1] = away[robot[k], beam[k], 0] / d, away[robot[k], beam[k], 1] / d
-    d_obs = np.empty(n)
-    for i in range(n):
-        d_obs[i] = distance[i].min()
-    return robot, near, unit, d_obs
+        unit[k, 0], unit[k, 1] = ax / d, ay / d
+    return robot[:count].copy(), near, unit, d_obs
 
 
 @njit(cache=True)
 def _perceive_runs(
-    pose: np.ndarray, scan_pose: np.ndarray, scan: np.ndarray, dirs: np.ndarray,
+    pose: np.ndarray, scan_pose: np.ndarray, scan: np.ndarray, angles: np.ndarray,
     range_min: float, view: np.ndarray, per_beam: bool, jump: float, reach: float,
     r_obs: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
@@ -191,7 +182,7 @@ def _perceive_runs(
     starts = np.zeros(n_runs + 1, dtype=np.intp)
     for r in range(n_runs):
         rob, dist, away, d_obs[r] = _perceive(
-            pose[r], scan_pose[r], scan[r], dirs[r], range_min, view[r], per_beam, jump, reach,
+            pose[r], scan_pose[r], scan[r], angles, range_min, view[r], per_beam, jump, reach,
             r_obs,
         )  # fmt: skip
         lo, hi = starts[r], starts[r] + len(rob)
@@ -213,15 +204,13 @@ def perceive(
     jump: float,
     reach: float,
     r_obs: float,
-    directions: BeamDirections | None = None,
 ) -> Obstacles:
     """Turn each robot's scan into obstacles (only those within ``r_obs`` exert force).
 
     The scan was taken at ``scan_pose`` (the LiDAR runs slower than the controller): its
     beams are placed in the world from there, and distances and directions are measured
     from the robot's current ``pose``. A ``-inf`` beam (closer than range_min, REP 117) is an
-    obstacle at range_min. A controller passes its own ``directions`` to reuse them while a
-    scan is held. With a leading run axis on pose, scan_pose, scan and view (R independent
+    obstacle at range_min. With a leading run axis on pose, scan_pose, scan and view (R independent
     runs) the obstacles of all runs come back at once (:attr:`Obstacles.starts`).
     """
     pose, scan_pose, scan, angles, view = (
@@ -243,12 +232,11 @@ def perceive(
             f"(N, N, 2) (each with a leading run axis, or none); found {pose.shape}, "
             f"{scan_pose.shape}, {scan.shape}, {angles.shape}, {view.shape}"
         )
-    dirs = (directions or BeamDirections())(scan_pose, angles)
     robot, distance, away, d_obs, starts = _perceive_runs(
         pose,
         scan_pose,
         scan,
-        dirs,
+        angles,
         float(range_min),
         view,
         model == "per_beam",
