@@ -272,9 +272,13 @@ _TINY = 5e-324  # the smallest positive float
 @njit(cache=True, inline="always")
 def _test_beams(
     best: np.ndarray, wrapped: np.ndarray, order: np.ndarray, cos_sin: np.ndarray,
-    lo: float, width: float, coef: np.ndarray, circle: bool,
+    known: np.ndarray, angles: np.ndarray, lo: float, width: float, coef: np.ndarray,
+    circle: bool,
 ) -> None:  # fmt: skip
-    """Raise ``best`` (B,) to the pair's inverse hit distance on the beams in [lo, lo + width]."""
+    """Raise ``best`` (B,) to the pair's inverse hit distance on the beams in [lo, lo + width].
+
+    A beam's direction ``cos_sin[b]`` (of ``angles[b]``) is computed when it is first tested
+    (``known[b]``): beams no shape covers cost no cos/sin."""
     n_beams = len(wrapped)
     start = lo - _MARGIN
     start -= math.floor(start * (1 / TWO_PI)) * TWO_PI
@@ -286,6 +290,9 @@ def _test_beams(
         if angle > stop:
             break
         b = order[m % n_beams]
+        if not known[b]:
+            cos_sin[b, 0], cos_sin[b, 1] = math.cos(angles[b]), math.sin(angles[b])
+            known[b] = True
         dx, dy = cos_sin[b, 0], cos_sin[b, 1]
         x = dx * coef[0] + dy * coef[1]
         y = dx * coef[2] + dy * coef[3]
@@ -309,6 +316,7 @@ def _ray_cast(
     out = np.empty((n_rows, n_beams))
     best = np.empty(n_beams)
     cos_sin = np.empty((n_beams, 2))
+    known = np.empty(n_beams, dtype=np.bool_)
     coef = np.empty(5)
     reach = max(1.0 / max_range if max_range > 0 else np.inf, _TINY)  # hit <=> inverse >= reach
     for i in range(n_rows):
@@ -316,9 +324,8 @@ def _ray_cast(
         wrapped = angles[i] - np.floor(angles[i] * (1 / TWO_PI)) * TWO_PI
         order = np.argsort(wrapped, kind="mergesort")
         wrapped = wrapped[order]
-        for b in range(n_beams):
-            cos_sin[b, 0], cos_sin[b, 1] = math.cos(angles[i, b]), math.sin(angles[i, b])
-            best[b] = 0.0
+        known[:] = False
+        best[:] = 0.0
         inside = False
         for c in range(n_shared + extra.shape[1]):
             circle = shared[c] if c < n_shared else extra[i, c - n_shared]
@@ -338,7 +345,7 @@ def _ray_cast(
             coef[4] = r * r * inv_q * inv_q
             half = math.asin(r / dist)
             lo = math.atan2(wy, wx) - half
-            _test_beams(best, wrapped, order, cos_sin, lo, 2 * half, coef, True)
+            _test_beams(best, wrapped, order, cos_sin, known, angles[i], lo, 2 * half, coef, True)
         winding = 0
         for e in range(n_edges):
             ax, ay = ab[0, 0, e] - ox, ab[0, 1, e] - oy
@@ -358,7 +365,7 @@ def _ray_cast(
             coef[0], coef[1] = ay * (-1.0 / cross), ax * (1.0 / cross)
             coef[2], coef[3] = by * (1.0 / cross), bx * (-1.0 / cross)
             lo, width = math.atan2(ay, ax), math.atan2(cross, dot)
-            _test_beams(best, wrapped, order, cos_sin, lo, width, coef, False)
+            _test_beams(best, wrapped, order, cos_sin, known, angles[i], lo, width, coef, False)
         for b in range(n_beams):
             if inside or winding != 0:
                 out[i, b] = 0.0
