@@ -106,10 +106,10 @@ def _perceive(
     |r e - q|^2 = r^2 - 2 r (e . q) + |q|^2 <= reach^2 for a neighbour's broadcast offset q;
     its obstacle point is s + r e, at distance |p - s - r e| from the robot's position p. A
     beam's direction and distance are computed only where they can matter: by the triangle
-    inequality |r e - q| >= |r - |q|| and |p - s - r e| >= r - |p - s|, so a beam farther
-    than ``SURE`` beyond reach of every neighbour, or beyond both r_obs and the nearest
-    distance so far, is neither dropped, nor an obstacle, nor the nearest (the bounds exceed
-    the rounding of the exact tests by orders of magnitude).
+    inequality |r e - q| >= |r - |q||, and r - m <= |p - s - r e| <= r + m with m = |p - s|,
+    so a beam more than ``SURE`` beyond reach of every neighbour is not dropped, and one
+    whose r - m exceeds both r_obs and min(r) + m by ``SURE`` is neither an obstacle nor the
+    nearest (the margin exceeds the rounding of the exact tests by orders of magnitude).
     """
     n, n_beams = scan.shape
     ranges = np.where(scan == -np.inf, range_min, scan)
@@ -122,29 +122,26 @@ def _perceive(
         q = _neighbour_offsets(scan_pose, view, i) if n > 1 else np.empty((0, 2))
         qq = q[:, 0] ** 2 + q[:, 1] ** 2
         q_norm = np.sqrt(qq)
-        dx, dy = pose[i, 0] - scan_pose[i, 0], pose[i, 1] - scan_pose[i, 1]  # moved since
-        moved[i] = np.hypot(dx, dy)
+        nearest = np.inf  # the smallest range of a beam that is not a neighbour
         for b in range(n_beams):
             r = ranges[i, b]
             if not np.isfinite(r):
                 continue
-            known = False
-            ex = ey = 0.0
             for k in range(len(q)):
-                if abs(r - q_norm[k]) > reach + SURE:
-                    continue
-                if not known:
+                if abs(r - q_norm[k]) <= reach + SURE:
                     ex, ey = _direction(scan_pose, angles, i, b)
-                    known = True
-                if r * r - 2 * r * (ex * q[k, 0] + ey * q[k, 1]) + qq[k] <= reach * reach:
-                    ranges[i, b] = np.inf  # a neighbour, not an obstacle
-                    break
-            if not np.isfinite(ranges[i, b]):
+                    if r * r - 2 * r * (ex * q[k, 0] + ey * q[k, 1]) + qq[k] <= reach * reach:
+                        ranges[i, b] = np.inf  # a neighbour, not an obstacle
+                        break
+            nearest = min(nearest, ranges[i, b])
+        dx, dy = pose[i, 0] - scan_pose[i, 0], pose[i, 1] - scan_pose[i, 1]  # moved since
+        moved[i] = np.hypot(dx, dy)
+        bound = max(r_obs, nearest + moved[i]) + SURE
+        for b in range(n_beams):
+            r = ranges[i, b]
+            if not r - moved[i] <= bound:  # also +inf
                 continue
-            if r - moved[i] > max(r_obs, d_obs[i]) + SURE:
-                continue
-            if not known:
-                ex, ey = _direction(scan_pose, angles, i, b)
+            ex, ey = _direction(scan_pose, angles, i, b)
             d = np.hypot(dx - r * ex, dy - r * ey)
             d_obs[i] = min(d_obs[i], d)
             if per_beam and d < r_obs:
