@@ -107,8 +107,9 @@ def execute(job_list: list[RunJob], jobs: int | None, on_done: Any = None) -> li
     """Run the jobs with a progress bar over all their steps; ``on_done(k, result)``."""
     from fpfm_cli import runner
 
-    workers = workers_for(jobs, len(job_list))
     total = sum(job.experiment.steps + 1 for job in job_list)
+    small = jobs is None and total <= runner.IN_PROCESS_STEPS  # a pool costs more than it saves
+    workers = 1 if small else workers_for(jobs, len(job_list))
     with progress_bar() as bar:
         label = f"{len(job_list)} runs on {workers} worker{'s' if workers > 1 else ''}"
         # until the first steps arrive: numba compiles the step on its first use (10-20 s)

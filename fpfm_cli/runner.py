@@ -45,12 +45,15 @@ from fpfm_cli.loading import resolved_dict
 from fpfm_cli.provenance import provenance
 from fpfm_cli.scene import Scene, build_scene, geometry_record, lidar_model
 from fpfm_cli.sim.simulation import Body, Noise, Simulation, StepSink
-from fpfm_cli.trace import MemoryTrace, MemoryTraces, TraceWriter, read_trace
+from fpfm_cli.trace import MemoryTrace, MemoryTraces, TraceWriter, trace_columns
 
 PROGRESS_EVERY = 100  # steps between progress reports from a run
 # In-memory runs of one experiment and controller advance together in batches of up to this
 # many (runner.batches): the step's Python overhead is shared, the kernels' work is not.
 BATCH_RUNS = 32
+# Without --jobs, work of at most this many steps runs in the calling process: each worker of
+# a pool loads the compiled kernels anew (~0.3 s), more than these steps take (~0.1-0.2 s).
+IN_PROCESS_STEPS = 2000
 
 
 @dataclass(frozen=True)
@@ -251,14 +254,14 @@ def simulate(job: RunJob, report: Callable[[int], None] | None = None) -> dict[s
         memory = MemoryTrace(exp.n_robots)
         counted = _Counted(memory, report)
         scene = run_into(exp, job.controller, job.run, counted)
-        trace = memory.frame()
+        trace = memory.columns(0)
         check = None
     else:
         path = job.out_dir / job.trace_name
         with TraceWriter(path, exp.n_robots) as sink:
             counted = _Counted(sink, report)
             scene = run_into(exp, job.controller, job.run, counted)
-        trace = read_trace(path)
+        trace = trace_columns(path)  # the statistics of the numbers in the file
         check = sink.record
     counted.finish()
     return _entry(job, trace, geometry_record(exp, scene), check)
@@ -307,7 +310,7 @@ def _simulate_together(jobs: list[RunJob], report: Callable[[int], None]) -> lis
     build_simulation(exp, scene).run_batch(starts, controller, exp.steps, noises, counted)
     counted.finish()
     geometry = geometry_record(exp, scene)
-    return [_entry(job, traces.frame(r), geometry, None) for r, job in enumerate(jobs)]
+    return [_entry(job, traces.columns(r), geometry, None) for r, job in enumerate(jobs)]
 
 
 def batches(jobs: list[RunJob], workers: int, size: int = BATCH_RUNS) -> list[list[int]]:

@@ -124,10 +124,8 @@ class MemoryTraces:
         self._rows.append(row)
         self._stacked = None
 
-    def frame(self, run: int) -> pd.DataFrame:
-        """Run ``run``'s trace as a DataFrame with the columns of a trace file."""
-        import pandas as pd
-
+    def columns(self, run: int) -> dict[str, np.ndarray]:
+        """Run ``run``'s trace as arrays, one per column of a trace file (no pandas)."""
         if self._stacked is None:  # (steps, R, N) per column, once for all runs
             nan = np.full(self._shape, np.nan)
             self._stacked = {
@@ -138,7 +136,13 @@ class MemoryTraces:
         for c in COLUMNS[2:]:
             data[c] = self._stacked[c][:, run].ravel()
         data["collided"] = data["collided"].astype(int)
-        return pd.DataFrame(data, columns=list(COLUMNS))
+        return data
+
+    def frame(self, run: int) -> pd.DataFrame:
+        """Run ``run``'s trace as a DataFrame with the columns of a trace file."""
+        import pandas as pd
+
+        return pd.DataFrame(self.columns(run), columns=list(COLUMNS))
 
 
 class MemoryTrace(MemoryTraces):
@@ -154,6 +158,17 @@ class MemoryTrace(MemoryTraces):
     def frame(self, run: int = 0) -> pd.DataFrame:
         """The trace as a DataFrame with the columns of a trace file."""
         return super().frame(run)
+
+
+def trace_columns(path: Path) -> dict[str, np.ndarray]:
+    """A trace file's columns as float arrays, without pandas: the numbers ``read_trace``
+    gives (Python's correctly rounded parsing of the ``%.12g`` text)."""
+    with open(path, encoding="utf-8") as fh:
+        header = fh.readline().rstrip("\n").split(",")
+        body = fh.read().rstrip("\n")
+    values = np.array(body.replace("\n", ",").split(",") if body else [], dtype=float)
+    table = values.reshape(-1, len(header))
+    return {c: table[:, k] for k, c in enumerate(header)}
 
 
 def read_trace(path: Path) -> pd.DataFrame:

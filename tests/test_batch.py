@@ -138,3 +138,16 @@ def test_execute_groups_in_memory_runs_and_keeps_file_runs_alone(tmp_path):
         assert len(task) == 1 or all(jobs[k].out_dir is None for k in task)
     assert [9] in tasks  # the file run alone
     assert runner.execute(jobs, 2) == [runner.simulate(job) for job in jobs]
+
+
+def test_trace_columns_read_the_numbers_pandas_reads(tmp_path):
+    """`fpfm run` computes a run's statistics from its trace file without pandas."""
+    from fpfm_cli.trace import read_trace, trace_columns
+
+    exp = _experiment("per_beam")
+    runner.simulate(runner.RunJob(exp, "fis", 2, tmp_path))
+    path = tmp_path / "runs" / "fis-seed2.csv"
+    columns, frame = trace_columns(path), read_trace(path)
+    assert list(columns) == list(frame.columns)
+    for name, values in columns.items():
+        assert values.tobytes() == frame[name].to_numpy(dtype=float).tobytes(), name

@@ -46,6 +46,7 @@ The thresholds are :class:`fpfm_cli.config.metrics.MetricSettings`, an experimen
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -83,7 +84,7 @@ STAT_KEYS = (
 class _Panel:
     """A trace as (steps, robots) arrays; column ``i`` is ``robots[i]``."""
 
-    trace: pd.DataFrame
+    trace: pd.DataFrame | Mapping[str, np.ndarray]
     order: np.ndarray  # row order that makes the trace step-major, robot-minor
     robots: np.ndarray  # (N,) sorted robot ids
 
@@ -92,24 +93,24 @@ class _Panel:
         return len(self.order) // len(self.robots), len(self.robots)
 
     def __getitem__(self, column: str) -> np.ndarray:
-        return self.trace[column].to_numpy(dtype=float)[self.order].reshape(self.shape)
+        return np.asarray(self.trace[column], dtype=float)[self.order].reshape(self.shape)
 
     @property
     def t(self) -> np.ndarray:
         return self["t"][:, 0]
 
 
-def _panel(trace: pd.DataFrame) -> _Panel:
+def _panel(trace: pd.DataFrame | Mapping[str, np.ndarray]) -> _Panel:
     """Check that ``trace`` holds one row per robot per step and view it as arrays."""
-    if len(trace) == 0:
+    ids = np.asarray(trace["robot"])  # a DataFrame, or a mapping of column arrays
+    if len(ids) == 0:
         raise ValueError("the trace has no rows")
-    ids = trace["robot"].to_numpy()
     robots = np.unique(ids)
     if len(ids) % len(robots):
         raise ValueError("the trace is not one row per robot per step")
     order = np.arange(len(ids))
     if not (ids.reshape(-1, len(robots)) == robots).all():
-        order = np.lexsort((ids, trace["t"].to_numpy()))
+        order = np.lexsort((ids, np.asarray(trace["t"])))
     panel = _Panel(trace, order, robots)
     same_step = np.ptp(panel["t"], axis=1).max() <= 1e-9
     if not (same_step and (ids[order].reshape(panel.shape) == robots).all()):
@@ -270,7 +271,9 @@ def _net_speed(panel: _Panel, window: int, dt: float) -> np.ndarray:
 
 
 def robot_statistics(
-    trace: pd.DataFrame, geometry: dict[str, Any], settings: MetricSettings
+    trace: pd.DataFrame | Mapping[str, np.ndarray],
+    geometry: dict[str, Any],
+    settings: MetricSettings,
 ) -> list[dict[str, Any]]:
     """One dict per robot with the keys of :data:`STAT_KEYS` (Tables 1–2 and ours), JSON-ready."""
     panel = _panel(trace)
