@@ -1,78 +1,226 @@
-"""Study throughput: one sweep on the local process pool and on Dask, side by side.
+"""Study throughput per core against IR-SIM and irsim-x as whole processes, side by side.
 
-Run from the repository root (needs ``pip install '.[cluster]'`` for the Dask column)::
+Run from the repository root (the anchors' venvs are created on first use, see
+``bench/anchors.py``; ``--dask`` needs ``pip install '.[cluster]'``)::
 
-    python bench/sweep.py                       # narrow passage, r_obs × 5, 5 runs, fis + fixed
-    python bench/sweep.py --workers 2 --runs 10
+    python bench/sweep.py                 # the README's 250-run sweep, 2 repeats
+    python bench/sweep.py --quick         # r_obs x 5 only (50 runs), 1,000-step anchors
+    python bench/sweep.py --workers 2 --repeats 3 --dask
 
-The grid is ``--vary controller.r_obs=0.15:0.35:5`` of the bundled narrow passage (full
-duration), both controllers, traces in memory (as ``fpfm sweep`` runs them). Columns: wall time
-of the runs (the workers are started and warmed up before the clock starts: the pool forks per
-call, the Dask cluster compiles once per worker), runs/s, simulated steps/s per worker, and the
-results' equality with the pool's. The single-run step rate (one ``simulate`` in this process)
-is printed beside them: the per-worker rate of a study can at best match it.
+Studies, traces in memory as ``fpfm sweep`` runs them, on the local process pool (workers
+forked per call, so each repeat pays their start):
+
+- **README sweep**: the narrow passage over ``controller.r_obs=0.15:0.35:5`` × ``wall_y``
+  0.45…0.65 (5 × 5 cells) × ``--runs`` seeds × fis and fixed, full duration (1,200 steps),
+  LiDAR at its 5 Hz default; once batched (``runner.execute``'s default: the runs of a cell
+  × controller advance together) and once one run at a time (``batch=1``).
+- **anchors' world**: ``vs_irsim.py``'s world (11 obstacles, 3 robots × 360 beams) as an fpfm
+  experiment, FIS, one scan per step (as IR-SIM scans), ``2 × 8 × workers`` runs of 1,200
+  steps, batched: the equal-work study against the anchors.
+
+Beside them, in the same process and alternating with the studies: irsim-x and IR-SIM as
+whole processes (``anchors.py``: interpreter start to exit, zero commands, no controller),
+the single-run step rate (one ``runner.simulate`` in this process, statistics included), and
+the arithmetic floor: the time inside the step's compiled kernels (ray casting, perception,
+FIS inputs, FIS, forces, (v, ω), saturation, kinematics, contacts, clearance) plus the
+LiDAR's normal draws, per run-step, of one batch of the README sweep's runs, i.e. what a step
+costs with every Python overhead removed. Per core = run-steps / wall / workers. Ratios are
+to irsim-x's whole-process steps/s of the same repeat; medians over repeats.
 """
 
 from __future__ import annotations
 
 import argparse
 import copy
+import statistics
+import sys
+import tempfile
 import time
+from collections.abc import Callable, Iterator
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
+from typing import Any
 
+import anchors
+import numpy as np
 from _common import machine_lines, print_table
 
 from fpfm_cli import runner, sweep
 from fpfm_cli.catalog import resolve_experiment
+from fpfm_cli.control import controller, fis_kernel, perception
 from fpfm_cli.loading import read_yaml
+from fpfm_cli.sim import geometry, lidar, simulation
+
+WALLS = "wall_y:world.obstacles[0].center[1]&-world.obstacles[1].center[1]=0.45:0.65:5"
+KERNELS = (
+    (lidar, "ray_cast"), (perception, "_perceive_runs"), (controller, "fis_inputs_runs"),
+    (fis_kernel, "mamdani"), (controller, "control_input_runs"), (controller, "to_velocity"),
+    (simulation, "saturate"), (simulation, "integrate"), (simulation, "resolve_contacts_runs"),
+    (simulation, "in_contact_runs"), (geometry, "_distances"),
+)  # fmt: skip
+
+
+def readme_sweep(runs: int, quick: bool) -> list[runner.RunJob]:
+    """The jobs of the README's sweep (``--quick``: the r_obs axis alone)."""
+    path = resolve_experiment("narrow_passage")
+    raw = read_yaml(path) | {"runs": runs}
+    axes = [sweep.parse_vary("controller.r_obs=0.15:0.35:5")]
+    if not quick:
+        axes.append(sweep.parse_vary(WALLS))
+    cells = sweep.build_cells(copy.deepcopy(raw), axes, str(path))
+    return sweep.CellStore(Path("unused"), cells, ["fis", "fixed"]).pending_jobs()
+
+
+def anchor_world_jobs(world: Path, runs: int) -> list[runner.RunJob]:
+    """``runs`` FIS runs of 1,200 steps of fpfm on the anchors' world, one scan per step."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    import shapely
+    import yaml
+    from vs_irsim import fpfm_experiment
+
+    data = yaml.safe_load(world.read_text(encoding="utf-8"))
+    rings = []
+    for ob in data["obstacle"]:
+        shape = ob["shape"]
+        if shape["name"] == "circle":  # IR-SIM's 64-gon of the post, as vs_irsim.py uses it
+            x, y = ob["state"][:2]
+            ring = shapely.Point(x, y).buffer(shape["radius"]).exterior
+        else:
+            ring = shapely.LinearRing(shape["vertices"])
+        rings.append(np.array(ring.coords)[:-1])
+    exp = fpfm_experiment(rings, 1200).model_copy(update={"runs": runs})
+    return [runner.RunJob(exp, "fis", k, None) for k in range(1, runs + 1)]
+
+
+def steps_of(jobs: list[runner.RunJob]) -> int:
+    return sum(job.experiment.steps + 1 for job in jobs)
+
+
+def timed(call: Callable[[], Any]) -> tuple[float, Any]:
+    begin = time.perf_counter()
+    out = call()
+    return time.perf_counter() - begin, out
+
+
+@contextmanager
+def kernel_clock() -> Iterator[list[float]]:
+    """Every kernel of :data:`KERNELS` timed while inside; yields the running total [s]."""
+    total = [0.0]
+
+    def wrap(call: Callable[..., Any]) -> Callable[..., Any]:
+        def timed_call(*args: Any, **kwargs: Any) -> Any:
+            begin = time.perf_counter()
+            try:
+                return call(*args, **kwargs)
+            finally:
+                total[0] += time.perf_counter() - begin
+
+        return timed_call
+
+    with ExitStack() as stack:
+        for module, name in KERNELS:
+            original = getattr(module, name)
+            setattr(module, name, wrap(original))
+            stack.callback(setattr, module, name, original)
+        yield total
+
+
+def floor_per_step(jobs: list[runner.RunJob]) -> float:
+    """Kernel seconds plus the LiDAR's normal draws per run-step of one batch of ``jobs``."""
+    exp = jobs[0].experiment
+    with kernel_clock() as total:
+        runner.simulate_batch(jobs)
+    scans = len(jobs) * (exp.steps // max(1, round(1.0 / (exp.lidar.rate * exp.dt))) + 1)
+    rng = np.random.default_rng(0)
+    shape = (exp.n_robots, exp.lidar.beams)
+    draws, _ = timed(lambda: [rng.standard_normal(shape) for _ in range(scans)])
+    return (total[0] + draws) / steps_of(jobs)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--runs", type=int, default=5)
+    parser.add_argument("--runs", type=int, default=5, help="seeds per cell and controller")
+    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--anchor-steps", type=int, help="steps per anchor process [3000]")
+    parser.add_argument("--dask", action="store_true", help="also the sweep on Dask local:N")
     args = parser.parse_args()
-    path = resolve_experiment("narrow_passage")
-    raw = read_yaml(path) | {"runs": args.runs}
-    axes = [sweep.parse_vary("controller.r_obs=0.15:0.35:5")]
-    cells = sweep.build_cells(copy.deepcopy(raw), axes, str(path))
-    jobs = sweep.CellStore(Path("unused"), cells, ["fis", "fixed"]).pending_jobs()
-    steps = sum(job.experiment.steps + 1 for job in jobs)
+    steps = args.anchor_steps or (1000 if args.quick else 3000)
+    jobs = readme_sweep(args.runs, args.quick)
+    tmp = Path(tempfile.mkdtemp())
+    world = anchors.write_world(tmp)
+    equal = anchor_world_jobs(world, 2 * 8 * args.workers)
+    for name in anchors.ANCHORS:
+        anchors.venv_python(name)
+    print("\n".join(machine_lines(["numba"])))
+    print(f"README sweep: {len(jobs)} runs, {steps_of(jobs):,} run-steps; anchors' world: "
+          f"{len(equal)} runs; anchors {steps} steps; {args.workers} workers; "
+          f"{args.repeats} repeats", flush=True)  # fmt: skip
 
-    start = time.perf_counter()
-    runner.simulate(jobs[0])
-    single = (jobs[0].experiment.steps + 1) / (time.perf_counter() - start)
+    runner.execute(jobs[: 2 * args.workers], args.workers)  # compile or load the kernels
+    rows: dict[str, list[float]] = {}  # label -> steps/s per core, per repeat
+    irsim_x: list[float] = []
+    same = True
 
-    rows = []
-    start = time.perf_counter()
-    reference = runner.execute(jobs, args.workers)
-    rows.append(("process pool", time.perf_counter() - start, True))
-    try:
-        from fpfm_cli import cluster
+    def add(label: str, value: float) -> None:
+        rows.setdefault(label, []).append(value)
 
-        with cluster.connect(f"local:{args.workers}", warm=jobs[0]) as client:
-            start = time.perf_counter()
-            results = cluster.execute(client, jobs)
-            rows.append(("Dask local", time.perf_counter() - start, results == reference))
-    except Exception as exc:  # the Dask column is optional
-        print(f"Dask: skipped ({exc})")
-    print("\n".join(machine_lines(["distributed"])))
-    print_table(
-        ("engine", "workers", "runs", "wall [s]", "runs/s", "steps/s per worker", "same results"),
-        [
-            (
-                name,
-                args.workers,
-                len(jobs),
-                f"{wall:.1f}",
-                f"{len(jobs) / wall:.2f}",
-                f"{steps / wall / args.workers:,.0f}",
-                "yes" if same else "NO",
-            )
-            for name, wall, same in rows
-        ],
+    reference = None
+    for repeat in range(args.repeats):
+        x = anchors.measure("irsim-x", world, steps)
+        irsim_x.append(x.whole_process)
+        add("irsim-x whole process (LiDAR, kinematics; no controller)", x.whole_process)
+        add("irsim-x loop alone (record)", x.loop_steps_per_s)
+        wall, results = timed(lambda: runner.execute(jobs, args.workers))
+        add("fpfm README sweep, batched", steps_of(jobs) / wall / args.workers)
+        reference = reference or results
+        same &= results == reference
+        wall, results = timed(lambda: runner.execute(jobs, args.workers, batch=1))
+        add("fpfm README sweep, one run at a time", steps_of(jobs) / wall / args.workers)
+        same &= results == reference
+        wall, _ = timed(lambda: runner.execute(equal, args.workers))
+        add("fpfm anchors' world, 1 scan/step, batched", steps_of(equal) / wall / args.workers)
+        wall, _ = timed(lambda: runner.simulate(jobs[0]))
+        add("fpfm single run in this process (record)", steps_of(jobs[:1]) / wall)
+        add("fpfm arithmetic floor (kernels + draws)", 1.0 / floor_per_step(jobs[: args.runs]))
+        if repeat == 0:  # slow: once
+            ir = anchors.measure("IR-SIM", world, max(100, steps // 10))
+            add("IR-SIM whole process (record)", ir.whole_process)
+        if args.dask:
+            add("fpfm README sweep, Dask local (record)", dask_rate(jobs, args.workers, reference))
+        print(f"repeat {repeat + 1} done", flush=True)
+
+    x = statistics.median(irsim_x)
+    table = []
+    for label, values in rows.items():
+        m = statistics.median(values)
+        spread = f"{min(values):,.0f}-{max(values):,.0f}" if len(values) > 1 else "1 sample"
+        table.append((label, f"{m:,.0f}", spread, f"{m / x:.2f}"))
+    print()
+    print_table(("", "steps/s per core", "min-max", "× irsim-x"), table)
+    batched = statistics.median(rows["fpfm README sweep, batched"])
+    one = statistics.median(rows["fpfm README sweep, one run at a time"])
+    runs_s = len(jobs) / (steps_of(jobs) / (batched * args.workers))
+    print(
+        f"\nREADME sweep: {runs_s:.2f} runs/s batched, batching {batched / one:.2f}x; "
+        f"results identical batched and one at a time: {'yes' if same else 'NO'}"
     )
-    print(f"single run in this process: {single:,.0f} steps/s (statistics included)")
+    print(
+        f"target >= 10x irsim-x per core: {'met' if batched / x >= 10 else 'NOT met'} "
+        f"({batched / x:.2f}x)"
+    )
+
+
+def dask_rate(jobs: list[runner.RunJob], workers: int, reference: Any) -> float:
+    """The sweep on a local Dask cluster (warmed up first), steps/s per worker."""
+    from fpfm_cli import cluster
+
+    with cluster.connect(f"local:{workers}", warm=jobs[0]) as client:
+        wall, results = timed(lambda: cluster.execute(client, jobs))
+    if results != reference:
+        print("Dask: results differ from the process pool's")
+    return steps_of(jobs) / wall / workers
 
 
 if __name__ == "__main__":

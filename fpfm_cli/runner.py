@@ -362,11 +362,12 @@ def execute(
     workers: int,
     on_done: Callable[[int, dict[str, Any]], None] | None = None,
     on_steps: Callable[[int], None] | None = None,
+    batch: int = BATCH_RUNS,
 ) -> list[dict[str, Any]]:
     """Run ``jobs`` on ``workers`` processes (in this process for 1); results in job order.
 
-    In-memory jobs of one experiment and controller run in batches (:func:`batches`,
-    :func:`simulate_batch`); results do not depend on the batching. ``on_done(k, result)`` is
+    In-memory jobs of one experiment and controller run in batches of up to ``batch``
+    (:func:`batches`, :func:`simulate_batch`); results do not depend on the batching. ``on_done(k, result)`` is
     called once per finished job k, ``on_steps(n)`` as steps complete (for progress bars);
     neither affects the results. On SIGINT/SIGTERM (:class:`Interrupted`,
     see :func:`fpfm_cli.errors.interruptible`) or any error the queued jobs are cancelled and
@@ -386,7 +387,7 @@ def execute(
         report(n)
 
     try:
-        tasks = batches(jobs, workers)
+        tasks = batches(jobs, workers, batch)
         if workers <= 1 or len(tasks) <= 1:
             for task in tasks:
                 for k, result in zip(task, simulate_batch([jobs[k] for k in task], steps),

@@ -186,8 +186,9 @@ class Simulation:
                                 b.wheel_separation or 0.0)  # fmt: skip
             v, omega = v.reshape(n_runs, n), omega.reshape(n_runs, n)
             clear, collided = self.clearance(pose)
-            row = dict(zip(STATE_COLUMNS, (*np.moveaxis(pose, 2, 0), v, omega,
-                                           *np.moveaxis(target, 2, 0)), strict=True))  # fmt: skip
+            columns = (pose[..., 0], pose[..., 1], pose[..., 2], v, omega, target[..., 0],
+                       target[..., 1])  # fmt: skip
+            row = dict(zip(STATE_COLUMNS, columns, strict=True))
             row.update(cmd.diagnostics)
             row["clearance"] = clear
             row["collided"] = collided
