@@ -367,12 +367,12 @@ def execute(
     """Run ``jobs`` on ``workers`` processes (in this process for 1); results in job order.
 
     In-memory jobs of one experiment and controller run in batches of up to ``batch``
-    (:func:`batches`, :func:`simulate_batch`); results do not depend on the batching. ``on_done(k, result)`` is
-    called once per finished job k, ``on_steps(n)`` as steps complete (for progress bars);
-    neither affects the results. On SIGINT/SIGTERM (:class:`Interrupted`,
-    see :func:`fpfm_cli.errors.interruptible`) or any error the queued jobs are cancelled and
-    the workers terminated before the exception goes on, carrying how many jobs finished; a
-    worker that dies raises :class:`RunFailed`.
+    (:func:`batches`, :func:`simulate_batch`); results do not depend on the batching.
+    ``on_done(k, result)`` is called once per finished job k, ``on_steps(n)`` as steps
+    complete (for progress bars); neither affects the results. On SIGINT/SIGTERM
+    (:class:`Interrupted`, see :func:`fpfm_cli.errors.interruptible`) or any error the queued
+    jobs are cancelled and the workers terminated before the exception goes on, carrying how
+    many jobs finished; a worker that dies raises :class:`RunFailed`.
     """
     done = on_done or (lambda _k, _result: None)
     report = on_steps or (lambda _n: None)
