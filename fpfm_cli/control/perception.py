@@ -1,11 +1,12 @@
 """From a 360-beam scan to the M obstacles of Eq. (4) and the FIS input d_obs.
 
-The paper counts up to 360 obstacles (Section 3.2) but does not say how beams become
-obstacles. Counting every beam makes a wall push with ~100x the force of a post, so the
-default groups contiguous beams (a group breaks at a range jump or at a beam with no
-hit) and keeps the nearest point of each group. Beams that land on a known neighbour
-(its broadcast position, within body radius + margin) are removed first. A numba kernel
-loops over robots and beams; each robot uses only its own scan and its own view.
+The paper counts up to 360 obstacles (Section 3.2), so by default (``per_beam``) every
+reading within r_obs is an obstacle of Eq. (2); ``grouped`` keeps the nearest point of each
+contiguous group of beams instead (a group breaks at a range jump or at a beam with no hit;
+counting every beam makes a wall push with ~100x the force of a post). Beams that land on a
+known neighbour (its broadcast position, within body radius + margin) are removed first. A
+numba kernel loops over runs, robots and beams; each robot uses only its own scan and its
+own view.
 """
 
 from __future__ import annotations

@@ -1,0 +1,103 @@
+"""Start-up of ``fpfm run`` for a 10-step run, and where it goes.
+
+Run from the repository root after one ``fpfm run`` has filled the numba cache::
+
+    python bench/startup.py               # 7 alternating repeats
+
+Times, each a fresh process, alternating: ``python -c pass`` (the interpreter), ``fpfm run``
+of the bundled narrow passage cut to 1 s (10 steps) and 1 run, and the same 10-step run with
+the default 5 runs. Wall time and CPU time (user + sys, children included: on a shared
+machine wall time also counts waiting for a core). Then one process split into its phases:
+``import fpfm_cli.cli``, numba's first dispatch (its one-off target set-up, which imports
+``scipy.linalg`` to check for BLAS, plus one cached kernel), and the command itself (the
+other kernels' cache loads, the run, the files).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+from fpfm_cli.catalog import resolve_experiment
+from fpfm_cli.loading import read_yaml
+
+PHASES = """
+import time, sys
+t0 = time.perf_counter()
+import fpfm_cli.cli
+t1 = time.perf_counter()
+from fpfm_cli.sim.unicycle import wrap_angle
+wrap_angle(0.0)
+t2 = time.perf_counter()
+try:
+    fpfm_cli.cli.app(sys.argv[1:])
+except SystemExit:
+    pass
+t3 = time.perf_counter()
+print(f"{t1 - t0} {t2 - t1} {t3 - t2}", file=sys.stderr)
+"""
+
+
+def timed(command: list[str]) -> tuple[float, float]:
+    """Wall and CPU seconds (user + sys of the children) of one process."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    begin = time.perf_counter()
+    subprocess.run(command, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    wall = time.perf_counter() - begin
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=7)
+    args = parser.parse_args()
+    tmp = Path(tempfile.mkdtemp())
+    data = read_yaml(resolve_experiment("narrow_passage")) | {"duration": 1.0}
+    one, five = tmp / "one.yaml", tmp / "five.yaml"
+    one.write_text(yaml.safe_dump(data | {"runs": 1}), encoding="utf-8")
+    five.write_text(yaml.safe_dump(data | {"runs": 5}), encoding="utf-8")
+    fpfm = [sys.executable, "-m", "fpfm_cli", "run"]
+    commands = {
+        "python -c pass": [sys.executable, "-c", "pass"],
+        "fpfm run, 10 steps, 1 run": [*fpfm, str(one), "--out", str(tmp / "a")],
+        "fpfm run, 10 steps, 5 runs": [*fpfm, str(five), "--out", str(tmp / "b")],
+    }
+    for command in commands.values():  # warm: the numba cache, the page cache
+        timed(command)
+    samples: dict[str, list[tuple[float, float]]] = {k: [] for k in commands}
+    for _ in range(args.repeats):
+        for label, command in commands.items():
+            samples[label].append(timed(command))
+    print(f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}; medians of "
+          f"{args.repeats} alternating repeats")  # fmt: skip
+    for label, values in samples.items():
+        wall = statistics.median(v[0] for v in values)
+        cpu = statistics.median(v[1] for v in values)
+        print(f"{label:28s} wall {wall:.2f} s  cpu {cpu:.2f} s")
+    phases = []
+    for _ in range(args.repeats):
+        done = subprocess.run(
+            [sys.executable, "-c", PHASES, "run", str(one), "--out", str(tmp / "c")],
+            capture_output=True, text=True, check=True,
+        )  # fmt: skip
+        phases.append([float(v) for v in done.stderr.strip().splitlines()[-1].split()])
+    names = ("import fpfm_cli.cli", "numba's first dispatch", "the command (kernels, run)")
+    split = ", ".join(
+        f"{n} {statistics.median(p[k] for p in phases):.2f} s" for k, n in enumerate(names)
+    )
+    print(f"one process, 10 steps, 1 run: {split}")
+
+
+if __name__ == "__main__":
+    main()
