@@ -75,8 +75,12 @@ def measure(name: str, world: Path, steps: int) -> Anchor:
     python = venv_python(name)
     script = Path(__file__).parent / "irsim_anchor.py"
     begin = time.perf_counter()
-    done = subprocess.run([str(python), str(script), str(world), str(steps)],
-                          capture_output=True, text=True, check=True)  # fmt: skip
+    done = subprocess.run(
+        [str(python), str(script), str(world), str(steps)],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     wall = time.perf_counter() - begin
     out = json.loads(done.stdout.strip().splitlines()[-1])
     return Anchor(name, out["package"], steps, wall, out["setup_s"], out["loop_steps_per_s"])
@@ -90,9 +94,11 @@ def main() -> None:
         world = write_world(Path(tmp))
         for name in ANCHORS:
             a = measure(name, world, args.steps)
-            print(f"{a.package}: {a.steps} steps, whole process {a.wall_s:.2f} s "
-                  f"({a.whole_process:,.0f} steps/s; start-up {a.setup_s:.2f} s), "
-                  f"loop {a.loop_steps_per_s:,.0f} steps/s")  # fmt: skip
+            print(
+                f"{a.package}: {a.steps} steps, whole process {a.wall_s:.2f} s "
+                f"({a.whole_process:,.0f} steps/s; start-up {a.setup_s:.2f} s), "
+                f"loop {a.loop_steps_per_s:,.0f} steps/s"
+            )
 
 
 if __name__ == "__main__":

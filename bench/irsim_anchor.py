@@ -35,8 +35,15 @@ def main() -> None:
     loop = time.perf_counter() - ready
     packages = [d.metadata["Name"] for d in metadata.distributions()]
     name = "irsim-x" if "irsim-x" in packages else "ir-sim"
-    print(json.dumps({"package": f"{name} {metadata.version(name)}",
-                      "setup_s": ready - begin, "loop_steps_per_s": steps / loop}))  # fmt: skip
+    print(
+        json.dumps(
+            {
+                "package": f"{name} {metadata.version(name)}",
+                "setup_s": ready - begin,
+                "loop_steps_per_s": steps / loop,
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -79,8 +79,10 @@ def main() -> None:
     for _ in range(args.repeats):
         for label, command in commands.items():
             samples[label].append(timed(command))
-    print(f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}; medians of "
-          f"{args.repeats} alternating repeats")  # fmt: skip
+    print(
+        f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}; medians of "
+        f"{args.repeats} alternating repeats"
+    )
     for label, values in samples.items():
         wall = statistics.median(v[0] for v in values)
         cpu = statistics.median(v[1] for v in values)
@@ -89,8 +91,10 @@ def main() -> None:
     for _ in range(args.repeats):
         done = subprocess.run(
             [sys.executable, "-c", PHASES, "run", str(one), "--out", str(tmp / "c")],
-            capture_output=True, text=True, check=True,
-        )  # fmt: skip
+            capture_output=True,
+            text=True,
+            check=True,
+        )
         phases.append([float(v) for v in done.stderr.strip().splitlines()[-1].split()])
     names = ("import fpfm_cli.cli", "numba's first dispatch", "the command (kernels, run)")
     split = ", ".join(

@@ -154,9 +154,12 @@ def main() -> None:
     for name in anchors.ANCHORS:
         anchors.venv_python(name)
     print("\n".join(machine_lines(["numba"])))
-    print(f"README sweep: {len(jobs)} runs, {steps_of(jobs):,} run-steps; anchors' world: "
-          f"{len(equal)} runs; anchors {steps} steps; {args.workers} workers; "
-          f"{args.repeats} repeats", flush=True)  # fmt: skip
+    print(
+        f"README sweep: {len(jobs)} runs, {steps_of(jobs):,} run-steps; anchors' world: "
+        f"{len(equal)} runs; anchors {steps} steps; {args.workers} workers; "
+        f"{args.repeats} repeats",
+        flush=True,
+    )
 
     runner.execute(jobs[: 2 * args.workers], args.workers)  # compile or load the kernels
     rows: dict[str, list[float]] = {}  # label -> steps/s per core, per repeat

@@ -390,8 +390,9 @@ def execute(
         tasks = batches(jobs, workers, batch)
         if workers <= 1 or len(tasks) <= 1:
             for task in tasks:
-                for k, result in zip(task, simulate_batch([jobs[k] for k in task], steps),
-                                     strict=True):  # fmt: skip
+                for k, result in zip(
+                    task, simulate_batch([jobs[k] for k in task], steps), strict=True
+                ):
                     results[k] = result
                     finished += 1
                     done(k, result)
@@ -400,9 +401,11 @@ def execute(
         context = multiprocessing.get_context("fork")
         queue = context.Queue()
         pool = ProcessPoolExecutor(
-            min(workers, len(tasks)), mp_context=context, initializer=_init_worker,
+            min(workers, len(tasks)),
+            mp_context=context,
+            initializer=_init_worker,
             initargs=(queue,),
-        )  # fmt: skip
+        )
         try:
             with held_signals():  # the workers start with them blocked, then ignore SIGINT
                 futures = {

@@ -65,8 +65,9 @@ def random_case(rng: np.random.Generator):
 @pytest.mark.parametrize("seed", range(8))
 def test_bounded_perception_equals_the_direct_computation(model, seed):
     pose, scan_pose, scan, view = random_case(np.random.default_rng(seed))
-    got = perceive(pose, scan_pose, scan, ANGLES, 0.12, view, model=model, jump=JUMP,
-                   reach=REACH, r_obs=R_OBS)  # fmt: skip
+    got = perceive(
+        pose, scan_pose, scan, ANGLES, 0.12, view, model=model, jump=JUMP, reach=REACH, r_obs=R_OBS
+    )
     robot, near, unit, d_obs = direct(pose, scan_pose, scan, view, model == "per_beam")
     assert len(got.robot) > 0
     far = direct(pose, scan_pose, scan, view + 100.0, model == "per_beam")[0]

@@ -146,9 +146,16 @@ class PotentialFieldController:
         )
 
     def __call__(self, obs: Observation) -> Command:
-        runs = Observation(obs.t, obs.pose[None], obs.scan[None], obs.scan_pose[None],
-                           obs.scan_angles, obs.range_min, obs.target[None],
-                           obs.neighbours[None])  # fmt: skip
+        runs = Observation(
+            obs.t,
+            obs.pose[None],
+            obs.scan[None],
+            obs.scan_pose[None],
+            obs.scan_angles,
+            obs.range_min,
+            obs.target[None],
+            obs.neighbours[None],
+        )
         cmd = self.batch(runs)
         return Command(cmd.v[0], cmd.omega[0], {k: v[0] for k, v in cmd.diagnostics.items()})
 

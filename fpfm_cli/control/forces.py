@@ -129,7 +129,18 @@ def control_input_runs(
     for r in range(len(p_r)):
         lo, hi = starts[r], starts[r + 1]
         u[r] = control_input(
-            k[r], p_r[r], p_t[r], view[r], pairs, robot[lo:hi], distance[lo:hi], away[lo:hi],
-            r_tar, r_obs, eps, clip, blend,
-        )  # fmt: skip
+            k[r],
+            p_r[r],
+            p_t[r],
+            view[r],
+            pairs,
+            robot[lo:hi],
+            distance[lo:hi],
+            away[lo:hi],
+            r_tar,
+            r_obs,
+            eps,
+            clip,
+            blend,
+        )
     return u

@@ -180,9 +180,17 @@ def _perceive_runs(
     starts = np.zeros(n_runs + 1, dtype=np.intp)
     for r in range(n_runs):
         rob, dist, away, d_obs[r] = _perceive(
-            pose[r], scan_pose[r], scan[r], angles, range_min, view[r], per_beam, jump, reach,
+            pose[r],
+            scan_pose[r],
+            scan[r],
+            angles,
+            range_min,
+            view[r],
+            per_beam,
+            jump,
+            reach,
             r_obs,
-        )  # fmt: skip
+        )
         lo, hi = starts[r], starts[r] + len(rob)
         robot[lo:hi], near[lo:hi], unit[lo:hi] = rob, dist, away
         starts[r + 1] = hi

@@ -110,9 +110,12 @@ class LidarModel:
         flat = runs.reshape(-1, 3)
         angles = flat[:, 2:] + self.angles
         ranges = ray_cast(
-            flat[:, :2], angles, shapes, bodies.reshape(-1, n, 3),
+            flat[:, :2],
+            angles,
+            shapes,
+            bodies.reshape(-1, n, 3),
             self.reach if noisy else self.range_max,
-        )  # fmt: skip
+        )
         if noisy:
             shape = (n, self.beams)
             noise = np.concatenate([g.standard_normal(shape) for g in rngs])  # type: ignore[union-attr]

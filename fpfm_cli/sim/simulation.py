@@ -67,10 +67,19 @@ class PerRun:
         if obs.scan is not self._scan:
             self._scan, self._held = obs.scan, list(zip(obs.scan, obs.scan_pose, strict=True))
         cmds = [
-            c(Observation(obs.t, obs.pose[r], *self._held[r], obs.scan_angles, obs.range_min,
-                          obs.target[r], obs.neighbours[r]))
+            c(
+                Observation(
+                    obs.t,
+                    obs.pose[r],
+                    *self._held[r],
+                    obs.scan_angles,
+                    obs.range_min,
+                    obs.target[r],
+                    obs.neighbours[r],
+                )
+            )
             for r, c in enumerate(self.controllers)
-        ]  # fmt: skip
+        ]
         names = cmds[0].diagnostics.keys()
         return Command(
             np.stack([c.v for c in cmds]),
@@ -158,10 +167,13 @@ class Simulation:
         pose = np.array(starts, dtype=float)
         n_runs, n = pose.shape[:2]
         if pose.shape != (n_runs, n, 3) or len(noises) != n_runs:
-            raise ValueError(f"run_batch: expected starts (R, N, 3) and R noises, found "
-                             f"{pose.shape} and {len(noises)}")  # fmt: skip
-        comms = Broadcasts(pose[..., :2], self.comms_delay, self.comms_drop,
-                           [z.comms for z in noises])  # fmt: skip
+            raise ValueError(
+                f"run_batch: expected starts (R, N, 3) and R noises, found "
+                f"{pose.shape} and {len(noises)}"
+            )
+        comms = Broadcasts(
+            pose[..., :2], self.comms_delay, self.comms_drop, [z.comms for z in noises]
+        )
         noisy = noises[0].lidar is not None
         lidar_rngs = [z.lidar for z in noises]
         angles = self.lidar.angles
@@ -182,12 +194,24 @@ class Simulation:
                 t, pose.copy(), scan, scan_pose, angles, self.lidar.range_min, target, view
             )
             cmd = controller.batch(obs)
-            v, omega = saturate(np.ravel(cmd.v), np.ravel(cmd.omega), b.v_max, b.omega_max,
-                                b.wheel_separation or 0.0)  # fmt: skip
+            v, omega = saturate(
+                np.ravel(cmd.v),
+                np.ravel(cmd.omega),
+                b.v_max,
+                b.omega_max,
+                b.wheel_separation or 0.0,
+            )
             v, omega = v.reshape(n_runs, n), omega.reshape(n_runs, n)
             clear, collided = self.clearance(pose)
-            columns = (pose[..., 0], pose[..., 1], pose[..., 2], v, omega, target[..., 0],
-                       target[..., 1])  # fmt: skip
+            columns = (
+                pose[..., 0],
+                pose[..., 1],
+                pose[..., 2],
+                v,
+                omega,
+                target[..., 0],
+                target[..., 1],
+            )
             row = dict(zip(STATE_COLUMNS, columns, strict=True))
             row.update(cmd.diagnostics)
             row["clearance"] = clear
