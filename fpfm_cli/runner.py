@@ -419,13 +419,13 @@ def execute(
                 _drain(queue, steps)
                 for future in ready:
                     try:
-                        batch = future.result()
+                        entries = future.result()
                     except BrokenProcessPool:
                         raise RunFailed(
                             f"a worker process died (killed, or out of memory) after "
                             f"{finished} of {len(jobs)} runs had finished"
                         ) from None
-                    for k, result in zip(futures[future], batch, strict=True):
+                    for k, result in zip(futures[future], entries, strict=True):
                         results[k] = result
                         finished += 1
                         done(k, result)

@@ -31,7 +31,7 @@ class Broadcasts:
         self._queue: deque[np.ndarray] = deque()
         self._delay = delay
         self._drop = drop
-        self._rngs = list(rng) if self._batched else [rng]  # type: ignore[arg-type]
+        self._rngs: list[np.random.Generator] = list(rng) if isinstance(rng, Sequence) else [rng]
         self._off_diagonal = ~np.eye(n, dtype=bool)
 
     def exchange(self, positions: np.ndarray) -> np.ndarray:
