@@ -44,8 +44,8 @@ from fpfm_cli.io import atomic_write_json
 from fpfm_cli.loading import resolved_dict
 from fpfm_cli.provenance import provenance
 from fpfm_cli.scene import Scene, build_scene, geometry_record, lidar_model
-from fpfm_cli.sim.simulation import Body, Noise, Simulation, StepSink
-from fpfm_cli.trace import MemoryTrace, MemoryTraces, TraceWriter, trace_columns
+from fpfm_cli.sim.simulation import Body, Noise, PerRun, Simulation, StepSink
+from fpfm_cli.trace import MemoryTraces, TraceWriter, trace_columns
 
 PROGRESS_EVERY = 100  # steps between progress reports from a run
 # In-memory runs of one experiment and controller advance together in batches of up to this
@@ -251,20 +251,14 @@ def simulate(job: RunJob, report: Callable[[int], None] | None = None) -> dict[s
     exp = job.experiment
     report = report or (lambda _steps: None)
     if job.out_dir is None:
-        memory = MemoryTrace(exp.n_robots)
-        counted = _Counted(memory, report)
+        return _simulate_together([job], report)[0]
+    path = job.out_dir / job.trace_name
+    with TraceWriter(path, exp.n_robots) as sink:
+        counted = _Counted(sink, report)
         scene = run_into(exp, job.controller, job.run, counted)
-        trace = memory.columns(0)
-        check = None
-    else:
-        path = job.out_dir / job.trace_name
-        with TraceWriter(path, exp.n_robots) as sink:
-            counted = _Counted(sink, report)
-            scene = run_into(exp, job.controller, job.run, counted)
-        trace = trace_columns(path)  # the statistics of the numbers in the file
-        check = sink.record
     counted.finish()
-    return _entry(job, trace, geometry_record(exp, scene), check)
+    trace = trace_columns(path)  # the statistics of the numbers in the file
+    return _entry(job, trace, geometry_record(exp, scene), sink.record)
 
 
 def simulate_batch(
@@ -275,8 +269,8 @@ def simulate_batch(
     all of them); their summary entries, in order.
 
     Each run draws from its own streams and gets the entry :func:`simulate` gives it alone.
-    Jobs with a trace file, and runs of a controller without the ``batch`` capability, run
-    one by one.
+    Jobs with a trace file run one by one; a controller without the ``batch`` capability
+    gets one instance per run, called run by run (:class:`~fpfm_cli.sim.simulation.PerRun`).
     """
     report = report or (lambda _steps: None)
     results: list[dict[str, Any]] = []
@@ -290,7 +284,10 @@ def simulate_batch(
             and (jobs[k].experiment is first.experiment and jobs[k].controller == first.controller)
         ):
             continue
-        results += _simulate_together(jobs[start:k], report)
+        if first.out_dir is None:
+            results += _simulate_together(jobs[start:k], report)
+        else:
+            results.append(simulate(first, report))
         start = k
     return results
 
@@ -300,8 +297,8 @@ def _simulate_together(jobs: list[RunJob], report: Callable[[int], None]) -> lis
     exp, kind = jobs[0].experiment, jobs[0].controller
     scene = build_scene(exp)
     controller = build_controller(exp, scene, kind)
-    if len(jobs) == 1 or not hasattr(controller, "batch"):
-        return [simulate(job, report) for job in jobs]
+    if not hasattr(controller, "batch"):
+        controller = PerRun([controller] + [build_controller(exp, scene, kind) for _ in jobs[1:]])
     streams = [run_streams(exp.seed, job.run) for job in jobs]
     starts = np.stack([start_poses(scene, start_rng) for start_rng, _, _ in streams])
     noises = [Noise(lidar if exp.lidar.noisy else None, comms) for _, lidar, comms in streams]
