@@ -39,7 +39,7 @@ from fpfm_cli.control.controller import (
 )
 from fpfm_cli.control.fis import FastFis
 from fpfm_cli.errors import WATCHED, Interrupted, RunFailed, check_interrupted, held_signals
-from fpfm_cli.interfaces import Controller
+from fpfm_cli.interfaces import BatchController, Controller
 from fpfm_cli.io import atomic_write_json
 from fpfm_cli.loading import resolved_dict
 from fpfm_cli.provenance import provenance
@@ -296,9 +296,12 @@ def _simulate_together(jobs: list[RunJob], report: Callable[[int], None]) -> lis
     """In-memory jobs of one experiment and controller as one batch (see :func:`simulate_batch`)."""
     exp, kind = jobs[0].experiment, jobs[0].controller
     scene = build_scene(exp)
-    controller = build_controller(exp, scene, kind)
-    if not hasattr(controller, "batch"):
-        controller = PerRun([controller] + [build_controller(exp, scene, kind) for _ in jobs[1:]])
+    built = build_controller(exp, scene, kind)
+    controller: BatchController = (
+        built
+        if hasattr(built, "batch")
+        else PerRun([built] + [build_controller(exp, scene, kind) for _ in jobs[1:]])
+    )
     streams = [run_streams(exp.seed, job.run) for job in jobs]
     starts = np.stack([start_poses(scene, start_rng) for start_rng, _, _ in streams])
     noises = [Noise(lidar if exp.lidar.noisy else None, comms) for _, lidar, comms in streams]
