@@ -102,9 +102,11 @@ def test_a_sweep_keeps_finished_cells_and_resumes(cli, tmp_path: Path, monkeypat
     cells[0].unlink()
     (folder / "sweep.csv").unlink()
     ran = []
-    simulate = runner.simulate
+    batch = runner.simulate_batch  # what runner.execute calls for every task of runs
     monkeypatch.setattr(
-        runner, "simulate", lambda job, report=None: ran.append(job.run) or simulate(job, report)
+        runner,
+        "simulate_batch",
+        lambda jobs, report=None: ran.extend(j.run for j in jobs) or batch(jobs, report),
     )
     second = _sweep(cli, exp, tmp_path / "a")
     assert second.exit_code == 0, second.output
