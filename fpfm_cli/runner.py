@@ -10,18 +10,19 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import math
 import multiprocessing
 import os
 import platform
 import signal
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 from queue import Empty
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -38,15 +39,21 @@ from fpfm_cli.errors import (
     check_interrupted,
     held_signals,
 )
-from fpfm_cli.interfaces import Controller
+from fpfm_cli.interfaces import BatchController, Controller
 from fpfm_cli.io import atomic_write_json
 from fpfm_cli.loading import resolved_dict
 from fpfm_cli.provenance import provenance
 from fpfm_cli.scene import Scene, build_scene, geometry_record, lidar_model
-from fpfm_cli.sim.simulation import Body, Noise, Simulation, StepSink
-from fpfm_cli.trace import MemoryTrace, TraceWriter, UndeclaredDiagnostics, columns, read_trace
+from fpfm_cli.sim.simulation import Body, Noise, PerRun, Simulation, StepSink
+from fpfm_cli.trace import MemoryTraces, TraceWriter, UndeclaredDiagnostics, columns, trace_columns
 
 PROGRESS_EVERY = 100  # steps between progress reports from a run
+# In-memory runs of one experiment and controller advance together in batches of up to this
+# many (runner.batches): the step's Python overhead is shared, the kernels' work is not.
+BATCH_RUNS = 32
+# Without --jobs, work of at most this many steps runs in the calling process: each worker of
+# a pool loads the compiled kernels anew (~0.3 s), more than these steps take (~0.1-0.2 s).
+IN_PROCESS_STEPS = 2000
 
 
 @dataclass(frozen=True)
@@ -147,8 +154,8 @@ def _report_to_queue(steps: int) -> None:
     _PROGRESS.put(steps)
 
 
-def _simulate_in_worker(job: RunJob) -> dict[str, Any]:
-    return simulate(job, _report_to_queue)
+def _simulate_in_worker(jobs: list[RunJob]) -> list[dict[str, Any]]:
+    return simulate_batch(jobs, _report_to_queue)
 
 
 def run_into(
@@ -173,30 +180,10 @@ def run_into(
     return scene
 
 
-def simulate(job: RunJob, report: Callable[[int], None] | None = None) -> dict[str, Any]:
-    """Run one job, write its trace, return its summary entry; ``report(n)`` after n steps."""
+def _entry(job: RunJob, trace: Any, geometry: dict[str, Any], check: Any) -> dict[str, Any]:
+    """A run's summary entry: its controller, statistics and, for a trace file, its record."""
     exp, name = job.experiment, job.name
-    report = report or (lambda _steps: None)
     entry = controllers.resolve(job.controller, "controller")
-    logged = columns(entry.diagnostics)
-    try:
-        if job.out_dir is None:
-            memory = MemoryTrace(exp.n_robots, logged)
-            counted = _Counted(memory, report)
-            scene = run_into(exp, job.controller, job.run, counted)
-            trace = memory.frame()
-            check = None
-        else:
-            path = job.out_dir / job.trace_name
-            with TraceWriter(path, exp.n_robots, logged) as sink:
-                counted = _Counted(sink, report)
-                scene = run_into(exp, job.controller, job.run, counted)
-            trace = read_trace(path)
-            check = sink.record
-    except UndeclaredDiagnostics as exc:
-        raise FpfmError(f"controller {name}: {exc}") from None
-    counted.finish()
-    robots = robot_statistics(trace, geometry_record(exp, scene), exp.metrics)
     return {
         "controller": name,
         "label": entry.label or name,
@@ -206,8 +193,105 @@ def simulate(job: RunJob, report: Callable[[int], None] | None = None) -> dict[s
         "seed": exp.seed,
         "trace": job.trace_name if job.out_dir is not None else None,
         "trace_check": check,
-        "robots": robots,
+        "robots": robot_statistics(trace, geometry, exp.metrics),
     }
+
+
+@contextlib.contextmanager
+def _declared(job: RunJob) -> Iterator[None]:
+    """A diagnostic the controller logs but did not declare: one line naming the controller."""
+    try:
+        yield
+    except UndeclaredDiagnostics as exc:
+        raise FpfmError(f"controller {job.name}: {exc}") from None
+
+
+def simulate(job: RunJob, report: Callable[[int], None] | None = None) -> dict[str, Any]:
+    """Run one job, write its trace, return its summary entry; ``report(n)`` after n steps."""
+    exp = job.experiment
+    report = report or (lambda _steps: None)
+    if job.out_dir is None:
+        return _simulate_together([job], report)[0]
+    path = job.out_dir / job.trace_name
+    logged = columns(controllers.resolve(job.controller, "controller").diagnostics)
+    with _declared(job), TraceWriter(path, exp.n_robots, logged) as sink:
+        counted = _Counted(sink, report)
+        scene = run_into(exp, job.controller, job.run, counted)
+    counted.finish()
+    trace = trace_columns(path)  # the statistics of the numbers in the file
+    return _entry(job, trace, geometry_record(exp, scene), sink.record)
+
+
+def simulate_batch(
+    jobs: list[RunJob], report: Callable[[int], None] | None = None
+) -> list[dict[str, Any]]:
+    """Run ``jobs``, consecutive in-memory runs of one experiment (the same object) and
+    controller together (:meth:`Simulation.run_batch`: one kernel call per stage and step for
+    all of them); their summary entries, in order.
+
+    Each run draws from its own streams and gets the entry :func:`simulate` gives it alone.
+    Jobs with a trace file run one by one; a controller without the ``batch`` capability
+    gets one instance per run, called run by run (:class:`~fpfm_cli.sim.simulation.PerRun`).
+    """
+    report = report or (lambda _steps: None)
+    results: list[dict[str, Any]] = []
+    start = 0
+    for k in range(1, len(jobs) + 1):
+        first = jobs[start]
+        if (
+            k < len(jobs)
+            and first.out_dir is None
+            and jobs[k].out_dir is None
+            and (jobs[k].experiment is first.experiment and jobs[k].name == first.name)
+        ):
+            continue
+        if first.out_dir is None:
+            results += _simulate_together(jobs[start:k], report)
+        else:
+            results.append(simulate(first, report))
+        start = k
+    return results
+
+
+def _simulate_together(jobs: list[RunJob], report: Callable[[int], None]) -> list[dict[str, Any]]:
+    """In-memory jobs of one experiment and controller as one batch (see :func:`simulate_batch`)."""
+    exp, kind = jobs[0].experiment, jobs[0].controller
+    scene = build_scene(exp)
+    built = controllers.build(exp, scene, kind)
+    controller: BatchController = (
+        cast(BatchController, built)
+        if hasattr(built, "batch")
+        else PerRun([built] + [controllers.build(exp, scene, kind) for _ in jobs[1:]])
+    )
+    streams = [run_streams(exp.seed, job.run) for job in jobs]
+    starts = np.stack([start_poses(scene, start_rng) for start_rng, _, _ in streams])
+    noises = [Noise(lidar if exp.lidar.noisy else None, comms) for _, lidar, comms in streams]
+    logged = columns(controllers.resolve(kind, "controller").diagnostics)
+    traces = MemoryTraces(len(jobs), exp.n_robots, logged)
+    counted = _Counted(traces, lambda steps: report(steps * len(jobs)))
+    with _declared(jobs[0]):
+        build_simulation(exp, scene).run_batch(starts, controller, exp.steps, noises, counted)
+    counted.finish()
+    geometry = geometry_record(exp, scene)
+    return [_entry(job, traces.arrays(r), geometry, None) for r, job in enumerate(jobs)]
+
+
+def batches(jobs: list[RunJob], workers: int, size: int = BATCH_RUNS) -> list[list[int]]:
+    """Job indices grouped into the tasks of :func:`execute`: in-memory jobs of one experiment
+    (the same object) and controller in batches of at most ``size`` (fewer when that keeps
+    every worker busy), every other job alone."""
+    groups: dict[tuple[int, str], list[int]] = {}
+    tasks: list[list[int]] = []
+    for k, job in enumerate(jobs):
+        if job.out_dir is None:
+            groups.setdefault((id(job.experiment), job.name), []).append(k)
+        else:
+            tasks.append([k])
+    in_memory = sum(len(g) for g in groups.values())
+    size = max(1, min(size, math.ceil(in_memory / max(1, workers))))
+    for group in groups.values():
+        tasks += [group[i : i + size] for i in range(0, len(group), size)]
+    return sorted(tasks)
 
 
 def versions() -> dict[str, str]:
@@ -241,14 +325,17 @@ def execute(
     workers: int,
     on_done: Callable[[int, dict[str, Any]], None] | None = None,
     on_steps: Callable[[int], None] | None = None,
+    batch: int = BATCH_RUNS,
 ) -> list[dict[str, Any]]:
     """Run ``jobs`` on ``workers`` processes (in this process for 1); results in job order.
 
-    ``on_done(k, result)`` is called once per finished job k, ``on_steps(n)`` as steps complete (for
-    progress bars); neither affects the results. On SIGINT/SIGTERM (:class:`Interrupted`,
-    see :func:`fpfm_cli.errors.interruptible`) or any error the queued jobs are cancelled and
-    the workers terminated before the exception goes on, carrying how many jobs finished; a
-    worker that dies raises :class:`RunFailed`.
+    In-memory jobs of one experiment and controller run in batches of up to ``batch``
+    (:func:`batches`, :func:`simulate_batch`); results do not depend on the batching.
+    ``on_done(k, result)`` is called once per finished job k, ``on_steps(n)`` as steps
+    complete (for progress bars); neither affects the results. On SIGINT/SIGTERM
+    (:class:`Interrupted`, see :func:`fpfm_cli.errors.interruptible`) or any error the queued
+    jobs are cancelled and the workers terminated before the exception goes on, carrying how
+    many jobs finished; a worker that dies raises :class:`RunFailed`.
     """
     done = on_done or (lambda _k, _result: None)
     report = on_steps or (lambda _n: None)
@@ -263,38 +350,49 @@ def execute(
         report(n)
 
     try:
-        if workers <= 1 or len(jobs) <= 1:
-            for k, job in enumerate(jobs):
-                results[k] = result = simulate(job, steps)
-                finished += 1
-                done(k, result)
+        tasks = batches(jobs, workers, batch)
+        if workers <= 1 or len(tasks) <= 1:
+            for task in tasks:
+                for k, result in zip(
+                    task, simulate_batch([jobs[k] for k in task], steps), strict=True
+                ):
+                    results[k] = result
+                    finished += 1
+                    done(k, result)
                 check_interrupted()
             return results  # type: ignore[return-value]
         controllers.check_picklable([job.controller for job in jobs])
         context = multiprocessing.get_context("fork")
         queue = context.Queue()
         pool = ProcessPoolExecutor(
-            min(workers, len(jobs)), mp_context=context, initializer=_init_worker, initargs=(queue,)
+            min(workers, len(tasks)),
+            mp_context=context,
+            initializer=_init_worker,
+            initargs=(queue,),
         )
         try:
             with held_signals():  # the workers start with them blocked, then ignore SIGINT
-                futures = {pool.submit(_simulate_in_worker, job): k for k, job in enumerate(jobs)}
+                futures = {
+                    pool.submit(_simulate_in_worker, [jobs[k] for k in task]): task
+                    for task in tasks
+                }
             pending = set(futures)
             while pending:
                 ready, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
                 check_interrupted()
                 _drain(queue, steps)
                 for future in ready:
-                    k = futures[future]
                     try:
-                        results[k] = result = future.result()
+                        entries = future.result()
                     except BrokenProcessPool:
                         raise RunFailed(
                             f"a worker process died (killed, or out of memory) after "
                             f"{finished} of {len(jobs)} runs had finished"
                         ) from None
-                    finished += 1
-                    done(k, result)
+                    for k, result in zip(futures[future], entries, strict=True):
+                        results[k] = result
+                        finished += 1
+                        done(k, result)
             # a worker's last reports may still be in the queue's pipe when its result is in
             _drain(queue, steps, until=lambda: reported >= total)
             return results  # type: ignore[return-value]

@@ -1,11 +1,12 @@
 """From a 360-beam scan to the M obstacles of Eq. (4) and the FIS input d_obs.
 
-The paper counts up to 360 obstacles (Section 3.2) but does not say how beams become
-obstacles. Counting every beam makes a wall push with ~100x the force of a post, so the
-default groups contiguous beams (a group breaks at a range jump or at a beam with no
-hit) and keeps the nearest point of each group. Beams that land on a known neighbour
-(its broadcast position, within body radius + margin) are removed first. A numba kernel
-loops over robots and beams; each robot uses only its own scan and its own view.
+The paper counts up to 360 obstacles (Section 3.2), so by default (``per_beam``) every
+reading within r_obs is an obstacle of Eq. (2); ``grouped`` keeps the nearest point of each
+contiguous group of beams instead (a group breaks at a range jump or at a beam with no hit;
+counting every beam makes a wall push with ~100x the force of a post). Beams that land on a
+known neighbour (its broadcast position, within body radius + margin) are removed first. A
+numba kernel loops over runs, robots and beams; each robot uses only its own scan and its
+own view.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from numba import njit
 
 # beams are tested against each robot's 8 nearest neighbours (compiled into the kernel)
 MAX_NEIGHBOURS_CHECKED = 8
+SURE = 1e-6  # [m] bound margins beyond which a beam cannot matter (see _perceive)
 
 
 @dataclass(frozen=True)
@@ -27,6 +29,9 @@ class Obstacles:
     distance: np.ndarray  # (M,) distance d^O from the robot centre [m]
     away: np.ndarray  # (M, 2) unit vector n^O from the obstacle to the robot (Eq. (2))
     d_obs: np.ndarray  # (N,) nearest obstacle distance per robot, inf when none is seen
+    # batched over R runs: d_obs (R, N), robot indices within the run, run r's obstacles
+    # [starts[r], starts[r + 1]); None for one run
+    starts: np.ndarray | None = None
 
 
 @njit(cache=True)
@@ -39,29 +44,6 @@ def _neighbour_offsets(scan_pose: np.ndarray, view: np.ndarray, i: int) -> np.nd
     dist = rel[:, 0] ** 2 + rel[:, 1] ** 2
     dist[i] = np.inf
     return rel[np.argsort(dist, kind="mergesort")[:MAX_NEIGHBOURS_CHECKED]]  # ties: lower index
-
-
-@njit(cache=True)
-def _drop_neighbour_beams(
-    ranges: np.ndarray, dirs: np.ndarray, scan_pose: np.ndarray, view: np.ndarray, reach: float
-) -> None:
-    """Set to +inf (in place) the beams that end within ``reach`` of a neighbour's broadcast
-    position: |r e - q|^2 = r^2 - 2 r (e . q) + |q|^2 for a beam of range r, direction e."""
-    n, n_beams = ranges.shape
-    if n == 1:
-        return
-    for i in range(n):
-        q = _neighbour_offsets(scan_pose, view, i)
-        qq = q[:, 0] ** 2 + q[:, 1] ** 2
-        for b in range(n_beams):
-            r = ranges[i, b]
-            if not np.isfinite(r):
-                continue
-            for k in range(len(q)):
-                along = dirs[i, b, 0] * q[k, 0] + dirs[i, b, 1] * q[k, 1]
-                if r * r - 2 * r * along + qq[k] <= reach * reach:
-                    ranges[i, b] = np.inf
-                    break
 
 
 @njit(cache=True)
@@ -106,68 +88,114 @@ def group_minima(
     return robot[:count].copy(), beam[:count].copy()
 
 
-@njit(cache=True)
-def _beam_directions(scan_pose: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    dirs = np.empty((len(scan_pose), len(angles), 2))
-    for i in range(len(scan_pose)):
-        for b in range(len(angles)):
-            phi = scan_pose[i, 2] + angles[b]
-            dirs[i, b, 0], dirs[i, b, 1] = np.cos(phi), np.sin(phi)
-    return dirs
-
-
-class BeamDirections:
-    """World-frame unit vectors (N, B, 2) of the beams of the scan in use, kept while that
-    scan is held: the LiDAR runs slower than the controller (by default every other step
-    sees the same scan, taken from the same pose)."""
-
-    def __init__(self) -> None:
-        self._key: tuple[bytes, bytes] | None = None
-        self._dirs = np.empty((0, 0, 2))
-
-    def __call__(self, scan_pose: np.ndarray, angles: np.ndarray) -> np.ndarray:
-        key = (scan_pose[:, 2].tobytes(), angles.tobytes())
-        if key != self._key:
-            self._key, self._dirs = key, _beam_directions(scan_pose, angles)
-        return self._dirs
+@njit(cache=True, inline="always")
+def _direction(scan_pose: np.ndarray, angles: np.ndarray, i: int, b: int) -> tuple[float, float]:
+    """World-frame unit vector of robot i's beam b: (cos, sin)(scan heading + beam angle)."""
+    phi = scan_pose[i, 2] + angles[b]
+    return np.cos(phi), np.sin(phi)
 
 
 @njit(cache=True)
 def _perceive(
-    pose: np.ndarray, scan_pose: np.ndarray, scan: np.ndarray, dirs: np.ndarray,
+    pose: np.ndarray, scan_pose: np.ndarray, scan: np.ndarray, angles: np.ndarray,
     range_min: float, view: np.ndarray, per_beam: bool, jump: float, reach: float,
     r_obs: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
-    """:func:`perceive` on checked arrays: (robot, distance, away, d_obs) of :class:`Obstacles`."""
+    """:func:`perceive` on checked arrays: (robot, distance, away, d_obs) of :class:`Obstacles`.
+
+    Per finite beam of range r and direction e (from the scan pose s): it is dropped when
+    |r e - q|^2 = r^2 - 2 r (e . q) + |q|^2 <= reach^2 for a neighbour's broadcast offset q;
+    its obstacle point is s + r e, at distance |p - s - r e| from the robot's position p. A
+    beam's direction and distance are computed only where they can matter: by the triangle
+    inequality |r e - q| >= |r - |q||, and r - m <= |p - s - r e| <= r + m with m = |p - s|,
+    so a beam more than ``SURE`` beyond reach of every neighbour is not dropped, and one
+    whose r - m exceeds both r_obs and min(r) + m by ``SURE`` is neither an obstacle nor the
+    nearest (the margin exceeds the rounding of the exact tests by orders of magnitude).
+    """
     n, n_beams = scan.shape
     ranges = np.where(scan == -np.inf, range_min, scan)
-    _drop_neighbour_beams(ranges, dirs, scan_pose, view, reach)
-    away = np.empty((n, n_beams, 2))
-    distance = np.full((n, n_beams), np.inf)
+    robot = np.empty(n * n_beams, dtype=np.intp)
+    beam = np.empty(n * n_beams, dtype=np.intp)
+    d_obs = np.full(n, np.inf)
     moved = np.empty(n)
+    count = 0
     for i in range(n):
+        q = _neighbour_offsets(scan_pose, view, i) if n > 1 else np.empty((0, 2))
+        qq = q[:, 0] ** 2 + q[:, 1] ** 2
+        q_norm = np.sqrt(qq)
+        nearest = np.inf  # the smallest range of a beam that is not a neighbour
+        for b in range(n_beams):
+            r = ranges[i, b]
+            if not np.isfinite(r):
+                continue
+            for k in range(len(q)):
+                if abs(r - q_norm[k]) <= reach + SURE:
+                    ex, ey = _direction(scan_pose, angles, i, b)
+                    if r * r - 2 * r * (ex * q[k, 0] + ey * q[k, 1]) + qq[k] <= reach * reach:
+                        ranges[i, b] = np.inf  # a neighbour, not an obstacle
+                        break
+            nearest = min(nearest, ranges[i, b])
         dx, dy = pose[i, 0] - scan_pose[i, 0], pose[i, 1] - scan_pose[i, 1]  # moved since
         moved[i] = np.hypot(dx, dy)
+        bound = max(r_obs, nearest + moved[i]) + SURE
         for b in range(n_beams):
-            r = ranges[i, b] if np.isfinite(ranges[i, b]) else 0.0
-            away[i, b, 0], away[i, b, 1] = dx - r * dirs[i, b, 0], dy - r * dirs[i, b, 1]
-            if np.isfinite(ranges[i, b]):
-                distance[i, b] = np.hypot(away[i, b, 0], away[i, b, 1])
-    if per_beam:
-        robot, beam = np.nonzero(distance < r_obs)
-    else:
+            r = ranges[i, b]
+            if not r - moved[i] <= bound:  # also +inf
+                continue
+            ex, ey = _direction(scan_pose, angles, i, b)
+            d = np.hypot(dx - r * ex, dy - r * ey)
+            d_obs[i] = min(d_obs[i], d)
+            if per_beam and d < r_obs:
+                robot[count], beam[count] = i, b
+                count += 1
+    if not per_beam:
         # A beam now closer than r_obs was closer than r_obs + moved when the scan was taken.
         robot, beam = group_minima(ranges, jump, r_obs + moved)
-    m = len(robot)
-    near, unit = np.empty(m), np.empty((m, 2))
-    for k in range(m):
-        near[k] = distance[robot[k], beam[k]]
+        count = len(robot)
+    near, unit = np.empty(count), np.empty((count, 2))
+    for k in range(count):
+        i, b = robot[k], beam[k]
+        ex, ey = _direction(scan_pose, angles, i, b)
+        ax = pose[i, 0] - scan_pose[i, 0] - ranges[i, b] * ex
+        ay = pose[i, 1] - scan_pose[i, 1] - ranges[i, b] * ey
+        near[k] = np.hypot(ax, ay)
         d = max(near[k], 1e-12)
-        unit[k, 0], unit[k, 1] = away[robot[k], beam[k], 0] / d, away[robot[k], beam[k], 1] / d
-    d_obs = np.empty(n)
-    for i in range(n):
-        d_obs[i] = distance[i].min()
-    return robot, near, unit, d_obs
+        unit[k, 0], unit[k, 1] = ax / d, ay / d
+    return robot[:count].copy(), near, unit, d_obs
+
+
+@njit(cache=True)
+def _perceive_runs(
+    pose: np.ndarray, scan_pose: np.ndarray, scan: np.ndarray, angles: np.ndarray,
+    range_min: float, view: np.ndarray, per_beam: bool, jump: float, reach: float,
+    r_obs: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """:func:`_perceive` of each of R independent runs (arrays with a leading run axis),
+    concatenated; plus where each run's obstacles start (R + 1,)."""
+    n_runs, n, n_beams = scan.shape
+    robot = np.empty(n_runs * n * n_beams, dtype=np.intp)
+    near = np.empty(n_runs * n * n_beams)
+    unit = np.empty((n_runs * n * n_beams, 2))
+    d_obs = np.empty((n_runs, n))
+    starts = np.zeros(n_runs + 1, dtype=np.intp)
+    for r in range(n_runs):
+        rob, dist, away, d_obs[r] = _perceive(
+            pose[r],
+            scan_pose[r],
+            scan[r],
+            angles,
+            range_min,
+            view[r],
+            per_beam,
+            jump,
+            reach,
+            r_obs,
+        )
+        lo, hi = starts[r], starts[r] + len(rob)
+        robot[lo:hi], near[lo:hi], unit[lo:hi] = rob, dist, away
+        starts[r + 1] = hi
+    m = starts[n_runs]
+    return robot[:m].copy(), near[:m].copy(), unit[:m].copy(), d_obs, starts
 
 
 def perceive(
@@ -182,38 +210,39 @@ def perceive(
     jump: float,
     reach: float,
     r_obs: float,
-    directions: BeamDirections | None = None,
 ) -> Obstacles:
     """Turn each robot's scan into obstacles (only those within ``r_obs`` exert force).
 
     The scan was taken at ``scan_pose`` (the LiDAR runs slower than the controller): its
     beams are placed in the world from there, and distances and directions are measured
     from the robot's current ``pose``. A ``-inf`` beam (closer than range_min, REP 117) is an
-    obstacle at range_min. A controller passes its own ``directions`` to reuse them while a
-    scan is held.
+    obstacle at range_min. With a leading run axis on pose, scan_pose, scan and view (R independent
+    runs) the obstacles of all runs come back at once (:attr:`Obstacles.starts`).
     """
     pose, scan_pose, scan, angles, view = (
         np.ascontiguousarray(a, dtype=np.float64) for a in (pose, scan_pose, scan, angles, view)
     )
-    n = len(pose)
+    batched = pose.ndim == 3
+    if not batched:
+        pose, scan_pose, scan, view = pose[None], scan_pose[None], scan[None], view[None]
+    n_runs, n = pose.shape[:2]
     if not (
-        pose.shape == scan_pose.shape == (n, 3)
-        and scan.ndim == 2
-        and len(scan) == n
-        and angles.shape == scan.shape[1:]
-        and view.shape == (n, n, 2)
+        pose.shape == scan_pose.shape == (n_runs, n, 3)
+        and scan.ndim == 3
+        and scan.shape[:2] == (n_runs, n)
+        and angles.shape == scan.shape[2:]
+        and view.shape == (n_runs, n, n, 2)
     ):
         raise ValueError(
             "perceive: expected pose and scan_pose (N, 3), scan (N, B), angles (B,), view "
-            f"(N, N, 2); found {pose.shape}, {scan_pose.shape}, {scan.shape}, {angles.shape}, "
-            f"{view.shape}"
+            f"(N, N, 2) (each with a leading run axis, or none); found {pose.shape}, "
+            f"{scan_pose.shape}, {scan.shape}, {angles.shape}, {view.shape}"
         )
-    dirs = (directions or BeamDirections())(scan_pose, angles)
-    robot, distance, away, d_obs = _perceive(
+    robot, distance, away, d_obs, starts = _perceive_runs(
         pose,
         scan_pose,
         scan,
-        dirs,
+        angles,
         float(range_min),
         view,
         model == "per_beam",
@@ -221,4 +250,6 @@ def perceive(
         float(reach),
         float(r_obs),
     )
-    return Obstacles(robot, distance, away, d_obs)
+    if not batched:
+        return Obstacles(robot, distance, away, d_obs[0])
+    return Obstacles(robot, distance, away, d_obs, starts)
