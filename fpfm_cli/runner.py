@@ -29,7 +29,7 @@ from fpfm_cli import __version__, controllers
 from fpfm_cli.analysis.metrics import robot_statistics
 from fpfm_cli.config import Experiment
 from fpfm_cli.config.fis import spec_to_dict
-from fpfm_cli.controllers import Kind, fixed_gains, free_space_gains  # noqa: F401 (re-exported)
+from fpfm_cli.controllers import Kind, fixed_gains
 from fpfm_cli.errors import (
     WATCHED,
     FpfmError,

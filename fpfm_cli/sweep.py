@@ -58,12 +58,13 @@ from fpfm_cli.analysis.sweep_report import (
 )
 from fpfm_cli.config import Experiment
 from fpfm_cli.config.fis import spec_to_dict
+from fpfm_cli.controllers import fixed_gains
 from fpfm_cli.errors import FpfmError, yaml_path
 from fpfm_cli.io import atomic_write_json, atomic_write_text
 from fpfm_cli.limits import MAX_AXIS_VALUES
 from fpfm_cli.loading import parse_experiment, resolved_dict
 from fpfm_cli.provenance import provenance
-from fpfm_cli.runner import RunJob, fixed_gains
+from fpfm_cli.runner import RunJob
 
 RESERVED = {"runs": "--runs", "seed": "--seed"}
 _NAME = r"[A-Za-z_][A-Za-z0-9_]*"

@@ -36,10 +36,11 @@ from fpfm_cli.analysis.compare import per_run
 from fpfm_cli.catalog import resolve_experiment
 from fpfm_cli.config import Experiment
 from fpfm_cli.config.fis import FuzzyVariable
+from fpfm_cli.controllers import free_space_gains
 from fpfm_cli.errors import FpfmError
 from fpfm_cli.loading import parse_experiment, read_yaml
 from fpfm_cli.optional import require
-from fpfm_cli.runner import RunJob, free_space_gains
+from fpfm_cli.runner import RunJob
 
 SCENARIOS = ("narrow_passage", "close_obstacles", "local_minimum_line", "local_minimum_sine")
 TUNED_INPUTS = ("d_tar", "d_obs", "d_neb1")  # d_neb2 takes d_neb1's sets

@@ -512,3 +512,23 @@ def test_more_facets_than_a_figure_holds_leave_the_figure_out():
     (bars,) = fig.axes[0].containers  # one line with its intervals, categorical x
     assert bars.lines[0].get_ydata().tolist() == [0.0, 1.0, 2.0]
     assert [t.get_text() for t in fig.axes[0].get_xticklabels()] == ["line", "wedge", "circle"]
+
+
+def test_sweep_and_tune_take_the_gains_from_the_controllers_module():
+    import ast
+    from pathlib import Path
+
+    import fpfm_cli
+    from fpfm_cli import runner
+
+    package = Path(fpfm_cli.__file__).parent
+    for name, wanted in (("sweep.py", "fixed_gains"), ("tune.py", "free_space_gains")):
+        tree = ast.parse((package / name).read_text())
+        sources = {
+            alias.name: node.module
+            for node in ast.walk(tree)
+            if isinstance(node, ast.ImportFrom)
+            for alias in node.names
+        }
+        assert sources[wanted] == "fpfm_cli.controllers", name
+    assert not hasattr(runner, "free_space_gains")  # no re-export left in runner
