@@ -7,6 +7,8 @@ from __future__ import annotations
 import copy
 import itertools
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -17,8 +19,8 @@ from test_compare import study_app
 from typer.testing import CliRunner
 
 from fpfm_cli import sweep
-from fpfm_cli.analysis import stats, sweep_report
-from fpfm_cli.analysis.metrics import STAT_KEYS
+from fpfm_cli.analysis import compare, stats, store_report, sweep_report
+from fpfm_cli.analysis.metrics import RUN_VALUE, STAT_KEYS
 from fpfm_cli.config.fis import default_fis
 from fpfm_cli.errors import FpfmError
 from fpfm_cli.loading import parse_experiment
@@ -320,6 +322,40 @@ def test_a_runs_value_combines_its_robots_by_what_the_statistic_is():
     assert sweep_report.run_statistics({"robots": both})["arrival_time"] == 45.0
 
 
+def test_one_table_says_how_every_per_robot_statistic_combines_and_the_docs_agree():
+    assert set(RUN_VALUE) == set(STAT_KEYS) - {"robot"}
+    words = {"mean over robots": "mean", "max over robots": "max", "min over robots": "min",
+             "sum over robots": "sum", "fraction of the robots": "mean",
+             "1 if any robot": "any", "the last robot's arrival": "last_arrival"}  # fmt: skip
+    documented = {}
+    text = (Path(__file__).parents[1] / "docs/sweeps.md").read_text()
+    for line in text.split("## What a run's value is")[1].split("\n\n")[2].splitlines()[2:]:
+        names, rule = (part.strip() for part in line.strip("|").split("|"))
+        for name in re.findall(r"`(\w+)`", names):
+            documented[name] = next((r for w, r in words.items() if rule.startswith(w)), None)
+    assert documented.pop("stall") is None  # a run-level fact: the longest stuck episode > 5 s
+    assert documented == RUN_VALUE
+
+
+def test_the_store_table_and_the_sweep_combine_a_runs_robots_the_same_way():
+    robots = [_robot(robot=k + 1, avg_E_t=0.1 * (k + 1), avg_E_f=0.02, accuracy_t=99.0,
+                     accuracy_f=99.5, min_clearance=0.3 - 0.1 * k, stuck_time=2.0 * k + 1,
+                     collided=False, success=True) for k in range(3)]  # fmt: skip
+    store_run = store_report._per_run(pd.DataFrame([r | {"run": 1} for r in robots]))
+    sweep_run = sweep_report.run_statistics({"robots": robots})
+    assert store_run.loc[1, "stuck_time"] == sweep_run["stuck_time"] == 3.0  # (1 + 3 + 5) / 3
+    assert store_run.loc[1, "min_clearance"] == sweep_run["min_clearance"] == pytest.approx(0.1)
+    assert store_run.loc[1, "avg_E_t"] == pytest.approx(sweep_run["avg_E_t"]) == 0.2
+    # compare.md's view of the same run: its worst robot
+    assert compare.run_value({"robots": robots}, "stuck_time") == 5.0
+
+
+def test_a_runs_interval_skips_undefined_runs_and_counts_zero_one_values():
+    values = [1.0, math.nan, 0.0, 1.0]
+    assert stats.run_interval(values, zero_one=True) == stats.proportion_interval(2, 3)
+    assert stats.run_interval([0.2, math.nan, 0.4, 0.3]) == stats.mean_interval([0.2, 0.4, 0.3])
+
+
 # --- the command ----------------------------------------------------------------------------
 
 THREE = ("--vary", "formation.shape=line,wedge", "--vary", f"{DANGER}=0.16,0.2",
@@ -516,7 +552,6 @@ def test_more_facets_than_a_figure_holds_leave_the_figure_out():
 
 def test_sweep_and_tune_take_the_gains_from_the_controllers_module():
     import ast
-    from pathlib import Path
 
     import fpfm_cli
     from fpfm_cli import runner

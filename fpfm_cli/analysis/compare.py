@@ -4,12 +4,14 @@ verdict on the paper's claim.
 The claim is about the first controller of a summary (the first of ``fpfm compare
 --controllers``, the FIS by default); every other controller is a baseline it is paired with.
 
-Definitions (``compare.csv``, ``compare_claims.csv``, ``compare.md``, and the sweep's cells):
+Definitions (``compare.csv``, ``compare_claims.csv``, ``compare.md``):
 
-- A run's value of a statistic is that of its worst robot: the max of ``stuck_time``,
-  ``longest_stuck``, ``omega_reversals_per_s``, ``dheading_near_obstacles``, ``avg_E_t`` and
-  ``avg_E_f``; the min of ``min_clearance`` and ``min_robot_distance``. Robots for which a
-  statistic is undefined (never near an obstacle, no other robot) are skipped.
+- A run's value of a statistic is that of its worst robot (:func:`.metrics.worst_robot`): the
+  max of ``stuck_time``, ``longest_stuck``, ``omega_reversals_per_s``,
+  ``dheading_near_obstacles``, ``avg_E_t`` and ``avg_E_f``; the min of ``min_clearance`` and
+  ``min_robot_distance``. Robots for which a statistic is undefined (never near an obstacle, no
+  other robot) are skipped. (Sweeps and report.md's store table combine a run's robots by
+  :data:`.metrics.RUN_VALUE` instead: the typical robot, not the worst.)
 - Per run also: ``success`` = the fraction of its robots that arrived in time, through every
   gate, without a contact; ``collision`` = 1 if a robot was in contact; ``stall`` = 1 if the
   longest stuck episode exceeds :data:`STALL` seconds.
@@ -19,8 +21,8 @@ Definitions (``compare.csv``, ``compare_claims.csv``, ``compare.md``, and the sw
   hold the mean of the per-seed differences A − B with their bootstrap interval, the Wilcoxon
   p-value, A's outcome and the claim's verdict (:mod:`fpfm_cli.analysis.stats`).
   ``compare_claims.csv``: one row per claim and baseline.
-- For the sweep, :func:`controller_row` aggregates runs as mean / worst run, and a controller
-  *holds* (passes the scenario) when every robot-run succeeded and no run stalled.
+- For the console's table, :func:`controller_row` aggregates runs as mean / worst run, and a
+  controller *holds* (passes the scenario) when every robot-run succeeded and no run stalled.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ from typing import Any
 import pandas as pd
 
 from fpfm_cli.analysis import stats, tables
+from fpfm_cli.analysis.metrics import worst_robot
 
 STALL = 5.0  # s: a stuck episode longer than this is a stall
 JITTER_NOTE = (
@@ -110,11 +113,9 @@ def claim_of(experiment: str) -> Claim:
 
 
 def run_value(run: dict[str, Any], statistic: str) -> float | None:
-    """The run's worst robot for ``statistic`` (None if no robot defines it)."""
-    values = [s[statistic] for s in run["robots"] if s[statistic] is not None]
-    if not values:
-        return None
-    return min(values) if MEASURES[statistic].higher_is_better else max(values)
+    """The run's worst robot for ``statistic`` (:func:`.metrics.worst_robot`; None if no robot
+    defines it)."""
+    return worst_robot(run["robots"], statistic, MEASURES[statistic].higher_is_better)
 
 
 _RATE_OF: dict[str, Callable[[dict[str, Any]], float]] = {
@@ -205,12 +206,6 @@ COLUMNS = (
 )
 
 
-def _interval(measure: str, values: list[float]) -> stats.Interval:
-    if measure in COUNTS:
-        return stats.proportion_interval(round(sum(values)), len(values))
-    return stats.mean_interval(values)
-
-
 def _row(
     experiment: str, controller: str, measure: str, ci: stats.Interval, **extra: Any
 ) -> dict[str, Any]:
@@ -282,7 +277,7 @@ def compare_frame(summary: dict[str, Any]) -> pd.DataFrame:
                     experiment,
                     c,
                     key,
-                    _interval(key, found),
+                    stats.run_interval(found, zero_one=key in COUNTS),
                     label=tables.label(summary, c),
                     gains=about(tables.controller_runs(summary, c)),
                     worst=worst,

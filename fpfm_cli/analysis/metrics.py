@@ -40,12 +40,20 @@ Statistics that are undefined (no formation neighbour, never near an obstacle, n
 all, a single robot, never arrived) are ``None``. Everything is vectorised over steps; the only
 Python loops run over robots or pairs.
 
+A run's value of a per-robot statistic (sweep_runs.csv, sweep.md, report.md's store table) is
+:data:`RUN_VALUE`'s combination of its robots, those that leave it undefined skipped: the
+mean of averages and of fractions, the max of maxima, the min of minima (:func:`run_value`).
+compare.md asks instead whether a claim holds for every robot and takes the run's worst robot
+(:func:`worst_robot`); the two agree on maxima and minima.
+
 The thresholds are :class:`fpfm_cli.config.metrics.MetricSettings`, an experiment's
 ``metrics:`` section.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -77,6 +85,63 @@ STAT_KEYS = (
     "success",
     "arrival_time",
 )
+
+
+# How a run's robots combine into the run's value of each per-robot statistic (names of
+# pandas' reductions where pandas has the rule, so a store's rows aggregate by the same table):
+# "mean" for averages over the run and fractions of robots (True = 1), "max" of maxima, "min"
+# of minima, "sum" of counts, "any" robot, "last_arrival" the last robot's arrival (undefined
+# unless every robot arrived).
+RUN_VALUE: dict[str, str] = {
+    "max_E_t": "max",
+    "avg_E_t": "mean",
+    "accuracy_t": "mean",
+    "min_E_f": "min",
+    "max_E_f": "max",
+    "avg_E_f": "mean",
+    "accuracy_f": "mean",
+    "min_clearance": "min",
+    "min_robot_distance": "min",
+    "collision_steps": "sum",
+    "collided": "any",
+    "stuck_time": "mean",
+    "longest_stuck": "max",
+    "omega_reversals_per_s": "mean",
+    "dheading_near_obstacles": "mean",
+    "passed_gates": "mean",
+    "success": "mean",
+    "arrival_time": "last_arrival",
+}
+_REDUCE = {
+    "mean": lambda v: sum(v) / len(v),
+    "max": max,
+    "min": min,
+    "sum": sum,
+    "any": lambda v: float(any(v)),
+    "last_arrival": max,
+}
+
+
+def run_value(robots: Sequence[dict[str, Any]], statistic: str) -> float:
+    """A run's value of a per-robot statistic: its robots combined by :data:`RUN_VALUE`
+    (NaN when no robot defines it; ``last_arrival`` also when a robot never arrived)."""
+    rule = RUN_VALUE[statistic]
+    values = [float(r[statistic]) for r in robots if r[statistic] is not None]
+    if not values or (rule == "last_arrival" and len(values) < len(robots)):
+        return math.nan
+    return float(_REDUCE[rule](values))
+
+
+def worst_robot(
+    robots: Sequence[dict[str, Any]], statistic: str, higher_is_better: bool
+) -> float | None:
+    """compare.md's view of a run: its worst robot for ``statistic``, the min where higher is
+    better, else the max (None when no robot defines it). A claim about every robot is decided
+    on this view; :func:`run_value` maps the typical robot."""
+    values = [r[statistic] for r in robots if r[statistic] is not None]
+    if not values:
+        return None
+    return min(values) if higher_is_better else max(values)
 
 
 @dataclass(frozen=True)

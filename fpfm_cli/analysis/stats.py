@@ -7,7 +7,8 @@ FIS and the baseline form pairs by run index (see ``docs/statistics.md``).
   bootstrap interval, ``scipy.stats.bootstrap`` with :data:`RESAMPLES` resamples drawn from a
   generator seeded by :data:`SEED`, so a rebuilt report prints the same bounds.
 - :func:`proportion_interval`: k of n runs (collisions, stalls) with the Wilson score interval,
-  which, unlike a bootstrap, stays open at 0/n and n/n.
+  which, unlike a bootstrap, stays open at 0/n and n/n; :func:`run_interval` picks one of the
+  two for a per-run value.
 - :func:`paired`: the mean of the per-pair differences with its bootstrap interval, and the
   two-sided Wilcoxon signed-rank p-value of the same differences.
 - :func:`outcome` and :func:`verdict`: the decision rule on those intervals with a practical
@@ -89,6 +90,17 @@ def proportion_interval(count: int, n: int) -> Interval:
         return Interval(0, math.nan, math.nan, math.nan)
     ci = sps.binomtest(count, n).proportion_ci(CONFIDENCE, method="wilson")
     return Interval(n, count / n, float(ci.low), float(ci.high))
+
+
+def run_interval(values: Sequence[float], zero_one: bool = False) -> Interval:
+    """The mean over runs of a per-run value with its 95 % interval, runs where it is undefined
+    (NaN) skipped: Wilson's for a 0/1 value per run (``zero_one``: a count of runs, e.g.
+    collisions), else the BCa bootstrap's."""
+    x = np.asarray(values, dtype=float)
+    x = x[~np.isnan(x)]
+    if zero_one:
+        return proportion_interval(round(float(x.sum())), x.size)
+    return mean_interval(x)
 
 
 @dataclass(frozen=True)

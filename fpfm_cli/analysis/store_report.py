@@ -10,17 +10,22 @@ from typing import Any
 import pandas as pd
 
 from fpfm_cli.analysis.markdown import escape, markdown_table
+from fpfm_cli.analysis.metrics import RUN_VALUE
 from fpfm_cli.analysis.results import SETTINGS, STORE, Store
 from fpfm_cli.analysis.stats import PERCENT, mean_interval
 
-# (column, heading, decimals, how a run's robots combine): per run, then over runs
-MEASURES = (
-    ("avg_E_t", "avg E_t [m]", 4, "mean"),
-    ("avg_E_f", "avg E_f [m]", 4, "mean"),
-    ("accuracy_t", "tracking accuracy [%]", 2, "mean"),
-    ("accuracy_f", "formation accuracy [%]", 2, "mean"),
-    ("min_clearance", "min clearance [m]", 3, "min"),
-    ("stuck_time", "stuck time [s]", 1, "max"),
+# (column, heading, decimals, how a run's robots combine: metrics.RUN_VALUE, as in sweeps):
+# per run, then over runs
+MEASURES = tuple(
+    (column, heading, decimals, RUN_VALUE[column])
+    for column, heading, decimals in (
+        ("avg_E_t", "avg E_t [m]", 4),
+        ("avg_E_f", "avg E_f [m]", 4),
+        ("accuracy_t", "tracking accuracy [%]", 2),
+        ("accuracy_f", "formation accuracy [%]", 2),
+        ("min_clearance", "min clearance [m]", 3),
+        ("stuck_time", "stuck time [s]", 1),
+    )
 )
 GROUP = ["settings", "seed", "controller"]
 DIFFERENCES_SHOWN = 6
@@ -107,7 +112,7 @@ def store_section(
         f"Every run this folder's store (`{STORE}/results.parquet`, docs/results.md) holds, "
         f"by settings hash (`{STORE}/{SETTINGS}/<hash>.yaml`), base seed and controller; "
         f"mean over runs [{PERCENT} interval] of each run's robot mean (clearance: the run's "
-        f"minimum, stuck time: its maximum).{marked}",
+        "minimum)." + marked,
         "",
         markdown_table(group_table(store, current, shown)),
     ]

@@ -3,15 +3,10 @@
 
 Definitions (``sweep_runs.csv``, ``sweep.csv``, ``sweep.md``):
 
-- A run's value of a per-robot statistic (:data:`STATISTICS`) combines its robots by what the
-  statistic is: averages over the run (``avg_E_t``, ``avg_E_f``, the accuracies, ``stuck_time``,
-  ``omega_reversals_per_s``, ``dheading_near_obstacles``) are the mean over robots; maxima
-  (``max_E_t``, ``max_E_f``, ``longest_stuck``) the max over robots; minima (``min_E_f``,
-  ``min_clearance``, ``min_robot_distance``) the min; ``collision_steps`` the sum;
-  ``success`` and ``passed_gates`` the fraction of robots; ``collided`` 1 if any robot was in
-  contact; ``stall`` 1 if the longest stuck episode exceeds ``compare.STALL``;
-  ``arrival_time`` the last robot's (undefined unless all arrived). Robots for which a
-  statistic is undefined are skipped. (compare.md takes a run's worst robot instead.)
+- A run's value of a per-robot statistic (:data:`STATISTICS`) combines its robots by
+  :data:`.metrics.RUN_VALUE` (the mean of averages and fractions, the max of maxima, the min of
+  minima, …; robots for which it is undefined skipped); ``stall`` is 1 if the longest stuck
+  episode exceeds ``compare.STALL``. (compare.md takes a run's worst robot instead.)
 - ``sweep_runs.csv``: one row per cell × controller × run: the axis values, controller, run,
   seed, the cell's settings hash (``cells/<settings>.yaml`` is its YAML), then every
   statistic.
@@ -28,7 +23,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -40,6 +35,7 @@ from matplotlib.figure import Figure
 
 from fpfm_cli.analysis import compare, stats
 from fpfm_cli.analysis.markdown import markdown_table
+from fpfm_cli.analysis.metrics import RUN_VALUE, run_value
 from fpfm_cli.config import Experiment
 from fpfm_cli.io import atomic_savefig, atomic_write, atomic_write_text
 
@@ -114,9 +110,8 @@ def kind_axis(axes: list[Axis]) -> bool:
 
 @dataclass(frozen=True)
 class Statistic:
-    """A run's value of a per-robot statistic: how its robots combine, label, unit, rounding."""
+    """How a per-run statistic is labelled and rounded, and which way is better."""
 
-    rule: str  # mean, max, min, sum, any, last (max if every robot defines it), stall
     label: str
     unit: str
     decimals: int
@@ -128,51 +123,34 @@ class Statistic:
 
 
 STATISTICS = {
-    "success": Statistic("mean", "arrived", "fraction of robots", 2, True),
-    "collided": Statistic("any", "runs with a contact", "fraction of runs", 2),
-    "stall": Statistic("stall", f"runs with a stall > {compare.STALL:g} s", "fraction of runs", 2),
-    "avg_E_t": Statistic("mean", "avg E_t", "m", 4),
-    "max_E_t": Statistic("max", "max E_t", "m", 4),
-    "accuracy_t": Statistic("mean", "tracking accuracy", "%", 2, True),
-    "avg_E_f": Statistic("mean", "avg E_f", "m", 4),
-    "min_E_f": Statistic("min", "min E_f", "m", 4),
-    "max_E_f": Statistic("max", "max E_f", "m", 4),
-    "accuracy_f": Statistic("mean", "formation accuracy", "%", 2, True),
-    "min_clearance": Statistic("min", "min clearance", "m", 3, True),
-    "min_robot_distance": Statistic("min", "min robot–robot distance", "m", 3, True),
-    "collision_steps": Statistic("sum", "steps in contact", "robot-steps", 0),
-    "stuck_time": Statistic("mean", "stuck time", "s", 1),
-    "longest_stuck": Statistic("max", "longest stuck episode", "s", 1),
-    "omega_reversals_per_s": Statistic("mean", "ω reversals", "1/s", 3),
-    "dheading_near_obstacles": Statistic("mean", "|Δθ| per step near obstacles", "rad", 4),
-    "passed_gates": Statistic("mean", "through every gate", "fraction of robots", 2, True),
-    "arrival_time": Statistic("last", "arrival of the last robot", "s", 1),
+    "success": Statistic("arrived", "fraction of robots", 2, True),
+    "collided": Statistic("runs with a contact", "fraction of runs", 2),
+    "stall": Statistic(f"runs with a stall > {compare.STALL:g} s", "fraction of runs", 2),
+    "avg_E_t": Statistic("avg E_t", "m", 4),
+    "max_E_t": Statistic("max E_t", "m", 4),
+    "accuracy_t": Statistic("tracking accuracy", "%", 2, True),
+    "avg_E_f": Statistic("avg E_f", "m", 4),
+    "min_E_f": Statistic("min E_f", "m", 4),
+    "max_E_f": Statistic("max E_f", "m", 4),
+    "accuracy_f": Statistic("formation accuracy", "%", 2, True),
+    "min_clearance": Statistic("min clearance", "m", 3, True),
+    "min_robot_distance": Statistic("min robot–robot distance", "m", 3, True),
+    "collision_steps": Statistic("steps in contact", "robot-steps", 0),
+    "stuck_time": Statistic("stuck time", "s", 1),
+    "longest_stuck": Statistic("longest stuck episode", "s", 1),
+    "omega_reversals_per_s": Statistic("ω reversals", "1/s", 3),
+    "dheading_near_obstacles": Statistic("|Δθ| per step near obstacles", "rad", 4),
+    "passed_gates": Statistic("through every gate", "fraction of robots", 2, True),
+    "arrival_time": Statistic("arrival of the last robot", "s", 1),
 }
 BINARY = ("collided", "stall")  # 0/1 per run: Wilson intervals
-_COMBINE: dict[str, Callable[[list[float]], float]] = {
-    "mean": lambda v: sum(v) / len(v),
-    "max": max,
-    "min": min,
-    "sum": sum,
-    "any": lambda v: float(any(v)),
-}
 
 
 def run_statistics(run: dict[str, Any]) -> dict[str, float]:
     """A run's value of every statistic of :data:`STATISTICS` (NaN where undefined)."""
-    robots = run["robots"]
-    out = {}
-    for name, stat in STATISTICS.items():
-        if stat.rule == "stall":
-            longest = [r["longest_stuck"] for r in robots if r["longest_stuck"] is not None]
-            out[name] = float(max(longest, default=0.0) > compare.STALL)
-            continue
-        values = [float(r[name]) for r in robots if r[name] is not None]
-        if stat.rule == "last":
-            out[name] = max(values) if len(values) == len(robots) else math.nan
-        else:
-            out[name] = _COMBINE[stat.rule](values) if values else math.nan
-    return out
+    value = {name: run_value(run["robots"], name) for name in RUN_VALUE}
+    value["stall"] = float(value["longest_stuck"] > compare.STALL)  # NaN (no robot): 0
+    return {name: value[name] for name in STATISTICS}
 
 
 Group = tuple[Cell, str, list[dict[str, Any]]]  # a cell, a controller, its runs' entries
@@ -190,13 +168,6 @@ def run_rows(axes: list[Axis], groups: list[Group]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def _interval(name: str, values: np.ndarray) -> stats.Interval:
-    values = values[~np.isnan(values)]
-    if name in BINARY:
-        return stats.proportion_interval(int(values.sum()), len(values))
-    return stats.mean_interval(values.tolist())
-
-
 def cell_summary(axes: list[Axis], groups: list[Group], rows: pd.DataFrame) -> pd.DataFrame:
     """``sweep.csv``: per cell × controller × statistic the mean over runs, its 95 % interval,
     and whether the cell holds."""
@@ -211,7 +182,7 @@ def cell_summary(axes: list[Axis], groups: list[Group], rows: pd.DataFrame) -> p
             "holds": bool((part["success"] == 1).all() and (part["stall"] == 0).all()),
         }
         for name in STATISTICS:
-            ci = _interval(name, part[name].to_numpy(dtype=float))
+            ci = stats.run_interval(part[name].to_numpy(dtype=float), zero_one=name in BINARY)
             out.append(
                 head
                 | {
