@@ -239,9 +239,15 @@ def sweep(
             n_cells * base.runs,
             seconds=cell_seconds * per_cell,
         )
-        folder = out / base.name / grid.folder_name(axes)
+        folder = out / base.name / grid.folder_name(base, axes, kinds)
         with locked(out / base.name):
             recover(folder)
+            try:  # before any run: a folder that cannot be made fails now, not after the runs
+                (folder / "cells").mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise FpfmError(
+                    f"{folder}: cannot create the sweep's folder ({exc.strerror})"
+                ) from None
             store = grid.CellStore(folder / "cells", cells, kinds)
             job_list = store.pending_jobs()
             console.print(

@@ -72,6 +72,7 @@ _PATH = re.compile(rf"^{_NAME}(\[\d+\])*(\.{_NAME}(\[\d+\])*)*$")
 _PART = re.compile(rf"({_NAME})|\[(\d+)\]")
 _LABEL = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 _BOOLS = {"true": True, "false": False}
+MAX_LABELS = 60  # characters of axis labels in a sweep's folder name (file names: 255 bytes)
 
 
 def parse_path(text: str) -> KeyPath:
@@ -297,9 +298,27 @@ def check_axes(axes: list[Axis], view: dict[str, Any]) -> list[Axis]:
     return typed
 
 
-def folder_name(axes: list[Axis]) -> str:
-    """One folder per grid: ``sweep-<label>-<label>`` (so sweeps don't overwrite each other)."""
-    return "sweep-" + "-".join(re.sub(r"[^A-Za-z0-9_.]+", "_", a.label) for a in axes)
+def sweep_id(base: Experiment, axes: list[Axis], controllers: list[str] | None) -> str:
+    """8 hex digits of SHA-256 over what a sweep's results depend on: the base experiment's
+    settings hash, runs and seed, each axis's paths (and signs) and values, the controllers
+    (None: each cell's own ``controller.kind``). Labels and ``--metric`` only name and draw."""
+    record = [
+        settings_hash(base),
+        base.runs,
+        base.seed,
+        [[[[t.text, t.negate] for t in a.targets], list(a.values)] for a in axes],
+        controllers,
+    ]
+    return hashlib.sha256(json.dumps(record).encode()).hexdigest()[:8]
+
+
+def folder_name(base: Experiment, axes: list[Axis], controllers: list[str] | None) -> str:
+    """``sweep-<label>-<label>-<id>`` (:func:`sweep_id`): the same sweep run again finds its
+    folder (and resumes), any other sweep gets its own. The labels are cut to
+    :data:`MAX_LABELS` characters (the id keeps names apart), so the name always fits the file
+    system."""
+    labels = "-".join(re.sub(r"[^A-Za-z0-9_.]+", "_", a.label) for a in axes)
+    return f"sweep-{labels[:MAX_LABELS].rstrip('-_.')}-{sweep_id(base, axes, controllers)}"
 
 
 # --- building the cells -------------------------------------------------------------------

@@ -38,7 +38,7 @@ def test_local_cluster_sweep_is_byte_identical_to_the_process_pool(write_yaml, t
         out = tmp_path / name
         result = runner.invoke(app, ["sweep", str(path), *VARY, *engine, "--out", str(out)])
         assert result.exit_code == 0, result.output
-        folder = out / "mini" / "sweep-lidar.sigma-controller.r_obs"
+        (folder,) = (out / "mini").glob("sweep-lidar.sigma-controller.r_obs-*")
         outputs[name] = {
             p.relative_to(folder): p.read_bytes()
             for p in folder.rglob("*")

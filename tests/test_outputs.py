@@ -95,7 +95,7 @@ def test_a_sweep_keeps_finished_cells_and_resumes(cli, tmp_path: Path, monkeypat
     exp.write_text(yaml.safe_dump(MINIMAL | {"duration": 2.0}))
     first = _sweep(cli, exp, tmp_path / "a")
     assert first.exit_code == 0, first.output
-    folder = tmp_path / "a" / "mini" / "sweep-controller.r_obs"
+    (folder,) = (tmp_path / "a" / "mini").glob("sweep-controller.r_obs-*")
     cells = sorted((folder / "cells").glob("*.json"))
     assert len(cells) == 2 * 2  # cells × controllers
     complete = (folder / "sweep.csv").read_text()
@@ -137,10 +137,13 @@ def test_an_interrupted_sweep_keeps_only_whole_cells(tmp_path: Path) -> None:
     process = subprocess.Popen(
         args, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, start_new_session=True
     )
-    cells = tmp_path / "o" / "mini" / "sweep-controller.r_obs" / "cells"
+    found = tmp_path / "o" / "mini"
     deadline = time.monotonic() + 60
-    while not list(cells.glob("*.json")) and time.monotonic() < deadline:
+    while not list(found.glob("sweep-controller.r_obs-*/cells/*.json")) and (
+        time.monotonic() < deadline
+    ):
         time.sleep(0.02)
+    (cells,) = found.glob("sweep-controller.r_obs-*/cells")
     os.killpg(process.pid, signal.SIGINT)
     _, err = process.communicate(timeout=60)
     assert process.returncode == 130

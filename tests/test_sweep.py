@@ -358,6 +358,13 @@ def test_a_runs_interval_skips_undefined_runs_and_counts_zero_one_values():
 
 # --- the command ----------------------------------------------------------------------------
 
+
+def _folder(out, labels):
+    """The one sweep folder of experiment mini in ``out`` whose labels are ``labels``."""
+    (folder,) = (out / "mini").glob(f"sweep-{labels}-*")
+    return folder
+
+
 THREE = ("--vary", "formation.shape=line,wedge", "--vary", f"{DANGER}=0.16,0.2",
          "--vary", "k:controller.gains.k_tar=0.3,0.6")  # fmt: skip
 
@@ -369,7 +376,7 @@ def test_a_three_axis_sweep_with_a_categorical_and_a_fis_axis_maps_the_metric(
     result = study("sweep", path, *THREE, "--runs", "2", "--metric", "avg_E_f",
                    "--jobs", "2", "--out", tmp_path / "a")  # fmt: skip
     assert result.exit_code == 0, result.output
-    folder = tmp_path / "a/mini" / sweep.folder_name([sweep.parse_vary(a) for a in THREE[1::2]])
+    folder = _folder(tmp_path / "a", "formation.shape-controller.fis.inputs.d_obs.sets.Danger*")
     runs = pd.read_csv(folder / "sweep_runs.csv")
     labels = ["formation.shape", DANGER, "k"]
     assert list(runs.columns[:5]) == [*labels, "controller", "run"]
@@ -418,7 +425,7 @@ def test_an_axis_over_controller_kind_runs_each_cells_own_controller(study, writ
             "--vary", "controller.r_obs=0.2,0.3", "--runs", "1", "--jobs", "1")  # fmt: skip
     result = study(*args, "--out", tmp_path)
     assert result.exit_code == 0, result.output
-    runs = pd.read_csv(tmp_path / "mini/sweep-controller.kind-controller.r_obs/sweep_runs.csv")
+    runs = pd.read_csv(_folder(tmp_path, "controller.kind-controller.r_obs") / "sweep_runs.csv")
     assert runs["controller"].tolist() == runs["controller.kind"].tolist() == [
         "fis", "fis", "fixed", "fixed",
     ]  # fmt: skip
@@ -473,7 +480,7 @@ def test_a_2x2_sweep_writes_rows_summary_report_and_heat_maps(study, write_yaml,
         tmp_path,
     )
     assert result.exit_code == 0, result.output
-    folder = tmp_path / "mini/sweep-gap-controller.r_obs"
+    folder = _folder(tmp_path, "gap-controller.r_obs")
     table = sweep_report.of_measure(pd.read_csv(folder / "sweep.csv"), "success")
     assert len(table) == 4 * 2
     assert list(table.columns[:4]) == ["gap", "controller.r_obs", "controller", "gains"]
@@ -497,7 +504,7 @@ def test_one_cell_is_reported_as_one_geometry(study, write_yaml, tmp_path):
     result = study("sweep", write_yaml(TWO_POSTS), "--vary", "lidar.sigma=0.01", "--runs", "1",
                    "--controllers", "fis", "--jobs", "1", "--out", tmp_path)  # fmt: skip
     assert result.exit_code == 0, result.output
-    text = (tmp_path / "mini/sweep-lidar.sigma/sweep.md").read_text()
+    text = (_folder(tmp_path, "lidar.sigma") / "sweep.md").read_text()
     assert "in the only cell (lidar.sigma = 0.01): one geometry, no range." in text
 
 
@@ -567,3 +574,83 @@ def test_sweep_and_tune_take_the_gains_from_the_controllers_module():
         }
         assert sources[wanted] == "fpfm_cli.controllers", name
     assert not hasattr(runner, "free_space_gains")  # no re-export left in runner
+
+
+# --- one folder per sweep -------------------------------------------------------------------
+
+
+def test_a_sweep_over_the_same_axes_with_other_values_keeps_the_first(study, write_yaml, tmp_path):
+    path = write_yaml(TWO_POSTS)
+    common = ("--controllers", "fis", "--runs", "1", "--jobs", "1", "--out", tmp_path)
+    first = study("sweep", path, "--vary", "comms.delay=0,0.2", *common)
+    assert first.exit_code == 0, first.output
+    (folder,) = (tmp_path / "mini").glob("sweep-comms.delay-*")
+    before = (folder / "sweep.md").read_bytes()
+    second = study("sweep", path, "--vary", "comms.delay=0.4,0.6", *common)
+    assert second.exit_code == 0, second.output
+    folders = sorted((tmp_path / "mini").glob("sweep-comms.delay-*"))
+    assert len(folders) == 2 and (folder / "sweep.md").read_bytes() == before
+    delays = {f: set(pd.read_csv(f / "sweep_runs.csv")["comms.delay"]) for f in folders}
+    assert sorted(map(sorted, delays.values())) == [[0.0, 0.2], [0.4, 0.6]]
+    again = study("sweep", path, "--vary", "comms.delay=0,0.2", *common, "--metric", "avg_E_f")
+    assert "2 cells × controllers kept" in again.output  # the same sweep finds its folder
+    assert len(list((tmp_path / "mini").glob("sweep-comms.delay-*"))) == 2
+
+
+def test_the_folder_name_tells_apart_everything_a_sweeps_results_depend_on():
+    base = parse_experiment(copy.deepcopy(TWO_POSTS), "two")
+    axes = sweep.check_axes([sweep.parse_vary(f"{GAP}=0.35,0.45")], VIEW)
+    name = sweep.folder_name(base, axes, ["fis", "fixed"])
+    assert name.startswith("sweep-gap-") and name == sweep.folder_name(base, axes, ["fis", "fixed"])
+    others = [
+        sweep.folder_name(base, sweep.check_axes([sweep.parse_vary(f"{GAP}=0.35,0.5")], VIEW),
+                          ["fis", "fixed"]),
+        sweep.folder_name(base, sweep.check_axes([sweep.parse_vary("gap:lidar.sigma=0,0.1")],
+                                                 VIEW), ["fis", "fixed"]),
+        sweep.folder_name(base, axes, ["fis"]),
+        sweep.folder_name(base, axes, ["fixed", "fis"]),
+        sweep.folder_name(base.model_copy(update={"runs": 3}), axes, ["fis", "fixed"]),
+        sweep.folder_name(base.model_copy(update={"seed": 7}), axes, ["fis", "fixed"]),
+        sweep.folder_name(parse_experiment(TWO_POSTS | {"duration": 6.0}, "two"), axes,
+                          ["fis", "fixed"]),
+    ]  # fmt: skip
+    assert len({name, *others}) == 1 + len(others)
+    # The label names the folder; it is not part of what the results depend on.
+    renamed = sweep.check_axes([sweep.parse_vary(f"{GAP.replace('gap', 'w')}=0.35,0.45")], VIEW)
+    assert sweep.folder_name(base, renamed, ["fis", "fixed"]) == "sweep-w-" + name.split("-")[-1]
+
+
+SIX = [f"controller.fis.inputs.d_obs.sets.{s}.params[{i}]={v}"
+       for s, i, v in (("Danger", 0, 0.1), ("Danger", 1, 0.1), ("Danger", 2, 0.15),
+                       ("Danger", 3, 0.2), ("Caution", 0, 0.15), ("Caution", 1, 0.2))]  # fmt: skip
+
+
+def test_six_long_axes_get_a_folder_name_that_fits_and_run(study, write_yaml, tmp_path):
+    base = parse_experiment(copy.deepcopy(TWO_POSTS), "two")
+    axes = sweep.check_axes([sweep.parse_vary(a) for a in SIX], VIEW)
+    assert sum(len(a.label) for a in axes) > 255  # labels alone: longer than a file name
+    name = sweep.folder_name(base, axes, ["fis"])
+    assert len(name) <= len("sweep-") + sweep.MAX_LABELS + len("-12345678")
+    assert name.startswith("sweep-controller.fis.inputs.d_obs.sets.Danger.params_0_-contr")
+    args = [a for vary in SIX for a in ("--vary", vary)]
+    result = study("sweep", write_yaml(TWO_POSTS), *args, "--controllers", "fis", "--runs", "1",
+                   "--jobs", "1", "--out", tmp_path)  # fmt: skip
+    assert result.exit_code == 0, result.output
+    (folder,) = (tmp_path / "mini").glob("sweep-*")
+    assert (folder / "sweep.md").exists() and list((folder / "cells").glob("*.yaml"))
+
+
+def test_a_sweep_folder_that_cannot_be_made_fails_before_any_run(
+    study, write_yaml, tmp_path, monkeypatch
+):
+    from fpfm_cli import runner
+
+    ran = []
+    monkeypatch.setattr(runner, "simulate", lambda job, report=None: ran.append(job))
+    (tmp_path / "o").mkdir()
+    (tmp_path / "o" / "mini").write_text("a file where the experiment's folder goes")
+    result = study("sweep", write_yaml(TWO_POSTS), "--vary", "comms.delay=0,0.2", "--runs", "1",
+                   "--jobs", "1", "--out", tmp_path / "o")  # fmt: skip
+    assert result.exit_code == 2 and not ran
+    (line,) = result.stderr.splitlines()
+    assert line.startswith("error: ") and "cannot create the sweep's folder" in line
