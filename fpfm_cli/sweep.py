@@ -377,6 +377,15 @@ def _set_targets(
         set_value(data, target.path, v)
 
 
+def _printed(node: Any) -> Any:
+    """``node`` with every float as :func:`fmt` prints it (12 significant digits)."""
+    if isinstance(node, dict):
+        return {k: _printed(v) for k, v in node.items()}
+    if isinstance(node, list):
+        return [_printed(v) for v in node]
+    return float(fmt(node)) if isinstance(node, float) else node
+
+
 def _derived_note(unit: KeyPath, written: Any, raw: dict[str, Any]) -> str | None:
     """What a cell wrote out that the YAML did not give (None if the YAML gave it)."""
     found, given = _find(raw, unit)
@@ -398,7 +407,9 @@ def _cell(
     source: str,
     whole: set[KeyPath],
 ) -> Cell:
-    """One grid point: the YAML with its values set (derived units written out first)."""
+    """One grid point: the YAML with its values set (derived units written out first). A unit
+    the YAML does not give stays derived when the values leave it as the cell derives it (to
+    the 12 digits sweep tables print), so that the same settings get one settings hash."""
     settings = [(t, v) for a, v in zip(axes, values, strict=True) for t in a.targets]
     direct = [(t, v) for t, v in settings if derived_unit(t.path) is None]
     derived = [(t, v) for t, v in settings if derived_unit(t.path) is not None]
@@ -410,11 +421,16 @@ def _cell(
         for unit in dict.fromkeys(derived_unit(t.path) for t, _ in derived):
             assert unit is not None
             written = copy.deepcopy(_lookup(view, unit))
+            mine = [(t, v) for t, v in derived if derived_unit(t.path) == unit]
             note = _derived_note(unit, written, raw)
             if note is not None:
+                trial = copy.deepcopy(view)
+                _set_targets(trial, mine, whole)
+                if _printed(_lookup(trial, unit)) == _printed(written):
+                    continue  # the values are the derived ones: the YAML stays as it is
                 notes.append(note)
             set_value(data, unit, written)
-        _set_targets(data, derived, whole)
+            _set_targets(data, mine, whole)
     experiment = _parse_cell(data, axes, values, source)
     return Cell(
         values,

@@ -276,6 +276,21 @@ def test_gains_left_to_the_fis_are_written_out_before_one_is_varied():
         assert "k_tar=0.45, k_obs=0.108333333333" in note
 
 
+def test_a_derived_value_swept_to_itself_keeps_the_settings_of_the_base():
+    base = parse_experiment(copy.deepcopy(TWO_POSTS), "two")
+    derived = sweep._lookup(VIEW, sweep.parse_path(DANGER))
+    k_tar = VIEW["controller"]["gains"]["k_tar"]  # the FIS's output in free space
+    axes = [sweep.parse_vary(f"{DANGER}=0.16,{derived}"),
+            sweep.parse_vary(f"controller.gains.k_tar=0.3,{sweep_report.fmt(k_tar)}")]  # fmt: skip
+    cells = sweep.build_cells(TWO_POSTS, sweep.check_axes(axes, VIEW), "two.yaml")
+    same = cells[-1]  # both values as the cell derives them
+    assert same.settings == sweep.settings_hash(base) and same.notes == ()
+    assert same.experiment.fis == base.fis and same.experiment._fis_override is None
+    assert same.experiment.controller.gains == base.controller.gains
+    assert len({c.settings for c in cells}) == 4  # the other three each their own settings
+    assert len(cells[0].notes) == 2 and len(cells[1].notes) == 1 and len(cells[2].notes) == 1
+
+
 def test_a_cells_yaml_loads_as_the_same_settings():
     axes = sweep.check_axes(
         [sweep.parse_vary(f"{DANGER}=0.18"), sweep.parse_vary("controller.gains.k_obs=0.3")],
