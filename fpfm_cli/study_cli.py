@@ -157,8 +157,11 @@ def compare(
 def run_jobs(
     job_list: list, jobs: int | None, scheduler: str | None, on_done: Any = None
 ) -> list[dict[str, Any]]:
-    """The jobs on the local process pool (``--jobs``), or on Dask with ``--scheduler``."""
-    if scheduler is None or not job_list:
+    """The jobs on the local process pool (``--jobs``), or on Dask with ``--scheduler``; none
+    (every cell kept): nothing starts."""
+    if not job_list:
+        return []
+    if scheduler is None:
         return execute(job_list, jobs, on_done=on_done)
     from fpfm_cli import cluster
 
@@ -296,6 +299,5 @@ def sweep(
             f"{chosen.loc[chosen['controller'] == kind, 'mean'].mean():.{first.decimals}f}",
         )
     console.print(summary)
-    console.print(
-        f"{len(job_list)} runs in {wall:.1f} s; wrote: {markup(', '.join(map(str, written)))}"
-    )
+    ran = f"{len(job_list)} runs in {wall:.1f} s" if job_list else "nothing left to run"
+    console.print(f"{ran}; wrote: {markup(', '.join(map(str, written)))}")

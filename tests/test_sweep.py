@@ -669,3 +669,17 @@ def test_a_sweep_folder_that_cannot_be_made_fails_before_any_run(
     assert result.exit_code == 2 and not ran
     (line,) = result.stderr.splitlines()
     assert line.startswith("error: ") and "cannot create the sweep's folder" in line
+
+
+def test_a_sweep_with_every_cell_kept_starts_no_runs(study, write_yaml, tmp_path, monkeypatch):
+    from fpfm_cli import study_cli
+
+    args = ("sweep", write_yaml(TWO_POSTS), "--vary", "comms.delay=0,0.2", "--controllers",
+            "fis", "--runs", "1", "--jobs", "1", "--out", tmp_path)  # fmt: skip
+    assert study(*args).exit_code == 0
+    started = []
+    monkeypatch.setattr(study_cli, "execute", lambda *a, **k: started.append(a) or [])
+    again = study(*args)
+    assert again.exit_code == 0, again.output
+    assert started == [] and "starting" not in again.output
+    assert "2 cells × controllers kept" in again.output and "nothing left to run;" in again.output
