@@ -296,7 +296,7 @@ def sweep(
             rows["label"].iloc[0],
             f"{int(rows['holds'].sum())}/{len(rows)}",
             f"{100 * rows['mean'].mean():.1f}",
-            f"{chosen.loc[chosen['controller'] == kind, 'mean'].mean():.{first.decimals}f}",
+            _fmt(chosen.loc[chosen["controller"] == kind, "mean"].mean(), first.decimals),
         )
     console.print(summary)
     ran = f"{len(job_list)} runs in {wall:.1f} s" if job_list else "nothing left to run"

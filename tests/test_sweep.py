@@ -511,7 +511,7 @@ def test_a_2x2_sweep_writes_rows_summary_report_and_heat_maps(study, write_yaml,
         assert (folder / name).stat().st_size > 0
     text = (folder / "sweep.md").read_text()
     assert "2 × 2 = 4 cells × 2 runs" in text and "- **FIS**: holds in" in text
-    assert "Success rate per cell, fixed gains" in text
+    assert "Success rate per cell (✓ holds):\n\nFIS:" in text and "\nfixed gains:\n" in text
     assert not (tmp_path / "mini/runs").exists()  # sweeps keep traces in memory
 
 
@@ -683,3 +683,46 @@ def test_a_sweep_with_every_cell_kept_starts_no_runs(study, write_yaml, tmp_path
     assert again.exit_code == 0, again.output
     assert started == [] and "starting" not in again.output
     assert "2 cells × controllers kept" in again.output and "nothing left to run;" in again.output
+
+
+# --- wording --------------------------------------------------------------------------------
+
+
+def test_with_a_kind_axis_the_words_are_about_the_other_axes():
+    axes = [sweep.parse_vary(a) for a in ("controller.kind=fis,fixed", "k=0.3,0.6,0.9")]
+    table = pd.DataFrame(
+        [{"controller.kind": c, "k": k, "controller": c, "holds": c == "fis" and k < 0.8,
+          "label": {"fis": "FIS", "fixed": "fixed gains"}[c]}
+         for c in ("fis", "fixed") for k in (0.3, 0.6, 0.9)]
+    )  # fmt: skip
+    assert (
+        sweep_report.holds_summary(table, axes, "fis")
+        == "**FIS**: holds in 2 of 3 cells: k = 0.3–0.6."
+    )
+    assert (
+        sweep_report.holds_summary(table, axes, "fixed")
+        == "**fixed gains**: holds in 0 of 3 cells."
+    )
+    alone = [axes[0]]
+    one = table[table["k"] == 0.3].drop(columns="k")
+    assert sweep_report.holds_summary(one, alone, "fis") == (
+        "**FIS**: holds in the only cell: one geometry, no range."
+    )
+
+
+def test_one_axis_is_one_table_with_a_row_per_controller():
+    axes = [sweep.parse_vary("comms.delay=0,0.2")]
+    summary = _summary(axes, ["fis", "fixed"]).assign(text=["a", "b", "c", "d"])
+    assert sweep_report._tables(summary, axes, "text", "avg_E_f") == [
+        "|  | comms.delay = 0 | comms.delay = 0.2 |\n|---|---|---|\n"
+        "| FIS | a | c |\n| fixed gains | b | d |\n"
+    ]
+
+
+def test_an_undefined_metric_is_a_dash_in_the_console(study, write_yaml, tmp_path):
+    result = study("sweep", write_yaml(TWO_POSTS), "--vary", "comms.delay=0,0.2", "--runs", "1",
+                   "--controllers", "fis", "--jobs", "1", "--metric", "dheading_near_obstacles",
+                   "--out", tmp_path)  # fmt: skip
+    assert result.exit_code == 0, result.output
+    (row,) = [line for line in result.output.splitlines() if "FIS" in line]
+    assert row.split("│")[-2].strip() == "—" and "nan" not in result.output

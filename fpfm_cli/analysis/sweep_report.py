@@ -227,17 +227,30 @@ def _grid(rows: pd.DataFrame, axes: list[Axis], column: str) -> pd.DataFrame:
     return grid.reindex(index=list(axes[1].values), columns=list(axes[0].values))
 
 
-def _text_grid(rows: pd.DataFrame, axes: list[Axis], column: str, title: str) -> pd.DataFrame:
-    """A grid of ``column`` for markdown: highest second-axis value on top."""
-    first = axes[0].label
-    if len(axes) == 1:
-        grid = pd.DataFrame([list(rows[column])], columns=[fmt(v) for v in rows[first]])
-        grid.index = [title or "value"]
-        return grid
+def _text_grid(rows: pd.DataFrame, axes: list[Axis], column: str) -> pd.DataFrame:
+    """A grid of ``column`` for markdown (two axes or more): highest second-axis value on top."""
     grid = _grid(rows, axes, column).iloc[::-1]
     grid.index = [f"{axes[1].label} = {fmt(v)}" for v in grid.index]
-    grid.columns = [f"{first} = {fmt(v)}" for v in grid.columns]
+    grid.columns = [f"{axes[0].label} = {fmt(v)}" for v in grid.columns]
     return grid
+
+
+def _tables(table: pd.DataFrame, axes: list[Axis], column: str, caption: str) -> list[str]:
+    """``column`` per cell as markdown: a grid per panel headed by its title; with one axis one
+    table, a row per panel (named by its title, else by ``caption``)."""
+    groups = panels(table, axes)
+    if len(axes) == 1:
+        grid = pd.DataFrame(
+            [list(rows[column]) for _, rows in groups],
+            index=[title or caption for title, _ in groups],
+            columns=[f"{axes[0].label} = {fmt(v)}" for v in axes[0].values],
+        )
+        return [markdown_table(grid)]
+    lines = []
+    for title, rows in groups:
+        lines += [f"{title}:", ""] if title else []
+        lines.append(markdown_table(_text_grid(rows, axes, column)))
+    return lines
 
 
 # --- where the claim holds -------------------------------------------------------------------
@@ -262,17 +275,18 @@ def _row_text(row: pd.Series, axes: list[Axis]) -> str:
 
 def holds_summary(table: pd.DataFrame, axes: list[Axis], controller: str) -> str:
     """Where the claim holds for one controller, in words (``table``: one row per cell ×
-    controller with ``holds``)."""
+    controller with ``holds``). With an axis over ``controller.kind`` the controller is that
+    axis's value: the words are about the other axes."""
+    if kind_axis(axes):
+        axes = [a for a in axes if all(t.path != KIND for t in a.targets)]
     rows = table[table["controller"] == controller]
     held = rows[rows["holds"].astype(bool)]
     name = _label(table, controller)
     n = len(rows)
     if n == 1:
         verb = "holds" if len(held) else "does not hold"
-        return (
-            f"**{name}**: {verb} in the only cell ({_row_text(rows.iloc[0], axes)}): one "
-            "geometry, no range."
-        )
+        where = f" ({_row_text(rows.iloc[0], axes)})" if axes else ""
+        return f"**{name}**: {verb} in the only cell{where}: one geometry, no range."
     text = f"**{name}**: holds in {len(held)} of {n} cells"
     if held.empty:
         return text + "."
@@ -345,11 +359,7 @@ def _metric_section(summary: pd.DataFrame, axes: list[Axis], name: str, drawn: b
     stat = STATISTICS[name]
     table = of_measure(summary, name)
     lines = [f"## {stat.heading} (`{name}`)", "", "Mean over runs [95 % interval] per cell.", ""]
-    for title, rows in panels(table, axes):
-        shown = rows.assign(text=_ci_text(rows, stat.decimals))
-        if title:
-            lines += [f"{title}:", ""]
-        lines.append(markdown_table(_text_grid(shown, axes, "text", title)))
+    lines += _tables(table.assign(text=_ci_text(table, stat.decimals)), axes, "text", name)
     if drawn:
         lines += [f"![{stat.label}](sweep_{name}.png)", ""]
     else:
@@ -408,16 +418,12 @@ def sweep_markdown(
     ]
     lines += [f"- {holds_summary(success, axes, c)}" for c in controllers]
     lines += ["", *_contrast(success, axes), ""]
-    for title, rows in panels(success, axes):
-        marks = [
-            ("✓ " if h else "✗ ") + f"{100 * s:.0f} %"
-            for h, s in zip(rows["holds"], rows["mean"], strict=True)
-        ]
-        lines += [
-            f"Success rate per cell{', ' + title if title else ''} (✓ holds):",
-            "",
-            markdown_table(_text_grid(rows.assign(mark=marks), axes, "mark", "success")),
-        ]
+    marks = [
+        ("✓ " if h else "✗ ") + f"{100 * s:.0f} %"
+        for h, s in zip(success["holds"], success["mean"], strict=True)
+    ]
+    lines += ["Success rate per cell (✓ holds):", ""]
+    lines += _tables(success.assign(mark=marks), axes, "mark", "success")
     for name in metrics:
         lines += _metric_section(summary, axes, name, name in drawn)
     lines += [
