@@ -253,11 +253,12 @@ def sweep(
                 ) from None
             store = grid.CellStore(folder / "cells", cells, kinds)
             job_list = store.pending_jobs()
+            count = sweep_report.counted
             console.print(
-                f"[bold]{markup(base.name)}[/] from {markup(path)}: {len(cells)} cells × "
-                f"{base.runs} runs × "
-                + ("each cell's controller" if kinds is None else f"{len(kinds)} controllers")
-                + f" = {n_cells * base.runs} runs of {base.steps} steps; "
+                f"[bold]{markup(base.name)}[/] from {markup(path)}: {count(len(cells), 'cell')} × "
+                f"{count(base.runs, 'run')} × "
+                + ("each cell's controller" if kinds is None else count(len(kinds), "controller"))
+                + f" = {count(n_cells * base.runs, 'run')} of {base.steps} steps; "
                 f"{store.kept} cells × controllers kept from an earlier sweep"
             )
             start = time.perf_counter()
@@ -299,5 +300,9 @@ def sweep(
             _fmt(chosen.loc[chosen["controller"] == kind, "mean"].mean(), first.decimals),
         )
     console.print(summary)
-    ran = f"{len(job_list)} runs in {wall:.1f} s" if job_list else "nothing left to run"
+    ran = (
+        f"{sweep_report.counted(len(job_list), 'run')} in {wall:.1f} s"
+        if job_list
+        else "nothing left to run"
+    )
     console.print(f"{ran}; wrote: {markup(', '.join(map(str, written)))}")

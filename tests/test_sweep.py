@@ -521,6 +521,10 @@ def test_one_cell_is_reported_as_one_geometry(study, write_yaml, tmp_path):
     assert result.exit_code == 0, result.output
     text = (_folder(tmp_path, "lidar.sigma") / "sweep.md").read_text()
     assert "in the only cell (lidar.sigma = 0.01): one geometry, no range." in text
+    assert (
+        "= 1 cell × 1 run (base seed 0, run 1, " in text and "× 1 controller (fis) = 1 run." in text
+    )
+    assert "1 cell × 1 run × 1 controller = 1 run of 50 steps" in " ".join(result.output.split())
 
 
 def test_the_fis_resolution_is_swept_as_a_whole_number():

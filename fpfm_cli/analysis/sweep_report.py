@@ -92,6 +92,11 @@ class Cell:
     notes: tuple[str, ...] = ()
 
 
+def counted(n: int, noun: str) -> str:
+    """``1 run``, ``2 runs``."""
+    return f"{n:,} {noun}{'' if n == 1 else 's'}"
+
+
 def cell_text(axes: list[Axis], values: Iterable[Value]) -> str:
     """``gap = 0.3, lidar.sigma = 0``."""
     return ", ".join(f"{a.label} = {fmt(v)}" for a, v in zip(axes, values, strict=True))
@@ -385,15 +390,17 @@ def sweep_markdown(
     per_cell = (
         "each cell's own `controller.kind`"
         if kind_axis(axes)
-        else f"{len(controllers)} controllers ({', '.join(controllers)})"
+        else f"{counted(len(controllers), 'controller')} ({', '.join(controllers)})"
     )
+    numbered = "run 1" if exp.runs == 1 else f"runs 1–{exp.runs}"
     lines = [
         f"# {exp.name}: sweep",
         "",
         f"Source `{source}`. Grid: "
         + " × ".join(str(len(a.values)) for a in axes)
-        + f" = {len(cells)} cells × {exp.runs} runs (base seed {exp.seed}, runs 1–{exp.runs}, "
-        f"the same noise streams in every cell) × {per_cell} = {runs} runs.",
+        + f" = {counted(len(cells), 'cell')} × {counted(exp.runs, 'run')} (base seed "
+        f"{exp.seed}, {numbered}, the same noise streams in every cell) × {per_cell} = "
+        f"{counted(runs, 'run')}.",
         "",
         "Axes:",
         "",
