@@ -730,3 +730,10 @@ def test_an_undefined_metric_is_a_dash_in_the_console(study, write_yaml, tmp_pat
     assert result.exit_code == 0, result.output
     (row,) = [line for line in result.output.splitlines() if "FIS" in line]
     assert row.split("│")[-2].strip() == "—" and "nan" not in result.output
+
+
+def test_the_error_example_of_the_docs_is_what_fpfm_prints(study, tmp_path):
+    text = (Path(__file__).parents[1] / "docs/sweeps.md").read_text()
+    command, printed = text.split("### Errors")[1].split("```")[1].strip().splitlines()
+    result = study(*command.removeprefix("$ fpfm ").split(), "--out", tmp_path)
+    assert result.exit_code == 2 and result.stderr.splitlines() == [printed]
