@@ -12,7 +12,8 @@ An axis is one ``--vary`` argument, ``[LABEL:]PATH[&PATH...]=VALUES``:
   and ``controller.gains.k_tar`` when the gains are ``fis_free_space``. In each cell the
   derived unit — the FIS variable (``inputs.d_obs``), the rule list, or the three gains — is
   first written out as that cell derives it, then the axis value is set; the cell's YAML
-  says so (:attr:`Cell.notes`).
+  says so (:attr:`Cell.notes`). Values that leave the unit as derived leave it unwritten (one
+  settings hash for the same settings).
 - ``&`` ties several paths into one axis (they all take the axis value); a path prefixed with
   ``-`` takes the negated value. The narrow passage's walls move apart symmetrically with
   ``wall_y:world.obstacles[0].center[1]&-world.obstacles[1].center[1]=0.5,0.55,0.6``.
@@ -28,7 +29,8 @@ Any number of axes; the grid is their product (first axis slowest), bounded by
 set, validated like a user's file (a whole number where the setting is an integer); a cell
 that fails names the axes whose paths the problem concerns. Runs keep their traces in memory;
 each finished cell × controller is kept as one file in ``cells/`` (:class:`CellStore`), with
-the cell's resolved YAML beside it, so an interrupted sweep resumes where it stopped.
+the cell's resolved YAML beside it, so an interrupted sweep resumes where it stopped. Each
+sweep has its own folder (:func:`folder_name`): another grid never replaces an earlier one.
 """
 
 from __future__ import annotations
