@@ -157,8 +157,11 @@ def compare(
 def run_jobs(
     job_list: list, jobs: int | None, scheduler: str | None, on_done: Any = None
 ) -> list[dict[str, Any]]:
-    """The jobs on the local process pool (``--jobs``), or on Dask with ``--scheduler``."""
-    if scheduler is None or not job_list:
+    """The jobs on the local process pool (``--jobs``), or on Dask with ``--scheduler``; none
+    (every cell kept): nothing starts."""
+    if not job_list:
+        return []
+    if scheduler is None:
         return execute(job_list, jobs, on_done=on_done)
     from fpfm_cli import cluster
 
@@ -239,16 +242,23 @@ def sweep(
             n_cells * base.runs,
             seconds=cell_seconds * per_cell,
         )
-        folder = out / base.name / grid.folder_name(axes)
+        folder = out / base.name / grid.folder_name(base, axes, kinds)
         with locked(out / base.name):
             recover(folder)
+            try:  # before any run: a folder that cannot be made fails now, not after the runs
+                (folder / "cells").mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise FpfmError(
+                    f"{folder}: cannot create the sweep's folder ({exc.strerror})"
+                ) from None
             store = grid.CellStore(folder / "cells", cells, kinds)
             job_list = store.pending_jobs()
+            count = sweep_report.counted
             console.print(
-                f"[bold]{markup(base.name)}[/] from {markup(path)}: {len(cells)} cells × "
-                f"{base.runs} runs × "
-                + ("each cell's controller" if kinds is None else f"{len(kinds)} controllers")
-                + f" = {n_cells * base.runs} runs of {base.steps} steps; "
+                f"[bold]{markup(base.name)}[/] from {markup(path)}: {count(len(cells), 'cell')} × "
+                f"{count(base.runs, 'run')} × "
+                + ("each cell's controller" if kinds is None else count(len(kinds), "controller"))
+                + f" = {count(n_cells * base.runs, 'run')} of {base.steps} steps; "
                 f"{store.kept} cells × controllers kept from an earlier sweep"
             )
             start = time.perf_counter()
@@ -287,9 +297,12 @@ def sweep(
             rows["label"].iloc[0],
             f"{int(rows['holds'].sum())}/{len(rows)}",
             f"{100 * rows['mean'].mean():.1f}",
-            f"{chosen.loc[chosen['controller'] == kind, 'mean'].mean():.{first.decimals}f}",
+            _fmt(chosen.loc[chosen["controller"] == kind, "mean"].mean(), first.decimals),
         )
     console.print(summary)
-    console.print(
-        f"{len(job_list)} runs in {wall:.1f} s; wrote: {markup(', '.join(map(str, written)))}"
+    ran = (
+        f"{sweep_report.counted(len(job_list), 'run')} in {wall:.1f} s"
+        if job_list
+        else "nothing left to run"
     )
+    console.print(f"{ran}; wrote: {markup(', '.join(map(str, written)))}")

@@ -12,7 +12,8 @@ An axis is one ``--vary`` argument, ``[LABEL:]PATH[&PATH...]=VALUES``:
   and ``controller.gains.k_tar`` when the gains are ``fis_free_space``. In each cell the
   derived unit — the FIS variable (``inputs.d_obs``), the rule list, or the three gains — is
   first written out as that cell derives it, then the axis value is set; the cell's YAML
-  says so (:attr:`Cell.notes`).
+  says so (:attr:`Cell.notes`). Values that leave the unit as derived leave it unwritten (one
+  settings hash for the same settings).
 - ``&`` ties several paths into one axis (they all take the axis value); a path prefixed with
   ``-`` takes the negated value. The narrow passage's walls move apart symmetrically with
   ``wall_y:world.obstacles[0].center[1]&-world.obstacles[1].center[1]=0.5,0.55,0.6``.
@@ -28,7 +29,8 @@ Any number of axes; the grid is their product (first axis slowest), bounded by
 set, validated like a user's file (a whole number where the setting is an integer); a cell
 that fails names the axes whose paths the problem concerns. Runs keep their traces in memory;
 each finished cell × controller is kept as one file in ``cells/`` (:class:`CellStore`), with
-the cell's resolved YAML beside it, so an interrupted sweep resumes where it stopped.
+the cell's resolved YAML beside it, so an interrupted sweep resumes where it stopped. Each
+sweep has its own folder (:func:`folder_name`): another grid never replaces an earlier one.
 """
 
 from __future__ import annotations
@@ -58,12 +60,13 @@ from fpfm_cli.analysis.sweep_report import (
 )
 from fpfm_cli.config import Experiment
 from fpfm_cli.config.fis import spec_to_dict
+from fpfm_cli.controllers import fixed_gains
 from fpfm_cli.errors import FpfmError, yaml_path
 from fpfm_cli.io import atomic_write_json, atomic_write_text
 from fpfm_cli.limits import MAX_AXIS_VALUES
 from fpfm_cli.loading import parse_experiment, resolved_dict
 from fpfm_cli.provenance import provenance
-from fpfm_cli.runner import RunJob, fixed_gains
+from fpfm_cli.runner import RunJob
 
 RESERVED = {"runs": "--runs", "seed": "--seed"}
 _NAME = r"[A-Za-z_][A-Za-z0-9_]*"
@@ -71,6 +74,7 @@ _PATH = re.compile(rf"^{_NAME}(\[\d+\])*(\.{_NAME}(\[\d+\])*)*$")
 _PART = re.compile(rf"({_NAME})|\[(\d+)\]")
 _LABEL = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 _BOOLS = {"true": True, "false": False}
+MAX_LABELS = 60  # characters of axis labels in a sweep's folder name (file names: 255 bytes)
 
 
 def parse_path(text: str) -> KeyPath:
@@ -296,9 +300,27 @@ def check_axes(axes: list[Axis], view: dict[str, Any]) -> list[Axis]:
     return typed
 
 
-def folder_name(axes: list[Axis]) -> str:
-    """One folder per grid: ``sweep-<label>-<label>`` (so sweeps don't overwrite each other)."""
-    return "sweep-" + "-".join(re.sub(r"[^A-Za-z0-9_.]+", "_", a.label) for a in axes)
+def sweep_id(base: Experiment, axes: list[Axis], controllers: list[str] | None) -> str:
+    """8 hex digits of SHA-256 over what a sweep's results depend on: the base experiment's
+    settings hash, runs and seed, each axis's paths (and signs) and values, the controllers
+    (None: each cell's own ``controller.kind``). Labels and ``--metric`` only name and draw."""
+    record = [
+        settings_hash(base),
+        base.runs,
+        base.seed,
+        [[[[t.text, t.negate] for t in a.targets], list(a.values)] for a in axes],
+        controllers,
+    ]
+    return hashlib.sha256(json.dumps(record).encode()).hexdigest()[:8]
+
+
+def folder_name(base: Experiment, axes: list[Axis], controllers: list[str] | None) -> str:
+    """``sweep-<label>-<label>-<id>`` (:func:`sweep_id`): the same sweep run again finds its
+    folder (and resumes), any other sweep gets its own. The labels are cut to
+    :data:`MAX_LABELS` characters (the id keeps names apart), so the name always fits the file
+    system."""
+    labels = "-".join(re.sub(r"[^A-Za-z0-9_.]+", "_", a.label) for a in axes)
+    return f"sweep-{labels[:MAX_LABELS].rstrip('-_.')}-{sweep_id(base, axes, controllers)}"
 
 
 # --- building the cells -------------------------------------------------------------------
@@ -357,6 +379,15 @@ def _set_targets(
         set_value(data, target.path, v)
 
 
+def _printed(node: Any) -> Any:
+    """``node`` with every float as :func:`fmt` prints it (12 significant digits)."""
+    if isinstance(node, dict):
+        return {k: _printed(v) for k, v in node.items()}
+    if isinstance(node, list):
+        return [_printed(v) for v in node]
+    return float(fmt(node)) if isinstance(node, float) else node
+
+
 def _derived_note(unit: KeyPath, written: Any, raw: dict[str, Any]) -> str | None:
     """What a cell wrote out that the YAML did not give (None if the YAML gave it)."""
     found, given = _find(raw, unit)
@@ -378,7 +409,9 @@ def _cell(
     source: str,
     whole: set[KeyPath],
 ) -> Cell:
-    """One grid point: the YAML with its values set (derived units written out first)."""
+    """One grid point: the YAML with its values set (derived units written out first). A unit
+    the YAML does not give stays derived when the values leave it as the cell derives it (to
+    the 12 digits sweep tables print), so that the same settings get one settings hash."""
     settings = [(t, v) for a, v in zip(axes, values, strict=True) for t in a.targets]
     direct = [(t, v) for t, v in settings if derived_unit(t.path) is None]
     derived = [(t, v) for t, v in settings if derived_unit(t.path) is not None]
@@ -390,11 +423,16 @@ def _cell(
         for unit in dict.fromkeys(derived_unit(t.path) for t, _ in derived):
             assert unit is not None
             written = copy.deepcopy(_lookup(view, unit))
+            mine = [(t, v) for t, v in derived if derived_unit(t.path) == unit]
             note = _derived_note(unit, written, raw)
             if note is not None:
+                trial = copy.deepcopy(view)
+                _set_targets(trial, mine, whole)
+                if _printed(_lookup(trial, unit)) == _printed(written):
+                    continue  # the values are the derived ones: the YAML stays as it is
                 notes.append(note)
             set_value(data, unit, written)
-        _set_targets(data, derived, whole)
+            _set_targets(data, mine, whole)
     experiment = _parse_cell(data, axes, values, source)
     return Cell(
         values,

@@ -7,6 +7,8 @@ from __future__ import annotations
 import copy
 import itertools
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -17,8 +19,8 @@ from test_compare import study_app
 from typer.testing import CliRunner
 
 from fpfm_cli import sweep
-from fpfm_cli.analysis import stats, sweep_report
-from fpfm_cli.analysis.metrics import STAT_KEYS
+from fpfm_cli.analysis import compare, stats, store_report, sweep_report
+from fpfm_cli.analysis.metrics import RUN_VALUE, STAT_KEYS
 from fpfm_cli.config.fis import default_fis
 from fpfm_cli.errors import FpfmError
 from fpfm_cli.loading import parse_experiment
@@ -274,6 +276,21 @@ def test_gains_left_to_the_fis_are_written_out_before_one_is_varied():
         assert "k_tar=0.45, k_obs=0.108333333333" in note
 
 
+def test_a_derived_value_swept_to_itself_keeps_the_settings_of_the_base():
+    base = parse_experiment(copy.deepcopy(TWO_POSTS), "two")
+    derived = sweep._lookup(VIEW, sweep.parse_path(DANGER))
+    k_tar = VIEW["controller"]["gains"]["k_tar"]  # the FIS's output in free space
+    axes = [sweep.parse_vary(f"{DANGER}=0.16,{derived}"),
+            sweep.parse_vary(f"controller.gains.k_tar=0.3,{sweep_report.fmt(k_tar)}")]  # fmt: skip
+    cells = sweep.build_cells(TWO_POSTS, sweep.check_axes(axes, VIEW), "two.yaml")
+    same = cells[-1]  # both values as the cell derives them
+    assert same.settings == sweep.settings_hash(base) and same.notes == ()
+    assert same.experiment.fis == base.fis and same.experiment._fis_override is None
+    assert same.experiment.controller.gains == base.controller.gains
+    assert len({c.settings for c in cells}) == 4  # the other three each their own settings
+    assert len(cells[0].notes) == 2 and len(cells[1].notes) == 1 and len(cells[2].notes) == 1
+
+
 def test_a_cells_yaml_loads_as_the_same_settings():
     axes = sweep.check_axes(
         [sweep.parse_vary(f"{DANGER}=0.18"), sweep.parse_vary("controller.gains.k_obs=0.3")],
@@ -320,7 +337,48 @@ def test_a_runs_value_combines_its_robots_by_what_the_statistic_is():
     assert sweep_report.run_statistics({"robots": both})["arrival_time"] == 45.0
 
 
+def test_one_table_says_how_every_per_robot_statistic_combines_and_the_docs_agree():
+    assert set(RUN_VALUE) == set(STAT_KEYS) - {"robot"}
+    words = {"mean over robots": "mean", "max over robots": "max", "min over robots": "min",
+             "sum over robots": "sum", "fraction of the robots": "mean",
+             "1 if any robot": "any", "the last robot's arrival": "last_arrival"}  # fmt: skip
+    documented = {}
+    text = (Path(__file__).parents[1] / "docs/sweeps.md").read_text()
+    for line in text.split("## What a run's value is")[1].split("\n\n")[2].splitlines()[2:]:
+        names, rule = (part.strip() for part in line.strip("|").split("|"))
+        for name in re.findall(r"`(\w+)`", names):
+            documented[name] = next((r for w, r in words.items() if rule.startswith(w)), None)
+    assert documented.pop("stall") is None  # a run-level fact: the longest stuck episode > 5 s
+    assert documented == RUN_VALUE
+
+
+def test_the_store_table_and_the_sweep_combine_a_runs_robots_the_same_way():
+    robots = [_robot(robot=k + 1, avg_E_t=0.1 * (k + 1), avg_E_f=0.02, accuracy_t=99.0,
+                     accuracy_f=99.5, min_clearance=0.3 - 0.1 * k, stuck_time=2.0 * k + 1,
+                     collided=False, success=True) for k in range(3)]  # fmt: skip
+    store_run = store_report._per_run(pd.DataFrame([r | {"run": 1} for r in robots]))
+    sweep_run = sweep_report.run_statistics({"robots": robots})
+    assert store_run.loc[1, "stuck_time"] == sweep_run["stuck_time"] == 3.0  # (1 + 3 + 5) / 3
+    assert store_run.loc[1, "min_clearance"] == sweep_run["min_clearance"] == pytest.approx(0.1)
+    assert store_run.loc[1, "avg_E_t"] == pytest.approx(sweep_run["avg_E_t"]) == 0.2
+    # compare.md's view of the same run: its worst robot
+    assert compare.run_value({"robots": robots}, "stuck_time") == 5.0
+
+
+def test_a_runs_interval_skips_undefined_runs_and_counts_zero_one_values():
+    values = [1.0, math.nan, 0.0, 1.0]
+    assert stats.run_interval(values, zero_one=True) == stats.proportion_interval(2, 3)
+    assert stats.run_interval([0.2, math.nan, 0.4, 0.3]) == stats.mean_interval([0.2, 0.4, 0.3])
+
+
 # --- the command ----------------------------------------------------------------------------
+
+
+def _folder(out, labels):
+    """The one sweep folder of experiment mini in ``out`` whose labels are ``labels``."""
+    (folder,) = (out / "mini").glob(f"sweep-{labels}-*")
+    return folder
+
 
 THREE = ("--vary", "formation.shape=line,wedge", "--vary", f"{DANGER}=0.16,0.2",
          "--vary", "k:controller.gains.k_tar=0.3,0.6")  # fmt: skip
@@ -333,7 +391,7 @@ def test_a_three_axis_sweep_with_a_categorical_and_a_fis_axis_maps_the_metric(
     result = study("sweep", path, *THREE, "--runs", "2", "--metric", "avg_E_f",
                    "--jobs", "2", "--out", tmp_path / "a")  # fmt: skip
     assert result.exit_code == 0, result.output
-    folder = tmp_path / "a/mini" / sweep.folder_name([sweep.parse_vary(a) for a in THREE[1::2]])
+    folder = _folder(tmp_path / "a", "formation.shape-controller.fis.inputs.d_obs.sets.Danger*")
     runs = pd.read_csv(folder / "sweep_runs.csv")
     labels = ["formation.shape", DANGER, "k"]
     assert list(runs.columns[:5]) == [*labels, "controller", "run"]
@@ -382,7 +440,7 @@ def test_an_axis_over_controller_kind_runs_each_cells_own_controller(study, writ
             "--vary", "controller.r_obs=0.2,0.3", "--runs", "1", "--jobs", "1")  # fmt: skip
     result = study(*args, "--out", tmp_path)
     assert result.exit_code == 0, result.output
-    runs = pd.read_csv(tmp_path / "mini/sweep-controller.kind-controller.r_obs/sweep_runs.csv")
+    runs = pd.read_csv(_folder(tmp_path, "controller.kind-controller.r_obs") / "sweep_runs.csv")
     assert runs["controller"].tolist() == runs["controller.kind"].tolist() == [
         "fis", "fis", "fixed", "fixed",
     ]  # fmt: skip
@@ -437,7 +495,7 @@ def test_a_2x2_sweep_writes_rows_summary_report_and_heat_maps(study, write_yaml,
         tmp_path,
     )
     assert result.exit_code == 0, result.output
-    folder = tmp_path / "mini/sweep-gap-controller.r_obs"
+    folder = _folder(tmp_path, "gap-controller.r_obs")
     table = sweep_report.of_measure(pd.read_csv(folder / "sweep.csv"), "success")
     assert len(table) == 4 * 2
     assert list(table.columns[:4]) == ["gap", "controller.r_obs", "controller", "gains"]
@@ -453,7 +511,7 @@ def test_a_2x2_sweep_writes_rows_summary_report_and_heat_maps(study, write_yaml,
         assert (folder / name).stat().st_size > 0
     text = (folder / "sweep.md").read_text()
     assert "2 × 2 = 4 cells × 2 runs" in text and "- **FIS**: holds in" in text
-    assert "Success rate per cell, fixed gains" in text
+    assert "Success rate per cell (✓ holds):\n\nFIS:" in text and "\nfixed gains:\n" in text
     assert not (tmp_path / "mini/runs").exists()  # sweeps keep traces in memory
 
 
@@ -461,8 +519,12 @@ def test_one_cell_is_reported_as_one_geometry(study, write_yaml, tmp_path):
     result = study("sweep", write_yaml(TWO_POSTS), "--vary", "lidar.sigma=0.01", "--runs", "1",
                    "--controllers", "fis", "--jobs", "1", "--out", tmp_path)  # fmt: skip
     assert result.exit_code == 0, result.output
-    text = (tmp_path / "mini/sweep-lidar.sigma/sweep.md").read_text()
+    text = (_folder(tmp_path, "lidar.sigma") / "sweep.md").read_text()
     assert "in the only cell (lidar.sigma = 0.01): one geometry, no range." in text
+    assert (
+        "= 1 cell × 1 run (base seed 0, run 1, " in text and "× 1 controller (fis) = 1 run." in text
+    )
+    assert "1 cell × 1 run × 1 controller = 1 run of 50 steps" in " ".join(result.output.split())
 
 
 def test_the_fis_resolution_is_swept_as_a_whole_number():
@@ -512,3 +574,166 @@ def test_more_facets_than_a_figure_holds_leave_the_figure_out():
     (bars,) = fig.axes[0].containers  # one line with its intervals, categorical x
     assert bars.lines[0].get_ydata().tolist() == [0.0, 1.0, 2.0]
     assert [t.get_text() for t in fig.axes[0].get_xticklabels()] == ["line", "wedge", "circle"]
+
+
+def test_sweep_and_tune_take_the_gains_from_the_controllers_module():
+    import ast
+
+    import fpfm_cli
+    from fpfm_cli import runner
+
+    package = Path(fpfm_cli.__file__).parent
+    for name, wanted in (("sweep.py", "fixed_gains"), ("tune.py", "free_space_gains")):
+        tree = ast.parse((package / name).read_text())
+        sources = {
+            alias.name: node.module
+            for node in ast.walk(tree)
+            if isinstance(node, ast.ImportFrom)
+            for alias in node.names
+        }
+        assert sources[wanted] == "fpfm_cli.controllers", name
+    assert not hasattr(runner, "free_space_gains")  # no re-export left in runner
+
+
+# --- one folder per sweep -------------------------------------------------------------------
+
+
+def test_a_sweep_over_the_same_axes_with_other_values_keeps_the_first(study, write_yaml, tmp_path):
+    path = write_yaml(TWO_POSTS)
+    common = ("--controllers", "fis", "--runs", "1", "--jobs", "1", "--out", tmp_path)
+    first = study("sweep", path, "--vary", "comms.delay=0,0.2", *common)
+    assert first.exit_code == 0, first.output
+    (folder,) = (tmp_path / "mini").glob("sweep-comms.delay-*")
+    before = (folder / "sweep.md").read_bytes()
+    second = study("sweep", path, "--vary", "comms.delay=0.4,0.6", *common)
+    assert second.exit_code == 0, second.output
+    folders = sorted((tmp_path / "mini").glob("sweep-comms.delay-*"))
+    assert len(folders) == 2 and (folder / "sweep.md").read_bytes() == before
+    delays = {f: set(pd.read_csv(f / "sweep_runs.csv")["comms.delay"]) for f in folders}
+    assert sorted(map(sorted, delays.values())) == [[0.0, 0.2], [0.4, 0.6]]
+    again = study("sweep", path, "--vary", "comms.delay=0,0.2", *common, "--metric", "avg_E_f")
+    assert "2 cells × controllers kept" in again.output  # the same sweep finds its folder
+    assert len(list((tmp_path / "mini").glob("sweep-comms.delay-*"))) == 2
+
+
+def test_the_folder_name_tells_apart_everything_a_sweeps_results_depend_on():
+    base = parse_experiment(copy.deepcopy(TWO_POSTS), "two")
+    axes = sweep.check_axes([sweep.parse_vary(f"{GAP}=0.35,0.45")], VIEW)
+    name = sweep.folder_name(base, axes, ["fis", "fixed"])
+    assert name.startswith("sweep-gap-") and name == sweep.folder_name(base, axes, ["fis", "fixed"])
+    others = [
+        sweep.folder_name(base, sweep.check_axes([sweep.parse_vary(f"{GAP}=0.35,0.5")], VIEW),
+                          ["fis", "fixed"]),
+        sweep.folder_name(base, sweep.check_axes([sweep.parse_vary("gap:lidar.sigma=0,0.1")],
+                                                 VIEW), ["fis", "fixed"]),
+        sweep.folder_name(base, axes, ["fis"]),
+        sweep.folder_name(base, axes, ["fixed", "fis"]),
+        sweep.folder_name(base.model_copy(update={"runs": 3}), axes, ["fis", "fixed"]),
+        sweep.folder_name(base.model_copy(update={"seed": 7}), axes, ["fis", "fixed"]),
+        sweep.folder_name(parse_experiment(TWO_POSTS | {"duration": 6.0}, "two"), axes,
+                          ["fis", "fixed"]),
+    ]  # fmt: skip
+    assert len({name, *others}) == 1 + len(others)
+    # The label names the folder; it is not part of what the results depend on.
+    renamed = sweep.check_axes([sweep.parse_vary(f"{GAP.replace('gap', 'w')}=0.35,0.45")], VIEW)
+    assert sweep.folder_name(base, renamed, ["fis", "fixed"]) == "sweep-w-" + name.split("-")[-1]
+
+
+SIX = [f"controller.fis.inputs.d_obs.sets.{s}.params[{i}]={v}"
+       for s, i, v in (("Danger", 0, 0.1), ("Danger", 1, 0.1), ("Danger", 2, 0.15),
+                       ("Danger", 3, 0.2), ("Caution", 0, 0.15), ("Caution", 1, 0.2))]  # fmt: skip
+
+
+def test_six_long_axes_get_a_folder_name_that_fits_and_run(study, write_yaml, tmp_path):
+    base = parse_experiment(copy.deepcopy(TWO_POSTS), "two")
+    axes = sweep.check_axes([sweep.parse_vary(a) for a in SIX], VIEW)
+    assert sum(len(a.label) for a in axes) > 255  # labels alone: longer than a file name
+    name = sweep.folder_name(base, axes, ["fis"])
+    assert len(name) <= len("sweep-") + sweep.MAX_LABELS + len("-12345678")
+    assert name.startswith("sweep-controller.fis.inputs.d_obs.sets.Danger.params_0_-contr")
+    args = [a for vary in SIX for a in ("--vary", vary)]
+    result = study("sweep", write_yaml(TWO_POSTS), *args, "--controllers", "fis", "--runs", "1",
+                   "--jobs", "1", "--out", tmp_path)  # fmt: skip
+    assert result.exit_code == 0, result.output
+    (folder,) = (tmp_path / "mini").glob("sweep-*")
+    assert (folder / "sweep.md").exists() and list((folder / "cells").glob("*.yaml"))
+
+
+def test_a_sweep_folder_that_cannot_be_made_fails_before_any_run(
+    study, write_yaml, tmp_path, monkeypatch
+):
+    from fpfm_cli import runner
+
+    ran = []
+    monkeypatch.setattr(runner, "simulate", lambda job, report=None: ran.append(job))
+    (tmp_path / "o").mkdir()
+    (tmp_path / "o" / "mini").write_text("a file where the experiment's folder goes")
+    result = study("sweep", write_yaml(TWO_POSTS), "--vary", "comms.delay=0,0.2", "--runs", "1",
+                   "--jobs", "1", "--out", tmp_path / "o")  # fmt: skip
+    assert result.exit_code == 2 and not ran
+    (line,) = result.stderr.splitlines()
+    assert line.startswith("error: ") and "cannot create the sweep's folder" in line
+
+
+def test_a_sweep_with_every_cell_kept_starts_no_runs(study, write_yaml, tmp_path, monkeypatch):
+    from fpfm_cli import study_cli
+
+    args = ("sweep", write_yaml(TWO_POSTS), "--vary", "comms.delay=0,0.2", "--controllers",
+            "fis", "--runs", "1", "--jobs", "1", "--out", tmp_path)  # fmt: skip
+    assert study(*args).exit_code == 0
+    started = []
+    monkeypatch.setattr(study_cli, "execute", lambda *a, **k: started.append(a) or [])
+    again = study(*args)
+    assert again.exit_code == 0, again.output
+    assert started == [] and "starting" not in again.output
+    assert "2 cells × controllers kept" in again.output and "nothing left to run;" in again.output
+
+
+# --- wording --------------------------------------------------------------------------------
+
+
+def test_with_a_kind_axis_the_words_are_about_the_other_axes():
+    axes = [sweep.parse_vary(a) for a in ("controller.kind=fis,fixed", "k=0.3,0.6,0.9")]
+    table = pd.DataFrame(
+        [{"controller.kind": c, "k": k, "controller": c, "holds": c == "fis" and k < 0.8,
+          "label": {"fis": "FIS", "fixed": "fixed gains"}[c]}
+         for c in ("fis", "fixed") for k in (0.3, 0.6, 0.9)]
+    )  # fmt: skip
+    assert (
+        sweep_report.holds_summary(table, axes, "fis")
+        == "**FIS**: holds in 2 of 3 cells: k = 0.3–0.6."
+    )
+    assert (
+        sweep_report.holds_summary(table, axes, "fixed")
+        == "**fixed gains**: holds in 0 of 3 cells."
+    )
+    alone = [axes[0]]
+    one = table[table["k"] == 0.3].drop(columns="k")
+    assert sweep_report.holds_summary(one, alone, "fis") == (
+        "**FIS**: holds in the only cell: one geometry, no range."
+    )
+
+
+def test_one_axis_is_one_table_with_a_row_per_controller():
+    axes = [sweep.parse_vary("comms.delay=0,0.2")]
+    summary = _summary(axes, ["fis", "fixed"]).assign(text=["a", "b", "c", "d"])
+    assert sweep_report._tables(summary, axes, "text", "avg_E_f") == [
+        "|  | comms.delay = 0 | comms.delay = 0.2 |\n|---|---|---|\n"
+        "| FIS | a | c |\n| fixed gains | b | d |\n"
+    ]
+
+
+def test_an_undefined_metric_is_a_dash_in_the_console(study, write_yaml, tmp_path):
+    result = study("sweep", write_yaml(TWO_POSTS), "--vary", "comms.delay=0,0.2", "--runs", "1",
+                   "--controllers", "fis", "--jobs", "1", "--metric", "dheading_near_obstacles",
+                   "--out", tmp_path)  # fmt: skip
+    assert result.exit_code == 0, result.output
+    (row,) = [line for line in result.output.splitlines() if "FIS" in line]
+    assert row.split("│")[-2].strip() == "—" and "nan" not in result.output
+
+
+def test_the_error_example_of_the_docs_is_what_fpfm_prints(study, tmp_path):
+    text = (Path(__file__).parents[1] / "docs/sweeps.md").read_text()
+    command, printed = text.split("### Errors")[1].split("```")[1].strip().splitlines()
+    result = study(*command.removeprefix("$ fpfm ").split(), "--out", tmp_path)
+    assert result.exit_code == 2 and result.stderr.splitlines() == [printed]
