@@ -307,7 +307,10 @@ def parse_experiment(data: dict[str, Any], source: str) -> Experiment:
     problems = _bool_problems(data, resolved_dict(exp)) + _finite_problems(resolved_dict(exp))
     if problems:
         raise FpfmError([located(source, p, marks) for p in problems])
-    controllers.resolve(exp.controller.kind, f"{source}: controller.kind")
+    try:
+        controllers.resolve(exp.controller.kind, "controller.kind")
+    except FpfmError as exc:
+        raise FpfmError([located(source, line, marks) for line in exc.lines]) from None
     _bound(exp, source)
     problems = check_scene(exp)
     if problems:

@@ -97,19 +97,30 @@ def test_bad_controllers_are_one_line(cli, write_yaml, tmp_path, monkeypatch, sp
     assert len(errors) == 1 and errors[0].startswith(f"error: {message}"), result.stderr
 
 
-def test_yaml_kind_is_checked_against_the_registry(write_yaml, cli):
+def _value_place(path: Path, key: str) -> str:
+    """``(line L, column C)`` of the value of the only ``key:`` in a YAML file, 1-based."""
+    (line,) = [(n, text) for n, text in enumerate(path.read_text().splitlines(), 1)
+               if text.lstrip().startswith(f"{key}:")]  # fmt: skip
+    return f"(line {line[0]}, column {line[1].index(key) + len(key) + 3})"
+
+
+def test_yaml_kind_is_checked_against_the_registry_with_its_place(write_yaml, cli):
     bad = write_yaml(MINIMAL | {"controller": {"kind": "nosuchmodule_xyz:make"}})
     result = cli("validate", bad)
     assert result.exit_code == 2
     assert result.stderr.splitlines() == [
         f"error: {bad}: controller.kind: no module 'nosuchmodule_xyz' in {Path.cwd()} or the "
-        "installed packages (for nosuchmodule_xyz:make)"
+        f"installed packages (for nosuchmodule_xyz:make) {_value_place(bad, 'kind')}"
     ]
     garbled = write_yaml(MINIMAL | {"controller": {"kind": "a b"}})
     assert (
         "controller.kind: expected a controller name or package.module:attr"
         in cli("validate", garbled).stderr
     )
+    unknown = write_yaml(MINIMAL | {"controller": {"kind": "pid"}})
+    (line,) = cli("validate", unknown).stderr.splitlines()
+    assert line.endswith(f"controller.kind: expected fis, fixed or package.module:attr, found "
+                         f"'pid' {_value_place(unknown, 'kind')}")  # fmt: skip
 
 
 class Still:
