@@ -8,9 +8,10 @@ from __future__ import annotations
 import math
 import time
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
+from rich.cells import cell_len
 from rich.table import Table
 
 from fpfm_cli.cli_core import (
@@ -27,6 +28,9 @@ from fpfm_cli.cli_core import (
 )
 from fpfm_cli.config import Experiment, Gains
 from fpfm_cli.errors import FpfmError, markup, user_errors
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 ControllersOpt = Annotated[
     str,
@@ -47,6 +51,18 @@ def parse_controllers(text: str) -> list[str]:
     for kind in kinds:
         resolve(kind, "--controllers")
     return kinds
+
+
+def check_compared(kinds: list[str], kept: list[dict[str, Any]], folder: Path) -> None:
+    """:class:`FpfmError` unless ``fpfm compare`` will hold two controllers: those of
+    ``--controllers`` with those of the kept runs of the same settings and seed."""
+    others = {run["controller"] for run in kept} - set(kinds)
+    if len(kinds) < 2 and not others:
+        raise FpfmError(
+            f"--controllers: expected at least 2 controllers to compare, found {kinds[0]!r} and "
+            f"no other controller's runs of these settings and seed in {folder} "
+            f"(one controller alone: fpfm run --controller {kinds[0]})"
+        )
 
 
 def parse_gains(text: str) -> Gains:
@@ -74,6 +90,36 @@ def _overridden(
 
 def _fmt(value: float, digits: int) -> str:
     return "—" if math.isnan(value) else f"{value:.{digits}f}"
+
+
+CONSOLE_COLUMNS = (
+    "success",
+    "collision runs",
+    "longest stuck [s]",
+    "ω reversals [1/s]",
+    "min clearance [m]",
+)
+
+
+def compare_console_table(experiment: str, rows: pd.DataFrame) -> Table:
+    """``fpfm compare``'s console table of :func:`~fpfm_cli.analysis.compare.compare_table`'s
+    rows: each controller's label whole (never cut), the numbers wrapped to fit."""
+    table = Table(title=markup(f"{experiment}: mean over runs / worst run (a run's worst robot)"))
+    longest = max((cell_len(label) for label in rows["label"]), default=0)
+    table.add_column("controller", justify="right", no_wrap=True, min_width=longest)
+    for col in CONSOLE_COLUMNS:
+        table.add_column(markup(col), justify="right", overflow="fold")
+    for _, r in rows.iterrows():
+        table.add_row(
+            markup(r["label"]),
+            f"{r['successes']}/{r['robot_runs']}",
+            f"{r['collision_runs']}/{r['runs']}",
+            f"{_fmt(r['longest_stuck_mean'], 1)} / {_fmt(r['longest_stuck_worst'], 1)}",
+            f"{_fmt(r['omega_reversals_per_s_mean'], 3)} / "
+            f"{_fmt(r['omega_reversals_per_s_worst'], 3)}",
+            f"{_fmt(r['min_clearance_mean'], 3)} / {_fmt(r['min_clearance_worst'], 3)}",
+        )
+    return table
 
 
 def compare(
@@ -115,6 +161,7 @@ def compare(
         out_dir = out / exp.name
         with transaction(out_dir) as staging:
             kept = store.carry_over(out_dir, staging, exp)
+            check_compared(kinds, kept, out_dir)
             job_list = [
                 runner.RunJob(exp, kind, k, staging)
                 for kind in kinds
@@ -125,30 +172,10 @@ def compare(
             names = [p.name for p in write_compare(staging)]
         summary = out_dir / "summary.json"
         written = [summary, *(out_dir / name for name in names), write_overview(out)]
-    table = Table(title=f"{exp.name}: mean over runs / worst run (a run's worst robot)")
-    for col in (
-        "controller",
-        "success",
-        "collision runs",
-        "longest stuck [s]",
-        "ω reversals [1/s]",
-        "min clearance [m]",
-    ):
-        table.add_column(col, justify="right")
     rows = compare_table(load_summary(summary))
-    for _, r in rows.iterrows():
-        table.add_row(
-            r["label"],
-            f"{r['successes']}/{r['robot_runs']}",
-            f"{r['collision_runs']}/{r['runs']}",
-            f"{_fmt(r['longest_stuck_mean'], 1)} / {_fmt(r['longest_stuck_worst'], 1)}",
-            f"{_fmt(r['omega_reversals_per_s_mean'], 3)} / "
-            f"{_fmt(r['omega_reversals_per_s_worst'], 3)}",
-            f"{_fmt(r['min_clearance_mean'], 3)} / {_fmt(r['min_clearance_worst'], 3)}",
-        )
-    console.print(table)
+    console.print(compare_console_table(exp.name, rows))
     for _, r in rows[rows["gains"] != ""].iterrows():
-        console.print(f"{r['label']}: {r['gains']}")
+        console.print(f"{markup(r['label'])}: {markup(r['gains'])}")
     console.print(
         f"traces: {markup(out_dir / 'runs')}   wrote: {markup(', '.join(map(str, written)))}"
     )

@@ -132,15 +132,13 @@ def test_traces_are_byte_identical_to_fpfm_run(compared):
 
 def test_fixed_gains_option(study, write_yaml, tmp_path):
     result = study("compare", write_yaml(MINIMAL), "--fixed-gains", "0.5, 0.2,0.1", "--jobs", "1",
-                   "--runs", "1", "--controllers", "fixed", "--out", tmp_path)  # fmt: skip
+                   "--runs", "1", "--controllers", "fixed,fis", "--out", tmp_path)  # fmt: skip
     assert result.exit_code == 0, result.output
     summary = json.loads((tmp_path / "mini/summary.json").read_text())
     assert summary["fixed_gains"] == {"k_tar": 0.5, "k_obs": 0.2, "k_form": 0.1}
-    assert {r["controller"] for r in summary["runs"]} == {"fixed"} and len(summary["runs"]) == 1
+    assert [r["controller"] for r in summary["runs"]] == ["fixed", "fis"]
     text = (tmp_path / "mini/compare.md").read_text()
     assert "k_tar=0.5, k_obs=0.2, k_form=0.1 (controller.gains))" in text
-    assert "A verdict needs runs of two controllers" in text
-    assert pd.read_csv(tmp_path / "mini" / compare_report.CLAIMS_FILE).empty
 
 
 @pytest.mark.parametrize(("args", "message"), [

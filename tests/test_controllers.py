@@ -38,6 +38,9 @@ def test_example_runs_through_compare_and_report(cli, write_yaml, tmp_path, in_r
     result = cli("compare", write_yaml(MINIMAL), "--controllers", f"fis,{EXAMPLE}",
                  "--runs", "3", "--jobs", "2", "--out", tmp_path)  # fmt: skip
     assert result.exit_code == 0, result.output
+    # the console table names every controller whole (the numbers wrap instead)
+    cells = [line.split("│")[1].strip() for line in result.output.splitlines() if "│" in line]
+    assert {"FIS", "go-to-target"} <= set(cells), result.output
     folder = tmp_path / "mini"
     summary = json.loads((folder / "summary.json").read_text())
     mine = [r for r in summary["runs"] if r["controller"] == EXAMPLE]
@@ -53,6 +56,48 @@ def test_example_runs_through_compare_and_report(cli, write_yaml, tmp_path, in_r
     assert list(trace.columns) == [*REQUIRED[:-2], "d_tar", "d_obs", *REQUIRED[-2:]]
     d_tar = np.hypot(trace["x"] - trace["target_x"], trace["y"] - trace["target_y"])
     assert np.allclose(trace["d_tar"], d_tar, rtol=0, atol=1e-9)
+
+
+def test_compare_refuses_a_single_controller_with_nothing_to_compare_to(cli, write_yaml,
+                                                                        tmp_path):  # fmt: skip
+    exp, folder = write_yaml(MINIMAL), tmp_path / "mini"
+    result = cli("compare", exp, "--controllers", "fis", "--runs", "1", "--out", tmp_path)
+    assert result.exit_code == 2
+    assert result.stderr.splitlines() == [
+        "error: --controllers: expected at least 2 controllers to compare, found 'fis' and no "
+        f"other controller's runs of these settings and seed in {folder} (one controller alone: "
+        "fpfm run --controller fis)"
+    ]
+    assert not folder.exists()
+    # runs of another controller in the folder are what one controller is compared with
+    assert cli("run", exp, "--controller", "fixed", "--runs", "1", "--out", tmp_path).exit_code == 0
+    again = cli("compare", exp, "--controllers", "fixed", "--runs", "1", "--out", tmp_path)
+    assert again.exit_code == 2 and "found 'fixed' and no other" in again.stderr
+    result = cli("compare", exp, "--controllers", "fis", "--runs", "1", "--out", tmp_path)
+    assert result.exit_code == 0, result.output
+    (difference,) = pd.read_csv(folder / "compare_claims.csv")["difference"]  # one verdict
+    assert set(difference.split("-")) == {"fis", "fixed"}
+
+
+@pytest.mark.parametrize("width", [80, 50])
+def test_the_compare_console_table_never_cuts_a_label(width):
+    from rich.console import Console
+
+    from fpfm_cli.study_cli import compare_console_table
+
+    row = dict(successes=6, robot_runs=6, collision_runs=0, runs=2, longest_stuck_mean=12.25,
+               longest_stuck_worst=20.0, omega_reversals_per_s_mean=0.125,
+               omega_reversals_per_s_worst=0.5, min_clearance_mean=0.1,
+               min_clearance_worst=0.05)  # fmt: skip
+    labels = ["FIS", "go-to-target [v2] with a long name"]
+    rows = pd.DataFrame([row | {"label": label} for label in labels])  # fmt: skip
+    console = Console(width=width, record=True)
+    console.print(compare_console_table("mini", rows))
+    text = console.export_text()
+    cells = [line.split("│")[1].strip() for line in text.splitlines() if "│" in line]
+    assert set(labels) <= set(cells), text
+    if width == 80:  # the headers' units are text, not rich markup
+        assert all(unit in text for unit in ("[s]", "[1/s]", "[m]")), text
 
 
 def test_run_takes_a_custom_controller_and_draws_no_gains(cli, write_yaml, tmp_path, in_repo):
