@@ -58,14 +58,19 @@ class ControllerEntry:
     in this order; a key it returns but does not declare stops the run with an error. A
     diagnostic named ``k_tar``, ``k_obs`` or ``k_form`` is drawn in the gains figure.
     ``about(experiment)`` is a short text of its settings that reports print beside the label.
+    ``name`` is the ``package.module:attr`` its runs are stored under however it is given
+    (:func:`name_of` finds one when it is empty).
     """
 
     factory: Factory
     label: str = ""  # reports' name for it (default: its registry name or module:attr)
     diagnostics: tuple[str, ...] = ()
     about: Callable[[Experiment], str] | None = None
+    name: str = ""  # the package.module:attr it is stored under (default: found, name_of)
 
     def __post_init__(self) -> None:
+        if self.name and not SPEC.match(self.name):
+            raise ValueError(f"name: expected package.module:attr, found {self.name!r}")
         bad = [d for d in self.diagnostics if not NAME.match(d) or d in RESERVED]
         if bad or len(set(self.diagnostics)) < len(self.diagnostics):
             raise ValueError(
@@ -147,12 +152,38 @@ CHOICES = f"{', '.join(CONTROLLERS)} or package.module:attr"  # for help and err
 
 
 def name_of(kind: Kind) -> str:
-    """The name runs of ``kind`` are stored under: the registry name or ``module:attr`` as
-    given; for a factory or entry from Python, ``module:qualname`` of its factory."""
+    """The one name runs of ``kind`` are stored under, however it was given.
+
+    A registry name is itself. Otherwise the entry's ``name`` if it has one, else the
+    ``module:attr`` it was given as (a string), else the ``module:attr`` its factory's module
+    holds it under (an entry or factory from Python: ``examples.my_controller:make`` whether
+    the CLI or ``RunJob(exp, make, …)`` names it), else ``module:qualname`` of its factory.
+    """
+    for registered, entry in CONTROLLERS.items():
+        if kind in (registered, entry):  # an entry equal to a built-in one: a worker's copy
+            return registered
     if isinstance(kind, str):
-        return kind
+        found = resolve(kind) if SPEC.match(kind) else None
+        return found.name if found is not None and found.name else kind
+    if isinstance(kind, ControllerEntry) and kind.name:
+        return kind.name
+    return _importable_as(kind)
+
+
+def _importable_as(kind: ControllerEntry | Factory) -> str:
+    """``module:attr`` of the module-level name that holds ``kind`` in its factory's module (a
+    public name first; an entry also when equal, as a copy a worker process unpickled is),
+    else ``module:qualname`` of its factory."""
     factory = kind.factory if isinstance(kind, ControllerEntry) else kind
     module = getattr(factory, "__module__", None) or "?"
+    holder = sys.modules.get(module)
+    held = [
+        attr
+        for attr, value in (vars(holder).items() if holder is not None else ())
+        if value is kind or (isinstance(value, ControllerEntry) and value == kind)
+    ]
+    if held:
+        return f"{module}:{min(held, key=lambda attr: attr.startswith('_'))}"
     return f"{module}:{getattr(factory, '__qualname__', type(factory).__name__)}"
 
 

@@ -193,6 +193,46 @@ def test_runjob_takes_a_factory_from_python_in_worker_processes(tmp_path):
     assert np.array_equal(trace["own_x"], trace["x"])
 
 
+def test_one_controller_has_one_name_from_python_and_the_cli(cli, write_yaml, tmp_path, in_repo):
+    import pickle
+
+    from examples import my_controller
+
+    kinds = [EXAMPLE, my_controller.make, pickle.loads(pickle.dumps(my_controller.make))]
+    assert {controllers.name_of(kind) for kind in kinds} == {EXAMPLE}
+    # every name, however the controller was given, imports that controller again (replays)
+    for kind in [*kinds, my_controller._build, "fis", controllers.CONTROLLERS["fixed"]]:
+        again = controllers.resolve(controllers.name_of(kind))
+        assert again == controllers.resolve(kind), kind
+    assert cli("run", write_yaml(MINIMAL), "--controller", EXAMPLE, "--runs", "1",
+               "--out", tmp_path).exit_code == 0  # fmt: skip
+    (from_cli,) = json.loads((tmp_path / "mini/summary.json").read_text())["runs"]
+    exp = parse_experiment(MINIMAL, "mini")
+    jobs = [runner.RunJob(exp, my_controller.make, k, tmp_path / "py") for k in (1, 2)]
+    for from_python in execute(jobs, 2):  # named in the worker processes too
+        assert from_python["controller"] == from_cli["controller"] == EXAMPLE
+    assert (tmp_path / "py" / from_cli["trace"]).is_file()  # the same trace file name
+
+
+NAMED = (
+    "from fpfm_cli.controllers import ControllerEntry, CONTROLLERS\n"
+    "make = ControllerEntry(CONTROLLERS['fis'].factory, label='mine', name='named_ctl:make')\n"
+)
+
+
+def test_an_entry_s_own_name_is_its_name_wherever_it_is_imported_from(tmp_path, monkeypatch):
+    (tmp_path / "named_ctl.py").write_text(NAMED)
+    (tmp_path / "reexport_ctl.py").write_text("from named_ctl import make as renamed\n")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import reexport_ctl
+
+    kinds = ["reexport_ctl:renamed", "named_ctl:make", reexport_ctl.renamed]
+    assert {controllers.name_of(kind) for kind in kinds} == {"named_ctl:make"}
+    with pytest.raises(ValueError, match="name: expected package.module:attr, found 'mine'"):
+        controllers.ControllerEntry(reexport_ctl.renamed.factory, name="mine")
+
+
 def test_builtin_controllers_log_exactly_what_they_declare():
     exp = parse_experiment(MINIMAL, "mini")
     scene = build_scene(exp)
