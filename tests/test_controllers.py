@@ -229,7 +229,7 @@ def test_an_entry_s_own_name_is_its_name_wherever_it_is_imported_from(tmp_path, 
 
     kinds = ["reexport_ctl:renamed", "named_ctl:make", reexport_ctl.renamed]
     assert {controllers.name_of(kind) for kind in kinds} == {"named_ctl:make"}
-    with pytest.raises(ValueError, match="name: expected package.module:attr, found 'mine'"):
+    with pytest.raises(ValueError, match=r"name: expected package\.module:attr, found 'mine'"):
         controllers.ControllerEntry(reexport_ctl.renamed.factory, name="mine")
 
 
