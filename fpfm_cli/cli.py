@@ -355,7 +355,7 @@ def report(
 ) -> None:
     """Tables 1–2, figures and report.md from the traces (never reruns)."""
     from fpfm_cli.analysis.report import build_report, write_index
-    from fpfm_cli.outputs import locked
+    from fpfm_cli.outputs import SHARED_WAIT, locked
 
     with user_errors():
         dirs = _report_dirs(targets or [], reports)
@@ -364,7 +364,9 @@ def report(
                 written = build_report(d)
             console.print(f"{markup(d)}: wrote {', '.join(markup(p.name) for p in written)}")
         for root in sorted({d.parent for d in dirs}):
-            console.print(f"index: {markup(write_index(root))}")
+            with locked(root / "index.md", wait=SHARED_WAIT):
+                index = write_index(root)
+            console.print(f"index: {markup(index)}")
 
 
 @app.command("list")

@@ -7,7 +7,7 @@ Mounted on the main app by ``fpfm_cli.cli``; the heavy or optional imports (matp
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager, nullcontext
 from pathlib import Path
 from typing import Annotated
 
@@ -35,6 +35,42 @@ def _progress(label: str, total: int) -> Iterator[Callable[[int], None]]:
         yield lambda n: bar.update(task, advance=n)
 
 
+ANIMATIONS = "animations"  # RUN_FOLDER/animations/<hash>-seed<S>/: fpfm animate's default
+
+
+def _results_root(folder: Path) -> Path:
+    """The experiment folder a stored run's folder is (``earlier/<group>/`` lies inside one)."""
+    from fpfm_cli.analysis.results import EARLIER
+
+    return folder.parent.parent if folder.parent.name == EARLIER else folder
+
+
+def _inside(root: Path, path: Path, is_folder: bool = False) -> bool:
+    """Whether ``path`` lies inside the results folder ``root`` (its writer then holds
+    ``root``'s lock); :class:`FpfmError` for a place that the next ``fpfm run`` or ``compare``
+    deletes (a file of ``root`` itself, anything in runs/, store/, earlier/: only the other
+    sub-folders are carried over)."""
+    from fpfm_cli.outputs import REPLACED
+
+    try:
+        inside = path.resolve().relative_to(root.resolve()).parts
+    except ValueError:
+        return False
+    if len(inside) < (1 if is_folder else 2) or inside[0] in REPLACED:
+        raise FpfmError(
+            f"--out: {path} lies in {root}, where the next fpfm run or compare deletes it; "
+            "expected a sub-folder of its own (like animations/) or a path outside"
+        )
+    return True
+
+
+def _lock_if(inside: bool, root: Path) -> AbstractContextManager[object]:
+    """``root``'s lock (:func:`~fpfm_cli.outputs.locked`) if ``inside``, else nothing."""
+    from fpfm_cli.outputs import locked
+
+    return locked(root) if inside else nullcontext()
+
+
 SHOWABLE = ("beams", "forces")
 
 
@@ -54,7 +90,9 @@ def animate(
     out: Annotated[
         Path | None,
         typer.Option(
-            "--out", help="FILE.gif or FILE.mp4 [RUN_FOLDER/animate-<controller>-seed<k>.gif]"
+            "--out",
+            help="FILE.gif or FILE.mp4 "
+            "[RUN_FOLDER/animations/<hash>-seed<S>/<controller>-seed<k>.gif]",
         ),
     ] = None,
     fps: Annotated[float, typer.Option(help="frames per second of the video")] = 10.0,
@@ -92,15 +130,19 @@ def animate(
             raise FpfmError(f"--every: expected a whole number >= 1, found {every}")
         if width < 160:
             raise FpfmError(f"--width: expected at least 160 px, found {width}")
+        from fpfm_cli.analysis.results import group_name
         from fpfm_cli.controllers import file_stem
 
         stored = find_run(target, controller, run)
         runs = [stored] + (
             [] if vs is None else [find_run(str(stored.folder), vs, int(stored.entry["run"]))]
         )
+        root = _results_root(stored.folder)
         if out is None:
             kinds = "-vs-".join(file_stem(r.entry["controller"]) for r in runs)
-            out = stored.folder / f"animate-{kinds}-seed{stored.entry['run']}.gif"
+            group = group_name(stored.summary["settings"])
+            out = root / ANIMATIONS / group / f"{kinds}-seed{stored.entry['run']}.gif"
+        inside = _inside(root, out)
         from fpfm_cli.analysis.animate import (
             Options,
             Panel,
@@ -128,7 +170,7 @@ def animate(
         ]
         frames = math.ceil(step_count / k)
         label = f"{' vs '.join(r.label for r in runs)}: {frames} frames"
-        with _progress(label, frames) as advance:
+        with _lock_if(inside, root), _progress(label, frames) as advance:
             write_animation(panels, stored.summary["geometry"], out, opts, lambda: advance(1))
     console.print(
         f"wrote {out} ({frames} frames, every {k} steps = "
@@ -157,7 +199,7 @@ def export(
 ) -> None:
     """Write a stored run as a ROS 2 bag (scans, odometry, cmd_vel, tf, targets, gains,
     obstacles), re-simulating it to recover the scans; exit 2 if the re-simulation differs."""
-    from fpfm_cli.ros.export import export_run
+    from fpfm_cli.ros.export import bag_name, export_run
     from fpfm_cli.stored_run import find_run
 
     with user_errors():
@@ -167,7 +209,12 @@ def export(
         stored = find_run(target, controller, run)
         stored.check_simulated()
         steps = stored.experiment.steps + 1
-        with _progress(f"{stored.label}: simulating again, writing the bag", steps) as advance:
+        root = _results_root(stored.folder)
+        inside = _inside(root, out / bag_name(stored), is_folder=True)
+        with (
+            _lock_if(inside, root),
+            _progress(f"{stored.label}: simulating again, writing the bag", steps) as advance,
+        ):
             bag = export_run(stored, out, bag_version, on_steps=advance)
     console.print(f"wrote {bag} (re-simulated trace identical to {stored.trace_path})")
     console.print(f"view: open {bag} in Foxglove; play: ros2 bag play {bag}")

@@ -18,6 +18,7 @@ import errno
 import fcntl
 import os
 import shutil
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -27,6 +28,7 @@ from fpfm_cli.errors import FpfmError, held_signals
 # sub-folders a publication replaces (its staging folder builds them whole: fpfm_cli.store);
 # the others (sweeps) are carried over
 REPLACED = frozenset({"runs", "store", "earlier"})
+SHARED_WAIT = 30.0  # s a writer of a file shared by all experiments (index.md) waits for it
 _RENAME_EXCHANGE = 2
 _AT_FDCWD = -100
 
@@ -43,8 +45,10 @@ class FolderLock:
         self.path = self.folder.parent / f".{self.folder.name}.lock"
         self._fd: int | None = None
 
-    def acquire(self) -> None:
-        """Take the lock, or raise :class:`FpfmError` naming the process that holds it."""
+    def acquire(self, wait: float = 0.0) -> None:
+        """Take the lock (trying again for up to ``wait`` seconds while another process holds
+        it), or raise :class:`FpfmError` naming the process that holds it."""
+        deadline = time.monotonic() + wait
         try:
             self.folder.parent.mkdir(parents=True, exist_ok=True)
             fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
@@ -56,6 +60,9 @@ class FolderLock:
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except OSError as exc:
+                if exc.errno in (errno.EAGAIN, errno.EACCES) and time.monotonic() < deadline:
+                    time.sleep(0.05)
+                    continue
                 owner = os.pread(fd, 64, 0).decode(errors="replace").strip() or "?"
                 os.close(fd)
                 if exc.errno not in (errno.EAGAIN, errno.EACCES):
@@ -85,10 +92,11 @@ class FolderLock:
 
 
 @contextmanager
-def locked(folder: Path) -> Iterator[Path]:
-    """Hold the lock of ``folder`` and clean its debris first; yields ``folder``."""
+def locked(folder: Path, wait: float = 0.0) -> Iterator[Path]:
+    """Hold the lock of ``folder`` (waiting up to ``wait`` s for it) and clean its debris
+    first; yields ``folder``. A file of its own (``reports/index.md``) is locked the same way."""
     lock = FolderLock(folder)
-    lock.acquire()
+    lock.acquire(wait)
     try:
         recover(Path(folder))
         yield Path(folder)

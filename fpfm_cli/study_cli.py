@@ -141,10 +141,10 @@ def compare(
     write compare.md/.csv."""
     from fpfm_cli import runner, store
     from fpfm_cli.analysis.compare import compare_table
-    from fpfm_cli.analysis.compare_report import write_compare, write_overview
+    from fpfm_cli.analysis.compare_report import OVERVIEW, write_compare, write_overview
     from fpfm_cli.analysis.results import load_summary
     from fpfm_cli.limits import check_command
-    from fpfm_cli.outputs import transaction
+    from fpfm_cli.outputs import SHARED_WAIT, locked, transaction
 
     with user_errors():
         check_counts(runs, jobs, seed)
@@ -171,7 +171,8 @@ def compare(
             store.record(out_dir, staging, exp, str(path), kept, results, "compare")
             names = [p.name for p in write_compare(staging)]
         summary = out_dir / "summary.json"
-        written = [summary, *(out_dir / name for name in names), write_overview(out)]
+        with locked(out / OVERVIEW, wait=SHARED_WAIT):
+            written = [summary, *(out_dir / name for name in names), write_overview(out)]
     rows = compare_table(load_summary(summary))
     console.print(compare_console_table(exp.name, rows))
     for _, r in rows[rows["gains"] != ""].iterrows():

@@ -178,3 +178,67 @@ def test_a_scored_recording_replays(results, cli, tmp_path):
         assert result.exit_code == 2
         (line,) = result.output.strip().splitlines()
         assert "is not a simulated run" in line
+
+
+@pytest.fixture
+def own_copy(results, tmp_path):
+    """A copy of the results folder (``OUT/mini``) and its experiment file, to add runs to."""
+    import shutil
+
+    import yaml
+
+    folder = tmp_path / "out/mini"
+    shutil.copytree(results, folder)
+    (tmp_path / "mini.yaml").write_text(yaml.safe_dump(MINIMAL))
+    return folder
+
+
+def test_the_default_replay_survives_the_next_run(own_copy, cli, tmp_path):
+    from fpfm_cli.analysis.results import group_name
+    from fpfm_cli.stored_run import find_run
+
+    group = group_name(find_run(str(own_copy)).summary["settings"])
+    result = cli("animate", own_copy, "--vs", "fixed", "--every", "10", "--width", "320")
+    assert result.exit_code == 0, result.output
+    made = own_copy / "animations" / group / "fis-vs-fixed-seed1.gif"
+    assert made.is_file() and f"wrote {made}" in result.output.replace("\n", "")
+    before = made.read_bytes()
+    run = cli("run", tmp_path / "mini.yaml", "--runs", "1", "--jobs", "1", "--out", own_copy.parent)
+    assert run.exit_code == 0, run.output
+    assert made.read_bytes() == before  # carried over by the publication, not deleted
+
+
+def test_writers_inside_a_results_folder_hold_its_lock(own_copy, cli, tmp_path):
+    from fpfm_cli.outputs import FolderLock
+
+    lock = FolderLock(own_copy)
+    lock.acquire()  # another fpfm command writing the folder
+    try:
+        busy = cli("animate", own_copy, "--every", "10", "--width", "320")
+        assert busy.exit_code == 2
+        (line,) = busy.output.strip().splitlines()
+        assert f"{own_copy}: in use by another fpfm process" in line
+        assert not (own_copy / "animations").exists()
+        outside = cli("animate", own_copy, "--every", "10", "--width", "320",
+                      "--out", tmp_path / "elsewhere.gif")  # fmt: skip
+        assert outside.exit_code == 0, outside.output  # reading needs no lock
+    finally:
+        lock.release()
+
+
+@pytest.mark.parametrize("place", ["x.gif", "runs/x.gif", "store/x.gif", "earlier/x.gif"])
+def test_a_replay_where_the_next_run_deletes_it_is_refused(own_copy, cli, place):
+    result = cli("animate", own_copy, "--out", own_copy / place)
+    assert result.exit_code == 2
+    (line,) = result.output.strip().splitlines()
+    assert "where the next fpfm run or compare deletes it" in line
+    assert not (own_copy / place).exists()
+
+
+def test_a_bag_inside_the_results_folder_is_a_kept_sub_folder_or_refused(own_copy, cli):
+    pytest.importorskip("rosbags")
+    result = cli("export", own_copy, "--out", own_copy / "runs")
+    assert result.exit_code == 2
+    assert "where the next fpfm run or compare deletes it" in result.output
+    assert cli("export", own_copy, "--out", own_copy).exit_code == 0  # own_copy/mini-fis-seed1/
+    assert (own_copy / "mini-fis-seed1/metadata.yaml").is_file()
