@@ -39,7 +39,7 @@ for e in $EXPERIMENTS; do
   fpfm sweep "$e" --runs 10 --jobs 2 --vary comms.delay=0,0.1,0.2,0.5 --vary comms.drop=0,0.1
 done
 
-log "The README's replay -> reports/narrow_passage/animate-fis-seed1.gif (docs/animate.md)"
+log "The README's replay -> reports/narrow_passage/animations/fis-seed1.gif (docs/animate.md)"
 fpfm animate reports/narrow_passage --width 640 --speed 5 --show forces \
-    --out reports/narrow_passage/animate-fis-seed1.gif
+    --out reports/narrow_passage/animations/fis-seed1.gif
 log done
