@@ -91,8 +91,8 @@ def animate(
         Path | None,
         typer.Option(
             "--out",
-            help="FILE.gif or FILE.mp4 "
-            "[RUN_FOLDER/animations/<hash>-seed<S>/<controller>-seed<k>.gif]",
+            help="FILE.gif or FILE.mp4 [RUN_FOLDER/animations/HASH-seedS/, named like the run's"
+            " trace]",
         ),
     ] = None,
     fps: Annotated[float, typer.Option(help="frames per second of the video")] = 10.0,
