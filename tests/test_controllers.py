@@ -38,6 +38,9 @@ def test_example_runs_through_compare_and_report(cli, write_yaml, tmp_path, in_r
     result = cli("compare", write_yaml(MINIMAL), "--controllers", f"fis,{EXAMPLE}",
                  "--runs", "3", "--jobs", "2", "--out", tmp_path)  # fmt: skip
     assert result.exit_code == 0, result.output
+    # the console table names every controller whole (the numbers wrap instead)
+    cells = [line.split("│")[1].strip() for line in result.output.splitlines() if "│" in line]
+    assert {"FIS", "go-to-target"} <= set(cells), result.output
     folder = tmp_path / "mini"
     summary = json.loads((folder / "summary.json").read_text())
     mine = [r for r in summary["runs"] if r["controller"] == EXAMPLE]
@@ -53,6 +56,48 @@ def test_example_runs_through_compare_and_report(cli, write_yaml, tmp_path, in_r
     assert list(trace.columns) == [*REQUIRED[:-2], "d_tar", "d_obs", *REQUIRED[-2:]]
     d_tar = np.hypot(trace["x"] - trace["target_x"], trace["y"] - trace["target_y"])
     assert np.allclose(trace["d_tar"], d_tar, rtol=0, atol=1e-9)
+
+
+def test_compare_refuses_a_single_controller_with_nothing_to_compare_to(cli, write_yaml,
+                                                                        tmp_path):  # fmt: skip
+    exp, folder = write_yaml(MINIMAL), tmp_path / "mini"
+    result = cli("compare", exp, "--controllers", "fis", "--runs", "1", "--out", tmp_path)
+    assert result.exit_code == 2
+    assert result.stderr.splitlines() == [
+        "error: --controllers: expected at least 2 controllers to compare, found 'fis' and no "
+        f"other controller's runs of these settings and seed in {folder} (one controller alone: "
+        "fpfm run --controller fis)"
+    ]
+    assert not folder.exists()
+    # runs of another controller in the folder are what one controller is compared with
+    assert cli("run", exp, "--controller", "fixed", "--runs", "1", "--out", tmp_path).exit_code == 0
+    again = cli("compare", exp, "--controllers", "fixed", "--runs", "1", "--out", tmp_path)
+    assert again.exit_code == 2 and "found 'fixed' and no other" in again.stderr
+    result = cli("compare", exp, "--controllers", "fis", "--runs", "1", "--out", tmp_path)
+    assert result.exit_code == 0, result.output
+    (difference,) = pd.read_csv(folder / "compare_claims.csv")["difference"]  # one verdict
+    assert set(difference.split("-")) == {"fis", "fixed"}
+
+
+@pytest.mark.parametrize("width", [80, 50])
+def test_the_compare_console_table_never_cuts_a_label(width):
+    from rich.console import Console
+
+    from fpfm_cli.study_cli import compare_console_table
+
+    row = dict(successes=6, robot_runs=6, collision_runs=0, runs=2, longest_stuck_mean=12.25,
+               longest_stuck_worst=20.0, omega_reversals_per_s_mean=0.125,
+               omega_reversals_per_s_worst=0.5, min_clearance_mean=0.1,
+               min_clearance_worst=0.05)  # fmt: skip
+    labels = ["FIS", "go-to-target [v2] with a long name"]
+    rows = pd.DataFrame([row | {"label": label} for label in labels])  # fmt: skip
+    console = Console(width=width, record=True)
+    console.print(compare_console_table("mini", rows))
+    text = console.export_text()
+    cells = [line.split("│")[1].strip() for line in text.splitlines() if "│" in line]
+    assert set(labels) <= set(cells), text
+    if width == 80:  # the headers' units are text, not rich markup
+        assert all(unit in text for unit in ("[s]", "[1/s]", "[m]")), text
 
 
 def test_run_takes_a_custom_controller_and_draws_no_gains(cli, write_yaml, tmp_path, in_repo):
@@ -97,19 +142,30 @@ def test_bad_controllers_are_one_line(cli, write_yaml, tmp_path, monkeypatch, sp
     assert len(errors) == 1 and errors[0].startswith(f"error: {message}"), result.stderr
 
 
-def test_yaml_kind_is_checked_against_the_registry(write_yaml, cli):
+def _value_place(path: Path, key: str) -> str:
+    """``(line L, column C)`` of the value of the only ``key:`` in a YAML file, 1-based."""
+    (line,) = [(n, text) for n, text in enumerate(path.read_text().splitlines(), 1)
+               if text.lstrip().startswith(f"{key}:")]  # fmt: skip
+    return f"(line {line[0]}, column {line[1].index(key) + len(key) + 3})"
+
+
+def test_yaml_kind_is_checked_against_the_registry_with_its_place(write_yaml, cli):
     bad = write_yaml(MINIMAL | {"controller": {"kind": "nosuchmodule_xyz:make"}})
     result = cli("validate", bad)
     assert result.exit_code == 2
     assert result.stderr.splitlines() == [
         f"error: {bad}: controller.kind: no module 'nosuchmodule_xyz' in {Path.cwd()} or the "
-        "installed packages (for nosuchmodule_xyz:make)"
+        f"installed packages (for nosuchmodule_xyz:make) {_value_place(bad, 'kind')}"
     ]
     garbled = write_yaml(MINIMAL | {"controller": {"kind": "a b"}})
     assert (
         "controller.kind: expected a controller name or package.module:attr"
         in cli("validate", garbled).stderr
     )
+    unknown = write_yaml(MINIMAL | {"controller": {"kind": "pid"}})
+    (line,) = cli("validate", unknown).stderr.splitlines()
+    assert line.endswith(f"controller.kind: expected fis, fixed or package.module:attr, found "
+                         f"'pid' {_value_place(unknown, 'kind')}")  # fmt: skip
 
 
 class Still:
@@ -135,6 +191,46 @@ def test_runjob_takes_a_factory_from_python_in_worker_processes(tmp_path):
     final = trace[trace["t"] == trace["t"].max()].set_index("robot")
     assert np.array_equal(start[["x", "y"]], final[["x", "y"]])  # v = ω = 0: nobody moves
     assert np.array_equal(trace["own_x"], trace["x"])
+
+
+def test_one_controller_has_one_name_from_python_and_the_cli(cli, write_yaml, tmp_path, in_repo):
+    import pickle
+
+    from examples import my_controller
+
+    kinds = [EXAMPLE, my_controller.make, pickle.loads(pickle.dumps(my_controller.make))]
+    assert {controllers.name_of(kind) for kind in kinds} == {EXAMPLE}
+    # every name, however the controller was given, imports that controller again (replays)
+    for kind in [*kinds, my_controller._build, "fis", controllers.CONTROLLERS["fixed"]]:
+        again = controllers.resolve(controllers.name_of(kind))
+        assert again == controllers.resolve(kind), kind
+    assert cli("run", write_yaml(MINIMAL), "--controller", EXAMPLE, "--runs", "1",
+               "--out", tmp_path).exit_code == 0  # fmt: skip
+    (from_cli,) = json.loads((tmp_path / "mini/summary.json").read_text())["runs"]
+    exp = parse_experiment(MINIMAL, "mini")
+    jobs = [runner.RunJob(exp, my_controller.make, k, tmp_path / "py") for k in (1, 2)]
+    for from_python in execute(jobs, 2):  # named in the worker processes too
+        assert from_python["controller"] == from_cli["controller"] == EXAMPLE
+    assert (tmp_path / "py" / from_cli["trace"]).is_file()  # the same trace file name
+
+
+NAMED = (
+    "from fpfm_cli.controllers import ControllerEntry, CONTROLLERS\n"
+    "make = ControllerEntry(CONTROLLERS['fis'].factory, label='mine', name='named_ctl:make')\n"
+)
+
+
+def test_an_entry_s_own_name_is_its_name_wherever_it_is_imported_from(tmp_path, monkeypatch):
+    (tmp_path / "named_ctl.py").write_text(NAMED)
+    (tmp_path / "reexport_ctl.py").write_text("from named_ctl import make as renamed\n")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import reexport_ctl
+
+    kinds = ["reexport_ctl:renamed", "named_ctl:make", reexport_ctl.renamed]
+    assert {controllers.name_of(kind) for kind in kinds} == {"named_ctl:make"}
+    with pytest.raises(ValueError, match=r"name: expected package\.module:attr, found 'mine'"):
+        controllers.ControllerEntry(reexport_ctl.renamed.factory, name="mine")
 
 
 def test_builtin_controllers_log_exactly_what_they_declare():
