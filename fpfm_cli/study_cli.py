@@ -121,7 +121,7 @@ def compare(
                 for k in range(1, exp.runs + 1)
             ]
             results = execute(job_list, jobs)
-            store.record(out_dir, staging, exp, str(path), kept, results, "compare")
+            store.record(out_dir, staging, exp, str(path), kept, results, "compare", kinds)
             names = [p.name for p in write_compare(staging)]
         summary = out_dir / "summary.json"
         written = [summary, *(out_dir / name for name in names), write_overview(out)]

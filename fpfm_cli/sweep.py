@@ -420,7 +420,7 @@ def build_cells(raw: dict[str, Any], axes: list[Axis], source: str) -> list[Cell
 def settings_hash(exp: Experiment) -> str:
     """A cell's settings hash, the results store's (:func:`.results.settings_hash`): the
     sweep's tables, its cells/ and the store join on it."""
-    return results.settings_hash(resolved_dict(exp))
+    return results.settings_hash(expanded(exp))
 
 
 def cell_yaml(cell: Cell) -> str:

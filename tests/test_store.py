@@ -16,8 +16,9 @@ from conftest import MINIMAL
 
 from fpfm_cli import store
 from fpfm_cli.analysis.metrics import STAT_KEYS
-from fpfm_cli.analysis.results import KEY, load_store, settings_hash
+from fpfm_cli.analysis.results import KEY, load_store, settings_hash, summary_settings
 from fpfm_cli.loading import load_experiment, parse_experiment, resolved_dict
+from fpfm_cli.sweep import expanded
 from fpfm_cli.trace import file_sha256
 
 SHORT = MINIMAL | {"duration": 1.0, "runs": 2}
@@ -39,6 +40,10 @@ def _rows(folder: Path) -> pd.DataFrame:
 
 def _summary(folder: Path) -> dict:
     return json.loads((folder / "summary.json").read_text())
+
+
+def _hash(summary: dict) -> str:
+    return settings_hash(summary_settings(summary))
 
 
 def _stats_of(summary: dict) -> dict[tuple, float]:
@@ -81,7 +86,7 @@ def test_run_after_compare_keeps_both_controllers_in_the_store_and_the_report(
     report = (folder / "report.md").read_text()
     assert "| `fis` | `fixed` |" in report  # the verdict's columns
     for controller in ("fis", "fixed"):
-        assert f"seed 0 `{controller}` | yes | 3 (runs 1–3)" in report
+        assert f"seed 0 `{controller}` | runs 1–3 | 3 (runs 1–3)" in report
     assert (folder / "compare.md").exists()  # rebuilt from the stored runs
     assert "Computed (`fis`, settings `" in report  # Table 1 names its settings
 
@@ -111,14 +116,14 @@ def test_a_second_settings_hash_is_kept_with_its_traces_and_reported_apart(
     earlier = _summary(folder)
     assert cli("run", second, "--jobs", "1", "--out", out).exit_code == 0
     rows = _rows(folder)
-    hashes = {settings_hash(earlier["settings"]), settings_hash(_summary(folder)["settings"])}
+    hashes = {_hash(earlier), _hash(_summary(folder))}
     assert set(rows["settings"]) == hashes and len(hashes) == 2
     assert len(rows) == 2 * 2 * 3
     # the first setting's traces moved, unchanged, to earlier/<hash>-seed0/
     moved = {run["trace_check"]["sha256"] for run in earlier["runs"]}
     for path in rows["trace"]:
         assert (folder / path).is_file()
-    old = rows[rows["settings"] == settings_hash(earlier["settings"])]
+    old = rows[rows["settings"] == _hash(earlier)]
     assert {file_sha256(folder / path) for path in old["trace"]} == moved
     assert all(path.startswith("earlier/") for path in old["trace"])
     assert cli("report", folder).exit_code == 0
@@ -129,7 +134,7 @@ def test_a_second_settings_hash_is_kept_with_its_traces_and_reported_apart(
     # back to the first settings: its runs return from earlier/, the second's go there
     assert cli("run", first, "--runs", "1", "--jobs", "1", "--out", out).exit_code == 0
     summary = _summary(folder)
-    assert settings_hash(summary["settings"]) == settings_hash(earlier["settings"])
+    assert _hash(summary) == _hash(earlier)
     assert sorted(run["run"] for run in summary["runs"]) == [1, 2]
     assert len(list((folder / "earlier").iterdir())) == 1
 
@@ -177,19 +182,19 @@ def test_the_store_has_every_statistic_and_the_settings_it_hashes(tmp_path):
     assert found is not None
     assert set(STAT_KEYS) <= set(found.rows.columns)
     (name,) = found.settings
-    assert name == settings_hash(found.settings[name]) == settings_hash(resolved_dict(exp))
+    assert name == settings_hash(found.settings[name]) == settings_hash(expanded(exp))
     # the stored YAML is an experiment of its own, with the same hash
     stored = folder / "store" / "settings" / f"{name}.yaml"
-    assert settings_hash(resolved_dict(load_experiment(stored))) == name
+    assert settings_hash(expanded(load_experiment(stored))) == name
 
 
 def test_the_settings_hash_ignores_what_is_a_key_or_a_count():
-    base = resolved_dict(_experiment())
-    same = resolved_dict(
+    base = expanded(_experiment())
+    same = expanded(
         _experiment(seed=3, runs=9, description="other words", controller={"kind": "fixed"})
     )
     assert settings_hash(same) == settings_hash(base)
-    assert settings_hash(resolved_dict(_experiment(controller={"r_obs": 0.2}))) != (
+    assert settings_hash(expanded(_experiment(controller={"r_obs": 0.2}))) != (
         settings_hash(base)
     )
 
@@ -265,18 +270,21 @@ def test_a_folder_with_only_a_store_is_reported(cli, tmp_path):
     assert "results store only" in (tmp_path / "reports" / "index.md").read_text()
 
 
-def test_an_append_without_traces_keeps_the_trace_of_a_run_it_replaces(cli, write_yaml, tmp_path):
+def test_an_append_without_traces_leaves_a_run_with_a_trace_as_it_was(cli, write_yaml, tmp_path):
     exp, out = write_yaml(SHORT), tmp_path / "out"
     assert cli("run", exp, "--jobs", "1", "--out", out).exit_code == 0
     folder = out / "mini"
-    _append(folder, _experiment(), _entry("fis", 1, 0, 7.0))  # as a sweep cell would
+    before = _rows(folder)
+    # as a sweep cell with the base's settings would: runs 1 (already traced) and 3 (new)
+    _append(folder, _experiment(), _entry("fis", 1, 0, 7.0), _entry("fis", 3, 0, 7.0))
     rows = _rows(folder)
-    first = rows[rows["run"] == 1]
-    assert set(first["avg_E_t"]) == {7.0} and set(first["command"]) == {"test"}
-    assert set(rows["trace"]) == {"runs/fis-seed1.csv", "runs/fis-seed2.csv"}
-    assert set(rows.loc[rows["run"] == 2, "command"]) == {"run"}
+    traced = rows[rows["run"] <= 2].reset_index(drop=True)
+    pd.testing.assert_frame_equal(traced, before)  # origin, statistics and trace as they were
+    third = rows[rows["run"] == 3]
+    assert set(third["avg_E_t"]) == {7.0} and set(third["command"]) == {"test"}
+    assert third["trace"].isna().all()
     # a controller the sweep added is in the store, not in the tables (which are summary.json's)
     _append(folder, _experiment(), _entry("fixed", 1, 0, 7.0))
     assert cli("report", folder).exit_code == 0
     report = (folder / "report.md").read_text()
-    assert "seed 0 `fis` | yes |" in report and "seed 0 `fixed` |  |" in report
+    assert "seed 0 `fis` | runs 1–2 |" in report and "seed 0 `fixed` |  |" in report

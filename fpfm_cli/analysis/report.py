@@ -39,6 +39,7 @@ from fpfm_cli.analysis.results import (
     load_store,
     load_summary,
     settings_hash,
+    summary_settings,
 )
 from fpfm_cli.analysis.stats import MIN_PAIRS, PERCENT, RESAMPLES, SEED, mean_interval
 from fpfm_cli.analysis.store_report import store_section
@@ -301,7 +302,7 @@ def _figures_section(exp: Results) -> list[str]:
 
 def _current(summary: dict[str, Any]) -> tuple[str, int]:
     """The settings hash and base seed of summary.json's runs."""
-    return settings_hash(summary["settings"]), int(summary["settings"]["seed"])
+    return settings_hash(summary_settings(summary)), int(summary["settings"]["seed"])
 
 
 def _of(exp: Results) -> str:
@@ -319,14 +320,27 @@ def _origin_note(exp: Results) -> list[str]:
     if store is None:
         return []
     name, seed = _current(exp.summary)
-    groups = store.rows.groupby(["settings", "seed", "controller"]).ngroups
     return [
         f"**Settings.** Tables, figures and verdicts are from settings `{name}` "
         f"(`{STORE}/{SETTINGS}/{name}.yaml`), base seed {seed}; the results store holds "
-        f"{len(store.rows)} robot-run rows of {groups} settings × seed × controller "
-        "groups, all listed under [Results store](#results-store).",
+        f"{_holdings(store)}, all listed under [Results store](#results-store).",
         "",
     ]
+
+
+def _holdings(store: Store) -> str:
+    """ "180 rows (one per robot of a run): 60 runs of 3 settings hashes, 1 seed, 2
+    controllers, 1 sweep" """
+    rows = store.rows
+    runs = len(rows.drop_duplicates(["settings", "seed", "controller", "run"]))
+    counts = [
+        (rows["settings"].nunique(), "settings hash", "settings hashes"),
+        (rows["seed"].nunique(), "seed", "seeds"),
+        (rows["controller"].nunique(), "controller", "controllers"),
+        (rows["sweep"].nunique(), "sweep", "sweeps"),
+    ]
+    parts = [f"{n} {one if n == 1 else many}" for n, one, many in counts if n]
+    return f"{len(rows)} rows (one per robot of a run): {runs} runs of {', '.join(parts)}"
 
 
 def _report_text(exp: Results, t1: pd.DataFrame, t2: pd.DataFrame) -> str:
@@ -366,7 +380,8 @@ def _report_text(exp: Results, t1: pd.DataFrame, t2: pd.DataFrame) -> str:
     lines += verdict_section(exp)
     lines += _figures_section(exp)
     if exp.store is not None:
-        lines += store_section(exp.store, _current(summary), tables.controllers(summary))
+        tabled = [(run["controller"], run["run"]) for run in summary["runs"]]
+        lines += store_section(exp.store, _current(summary), tabled)
     return "\n".join(lines).rstrip() + "\n"
 
 

@@ -26,6 +26,12 @@ STORE = "store"  # <experiment>/store/: results.parquet, results.csv, settings/<
 PARQUET, CSV, SETTINGS = "results.parquet", "results.csv", "settings"
 EARLIER = "earlier"  # <experiment>/earlier/<hash>-seed<S>/: an earlier setting's traces
 KEY = ("controller", "settings", "seed", "run", "robot")  # one store row per key
+# every store column, in order: the experiment, KEY, the controller's label, the statistics of
+# metrics.STAT_KEYS (but robot, a key), then where the row came from
+STATISTICS = tuple(k for k in metrics.STAT_KEYS if k != "robot")
+ORIGIN = ("trace", "command", "sweep", "source", "written", "fpfm", "code", "libm")
+COLUMNS = ("experiment", *KEY, "label", *STATISTICS, *ORIGIN)
+FORMAT_KEY, FORMAT = "fpfm_store_format", 1  # results.parquet's metadata: its columns' version
 UNHASHED = (("runs",), ("seed",), ("description",), ("paper",), ("controller", "kind"))
 
 
@@ -42,9 +48,24 @@ def hashed_settings(settings: dict[str, Any]) -> dict[str, Any]:
 
 
 def settings_hash(settings: dict[str, Any]) -> str:
-    """12 hex digits of SHA-256 over :func:`hashed_settings` as canonical JSON (sorted keys)."""
+    """12 hex digits of SHA-256 over :func:`hashed_settings` as canonical JSON (sorted keys).
+
+    ``settings`` has its derived sections written out (``controller.fis`` the FIS in force,
+    ``controller.gains`` the baseline's gains: :func:`summary_settings`,
+    ``fpfm_cli.sweep.expanded``), so the same runs get one hash whether a YAML derives them or
+    writes them out, and a change of what they derive from changes it."""
     text = json.dumps(hashed_settings(settings), sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def summary_settings(summary: dict[str, Any]) -> dict[str, Any]:
+    """summary.json's settings with its ``fis`` and ``fixed_gains`` (those the runs used) as
+    ``controller.fis`` and ``controller.gains``: what :func:`settings_hash` hashes."""
+    settings = copy.deepcopy(summary["settings"])
+    for key, part in (("fis", "fis"), ("fixed_gains", "gains")):
+        if summary.get(key) is not None:
+            settings["controller"][part] = copy.deepcopy(summary[key])
+    return settings
 
 
 def group_name(settings: dict[str, Any]) -> str:
@@ -61,7 +82,8 @@ class Store:
 
 
 def load_store(folder: Path) -> Store | None:
-    """``folder/store`` (None if the folder has none); :class:`FpfmError` naming a bad file."""
+    """``folder/store`` (None if the folder has none), its format and every column checked;
+    :class:`FpfmError` naming a bad file."""
     root = Path(folder) / STORE
     path = root / PARQUET
     if not path.exists():
@@ -70,17 +92,29 @@ def load_store(folder: Path) -> Store | None:
         rows = pd.read_parquet(path)
     except (OSError, ValueError) as exc:
         raise FpfmError(problem(str(path), "", "a Parquet results store", str(exc))) from None
-    missing = [k for k in KEY if k not in rows.columns]
+    found = rows.attrs.get(FORMAT_KEY, FORMAT)  # unrecorded: the columns tell
+    if found != FORMAT:
+        raise FpfmError(
+            problem(str(path), FORMAT_KEY, f"store format {FORMAT} (this fpfm's)", found)
+        )
+    missing = [c for c in COLUMNS if c not in rows.columns]
     if missing:
-        raise FpfmError(problem(str(path), "columns", "the store's key", f"no {missing}"))
+        expected = f"the columns of store format {FORMAT} (docs/results.md)"
+        raise FpfmError(problem(str(path), "columns", expected, f"no {', '.join(missing)}"))
+    expected = "the settings of a stored hash"
     settings = {}
     for name in sorted(set(rows["settings"])):
         source = root / SETTINGS / f"{name}.yaml"
         try:
             settings[name] = yaml.safe_load(source.read_text(encoding="utf-8"))
-        except (OSError, yaml.YAMLError) as exc:
-            expected = "the settings of a stored hash"
-            raise FpfmError(problem(str(source), "", expected, exc)) from None
+        except FileNotFoundError:
+            raise FpfmError(problem(str(source), "", expected, "no such file")) from None
+        except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+            why = getattr(exc, "strerror", None) or str(exc).splitlines()[0]
+            raise FpfmError(problem(str(source), "", expected, why)) from None
+        if not isinstance(settings[name], dict):
+            found_type = type(settings[name]).__name__
+            raise FpfmError(problem(str(source), "", expected, f"a {found_type}"))
     return Store(rows, settings)
 
 

@@ -1,10 +1,11 @@
-"""report.md's "Results store" section: every settings hash × seed × controller an experiment
-folder's store holds (docs/results.md), each with its runs' statistics and what its settings
-change against those the report's tables are from."""
+"""report.md's "Results store" section: every settings hash × seed × controller that `fpfm
+run` and `fpfm compare` added to an experiment folder's store (docs/results.md), each with its
+runs' statistics and what its settings change against those the report's tables are from, and
+one line per sweep that added runs (its cells are in its own sweep.md)."""
 
 from __future__ import annotations
 
-from collections.abc import Collection
+from collections.abc import Collection, Iterable
 from typing import Any
 
 import pandas as pd
@@ -58,28 +59,51 @@ def _per_run(rows: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
+def run_ranges(runs: Iterable[int]) -> str:
+    """``1–3, 5, 7–8``: run numbers as ranges of consecutive runs."""
+    spans: list[list[int]] = []
+    for run in sorted(set(runs)):
+        if spans and run == spans[-1][1] + 1:
+            spans[-1][1] = run
+        else:
+            spans.append([run, run])
+    return ", ".join(f"{a}" if a == b else f"{a}–{b}" for a, b in spans)
+
+
+def runs_text(runs: Collection[int]) -> str:
+    """``3 (runs 1–3)``, ``1 (run 4)``, ``3 (runs 1, 3, 5)``."""
+    return f"{len(runs)} (run{'s' if len(runs) != 1 else ''} {run_ranges(runs)})"
+
+
 def _origin(rows: pd.DataFrame) -> str:
     """Which commands wrote a group, when last, with which fpfm and code digest."""
     pairs = zip(rows["fpfm"], rows["code"], strict=True)
     code = ", ".join(f"{version} ({digest})" for version, digest in dict.fromkeys(pairs))
     commands = ", ".join(sorted(set(rows["command"])))
-    return f"{commands}, {rows['written'].max()}, fpfm {code}"
+    written = rows["written"].dropna()
+    return f"{commands}, {written.max() if len(written) else 'time unknown'}, fpfm {code}"
+
+
+def _commands(store: Store) -> pd.DataFrame:
+    """The rows no sweep wrote (``fpfm run``, ``fpfm compare``, Python's appends)."""
+    return store.rows[store.rows["sweep"].isna()]
 
 
 def group_table(
-    store: Store, current: tuple[str, int] | None, shown: Collection[str] = ()
+    store: Store, current: tuple[str, int] | None, tabled: Collection[tuple[str, int]] = ()
 ) -> pd.DataFrame:
-    """One row per settings × seed × controller: runs, measures (mean [95 % CI] over runs),
-    arrivals and contacts, origin; "tables above" marks the runs of the ``current`` settings and
-    seed whose controller is one of ``shown`` (those of summary.json: the report's tables)."""
+    """One row per settings × seed × controller of the rows no sweep wrote: runs, measures
+    (mean [95 % CI] over runs), arrivals and contacts, origin; "tables above" names the runs of
+    the ``current`` settings and seed that are in ``tabled``, summary.json's (controller, run)
+    pairs: those the report's tables are from."""
     table = {}
-    for (name, seed, controller), rows in store.rows.groupby(GROUP, sort=True):
+    for (name, seed, controller), rows in _commands(store).groupby(GROUP, sort=True):
         runs = _per_run(rows)
         row = {}
         if current is not None:
-            above = (name, int(seed)) == current and controller in shown
-            row["tables above"] = "yes" if above else ""
-        row["runs"] = f"{len(runs)} (runs {runs.index.min()}–{runs.index.max()})"
+            above = [r for c, r in tabled if c == controller] if (name, seed) == current else []
+            row["tables above"] = f"runs {run_ranges(above)}" if above else ""
+        row["runs"] = runs_text(runs.index)
         for column, heading, decimals, _ in MEASURES:
             row[heading] = mean_interval(runs[column].dropna()).text(decimals)
         row["arrived (robot-runs)"] = f"{runs['arrived'].sum()}/{runs['robots'].sum()}"
@@ -89,17 +113,33 @@ def group_table(
     return pd.DataFrame.from_dict(table, orient="index")
 
 
+def sweep_lines(store: Store) -> list[str]:
+    """One line per sweep that added rows: its folder's sweep.md, what the store holds of it."""
+    lines = []
+    for name, rows in store.rows[store.rows["sweep"].notna()].groupby("sweep", sort=True):
+        runs = rows.drop_duplicates(["settings", "seed", "controller", "run"])
+        hashes, seeds = rows["settings"].nunique(), ", ".join(map(str, sorted(set(rows["seed"]))))
+        controllers = ", ".join(f"`{c}`" for c in dict.fromkeys(rows["controller"]))
+        lines.append(
+            f"- [`{name}`]({name}/sweep.md): {len(runs)} runs of {hashes} settings "
+            f"hash{'es' if hashes != 1 else ''} × {controllers}, base seed {seeds}; "
+            f"{_origin(rows)}"
+        )
+    return lines
+
+
 def store_section(
-    store: Store, current: tuple[str, int] | None, shown: Collection[str] = ()
+    store: Store, current: tuple[str, int] | None, tabled: Collection[tuple[str, int]] = ()
 ) -> list[str]:
-    """The section: the table of every group (:func:`group_table`), then each other hash's
-    differing settings (against ``current``'s, the report's tables', else the first hash)."""
-    name = current[0] if current is not None else min(store.settings)
+    """The section: the table of every group no sweep wrote (:func:`group_table`), each of its
+    other hashes' differing settings (against ``current``'s, the report's tables', else the
+    first hash), then a line per sweep (:func:`sweep_lines`)."""
+    table = group_table(store, current, tabled)
     marked = (
         ""
         if current is None
         else f' "tables above": the runs the tables, figures and verdicts above are from '
-        f"(settings `{name}`, seed {current[1]}, with traces in `runs/`)."
+        f"(settings `{current[0]}`, seed {current[1]}, with traces in `runs/`)."
     )
     lines = [
         "## Results store",
@@ -109,16 +149,27 @@ def store_section(
         f"mean over runs [{PERCENT} interval] of each run's robot mean (clearance: the run's "
         f"minimum, stuck time: its maximum).{marked}",
         "",
-        markdown_table(group_table(store, current, shown)),
     ]
-    reference = store.settings.get(name)
-    others = [h for h in store.settings if h != name]
-    if reference is None or not others:
-        return lines
-    lines += [f"Settings of the other hashes where they differ from `{name}` (its value):", ""]
-    for other in others:
-        found = differences(store.settings[other], reference)
-        shown = "; ".join(escape(d) for d in found[:DIFFERENCES_SHOWN])
-        more = len(found) - DIFFERENCES_SHOWN
-        lines.append(f"- `{other}`: {shown or 'none'}" + (f"; and {more} more" if more > 0 else ""))
-    return [*lines, ""]
+    if len(table):
+        lines += [markdown_table(table)]
+    hashes = sorted(set(_commands(store)["settings"]))
+    name = current[0] if current is not None and current[0] in hashes else min(hashes, default="")
+    others = [h for h in hashes if h != name]
+    if others:
+        lines += [f"Settings of the other hashes where they differ from `{name}` (its value):", ""]
+        for other in others:
+            found = differences(store.settings[other], store.settings[name])
+            listed = "; ".join(escape(d) for d in found[:DIFFERENCES_SHOWN])
+            more = len(found) - DIFFERENCES_SHOWN
+            tail = f"; and {more} more" if more > 0 else ""
+            lines.append(f"- `{other}`: {listed or 'none'}{tail}")
+        lines.append("")
+    sweeps = sweep_lines(store)
+    if sweeps:
+        lines += [
+            "Sweeps (each cell's statistics are in its sweep.md, every run's rows in the store):",
+            "",
+            *sweeps,
+            "",
+        ]
+    return lines
