@@ -94,7 +94,7 @@ def _frame(
         for c in frame.columns
         if c not in TEXT
     }
-    return frame.astype(types | {c: "object" for c in TEXT})
+    return frame.astype(types | {c: "str" for c in TEXT})
 
 
 def rows(
@@ -248,7 +248,7 @@ def _write_store(
             frame["controller"], frame["settings"], frame["seed"], frame["run"], strict=True
         )
     ]
-    frame = frame[list(COLUMNS)]
+    frame = frame[list(COLUMNS)].astype({c: "str" for c in TEXT})  # null-only columns too
     frame.attrs = {FORMAT_KEY: FORMAT}
     (destination / SETTINGS).mkdir(parents=True, exist_ok=True)
     if (previous / SETTINGS).is_dir():
@@ -283,7 +283,7 @@ def record(
     one its claim is about), then that of the kept runs, then the new ones'."""
     fresh = {(run["controller"], run["run"]) for run in new}
     runs = [run for run in kept if (run["controller"], run["run"]) not in fresh] + new
-    order = list(dict.fromkeys([*first, *(run["controller"] for run in runs)]))
+    order = list(dict.fromkeys([*first, *(run["controller"] for run in [*kept, *new])]))
     runs.sort(key=lambda run: (order.index(run["controller"]), run["run"]))
     write_summary(staging, summary_record(exp, source, runs))
     (staging / STORE).mkdir()

@@ -268,13 +268,21 @@ def sweep(
                 staged.publish()
             finally:
                 recover(folder)
-            results_store.append_runs(
+            parquet = results_store.append_runs(
                 out / base.name,
                 [(cell.experiment, entries) for cell, _, entries in store.runs()],
                 "sweep",
                 str(path),
+                sweep=folder.name,
             )
-            written = [folder / p.name for p in written]
+            written = [*(folder / p.name for p in written), parquet.parent]
+            report_md = out / base.name / "report.md"
+            if report_md.exists():  # never stale: rebuilt from the store, as fpfm report would
+                from fpfm_cli.analysis.report import build_report
+
+                report_md.unlink()
+                build_report(out / base.name)
+                written.append(report_md)
     summary = Table(title=f"{base.name}: where the claim holds (all robot-runs arrive, no stall)")
     first = sweep_report.STATISTICS[metrics[0]]
     for col in ("controller", "cells held", "mean success [%]", f"mean {first.heading}"):
@@ -291,5 +299,6 @@ def sweep(
         )
     console.print(summary)
     console.print(
-        f"{len(job_list)} runs in {wall:.1f} s; wrote: {markup(', '.join(map(str, written)))}"
+        f"{len(job_list)} run{'' if len(job_list) == 1 else 's'} in {wall:.1f} s; "
+        f"wrote: {markup(', '.join(map(str, written)))}"
     )

@@ -17,7 +17,7 @@ from conftest import MINIMAL
 from fpfm_cli import store
 from fpfm_cli.analysis.metrics import STAT_KEYS
 from fpfm_cli.analysis.results import KEY, load_store, settings_hash, summary_settings
-from fpfm_cli.loading import load_experiment, parse_experiment, resolved_dict
+from fpfm_cli.loading import load_experiment, parse_experiment
 from fpfm_cli.sweep import expanded
 from fpfm_cli.trace import file_sha256
 
@@ -194,9 +194,7 @@ def test_the_settings_hash_ignores_what_is_a_key_or_a_count():
         _experiment(seed=3, runs=9, description="other words", controller={"kind": "fixed"})
     )
     assert settings_hash(same) == settings_hash(base)
-    assert settings_hash(expanded(_experiment(controller={"r_obs": 0.2}))) != (
-        settings_hash(base)
-    )
+    assert settings_hash(expanded(_experiment(controller={"r_obs": 0.2}))) != (settings_hash(base))
 
 
 def test_parquet_and_csv_agree_and_duckdb_reads_the_store(cli, write_yaml, tmp_path):
@@ -288,3 +286,178 @@ def test_an_append_without_traces_leaves_a_run_with_a_trace_as_it_was(cli, write
     assert cli("report", folder).exit_code == 0
     report = (folder / "report.md").read_text()
     assert "seed 0 `fis` | runs 1–2 |" in report and "seed 0 `fixed` |  |" in report
+
+
+def _controllers(folder: Path) -> list[str]:
+    return list(dict.fromkeys(run["controller"] for run in _summary(folder)["runs"]))
+
+
+def test_compare_puts_its_controllers_first_and_run_keeps_the_order(cli, write_yaml, tmp_path):
+    exp, out = write_yaml(SHORT), tmp_path / "out"
+    folder = out / "mini"
+    compare = ("compare", exp, "--jobs", "1", "--out", out, "--controllers")
+    assert cli(*compare, "fixed,fis", "--runs", "2").exit_code == 0
+    assert _controllers(folder) == ["fixed", "fis"]
+    # fewer runs: the kept fixed run 2 stays, yet the claim is about fis as asked
+    assert cli(*compare, "fis,fixed", "--runs", "1").exit_code == 0
+    assert _controllers(folder) == ["fis", "fixed"]
+    assert "against" in (folder / "compare.md").read_text()
+    # fpfm run replacing every run of the first controller keeps it first
+    assert cli("run", exp, "--runs", "2", "--jobs", "1", "--out", out).exit_code == 0
+    assert _controllers(folder) == ["fis", "fixed"]
+    # ... and a controller new to the folder comes last
+    run = ("run", exp, "--runs", "1", "--jobs", "1", "--out", out)
+    assert cli(*run, "--controller", "examples.my_controller:make").exit_code == 0
+    assert _controllers(folder) == ["fis", "fixed", "examples.my_controller:make"]
+
+
+def test_rows_name_their_controllers_label_and_an_absolute_source(
+    cli, write_yaml, tmp_path, monkeypatch
+):
+    exp, out = write_yaml(SHORT), tmp_path / "out"
+    monkeypatch.chdir(tmp_path)
+    assert cli("compare", "exp.yaml", "--runs", "1", "--jobs", "1", "--out", "out").exit_code == 0
+    rows = _rows(out / "mini")
+    labels = {run["controller"]: run["label"] for run in _summary(out / "mini")["runs"]}
+    assert dict(zip(rows["controller"], rows["label"], strict=True)) == labels
+    assert set(rows["source"]) == {str(exp.resolve())}
+
+
+def test_a_sweep_keeps_traced_rows_folds_into_one_line_and_rebuilds_report_md(
+    cli, write_yaml, tmp_path
+):
+    exp, out = write_yaml(SHORT), tmp_path / "out"
+    folder = out / "mini"
+    assert cli("run", exp, "--jobs", "1", "--out", out).exit_code == 0
+    assert cli("report", folder).exit_code == 0
+    before = _rows(folder)
+    sweep = ("sweep", exp, "--controllers", "fis", "--runs", "3", "--jobs", "1", "--out", out)
+    result = cli(*sweep, "--vary", "comms.delay=0,0.2")
+    assert result.exit_code == 0, result.output
+    assert str(folder / "store") in result.output.replace("\n", "")  # the store is listed
+    rows = _rows(folder)
+    # the delay = 0 cell has the base's settings: runs 1-2 stay run's, with their traces
+    pd.testing.assert_frame_equal(rows[rows["sweep"].isna()].reset_index(drop=True), before)
+    swept = rows[rows["sweep"].notna()]
+    assert set(swept["command"]) == {"sweep"} and swept["trace"].isna().all()
+    assert len(swept.drop_duplicates(["settings", "run"])) == 3 + 1  # base run 3, other cell 1-3
+    (name,) = set(swept["sweep"])
+    assert (folder / name / "sweep.md").is_file()
+    # report.md was rebuilt from the store: the tables' runs, and the sweep in one line
+    report = (folder / "report.md").read_text()
+    assert "seed 0 `fis` | runs 1–2 | 2 (runs 1–2) |" in report
+    assert f"- [`{name}`]({name}/sweep.md): 4 runs of 2 settings hashes × `fis`" in report
+    assert "comms.delay" not in report.split("## Results store")[1].split("Sweeps")[0]
+    # the same sweep again runs nothing and re-stamps nothing
+    assert cli(*sweep, "--vary", "comms.delay=0,0.2").exit_code == 0
+    pd.testing.assert_frame_equal(_rows(folder), rows)
+
+
+def test_a_folder_from_before_the_store_gets_every_run_of_its_summary(cli, write_yaml, tmp_path):
+    exp, out = write_yaml(SHORT), tmp_path / "out"
+    folder = out / "mini"
+    assert cli("compare", exp, "--runs", "2", "--jobs", "1", "--out", out).exit_code == 0
+    compared = _stats_of(_summary(folder))
+    for path in sorted((folder / "store").rglob("*"), reverse=True):
+        path.rmdir() if path.is_dir() else path.unlink()
+    (folder / "store").rmdir()
+    assert cli("run", exp, "--runs", "1", "--jobs", "1", "--out", out).exit_code == 0
+    rows = _rows(folder)
+    stored = {(r.controller, r.seed, r.run, r.robot): r.avg_E_t for r in rows.itertuples()}
+    assert stored == compared
+    recovered = rows[rows["command"] == store.RECOVERED]
+    assert set(zip(recovered["controller"], recovered["run"], strict=True)) == {
+        ("fis", 2),
+        ("fixed", 1),
+        ("fixed", 2),
+    }
+    assert recovered["trace"].notna().all() and recovered["written"].isna().all()
+
+
+@pytest.mark.parametrize(
+    ("damage", "message"),
+    [
+        (
+            lambda f: f.drop(columns=["avg_E_f", "label"]),
+            "columns: expected the columns of store format 1 (docs/results.md), "
+            "found 'no label, avg_E_f'",
+        ),
+        (
+            lambda f: _format(f, 2),
+            "fpfm_store_format: expected store format 1 (this fpfm's), found 2",
+        ),
+    ],
+)
+def test_a_store_of_another_format_is_refused_in_one_line(cli, tmp_path, damage, message):
+    folder = tmp_path / "reports" / "mini"
+    _append(folder, _experiment(), _entry("fis", 1, 0, 1.0))
+    path = folder / "store" / "results.parquet"
+    damage(pd.read_parquet(path)).to_parquet(path)
+    result = cli("report", folder)
+    assert result.exit_code == 2
+    assert result.output.strip().replace("\n", "") == f"error: {path}: {message}"
+
+
+def _format(frame: pd.DataFrame, version: int) -> pd.DataFrame:
+    frame.attrs = {"fpfm_store_format": version}
+    return frame
+
+
+def test_a_missing_settings_file_is_named(cli, tmp_path):
+    folder = tmp_path / "reports" / "mini"
+    _append(folder, _experiment(), _entry("fis", 1, 0, 1.0))
+    (yaml_file,) = (folder / "store" / "settings").glob("*.yaml")
+    yaml_file.unlink()
+    result = cli("report", folder)
+    assert result.exit_code == 2
+    assert result.output.replace("\n", "") == (
+        f"error: {yaml_file}: expected the settings of a stored hash, found 'no such file'"
+    )
+
+
+def test_a_damaged_store_is_refused_before_any_run(cli, write_yaml, tmp_path, monkeypatch):
+    exp, out = write_yaml(SHORT), tmp_path / "out"
+    assert cli("run", exp, "--runs", "1", "--jobs", "1", "--out", out).exit_code == 0
+    path = out / "mini" / "store" / "results.parquet"
+    path.write_bytes(path.read_bytes()[:100])
+    before = _snapshot(out)
+
+    def no_runs(*_args, **_kwargs):
+        raise AssertionError("the runs started")
+
+    monkeypatch.setattr("fpfm_cli.cli.execute", no_runs)
+    result = cli("run", exp, "--seed", "3", "--jobs", "1", "--out", out)
+    assert result.exit_code == 2, result.output
+    assert "a Parquet results store" in result.output
+    assert _snapshot(out) == before
+
+
+def test_written_out_derived_settings_share_the_hash_and_only_real_differences_are_listed(
+    cli, tmp_path
+):
+    folder = tmp_path / "reports" / "mini"
+    base = _experiment()
+    # as a sweep cell writes them: the derived FIS and gains written out, one setting changed
+    written = expanded(base) | {"name": "mini"}
+    written["controller"]["perception"]["model"] = "grouped"
+    cell = parse_experiment(written, "cell.yaml")
+    same = expanded(base)
+    _append(folder, base, _entry("fis", 1, 0, 1.0))
+    _append(folder, parse_experiment(same, "same.yaml"), _entry("fis", 2, 0, 1.0))
+    _append(folder, cell, _entry("fixed", 1, 0, 2.0))
+    rows = _rows(folder)
+    assert rows["settings"].nunique() == 2
+    assert cli("report", folder).exit_code == 0
+    report = (folder / "report.md").read_text()
+    (line,) = [
+        x for x in report.splitlines() if x.startswith(f"- `{settings_hash(expanded(cell))}`")
+    ]
+    assert line.endswith(": controller.perception.model = grouped (per_beam)")
+
+
+def test_run_numbers_are_written_as_ranges():
+    from fpfm_cli.analysis.store_report import run_ranges, runs_text
+
+    assert run_ranges([8, 1, 2, 3, 5, 7]) == "1–3, 5, 7–8"
+    assert runs_text([4]) == "1 (run 4)"
+    assert runs_text([1, 3]) == "2 (runs 1, 3)"
