@@ -2,10 +2,13 @@
 
 ``<experiment>/store/results.parquet`` (and its twin ``results.csv``) has one row per
 controller × settings hash × seed × run × robot (:data:`~fpfm_cli.analysis.results.KEY`)
-with every statistic of :func:`fpfm_cli.analysis.metrics.robot_statistics`, the trace that
-holds the run (when one was kept) and where the row came from; ``store/settings/<hash>.yaml``
-is the resolved YAML each hash stands for. A command adds rows: a row with the key of an
-earlier one replaces it, every other row is kept (docs/results.md).
+with the controller's label, every statistic of
+:func:`fpfm_cli.analysis.metrics.robot_statistics`, the trace that holds the run (when one was
+kept) and where the row came from (:data:`~fpfm_cli.analysis.results.COLUMNS`);
+``store/settings/<hash>.yaml`` is the resolved YAML each hash stands for. A command adds rows:
+a row with the key of an earlier one replaces it, unless the new row has no trace and the
+stored one has a trace or the same result (:func:`_merged`); every other row is kept, and a
+run of a summary.json the store lacks gets a row (docs/results.md).
 
 Traces stay per-run files. ``summary.json`` and ``runs/`` hold the runs of one group (a
 settings hash and base seed, :func:`~fpfm_cli.analysis.results.group_name`): a command on
@@ -20,7 +23,7 @@ For ``fpfm run`` and ``fpfm compare``, inside :func:`fpfm_cli.outputs.transactio
 
 For a command that keeps no traces (``fpfm sweep``), holding the folder's lock::
 
-    append_runs(folder, [(cell_experiment, runs), ...], "sweep", str(yaml_path))
+    append_runs(folder, [(cell_experiment, runs), ...], "sweep", str(yaml_path), sweep=name)
 
 which publishes the new ``store/`` alone, by the same staged exchange. Either way a failed or
 interrupted command leaves the previous store exactly as it was.

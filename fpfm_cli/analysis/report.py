@@ -42,7 +42,7 @@ from fpfm_cli.analysis.results import (
     summary_settings,
 )
 from fpfm_cli.analysis.stats import MIN_PAIRS, PERCENT, RESAMPLES, SEED, mean_interval
-from fpfm_cli.analysis.store_report import store_section
+from fpfm_cli.analysis.store_report import run_ranges, store_section
 from fpfm_cli.analysis.verdict import verdict_section
 from fpfm_cli.errors import FpfmError
 from fpfm_cli.io import atomic_savefig, atomic_write, atomic_write_text
@@ -66,7 +66,10 @@ def _settings_section(exp: Results) -> list[str]:
     why = " (the first controller of the runs)" if many else ""
     obstacles = ", ".join(f"{k}: {len(v)}" for k, v in g["obstacles"].items() if v)
     seeds = sorted({run["seed"] for run in runs})
-    streams = f" (runs {runs[0]['run']}–{runs[-1]['run']}, one random stream each)"
+    numbers = [run["run"] for run in runs]
+    streams = (
+        f" ({'runs' if len(numbers) > 1 else 'run'} {run_ranges(numbers)}, one random stream each)"
+    )
     d_star = sorted({float(number(d)) for _, _, d in metrics.formation_pairs(g)})
     rows = {
         "analysed controller (tables, figures)": (
@@ -240,9 +243,9 @@ def _run_count(table: pd.DataFrame) -> int:
 
 
 def _tabled(table: pd.DataFrame) -> str:
-    """ "runs 1–5" (or "run 1") of a long table."""
+    """ "runs 1–5" (or "run 1", "runs 1–3, 5") of a long table."""
     runs = sorted(table["run"].unique())
-    return f"runs {runs[0]}–{runs[-1]}" if len(runs) > 1 else f"run {runs[0]}"
+    return f"runs {run_ranges(runs)}" if len(runs) > 1 else f"run {runs[0]}"
 
 
 def _first_runs(table: pd.DataFrame) -> pd.DataFrame:
