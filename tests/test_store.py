@@ -181,8 +181,8 @@ def test_the_store_has_every_statistic_and_the_settings_it_hashes(tmp_path):
     found = load_store(folder)
     assert found is not None
     assert set(STAT_KEYS) <= set(found.rows.columns)
-    (name,) = found.settings
-    assert name == settings_hash(found.settings[name]) == settings_hash(expanded(exp))
+    (name,) = set(found.rows["settings"])
+    assert name == settings_hash(found.settings(name)) == settings_hash(expanded(exp))
     # the stored YAML is an experiment of its own, with the same hash
     stored = folder / "store" / "settings" / f"{name}.yaml"
     assert settings_hash(expanded(load_experiment(stored))) == name

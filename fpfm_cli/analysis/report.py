@@ -332,18 +332,24 @@ def _origin_note(exp: Results) -> list[str]:
 
 
 def _holdings(store: Store) -> str:
-    """ "180 rows (one per robot of a run): 60 runs of 3 settings hashes, 1 seed, 2
-    controllers, 1 sweep" """
+    """ "18 rows (one per robot of a run) of 6 runs: 2 settings hashes, 1 seed, 1 controller;
+    4 of the runs from 1 sweep" """
     rows = store.rows
-    runs = len(rows.drop_duplicates(["settings", "seed", "controller", "run"]))
+    key = ["settings", "seed", "controller", "run"]
+    runs, swept = len(rows.drop_duplicates(key)), rows[rows["sweep"].notna()]
     counts = [
         (rows["settings"].nunique(), "settings hash", "settings hashes"),
         (rows["seed"].nunique(), "seed", "seeds"),
         (rows["controller"].nunique(), "controller", "controllers"),
-        (rows["sweep"].nunique(), "sweep", "sweeps"),
     ]
-    parts = [f"{n} {one if n == 1 else many}" for n, one, many in counts if n]
-    return f"{len(rows)} rows (one per robot of a run): {runs} runs of {', '.join(parts)}"
+    text = f"{len(rows)} rows (one per robot of a run) of {runs} runs: " + ", ".join(
+        f"{n} {one if n == 1 else many}" for n, one, many in counts
+    )
+    if len(swept):
+        sweeps = swept["sweep"].nunique()
+        text += f"; {len(swept.drop_duplicates(key))} of the runs from {sweeps} sweep"
+        text += "s" if sweeps > 1 else ""
+    return text
 
 
 def _report_text(exp: Results, t1: pd.DataFrame, t2: pd.DataFrame) -> str:

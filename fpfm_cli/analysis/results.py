@@ -75,15 +75,32 @@ def group_name(settings: dict[str, Any]) -> str:
 
 @dataclass(frozen=True)
 class Store:
-    """An experiment folder's results store: the rows and the settings of each hash."""
+    """An experiment folder's results store: the rows, and the settings of each hash (read
+    when asked for: a sweep's store holds thousands)."""
 
     rows: pd.DataFrame  # one row per KEY, in KEY order
-    settings: dict[str, dict[str, Any]]  # hash -> hashed_settings of that hash
+    root: Path  # <experiment>/store
+
+    def settings(self, name: str) -> dict[str, Any]:
+        """The hashed_settings of hash ``name`` (``settings/<name>.yaml``); :class:`FpfmError`
+        naming the file if it cannot be read."""
+        source = self.root / SETTINGS / f"{name}.yaml"
+        expected = "the settings of a stored hash"
+        try:
+            found = yaml.safe_load(source.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise FpfmError(problem(str(source), "", expected, "no such file")) from None
+        except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+            why = getattr(exc, "strerror", None) or str(exc).splitlines()[0]
+            raise FpfmError(problem(str(source), "", expected, why)) from None
+        if not isinstance(found, dict):
+            raise FpfmError(problem(str(source), "", expected, f"a {type(found).__name__}"))
+        return found
 
 
 def load_store(folder: Path) -> Store | None:
-    """``folder/store`` (None if the folder has none), its format and every column checked;
-    :class:`FpfmError` naming a bad file."""
+    """``folder/store`` (None if the folder has none), its format, every column and that each
+    hash has its settings file checked; :class:`FpfmError` naming a bad file."""
     root = Path(folder) / STORE
     path = root / PARQUET
     if not path.exists():
@@ -101,21 +118,13 @@ def load_store(folder: Path) -> Store | None:
     if missing:
         expected = f"the columns of store format {FORMAT} (docs/results.md)"
         raise FpfmError(problem(str(path), "columns", expected, f"no {', '.join(missing)}"))
-    expected = "the settings of a stored hash"
-    settings = {}
     for name in sorted(set(rows["settings"])):
         source = root / SETTINGS / f"{name}.yaml"
-        try:
-            settings[name] = yaml.safe_load(source.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise FpfmError(problem(str(source), "", expected, "no such file")) from None
-        except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
-            why = getattr(exc, "strerror", None) or str(exc).splitlines()[0]
-            raise FpfmError(problem(str(source), "", expected, why)) from None
-        if not isinstance(settings[name], dict):
-            found_type = type(settings[name]).__name__
-            raise FpfmError(problem(str(source), "", expected, f"a {found_type}"))
-    return Store(rows, settings)
+        if not source.is_file():
+            raise FpfmError(
+                problem(str(source), "", "the settings of a stored hash", "no such file")
+            )
+    return Store(rows, root)
 
 
 # --- summary.json schema (what the report relies on; the runner may write more) --------------

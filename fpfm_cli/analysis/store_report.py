@@ -157,8 +157,9 @@ def store_section(
     others = [h for h in hashes if h != name]
     if others:
         lines += [f"Settings of the other hashes where they differ from `{name}` (its value):", ""]
+        reference = store.settings(name)
         for other in others:
-            found = differences(store.settings[other], store.settings[name])
+            found = differences(store.settings(other), reference)
             listed = "; ".join(escape(d) for d in found[:DIFFERENCES_SHOWN])
             more = len(found) - DIFFERENCES_SHOWN
             tail = f"; and {more} more" if more > 0 else ""
@@ -167,7 +168,8 @@ def store_section(
     sweeps = sweep_lines(store)
     if sweeps:
         lines += [
-            "Sweeps (each cell's statistics are in its sweep.md, every run's rows in the store):",
+            "Sweeps: the runs each added to the store (a run that the table above already "
+            "held stays there), by settings hash; each cell's statistics are in its sweep.md.",
             "",
             *sweeps,
             "",
