@@ -100,22 +100,29 @@ def _frame(
     return frame.astype(types | {c: "str" for c in TEXT})
 
 
+def _origin(command: str, source: str, sweep: str | None) -> dict[str, Any]:
+    """The origin columns of rows a command writes now (``source`` made absolute)."""
+    return {
+        "command": command,
+        "sweep": sweep,
+        "source": str(Path(source).resolve()),
+        "written": datetime.now(UTC).isoformat(timespec="seconds"),
+    } | provenance()
+
+
 def rows(
     exp: Experiment,
     runs: list[dict[str, Any]],
     command: str,
     source: str,
     sweep: str | None = None,
+    settings: dict[str, Any] | None = None,
 ) -> pd.DataFrame:
     """The store rows of runner entries (``fpfm_cli.runner.simulate``) of ``exp``; ``sweep``:
-    the folder of the sweep that ran them, relative to the experiment folder."""
-    origin = {
-        "command": command,
-        "sweep": sweep,
-        "source": str(Path(source).resolve()),
-        "written": datetime.now(UTC).isoformat(timespec="seconds"),
-    } | provenance()
-    return _frame(exp.name, settings_hash(expanded(exp)), exp.seed, runs, origin)
+    the folder of the sweep that ran them, relative to the experiment folder; ``settings``:
+    ``expanded(exp)`` if the caller has it (it evaluates the FIS)."""
+    name = settings_hash(expanded(exp) if settings is None else settings)
+    return _frame(exp.name, name, exp.seed, runs, _origin(command, source, sweep))
 
 
 def _same_result(old: pd.DataFrame, new: pd.DataFrame) -> pd.Series:
@@ -316,13 +323,18 @@ def append_runs(
     batches = [(exp, runs) for exp, runs in batches if runs]
     if not batches:
         return target / PARQUET
+    settings: dict[int, dict[str, Any]] = {}  # a cell's experiment recurs per controller
+    for exp, _ in batches:
+        if id(exp) not in settings:
+            settings[id(exp)] = expanded(exp)
     new = pd.concat(
-        [rows(exp, runs, command, source, sweep) for exp, runs in batches], ignore_index=True
+        [rows(exp, runs, command, source, sweep, settings[id(exp)]) for exp, runs in batches],
+        ignore_index=True,
     )
     staged = Staged(target)
     try:
         staged.path.mkdir(parents=True)
-        _write_store(target, staged.path, folder, new, [expanded(exp) for exp, _ in batches])
+        _write_store(target, staged.path, folder, new, list(settings.values()))
         staged.publish()
     finally:
         recover(target)
