@@ -455,6 +455,15 @@ def test_written_out_derived_settings_share_the_hash_and_only_real_differences_a
     assert line.endswith(": controller.perception.model = grouped (per_beam)")
 
 
+def test_the_settings_a_yaml_changed_are_listed_before_those_derived_from_them():
+    from fpfm_cli.analysis.store_report import differences
+
+    base, moved = expanded(_experiment()), expanded(_experiment(controller={"r_obs": 0.25}))
+    found = differences(moved, base)
+    assert found[0] == "controller.r_obs = 0.25 (0.3)"
+    assert len(found) > 1 and all(d.startswith("controller.fis.") for d in found[1:])
+
+
 def test_run_numbers_are_written_as_ranges():
     from fpfm_cli.analysis.store_report import run_ranges, runs_text
 

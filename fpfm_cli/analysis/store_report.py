@@ -25,6 +25,7 @@ MEASURES = (
 )
 GROUP = ["settings", "seed", "controller"]
 DIFFERENCES_SHOWN = 6
+DERIVED = ("controller.fis.", "controller.gains.")  # written out in every stored settings
 
 
 def flat(settings: Any, prefix: str = "") -> dict[str, Any]:
@@ -39,11 +40,14 @@ def flat(settings: Any, prefix: str = "") -> dict[str, Any]:
 
 
 def differences(settings: dict[str, Any], reference: dict[str, Any]) -> list[str]:
-    """``path = value (reference value)`` for every setting where the two differ."""
+    """``path = value (reference value)`` for every setting where the two differ; those of the
+    sections a YAML may leave derived (:data:`DERIVED`: a change of r_obs moves the FIS's sets)
+    last."""
     ours, theirs = flat(settings), flat(reference)
+    paths = sorted(set(ours) | set(theirs), key=lambda path: (path.startswith(DERIVED), path))
     return [
         f"{path} = {ours.get(path, '—')} ({theirs.get(path, '—')})"
-        for path in sorted(set(ours) | set(theirs))
+        for path in paths
         if ours.get(path) != theirs.get(path)
     ]
 
