@@ -16,7 +16,7 @@ from pydantic_core.core_schema import ErrorType
 from fpfm_cli import controllers, limits, schema_doc
 from fpfm_cli.catalog import resolve_experiment
 from fpfm_cli.config.experiment import Experiment, PathSpec, union_tags
-from fpfm_cli.config.fis import resolve_fis
+from fpfm_cli.config.fis import resolve_fis, spec_to_dict
 from fpfm_cli.config.world import Obstacle
 from fpfm_cli.errors import FpfmError, problem, yaml_path
 from fpfm_cli.scene import check_scene
@@ -412,4 +412,14 @@ def resolved_dict(exp: Experiment) -> dict[str, Any]:
     override (None if none) and editing those ranges in the output still moves the sets."""
     data = exp.model_dump(mode="json", by_alias=True)
     data["controller"]["fis"] = exp._fis_override
+    return data
+
+
+def expanded(exp: Experiment) -> dict[str, Any]:
+    """The resolved experiment with its derived sections written out: ``controller.fis`` the
+    whole FIS in force, ``controller.gains`` the baseline's gains (``fis_free_space``
+    computed). The paths of ``--vary`` name settings of this mapping."""
+    data = resolved_dict(exp)
+    data["controller"]["fis"] = spec_to_dict(exp.fis)
+    data["controller"]["gains"] = controllers.fixed_gains(exp).model_dump()
     return data

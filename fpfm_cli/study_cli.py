@@ -168,7 +168,7 @@ def compare(
                 for k in range(1, exp.runs + 1)
             ]
             results = execute(job_list, jobs)
-            store.record(out_dir, staging, exp, str(path), kept, results, "compare")
+            store.record(out_dir, staging, exp, str(path), kept, results, "compare", kinds)
             names = [p.name for p in write_compare(staging)]
         summary = out_dir / "summary.json"
         with locked(out / OVERVIEW, wait=SHARED_WAIT):
@@ -235,7 +235,7 @@ def sweep(
     from fpfm_cli.catalog import resolve_experiment
     from fpfm_cli.errors import Interrupted
     from fpfm_cli.limits import check_command, check_grid, run_seconds
-    from fpfm_cli.loading import parse_experiment, read_yaml
+    from fpfm_cli.loading import expanded, parse_experiment, read_yaml
     from fpfm_cli.outputs import Staged, locked, recover
 
     with user_errors():
@@ -249,7 +249,7 @@ def sweep(
         path = resolve_experiment(file)
         raw = read_yaml(path) | {k: v for k, v in (("runs", runs), ("seed", seed)) if v is not None}
         base = parse_experiment(raw, str(path))
-        axes = grid.check_axes(axes, grid.expanded(base))
+        axes = grid.check_axes(axes, expanded(base))
         if sweep_report.kind_axis(axes):
             if controllers is not None:
                 raise FpfmError(
@@ -306,13 +306,21 @@ def sweep(
                 staged.publish()
             finally:
                 recover(folder)
-            results_store.append_runs(
+            parquet = results_store.append_runs(
                 out / base.name,
                 [(cell.experiment, entries) for cell, _, entries in store.runs()],
                 "sweep",
                 str(path),
+                sweep=folder.name,
             )
-            written = [folder / p.name for p in written]
+            written = [*(folder / p.name for p in written), parquet.parent]
+            report_md = out / base.name / "report.md"
+            if report_md.exists():  # never stale: rebuilt from the store, as fpfm report would
+                from fpfm_cli.analysis.report import build_report
+
+                report_md.unlink()
+                build_report(out / base.name)
+                written.append(report_md)
     summary = Table(title=f"{base.name}: where the claim holds (all robot-runs arrive, no stall)")
     first = sweep_report.STATISTICS[metrics[0]]
     for col in ("controller", "cells held", "mean success [%]", f"mean {first.heading}"):

@@ -64,7 +64,7 @@ from fpfm_cli.controllers import fixed_gains
 from fpfm_cli.errors import FpfmError, yaml_path
 from fpfm_cli.io import atomic_write_json, atomic_write_text
 from fpfm_cli.limits import MAX_AXIS_VALUES
-from fpfm_cli.loading import parse_experiment, resolved_dict
+from fpfm_cli.loading import expanded, parse_experiment, resolved_dict
 from fpfm_cli.provenance import provenance
 from fpfm_cli.runner import RunJob
 
@@ -175,16 +175,6 @@ def parse_metrics(names: list[str]) -> list[str]:
 
 
 # --- settings the YAML leaves to a derivation ---------------------------------------------
-
-
-def expanded(exp: Experiment) -> dict[str, Any]:
-    """The resolved experiment with its derived sections written out: ``controller.fis`` the
-    whole FIS in force, ``controller.gains`` the baseline's gains (``fis_free_space``
-    computed). The paths of ``--vary`` name settings of this mapping."""
-    data = resolved_dict(exp)
-    data["controller"]["fis"] = spec_to_dict(exp.fis)
-    data["controller"]["gains"] = fixed_gains(exp).model_dump()
-    return data
 
 
 def derived_unit(path: KeyPath) -> KeyPath | None:
@@ -458,7 +448,7 @@ def build_cells(raw: dict[str, Any], axes: list[Axis], source: str) -> list[Cell
 def settings_hash(exp: Experiment) -> str:
     """A cell's settings hash, the results store's (:func:`.results.settings_hash`): the
     sweep's tables, its cells/ and the store join on it."""
-    return results.settings_hash(resolved_dict(exp))
+    return results.settings_hash(expanded(exp))
 
 
 def cell_yaml(cell: Cell) -> str:

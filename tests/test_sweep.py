@@ -23,7 +23,7 @@ from fpfm_cli.analysis import compare, stats, store_report, sweep_report
 from fpfm_cli.analysis.metrics import RUN_VALUE, STAT_KEYS
 from fpfm_cli.config.fis import default_fis
 from fpfm_cli.errors import FpfmError
-from fpfm_cli.loading import parse_experiment
+from fpfm_cli.loading import expanded, parse_experiment
 
 TWO_POSTS = copy.deepcopy(MINIMAL) | {"world": {"obstacles": [
     {"type": "circle", "center": [1.5, 0.4], "radius": 0.1},
@@ -103,7 +103,7 @@ def test_parse_vary_rejects_with_the_argument(argument, message):
     assert line.startswith(f"--vary {argument!r}: ") and message in line
 
 
-VIEW = sweep.expanded(parse_experiment(TWO_POSTS, "two"))
+VIEW = expanded(parse_experiment(TWO_POSTS, "two"))
 DANGER = "controller.fis.inputs.d_obs.sets.Danger.params[3]"
 
 
@@ -243,7 +243,7 @@ def test_a_fis_path_in_the_yamls_own_override_is_set_there():
     fis = default_fis(0.5).inputs["d_obs"].model_dump()
     fis["sets"]["Danger"]["params"] = [0.1, 0.1, 0.12, 0.14]
     raw = TWO_POSTS | {"controller": {"fis": {"inputs": {"d_obs": fis}}}}
-    view = sweep.expanded(parse_experiment(copy.deepcopy(raw), "two"))
+    view = expanded(parse_experiment(copy.deepcopy(raw), "two"))
     axes = sweep.check_axes([sweep.parse_vary(f"{DANGER}=0.16")], view)
     (cell,) = sweep.build_cells(raw, axes, "two.yaml")
     assert cell.experiment.fis.inputs["d_obs"].sets["Danger"].params == [0.1, 0.1, 0.12, 0.16]

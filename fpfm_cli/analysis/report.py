@@ -39,9 +39,10 @@ from fpfm_cli.analysis.results import (
     load_store,
     load_summary,
     settings_hash,
+    summary_settings,
 )
 from fpfm_cli.analysis.stats import MIN_PAIRS, PERCENT, RESAMPLES, SEED, mean_interval
-from fpfm_cli.analysis.store_report import store_section
+from fpfm_cli.analysis.store_report import run_ranges, store_section
 from fpfm_cli.analysis.verdict import verdict_section
 from fpfm_cli.errors import FpfmError
 from fpfm_cli.io import atomic_savefig, atomic_write, atomic_write_text
@@ -65,7 +66,10 @@ def _settings_section(exp: Results) -> list[str]:
     why = " (the first controller of the runs)" if many else ""
     obstacles = ", ".join(f"{k}: {len(v)}" for k, v in g["obstacles"].items() if v)
     seeds = sorted({run["seed"] for run in runs})
-    streams = f" (runs {runs[0]['run']}–{runs[-1]['run']}, one random stream each)"
+    numbers = [run["run"] for run in runs]
+    streams = (
+        f" ({'runs' if len(numbers) > 1 else 'run'} {run_ranges(numbers)}, one random stream each)"
+    )
     d_star = sorted({float(number(d)) for _, _, d in metrics.formation_pairs(g)})
     rows = {
         "analysed controller (tables, figures)": (
@@ -239,9 +243,9 @@ def _run_count(table: pd.DataFrame) -> int:
 
 
 def _tabled(table: pd.DataFrame) -> str:
-    """ "runs 1–5" (or "run 1") of a long table."""
+    """ "runs 1–5" (or "run 1", "runs 1–3, 5") of a long table."""
     runs = sorted(table["run"].unique())
-    return f"runs {runs[0]}–{runs[-1]}" if len(runs) > 1 else f"run {runs[0]}"
+    return f"runs {run_ranges(runs)}" if len(runs) > 1 else f"run {runs[0]}"
 
 
 def _first_runs(table: pd.DataFrame) -> pd.DataFrame:
@@ -301,7 +305,7 @@ def _figures_section(exp: Results) -> list[str]:
 
 def _current(summary: dict[str, Any]) -> tuple[str, int]:
     """The settings hash and base seed of summary.json's runs."""
-    return settings_hash(summary["settings"]), int(summary["settings"]["seed"])
+    return settings_hash(summary_settings(summary)), int(summary["settings"]["seed"])
 
 
 def _of(exp: Results) -> str:
@@ -319,14 +323,33 @@ def _origin_note(exp: Results) -> list[str]:
     if store is None:
         return []
     name, seed = _current(exp.summary)
-    groups = store.rows.groupby(["settings", "seed", "controller"]).ngroups
     return [
         f"**Settings.** Tables, figures and verdicts are from settings `{name}` "
         f"(`{STORE}/{SETTINGS}/{name}.yaml`), base seed {seed}; the results store holds "
-        f"{len(store.rows)} robot-run rows of {groups} settings × seed × controller "
-        "groups, all listed under [Results store](#results-store).",
+        f"{_holdings(store)}, all listed under [Results store](#results-store).",
         "",
     ]
+
+
+def _holdings(store: Store) -> str:
+    """ "18 rows (one per robot of a run) of 6 runs: 2 settings hashes, 1 seed, 1 controller;
+    4 of the runs from 1 sweep" """
+    rows = store.rows
+    key = ["settings", "seed", "controller", "run"]
+    runs, swept = len(rows.drop_duplicates(key)), rows[rows["sweep"].notna()]
+    counts = [
+        (rows["settings"].nunique(), "settings hash", "settings hashes"),
+        (rows["seed"].nunique(), "seed", "seeds"),
+        (rows["controller"].nunique(), "controller", "controllers"),
+    ]
+    text = f"{len(rows)} rows (one per robot of a run) of {runs} runs: " + ", ".join(
+        f"{n} {one if n == 1 else many}" for n, one, many in counts
+    )
+    if len(swept):
+        sweeps = swept["sweep"].nunique()
+        text += f"; {len(swept.drop_duplicates(key))} of the runs from {sweeps} sweep"
+        text += "s" if sweeps > 1 else ""
+    return text
 
 
 def _report_text(exp: Results, t1: pd.DataFrame, t2: pd.DataFrame) -> str:
@@ -366,7 +389,8 @@ def _report_text(exp: Results, t1: pd.DataFrame, t2: pd.DataFrame) -> str:
     lines += verdict_section(exp)
     lines += _figures_section(exp)
     if exp.store is not None:
-        lines += store_section(exp.store, _current(summary), tables.controllers(summary))
+        tabled = [(run["controller"], run["run"]) for run in summary["runs"]]
+        lines += store_section(exp.store, _current(summary), tabled)
     return "\n".join(lines).rstrip() + "\n"
 
 
