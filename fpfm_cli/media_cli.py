@@ -130,7 +130,7 @@ def animate(
             raise FpfmError(f"--every: expected a whole number >= 1, found {every}")
         if width < 160:
             raise FpfmError(f"--width: expected at least 160 px, found {width}")
-        from fpfm_cli.analysis.results import group_name
+        from fpfm_cli.analysis.results import group_name, summary_settings
         from fpfm_cli.controllers import file_stem
 
         stored = find_run(target, controller, run)
@@ -140,7 +140,7 @@ def animate(
         root = _results_root(stored.folder)
         if out is None:
             kinds = "-vs-".join(file_stem(r.entry["controller"]) for r in runs)
-            group = group_name(stored.summary["settings"])
+            group = group_name(summary_settings(stored.summary))
             out = root / ANIMATIONS / group / f"{kinds}-seed{stored.entry['run']}.gif"
         inside = _inside(root, out)
         from fpfm_cli.analysis.animate import (

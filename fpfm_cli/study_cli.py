@@ -23,6 +23,7 @@ from fpfm_cli.cli_core import (
     SeedOpt,
     check_counts,
     console,
+    err_console,
     execute,
     load_file,
 )
@@ -42,14 +43,16 @@ ControllersOpt = Annotated[
 
 
 def parse_controllers(text: str) -> list[str]:
-    """``fis,fixed`` → ["fis", "fixed"]: each registered or importable, distinct, at least one."""
-    from fpfm_cli.controllers import resolve
+    """``fis,fixed`` → ["fis", "fixed"]: each registered or importable, distinct, at least one;
+    each as the name its runs are stored under (:func:`~fpfm_cli.controllers.name_of`)."""
+    from fpfm_cli.controllers import name_of, resolve
 
-    kinds = [k.strip() for k in text.split(",")]
+    given = [k.strip() for k in text.split(",")]
+    for kind in given:
+        resolve(kind, "--controllers")
+    kinds = [name_of(kind) for kind in given]
     if len(set(kinds)) < len(kinds):
         raise FpfmError(f"--controllers: expected distinct controllers, found {text!r}")
-    for kind in kinds:
-        resolve(kind, "--controllers")
     return kinds
 
 
@@ -286,8 +289,13 @@ def sweep(
                 f"[bold]{markup(base.name)}[/] from {markup(path)}: {count(len(cells), 'cell')} × "
                 f"{count(base.runs, 'run')} × "
                 + ("each cell's controller" if kinds is None else count(len(kinds), "controller"))
-                + f" = {count(n_cells * base.runs, 'run')} of {base.steps} steps; "
-                f"{store.kept} cells × controllers kept from an earlier sweep"
+                + f" = {count(n_cells * base.runs, 'run')} of {base.steps} steps"
+                + (
+                    f"; {store.kept} of {n_cells} cells × controllers kept from an earlier run of "
+                    "this sweep"
+                    if store.kept
+                    else ""
+                )
             )
             start = time.perf_counter()
             try:
@@ -315,12 +323,17 @@ def sweep(
             )
             written = [*(folder / p.name for p in written), parquet.parent]
             report_md = out / base.name / "report.md"
-            if report_md.exists():  # never stale: rebuilt from the store, as fpfm report would
+            if report_md.exists():  # rebuilt from the store, as fpfm report would
                 from fpfm_cli.analysis.report import build_report
 
-                report_md.unlink()
-                build_report(out / base.name)
-                written.append(report_md)
+                try:
+                    build_report(out / base.name)
+                    written.append(report_md)
+                except FpfmError as exc:  # the sweep's results stand; the old report is kept
+                    err_console.print(
+                        f"warning: {markup(report_md)} predates this sweep (not rebuilt: "
+                        f"{markup(str(exc))}); run fpfm report once that is fixed"
+                    )
     summary = Table(title=f"{base.name}: where the claim holds (all robot-runs arrive, no stall)")
     first = sweep_report.STATISTICS[metrics[0]]
     for col in ("controller", "cells held", "mean success [%]", f"mean {first.heading}"):

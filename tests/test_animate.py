@@ -194,10 +194,12 @@ def own_copy(results, tmp_path):
 
 
 def test_the_default_replay_survives_the_next_run(own_copy, cli, tmp_path):
-    from fpfm_cli.analysis.results import group_name
-    from fpfm_cli.stored_run import find_run
+    import pandas as pd
 
-    group = group_name(find_run(str(own_copy)).summary["settings"])
+    store = pd.read_parquet(own_copy / "store/results.parquet")  # the hash the store names
+    (settings, seed), *others = store[["settings", "seed"]].drop_duplicates().itertuples(False)
+    assert not others
+    group = f"{settings}-seed{seed}"
     result = cli("animate", own_copy, "--vs", "fixed", "--every", "10", "--width", "320")
     assert result.exit_code == 0, result.output
     made = own_copy / "animations" / group / "fis-vs-fixed-seed1.gif"

@@ -287,9 +287,9 @@ def test_run_value_is_the_worst_robot():
             {"stuck_time": 3.0, "min_clearance": 0.1, "dheading_near_obstacles": None},
         ]
     }
-    assert compare.run_value(run, "stuck_time") == 3.0
-    assert compare.run_value(run, "min_clearance") == 0.1
-    assert compare.run_value(run, "dheading_near_obstacles") is None
+    assert compare.worst_run_value(run, "stuck_time") == 3.0
+    assert compare.worst_run_value(run, "min_clearance") == 0.1
+    assert compare.worst_run_value(run, "dheading_near_obstacles") is None
 
 
 def test_overview_gathers_every_experiment_and_names_old_tables(tmp_path: Path):

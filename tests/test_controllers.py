@@ -233,6 +233,18 @@ def test_an_entry_s_own_name_is_its_name_wherever_it_is_imported_from(tmp_path, 
         controllers.ControllerEntry(reexport_ctl.renamed.factory, name="mine")
 
 
+def test_controllers_options_name_each_controller_as_its_runs_are_stored(tmp_path, monkeypatch):
+    from fpfm_cli.study_cli import parse_controllers
+
+    (tmp_path / "named_ctl.py").write_text(NAMED)
+    (tmp_path / "reexport_ctl.py").write_text("from named_ctl import make as renamed\n")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert parse_controllers("fis, reexport_ctl:renamed") == ["fis", "named_ctl:make"]
+    with pytest.raises(FpfmError, match="expected distinct controllers"):
+        parse_controllers("named_ctl:make,reexport_ctl:renamed")  # one controller, twice
+
+
 def test_builtin_controllers_log_exactly_what_they_declare():
     exp = parse_experiment(MINIMAL, "mini")
     scene = build_scene(exp)

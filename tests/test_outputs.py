@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -110,7 +111,7 @@ def test_a_sweep_keeps_finished_cells_and_resumes(cli, tmp_path: Path, monkeypat
     )
     second = _sweep(cli, exp, tmp_path / "a")
     assert second.exit_code == 0, second.output
-    assert "3 cells × controllers kept" in second.output
+    assert re.search(r"; 3 of \d+ cells × controllers kept", second.output.replace("\n", " "))
     assert sorted(ran) == [1, 2]  # only the missing cell's two runs
     assert (folder / "sweep.csv").read_text() == complete
 

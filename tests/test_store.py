@@ -352,6 +352,23 @@ def test_a_sweep_keeps_traced_rows_folds_into_one_line_and_rebuilds_report_md(
     pd.testing.assert_frame_equal(_rows(folder), rows)
 
 
+def test_a_sweep_whose_report_cannot_be_rebuilt_keeps_report_md_and_says_so(
+    cli, write_yaml, tmp_path
+):
+    exp, out = write_yaml(SHORT), tmp_path / "out"
+    folder = out / "mini"
+    assert cli("run", exp, "--jobs", "1", "--out", out).exit_code == 0
+    assert cli("report", folder).exit_code == 0
+    before = (folder / "report.md").read_bytes()
+    (folder / "runs/fis-seed1.csv").unlink()  # report.md can no longer be rebuilt
+    sweep = ("sweep", exp, "--controllers", "fis", "--runs", "2", "--jobs", "1", "--out", out)
+    result = cli(*sweep, "--vary", "comms.delay=0.1,0.2")
+    assert result.exit_code == 0, result.output
+    assert "predates this sweep" in result.output and "fis-seed1.csv" in result.output
+    assert (folder / "report.md").read_bytes() == before
+    assert len(_rows(folder)) > 0 and "where the claim holds" in result.output
+
+
 def test_a_folder_from_before_the_store_gets_every_run_of_its_summary(cli, write_yaml, tmp_path):
     exp, out = write_yaml(SHORT), tmp_path / "out"
     folder = out / "mini"
@@ -394,7 +411,9 @@ def test_a_store_of_another_format_is_refused_in_one_line(cli, tmp_path, damage,
     damage(pd.read_parquet(path)).to_parquet(path)
     result = cli("report", folder)
     assert result.exit_code == 2
-    assert result.output.strip().replace("\n", "") == f"error: {path}: {message}"
+    from fpfm_cli.analysis.results import REBUILD
+
+    assert result.output.strip().replace("\n", "") == f"error: {path}: {message}{REBUILD}"
 
 
 def _format(frame: pd.DataFrame, version: int) -> pd.DataFrame:

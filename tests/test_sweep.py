@@ -362,7 +362,7 @@ def test_the_store_table_and_the_sweep_combine_a_runs_robots_the_same_way():
     assert store_run.loc[1, "min_clearance"] == sweep_run["min_clearance"] == pytest.approx(0.1)
     assert store_run.loc[1, "avg_E_t"] == pytest.approx(sweep_run["avg_E_t"]) == 0.2
     # compare.md's view of the same run: its worst robot
-    assert compare.run_value({"robots": robots}, "stuck_time") == 5.0
+    assert compare.worst_run_value({"robots": robots}, "stuck_time") == 5.0
 
 
 def test_a_runs_interval_skips_undefined_runs_and_counts_zero_one_values():
@@ -430,7 +430,7 @@ def test_a_three_axis_sweep_with_a_categorical_and_a_fis_axis_maps_the_metric(
     gone.unlink()
     again_result = study("sweep", path, *THREE, "--runs", "2", "--metric", "avg_E_f",
                          "--jobs", "1", "--out", tmp_path / "a")  # fmt: skip
-    assert "15 cells × controllers kept" in again_result.output
+    assert "15 of 16 cells × controllers kept" in again_result.output
     after = {p.name: p.read_bytes() for p in folder.rglob("*.*") if p.suffix != ".png"}
     assert after == before and gone.name in after
 
@@ -612,7 +612,7 @@ def test_a_sweep_over_the_same_axes_with_other_values_keeps_the_first(study, wri
     delays = {f: set(pd.read_csv(f / "sweep_runs.csv")["comms.delay"]) for f in folders}
     assert sorted(map(sorted, delays.values())) == [[0.0, 0.2], [0.4, 0.6]]
     again = study("sweep", path, "--vary", "comms.delay=0,0.2", *common, "--metric", "avg_E_f")
-    assert "2 cells × controllers kept" in again.output  # the same sweep finds its folder
+    assert "2 of 2 cells × controllers kept" in again.output  # the same sweep finds its folder
     assert len(list((tmp_path / "mini").glob("sweep-comms.delay-*"))) == 2
 
 
@@ -686,7 +686,8 @@ def test_a_sweep_with_every_cell_kept_starts_no_runs(study, write_yaml, tmp_path
     again = study(*args)
     assert again.exit_code == 0, again.output
     assert started == [] and "starting" not in again.output
-    assert "2 cells × controllers kept" in again.output and "nothing left to run;" in again.output
+    assert "2 of 2 cells × controllers kept" in again.output
+    assert "nothing left to run;" in again.output
 
 
 # --- wording --------------------------------------------------------------------------------

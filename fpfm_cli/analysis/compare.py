@@ -112,7 +112,7 @@ def claim_of(experiment: str) -> Claim:
 # --- per-run values -----------------------------------------------------------------------
 
 
-def run_value(run: dict[str, Any], statistic: str) -> float | None:
+def worst_run_value(run: dict[str, Any], statistic: str) -> float | None:
     """The run's worst robot for ``statistic`` (:func:`.metrics.worst_robot`; None if no robot
     defines it)."""
     return worst_robot(run["robots"], statistic, MEASURES[statistic].higher_is_better)
@@ -121,13 +121,13 @@ def run_value(run: dict[str, Any], statistic: str) -> float | None:
 _RATE_OF: dict[str, Callable[[dict[str, Any]], float]] = {
     "success": lambda run: sum(s["success"] for s in run["robots"]) / len(run["robots"]),
     "collision": lambda run: float(any(s["collided"] for s in run["robots"])),
-    "stall": lambda run: float((run_value(run, "longest_stuck") or 0.0) > STALL),
+    "stall": lambda run: float((worst_run_value(run, "longest_stuck") or 0.0) > STALL),
 }
 
 
 def per_run(run: dict[str, Any], measure: str) -> float | None:
     """The run's value of a measure of :data:`ALL` (None if undefined)."""
-    return _RATE_OF[measure](run) if measure in RATES else run_value(run, measure)
+    return _RATE_OF[measure](run) if measure in RATES else worst_run_value(run, measure)
 
 
 def run_values(runs: list[dict[str, Any]], measure: str) -> dict[int, float]:

@@ -98,6 +98,10 @@ class Store:
         return found
 
 
+# what to do with a store another fpfm wrote: its runs are also in the folder's summary.json files
+REBUILD = "; move store/ aside: the next fpfm run or compare there rebuilds it from summary.json"
+
+
 def load_store(folder: Path) -> Store | None:
     """``folder/store`` (None if the folder has none), its format, every column and that each
     hash has its settings file checked; :class:`FpfmError` naming a bad file."""
@@ -113,11 +117,13 @@ def load_store(folder: Path) -> Store | None:
     if found != FORMAT:
         raise FpfmError(
             problem(str(path), FORMAT_KEY, f"store format {FORMAT} (this fpfm's)", found)
+            + REBUILD
         )
     missing = [c for c in COLUMNS if c not in rows.columns]
     if missing:
         expected = f"the columns of store format {FORMAT} (docs/results.md)"
-        raise FpfmError(problem(str(path), "columns", expected, f"no {', '.join(missing)}"))
+        found_columns = f"no {', '.join(missing)}"
+        raise FpfmError(problem(str(path), "columns", expected, found_columns) + REBUILD)
     for name in sorted(set(rows["settings"])):
         source = root / SETTINGS / f"{name}.yaml"
         if not source.is_file():
