@@ -116,8 +116,7 @@ def load_store(folder: Path) -> Store | None:
     found = rows.attrs.get(FORMAT_KEY, FORMAT)  # unrecorded: the columns tell
     if found != FORMAT:
         raise FpfmError(
-            problem(str(path), FORMAT_KEY, f"store format {FORMAT} (this fpfm's)", found)
-            + REBUILD
+            problem(str(path), FORMAT_KEY, f"store format {FORMAT} (this fpfm's)", found) + REBUILD
         )
     missing = [c for c in COLUMNS if c not in rows.columns]
     if missing:
