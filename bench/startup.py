@@ -28,7 +28,6 @@ from pathlib import Path
 import yaml
 
 from fpfm_cli.catalog import resolve_experiment
-from fpfm_cli.loading import read_yaml
 
 PHASES = """
 import time, sys
@@ -63,7 +62,8 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=7)
     args = parser.parse_args()
     tmp = Path(tempfile.mkdtemp())
-    data = read_yaml(resolve_experiment("narrow_passage")) | {"duration": 1.0}
+    path = resolve_experiment("narrow_passage")
+    data = yaml.safe_load(path.read_text(encoding="utf-8")) | {"duration": 1.0}
     one, five = tmp / "one.yaml", tmp / "five.yaml"
     one.write_text(yaml.safe_dump(data | {"runs": 1}), encoding="utf-8")
     five.write_text(yaml.safe_dump(data | {"runs": 5}), encoding="utf-8")
