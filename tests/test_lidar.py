@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from fpfm_cli.config.outline import box_polygon
 from fpfm_cli.sim.geometry import Shapes
-from fpfm_cli.sim.lidar import LidarModel
+from fpfm_cli.sim.lidar import LidarModel, measured
 
 RADIUS = 0.105
 EXACT = LidarModel(noise="none")
@@ -188,3 +188,22 @@ def test_ranges_are_rep117_values_never_nan(robots, noise, seed):
     assert not np.isnan(ranges).any()
     finite = ranges[np.isfinite(ranges)]
     assert ((finite >= model.range_min) & (finite <= model.range_max)).all()
+
+
+@pytest.mark.parametrize("noise", ["gaussian", "lds01"])
+def test_measured_kernel_equals_the_numpy_formulation_bit_for_bit(noise):
+    """The fused kernel against σ(min(r, reach)) from ``sigma_at``, then REP 117 by masks."""
+    model = LidarModel(noise=noise, sigma=0.02)
+    rng = np.random.default_rng(3)
+    true = rng.uniform(0.0, model.reach + 0.5, (4, 360))
+    true[0, :20] = np.inf  # nothing hit
+    true[1, :20] = 0.05  # an obstacle touching the robot
+    normals = rng.standard_normal(true.shape)
+    expected = true + normals * model.sigma_at(np.minimum(true, model.reach))
+    expected[expected > model.range_max] = np.inf
+    expected[expected < model.range_min] = -np.inf
+    limits = (model.reach, model.range_min, model.range_max)
+    got = measured(true.copy(), normals, noise == "lds01", model.sigma, *limits)
+    np.testing.assert_array_equal(got, expected)
+    exact = measured(true.copy(), np.empty((0, 360)), False, 0.0, *limits)
+    np.testing.assert_array_equal(np.isinf(exact), (true > 3.5) | (true < 0.12))

@@ -22,6 +22,7 @@ from functools import cached_property
 from typing import Literal
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike
 
 from fpfm_cli.sim.geometry import Shapes, ray_cast
@@ -116,12 +117,14 @@ class LidarModel:
             bodies.reshape(-1, n, 3),
             self.reach if noisy else self.range_max,
         )
-        if noisy:
-            shape = (n, self.beams)
-            noise = np.concatenate([g.standard_normal(shape) for g in rngs])  # type: ignore[union-attr]
-            noise *= self.sigma_at(np.minimum(ranges, self.reach))  # finite σ where nothing is hit
-            ranges += noise
-        ranges = self.rep117(ranges).reshape(n_runs, n, self.beams)
+        noise = np.empty((n_runs, n, self.beams) if noisy else (0, 0, 0))
+        for r, g in enumerate(rngs if noisy else ()):
+            g.standard_normal(out=noise[r])  # type: ignore[union-attr]
+        lds01 = self.noise == "lds01"
+        noise = noise.reshape(-1, self.beams)
+        limits = (self.reach, self.range_min, self.range_max)
+        ranges = measured(ranges, noise, lds01, self.sigma, *limits)
+        ranges = ranges.reshape(n_runs, n, self.beams)
         return ranges if batched else ranges[0]
 
     @cached_property
@@ -129,8 +132,39 @@ class LidarModel:
         """[m] how far a noisy scan looks: range_max + 6σ can still be read within range."""
         return self.range_max + NOISE_REACH * float(self.sigma_at(np.array(self.range_max)))
 
-    def rep117(self, ranges: np.ndarray) -> np.ndarray:
-        """Measured ranges → REP 117: -inf below range_min, +inf above range_max (in place)."""
-        ranges[ranges > self.range_max] = np.inf
-        ranges[ranges < self.range_min] = -np.inf
-        return ranges
+
+@njit(cache=True)
+def measured(
+    ranges: np.ndarray,
+    noise: np.ndarray,
+    lds01: bool,
+    sigma: float,
+    reach: float,
+    range_min: float,
+    range_max: float,
+) -> np.ndarray:
+    """True ranges (M, B) → measured REP 117 ranges, in place: plus ``noise`` (M, B) standard
+    normals times σ at the true range capped at ``reach`` (finite where nothing is hit): the
+    constant ``sigma``, or the LDS-01 model's (:meth:`LidarModel.sigma_at`); then
+    REP 117: +inf above ``range_max``, -inf below ``range_min``. ``noise`` of size 0: none."""
+    noisy = noise.size > 0
+    if noisy and noise.shape != ranges.shape:
+        raise ValueError("measured: noise and ranges differ in shape")
+    for i in range(ranges.shape[0]):
+        for k in range(ranges.shape[1]):
+            r = ranges[i, k]
+            if noisy:
+                true = min(r, reach)
+                if not lds01:
+                    s = sigma
+                elif true < LDS01_NEAR:
+                    s = LDS01_SIGMA_NEAR
+                else:
+                    s = LDS01_SIGMA_RELATIVE * true
+                r += noise[i, k] * s
+            if r > range_max:
+                r = np.inf
+            if r < range_min:
+                r = -np.inf
+            ranges[i, k] = r
+    return ranges
