@@ -14,6 +14,14 @@ def test_no_delay_delivers_immediately():
     assert np.array_equal(b.exchange(_positions(1))[0, 2], [1.0, 2.0])
 
 
+def test_no_delay_every_robot_sees_every_position_and_old_views_stay():
+    b = Broadcasts(_positions(0)[None], delay=0, drop=0.0, rng=[np.random.default_rng(0)])
+    first = b.exchange(_positions(1)[None])
+    second = b.exchange(_positions(2)[None])
+    assert np.array_equal(second[0], np.broadcast_to(_positions(2), (3, 3, 2)))
+    assert np.array_equal(first[0], np.broadcast_to(_positions(1), (3, 3, 2)))
+
+
 def test_delay_of_three_steps():
     b = Broadcasts(_positions(0), delay=3, drop=0.0, rng=np.random.default_rng(0))
     seen = [b.exchange(_positions(k))[0, 1, 0] for k in range(1, 8)]

@@ -38,6 +38,10 @@ class Broadcasts:
         """Send this step's ``positions`` (N, 2) or (R, N, 2); return the views (N, N, 2) or
         (R, N, N, 2) after delivery: ``[i, j]`` is robot j's position as robot i knows it."""
         runs = positions if self._batched else positions[None]
+        if self._delay == 0 and self._drop == 0:  # everything delivered at once
+            self._view = np.empty_like(self._view)  # earlier views stay as they were
+            self._view[:] = runs[:, None]
+            return self._view if self._batched else self._view[0]
         self._queue.append(runs.copy())
         n = runs.shape[1]
         own = np.arange(n)

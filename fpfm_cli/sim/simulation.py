@@ -183,11 +183,11 @@ class Simulation:
             t = k * self.dt
             if k % TARGET_CHUNK == 0:
                 chunk = np.arange(k, min(k + TARGET_CHUNK, steps + 1)) * self.dt
-                targets = self.targets(chunk)
+                targets = np.broadcast_to(self.targets(chunk)[:, None], (len(chunk), n_runs, n, 2))
             if k % self.scan_every == 0:
                 scan = self.lidar.scan(pose, self.shapes, b.radius, lidar_rngs, noisy=noisy)
                 scan_pose = pose.copy()
-            target = np.broadcast_to(targets[k % TARGET_CHUNK], (n_runs, n, 2))
+            target = targets[k % TARGET_CHUNK]
             view = comms.exchange(pose[..., :2])
             assert scan is not None and scan_pose is not None  # step 0 scans
             obs = Observation(
