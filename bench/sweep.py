@@ -53,8 +53,9 @@ from fpfm_cli.sim import geometry, lidar, simulation
 
 WALLS = "wall_y:world.obstacles[0].center[1]&-world.obstacles[1].center[1]=0.45:0.65:5"
 KERNELS = (
-    (lidar, "ray_cast"), (perception, "_perceive_runs"), (controller, "fis_inputs_runs"),
-    (fis_kernel, "mamdani"), (controller, "control_input_runs"), (controller, "to_velocity"),
+    (lidar, "ray_cast"), (lidar, "measured"), (perception, "_perceive_runs"),
+    (controller, "fis_inputs_runs"), (fis_kernel, "mamdani"), (controller, "control_input_runs"),
+    (controller, "to_velocity"),
     (simulation, "saturate"), (simulation, "integrate"), (simulation, "resolve_contacts_runs"),
     (simulation, "in_contact_runs"), (geometry, "_distances"),
 )  # fmt: skip
