@@ -8,9 +8,9 @@ Times, each a fresh process, alternating: ``python -c pass`` (the interpreter), 
 of the bundled narrow passage cut to 1 s (10 steps) and 1 run, and the same 10-step run with
 the default 5 runs. Wall time and CPU time (user + sys, children included: on a shared
 machine wall time also counts waiting for a core). Then one process split into its phases:
-``import fpfm_cli.cli``, numba's first dispatch (its one-off target set-up, which imports
-``scipy.linalg`` to check for BLAS, plus one cached kernel), and the command itself (the
-other kernels' cache loads, the run, the files).
+``import fpfm_cli.cli``, numba's first dispatch (its one-off target set-up plus one cached
+kernel), and the command itself (the other kernels' cache loads, the run, the trace files and
+the results store, whose DataFrame imports pandas).
 """
 
 from __future__ import annotations
