@@ -117,11 +117,10 @@ class LidarModel:
             bodies.reshape(-1, n, 3),
             self.reach if noisy else self.range_max,
         )
-        noise = np.empty((n_runs, n, self.beams) if noisy else (0, 0, 0))
+        noise = np.empty((n_runs * n if noisy else 0, self.beams))
         for r, g in enumerate(rngs if noisy else ()):
-            g.standard_normal(out=noise[r])  # type: ignore[union-attr]
+            g.standard_normal(out=noise[r * n : (r + 1) * n])  # type: ignore[union-attr]
         lds01 = self.noise == "lds01"
-        noise = noise.reshape(-1, self.beams)
         limits = (self.reach, self.range_min, self.range_max)
         ranges = measured(ranges, noise, lds01, self.sigma, *limits)
         ranges = ranges.reshape(n_runs, n, self.beams)
