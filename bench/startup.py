@@ -8,9 +8,9 @@ Times, each a fresh process, alternating: ``python -c pass`` (the interpreter), 
 of the bundled narrow passage cut to 1 s (10 steps) and 1 run, and the same 10-step run with
 the default 5 runs. Wall time and CPU time (user + sys, children included: on a shared
 machine wall time also counts waiting for a core). Then one process split into its phases:
-``import fpfm_cli.cli``, numba's first dispatch (its one-off target set-up, which imports
-``scipy.linalg`` to check for BLAS, plus one cached kernel), and the command itself (the
-other kernels' cache loads, the run, the files).
+``import fpfm_cli.cli``, numba's first dispatch (its one-off target set-up plus one cached
+kernel), and the command itself (the other kernels' cache loads, the run, the trace files and
+the results store, whose DataFrame imports pandas).
 """
 
 from __future__ import annotations
@@ -28,7 +28,6 @@ from pathlib import Path
 import yaml
 
 from fpfm_cli.catalog import resolve_experiment
-from fpfm_cli.loading import read_yaml
 
 PHASES = """
 import time, sys
@@ -63,7 +62,8 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=7)
     args = parser.parse_args()
     tmp = Path(tempfile.mkdtemp())
-    data = read_yaml(resolve_experiment("narrow_passage")) | {"duration": 1.0}
+    path = resolve_experiment("narrow_passage")
+    data = yaml.safe_load(path.read_text(encoding="utf-8")) | {"duration": 1.0}
     one, five = tmp / "one.yaml", tmp / "five.yaml"
     one.write_text(yaml.safe_dump(data | {"runs": 1}), encoding="utf-8")
     five.write_text(yaml.safe_dump(data | {"runs": 5}), encoding="utf-8")
