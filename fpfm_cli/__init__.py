@@ -1,6 +1,5 @@
 """fpfm: fuzzy-tuned potential-field formation control (Elkilany et al., Robotics 2020)."""
 
-import importlib.util
 import os
 import stat
 import sys
@@ -77,42 +76,3 @@ def _portable_kernels() -> None:
 
 
 _portable_kernels()
-
-
-_BLAS_PROBE = "scipy.linalg.cython_blas"
-
-
-class _NoBlasProbe:
-    """numba's first kernel call imports ``numba.np.arraymath``, whose import imports
-    ``scipy.linalg`` (0.2-0.3 s, more than the rest of the call) only to learn whether its
-    ``np.convolve``/``np.correlate`` may call BLAS. fpfm's kernels never call BLAS (the step
-    must not depend on the CPU), so let that one probe find no BLAS: scipy and numba's linear
-    algebra import as usual afterwards (in jitted code ``np.dot``, ``np.linalg`` still use
-    BLAS; only those two functions then loop in numba)."""
-
-    @staticmethod
-    def find_spec(name: str, path: object = None, target: object = None) -> object:
-        if name != "numba.np.arraymath":
-            return None
-        sys.meta_path.remove(_NoBlasProbe)  # type: ignore[arg-type]
-        spec = importlib.util.find_spec(name)
-        if spec is None or spec.loader is None:
-            return spec
-        load = spec.loader.exec_module
-
-        def exec_module(module: object) -> None:
-            blocked = _BLAS_PROBE not in sys.modules
-            if blocked:
-                sys.modules[_BLAS_PROBE] = None  # type: ignore[assignment]  # ImportError
-            try:
-                load(module)  # type: ignore[arg-type]
-            finally:
-                if blocked:
-                    del sys.modules[_BLAS_PROBE]
-
-        spec.loader.exec_module = exec_module  # type: ignore[method-assign]
-        return spec
-
-
-if "numba.np.arraymath" not in sys.modules:
-    sys.meta_path.insert(0, _NoBlasProbe)  # type: ignore[arg-type]

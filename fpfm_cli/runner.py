@@ -174,10 +174,19 @@ def run_into(
     start_rng, lidar_rng, comms_rng = run_streams(exp.seed, run)
     noise = Noise(lidar_rng if exp.lidar.noisy else None, comms_rng)
     built = controllers.build(exp, scene, kind)
-    controller: Controller = built if watch is None else watch(built)
+    controller = _as_batch(kind, [built if watch is None else watch(built)])
     start = start_poses(scene, start_rng)
     build_simulation(exp, scene).run(start, controller, exp.steps, noise, sink)
     return scene
+
+
+def _as_batch(kind: Kind, made: list[Controller]) -> BatchController:
+    """The controllers of a batch of runs, one per run, as one: a built-in controller takes
+    every run's observations at once (its rows are independent of each other); any other is
+    called run by run (:class:`~fpfm_cli.sim.simulation.PerRun`), whatever methods it has."""
+    if controllers.name_of(kind) in controllers.CONTROLLERS and hasattr(made[0], "batch"):
+        return cast(BatchController, made[0])
+    return PerRun(made)
 
 
 def _entry(job: RunJob, trace: Any, geometry: dict[str, Any], check: Any) -> dict[str, Any]:
@@ -222,33 +231,40 @@ def simulate(job: RunJob, report: Callable[[int], None] | None = None) -> dict[s
     return _entry(job, trace, geometry_record(exp, scene), sink.record)
 
 
+def _kind_key(job: RunJob) -> Any:
+    """What tells two jobs' controllers apart: a spelled name, else the object itself."""
+    return job.controller if isinstance(job.controller, str) else id(job.controller)
+
+
+def _batchable(job: RunJob) -> Any:
+    """The key under which in-memory jobs run together: one experiment (the same object) and
+    one controller; None for a job with a trace file."""
+    return None if job.out_dir is not None else (id(job.experiment), job.name, _kind_key(job))
+
+
 def simulate_batch(
-    jobs: list[RunJob], report: Callable[[int], None] | None = None
+    jobs: list[RunJob], report: Callable[[int], None] | None = None, size: int = BATCH_RUNS
 ) -> list[dict[str, Any]]:
-    """Run ``jobs``, consecutive in-memory runs of one experiment (the same object) and
-    controller together (:meth:`Simulation.run_batch`: one kernel call per stage and step for
-    all of them); their summary entries, in order.
+    """Run ``jobs``: consecutive in-memory runs of one experiment (the same object) and
+    controller together, at most ``size`` at a time (:meth:`Simulation.run_batch`: one kernel
+    call per stage and step for all of them); their summary entries, in order.
 
     Each run draws from its own streams and gets the entry :func:`simulate` gives it alone.
-    Jobs with a trace file run one by one; a controller without the ``batch`` capability
-    gets one instance per run, called run by run (:class:`~fpfm_cli.sim.simulation.PerRun`).
+    Jobs with a trace file run one by one. Only the built-in controllers take all runs'
+    observations at once (their rows are independent); any other controller gets one
+    instance per run, called run by run (:class:`~fpfm_cli.sim.simulation.PerRun`).
     """
     report = report or (lambda _steps: None)
     results: list[dict[str, Any]] = []
     start = 0
     for k in range(1, len(jobs) + 1):
-        first = jobs[start]
-        if (
-            k < len(jobs)
-            and first.out_dir is None
-            and jobs[k].out_dir is None
-            and (jobs[k].experiment is first.experiment and jobs[k].name == first.name)
-        ):
+        key = _batchable(jobs[start])
+        if k < len(jobs) and k - start < size and key is not None and _batchable(jobs[k]) == key:
             continue
-        if first.out_dir is None:
+        if key is not None:
             results += _simulate_together(jobs[start:k], report)
         else:
-            results.append(simulate(first, report))
+            results.append(simulate(jobs[start], report))
         start = k
     return results
 
@@ -258,11 +274,11 @@ def _simulate_together(jobs: list[RunJob], report: Callable[[int], None]) -> lis
     exp, kind = jobs[0].experiment, jobs[0].controller
     scene = build_scene(exp)
     built = controllers.build(exp, scene, kind)
-    controller: BatchController = (
-        cast(BatchController, built)
-        if hasattr(built, "batch")
-        else PerRun([built] + [controllers.build(exp, scene, kind) for _ in jobs[1:]])
-    )
+    controller = _as_batch(kind, [built])
+    if controller is not built:  # called run by run: one instance per run
+        controller = _as_batch(
+            kind, [built, *(controllers.build(exp, scene, kind) for _ in jobs[1:])]
+        )
     streams = [run_streams(exp.seed, job.run) for job in jobs]
     starts = np.stack([start_poses(scene, start_rng) for start_rng, _, _ in streams])
     noises = [Noise(lidar if exp.lidar.noisy else None, comms) for _, lidar, comms in streams]
@@ -280,11 +296,12 @@ def batches(jobs: list[RunJob], workers: int, size: int = BATCH_RUNS) -> list[li
     """Job indices grouped into the tasks of :func:`execute`: in-memory jobs of one experiment
     (the same object) and controller in batches of at most ``size`` (fewer when that keeps
     every worker busy), every other job alone."""
-    groups: dict[tuple[int, str], list[int]] = {}
+    groups: dict[Any, list[int]] = {}
     tasks: list[list[int]] = []
     for k, job in enumerate(jobs):
-        if job.out_dir is None:
-            groups.setdefault((id(job.experiment), job.name), []).append(k)
+        key = _batchable(job)
+        if key is not None:
+            groups.setdefault(key, []).append(k)
         else:
             tasks.append([k])
     in_memory = sum(len(g) for g in groups.values())
@@ -292,6 +309,19 @@ def batches(jobs: list[RunJob], workers: int, size: int = BATCH_RUNS) -> list[li
     for group in groups.values():
         tasks += [group[i : i + size] for i in range(0, len(group), size)]
     return sorted(tasks)
+
+
+def check_names(jobs: list[RunJob]) -> None:
+    """:class:`FpfmError` when two different controllers share a name: their runs would be
+    stored, batched and reported as one controller's."""
+    seen: dict[str, Any] = {}
+    for job in jobs:
+        entry = controllers.resolve(job.controller, "controller")
+        if seen.setdefault(job.name, entry) != entry:
+            raise FpfmError(
+                f"controller {job.name}: two different controllers have this name; give each "
+                "a ControllerEntry(..., name='package.module:attr') of its own"
+            )
 
 
 def versions() -> dict[str, str]:
@@ -337,6 +367,7 @@ def execute(
     jobs are cancelled and the workers terminated before the exception goes on, carrying how
     many jobs finished; a worker that dies raises :class:`RunFailed`.
     """
+    check_names(jobs)
     done = on_done or (lambda _k, _result: None)
     report = on_steps or (lambda _n: None)
     results: list[dict[str, Any] | None] = [None] * len(jobs)

@@ -6,6 +6,7 @@ stored in summary.json as ``trace_check``); :func:`trace_problems` checks a file
 
 from __future__ import annotations
 
+import functools
 import hashlib
 from contextlib import ExitStack
 from pathlib import Path
@@ -63,8 +64,8 @@ class TraceWriter:
     def __call__(self, t: float, row: dict[str, np.ndarray]) -> None:
         """Add one step (arrays of shape (N,) per column; missing columns are NaN)."""
         n = len(self._robot)
+        check_declared(row, self.columns)
         if self._first is None:
-            check_declared(row, self.columns)
             self._first = t
         self._last = t
         values = {"t": np.full(n, t), "robot": self._robot, **row}
@@ -121,8 +122,7 @@ class MemoryTraces:
         self._stacked: dict[str, np.ndarray] | None = None
 
     def __call__(self, t: float, row: dict[str, np.ndarray]) -> None:
-        if not self._t:
-            check_declared(row, self.columns)
+        check_declared(row, self.columns)
         self._t.append(t)
         self._rows.append(row)
         self._stacked = None
@@ -169,8 +169,16 @@ class UndeclaredDiagnostics(FpfmError):
     declare)."""
 
 
+@functools.cache
+def _allowed(columns: tuple[str, ...]) -> frozenset[str]:
+    return frozenset(columns)
+
+
 def check_declared(row: dict[str, np.ndarray], columns: tuple[str, ...]) -> None:
-    """:class:`UndeclaredDiagnostics` if ``row`` has keys that are not ``columns``."""
+    """:class:`UndeclaredDiagnostics` if ``row`` has keys that are not ``columns`` (checked at
+    every step: a controller may add a key late)."""
+    if row.keys() <= _allowed(columns):
+        return
     extra = [key for key in row if key not in columns]
     if extra:
         declared = [c for c in columns if c not in REQUIRED]

@@ -13,11 +13,13 @@ import numpy as np
 import pytest
 
 from fpfm_cli import controllers, runner
+from fpfm_cli.control.controller import PotentialFieldController
+from fpfm_cli.errors import FpfmError
 from fpfm_cli.interfaces import Command, Observation
 from fpfm_cli.loading import parse_experiment
 from fpfm_cli.scene import build_scene
 from fpfm_cli.sim.simulation import Noise, PerRun
-from fpfm_cli.trace import MemoryTrace, MemoryTraces
+from fpfm_cli.trace import POTENTIAL_FIELD, MemoryTrace, MemoryTraces
 
 # An obstacle in the path and robots close together: perception, contact and the FIS all act
 # within the first seconds; message loss and delay draw on the comms streams.
@@ -151,3 +153,62 @@ def test_trace_columns_read_the_numbers_pandas_reads(tmp_path):
     assert list(columns) == list(frame.columns)
     for name, values in columns.items():
         assert values.tobytes() == frame[name].to_numpy(dtype=float).tobytes(), name
+
+
+class _Slow(PotentialFieldController):
+    """The built-in controller at a tenth of its speed: a subclass that overrides __call__."""
+
+    def __call__(self, obs: Observation) -> Command:
+        cmd = super().__call__(obs)
+        return Command(0.1 * cmd.v, cmd.omega, cmd.diagnostics)
+
+
+def _slow(exp, scene):
+    built = controllers.build(exp, scene, "fis")
+    return _Slow(built.params, built.gains)
+
+
+SLOW = controllers.ControllerEntry(_slow, diagnostics=POTENTIAL_FIELD, name="test_batch:SLOW")
+
+
+class _Sometimes:
+    """Logs ``near`` only while robot 1 is above y = 0: at some steps of some runs."""
+
+    def __init__(self, inner) -> None:
+        self.inner = inner
+
+    def __call__(self, obs: Observation) -> Command:
+        cmd = self.inner(obs)
+        extra = {"near": obs.pose[:, 1]} if obs.pose[0, 1] > 0 else {}
+        return Command(cmd.v, cmd.omega, {**cmd.diagnostics, **extra})
+
+
+SOMETIMES = controllers.ControllerEntry(
+    lambda exp, scene: _Sometimes(controllers.build(exp, scene, "fis")),
+    diagnostics=(*POTENTIAL_FIELD, "near"),
+    name="test_batch:SOMETIMES",
+)
+
+
+@pytest.mark.parametrize("entry", [SLOW, SOMETIMES], ids=["subclass", "late key"])
+def test_a_controller_of_ones_own_is_called_run_by_run_as_alone(entry):
+    exp = _experiment("grouped")
+    jobs = [runner.RunJob(exp, entry, k, None) for k in (2, 1, 3)]
+    alone = [runner.simulate(job) for job in jobs]
+    assert runner.simulate_batch(jobs) == alone
+    assert runner.simulate_batch(jobs[::-1]) == alone[::-1]
+    if entry is SLOW:  # its own __call__ ran, not the built-in's batch
+        fis = runner.simulate(runner.RunJob(exp, "fis", 2, None))
+        assert alone[0]["robots"] != fis["robots"]
+
+
+def test_two_controllers_with_one_name_are_refused():
+    exp = _experiment("grouped")
+    other = controllers.ControllerEntry(_slow, diagnostics=POTENTIAL_FIELD, name=SLOW.name)
+    twin = controllers.ControllerEntry(
+        lambda e, s: controllers.build(e, s, "fixed"), name=SLOW.name
+    )
+    jobs = [runner.RunJob(exp, SLOW, 1, None), runner.RunJob(exp, twin, 1, None)]
+    with pytest.raises(FpfmError, match="two different controllers have this name"):
+        runner.execute(jobs, 1)
+    assert len(runner.execute([jobs[0], runner.RunJob(exp, other, 2, None)], 1)) == 2  # equal

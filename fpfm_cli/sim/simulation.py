@@ -80,11 +80,13 @@ class PerRun:
             )
             for r, c in enumerate(self.controllers)
         ]
-        names = cmds[0].diagnostics.keys()
+        # a key some runs leave out this step is NaN for them, as in their traces alone
+        names = dict.fromkeys(k for c in cmds for k in c.diagnostics)
+        nan = np.full(len(obs.pose[0]), np.nan)
         return Command(
             np.stack([c.v for c in cmds]),
             np.stack([c.omega for c in cmds]),
-            {k: np.stack([c.diagnostics[k] for c in cmds]) for k in names},
+            {k: np.stack([c.diagnostics.get(k, nan) for c in cmds]) for k in names},
         )
 
 
@@ -138,7 +140,12 @@ class Simulation:
         )
 
     def run(
-        self, start: np.ndarray, controller: Controller, steps: int, noise: Noise, sink: StepSink
+        self,
+        start: np.ndarray,
+        controller: Controller | BatchController,
+        steps: int,
+        noise: Noise,
+        sink: StepSink,
     ) -> np.ndarray:
         """Simulate ``steps`` steps from ``start`` (N, 3); log steps 0..steps to ``sink``.
 
