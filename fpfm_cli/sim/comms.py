@@ -38,19 +38,17 @@ class Broadcasts:
         """Send this step's ``positions`` (N, 2) or (R, N, 2); return the views (N, N, 2) or
         (R, N, N, 2) after delivery: ``[i, j]`` is robot j's position as robot i knows it."""
         runs = positions if self._batched else positions[None]
-        if self._delay == 0 and self._drop == 0:  # everything delivered at once
-            self._view = np.empty_like(self._view)  # earlier views stay as they were
-            self._view[:] = runs[:, None]
-            return self._view if self._batched else self._view[0]
         self._queue.append(runs.copy())
-        n = runs.shape[1]
-        own = np.arange(n)
-        self._view[:, own, own] = runs
-        if len(self._queue) > self._delay:
+        if len(self._queue) > self._delay:  # the messages sent ``delay`` steps ago arrive
             sent = self._queue.popleft()
             deliver = np.broadcast_to(self._off_diagonal, self._view.shape[:3])
             if self._drop > 0:
-                kept = np.stack([g.random((n, n)) >= self._drop for g in self._rngs])
+                kept = np.stack([g.random(deliver.shape[1:]) >= self._drop for g in self._rngs])
                 deliver = deliver & kept
-            self._view = np.where(deliver[..., None], sent[:, None, :, :], self._view)
+            view = np.where(deliver[..., None], sent[:, None, :, :], self._view)
+        else:
+            view = self._view.copy()  # a view handed out earlier stays as it was
+        own = np.arange(runs.shape[1])
+        view[:, own, own] = runs  # each robot knows where it is
+        self._view = view
         return self._view if self._batched else self._view[0]
