@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import itertools
 import math
 import re
 from collections.abc import Callable, Iterator
@@ -24,7 +25,7 @@ from typing import Any
 from fpfm_cli import __version__
 from fpfm_cli.errors import FpfmError, Interrupted, check_interrupted
 from fpfm_cli.optional import require
-from fpfm_cli.runner import RunJob, simulate, simulate_batch
+from fpfm_cli.runner import RunJob, batch_key, check_names, simulate, simulate_batch
 from fpfm_cli.sweep import cell_key
 
 MAX_BATCH = 1000  # runs per task at most
@@ -52,14 +53,10 @@ def stack_versions() -> dict[str, str]:
     return {"fpfm": __version__, "numba": metadata.version("numba")}
 
 
-def warm_up(job: RunJob) -> str:
-    """Simulate two steps of ``job`` (numba compiles, or loads its cache, once per worker);
-    returns where numba caches."""
-    from numba.core.config import CACHE_DIR  # type: ignore[attr-defined]
-
+def warm_up(job: RunJob) -> None:
+    """Simulate two steps of ``job``: numba compiles, or loads its cache, once per worker."""
     exp = job.experiment
     simulate(RunJob(exp.model_copy(update={"duration": 2 * exp.dt}), job.controller, 1, None))
-    return CACHE_DIR or "beside the installed package (__pycache__)"
 
 
 def check_workers(found: dict[str, dict[str, str]], scheduler: str) -> None:
@@ -116,24 +113,21 @@ def connect(scheduler: str, warm: RunJob | None = None) -> Iterator[Any]:
 
 
 def batches(jobs: list[RunJob], workers: int) -> list[list[int]]:
-    """Job indices grouped into tasks: consecutive runs of one cell × controller stay in one
-    task (so a finished task is a finished cell), each task ~``len(jobs) / (4 workers)`` runs,
-    clamped to 1..:data:`MAX_BATCH`; a cell larger than that is split."""
+    """Job indices grouped into tasks of about ``len(jobs) / (4 workers)`` runs, clamped to
+    1..:data:`MAX_BATCH`: consecutive runs of one cell × controller (one
+    :func:`~fpfm_cli.runner.batch_key`) stay together, small cells share a task, a large one is
+    split so that every worker gets work."""
     size = max(1, min(MAX_BATCH, math.ceil(len(jobs) / (TASKS_PER_WORKER * max(1, workers)))))
-    groups: list[list[int]] = []
-    last = None
-    for k, job in enumerate(jobs):
-        key = (id(job.experiment), job.controller)
-        if key != last:
-            groups.append([])
-            last = key
-        groups[-1].append(k)
+    groups = [
+        [k for k, _ in group]
+        for _, group in itertools.groupby(enumerate(jobs), key=lambda kj: batch_key(kj[1]))
+    ]
     out: list[list[int]] = []
     for group in groups:
         if out and len(out[-1]) + len(group) <= size:
             out[-1].extend(group)
             continue
-        out.extend(group[i : i + MAX_BATCH] for i in range(0, len(group), MAX_BATCH))
+        out.extend(group[i : i + size] for i in range(0, len(group), size))
     return out
 
 
@@ -141,11 +135,6 @@ def task_key(jobs: list[RunJob]) -> str:
     """A task's name from what its results depend on: each run's settings hash and seed."""
     text = ";".join(f"{cell_key(j.experiment, j.name)}:{j.experiment.seed}:{j.run}" for j in jobs)
     return "fpfm-runs-" + hashlib.sha256(text.encode()).hexdigest()[:24]
-
-
-def run_batch(jobs: list[RunJob]) -> list[dict[str, Any]]:
-    """One task on a worker: the runs' summary entries, in order."""
-    return simulate_batch(jobs)
 
 
 def execute(
@@ -158,13 +147,14 @@ def execute(
     tasks are cancelled before the exception goes on."""
     from distributed import wait
 
+    check_names(jobs)
     done = on_done or (lambda _k, _result: None)
     results: list[dict[str, Any] | None] = [None] * len(jobs)
     workers = max(1, len(client.scheduler_info().get("workers", {})))
     futures = {}
     for group in batches(jobs, workers):
         batch = [jobs[k] for k in group]
-        futures[client.submit(run_batch, batch, key=task_key(batch), pure=False)] = group
+        futures[client.submit(simulate_batch, batch, key=task_key(batch), pure=False)] = group
     pending = set(futures)
     finished = 0
     try:

@@ -236,7 +236,7 @@ def _kind_key(job: RunJob) -> Any:
     return job.controller if isinstance(job.controller, str) else id(job.controller)
 
 
-def _batchable(job: RunJob) -> Any:
+def batch_key(job: RunJob) -> Any:
     """The key under which in-memory jobs run together: one experiment (the same object) and
     one controller; None for a job with a trace file."""
     return None if job.out_dir is not None else (id(job.experiment), job.name, _kind_key(job))
@@ -258,8 +258,8 @@ def simulate_batch(
     results: list[dict[str, Any]] = []
     start = 0
     for k in range(1, len(jobs) + 1):
-        key = _batchable(jobs[start])
-        if k < len(jobs) and k - start < size and key is not None and _batchable(jobs[k]) == key:
+        key = batch_key(jobs[start])
+        if k < len(jobs) and k - start < size and key is not None and batch_key(jobs[k]) == key:
             continue
         if key is not None:
             results += _simulate_together(jobs[start:k], report)
@@ -299,7 +299,7 @@ def batches(jobs: list[RunJob], workers: int, size: int = BATCH_RUNS) -> list[li
     groups: dict[Any, list[int]] = {}
     tasks: list[list[int]] = []
     for k, job in enumerate(jobs):
-        key = _batchable(job)
+        key = batch_key(job)
         if key is not None:
             groups.setdefault(key, []).append(k)
         else:

@@ -487,7 +487,6 @@ class CellStore:
             runs = self._read(self.folder / f"{self.keys[g]}.json")
             if runs is not None and len(runs) == cell.experiment.runs:
                 self.done[g] = runs
-        self.kept = len(self.done)
         self._jobs = [
             (g, RunJob(cell.experiment, c, k, None))
             for g, (cell, c) in enumerate(self.groups)
@@ -529,11 +528,11 @@ class CellStore:
                 },
             )
             del self._partial[g]
-            self.kept += 1
 
-    def results(self) -> list[dict[str, Any]]:
-        """Every run's summary entry: cells × controllers × runs 1..K."""
-        return [run for g in range(len(self.groups)) for run in self.done[g]]
+    @property
+    def kept(self) -> int:
+        """Cells × controllers finished: kept from an earlier run or written since."""
+        return len(self.done)
 
     def runs(self) -> list[tuple[Cell, str, list[dict[str, Any]]]]:
         """(cell, controller, its runs' summary entries) per cell × controller, table order."""

@@ -5,6 +5,7 @@ mismatched workers are refused in one line."""
 from __future__ import annotations
 
 import copy
+import math
 import sys
 
 import pytest
@@ -80,19 +81,24 @@ def test_an_interrupted_study_resumes_without_redoing_finished_tasks(client, tmp
     cluster.execute(client, left, on_done=resumed.on_done)
     fresh = _store(tmp_path / "fresh", raw)
     cluster.execute(client, fresh.pending_jobs(), on_done=fresh.on_done)
-    assert resumed.results() == fresh.results()
+    assert resumed.runs() == fresh.runs()
 
 
-def test_batches_keep_cells_whole_and_cover_every_job():
+def test_batches_keep_cells_whole_split_large_ones_and_cover_every_job():
     raw = copy.deepcopy(MINIMAL) | {"runs": 3}
     jobs = _store_jobs(raw)
     for workers in (1, 2, 5):
         tasks = cluster.batches(jobs, workers)
         assert sorted(k for t in tasks for k in t) == list(range(len(jobs)))
-        for task in tasks:  # a task holds whole cells x controllers
+        size = len(max(tasks, key=len))
+        for task in tasks:  # whole cells x controllers, or a part of one larger than a task
             groups = {(id(jobs[k].experiment), jobs[k].controller) for k in task}
-            assert sum(1 for j in jobs if (id(j.experiment), j.controller) in groups) == len(task)
+            whole = sum(1 for j in jobs if (id(j.experiment), j.controller) in groups)
+            assert whole == len(task) or (len(groups) == 1 and whole > size)
     assert len({cluster.task_key([j]) for j in jobs}) == len(jobs)
+    big = _store_jobs(copy.deepcopy(MINIMAL) | {"runs": 200})  # cells larger than a task
+    tasks = cluster.batches(big, 16)
+    assert max(map(len, tasks)) == math.ceil(len(big) / (cluster.TASKS_PER_WORKER * 16))
 
 
 def _store_jobs(raw):
