@@ -9,6 +9,13 @@ from pathlib import Path
 from fpfm_cli.errors import FpfmError
 
 BUNDLE = "fpfm_experiments"
+# the paper's four experiments (Section 5), the scenarios fpfm tune scores on by default
+PAPER_EXPERIMENTS = (
+    "narrow_passage",
+    "close_obstacles",
+    "local_minimum_line",
+    "local_minimum_sine",
+)
 
 
 def bundled() -> dict[str, Path]:

@@ -47,20 +47,6 @@ OutOpt = Annotated[Path, typer.Option("--out", help="output folder")]
 JobsOpt = Annotated[int | None, typer.Option("--jobs", "-j", help="worker processes [CPUs]")]
 
 
-def _load(file: str):
-    from fpfm_cli.catalog import resolve_experiment
-    from fpfm_cli.loading import parse_experiment, read_yaml
-
-    path = resolve_experiment(file)
-    exp = parse_experiment(read_yaml(path), str(path))
-    return path, exp
-
-
-def _positive(name: str, value: int | None) -> None:
-    if value is not None and value < 1:
-        raise FpfmError(f"{name}: expected a whole number >= 1, found {value}")
-
-
 RunsOpt = Annotated[int | None, typer.Option(help="seeded runs per controller [YAML: runs]")]
 SeedOpt = Annotated[int | None, typer.Option(help="base seed [YAML: seed]")]
 SchedulerOpt = Annotated[

@@ -134,6 +134,10 @@ def _fixed(exp: Experiment, scene: Scene) -> PotentialFieldController:
     return potential_field(exp, scene, FixedGains(g.k_tar, g.k_obs, g.k_form))
 
 
+def _fis_about(_exp: Experiment) -> str:
+    return "FIS-tuned"
+
+
 def _fixed_about(exp: Experiment) -> str:
     gains = ", ".join(f"{name}={value:.4g}" for name, value in fixed_gains(exp))
     free = exp.controller.gains == "fis_free_space"
@@ -142,10 +146,16 @@ def _fixed_about(exp: Experiment) -> str:
 
 # The built-in controllers by name. A new one is one entry here.
 CONTROLLERS: dict[str, ControllerEntry] = {
-    "fis": ControllerEntry(_fis, "FIS", POTENTIAL_FIELD, lambda _exp: "FIS-tuned"),
+    "fis": ControllerEntry(_fis, "FIS", POTENTIAL_FIELD, _fis_about),
     "fixed": ControllerEntry(_fixed, "fixed gains", POTENTIAL_FIELD, _fixed_about),
 }
 CHOICES = f"{', '.join(CONTROLLERS)} or package.module:attr"  # for help and error texts
+
+
+def is_builtin(kind: Kind) -> bool:
+    """Whether ``kind`` is (an equal copy of) one of :data:`CONTROLLERS`: its controller is
+    trusted with a whole batch of runs and needs no :class:`Guarded` wrapper."""
+    return name_of(kind) in CONTROLLERS
 
 
 # --- resolution -------------------------------------------------------------------------------
@@ -273,8 +283,7 @@ def build(exp: Experiment, scene: Scene, kind: Kind) -> Controller:
             f"controller {name}: its factory returned a {type(controller).__name__}, "
             "expected a controller (a callable Observation -> Command)"
         )
-    builtin = any(entry is e for e in CONTROLLERS.values())
-    return controller if builtin else Guarded(controller, name)
+    return controller if is_builtin(kind) else Guarded(controller, name)
 
 
 def _where(exc: Exception) -> str:

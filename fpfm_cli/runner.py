@@ -184,7 +184,7 @@ def _as_batch(kind: Kind, made: list[Controller]) -> BatchController:
     """The controllers of a batch of runs, one per run, as one: a built-in controller takes
     every run's observations at once (its rows are independent of each other); any other is
     called run by run (:class:`~fpfm_cli.sim.simulation.PerRun`), whatever methods it has."""
-    if controllers.name_of(kind) in controllers.CONTROLLERS and hasattr(made[0], "batch"):
+    if controllers.is_builtin(kind) and hasattr(made[0], "batch"):
         return cast(BatchController, made[0])
     return PerRun(made)
 

@@ -42,7 +42,6 @@ from fpfm_cli.loading import parse_experiment, read_yaml
 from fpfm_cli.optional import require
 from fpfm_cli.runner import RunJob
 
-SCENARIOS = ("narrow_passage", "close_obstacles", "local_minimum_line", "local_minimum_sine")
 TUNED_INPUTS = ("d_tar", "d_obs", "d_neb1")  # d_neb2 takes d_neb1's sets
 INCREMENT = (0.1, 1.0)  # range of each increment; equal increments = the hand-made FIS
 GAIN_RANGE = (0.0, 1.0)

@@ -14,7 +14,8 @@ from typing import Annotated, Any
 import typer
 import yaml
 
-from fpfm_cli.cli_core import JobsOpt, SchedulerOpt
+from fpfm_cli.catalog import PAPER_EXPERIMENTS
+from fpfm_cli.cli_core import JobsOpt, SchedulerOpt, positive
 from fpfm_cli.errors import FpfmError, markup, user_errors
 
 LABELS = {"hand": "hand-made FIS", "fis": "tuned FIS", "fixed": "tuned fixed gains"}
@@ -35,11 +36,6 @@ def engine(jobs: int | None, scheduler: str | None, warm: Any) -> Iterator[Any]:
         yield lambda job_list: cluster.execute(client, job_list)
 
 
-def _positive(name: str, value: int) -> None:
-    if value < 1:
-        raise FpfmError(f"{name}: expected a whole number >= 1, found {value}")
-
-
 def tune(
     sampler: Annotated[
         str, typer.Option(help="nsga2 (E_t, E_f, stuck time) or cmaes (score)")
@@ -51,7 +47,7 @@ def tune(
     seed: Annotated[int, typer.Option(help="base seed of the tuning runs and the sampler")] = 2020,
     scenarios: Annotated[
         str, typer.Option(help="comma-separated experiments", show_default="the paper's four")
-    ] = ",".join(("narrow_passage", "close_obstacles", "local_minimum_line", "local_minimum_sine")),
+    ] = ",".join(PAPER_EXPERIMENTS),
     duration: Annotated[
         float | None, typer.Option(help="simulated time [s] of every run [YAML: duration]")
     ] = None,
@@ -75,7 +71,7 @@ def tune(
             ("--heldout", heldout),
             ("--population", population),
         ):
-            _positive(name, value)
+            positive(name, value)
         if duration is not None and not duration > 0:
             raise FpfmError(f"--duration: expected a time > 0 s, found {duration}")
         require("optuna", "tune")
