@@ -62,15 +62,18 @@ def pytest_addoption(parser: pytest.Parser) -> None:
     )
 
 
-@pytest.fixture(scope="session")
-def base_seed(request: pytest.FixtureRequest) -> int:
-    """The base seed of every test that runs an experiment for its conclusions."""
-    option = request.config.getoption("--fpfm-seed")
+def _base_seed(config: pytest.Config) -> int:
+    option = config.getoption("--fpfm-seed")
     if option is not None:
         return int(option)
     return int(os.environ.get("FPFM_TEST_SEED", DEFAULT_BASE_SEED))
 
 
+@pytest.fixture(scope="session")
+def base_seed(request: pytest.FixtureRequest) -> int:
+    """The base seed of every test that runs an experiment for its conclusions."""
+    return _base_seed(request.config)
+
+
 def pytest_report_header(config: pytest.Config) -> str:
-    seed = config.getoption("--fpfm-seed") or os.environ.get("FPFM_TEST_SEED", DEFAULT_BASE_SEED)
-    return f"fpfm base seed: {seed}"
+    return f"fpfm base seed: {_base_seed(config)}"

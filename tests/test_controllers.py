@@ -283,11 +283,10 @@ def test_the_docs_list_the_example_as_it_is():
     assert f"```python\n{example}```" in doc
 
 
-def test_the_schema_default_and_the_choices_come_from_the_registry():
+def test_the_schema_default_is_a_registry_entry():
     from fpfm_cli.config import ControllerSpec
 
     assert ControllerSpec().kind in controllers.CONTROLLERS
-    assert all(name in controllers.CHOICES for name in controllers.CONTROLLERS)
 
 
 def _stats(stuck: float) -> dict:

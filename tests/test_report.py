@@ -160,7 +160,7 @@ def test_report_has_tables_paper_values_and_verdict(built: tuple[Path, list[Path
     assert "Paper, Table 2" in text and "0.0487" in text and "Per-robot mean over the runs" in text
     assert "| R1 | " in text and "Avg. E_t difference" in text
     assert "97.90" in text and "99.8 %" in text  # §5.1 per-robot accuracy, §6–7 claim
-    assert "bands pass." in text and ("pass" in text or "FAIL" in text)
+    assert "bands pass." in text
     assert "`fis`" in text and "`fixed`" in text and "1 of 2" in text  # fixed run 2 collided
     assert "(trajectories.png)" in text and "(gains.png)" in text
     computed = tables.table1(json.loads((folder / "summary.json").read_text()))

@@ -665,7 +665,7 @@ def test_a_sweep_folder_that_cannot_be_made_fails_before_any_run(
     from fpfm_cli import runner
 
     ran = []
-    monkeypatch.setattr(runner, "simulate", lambda job, report=None: ran.append(job))
+    monkeypatch.setattr(runner, "simulate_batch", lambda jobs, *args: ran.extend(jobs) or [])
     (tmp_path / "o").mkdir()
     (tmp_path / "o" / "mini").write_text("a file where the experiment's folder goes")
     result = study("sweep", write_yaml(TWO_POSTS), "--vary", "comms.delay=0,0.2", "--runs", "1",
