@@ -83,9 +83,10 @@ def test_narrow_passage_table_bands(summaries, statistic, robot):
     ("name", "min_rate"),
     [
         ("narrow_passage", MIN_RATE),
-        # measured: 85-90 % of runs with every robot through the one-body gap in time and
-        # without contact (95 % lower bounds 0.70-0.76 at base seeds 1-4): a robot now and then
-        # goes around the outside of a post, so the claim decided here is "most runs"
+        # the 80 % claim is borderline here: 85-90 % of runs with every robot through the
+        # one-body gap in time and without contact, 95 % lower bounds 0.70-0.76 at base seeds
+        # 1-4 but >= 0.8 at 2020 (a robot now and then goes around the outside of a post), so
+        # neither it nor its xfail holds at every seed; decided is the majority claim (> 50 %)
         ("close_obstacles", 0.5),
         ("local_minimum_line", MIN_RATE),
         ("local_minimum_sine", MIN_RATE),
