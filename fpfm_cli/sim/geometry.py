@@ -305,12 +305,29 @@ def _test_beams(
 
 
 @njit(cache=True)
+def angle_order(wrapped: np.ndarray) -> np.ndarray:
+    """The order that sorts ``wrapped`` (as a stable argsort would). A LiDAR's wrapped beam
+    angles are one rotation of a strictly increasing list, found in O(B); any other row
+    (ties, several descents) is sorted."""
+    n, start = len(wrapped), 0
+    for b in range(1, n):
+        if wrapped[b] == wrapped[b - 1] or (wrapped[b] < wrapped[b - 1] and start != 0):
+            return np.argsort(wrapped, kind="mergesort")
+        if wrapped[b] < wrapped[b - 1]:
+            start = b
+    if start != 0 and not wrapped[n - 1] < wrapped[0]:
+        return np.argsort(wrapped, kind="mergesort")
+    return (np.arange(n) + start) % n
+
+
+@njit(cache=True)
 def _ray_cast(
     o: np.ndarray, angles: np.ndarray, shared: np.ndarray, extra: np.ndarray, ab: np.ndarray,
     length: np.ndarray, n_plain: int, max_range: float,
 ) -> np.ndarray:  # fmt: skip
-    """:func:`ray_cast` on the shapes' arrays: per origin, sort its beams by angle, then test
-    each circle (shared, then its own extra ones) and each facing edge on its interval."""
+    """:func:`ray_cast` on the shapes' arrays: per origin, order its beams by angle
+    (:func:`angle_order`), then test each circle (shared, then its own extra ones) and each
+    facing edge on its interval."""
     n_rows, n_beams = angles.shape
     n_shared, n_edges = len(shared), length.size
     out = np.empty((n_rows, n_beams))
@@ -322,7 +339,7 @@ def _ray_cast(
     for i in range(n_rows):
         ox, oy = o[i, 0], o[i, 1]
         wrapped = angles[i] - np.floor(angles[i] * (1 / TWO_PI)) * TWO_PI
-        order = np.argsort(wrapped, kind="mergesort")
+        order = angle_order(wrapped)
         wrapped = wrapped[order]
         known[:] = False
         best[:] = 0.0
