@@ -360,3 +360,18 @@ def test_shapes_refuse_inconsistent_data():
         Shapes(np.zeros((0, 3)), np.zeros((0, 4)), (box_polygon((0, 0), (1, 1)),))
     with pytest.raises(ValueError):
         Shapes.build(circles=[[0, np.inf, 1]])
+
+
+@settings(max_examples=200)
+@given(
+    st.integers(1, 400),
+    st.floats(-20.0, 20.0),
+    st.lists(st.floats(-10.0, 10.0), min_size=1, max_size=50),
+)
+def test_angle_order_sorts_like_a_stable_argsort(beams, heading, other):
+    """A LiDAR's rotated beams (the O(B) path) and any other row (the fallback)."""
+    from fpfm_cli.sim.geometry import TWO_PI, angle_order
+
+    for row in (heading + np.arange(beams) * (TWO_PI / beams), np.array(other), np.zeros(3)):
+        wrapped = row - np.floor(row * (1 / TWO_PI)) * TWO_PI
+        assert np.array_equal(angle_order(wrapped), np.argsort(wrapped, kind="mergesort"))
