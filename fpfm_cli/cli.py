@@ -222,8 +222,7 @@ def scan(
     from fpfm_cli.scene import build_scene, lidar_model
 
     with user_errors():
-        if seed < 0:
-            raise FpfmError(f"--seed: expected a whole number >= 0, found {seed}")
+        check_counts(None, None, seed)
         xyz = _parse_pose(pose)
         _, exp = load_file(file)
         if not 1 <= robot <= exp.n_robots:

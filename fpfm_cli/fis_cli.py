@@ -192,8 +192,5 @@ def plot(
     with user_errors():
         spec, origin = _load(file)
         fig = plot_membership(spec, f"Membership functions: {origin}")
-        try:
-            atomic_savefig(fig, out, dpi=100)
-        except OSError as exc:
-            raise FpfmError(f"{out}: cannot write ({exc.__class__.__name__}: {exc})") from None
+        atomic_savefig(fig, out, dpi=100)
         typer.echo(str(out))

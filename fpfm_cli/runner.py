@@ -345,11 +345,6 @@ def cpu_count() -> int:
         return os.cpu_count() or 1
 
 
-def default_jobs() -> int:
-    """One worker per CPU."""
-    return cpu_count()
-
-
 def execute(
     jobs: list[RunJob],
     workers: int,

@@ -180,12 +180,11 @@ def check_declared(row: dict[str, np.ndarray], columns: tuple[str, ...]) -> None
     if row.keys() <= _allowed(columns):
         return
     extra = [key for key in row if key not in columns]
-    if extra:
-        declared = [c for c in columns if c not in REQUIRED]
-        raise UndeclaredDiagnostics(
-            f"Command.diagnostics has {extra}, not among the diagnostics it declares "
-            f"({declared or 'none'}): declare them in its ControllerEntry"
-        )
+    declared = [c for c in columns if c not in REQUIRED]
+    raise UndeclaredDiagnostics(
+        f"Command.diagnostics has {extra}, not among the diagnostics it declares "
+        f"({declared or 'none'}): declare them in its ControllerEntry"
+    )
 
 
 def trace_columns(path: Path) -> dict[str, np.ndarray]:

@@ -32,7 +32,8 @@ class Broadcasts:
         self._delay = delay
         self._drop = drop
         self._rngs: list[np.random.Generator] = list(rng) if isinstance(rng, Sequence) else [rng]
-        self._off_diagonal = ~np.eye(n, dtype=bool)
+        self._own = np.arange(n)
+        self._deliver = np.broadcast_to(~np.eye(n, dtype=bool), (n_runs, n, n))  # not to oneself
 
     def exchange(self, positions: np.ndarray) -> np.ndarray:
         """Send this step's ``positions`` (N, 2) or (R, N, 2); return the views (N, N, 2) or
@@ -41,14 +42,13 @@ class Broadcasts:
         self._queue.append(runs.copy())
         if len(self._queue) > self._delay:  # the messages sent ``delay`` steps ago arrive
             sent = self._queue.popleft()
-            deliver = np.broadcast_to(self._off_diagonal, self._view.shape[:3])
+            deliver = self._deliver
             if self._drop > 0:
                 kept = np.stack([g.random(deliver.shape[1:]) >= self._drop for g in self._rngs])
                 deliver = deliver & kept
             view = np.where(deliver[..., None], sent[:, None, :, :], self._view)
         else:
             view = self._view.copy()  # a view handed out earlier stays as it was
-        own = np.arange(runs.shape[1])
-        view[:, own, own] = runs  # each robot knows where it is
+        view[:, self._own, self._own] = runs  # each robot knows where it is
         self._view = view
         return self._view if self._batched else self._view[0]
