@@ -48,6 +48,7 @@ import numpy as np
 import yaml
 
 from fpfm_cli.analysis import results
+from fpfm_cli.analysis.markdown import number
 from fpfm_cli.analysis.sweep_report import (
     STATISTICS,
     Axis,
@@ -56,7 +57,6 @@ from fpfm_cli.analysis.sweep_report import (
     Target,
     Value,
     cell_text,
-    fmt,
 )
 from fpfm_cli.config import Experiment
 from fpfm_cli.config.fis import spec_to_dict
@@ -123,7 +123,7 @@ def parse_values(text: str) -> tuple[Value, ...]:
             if int(count) > MAX_AXIS_VALUES:
                 raise OverflowError
             values: list[Value] = [
-                float(fmt(v)) for v in np.linspace(float(start), float(stop), int(count))
+                float(number(v)) for v in np.linspace(float(start), float(stop), int(count))
             ]
         else:
             values = [_token(v.strip()) for v in text.split(",")]
@@ -240,7 +240,7 @@ def _check_target(target: Target, view: dict[str, Any]) -> str | None:
 
 def _typed(axis: Axis, kind: str) -> tuple[Value, ...]:
     """The axis's values as the setting's type (ValueError naming the first misfit)."""
-    text = {v: fmt(v) for v in axis.values}
+    text = {v: number(v) for v in axis.values}
     if kind == "number":
         bad = [v for v in axis.values if isinstance(v, str)]
         if bad:
@@ -370,12 +370,12 @@ def _set_targets(
 
 
 def _printed(node: Any) -> Any:
-    """``node`` with every float as :func:`fmt` prints it (12 significant digits)."""
+    """``node`` with every float as :func:`.markdown.number` prints it (12 significant digits)."""
     if isinstance(node, dict):
         return {k: _printed(v) for k, v in node.items()}
     if isinstance(node, list):
         return [_printed(v) for v in node]
-    return float(fmt(node)) if isinstance(node, float) else node
+    return float(number(node)) if isinstance(node, float) else node
 
 
 def _derived_note(unit: KeyPath, written: Any, raw: dict[str, Any]) -> str | None:
@@ -384,7 +384,7 @@ def _derived_note(unit: KeyPath, written: Any, raw: dict[str, Any]) -> str | Non
     if found and (unit != ("controller", "gains") or isinstance(given, dict)):
         return None
     if unit == ("controller", "gains"):
-        gains = ", ".join(f"{k}={fmt(v)}" for k, v in written.items())
+        gains = ", ".join(f"{k}={number(v)}" for k, v in written.items())
         return (
             "controller.gains: fis_free_space, written out as the FIS's output in free "
             f"space ({gains})"

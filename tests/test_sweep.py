@@ -20,6 +20,7 @@ from typer.testing import CliRunner
 
 from fpfm_cli import sweep
 from fpfm_cli.analysis import compare, stats, store_report, sweep_report
+from fpfm_cli.analysis.markdown import number
 from fpfm_cli.analysis.metrics import RUN_VALUE, STAT_KEYS
 from fpfm_cli.config.fis import default_fis
 from fpfm_cli.errors import FpfmError
@@ -281,7 +282,7 @@ def test_a_derived_value_swept_to_itself_keeps_the_settings_of_the_base():
     derived = sweep._lookup(VIEW, sweep.parse_path(DANGER))
     k_tar = VIEW["controller"]["gains"]["k_tar"]  # the FIS's output in free space
     axes = [sweep.parse_vary(f"{DANGER}=0.16,{derived}"),
-            sweep.parse_vary(f"controller.gains.k_tar=0.3,{sweep_report.fmt(k_tar)}")]  # fmt: skip
+            sweep.parse_vary(f"controller.gains.k_tar=0.3,{number(k_tar)}")]  # fmt: skip
     cells = sweep.build_cells(TWO_POSTS, sweep.check_axes(axes, VIEW), "two.yaml")
     same = cells[-1]  # both values as the cell derives them
     assert same.settings == sweep.settings_hash(base) and same.notes == ()

@@ -22,7 +22,7 @@ from fpfm_cli.analysis.compare import (
     difference_name,
     is_difference,
 )
-from fpfm_cli.analysis.markdown import headline, markdown_table, model_text
+from fpfm_cli.analysis.markdown import frame_label, headline, markdown_table, model_text
 from fpfm_cli.analysis.results import load_summary, load_trace
 from fpfm_cli.io import atomic_savefig, atomic_write, atomic_write_text
 
@@ -74,13 +74,6 @@ def _controllers(frame: pd.DataFrame) -> list[str]:
     return list(dict.fromkeys(frame.loc[~is_difference(frame), "controller"]))
 
 
-def _label(frame: pd.DataFrame, controller: str) -> str:
-    """A controller's label in compare.csv (its name in files written before labels)."""
-    if "label" not in frame.columns:
-        return controller
-    return str(frame.loc[frame["controller"] == controller, "label"].iloc[0])
-
-
 def _baselines(frame: pd.DataFrame) -> list[str]:
     """The controllers the first one is paired with, in order."""
     return _controllers(frame)[1:]
@@ -100,7 +93,7 @@ def measures_table(frame: pd.DataFrame) -> pd.DataFrame:
     B the first controller A − B, Wilcoxon's p, the margin and A's outcome."""
     out = pd.DataFrame(index=[m.heading for m in ALL.values()])
     controllers = _controllers(frame)
-    labels = {c: _label(frame, c) for c in controllers}
+    labels = {c: frame_label(frame, c) for c in controllers}
     for c in controllers:
         rows = _by_measure(frame, c)
         out[labels[c]] = [
@@ -124,7 +117,7 @@ def measures_table(frame: pd.DataFrame) -> pd.DataFrame:
 
 def _stall_counts(frame: pd.DataFrame) -> str:
     return ", ".join(
-        f"{_label(frame, c)} {count_text(_by_measure(frame, c).loc['stall'])} runs"
+        f"{frame_label(frame, c)} {count_text(_by_measure(frame, c).loc['stall'])} runs"
         for c in _controllers(frame)
     )
 
@@ -154,7 +147,7 @@ def verdict_lines(frame: pd.DataFrame, experiment: str) -> list[str]:
 
 
 def _verdict_against(frame: pd.DataFrame, experiment: str, baseline: str) -> list[str]:
-    subject, versus = _label(frame, _controllers(frame)[0]), _label(frame, baseline)
+    subject, versus = frame_label(frame, _controllers(frame)[0]), frame_label(frame, baseline)
     diff = _difference(frame, baseline)
     deciding = diff[diff["decides"].astype(bool)]
     pairs = int(deciding["n"].min())
@@ -333,10 +326,10 @@ def _overview_verdicts(name: str, frame: pd.DataFrame) -> list[str]:
             for k, r in deciding.iterrows()
         ]
         lines.append(
-            f"- **{name}** — {_label(frame, controllers[0])} lets the robots "
-            f"{claim_of(name).text}, against {_label(frame, baseline)}: "
+            f"- **{name}** — {frame_label(frame, controllers[0])} lets the robots "
+            f"{claim_of(name).text}, against {frame_label(frame, baseline)}: "
             f"**{deciding['verdict'].iloc[0]}** ({int(deciding['n'].min())} pairs; "
-            f"{_label(frame, controllers[0])} − {_label(frame, baseline)}: "
+            f"{frame_label(frame, controllers[0])} − {frame_label(frame, baseline)}: "
             + "; ".join(parts)
             + ")."
         )
@@ -360,11 +353,11 @@ def overview_text(root: Path) -> str:
     for name, frame in found.items():
         for c in _controllers(frame):
             by = _by_measure(frame, c)
-            rows[f"{name} — {_label(frame, c)}"] = {
+            rows[f"{name} — {frame_label(frame, c)}"] = {
                 ALL[k].heading: _overview_cell(k, by.loc[k]) for k in _OVERVIEW_MEASURES
             }
             if isinstance(text := by["gains"].iloc[0], str) and text:
-                settings.append(f"{name} {_label(frame, c)} {text}")
+                settings.append(f"{name} {frame_label(frame, c)} {text}")
     lines = ["# Controllers compared, every experiment", ""]
     if rows:
         lines += [

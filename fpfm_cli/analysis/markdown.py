@@ -25,9 +25,14 @@ def escape(text: str) -> str:
 
 
 def number(value: Any) -> str:
-    """A setting or a length derived from settings as it was meant: 12 significant digits at
-    most, so floating-point noise (0.49999999999999994, 120.0) reads 0.5, 120."""
-    return f"{value:.12g}" if isinstance(value, float) else str(value)
+    """A setting as it was meant and as short as it is exact: 12 significant digits at most,
+    so floating-point noise reads 0.5, 120 (not 0.49999999999999994, 120.0); 1e-05; YAML's
+    true/false; a name as it is."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int | float):
+        return f"{value:.12g}"
+    return str(value)
 
 
 def cell(value: Any, decimals: int) -> str:
@@ -92,3 +97,10 @@ def headline(summary: dict[str, Any], controller: str | None = None) -> str:
         f"contacts in {collided} of {len(runs)} runs, "
         f"{sum(stats['success'] for stats in robots)} of {len(robots)} robot-runs arrived"
     )
+
+
+def frame_label(frame: pd.DataFrame, controller: str) -> str:
+    """A controller's label in a results table (its name in files written before labels)."""
+    if "label" not in frame.columns:
+        return controller
+    return str(frame.loc[frame["controller"] == controller, "label"].iloc[0])

@@ -34,7 +34,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from fpfm_cli.analysis import compare, stats
-from fpfm_cli.analysis.markdown import markdown_table
+from fpfm_cli.analysis.markdown import frame_label, markdown_table, number
 from fpfm_cli.analysis.metrics import RUN_VALUE, run_value
 from fpfm_cli.config import Experiment
 from fpfm_cli.io import atomic_savefig, atomic_write, atomic_write_text
@@ -67,16 +67,7 @@ class Axis:
         """``label`` = path = −path ∈ {values}."""
         paths = " = ".join(("−" if t.negate else "") + t.text for t in self.targets)
         name = f"`{self.label}` = {paths}" if paths != self.label else f"`{paths}`"
-        return f"{name} ∈ {{{', '.join(map(fmt, self.values))}}}"
-
-
-def fmt(value: Value) -> str:
-    """A value as short as it is exact: 0.55, 1, 1e-05, wedge, true."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        return value
-    return f"{value:.12g}"
+        return f"{name} ∈ {{{', '.join(map(number, self.values))}}}"
 
 
 @dataclass(frozen=True)
@@ -99,7 +90,7 @@ def counted(n: int, noun: str) -> str:
 
 def cell_text(axes: list[Axis], values: Iterable[Value]) -> str:
     """``gap = 0.3, lidar.sigma = 0``."""
-    return ", ".join(f"{a.label} = {fmt(v)}" for a, v in zip(axes, values, strict=True))
+    return ", ".join(f"{a.label} = {number(v)}" for a, v in zip(axes, values, strict=True))
 
 
 KIND = ("controller", "kind")
@@ -219,9 +210,9 @@ def panels(table: pd.DataFrame, axes: list[Axis]) -> list[tuple[str, pd.DataFram
     out = []
     for key, rows in table.groupby(keys, sort=False):
         parts = key if isinstance(key, tuple) else (key,)
-        names = [_label(table, str(parts[0]))] if keys[0] == "controller" else []
+        names = [frame_label(table, str(parts[0]))] if keys[0] == "controller" else []
         extra = parts[len(names) :]
-        names += [f"{a.label} = {fmt(v)}" for a, v in zip(axes[2:], extra, strict=True)]
+        names += [f"{a.label} = {number(v)}" for a, v in zip(axes[2:], extra, strict=True)]
         out.append((", ".join(names), rows))
     return out
 
@@ -235,8 +226,8 @@ def _grid(rows: pd.DataFrame, axes: list[Axis], column: str) -> pd.DataFrame:
 def _text_grid(rows: pd.DataFrame, axes: list[Axis], column: str) -> pd.DataFrame:
     """A grid of ``column`` for markdown (two axes or more): highest second-axis value on top."""
     grid = _grid(rows, axes, column).iloc[::-1]
-    grid.index = [f"{axes[1].label} = {fmt(v)}" for v in grid.index]
-    grid.columns = [f"{axes[0].label} = {fmt(v)}" for v in grid.columns]
+    grid.index = [f"{axes[1].label} = {number(v)}" for v in grid.index]
+    grid.columns = [f"{axes[0].label} = {number(v)}" for v in grid.columns]
     return grid
 
 
@@ -248,7 +239,7 @@ def _tables(table: pd.DataFrame, axes: list[Axis], column: str, caption: str) ->
         grid = pd.DataFrame(
             [list(rows[column]) for _, rows in groups],
             index=[title or caption for title, _ in groups],
-            columns=[f"{axes[0].label} = {fmt(v)}" for v in axes[0].values],
+            columns=[f"{axes[0].label} = {number(v)}" for v in axes[0].values],
         )
         return [markdown_table(grid)]
     lines = []
@@ -265,12 +256,12 @@ def _spans(values: list[Value], chosen: set[Value]) -> str:
     """The chosen values as ranges of consecutive axis values: "0.5–0.6, 0.7"; names one by
     one: "line, wedge"; "none"."""
     if not all(isinstance(v, float) for v in values):
-        return ", ".join(fmt(v) for v in values if v in chosen) or "none"
+        return ", ".join(number(v) for v in values if v in chosen) or "none"
     spans = []
     for inside, group in itertools.groupby(values, key=lambda v: v in chosen):
         run = list(group)
         if inside:
-            spans.append(fmt(run[0]) if len(run) == 1 else f"{fmt(run[0])}–{fmt(run[-1])}")
+            spans.append(number(run[0]) if len(run) == 1 else f"{number(run[0])}–{number(run[-1])}")
     return ", ".join(spans) or "none"
 
 
@@ -286,7 +277,7 @@ def holds_summary(table: pd.DataFrame, axes: list[Axis], controller: str) -> str
         axes = [a for a in axes if all(t.path != KIND for t in a.targets)]
     rows = table[table["controller"] == controller]
     held = rows[rows["holds"].astype(bool)]
-    name = _label(table, controller)
+    name = frame_label(table, controller)
     n = len(rows)
     if n == 1:
         verb = "holds" if len(held) else "does not hold"
@@ -313,11 +304,6 @@ def holds_summary(table: pd.DataFrame, axes: list[Axis], controller: str) -> str
     return text + "; " + "; ".join(parts) + "."
 
 
-def _label(table: pd.DataFrame, controller: str) -> str:
-    """A controller's label in the table (its registry entry's, stored with its runs)."""
-    return str(table.loc[table["controller"] == controller, "label"].iloc[0])
-
-
 def _contrast(table: pd.DataFrame, axes: list[Axis]) -> list[str]:
     """Mean success of the first two controllers, and the cells where they differ."""
     present = list(dict.fromkeys(table["controller"]))
@@ -327,20 +313,23 @@ def _contrast(table: pd.DataFrame, axes: list[Axis]) -> list[str]:
     keys = [axis.label for axis in axes]
     holds = table.pivot_table(index=keys, columns="controller", values="holds", aggfunc="first")
     rate = table.pivot_table(index=keys, columns="controller", values="mean")
-    means = ", ".join(f"{_label(table, c)} {100 * rate[c].mean():.1f} %" for c in (first, second))
+    means = ", ".join(
+        f"{frame_label(table, c)} {100 * rate[c].mean():.1f} %" for c in (first, second)
+    )
     out = [
-        f"Mean success rate over the grid: {means}; cells where {_label(table, first)}'s "
+        f"Mean success rate over the grid: {means}; cells where {frame_label(table, first)}'s "
         f"success rate is higher: {int((rate[first] > rate[second]).sum())}, lower: "
         f"{int((rate[first] < rate[second]).sum())}."
     ]
     for better, worse in ((first, second), (second, first)):
         only = holds[holds[better].astype(bool) & ~holds[worse].astype(bool)]
         cells = [
-            "(" + ", ".join(map(fmt, k if isinstance(k, tuple) else (k,))) + ")" for k in only.index
+            "(" + ", ".join(map(number, k if isinstance(k, tuple) else (k,))) + ")"
+            for k in only.index
         ]
         out.append(
-            f"Cells where the claim holds for {_label(table, better)} but not for "
-            f"{_label(table, worse)}: {len(cells)}"
+            f"Cells where the claim holds for {frame_label(table, better)} but not for "
+            f"{frame_label(table, worse)}: {len(cells)}"
             + (f" — ({', '.join(keys)}) = {', '.join(cells)}" if cells else "")
             + "."
         )
@@ -476,8 +465,8 @@ def _heat_panel(
                 fontsize="small",
                 color="black" if 0.299 * r + 0.587 * g + 0.114 * b > 0.5 else "white",
             )
-    ax.set_xticks(range(len(axes[0].values)), [fmt(v) for v in axes[0].values])
-    ax.set_yticks(range(len(axes[1].values)), [fmt(v) for v in axes[1].values])
+    ax.set_xticks(range(len(axes[0].values)), [number(v) for v in axes[0].values])
+    ax.set_yticks(range(len(axes[1].values)), [number(v) for v in axes[1].values])
     ax.set(xlabel=axes[0].label, ylabel=axes[1].label)
     return image
 
@@ -507,7 +496,7 @@ def plot_metric(summary: pd.DataFrame, axes: list[Axis], name: str) -> Figure | 
             mean = rows["mean"].to_numpy(dtype=float)
             err = np.abs(rows[["ci_low", "ci_high"]].to_numpy(dtype=float).T - mean)
             ax.errorbar(x, mean, yerr=np.nan_to_num(err), fmt="o-", capsize=3, label=title)
-        ax.set_xticks(x, [fmt(v) for v in axes[0].values])
+        ax.set_xticks(x, [number(v) for v in axes[0].values])
         ax.set(xlabel=axes[0].label, ylabel=stat.heading)
         ax.grid(alpha=0.3)
         if any(title for title, _ in groups):
