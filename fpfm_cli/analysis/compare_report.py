@@ -274,19 +274,25 @@ def plot_comparison(traces: dict[str, dict[int, pd.DataFrame]], summary: dict[st
     return fig
 
 
-def write_compare(exp_dir: Path) -> list[Path]:
+def write_compare(
+    exp_dir: Path,
+    summary: dict[str, Any] | None = None,
+    traces: dict[str, dict[int, pd.DataFrame]] | None = None,
+) -> list[Path]:
     """Write compare.csv, compare_claims.csv, compare.md and the trajectory figure of
-    ``exp_dir``; return them."""
+    ``exp_dir``; return them. ``summary`` and ``traces`` (controller → run → trace) are read
+    from the folder unless the caller has them already."""
     folder = Path(exp_dir)
-    summary = load_summary(folder / "summary.json")
+    summary = load_summary(folder / "summary.json") if summary is None else summary
     frame = compare_frame(summary)
-    traces = {
-        c: {
-            run["run"]: load_trace(folder / run["trace"])
-            for run in tables.controller_runs(summary, c)
+    if traces is None:
+        traces = {
+            c: {
+                run["run"]: load_trace(folder / run["trace"])
+                for run in tables.controller_runs(summary, c)
+            }
+            for c in tables.controllers(summary)
         }
-        for c in tables.controllers(summary)
-    }
     return [
         atomic_write(folder / "compare.csv", lambda fh: frame.to_csv(fh, index=False)),
         atomic_write(folder / CLAIMS_FILE, lambda fh: claims_frame(frame).to_csv(fh, index=False)),

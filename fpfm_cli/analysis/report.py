@@ -441,7 +441,7 @@ def build_report(exp_dir: Path) -> list[Path]:
     for name, fig in _figures(exp).items():
         written.append(atomic_savefig(fig, exp.folder / name, dpi=130))
     if exp.store is not None and len(tables.controllers(exp.summary)) > 1:
-        written += write_compare(exp.folder)  # of the stored runs: a later `fpfm run` added some
+        written += write_compare(exp.folder, exp.summary, exp.runs)  # a later run added some
     written.append(atomic_write_text(exp.folder / "report.md", _report_text(exp, t1, t2)))
     return written
 

@@ -333,7 +333,7 @@ class Results:
     summary: dict[str, Any]
     settings: MetricSettings
     controller: str  # the one analysed in the tables and figures
-    traces: dict[int, pd.DataFrame]  # run → trace of the analysed controller
+    runs: dict[str, dict[int, pd.DataFrame]]  # controller → run → trace
     timelines: dict[tuple[str, int], dict[str, Any]]  # (controller, run) → formation_timeline
     paper: dict[str, Any] | None  # paper.yaml's entry for this experiment
     store: Store | None  # the folder's results store (None in a folder written without one)
@@ -342,6 +342,11 @@ class Results:
     def geometry(self) -> dict[str, Any]:
         return self.summary["geometry"]
 
+    @property
+    def traces(self) -> dict[int, pd.DataFrame]:
+        """run → trace of the analysed controller."""
+        return self.runs[self.controller]
+
 
 def load_results(folder: Path) -> Results:
     """summary.json, every trace it lists and their formation timelines, checked; the store."""
@@ -349,7 +354,8 @@ def load_results(folder: Path) -> Results:
     summary = load_summary(source)
     settings = _metric_settings(summary, source)
     controller = tables.analysed_controller(summary)
-    traces, timelines = {}, {}
+    traces: dict[str, dict[int, pd.DataFrame]] = {}
+    timelines = {}
     for run in summary["runs"]:
         path = folder / run["trace"]
         trace = load_trace(path, run, summary["geometry"])
@@ -360,8 +366,7 @@ def load_results(folder: Path) -> Results:
         except ValueError as exc:
             expected = "a trace matching summary.json"
             raise FpfmError(problem(str(path), "", expected, str(exc))) from None
-        if run["controller"] == controller:
-            traces[run["run"]] = trace
+        traces.setdefault(run["controller"], {})[run["run"]] = trace
     paper = load_paper_reference()["experiments"].get(summary["experiment"])
     store = load_store(folder)
     return Results(folder, summary, settings, controller, traces, timelines, paper, store)
