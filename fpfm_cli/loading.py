@@ -304,7 +304,7 @@ def parse_experiment(data: dict[str, Any], source: str) -> Experiment:
         raise FpfmError(validation_lines(source, exc, ("controller", "fis"), marks)) from None
     exp.controller.fis = fis
     exp._fis_override = fis_override
-    problems = _bool_problems(data, resolved_dict(exp)) + _finite_problems(resolved_dict(exp))
+    problems = _bool_problems(data, resolved_dict(exp))
     if problems:
         raise FpfmError([located(source, p, marks) for p in problems])
     try:
@@ -336,30 +336,6 @@ def _bool_problems(raw: Any, resolved: Any, where: str = "") -> list[str]:
             (f"{where}[{i}]", v, r) for i, (v, r) in enumerate(zip(raw, resolved, strict=False))
         ]
     return [line for w, v, r in pairs for line in _bool_problems(v, r, w)]
-
-
-def _finite_problems(resolved: Any, where: str = "") -> list[str]:
-    """Where a resolved setting is not a finite number (e.g. a metrics window of .inf)."""
-    if isinstance(resolved, float):
-        return (
-            []
-            if math.isfinite(resolved)
-            else [problem(where, "", "a finite number", resolved).removeprefix(": ")]
-        )
-    items = (
-        resolved.items()
-        if isinstance(resolved, dict)
-        else enumerate(resolved)
-        if isinstance(resolved, list)
-        else ()
-    )
-    return [
-        line
-        for k, v in items
-        for line in _finite_problems(
-            v, f"{where}[{k}]" if isinstance(k, int) else f"{where}.{k}" if where else k
-        )
-    ]
 
 
 def _bound(exp: Experiment, source: str) -> None:

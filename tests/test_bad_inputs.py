@@ -55,7 +55,7 @@ BAD_FILES = [  # (YAML text or mapping, what the one line must say)
     (_with(duration=1.0e30), "would need"),
     (_with(lidar__rate=1.0e-320), "lidar.rate: expected at least one scan per run"),
     (_with(comms__delay=1.0e308), "comms.delay: expected at most the duration"),
-    (_with(metrics__stuck_window=float("inf")), "metrics.stuck_window: expected a finite number"),
+    (_with(metrics__stuck_window=float("inf")), "metrics.stuck_window: expected a number > 0"),
     (_with(lidar__beams=10**12), "lidar.beams): would need"),
     (_with(robots=20_000), "robot pairs"),
     (

@@ -4,52 +4,47 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
+
+from fpfm_cli.config.base import Point, PositiveFloat, Strict
 
 FormationError = Literal["nearest", "assigned", "mean", "sum", "max"]
 
 
-class MetricSettings(BaseModel):
+class MetricSettings(Strict):
     """Thresholds of the statistics the paper does not define (stuck, oscillation, success)."""
 
-    model_config = ConfigDict(extra="forbid")
 
-    stuck_e_t: float = Field(
+    stuck_e_t: PositiveFloat = Field(
         0.25,
-        gt=0,
         description="a robot is 'stuck' when its tracking error E_t exceeds this while it "
         "barely moves [m]",
     )
-    stuck_speed: float = Field(
+    stuck_speed: PositiveFloat = Field(
         0.02,
-        gt=0,
         description="the speed |v| below which a robot far from its target is stuck [m/s]",
     )
-    stuck_window: float = Field(
+    stuck_window: PositiveFloat = Field(
         2.0,
-        gt=0,
         description="the trailing window over which net displacement below stuck_speed × "
         "window also counts as barely moving [s]",
     )
-    omega_deadband: float = Field(
+    omega_deadband: PositiveFloat = Field(
         0.05,
-        gt=0,
         description="ω sign changes count only between samples with |ω| above this [rad/s]",
     )
-    success_tolerance: float = Field(
-        0.2, gt=0, description="how close a robot must come to its final target to arrive [m]"
+    success_tolerance: PositiveFloat = Field(
+        0.2, description="how close a robot must come to its final target to arrive [m]"
     )
-    success_grace: float = Field(
+    success_grace: PositiveFloat = Field(
         20.0,
-        gt=0,
         description="the arrival deadline after the reference reaches the end of its path [s]",
     )
-    regain_tolerance: float = Field(
+    regain_tolerance: PositiveFloat = Field(
         0.05,
-        gt=0,
         description="the formation is regained once every robot's E_f stays below this [m]",
     )
-    gates: list[tuple[tuple[float, float], tuple[float, float]]] = Field(
+    gates: list[tuple[Point, Point]] = Field(
         [],
         description="segments [[x1, y1], [x2, y2]] every robot's path must cross to succeed "
         "(e.g. the gap between two posts), in metres",
