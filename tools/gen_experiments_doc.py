@@ -13,11 +13,12 @@ from pathlib import Path
 
 from fpfm_cli import schema_doc
 from fpfm_cli.analysis.scene_plot import plot_formation
+from fpfm_cli.config import Formation
 from fpfm_cli.io import atomic_savefig, atomic_write_text
 from fpfm_cli.sim.formation import formation_offsets, formation_pairs
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
-R_FORM = 0.5  # the default formation.r_form [m]
+R_FORM = Formation.model_fields["r_form"].default  # the schema's default [m]
 
 
 def main() -> None:

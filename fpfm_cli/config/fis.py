@@ -27,18 +27,19 @@ from __future__ import annotations
 
 import math
 from itertools import pairwise
-from typing import Annotated, Any, Literal
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 from pydantic_core import InitErrorDetails, PydanticCustomError
 from pydantic_core.core_schema import ValidationInfo
 
+from fpfm_cli.config.base import Finite
+
 INPUT_NAMES = ("d_tar", "d_obs", "d_neb1", "d_neb2")
 OUTPUT_NAMES = ("k_tar", "k_obs", "k_form")
 MAX_OUTPUT_SETS = 8  # FastFis precomputes every overlapping subset of an output's sets
 
-FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
 
 _PARAM_FORMS = {"trimf": "[a, b, c]", "trapmf": "[a, b, c, d]", "gaussmf": "[mean, sigma]"}
 
@@ -49,7 +50,7 @@ class MembershipFunction(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     mf: Literal["trimf", "trapmf", "gaussmf"] = Field(description="scikit-fuzzy's generator")
-    params: list[FiniteFloat] = Field(
+    params: list[Finite] = Field(
         description="trimf [a, b, c], trapmf [a, b, c, d] (non-decreasing), gaussmf [mean, sigma]"
     )
 
@@ -117,7 +118,7 @@ class FuzzyVariable(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    universe: tuple[FiniteFloat, FiniteFloat] = Field(
+    universe: tuple[Finite, Finite] = Field(
         description="lo, hi: the range; an input outside it is clipped to it"
     )
     sets: dict[str, MembershipFunction] = Field(

@@ -14,7 +14,6 @@ FormationError = Literal["nearest", "assigned", "mean", "sum", "max"]
 class MetricSettings(Strict):
     """Thresholds of the statistics the paper does not define (stuck, oscillation, success)."""
 
-
     stuck_e_t: PositiveFloat = Field(
         0.25,
         description="a robot is 'stuck' when its tracking error E_t exceeds this while it "
