@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeAlias
 
 from fpfm_cli.config import Gains
+from fpfm_cli.config.experiment import NAME, SPEC
 from fpfm_cli.control.controller import (
     ControllerParams,
     FisGains,
@@ -43,8 +44,6 @@ if TYPE_CHECKING:
     from fpfm_cli.scene import Scene
 
 Factory: TypeAlias = Callable[["Experiment", "Scene"], Controller]
-SPEC = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")  # package.module:attr
-NAME = re.compile(r"^[A-Za-z_]\w*$")
 RESERVED = frozenset(STATE_COLUMNS + WORLD_COLUMNS)  # trace columns the simulator writes
 
 

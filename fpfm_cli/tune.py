@@ -109,12 +109,17 @@ def hand_made(exp: Experiment, kind: str) -> dict[str, float]:
 
 @dataclass(frozen=True)
 class Scenario:
-    """One scenario's raw YAML, where it came from, and the study's duration override."""
+    """One scenario's raw YAML, where it came from, the experiment it parses to (whose FIS a
+    candidate's breakpoints override), and the study's duration override."""
 
-    name: str
     raw: dict[str, Any]
     source: str
+    base: Experiment
     duration: float | None = None
+
+    @property
+    def name(self) -> str:
+        return self.base.name
 
     def experiment(
         self, kind: str, params: dict[str, float] | None, seed: int, runs: int
@@ -133,8 +138,7 @@ class Scenario:
         if params is not None and kind == "fixed":
             controller["gains"] = {k: float(v) for k, v in params.items()}
         elif params is not None:
-            base = parse_experiment(copy.deepcopy(self.raw), self.source)
-            controller["fis"] = fis_override(base, params)
+            controller["fis"] = fis_override(self.base, params)
         return data
 
 
@@ -145,7 +149,7 @@ def load_scenarios(names: tuple[str, ...], duration: float | None) -> list[Scena
         path = resolve_experiment(name)
         raw = read_yaml(path)
         base = parse_experiment(copy.deepcopy(raw), str(path))
-        out.append(Scenario(base.name, raw, str(path), duration))
+        out.append(Scenario(raw, str(path), base, duration))
     return out
 
 

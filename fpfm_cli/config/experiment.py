@@ -17,7 +17,8 @@ from fpfm_cli.config.fis import FisSpec
 from fpfm_cli.config.metrics import MetricSettings
 from fpfm_cli.config.world import World
 
-KIND = re.compile(r"^[A-Za-z_]\w*$|^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")  # name, module:attr
+NAME = re.compile(r"^[A-Za-z_]\w*$")  # a registered controller, a diagnostic column
+SPEC = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")  # package.module:attr
 
 
 class RobotModel(Strict):
@@ -285,7 +286,7 @@ class ControllerSpec(Strict):
     @classmethod
     def _kind_form(cls, kind: str) -> str:
         # the registry (fpfm_cli.controllers) is checked when the experiment is loaded
-        if not KIND.match(kind):
+        if not (NAME.match(kind) or SPEC.match(kind)):
             raise ValueError(f"expected a controller name or package.module:attr, found {kind!r}")
         return kind
 
