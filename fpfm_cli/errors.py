@@ -43,7 +43,10 @@ class Interrupted(Exception):
         kept: str = "nothing written",
     ) -> None:
         self.signum, self.done, self.total, self.unit, self.kept = signum, done, total, unit, kept
-        super().__init__(self.line())
+        super().__init__(signum)
+
+    def __str__(self) -> str:  # the counts are filled in as the exception travels up
+        return self.line()
 
     @property
     def code(self) -> int:
