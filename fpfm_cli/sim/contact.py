@@ -13,6 +13,16 @@ sweeps over all robots in index order move any body still overlapping out (a lat
 move can end against an earlier one), at most :data:`PASSES` sweeps. The heading is not
 constrained.
 
+Broad phase: the segments are taken in chunks of :data:`CHUNK` consecutive ones, each inside
+a bounding circle. A chunk whose circle is farther than ``reach`` (plus a rounding margin)
+from the body's surface is skipped: each of its gaps exceeds ``reach``. A projection uses
+``reach`` = |delta| and stays exact while the move is no longer than that (a constraint with
+``g > |delta|`` has ``delta · n - g < 0``: it is never applied); a projection that lengthens the
+move (only possible from an overlap, ``g < 0``) drops the broad phase and starts that robot
+again over every constraint. Pushing out uses ``reach`` = 0 (it only acts on ``g < 0``). The
+constraints kept are a subsequence, in the same order, of the full list, and the ones left
+out never act: the results are those of the full list, bit for bit (tests/test_contact.py).
+
 numba kernels without fastmath, math.* functions only: the arithmetic does not depend on the
 CPU (docs/reconstruction.md, "Contact").
 """
@@ -26,6 +36,8 @@ from numba import njit
 
 PASSES = 8  # projection passes over one robot's constraints, and settling sweeps
 CONTACT_GAP = 1e-3  # m: a body this close to another (or overlapping) is in contact
+CHUNK = 16  # consecutive segments per bounding circle of the broad phase
+_SAFE = 1e-9  # relative rounding margin of the broad phase (the exact gaps round to ~1e-16)
 
 
 @njit(cache=True, inline="always")
@@ -46,10 +58,12 @@ def _towards_segment(
 @njit(cache=True)
 def _constraints(
     px: float, py: float, i: int, pose: np.ndarray, radius: float, circles: np.ndarray,
-    segments: np.ndarray, normals: np.ndarray, gaps: np.ndarray,
+    segments: np.ndarray, bounds: np.ndarray, reach: float, normals: np.ndarray,
+    gaps: np.ndarray,
 ) -> int:  # fmt: skip
     """Fill ``normals``/``gaps`` with the constraints of robot ``i`` at (px, py), the other
-    robots at ``pose``; return their count."""
+    robots at ``pose``; return their count. Segments of a chunk whose bounding circle
+    (``bounds``, :func:`chunk_bounds`) is surely more than ``reach`` away are left out."""
     m = 0
     for j in range(len(pose)):  # robots first: an obstacle's correction comes last, and wins
         if j != i:
@@ -64,14 +78,36 @@ def _constraints(
         if d > 0.0:
             normals[m, 0], normals[m, 1], gaps[m] = dx / d, dy / d, d - circles[c, 2] - radius
             m += 1
-    for s in range(len(segments)):
-        d, nx, ny = _towards_segment(
-            px, py, segments[s, 0], segments[s, 1], segments[s, 2], segments[s, 3]
-        )
-        if d > 0.0:
-            normals[m, 0], normals[m, 1], gaps[m] = nx, ny, d - radius
-            m += 1
+    for k in range(len(bounds)):
+        cx, cy, r = bounds[k, 0], bounds[k, 1], bounds[k, 2]
+        far = r + radius + reach
+        far += _SAFE * (1.0 + far + abs(cx) + abs(cy) + abs(px) + abs(py))
+        if (cx - px) ** 2 + (cy - py) ** 2 > far * far:
+            continue
+        for s in range(k * CHUNK, min((k + 1) * CHUNK, len(segments))):
+            d, nx, ny = _towards_segment(
+                px, py, segments[s, 0], segments[s, 1], segments[s, 2], segments[s, 3]
+            )
+            if d > 0.0:
+                normals[m, 0], normals[m, 1], gaps[m] = nx, ny, d - radius
+                m += 1
     return m
+
+
+@njit(cache=True)
+def chunk_bounds(segments: np.ndarray) -> np.ndarray:
+    """(ceil(S / CHUNK), 3) bounding circles [cx, cy, r] of each :data:`CHUNK` consecutive
+    segments: the centre of their end points' box, the farthest end point's distance."""
+    n = (len(segments) + CHUNK - 1) // CHUNK
+    out = np.empty((n, 3))
+    for k in range(n):
+        chunk = segments[k * CHUNK : min((k + 1) * CHUNK, len(segments))]
+        xs = np.concatenate((chunk[:, 0], chunk[:, 2]))
+        ys = np.concatenate((chunk[:, 1], chunk[:, 3]))
+        cx, cy = 0.5 * (xs.min() + xs.max()), 0.5 * (ys.min() + ys.max())
+        out[k, 0], out[k, 1] = cx, cy
+        out[k, 2] = np.sqrt(((xs - cx) ** 2 + (ys - cy) ** 2).max())
+    return out
 
 
 @njit(cache=True)
@@ -84,35 +120,52 @@ def resolve_contacts(
     ``circles`` (C, 3) [cx, cy, r] and ``segments`` (S, 4) [x1, y1, x2, y2] are the obstacles'
     surfaces (a polygon as its edges). The headings are ``moved``'s.
     """
+    return _resolve(pose, moved, radius, circles, segments, chunk_bounds(segments))
+
+
+@njit(cache=True)
+def _resolve(
+    pose: np.ndarray, moved: np.ndarray, radius: float, circles: np.ndarray,
+    segments: np.ndarray, bounds: np.ndarray,
+) -> np.ndarray:  # fmt: skip
+    """:func:`resolve_contacts` given the segments' :func:`chunk_bounds`."""
     n = len(pose)
     out = pose.copy()
     size = len(circles) + len(segments) + n
     normals, gaps = np.empty((size, 2)), np.empty(size)
     for i in range(n):
         px, py = pose[i, 0], pose[i, 1]
-        dx, dy = moved[i, 0] - px, moved[i, 1] - py
-        m = _constraints(px, py, i, out, radius, circles, segments, normals, gaps)
-        touched = False
-        for _ in range(PASSES):  # the move against the constraints where it starts
-            changed = False
-            for k in range(m):
-                excess = dx * normals[k, 0] + dy * normals[k, 1] - gaps[k]
-                if excess > 0.0:
-                    dx -= excess * normals[k, 0]
-                    dy -= excess * normals[k, 1]
-                    changed = touched = True
-            if not changed:
+        move_x, move_y = moved[i, 0] - px, moved[i, 1] - py
+        reach = math.sqrt(move_x * move_x + move_y * move_y)
+        while True:  # once with the broad phase; again without if the move grew beyond reach
+            m = _constraints(
+                px, py, i, out, radius, circles, segments, bounds, reach, normals, gaps
+            )
+            dx, dy, touched, grew = move_x, move_y, False, False
+            for _ in range(PASSES):  # the move against the constraints where it starts
+                changed = False
+                for k in range(m):
+                    excess = dx * normals[k, 0] + dy * normals[k, 1] - gaps[k]
+                    if excess > 0.0:
+                        dx -= excess * normals[k, 0]
+                        dy -= excess * normals[k, 1]
+                        changed = touched = True
+                        grew |= dx * dx + dy * dy > reach * reach
+                if not changed or grew:
+                    break
+            if not grew:
                 break
+            reach = math.inf
         out[i, 2] = moved[i, 2]
         if touched:
             out[i, 0], out[i, 1] = px + dx, py + dy
         else:  # a free move is the unicycle's, bit for bit
             out[i, 0], out[i, 1] = moved[i, 0], moved[i, 1]
-        _push_out(i, out, radius, circles, segments, normals, gaps)
+        _push_out(i, out, radius, circles, segments, bounds, normals, gaps)
     for _ in range(PASSES):  # a later robot's move can end against an earlier one: settle
         changed = False
         for i in range(n):
-            changed |= _push_out(i, out, radius, circles, segments, normals, gaps)
+            changed |= _push_out(i, out, radius, circles, segments, bounds, normals, gaps)
         if not changed:
             break
     return out
@@ -121,13 +174,14 @@ def resolve_contacts(
 @njit(cache=True)
 def _push_out(
     i: int, out: np.ndarray, radius: float, circles: np.ndarray, segments: np.ndarray,
-    normals: np.ndarray, gaps: np.ndarray,
+    bounds: np.ndarray, normals: np.ndarray, gaps: np.ndarray,
 ) -> bool:  # fmt: skip
     """Move robot ``i`` out of every overlap along the normals where it is (up to
     :data:`PASSES` passes, for a slide round a curve); whether it moved."""
     moved = False
     for _ in range(PASSES):
-        m = _constraints(out[i, 0], out[i, 1], i, out, radius, circles, segments, normals, gaps)
+        px, py = out[i, 0], out[i, 1]
+        m = _constraints(px, py, i, out, radius, circles, segments, bounds, 0.0, normals, gaps)
         changed = False
         for k in range(m):
             if gaps[k] < 0.0:
@@ -163,8 +217,9 @@ def resolve_contacts_runs(
 ) -> np.ndarray:  # fmt: skip
     """:func:`resolve_contacts` of each of R independent runs: poses (R, N, 3)."""
     out = np.empty_like(pose)
+    bounds = chunk_bounds(segments)
     for r in range(len(pose)):
-        out[r] = resolve_contacts(pose[r], moved[r], radius, circles, segments)
+        out[r] = _resolve(pose[r], moved[r], radius, circles, segments, bounds)
     return out
 
 
