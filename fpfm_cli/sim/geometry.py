@@ -24,6 +24,7 @@ Conventions:
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -36,6 +37,8 @@ TWO_PI = 2.0 * np.pi
 # The constants below are compiled into the kernels: change them in the source, not at run time.
 TOUCH = 1e-12  # [m] an origin this close to a surface counts as touching it
 _MARGIN = 1e-9  # [rad] widening of the candidate intervals; the exact test decides
+RAY_CHUNK = 64  # consecutive edges per bounding circle (ray casting's blocks)
+SPAN_BEAMS = 24  # a block seen under at most this many beams tests them on each of its edges
 
 
 def _as_rows(values: ArrayLike, width: int, name: str) -> np.ndarray:
@@ -127,6 +130,11 @@ class _RayData:
     inv_len2: np.ndarray  # (E,) 1 / length², 0 for a zero-length edge
     n_plain: int
     poly_starts: np.ndarray  # (P,) first edge of each polygon, counted from edge 2 n_plain
+    # blocks of up to RAY_CHUNK consecutive edges of one group (plain, plain reversed, one
+    # polygon): (K, 6) [cx, cy, r, y_min, y_max, longest edge], r such that the circle holds
+    # each edge's Thales disk (the disk on it as diameter); their first edges (K + 1,)
+    blocks: np.ndarray
+    block_start: np.ndarray
 
     @classmethod
     def prepare(cls, segments: np.ndarray, polygons: tuple[np.ndarray, ...]) -> _RayData:
@@ -143,7 +151,26 @@ class _RayData:
         len2 = ((ab[1] - ab[0]) ** 2).sum(axis=0)
         inv_len2 = np.divide(1.0, len2, out=np.zeros_like(len2), where=len2 > 0)
         poly_starts = np.cumsum([0, *sizes[:-1]], dtype=np.intp)[: len(sizes)]
-        return cls(ab, np.sqrt(len2), inv_len2, n_plain, poly_starts)
+        groups = np.cumsum([0, n_plain, n_plain, *sizes])
+        block_start = np.unique(
+            np.concatenate(
+                [np.arange(lo, hi, RAY_CHUNK) for lo, hi in itertools.pairwise(groups)]
+                + [groups[-1:]]
+            )
+        ).astype(np.intp)
+        blocks = np.array(
+            [_block(ab[:, :, lo:hi]) for lo, hi in itertools.pairwise(block_start)]
+        ).reshape(-1, 6)
+        return cls(ab, np.sqrt(len2), inv_len2, n_plain, poly_starts, blocks, block_start)
+
+
+def _block(ab: np.ndarray) -> list[float]:
+    """[cx, cy, r, y_min, y_max, longest] of edges ``ab`` (2, 2, k) (see :class:`_RayData`)."""
+    x, y = ab[:, 0].ravel(), ab[:, 1].ravel()
+    cx, cy = 0.5 * (x.min() + x.max()), 0.5 * (y.min() + y.max())
+    mid, half = 0.5 * (ab[0] + ab[1]), 0.5 * np.hypot(*(ab[1] - ab[0]))
+    r = float((np.hypot(mid[0] - cx, mid[1] - cy) + half).max()) * (1 + 1e-12)
+    return [cx, cy, r, y.min(), y.max(), 2 * half.max()]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -270,26 +297,54 @@ _TINY = 5e-324  # the smallest positive float
 
 
 @njit(cache=True, inline="always")
+def _interval(wrapped: np.ndarray, lo: float, width: float) -> tuple[int, float]:
+    """The beams in [lo, lo + width] widened by _MARGIN: the first one's place ``j`` in the
+    sorted ``wrapped`` angles, and where the interval stops (from there on, past 2π wraps)."""
+    start = lo - _MARGIN
+    start -= math.floor(start * (1 / TWO_PI)) * TWO_PI
+    return np.searchsorted(wrapped, start), start + (width + 2 * _MARGIN)
+
+
+@njit(cache=True, inline="always")
+def _gather(
+    wrapped: np.ndarray, order: np.ndarray, cos_sin: np.ndarray, known: np.ndarray,
+    angles: np.ndarray, j: int, stop: float, beams: np.ndarray, dirs: np.ndarray,
+) -> int:  # fmt: skip
+    """Copy the beams of an :func:`_interval` and their directions into ``beams``/``dirs``
+    (at most ``len(beams)``; the count, or len(beams) + 1 if there are more)."""
+    n_beams, most = len(wrapped), len(beams)
+    for step in range(min(most + 1, n_beams)):
+        m = j + step
+        if (wrapped[m - n_beams] + TWO_PI if m >= n_beams else wrapped[m]) > stop:
+            return step
+        if step == most:
+            break
+        b = order[m - n_beams if m >= n_beams else m]
+        if not known[b]:
+            cos_sin[b, 0], cos_sin[b, 1] = math.cos(angles[b]), math.sin(angles[b])
+            known[b] = True
+        beams[step], dirs[step, 0], dirs[step, 1] = b, cos_sin[b, 0], cos_sin[b, 1]
+    return min(most + 1, n_beams)
+
+
+@njit(cache=True, inline="always")
 def _test_beams(
     best: np.ndarray, wrapped: np.ndarray, order: np.ndarray, cos_sin: np.ndarray,
-    known: np.ndarray, angles: np.ndarray, lo: float, width: float, coef: np.ndarray,
+    known: np.ndarray, angles: np.ndarray, j: int, stop: float, coef: np.ndarray,
     circle: bool,
 ) -> None:  # fmt: skip
-    """Raise ``best`` (B,) to the pair's inverse hit distance on the beams in [lo, lo + width].
+    """Raise ``best`` (B,) to the pair's inverse hit distance on the beams of an
+    :func:`_interval` (``j``, ``stop``).
 
     A beam's direction ``cos_sin[b]`` (of ``angles[b]``) is computed when it is first tested
     (``known[b]``): beams no shape covers cost no cos/sin."""
     n_beams = len(wrapped)
-    start = lo - _MARGIN
-    start -= math.floor(start * (1 / TWO_PI)) * TWO_PI
-    stop = start + (width + 2 * _MARGIN)
-    j = np.searchsorted(wrapped, start)
     for step in range(n_beams):
         m = j + step
         angle = wrapped[m - n_beams] + TWO_PI if m >= n_beams else wrapped[m]
         if angle > stop:
             break
-        b = order[m % n_beams]
+        b = order[m - n_beams if m >= n_beams else m]
         if not known[b]:
             cos_sin[b, 0], cos_sin[b, 1] = math.cos(angles[b]), math.sin(angles[b])
             known[b] = True
@@ -317,30 +372,50 @@ def angle_order(wrapped: np.ndarray) -> np.ndarray:
             start = b
     if start != 0 and not wrapped[n - 1] < wrapped[0]:
         return np.argsort(wrapped, kind="mergesort")
-    return (np.arange(n) + start) % n
+    order = np.empty(n, dtype=np.intp)
+    for b in range(n):
+        order[b] = b + start - n if b + start >= n else b + start
+    return order
 
 
 @njit(cache=True)
 def _ray_cast(
     o: np.ndarray, angles: np.ndarray, shared: np.ndarray, extra: np.ndarray, ab: np.ndarray,
-    length: np.ndarray, n_plain: int, max_range: float,
+    length: np.ndarray, n_plain: int, max_range: float, blocks: np.ndarray,
+    block_start: np.ndarray,
 ) -> np.ndarray:  # fmt: skip
     """:func:`ray_cast` on the shapes' arrays: per origin, order its beams by angle
     (:func:`angle_order`), then test each circle (shared, then its own extra ones) and each
-    facing edge on its interval."""
+    facing edge on its interval.
+
+    The edges come in blocks (:class:`_RayData`), each inside a circle of radius r at
+    distance d. A block beyond max_range + its longest edge (+ a rounding margin) has no edge
+    within the per-edge range bound and none touching the origin; it is skipped whole when
+    no edge crosses the line y = oy either (every winding term is then exactly 0). A block
+    whose own interval (the centre's angle ± r / √(d² − r²) >= asin(r / d)) holds at most
+    :data:`SPAN_BEAMS` beams has each facing edge test those beams instead of its own
+    interval: a superset, and the exact test only accepts beams within ~1e-15 rad of the
+    edge's interval, which its own widened interval holds with _MARGIN to spare: the same
+    beams hit, at the same inverse distances (``best`` keeps a maximum, in any order). So the
+    blocks change which misses are tested, never a bit of the result
+    (tests/test_geometry_blocks.py)."""
     n_rows, n_beams = angles.shape
-    n_shared, n_edges = len(shared), length.size
+    n_shared = len(shared)
     out = np.empty((n_rows, n_beams))
     best = np.empty(n_beams)
+    raw, wrapped = np.empty(n_beams), np.empty(n_beams)
     cos_sin = np.empty((n_beams, 2))
     known = np.empty(n_beams, dtype=np.bool_)
     coef = np.empty(5)
+    span_beams, span_dirs = np.empty(SPAN_BEAMS, dtype=np.intp), np.empty((SPAN_BEAMS, 2))
     reach = max(1.0 / max_range if max_range > 0 else np.inf, _TINY)  # hit <=> inverse >= reach
     for i in range(n_rows):
         ox, oy = o[i, 0], o[i, 1]
-        wrapped = angles[i] - np.floor(angles[i] * (1 / TWO_PI)) * TWO_PI
-        order = angle_order(wrapped)
-        wrapped = wrapped[order]
+        for b in range(n_beams):
+            raw[b] = angles[i, b] - math.floor(angles[i, b] * (1 / TWO_PI)) * TWO_PI
+        order = angle_order(raw)
+        for b in range(n_beams):
+            wrapped[b] = raw[order[b]]
         known[:] = False
         best[:] = 0.0
         inside = False
@@ -361,28 +436,52 @@ def _ray_cast(
             coef[0], coef[1], coef[2], coef[3] = wx * inv_q, wy * inv_q, -wy * inv_q, wx * inv_q
             coef[4] = r * r * inv_q * inv_q
             half = math.asin(r / dist)
-            lo = math.atan2(wy, wx) - half
-            _test_beams(best, wrapped, order, cos_sin, known, angles[i], lo, 2 * half, coef, True)
+            j, stop = _interval(wrapped, math.atan2(wy, wx) - half, 2 * half)
+            _test_beams(best, wrapped, order, cos_sin, known, angles[i], j, stop, coef, True)
         winding = 0
-        for e in range(n_edges):
-            ax, ay = ab[0, 0, e] - ox, ab[0, 1, e] - oy
-            bx, by = ab[1, 0, e] - ox, ab[1, 1, e] - oy
-            cross = ax * by
-            cross -= ay * bx  # (a − o) × (b − o) = (b − a) × (o − a)
-            dot = ax * bx
-            dot += ay * by
-            inside |= abs(cross) <= TOUCH * length[e] and dot <= 0
-            if e >= 2 * n_plain:
-                winding += _winding(ab, e, oy, cross)
-            if not cross > _MIN_CROSS:
-                continue
-            bound = max_range + length[e]  # cheap bound: |a − o| <= max_range + length
-            if max_range < np.inf and not ax * ax + ay * ay <= bound * bound:
-                continue
-            coef[0], coef[1] = ay * (-1.0 / cross), ax * (1.0 / cross)
-            coef[2], coef[3] = by * (1.0 / cross), bx * (-1.0 / cross)
-            lo, width = math.atan2(ay, ax), math.atan2(cross, dot)
-            _test_beams(best, wrapped, order, cos_sin, known, angles[i], lo, width, coef, False)
+        for k in range(len(blocks)):
+            cx, cy, r = blocks[k, 0], blocks[k, 1], blocks[k, 2]
+            wx, wy = cx - ox, cy - oy
+            dist2 = wx * wx + wy * wy
+            safe = 1e-6 * (1.0 + abs(ox) + abs(oy) + abs(cx) + abs(cy) + r)
+            far = r + max_range + blocks[k, 5] + safe
+            rays = not (max_range < np.inf and dist2 > far * far)
+            if not rays and (oy < blocks[k, 3] or oy >= blocks[k, 4]):
+                continue  # out of reach, and no edge crosses the line y = oy: no winding
+            n_span = SPAN_BEAMS + 1  # the block's own beams, shared by its edges, if few
+            if rays and dist2 > r * r:
+                half = r / math.sqrt(dist2 - r * r)  # >= asin(r / dist)
+                j, stop = _interval(wrapped, math.atan2(wy, wx) - half, 2 * half)
+                n_span = _gather(
+                    wrapped, order, cos_sin, known, angles[i], j, stop, span_beams, span_dirs
+                )
+            for e in range(block_start[k], block_start[k + 1]):
+                ax, ay = ab[0, 0, e] - ox, ab[0, 1, e] - oy
+                bx, by = ab[1, 0, e] - ox, ab[1, 1, e] - oy
+                cross = ax * by
+                cross -= ay * bx  # (a − o) × (b − o) = (b − a) × (o − a)
+                dot = ax * bx
+                dot += ay * by
+                inside |= abs(cross) <= TOUCH * length[e] and dot <= 0
+                if e >= 2 * n_plain:
+                    winding += _winding(ab, e, oy, cross)
+                if not (rays and cross > _MIN_CROSS):
+                    continue
+                bound = max_range + length[e]  # cheap bound: |a − o| <= max_range + length
+                if max_range < np.inf and not ax * ax + ay * ay <= bound * bound:
+                    continue
+                coef[0], coef[1] = ay * (-1.0 / cross), ax * (1.0 / cross)
+                coef[2], coef[3] = by * (1.0 / cross), bx * (-1.0 / cross)
+                if n_span <= SPAN_BEAMS:
+                    for t in range(n_span):
+                        dx, dy = span_dirs[t, 0], span_dirs[t, 1]
+                        x = dx * coef[0] + dy * coef[1]
+                        y = dx * coef[2] + dy * coef[3]
+                        if x >= 0 and y >= 0:
+                            best[span_beams[t]] = max(best[span_beams[t]], x + y)
+                    continue
+                j, stop = _interval(wrapped, math.atan2(ay, ax), math.atan2(cross, dot))
+                _test_beams(best, wrapped, order, cos_sin, known, angles[i], j, stop, coef, False)
         for b in range(n_beams):
             if inside or winding != 0:
                 out[i, b] = 0.0
@@ -418,5 +517,6 @@ def ray_cast(
             raise ValueError(f"extra_circles: expected shape (R, K, 3), found {extra.shape}")
     rays = shapes._rays
     return _ray_cast(
-        o, angles, shapes.circles, extra, rays.ab, rays.length, rays.n_plain, float(max_range)
-    )
+        o, angles, shapes.circles, extra, rays.ab, rays.length, rays.n_plain, float(max_range),
+        rays.blocks, rays.block_start,
+    )  # fmt: skip
