@@ -38,7 +38,7 @@ TWO_PI = 2.0 * np.pi
 TOUCH = 1e-12  # [m] an origin this close to a surface counts as touching it
 _MARGIN = 1e-9  # [rad] widening of the candidate intervals; the exact test decides
 RAY_CHUNK = 64  # consecutive edges per bounding circle (ray casting's blocks)
-SPAN_BEAMS = 24  # a block seen under at most this many beams tests them on each of its edges
+SPAN_BEAMS = 48  # at most this many beams of a block's own interval are shared by its edges
 
 
 def _as_rows(values: ArrayLike, width: int, name: str) -> np.ndarray:
@@ -306,25 +306,50 @@ def _interval(wrapped: np.ndarray, lo: float, width: float) -> tuple[int, float]
 
 
 @njit(cache=True, inline="always")
-def _gather(
-    wrapped: np.ndarray, order: np.ndarray, cos_sin: np.ndarray, known: np.ndarray,
-    angles: np.ndarray, j: int, stop: float, beams: np.ndarray, dirs: np.ndarray,
-) -> int:  # fmt: skip
-    """Copy the beams of an :func:`_interval` and their directions into ``beams``/``dirs``
-    (at most ``len(beams)``; the count, or len(beams) + 1 if there are more)."""
-    n_beams, most = len(wrapped), len(beams)
+def _count(wrapped: np.ndarray, j: int, stop: float, most: int) -> int:
+    """How many beams of an :func:`_interval` there are, counting up to ``most`` + 1."""
+    n_beams = len(wrapped)
     for step in range(min(most + 1, n_beams)):
         m = j + step
         if (wrapped[m - n_beams] + TWO_PI if m >= n_beams else wrapped[m]) > stop:
             return step
-        if step == most:
-            break
+    return min(most + 1, n_beams)
+
+
+@njit(cache=True, inline="always")
+def _gather(
+    wrapped: np.ndarray, order: np.ndarray, cos_sin: np.ndarray, known: np.ndarray,
+    angles: np.ndarray, j: int, stop: float, best: np.ndarray, span: np.ndarray,
+    beams: np.ndarray, most: int,
+) -> int:  # fmt: skip
+    """Copy the beams of an :func:`_interval` into ``beams``, and their directions and
+    ``best`` into ``span``'s rows (cos, sin, best), if there are at most ``most``; return
+    their count (``most`` + 1, nothing copied, if there are more)."""
+    n_beams, count = len(wrapped), _count(wrapped, j, stop, most)
+    if count > most:
+        return count
+    for step in range(count):
+        m = j + step
         b = order[m - n_beams if m >= n_beams else m]
         if not known[b]:
             cos_sin[b, 0], cos_sin[b, 1] = math.cos(angles[b]), math.sin(angles[b])
             known[b] = True
-        beams[step], dirs[step, 0], dirs[step, 1] = b, cos_sin[b, 0], cos_sin[b, 1]
-    return min(most + 1, n_beams)
+        beams[step], span[0, step], span[1, step] = b, cos_sin[b, 0], cos_sin[b, 1]
+        span[2, step] = best[b]
+    return count
+
+
+@njit(cache=True, inline="always")
+def _test_span(span: np.ndarray, n_span: int, coef: np.ndarray) -> None:
+    """:func:`_test_beams` of an edge on the first ``n_span`` beams :func:`_gather` copied
+    (their best inverse distances raised in ``span[2]``; a loop the compiler vectorises)."""
+    c0, c1, c2, c3 = coef[0], coef[1], coef[2], coef[3]
+    for t in range(n_span):
+        dx, dy = span[0, t], span[1, t]
+        x = dx * c0 + dy * c1
+        y = dx * c2 + dy * c3
+        v = x + y
+        span[2, t] = v if x >= 0 and y >= 0 and v > span[2, t] else span[2, t]
 
 
 @njit(cache=True, inline="always")
@@ -392,13 +417,13 @@ def _ray_cast(
     distance d. A block beyond max_range + its longest edge (+ a rounding margin) has no edge
     within the per-edge range bound and none touching the origin; it is skipped whole when
     no edge crosses the line y = oy either (every winding term is then exactly 0). A block
-    whose own interval (the centre's angle ± r / √(d² − r²) >= asin(r / d)) holds at most
-    :data:`SPAN_BEAMS` beams has each facing edge test those beams instead of its own
-    interval: a superset, and the exact test only accepts beams within ~1e-15 rad of the
-    edge's interval, which its own widened interval holds with _MARGIN to spare: the same
-    beams hit, at the same inverse distances (``best`` keeps a maximum, in any order). So the
-    blocks change which misses are tested, never a bit of the result
-    (tests/test_geometry_blocks.py)."""
+    whose own interval (the centre's angle ± r / √(d² − r²) >= asin(r / d)) holds no more
+    beams than it has edges (and at most :data:`SPAN_BEAMS`: a many-sided post) has each
+    facing edge test those beams instead of its own interval (two atan2): a superset, and
+    the exact test only accepts beams within ~1e-15 rad of the edge's interval, which its
+    own widened interval holds with _MARGIN to spare: the same beams hit, at the same
+    inverse distances (``best`` keeps a maximum, in any order). So the blocks change which
+    misses are tested, never a bit of the result (tests/test_geometry_blocks.py)."""
     n_rows, n_beams = angles.shape
     n_shared = len(shared)
     out = np.empty((n_rows, n_beams))
@@ -407,7 +432,7 @@ def _ray_cast(
     cos_sin = np.empty((n_beams, 2))
     known = np.empty(n_beams, dtype=np.bool_)
     coef = np.empty(5)
-    span_beams, span_dirs = np.empty(SPAN_BEAMS, dtype=np.intp), np.empty((SPAN_BEAMS, 2))
+    span_beams, span = np.empty(SPAN_BEAMS, dtype=np.intp), np.empty((3, SPAN_BEAMS))
     reach = max(1.0 / max_range if max_range > 0 else np.inf, _TINY)  # hit <=> inverse >= reach
     for i in range(n_rows):
         ox, oy = o[i, 0], o[i, 1]
@@ -448,12 +473,15 @@ def _ray_cast(
             rays = not (max_range < np.inf and dist2 > far * far)
             if not rays and (oy < blocks[k, 3] or oy >= blocks[k, 4]):
                 continue  # out of reach, and no edge crosses the line y = oy: no winding
-            n_span = SPAN_BEAMS + 1  # the block's own beams, shared by its edges, if few
+            # the block's own beams, shared by its edges, if fewer than its edges (a beam's
+            # cos/sin costs about an edge's atan2)
+            most = min(SPAN_BEAMS, block_start[k + 1] - block_start[k])
+            n_span = most + 1
             if rays and dist2 > r * r:
                 half = r / math.sqrt(dist2 - r * r)  # >= asin(r / dist)
                 j, stop = _interval(wrapped, math.atan2(wy, wx) - half, 2 * half)
                 n_span = _gather(
-                    wrapped, order, cos_sin, known, angles[i], j, stop, span_beams, span_dirs
+                    wrapped, order, cos_sin, known, angles[i], j, stop, best, span, span_beams, most
                 )
             for e in range(block_start[k], block_start[k + 1]):
                 ax, ay = ab[0, 0, e] - ox, ab[0, 1, e] - oy
@@ -472,16 +500,14 @@ def _ray_cast(
                     continue
                 coef[0], coef[1] = ay * (-1.0 / cross), ax * (1.0 / cross)
                 coef[2], coef[3] = by * (1.0 / cross), bx * (-1.0 / cross)
-                if n_span <= SPAN_BEAMS:
-                    for t in range(n_span):
-                        dx, dy = span_dirs[t, 0], span_dirs[t, 1]
-                        x = dx * coef[0] + dy * coef[1]
-                        y = dx * coef[2] + dy * coef[3]
-                        if x >= 0 and y >= 0:
-                            best[span_beams[t]] = max(best[span_beams[t]], x + y)
+                if n_span <= most:
+                    _test_span(span, n_span, coef)
                     continue
                 j, stop = _interval(wrapped, math.atan2(ay, ax), math.atan2(cross, dot))
                 _test_beams(best, wrapped, order, cos_sin, known, angles[i], j, stop, coef, False)
+            if n_span <= most:
+                for t in range(n_span):
+                    best[span_beams[t]] = span[2, t]
         for b in range(n_beams):
             if inside or winding != 0:
                 out[i, b] = 0.0
