@@ -1,8 +1,10 @@
-"""Ray casting's blocks change no bit: against the kernel without them.
+"""Ray casting's and the signed distances' blocks change no bit: against the kernels
+without them.
 
 ``reference`` is ``_ray_cast`` as it was before the edges were taken in blocks (every edge
 on its own interval of two atan2 and a binary search; the beam order by a stable argsort),
-compiled the same way, so its ranges must equal the kernel's bit for bit.
+``reference_distances`` the signed distance over every edge; both compiled the same way, so
+their results must equal the kernels' bit for bit.
 """
 
 from __future__ import annotations
@@ -15,7 +17,16 @@ from hypothesis import strategies as st
 from numba import njit
 
 from fpfm_cli.config.outline import box_polygon
-from fpfm_cli.sim.geometry import _MARGIN, _MIN_CROSS, _TINY, TOUCH, TWO_PI, Shapes, ray_cast
+from fpfm_cli.sim.geometry import (
+    _MARGIN,
+    _MIN_CROSS,
+    _TINY,
+    TOUCH,
+    TWO_PI,
+    Shapes,
+    distance_to_shapes,
+    ray_cast,
+)
 
 
 @njit
@@ -113,6 +124,45 @@ def reference(o, angles, shared, extra, ab, length, n_plain, max_range):  # type
     return out
 
 
+@njit
+def reference_distances(p, circles, ab, inv_len2, n_plain, poly_starts):  # type: ignore[no-untyped-def]
+    """The signed-distance kernel before its blocks."""
+    n_edges, n_poly = inv_len2.size, poly_starts.size
+    out = np.empty(len(p))
+    for i in range(len(p)):
+        px, py = p[i, 0], p[i, 1]
+        best = np.inf
+        for c in range(len(circles)):
+            dx, dy = px - circles[c, 0], py - circles[c, 1]
+            best = min(best, math.sqrt(dx * dx + dy * dy) - circles[c, 2])
+        for e in range(n_plain):
+            best = min(best, _segment(px, py, ab, inv_len2, e))
+        for k in range(n_poly):
+            first = 2 * n_plain + poly_starts[k]
+            last = 2 * n_plain + poly_starts[k + 1] if k + 1 < n_poly else n_edges
+            winding, boundary = 0, np.inf
+            for e in range(first, last):
+                ax, ay, bx, by = ab[0, 0, e], ab[0, 1, e], ab[1, 0, e], ab[1, 1, e]
+                cross = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+                direction = (1 if ay <= py else 0) - (1 if by <= py else 0)
+                side = 1 if cross > 0 else (-1 if cross < 0 else 0)
+                winding += direction if side == direction else 0
+                boundary = min(boundary, _segment(px, py, ab, inv_len2, e))
+            best = min(best, -boundary if winding != 0 else boundary)
+        out[i] = best + 0.0
+    return out
+
+
+@njit
+def _segment(px, py, ab, inv_len2, e):  # type: ignore[no-untyped-def]
+    ax, ay = ab[0, 0, e], ab[0, 1, e]
+    ex, ey = ab[1, 0, e] - ax, ab[1, 1, e] - ay
+    wx, wy = px - ax, py - ay
+    s = min(max((wx * ex + wy * ey) * inv_len2[e], 0.0), 1.0)
+    dx, dy = wx - s * ex, wy - s * ey
+    return math.sqrt(dx * dx + dy * dy)
+
+
 def post(x: float, y: float, r: float, k: int) -> np.ndarray:
     a = np.arange(k) * (2 * np.pi / k)
     return np.column_stack([x + r * np.cos(a), y + r * np.sin(a)])
@@ -177,3 +227,20 @@ def test_origins_on_edges_vertices_and_centres_match_too() -> None:
         got = check(shapes, o, angles, np.zeros((len(o), 0, 3)), reach)
         assert (got[:16] == 0).all()  # on the surface
     assert got[-3, 90] < 3.5 and got[-1, 270] < 3.5  # hits just within reach
+
+
+@settings(max_examples=200, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_distance_blocks_give_the_unblocked_kernels_bits(seed: int) -> None:
+    # points anywhere, on vertices and edges' midpoints, inside polygons
+    rng = np.random.default_rng(seed)
+    shapes = scene(rng)
+    rays = shapes._rays
+    points = [rng.uniform(-4, 4, (40, 2))]
+    for ring in shapes.polygons:
+        points += [ring, 0.5 * (ring + np.roll(ring, 1, axis=0)), ring.mean(axis=0)[None]]
+    p = np.vstack(points)
+    want = reference_distances(
+        p, shapes.circles, rays.ab, rays.inv_len2, rays.n_plain, rays.poly_starts
+    )
+    assert distance_to_shapes(p, shapes).tobytes() == want.tobytes()

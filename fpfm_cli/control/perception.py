@@ -19,6 +19,7 @@ from numba import njit
 # beams are tested against each robot's 8 nearest neighbours (compiled into the kernel)
 MAX_NEIGHBOURS_CHECKED = 8
 SURE = 1e-6  # [m] bound margins beyond which a beam cannot matter (see _perceive)
+TWO_PI = 2.0 * np.pi
 
 
 @dataclass(frozen=True)
@@ -111,6 +112,10 @@ def _perceive(
     so a beam more than ``SURE`` beyond reach of every neighbour is not dropped, and one
     whose r - m exceeds both r_obs and min(r) + m by ``SURE`` is neither an obstacle nor the
     nearest (the margin exceeds the rounding of the exact tests by orders of magnitude).
+    Likewise a beam whose direction is more than asin((reach + SURE) / |q|) (+ 1e-9 rad)
+    from q's is farther than reach + SURE from q all along its ray (|r e - q| >= |q| sin of
+    the angle, or >= |q| beyond a right angle): it is not that neighbour's; and a +inf beam
+    is at +inf from the robot (neither an obstacle nor the nearest).
     """
     n, n_beams = scan.shape
     ranges = np.where(scan == -np.inf, range_min, scan)
@@ -123,6 +128,11 @@ def _perceive(
         q = _neighbour_offsets(scan_pose, view, i) if n > 1 else np.empty((0, 2))
         qq = q[:, 0] ** 2 + q[:, 1] ** 2
         q_norm = np.sqrt(qq)
+        q_angle, q_half = np.empty(len(q)), np.empty(len(q))  # q's direction, the cone's half
+        for k in range(len(q)):
+            q_angle[k] = np.arctan2(q[k, 1], q[k, 0])
+            sine = (reach + SURE) / q_norm[k] if q_norm[k] > 0 else 1.0
+            q_half[k] = np.arcsin(sine) + 1e-9 if sine < 1.0 - 1e-6 else np.inf
         nearest = np.inf  # the smallest range of a beam that is not a neighbour
         for b in range(n_beams):
             r = ranges[i, b]
@@ -130,6 +140,9 @@ def _perceive(
                 continue
             for k in range(len(q)):
                 if abs(r - q_norm[k]) <= reach + SURE:
+                    off = scan_pose[i, 2] + angles[b] - q_angle[k]  # beam's angle from q's
+                    if abs(off - np.floor(off * (1 / TWO_PI) + 0.5) * TWO_PI) > q_half[k]:
+                        continue
                     ex, ey = _direction(scan_pose, angles, i, b)
                     if r * r - 2 * r * (ex * q[k, 0] + ey * q[k, 1]) + qq[k] <= reach * reach:
                         ranges[i, b] = np.inf  # a neighbour, not an obstacle
@@ -140,7 +153,7 @@ def _perceive(
         bound = max(r_obs, nearest + moved[i]) + SURE
         for b in range(n_beams):
             r = ranges[i, b]
-            if not r - moved[i] <= bound:  # also +inf
+            if r == np.inf or not r - moved[i] <= bound:
                 continue
             ex, ey = _direction(scan_pose, angles, i, b)
             d = np.hypot(dx - r * ex, dy - r * ey)

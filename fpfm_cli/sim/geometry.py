@@ -241,9 +241,15 @@ def _winding(ab: np.ndarray, e: int, py: float, cross: float) -> int:
 @njit(cache=True)
 def _distances(
     p: np.ndarray, circles: np.ndarray, ab: np.ndarray, inv_len2: np.ndarray, n_plain: int,
-    poly_starts: np.ndarray,
+    poly_starts: np.ndarray, blocks: np.ndarray, block_start: np.ndarray,
 ) -> np.ndarray:  # fmt: skip
-    """:func:`distance_to_shapes` on the shapes' arrays (see :class:`_RayData`)."""
+    """:func:`distance_to_shapes` on the shapes' arrays (see :class:`_RayData`).
+
+    The result is a minimum: a block of edges whose bounding circle is surely farther than
+    the smallest distance found so far cannot lower it and is skipped; a polygon's winding
+    number (summed first) only takes edges of blocks that cross the line y = py (every other
+    term is exactly 0); inside a polygon, the smallest distance so far is that to its own
+    boundary (negated at the end). The same bits as every edge in order."""
     n_edges, n_poly = inv_len2.size, poly_starts.size
     out = np.empty(len(p))
     for i in range(len(p)):
@@ -252,19 +258,47 @@ def _distances(
         for c in range(len(circles)):
             dx, dy = px - circles[c, 0], py - circles[c, 1]
             best = min(best, math.sqrt(dx * dx + dy * dy) - circles[c, 2])
-        for e in range(n_plain):
-            best = min(best, _segment_distance(px, py, ab, inv_len2, e))
-        for k in range(n_poly):
-            first = 2 * n_plain + poly_starts[k]
-            last = 2 * n_plain + poly_starts[k + 1] if k + 1 < n_poly else n_edges
-            winding, boundary = 0, np.inf
-            for e in range(first, last):
-                ax, ay, bx, by = ab[0, 0, e], ab[0, 1, e], ab[1, 0, e], ab[1, 1, e]
-                winding += _winding(ab, e, py, (bx - ax) * (py - ay) - (by - ay) * (px - ax))
-                boundary = min(boundary, _segment_distance(px, py, ab, inv_len2, e))
+        k = 0  # the blocks, in edge order: plain, plain reversed (not used here), polygons
+        while k < len(blocks) and block_start[k] < n_plain:
+            best = _block_distance(px, py, ab, inv_len2, blocks, block_start, k, best)
+            k += 1
+        while k < len(blocks) and block_start[k] < 2 * n_plain:
+            k += 1
+        for poly in range(n_poly):
+            last = 2 * n_plain + poly_starts[poly + 1] if poly + 1 < n_poly else n_edges
+            first_block = k
+            while k < len(blocks) and block_start[k] < last:
+                k += 1
+            winding = 0
+            for kb in range(first_block, k):
+                if blocks[kb, 3] <= py < blocks[kb, 4]:
+                    for e in range(block_start[kb], block_start[kb + 1]):
+                        ax, ay, bx, by = ab[0, 0, e], ab[0, 1, e], ab[1, 0, e], ab[1, 1, e]
+                        cross = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+                        winding += _winding(ab, e, py, cross)
+            boundary = np.inf
+            for kb in range(first_block, k):
+                limit = boundary if winding != 0 else min(best, boundary)
+                boundary = _block_distance(px, py, ab, inv_len2, blocks, block_start, kb, limit)
             best = min(best, -boundary if winding != 0 else boundary)
         out[i] = best + 0.0  # turns -0.0 into 0.0
     return out
+
+
+@njit(cache=True, inline="always")
+def _block_distance(
+    px: float, py: float, ab: np.ndarray, inv_len2: np.ndarray, blocks: np.ndarray,
+    block_start: np.ndarray, k: int, best: float,
+) -> float:  # fmt: skip
+    """min(best, distance to each edge of block ``k``); the block is skipped when its circle
+    is surely farther than ``best`` (a margin far beyond the rounding)."""
+    cx, cy, r = blocks[k, 0], blocks[k, 1], blocks[k, 2]
+    near = best + r + 1e-9 * (1.0 + abs(px) + abs(py) + abs(cx) + abs(cy) + r)
+    if (px - cx) ** 2 + (py - cy) ** 2 > near * near:
+        return best
+    for e in range(block_start[k], block_start[k + 1]):
+        best = min(best, _segment_distance(px, py, ab, inv_len2, e))
+    return best
 
 
 def distance_to_shapes(points: ArrayLike, shapes: Shapes) -> np.ndarray:
@@ -276,7 +310,10 @@ def distance_to_shapes(points: ArrayLike, shapes: Shapes) -> np.ndarray:
     """
     p = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
     rays = shapes._rays
-    return _distances(p, shapes.circles, rays.ab, rays.inv_len2, rays.n_plain, rays.poly_starts)
+    return _distances(
+        p, shapes.circles, rays.ab, rays.inv_len2, rays.n_plain, rays.poly_starts, rays.blocks,
+        rays.block_start,
+    )  # fmt: skip
 
 
 # ---------------------------------------------------------------------------------------------
