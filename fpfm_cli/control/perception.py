@@ -114,8 +114,10 @@ def _perceive(
     nearest (the margin exceeds the rounding of the exact tests by orders of magnitude).
     Likewise a beam whose direction is more than asin((reach + SURE) / |q|) (+ 1e-9 rad)
     from q's is farther than reach + SURE from q all along its ray (|r e - q| >= |q| sin of
-    the angle, or >= |q| beyond a right angle): it is not that neighbour's; and a +inf beam
-    is at +inf from the robot (neither an obstacle nor the nearest).
+    the angle, or >= |q| beyond a right angle): it is not that neighbour's; one at angle a
+    from q's with (r - |q|)^2 + r |q| a^2 < (reach - SURE)^2 is (cos a >= 1 - a^2 / 2 bounds
+    |r e - q|^2 = (r - |q|)^2 + 2 r |q| (1 - cos a) from above); and a +inf beam is at +inf
+    from the robot (neither an obstacle nor the nearest).
     """
     n, n_beams = scan.shape
     ranges = np.where(scan == -np.inf, range_min, scan)
@@ -124,6 +126,7 @@ def _perceive(
     d_obs = np.full(n, np.inf)
     moved = np.empty(n)
     count = 0
+    sure_in = (reach - SURE) ** 2 if reach > SURE else -1.0
     for i in range(n):
         q = _neighbour_offsets(scan_pose, view, i) if n > 1 else np.empty((0, 2))
         qq = q[:, 0] ** 2 + q[:, 1] ** 2
@@ -141,8 +144,12 @@ def _perceive(
             for k in range(len(q)):
                 if abs(r - q_norm[k]) <= reach + SURE:
                     off = scan_pose[i, 2] + angles[b] - q_angle[k]  # beam's angle from q's
-                    if abs(off - np.floor(off * (1 / TWO_PI) + 0.5) * TWO_PI) > q_half[k]:
+                    off -= np.floor(off * (1 / TWO_PI) + 0.5) * TWO_PI
+                    if abs(off) > q_half[k]:
                         continue
+                    if (r - q_norm[k]) ** 2 + r * q_norm[k] * off * off < sure_in:
+                        ranges[i, b] = np.inf  # surely a neighbour
+                        break
                     ex, ey = _direction(scan_pose, angles, i, b)
                     if r * r - 2 * r * (ex * q[k, 0] + ey * q[k, 1]) + qq[k] <= reach * reach:
                         ranges[i, b] = np.inf  # a neighbour, not an obstacle
