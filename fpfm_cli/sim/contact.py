@@ -36,7 +36,7 @@ from numba import njit
 
 PASSES = 8  # projection passes over one robot's constraints, and settling sweeps
 CONTACT_GAP = 1e-3  # m: a body this close to another (or overlapping) is in contact
-CHUNK = 16  # consecutive segments per bounding circle of the broad phase
+CHUNK = 8  # consecutive segments per bounding circle of the broad phase
 _SAFE = 1e-9  # relative rounding margin of the broad phase (the exact gaps round to ~1e-16)
 
 
