@@ -31,14 +31,20 @@ interrupted command leaves the previous store exactly as it was.
 
 from __future__ import annotations
 
+import csv
+import json
 import os
 import shutil
 from collections.abc import Iterable, Sequence
 from datetime import UTC, datetime
+from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-import pandas as pd
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
 import yaml
 
 from fpfm_cli.analysis.results import (
@@ -55,9 +61,9 @@ from fpfm_cli.analysis.results import (
     STORE,
     group_name,
     hashed_settings,
-    load_store,
     load_summary,
     settings_hash,
+    store_table,
     summary_settings,
 )
 from fpfm_cli.config import Experiment
@@ -72,32 +78,78 @@ BOOLEAN = ("collided", "passed_gates", "success")  # null: undefined (passed_gat
 INTEGER = ("seed", "run", "robot", "collision_steps")
 TEXT = ("experiment", "controller", "settings", "label", *ORIGIN)
 RECOVERED = "summary"  # the command of a row added from a summary.json the store lacked
+Key = tuple[str, str, int, int, int]  # the values of KEY
+
+
+def _kind(column: str) -> tuple[pa.DataType, str, str]:
+    """A column's Arrow type, and its pandas type and dtype for the file's pandas metadata."""
+    if column in TEXT:
+        return pa.large_string(), "object", "str"
+    if column in INTEGER:
+        return pa.int64(), "int64", "int64"
+    if column in BOOLEAN:
+        return pa.bool_(), "bool", "boolean"  # pandas' nullable boolean
+    return pa.float64(), "float64", "float64"
+
+
+def _pandas_metadata() -> dict[bytes, bytes]:
+    """The schema metadata ``DataFrame.to_parquet`` writes (the pandas metadata format of
+    pandas' "Parquet" docs, the store format as ``DataFrame.attrs``), so that pandas reads the
+    columns back with their dtypes and ``attrs``, as from a store that pandas wrote."""
+    try:
+        pandas_version = metadata.version("pandas")
+    except metadata.PackageNotFoundError:
+        pandas_version = None
+    attributes = {FORMAT_KEY: FORMAT}
+    columns = [
+        {"name": c, "field_name": c, "pandas_type": pandas_type, "numpy_type": dtype,
+         "metadata": None}
+        for c in COLUMNS
+        for _, pandas_type, dtype in [_kind(c)]
+    ]  # fmt: skip
+    described = {
+        "index_columns": [],
+        "column_indexes": [],
+        "columns": columns,
+        "attributes": attributes,
+        "creator": {"library": "pyarrow", "version": pa.__version__},
+        "pandas_version": pandas_version,
+    }
+    return {
+        b"pandas": json.dumps(described).encode(),
+        b"PANDAS_ATTRS": json.dumps(attributes).encode(),
+    }
+
+
+SCHEMA = pa.schema([(c, _kind(c)[0]) for c in COLUMNS])  # results.parquet's, in COLUMNS order
+
+
+def _text(value: Any) -> str | None:
+    return None if value is None else str(value)
 
 
 def _frame(
     experiment: str, settings: str, seed: int, runs: list[dict[str, Any]], origin: dict[str, Any]
-) -> pd.DataFrame:
+) -> pa.Table:
     """The store rows of runner entries (or summary.json runs) of one settings hash and seed."""
     key = {"experiment": experiment, "settings": settings, "seed": seed}
-    frame = pd.DataFrame(
-        [
-            key
-            | {"controller": run["controller"], "run": run["run"]}
-            | {"robot": robot["robot"], "label": run.get("label") or run["controller"]}
-            | {k: robot.get(k) for k in STATISTICS}
-            | origin
-            | {"trace": run.get("trace")}
-            for run in runs
-            for robot in run["robots"]
-        ],
-        columns=list(COLUMNS),
-    )
-    types = {
-        c: "boolean" if c in BOOLEAN else "int64" if c in INTEGER else "float64"
-        for c in frame.columns
-        if c not in TEXT
-    }
-    return frame.astype(types | {c: "str" for c in TEXT})
+    rows = [
+        key
+        | {"controller": run["controller"], "run": run["run"]}
+        | {"robot": robot["robot"], "label": run.get("label") or run["controller"]}
+        | {k: robot.get(k) for k in STATISTICS}
+        | origin
+        | {"trace": run.get("trace")}
+        for run in runs
+        for robot in run["robots"]
+    ]
+    arrays = []
+    for column, field in zip(COLUMNS, SCHEMA, strict=True):
+        values = [row[column] for row in rows]
+        if column in TEXT:
+            values = [_text(v) for v in values]
+        arrays.append(pa.array(values, type=field.type, from_pandas=True))  # NaN: null
+    return pa.Table.from_arrays(arrays, schema=SCHEMA)
 
 
 def _origin(command: str, source: str, sweep: str | None) -> dict[str, Any]:
@@ -117,7 +169,7 @@ def rows(
     source: str,
     sweep: str | None = None,
     settings: dict[str, Any] | None = None,
-) -> pd.DataFrame:
+) -> pa.Table:
     """The store rows of runner entries (``fpfm_cli.runner.simulate``) of ``exp``; ``sweep``:
     the folder of the sweep that ran them, relative to the experiment folder; ``settings``:
     ``expanded(exp)`` if the caller has it (it evaluates the FIS)."""
@@ -125,30 +177,46 @@ def rows(
     return _frame(exp.name, name, exp.seed, runs, _origin(command, source, sweep))
 
 
-def _same_result(old: pd.DataFrame, new: pd.DataFrame) -> pd.Series:
-    """Per row (aligned by index): every statistic equal (null where the other is null) and
+def _keys(table: pa.Table) -> list[Key]:
+    """Each row's KEY values."""
+    return list(zip(*(table[c].to_pylist() for c in KEY), strict=True))
+
+
+def _same_result(old: pa.Table, new: pa.Table) -> pa.ChunkedArray:
+    """Per row (aligned by position): every statistic equal (null where the other is null) and
     the same fpfm, code and libm."""
-    same = pd.Series(True, index=old.index)
+    same = pa.chunked_array([pa.repeat(True, len(old))])
     for column in (*STATISTICS, "fpfm", "code", "libm"):
         a, b = old[column], new[column]
-        equal = (a == b).astype("boolean").fillna(False) | (a.isna() & b.isna())
-        same &= equal.astype(bool)
+        equal = pc.or_(pc.fill_null(pc.equal(a, b), False), pc.and_(pc.is_null(a), pc.is_null(b)))
+        same = pc.and_(same, equal)
     return same
 
 
-def _merged(previous: pd.DataFrame | None, new: pd.DataFrame) -> pd.DataFrame:
+def _sorted(table: pa.Table) -> pa.Table:
+    """The rows in KEY order (a stable sort)."""
+    return table.take(pc.sort_indices(table, sort_keys=[(c, "ascending") for c in KEY]))
+
+
+def _merged(previous: pa.Table | None, new: pa.Table) -> pa.Table:
     """``previous`` with the rows of ``new``, sorted by key. A new row replaces the stored row
     of its key, except that a row without a trace (a sweep's) leaves a stored row with a
     trace, or with the same result, as it was (its origin and trace kept)."""
     if previous is None or not len(previous):
-        return new.sort_values(list(KEY), kind="stable", ignore_index=True)
-    old, fresh = previous.set_index(list(KEY)), new.set_index(list(KEY))
-    common = old.index.intersection(fresh.index)
-    stays = fresh.loc[common, "trace"].isna() & (
-        old.loc[common, "trace"].notna() | _same_result(old.loc[common], fresh.loc[common])
-    )
-    frame = pd.concat([old.drop(common[~stays.to_numpy()]), fresh.drop(common[stays.to_numpy()])])
-    return frame.reset_index().sort_values(list(KEY), kind="stable", ignore_index=True)
+        return _sorted(new)
+    at = {key: i for i, key in enumerate(_keys(previous))}
+    pairs = np.array(
+        [(at[key], j) for j, key in enumerate(_keys(new)) if key in at], dtype=np.int64
+    ).reshape(-1, 2)
+    old, fresh = previous.take(pairs[:, 0]), new.take(pairs[:, 1])
+    stays = pc.and_(
+        pc.is_null(fresh["trace"]),
+        pc.or_(pc.is_valid(old["trace"]), _same_result(old, fresh)),
+    ).to_numpy()
+    keep_old, keep_new = np.ones(len(previous), bool), np.ones(len(new), bool)
+    keep_old[pairs[~stays, 0]] = False
+    keep_new[pairs[stays, 1]] = False
+    return _sorted(pa.concat_tables([previous.filter(keep_old), new.filter(keep_new)]))
 
 
 def _link(source: Path, destination: Path) -> None:
@@ -177,7 +245,7 @@ def carry_over(target: Path, staging: Path, exp: Experiment) -> list[dict[str, A
     """Fill ``staging`` with what ``target`` keeps; return the runs of ``exp``'s group (its
     settings and seed) already stored, their traces now in ``staging/runs``, for :func:`record`.
     Reads ``target``'s store first, so a damaged one is refused before any run starts."""
-    load_store(target)
+    store_table(target)
     group = group_name(expanded(exp))
     if (target / EARLIER).is_dir():
         for path in sorted((target / EARLIER).rglob("*")):
@@ -202,7 +270,7 @@ def carry_over(target: Path, staging: Path, exp: Experiment) -> list[dict[str, A
     return kept
 
 
-def _summaries(folder: Path) -> tuple[dict[tuple[str, str, int, int], str], pd.DataFrame, list]:
+def _summaries(folder: Path) -> tuple[dict[tuple[str, str, int, int], str], pa.Table | None, list]:
     """What the summary.json files of ``folder`` (``runs/`` and ``earlier/*/``) hold:
     (controller, settings hash, seed, run) -> its trace relative to ``folder``, the store rows
     of their runs (command :data:`RECOVERED`), and their settings."""
@@ -234,32 +302,27 @@ def _summaries(folder: Path) -> tuple[dict[tuple[str, str, int, int], str], pd.D
         seed = int(summary["settings"]["seed"])
         frames.append(_frame(summary["experiment"], name, seed, summary["runs"], origin))
         settings.append(resolved)
-    recovered = pd.concat(frames, ignore_index=True) if frames else None
+    recovered = pa.concat_tables(frames) if frames else None
     return traces, recovered, settings
 
 
 def _write_store(
-    previous: Path, destination: Path, folder: Path, new: pd.DataFrame, settings: list[dict]
+    previous: Path, destination: Path, folder: Path, new: pa.Table, settings: list[dict]
 ) -> None:
     """Write into ``destination`` the store ``previous`` plus the rows ``new`` and the hashed
     ``settings`` they come from, plus a row for every run of ``folder``'s summaries (as it will
     be published) that the store lacks (a folder written before it had a store); traces are
     looked up in ``folder``."""
-    old = load_store(previous.parent)
-    frame = _merged(None if old is None else old.rows, new)
+    old = store_table(previous.parent)
+    frame = _merged(None if old is None else old.select(list(COLUMNS)).cast(SCHEMA), new)
     traces, recovered, summarised = _summaries(folder)
     if recovered is not None:
-        index = frame.set_index(list(KEY)).index
-        missing = recovered[~recovered.set_index(list(KEY)).index.isin(index)]
+        stored = set(_keys(frame))
+        missing = recovered.filter([key not in stored for key in _keys(recovered)])
         frame = _merged(frame, missing)
-    frame["trace"] = [
-        traces.get((c, h, int(s), int(r)))
-        for c, h, s, r in zip(
-            frame["controller"], frame["settings"], frame["seed"], frame["run"], strict=True
-        )
-    ]
-    frame = frame[list(COLUMNS)].astype({c: "str" for c in TEXT})  # null-only columns too
-    frame.attrs = {FORMAT_KEY: FORMAT}
+    trace = [traces.get(key[:4]) for key in _keys(frame)]
+    frame = frame.set_column(COLUMNS.index("trace"), "trace", pa.array(trace, pa.large_string()))
+    frame = frame.replace_schema_metadata(_pandas_metadata())
     (destination / SETTINGS).mkdir(parents=True, exist_ok=True)
     if (previous / SETTINGS).is_dir():
         for path in sorted((previous / SETTINGS).glob("*.yaml")):
@@ -271,9 +334,19 @@ def _write_store(
             with naming(path):
                 path.write_text(text, encoding="utf-8")
     with naming(destination / PARQUET):
-        frame.to_parquet(destination / PARQUET, engine="pyarrow", index=False)
+        pq.write_table(frame, destination / PARQUET, compression="snappy")
     with naming(destination / CSV):
-        frame.to_csv(destination / CSV, index=False)
+        _write_csv(frame, destination / CSV)
+
+
+def _write_csv(table: pa.Table, path: Path) -> None:
+    """``table`` as CSV in ``DataFrame.to_csv``'s text: a header, floats as ``repr`` (the
+    shortest text that reads back the same number), True/False, nulls empty, text quoted where
+    it must be. (``pyarrow.csv`` writes 0.0 as 0 and true/false.)"""
+    with path.open("w", encoding="utf-8", newline="") as out:
+        writer = csv.writer(out, lineterminator=os.linesep)
+        writer.writerow(table.column_names)
+        writer.writerows(zip(*(column.to_pylist() for column in table.columns), strict=True))
 
 
 def record(
@@ -327,9 +400,8 @@ def append_runs(
     for exp, _ in batches:
         if id(exp) not in settings:
             settings[id(exp)] = expanded(exp)
-    new = pd.concat(
-        [rows(exp, runs, command, source, sweep, settings[id(exp)]) for exp, runs in batches],
-        ignore_index=True,
+    new = pa.concat_tables(
+        [rows(exp, runs, command, source, sweep, settings[id(exp)]) for exp, runs in batches]
     )
     staged = Staged(target)
     try:

@@ -230,7 +230,7 @@ def test_an_interrupted_append_leaves_the_previous_store_intact(tmp_path, monkey
     def cut(*_args, **_kwargs):  # the Parquet file is written, then Ctrl-C
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(pd.DataFrame, "to_csv", cut)
+    monkeypatch.setattr(store, "_write_csv", cut)
     with pytest.raises(KeyboardInterrupt):
         _append(folder, exp, _entry("fis", 2, 0, 2.0))
     assert _snapshot(tmp_path) == before  # the same files, the same bytes, no debris
@@ -246,7 +246,7 @@ def test_a_full_disk_while_writing_the_store_keeps_the_previous_result(
     def full(*_args, **_kwargs):
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(pd.DataFrame, "to_parquet", full)
+    monkeypatch.setattr(store.pq, "write_table", full)
     result = cli("run", exp, "--seed", "4", "--jobs", "1", "--out", out)
     assert result.exit_code == 2
     assert "results.parquet: No space left on device" in result.output.replace("\n", "")

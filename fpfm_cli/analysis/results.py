@@ -8,17 +8,19 @@ import hashlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import pandas as pd
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from fpfm_cli.analysis import metrics, tables
-from fpfm_cli.analysis.reference import load_paper_reference
+from fpfm_cli.analysis import metrics
 from fpfm_cli.config.metrics import MetricSettings
 from fpfm_cli.errors import FpfmError, problem, yaml_path
 from fpfm_cli.trace import REQUIRED, file_sha256, trace_problems
+
+if TYPE_CHECKING:  # pandas is imported by the readers only: fpfm run writes with pyarrow
+    import pandas as pd
+    import pyarrow as pa
 
 # --- the results store: where it lives and how a setting is keyed --------------------------
 
@@ -102,34 +104,46 @@ class Store:
 REBUILD = "; move store/ aside: the next fpfm run or compare there rebuilds it from summary.json"
 
 
-def load_store(folder: Path) -> Store | None:
-    """``folder/store`` (None if the folder has none), its format, every column and that each
-    hash has its settings file checked; :class:`FpfmError` naming a bad file."""
+def store_table(folder: Path) -> pa.Table | None:
+    """``folder/store``'s rows as pyarrow reads them (None if the folder has none), checked: its
+    format, every column, and that each hash has its settings file; :class:`FpfmError` naming
+    a bad file."""
+    import pyarrow.parquet as pq
+
     root = Path(folder) / STORE
     path = root / PARQUET
     if not path.exists():
         return None
     try:
-        rows = pd.read_parquet(path)
+        table = pq.read_table(path)
+        attrs = json.loads((table.schema.metadata or {}).get(b"PANDAS_ATTRS", b"{}"))
     except (OSError, ValueError) as exc:
         raise FpfmError(problem(str(path), "", "a Parquet results store", str(exc))) from None
-    found = rows.attrs.get(FORMAT_KEY, FORMAT)  # unrecorded: the columns tell
+    found = attrs.get(FORMAT_KEY, FORMAT)  # unrecorded: the columns tell
     if found != FORMAT:
         raise FpfmError(
             problem(str(path), FORMAT_KEY, f"store format {FORMAT} (this fpfm's)", found) + REBUILD
         )
-    missing = [c for c in COLUMNS if c not in rows.columns]
+    missing = [c for c in COLUMNS if c not in table.column_names]
     if missing:
         expected = f"the columns of store format {FORMAT} (docs/results.md)"
         found_columns = f"no {', '.join(missing)}"
         raise FpfmError(problem(str(path), "columns", expected, found_columns) + REBUILD)
-    for name in sorted(set(rows["settings"])):
+    for name in sorted(set(table["settings"].to_pylist())):
         source = root / SETTINGS / f"{name}.yaml"
         if not source.is_file():
             raise FpfmError(
                 problem(str(source), "", "the settings of a stored hash", "no such file")
             )
-    return Store(rows, root)
+    return table
+
+
+def load_store(folder: Path) -> Store | None:
+    """``folder/store`` (None if the folder has none), checked (:func:`store_table`), its rows
+    as pandas reads them (``pandas.read_parquet``: the dtypes and ``attrs`` of the file's
+    pandas metadata)."""
+    table = store_table(folder)
+    return None if table is None else Store(table.to_pandas(), Path(folder) / STORE)
 
 
 # --- summary.json schema (what the report relies on; the runner may write more) --------------
@@ -299,6 +313,8 @@ def load_trace(
     """
     if not path.is_file():
         raise FpfmError(f"{path}: no such trace file (listed in summary.json)")
+    import pandas as pd
+
     try:
         trace = pd.read_csv(path)
     except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
@@ -350,6 +366,9 @@ class Results:
 
 def load_results(folder: Path) -> Results:
     """summary.json, every trace it lists and their formation timelines, checked; the store."""
+    from fpfm_cli.analysis import tables
+    from fpfm_cli.analysis.reference import load_paper_reference
+
     source = folder / "summary.json"
     summary = load_summary(source)
     settings = _metric_settings(summary, source)
