@@ -124,8 +124,31 @@ def _pandas_metadata() -> dict[bytes, bytes]:
 SCHEMA = pa.schema([(c, _kind(c)[0]) for c in COLUMNS])  # results.parquet's, in COLUMNS order
 
 
-def _text(value: Any) -> str | None:
-    return None if value is None else str(value)
+def _column(values: Sequence[Any], kind: pa.DataType) -> pa.Array:
+    """An Arrow array of Python values (None, and NaN in a float column: null, as
+    ``DataFrame.to_parquet`` writes them) from its buffers in the Arrow columnar format.
+    ``pa.array`` would do, but imports pandas on its first call (pyarrow's pandas shim):
+    0.2-0.3 s that ``fpfm run`` does not otherwise spend."""
+    n = len(values)
+    valid = np.fromiter((v is not None for v in values), bool, n)
+    if kind == pa.large_string():
+        text = [str(v).encode() if v is not None else b"" for v in values]
+        offsets = np.zeros(n + 1, np.int64)
+        np.cumsum([len(t) for t in text], out=offsets[1:])
+        data = [pa.py_buffer(offsets), pa.py_buffer(b"".join(text))]
+    elif kind == pa.bool_():
+        bits = np.fromiter((bool(v) for v in values), bool, n)
+        data = [pa.py_buffer(np.packbits(bits, bitorder="little"))]
+    else:
+        numbers = np.array([0 if v is None else v for v in values], _NUMPY[kind])
+        if kind == pa.float64():
+            valid &= ~np.isnan(numbers)
+        data = [pa.py_buffer(numbers)]
+    nulls = None if valid.all() else pa.py_buffer(np.packbits(valid, bitorder="little"))
+    return pa.Array.from_buffers(kind, n, [nulls, *data], null_count=n - int(valid.sum()))
+
+
+_NUMPY = {pa.float64(): np.float64, pa.int64(): np.int64}
 
 
 def _frame(
@@ -143,12 +166,7 @@ def _frame(
         for run in runs
         for robot in run["robots"]
     ]
-    arrays = []
-    for column, field in zip(COLUMNS, SCHEMA, strict=True):
-        values = [row[column] for row in rows]
-        if column in TEXT:
-            values = [_text(v) for v in values]
-        arrays.append(pa.array(values, type=field.type, from_pandas=True))  # NaN: null
+    arrays = [_column([row[f.name] for row in rows], f.type) for f in SCHEMA]
     return pa.Table.from_arrays(arrays, schema=SCHEMA)
 
 
@@ -185,11 +203,14 @@ def _keys(table: pa.Table) -> list[Key]:
 def _same_result(old: pa.Table, new: pa.Table) -> pa.ChunkedArray:
     """Per row (aligned by position): every statistic equal (null where the other is null) and
     the same fpfm, code and libm."""
-    same = pa.chunked_array([pa.repeat(True, len(old))])
+    same = None
     for column in (*STATISTICS, "fpfm", "code", "libm"):
         a, b = old[column], new[column]
-        equal = pc.or_(pc.fill_null(pc.equal(a, b), False), pc.and_(pc.is_null(a), pc.is_null(b)))
-        same = pc.and_(same, equal)
+        equal = pc.equal(a, b)  # null where either is null
+        equal = pc.or_(
+            pc.and_kleene(pc.is_valid(equal), equal), pc.and_(pc.is_null(a), pc.is_null(b))
+        )
+        same = equal if same is None else pc.and_(same, equal)
     return same
 
 
@@ -205,18 +226,24 @@ def _merged(previous: pa.Table | None, new: pa.Table) -> pa.Table:
     if previous is None or not len(previous):
         return _sorted(new)
     at = {key: i for i, key in enumerate(_keys(previous))}
-    pairs = np.array(
-        [(at[key], j) for j, key in enumerate(_keys(new)) if key in at], dtype=np.int64
-    ).reshape(-1, 2)
-    old, fresh = previous.take(pairs[:, 0]), new.take(pairs[:, 1])
+    pairs = [(at[key], j) for j, key in enumerate(_keys(new)) if key in at]
+    old = previous.take(_column([i for i, _ in pairs], pa.int64()))
+    fresh = new.take(_column([j for _, j in pairs], pa.int64()))
     stays = pc.and_(
         pc.is_null(fresh["trace"]),
         pc.or_(pc.is_valid(old["trace"]), _same_result(old, fresh)),
-    ).to_numpy()
+    ).to_pylist()
     keep_old, keep_new = np.ones(len(previous), bool), np.ones(len(new), bool)
-    keep_old[pairs[~stays, 0]] = False
-    keep_new[pairs[stays, 1]] = False
-    return _sorted(pa.concat_tables([previous.filter(keep_old), new.filter(keep_new)]))
+    for (i, j), stay in zip(pairs, stays, strict=True):
+        if stay:
+            keep_new[j] = False
+        else:
+            keep_old[i] = False
+    kept = [
+        previous.filter(_column(keep_old, pa.bool_())),
+        new.filter(_column(keep_new, pa.bool_())),
+    ]
+    return _sorted(pa.concat_tables(kept))
 
 
 def _link(source: Path, destination: Path) -> None:
@@ -318,10 +345,12 @@ def _write_store(
     traces, recovered, summarised = _summaries(folder)
     if recovered is not None:
         stored = set(_keys(frame))
-        missing = recovered.filter([key not in stored for key in _keys(recovered)])
+        missing = recovered.filter(
+            _column([key not in stored for key in _keys(recovered)], pa.bool_())
+        )
         frame = _merged(frame, missing)
     trace = [traces.get(key[:4]) for key in _keys(frame)]
-    frame = frame.set_column(COLUMNS.index("trace"), "trace", pa.array(trace, pa.large_string()))
+    frame = frame.set_column(COLUMNS.index("trace"), "trace", _column(trace, pa.large_string()))
     frame = frame.replace_schema_metadata(_pandas_metadata())
     (destination / SETTINGS).mkdir(parents=True, exist_ok=True)
     if (previous / SETTINGS).is_dir():

@@ -115,7 +115,8 @@ def store_table(folder: Path) -> pa.Table | None:
     if not path.exists():
         return None
     try:
-        table = pq.read_table(path)
+        with pq.ParquetFile(path) as parquet:  # pq.read_table's datasets would import pandas
+            table = parquet.read()
         attrs = json.loads((table.schema.metadata or {}).get(b"PANDAS_ATTRS", b"{}"))
     except (OSError, ValueError) as exc:
         raise FpfmError(problem(str(path), "", "a Parquet results store", str(exc))) from None
