@@ -12,8 +12,6 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
-import yaml
-from rich.table import Table
 from typer.core import TyperGroup
 
 from fpfm_cli import media_cli
@@ -164,6 +162,8 @@ def validate(
     ] = False,
 ) -> None:
     """Check experiment files; print one OK line each, or one line per problem (exit 2)."""
+    import yaml
+
     from fpfm_cli.loading import resolved_dict
 
     failed: list[str] = []
@@ -371,6 +371,8 @@ def report(
 @app.command("list")
 def list_experiments() -> None:
     """The bundled experiments, with their paper section and figures."""
+    from rich.table import Table
+
     from fpfm_cli.catalog import bundled
     from fpfm_cli.loading import read_yaml
 

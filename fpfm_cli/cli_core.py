@@ -13,7 +13,6 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 from rich.console import Console
-from rich.table import Table
 
 from fpfm_cli.errors import FpfmError
 
@@ -149,6 +148,9 @@ RESULT_COLUMNS = (
 
 
 def print_results(results: list[dict[str, Any]]) -> None:
+    """Each run's statistics per robot, one table row each."""
+    from rich.table import Table
+
     kinds = ", ".join(sorted({r["controller"] for r in results}))
     table = Table(
         title=f"{kinds}: per run × robot (metres, seconds; contact: steps"

@@ -7,20 +7,17 @@ import io
 import json
 import math
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
-import numpy as np
 import typer
 
 from fpfm_cli.cli_core import console, load_file
-from fpfm_cli.config import ControllerSpec, Formation
-from fpfm_cli.config.fis import INPUT_NAMES, OUTPUT_NAMES, FisSpec, default_fis, spec_to_dict
-from fpfm_cli.control.fis import FastFis
 from fpfm_cli.errors import FpfmError, problem, user_errors
 
-DEFAULT_R_FORM = Formation.model_fields["r_form"].default  # the experiment schema's defaults
-DEFAULT_R_TAR = ControllerSpec.model_fields["r_tar"].default
-DEFAULT_R_OBS = ControllerSpec.model_fields["r_obs"].default
+if TYPE_CHECKING:  # imported by the commands that use them: fpfm --help needs none
+    import numpy as np
+
+    from fpfm_cli.config.fis import FisSpec
 
 fis_app = typer.Typer(help="Inspect and evaluate the fuzzy inference system", no_args_is_help=True)
 
@@ -33,10 +30,15 @@ FileArg = Annotated[
 def _load(file: str | None) -> tuple[FisSpec, str]:
     """The FIS in force and a one-line description of where it comes from."""
     if file is None:
-        spec = default_fis(DEFAULT_R_FORM, DEFAULT_R_TAR, DEFAULT_R_OBS)
-        return spec, (
-            f"default FIS (fpfm's breakpoints, r_form = {DEFAULT_R_FORM} m, "
-            f"r_tar = {DEFAULT_R_TAR} m, r_obs = {DEFAULT_R_OBS} m)"
+        from fpfm_cli.config import ControllerSpec, Formation
+        from fpfm_cli.config.fis import default_fis
+
+        r_form = Formation.model_fields["r_form"].default  # the experiment schema's defaults
+        r_tar = ControllerSpec.model_fields["r_tar"].default
+        r_obs = ControllerSpec.model_fields["r_obs"].default
+        return default_fis(r_form, r_tar, r_obs), (
+            f"default FIS (fpfm's breakpoints, r_form = {r_form} m, "
+            f"r_tar = {r_tar} m, r_obs = {r_obs} m)"
         )
     _, experiment = load_file(file)
     c = experiment.controller
@@ -56,6 +58,8 @@ def show(
     as_json: Annotated[bool, typer.Option("--json", help="the FIS as JSON")] = False,
 ) -> None:
     """Membership functions and rules in force (Section 3.2, Figure 4)."""
+    from fpfm_cli.config.fis import INPUT_NAMES, OUTPUT_NAMES, spec_to_dict
+
     with user_errors():
         spec, origin = _load(file)
         if as_json:
@@ -103,6 +107,8 @@ def evaluate(
     ] = False,
 ) -> None:
     """Gains k_tar, k_obs, k_form for given distances (inputs clipped to their universes)."""
+    from fpfm_cli.config.fis import OUTPUT_NAMES
+
     with user_errors():
         given = {"d_tar": d_tar, "d_obs": d_obs, "d_neb1": d_neb1, "d_neb2": d_neb2}
         if input_csv is not None and any(v is not None for v in given.values()):
@@ -114,6 +120,8 @@ def evaluate(
 
             gains = ReferenceFis(spec).evaluate(x)
         else:
+            from fpfm_cli.control.fis import FastFis
+
             gains = FastFis(spec).evaluate(x)
         if input_csv is None:
             for name, value in zip(OUTPUT_NAMES, gains[0], strict=True):
@@ -123,6 +131,10 @@ def evaluate(
 
 
 def _single_input(given: dict[str, float | None]) -> np.ndarray:
+    import numpy as np
+
+    from fpfm_cli.config.fis import INPUT_NAMES
+
     missing = [f"--{name.replace('_', '-')}" for name, v in given.items() if v is None]
     if missing:
         raise FpfmError(f"missing {', '.join(missing)} (or give --input CSV)")
@@ -134,6 +146,10 @@ def _single_input(given: dict[str, float | None]) -> np.ndarray:
 
 def _read_inputs(path: Path) -> np.ndarray:
     """Rows of d_tar, d_obs, d_neb1, d_neb2 from a CSV with that header (any column order)."""
+    import numpy as np
+
+    from fpfm_cli.config.fis import INPUT_NAMES
+
     source = str(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -172,6 +188,10 @@ def _number(text: str, source: str, where: str) -> float:
 
 
 def _csv_text(x: np.ndarray, gains: np.ndarray) -> str:
+    import numpy as np
+
+    from fpfm_cli.config.fis import INPUT_NAMES, OUTPUT_NAMES
+
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
     writer.writerow([*INPUT_NAMES, *OUTPUT_NAMES])

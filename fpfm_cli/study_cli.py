@@ -11,8 +11,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
-from rich.cells import cell_len
-from rich.table import Table
 
 from fpfm_cli.cli_core import (
     FileArg,
@@ -27,11 +25,13 @@ from fpfm_cli.cli_core import (
     execute,
     load_file,
 )
-from fpfm_cli.config import Experiment, Gains
 from fpfm_cli.errors import FpfmError, markup, user_errors
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # the commands import what they use: fpfm --help needs none of these
     import pandas as pd
+    from rich.table import Table
+
+    from fpfm_cli.config import Experiment, Gains
 
 ControllersOpt = Annotated[
     str,
@@ -70,6 +70,8 @@ def check_compared(kinds: list[str], kept: list[dict[str, Any]], folder: Path) -
 
 def parse_gains(text: str) -> Gains:
     """``K_TAR,K_OBS,K_FORM`` → :class:`Gains` (three finite numbers >= 0)."""
+    from fpfm_cli.config import Gains
+
     try:
         values = [float(v) for v in text.split(",")]
     except ValueError:
@@ -107,6 +109,9 @@ CONSOLE_COLUMNS = (
 def compare_console_table(experiment: str, rows: pd.DataFrame) -> Table:
     """``fpfm compare``'s console table of :func:`~fpfm_cli.analysis.compare.compare_table`'s
     rows: each controller's label whole (never cut), the numbers wrapped to fit."""
+    from rich.cells import cell_len
+    from rich.table import Table
+
     table = Table(title=markup(f"{experiment}: mean over runs / worst run (a run's worst robot)"))
     longest = max((cell_len(label) for label in rows["label"]), default=0)
     table.add_column("controller", justify="right", no_wrap=True, min_width=longest)
@@ -232,6 +237,8 @@ def sweep(
 ) -> None:
     """Run the grid of --vary values × seeds × controllers; write sweep_runs.csv, sweep.csv,
     sweep.md and heat maps."""
+    from rich.table import Table
+
     from fpfm_cli import store as results_store
     from fpfm_cli import sweep as grid
     from fpfm_cli.analysis import sweep_report

@@ -12,7 +12,6 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
-import yaml
 
 from fpfm_cli.catalog import PAPER_EXPERIMENTS
 from fpfm_cli.cli_core import JobsOpt, SchedulerOpt, positive
@@ -56,6 +55,8 @@ def tune(
     out: Annotated[Path, typer.Option("--out", help="output folder")] = Path("reports/tune"),
 ) -> None:
     """Tune FIS breakpoints and fixed gains; write tune.md, pareto.png and tuned YAMLs."""
+    import yaml
+
     from fpfm_cli import tune as study
     from fpfm_cli.analysis import tune_report
     from fpfm_cli.cli_core import console
