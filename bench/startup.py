@@ -4,13 +4,14 @@ Run from the repository root after one ``fpfm run`` has filled the numba cache::
 
     python bench/startup.py               # 7 alternating repeats
 
-Times, each a fresh process, alternating: ``python -c pass`` (the interpreter), ``fpfm run``
-of the bundled narrow passage cut to 1 s (10 steps) and 1 run, and the same 10-step run with
-the default 5 runs. Wall time and CPU time (user + sys, children included: on a shared
-machine wall time also counts waiting for a core). Then one process split into its phases:
-``import fpfm_cli.cli``, numba's first dispatch (its one-off target set-up plus one cached
-kernel), and the command itself (the other kernels' cache loads, the run, the trace files and
-the results store, whose DataFrame imports pandas).
+Times, each a fresh process, alternating: ``python -c pass`` (the interpreter), ``fpfm --help``
+and ``fpfm run --help``, ``fpfm run`` of the bundled narrow passage cut to 1 s (10 steps) and 1
+run, and the same 10-step run with the default 5 runs. Wall time and CPU time (user + sys,
+children included: on a shared machine wall time also counts waiting for a core). Then one
+process split into its phases: ``import fpfm_cli.cli`` (typer and rich: the command line), the
+modules ``fpfm run`` imports (numpy, the pydantic schema, pyarrow, the kernels' modules),
+numba's first dispatch (its one-off target set-up plus one cached kernel), and the command
+itself (the other kernels' cache loads, the run, the trace files and the results store).
 """
 
 from __future__ import annotations
@@ -34,15 +35,17 @@ import time, sys
 t0 = time.perf_counter()
 import fpfm_cli.cli
 t1 = time.perf_counter()
+from fpfm_cli import controllers, limits, outputs, runner, store
+t2 = time.perf_counter()
 from fpfm_cli.sim.unicycle import wrap_angle
 wrap_angle(0.0)
-t2 = time.perf_counter()
+t3 = time.perf_counter()
 try:
     fpfm_cli.cli.app(sys.argv[1:])
 except SystemExit:
     pass
-t3 = time.perf_counter()
-print(f"{t1 - t0} {t2 - t1} {t3 - t2}", file=sys.stderr)
+t4 = time.perf_counter()
+print(f"{t1 - t0} {t2 - t1} {t3 - t2} {t4 - t3}", file=sys.stderr)
 """
 
 
@@ -70,6 +73,8 @@ def main() -> None:
     fpfm = [sys.executable, "-m", "fpfm_cli", "run"]
     commands = {
         "python -c pass": [sys.executable, "-c", "pass"],
+        "fpfm --help": [sys.executable, "-m", "fpfm_cli", "--help"],
+        "fpfm run --help": [*fpfm, "--help"],
         "fpfm run, 10 steps, 1 run": [*fpfm, str(one), "--out", str(tmp / "a")],
         "fpfm run, 10 steps, 5 runs": [*fpfm, str(five), "--out", str(tmp / "b")],
     }
@@ -96,7 +101,12 @@ def main() -> None:
             check=True,
         )
         phases.append([float(v) for v in done.stderr.strip().splitlines()[-1].split()])
-    names = ("import fpfm_cli.cli", "numba's first dispatch", "the command (kernels, run)")
+    names = (
+        "import fpfm_cli.cli",
+        "run's modules",
+        "numba's first dispatch",
+        "the command (kernels, run)",
+    )
     split = ", ".join(
         f"{n} {statistics.median(p[k] for p in phases):.2f} s" for k, n in enumerate(names)
     )

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import os
 import shutil
 from collections.abc import Iterable, Sequence
@@ -43,7 +44,6 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.compute as pc
 import pyarrow.parquet as pq
 import yaml
 
@@ -122,38 +122,51 @@ def _pandas_metadata() -> dict[bytes, bytes]:
 
 
 SCHEMA = pa.schema([(c, _kind(c)[0]) for c in COLUMNS])  # results.parquet's, in COLUMNS order
+Row = tuple[Any, ...]  # one store row: the values of COLUMNS (None: null)
+_KEY_AT = tuple(COLUMNS.index(c) for c in KEY)
+_COMPARED = tuple(COLUMNS.index(c) for c in (*STATISTICS, "fpfm", "code", "libm"))
+_TRACE = COLUMNS.index("trace")
 
 
 def _column(values: Sequence[Any], kind: pa.DataType) -> pa.Array:
-    """An Arrow array of Python values (None, and NaN in a float column: null, as
-    ``DataFrame.to_parquet`` writes them) from its buffers in the Arrow columnar format.
-    ``pa.array`` would do, but imports pandas on its first call (pyarrow's pandas shim):
-    0.2-0.3 s that ``fpfm run`` does not otherwise spend."""
+    """An Arrow array of a column's Python values (None: null) from its buffers in the Arrow
+    columnar format. ``pa.array`` would do, but imports pandas on its first call (pyarrow's
+    pandas shim): 0.2-0.3 s that ``fpfm run`` does not otherwise spend."""
     n = len(values)
     valid = np.fromiter((v is not None for v in values), bool, n)
     if kind == pa.large_string():
-        text = [str(v).encode() if v is not None else b"" for v in values]
+        text = [b"" if v is None else v.encode() for v in values]
         offsets = np.zeros(n + 1, np.int64)
         np.cumsum([len(t) for t in text], out=offsets[1:])
         data = [pa.py_buffer(offsets), pa.py_buffer(b"".join(text))]
     elif kind == pa.bool_():
-        bits = np.fromiter((bool(v) for v in values), bool, n)
+        bits = np.fromiter((v is True for v in values), bool, n)
         data = [pa.py_buffer(np.packbits(bits, bitorder="little"))]
     else:
-        numbers = np.array([0 if v is None else v for v in values], _NUMPY[kind])
-        if kind == pa.float64():
-            valid &= ~np.isnan(numbers)
-        data = [pa.py_buffer(numbers)]
+        dtype = np.float64 if kind == pa.float64() else np.int64
+        data = [pa.py_buffer(np.array([0 if v is None else v for v in values], dtype))]
     nulls = None if valid.all() else pa.py_buffer(np.packbits(valid, bitorder="little"))
     return pa.Array.from_buffers(kind, n, [nulls, *data], null_count=n - int(valid.sum()))
 
 
-_NUMPY = {pa.float64(): np.float64, pa.int64(): np.int64}
+def _value(value: Any, column: str) -> Any:
+    """A value as its column holds it: str, int, bool or float; None for null (and for NaN,
+    as ``DataFrame.to_parquet`` writes it)."""
+    if value is None:
+        return None
+    if column in TEXT:
+        return str(value)
+    if column in INTEGER:
+        return int(value)
+    if column in BOOLEAN:
+        return bool(value)
+    number = float(value)
+    return None if math.isnan(number) else number
 
 
 def _frame(
     experiment: str, settings: str, seed: int, runs: list[dict[str, Any]], origin: dict[str, Any]
-) -> pa.Table:
+) -> list[Row]:
     """The store rows of runner entries (or summary.json runs) of one settings hash and seed."""
     key = {"experiment": experiment, "settings": settings, "seed": seed}
     rows = [
@@ -166,8 +179,7 @@ def _frame(
         for run in runs
         for robot in run["robots"]
     ]
-    arrays = [_column([row[f.name] for row in rows], f.type) for f in SCHEMA]
-    return pa.Table.from_arrays(arrays, schema=SCHEMA)
+    return [tuple(_value(row[c], c) for c in COLUMNS) for row in rows]
 
 
 def _origin(command: str, source: str, sweep: str | None) -> dict[str, Any]:
@@ -187,7 +199,7 @@ def rows(
     source: str,
     sweep: str | None = None,
     settings: dict[str, Any] | None = None,
-) -> pa.Table:
+) -> list[Row]:
     """The store rows of runner entries (``fpfm_cli.runner.simulate``) of ``exp``; ``sweep``:
     the folder of the sweep that ran them, relative to the experiment folder; ``settings``:
     ``expanded(exp)`` if the caller has it (it evaluates the FIS)."""
@@ -195,55 +207,37 @@ def rows(
     return _frame(exp.name, name, exp.seed, runs, _origin(command, source, sweep))
 
 
-def _keys(table: pa.Table) -> list[Key]:
-    """Each row's KEY values."""
-    return list(zip(*(table[c].to_pylist() for c in KEY), strict=True))
+def _key(row: Row) -> Key:
+    return tuple(row[i] for i in _KEY_AT)  # type: ignore[return-value]
 
 
-def _same_result(old: pa.Table, new: pa.Table) -> pa.ChunkedArray:
-    """Per row (aligned by position): every statistic equal (null where the other is null) and
-    the same fpfm, code and libm."""
-    same = None
-    for column in (*STATISTICS, "fpfm", "code", "libm"):
-        a, b = old[column], new[column]
-        equal = pc.equal(a, b)  # null where either is null
-        equal = pc.or_(
-            pc.and_kleene(pc.is_valid(equal), equal), pc.and_(pc.is_null(a), pc.is_null(b))
-        )
-        same = equal if same is None else pc.and_(same, equal)
-    return same
+def _same_result(old: Row, new: Row) -> bool:
+    """Every statistic equal (null where the other is null) and the same fpfm, code and libm."""
+    return all(old[i] == new[i] for i in _COMPARED)
 
 
-def _sorted(table: pa.Table) -> pa.Table:
-    """The rows in KEY order (a stable sort)."""
-    return table.take(pc.sort_indices(table, sort_keys=[(c, "ascending") for c in KEY]))
-
-
-def _merged(previous: pa.Table | None, new: pa.Table) -> pa.Table:
+def _merged(previous: list[Row], new: list[Row]) -> list[Row]:
     """``previous`` with the rows of ``new``, sorted by key. A new row replaces the stored row
     of its key, except that a row without a trace (a sweep's) leaves a stored row with a
     trace, or with the same result, as it was (its origin and trace kept)."""
-    if previous is None or not len(previous):
-        return _sorted(new)
-    at = {key: i for i, key in enumerate(_keys(previous))}
-    pairs = [(at[key], j) for j, key in enumerate(_keys(new)) if key in at]
-    old = previous.take(_column([i for i, _ in pairs], pa.int64()))
-    fresh = new.take(_column([j for _, j in pairs], pa.int64()))
-    stays = pc.and_(
-        pc.is_null(fresh["trace"]),
-        pc.or_(pc.is_valid(old["trace"]), _same_result(old, fresh)),
-    ).to_pylist()
-    keep_old, keep_new = np.ones(len(previous), bool), np.ones(len(new), bool)
-    for (i, j), stay in zip(pairs, stays, strict=True):
-        if stay:
-            keep_new[j] = False
-        else:
-            keep_old[i] = False
-    kept = [
-        previous.filter(_column(keep_old, pa.bool_())),
-        new.filter(_column(keep_new, pa.bool_())),
-    ]
-    return _sorted(pa.concat_tables(kept))
+    rows = {_key(row): row for row in previous}
+    for row in new:
+        old = rows.get(_key(row))
+        stays = (
+            old is not None
+            and row[_TRACE] is None
+            and (old[_TRACE] is not None or _same_result(old, row))
+        )
+        if not stays:
+            rows[_key(row)] = row
+    return sorted(rows.values(), key=_key)
+
+
+def _table(rows: list[Row]) -> pa.Table:
+    """The rows as results.parquet's table, with pandas' metadata."""
+    columns = list(zip(*rows, strict=True)) if rows else [()] * len(COLUMNS)
+    arrays = [_column(values, field.type) for values, field in zip(columns, SCHEMA, strict=True)]
+    return pa.Table.from_arrays(arrays, schema=SCHEMA.with_metadata(_pandas_metadata()))
 
 
 def _link(source: Path, destination: Path) -> None:
@@ -297,11 +291,11 @@ def carry_over(target: Path, staging: Path, exp: Experiment) -> list[dict[str, A
     return kept
 
 
-def _summaries(folder: Path) -> tuple[dict[tuple[str, str, int, int], str], pa.Table | None, list]:
+def _summaries(folder: Path) -> tuple[dict[tuple[str, str, int, int], str], list[Row], list]:
     """What the summary.json files of ``folder`` (``runs/`` and ``earlier/*/``) hold:
     (controller, settings hash, seed, run) -> its trace relative to ``folder``, the store rows
     of their runs (command :data:`RECOVERED`), and their settings."""
-    traces, frames, settings = {}, [], []
+    traces, recovered, settings = {}, [], []
     for summary_path in [folder / SUMMARY, *sorted((folder / EARLIER).glob(f"*/{SUMMARY}"))]:
         if not summary_path.is_file():
             continue
@@ -327,31 +321,25 @@ def _summaries(folder: Path) -> tuple[dict[tuple[str, str, int, int], str], pa.T
             "libm": where.get("libm"),
         }
         seed = int(summary["settings"]["seed"])
-        frames.append(_frame(summary["experiment"], name, seed, summary["runs"], origin))
+        recovered += _frame(summary["experiment"], name, seed, summary["runs"], origin)
         settings.append(resolved)
-    recovered = pa.concat_tables(frames) if frames else None
     return traces, recovered, settings
 
 
 def _write_store(
-    previous: Path, destination: Path, folder: Path, new: pa.Table, settings: list[dict]
+    previous: Path, destination: Path, folder: Path, new: list[Row], settings: list[dict]
 ) -> None:
     """Write into ``destination`` the store ``previous`` plus the rows ``new`` and the hashed
     ``settings`` they come from, plus a row for every run of ``folder``'s summaries (as it will
     be published) that the store lacks (a folder written before it had a store); traces are
     looked up in ``folder``."""
     old = store_table(previous.parent)
-    frame = _merged(None if old is None else old.select(list(COLUMNS)).cast(SCHEMA), new)
+    stored = [] if old is None else list(zip(*(old[c].to_pylist() for c in COLUMNS), strict=True))
+    rows = _merged(stored, new)
     traces, recovered, summarised = _summaries(folder)
-    if recovered is not None:
-        stored = set(_keys(frame))
-        missing = recovered.filter(
-            _column([key not in stored for key in _keys(recovered)], pa.bool_())
-        )
-        frame = _merged(frame, missing)
-    trace = [traces.get(key[:4]) for key in _keys(frame)]
-    frame = frame.set_column(COLUMNS.index("trace"), "trace", _column(trace, pa.large_string()))
-    frame = frame.replace_schema_metadata(_pandas_metadata())
+    keys = {_key(row) for row in rows}
+    rows = _merged(rows, [row for row in recovered if _key(row) not in keys])
+    rows = [(*row[:_TRACE], traces.get(_key(row)[:4]), *row[_TRACE + 1 :]) for row in rows]
     (destination / SETTINGS).mkdir(parents=True, exist_ok=True)
     if (previous / SETTINGS).is_dir():
         for path in sorted((previous / SETTINGS).glob("*.yaml")):
@@ -363,19 +351,19 @@ def _write_store(
             with naming(path):
                 path.write_text(text, encoding="utf-8")
     with naming(destination / PARQUET):
-        pq.write_table(frame, destination / PARQUET, compression="snappy")
+        pq.write_table(_table(rows), destination / PARQUET, compression="snappy")
     with naming(destination / CSV):
-        _write_csv(frame, destination / CSV)
+        _write_csv(rows, destination / CSV)
 
 
-def _write_csv(table: pa.Table, path: Path) -> None:
-    """``table`` as CSV in ``DataFrame.to_csv``'s text: a header, floats as ``repr`` (the
+def _write_csv(rows: list[Row], path: Path) -> None:
+    """The rows as CSV in ``DataFrame.to_csv``'s text: a header, floats as ``repr`` (the
     shortest text that reads back the same number), True/False, nulls empty, text quoted where
     it must be. (``pyarrow.csv`` writes 0.0 as 0 and true/false.)"""
     with path.open("w", encoding="utf-8", newline="") as out:
         writer = csv.writer(out, lineterminator=os.linesep)
-        writer.writerow(table.column_names)
-        writer.writerows(zip(*(column.to_pylist() for column in table.columns), strict=True))
+        writer.writerow(COLUMNS)
+        writer.writerows(rows)
 
 
 def record(
@@ -429,9 +417,11 @@ def append_runs(
     for exp, _ in batches:
         if id(exp) not in settings:
             settings[id(exp)] = expanded(exp)
-    new = pa.concat_tables(
-        [rows(exp, runs, command, source, sweep, settings[id(exp)]) for exp, runs in batches]
-    )
+    new = [
+        row
+        for exp, runs in batches
+        for row in rows(exp, runs, command, source, sweep, settings[id(exp)])
+    ]
     staged = Staged(target)
     try:
         staged.path.mkdir(parents=True)
