@@ -78,6 +78,8 @@ BOOLEAN = ("collided", "passed_gates", "success")  # null: undefined (passed_gat
 INTEGER = ("seed", "run", "robot", "collision_steps")
 TEXT = ("experiment", "controller", "settings", "label", *ORIGIN)
 RECOVERED = "summary"  # the command of a row added from a summary.json the store lacked
+# libyaml's emitter where PyYAML has it: yaml.safe_dump's text, 0.03 s faster for one setting
+_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 Key = tuple[str, str, int, int, int]  # the values of KEY
 
 
@@ -347,7 +349,7 @@ def _write_store(
     for resolved in [*settings, *summarised]:
         path = destination / SETTINGS / f"{settings_hash(resolved)}.yaml"
         if not path.exists():
-            text = yaml.safe_dump(hashed_settings(resolved), sort_keys=False)
+            text = yaml.dump(hashed_settings(resolved), Dumper=_DUMPER, sort_keys=False)
             with naming(path):
                 path.write_text(text, encoding="utf-8")
     with naming(destination / PARQUET):
@@ -387,13 +389,9 @@ def record(
     runs.sort(key=lambda run: (order.index(run["controller"]), run["run"]))
     write_summary(staging, summary_record(exp, source, runs))
     (staging / STORE).mkdir()
-    _write_store(
-        target / STORE,
-        staging / STORE,
-        staging,
-        rows(exp, new, command, source),
-        [expanded(exp)],
-    )
+    settings = expanded(exp)  # it evaluates the FIS: once
+    new_rows = rows(exp, new, command, source, settings=settings)
+    _write_store(target / STORE, staging / STORE, staging, new_rows, [settings])
 
 
 def append_runs(

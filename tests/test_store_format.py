@@ -2,7 +2,8 @@
 them with pyarrow and the csv module, and a second writer, pandas itself
 (``DataFrame.astype`` to the documented column types, ``to_parquet``, ``to_csv``), gives the
 same Parquet schema, pandas metadata and format version, the same values in the same order, and
-the same CSV bytes, for rows that exercise every type, null, and number formatting."""
+the same CSV bytes, for rows that exercise every type, null, and number formatting; and each
+settings file is the text of PyYAML's own emitter."""
 
 from __future__ import annotations
 
@@ -13,12 +14,22 @@ from pathlib import Path
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
+import yaml
 from conftest import MINIMAL
 
 from fpfm_cli import store
 from fpfm_cli.analysis.metrics import STAT_KEYS
-from fpfm_cli.analysis.results import COLUMNS, FORMAT, FORMAT_KEY, KEY, load_store, settings_hash
-from fpfm_cli.loading import expanded, parse_experiment
+from fpfm_cli.analysis.results import (
+    COLUMNS,
+    FORMAT,
+    FORMAT_KEY,
+    KEY,
+    hashed_settings,
+    load_store,
+    settings_hash,
+)
+from fpfm_cli.catalog import bundled
+from fpfm_cli.loading import expanded, load_experiment, parse_experiment
 
 ORIGIN = {
     "command": "test",
@@ -130,3 +141,15 @@ def test_the_csv_is_byte_for_byte_the_one_pandas_writes(written):
     _, ours, _, theirs = written
     assert ours.read_bytes() == theirs.read_bytes()
     assert '"/data/a, ""b""/exp.yaml"' in ours.read_text(encoding="utf-8")  # quoted
+
+
+def test_each_settings_file_is_the_text_yaml_safe_dump_writes(tmp_path):
+    """settings/<hash>.yaml (written with libyaml's emitter where PyYAML has it) is the text of
+    PyYAML's own emitter, for every bundled experiment."""
+    experiments = [load_experiment(path) for path in bundled().values()]
+    for k, exp in enumerate([*experiments, parse_experiment(MINIMAL, "mini.yaml")]):
+        folder = tmp_path / f"e{k}"
+        store.append_runs(folder, [(exp, [_entry("fis", 1, k)])], "test", "x.yaml")
+        resolved = hashed_settings(expanded(exp))
+        (written,) = (folder / "store" / "settings").glob("*.yaml")
+        assert written.read_text(encoding="utf-8") == yaml.safe_dump(resolved, sort_keys=False)
