@@ -7,13 +7,13 @@ import math
 import re
 import reprlib
 from pathlib import Path
-from typing import Any, get_args
+from typing import TYPE_CHECKING, Any, get_args
 
 import yaml
 from pydantic import ValidationError
 from pydantic_core.core_schema import ErrorType
 
-from fpfm_cli import controllers, limits, schema_doc
+from fpfm_cli import controllers, limits
 from fpfm_cli.catalog import resolve_experiment
 from fpfm_cli.config.experiment import Experiment, PathSpec, union_tags
 from fpfm_cli.config.fis import resolve_fis, spec_to_dict
@@ -21,6 +21,9 @@ from fpfm_cli.config.world import Obstacle
 from fpfm_cli.errors import FpfmError, problem, yaml_path
 from fpfm_cli.scene import check_scene
 from fpfm_cli.sim.reference import SINE_SAMPLES_PER_METRE, ReferencePath
+
+if TYPE_CHECKING:  # the schema reference words the errors: imported when there are some
+    from fpfm_cli import schema_doc
 
 OBSTACLE_TAGS, PATH_TAGS = union_tags(Obstacle), union_tags(PathSpec)
 _BUILT_IN_ERRORS = frozenset(get_args(ErrorType))  # pydantic's own error types; others are ours
@@ -34,6 +37,8 @@ def validation_lines(
 ) -> list[str]:
     """One line per problem: file, field path, what was expected, what was found, and where
     the field stands in the file. A value no member of a plain union accepts is one line."""
+    from fpfm_cli import schema_doc
+
     errors = exc.errors(include_url=False)
     places = [schema_doc.place(prefix + tuple(err["loc"])) for err in errors]
     # errors below a union member's root: the input was meant for that member
@@ -60,6 +65,8 @@ def _expected(at: schema_doc.Place, err: Any, expected: str | None = None) -> st
 
 def _message(err: Any, at: schema_doc.Place) -> str:
     """The problem of one pydantic error in fpfm's words (never pydantic's)."""
+    from fpfm_cli import schema_doc
+
     kind, where, ctx = err["type"], yaml_path(at.loc), err.get("ctx") or {}
     if kind == "extra_forbidden":
         parent = schema_doc.place(at.raw[:-1]).model
