@@ -210,7 +210,7 @@ def rows(
 
 
 def _key(row: Row) -> Key:
-    return tuple(row[i] for i in _KEY_AT)  # type: ignore[return-value]
+    return tuple(row[i] for i in _KEY_AT)
 
 
 def _same_result(old: Row, new: Row) -> bool:
