@@ -1,7 +1,8 @@
 """The ``fpfm`` command line: run, report, compare, sweep, validate, scan, scene, schema, fis,
 list, init (and the groups mounted from their own modules)."""
 
-from __future__ import annotations
+# No `from __future__ import annotations`: typer reads every command's annotations at each
+# start, and evaluating them from strings re-runs each typer.Option (0.01 s of a start).
 
 import importlib
 import json

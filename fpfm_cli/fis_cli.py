@@ -1,6 +1,7 @@
 """``fpfm fis``: show, evaluate and plot the fuzzy inference system of Section 3.2."""
 
-from __future__ import annotations
+# No `from __future__ import annotations`: typer reads every command's annotations at each
+# start, and evaluating them from strings re-runs each typer.Option (0.01 s of a start).
 
 import csv
 import io
@@ -27,7 +28,7 @@ FileArg = Annotated[
 ]
 
 
-def _load(file: str | None) -> tuple[FisSpec, str]:
+def _load(file: str | None) -> "tuple[FisSpec, str]":
     """The FIS in force and a one-line description of where it comes from."""
     if file is None:
         from fpfm_cli.config import ControllerSpec, Formation
@@ -130,7 +131,7 @@ def evaluate(
             typer.echo(_csv_text(x, gains), nl=False)
 
 
-def _single_input(given: dict[str, float | None]) -> np.ndarray:
+def _single_input(given: dict[str, float | None]) -> "np.ndarray":
     import numpy as np
 
     from fpfm_cli.config.fis import INPUT_NAMES
@@ -144,7 +145,7 @@ def _single_input(given: dict[str, float | None]) -> np.ndarray:
     return x
 
 
-def _read_inputs(path: Path) -> np.ndarray:
+def _read_inputs(path: Path) -> "np.ndarray":
     """Rows of d_tar, d_obs, d_neb1, d_neb2 from a CSV with that header (any column order)."""
     import numpy as np
 
@@ -187,7 +188,7 @@ def _number(text: str, source: str, where: str) -> float:
     return value
 
 
-def _csv_text(x: np.ndarray, gains: np.ndarray) -> str:
+def _csv_text(x: "np.ndarray", gains: "np.ndarray") -> str:
     import numpy as np
 
     from fpfm_cli.config.fis import INPUT_NAMES, OUTPUT_NAMES

@@ -4,7 +4,8 @@ Mounted on the main app by ``fpfm_cli.cli``; the heavy or optional imports (matp
 ``video`` and ``ros`` extras) happen inside the commands.
 """
 
-from __future__ import annotations
+# No `from __future__ import annotations`: typer reads every command's annotations at each
+# start, and evaluating them from strings re-runs each typer.Option (0.01 s of a start).
 
 from collections.abc import Callable, Iterator
 from contextlib import AbstractContextManager, contextmanager, nullcontext

@@ -3,7 +3,8 @@
 Mounted on the main app by ``fpfm_cli.cli``.
 """
 
-from __future__ import annotations
+# No `from __future__ import annotations`: typer reads every command's annotations at each
+# start, and evaluating them from strings re-runs each typer.Option (0.01 s of a start).
 
 import math
 import time
@@ -68,7 +69,7 @@ def check_compared(kinds: list[str], kept: list[dict[str, Any]], folder: Path) -
         )
 
 
-def parse_gains(text: str) -> Gains:
+def parse_gains(text: str) -> "Gains":
     """``K_TAR,K_OBS,K_FORM`` → :class:`Gains` (three finite numbers >= 0)."""
     from fpfm_cli.config import Gains
 
@@ -84,8 +85,8 @@ def parse_gains(text: str) -> Gains:
 
 
 def _overridden(
-    exp: Experiment, runs: int | None, seed: int | None, gains: Gains | None = None
-) -> Experiment:
+    exp: "Experiment", runs: int | None, seed: int | None, gains: "Gains | None" = None
+) -> "Experiment":
     """The experiment with --runs, --seed and --fixed-gains applied (as `fpfm run` does)."""
     updates: dict[str, Any] = {k: v for k, v in (("runs", runs), ("seed", seed)) if v is not None}
     if gains is not None:
@@ -106,7 +107,7 @@ CONSOLE_COLUMNS = (
 )
 
 
-def compare_console_table(experiment: str, rows: pd.DataFrame) -> Table:
+def compare_console_table(experiment: str, rows: "pd.DataFrame") -> "Table":
     """``fpfm compare``'s console table of :func:`~fpfm_cli.analysis.compare.compare_table`'s
     rows: each controller's label whole (never cut), the numbers wrapped to fit."""
     from rich.cells import cell_len

@@ -4,7 +4,8 @@ gains over the four paper scenarios; re-score the winners on held-out seeds (:mo
 Mounted on the main app by ``fpfm_cli.cli``.
 """
 
-from __future__ import annotations
+# No `from __future__ import annotations`: typer reads every command's annotations at each
+# start, and evaluating them from strings re-runs each typer.Option (0.01 s of a start).
 
 import contextlib
 from collections.abc import Iterator
