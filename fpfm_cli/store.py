@@ -137,7 +137,7 @@ def _column(values: Sequence[Any], kind: pa.DataType) -> pa.Array:
     n = len(values)
     valid = np.fromiter((v is not None for v in values), bool, n)
     if kind == pa.large_string():
-        text = [b"" if v is None else v.encode() for v in values]
+        text = [b"" if v is None else str(v).encode() for v in values]
         offsets = np.zeros(n + 1, np.int64)
         np.cumsum([len(t) for t in text], out=offsets[1:])
         data = [pa.py_buffer(offsets), pa.py_buffer(b"".join(text))]
