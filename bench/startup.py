@@ -9,9 +9,10 @@ and ``fpfm run --help``, ``fpfm run`` of the bundled narrow passage cut to 1 s (
 run, and the same 10-step run with the default 5 runs. Wall time and CPU time (user + sys,
 children included: on a shared machine wall time also counts waiting for a core). Then one
 process split into its phases: ``import fpfm_cli.cli`` (typer and rich: the command line), the
-modules ``fpfm run`` imports (numpy, the pydantic schema, pyarrow, the kernels' modules),
-numba's first dispatch (its one-off target set-up plus one cached kernel), and the command
-itself (the other kernels' cache loads, the run, the trace files and the results store).
+kernels (numpy, the simulator's and controller's modules with the schema they use, and one
+kernel call: numba's import, its one-off target set-up and one cached kernel), the other
+modules ``fpfm run`` imports (pyarrow, loading, the runner, the store), and the command itself
+(the other kernels' cache loads, the run, the trace files, the results store).
 """
 
 from __future__ import annotations
@@ -35,10 +36,11 @@ import time, sys
 t0 = time.perf_counter()
 import fpfm_cli.cli
 t1 = time.perf_counter()
-from fpfm_cli import controllers, limits, outputs, runner, store
-t2 = time.perf_counter()
+import fpfm_cli.sim.simulation, fpfm_cli.control.controller
 from fpfm_cli.sim.unicycle import wrap_angle
 wrap_angle(0.0)
+t2 = time.perf_counter()
+from fpfm_cli import controllers, limits, outputs, runner, store
 t3 = time.perf_counter()
 try:
     fpfm_cli.cli.app(sys.argv[1:])
@@ -101,12 +103,7 @@ def main() -> None:
             check=True,
         )
         phases.append([float(v) for v in done.stderr.strip().splitlines()[-1].split()])
-    names = (
-        "import fpfm_cli.cli",
-        "run's modules",
-        "numba's first dispatch",
-        "the command (kernels, run)",
-    )
+    names = ("import fpfm_cli.cli", "the kernels", "run's other modules", "the command")
     split = ", ".join(
         f"{n} {statistics.median(p[k] for p in phases):.2f} s" for k, n in enumerate(names)
     )
