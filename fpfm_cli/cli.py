@@ -1,7 +1,8 @@
 """The ``fpfm`` command line: run, report, compare, sweep, validate, scan, scene, schema, fis,
 list, init (and the groups mounted from their own modules)."""
 
-from __future__ import annotations
+# No `from __future__ import annotations`: typer reads every command's annotations at each
+# start, and evaluating them from strings re-runs each typer.Option (0.01 s of a start).
 
 import importlib
 import json
@@ -12,8 +13,6 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
-import yaml
-from rich.table import Table
 from typer.core import TyperGroup
 
 from fpfm_cli import media_cli
@@ -164,6 +163,8 @@ def validate(
     ] = False,
 ) -> None:
     """Check experiment files; print one OK line each, or one line per problem (exit 2)."""
+    import yaml
+
     from fpfm_cli.loading import resolved_dict
 
     failed: list[str] = []
@@ -371,6 +372,8 @@ def report(
 @app.command("list")
 def list_experiments() -> None:
     """The bundled experiments, with their paper section and figures."""
+    from rich.table import Table
+
     from fpfm_cli.catalog import bundled
     from fpfm_cli.loading import read_yaml
 

@@ -31,14 +31,20 @@ interrupted command leaves the previous store exactly as it was.
 
 from __future__ import annotations
 
+import csv
+import json
+import math
 import os
 import shutil
 from collections.abc import Iterable, Sequence
 from datetime import UTC, datetime
+from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-import pandas as pd
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
 import yaml
 
 from fpfm_cli.analysis.results import (
@@ -55,9 +61,9 @@ from fpfm_cli.analysis.results import (
     STORE,
     group_name,
     hashed_settings,
-    load_store,
     load_summary,
     settings_hash,
+    store_table,
     summary_settings,
 )
 from fpfm_cli.config import Experiment
@@ -72,32 +78,110 @@ BOOLEAN = ("collided", "passed_gates", "success")  # null: undefined (passed_gat
 INTEGER = ("seed", "run", "robot", "collision_steps")
 TEXT = ("experiment", "controller", "settings", "label", *ORIGIN)
 RECOVERED = "summary"  # the command of a row added from a summary.json the store lacked
+# libyaml's emitter where PyYAML has it: yaml.safe_dump's text, 0.03 s faster for one setting
+_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+Key = tuple[str, str, int, int, int]  # the values of KEY
+
+
+def _kind(column: str) -> tuple[pa.DataType, str, str]:
+    """A column's Arrow type, and its pandas type and dtype for the file's pandas metadata."""
+    if column in TEXT:
+        return pa.large_string(), "object", "str"
+    if column in INTEGER:
+        return pa.int64(), "int64", "int64"
+    if column in BOOLEAN:
+        return pa.bool_(), "bool", "boolean"  # pandas' nullable boolean
+    return pa.float64(), "float64", "float64"
+
+
+def _pandas_metadata() -> dict[bytes, bytes]:
+    """The schema metadata ``DataFrame.to_parquet`` writes (the pandas metadata format of
+    pandas' "Parquet" docs, the store format as ``DataFrame.attrs``), so that pandas reads the
+    columns back with their dtypes and ``attrs``, as from a store that pandas wrote."""
+    try:
+        pandas_version = metadata.version("pandas")
+    except metadata.PackageNotFoundError:
+        pandas_version = None
+    attributes = {FORMAT_KEY: FORMAT}
+    columns = [
+        {"name": c, "field_name": c, "pandas_type": pandas_type, "numpy_type": dtype,
+         "metadata": None}
+        for c in COLUMNS
+        for _, pandas_type, dtype in [_kind(c)]
+    ]  # fmt: skip
+    described = {
+        "index_columns": [],
+        "column_indexes": [],
+        "columns": columns,
+        "attributes": attributes,
+        "creator": {"library": "pyarrow", "version": pa.__version__},
+        "pandas_version": pandas_version,
+    }
+    return {
+        b"pandas": json.dumps(described).encode(),
+        b"PANDAS_ATTRS": json.dumps(attributes).encode(),
+    }
+
+
+SCHEMA = pa.schema([(c, _kind(c)[0]) for c in COLUMNS])  # results.parquet's, in COLUMNS order
+Row = tuple[Any, ...]  # one store row: the values of COLUMNS (None: null)
+_KEY_AT = tuple(COLUMNS.index(c) for c in KEY)
+_COMPARED = tuple(COLUMNS.index(c) for c in (*STATISTICS, "fpfm", "code", "libm"))
+_TRACE = COLUMNS.index("trace")
+
+
+def _column(values: Sequence[Any], kind: pa.DataType) -> pa.Array:
+    """An Arrow array of a column's Python values (None: null) from its buffers in the Arrow
+    columnar format. ``pa.array`` would do, but imports pandas on its first call (pyarrow's
+    pandas shim): 0.2-0.3 s that ``fpfm run`` does not otherwise spend."""
+    n = len(values)
+    valid = np.fromiter((v is not None for v in values), bool, n)
+    if kind == pa.large_string():
+        text = [b"" if v is None else str(v).encode() for v in values]
+        offsets = np.zeros(n + 1, np.int64)
+        np.cumsum([len(t) for t in text], out=offsets[1:])
+        data = [pa.py_buffer(offsets), pa.py_buffer(b"".join(text))]
+    elif kind == pa.bool_():
+        bits = np.fromiter((v is True for v in values), bool, n)
+        data = [pa.py_buffer(np.packbits(bits, bitorder="little"))]
+    else:
+        dtype = np.float64 if kind == pa.float64() else np.int64
+        data = [pa.py_buffer(np.array([0 if v is None else v for v in values], dtype))]
+    nulls = None if valid.all() else pa.py_buffer(np.packbits(valid, bitorder="little"))
+    return pa.Array.from_buffers(kind, n, [nulls, *data], null_count=n - int(valid.sum()))
+
+
+def _value(value: Any, column: str) -> Any:
+    """A value as its column holds it: str, int, bool or float; None for null (and for NaN,
+    as ``DataFrame.to_parquet`` writes it)."""
+    if value is None:
+        return None
+    if column in TEXT:
+        return str(value)
+    if column in INTEGER:
+        return int(value)
+    if column in BOOLEAN:
+        return bool(value)
+    number = float(value)
+    return None if math.isnan(number) else number
 
 
 def _frame(
     experiment: str, settings: str, seed: int, runs: list[dict[str, Any]], origin: dict[str, Any]
-) -> pd.DataFrame:
+) -> list[Row]:
     """The store rows of runner entries (or summary.json runs) of one settings hash and seed."""
     key = {"experiment": experiment, "settings": settings, "seed": seed}
-    frame = pd.DataFrame(
-        [
-            key
-            | {"controller": run["controller"], "run": run["run"]}
-            | {"robot": robot["robot"], "label": run.get("label") or run["controller"]}
-            | {k: robot.get(k) for k in STATISTICS}
-            | origin
-            | {"trace": run.get("trace")}
-            for run in runs
-            for robot in run["robots"]
-        ],
-        columns=list(COLUMNS),
-    )
-    types = {
-        c: "boolean" if c in BOOLEAN else "int64" if c in INTEGER else "float64"
-        for c in frame.columns
-        if c not in TEXT
-    }
-    return frame.astype(types | {c: "str" for c in TEXT})
+    rows = [
+        key
+        | {"controller": run["controller"], "run": run["run"]}
+        | {"robot": robot["robot"], "label": run.get("label") or run["controller"]}
+        | {k: robot.get(k) for k in STATISTICS}
+        | origin
+        | {"trace": run.get("trace")}
+        for run in runs
+        for robot in run["robots"]
+    ]
+    return [tuple(_value(row[c], c) for c in COLUMNS) for row in rows]
 
 
 def _origin(command: str, source: str, sweep: str | None) -> dict[str, Any]:
@@ -117,7 +201,7 @@ def rows(
     source: str,
     sweep: str | None = None,
     settings: dict[str, Any] | None = None,
-) -> pd.DataFrame:
+) -> list[Row]:
     """The store rows of runner entries (``fpfm_cli.runner.simulate``) of ``exp``; ``sweep``:
     the folder of the sweep that ran them, relative to the experiment folder; ``settings``:
     ``expanded(exp)`` if the caller has it (it evaluates the FIS)."""
@@ -125,30 +209,37 @@ def rows(
     return _frame(exp.name, name, exp.seed, runs, _origin(command, source, sweep))
 
 
-def _same_result(old: pd.DataFrame, new: pd.DataFrame) -> pd.Series:
-    """Per row (aligned by index): every statistic equal (null where the other is null) and
-    the same fpfm, code and libm."""
-    same = pd.Series(True, index=old.index)
-    for column in (*STATISTICS, "fpfm", "code", "libm"):
-        a, b = old[column], new[column]
-        equal = (a == b).astype("boolean").fillna(False) | (a.isna() & b.isna())
-        same &= equal.astype(bool)
-    return same
+def _key(row: Row) -> Key:
+    return tuple(row[i] for i in _KEY_AT)
 
 
-def _merged(previous: pd.DataFrame | None, new: pd.DataFrame) -> pd.DataFrame:
+def _same_result(old: Row, new: Row) -> bool:
+    """Every statistic equal (null where the other is null) and the same fpfm, code and libm."""
+    return all(old[i] == new[i] for i in _COMPARED)
+
+
+def _merged(previous: list[Row], new: list[Row]) -> list[Row]:
     """``previous`` with the rows of ``new``, sorted by key. A new row replaces the stored row
     of its key, except that a row without a trace (a sweep's) leaves a stored row with a
     trace, or with the same result, as it was (its origin and trace kept)."""
-    if previous is None or not len(previous):
-        return new.sort_values(list(KEY), kind="stable", ignore_index=True)
-    old, fresh = previous.set_index(list(KEY)), new.set_index(list(KEY))
-    common = old.index.intersection(fresh.index)
-    stays = fresh.loc[common, "trace"].isna() & (
-        old.loc[common, "trace"].notna() | _same_result(old.loc[common], fresh.loc[common])
-    )
-    frame = pd.concat([old.drop(common[~stays.to_numpy()]), fresh.drop(common[stays.to_numpy()])])
-    return frame.reset_index().sort_values(list(KEY), kind="stable", ignore_index=True)
+    rows = {_key(row): row for row in previous}
+    for row in new:
+        old = rows.get(_key(row))
+        stays = (
+            old is not None
+            and row[_TRACE] is None
+            and (old[_TRACE] is not None or _same_result(old, row))
+        )
+        if not stays:
+            rows[_key(row)] = row
+    return sorted(rows.values(), key=_key)
+
+
+def _table(rows: list[Row]) -> pa.Table:
+    """The rows as results.parquet's table, with pandas' metadata."""
+    columns = list(zip(*rows, strict=True)) if rows else [()] * len(COLUMNS)
+    arrays = [_column(values, field.type) for values, field in zip(columns, SCHEMA, strict=True)]
+    return pa.Table.from_arrays(arrays, schema=SCHEMA.with_metadata(_pandas_metadata()))
 
 
 def _link(source: Path, destination: Path) -> None:
@@ -177,7 +268,7 @@ def carry_over(target: Path, staging: Path, exp: Experiment) -> list[dict[str, A
     """Fill ``staging`` with what ``target`` keeps; return the runs of ``exp``'s group (its
     settings and seed) already stored, their traces now in ``staging/runs``, for :func:`record`.
     Reads ``target``'s store first, so a damaged one is refused before any run starts."""
-    load_store(target)
+    store_table(target)
     group = group_name(expanded(exp))
     if (target / EARLIER).is_dir():
         for path in sorted((target / EARLIER).rglob("*")):
@@ -202,11 +293,11 @@ def carry_over(target: Path, staging: Path, exp: Experiment) -> list[dict[str, A
     return kept
 
 
-def _summaries(folder: Path) -> tuple[dict[tuple[str, str, int, int], str], pd.DataFrame, list]:
+def _summaries(folder: Path) -> tuple[dict[tuple[str, str, int, int], str], list[Row], list]:
     """What the summary.json files of ``folder`` (``runs/`` and ``earlier/*/``) hold:
     (controller, settings hash, seed, run) -> its trace relative to ``folder``, the store rows
     of their runs (command :data:`RECOVERED`), and their settings."""
-    traces, frames, settings = {}, [], []
+    traces, recovered, settings = {}, [], []
     for summary_path in [folder / SUMMARY, *sorted((folder / EARLIER).glob(f"*/{SUMMARY}"))]:
         if not summary_path.is_file():
             continue
@@ -232,34 +323,25 @@ def _summaries(folder: Path) -> tuple[dict[tuple[str, str, int, int], str], pd.D
             "libm": where.get("libm"),
         }
         seed = int(summary["settings"]["seed"])
-        frames.append(_frame(summary["experiment"], name, seed, summary["runs"], origin))
+        recovered += _frame(summary["experiment"], name, seed, summary["runs"], origin)
         settings.append(resolved)
-    recovered = pd.concat(frames, ignore_index=True) if frames else None
     return traces, recovered, settings
 
 
 def _write_store(
-    previous: Path, destination: Path, folder: Path, new: pd.DataFrame, settings: list[dict]
+    previous: Path, destination: Path, folder: Path, new: list[Row], settings: list[dict]
 ) -> None:
     """Write into ``destination`` the store ``previous`` plus the rows ``new`` and the hashed
     ``settings`` they come from, plus a row for every run of ``folder``'s summaries (as it will
     be published) that the store lacks (a folder written before it had a store); traces are
     looked up in ``folder``."""
-    old = load_store(previous.parent)
-    frame = _merged(None if old is None else old.rows, new)
+    old = store_table(previous.parent)
+    stored = [] if old is None else list(zip(*(old[c].to_pylist() for c in COLUMNS), strict=True))
+    rows = _merged(stored, new)
     traces, recovered, summarised = _summaries(folder)
-    if recovered is not None:
-        index = frame.set_index(list(KEY)).index
-        missing = recovered[~recovered.set_index(list(KEY)).index.isin(index)]
-        frame = _merged(frame, missing)
-    frame["trace"] = [
-        traces.get((c, h, int(s), int(r)))
-        for c, h, s, r in zip(
-            frame["controller"], frame["settings"], frame["seed"], frame["run"], strict=True
-        )
-    ]
-    frame = frame[list(COLUMNS)].astype({c: "str" for c in TEXT})  # null-only columns too
-    frame.attrs = {FORMAT_KEY: FORMAT}
+    keys = {_key(row) for row in rows}
+    rows = _merged(rows, [row for row in recovered if _key(row) not in keys])
+    rows = [(*row[:_TRACE], traces.get(_key(row)[:4]), *row[_TRACE + 1 :]) for row in rows]
     (destination / SETTINGS).mkdir(parents=True, exist_ok=True)
     if (previous / SETTINGS).is_dir():
         for path in sorted((previous / SETTINGS).glob("*.yaml")):
@@ -267,13 +349,23 @@ def _write_store(
     for resolved in [*settings, *summarised]:
         path = destination / SETTINGS / f"{settings_hash(resolved)}.yaml"
         if not path.exists():
-            text = yaml.safe_dump(hashed_settings(resolved), sort_keys=False)
+            text = yaml.dump(hashed_settings(resolved), Dumper=_DUMPER, sort_keys=False)
             with naming(path):
                 path.write_text(text, encoding="utf-8")
     with naming(destination / PARQUET):
-        frame.to_parquet(destination / PARQUET, engine="pyarrow", index=False)
+        pq.write_table(_table(rows), destination / PARQUET, compression="snappy")
     with naming(destination / CSV):
-        frame.to_csv(destination / CSV, index=False)
+        _write_csv(rows, destination / CSV)
+
+
+def _write_csv(rows: list[Row], path: Path) -> None:
+    """The rows as CSV in ``DataFrame.to_csv``'s text: a header, floats as ``repr`` (the
+    shortest text that reads back the same number), True/False, nulls empty, text quoted where
+    it must be. (``pyarrow.csv`` writes 0.0 as 0 and true/false.)"""
+    with path.open("w", encoding="utf-8", newline="") as out:
+        writer = csv.writer(out, lineterminator=os.linesep)
+        writer.writerow(COLUMNS)
+        writer.writerows(rows)
 
 
 def record(
@@ -297,13 +389,9 @@ def record(
     runs.sort(key=lambda run: (order.index(run["controller"]), run["run"]))
     write_summary(staging, summary_record(exp, source, runs))
     (staging / STORE).mkdir()
-    _write_store(
-        target / STORE,
-        staging / STORE,
-        staging,
-        rows(exp, new, command, source),
-        [expanded(exp)],
-    )
+    settings = expanded(exp)  # it evaluates the FIS: once
+    new_rows = rows(exp, new, command, source, settings=settings)
+    _write_store(target / STORE, staging / STORE, staging, new_rows, [settings])
 
 
 def append_runs(
@@ -327,10 +415,11 @@ def append_runs(
     for exp, _ in batches:
         if id(exp) not in settings:
             settings[id(exp)] = expanded(exp)
-    new = pd.concat(
-        [rows(exp, runs, command, source, sweep, settings[id(exp)]) for exp, runs in batches],
-        ignore_index=True,
-    )
+    new = [
+        row
+        for exp, runs in batches
+        for row in rows(exp, runs, command, source, sweep, settings[id(exp)])
+    ]
     staged = Staged(target)
     try:
         staged.path.mkdir(parents=True)

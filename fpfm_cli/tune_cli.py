@@ -4,7 +4,8 @@ gains over the four paper scenarios; re-score the winners on held-out seeds (:mo
 Mounted on the main app by ``fpfm_cli.cli``.
 """
 
-from __future__ import annotations
+# No `from __future__ import annotations`: typer reads every command's annotations at each
+# start, and evaluating them from strings re-runs each typer.Option (0.01 s of a start).
 
 import contextlib
 from collections.abc import Iterator
@@ -12,7 +13,6 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
-import yaml
 
 from fpfm_cli.catalog import PAPER_EXPERIMENTS
 from fpfm_cli.cli_core import JobsOpt, SchedulerOpt, positive
@@ -56,6 +56,8 @@ def tune(
     out: Annotated[Path, typer.Option("--out", help="output folder")] = Path("reports/tune"),
 ) -> None:
     """Tune FIS breakpoints and fixed gains; write tune.md, pareto.png and tuned YAMLs."""
+    import yaml
+
     from fpfm_cli import tune as study
     from fpfm_cli.analysis import tune_report
     from fpfm_cli.cli_core import console
