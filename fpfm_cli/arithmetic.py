@@ -16,7 +16,9 @@ import random
 import struct
 from functools import cache
 
-SAMPLES = 20_000  # ~0.1 % of random arguments round differently between glibc's variants
+# ~0.1 % of random arguments round differently between glibc's variants: 4,000 arguments × 5
+# functions differ in ~20 values, so two such libms share a fingerprint with odds ~e^-20
+SAMPLES = 4_000
 
 
 @cache
