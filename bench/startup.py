@@ -1,16 +1,19 @@
 """Start-up of ``fpfm run`` for a 10-step run, and where it goes.
 
-Run from the repository root after one ``fpfm run`` has filled the numba cache::
+Run from the repository root (the first round of runs fills the kernel caches)::
 
-    python bench/startup.py               # 7 alternating repeats
+    python bench/startup.py                    # 7 alternating repeats, both kernel modes
+    python bench/startup.py --kernels aot      # the compiled kernel module only
 
 Times, each a fresh process, alternating: ``python -c pass`` (the interpreter), ``fpfm run``
 of the bundled narrow passage cut to 1 s (10 steps) and 1 run, and the same 10-step run with
-the default 5 runs. Wall time and CPU time (user + sys, children included: on a shared
-machine wall time also counts waiting for a core). Then one process split into its phases:
-``import fpfm_cli.cli``, numba's first dispatch (its one-off target set-up plus one cached
-kernel), and the command itself (the other kernels' cache loads, the run, the trace files and
-the results store, whose DataFrame imports pandas).
+the default 5 runs, each with the kernels compiled ahead of time (``FPFM_KERNELS=aot``) and
+with numba's JIT and its cache (``FPFM_KERNELS=jit``). Wall time and CPU time (user + sys,
+children included: on a shared machine wall time also counts waiting for a core). Then one
+process of each mode split into its phases: ``import fpfm_cli.cli``, the kernels (importing
+the simulator's and controller's modules and one kernel call: loading the compiled module,
+or numba's import, its one-off target set-up and one cached kernel), and the command itself
+(with the JIT the other kernels' cache loads; the run, the trace files, the results store).
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ import time, sys
 t0 = time.perf_counter()
 import fpfm_cli.cli
 t1 = time.perf_counter()
+import fpfm_cli.sim.simulation, fpfm_cli.control.controller
 from fpfm_cli.sim.unicycle import wrap_angle
 wrap_angle(0.0)
 t2 = time.perf_counter()
@@ -46,11 +50,17 @@ print(f"{t1 - t0} {t2 - t1} {t3 - t2}", file=sys.stderr)
 """
 
 
-def timed(command: list[str]) -> tuple[float, float]:
-    """Wall and CPU seconds (user + sys of the children) of one process."""
+def timed(command: list[str], env: dict[str, str]) -> tuple[float, float]:
+    """Wall and CPU seconds (user + sys of the children) of one process with ``env`` added."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     begin = time.perf_counter()
-    subprocess.run(command, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    subprocess.run(
+        command,
+        check=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env=os.environ | env,
+    )
     wall = time.perf_counter() - begin
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
@@ -60,7 +70,9 @@ def timed(command: list[str]) -> tuple[float, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--kernels", default="aot,jit", help="FPFM_KERNELS modes to alternate")
     args = parser.parse_args()
+    modes = args.kernels.split(",")
     tmp = Path(tempfile.mkdtemp())
     path = resolve_experiment("narrow_passage")
     data = yaml.safe_load(path.read_text(encoding="utf-8")) | {"duration": 1.0}
@@ -68,39 +80,51 @@ def main() -> None:
     one.write_text(yaml.safe_dump(data | {"runs": 1}), encoding="utf-8")
     five.write_text(yaml.safe_dump(data | {"runs": 5}), encoding="utf-8")
     fpfm = [sys.executable, "-m", "fpfm_cli", "run"]
-    commands = {
-        "python -c pass": [sys.executable, "-c", "pass"],
-        "fpfm run, 10 steps, 1 run": [*fpfm, str(one), "--out", str(tmp / "a")],
-        "fpfm run, 10 steps, 5 runs": [*fpfm, str(five), "--out", str(tmp / "b")],
+    commands: dict[str, tuple[list[str], dict[str, str]]] = {
+        "python -c pass": ([sys.executable, "-c", "pass"], {}),
     }
-    for command in commands.values():  # warm: the numba cache, the page cache
-        timed(command)
+    for mode in modes:
+        env = {"FPFM_KERNELS": mode}
+        commands[f"fpfm run, 10 steps, 1 run, {mode}"] = (
+            [*fpfm, str(one), "--out", str(tmp / "a")],
+            env,
+        )
+        commands[f"fpfm run, 10 steps, 5 runs, {mode}"] = (
+            [*fpfm, str(five), "--out", str(tmp / "b")],
+            env,
+        )
+    load = os.getloadavg()[0]
+    for command, env in commands.values():  # warm: the kernel caches, the page cache
+        timed(command, env)
     samples: dict[str, list[tuple[float, float]]] = {k: [] for k in commands}
     for _ in range(args.repeats):
-        for label, command in commands.items():
-            samples[label].append(timed(command))
+        for label, (command, env) in commands.items():
+            samples[label].append(timed(command, env))
     print(
-        f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}; medians of "
-        f"{args.repeats} alternating repeats"
+        f"{os.cpu_count()} CPUs, load average {load:.1f} before, {os.getloadavg()[0]:.1f} "
+        f"after; medians of {args.repeats} alternating repeats"
     )
     for label, values in samples.items():
         wall = statistics.median(v[0] for v in values)
         cpu = statistics.median(v[1] for v in values)
-        print(f"{label:28s} wall {wall:.2f} s  cpu {cpu:.2f} s")
-    phases = []
+        print(f"{label:34s} wall {wall:.2f} s  cpu {cpu:.2f} s")
+    phases: dict[str, list[list[float]]] = {mode: [] for mode in modes}
     for _ in range(args.repeats):
-        done = subprocess.run(
-            [sys.executable, "-c", PHASES, "run", str(one), "--out", str(tmp / "c")],
-            capture_output=True,
-            text=True,
-            check=True,
+        for mode in modes:
+            done = subprocess.run(
+                [sys.executable, "-c", PHASES, "run", str(one), "--out", str(tmp / "c")],
+                capture_output=True,
+                text=True,
+                check=True,
+                env=os.environ | {"FPFM_KERNELS": mode},
+            )
+            phases[mode].append([float(v) for v in done.stderr.strip().splitlines()[-1].split()])
+    names = ("import fpfm_cli.cli", "the kernels", "the command")
+    for mode, values in phases.items():
+        split = ", ".join(
+            f"{n} {statistics.median(p[k] for p in values):.2f} s" for k, n in enumerate(names)
         )
-        phases.append([float(v) for v in done.stderr.strip().splitlines()[-1].split()])
-    names = ("import fpfm_cli.cli", "numba's first dispatch", "the command (kernels, run)")
-    split = ", ".join(
-        f"{n} {statistics.median(p[k] for p in phases):.2f} s" for k, n in enumerate(names)
-    )
-    print(f"one process, 10 steps, 1 run: {split}")
+        print(f"one process, 10 steps, 1 run, {mode}: {split}")
 
 
 if __name__ == "__main__":

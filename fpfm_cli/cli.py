@@ -83,8 +83,10 @@ app = typer.Typer(
 def _print_version(value: bool) -> None:
     if value:
         from fpfm_cli import __version__
+        from fpfm_cli.kernels import fallback_note
 
-        typer.echo(f"fpfm {__version__}")
+        note = fallback_note()  # the kernels fell back to numba's JIT: why
+        typer.echo(f"fpfm {__version__}" + (f"\n{note}" if note else ""))
         raise typer.Exit()
 
 

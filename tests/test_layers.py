@@ -18,7 +18,9 @@ PACKAGE = Path(__file__).resolve().parents[1] / "fpfm_cli"
 
 # layer -> its modules, by dotted prefix under fpfm_cli ("" is the package itself)
 MODULES_OF = {
-    "base": ("", "errors", "io", "optional", "arithmetic", "interfaces", "data", "provenance"),
+    "base": ("", "errors", "io", "optional", "arithmetic", "interfaces", "data", "provenance",
+             "kernels"),
+    "kernel_build": ("kernel_build",),
     "config": ("config",),
     "catalog": ("catalog", "limits", "schema_doc"),
     "sim": ("sim",),
@@ -32,7 +34,7 @@ MODULES_OF = {
     "studies": ("stored_run", "replay", "sweep", "outputs", "store", "ros", "cluster", "tune"),
     "cli_core": ("cli_core",),
     "commands": ("cli", "study_cli", "fis_cli", "media_cli", "tune_cli", "__main__"),
-}
+}  # fmt: skip
 # layer -> the layers it may import from (besides itself)
 BELOW = {
     "base": (),
@@ -40,6 +42,7 @@ BELOW = {
     "catalog": ("base", "config"),
     "sim": ("base",),
     "control": ("base", "config"),
+    "kernel_build": ("base", "sim", "control"),  # run as a program by kernels, never imported
     "scene": ("base", "config", "sim"),
     "controllers": ("base", "config", "control", "trace"),
     "loading": ("base", "config", "catalog", "sim", "scene", "controllers"),

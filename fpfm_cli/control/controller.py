@@ -12,12 +12,12 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-from numba import njit
 
 from fpfm_cli.control.fis import FastFis
 from fpfm_cli.control.forces import control_input_runs
 from fpfm_cli.control.perception import Obstacles, perceive
 from fpfm_cli.interfaces import Command, Observation
+from fpfm_cli.kernels import kernel
 
 
 @dataclass(frozen=True)
@@ -65,7 +65,7 @@ class FixedGains:
         return np.broadcast_to(self.gains, (len(distances), 3))
 
 
-@njit(cache=True)
+@kernel("(f8[:, :], f8[:, :], f8[:, :, :], f8[:])")
 def fis_inputs(
     pose: np.ndarray, target: np.ndarray, view: np.ndarray, d_obs: np.ndarray
 ) -> np.ndarray:
@@ -90,7 +90,7 @@ def fis_inputs(
     return out
 
 
-@njit(cache=True)
+@kernel("(f8[:, :, :], f8[:, :, :], f8[:, :, :, :], f8[:, :])")
 def fis_inputs_runs(
     pose: np.ndarray, target: np.ndarray, view: np.ndarray, d_obs: np.ndarray
 ) -> np.ndarray:
@@ -101,7 +101,7 @@ def fis_inputs_runs(
     return out
 
 
-@njit(cache=True)
+@kernel("(f8[:, :], f8[:], f8, f8, f8, f8)")
 def to_velocity(
     u: np.ndarray, theta: np.ndarray, k_v: float, k_omega: float, v_max: float, omega_max: float
 ) -> tuple[np.ndarray, np.ndarray]:

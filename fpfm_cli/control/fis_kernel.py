@@ -19,12 +19,17 @@ CPU: no BLAS, no SIMD transcendental functions, no fastmath). Per row:
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from fpfm_cli.kernels import kernel
 
 EPS = np.finfo(float).eps
 
 
-@njit(cache=True)
+@kernel(
+    "(f8[:, :], f8[:], f8[:], f8[:, :], f8[:, :, :], f8[:, :, :], i8[:, :], f8[:], i8[:, :], "
+    "i8[:, :], i8[:], f8[:], f8[:, :], f8[:, :, :], i8[:], b1[:], i8[:], f8[:], i8[:], "
+    "i8[:], f8[:, :], f8[:, :, :], f8[:])"
+)
 def mamdani(
     x: np.ndarray,
     lo: np.ndarray,
@@ -176,7 +181,7 @@ def mamdani(
     return out
 
 
-@njit(cache=True)
+@kernel()
 def _after(a: int, b: int, c_out: np.ndarray, c_seg: np.ndarray, c_frac: np.ndarray) -> bool:
     """Crossing point ``a`` lies after ``b`` along the universes (output, segment, fraction)."""
     if c_out[a] != c_out[b]:

@@ -14,7 +14,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+
+from fpfm_cli.kernels import kernel
 
 # beams are tested against each robot's 8 nearest neighbours (compiled into the kernel)
 MAX_NEIGHBOURS_CHECKED = 8
@@ -34,7 +35,7 @@ class Obstacles:
     starts: np.ndarray | None = None
 
 
-@njit(cache=True)
+@kernel()
 def _neighbour_offsets(scan_pose: np.ndarray, view: np.ndarray, i: int) -> np.ndarray:
     """(K, 2) positions of robot i's K nearest neighbours relative to it (K <= 8)."""
     n = len(scan_pose)
@@ -46,7 +47,7 @@ def _neighbour_offsets(scan_pose: np.ndarray, view: np.ndarray, i: int) -> np.nd
     return rel[np.argsort(dist, kind="mergesort")[:MAX_NEIGHBOURS_CHECKED]]  # ties: lower index
 
 
-@njit(cache=True)
+@kernel("(f8[:, :], f8, f8[:])")
 def group_minima(
     ranges: np.ndarray, jump: float, limit: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -88,14 +89,14 @@ def group_minima(
     return robot[:count].copy(), beam[:count].copy()
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _direction(scan_pose: np.ndarray, angles: np.ndarray, i: int, b: int) -> tuple[float, float]:
     """World-frame unit vector of robot i's beam b: (cos, sin)(scan heading + beam angle)."""
     phi = scan_pose[i, 2] + angles[b]
     return np.cos(phi), np.sin(phi)
 
 
-@njit(cache=True)
+@kernel("(f8[:, :], f8[:, :], f8[:, :], f8[:], f8, f8[:, :, :], b1, f8, f8, f8)")
 def _perceive(
     pose: np.ndarray, scan_pose: np.ndarray, scan: np.ndarray, angles: np.ndarray,
     range_min: float, view: np.ndarray, per_beam: bool, jump: float, reach: float,
@@ -164,7 +165,7 @@ def _perceive(
     return robot[:count].copy(), near, unit, d_obs
 
 
-@njit(cache=True)
+@kernel("(f8[:, :, :], f8[:, :, :], f8[:, :, :], f8[:], f8, f8[:, :, :, :], b1, f8, f8, f8)")
 def _perceive_runs(
     pose: np.ndarray, scan_pose: np.ndarray, scan: np.ndarray, angles: np.ndarray,
     range_min: float, view: np.ndarray, per_beam: bool, jump: float, reach: float,

@@ -22,13 +22,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from fpfm_cli.kernels import kernel
 
 PASSES = 8  # projection passes over one robot's constraints, and settling sweeps
 CONTACT_GAP = 1e-3  # m: a body this close to another (or overlapping) is in contact
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _towards_segment(
     px: float, py: float, x1: float, y1: float, x2: float, y2: float
 ) -> tuple[float, float, float]:
@@ -43,7 +44,7 @@ def _towards_segment(
     return d, dx / d, dy / d
 
 
-@njit(cache=True)
+@kernel()
 def _constraints(
     px: float, py: float, i: int, pose: np.ndarray, radius: float, circles: np.ndarray,
     segments: np.ndarray, normals: np.ndarray, gaps: np.ndarray,
@@ -74,7 +75,7 @@ def _constraints(
     return m
 
 
-@njit(cache=True)
+@kernel("(f8[:, :], f8[:, :], f8, f8[:, :], f8[:, :])")
 def resolve_contacts(
     pose: np.ndarray, moved: np.ndarray, radius: float, circles: np.ndarray,
     segments: np.ndarray,
@@ -118,7 +119,7 @@ def resolve_contacts(
     return out
 
 
-@njit(cache=True)
+@kernel()
 def _push_out(
     i: int, out: np.ndarray, radius: float, circles: np.ndarray, segments: np.ndarray,
     normals: np.ndarray, gaps: np.ndarray,
@@ -140,7 +141,7 @@ def _push_out(
     return moved
 
 
-@njit(cache=True)
+@kernel("(f8[:, :], f8[:], f8)")
 def in_contact(pose: np.ndarray, clear: np.ndarray, radius: float) -> np.ndarray:
     """(N,) bool: the body is within :data:`CONTACT_GAP` of an obstacle (``clear`` is its
     clearance) or of another robot's body, or overlaps one."""
@@ -156,7 +157,7 @@ def in_contact(pose: np.ndarray, clear: np.ndarray, radius: float) -> np.ndarray
     return out
 
 
-@njit(cache=True)
+@kernel("(f8[:, :, :], f8[:, :, :], f8, f8[:, :], f8[:, :])")
 def resolve_contacts_runs(
     pose: np.ndarray, moved: np.ndarray, radius: float, circles: np.ndarray,
     segments: np.ndarray,
@@ -168,7 +169,7 @@ def resolve_contacts_runs(
     return out
 
 
-@njit(cache=True)
+@kernel("(f8[:, :, :], f8[:, :], f8)")
 def in_contact_runs(pose: np.ndarray, clear: np.ndarray, radius: float) -> np.ndarray:
     """:func:`in_contact` of each of R independent runs: (R, N) from poses (R, N, 3)."""
     out = np.empty(clear.shape, dtype=np.bool_)

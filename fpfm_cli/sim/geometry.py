@@ -29,8 +29,9 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike
+
+from fpfm_cli.kernels import kernel
 
 TWO_PI = 2.0 * np.pi
 # The constants below are compiled into the kernels: change them in the source, not at run time.
@@ -188,7 +189,7 @@ def _segments_intersect(p: np.ndarray, r: np.ndarray, q: np.ndarray, s: np.ndarr
 # Distances
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _segment_distance(px: float, py: float, ab: np.ndarray, inv_len2: np.ndarray, e: int) -> float:
     """Distance from (px, py) to edge ``e``."""
     ax, ay = ab[0, 0, e], ab[0, 1, e]
@@ -199,7 +200,7 @@ def _segment_distance(px: float, py: float, ab: np.ndarray, inv_len2: np.ndarray
     return math.sqrt(dx * dx + dy * dy)
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _winding(ab: np.ndarray, e: int, py: float, cross: float) -> int:
     """Winding-number contribution of polygon edge ``e`` (Sunday's crossing test).
 
@@ -211,7 +212,7 @@ def _winding(ab: np.ndarray, e: int, py: float, cross: float) -> int:
     return direction if side == direction else 0
 
 
-@njit(cache=True)
+@kernel("(f8[:, :], f8[:, :], f8[:, :, :], f8[:], i8, i8[:])")
 def _distances(
     p: np.ndarray, circles: np.ndarray, ab: np.ndarray, inv_len2: np.ndarray, n_plain: int,
     poly_starts: np.ndarray,
@@ -269,7 +270,7 @@ _MIN_CROSS = 1e-200  # an edge seen under a smaller a × b can only be grazed
 _TINY = 5e-324  # the smallest positive float
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _test_beams(
     best: np.ndarray, wrapped: np.ndarray, order: np.ndarray, cos_sin: np.ndarray,
     known: np.ndarray, angles: np.ndarray, lo: float, width: float, coef: np.ndarray,
@@ -304,7 +305,7 @@ def _test_beams(
             best[b] = max(best[b], x + y)
 
 
-@njit(cache=True)
+@kernel("(f8[:],)")
 def angle_order(wrapped: np.ndarray) -> np.ndarray:
     """The order that sorts ``wrapped`` (as a stable argsort would). A LiDAR's wrapped beam
     angles are one rotation of a strictly increasing list, found in O(B); any other row
@@ -320,7 +321,7 @@ def angle_order(wrapped: np.ndarray) -> np.ndarray:
     return (np.arange(n) + start) % n
 
 
-@njit(cache=True)
+@kernel("(f8[:, :], f8[:, :], f8[:, :], f8[:, :, :], f8[:, :, :], f8[:], i8, f8)")
 def _ray_cast(
     o: np.ndarray, angles: np.ndarray, shared: np.ndarray, extra: np.ndarray, ab: np.ndarray,
     length: np.ndarray, n_plain: int, max_range: float,

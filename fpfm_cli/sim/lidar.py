@@ -22,9 +22,9 @@ from functools import cached_property
 from typing import Literal
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike
 
+from fpfm_cli.kernels import kernel
 from fpfm_cli.sim.geometry import Shapes, ray_cast
 
 NoiseModel = Literal["none", "gaussian", "lds01"]
@@ -132,7 +132,7 @@ class LidarModel:
         return self.range_max + NOISE_REACH * float(self.sigma_at(np.array(self.range_max)))
 
 
-@njit(cache=True)
+@kernel("(f8[:, :], f8[:, :], b1, f8, f8, f8, f8)")
 def measured(
     ranges: np.ndarray,
     noise: np.ndarray,

@@ -6,19 +6,20 @@ numba kernels, looping over robots.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from fpfm_cli.kernels import kernel
 
 # below this |omega| [rad/s] a step is integrated as a straight line (compiled into integrate)
 STRAIGHT_OMEGA = 1e-9
 
 
-@njit(cache=True)
+@kernel("(f8,)")
 def wrap_angle(a: float) -> float:
     """Wrap an angle to [-pi, pi)."""
     return (a + np.pi) % (2 * np.pi) - np.pi
 
 
-@njit(cache=True)
+@kernel("(f8[:], f8[:], f8, f8, f8)")
 def saturate(
     v: np.ndarray, omega: np.ndarray, v_max: float, omega_max: float, wheel_separation: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -35,7 +36,7 @@ def saturate(
     return v_out, omega_out
 
 
-@njit(cache=True)
+@kernel("(f8[:, :], f8[:], f8[:], f8)")
 def integrate(pose: np.ndarray, v: np.ndarray, omega: np.ndarray, dt: float) -> np.ndarray:
     """Pose (N, 3) after ``dt`` at constant (v, omega): the exact arc, a line when omega ~ 0."""
     out = np.empty((len(pose), 3))
