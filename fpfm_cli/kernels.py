@@ -33,7 +33,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
-from typing import Any, TypeVar
+from typing import Any, Literal, TypeVar
 
 import numpy as np
 
@@ -42,7 +42,7 @@ F = TypeVar("F", bound=Callable[..., Any])
 PACKAGE = Path(__file__).resolve().parent
 KERNEL_PACKAGES = ("sim", "control")
 MODES = ("auto", "aot", "jit")
-BUILD_SECONDS = 60  # about what the build takes on one core (the message's estimate)
+BUILD_SECONDS = 30  # about what the build takes on an idle core (the message's estimate)
 # numba settings that only its JIT honours: with any of them set, auto mode uses the JIT
 JIT_SETTINGS = ("NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES", "NUMBA_DISABLE_JIT")
 _DTYPES = {"f8": np.dtype(np.float64), "i8": np.dtype(np.int64), "b1": np.dtype(np.bool_)}
@@ -56,11 +56,12 @@ class KernelBuildError(RuntimeError):
     """The compiled module could not be built; the message says why in one line."""
 
 
-def kernel(signature: str | None = None, *, inline: str = "never") -> Callable[[F], F]:
+def kernel(
+    signature: str | None = None, *, inline: Literal["never", "always"] = "never"
+) -> Callable[[F], F]:
     """Declare a kernel: ``signature`` is the numba types of its arguments,
     e.g. ``"(f8[:, :], f8[:], f8, i8)"`` (arrays ``f8``/``i8``/``b1`` of any layout), or
     None for a helper that only other kernels call (``inline="always"`` inlines it there).
-    Arguments are positional; a default is filled in before the compiled function is called.
     """
 
     def decorate(func: F) -> F:
@@ -73,7 +74,7 @@ def kernel(signature: str | None = None, *, inline: str = "never") -> Callable[[
             return _checked(getattr(compiled, _symbol(func)), func, signature)
         from numba import njit
 
-        return njit(cache=True, inline=inline)(func)  # type: ignore[no-any-return]
+        return njit(cache=True, inline=inline)(func)  # type: ignore[return-value]
 
     return decorate
 
@@ -102,27 +103,52 @@ def _array_args(signature: str) -> list[tuple[int, np.dtype[Any], int]]:
 
 def _checked(compiled: Callable[..., Any], func: Callable[..., Any], signature: str) -> Any:
     """``compiled`` behind a check of its array arguments' dtype and dimensions (the compiled
-    module trusts its caller: a wrong one would be read as the declared type), with
-    ``func``'s defaults filled in."""
+    module trusts its caller: a wrong array would be read as the declared type), with
+    ``func``'s parameters and defaults. The check is generated code (as in ``dataclasses``):
+    one inline test per array, a fraction of a microsecond, the kernels' hot path."""
     arrays = _array_args(signature)
+    code = func.__code__
+    names = code.co_varnames[: code.co_argcount]
     defaults = func.__defaults__ or ()
-    arity = func.__code__.co_argcount
-    name = func.__qualname__
+    first_default = len(names) - len(defaults)
+    params = ", ".join(
+        name if k < first_default else f"{name}=_defaults[{k - first_default}]"
+        for k, name in enumerate(names)
+    )
+    suspect = " or ".join(
+        f"type({names[p]}) is not _ndarray or {names[p]}.ndim != {ndim} "
+        f"or {names[p]}.dtype != _dtype{p}"
+        for p, _, ndim in arrays
+    )
+    args = ", ".join(names)
+    source = f"def {func.__name__}({params}):\n"
+    if suspect:
+        source += f"    if {suspect}:\n        _check(({args},))\n"
+    source += f"    return _compiled({args})\n"
 
-    def call(*args: Any) -> Any:
-        if len(args) < arity:
-            args += defaults[len(args) - arity :]
+    def check(given: tuple[Any, ...]) -> None:
         for position, dtype, ndim in arrays:
-            given = args[position]
-            if not (isinstance(given, np.ndarray) and given.dtype == dtype and given.ndim == ndim):
+            value = given[position]
+            if not (isinstance(value, np.ndarray) and value.ndim == ndim and value.dtype == dtype):
                 raise TypeError(
-                    f"{name}: argument {position + 1} must be a {ndim}-d {dtype} array, "
-                    f"not {getattr(given, 'ndim', '?')}-d {getattr(given, 'dtype', type(given))}"
+                    f"{func.__qualname__}: {names[position]} must be a {ndim}-d {dtype} array, "
+                    f"not {getattr(value, 'ndim', '?')}-d {getattr(value, 'dtype', type(value))}"
                 )
-        return compiled(*args)
 
-    call.__doc__, call.__name__, call.__qualname__ = func.__doc__, func.__name__, name
-    call.__wrapped__ = func  # type: ignore[attr-defined]
+    namespace: dict[str, Any] = {
+        "_compiled": compiled,
+        "_defaults": defaults,
+        "_ndarray": np.ndarray,
+    }
+    namespace |= {"_check": check} | {f"_dtype{p}": dtype for p, dtype, _ in arrays}
+    exec(source, namespace)
+    call = namespace[func.__name__]
+    call.__doc__, call.__qualname__, call.__module__ = (
+        func.__doc__,
+        func.__qualname__,
+        func.__module__,
+    )
+    call.__wrapped__ = func
     return call
 
 
@@ -189,12 +215,13 @@ def build(path: Path) -> None:
         done = subprocess.run(
             [sys.executable, "-m", "fpfm_cli.kernel_build", str(path)],
             env=os.environ | {"FPFM_KERNELS": "jit"},
+            cwd=PACKAGE.parent,  # this tree's fpfm_cli, whatever the caller's directory holds
             capture_output=True,
             text=True,
         )
         if done.returncode != 0 or not path.exists():
             lines = (done.stderr or done.stdout).strip().splitlines() or ["no output"]
-            raise KernelBuildError(f"building {path.name} failed: {lines[-1]}")
+            raise KernelBuildError(lines[-1])
     finally:
         os.close(lock)
 
@@ -237,9 +264,12 @@ def _decide() -> tuple[ModuleType | None, str]:
             build(path)
         return _load(path), ""
     except (OSError, ImportError, KernelBuildError) as exc:
-        reason = f"{str(exc).splitlines()[0]} (remove {failed} to try again)"
+        cause = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         if mode == "aot":
-            raise KernelBuildError(f"FPFM_KERNELS=aot: {exc}") from None
+            raise KernelBuildError(
+                f"FPFM_KERNELS=aot: compiling the kernels failed: {cause}"
+            ) from None
+        reason = f"{cause} (remove {failed} to try again)"
         with contextlib.suppress(OSError):
             failed.write_text(reason + "\n", encoding="utf-8")
         return None, reason
@@ -253,4 +283,6 @@ def fallback_note() -> str:
     kernels fell back to numba's JIT (empty otherwise, and when ``FPFM_KERNELS`` or a numba
     setting chose the JIT)."""
     state.module()
-    return f"kernels: numba's JIT, the compiled module failed: {state.reason}" * bool(state.reason)
+    if not state.reason:
+        return ""
+    return f"kernels: numba's JIT (compiling them ahead of time failed: {state.reason})"
