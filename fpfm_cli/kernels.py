@@ -6,8 +6,8 @@ install (or an edit of those packages) the kernels are compiled ahead of time wi
 ``numba.pycc`` into one extension module, ``fpfm_kernels_<digest>`` in the kernel cache (the
 folder numba's cache uses), once, under a lock, published by an atomic rename. Later
 processes, pool and Dask workers included, load that module and never import numba. The
-digest covers the sources of ``sim/`` and ``control/``, this file, numba's and numpy's
-versions and the interpreter, so a stale module is never loaded.
+digest covers the sources of ``sim/`` and ``control/``, this file and the build's,
+numba's and numpy's versions and the interpreter, so a stale module is never loaded.
 
 If the module cannot be built (no C compiler, no setuptools, a numba without pycc) the
 kernels are numba's ``njit(cache=True)`` functions as before, silently but for one line in
