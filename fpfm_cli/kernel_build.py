@@ -4,6 +4,11 @@
 Imports every module of ``sim/`` and ``control/`` so that each :func:`~fpfm_cli.kernels.kernel`
 declaration is registered, exports each with its signature through ``numba.pycc`` for a
 generic CPU of this architecture, and renames the result to PATH.
+
+numba.pycc's ``numba_unpickle`` runs ``pickle.loads`` on every call (numba's JIT memoizes
+it), and the Python type of every array a kernel returns is unpickled so (~0.5 µs an array,
+about 10 µs a step): :func:`unpickle_once` keeps each unpickled constant in a global of the
+module instead. It touches only the boxing of results, never the arithmetic.
 """
 
 from __future__ import annotations
@@ -19,6 +24,33 @@ from fpfm_cli import control, sim
 from fpfm_cli.kernels import KERNELS
 
 
+def unpickle_once() -> None:
+    """Memoize numba's ``PythonAPI.unserialize`` of a serialized constant (a global of the
+    module) in a global of its own: the first call unpickles, later ones reuse the object."""
+    from llvmlite import ir  # type: ignore[import-untyped]
+    from numba.core import cgutils, pythonapi
+
+    original = pythonapi.PythonAPI.unserialize
+
+    def unserialize(self: pythonapi.PythonAPI, structptr: ir.Value) -> ir.Value:
+        if not isinstance(structptr, ir.GlobalVariable):
+            return original(self, structptr)
+        module, builder = self.builder.module, self.builder
+        name = f"fpfm.unpickled{structptr.name}"
+        memo = module.globals.get(name)
+        if memo is None:
+            memo = ir.GlobalVariable(module, self.pyobj, name)
+            memo.linkage = "internal"
+            memo.initializer = ir.Constant(self.pyobj, None)
+        with builder.if_then(cgutils.is_null(builder, builder.load(memo)), likely=False):
+            builder.store(original(self, structptr), memo)
+        obj = builder.load(memo)
+        self.incref(obj)  # a new reference, as pickle.loads returns (Py_IncRef: NULL-safe)
+        return obj
+
+    pythonapi.PythonAPI.unserialize = unserialize  # type: ignore[method-assign]
+
+
 def main(path: Path) -> None:
     from numba.pycc import CC
     from numba.pycc.platform import external_compiler_works
@@ -28,6 +60,7 @@ def main(path: Path) -> None:
     for package in (sim, control):
         for info in pkgutil.iter_modules(package.__path__, f"{package.__name__}."):
             importlib.import_module(info.name)
+    unpickle_once()
     cc = CC(path.name.split(".")[0])
     cc.target_cpu = ""  # generic: the same code on every CPU of the architecture
     for symbol, signature, func in KERNELS:
