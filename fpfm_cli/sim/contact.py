@@ -32,7 +32,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from fpfm_cli.kernels import kernel
 
 PASSES = 8  # projection passes over one robot's constraints, and settling sweeps
 CONTACT_GAP = 1e-3  # m: a body this close to another (or overlapping) is in contact
@@ -40,7 +41,7 @@ CHUNK = 8  # consecutive segments per bounding circle of the broad phase
 _SAFE = 1e-9  # relative rounding margin of the broad phase (the exact gaps round to ~1e-16)
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _towards_segment(
     px: float, py: float, x1: float, y1: float, x2: float, y2: float
 ) -> tuple[float, float, float]:
@@ -55,7 +56,7 @@ def _towards_segment(
     return d, dx / d, dy / d
 
 
-@njit(cache=True)
+@kernel()
 def _constraints(
     px: float, py: float, i: int, pose: np.ndarray, radius: float, circles: np.ndarray,
     segments: np.ndarray, bounds: np.ndarray, reach: float, normals: np.ndarray,
@@ -94,7 +95,7 @@ def _constraints(
     return m
 
 
-@njit(cache=True)
+@kernel("(f8[:, :],)")
 def chunk_bounds(segments: np.ndarray) -> np.ndarray:
     """(ceil(S / CHUNK), 3) bounding circles [cx, cy, r] of each :data:`CHUNK` consecutive
     segments: the centre of their end points' box, the farthest end point's distance."""
@@ -110,7 +111,7 @@ def chunk_bounds(segments: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@kernel("(f8[:, :], f8[:, :], f8, f8[:, :], f8[:, :])")
 def resolve_contacts(
     pose: np.ndarray, moved: np.ndarray, radius: float, circles: np.ndarray,
     segments: np.ndarray,
@@ -123,7 +124,7 @@ def resolve_contacts(
     return _resolve(pose, moved, radius, circles, segments, chunk_bounds(segments))
 
 
-@njit(cache=True)
+@kernel()
 def _resolve(
     pose: np.ndarray, moved: np.ndarray, radius: float, circles: np.ndarray,
     segments: np.ndarray, bounds: np.ndarray,
@@ -171,7 +172,7 @@ def _resolve(
     return out
 
 
-@njit(cache=True)
+@kernel()
 def _push_out(
     i: int, out: np.ndarray, radius: float, circles: np.ndarray, segments: np.ndarray,
     bounds: np.ndarray, normals: np.ndarray, gaps: np.ndarray,
@@ -194,7 +195,7 @@ def _push_out(
     return moved
 
 
-@njit(cache=True)
+@kernel("(f8[:, :], f8[:], f8)")
 def in_contact(pose: np.ndarray, clear: np.ndarray, radius: float) -> np.ndarray:
     """(N,) bool: the body is within :data:`CONTACT_GAP` of an obstacle (``clear`` is its
     clearance) or of another robot's body, or overlaps one."""
@@ -210,7 +211,7 @@ def in_contact(pose: np.ndarray, clear: np.ndarray, radius: float) -> np.ndarray
     return out
 
 
-@njit(cache=True)
+@kernel("(f8[:, :, :], f8[:, :, :], f8, f8[:, :], f8[:, :])")
 def resolve_contacts_runs(
     pose: np.ndarray, moved: np.ndarray, radius: float, circles: np.ndarray,
     segments: np.ndarray,
@@ -223,7 +224,7 @@ def resolve_contacts_runs(
     return out
 
 
-@njit(cache=True)
+@kernel("(f8[:, :, :], f8[:, :], f8)")
 def in_contact_runs(pose: np.ndarray, clear: np.ndarray, radius: float) -> np.ndarray:
     """:func:`in_contact` of each of R independent runs: (R, N) from poses (R, N, 3)."""
     out = np.empty(clear.shape, dtype=np.bool_)

@@ -30,8 +30,9 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike
+
+from fpfm_cli.kernels import kernel
 
 TWO_PI = 2.0 * np.pi
 # The constants below are compiled into the kernels: change them in the source, not at run time.
@@ -215,7 +216,7 @@ def _segments_intersect(p: np.ndarray, r: np.ndarray, q: np.ndarray, s: np.ndarr
 # Distances
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _segment_distance(px: float, py: float, ab: np.ndarray, inv_len2: np.ndarray, e: int) -> float:
     """Distance from (px, py) to edge ``e``."""
     ax, ay = ab[0, 0, e], ab[0, 1, e]
@@ -226,7 +227,7 @@ def _segment_distance(px: float, py: float, ab: np.ndarray, inv_len2: np.ndarray
     return math.sqrt(dx * dx + dy * dy)
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _winding(ab: np.ndarray, e: int, py: float, cross: float) -> int:
     """Winding-number contribution of polygon edge ``e`` (Sunday's crossing test).
 
@@ -238,7 +239,7 @@ def _winding(ab: np.ndarray, e: int, py: float, cross: float) -> int:
     return direction if side == direction else 0
 
 
-@njit(cache=True)
+@kernel("(f8[:, :], f8[:, :], f8[:, :, :], f8[:], i8, i8[:], f8[:, :], i8[:])")
 def _distances(
     p: np.ndarray, circles: np.ndarray, ab: np.ndarray, inv_len2: np.ndarray, n_plain: int,
     poly_starts: np.ndarray, blocks: np.ndarray, block_start: np.ndarray,
@@ -285,7 +286,7 @@ def _distances(
     return out
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _block_distance(
     px: float, py: float, ab: np.ndarray, inv_len2: np.ndarray, blocks: np.ndarray,
     block_start: np.ndarray, k: int, best: float,
@@ -333,7 +334,7 @@ _MIN_CROSS = 1e-200  # an edge seen under a smaller a × b can only be grazed
 _TINY = 5e-324  # the smallest positive float
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _interval(wrapped: np.ndarray, lo: float, width: float) -> tuple[int, float]:
     """The beams in [lo, lo + width] widened by _MARGIN: the first one's place ``j`` in the
     sorted ``wrapped`` angles, and where the interval stops (from there on, past 2π wraps)."""
@@ -342,7 +343,7 @@ def _interval(wrapped: np.ndarray, lo: float, width: float) -> tuple[int, float]
     return np.searchsorted(wrapped, start), start + (width + 2 * _MARGIN)
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _count(wrapped: np.ndarray, j: int, stop: float, most: int) -> int:
     """How many beams of an :func:`_interval` there are, counting up to ``most`` + 1."""
     n_beams = len(wrapped)
@@ -353,7 +354,7 @@ def _count(wrapped: np.ndarray, j: int, stop: float, most: int) -> int:
     return min(most + 1, n_beams)
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _gather(
     wrapped: np.ndarray, order: np.ndarray, cos_sin: np.ndarray, known: np.ndarray,
     angles: np.ndarray, j: int, stop: float, best: np.ndarray, span: np.ndarray,
@@ -376,7 +377,7 @@ def _gather(
     return count
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _test_span(span: np.ndarray, n_span: int, coef: np.ndarray) -> None:
     """:func:`_test_beams` of an edge on the first ``n_span`` beams :func:`_gather` copied
     (their best inverse distances raised in ``span[2]``; a loop the compiler vectorises)."""
@@ -389,7 +390,7 @@ def _test_span(span: np.ndarray, n_span: int, coef: np.ndarray) -> None:
         span[2, t] = v if x >= 0 and y >= 0 and v > span[2, t] else span[2, t]
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _test_beams(
     best: np.ndarray, wrapped: np.ndarray, order: np.ndarray, cos_sin: np.ndarray,
     known: np.ndarray, angles: np.ndarray, j: int, stop: float, coef: np.ndarray,
@@ -421,7 +422,7 @@ def _test_beams(
             best[b] = max(best[b], x + y)
 
 
-@njit(cache=True)
+@kernel("(f8[:],)")
 def angle_order(wrapped: np.ndarray) -> np.ndarray:
     """The order that sorts ``wrapped`` (as a stable argsort would). A LiDAR's wrapped beam
     angles are one rotation of a strictly increasing list, found in O(B); any other row
@@ -440,7 +441,7 @@ def angle_order(wrapped: np.ndarray) -> np.ndarray:
     return order
 
 
-@njit(cache=True)
+@kernel("(f8[:, :], f8[:, :], f8[:, :], f8[:, :, :], f8[:, :, :], f8[:], i8, f8, f8[:, :], i8[:])")
 def _ray_cast(
     o: np.ndarray, angles: np.ndarray, shared: np.ndarray, extra: np.ndarray, ab: np.ndarray,
     length: np.ndarray, n_plain: int, max_range: float, blocks: np.ndarray,
