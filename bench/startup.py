@@ -6,16 +6,16 @@ Run from the repository root (the first round of runs fills the kernel caches)::
     python bench/startup.py --kernels aot      # the compiled kernel module only
 
 Times, each a fresh process, alternating: ``python -c pass`` (the interpreter), ``fpfm --help``
-and ``fpfm run --help``, ``fpfm run`` of the bundled narrow passage cut to 1 s (10 steps) and 1 run, and the same 10-step run with
-the default 5 runs, each with the kernels compiled ahead of time (``FPFM_KERNELS=aot``) and
-with numba's JIT and its cache (``FPFM_KERNELS=jit``). Wall time and CPU time (user + sys,
-children included: on a shared machine wall time also counts waiting for a core). Then one
-process of each mode split into its phases: ``import fpfm_cli.cli`` (typer and rich: the
-command line), the kernels (importing
-the simulator's and controller's modules and one kernel call: loading the compiled module,
-or numba's import, its one-off target set-up and one cached kernel), the other modules
-``fpfm run`` imports (pyarrow, loading, the runner, the store), and the command itself
-(with the JIT the other kernels' cache loads; the run, the trace files, the results store).
+and ``fpfm run --help``, ``fpfm run`` of the bundled narrow passage cut to 1 s (10 steps) and 1
+run, and the same 10-step run with the default 5 runs, each with the kernels compiled ahead of
+time (``FPFM_KERNELS=aot``) and with numba's JIT and its cache (``FPFM_KERNELS=jit``). Wall
+time and CPU time (user + sys, children included: on a shared machine wall time also counts
+waiting for a core). Then one process of each mode split into its phases: ``import
+fpfm_cli.cli`` (typer and rich: the command line), the kernels (importing the simulator's and
+controller's modules and one kernel call: loading the compiled module, or numba's import, its
+one-off target set-up and one cached kernel), the other modules ``fpfm run`` imports (pyarrow,
+loading, the runner, the store), and the command itself (with the JIT the other kernels' cache
+loads; the run, the trace files, the results store).
 """
 
 from __future__ import annotations

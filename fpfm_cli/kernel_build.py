@@ -2,8 +2,10 @@
 :func:`fpfm_cli.kernels.build` runs, with ``FPFM_KERNELS=jit``).
 
 Imports every module of ``sim/`` and ``control/`` so that each :func:`~fpfm_cli.kernels.kernel`
-declaration is registered, exports each with its signature through ``numba.pycc`` for a
-generic CPU of this architecture, and renames the result to PATH.
+declaration is registered, exports each with its signature through ``numba.pycc`` for this
+CPU's model and features, as numba's JIT compiles (:func:`host_features`; a generic CPU of the
+architecture where :func:`~fpfm_cli.kernels.cpu_identity` is ``"generic"``), and renames the
+result to PATH.
 
 numba.pycc's ``numba_unpickle`` runs ``pickle.loads`` on every call (numba's JIT memoizes
 it), and the Python type of every array a kernel returns is unpickled so (~0.5 µs an array,
@@ -21,7 +23,16 @@ import tempfile
 from pathlib import Path
 
 from fpfm_cli import control, sim
-from fpfm_cli.kernels import KERNELS
+from fpfm_cli.kernels import KERNELS, cpu_identity
+
+
+def host_features() -> None:
+    """Have pycc's code generator take this CPU's features as the JIT's does (LLVM's host
+    features: those a hypervisor masks left out), not the CPU model's nominal ones, which
+    could name instructions this machine lacks."""
+    from numba.core.codegen import AOTCPUCodegen
+
+    AOTCPUCodegen._customize_tm_features = AOTCPUCodegen._get_host_cpu_features  # type: ignore[method-assign]
 
 
 def unpickle_once() -> None:
@@ -62,7 +73,11 @@ def main(path: Path) -> None:
             importlib.import_module(info.name)
     unpickle_once()
     cc = CC(path.name.split(".")[0])
-    cc.target_cpu = ""  # generic: the same code on every CPU of the architecture
+    if cpu_identity() == "generic":
+        cc.target_cpu = ""  # a generic CPU of the architecture
+    else:
+        host_features()
+        cc.target_cpu = "host"  # this CPU, as numba's JIT compiles: the module's name says which
     for symbol, signature, func in KERNELS:
         cc.export(symbol, signature)(func)
     with tempfile.TemporaryDirectory(prefix=".fpfm-kernels-", dir=path.parent) as tmp:

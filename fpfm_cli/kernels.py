@@ -7,15 +7,17 @@ install (or an edit of those packages) the kernels are compiled ahead of time wi
 folder numba's cache uses), once, under a lock, published by an atomic rename. Later
 processes, pool and Dask workers included, load that module and never import numba. The
 digest covers the sources of ``sim/`` and ``control/``, this file and the build's,
-numba's and numpy's versions and the interpreter, so a stale module is never loaded.
+numba's and numpy's versions, the interpreter and the CPU (:func:`cpu_identity`), so a stale
+module, or one built on another kind of CPU sharing the cache folder, is never loaded.
 
 If the module cannot be built (no C compiler, no setuptools, a numba without pycc) the
 kernels are numba's ``njit(cache=True)`` functions as before, silently but for one line in
 ``fpfm --version``. ``FPFM_KERNELS=jit`` forces numba's JIT, ``FPFM_KERNELS=aot`` the
 compiled module (an error when it cannot be built); by default (``auto``) the compiled
 module is used unless ``NUMBA_CPU_NAME``, ``NUMBA_CPU_FEATURES`` or ``NUMBA_DISABLE_JIT``
-asks numba itself for something. Both give the same bits: pycc compiles for a generic
-x86-64 CPU and the kernels' arithmetic does not depend on the CPU (docs/architecture.md).
+asks numba itself for something. Both give the same bits: pycc compiles for this CPU's model
+and features as numba's JIT does (a generic CPU of the architecture where ``/proc/cpuinfo``
+cannot be read), and the kernels' arithmetic does not depend on the CPU (docs/architecture.md).
 """
 
 from __future__ import annotations
@@ -167,6 +169,23 @@ def cache_dir() -> Path:
     return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "numba"
 
 
+def cpu_identity() -> str:
+    """16 hex digits naming this CPU as the kernel reports it (vendor, family, model and the
+    flags left to this machine, from ``/proc/cpuinfo``: two CPUs alike in these compile
+    alike), or ``"generic"`` where it cannot be read (the module is then built for a generic
+    CPU of the architecture)."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as info:
+            first = info.read(65536).split("\n\n", 1)[0]  # the first processor's block
+    except OSError:
+        return "generic"
+    fields = ("vendor_id", "cpu family", "model", "flags")
+    kept = [line for line in first.splitlines() if line.split(":")[0].strip() in fields]
+    if len(kept) < len(fields):
+        return "generic"
+    return hashlib.sha256("\n".join(kept).encode()).hexdigest()[:16]
+
+
 def digest() -> str:
     """16 hex digits naming the compiled module of these sources, numba, numpy and Python."""
     h = hashlib.sha256()
@@ -179,6 +198,7 @@ def digest() -> str:
         np.__version__,
         sys.implementation.cache_tag,
         platform.machine(),
+        cpu_identity(),
     ):
         h.update(b"\0" + part.encode())
     return h.hexdigest()[:16]
@@ -282,6 +302,14 @@ def fallback_note() -> str:
     """The line ``fpfm --version`` adds when the compiled module could not be built and the
     kernels fell back to numba's JIT (empty otherwise, and when ``FPFM_KERNELS`` or a numba
     setting chose the JIT)."""
+    path = module_path()
+    if (
+        not state.decided
+        and os.environ.get("FPFM_KERNELS", "auto").strip().lower() in ("", "auto", "aot")
+        and not path.exists()
+        and not path.with_name(f"{path.name}.failed").exists()
+    ):  # nothing built yet: --version does not compile
+        return f"kernels: not compiled yet (the first run compiles them, ~{BUILD_SECONDS} s)"
     state.module()
     if not state.reason:
         return ""

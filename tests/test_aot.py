@@ -215,6 +215,10 @@ def test_two_processes_build_once(tmp_path: Path) -> None:
 def test_without_a_compiler_the_jit_runs_and_version_says_why(tmp_path: Path) -> None:
     env = {"NUMBA_CACHE_DIR": str(tmp_path), "CC": "false", "FPFM_KERNELS": "auto"}
     version = [sys.executable, "-m", "fpfm_cli", "--version"]
+    before = subprocess.run(version, capture_output=True, text=True, env=os.environ | env)
+    assert before.stdout.splitlines()[1].startswith("kernels: not compiled yet")
+    assert "compiling" not in before.stderr  # --version never builds
+    _python("import fpfm_cli.sim.unicycle", env)  # the first kernel: the build fails
     first = subprocess.run(version, capture_output=True, text=True, env=os.environ | env)
     assert first.returncode == 0, first.stderr
     lines = first.stdout.splitlines()

@@ -159,10 +159,10 @@ class _RayData:
                 + [groups[-1:]]
             )
         ).astype(np.intp)
-        blocks = np.array(
+        circles = np.array(
             [_block(ab[:, :, lo:hi]) for lo, hi in itertools.pairwise(block_start)]
         ).reshape(-1, 6)
-        return cls(ab, np.sqrt(len2), inv_len2, n_plain, poly_starts, blocks, block_start)
+        return cls(ab, np.sqrt(len2), inv_len2, n_plain, poly_starts, circles, block_start)
 
 
 def _block(ab: np.ndarray) -> list[float]:
@@ -340,7 +340,7 @@ def _interval(wrapped: np.ndarray, lo: float, width: float) -> tuple[int, float]
     sorted ``wrapped`` angles, and where the interval stops (from there on, past 2π wraps)."""
     start = lo - _MARGIN
     start -= math.floor(start * (1 / TWO_PI)) * TWO_PI
-    return np.searchsorted(wrapped, start), start + (width + 2 * _MARGIN)
+    return int(np.searchsorted(wrapped, start)), start + (width + 2 * _MARGIN)
 
 
 @kernel(inline="always")
