@@ -7,6 +7,7 @@ list, init (and the groups mounted from their own modules)."""
 import importlib
 import json
 import math
+import os
 import shutil
 import textwrap
 from pathlib import Path
@@ -30,6 +31,11 @@ from fpfm_cli.errors import FpfmError, markup, user_errors
 from fpfm_cli.fis_cli import fis_app
 from fpfm_cli.study_cli import compare, sweep
 from fpfm_cli.tune_cli import tune
+
+# The kernels never call BLAS; OpenBLAS's pool of one thread per core, started when numpy is
+# first imported, would only lengthen each start (~0.02 s, 0.1 s of CPU) and oversubscribe the
+# cores under a process pool. Before any numpy import; a user's setting wins.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 
 def _wrap_at_spaces_only() -> None:
