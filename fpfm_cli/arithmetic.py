@@ -30,7 +30,7 @@ def libm_fingerprint() -> str:
     than the plain loop, the same digest."""
     state = random.Random(2020).getstate()[1]
     mt = np.random.RandomState()
-    mt.set_state(("MT19937", np.array(state[:-1], dtype=np.uint32), state[-1]))
+    mt.set_state(("MT19937", np.array(state[:-1], dtype=np.uint32), state[-1], 0, 0.0))
     u = -10.0 + 20.0 * mt.random_sample(2 * SAMPLES)  # random.uniform's a + (b - a) * random()
     x, y = u[0::2].tolist(), u[1::2].tolist()
     columns = (

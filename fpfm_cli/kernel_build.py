@@ -1,4 +1,4 @@
-"""Build the compiled kernel module: ``python -m fpfm_cli.kernel_build PATH`` (what
+"""Build the compiled kernel module: ``python -m fpfm_cli.kernel_build PATH PACKAGE`` (what
 :func:`fpfm_cli.kernels.build` runs, with ``FPFM_KERNELS=jit``).
 
 Imports every module of ``sim/`` and ``control/`` so that each :func:`~fpfm_cli.kernels.kernel`
@@ -62,7 +62,9 @@ def unpickle_once() -> None:
     pythonapi.PythonAPI.unserialize = unserialize  # type: ignore[method-assign]
 
 
-def main(path: Path) -> None:
+def main(path: Path, tree: Path) -> None:
+    if Path(sim.__file__).resolve().parent.parent != tree:  # PYTHONSAFEPATH, another install
+        sys.exit(f"the build imported another fpfm_cli than {tree}")
     from numba.pycc import CC
     from numba.pycc.platform import external_compiler_works
 
@@ -80,7 +82,7 @@ def main(path: Path) -> None:
         cc.target_cpu = "host"  # this CPU, as numba's JIT compiles: the module's name says which
     for symbol, signature, func in KERNELS:
         cc.export(symbol, signature)(func)
-    with tempfile.TemporaryDirectory(prefix=".fpfm-kernels-", dir=path.parent) as tmp:
+    with tempfile.TemporaryDirectory(prefix=f".{path.name}.build-", dir=path.parent) as tmp:
         cc.output_dir = tmp
         cc.compile()
         os.chmod(Path(tmp) / cc.output_file, 0o755)
@@ -88,4 +90,4 @@ def main(path: Path) -> None:
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1]))
+    main(Path(sys.argv[1]), Path(sys.argv[2]))

@@ -30,6 +30,7 @@ import importlib.metadata
 import importlib.util
 import os
 import platform
+import shutil
 import subprocess
 import sys
 from collections.abc import Callable
@@ -55,7 +56,13 @@ KERNELS: list[tuple[str, str, Callable[..., Any]]] = []
 
 
 class KernelBuildError(RuntimeError):
-    """The compiled module could not be built; the message says why in one line."""
+    """The compiled module could not be built; the message says why in one line.
+    ``transient``: the build was killed (a signal, the OOM killer), so a later process tries
+    again instead of keeping to the JIT."""
+
+    def __init__(self, message: str, transient: bool = False) -> None:
+        super().__init__(message)
+        self.transient = transient
 
 
 def kernel(
@@ -227,18 +234,22 @@ def build(path: Path) -> None:
         fcntl.flock(lock, fcntl.LOCK_EX)  # a concurrent build finishes first
         if path.exists():
             return
+        for debris in path.parent.glob(f".{path.name}.build-*"):  # a killed build's folder
+            shutil.rmtree(debris, ignore_errors=True)
         print(
             f"fpfm: compiling fpfm's kernels once for this install (~{BUILD_SECONDS} s) ...",
             file=sys.stderr,
             flush=True,
         )
         done = subprocess.run(
-            [sys.executable, "-m", "fpfm_cli.kernel_build", str(path)],
+            [sys.executable, "-m", "fpfm_cli.kernel_build", str(path), str(PACKAGE)],
             env=os.environ | {"FPFM_KERNELS": "jit"},
             cwd=PACKAGE.parent,  # this tree's fpfm_cli, whatever the caller's directory holds
             capture_output=True,
             text=True,
         )
+        if done.returncode < 0:
+            raise KernelBuildError(f"the build was killed (signal {-done.returncode})", True)
         if done.returncode != 0 or not path.exists():
             lines = (done.stderr or done.stdout).strip().splitlines() or ["no output"]
             raise KernelBuildError(lines[-1])
@@ -289,6 +300,8 @@ def _decide() -> tuple[ModuleType | None, str]:
             raise KernelBuildError(
                 f"FPFM_KERNELS=aot: compiling the kernels failed: {cause}"
             ) from None
+        if isinstance(exc, KernelBuildError) and exc.transient:
+            return None, cause  # not recorded: the next process builds again
         reason = f"{cause} (remove {failed} to try again)"
         with contextlib.suppress(OSError):
             failed.write_text(reason + "\n", encoding="utf-8")

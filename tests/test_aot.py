@@ -259,3 +259,19 @@ def test_an_unknown_mode_is_one_line_and_exit_2() -> None:
     )
     assert done.returncode == 2
     assert done.stderr == "fpfm: FPFM_KERNELS=fast: expected one of auto, aot, jit\n"
+
+
+def test_a_killed_build_is_tried_again_and_its_debris_removed(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    monkeypatch.setenv("FPFM_KERNELS", "auto")
+    path = kernels.module_path()
+    debris = tmp_path / f".{path.name}.build-x1"  # what a build killed mid-way leaves
+    debris.mkdir()
+    killed = subprocess.CompletedProcess([], -9, "", "")
+    monkeypatch.setattr(kernels.subprocess, "run", lambda *a, **k: killed)
+    module, reason = kernels._decide()
+    assert module is None and "killed" in reason
+    assert not debris.exists()
+    assert not path.with_name(f"{path.name}.failed").exists()  # the next process builds again

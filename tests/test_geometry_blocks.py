@@ -168,18 +168,22 @@ def post(x: float, y: float, r: float, k: int) -> np.ndarray:
     return np.column_stack([x + r * np.cos(a), y + r * np.sin(a)])
 
 
-def scene(rng: np.random.Generator) -> Shapes:
-    """Posts of up to 200 edges (several blocks each), boxes, plain walls and circles."""
+ORIGIN = np.zeros(2)
+
+
+def scene(rng: np.random.Generator, at: np.ndarray = ORIGIN) -> Shapes:
+    """Posts of up to 200 edges (several blocks each), boxes, plain walls and circles, around
+    ``at`` (a map frame far from the origin rounds every coordinate more coarsely)."""
     polygons = [
-        post(*rng.uniform(-3, 3, 2), rng.uniform(0.02, 0.4), int(rng.integers(3, 200)))
+        post(*(at + rng.uniform(-3, 3, 2)), rng.uniform(0.02, 0.4), int(rng.integers(3, 200)))
         for _ in range(rng.integers(0, 6))
     ]
     polygons += [
-        box_polygon(rng.uniform(-3, 3, 2), rng.uniform(0.05, 2, 2), rng.uniform(-1, 1))
+        box_polygon(at + rng.uniform(-3, 3, 2), rng.uniform(0.05, 2, 2), rng.uniform(-1, 1))
         for _ in range(rng.integers(0, 4))
     ]
-    walls = rng.uniform(-4, 4, (int(rng.integers(0, 40)), 4))
-    circles = np.column_stack([rng.uniform(-3, 3, (3, 2)), rng.uniform(0.05, 0.3, 3)])
+    walls = np.tile(at, 2) + rng.uniform(-4, 4, (int(rng.integers(0, 40)), 4))
+    circles = np.column_stack([at + rng.uniform(-3, 3, (3, 2)), rng.uniform(0.05, 0.3, 3)])
     return Shapes.build(circles[: rng.integers(0, 4)], walls, polygons)
 
 
@@ -196,17 +200,35 @@ def check(shapes: Shapes, o: np.ndarray, angles: np.ndarray, extra: np.ndarray, 
     seed=st.integers(0, 2**32 - 1),
     beams=st.sampled_from([1, 7, 90, 360, 1000]),
     reach=st.sampled_from([0.0, 0.5, 3.56, 20.0, math.inf]),
+    far=st.sampled_from([0.0, 0.0, 5e5, 5e6, 1e8]),  # UTM-like map frames, and beyond
 )
-def test_blocks_give_the_unblocked_kernels_bits(seed: int, beams: int, reach: float) -> None:
+def test_blocks_give_the_unblocked_kernels_bits(
+    seed: int, beams: int, reach: float, far: float
+) -> None:
     # LiDAR rows (a sorted list rotated by the heading), and some shuffled rows
     rng = np.random.default_rng(seed)
-    shapes = scene(rng)
+    at = np.array([far, -0.7 * far])
+    shapes = scene(rng, at)
     n = 12
-    o = rng.uniform(-3.5, 3.5, (n, 2))
+    o = at + rng.uniform(-3.5, 3.5, (n, 2))
     angles = rng.uniform(-50, 50, (n, 1)) + np.arange(beams) * (2 * np.pi / beams)
     angles[n // 2 :] = rng.permuted(angles[n // 2 :], axis=1)
-    extra = np.concatenate([rng.uniform(-3, 3, (n, 2, 2)), rng.uniform(-0.1, 0.2, (n, 2, 1))], 2)
+    extra = np.concatenate(
+        [at + rng.uniform(-3, 3, (n, 2, 2)), rng.uniform(-0.1, 0.2, (n, 2, 1))], 2
+    )
     check(shapes, o, angles, extra, reach)
+
+
+def test_a_small_wall_seen_from_close_by_far_from_the_origin() -> None:
+    # a 0.2 mm wall 1 m away at x = 1e8 m: the block's shared beams must hold the one beam
+    # the wall's own interval holds, although every coordinate rounds to ~1.5e-8 m there
+    x, ulp = 1e8, np.spacing(1e8)
+    end = x + 13421 * ulp
+    shapes = Shapes.build(segments=[(x, 5.0, end, 5.0)])
+    o = np.array([[x + 6710 * ulp, 4.0]])
+    angles = np.array([[math.atan2(1.0, end - o[0, 0]) + 1e-12]])
+    got = check(shapes, o, angles, np.zeros((1, 0, 3)), math.inf)
+    assert np.isfinite(got).all()
 
 
 def test_origins_on_edges_vertices_and_centres_match_too() -> None:

@@ -515,6 +515,10 @@ def _ray_cast(
             # cos/sin costs about an edge's atan2)
             most = min(SPAN_BEAMS, block_start[k + 1] - block_start[k])
             n_span = most + 1
+            # the circle widened far beyond the rounding of cx, cy, r and the edges' own
+            # vectors at these coordinates (~ulps of |o| and |c|), so the shared beams hold
+            # every beam an edge's own interval would
+            r += 1e-9 * (1.0 + abs(ox) + abs(oy) + abs(cx) + abs(cy) + r)
             if rays and dist2 > r * r:
                 half = r / math.sqrt(dist2 - r * r)  # >= asin(r / dist)
                 j, stop = _interval(wrapped, math.atan2(wy, wx) - half, 2 * half)
