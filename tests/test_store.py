@@ -322,13 +322,18 @@ def test_rows_name_their_controllers_label_and_an_absolute_source(
     assert set(rows["source"]) == {str(exp.resolve())}
 
 
-def test_a_sweep_keeps_traced_rows_folds_into_one_line_and_rebuilds_report_md(
-    cli, write_yaml, tmp_path
-):
+@pytest.fixture
+def run_and_report(cli, write_yaml, tmp_path) -> tuple[Path, Path, Path]:
+    """The experiment, the output folder and its experiment folder after a run and a report."""
     exp, out = write_yaml(SHORT), tmp_path / "out"
     folder = out / "mini"
     assert cli("run", exp, "--jobs", "1", "--out", out).exit_code == 0
     assert cli("report", folder).exit_code == 0
+    return exp, out, folder
+
+
+def test_a_sweep_keeps_traced_rows_folds_into_one_line_and_rebuilds_report_md(cli, run_and_report):
+    exp, out, folder = run_and_report
     before = _rows(folder)
     sweep = ("sweep", exp, "--controllers", "fis", "--runs", "3", "--jobs", "1", "--out", out)
     result = cli(*sweep, "--vary", "comms.delay=0,0.2")
@@ -352,13 +357,8 @@ def test_a_sweep_keeps_traced_rows_folds_into_one_line_and_rebuilds_report_md(
     pd.testing.assert_frame_equal(_rows(folder), rows)
 
 
-def test_a_sweep_whose_report_cannot_be_rebuilt_keeps_report_md_and_says_so(
-    cli, write_yaml, tmp_path
-):
-    exp, out = write_yaml(SHORT), tmp_path / "out"
-    folder = out / "mini"
-    assert cli("run", exp, "--jobs", "1", "--out", out).exit_code == 0
-    assert cli("report", folder).exit_code == 0
+def test_a_sweep_whose_report_cannot_be_rebuilt_keeps_report_md_and_says_so(cli, run_and_report):
+    exp, out, folder = run_and_report
     before = (folder / "report.md").read_bytes()
     (folder / "runs/fis-seed1.csv").unlink()  # report.md can no longer be rebuilt
     sweep = ("sweep", exp, "--controllers", "fis", "--runs", "2", "--jobs", "1", "--out", out)
