@@ -211,14 +211,14 @@ def in_contact(pose: np.ndarray, clear: np.ndarray, radius: float) -> np.ndarray
     return out
 
 
-@kernel("(f8[:, :, :], f8[:, :, :], f8, f8[:, :], f8[:, :])")
+@kernel("(f8[:, :, :], f8[:, :, :], f8, f8[:, :], f8[:, :], f8[:, :])")
 def resolve_contacts_runs(
     pose: np.ndarray, moved: np.ndarray, radius: float, circles: np.ndarray,
-    segments: np.ndarray,
+    segments: np.ndarray, bounds: np.ndarray,
 ) -> np.ndarray:  # fmt: skip
-    """:func:`resolve_contacts` of each of R independent runs: poses (R, N, 3)."""
+    """:func:`resolve_contacts` of each of R independent runs: poses (R, N, 3); ``bounds``
+    is :func:`chunk_bounds` of ``segments`` (the world's, computed once: ``Shapes``)."""
     out = np.empty_like(pose)
-    bounds = chunk_bounds(segments)
     for r in range(len(pose)):
         out[r] = _resolve(pose[r], moved[r], radius, circles, segments, bounds)
     return out

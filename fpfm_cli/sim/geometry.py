@@ -28,11 +28,13 @@ import itertools
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from fpfm_cli.kernels import kernel
+from fpfm_cli.sim.contact import chunk_bounds
 
 TWO_PI = 2.0 * np.pi
 # The constants below are compiled into the kernels: change them in the source, not at run time.
@@ -110,6 +112,12 @@ class Shapes:
         plain = _as_rows(segments, 4, "segments")
         edges = [_polygon_edges(p) for p in rings if len(p) >= 3]
         return cls(_as_rows(circles, 3, "circles"), np.vstack([plain, *edges]), rings)
+
+    @cached_property
+    def contact_bounds(self) -> np.ndarray:
+        """The contact broad phase's bounding circles of the segments
+        (:func:`~fpfm_cli.sim.contact.chunk_bounds`), computed once."""
+        return chunk_bounds(self.segments)
 
     @property
     def plain_segments(self) -> np.ndarray:

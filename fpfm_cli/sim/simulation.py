@@ -135,8 +135,9 @@ class Simulation:
         moved = moved.reshape(pose.shape)
         if not self.body.contact:
             return moved
+        shapes = self.shapes
         return resolve_contacts_runs(
-            pose, moved, self.body.radius, self.shapes.circles, self.shapes.segments
+            pose, moved, self.body.radius, shapes.circles, shapes.segments, shapes.contact_bounds
         )
 
     def run(
