@@ -14,19 +14,13 @@ from fpfm_cli.analysis.markdown import escape, markdown_table
 from fpfm_cli.analysis.metrics import RUN_VALUE
 from fpfm_cli.analysis.results import SETTINGS, STORE, Store
 from fpfm_cli.analysis.stats import PERCENT, mean_interval
+from fpfm_cli.analysis.sweep_report import STATISTICS
 
 # (column, heading, decimals, how a run's robots combine: metrics.RUN_VALUE, as in sweeps):
-# per run, then over runs
+# per run, then over runs; headings and decimals as sweep.md's (sweep_report.STATISTICS)
 MEASURES = tuple(
-    (column, heading, decimals, RUN_VALUE[column])
-    for column, heading, decimals in (
-        ("avg_E_t", "avg E_t [m]", 4),
-        ("avg_E_f", "avg E_f [m]", 4),
-        ("accuracy_t", "tracking accuracy [%]", 2),
-        ("accuracy_f", "formation accuracy [%]", 2),
-        ("min_clearance", "min clearance [m]", 3),
-        ("stuck_time", "stuck time [s]", 1),
-    )
+    (c, STATISTICS[c].heading, STATISTICS[c].decimals, RUN_VALUE[c])
+    for c in ("avg_E_t", "avg_E_f", "accuracy_t", "accuracy_f", "min_clearance", "stuck_time")
 )
 GROUP = ["settings", "seed", "controller"]
 DIFFERENCES_SHOWN = 6
