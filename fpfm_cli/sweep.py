@@ -60,7 +60,6 @@ from fpfm_cli.analysis.sweep_report import (
 )
 from fpfm_cli.config import Experiment
 from fpfm_cli.config.fis import spec_to_dict
-from fpfm_cli.controllers import fixed_gains
 from fpfm_cli.errors import FpfmError, yaml_path
 from fpfm_cli.io import atomic_write_json, atomic_write_text
 from fpfm_cli.limits import MAX_AXIS_VALUES
@@ -424,14 +423,8 @@ def _cell(
             set_value(data, unit, written)
             _set_targets(data, mine, whole)
     experiment = _parse_cell(data, axes, values, source)
-    return Cell(
-        values,
-        experiment,
-        fixed_gains(experiment).model_dump(),
-        cell_text(axes, values),
-        settings_hash(experiment),
-        tuple(notes),
-    )
+    text = cell_text(axes, values)
+    return Cell(values, experiment, text, settings_hash(experiment), tuple(notes))
 
 
 def build_cells(raw: dict[str, Any], axes: list[Axis], source: str) -> list[Cell]:

@@ -18,7 +18,7 @@ from conftest import MINIMAL
 from test_compare import study_app
 from typer.testing import CliRunner
 
-from fpfm_cli import sweep
+from fpfm_cli import controllers, sweep
 from fpfm_cli.analysis import compare, stats, store_report, sweep_report
 from fpfm_cli.analysis.markdown import number
 from fpfm_cli.analysis.metrics import RUN_VALUE, STAT_KEYS
@@ -271,7 +271,7 @@ def test_gains_left_to_the_fis_are_written_out_before_one_is_varied():
         assert gains.k_tar == k_tar
         assert gains.k_obs == pytest.approx(13 / 120, abs=1e-6)
         assert gains.k_form == pytest.approx(13 / 120, abs=1e-6)
-        assert cell.fixed_gains["k_tar"] == k_tar
+        assert controllers.fixed_gains(cell.experiment).k_tar == k_tar  # what fixed runs use
         (note,) = cell.notes
         assert note.startswith("controller.gains: fis_free_space, written out as the FIS's")
         assert "k_tar=0.45, k_obs=0.108333333333" in note
@@ -575,25 +575,6 @@ def test_more_facets_than_a_figure_holds_leave_the_figure_out():
     (bars,) = fig.axes[0].containers  # one line with its intervals, categorical x
     assert bars.lines[0].get_ydata().tolist() == [0.0, 1.0, 2.0]
     assert [t.get_text() for t in fig.axes[0].get_xticklabels()] == ["line", "wedge", "circle"]
-
-
-def test_sweep_and_tune_take_the_gains_from_the_controllers_module():
-    import ast
-
-    import fpfm_cli
-    from fpfm_cli import runner
-
-    package = Path(fpfm_cli.__file__).parent
-    for name, wanted in (("sweep.py", "fixed_gains"), ("tune.py", "free_space_gains")):
-        tree = ast.parse((package / name).read_text())
-        sources = {
-            alias.name: node.module
-            for node in ast.walk(tree)
-            if isinstance(node, ast.ImportFrom)
-            for alias in node.names
-        }
-        assert sources[wanted] == "fpfm_cli.controllers", name
-    assert not hasattr(runner, "free_space_gains")  # no re-export left in runner
 
 
 # --- one folder per sweep -------------------------------------------------------------------

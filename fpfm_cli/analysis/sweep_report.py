@@ -72,12 +72,11 @@ class Axis:
 
 @dataclass(frozen=True)
 class Cell:
-    """One grid point: its axis values, its validated experiment, the baseline's gains, its
-    description, settings hash, and what it wrote out that the YAML did not give."""
+    """One grid point: its axis values, its validated experiment, its description, settings
+    hash, and what it wrote out that the YAML did not give."""
 
     values: tuple[Value, ...]
     experiment: Experiment
-    fixed_gains: dict[str, float]  # k_tar, k_obs, k_form of the fixed-gain controller
     text: str  # "gap = 0.3, formation.shape = wedge"
     settings: str  # hash of the resolved experiment and FIS (cells/<settings>.yaml)
     notes: tuple[str, ...] = ()
