@@ -164,6 +164,7 @@ WRONG_VALUES = ("x", [1, 2, 3, 4, 5], {"a": 1}, -1, None, 1.5, [])
 def test_no_pydantic_wording_for_any_key(tmp_path: Path, key: schema_doc.Key) -> None:
     """Every key of the reference set to values of every wrong kind: each problem is one line
     of fpfm's own words naming the file and a field."""
+    refused = 0
     for k, value in enumerate(WRONG_VALUES):
         data, place = _base_for(key)
         _set(data, place, value)
@@ -172,10 +173,12 @@ def test_no_pydantic_wording_for_any_key(tmp_path: Path, key: schema_doc.Key) ->
         try:
             load_experiment(path)
         except FpfmError as exc:
+            refused += 1
             for line in exc.lines:
                 assert line.startswith(f"{path}: "), line
                 assert not [w for w in PYDANTIC_WORDS if w in line], (value, line)
                 assert "\n" not in line
+    assert refused, f"no wrong value of {key.path} was refused: the test checked nothing"
 
 
 # --- the command line -----------------------------------------------------------------------------

@@ -431,10 +431,9 @@ def _store_only_text(store: Store) -> str:
 def build_report(exp_dir: Path) -> list[Path]:
     """Write the report of the experiment folder ``exp_dir``; return the files written."""
     folder = Path(exp_dir)
-    store = load_store(folder)
-    if store is not None and not (folder / "summary.json").exists():
+    if not (folder / "summary.json").exists() and (store := load_store(folder)) is not None:
         return [atomic_write_text(folder / "report.md", _store_only_text(store))]
-    exp = load_results(folder)
+    exp = load_results(folder)  # reads the store too
     t1 = tables.table1(exp.summary, exp.controller)
     t2 = tables.table2(exp.summary, exp.controller)
     written = [_write_csv(exp.folder / "table1.csv", t1), _write_csv(exp.folder / "table2.csv", t2)]
