@@ -294,7 +294,8 @@ def _where(exc: Exception) -> str:
 
 class Guarded:
     """A controller of your own: an exception it raises becomes one line naming it, the time
-    and the line; every other attribute is the controller's."""
+    and the line; it is called run by run (no ``batch``, even one it inherits from a built-in
+    controller: its own ``__call__`` is what runs); every other attribute is the controller's."""
 
     def __init__(self, controller: Controller, name: str) -> None:
         self.controller, self.name = controller, name
@@ -310,6 +311,6 @@ class Guarded:
             ) from None
 
     def __getattr__(self, attr: str) -> Any:
-        if attr == "controller":  # not set yet (a copy being made)
+        if attr in ("controller", "batch"):  # not set yet (a copy being made); run by run
             raise AttributeError(attr)
         return getattr(self.controller, attr)

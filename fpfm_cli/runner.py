@@ -174,17 +174,18 @@ def run_into(
     start_rng, lidar_rng, comms_rng = run_streams(exp.seed, run)
     noise = Noise(lidar_rng if exp.lidar.noisy else None, comms_rng)
     built = controllers.build(exp, scene, kind)
-    controller = _as_batch(kind, [built if watch is None else watch(built)])
+    controller = _as_batch([built if watch is None else watch(built)])
     start = start_poses(scene, start_rng)
     build_simulation(exp, scene).run(start, controller, exp.steps, noise, sink)
     return scene
 
 
-def _as_batch(kind: Kind, made: list[Controller]) -> BatchController:
-    """The controllers of a batch of runs, one per run, as one: a built-in controller takes
-    every run's observations at once (its rows are independent of each other); any other is
-    called run by run (:class:`~fpfm_cli.sim.simulation.PerRun`), whatever methods it has."""
-    if controllers.is_builtin(kind) and hasattr(made[0], "batch"):
+def _as_batch(made: list[Controller]) -> BatchController:
+    """The controllers of a batch of runs, one per run, as one: a controller with ``batch`` (a
+    built-in one: a controller of your own is :class:`~fpfm_cli.controllers.Guarded`, which
+    has none) takes every run's observations at once (its rows are independent of each
+    other); any other is called run by run (:class:`~fpfm_cli.sim.simulation.PerRun`)."""
+    if hasattr(made[0], "batch"):
         return cast(BatchController, made[0])
     return PerRun(made)
 
@@ -274,11 +275,9 @@ def _simulate_together(jobs: list[RunJob], report: Callable[[int], None]) -> lis
     exp, kind = jobs[0].experiment, jobs[0].controller
     scene = build_scene(exp)
     built = controllers.build(exp, scene, kind)
-    controller = _as_batch(kind, [built])
+    controller = _as_batch([built])
     if controller is not built:  # called run by run: one instance per run
-        controller = _as_batch(
-            kind, [built, *(controllers.build(exp, scene, kind) for _ in jobs[1:])]
-        )
+        controller = PerRun([built, *(controllers.build(exp, scene, kind) for _ in jobs[1:])])
     streams = [run_streams(exp.seed, job.run) for job in jobs]
     starts = np.stack([start_poses(scene, start_rng) for start_rng, _, _ in streams])
     noises = [Noise(lidar if exp.lidar.noisy else None, comms) for _, lidar, comms in streams]
