@@ -58,6 +58,10 @@ def random_case(rng: np.random.Generator):
                 q = view[i, j] - scan_pose[i, :2]
                 b = round((math.atan2(q[1], q[0]) - scan_pose[i, 2]) / (2 * np.pi / 360)) % 360
                 scan[i, b] = math.hypot(*q) + rng.uniform(-REACH, REACH)
+    b = int(rng.integers(360))  # and one beam surely on a neighbour 0.2 m away (< r_obs)
+    a = scan_pose[0, 2] + ANGLES[b]
+    view[0, 1] = scan_pose[0, :2] + 0.2 * np.array([math.cos(a), math.sin(a)])
+    scan[0, b] = 0.2
     return pose, scan_pose, scan, view
 
 
@@ -70,8 +74,9 @@ def test_bounded_perception_equals_the_direct_computation(model, seed):
     )
     robot, near, unit, d_obs = direct(pose, scan_pose, scan, view, model == "per_beam")
     assert len(got.robot) > 0
-    far = direct(pose, scan_pose, scan, view + 100.0, model == "per_beam")[0]
-    assert seed == 0 or len(far) != len(robot)  # beams on the neighbours were dropped
+    if model == "per_beam":  # every beam within r_obs is an obstacle, unless it is dropped
+        far = direct(pose, scan_pose, scan, view + 100.0, per_beam=True)[0]
+        assert len(far) > len(robot)  # beams on the neighbours were dropped
     np.testing.assert_array_equal(got.robot, robot)
     for a, b in ((got.distance, near), (got.away, unit), (got.d_obs, d_obs)):
         assert a.tobytes() == b.tobytes()  # the same libm functions on the same numbers
