@@ -80,14 +80,18 @@ def check_counts(runs: int | None, jobs: int | None, seed: int | None) -> None:
         raise FpfmError(f"--seed: expected a whole number >= 0, found {seed}")
 
 
-def workers_for(jobs: int | None, n_jobs: int) -> int:
-    """--jobs (default: the CPUs), capped at the CPU count (with a note) and the job count."""
+def workers_for(jobs: int | None, job_list: list[RunJob]) -> int:
+    """--jobs (default: the CPUs, or 1 for work of at most ``runner.IN_PROCESS_STEPS`` steps,
+    which a pool would slow down), capped at the CPU count (with a note) and the job count."""
     from fpfm_cli import runner
 
+    steps = sum(job.experiment.steps + 1 for job in job_list)
+    if jobs is None and steps <= runner.IN_PROCESS_STEPS:
+        return 1
     cpus = runner.cpu_count()
     if jobs is not None and jobs > cpus:
         err_console.print(f"note: --jobs {jobs} capped at {cpus} (the CPU count)")
-    return max(1, min(jobs or cpus, cpus, n_jobs))
+    return max(1, min(jobs or cpus, cpus, len(job_list)))
 
 
 def progress_bar() -> Progress:
@@ -109,12 +113,11 @@ def execute(job_list: list[RunJob], jobs: int | None, on_done: Any = None) -> li
     from fpfm_cli import runner
 
     total = sum(job.experiment.steps + 1 for job in job_list)
-    small = jobs is None and total <= runner.IN_PROCESS_STEPS  # a pool costs more than it saves
-    workers = 1 if small else workers_for(jobs, len(job_list))
+    workers = workers_for(jobs, job_list)
     with progress_bar() as bar:
         label = f"{len(job_list)} runs on {workers} worker{'s' if workers > 1 else ''}"
-        # until the first steps arrive: numba compiles the step on its first use (10-20 s)
-        task = bar.add_task(f"{label}: starting (first use compiles, 10-20 s)", total=total)
+        # until the first steps arrive: the first use after an install compiles the kernels
+        task = bar.add_task(f"{label}: starting (first use compiles, ~30 s)", total=total)
         finished = 0
 
         def done(k: int, result: dict[str, Any]) -> None:

@@ -28,7 +28,7 @@ def engine(jobs: int | None, scheduler: str | None, warm: Any) -> Iterator[Any]:
     from fpfm_cli.cli_core import workers_for
 
     if scheduler is None:
-        yield lambda job_list: runner.execute(job_list, workers_for(jobs, len(job_list)))
+        yield lambda job_list: runner.execute(job_list, workers_for(jobs, job_list))
         return
     from fpfm_cli import cluster
 
