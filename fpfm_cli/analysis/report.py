@@ -38,8 +38,6 @@ from fpfm_cli.analysis.results import (
     load_results,
     load_store,
     load_summary,
-    settings_hash,
-    summary_settings,
 )
 from fpfm_cli.analysis.stats import MIN_PAIRS, PERCENT, RESAMPLES, SEED, mean_interval
 from fpfm_cli.analysis.store_report import run_ranges, store_section
@@ -303,17 +301,12 @@ def _figures_section(exp: Results) -> list[str]:
     return lines
 
 
-def _current(summary: dict[str, Any]) -> tuple[str, int]:
-    """The settings hash and base seed of summary.json's runs."""
-    return settings_hash(summary_settings(summary)), int(summary["settings"]["seed"])
-
-
 def _of(exp: Results) -> str:
     """ ", settings `<hash>` seed S": which stored settings a table is from ("" without a
     store, whose settings/<hash>.yaml would name them)."""
     if exp.store is None:
         return ""
-    name, seed = _current(exp.summary)
+    name, seed = exp.current
     return f", settings `{name}` seed {seed}"
 
 
@@ -322,7 +315,7 @@ def _origin_note(exp: Results) -> list[str]:
     store = exp.store
     if store is None:
         return []
-    name, seed = _current(exp.summary)
+    name, seed = exp.current
     return [
         f"**Settings.** Tables, figures and verdicts are from settings `{name}` "
         f"(`{STORE}/{SETTINGS}/{name}.yaml`), base seed {seed}; the results store holds "
@@ -390,7 +383,7 @@ def _report_text(exp: Results, t1: pd.DataFrame, t2: pd.DataFrame) -> str:
     lines += _figures_section(exp)
     if exp.store is not None:
         tabled = [(run["controller"], run["run"]) for run in summary["runs"]]
-        lines += store_section(exp.store, _current(summary), tabled)
+        lines += store_section(exp.store, exp.current, tabled)
     return "\n".join(lines).rstrip() + "\n"
 
 

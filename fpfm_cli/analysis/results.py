@@ -7,6 +7,7 @@ import copy
 import hashlib
 import json
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -363,6 +364,11 @@ class Results:
     def traces(self) -> dict[int, pd.DataFrame]:
         """run → trace of the analysed controller."""
         return self.runs[self.controller]
+
+    @cached_property
+    def current(self) -> tuple[str, int]:
+        """The settings hash and base seed of summary.json's runs (those the tables are of)."""
+        return settings_hash(summary_settings(self.summary)), int(self.summary["settings"]["seed"])
 
 
 def load_results(folder: Path) -> Results:
