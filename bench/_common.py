@@ -1,7 +1,7 @@
 """Shared helpers of the benchmark scripts: timing, medians, peak memory, tables, machine info.
 
 Nothing here is a benchmark by itself. :func:`prepare_run` builds exactly what
-``fpfm_cli.runner.simulate`` builds for one run (scene, simulation, controller, noise streams,
+``fpfm_cli.runs.runner.simulate`` builds for one run (scene, simulation, controller, noise streams,
 jittered start poses), so the scripts can time ``Simulation.run`` alone, without the set-up
 and the statistics ``simulate`` adds around it. :func:`time_split` times one such run with
 the step's parts (LiDAR, perception, FIS, rest of the controller, clearance, logging) wrapped
@@ -25,12 +25,12 @@ from typing import Any
 import numpy as np
 
 from fpfm_cli.config import Experiment
-from fpfm_cli.controllers import build as build_controller
+from fpfm_cli.experiment.controllers import build as build_controller
+from fpfm_cli.experiment.scene import build_scene
 from fpfm_cli.interfaces import Command, Observation
-from fpfm_cli.runner import build_simulation, run_streams, start_poses
-from fpfm_cli.scene import build_scene
+from fpfm_cli.results.trace import MemoryTrace
+from fpfm_cli.runs.runner import build_simulation, run_streams, start_poses
 from fpfm_cli.sim.simulation import Noise, Simulation
-from fpfm_cli.trace import MemoryTrace
 
 # --------------------------------------------------------------------------------------------
 # Machine and numbers

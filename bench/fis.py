@@ -23,7 +23,7 @@ import skfuzzy
 
 from fpfm_cli.config.fis import FisSpec, default_fis
 from fpfm_cli.control.fis import FastFis
-from fpfm_cli.control.fis_reference import ReferenceFis
+from fpfm_cli.control.fis_skfuzzy import ReferenceFis
 
 BATCHES = (1, 3, 100, 10_000)
 REFERENCE_SAMPLE = 30  # rows the reference evaluates per repeat for batches larger than this

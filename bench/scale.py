@@ -54,10 +54,10 @@ from _common import (
 )
 
 from fpfm_cli.config import Experiment
-from fpfm_cli.loading import parse_experiment
-from fpfm_cli.runner import RunJob, simulate
-from fpfm_cli.scene import build_scene
-from fpfm_cli.trace import MemoryTrace
+from fpfm_cli.experiment.loading import parse_experiment
+from fpfm_cli.experiment.scene import build_scene
+from fpfm_cli.results.trace import MemoryTrace
+from fpfm_cli.runs.runner import RunJob, simulate
 
 POST_RADIUS = 0.1  # [m]
 SPEED = 0.1  # [m/s] reference speed

@@ -11,7 +11,7 @@ run, and the same 10-step run with the default 5 runs, each with the kernels com
 time (``FPFM_KERNELS=aot``) and with numba's JIT and its cache (``FPFM_KERNELS=jit``). Wall
 time and CPU time (user + sys, children included: on a shared machine wall time also counts
 waiting for a core). Then one process of each mode split into its phases: ``import
-fpfm_cli.cli`` (typer and rich: the command line), the kernels (importing the simulator's and
+fpfm_cli.cli.app`` (typer and rich: the command line), the kernels (importing the simulator's and
 controller's modules and one kernel call: loading the compiled module, or numba's import, its
 one-off target set-up and one cached kernel), the other modules ``fpfm run`` imports (pyarrow,
 loading, the runner, the store), and the command itself (with the JIT the other kernels' cache
@@ -32,21 +32,23 @@ from pathlib import Path
 
 import yaml
 
-from fpfm_cli.catalog import resolve_experiment
+from fpfm_cli.experiment.catalog import resolve_experiment
 
 PHASES = """
 import time, sys
 t0 = time.perf_counter()
-import fpfm_cli.cli
+import fpfm_cli.cli.app
 t1 = time.perf_counter()
 import fpfm_cli.sim.simulation, fpfm_cli.control.controller
 from fpfm_cli.sim.unicycle import wrap_angle
 wrap_angle(0.0)
 t2 = time.perf_counter()
-from fpfm_cli import controllers, limits, outputs, runner, store
+from fpfm_cli.experiment import controllers, limits
+from fpfm_cli.results import transaction as outputs, store
+from fpfm_cli.runs import runner
 t3 = time.perf_counter()
 try:
-    fpfm_cli.cli.app(sys.argv[1:])
+    fpfm_cli.cli.app.app(sys.argv[1:])
 except SystemExit:
     pass
 t4 = time.perf_counter()
@@ -125,7 +127,7 @@ def main() -> None:
                 env=os.environ | {"FPFM_KERNELS": mode},
             )
             phases[mode].append([float(v) for v in done.stderr.strip().splitlines()[-1].split()])
-    names = ("import fpfm_cli.cli", "the kernels", "run's other modules", "the command")
+    names = ("import fpfm_cli.cli.app", "the kernels", "run's other modules", "the command")
     for mode, values in phases.items():
         split = ", ".join(
             f"{n} {statistics.median(p[k] for p in values):.2f} s" for k, n in enumerate(names)

@@ -23,17 +23,18 @@ from pathlib import Path
 
 import numpy as np
 
-from fpfm_cli import controllers, runner
 from fpfm_cli.control.controller import fis_inputs, to_velocity
 from fpfm_cli.control.fis import FastFis
-from fpfm_cli.control.fis_reference import ReferenceFis
+from fpfm_cli.control.fis_skfuzzy import ReferenceFis
 from fpfm_cli.control.forces import control_input
 from fpfm_cli.control.perception import perceive
+from fpfm_cli.experiment import controllers
+from fpfm_cli.experiment.loading import load_experiment
+from fpfm_cli.experiment.scene import build_scene
 from fpfm_cli.interfaces import Command, Observation
-from fpfm_cli.loading import load_experiment
-from fpfm_cli.scene import build_scene
+from fpfm_cli.results.trace import TraceWriter
+from fpfm_cli.runs import runner
 from fpfm_cli.sim.unicycle import integrate
-from fpfm_cli.trace import TraceWriter
 
 SAMPLES = 200  # observations recorded for the per-stage timings
 

@@ -51,11 +51,12 @@ import anchors
 import numpy as np
 from _common import machine_lines, print_table
 
-from fpfm_cli import runner, sweep
-from fpfm_cli.catalog import resolve_experiment
 from fpfm_cli.control import controller, fis_kernel, perception
-from fpfm_cli.loading import read_yaml
+from fpfm_cli.experiment.catalog import resolve_experiment
+from fpfm_cli.experiment.loading import read_yaml
+from fpfm_cli.runs import runner
 from fpfm_cli.sim import geometry, lidar, simulation
+from fpfm_cli.studies import sweep
 
 WALLS = "wall_y:world.obstacles[0].center[1]&-world.obstacles[1].center[1]=0.45:0.65:5"
 KERNELS = (
@@ -260,7 +261,7 @@ def main() -> None:
 
 def dask_rate(jobs: list[runner.RunJob], workers: int, reference: Any) -> float:
     """The sweep on a local Dask cluster (warmed up first), steps/s per worker."""
-    from fpfm_cli import cluster
+    from fpfm_cli.runs import dask_engine as cluster
 
     with cluster.connect(f"local:{workers}", warm=jobs[0]) as client:
         wall, results = timed(lambda: cluster.execute(client, jobs))

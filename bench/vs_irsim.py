@@ -81,9 +81,9 @@ from _common import (
 
 from fpfm_cli.config import Experiment
 from fpfm_cli.config.outline import box_polygon
-from fpfm_cli.loading import parse_experiment
-from fpfm_cli.runner import RunJob, simulate
-from fpfm_cli.scene import build_scene
+from fpfm_cli.experiment.loading import parse_experiment
+from fpfm_cli.experiment.scene import build_scene
+from fpfm_cli.runs.runner import RunJob, simulate
 from fpfm_cli.sim.geometry import Shapes, distance_to_shapes
 from fpfm_cli.sim.lidar import LidarModel
 

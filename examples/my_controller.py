@@ -13,9 +13,9 @@ from __future__ import annotations
 import numpy as np
 
 from fpfm_cli.config import Experiment
-from fpfm_cli.controllers import ControllerEntry
+from fpfm_cli.experiment.controllers import ControllerEntry
+from fpfm_cli.experiment.scene import Scene
 from fpfm_cli.interfaces import Command, Observation
-from fpfm_cli.scene import Scene
 
 
 class GoToTarget:

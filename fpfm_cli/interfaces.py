@@ -59,7 +59,7 @@ class Command:
       ``robot.omega_max`` (and each wheel's speed with ``robot.saturation: wheels``); the
       trace logs the applied values.
     - ``diagnostics``: name → (N,) array, one trace column each; the names must be those the
-      controller's registry entry declares (:class:`fpfm_cli.controllers.ControllerEntry`).
+      controller's registry entry declares (:class:`.controllers.ControllerEntry`).
     """
 
     v: np.ndarray  # (N,) linear velocity [m/s]

@@ -39,7 +39,7 @@ def write_yaml(tmp_path: Path):
 @pytest.fixture
 def cli():
     """Invoke the fpfm CLI in-process; returns the click Result."""
-    from fpfm_cli.cli import app
+    from fpfm_cli.cli.app import app
 
     runner = CliRunner()
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from fpfm_cli import runner
-from fpfm_cli.arithmetic import libm_fingerprint
-from fpfm_cli.catalog import resolve_experiment
-from fpfm_cli.loading import parse_experiment, read_yaml
+from fpfm_cli.experiment.catalog import resolve_experiment
+from fpfm_cli.experiment.loading import parse_experiment, read_yaml
+from fpfm_cli.runs import runner
+from fpfm_cli.runtime.arithmetic import libm_fingerprint
 
 REFERENCE = Path(__file__).parent / "data" / "reference_trace.csv"
 REFERENCE_LIBM = REFERENCE.with_suffix(".libm")  # the libm fingerprint of the pinning machine

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from conftest import MINIMAL
 
-from fpfm_cli.analysis import animate
-from fpfm_cli.replay import Step
+from fpfm_cli.report import animate
+from fpfm_cli.studies.replay import Step
 
 Image = pytest.importorskip("PIL.Image")
 
@@ -22,7 +22,7 @@ def results(tmp_path_factory):
     import yaml
     from typer.testing import CliRunner
 
-    from fpfm_cli.cli import app
+    from fpfm_cli.cli.app import app
 
     root = tmp_path_factory.mktemp("animate")
     (root / "mini.yaml").write_text(yaml.safe_dump(MINIMAL))
@@ -46,8 +46,8 @@ def test_gif_decodes_to_the_drawn_frames_in_the_web_palette(results, cli, tmp_pa
     decoded = list(_gif_frames(out))
     assert len(decoded) == math.ceil(steps / 3)
     # the same frames drawn again, quantised as the writer does: the GIF must hold exactly them
-    from fpfm_cli.replay import trace_steps
-    from fpfm_cli.stored_run import find_run
+    from fpfm_cli.studies.folder_run import find_run
+    from fpfm_cli.studies.replay import trace_steps
 
     stored = find_run(str(results), "fis", 2)
     geometry = stored.summary["geometry"]
@@ -85,7 +85,7 @@ def test_frames_are_drawn_as_the_steps_arrive(results):
             pulled += 1
             yield Step(0.1 * k, pose + np.array([0.01 * k, 0, 0]), pose[:, :2], np.zeros(3, bool))
 
-    from fpfm_cli.stored_run import find_run
+    from fpfm_cli.studies.folder_run import find_run
 
     geometry = find_run(str(results)).summary["geometry"]
     opts = animate.Options(every=10, width=320)
@@ -101,7 +101,7 @@ def _red_pixels(frame):
 
 
 def test_contacts_are_marked_red(results):
-    from fpfm_cli.stored_run import find_run
+    from fpfm_cli.studies.folder_run import find_run
 
     geometry = find_run(str(results)).summary["geometry"]
     opts = animate.Options(every=1, width=320)
@@ -211,7 +211,7 @@ def test_the_default_replay_survives_the_next_run(own_copy, cli, tmp_path):
 
 
 def test_writers_inside_a_results_folder_hold_its_lock(own_copy, cli, tmp_path):
-    from fpfm_cli.outputs import FolderLock
+    from fpfm_cli.results.transaction import FolderLock
 
     lock = FolderLock(own_copy)
     lock.acquire()  # another fpfm command writing the folder

@@ -1,4 +1,4 @@
-"""Kernels compiled ahead of time (fpfm_cli/kernels.py) against numba's JIT of the same source.
+"""Kernels compiled ahead of time (runtime/kernels.py) against numba's JIT of the same source.
 
 The two must give byte-identical traces (the JIT is the second implementation), refuse what
 the other refuses, and the compiled module must be built once, under a lock, or not at all
@@ -18,8 +18,9 @@ import numpy as np
 import pytest
 import yaml
 
-from fpfm_cli import control, kernels, sim
-from fpfm_cli.catalog import resolve_experiment
+from fpfm_cli import control, sim
+from fpfm_cli.experiment.catalog import resolve_experiment
+from fpfm_cli.runtime import kernels
 
 for _package in (sim, control):  # every kernel declared, as the build sees them
     for _info in pkgutil.iter_modules(_package.__path__, f"{_package.__name__}."):
@@ -51,7 +52,7 @@ def _aot(name: str, compiled):
 
 _JIT_CALLS = """
 import pickle, sys
-import fpfm_cli.kernels as kernels
+import fpfm_cli.runtime.kernels as kernels
 calls = pickle.load(sys.stdin.buffer)
 for module, *_ in calls:
     __import__(module)
@@ -123,7 +124,7 @@ def test_a_run_with_the_compiled_module_never_imports_numba(compiled, tmp_path: 
     experiment.write_text(yaml.safe_dump(data | {"duration": 1.0, "runs": 2}), encoding="utf-8")
     code = (
         "import sys\n"
-        "from fpfm_cli.cli import app\n"
+        "from fpfm_cli.cli.app import app\n"
         f"app(['run', {str(experiment)!r}, '--out', {str(tmp_path / 'out')!r}], "
         "standalone_mode=False)\n"
         "print(sorted(m for m in sys.modules if m.split('.')[0] in ('numba', 'llvmlite')))\n"
@@ -190,7 +191,7 @@ def test_two_processes_build_once(tmp_path: Path) -> None:
     code = (
         "import sys\n"
         "from fpfm_cli.sim.unicycle import wrap_angle\n"
-        "from fpfm_cli import kernels\n"
+        "from fpfm_cli.runtime import kernels\n"
         "print(kernels.state.module() is not None, 'numba' in sys.modules, wrap_angle(3.5) < 0)\n"
     )
     starts = [

@@ -8,7 +8,7 @@ import math
 import random
 import struct
 
-from fpfm_cli.arithmetic import SAMPLES, libm_fingerprint
+from fpfm_cli.runtime.arithmetic import SAMPLES, libm_fingerprint
 
 
 def test_the_fingerprint_is_the_plain_loops() -> None:

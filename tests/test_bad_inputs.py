@@ -10,10 +10,10 @@ import pytest
 import yaml
 from conftest import MINIMAL
 
-from fpfm_cli import limits
-from fpfm_cli.errors import FpfmError
-from fpfm_cli.io import atomic_write_json
-from fpfm_cli.loading import MAX_YAML_NODES, load_experiment, read_yaml
+from fpfm_cli.experiment import limits
+from fpfm_cli.experiment.loading import MAX_YAML_NODES, load_experiment, read_yaml
+from fpfm_cli.runtime.errors import FpfmError
+from fpfm_cli.runtime.files import atomic_write_json
 
 
 def _with(**changes: object) -> dict:
@@ -87,7 +87,7 @@ def _count(value: object) -> int:
 
 
 def test_expanded_size_counts_what_expansion_would_build() -> None:
-    from fpfm_cli.loading import _expanded_size, _Loader
+    from fpfm_cli.experiment.loading import _expanded_size, _Loader
 
     text = "a: &a [1, 2]\nb: &b [*a, *a, {k: *a}]\nc: [*b, *b, 3]\n"
     loader = _Loader(text)
@@ -174,7 +174,7 @@ def test_markup_in_paths_is_printed_literally(cli, write_yaml, tmp_path: Path, n
 
 
 def test_jobs_are_capped_at_the_cpu_count(cli, write_yaml, tmp_path: Path) -> None:
-    from fpfm_cli.runner import cpu_count
+    from fpfm_cli.runs.runner import cpu_count
 
     result = cli(
         "run", write_yaml(_with(duration=1.0, runs=2)), "--jobs", "1000", "--out", tmp_path
@@ -196,7 +196,7 @@ def test_strict_json_writes_null_and_a_note(tmp_path: Path) -> None:
 def report_folder(tmp_path_factory) -> Path:
     from typer.testing import CliRunner
 
-    from fpfm_cli.cli import app
+    from fpfm_cli.cli.app import app
 
     root = tmp_path_factory.mktemp("reports")
     exp = root / "mini.yaml"

@@ -12,14 +12,15 @@ import copy
 import numpy as np
 import pytest
 
-from fpfm_cli import controllers, runner
 from fpfm_cli.control.controller import PotentialFieldController
-from fpfm_cli.errors import FpfmError
+from fpfm_cli.experiment import controllers
+from fpfm_cli.experiment.loading import parse_experiment
+from fpfm_cli.experiment.scene import build_scene
 from fpfm_cli.interfaces import Command, Observation
-from fpfm_cli.loading import parse_experiment
-from fpfm_cli.scene import build_scene
+from fpfm_cli.results.trace import POTENTIAL_FIELD, MemoryTrace, MemoryTraces
+from fpfm_cli.runs import runner
+from fpfm_cli.runtime.errors import FpfmError
 from fpfm_cli.sim.simulation import Noise, PerRun
-from fpfm_cli.trace import POTENTIAL_FIELD, MemoryTrace, MemoryTraces
 
 # An obstacle in the path and robots close together: perception, contact and the FIS all act
 # within the first seconds; message loss and delay draw on the comms streams.
@@ -144,7 +145,7 @@ def test_execute_groups_in_memory_runs_and_keeps_file_runs_alone(tmp_path):
 
 def test_trace_columns_read_the_numbers_pandas_reads(tmp_path):
     """`fpfm run` computes a run's statistics from its trace file without pandas."""
-    from fpfm_cli.trace import read_trace, trace_columns
+    from fpfm_cli.results.trace import read_trace, trace_columns
 
     exp = _experiment("per_beam")
     runner.simulate(runner.RunJob(exp, "fis", 2, tmp_path))

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from fpfm_cli.catalog import bundled, resolve_experiment
-from fpfm_cli.errors import FpfmError
+from fpfm_cli.experiment.catalog import bundled, resolve_experiment
+from fpfm_cli.runtime.errors import FpfmError
 
 PAPER = {"narrow_passage", "close_obstacles", "local_minimum_line", "local_minimum_sine"}
 REPO = Path(__file__).resolve().parents[1]

@@ -15,11 +15,11 @@ from conftest import MINIMAL
 from typer.main import get_command
 from typer.testing import CliRunner
 
-from fpfm_cli import schema_doc
-from fpfm_cli.cli import app
+from fpfm_cli.cli.app import app
 from fpfm_cli.config.fis import default_fis, spec_to_dict
-from fpfm_cli.errors import FpfmError
-from fpfm_cli.loading import load_experiment
+from fpfm_cli.experiment import schema_doc
+from fpfm_cli.experiment.loading import load_experiment
+from fpfm_cli.runtime.errors import FpfmError
 
 # pydantic's wording (its message templates for the types the schema uses), never shown
 PYDANTIC_WORDS = (
@@ -246,8 +246,8 @@ def test_scene_draws_before_anything_runs(tmp_path: Path, monkeypatch, write_yam
 def test_scene_draws_each_start_pose(write_yaml) -> None:
     from matplotlib.patches import Circle
 
-    from fpfm_cli.analysis.scene_plot import plot_scene
-    from fpfm_cli.scene import build_scene, geometry_record
+    from fpfm_cli.experiment.scene import build_scene, geometry_record
+    from fpfm_cli.report.scene_plot import plot_scene
 
     exp = load_experiment(write_yaml(MINIMAL))
     built = build_scene(exp)
@@ -281,6 +281,6 @@ def test_scene_of_a_bad_file_is_one_line(cli, write_yaml) -> None:
      (1e-5, "1e-05"), (3, "3"), ("nearest", "nearest")],
 )  # fmt: skip
 def test_settings_read_as_written(value, text) -> None:
-    from fpfm_cli.analysis.markdown import number
+    from fpfm_cli.runtime.text import number
 
     assert number(value) == text

@@ -13,10 +13,11 @@ from conftest import MINIMAL
 from test_compare import study_app
 from typer.testing import CliRunner
 
-from fpfm_cli import cluster, sweep
-from fpfm_cli.errors import FpfmError, Interrupted
-from fpfm_cli.loading import parse_experiment
-from fpfm_cli.runner import RunJob
+from fpfm_cli.experiment.loading import parse_experiment
+from fpfm_cli.runs import dask_engine as cluster
+from fpfm_cli.runs.runner import RunJob
+from fpfm_cli.runtime.errors import FpfmError, Interrupted
+from fpfm_cli.studies import sweep
 
 pytest.importorskip("distributed")
 

@@ -13,15 +13,16 @@ import typer
 from conftest import MINIMAL
 from typer.testing import CliRunner
 
-from fpfm_cli.analysis import compare, compare_report, stats
-from fpfm_cli.study_cli import compare as compare_command
-from fpfm_cli.study_cli import sweep as sweep_command
+from fpfm_cli.analysis import compare, stats
+from fpfm_cli.cli.study import compare as compare_command
+from fpfm_cli.cli.study import sweep as sweep_command
+from fpfm_cli.report import compare_report
 
 DIFF = compare.difference_name("fis", "fixed")  # compare.csv's paired differences FIS − fixed
 
 
 def study_app() -> typer.Typer:
-    """A small app mounting `compare` and `sweep` as fpfm_cli.cli does."""
+    """A small app mounting `compare` and `sweep` as fpfm_cli.cli.app does."""
     app = typer.Typer(pretty_exceptions_enable=False)
     app.command()(compare_command)
     app.command()(sweep_command)
@@ -41,7 +42,7 @@ def compared(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     `fpfm run` per controller (its YAML's two runs)."""
     import yaml
 
-    from fpfm_cli.cli import app
+    from fpfm_cli.cli.app import app
 
     root = tmp_path_factory.mktemp("compare")
     path = root / "mini.yaml"

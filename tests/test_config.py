@@ -9,8 +9,8 @@ import pytest
 import yaml
 from conftest import MINIMAL
 
-from fpfm_cli.errors import FpfmError
-from fpfm_cli.loading import load_experiment
+from fpfm_cli.experiment.loading import load_experiment
+from fpfm_cli.runtime.errors import FpfmError
 
 
 def with_(path: str, value):
@@ -181,7 +181,7 @@ def test_a_fis_override_survives_resolving(cli, write_yaml):
 
 
 def test_every_bundled_experiment_validates(cli):
-    from fpfm_cli.catalog import bundled
+    from fpfm_cli.experiment.catalog import bundled
 
     names = list(bundled())
     assert "narrow_passage" in names

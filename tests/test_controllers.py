@@ -15,14 +15,16 @@ import pandas as pd
 import pytest
 from conftest import MINIMAL
 
-from fpfm_cli import controllers, runner
-from fpfm_cli.cli_core import execute
+from fpfm_cli.cli.common import execute
 from fpfm_cli.config import Experiment
-from fpfm_cli.errors import FpfmError
+from fpfm_cli.experiment import controllers
+from fpfm_cli.experiment.loading import parse_experiment
+from fpfm_cli.experiment.scene import Scene, build_scene
 from fpfm_cli.interfaces import Command, Observation
-from fpfm_cli.loading import parse_experiment
-from fpfm_cli.scene import Scene, build_scene
-from fpfm_cli.trace import REQUIRED
+from fpfm_cli.results.summary import summary_record
+from fpfm_cli.results.trace import REQUIRED
+from fpfm_cli.runs import runner
+from fpfm_cli.runtime.errors import FpfmError
 
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLE = "examples.my_controller:make"
@@ -83,7 +85,7 @@ def test_compare_refuses_a_single_controller_with_nothing_to_compare_to(cli, wri
 def test_the_compare_console_table_never_cuts_a_label(width):
     from rich.console import Console
 
-    from fpfm_cli.study_cli import compare_console_table
+    from fpfm_cli.cli.study import compare_console_table
 
     row = dict(successes=6, robot_runs=6, collision_runs=0, runs=2, longest_stuck_mean=12.25,
                longest_stuck_worst=20.0, omega_reversals_per_s_mean=0.125,
@@ -215,7 +217,7 @@ def test_one_controller_has_one_name_from_python_and_the_cli(cli, write_yaml, tm
 
 
 NAMED = (
-    "from fpfm_cli.controllers import ControllerEntry, CONTROLLERS\n"
+    "from fpfm_cli.experiment.controllers import ControllerEntry, CONTROLLERS\n"
     "make = ControllerEntry(CONTROLLERS['fis'].factory, label='mine', name='named_ctl:make')\n"
 )
 
@@ -234,7 +236,7 @@ def test_an_entry_s_own_name_is_its_name_wherever_it_is_imported_from(tmp_path, 
 
 
 def test_controllers_options_name_each_controller_as_its_runs_are_stored(tmp_path, monkeypatch):
-    from fpfm_cli.study_cli import parse_controllers
+    from fpfm_cli.cli.study import parse_controllers
 
     (tmp_path / "named_ctl.py").write_text(NAMED)
     (tmp_path / "reexport_ctl.py").write_text("from named_ctl import make as renamed\n")
@@ -261,7 +263,7 @@ def test_builtin_controllers_log_exactly_what_they_declare():
 def test_formation_pairs_are_robot_numbers_in_python_and_summary(tmp_path):
     exp = parse_experiment(MINIMAL, "mini")
     entry = runner.simulate(runner.RunJob(exp, "fis", 1, None))
-    record = runner.summary_record(exp, "mini", [entry])
+    record = summary_record(exp, "mini", [entry])
     pairs = build_scene(exp).pairs
     stored = record["geometry"]["formation_pairs"]
     assert [p[:2] for p in stored] == pairs[:, :2].tolist() == [[1, 2], [1, 3], [2, 3]]
@@ -290,7 +292,7 @@ def test_the_schema_default_is_a_registry_entry():
 
 
 def _stats(stuck: float) -> dict:
-    from fpfm_cli.analysis.metrics import STAT_KEYS
+    from fpfm_cli.results.metrics import STAT_KEYS
 
     return dict.fromkeys(STAT_KEYS, 0.0) | {
         "robot": 1, "collided": False, "success": True, "stuck_time": stuck,
@@ -299,7 +301,8 @@ def _stats(stuck: float) -> dict:
 
 
 def test_three_controllers_pair_the_first_with_each_other():
-    from fpfm_cli.analysis import compare, compare_report
+    from fpfm_cli.analysis import compare
+    from fpfm_cli.report import compare_report
 
     rng = np.random.default_rng(3)
     stuck = {"a": rng.uniform(0, 5, 12), "b": rng.uniform(0, 5, 12), "c": rng.uniform(0, 5, 12)}

@@ -209,7 +209,7 @@ def test_a_stale_lock_is_taken_over(tmp_path: Path) -> None:
 def test_full_disk_names_the_file_and_keeps_the_previous_result(
     cli, tmp_path: Path, monkeypatch
 ) -> None:
-    from fpfm_cli import trace
+    from fpfm_cli.results import trace
 
     exp = _write(tmp_path, "s", duration=1.0, runs=2)
     out = tmp_path / "out"

@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 from pydantic import ValidationError
 from typer.testing import CliRunner
 
+from fpfm_cli.cli.fis import fis_app
 from fpfm_cli.config.fis import (
     INPUT_NAMES,
     OUTPUT_NAMES,
@@ -26,8 +27,7 @@ from fpfm_cli.config.fis import (
     spec_to_dict,
 )
 from fpfm_cli.control.fis import FastFis
-from fpfm_cli.control.fis_reference import ReferenceFis
-from fpfm_cli.fis_cli import fis_app
+from fpfm_cli.control.fis_skfuzzy import ReferenceFis
 
 pytestmark = pytest.mark.filterwarnings(  # scikit-fuzzy 0.5.0 on numpy >= 2.4
     "ignore:Passing more than 2 positional arguments:DeprecationWarning"

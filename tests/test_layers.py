@@ -1,8 +1,10 @@
 """The import layers of docs/architecture.md, checked from the code itself (ast, no imports).
 
-A module may import (at run time: ``if TYPE_CHECKING:`` blocks are annotations only) from its
-own layer and the layers listed for it; sim/ and control/ share only ``interfaces``;
-matplotlib is imported only in analysis/; importing ``fpfm_cli.config`` never loads numba.
+Each folder of ``fpfm_cli`` is one layer; a module may import (at run time: ``if
+TYPE_CHECKING:`` blocks are annotations only) from its own folder and the folders below it in
+``LAYERS``; ``sim/`` and ``control/`` never import each other and share only
+``interfaces.py``; matplotlib is imported only in ``report/``; importing ``fpfm_cli.config``
+never loads numba.
 """
 
 from __future__ import annotations
@@ -16,50 +18,30 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "fpfm_cli"
 
-# layer -> its modules, by dotted prefix under fpfm_cli ("" is the package itself)
-MODULES_OF = {
-    "base": ("", "errors", "io", "optional", "arithmetic", "interfaces", "data", "provenance",
-             "kernels"),
-    "kernel_build": ("kernel_build",),
-    "config": ("config",),
-    "catalog": ("catalog", "limits", "schema_doc"),
-    "sim": ("sim",),
-    "control": ("control",),
-    "scene": ("scene",),
-    "controllers": ("controllers",),
-    "loading": ("loading",),
-    "trace": ("trace",),
-    "analysis": ("analysis",),
-    "runner": ("runner",),
-    "studies": ("stored_run", "replay", "sweep", "outputs", "store", "ros", "cluster", "tune"),
-    "cli_core": ("cli_core",),
-    "commands": ("cli", "study_cli", "fis_cli", "media_cli", "tune_cli", "__main__"),
-}  # fmt: skip
-# layer -> the layers it may import from (besides itself)
-BELOW = {
-    "base": (),
-    "config": (),
-    "catalog": ("base", "config"),
-    "sim": ("base",),
-    "control": ("base", "config"),
-    "kernel_build": ("base", "sim", "control"),  # run as a program by kernels, never imported
-    "scene": ("base", "config", "sim"),
-    "controllers": ("base", "config", "control", "trace"),
-    "loading": ("base", "config", "catalog", "sim", "scene", "controllers"),
-    "trace": ("base",),
-    "analysis": ("base", "config", "trace"),
-    "runner": ("base", "config", "catalog", "sim", "control", "scene", "controllers", "loading",
-               "trace", "analysis"),
-    "studies": ("base", "config", "catalog", "sim", "control", "scene", "controllers", "loading",
-                "trace", "analysis", "runner"),
-    "cli_core": ("base", "config", "catalog", "controllers", "loading", "runner"),
-    "commands": ("base", "config", "catalog", "sim", "control", "scene", "controllers",
-                 "loading", "trace", "analysis", "runner", "studies", "cli_core"),
-}  # fmt: skip
-MOUNTS = {
-    "cli": {"study_cli", "fis_cli", "media_cli", "tune_cli"},
-    "__main__": {"cli"},
-}  # the app's parts
+# bottom to top: a layer imports only from the layers before it (and itself)
+LAYERS = (
+    "runtime",  # kernels, files, errors and signals, provenance, optional extras
+    "interfaces",  # Observation and Command: the seam between sim/ and control/
+    "config",  # the schema: pydantic models only
+    "sim",  # the world: geometry, LiDAR, unicycle, contact, comms, the step loop
+    "control",  # perception, Eqs. (1)-(4), the FIS
+    "experiment",  # names -> files, loading, checks, limits, the scene, the controller registry
+    "results",  # the results folder's format: traces, statistics, summary.json, store
+    "runs",  # seeded runs: jobs, simulation, engines (inline, pool, Dask)
+    "analysis",  # numbers over runs: intervals, tests, Tables 1-2, compare's measures
+    "studies",  # use-cases: run, compare, sweep, tune, replay
+    "ros",  # ROS 2 bags: export and scoring
+    "report",  # rendering: markdown, report.md, figures, animation
+    "cli",  # the typer app: parse, call, print
+)
+RANK = {name: rank for rank, name in enumerate(LAYERS)}
+APART = {frozenset({"sim", "control"})}  # same rank in spirit: never import each other
+TOP_LEVEL = {"": "runtime", "interfaces": "interfaces", "data": "runtime", "__main__": "cli"}
+MOUNTS = {"app": {"study", "fis", "media", "tune", "common"}, "__main__": {"app"}}  # the app
+
+
+# a program that runtime.kernels runs in a subprocess to build the kernels; nothing imports it
+PROGRAMS = {"runtime.kernel_build"}
 
 
 def _module(path: Path) -> str:
@@ -68,15 +50,12 @@ def _module(path: Path) -> str:
 
 
 def _layer(module: str) -> str:
-    """The layer of a module (``""`` is the package itself); longest prefix wins."""
-    best, length = None, -1
-    for name, prefixes in MODULES_OF.items():
-        for prefix in prefixes:
-            hit = module == prefix or (prefix != "" and module.startswith(prefix + "."))
-            if hit and len(prefix) > length:
-                best, length = name, len(prefix)
-    assert best is not None, f"fpfm_cli.{module} is in no layer of tests/test_layers.py"
-    return best
+    """The layer of a module: its folder, or TOP_LEVEL's entry for the package's own modules."""
+    if module in TOP_LEVEL:
+        return TOP_LEVEL[module]
+    folder = module.split(".")[0]
+    assert folder in RANK, f"fpfm_cli.{module} is in no layer of tests/test_layers.py"
+    return folder
 
 
 def _type_checking(node: ast.If) -> bool:
@@ -130,39 +109,43 @@ def test_every_module_has_a_layer() -> None:
         _layer(module)
 
 
+def test_every_folder_is_a_layer() -> None:
+    folders = {p.name for p in PACKAGE.iterdir() if p.is_dir() and p.name != "__pycache__"}
+    assert folders - {"data"} == set(LAYERS) - {"interfaces"}
+
+
 @pytest.mark.parametrize("module", sorted(MODULES))
 def test_imports_point_down(module: str) -> None:
     layer = _layer(module)
-    allowed = {layer, *BELOW[layer]}
+    if module in PROGRAMS:
+        return
     for name in GRAPH[module]:
         target = _internal(name)
-        if target is None or target == module:
+        if target is None or target == module or target == "":
             continue
         target_layer = _layer(target)
-        if layer == "commands" and target_layer == "commands":
-            assert target in MOUNTS.get(module, set()), (
-                f"{module} imports the command group {target}"
-            )
+        if layer == "cli" and target_layer == "cli":
+            if target == "cli":  # the folder itself (``from fpfm_cli.cli import media``)
+                continue
+            mounted = MOUNTS.get(module.removeprefix("cli."), {"common"})
+            assert target.removeprefix("cli.") in mounted, f"{module} imports {target}"
             continue
-        assert target_layer in allowed, (
-            f"fpfm_cli.{module} ({layer}) imports fpfm_cli.{target} ({target_layer})"
-        )
+        where = f"fpfm_cli.{module} ({layer}) imports fpfm_cli.{target} ({target_layer})"
+        assert frozenset({layer, target_layer}) not in APART, where
+        assert RANK[target_layer] <= RANK[layer], where
 
 
-def test_matplotlib_only_in_analysis() -> None:
+def test_matplotlib_only_in_report() -> None:
     for module, names in GRAPH.items():
         if any(n == "matplotlib" or n.startswith("matplotlib.") for n in names):
-            assert _layer(module) == "analysis", f"fpfm_cli.{module} imports matplotlib"
+            assert _layer(module) == "report", f"fpfm_cli.{module} imports matplotlib"
 
 
 def test_config_imports_nothing_else_of_fpfm() -> None:
     for module, names in GRAPH.items():
         if _layer(module) == "config":
-            others = (
-                {_internal(n) for n in names}
-                - {None}
-                - {m for m in MODULES if _layer(m) == "config"}
-            )
+            others = {_internal(n) for n in names} - {None, ""}
+            others = {m for m in others if m is not None and _layer(m) != "config"}
             assert not others, f"fpfm_cli.{module} imports {others}"
 
 

@@ -13,7 +13,8 @@ from hypothesis import strategies as st
 from pydantic import ValidationError
 
 from fpfm_cli.analysis import tables
-from fpfm_cli.analysis.metrics import (
+from fpfm_cli.analysis.paper_values import load_paper_reference
+from fpfm_cli.results.metrics import (
     STAT_KEYS,
     MetricSettings,
     accuracy,
@@ -22,8 +23,7 @@ from fpfm_cli.analysis.metrics import (
     pairwise_distances,
     robot_statistics,
 )
-from fpfm_cli.analysis.reference import load_paper_reference
-from fpfm_cli.trace import COLUMNS as TRACE_COLUMNS
+from fpfm_cli.results.trace import COLUMNS as TRACE_COLUMNS
 
 DT = 0.1
 TRIANGLE = [[1, 2, 0.5], [1, 3, 0.5], [2, 3, 0.5]]

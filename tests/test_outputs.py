@@ -13,8 +13,8 @@ import yaml
 from conftest import MINIMAL
 
 from fpfm_cli import _private
-from fpfm_cli.errors import FpfmError
-from fpfm_cli.outputs import FolderLock, Staged, locked, recover, transaction
+from fpfm_cli.results.transaction import FolderLock, Staged, locked, recover, transaction
+from fpfm_cli.runtime.errors import FpfmError
 
 
 def test_a_held_lock_refuses_a_second_holder_naming_the_pid(tmp_path: Path) -> None:
@@ -90,7 +90,7 @@ def _sweep(cli, exp: Path, out: Path):
 
 
 def test_a_sweep_keeps_finished_cells_and_resumes(cli, tmp_path: Path, monkeypatch) -> None:
-    from fpfm_cli import runner
+    from fpfm_cli.runs import runner
 
     exp = tmp_path / "mini.yaml"
     exp.write_text(yaml.safe_dump(MINIMAL | {"duration": 2.0}))

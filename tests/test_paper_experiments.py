@@ -18,11 +18,12 @@ import pandas as pd
 import pytest
 from claims import below, mean_interval, median_interval, rate_interval, within
 
-from fpfm_cli import runner
-from fpfm_cli.analysis.metrics import MetricSettings, formation_timeline
-from fpfm_cli.analysis.reference import load_paper_reference
+from fpfm_cli.analysis.paper_values import load_paper_reference
 from fpfm_cli.analysis.tables import table1, table2
-from fpfm_cli.loading import load_experiment
+from fpfm_cli.experiment.loading import load_experiment
+from fpfm_cli.results.metrics import MetricSettings, formation_timeline
+from fpfm_cli.results.summary import summary_record
+from fpfm_cli.runs import runner
 
 N_RUNS = 40  # per experiment: enough for the intervals below to decide every claim
 NAMES = ("narrow_passage", "close_obstacles", "local_minimum_line", "local_minimum_sine")
@@ -34,7 +35,7 @@ def _run(name: str, out: Path, seed: int) -> dict:
     exp = load_experiment(name).model_copy(update={"seed": seed, "runs": N_RUNS})
     jobs = [runner.RunJob(exp, "fis", k, out / name) for k in range(1, N_RUNS + 1)]
     results = runner.execute(jobs, workers=2)
-    return runner.summary_record(exp, name, results) | {"out": out / name}
+    return summary_record(exp, name, results) | {"out": out / name}
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fpfm_cli.analysis.plots import plot_pairwise_distance, plot_trajectories
+from fpfm_cli.report.plots import plot_pairwise_distance, plot_trajectories
 from tests.test_metrics import geometry, make_trace
 
 

@@ -21,8 +21,8 @@ AVX2 = {
 RUN = """
 import sys
 from pathlib import Path
-from fpfm_cli import runner
-from fpfm_cli.loading import load_experiment
+from fpfm_cli.runs import runner
+from fpfm_cli.experiment.loading import load_experiment
 exp = load_experiment("narrow_passage")
 for controller in ("fis", "fixed"):
     runner.simulate(runner.RunJob(exp, controller, 1, Path(sys.argv[1])))

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from test_report import GEOMETRY, synthetic_run
 
-from fpfm_cli.analysis.metrics import MetricSettings, robot_statistics
-from fpfm_cli.analysis.report import build_report
+from fpfm_cli.report.paper_report import build_report
+from fpfm_cli.results.metrics import MetricSettings, robot_statistics
 
 
 def experiment(folder: Path, runs: int) -> Path:

@@ -12,9 +12,9 @@ import pytest
 import yaml
 from conftest import MINIMAL
 
-from fpfm_cli import runner
-from fpfm_cli.loading import parse_experiment
-from fpfm_cli.scene import build_scene
+from fpfm_cli.experiment.loading import parse_experiment
+from fpfm_cli.experiment.scene import build_scene
+from fpfm_cli.runs import runner
 from fpfm_cli.sim.lidar import LidarModel
 
 pytest.importorskip("rosbags")
@@ -40,7 +40,7 @@ def exported(tmp_path_factory):
     """The experiment run once, exported; plus the run simulated again in memory."""
     from typer.testing import CliRunner
 
-    from fpfm_cli.cli import app
+    from fpfm_cli.cli.app import app
 
     root = tmp_path_factory.mktemp("export")
     (root / "bagged.yaml").write_text(yaml.safe_dump(EXPERIMENT))
@@ -58,7 +58,7 @@ def exported(tmp_path_factory):
 
 def _memory_trace(exp):
     """The run at full precision (the CSV trace holds 12 digits)."""
-    from fpfm_cli.trace import MemoryTrace
+    from fpfm_cli.results.trace import MemoryTrace
 
     sink = MemoryTrace(exp.n_robots)
     runner.run_into(exp, "fis", 1, sink)

@@ -11,8 +11,8 @@ import pytest
 import yaml
 from conftest import MINIMAL
 
-from fpfm_cli.loading import parse_experiment
-from fpfm_cli.scene import build_scene
+from fpfm_cli.experiment.loading import parse_experiment
+from fpfm_cli.experiment.scene import build_scene
 
 pytest.importorskip("rosbags")
 

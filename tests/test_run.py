@@ -11,11 +11,12 @@ from conftest import MINIMAL
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from fpfm_cli import controllers, runner
+from fpfm_cli.experiment import controllers
+from fpfm_cli.experiment.loading import parse_experiment
+from fpfm_cli.experiment.scene import build_scene
 from fpfm_cli.interfaces import Observation
-from fpfm_cli.loading import parse_experiment
-from fpfm_cli.scene import build_scene
-from fpfm_cli.trace import COLUMNS
+from fpfm_cli.results.trace import COLUMNS
+from fpfm_cli.runs import runner
 
 
 def test_jobs_1_and_2_write_byte_identical_traces(cli, write_yaml, tmp_path):
@@ -118,7 +119,7 @@ def test_each_robot_uses_only_its_own_inputs():
 def test_an_interrupted_trace_leaves_nothing_behind(tmp_path):
     import pytest
 
-    from fpfm_cli.trace import TraceWriter
+    from fpfm_cli.results.trace import TraceWriter
 
     path = tmp_path / "runs" / "fis-seed1.csv"
     with pytest.raises(KeyboardInterrupt), TraceWriter(path, 2) as sink:
@@ -147,8 +148,8 @@ def test_progress_counts_every_step_in_and_out_of_process():
 
 
 def test_targets_do_not_depend_on_how_many_steps_are_computed_at_once():
-    from fpfm_cli.catalog import resolve_experiment
-    from fpfm_cli.loading import load_experiment
+    from fpfm_cli.experiment.catalog import resolve_experiment
+    from fpfm_cli.experiment.loading import load_experiment
 
     scene = build_scene(load_experiment(resolve_experiment("local_minimum_sine")))
     t = np.arange(0, 1600) * 0.1

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fpfm_cli.loading import load_experiment
-from fpfm_cli.scene import build_scene
+from fpfm_cli.experiment.loading import load_experiment
+from fpfm_cli.experiment.scene import build_scene
 from fpfm_cli.sim.geometry import distance_to_shapes
 
 

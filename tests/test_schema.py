@@ -9,8 +9,8 @@ from typing import Any
 
 import pytest
 
-from fpfm_cli import schema_doc
 from fpfm_cli.config import Experiment
+from fpfm_cli.experiment import schema_doc
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 

@@ -10,8 +10,8 @@ from types import SimpleNamespace
 import pytest
 from conftest import MINIMAL
 
-from fpfm_cli import outputs
-from fpfm_cli.outputs import FolderLock
+from fpfm_cli.results import transaction as outputs
+from fpfm_cli.results.transaction import FolderLock
 
 
 @pytest.fixture

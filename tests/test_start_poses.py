@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from fpfm_cli import runner
-from fpfm_cli.analysis.metrics import error_series
-from fpfm_cli.analysis.reference import load_paper_reference
-from fpfm_cli.loading import load_experiment
-from fpfm_cli.scene import build_scene, geometry_record
-from fpfm_cli.trace import read_trace
+from fpfm_cli.analysis.paper_values import load_paper_reference
+from fpfm_cli.experiment.loading import load_experiment
+from fpfm_cli.experiment.scene import build_scene, geometry_record
+from fpfm_cli.results.metrics import error_series
+from fpfm_cli.results.trace import read_trace
+from fpfm_cli.runs import runner
 
 SEEDS = range(1, 6)
 

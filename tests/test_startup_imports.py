@@ -40,13 +40,13 @@ loaded = {}
 def phase(name, argv=None):
     if argv is not None:
         try:
-            fpfm_cli.cli.app(argv)
+            fpfm_cli.cli.app.app(argv)
         except SystemExit as exc:
             assert not exc.code, (argv, exc.code)
     loaded[name] = sorted(WATCHED & {m.partition(".")[0] for m in sys.modules})
 
 
-import fpfm_cli.cli
+import fpfm_cli.cli.app
 
 phase("import")
 phase("--help", ["--help"])

@@ -14,11 +14,11 @@ import pandas as pd
 import pytest
 from conftest import MINIMAL
 
-from fpfm_cli import store
-from fpfm_cli.analysis.metrics import STAT_KEYS
-from fpfm_cli.analysis.results import KEY, load_store, settings_hash, summary_settings
-from fpfm_cli.loading import expanded, load_experiment, parse_experiment
-from fpfm_cli.trace import file_sha256
+from fpfm_cli.experiment.loading import expanded, load_experiment, parse_experiment
+from fpfm_cli.results import store
+from fpfm_cli.results.folder import KEY, load_store, settings_hash, summary_settings
+from fpfm_cli.results.metrics import STAT_KEYS
+from fpfm_cli.results.trace import file_sha256
 
 SHORT = MINIMAL | {"duration": 1.0, "runs": 2}
 
@@ -411,7 +411,7 @@ def test_a_store_of_another_format_is_refused_in_one_line(cli, tmp_path, damage,
     damage(pd.read_parquet(path)).to_parquet(path)
     result = cli("report", folder)
     assert result.exit_code == 2
-    from fpfm_cli.analysis.results import REBUILD
+    from fpfm_cli.results.folder import REBUILD
 
     assert result.output.strip().replace("\n", "") == f"error: {path}: {message}{REBUILD}"
 
@@ -443,7 +443,7 @@ def test_a_damaged_store_is_refused_before_any_run(cli, write_yaml, tmp_path, mo
     def no_runs(*_args, **_kwargs):
         raise AssertionError("the runs started")
 
-    monkeypatch.setattr("fpfm_cli.cli.execute", no_runs)
+    monkeypatch.setattr("fpfm_cli.cli.app.execute", no_runs)
     result = cli("run", exp, "--seed", "3", "--jobs", "1", "--out", out)
     assert result.exit_code == 2, result.output
     assert "a Parquet results store" in result.output
@@ -474,7 +474,7 @@ def test_written_out_derived_settings_share_the_hash_and_only_real_differences_a
 
 
 def test_the_settings_a_yaml_changed_are_listed_before_those_derived_from_them():
-    from fpfm_cli.analysis.store_report import differences
+    from fpfm_cli.report.store_report import differences
 
     base, moved = expanded(_experiment()), expanded(_experiment(controller={"r_obs": 0.25}))
     found = differences(moved, base)
@@ -483,7 +483,7 @@ def test_the_settings_a_yaml_changed_are_listed_before_those_derived_from_them()
 
 
 def test_run_numbers_are_written_as_ranges():
-    from fpfm_cli.analysis.store_report import run_ranges, runs_text
+    from fpfm_cli.report.store_report import run_ranges, runs_text
 
     assert run_ranges([8, 1, 2, 3, 5, 7]) == "1–3, 5, 7–8"
     assert runs_text([4]) == "1 (run 4)"

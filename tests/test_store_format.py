@@ -1,4 +1,4 @@
-"""The results store's files are those pandas wrote (docs/results.md): ``fpfm_cli.store`` writes
+"""The results store's files are those pandas wrote (docs/results.md): ``results.store`` writes
 them with pyarrow and the csv module, and a second writer, pandas itself
 (``DataFrame.astype`` to the documented column types, ``to_parquet``, ``to_csv``), gives the
 same Parquet schema, pandas metadata and format version, the same values in the same order, and
@@ -17,9 +17,10 @@ import pytest
 import yaml
 from conftest import MINIMAL
 
-from fpfm_cli import store
-from fpfm_cli.analysis.metrics import STAT_KEYS
-from fpfm_cli.analysis.results import (
+from fpfm_cli.experiment.catalog import bundled
+from fpfm_cli.experiment.loading import expanded, load_experiment, parse_experiment
+from fpfm_cli.results import store
+from fpfm_cli.results.folder import (
     COLUMNS,
     FORMAT,
     FORMAT_KEY,
@@ -28,8 +29,7 @@ from fpfm_cli.analysis.results import (
     load_store,
     settings_hash,
 )
-from fpfm_cli.catalog import bundled
-from fpfm_cli.loading import expanded, load_experiment, parse_experiment
+from fpfm_cli.results.metrics import STAT_KEYS
 
 ORIGIN = {
     "command": "test",
@@ -97,7 +97,7 @@ def _expected_rows(exp, name: str, entries: list[dict]) -> list[dict]:
 
 @pytest.fixture
 def written(tmp_path, monkeypatch) -> tuple[Path, Path, Path, Path]:
-    """(results.parquet, results.csv) of fpfm_cli.store after two appends, and pandas' twins."""
+    """(results.parquet, results.csv) of results.store after two appends, and pandas' twins."""
     monkeypatch.setattr(store, "_origin", lambda *_args: dict(ORIGIN))
     exp = parse_experiment(MINIMAL, "mini.yaml")
     first = [_entry("fixed", 2, 0), _entry("fis", 1, 1), _entry("fis", 3, 2)]

@@ -18,13 +18,15 @@ from conftest import MINIMAL
 from test_compare import study_app
 from typer.testing import CliRunner
 
-from fpfm_cli import controllers, sweep
-from fpfm_cli.analysis import compare, stats, store_report, sweep_report
-from fpfm_cli.analysis.markdown import number
-from fpfm_cli.analysis.metrics import RUN_VALUE, STAT_KEYS
+from fpfm_cli.analysis import compare, stats
 from fpfm_cli.config.fis import default_fis
-from fpfm_cli.errors import FpfmError
-from fpfm_cli.loading import expanded, parse_experiment
+from fpfm_cli.experiment import controllers
+from fpfm_cli.experiment.loading import expanded, parse_experiment
+from fpfm_cli.report import store_report, sweep_report
+from fpfm_cli.results.metrics import RUN_VALUE, STAT_KEYS
+from fpfm_cli.runtime.errors import FpfmError
+from fpfm_cli.runtime.text import number
+from fpfm_cli.studies import sweep
 
 TWO_POSTS = copy.deepcopy(MINIMAL) | {"world": {"obstacles": [
     {"type": "circle", "center": [1.5, 0.4], "radius": 0.1},
@@ -644,7 +646,7 @@ def test_six_long_axes_get_a_folder_name_that_fits_and_run(study, write_yaml, tm
 def test_a_sweep_folder_that_cannot_be_made_fails_before_any_run(
     study, write_yaml, tmp_path, monkeypatch
 ):
-    from fpfm_cli import runner
+    from fpfm_cli.runs import runner
 
     ran = []
     monkeypatch.setattr(runner, "simulate_batch", lambda jobs, *args: ran.extend(jobs) or [])
@@ -658,7 +660,7 @@ def test_a_sweep_folder_that_cannot_be_made_fails_before_any_run(
 
 
 def test_a_sweep_with_every_cell_kept_starts_no_runs(study, write_yaml, tmp_path, monkeypatch):
-    from fpfm_cli import study_cli
+    from fpfm_cli.cli import study as study_cli
 
     args = ("sweep", write_yaml(TWO_POSTS), "--vary", "comms.delay=0,0.2", "--controllers",
             "fis", "--runs", "1", "--jobs", "1", "--out", tmp_path)  # fmt: skip

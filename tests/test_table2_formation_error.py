@@ -13,8 +13,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fpfm_cli.analysis.metrics import error_series
-from fpfm_cli.analysis.reference import load_paper_reference
+from fpfm_cli.analysis.paper_values import load_paper_reference
+from fpfm_cli.results.metrics import error_series
 from tests.test_metrics import geometry, make_trace
 
 BODY = 0.21  # two TurtleBot3 Burgers touch at this centre distance

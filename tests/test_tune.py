@@ -15,10 +15,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from fpfm_cli import tune
-from fpfm_cli.loading import load_experiment, parse_experiment
-from fpfm_cli.runner import RunJob, simulate
-from fpfm_cli.tune_cli import tune as tune_command
+from fpfm_cli.cli.tune import tune as tune_command
+from fpfm_cli.experiment.loading import load_experiment, parse_experiment
+from fpfm_cli.runs.runner import RunJob, simulate
+from fpfm_cli.studies import tune
 
 optuna = pytest.importorskip("optuna")
 

@@ -11,10 +11,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from fpfm_cli import schema_doc
-from fpfm_cli.analysis.scene_plot import plot_formation
 from fpfm_cli.config import Formation
-from fpfm_cli.io import atomic_savefig, atomic_write_text
+from fpfm_cli.experiment import schema_doc
+from fpfm_cli.report.scene_plot import plot_formation
+from fpfm_cli.runtime.files import atomic_savefig, atomic_write_text
 from fpfm_cli.sim.formation import formation_offsets, formation_pairs
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"

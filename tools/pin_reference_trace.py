@@ -6,7 +6,7 @@ Run it only when behaviour changes on purpose, and say why in the commit::
 
 The run: the bundled narrow_passage with ``duration: 60`` (the robots enter the passage at
 ~45 s), run 1 of the experiment's seed, the ``fis`` controller. ``reference_trace.libm``
-records the libm fingerprint of the machine that pinned it (``fpfm_cli.arithmetic``), so
+records the libm fingerprint of the machine that pinned it (``fpfm_cli.runtime.arithmetic``), so
 the test can tell a platform whose arithmetic differs from a regression.
 """
 
@@ -22,7 +22,7 @@ sys.path.insert(0, str(REPO / "tests"))
 
 from reference_run import REFERENCE, REFERENCE_LIBM, run_reference  # noqa: E402
 
-from fpfm_cli.arithmetic import libm_fingerprint  # noqa: E402
+from fpfm_cli.runtime.arithmetic import libm_fingerprint  # noqa: E402
 
 
 def main() -> None:

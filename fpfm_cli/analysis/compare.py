@@ -35,7 +35,7 @@ from typing import Any
 import pandas as pd
 
 from fpfm_cli.analysis import stats, tables
-from fpfm_cli.analysis.metrics import worst_robot
+from fpfm_cli.results.metrics import worst_robot
 
 STALL = 5.0  # s: a stuck episode longer than this is a stall
 JITTER_NOTE = (

@@ -12,7 +12,7 @@ from typing import Any
 
 import pandas as pd
 
-from fpfm_cli.analysis.metrics import accuracy
+from fpfm_cli.results.metrics import accuracy
 
 TABLE1 = ("max_E_t", "avg_E_t", "accuracy_t")
 TABLE2 = ("min_E_f", "max_E_f", "avg_E_f", "accuracy_f")

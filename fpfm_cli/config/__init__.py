@@ -1,7 +1,7 @@
 """The experiment schema (pydantic models only): one YAML file describes one experiment.
 
 Pure data: importing it loads pydantic and numpy, never numba, the simulator, the controller
-or the analysis. Reading and checking a file is :mod:`fpfm_cli.loading`.
+or the analysis. Reading and checking a file is :mod:`fpfm_cli.experiment.loading`.
 """
 
 from fpfm_cli.config.experiment import ControllerSpec, Experiment, Formation, Gains

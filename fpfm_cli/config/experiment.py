@@ -285,7 +285,7 @@ class ControllerSpec(Strict):
     @field_validator("kind")
     @classmethod
     def _kind_form(cls, kind: str) -> str:
-        # the registry (fpfm_cli.controllers) is checked when the experiment is loaded
+        # the registry (fpfm_cli.experiment.controllers) is checked when the experiment is loaded
         if not (NAME.match(kind) or SPEC.match(kind)):
             raise ValueError(f"expected a controller name or package.module:attr, found {kind!r}")
         return kind

@@ -5,7 +5,7 @@ The FIS (Section 3.2, rules in Figure 4) maps the four distances ``d_tar``, ``d_
 Eq. (4) with min AND, min implication, max aggregation and centroid defuzzification.
 
 :class:`FastFis` computes exactly what scikit-fuzzy's ``ControlSystemSimulation``
-computes (see :mod:`fpfm_cli.control.fis_reference`), batched over robots:
+computes (see :mod:`fpfm_cli.control.fis_skfuzzy`), batched over robots:
 
 * every membership function is sampled on ``resolution`` points of its universe and an
   input's membership is the linear interpolation of those samples (``np.interp``);

@@ -1,7 +1,7 @@
 """The outline of an obstacle entry in plain numbers: circles, plain segments, polygons.
 
 Each obstacle model of :mod:`fpfm_cli.config.experiment` gives its :class:`Outline`;
-:func:`fpfm_cli.scene.world_shapes` turns the outlines into the simulator's shapes.
+:func:`fpfm_cli.experiment.scene.world_shapes` turns the outlines into the simulator's shapes.
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ from fpfm_cli.control.fis import FastFis
 from fpfm_cli.control.forces import control_input_runs
 from fpfm_cli.control.perception import Obstacles, perceive
 from fpfm_cli.interfaces import Command, Observation
-from fpfm_cli.kernels import kernel
+from fpfm_cli.runtime.kernels import kernel
 
 
 @dataclass(frozen=True)

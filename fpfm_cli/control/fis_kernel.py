@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fpfm_cli.kernels import kernel
+from fpfm_cli.runtime.kernels import kernel
 
 EPS = np.finfo(float).eps
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fpfm_cli.kernels import kernel
+from fpfm_cli.runtime.kernels import kernel
 
 # beams are tested against each robot's 8 nearest neighbours (compiled into the kernel)
 MAX_NEIGHBOURS_CHECKED = 8

@@ -34,16 +34,16 @@ from typing import Any
 
 import numpy as np
 
-from fpfm_cli.controllers import file_stem
-from fpfm_cli.errors import FpfmError
+from fpfm_cli.experiment.controllers import file_stem
+from fpfm_cli.experiment.scene import build_scene, geometry_record
 from fpfm_cli.interfaces import Command, Controller, Observation
-from fpfm_cli.optional import require
+from fpfm_cli.results.trace import TraceWriter
 from fpfm_cli.ros import messages as m
 from fpfm_cli.ros.frames import in_frame
-from fpfm_cli.runner import run_into, run_streams, start_poses
-from fpfm_cli.scene import build_scene, geometry_record
-from fpfm_cli.stored_run import StoredRun
-from fpfm_cli.trace import TraceWriter
+from fpfm_cli.runs.runner import run_into, run_streams, start_poses
+from fpfm_cli.runtime.errors import FpfmError
+from fpfm_cli.runtime.optional import require
+from fpfm_cli.studies.folder_run import StoredRun
 
 GAINS = ("k_tar", "k_obs", "k_form")
 FIS_INPUTS = ("d_tar", "d_obs", "d_neb1", "d_neb2")

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from fpfm_cli.optional import require
+from fpfm_cli.runtime.optional import require
 
 WORLD = "world"
 LDS01_HEIGHT = 0.172  # [m] base_footprint -> base_scan of the TurtleBot3 Burger (z only: the

@@ -16,7 +16,7 @@ AnyReader) gives each robot's ``nav_msgs/msg/Odometry`` in its own odom frame. S
    a simulated run; d_obs (for |Δθ| near obstacles) is the robot's own ``fis_inputs`` topic if
    the bag has it (an fpfm export, or a robot running fpfm's controller), else the distance
    from the robot's centre to the nearest obstacle; gains come from ``gains`` if present.
-4. **Statistics** of :func:`fpfm_cli.analysis.metrics.robot_statistics`, written with the
+4. **Statistics** of :func:`fpfm_cli.results.metrics.robot_statistics`, written with the
    trace into a results folder that ``fpfm report`` reads like any other.
 """
 
@@ -29,18 +29,19 @@ from typing import Any
 
 import numpy as np
 
-from fpfm_cli.analysis.metrics import robot_statistics
-from fpfm_cli.analysis.results import load_summary
 from fpfm_cli.config import Experiment
-from fpfm_cli.errors import FpfmError, problem
-from fpfm_cli.loading import read_yaml
-from fpfm_cli.optional import require
+from fpfm_cli.experiment.loading import read_yaml
+from fpfm_cli.experiment.scene import Scene, build_scene, geometry_record
+from fpfm_cli.results.folder import load_summary
+from fpfm_cli.results.metrics import robot_statistics
+from fpfm_cli.results.summary import summary_record, write_summary
+from fpfm_cli.results.trace import TraceWriter, read_trace
 from fpfm_cli.ros.frames import frame_origin, to_world
 from fpfm_cli.ros.messages import WORLD, namespace, yaw
-from fpfm_cli.runner import build_simulation, summary_record, write_summary
-from fpfm_cli.scene import Scene, build_scene, geometry_record
+from fpfm_cli.runs.runner import build_simulation
+from fpfm_cli.runtime.errors import FpfmError, problem
+from fpfm_cli.runtime.optional import require
 from fpfm_cli.sim.geometry import distance_to_shapes
-from fpfm_cli.trace import TraceWriter, read_trace
 
 LABEL = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 

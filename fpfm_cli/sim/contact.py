@@ -33,7 +33,7 @@ import math
 
 import numpy as np
 
-from fpfm_cli.kernels import kernel
+from fpfm_cli.runtime.kernels import kernel
 
 PASSES = 8  # projection passes over one robot's constraints, and settling sweeps
 CONTACT_GAP = 1e-3  # m: a body this close to another (or overlapping) is in contact

@@ -33,7 +33,7 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import ArrayLike
 
-from fpfm_cli.kernels import kernel
+from fpfm_cli.runtime.kernels import kernel
 from fpfm_cli.sim.contact import chunk_bounds
 
 TWO_PI = 2.0 * np.pi

@@ -24,7 +24,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
-from fpfm_cli.kernels import kernel
+from fpfm_cli.runtime.kernels import kernel
 from fpfm_cli.sim.geometry import Shapes, ray_cast
 
 NoiseModel = Literal["none", "gaussian", "lds01"]

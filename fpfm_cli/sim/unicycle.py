@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fpfm_cli.kernels import kernel
+from fpfm_cli.runtime.kernels import kernel
 
 # below this |omega| [rad/s] a step is integrated as a straight line (compiled into integrate)
 STRAIGHT_OMEGA = 1e-9

@@ -1,0 +1,51 @@
+"""Finding experiments: a path as given, ./experiments/NAME.yaml, or a bundled experiment."""
+
+from __future__ import annotations
+
+import difflib
+from importlib import resources
+from pathlib import Path
+
+from fpfm_cli.runtime.errors import FpfmError
+
+BUNDLE = "fpfm_experiments"
+# the paper's four experiments (Section 5), the scenarios fpfm tune scores on by default
+PAPER_EXPERIMENTS = (
+    "narrow_passage",
+    "close_obstacles",
+    "local_minimum_line",
+    "local_minimum_sine",
+)
+
+
+def bundled() -> dict[str, Path]:
+    """The experiments shipped with the package, by name."""
+    root = resources.files(BUNDLE)
+    found = {}
+    for entry in root.iterdir():
+        if entry.name.endswith(".yaml"):
+            found[entry.name.removesuffix(".yaml")] = Path(str(entry))
+    return dict(sorted(found.items()))
+
+
+def resolve_experiment(name_or_path: str) -> Path:
+    """Resolve ``name_or_path``: an existing path, ./experiments/NAME.yaml, then the bundle."""
+    path = Path(name_or_path)
+    if path.exists():
+        return path
+    name = path.name.removesuffix(".yaml").removesuffix(".yml")
+    if path.parent == Path(".") or path.parent == Path("experiments"):
+        local = Path("experiments") / f"{name}.yaml"
+        if local.exists():
+            return local
+        shipped = bundled()
+        if name in shipped:
+            return shipped[name]
+        names = list(shipped)
+        near = difflib.get_close_matches(name, names, n=1)
+        hint = f" (did you mean {near[0]!r}?)" if near else ""
+        raise FpfmError(
+            f"{name_or_path}: file not found and no bundled experiment of that name{hint};"
+            f" bundled: {', '.join(names)}"
+        )
+    raise FpfmError(f"{name_or_path}: file not found")

@@ -1,0 +1,418 @@
+"""Loading an experiment: read the YAML, validate it, resolve defaults, check the scene."""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import math
+import re
+import reprlib
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, get_args
+
+import yaml
+from pydantic import ValidationError
+from pydantic_core.core_schema import ErrorType
+
+from fpfm_cli.config.experiment import Experiment, PathSpec, union_tags
+from fpfm_cli.config.fis import resolve_fis, spec_to_dict
+from fpfm_cli.config.world import Obstacle
+from fpfm_cli.experiment import controllers, limits
+from fpfm_cli.experiment.catalog import resolve_experiment
+from fpfm_cli.experiment.scene import check_scene
+from fpfm_cli.runtime.errors import FpfmError, problem, yaml_path
+from fpfm_cli.runtime.provenance import provenance
+from fpfm_cli.sim.target_path import SINE_SAMPLES_PER_METRE, ReferencePath
+
+if TYPE_CHECKING:  # the schema reference words the errors: imported when there are some
+    from fpfm_cli.experiment import schema_doc
+OBSTACLE_TAGS, PATH_TAGS = union_tags(Obstacle), union_tags(PathSpec)
+_BUILT_IN_ERRORS = frozenset(get_args(ErrorType))  # pydantic's own error types; others are ours
+
+Loc = tuple[str | int, ...]
+Marks = dict[Loc, tuple[int, int]]  # YAML path -> (line, column), 1-based
+
+
+def validation_lines(
+    source: str, exc: ValidationError, prefix: Loc = (), marks: YamlMarks | None = None
+) -> list[str]:
+    """One line per problem: file, field path, what was expected, what was found, and where
+    the field stands in the file. A value no member of a plain union accepts is one line."""
+    from fpfm_cli.experiment import schema_doc
+
+    errors = exc.errors(include_url=False)
+    places = [schema_doc.place(prefix + tuple(err["loc"])) for err in errors]
+    # errors below a union member's root: the input was meant for that member
+    meant = {at.union for at in places if at.union is not None and len(at.loc) > len(at.union)}
+    lines: list[str] = []
+    for err, at in zip(errors, places, strict=True):
+        if at.union is not None and len(at.loc) == len(at.union):
+            if at.union in meant:
+                continue
+            text = _expected(schema_doc.place(at.union), err)
+        else:
+            text = _message(err, at)
+        line = located(source, text, marks)
+        if line not in lines:
+            lines.append(line)
+    return lines
+
+
+def _expected(at: schema_doc.Place, err: Any, expected: str | None = None) -> str:
+    """``field: expected …, found …`` (``expected``: the schema's type at ``at``)."""
+    text = f"{yaml_path(at.loc)}: expected {expected or at.expected()}"
+    return text + (f", found {_found(err['input'])}" if "input" in err else "")
+
+
+def _message(err: Any, at: schema_doc.Place) -> str:
+    """The problem of one pydantic error in fpfm's words (never pydantic's)."""
+    from fpfm_cli.experiment import schema_doc
+
+    kind, where, ctx = err["type"], yaml_path(at.loc), err.get("ctx") or {}
+    if kind == "extra_forbidden":
+        parent = schema_doc.place(at.raw[:-1]).model
+        names = schema_doc.field_names(parent) if parent else []
+        hint = schema_doc.suggest(str(at.loc[-1]), names)
+        text = f"{where}: unknown key"
+        if hint:
+            return f"{text}, did you mean {hint!r}?"
+        return f"{text} (expected one of {', '.join(names)})" if names else text
+    if kind == "missing" and isinstance(at.loc[-1], int):
+        parent = schema_doc.place(at.raw[:-1])
+        return f"{yaml_path(parent.loc)}: expected {parent.expected()}, found too few items"
+    if kind == "missing":
+        return f"{where}: required field is missing (expected {at.expected()})"
+    if kind.startswith("union_tag"):
+        tags = ", ".join(PATH_TAGS if "path" in at.loc else OBSTACLE_TAGS)
+        expected = f"a 'type' key, one of {tags}"
+        if kind == "union_tag_not_found":
+            return _expected(at, {}, expected)
+        found = err["input"].get("type") if isinstance(err["input"], dict) else err["input"]
+        return _expected(at, {"input": found}, expected)
+    if kind in ("value_error", "assertion_error"):
+        return f"{where}: {ctx.get('error', '')}, found {_found(err.get('input'))}"
+    if kind in ("too_short", "too_long"):
+        count = ctx.get("actual_length")
+        if ctx.get("field_type") == "Tuple":
+            return f"{where}: expected {at.expected()}, found {count} items"
+        bound = "at least" if kind == "too_short" else "at most"
+        limit = ctx.get("min_length" if kind == "too_short" else "max_length")
+        return f"{where}: expected {bound} {limit} item{'s' * (limit != 1)}, found {count}"
+    if kind not in _BUILT_IN_ERRORS:  # fpfm's own validators word their message themselves
+        return _expected(at, err, err["msg"])
+    return _expected(at, err, None if at.type is not None else "a valid setting")
+
+
+_FIELD = re.compile(r"[A-Za-z_]\w*(?:\.[A-Za-z_]\w*|\[\d+\])*")
+
+
+def located(source: str, text: str, marks: YamlMarks | None) -> str:
+    """``source: text``, with the line and column of the field ``text`` starts with (a YAML
+    path such as ``world.obstacles[0].radius``) when the file's marks know it."""
+    where = text.split(": ", 1)[0]
+    if marks is None or not _FIELD.fullmatch(where):
+        return f"{source}: {text}"
+    loc: Loc = tuple(
+        int(p[1:-1]) if p.startswith("[") else p for p in re.findall(r"\[\d+\]|\w+", where)
+    )
+    mark = marks.at(loc, key="unknown key" in text)
+    return f"{source}: {text}" + (f" (line {mark[0]}, column {mark[1]})" if mark else "")
+
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxlist, _REPR.maxdict, _REPR.maxstring = 3, 6, 6, 40
+
+
+def _found(value: Any) -> str:
+    """``value`` as the message shows it: its repr cut to about 60 characters (never the repr
+    of a huge value); YAML's ``null`` for None."""
+    if value is None:
+        return "null"
+    text = repr(value) if isinstance(value, str | int | float | bool) else _REPR.repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+MAX_YAML_NODES = 1_000_000  # values in a file once its aliases are expanded
+
+
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader that refuses duplicate keys."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: dict[Any, int] = {}
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.construct_object(key_node, deep=deep)
+            try:
+                if key in seen:
+                    raise yaml.constructor.ConstructorError(
+                        None,
+                        None,
+                        f"duplicate key {key!r} (first on line {seen[key]})",
+                        key_node.start_mark,
+                    )
+                seen[key] = key_node.start_mark.line + 1
+            except TypeError:  # an unhashable key: the base class says so
+                break
+        return super().construct_mapping(node, deep=deep)
+
+
+def _expanded_size(root: yaml.Node) -> int:
+    """Number of values ``root`` stands for with every alias expanded (memoised: a billion-
+    value alias bomb is counted in a few steps); ValueError for a recursive alias."""
+    sizes: dict[int, int] = {}
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, children_done = stack.pop()
+        if id(node) in sizes and sizes[id(node)] >= 0:
+            continue
+        children = (
+            [c for pair in node.value for c in pair]
+            if isinstance(node, yaml.MappingNode)
+            else node.value
+            if isinstance(node, yaml.SequenceNode)
+            else []
+        )
+        if children_done:
+            sizes[id(node)] = 1 + sum(sizes[id(c)] for c in children)
+            continue
+        if sizes.get(id(node)) == -1:
+            raise ValueError("a recursive alias (a value that contains itself)")
+        sizes[id(node)] = -1
+        stack.append((node, True))
+        for child in children:
+            if sizes.get(id(child)) == -1:
+                raise ValueError("a recursive alias (a value that contains itself)")
+            if id(child) not in sizes:
+                stack.append((child, False))
+    return sizes[id(root)]
+
+
+class YamlMarks:
+    """Where each value and each mapping key of a YAML document stands (line, column)."""
+
+    def __init__(self, loader: yaml.SafeLoader, root: yaml.Node) -> None:
+        self.values: Marks = {}
+        self.keys: Marks = {}
+        stack: list[tuple[Loc, yaml.Node]] = [((), root)]
+        while stack:
+            loc, node = stack.pop()
+            self.values[loc] = (node.start_mark.line + 1, node.start_mark.column + 1)
+            if isinstance(node, yaml.SequenceNode):
+                stack += [((*loc, i), item) for i, item in enumerate(node.value)]
+            elif isinstance(node, yaml.MappingNode):
+                for key_node, value in node.value:
+                    if not isinstance(key_node, yaml.ScalarNode) or key_node.tag.endswith("merge"):
+                        continue
+                    key = (*loc, loader.construct_object(key_node))
+                    self.keys[key] = (key_node.start_mark.line + 1, key_node.start_mark.column + 1)
+                    stack.append((key, value))
+
+    def at(self, loc: Loc, key: bool = False) -> tuple[int, int] | None:
+        """The line and column of ``loc`` (of its key if ``key``), else of its nearest
+        ancestor the file has."""
+        if key and loc in self.keys:
+            return self.keys[loc]
+        while loc:
+            if loc in self.values:
+                return self.values[loc]
+            loc = loc[:-1]
+        return None
+
+
+class YamlMapping(dict[str, Any]):
+    """A YAML file's top-level mapping and the file positions of its values (``marks``).
+    ``mapping | {...}`` keeps them; a deep copy is for editing, so it is a plain dict."""
+
+    def __init__(self, data: dict[str, Any], marks: YamlMarks | None) -> None:
+        super().__init__(data)
+        self.marks = marks
+
+    def __or__(self, other: Any) -> YamlMapping:  # type: ignore[override]
+        return YamlMapping({**self, **other}, self.marks)
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> dict[str, Any]:
+        return copy.deepcopy(dict(self), memo)
+
+
+def _parse_yaml(text: str) -> tuple[Any, YamlMarks | None]:
+    """``yaml.safe_load`` without duplicate keys, recursive aliases or alias bombs, and where
+    each value stands in the text."""
+    loader = _Loader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None, None
+        size = _expanded_size(node)
+        if size > MAX_YAML_NODES:
+            raise ValueError(
+                f"{size:,} values once its aliases are expanded; at most {MAX_YAML_NODES:,}"
+            )
+        return loader.construct_document(node), YamlMarks(loader, node)
+    finally:
+        loader.dispose()
+
+
+def read_yaml(path: Path) -> YamlMapping:
+    """Read a YAML mapping, turning every I/O and syntax problem into an FpfmError."""
+    source = str(path)
+    if not path.exists():
+        raise FpfmError(f"{source}: file not found")
+    if path.is_dir():
+        raise FpfmError(f"{source}: expected a YAML file, found a directory")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise FpfmError(f"{source}: cannot read file ({exc.__class__.__name__}: {exc})") from None
+    try:
+        data, marks = _parse_yaml(text)
+    except ValueError as exc:
+        raise FpfmError(f"{source}: not a usable YAML file: {exc}") from None
+    except RecursionError:
+        raise FpfmError(f"{source}: not a usable YAML file: nested too deeply") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        what = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise FpfmError(f"{source}: not valid YAML: {at}{what}") from None
+    if data is None:
+        raise FpfmError(
+            f"{source}: file is empty: expected an experiment mapping (name, reference, ...)"
+        )
+    if not isinstance(data, dict):
+        raise FpfmError(
+            problem(source, "", "a mapping of settings at the top level", type(data).__name__)
+        )
+    return YamlMapping(data, marks)
+
+
+def parse_experiment(data: dict[str, Any], source: str) -> Experiment:
+    """Validate a settings mapping, resolve defaults (duration, FIS) and check the scene. The
+    lines of a :class:`YamlMapping` give each problem's line and column in the file."""
+    marks = data.marks if isinstance(data, YamlMapping) else None
+    data = dict(data)
+    controller = data.get("controller")
+    fis_override = None
+    if isinstance(controller, dict) and "fis" in controller:
+        controller = dict(controller)
+        fis_override = controller.pop("fis")
+        data["controller"] = controller
+    try:
+        exp = Experiment.model_validate(data)
+    except ValidationError as exc:
+        raise FpfmError(validation_lines(source, exc, marks=marks)) from None
+    if fis_override is not None and not isinstance(fis_override, dict):
+        text = f"controller.fis: expected a mapping, found {type(fis_override).__name__}"
+        raise FpfmError(located(source, text, marks))
+    try:
+        c = exp.controller
+        fis = resolve_fis(fis_override, exp.formation.r_form, c.r_tar, c.r_obs)
+    except ValidationError as exc:
+        raise FpfmError(validation_lines(source, exc, ("controller", "fis"), marks)) from None
+    exp.controller.fis = fis
+    exp._fis_override = fis_override
+    problems = _bool_problems(data, resolved_dict(exp))
+    if problems:
+        raise FpfmError([located(source, p, marks) for p in problems])
+    try:
+        controllers.resolve(exp.controller.kind, "controller.kind")
+    except FpfmError as exc:
+        raise FpfmError([located(source, line, marks) for line in exc.lines]) from None
+    _bound(exp, source)
+    problems = check_scene(exp)
+    if problems:
+        raise FpfmError([located(source, p, marks) for p in problems])
+    return exp
+
+
+def _bool_problems(raw: Any, resolved: Any, where: str = "") -> list[str]:
+    """Where the YAML gives true/false for what the schema read as a number."""
+    if isinstance(raw, bool):
+        if isinstance(resolved, int | float) and not isinstance(resolved, bool):
+            return [problem(where, "", "a number", raw).removeprefix(": ")]
+        return []
+    pairs: list[tuple[str, Any, Any]] = []
+    if isinstance(raw, dict) and isinstance(resolved, dict):
+        pairs = [
+            (f"{where}.{k}" if where else str(k), v, resolved[k])
+            for k, v in raw.items()
+            if k in resolved
+        ]
+    elif isinstance(raw, list) and isinstance(resolved, list | tuple):
+        pairs = [
+            (f"{where}[{i}]", v, r) for i, (v, r) in enumerate(zip(raw, resolved, strict=False))
+        ]
+    return [line for w, v, r in pairs for line in _bool_problems(v, r, w)]
+
+
+def _bound(exp: Experiment, source: str) -> None:
+    """Fill the default duration and check every derived count before anything allocates it:
+    duration/dt, 1/(rate dt), delay/dt, path samples, and one run's memory."""
+    path = exp.reference.path
+    if path.type == "sine":
+        limits.check_path_samples(source, path.length * SINE_SAMPLES_PER_METRE)
+    if exp.duration is None:
+        length = ReferencePath.from_spec(path).length
+        exp.duration = math.ceil(length / exp.reference.speed + 20.0)
+    limits.check_steps(source, exp.duration, exp.dt)
+    steps = exp.duration / exp.dt
+    if steps < 1:
+        return  # check_scene says: at least one step
+    per_scan = 1.0 / (exp.lidar.rate * exp.dt) if exp.lidar.rate * exp.dt > 0 else math.inf
+    if not per_scan <= steps + 1:
+        raise FpfmError(
+            problem(
+                source,
+                "lidar.rate",
+                f"at least one scan per run (>= 1 / duration = {1 / exp.duration:.3g} Hz)",
+                exp.lidar.rate,
+            )
+        )
+    delay = (
+        exp.comms.delay_steps if exp.comms.delay_steps is not None else (exp.comms.delay / exp.dt)
+    )
+    if not delay <= steps:
+        raise FpfmError(
+            problem(
+                source,
+                "comms.delay",
+                f"at most the duration ({exp.duration:g} s = {steps:.0f} steps)",
+                exp.comms.delay_steps or exp.comms.delay,
+            )
+        )
+    limits.check_run(source, exp)
+
+
+def load_experiment(name_or_path: str | Path) -> Experiment:
+    """Load and validate an experiment YAML (a path, or a bundled experiment's name)."""
+    path = resolve_experiment(str(name_or_path))
+    return parse_experiment(read_yaml(path), str(path))
+
+
+def resolved_dict(exp: Experiment) -> dict[str, Any]:
+    """The experiment with every default filled in, JSON/YAML-ready, except the FIS: its sets
+    derive from r_form, r_tar and r_obs, so ``controller.fis`` holds only the YAML's own
+    override (None if none) and editing those ranges in the output still moves the sets."""
+    data = exp.model_dump(mode="json", by_alias=True)
+    data["controller"]["fis"] = exp._fis_override
+    return data
+
+
+def expanded(exp: Experiment) -> dict[str, Any]:
+    """The resolved experiment with its derived sections written out: ``controller.fis`` the
+    whole FIS in force, ``controller.gains`` the baseline's gains (``fis_free_space``
+    computed). The paths of ``--vary`` name settings of this mapping."""
+    data = resolved_dict(exp)
+    data["controller"]["fis"] = spec_to_dict(exp.fis)
+    data["controller"]["gains"] = controllers.fixed_gains(exp).model_dump()
+    return data
+
+
+def cell_key(exp: Experiment, controller: str) -> str:
+    """What a cell's results depend on: the resolved experiment, its FIS as derived, the
+    controller, fpfm's code and the platform's libm (:func:`.provenance`)."""
+    record = [resolved_dict(exp), spec_to_dict(exp.fis), controller, provenance()]
+    text = json.dumps(record, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:20]

@@ -1,0 +1,145 @@
+"""``tune.md`` and the Pareto figure of ``fpfm tune``: the tuned FIS, the hand-made FIS and the
+tuned fixed gains re-scored on held-out seeds, each measure's mean with its 95 % interval
+(:mod:`fpfm_cli.analysis.stats`), and the paired difference tuned FIS − tuned fixed gains."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, cast
+
+import pandas as pd
+from matplotlib.figure import Figure
+
+from fpfm_cli.analysis import stats
+from fpfm_cli.analysis.compare import ALL, per_run
+from fpfm_cli.report.markdown import markdown_table
+from fpfm_cli.runtime.files import atomic_savefig, atomic_write, atomic_write_text
+
+MEASURES = ("avg_E_t", "avg_E_f", "stuck_time", "longest_stuck", "success", "collision")
+
+Runs = dict[str, list[dict[str, Any]]]  # scenario → runs (each with its "run" number)
+
+
+def _values(runs_by_scenario: Runs, measure: str) -> list[float]:
+    """One value per run, scenario by scenario in order (pairs line up across controllers)."""
+    values = [per_run(run, measure) for runs in runs_by_scenario.values() for run in runs]
+    return cast(list[float], values)  # tune's measures are defined for every run
+
+
+def interval(values: list[float], measure: str) -> stats.Interval:
+    """Mean with its 95 % interval: Wilson for 0/1 counts, BCa bootstrap otherwise."""
+    if measure == "collision":
+        return stats.proportion_interval(round(sum(values)), len(values))
+    return stats.mean_interval(values)
+
+
+def heldout_table(results: dict[str, Runs]) -> pd.DataFrame:
+    """Per scenario and over all of them, per controller: each measure as mean [low, high]."""
+    rows = []
+    scenarios = list(next(iter(results.values())))
+    for scope in [*scenarios, "all four"]:
+        for label, runs in results.items():
+            chosen = runs if scope == "all four" else {scope: runs[scope]}
+            row = {"scenario": scope, "controller": label}
+            for m in MEASURES:
+                row[ALL[m].heading] = interval(_values(chosen, m), m).text(ALL[m].decimals)
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def difference_table(a: Runs, b: Runs) -> pd.DataFrame:
+    """Paired (same scenario, same seed) differences a − b over all runs: mean [interval], p."""
+    rows = []
+    for m in MEASURES[:4]:
+        pair = stats.paired(_values(a, m), _values(b, m))
+        rows.append(
+            {
+                "measure": ALL[m].heading,
+                "difference": pair.difference.text(ALL[m].decimals, sign=True),
+                "Wilcoxon p": f"{pair.p_value:.3g}",
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def plot_pareto(
+    trials: dict[str, list[dict[str, float]]], fronts: dict[str, list[dict[str, float]]]
+) -> Figure:
+    """avg E_t against stuck time of every trial (colour: avg E_f), one marker per study; the
+    feasible Pareto front (on avg E_t, avg E_f, stuck time) ringed."""
+    fig = Figure(figsize=(7.5, 5.0), layout="constrained")
+    ax = fig.subplots()
+    markers = dict(zip(trials, "o^sD", strict=False))
+    values = [t["avg_E_f"] for ts in trials.values() for t in ts]
+    image = None
+    for label, ts in trials.items():
+        image = ax.scatter(
+            [t["avg_E_t"] for t in ts],
+            [t["stuck_time"] for t in ts],
+            c=[t["avg_E_f"] for t in ts],
+            cmap="viridis",
+            vmin=min(values),
+            vmax=max(values),
+            marker=markers[label],
+            label=label,
+            alpha=0.8,
+        )
+        front = fronts[label]
+        ax.scatter(
+            [t["avg_E_t"] for t in front],
+            [t["stuck_time"] for t in front],
+            facecolors="none",
+            edgecolors="red",
+            s=120,
+            marker=markers[label],
+            label=f"{label}: Pareto front",
+        )
+    assert image is not None  # at least one controller's trials
+    fig.colorbar(image, ax=ax, label="avg E_f objective [m]")
+    ax.set(
+        xlabel="avg E_t objective [m]",
+        ylabel="stuck time objective [s]",
+        title="Trials: ½ (mean over scenarios + worst scenario)",
+    )
+    ax.set_xscale("log")
+    ax.set_yscale("symlog", linthresh=1.0)  # a stuck time of 0 stays on the plot
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(frameon=False, fontsize="small")
+    return fig
+
+
+def tune_markdown(
+    header: list[str], heldout: pd.DataFrame, difference: pd.DataFrame, vs_hand: pd.DataFrame
+) -> str:
+    """The whole ``tune.md``."""
+    return "\n".join(
+        [
+            *header,
+            "",
+            "## Held-out seeds",
+            "",
+            "Each run's value is its worst robot's; mean [95 % interval] over the runs "
+            "(BCa bootstrap; runs with a contact: Wilson).",
+            "",
+            markdown_table(heldout, index=False),
+            "## Tuned FIS − tuned fixed gains (paired by scenario and seed)",
+            "",
+            markdown_table(difference, index=False),
+            "## Tuned FIS − hand-made FIS (paired by scenario and seed)",
+            "",
+            markdown_table(vs_hand, index=False),
+            "## Trials",
+            "",
+            "![Pareto front](pareto.png)",
+            "",
+        ]
+    )
+
+
+def write_tune(out: Path, text: str, heldout: pd.DataFrame, figure: Figure) -> list[Path]:
+    """Write tune.md, heldout.csv and pareto.png into ``out``."""
+    return [
+        atomic_write(out / "heldout.csv", lambda fh: heldout.to_csv(fh, index=False)),
+        atomic_savefig(figure, out / "pareto.png", dpi=130),
+        atomic_write_text(out / "tune.md", text),
+    ]

@@ -1,0 +1,342 @@
+"""Reading an experiment folder: summary.json against its schema, the traces it lists, and
+the folder's results store (docs/results.md; written by :mod:`fpfm_cli.results.store`)."""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from fpfm_cli.config.metrics import MetricSettings
+from fpfm_cli.results import metrics
+from fpfm_cli.results.trace import REQUIRED, file_sha256, trace_problems
+from fpfm_cli.runtime.errors import FpfmError, problem, yaml_path
+
+if TYPE_CHECKING:  # pandas is imported by the readers only: fpfm run writes with pyarrow
+    import pandas as pd
+    import pyarrow as pa
+
+# --- the results store: where it lives and how a setting is keyed --------------------------
+
+STORE = "store"  # <experiment>/store/: results.parquet, results.csv, settings/<hash>.yaml
+PARQUET, CSV, SETTINGS = "results.parquet", "results.csv", "settings"
+EARLIER = "earlier"  # <experiment>/earlier/<hash>-seed<S>/: an earlier setting's traces
+KEY = ("controller", "settings", "seed", "run", "robot")  # one store row per key
+# every store column, in order: the experiment, KEY, the controller's label, the statistics of
+# metrics.STAT_KEYS (but robot, a key), then where the row came from
+STATISTICS = tuple(k for k in metrics.STAT_KEYS if k != "robot")
+ORIGIN = ("trace", "command", "sweep", "source", "written", "fpfm", "code", "libm")
+COLUMNS = ("experiment", *KEY, "label", *STATISTICS, *ORIGIN)
+FORMAT_KEY, FORMAT = "fpfm_store_format", 1  # results.parquet's metadata: its columns' version
+UNHASHED = (("runs",), ("seed",), ("description",), ("paper",), ("controller", "kind"))
+
+
+def hashed_settings(settings: dict[str, Any]) -> dict[str, Any]:
+    """The resolved settings without what is not a setting of the runs themselves
+    (:data:`UNHASHED`: the run count, the seed and the controller are keys of their own)."""
+    out = copy.deepcopy(settings)
+    for path in UNHASHED:
+        parent = out
+        for part in path[:-1]:
+            parent = parent.get(part, {})
+        parent.pop(path[-1], None)
+    return out
+
+
+def settings_hash(settings: dict[str, Any]) -> str:
+    """12 hex digits of SHA-256 over :func:`hashed_settings` as canonical JSON (sorted keys).
+
+    ``settings`` has its derived sections written out (``controller.fis`` the FIS in force,
+    ``controller.gains`` the baseline's gains: :func:`summary_settings`,
+    ``loading.expanded``), so the same runs get one hash whether a YAML derives them or
+    writes them out, and a change of what they derive from changes it."""
+    text = json.dumps(hashed_settings(settings), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def summary_settings(summary: dict[str, Any]) -> dict[str, Any]:
+    """summary.json's settings with its ``fis`` and ``fixed_gains`` (those the runs used) as
+    ``controller.fis`` and ``controller.gains``: what :func:`settings_hash` hashes."""
+    settings = copy.deepcopy(summary["settings"])
+    for key, part in (("fis", "fis"), ("fixed_gains", "gains")):
+        if summary.get(key) is not None:
+            settings["controller"][part] = copy.deepcopy(summary[key])
+    return settings
+
+
+def group_name(settings: dict[str, Any]) -> str:
+    """``<hash>-seed<S>``: the settings and base seed a set of runs shares."""
+    return f"{settings_hash(settings)}-seed{settings['seed']}"
+
+
+@dataclass(frozen=True)
+class Store:
+    """An experiment folder's results store: the rows, and the settings of each hash (read
+    when asked for: a sweep's store holds thousands)."""
+
+    rows: pd.DataFrame  # one row per KEY, in KEY order
+    root: Path  # <experiment>/store
+
+    def settings(self, name: str) -> dict[str, Any]:
+        """The hashed_settings of hash ``name`` (``settings/<name>.yaml``); :class:`FpfmError`
+        naming the file if it cannot be read."""
+        source = self.root / SETTINGS / f"{name}.yaml"
+        expected = "the settings of a stored hash"
+        try:
+            found = yaml.safe_load(source.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise FpfmError(problem(str(source), "", expected, "no such file")) from None
+        except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+            why = getattr(exc, "strerror", None) or str(exc).splitlines()[0]
+            raise FpfmError(problem(str(source), "", expected, why)) from None
+        if not isinstance(found, dict):
+            raise FpfmError(problem(str(source), "", expected, f"a {type(found).__name__}"))
+        return found
+
+
+# what to do with a store another fpfm wrote: its runs are also in the folder's summary.json files
+REBUILD = "; move store/ aside: the next fpfm run or compare there rebuilds it from summary.json"
+
+
+def store_table(folder: Path) -> pa.Table | None:
+    """``folder/store``'s rows as pyarrow reads them (None if the folder has none), checked: its
+    format, every column, and that each hash has its settings file; :class:`FpfmError` naming
+    a bad file."""
+    import pyarrow.parquet as pq
+
+    root = Path(folder) / STORE
+    path = root / PARQUET
+    if not path.exists():
+        return None
+    try:
+        with pq.ParquetFile(path) as parquet:  # pq.read_table's datasets would import pandas
+            table = parquet.read()
+        attrs = json.loads((table.schema.metadata or {}).get(b"PANDAS_ATTRS", b"{}"))
+    except (OSError, ValueError) as exc:
+        raise FpfmError(problem(str(path), "", "a Parquet results store", str(exc))) from None
+    found = attrs.get(FORMAT_KEY, FORMAT)  # unrecorded: the columns tell
+    if found != FORMAT:
+        raise FpfmError(
+            problem(str(path), FORMAT_KEY, f"store format {FORMAT} (this fpfm's)", found) + REBUILD
+        )
+    missing = [c for c in COLUMNS if c not in table.column_names]
+    if missing:
+        expected = f"the columns of store format {FORMAT} (docs/results.md)"
+        found_columns = f"no {', '.join(missing)}"
+        raise FpfmError(problem(str(path), "columns", expected, found_columns) + REBUILD)
+    for name in sorted(set(table["settings"].to_pylist())):
+        source = root / SETTINGS / f"{name}.yaml"
+        if not source.is_file():
+            raise FpfmError(
+                problem(str(source), "", "the settings of a stored hash", "no such file")
+            )
+    return table
+
+
+def load_store(folder: Path) -> Store | None:
+    """``folder/store`` (None if the folder has none), checked (:func:`store_table`), its rows
+    as pandas reads them (``pandas.read_parquet``: the dtypes and ``attrs`` of the file's
+    pandas metadata)."""
+    table = store_table(folder)
+    return None if table is None else Store(table.to_pandas(), Path(folder) / STORE)
+
+
+# --- summary.json schema (what the report relies on; the runner may write more) --------------
+
+
+class _Obstacles(BaseModel):
+    circles: list[tuple[float, float, float]] = []
+    polygons: list[list[tuple[float, float]]] = []
+    segments: list[tuple[float, float, float, float]] = []
+
+
+class _Geometry(BaseModel):
+    dt: float = Field(gt=0)
+    duration: float = Field(gt=0)
+    robot_radius: float = Field(gt=0)
+    n_robots: int = Field(ge=1)
+    path_length: float = Field(gt=0)
+    reference_end_time: float
+    r_form: float = Field(gt=0)
+    r_obs: float = Field(gt=0)
+    r_tar: float = Field(gt=0)
+    formation_pairs: list[tuple[int, int, float]]
+    reference_polyline: list[tuple[float, float]] = Field(min_length=1)
+    obstacles: _Obstacles
+
+
+Number = float  # finite: strict JSON has no NaN/Infinity; an undefined statistic is null
+_Strict = ConfigDict(strict=True)
+
+
+class _RobotStats(BaseModel):
+    """One robot of one run (:data:`fpfm_cli.results.metrics.STAT_KEYS`); null = undefined."""
+
+    model_config = ConfigDict(strict=True, extra="allow")
+
+    robot: int = Field(ge=1)
+    max_E_t: Number = Field(ge=0)
+    avg_E_t: Number = Field(ge=0)
+    accuracy_t: Number
+    min_E_f: Number | None
+    max_E_f: Number | None
+    avg_E_f: Number | None
+    accuracy_f: Number | None
+    min_clearance: Number | None
+    min_robot_distance: Number | None
+    collision_steps: int = Field(ge=0)
+    collided: bool
+    stuck_time: Number = Field(ge=0)
+    longest_stuck: Number = Field(ge=0)
+    omega_reversals_per_s: Number = Field(ge=0)
+    dheading_near_obstacles: Number | None
+    success: bool
+    arrival_time: Number | None
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _int_is_a_number(cls, value: Any, info: Any) -> Any:
+        # JSON writes 0.0 as 0.0 but hand-edited files may say 0; a bool is never a number
+        if (
+            isinstance(value, int)
+            and not isinstance(value, bool)
+            and info.field_name not in ("robot", "collision_steps")
+        ):
+            return float(value)
+        return value
+
+
+class _TraceCheck(BaseModel):
+    model_config = _Strict
+
+    rows: int = Field(ge=1)
+    t_first: Number | None
+    t_last: Number | None
+    sha256: str = Field(pattern=r"^[0-9a-f]{64}$")
+
+
+class _Run(BaseModel):
+    controller: str = Field(min_length=1)
+    label: str | None = Field(None, min_length=1)  # absent in summaries written before labels
+    about: str | None = None  # its registry entry's text of its settings
+    diagnostics: list[str] | None = None  # the trace columns its controller declared
+    run: int = Field(ge=1, strict=True)
+    seed: int = Field(ge=0, strict=True)
+    trace: str = Field(pattern=r"^runs/[A-Za-z0-9_.-]+\.csv$")
+    trace_check: _TraceCheck | None = None  # absent in summaries of fpfm before 0.2
+    robots: list[_RobotStats] = Field(min_length=1)
+
+    @field_validator("robots")
+    @classmethod
+    def _distinct(cls, robots: list[_RobotStats]) -> list[_RobotStats]:
+        ids = [r.robot for r in robots]
+        if ids != list(range(1, len(ids) + 1)):
+            raise ValueError(f"robots numbered 1..{len(ids)} in order, found {ids}")
+        return robots
+
+
+class _Summary(BaseModel):
+    experiment: str
+    description: str = ""
+    geometry: _Geometry
+    settings: dict[str, Any] = {}
+    runs: list[_Run] = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _consistent(self) -> _Summary:
+        keys = [(run.controller, run.run) for run in self.runs]
+        twice = sorted({key for key in keys if keys.count(key) > 1})
+        if twice:
+            raise ValueError(f"each (controller, run) once, found {twice[0]} twice")
+        traces = [run.trace for run in self.runs]
+        if len(set(traces)) < len(traces):
+            raise ValueError("a distinct trace file per run")
+        n = self.geometry.n_robots
+        if any(len(run.robots) != n for run in self.runs):
+            raise ValueError(f"statistics of {n} robots (geometry.n_robots) in every run")
+        return self
+
+
+def _invalid(source: Path, error: ValidationError) -> FpfmError:
+    return FpfmError(
+        [
+            f"{source}: "
+            + (f"{yaml_path(e['loc'])}: " if e["loc"] else "")
+            + e["msg"].removeprefix("Value error, ")
+            for e in error.errors()
+        ]
+    )
+
+
+def load_summary(path: Path) -> dict[str, Any]:
+    """``summary.json`` as a dict, checked; :class:`FpfmError` naming the file if it is not."""
+    try:
+        summary = json.loads(Path(path).read_text(encoding="utf-8"), parse_constant=_no_constant)
+    except FileNotFoundError:
+        raise FpfmError(f"{path}: no such file (run the experiment first)") from None
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise FpfmError(problem(str(path), "", "a JSON summary", str(exc))) from None
+    except RecursionError:
+        raise FpfmError(problem(str(path), "", "a JSON summary", "nesting too deep")) from None
+    if not isinstance(summary, dict):
+        raise FpfmError(problem(str(path), "", "a JSON object", type(summary).__name__))
+    try:
+        _Summary.model_validate(summary)
+    except ValidationError as exc:
+        raise _invalid(path, exc) from None
+    return summary
+
+
+def _no_constant(name: str) -> None:
+    raise ValueError(f"{name} is not a number in strict JSON (write null)")
+
+
+def metric_settings(summary: dict[str, Any], source: Path) -> MetricSettings:
+    try:
+        return MetricSettings.model_validate(summary["settings"].get("metrics", {}))
+    except ValidationError as exc:
+        raise _invalid(source, exc) from None
+
+
+def load_trace(
+    path: Path, run: dict[str, Any] | None = None, geometry: dict[str, Any] | None = None
+) -> pd.DataFrame:
+    """A trace CSV with every column numeric; :class:`FpfmError` naming the file if not.
+
+    With the ``run`` entry of summary.json and its ``geometry``, also the trace summary.json
+    describes: every step of every robot in order, and the checksum recorded at write time.
+    """
+    if not path.is_file():
+        raise FpfmError(f"{path}: no such trace file (listed in summary.json)")
+    import pandas as pd
+
+    try:
+        trace = pd.read_csv(path)
+    except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise FpfmError(problem(str(path), "", "a CSV trace", str(exc).strip())) from None
+    missing = [name for name in REQUIRED if name not in trace.columns]
+    if run is not None and run.get("diagnostics") is not None:
+        missing += [name for name in run["diagnostics"] if name not in trace.columns]
+    if missing:
+        raise FpfmError(problem(str(path), "columns", "the trace columns", f"no {missing}"))
+    text = [c for c in trace.columns if not pd.api.types.is_numeric_dtype(trace[c])]
+    if text:
+        raise FpfmError(problem(str(path), "columns", "numbers", f"non-numeric {text}"))
+    if run is not None and geometry is not None:
+        check = run.get("trace_check")
+        steps = round(float(geometry["duration"]) / float(geometry["dt"]))
+        why = trace_problems(trace, int(geometry["n_robots"]), steps, float(geometry["dt"]), check)
+        if not why and check is not None and file_sha256(path) != check["sha256"]:
+            why = [
+                f"the file recorded in summary.json (sha256 {check['sha256'][:12]}…); it was "
+                "changed after it was written"
+            ]
+        if why:
+            raise FpfmError(problem(str(path), "", "the trace summary.json describes: " + why[0]))
+    return trace

@@ -1,0 +1,570 @@
+"""Sweeps: an experiment over a grid of settings × seeds × controllers.
+
+An axis is one ``--vary`` argument, ``[LABEL:]PATH[&PATH...]=VALUES``:
+
+- ``PATH`` is a dotted YAML path with list indices, e.g. ``lidar.sigma``, ``formation.shape``,
+  ``world.obstacles[0].center[1]``. It must name one setting (a number, a name or true/false)
+  of the resolved experiment (``fpfm validate FILE --resolved`` lists them); ``runs`` and
+  ``seed`` are set with ``--runs`` and ``--seed`` instead.
+- Settings the YAML leaves to a derivation are paths too (:func:`expanded`):
+  ``controller.fis.…`` spelled as ``controller.fis`` is written in a YAML (and as ``fpfm fis
+  show FILE --json`` prints it), e.g. ``controller.fis.inputs.d_obs.sets.Danger.params[3]``;
+  and ``controller.gains.k_tar`` when the gains are ``fis_free_space``. In each cell the
+  derived unit — the FIS variable (``inputs.d_obs``), the rule list, or the three gains — is
+  first written out as that cell derives it, then the axis value is set; the cell's YAML
+  says so (:attr:`Cell.notes`). Values that leave the unit as derived leave it unwritten (one
+  settings hash for the same settings).
+- ``&`` ties several paths into one axis (they all take the axis value); a path prefixed with
+  ``-`` takes the negated value. The narrow passage's walls move apart symmetrically with
+  ``wall_y:world.obstacles[0].center[1]&-world.obstacles[1].center[1]=0.5,0.55,0.6``.
+- ``LABEL`` (letters, digits, ``_``) names the axis in tables and figures; without it the
+  axis is named by its paths as written.
+- ``VALUES`` is comma-separated values (``0.1,0.2,0.3``; ``line,wedge``; ``true,false``) or
+  ``START:STOP:COUNT``, COUNT evenly spaced numbers from START to STOP inclusive
+  (``0.15:0.35:5``). A value takes the type of the setting it goes to; any other name (a
+  custom ``controller.kind``) is left to the schema's validation of the cell.
+
+Any number of axes; the grid is their product (first axis slowest), bounded by
+:func:`.limits.check_grid`. Each cell's experiment is the YAML with the cell's values
+set, validated like a user's file (a whole number where the setting is an integer); a cell
+that fails names the axes whose paths the problem concerns. Runs keep their traces in memory;
+each finished cell × controller is kept as one file in ``cells/`` (:class:`CellStore`), with
+the cell's resolved YAML beside it, so an interrupted sweep resumes where it stopped. Each
+sweep has its own folder (:func:`folder_name`): another grid never replaces an earlier one.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import itertools
+import json
+import math
+import re
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from fpfm_cli.analysis.run_statistics import STATISTICS
+from fpfm_cli.config import Experiment
+from fpfm_cli.experiment.limits import MAX_AXIS_VALUES
+from fpfm_cli.experiment.loading import cell_key, expanded, parse_experiment, resolved_dict
+from fpfm_cli.results import folder as results
+from fpfm_cli.runs.runner import RunJob
+from fpfm_cli.runtime.errors import FpfmError, yaml_path
+from fpfm_cli.runtime.files import atomic_write_json, atomic_write_text
+from fpfm_cli.runtime.text import number
+
+KeyPath = tuple[str | int, ...]
+Value = float | bool | str
+
+
+@dataclass(frozen=True)
+class Target:
+    """One YAML path an axis sets, negated or not."""
+
+    path: KeyPath
+    text: str  # the path as written, without the sign
+    negate: bool = False
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One --vary argument: a label, the paths it sets and its values."""
+
+    argument: str
+    label: str
+    targets: tuple[Target, ...]
+    values: tuple[Value, ...]
+
+    def describe(self) -> str:
+        """``label`` = path = −path ∈ {values}."""
+        paths = " = ".join(("−" if t.negate else "") + t.text for t in self.targets)
+        name = f"`{self.label}` = {paths}" if paths != self.label else f"`{paths}`"
+        return f"{name} ∈ {{{', '.join(map(number, self.values))}}}"
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One grid point: its axis values, its validated experiment, its description, settings
+    hash, and what it wrote out that the YAML did not give."""
+
+    values: tuple[Value, ...]
+    experiment: Experiment
+    text: str  # "gap = 0.3, formation.shape = wedge"
+    settings: str  # hash of the resolved experiment and FIS (cells/<settings>.yaml)
+    notes: tuple[str, ...] = ()
+
+
+def cell_text(axes: list[Axis], values: Iterable[Value]) -> str:
+    """``gap = 0.3, lidar.sigma = 0``."""
+    return ", ".join(f"{a.label} = {number(v)}" for a, v in zip(axes, values, strict=True))
+
+
+KIND = ("controller", "kind")
+
+
+def kind_axis(axes: list[Axis]) -> bool:
+    """Whether an axis varies ``controller.kind`` (each cell then runs its own controller)."""
+    return any(t.path == KIND for a in axes for t in a.targets)
+
+
+RESERVED = {"runs": "--runs", "seed": "--seed"}
+_NAME = r"[A-Za-z_][A-Za-z0-9_]*"
+_PATH = re.compile(rf"^{_NAME}(\[\d+\])*(\.{_NAME}(\[\d+\])*)*$")
+_PART = re.compile(rf"({_NAME})|\[(\d+)\]")
+_LABEL = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+_BOOLS = {"true": True, "false": False}
+MAX_LABELS = 60  # characters of axis labels in a sweep's folder name (file names: 255 bytes)
+
+
+def parse_path(text: str) -> KeyPath:
+    """``world.obstacles[0].center[1]`` → ``('world', 'obstacles', 0, 'center', 1)``."""
+    if not _PATH.match(text):
+        raise ValueError(
+            f"expected a dotted YAML path like lidar.sigma or "
+            f"world.obstacles[0].center[1], found {text!r}"
+        )
+    return tuple(name or int(index) for name, index in _PART.findall(text))
+
+
+def _token(text: str) -> Value:
+    """A number where the text is one (finite), else the text itself."""
+    try:
+        value = float(text)
+    except ValueError:
+        if not text:
+            raise ValueError("an empty value") from None
+        return text
+    if not math.isfinite(value):
+        raise ValueError(f"finite numbers, found {text!r}")
+    return value
+
+
+def _is_range(text: str) -> bool:
+    """``START:STOP:COUNT`` (a number before the first colon, no comma); ``pkg.mod:factory``
+    and lists are values."""
+    head, colon, _ = text.partition(":")
+    try:
+        float(head)
+    except ValueError:
+        return False
+    return bool(colon) and "," not in text
+
+
+def parse_values(text: str) -> tuple[Value, ...]:
+    """``0.1,0.2`` → (0.1, 0.2); ``line,wedge`` → ('line', 'wedge'); ``START:STOP:COUNT`` →
+    COUNT numbers, both ends included. Typed against the settings by :func:`check_axes`."""
+    expected = f"comma-separated values or START:STOP:COUNT (numbers, COUNT >= 2), found {text!r}"
+    try:
+        if _is_range(text):
+            start, stop, count = text.split(":")
+            if int(count) < 2:
+                raise ValueError
+            if int(count) > MAX_AXIS_VALUES:
+                raise OverflowError
+            values: list[Value] = [
+                float(number(v)) for v in np.linspace(float(start), float(stop), int(count))
+            ]
+        else:
+            values = [_token(v.strip()) for v in text.split(",")]
+    except OverflowError:
+        raise ValueError(
+            f"values: {int(count):,} values on one axis; at most "
+            f"{MAX_AXIS_VALUES:,} (each cell is validated, ~5 ms each)"
+        ) from None
+    except ValueError as exc:
+        why = str(exc) if str(exc).startswith(("finite", "an empty")) else expected
+        raise ValueError(f"values: expected {why}") from None
+    if not all(isinstance(v, str) or math.isfinite(v) for v in values):
+        raise ValueError(f"values: expected finite numbers, found {text!r}")
+    if len(set(values)) < len(values):
+        raise ValueError(f"values: expected distinct values, found {text!r}")
+    return tuple(values)
+
+
+def parse_vary(argument: str) -> Axis:
+    """One ``--vary`` argument as an :class:`Axis` (paths not yet checked against a file)."""
+    try:
+        keys, sep, values = argument.partition("=")
+        if not sep:
+            raise ValueError("expected KEY=VALUES, e.g. lidar.sigma=0,0.01,0.02")
+        label, _, paths = keys.rpartition(":")
+        if label and not _LABEL.match(label):
+            raise ValueError(f"label: expected letters, digits and _, found {label!r}")
+        targets = []
+        for part in paths.split("&"):
+            text = part.removeprefix("-")
+            targets.append(Target(parse_path(text), text, negate=part.startswith("-")))
+        if len({t.path for t in targets}) < len(targets):
+            raise ValueError("a path is tied to itself")
+        return Axis(argument, label or paths, tuple(targets), parse_values(values))
+    except ValueError as exc:
+        raise FpfmError(f"--vary {argument!r}: {exc}") from None
+
+
+def parse_metrics(names: list[str]) -> list[str]:
+    """``--metric`` names: distinct per-run statistics (:data:`STATISTICS`)."""
+    for name in names:
+        if name not in STATISTICS:
+            raise FpfmError(
+                f"--metric {name!r}: expected a per-run statistic, one of {', '.join(STATISTICS)}"
+            )
+    if len(set(names)) < len(names):
+        raise FpfmError(f"--metric: expected distinct names, found {', '.join(names)}")
+    return names
+
+
+# --- settings the YAML leaves to a derivation ---------------------------------------------
+
+
+def derived_unit(path: KeyPath) -> KeyPath | None:
+    """The part of a derived section that a cell writes out whole before setting ``path``: a
+    FIS variable (an override replaces a whole variable), the rule list, the resolution, or
+    the gains; None for a setting written as it is."""
+    if len(path) > 2 and path[:2] == ("controller", "gains"):
+        return path[:2]
+    if len(path) > 2 and path[:2] == ("controller", "fis"):
+        return path[:4] if path[2] in ("inputs", "outputs") else path[:3]
+    return None
+
+
+def _find(data: Any, path: KeyPath) -> tuple[bool, Any]:
+    """(found, value) of ``path`` in a raw YAML mapping."""
+    node = data
+    for part in path:
+        try:
+            node = node[part]
+        except (KeyError, IndexError, TypeError):
+            return False, None
+    return True, node
+
+
+def _lookup(data: dict[str, Any], path: KeyPath) -> Any:
+    return _find(data, path)[1]
+
+
+# --- checking the axes against the experiment ---------------------------------------------
+
+
+def _kind(node: Any) -> str:
+    """What a setting holds: ``number`` (also an unset optional one), ``bool`` or ``name``."""
+    if isinstance(node, bool):
+        return "bool"
+    if node is None or isinstance(node, int | float):
+        return "number"
+    return "name"
+
+
+def _check_target(target: Target, view: dict[str, Any]) -> str | None:
+    """Why ``target`` is not one setting of the expanded experiment (None if it is)."""
+    if target.path[0] in RESERVED:
+        return f"{target.text}: set it with {RESERVED[target.path[0]]}, not --vary"
+    node: Any = view
+    for k, part in enumerate(target.path):
+        here = yaml_path(target.path[:k]) or "the experiment"
+        if isinstance(part, int):
+            if not isinstance(node, list):
+                return f"{yaml_path(target.path[: k + 1])}: {here} is not a list"
+            if part >= len(node):
+                return f"{yaml_path(target.path[: k + 1])}: {here} has {len(node)} entries"
+        elif not isinstance(node, dict) or part not in node:
+            keys = ", ".join(node) if isinstance(node, dict) else "none"
+            return f"{yaml_path(target.path[: k + 1])}: not a setting ({here} has: {keys})"
+        node = node[part]
+    if isinstance(node, dict):
+        return f"{target.text}: a mapping; vary one of its keys ({', '.join(node)})"
+    if isinstance(node, list):
+        return f"{target.text}: a list; vary one of its entries ({target.text}[0], …)"
+    return None
+
+
+def _typed(axis: Axis, kind: str) -> tuple[Value, ...]:
+    """The axis's values as the setting's type (ValueError naming the first misfit)."""
+    text = {v: number(v) for v in axis.values}
+    if kind == "number":
+        bad = [v for v in axis.values if isinstance(v, str)]
+        if bad:
+            raise ValueError(f"expected numbers (the setting is a number), found {bad[0]!r}")
+        return axis.values
+    if kind == "bool":
+        misfits = [text[v] for v in axis.values if text[v].lower() not in _BOOLS]
+        if misfits:
+            raise ValueError(f"expected true or false, found {misfits[0]!r}")
+        values = tuple(_BOOLS[text[v].lower()] for v in axis.values)
+        if len(set(values)) < len(values):
+            raise ValueError("expected distinct values")
+        return values
+    return tuple(text[v] for v in axis.values)
+
+
+def check_axes(axes: list[Axis], view: dict[str, Any]) -> list[Axis]:
+    """The axes typed against the expanded experiment ``view`` (:func:`expanded`): every path
+    names a distinct setting, tied paths hold the same type, each value fits it."""
+    if not axes:
+        raise FpfmError("--vary: give at least one KEY=VALUES")
+    labels = [axis.label for axis in axes]
+    twice = [label for label in labels if labels.count(label) > 1]
+    if twice:
+        raise FpfmError(f"--vary: two axes are both named {twice[0]!r}")
+    seen: set[KeyPath] = set()
+    typed = []
+    for axis in axes:
+        kinds = set()
+        for target in axis.targets:
+            why = _check_target(target, view)
+            if why is None and target.path in seen:
+                why = f"{target.text}: already varied by another --vary"
+            if why is not None:
+                raise FpfmError(f"--vary {axis.argument!r}: {why}")
+            seen.add(target.path)
+            kinds.add(_kind(_lookup(view, target.path)))
+        try:
+            if len(kinds) > 1:
+                raise ValueError(f"tied paths hold different types ({', '.join(sorted(kinds))})")
+            values = _typed(axis, kinds.pop())
+        except ValueError as exc:
+            raise FpfmError(f"--vary {axis.argument!r}: {exc}") from None
+        if any(t.negate for t in axis.targets) and not all(isinstance(v, float) for v in values):
+            raise FpfmError(f"--vary {axis.argument!r}: only numbers can be negated (-PATH)")
+        typed.append(Axis(axis.argument, axis.label, axis.targets, values))
+    return typed
+
+
+def sweep_id(base: Experiment, axes: list[Axis], controllers: list[str] | None) -> str:
+    """8 hex digits of SHA-256 over what a sweep's results depend on: the base experiment's
+    settings hash, runs and seed, each axis's paths (and signs) and values, the controllers
+    (None: each cell's own ``controller.kind``). Labels and ``--metric`` only name and draw."""
+    record = [
+        settings_hash(base),
+        base.runs,
+        base.seed,
+        [[[[t.text, t.negate] for t in a.targets], list(a.values)] for a in axes],
+        controllers,
+    ]
+    return hashlib.sha256(json.dumps(record).encode()).hexdigest()[:8]
+
+
+def folder_name(base: Experiment, axes: list[Axis], controllers: list[str] | None) -> str:
+    """``sweep-<label>-<label>-<id>`` (:func:`sweep_id`): the same sweep run again finds its
+    folder (and resumes), any other sweep gets its own. The labels are cut to
+    :data:`MAX_LABELS` characters (the id keeps names apart), so the name always fits the file
+    system."""
+    labels = "-".join(re.sub(r"[^A-Za-z0-9_.]+", "_", a.label) for a in axes)
+    return f"sweep-{labels[:MAX_LABELS].rstrip('-_.')}-{sweep_id(base, axes, controllers)}"
+
+
+# --- building the cells -------------------------------------------------------------------
+
+
+def set_value(data: dict[str, Any], path: KeyPath, value: Any) -> None:
+    """Set ``path`` in a raw YAML mapping, creating missing mappings (defaults) on the way."""
+    node: Any = data
+    try:
+        for k, part in enumerate(path[:-1]):
+            if isinstance(part, str) and part not in node:
+                node[part] = {}
+            node = node[part]
+            if not isinstance(node, dict | list):
+                raise FpfmError(
+                    f"{yaml_path(path[: k + 1])}: the YAML gives {node!r} here; write it "
+                    f"as a mapping to vary {yaml_path(path)}"
+                )
+        node[path[-1]] = value
+    except (KeyError, IndexError, TypeError):
+        raise FpfmError(f"{yaml_path(path)}: the YAML has no such place to set") from None
+
+
+def _concerns(line: str, axes: list[Axis], source: str) -> list[Axis]:
+    """The axes whose paths a validation problem's field contains or lies in (all if none)."""
+    where = line.removeprefix(f"{source}: ").split(": ", 1)[0]
+    try:
+        field = parse_path(where)
+    except ValueError:
+        return axes
+    hit = [
+        a
+        for a in axes
+        if any(t.path[: len(field)] == field or field[: len(t.path)] == t.path for t in a.targets)
+    ]
+    return hit or axes
+
+
+def _parse_cell(data: dict[str, Any], axes: list[Axis], values: tuple[Value, ...], source: str):
+    try:
+        return parse_experiment(copy.deepcopy(data), source)
+    except FpfmError as exc:
+        named = _concerns(exc.lines[0], axes, source)
+        problems = "; ".join(line.removeprefix(f"{source}: ") for line in exc.lines)
+        arguments = " ".join(f"--vary {a.argument!r}" for a in named)
+        raise FpfmError(f"{arguments}: cell {cell_text(axes, values)}: {problems}") from None
+
+
+def _set_targets(
+    data: dict[str, Any], settings: list[tuple[Target, Value]], whole: set[KeyPath]
+) -> None:
+    for target, value in settings:
+        v = -float(value) if target.negate else value  # check_axes: numbers only
+        if target.path in whole and isinstance(v, float) and v.is_integer():
+            v = int(v)
+        set_value(data, target.path, v)
+
+
+def _printed(node: Any) -> Any:
+    """``node`` with every float as :func:`.markdown.number` prints it (12 significant digits)."""
+    if isinstance(node, dict):
+        return {k: _printed(v) for k, v in node.items()}
+    if isinstance(node, list):
+        return [_printed(v) for v in node]
+    return float(number(node)) if isinstance(node, float) else node
+
+
+def _derived_note(unit: KeyPath, written: Any, raw: dict[str, Any]) -> str | None:
+    """What a cell wrote out that the YAML did not give (None if the YAML gave it)."""
+    found, given = _find(raw, unit)
+    if found and (unit != ("controller", "gains") or isinstance(given, dict)):
+        return None
+    if unit == ("controller", "gains"):
+        gains = ", ".join(f"{k}={number(v)}" for k, v in written.items())
+        return (
+            "controller.gains: fis_free_space, written out as the FIS's output in free "
+            f"space ({gains})"
+        )
+    return f"{yaml_path(unit)}: not in the YAML, written out as derived in this cell"
+
+
+def _cell(
+    raw: dict[str, Any],
+    axes: list[Axis],
+    values: tuple[Value, ...],
+    source: str,
+    whole: set[KeyPath],
+) -> Cell:
+    """One grid point: the YAML with its values set (derived units written out first). A unit
+    the YAML does not give stays derived when the values leave it as the cell derives it (to
+    the 12 digits sweep tables print), so that the same settings get one settings hash."""
+    settings = [(t, v) for a, v in zip(axes, values, strict=True) for t in a.targets]
+    direct = [(t, v) for t, v in settings if derived_unit(t.path) is None]
+    derived = [(t, v) for t, v in settings if derived_unit(t.path) is not None]
+    data = copy.deepcopy(raw)
+    _set_targets(data, direct, whole)
+    notes = []
+    if derived:
+        view = expanded(_parse_cell(data, axes, values, source))
+        for unit in dict.fromkeys(derived_unit(t.path) for t, _ in derived):
+            assert unit is not None
+            written = copy.deepcopy(_lookup(view, unit))
+            mine = [(t, v) for t, v in derived if derived_unit(t.path) == unit]
+            note = _derived_note(unit, written, raw)
+            if note is not None:
+                trial = copy.deepcopy(view)
+                _set_targets(trial, mine, whole)
+                if _printed(_lookup(trial, unit)) == _printed(written):
+                    continue  # the values are the derived ones: the YAML stays as it is
+                notes.append(note)
+            set_value(data, unit, written)
+            _set_targets(data, mine, whole)
+    experiment = _parse_cell(data, axes, values, source)
+    text = cell_text(axes, values)
+    return Cell(values, experiment, text, settings_hash(experiment), tuple(notes))
+
+
+def build_cells(raw: dict[str, Any], axes: list[Axis], source: str) -> list[Cell]:
+    """Every grid point's experiment (first axis slowest), each validated like a user's file
+    (a value goes in as a whole number where the base experiment has an integer)."""
+    view = expanded(parse_experiment(copy.deepcopy(raw), source))
+    whole = {t.path for a in axes for t in a.targets if type(_lookup(view, t.path)) is int}
+    return [
+        _cell(raw, axes, values, source, whole)
+        for values in itertools.product(*(axis.values for axis in axes))
+    ]
+
+
+def settings_hash(exp: Experiment) -> str:
+    """A cell's settings hash, the results store's (:func:`.results.settings_hash`): the
+    sweep's tables, its cells/ and the store join on it."""
+    return results.settings_hash(expanded(exp))
+
+
+def cell_yaml(cell: Cell) -> str:
+    """The cell's resolved experiment as YAML (``fpfm run`` takes it), headed by its values
+    and what it wrote out that the base YAML did not give."""
+    head = [f"# sweep cell {cell.text} (settings {cell.settings})"]
+    head += [f"# {note}" for note in cell.notes]
+    if cell.experiment._fis_override is None:
+        head.append("# controller.fis: derived from formation.r_form, controller.r_tar, r_obs")
+    body = yaml.safe_dump(resolved_dict(cell.experiment), sort_keys=False, allow_unicode=True)
+    return "\n".join(head) + "\n" + body
+
+
+class CellStore:
+    """The finished cells × controllers of a sweep, one JSON file each in ``folder`` with the
+    cell's YAML beside it (``<settings>.yaml``): written as each completes (never a partial
+    one), reused when the same sweep runs again. ``controllers`` None: each cell runs its own
+    ``controller.kind`` (an axis varies it)."""
+
+    def __init__(self, folder: Path, cells: list[Cell], controllers: list[str] | None) -> None:
+        self.folder = Path(folder)
+        self.groups = [  # the table's order
+            (cell, c) for cell in cells for c in (controllers or [cell.experiment.controller.kind])
+        ]
+        self.keys = [cell_key(cell.experiment, c) for cell, c in self.groups]
+        self.done: dict[int, list[dict[str, Any]]] = {}
+        for g, (cell, _) in enumerate(self.groups):
+            runs = self._read(self.folder / f"{self.keys[g]}.json")
+            if runs is not None and len(runs) == cell.experiment.runs:
+                self.done[g] = runs
+        self._jobs = [
+            (g, RunJob(cell.experiment, c, k, None))
+            for g, (cell, c) in enumerate(self.groups)
+            if g not in self.done
+            for k in range(1, cell.experiment.runs + 1)
+        ]
+        self._partial: dict[int, dict[int, dict[str, Any]]] = {}
+
+    @staticmethod
+    def _read(path: Path) -> list[dict[str, Any]] | None:
+        try:
+            runs = json.loads(path.read_text(encoding="utf-8"))["runs"]
+        except (OSError, ValueError, KeyError, TypeError):
+            return None  # absent or damaged: run the cell again
+        return runs if isinstance(runs, list) else None
+
+    def pending_jobs(self) -> list[RunJob]:
+        """The runs of the cells not kept, in table order."""
+        return [job for _, job in self._jobs]
+
+    def on_done(self, k: int, result: dict[str, Any]) -> None:
+        """Job k of :meth:`pending_jobs` finished; a completed cell × controller is written."""
+        g, job = self._jobs[k]
+        part = self._partial.setdefault(g, {})
+        part[job.run] = result
+        cell, controller = self.groups[g]
+        if len(part) == cell.experiment.runs:
+            self.done[g] = [part[r] for r in sorted(part)]
+            yaml_file = self.folder / f"{cell.settings}.yaml"
+            if not yaml_file.exists():
+                atomic_write_text(yaml_file, cell_yaml(cell))
+            atomic_write_json(
+                self.folder / f"{self.keys[g]}.json",
+                {
+                    "controller": controller,
+                    "values": list(cell.values),
+                    "settings": cell.settings,
+                    "runs": self.done[g],
+                },
+            )
+            del self._partial[g]
+
+    @property
+    def kept(self) -> int:
+        """Cells × controllers finished: kept from an earlier run or written since."""
+        return len(self.done)
+
+    def runs(self) -> list[tuple[Cell, str, list[dict[str, Any]]]]:
+        """(cell, controller, its runs' summary entries) per cell × controller, table order."""
+        return [(cell, c, self.done[g]) for g, (cell, c) in enumerate(self.groups)]

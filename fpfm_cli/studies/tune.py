@@ -1,0 +1,302 @@
+"""``fpfm tune``'s study: Optuna searches the FIS's input membership functions, and with the
+same budget the fixed-gain baseline's three gains, over the paper's four scenarios.
+
+**Search space of the FIS.** Each input variable's distinct breakpoints strictly inside its
+universe, ``lo < p_1 < … < p_m < hi``, move together: a candidate gives ``m + 1`` positive
+increments ``u_j`` (:data:`INCREMENT`), their cumulative sums normalised to fractions
+``f_j = (u_1 + … + u_j) / Σu`` of the way from ``lo`` to ``hi``, and the fractions are mapped
+through the hand-made FIS's breakpoints (piecewise linear, knots at ``j / (m + 1)``). So the
+sets stay ordered and inside their universes whatever the sampler proposes, a parameter that
+coincides in two sets stays shared, equal increments *are* the hand-made FIS (in every scenario,
+whatever its r_tar, r_obs), and one candidate adapts to each scenario's universes. d_neb2 takes
+d_neb1's sets (the rules treat the two neighbours alike); outputs and rules stay the paper's.
+
+**Fixed gains.** ``k_tar``, ``k_obs``, ``k_form`` ∈ :data:`GAIN_RANGE`.
+
+**Score.** Every candidate runs on each scenario with the same seeds (base seed, runs 1..K).
+A run's value of a measure is its worst robot's; per scenario the mean over runs; an objective
+is ``½ (mean over scenarios + worst scenario)`` of avg E_t, avg E_f and stuck time
+(:func:`objectives`). Runs with a contact are a constraint (NSGA-II: feasible at 0; CMA-ES and
+the winner's choice: a penalty of :data:`COLLISION_PENALTY` each). The single score, and the
+winner among the feasible Pareto front, is ``Σ objective / scale`` (:data:`SCALES`).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fpfm_cli.analysis.compare import per_run
+from fpfm_cli.config import Experiment
+from fpfm_cli.config.fis import FuzzyVariable
+from fpfm_cli.experiment.catalog import resolve_experiment
+from fpfm_cli.experiment.controllers import free_space_gains
+from fpfm_cli.experiment.loading import parse_experiment, read_yaml
+from fpfm_cli.runs.runner import RunJob
+from fpfm_cli.runtime.errors import FpfmError
+from fpfm_cli.runtime.optional import require
+
+TUNED_INPUTS = ("d_tar", "d_obs", "d_neb1")  # d_neb2 takes d_neb1's sets
+INCREMENT = (0.1, 1.0)  # range of each increment; equal increments = the hand-made FIS
+GAIN_RANGE = (0.0, 1.0)
+OBJECTIVES = ("avg_E_t", "avg_E_f", "stuck_time")
+SCALES = {"avg_E_t": 0.1, "avg_E_f": 0.05, "stuck_time": 10.0}  # m, m, s: typical values
+COLLISION_PENALTY = 10.0
+KINDS = ("fis", "fixed")
+SAMPLERS = ("nsga2", "cmaes")
+
+Engine = Callable[[list[RunJob]], list[dict[str, Any]]]
+
+
+def interior(var: FuzzyVariable) -> list[float]:
+    """The variable's distinct breakpoints strictly inside its universe, ascending."""
+    lo, hi = var.universe
+    return sorted({p for mf in var.sets.values() for p in mf.params if lo < p < hi})
+
+
+def placed(var: FuzzyVariable, increments: list[float]) -> FuzzyVariable:
+    """``var`` with its interior breakpoints moved by ``increments`` (module docstring)."""
+    lo, hi = var.universe
+    old = interior(var)
+    if len(increments) != len(old) + 1:
+        raise ValueError(f"{len(old) + 1} increments expected, found {len(increments)}")
+    u = np.asarray(increments, dtype=float)
+    fractions = np.cumsum(u)[:-1] / u.sum()
+    knots = np.arange(len(old) + 2) / (len(old) + 1)  # u_j all equal: exactly these
+    new = np.interp(fractions, knots, [lo, *old, hi]).tolist()
+    where = dict(zip(old, new, strict=True))
+    sets = {
+        name: mf.model_copy(update={"params": [where.get(p, p) for p in mf.params]})
+        for name, mf in var.sets.items()
+    }
+    return var.model_copy(update={"sets": sets})
+
+
+def fis_override(exp: Experiment, params: dict[str, float]) -> dict[str, Any]:
+    """``controller.fis`` of a candidate (``params``: ``"<var>.u<j>"`` → increment) for ``exp``."""
+    inputs = {}
+    for name in TUNED_INPUTS:
+        var = exp.fis.inputs[name]
+        u = [params[f"{name}.u{j}"] for j in range(len(interior(var)) + 1)]
+        inputs[name] = placed(var, u).model_dump(mode="json")
+    inputs["d_neb2"] = copy.deepcopy(inputs["d_neb1"])
+    return {"inputs": inputs}
+
+
+def space(exp: Experiment, kind: str) -> dict[str, tuple[float, float]]:
+    """The parameters of ``kind``'s candidates and their ranges."""
+    if kind == "fixed":
+        return {g: GAIN_RANGE for g in ("k_tar", "k_obs", "k_form")}
+    return {
+        f"{name}.u{j}": INCREMENT
+        for name in TUNED_INPUTS
+        for j in range(len(interior(exp.fis.inputs[name])) + 1)
+    }
+
+
+def hand_made(exp: Experiment, kind: str) -> dict[str, float]:
+    """The untuned candidate: equal increments (the hand-made FIS), or the free-space gains."""
+    if kind == "fixed":
+        return free_space_gains(exp).model_dump()
+    return dict.fromkeys(space(exp, kind), 1.0)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One scenario's raw YAML, where it came from, the experiment it parses to (whose FIS a
+    candidate's breakpoints override), and the study's duration override."""
+
+    raw: dict[str, Any]
+    source: str
+    base: Experiment
+    duration: float | None = None
+
+    @property
+    def name(self) -> str:
+        return self.base.name
+
+    def experiment(
+        self, kind: str, params: dict[str, float] | None, seed: int, runs: int
+    ) -> Experiment:
+        """The scenario with a candidate's settings, base seed ``seed`` and ``runs`` runs."""
+        data = self.yaml(kind, params) | {"seed": seed, "runs": runs}
+        if self.duration is not None:
+            data["duration"] = self.duration
+        return parse_experiment(data, self.source)
+
+    def yaml(self, kind: str, params: dict[str, float] | None) -> dict[str, Any]:
+        """The raw YAML with a candidate's controller settings (``None``: as shipped)."""
+        data = copy.deepcopy(self.raw)
+        controller = data.setdefault("controller", {})
+        controller["kind"] = kind
+        if params is not None and kind == "fixed":
+            controller["gains"] = {k: float(v) for k, v in params.items()}
+        elif params is not None:
+            controller["fis"] = fis_override(self.base, params)
+        return data
+
+
+def load_scenarios(names: tuple[str, ...], duration: float | None) -> list[Scenario]:
+    """The bundled (or given) experiments, with ``duration`` [s] instead of theirs if set."""
+    out = []
+    for name in names:
+        path = resolve_experiment(name)
+        raw = read_yaml(path)
+        base = parse_experiment(copy.deepcopy(raw), str(path))
+        out.append(Scenario(raw, str(path), base, duration))
+    return out
+
+
+def objectives(runs_by_scenario: dict[str, list[dict[str, Any]]]) -> dict[str, float]:
+    """Each of :data:`OBJECTIVES` as ½ (mean over scenarios + worst scenario) of the scenario's
+    mean over runs (a run's worst robot); ``collision_runs``; ``score``."""
+    out: dict[str, float] = {}
+    for measure in OBJECTIVES:
+        means = []
+        for runs in runs_by_scenario.values():
+            values = [v for run in runs if (v := per_run(run, measure)) is not None]
+            means.append(float(np.mean(values)) if values else math.inf)
+        out[measure] = 0.5 * (float(np.mean(means)) + max(means))
+    out["collision_runs"] = float(
+        sum(per_run(run, "collision") or 0.0 for runs in runs_by_scenario.values() for run in runs)
+    )
+    out["score"] = score(out)
+    return out
+
+
+def score(values: dict[str, float]) -> float:
+    """``Σ objective / scale`` plus :data:`COLLISION_PENALTY` per run with a contact."""
+    return (
+        sum(values[m] / SCALES[m] for m in OBJECTIVES)
+        + COLLISION_PENALTY * values["collision_runs"]
+    )
+
+
+def evaluate(
+    scenarios: list[Scenario],
+    kind: str,
+    candidates: list[dict[str, float] | None],
+    seed: int,
+    runs: int,
+    engine: Engine,
+) -> list[dict[str, list[dict[str, Any]]]]:
+    """Run every candidate on every scenario (common seeds) in one batch; per candidate the
+    runs of each scenario."""
+    jobs, where = [], []
+    for c, params in enumerate(candidates):
+        for s in scenarios:
+            exp = s.experiment(kind, params, seed, runs)
+            for k in range(1, runs + 1):
+                jobs.append(RunJob(exp, kind, k, None))
+                where.append((c, s.name))
+    results = engine(jobs)
+    out: list[dict[str, list[dict[str, Any]]]] = [
+        {s.name: [] for s in scenarios} for _ in candidates
+    ]
+    for (c, name), result in zip(where, results, strict=True):
+        out[c][name].append(result)
+    return out
+
+
+def open_study(
+    storage: Path, kind: str, sampler: str, seed: int, population: int, dims: int
+) -> Any:
+    """The persistent study of ``kind`` in the journal file ``storage`` (created or resumed)."""
+    optuna = require("optuna", "tune")
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    backend = JournalStorage(JournalFileBackend(str(storage)))
+    if sampler == "nsga2":
+        chosen = optuna.samplers.NSGAIISampler(population_size=population, seed=seed)
+        directions = ["minimize"] * len(OBJECTIVES)
+    else:
+        chosen = optuna.samplers.CmaEsSampler(
+            seed=seed,
+            popsize=max(4, population),
+            n_startup_trials=0,
+            warn_independent_sampling=False,
+        )
+        directions = ["minimize"]
+    name = f"fpfm-{kind}-{sampler}-d{dims}"
+    try:
+        return optuna.create_study(
+            study_name=name,
+            storage=backend,
+            sampler=chosen,
+            directions=directions,
+            load_if_exists=True,
+        )
+    except ValueError as exc:
+        raise FpfmError(f"{storage}: study {name}: {exc}") from None
+
+
+def complete(study: Any) -> list[Any]:
+    """The study's finished trials."""
+    from optuna.trial import TrialState
+
+    return study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+
+
+def run_study(
+    study: Any,
+    scenarios: list[Scenario],
+    kind: str,
+    sampler: str,
+    trials: int,
+    seed: int,
+    runs: int,
+    population: int,
+    engine: Engine,
+    report: Callable[[str], None],
+) -> None:
+    """Ask, evaluate in batches of ``population`` and tell until ``trials`` are complete
+    (a resumed study continues: finished trials count). The first trial is the untuned one."""
+    import optuna
+    from optuna.trial import TrialState
+
+    base = scenarios[0].experiment(kind, None, seed, 1)
+    ranges = space(base, kind)
+    distributions = {k: optuna.distributions.FloatDistribution(*r) for k, r in ranges.items()}
+    if not study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.WAITING)):
+        study.enqueue_trial(hand_made(base, kind))
+    while (left := trials - len(complete(study))) > 0:
+        batch = [study.ask(distributions) for _ in range(min(population, left))]
+        results = evaluate(scenarios, kind, [t.params for t in batch], seed, runs, engine)
+        for trial, runs_by_scenario in zip(batch, results, strict=True):
+            values = objectives(runs_by_scenario)
+            for key, value in values.items():
+                trial.set_user_attr(key, value)
+            if sampler == "nsga2":
+                trial.set_constraint("collision_runs", values["collision_runs"])
+            study.tell(
+                trial, [values[m] for m in OBJECTIVES] if sampler == "nsga2" else values["score"]
+            )
+        best = min(complete(study), key=lambda t: t.user_attrs["score"])
+        report(
+            f"{kind}: {len(complete(study))}/{trials} trials, best score "
+            f"{best.user_attrs['score']:.3f} (trial {best.number})"
+        )
+
+
+def pareto(trials: list[Any]) -> list[Any]:
+    """The trials no other feasible trial dominates on :data:`OBJECTIVES` (feasible only)."""
+    ok = [t for t in trials if t.user_attrs["collision_runs"] == 0] or trials
+    points = [[t.user_attrs[m] for m in OBJECTIVES] for t in ok]
+
+    def dominated(p: list[float]) -> bool:
+        return any(all(a <= b for a, b in zip(q, p, strict=True)) and q != p for q in points)
+
+    return [t for t, p in zip(ok, points, strict=True) if not dominated(p)]
+
+
+def winner(study: Any) -> Any:
+    """The Pareto trial with the lowest :func:`score`."""
+    return min(pareto(complete(study)), key=lambda t: t.user_attrs["score"])
