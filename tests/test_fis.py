@@ -492,6 +492,21 @@ def test_eval_reference_agrees():
     assert [float(v) for v in fast[2::3]] == pytest.approx([float(v) for v in ref[2::3]])
 
 
+def test_eval_says_which_evaluator_ran():
+    fast = runner.invoke(fis_app, ["eval", *POINT])
+    ref = runner.invoke(fis_app, ["eval", *POINT, "--reference"])
+    assert fast.stderr.startswith("evaluated with fpfm's compiled evaluator (FastFis")
+    assert ref.stderr.startswith("evaluated with scikit-fuzzy ")
+
+
+@pytest.mark.parametrize("value", ["-1", "-1e-9", "nan", "-inf"])
+def test_eval_refuses_a_negative_or_nan_distance(value):
+    point = ["--d-tar", value, "--d-obs", "0.2", "--d-neb1", "0.45", "--d-neb2", "inf"]
+    result = runner.invoke(fis_app, ["eval", *point])
+    assert result.exit_code == 2 and result.stdout == ""
+    assert result.stderr.startswith("error: --d-tar: expected a distance >= 0 in m"), result.stderr
+
+
 def test_eval_csv_writes_one_row_per_input(tmp_path):
     path = tmp_path / "in.csv"
     path.write_text("d_obs,d_tar,d_neb1,d_neb2\ninf,0.05,0.5,0.5\n0.2,0.3,0.45,1e9\n")
@@ -511,6 +526,7 @@ def test_eval_csv_writes_one_row_per_input(tmp_path):
         ("d_tar,d_obs,d_neb1\n1,2,3\n", "expected the columns"),
         ("d_tar,d_obs,d_neb1,d_neb2\n1,2,,4\n", "line 2, d_neb1: expected a distance"),
         ("d_tar,d_obs,d_neb1,d_neb2\n1,nan,3,4\n", "line 2, d_obs"),
+        ("d_tar,d_obs,d_neb1,d_neb2\n1,2,-3,4\n", "line 2, d_neb1: expected a distance >= 0"),
         ("d_tar,d_obs,d_neb1,d_neb2\n1,2,3\n", "line 2: expected 4 values"),
         ("", "an empty file"),
         (b"\xff\xfe\x00", "cannot read"),

@@ -117,13 +117,18 @@ def evaluate(
         x = _read_inputs(input_csv) if input_csv is not None else _single_input(given)
         spec, _ = _load(file)
         if reference:
+            from importlib.metadata import version
+
             from fpfm_cli.control.fis_skfuzzy import ReferenceFis
 
             gains = ReferenceFis(spec).evaluate(x)
+            evaluator = f"scikit-fuzzy {version('scikit-fuzzy')} (ControlSystemSimulation)"
         else:
             from fpfm_cli.control.fis import FastFis
 
             gains = FastFis(spec).evaluate(x)
+            evaluator = "fpfm's compiled evaluator (FastFis; --reference: scikit-fuzzy)"
+        typer.echo(f"evaluated with {evaluator}", err=True)
         if input_csv is None:
             for name, value in zip(OUTPUT_NAMES, gains[0], strict=True):
                 typer.echo(f"{name} = {value:.10g}")
@@ -139,10 +144,12 @@ def _single_input(given: dict[str, float | None]) -> "np.ndarray":
     missing = [f"--{name.replace('_', '-')}" for name, v in given.items() if v is None]
     if missing:
         raise FpfmError(f"missing {', '.join(missing)} (or give --input CSV)")
-    x = np.array([[given[name] for name in INPUT_NAMES]], dtype=float)
-    if np.isnan(x).any():
-        raise FpfmError("distances must be numbers, found nan")
-    return x
+    for name in INPUT_NAMES:
+        value = given[name]
+        if value is None or math.isnan(value) or value < 0:
+            option = f"--{name.replace('_', '-')}"
+            raise FpfmError(f"{option}: expected a distance >= 0 in m (or inf), found {value:g}")
+    return np.array([[given[name] for name in INPUT_NAMES]], dtype=float)
 
 
 def _read_inputs(path: Path) -> "np.ndarray":
@@ -182,9 +189,9 @@ def _number(text: str, source: str, where: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise FpfmError(problem(source, where, "a distance in m (or inf)", text)) from None
-    if math.isnan(value):
-        raise FpfmError(problem(source, where, "a distance in m (or inf)", text))
+        raise FpfmError(problem(source, where, "a distance >= 0 in m (or inf)", text)) from None
+    if math.isnan(value) or value < 0:
+        raise FpfmError(problem(source, where, "a distance >= 0 in m (or inf)", text))
     return value
 
 
