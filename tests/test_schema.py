@@ -118,3 +118,10 @@ def test_schema_command_unknown_key(cli) -> None:
     assert result.exit_code == 2
     assert result.output.startswith("error: controller.r_ob: no such key")
     assert "did you mean 'controller.r_obs'?" in result.output
+
+
+def test_an_outputs_universe_is_not_described_as_clipping_inputs_only(cli) -> None:
+    result = cli("schema", "controller.fis.outputs.<name>.universe")
+    assert result.exit_code == 0, result.output
+    text = " ".join(result.output.split())
+    assert "an output is a centroid within it" in text

@@ -119,7 +119,8 @@ class FuzzyVariable(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     universe: tuple[Finite, Finite] = Field(
-        description="lo, hi: the range; an input outside it is clipped to it"
+        description="lo, hi: the range (an input outside it is clipped to it; an output is a "
+        "centroid within it)"
     )
     sets: dict[str, MembershipFunction] = Field(
         min_length=1, description="set name -> membership function"
