@@ -151,7 +151,7 @@ def test_forces_need_a_trace_the_simulation_reproduces(results, cli, tmp_path):
     (["--out", "x.png"], "--out: expected a .gif or .mp4 file"),
     (["--show", "lasers"], "--show: expected a comma-separated subset of beams, forces"),
     (["--fps", "0"], "--fps: expected a number > 0"),
-    (["--vs", "nope"], "--controller: expected one of fis, fixed, found 'nope'"),
+    (["--vs", "nope"], "--vs: expected one of fis, fixed, found 'nope'"),
 ])  # fmt: skip
 def test_bad_options_are_one_line(results, cli, tmp_path, args, expected):
     result = cli("animate", results, *[str(tmp_path / a) if a.endswith(".png") else a

@@ -136,7 +136,9 @@ def animate(
 
         stored = find_run(target, controller, run)
         runs = [stored] + (
-            [] if vs is None else [find_run(str(stored.folder), vs, int(stored.entry["run"]))]
+            []
+            if vs is None
+            else [find_run(str(stored.folder), vs, int(stored.entry["run"]), "--vs")]
         )
         root = _results_root(stored.folder)
         if out is None:

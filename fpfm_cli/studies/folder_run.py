@@ -57,9 +57,12 @@ class StoredRun:
         return exp.model_copy(update={"seed": int(self.entry["seed"])})
 
 
-def find_run(target: str, controller: str | None = None, run: int | None = None) -> StoredRun:
+def find_run(
+    target: str, controller: str | None = None, run: int | None = None, option: str = "--controller"
+) -> StoredRun:
     """``target`` is a results folder (then ``controller`` [the analysed one] and ``run``
-    [the first]) or a trace CSV inside one (``runs/<controller>-seed<k>.csv``)."""
+    [the first]) or a trace CSV inside one (``runs/<controller>-seed<k>.csv``); ``option``
+    names the command-line option that gave ``controller`` in an error."""
     path = Path(target)
     if path.is_file() and path.suffix == ".csv":
         folder = path.parent.parent
@@ -78,7 +81,7 @@ def find_run(target: str, controller: str | None = None, run: int | None = None)
     )
     if not runs:
         present = sorted({e["controller"] for e in summary["runs"]})
-        raise FpfmError(f"--controller: expected one of {', '.join(present)}, found {kind!r}")
+        raise FpfmError(f"{option}: expected one of {', '.join(present)}, found {kind!r}")
     chosen = runs[0] if run is None else next((e for e in runs if e["run"] == run), None)
     if chosen is None:
         raise FpfmError(
