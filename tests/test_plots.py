@@ -26,10 +26,11 @@ def test_pairwise_plot_draws_contact_line_desired_distances_and_contacts() -> No
         if len(set(line.get_ydata())) == 1 and not line.get_label().startswith("R")
     }
     assert levels["contact (2 × body radius = 0.21 m)"] == 0.21
-    assert sorted(
-        levels[f"$d^*$ {pair} = {d:.2f} m"]
-        for pair, d in (("R1-R2", 0.5), ("R1-R3", 0.5), ("R2-R3", 0.7))
-    ) == [0.5, 0.5, 0.7]
+    # one line per distinct desired distance, naming the pairs that share it
+    assert levels["$d^*$ = 0.50 m (R1-R2, R1-R3)"] == 0.5
+    assert levels["$d^*$ = 0.70 m (R2-R3)"] == 0.7
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert len(labels) == len(set(labels)) == 6  # three pairs, two d* values, contact
     marked = np.vstack([c.get_offsets() for c in ax.collections])
     assert marked[:, 1].tolist() == pytest.approx([0.21, 0.21])  # R1-R2 at t = 0.2, 0.3
 

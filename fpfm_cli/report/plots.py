@@ -179,26 +179,26 @@ def plot_tracking_error(trace: pd.DataFrame, geometry: dict[str, Any], title: st
 def plot_pairwise_distance(
     trace: pd.DataFrame, geometry: dict[str, Any], title: str = ""
 ) -> Figure:
-    """Distance d_ij(t) of every robot pair (Figs. 9, 11) with each formation pair's own desired
-    distance d*_ij (dashed, the pair's colour), the contact distance of two bodies (solid red) and
-    the instants of contact (red crosses)."""
+    """Distance d_ij(t) of every robot pair (Figs. 9, 11) with the formation pairs' desired
+    distances d*_ij (dashed: one line per distinct value, in the pair's colour when one pair has
+    it, grey when several share it), the contact distance of two bodies (solid red) and the
+    instants of contact (red crosses)."""
     fig, (ax,) = _figure()
-    desired = {f"R{i}-R{j}": d for i, j, d in formation_pairs(geometry)}
+    desired: dict[float, list[str]] = {}
+    for i, j, d in formation_pairs(geometry):
+        desired.setdefault(round(float(d), 12), []).append(f"R{i}-R{j}")
     contact = 2 * float(geometry["robot_radius"])
     gap = float(geometry.get("contact_gap", 0.0))
+    colours = {}
     for k, (pair, group) in enumerate(pairwise_distances(trace).groupby("pair", sort=False)):
-        colour = _PAIR_COLOURS(k % _PAIR_COLOURS.N)
+        colours[pair] = colour = _PAIR_COLOURS(k % _PAIR_COLOURS.N)
         ax.plot(group["t"], group["distance"], color=colour, lw=1.3, label=pair)
-        if pair in desired:
-            ax.axhline(
-                desired[pair],
-                color=colour,
-                ls="--",
-                lw=1.0,
-                label=rf"$d^*$ {pair} = {desired[pair]:.2f} m",
-            )
         touching = group[group["distance"] < contact + gap]
         ax.scatter(touching["t"], touching["distance"], **_CONTACT)
+    for distance, pairs in desired.items():
+        colour = colours.get(pairs[0], "grey") if len(pairs) == 1 else "grey"
+        label = rf"$d^*$ = {distance:.2f} m ({', '.join(pairs)})"
+        ax.axhline(distance, color=colour, ls="--", lw=1.0, label=label)
     ax.axhline(contact, color="red", lw=1.0, label=f"contact (2 × body radius = {contact:.2f} m)")
     _finish(ax, r"$d_{ij}$ [m]", title)
     return fig
