@@ -58,6 +58,14 @@ BAD_FILES = [  # (YAML text or mapping, what the one line must say)
     (_with(metrics__stuck_window=float("inf")), "metrics.stuck_window: expected a number > 0"),
     (_with(lidar__beams=10**12), "lidar.beams): would need"),
     (_with(robots=20_000), "robot pairs"),
+    (  # the path's length overflowed to inf, then NaN FIS inputs and a traceback
+        _with(reference__path={"type": "line", "start": [-1e308, 0], "end": [1e308, 0]}),
+        "reference.path.start[0]: expected a number >= -1e+07 and <= 1e+07",
+    ),
+    (
+        _with(reference__path={"type": "sine", "length": 5, "amplitude": 1e308, "wavelength": 2}),
+        "reference.path.amplitude: expected a number >= -1e+07 and <= 1e+07",
+    ),
     (
         _with(
             reference={

@@ -12,7 +12,15 @@ from typing import Annotated, Any, Literal, get_args
 
 from pydantic import Field, PrivateAttr, field_validator, model_validator
 
-from fpfm_cli.config.base import Finite, NonNegFloat, Point, PositiveFloat, Strict
+from fpfm_cli.config.base import (
+    Coordinate,
+    Extent,
+    Finite,
+    NonNegFloat,
+    Point,
+    PositiveFloat,
+    Strict,
+)
 from fpfm_cli.config.fis import FisSpec
 from fpfm_cli.config.metrics import MetricSettings
 from fpfm_cli.config.world import World
@@ -158,8 +166,8 @@ class SinePath(Strict):
 
     type: Literal["sine"]
     start: Point = Field((0.0, 0.0), description="(x0, y0) [m]")
-    length: PositiveFloat = Field(description="extent along x [m]")
-    amplitude: Finite = Field(description="peak offset in y [m]")
+    length: Extent = Field(description="extent along x [m]")
+    amplitude: Coordinate = Field(description="peak offset in y [m]")
     wavelength: PositiveFloat = Field(description="period along x [m]")
 
 
