@@ -161,3 +161,24 @@ def test_without_optuna_the_error_names_the_extra(tune_cli, monkeypatch):
     result = tune_cli("--trials", 1)
     assert result.exit_code == 2
     assert "pip install 'fpfm[tune]'" in result.output
+
+
+def test_pareto_figure_names_each_study_once_with_units_and_zero_stuck_time_on_the_axis():
+    from fpfm_cli.report.tune_report import plot_pareto
+
+    def trial(e_t: float, stuck: float) -> dict[str, float]:
+        return {"avg_E_t": e_t, "stuck_time": stuck, "avg_E_f": e_t / 10}
+
+    trials = {"tuned FIS": [trial(0.2, 4.0), trial(0.3, 0.0)], "tuned fixed": [trial(1.0, 90.0)]}
+    fronts = {"tuned FIS": trials["tuned FIS"][:1], "tuned fixed": trials["tuned fixed"]}
+    ax = plot_pareto(trials, fronts).axes[0]
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels == [
+        "tuned FIS (2 trials)",
+        "tuned FIS: Pareto front",
+        "tuned fixed (1 trial)",
+        "tuned fixed: Pareto front",
+    ]
+    assert "[m]" in ax.get_xlabel() and "[s]" in ax.get_ylabel()
+    low, high = ax.get_ylim()
+    assert low < 2.0 and high > 90.0  # the 0 s trial (drawn at 2 s) and the top one inside

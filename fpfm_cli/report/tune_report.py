@@ -9,11 +9,14 @@ from typing import Any, cast
 
 import pandas as pd
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from fpfm_cli.analysis import stats
 from fpfm_cli.analysis.compare import ALL, per_run
 from fpfm_cli.report.markdown import markdown_table
 from fpfm_cli.runtime.files import atomic_savefig, atomic_write, atomic_write_text
+from fpfm_cli.runtime.text import counted
 
 MEASURES = ("avg_E_t", "avg_E_f", "stuck_time", "longest_stuck", "success", "collision")
 
@@ -62,49 +65,68 @@ def difference_table(a: Runs, b: Runs) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def _plain_log_axis(axis: Any) -> None:
+    """Log-axis tick labels as plain numbers (0.2, 0.5, 1, 2), the minor ones unlabelled."""
+    axis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    axis.set_minor_formatter(NullFormatter())
+
+
 def plot_pareto(
     trials: dict[str, list[dict[str, float]]], fronts: dict[str, list[dict[str, float]]]
 ) -> Figure:
     """avg E_t against stuck time of every trial (colour: avg E_f), one marker per study; the
-    feasible Pareto front (on avg E_t, avg E_f, stuck time) ringed."""
+    feasible Pareto front (on avg E_t, avg E_f, stuck time) ringed. Both axes logarithmic; a
+    stuck time of 0 s is drawn at the axis' floor (marked in the axis label)."""
     fig = Figure(figsize=(7.5, 5.0), layout="constrained")
     ax = fig.subplots()
     markers = dict(zip(trials, "o^sD", strict=False))
     values = [t["avg_E_f"] for ts in trials.values() for t in ts]
+    stuck = [t["stuck_time"] for ts in trials.values() for t in ts]
+    floor = min([s for s in stuck if s > 0] or [1.0]) / 2
     image = None
+    handles = []
     for label, ts in trials.items():
         image = ax.scatter(
             [t["avg_E_t"] for t in ts],
-            [t["stuck_time"] for t in ts],
+            [max(t["stuck_time"], floor) for t in ts],
             c=[t["avg_E_f"] for t in ts],
             cmap="viridis",
             vmin=min(values),
             vmax=max(values),
             marker=markers[label],
-            label=label,
             alpha=0.8,
         )
         front = fronts[label]
         ax.scatter(
             [t["avg_E_t"] for t in front],
-            [t["stuck_time"] for t in front],
+            [max(t["stuck_time"], floor) for t in front],
             facecolors="none",
             edgecolors="red",
             s=120,
             marker=markers[label],
-            label=f"{label}: Pareto front",
         )
+        style = {"marker": markers[label], "linestyle": "none"}
+        handles.append(
+            Line2D([], [], color="grey", label=f"{label} ({counted(len(ts), 'trial')})", **style)
+        )
+        front_label = f"{label}: Pareto front"
+        ring = {"markerfacecolor": "none", "markeredgecolor": "red", "markersize": 11}
+        handles.append(Line2D([], [], label=front_label, **style, **ring))
     assert image is not None  # at least one controller's trials
     fig.colorbar(image, ax=ax, label="avg E_f objective [m]")
     ax.set(
         xlabel="avg E_t objective [m]",
-        ylabel="stuck time objective [s]",
-        title="Trials: ½ (mean over scenarios + worst scenario)",
+        ylabel=f"stuck time objective [s] (0 s drawn at {floor:.2g} s)",
+        title="fpfm tune: objectives ½ (mean over scenarios + worst scenario)",
     )
     ax.set_xscale("log")
-    ax.set_yscale("symlog", linthresh=1.0)  # a stuck time of 0 stays on the plot
+    ax.set_yscale("log")
+    _plain_log_axis(ax.xaxis)
+    _plain_log_axis(ax.yaxis)
+    ax.margins(0.08)
     ax.grid(alpha=0.3, which="both")
-    ax.legend(frameon=False, fontsize="small")
+    ax.legend(handles=handles, frameon=False, fontsize="small")
     return fig
 
 
