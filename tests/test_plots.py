@@ -41,3 +41,12 @@ def test_trajectories_mark_every_robot_step_in_contact() -> None:
     assert len(marked) == 4
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     assert "contact (4 robot-steps)" in labels
+
+
+def test_trajectory_time_labels_sit_above_every_path_and_obstacle() -> None:
+    geo = geometry()
+    ax = plot_trajectories(_touching_trace(), geo, "t").axes[0]
+    labels = [a for a in ax.texts if a.get_text().startswith("t = ")]
+    assert len(labels) >= 2
+    highest = max(line.get_ydata().max() for line in ax.get_lines() if len(line.get_ydata()))
+    assert all(a.xyann[1] >= highest for a in labels)  # the text, not the leader's end

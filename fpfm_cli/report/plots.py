@@ -8,6 +8,7 @@ they render with the Agg canvas whatever the environment; callers save them with
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import matplotlib as mpl
@@ -73,8 +74,17 @@ def _draw_obstacles(ax: Axes, obstacles: dict[str, Any]) -> None:
         ax.plot([x1, x2], [y1, y2], color=_OBSTACLE["edgecolor"], lw=2.5, zorder=1)
 
 
-def _draw_bodies(ax: Axes, trace: pd.DataFrame, radius: float) -> None:
-    """Robot bodies to scale with a heading tick at start, ~1/3, ~2/3 and end, time-labelled."""
+def _obstacles_top(obstacles: dict[str, Any]) -> float:
+    """The highest y of any obstacle (-inf in an empty world)."""
+    tops = [cy + r for _, cy, r in obstacles.get("circles", [])]
+    tops += [max(y for _, y in corners) for corners in obstacles.get("polygons", [])]
+    tops += [max(y1, y2) for _, y1, _, y2 in obstacles.get("segments", [])]
+    return max(tops, default=-math.inf)
+
+
+def _draw_bodies(ax: Axes, trace: pd.DataFrame, radius: float, label_y: float) -> None:
+    """Robot bodies to scale with a heading tick at start, ~1/3, ~2/3 and end; each instant's
+    time written at ``label_y`` (above everything drawn) with a thin leader to its bodies."""
     times = np.unique(trace["t"].to_numpy())
     for t in times[np.unique(np.linspace(0, len(times) - 1, 4).round().astype(int))]:
         step = trace[trace["t"] == t]
@@ -97,12 +107,13 @@ def _draw_bodies(ax: Axes, trace: pd.DataFrame, radius: float) -> None:
             )
         ax.annotate(
             f"t = {t:.0f} s",
-            (step["x"].mean(), step["y"].max() + 2.2 * radius),
+            xy=(step["x"].mean(), step["y"].max() + radius),
+            xytext=(step["x"].mean(), label_y),
             ha="center",
             va="bottom",
             fontsize="small",
             zorder=5,
-            bbox={"boxstyle": "round,pad=0.2", "facecolor": "white", "alpha": 0.8, "lw": 0},
+            arrowprops={"arrowstyle": "-", "color": "0.55", "lw": 0.6, "shrinkA": 0},
         )
 
 
@@ -137,7 +148,14 @@ def draw_trajectories(
         colour = robot_colour(robot)
         ax.plot(path["target_x"], path["target_y"], color=colour, lw=0.7, ls=":", zorder=2)
         ax.plot(path["x"], path["y"], color=colour, lw=1.8, label=f"R{robot}", zorder=3)
-    _draw_bodies(ax, primary, float(geometry["robot_radius"]))
+    radius = float(geometry["robot_radius"])
+    highest = max(
+        float(primary["y"].max()),
+        float(primary["target_y"].max()),
+        float(reference[:, 1].max()),
+        _obstacles_top(geometry["obstacles"]),
+    )
+    _draw_bodies(ax, primary, radius, highest + 3 * radius)
     touching = primary[primary["collided"] > 0]
     ax.scatter(touching["x"], touching["y"], **_CONTACT)
     extra = [
