@@ -264,6 +264,25 @@ def test_scene_draws_each_start_pose(write_yaml) -> None:
     assert len(hollow) == 2 * exp.n_robots  # the slots at the path's start and end
 
 
+def test_scene_draws_the_gates(cli, tmp_path) -> None:
+    from matplotlib.image import imread
+
+    out = tmp_path / "scene.png"
+    assert cli("scene", "close_obstacles", "--out", str(out)).exit_code == 0
+    exp = load_experiment("close_obstacles")
+    (gate,) = exp.metrics.gates
+    from fpfm_cli.experiment.scene import build_scene, geometry_record
+    from fpfm_cli.report.scene_plot import plot_scene
+
+    built = build_scene(exp)
+    first, last = built.targets(0.0), built.targets(built.reference_end_time)
+    ax = plot_scene(geometry_record(exp, built), built.starts, first, last, "t", [gate]).axes[0]
+    drawn = [list(zip(line.get_xdata(), line.get_ydata(), strict=True)) for line in ax.get_lines()]
+    assert [tuple(gate[0]), tuple(gate[1])] in [[tuple(p) for p in d] for d in drawn]
+    assert "gates (metrics.gates)" in [t.get_text() for t in ax.get_legend().get_texts()]
+    assert imread(out).shape[0] > 100
+
+
 def test_scene_of_a_bad_file_is_one_line(cli, write_yaml) -> None:
     path = write_yaml(copy.deepcopy(MINIMAL) | {"dt": "fast"})
     result = cli("scene", path)

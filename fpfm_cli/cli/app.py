@@ -298,6 +298,7 @@ def scene(
             built.targets(0.0),
             built.targets(built.reference_end_time),
             f"{exp.name}: {exp.n_robots} robots, formation {exp.formation.shape}",
+            exp.metrics.gates,
         )
         atomic_savefig(figure, target, dpi=120)
     console.print(f"wrote {markup(target)} ({markup(path)})")

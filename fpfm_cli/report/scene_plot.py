@@ -7,6 +7,7 @@ so this module needs neither the simulator nor the schema's loading.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -17,6 +18,8 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch
 
 from fpfm_cli.report.plots import _OBSTACLE, _draw_obstacles, robot_colour
+
+_GATE = "tab:purple"
 
 
 def _pair_lines(ax: Axes, slots: np.ndarray, pairs: list[list[float]], **style: Any) -> None:
@@ -42,10 +45,12 @@ def plot_scene(
     first_slots: np.ndarray,
     last_slots: np.ndarray,
     title: str,
+    gates: Sequence[tuple[tuple[float, float], tuple[float, float]]] = (),
 ) -> Figure:
     """The world to scale: obstacles (and bounds), the reference path, each robot's start pose
     (body and heading) joined to its first slot, the slots at the path's start and end with
-    the formation pairs of Eq. (3) between them."""
+    the formation pairs of Eq. (3) between them, and the ``metrics.gates`` a robot must cross
+    to succeed."""
     fig = Figure(figsize=(9.0, 6.0), layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.subplots()
@@ -58,6 +63,8 @@ def plot_scene(
     for slots in (first_slots, last_slots):
         _pair_lines(ax, slots, pairs, color="0.5", lw=0.8, zorder=2)
         _slot_marks(ax, slots, radius)
+    for (x1, y1), (x2, y2) in gates:
+        ax.plot([x1, x2], [y1, y2], color=_GATE, lw=2.0, marker="|", ms=8, zorder=2.5)
     for k, (x, y, theta) in enumerate(starts, start=1):
         colour = robot_colour(k)
         ax.add_patch(Circle((x, y), radius, facecolor=colour, alpha=0.45, lw=0, zorder=3))
@@ -72,6 +79,9 @@ def plot_scene(
         Line2D([], [], marker="o", ls="", mfc="none", mec="0.3", label="slots at path start, end"),
         Line2D([], [], color="0.5", lw=0.8, label="formation pairs (Eq. (3))"),
     ]
+    if gates:
+        gate = Line2D([], [], color=_GATE, lw=2.0, marker="|", label="gates (metrics.gates)")
+        handles.append(gate)
     ax.legend(
         handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small"
     ).set_frame_on(False)
