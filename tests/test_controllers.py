@@ -15,7 +15,6 @@ import pandas as pd
 import pytest
 from conftest import MINIMAL
 
-from fpfm_cli.cli.common import execute
 from fpfm_cli.config import Experiment
 from fpfm_cli.experiment import controllers
 from fpfm_cli.experiment.loading import parse_experiment
@@ -24,6 +23,7 @@ from fpfm_cli.interfaces import Command, Observation
 from fpfm_cli.results.summary import summary_record
 from fpfm_cli.results.trace import REQUIRED
 from fpfm_cli.runs import runner
+from fpfm_cli.runs.engines import Pool
 from fpfm_cli.runtime.errors import FpfmError
 
 REPO = Path(__file__).resolve().parents[1]
@@ -186,7 +186,7 @@ def test_runjob_takes_a_factory_from_python_in_worker_processes(tmp_path):
     exp = parse_experiment(MINIMAL, "mini")
     entry = controllers.ControllerEntry(still, label="still", diagnostics=("own_x",))
     jobs = [runner.RunJob(exp, entry, k, tmp_path) for k in (1, 2)]
-    results = execute(jobs, 2)
+    results = Pool(2).map(jobs)
     assert [r["controller"] for r in results] == [f"{__name__}:still"] * 2
     trace = pd.read_csv(tmp_path / results[0]["trace"])
     start = trace[trace["t"] == 0].set_index("robot")
@@ -211,7 +211,7 @@ def test_one_controller_has_one_name_from_python_and_the_cli(cli, write_yaml, tm
     (from_cli,) = json.loads((tmp_path / "mini/summary.json").read_text())["runs"]
     exp = parse_experiment(MINIMAL, "mini")
     jobs = [runner.RunJob(exp, my_controller.make, k, tmp_path / "py") for k in (1, 2)]
-    for from_python in execute(jobs, 2):  # named in the worker processes too
+    for from_python in Pool(2).map(jobs):  # named in the worker processes too
         assert from_python["controller"] == from_cli["controller"] == EXAMPLE
     assert (tmp_path / "py" / from_cli["trace"]).is_file()  # the same trace file name
 
@@ -236,15 +236,15 @@ def test_an_entry_s_own_name_is_its_name_wherever_it_is_imported_from(tmp_path, 
 
 
 def test_controllers_options_name_each_controller_as_its_runs_are_stored(tmp_path, monkeypatch):
-    from fpfm_cli.cli.study import parse_controllers
+    from fpfm_cli.studies.compare import names
 
     (tmp_path / "named_ctl.py").write_text(NAMED)
     (tmp_path / "reexport_ctl.py").write_text("from named_ctl import make as renamed\n")
     monkeypatch.chdir(tmp_path)
     monkeypatch.syspath_prepend(str(tmp_path))
-    assert parse_controllers("fis, reexport_ctl:renamed") == ["fis", "named_ctl:make"]
+    assert names("fis, reexport_ctl:renamed") == ["fis", "named_ctl:make"]
     with pytest.raises(FpfmError, match="expected distinct controllers"):
-        parse_controllers("named_ctl:make,reexport_ctl:renamed")  # one controller, twice
+        names("named_ctl:make,reexport_ctl:renamed")  # one controller, twice
 
 
 def test_builtin_controllers_log_exactly_what_they_declare():
@@ -275,8 +275,8 @@ def test_a_lambda_factory_is_refused_for_worker_processes_but_runs_in_one(tmp_pa
     entry = controllers.ControllerEntry(lambda e, s: Still(), diagnostics=("own_x",))
     jobs = [runner.RunJob(exp, entry, k, None) for k in (1, 2)]
     with pytest.raises(FpfmError, match="need a factory pickle can import by name"):
-        execute(jobs, 2)
-    assert len(execute(jobs, 1)) == 2
+        Pool(2).map(jobs)
+    assert len(Pool(1).map(jobs)) == 2
 
 
 def test_the_docs_list_the_example_as_it_is():

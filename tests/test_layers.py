@@ -29,14 +29,20 @@ LAYERS = (
     "results",  # the results folder's format: traces, statistics, summary.json, store
     "runs",  # seeded runs: jobs, simulation, engines (inline, pool, Dask)
     "analysis",  # numbers over runs: intervals, tests, Tables 1-2, compare's measures
-    "studies",  # use-cases: run, compare, sweep, tune, replay
-    "ros",  # ROS 2 bags: export and scoring
     "report",  # rendering: markdown, report.md, figures, animation
-    "cli",  # the typer app: parse, call, print
+    "studies",  # use-cases: run, compare, sweep, tune, replay (they publish what report/ renders)
+    "ros",  # ROS 2 bags: export and scoring
+    "cli",  # the typer app and fpfm_cli.api: parse, call, print
 )
 RANK = {name: rank for rank, name in enumerate(LAYERS)}
 APART = {frozenset({"sim", "control"})}  # same rank in spirit: never import each other
-TOP_LEVEL = {"": "runtime", "interfaces": "interfaces", "data": "runtime", "__main__": "cli"}
+TOP_LEVEL = {
+    "": "runtime",
+    "interfaces": "interfaces",
+    "data": "runtime",
+    "__main__": "cli",
+    "api": "cli",
+}
 MOUNTS = {"app": {"study", "fis", "media", "tune", "common"}, "__main__": {"app"}}  # the app
 
 

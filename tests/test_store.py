@@ -443,7 +443,7 @@ def test_a_damaged_store_is_refused_before_any_run(cli, write_yaml, tmp_path, mo
     def no_runs(*_args, **_kwargs):
         raise AssertionError("the runs started")
 
-    monkeypatch.setattr("fpfm_cli.cli.app.execute", no_runs)
+    monkeypatch.setattr("fpfm_cli.runs.engines.Pool.map", no_runs)
     result = cli("run", exp, "--seed", "3", "--jobs", "1", "--out", out)
     assert result.exit_code == 2, result.output
     assert "a Parquet results store" in result.output

@@ -660,13 +660,13 @@ def test_a_sweep_folder_that_cannot_be_made_fails_before_any_run(
 
 
 def test_a_sweep_with_every_cell_kept_starts_no_runs(study, write_yaml, tmp_path, monkeypatch):
-    from fpfm_cli.cli import study as study_cli
+    from fpfm_cli.runs import engines
 
     args = ("sweep", write_yaml(TWO_POSTS), "--vary", "comms.delay=0,0.2", "--controllers",
             "fis", "--runs", "1", "--jobs", "1", "--out", tmp_path)  # fmt: skip
     assert study(*args).exit_code == 0
     started = []
-    monkeypatch.setattr(study_cli, "execute", lambda *a, **k: started.append(a) or [])
+    monkeypatch.setattr(engines.Pool, "map", lambda *a, **k: started.append(a) or [])
     again = study(*args)
     assert again.exit_code == 0, again.output
     assert started == [] and "starting" not in again.output

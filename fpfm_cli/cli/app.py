@@ -21,15 +21,16 @@ from fpfm_cli.cli.common import (
     FileArg,
     JobsOpt,
     OutOpt,
-    check_counts,
+    Shown,
     console,
-    execute,
     load_file,
+    note,
     print_results,
 )
 from fpfm_cli.cli.fis import fis_app
 from fpfm_cli.cli.study import compare, sweep
 from fpfm_cli.cli.tune import tune
+from fpfm_cli.experiment.limits import check_counts
 from fpfm_cli.runtime.errors import FpfmError, markup, user_errors
 
 # The kernels never call BLAS; OpenBLAS's pool of one thread per core, started when numpy is
@@ -125,36 +126,22 @@ def run(
     out: OutOpt = Path("reports"),
 ) -> None:
     """Simulate the experiment's seeded runs; add them to the folder's traces and store."""
-    from fpfm_cli.experiment import controllers
-    from fpfm_cli.experiment.limits import check_command
-    from fpfm_cli.results import store
-    from fpfm_cli.results.transaction import transaction
-    from fpfm_cli.runs import runner
+    from fpfm_cli.runs.engines import chosen
+    from fpfm_cli.studies.run import run as run_study
+
+    def header(plan: Any) -> None:
+        exp = plan.experiment
+        console.print(
+            f"[bold]{markup(exp.name)}[/] from {markup(plan.source)}: {exp.n_robots} robots, "
+            f"{exp.runs} runs × {exp.steps} steps, controller {plan.controllers[0]}"
+        )
 
     with user_errors():
         check_counts(runs, jobs, seed)
-        if controller is not None:
-            controllers.resolve(controller, "--controller")
-        path, exp = load_file(file)
-        updates: dict[str, Any] = {}
-        if runs is not None:
-            updates["runs"] = runs
-        if seed is not None:
-            updates["seed"] = seed
-        exp = exp.model_copy(update=updates)
-        kind = controller or exp.controller.kind
-        check_command(f"--runs {exp.runs}", exp, exp.runs)
-        console.print(
-            f"[bold]{markup(exp.name)}[/] from {markup(path)}: {exp.n_robots} robots, "
-            f"{exp.runs} runs × {exp.steps} steps, controller {kind}"
-        )
-        out_dir = out / exp.name
-        with transaction(out_dir) as staging:
-            kept = store.carry_over(out_dir, staging, exp)
-            job_list = [runner.RunJob(exp, kind, k, staging) for k in range(1, exp.runs + 1)]
-            results = execute(job_list, jobs)
-            store.record(out_dir, staging, exp, str(path), kept, results, "run")
-    print_results(results)
+        with chosen(jobs, note=note) as engine:
+            done = run_study(file, controller, runs, seed, out, engine, Shown(header))
+    out_dir = done.folder
+    print_results(done.entries)
     console.print(
         f"traces: {markup(out_dir / 'runs')}   summary: {markup(out_dir / 'summary.json')}   "
         f"store: {markup(out_dir / 'store')}"

@@ -1,5 +1,5 @@
 """What every command shares: the consoles, argument types, input checks, loading an
-experiment, and running jobs under a progress bar.
+experiment, and a study's progress as a bar (:class:`Shown`).
 
 Each command group (``cli``, ``study_cli``, ``fis_cli``, ``media_cli``) builds on this module
 and on nothing of the others.
@@ -8,19 +8,17 @@ and on nothing of the others.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 from rich.console import Console
 
-from fpfm_cli.runtime.errors import FpfmError
-
 if TYPE_CHECKING:
     from rich.progress import Progress
 
     from fpfm_cli.config import Experiment
-    from fpfm_cli.runs.runner import RunJob
 
 console = Console(soft_wrap=True)  # a long path stays whole (the terminal wraps it)
 err_console = Console(stderr=True, soft_wrap=True)
@@ -66,34 +64,6 @@ def load_file(file: str) -> tuple[Path, Experiment]:
     return path, parse_experiment(read_yaml(path), str(path))
 
 
-def positive(name: str, value: int | None) -> None:
-    """``name`` must be a whole number >= 1 (or not given)."""
-    if value is not None and value < 1:
-        raise FpfmError(f"{name}: expected a whole number >= 1, found {value}")
-
-
-def check_counts(runs: int | None, jobs: int | None, seed: int | None) -> None:
-    """--runs and --jobs >= 1, --seed >= 0 (each when given)."""
-    positive("--runs", runs)
-    positive("--jobs", jobs)
-    if seed is not None and seed < 0:
-        raise FpfmError(f"--seed: expected a whole number >= 0, found {seed}")
-
-
-def workers_for(jobs: int | None, job_list: list[RunJob]) -> int:
-    """--jobs (default: the CPUs, or 1 for work of at most ``runner.IN_PROCESS_STEPS`` steps,
-    which a pool would slow down), capped at the CPU count (with a note) and the job count."""
-    from fpfm_cli.runs import runner
-
-    steps = sum(job.experiment.steps + 1 for job in job_list)
-    if jobs is None and steps <= runner.IN_PROCESS_STEPS:
-        return 1
-    cpus = runner.cpu_count()
-    if jobs is not None and jobs > cpus:
-        err_console.print(f"note: --jobs {jobs} capped at {cpus} (the CPU count)")
-    return max(1, min(jobs or cpus, cpus, len(job_list)))
-
-
 def progress_bar() -> Progress:
     """The progress bar of every long command, on stderr: description, bar, %, times."""
     from rich.progress import BarColumn, Progress, TimeElapsedColumn, TimeRemainingColumn
@@ -108,29 +78,46 @@ def progress_bar() -> Progress:
     )
 
 
-def execute(job_list: list[RunJob], jobs: int | None, on_done: Any = None) -> list[dict[str, Any]]:
-    """Run the jobs with a progress bar over all their steps; ``on_done(k, result)``."""
-    from fpfm_cli.runs import runner
+class Shown:
+    """A study's progress as every long command shows it: ``header(plan)`` on stdout once the
+    study is checked, then a bar over all the runs' steps on stderr while they run (a
+    :class:`~fpfm_cli.runs.engines.Progress`)."""
 
-    total = sum(job.experiment.steps + 1 for job in job_list)
-    workers = workers_for(jobs, job_list)
-    with progress_bar() as bar:
-        label = f"{len(job_list)} runs on {workers} worker{'s' if workers > 1 else ''}"
+    def __init__(self, header: Callable[[Any], None] | None = None) -> None:
+        self.header, self.label, self.done = header, "", 0
+        self.bar: Any = None
+        self.task: Any = None
+
+    def planned(self, plan: Any) -> None:
+        if self.header is not None:
+            self.header(plan)
+
+    def started(self, runs: int, workers: int, steps: int) -> None:
+        self.label = f"{runs} runs on {workers} worker{'s' if workers > 1 else ''}"
+        self.bar = progress_bar()
+        self.bar.start()
         # until the first steps arrive: the first use after an install compiles the kernels
-        task = bar.add_task(f"{label}: starting (first use compiles, ~30 s)", total=total)
-        finished = 0
+        starting = f"{self.label}: starting (first use compiles, ~30 s)"
+        self.task = self.bar.add_task(starting, total=steps)
 
-        def done(k: int, result: dict[str, Any]) -> None:
-            nonlocal finished
-            finished += 1
-            bar.update(task, description=f"{label}: {finished} done")
-            if on_done is not None:
-                on_done(k, result)
+    def stepped(self, n: int) -> None:
+        if self.bar is not None:
+            self.bar.update(self.task, advance=n, description=f"{self.label}: {self.done} done")
 
-        def on_steps(n: int) -> None:
-            bar.update(task, advance=n, description=f"{label}: {finished} done")
+    def finished(self, k: int, entry: dict[str, Any]) -> None:
+        self.done += 1
+        if self.bar is not None:
+            self.bar.update(self.task, description=f"{self.label}: {self.done} done")
 
-        return runner.execute(job_list, workers, on_done=done, on_steps=on_steps)
+    def stopped(self) -> None:
+        if self.bar is not None:
+            self.bar.stop()
+            self.bar = None
+
+
+def note(text: str) -> None:
+    """A remark on stderr (an engine's: ``--jobs`` capped at the CPU count)."""
+    err_console.print(text)
 
 
 def _fmt(value: Any, digits: int = 4) -> str:

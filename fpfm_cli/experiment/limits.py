@@ -109,6 +109,20 @@ def check_run(source: str, exp: Experiment) -> None:
         )
 
 
+def positive(name: str, value: int | None) -> None:
+    """``name`` must be a whole number >= 1 (or not given)."""
+    if value is not None and value < 1:
+        raise FpfmError(f"{name}: expected a whole number >= 1, found {value}")
+
+
+def check_counts(runs: int | None, jobs: int | None, seed: int | None) -> None:
+    """--runs and --jobs >= 1, --seed >= 0 (each when given)."""
+    positive("--runs", runs)
+    positive("--jobs", jobs)
+    if seed is not None and seed < 0:
+        raise FpfmError(f"--seed: expected a whole number >= 0, found {seed}")
+
+
 def check_command(what: str, exp: Experiment, runs: int, seconds: float | None = None) -> None:
     """``runs`` runs of ``exp`` fit the CPU-time budget and their statistics the memory;
     ``seconds`` is their total CPU time when the runs differ (a sweep's cells)."""

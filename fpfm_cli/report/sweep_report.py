@@ -34,10 +34,10 @@ from matplotlib.figure import Figure
 from fpfm_cli.analysis import compare, stats
 from fpfm_cli.analysis.run_statistics import BINARY, STATISTICS, run_statistics
 from fpfm_cli.config import Experiment
+from fpfm_cli.experiment.grid import KIND, Axis, Cell, Value, cell_text, kind_axis
 from fpfm_cli.report.markdown import frame_label, markdown_table
 from fpfm_cli.runtime.files import atomic_savefig, atomic_write, atomic_write_text
 from fpfm_cli.runtime.text import counted, number
-from fpfm_cli.studies.sweep import KIND, Axis, Cell, Value, cell_text, kind_axis
 
 MAX_PANELS = 24  # heat maps in one figure; more is unreadable (sweep.md's tables instead)
 ANNOTATE_UP_TO = 12  # values written into heat-map cells up to this many rows and columns

@@ -41,77 +41,37 @@ import itertools
 import json
 import math
 import re
-from collections.abc import Iterable
+import time
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import yaml
 
 from fpfm_cli.analysis.run_statistics import STATISTICS
 from fpfm_cli.config import Experiment
+from fpfm_cli.experiment.controllers import Kind
+from fpfm_cli.experiment.grid import KIND, Axis, Cell, KeyPath, Target, Value, cell_text
 from fpfm_cli.experiment.limits import MAX_AXIS_VALUES
-from fpfm_cli.experiment.loading import cell_key, expanded, parse_experiment, resolved_dict
+from fpfm_cli.experiment.loading import (
+    cell_key,
+    expanded,
+    parse_experiment,
+    read_yaml,
+    resolved_dict,
+)
 from fpfm_cli.results import folder as results
+from fpfm_cli.runs import engines
+from fpfm_cli.runs.engines import Engine, Progress
 from fpfm_cli.runs.runner import RunJob
-from fpfm_cli.runtime.errors import FpfmError, yaml_path
+from fpfm_cli.runtime.errors import FpfmError, Interrupted, yaml_path
 from fpfm_cli.runtime.files import atomic_write_json, atomic_write_text
 from fpfm_cli.runtime.text import number
 
-KeyPath = tuple[str | int, ...]
-Value = float | bool | str
-
-
-@dataclass(frozen=True)
-class Target:
-    """One YAML path an axis sets, negated or not."""
-
-    path: KeyPath
-    text: str  # the path as written, without the sign
-    negate: bool = False
-
-
-@dataclass(frozen=True)
-class Axis:
-    """One --vary argument: a label, the paths it sets and its values."""
-
-    argument: str
-    label: str
-    targets: tuple[Target, ...]
-    values: tuple[Value, ...]
-
-    def describe(self) -> str:
-        """``label`` = path = −path ∈ {values}."""
-        paths = " = ".join(("−" if t.negate else "") + t.text for t in self.targets)
-        name = f"`{self.label}` = {paths}" if paths != self.label else f"`{paths}`"
-        return f"{name} ∈ {{{', '.join(map(number, self.values))}}}"
-
-
-@dataclass(frozen=True)
-class Cell:
-    """One grid point: its axis values, its validated experiment, its description, settings
-    hash, and what it wrote out that the YAML did not give."""
-
-    values: tuple[Value, ...]
-    experiment: Experiment
-    text: str  # "gap = 0.3, formation.shape = wedge"
-    settings: str  # hash of the resolved experiment and FIS (cells/<settings>.yaml)
-    notes: tuple[str, ...] = ()
-
-
-def cell_text(axes: list[Axis], values: Iterable[Value]) -> str:
-    """``gap = 0.3, lidar.sigma = 0``."""
-    return ", ".join(f"{a.label} = {number(v)}" for a, v in zip(axes, values, strict=True))
-
-
-KIND = ("controller", "kind")
-
-
-def kind_axis(axes: list[Axis]) -> bool:
-    """Whether an axis varies ``controller.kind`` (each cell then runs its own controller)."""
-    return any(t.path == KIND for a in axes for t in a.targets)
-
+if TYPE_CHECKING:
+    import pandas as pd
 
 RESERVED = {"runs": "--runs", "seed": "--seed"}
 _NAME = r"[A-Za-z_][A-Za-z0-9_]*"
@@ -568,3 +528,183 @@ class CellStore:
     def runs(self) -> list[tuple[Cell, str, list[dict[str, Any]]]]:
         """(cell, controller, its runs' summary entries) per cell × controller, table order."""
         return [(cell, c, self.done[g]) for g, (cell, c) in enumerate(self.groups)]
+
+
+# --- the use-case ---------------------------------------------------------------------------
+
+DEFAULT_METRICS = ("success", "stuck_time")
+
+
+@dataclass(frozen=True)
+class SweepPlan:
+    """What a sweep is about to do: the base experiment and where it came from, the axes,
+    cells and controllers (None: each cell's own ``controller.kind``), the metrics, the sweep's
+    folder and its store of finished cells (:attr:`CellStore.kept` of them from an earlier
+    run)."""
+
+    base: Experiment
+    source: str
+    axes: list[Axis]
+    cells: list[Cell]
+    controllers: list[str] | None
+    metrics: list[str]
+    folder: Path
+    store: CellStore
+
+    @property
+    def cells_by_controller(self) -> int:
+        """Cells × controllers."""
+        return len(self.cells) * (1 if self.controllers is None else len(self.controllers))
+
+
+@dataclass(frozen=True)
+class Swept:
+    """A published sweep: its plan, the files written (the sweep's, the results store, and
+    report.md when it was rebuilt), the summary table (sweep.csv: one row per cell ×
+    controller × metric), the runs it ran, their wall time [s], and why report.md was not
+    rebuilt (None if it was, or if there is none)."""
+
+    plan: SweepPlan
+    written: list[Path]
+    table: pd.DataFrame
+    ran: int
+    seconds: float
+    report_warning: str | None = None
+
+    @property
+    def folder(self) -> Path:
+        return self.plan.folder
+
+
+def _base(
+    experiment: str | Path | Experiment, runs: int | None, seed: int | None, source: str | None
+) -> tuple[str, dict[str, Any], Experiment]:
+    """Where the base came from, its YAML (with ``runs``, ``seed``) and its experiment."""
+    from fpfm_cli.studies.run import FROM_PYTHON
+
+    if isinstance(experiment, Experiment):
+        where, raw = source or FROM_PYTHON, resolved_dict(experiment)
+    else:
+        from fpfm_cli.experiment.catalog import resolve_experiment
+
+        path = resolve_experiment(str(experiment))
+        where, raw = str(path), read_yaml(path)
+    raw = raw | {k: v for k, v in (("runs", runs), ("seed", seed)) if v is not None}
+    return where, raw, parse_experiment(raw, where)
+
+
+def _plan(
+    experiment: str | Path | Experiment,
+    vary: Iterable[str],
+    controllers: str | Sequence[Kind] | None,
+    metrics: Iterable[str],
+    runs: int | None,
+    seed: int | None,
+    out: Path,
+    source: str | None,
+) -> tuple[list[Cell], list[Axis], list[str] | None, list[str], str, Experiment, Path]:
+    """Everything checked before the sweep's folder is touched."""
+    from fpfm_cli.experiment.limits import check_command, check_counts, check_grid, run_seconds
+    from fpfm_cli.studies.compare import names
+
+    check_counts(runs, None, seed)
+    chosen_metrics = parse_metrics(list(metrics))
+    axes = [parse_vary(v) for v in vary]
+    where, raw, base = _base(experiment, runs, seed, source)
+    axes = check_axes(axes, expanded(base))
+    kinds: list[str] | None
+    if any(t.path == KIND for a in axes for t in a.targets):
+        if controllers is not None:
+            raise FpfmError(
+                "--controllers: not with --vary controller.kind=... (each cell runs its "
+                "own controller.kind)"
+            )
+        kinds = None
+    else:
+        kinds = names(controllers if controllers is not None else "fis,fixed")
+    check_grid(" ".join(f"--vary {a.argument!r}" for a in axes), [len(a.values) for a in axes])
+    cells = build_cells(raw, axes, where)
+    per_cell = 1 if kinds is None else len(kinds)
+    n_cells = len(cells) * per_cell
+    cell_seconds = sum(run_seconds(c.experiment) * c.experiment.runs for c in cells)
+    what = f"{n_cells} cells × {base.runs} runs"
+    check_command(what, base, n_cells * base.runs, seconds=cell_seconds * per_cell)
+    folder = Path(out) / base.name / folder_name(base, axes, kinds)
+    return cells, axes, kinds, chosen_metrics, where, base, folder
+
+
+def sweep(
+    experiment: str | Path | Experiment,
+    vary: Iterable[str],
+    controllers: str | Sequence[Kind] | None = None,
+    metrics: Iterable[str] = DEFAULT_METRICS,
+    runs: int | None = None,
+    seed: int | None = None,
+    out: Path = Path("reports"),
+    engine: Engine | None = None,
+    progress: Progress | None = None,
+    source: str | None = None,
+) -> Swept:
+    """``fpfm sweep``: run the grid of ``vary`` (``--vary`` arguments) × seeds × controllers
+    (``"fis,fixed"`` or a list; default fis and fixed, with a ``controller.kind`` axis each
+    cell's own); write sweep_runs.csv, sweep.csv, sweep.md and a heat map per metric in the
+    sweep's folder under ``out/<name>``, add the runs to the store, and rebuild an existing
+    report.md. Finished cells are kept in ``cells/``: the same sweep again resumes."""
+    from fpfm_cli.report import sweep_report
+    from fpfm_cli.results import store as results_store
+    from fpfm_cli.results.transaction import Staged, locked, recover
+
+    cells, axes, kinds, chosen_metrics, where, base, folder = _plan(
+        experiment, vary, controllers, metrics, runs, seed, out, source
+    )
+    told = progress or engines.Silent()
+    experiment_dir = folder.parent
+    with locked(experiment_dir):
+        recover(folder)
+        try:  # before any run: a folder that cannot be made fails now, not after the runs
+            (folder / "cells").mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise FpfmError(
+                f"{folder}: cannot create the sweep's folder ({exc.strerror})"
+            ) from None
+        store = CellStore(folder / "cells", cells, kinds)
+        plan = SweepPlan(base, where, axes, cells, kinds, chosen_metrics, folder, store)
+        told.planned(plan)
+        job_list = store.pending_jobs()
+        start = time.perf_counter()
+        try:
+            engines.run(engine or engines.Pool(), job_list, told, on_done=store.on_done)
+        except Interrupted as exc:
+            exc.done, exc.total = store.kept, plan.cells_by_controller
+            exc.unit = "cells × controllers"
+            exc.kept = f"those kept in {folder / 'cells'}; run the same sweep to resume"
+            raise
+        wall = time.perf_counter() - start
+        staged = Staged(folder)
+        try:
+            staged.path.mkdir(parents=True)
+            written, table = sweep_report.write_sweep(
+                staged.path, base, where, axes, cells, store.runs(), chosen_metrics
+            )
+            staged.publish()
+        finally:
+            recover(folder)
+        parquet = results_store.append_runs(
+            experiment_dir,
+            [(cell.experiment, entries) for cell, _, entries in store.runs()],
+            "sweep",
+            where,
+            sweep=folder.name,
+        )
+        written = [*(folder / p.name for p in written), parquet.parent]
+        warning = None
+        report_md = experiment_dir / "report.md"
+        if report_md.exists():  # rebuilt from the store, as fpfm report would
+            from fpfm_cli.report.paper_report import build_report
+
+            try:
+                build_report(experiment_dir)
+                written.append(report_md)
+            except FpfmError as exc:  # the sweep's results stand; the old report is kept
+                warning = str(exc)
+    return Swept(plan, written, table, len(job_list), wall, warning)

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import copy
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -35,9 +35,11 @@ import numpy as np
 from fpfm_cli.analysis.compare import per_run
 from fpfm_cli.config import Experiment
 from fpfm_cli.config.fis import FuzzyVariable
-from fpfm_cli.experiment.catalog import resolve_experiment
+from fpfm_cli.experiment.catalog import PAPER_EXPERIMENTS, resolve_experiment
 from fpfm_cli.experiment.controllers import free_space_gains
+from fpfm_cli.experiment.limits import positive
 from fpfm_cli.experiment.loading import parse_experiment, read_yaml
+from fpfm_cli.runs.engines import Engine, Progress
 from fpfm_cli.runs.runner import RunJob
 from fpfm_cli.runtime.errors import FpfmError
 from fpfm_cli.runtime.optional import require
@@ -50,8 +52,6 @@ SCALES = {"avg_E_t": 0.1, "avg_E_f": 0.05, "stuck_time": 10.0}  # m, m, s: typic
 COLLISION_PENALTY = 10.0
 KINDS = ("fis", "fixed")
 SAMPLERS = ("nsga2", "cmaes")
-
-Engine = Callable[[list[RunJob]], list[dict[str, Any]]]
 
 
 def interior(var: FuzzyVariable) -> list[float]:
@@ -195,7 +195,7 @@ def evaluate(
             for k in range(1, runs + 1):
                 jobs.append(RunJob(exp, kind, k, None))
                 where.append((c, s.name))
-    results = engine(jobs)
+    results = engine.map(jobs)
     out: list[dict[str, list[dict[str, Any]]]] = [
         {s.name: [] for s in scenarios} for _ in candidates
     ]
@@ -300,3 +300,142 @@ def pareto(trials: list[Any]) -> list[Any]:
 def winner(study: Any) -> Any:
     """The Pareto trial with the lowest :func:`score`."""
     return min(pareto(complete(study)), key=lambda t: t.user_attrs["score"])
+
+
+# --- the use-case ---------------------------------------------------------------------------
+
+LABELS = {"hand": "hand-made FIS", "fis": "tuned FIS", "fixed": "tuned fixed gains"}
+
+
+@dataclass(frozen=True)
+class TunePlan:
+    """What a tuning is about to do: the scenarios, the sampler and budget, the study's journal."""
+
+    scenarios: list[Scenario]
+    sampler: str
+    trials: int
+    runs: int
+    heldout: int
+    population: int
+    seed: int
+    duration: float | None
+    storage: Path
+
+
+@dataclass(frozen=True)
+class Tuned:
+    """A finished tuning: its plan, the winners' parameters per controller kind (the FIS's
+    increments, the fixed gains), the held-out runs per label (:data:`LABELS`: controller →
+    scenario → runs), every complete trial's and the Pareto front's values per label, and the
+    files written (tuned YAMLs, tune.md, tune.csv, pareto.png)."""
+
+    plan: TunePlan
+    winners: dict[str, dict[str, float]]
+    heldout: dict[str, dict[str, list[dict[str, Any]]]]
+    trials: dict[str, list[dict[str, Any]]]
+    fronts: dict[str, list[dict[str, Any]]]
+    written: list[Path]
+
+
+def _header(plan: TunePlan, winners: dict[str, dict[str, float]]) -> list[str]:
+    """tune.md's opening: the budget, the scenarios, the objectives, the winners."""
+    chosen, trials, runs = plan.scenarios, plan.trials, plan.runs
+    gains = ", ".join(f"{k} = {v:.4f}" for k, v in winners["fixed"].items())
+    return [
+        "# fpfm tune: tuned FIS against tuned fixed gains",
+        "",
+        f"Sampler {plan.sampler}; budget {trials} trials per controller × {len(chosen)} "
+        f"scenarios × {runs} seeds (base seed {plan.seed}, runs 1–{runs}, common to every "
+        f"candidate) = {trials * len(chosen) * runs} runs each; population {plan.population}. "
+        f"Held out: {plan.heldout} seeds per scenario (base seed {plan.seed + 1}).",
+        "",
+        f"Scenarios: {', '.join(s.name for s in chosen)}"
+        + ("" if plan.duration is None else f" (duration {plan.duration:g} s)")
+        + ".",
+        "",
+        "Objectives: avg E_t, avg E_f, stuck time, each ½ (mean over scenarios + worst "
+        "scenario) of a run's worst robot; runs with a contact a constraint. Winner: the "
+        "feasible Pareto trial with the least Σ objective / scale (scales "
+        + ", ".join(f"{k} {v:g}" for k, v in SCALES.items())
+        + ").",
+        "",
+        f"Tuned fixed gains: {gains}. Tuned FIS: `tuned_fis/<scenario>.yaml` "
+        "(controller.fis), `fpfm run` accepts it.",
+    ]
+
+
+def tune(
+    scenarios: Sequence[str] = PAPER_EXPERIMENTS,
+    sampler: str = "nsga2",
+    trials: int = 40,
+    runs: int = 3,
+    heldout: int = 20,
+    population: int = 8,
+    seed: int = 2020,
+    duration: float | None = None,
+    out: Path = Path("reports/tune"),
+    engine: Engine | None = None,
+    progress: Progress | None = None,
+    say: Callable[[str], None] | None = None,
+) -> Tuned:
+    """``fpfm tune``: tune the FIS's breakpoints and, with the same budget, the fixed gains on
+    ``scenarios`` (seeds 1..``runs`` of ``seed``); re-score the winners and the hand-made FIS
+    on ``heldout`` seeds of ``seed + 1``; write the tuned YAMLs, tune.md, tune.csv and
+    pareto.png under ``out`` (the study's journal there resumes). ``say(line)`` after each
+    batch of trials."""
+    import yaml
+
+    from fpfm_cli.report import tune_report
+    from fpfm_cli.runs import engines
+    from fpfm_cli.runtime.files import atomic_write_text
+
+    if sampler not in SAMPLERS:
+        raise FpfmError(f"--sampler: expected nsga2 or cmaes, found {sampler!r}")
+    for name, value in (
+        ("--trials", trials),
+        ("--runs", runs),
+        ("--heldout", heldout),
+        ("--population", population),
+    ):
+        positive(name, value)
+    if duration is not None and not duration > 0:
+        raise FpfmError(f"--duration: expected a time > 0 s, found {duration}")
+    require("optuna", "tune")
+    chosen = load_scenarios(tuple(scenarios), duration)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    plan = TunePlan(
+        chosen, sampler, trials, runs, heldout, population, seed, duration, out / "study.journal"
+    )
+    (progress or engines.Silent()).planned(plan)
+    run, report = engine or engines.Pool(), say or (lambda _line: None)
+    first = chosen[0].experiment("fis", None, seed, 1)
+    winners, trials_of, fronts = {}, {}, {}
+    for kind in KINDS:
+        study = open_study(plan.storage, kind, sampler, seed, population, len(space(first, kind)))
+        run_study(study, chosen, kind, sampler, trials, seed, runs, population, run, report)
+        winners[kind] = winner(study).params
+        trials_of[LABELS[kind]] = [t.user_attrs for t in complete(study)]
+        fronts[LABELS[kind]] = [t.user_attrs for t in pareto(complete(study))]
+    hand, tuned_fis = evaluate(chosen, "fis", [None, winners["fis"]], seed + 1, heldout, run)
+    (tuned_fixed,) = evaluate(chosen, "fixed", [winners["fixed"]], seed + 1, heldout, run)
+    results = {LABELS["fis"]: tuned_fis, LABELS["hand"]: hand, LABELS["fixed"]: tuned_fixed}
+    written = [
+        atomic_write_text(
+            out / f"tuned_{kind}" / f"{s.name}.yaml",
+            yaml.safe_dump(
+                s.yaml(kind, winners[kind]) | {"name": f"{s.name}-tuned-{kind}"}, sort_keys=False
+            ),
+        )
+        for kind in KINDS
+        for s in chosen
+    ]
+    table = tune_report.heldout_table(results)
+    text = tune_report.tune_markdown(
+        _header(plan, winners),
+        table,
+        tune_report.difference_table(tuned_fis, tuned_fixed),
+        tune_report.difference_table(tuned_fis, hand),
+    )
+    written += tune_report.write_tune(out, text, table, tune_report.plot_pareto(trials_of, fronts))
+    return Tuned(plan, winners, results, trials_of, fronts, written)
