@@ -207,16 +207,16 @@ def plot_pairwise_distance(
         desired.setdefault(round(float(d), 12), []).append(f"R{i}-R{j}")
     contact = 2 * float(geometry["robot_radius"])
     gap = float(geometry.get("contact_gap", 0.0))
-    colours = {}
+    colours: dict[str, Any] = {}
     for k, (pair, group) in enumerate(pairwise_distances(trace).groupby("pair", sort=False)):
         colours[pair] = colour = _PAIR_COLOURS(k % _PAIR_COLOURS.N)
         ax.plot(group["t"], group["distance"], color=colour, lw=1.3, label=pair)
         touching = group[group["distance"] < contact + gap]
         ax.scatter(touching["t"], touching["distance"], **_CONTACT)
     for distance, pairs in desired.items():
-        colour = colours.get(pairs[0], "grey") if len(pairs) == 1 else "grey"
+        shade = colours.get(pairs[0], "grey") if len(pairs) == 1 else "grey"
         label = rf"$d^*$ = {distance:.2f} m ({', '.join(pairs)})"
-        ax.axhline(distance, color=colour, ls="--", lw=1.0, label=label)
+        ax.axhline(distance, color=shade, ls="--", lw=1.0, label=label)
     ax.axhline(contact, color="red", lw=1.0, label=f"contact (2 × body radius = {contact:.2f} m)")
     _finish(ax, r"$d_{ij}$ [m]", title)
     return fig

@@ -106,13 +106,21 @@ def plot_pareto(
             s=120,
             marker=markers[label],
         )
-        style = {"marker": markers[label], "linestyle": "none"}
+        marker = markers[label]
+        study = f"{label} ({counted(len(ts), 'trial')})"
+        handles.append(Line2D([], [], color="grey", marker=marker, ls="none", label=study))
         handles.append(
-            Line2D([], [], color="grey", label=f"{label} ({counted(len(ts), 'trial')})", **style)
+            Line2D(
+                [],
+                [],
+                marker=marker,
+                ls="none",
+                markerfacecolor="none",
+                markeredgecolor="red",
+                markersize=11,
+                label=f"{label}: Pareto front",
+            )
         )
-        front_label = f"{label}: Pareto front"
-        ring = {"markerfacecolor": "none", "markeredgecolor": "red", "markersize": 11}
-        handles.append(Line2D([], [], label=front_label, **style, **ring))
     assert image is not None  # at least one controller's trials
     fig.colorbar(image, ax=ax, label="avg E_f objective [m]")
     ax.set(
