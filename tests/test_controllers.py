@@ -292,9 +292,9 @@ def test_the_schema_default_is_a_registry_entry():
 
 
 def _stats(stuck: float) -> dict:
-    from fpfm_cli.results.metrics import STAT_KEYS
+    from fpfm_cli.results.statistics import robot_keys
 
-    return dict.fromkeys(STAT_KEYS, 0.0) | {
+    return dict.fromkeys(robot_keys(), 0.0) | {
         "robot": 1, "collided": False, "success": True, "stuck_time": stuck,
         "dheading_near_obstacles": None, "passed_gates": None, "arrival_time": 1.0,
     }  # fmt: skip

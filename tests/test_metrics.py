@@ -15,14 +15,13 @@ from pydantic import ValidationError
 from fpfm_cli.analysis import tables
 from fpfm_cli.analysis.paper_values import load_paper_reference
 from fpfm_cli.results.metrics import (
-    STAT_KEYS,
     MetricSettings,
     accuracy,
     error_series,
     formation_timeline,
     pairwise_distances,
-    robot_statistics,
 )
+from fpfm_cli.results.statistics import robot_keys, robot_statistics
 from fpfm_cli.results.trace import COLUMNS as TRACE_COLUMNS
 
 DT = 0.1
@@ -109,7 +108,7 @@ def test_keys_types_and_tracking_error() -> None:
     x = np.linspace(0.0, 1.0, 50)[:, None]
     offset = np.linspace(0.7, 0.1, 50)[:, None]  # E_t from 0.7 m down to 0.1 m
     row = stats_of(make_trace(x, 0 * x, target_x=x + offset), geometry(formation_pairs=[]))[0]
-    assert tuple(row) == STAT_KEYS
+    assert tuple(row) == robot_keys()
     assert row["max_E_t"] == pytest.approx(0.7)
     assert row["avg_E_t"] == pytest.approx(0.4)
     assert row["accuracy_t"] == pytest.approx(100 * (1 - 0.4 / 5.0))

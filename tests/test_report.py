@@ -12,8 +12,9 @@ import pytest
 from test_metrics import DT, geometry, make_trace
 
 from fpfm_cli.analysis import tables
+from fpfm_cli.config.metrics import MetricSettings
 from fpfm_cli.report.paper_report import build_report, write_index
-from fpfm_cli.results.metrics import MetricSettings, robot_statistics
+from fpfm_cli.results.statistics import robot_statistics
 from fpfm_cli.runtime.errors import FpfmError
 
 STEPS = 300

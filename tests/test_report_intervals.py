@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 from test_report import GEOMETRY, synthetic_run
 
+from fpfm_cli.config.metrics import MetricSettings
 from fpfm_cli.report.paper_report import build_report
-from fpfm_cli.results.metrics import MetricSettings, robot_statistics
+from fpfm_cli.results.statistics import robot_statistics
 
 
 def experiment(folder: Path, runs: int) -> Path:

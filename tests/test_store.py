@@ -17,7 +17,7 @@ from conftest import MINIMAL
 from fpfm_cli.experiment.loading import expanded, load_experiment, parse_experiment
 from fpfm_cli.results import store
 from fpfm_cli.results.folder import KEY, load_store, settings_hash, summary_settings
-from fpfm_cli.results.metrics import STAT_KEYS
+from fpfm_cli.results.statistics import robot_keys
 from fpfm_cli.results.trace import file_sha256
 
 SHORT = MINIMAL | {"duration": 1.0, "runs": 2}
@@ -146,7 +146,7 @@ def _entry(controller: str, run: int, seed: int, value: float) -> dict:
             return robot
         return False if key in store.BOOLEAN else 0 if key == "collision_steps" else value
 
-    robots = [{key: stat(key, robot) for key in STAT_KEYS} for robot in (1, 2, 3)]
+    robots = [{key: stat(key, robot) for key in robot_keys()} for robot in (1, 2, 3)]
     return {"controller": controller, "run": run, "seed": seed, "trace": None, "robots": robots}
 
 
@@ -179,7 +179,7 @@ def test_the_store_has_every_statistic_and_the_settings_it_hashes(tmp_path):
     _append(folder, exp, _entry("fis", 1, 0, 1.0))
     found = load_store(folder)
     assert found is not None
-    assert set(STAT_KEYS) <= set(found.rows.columns)
+    assert set(robot_keys()) <= set(found.rows.columns)
     (name,) = set(found.rows["settings"])
     assert name == settings_hash(found.settings(name)) == settings_hash(expanded(exp))
     # the stored YAML is an experiment of its own, with the same hash
@@ -394,9 +394,8 @@ def test_a_folder_from_before_the_store_gets_every_run_of_its_summary(cli, write
     ("damage", "message"),
     [
         (
-            lambda f: f.drop(columns=["avg_E_f", "label"]),
-            "columns: expected the columns of store format 1 (docs/results.md), "
-            "found 'no label, avg_E_f'",
+            lambda f: f.drop(columns=["avg_E_f", "label"]),  # a statistic may be missing
+            "columns: expected the columns of store format 1 (docs/results.md), found 'no label'",
         ),
         (
             lambda f: _format(f, 2),

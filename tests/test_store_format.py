@@ -29,7 +29,7 @@ from fpfm_cli.results.folder import (
     load_store,
     settings_hash,
 )
-from fpfm_cli.results.metrics import STAT_KEYS
+from fpfm_cli.results.statistics import robot_keys
 
 ORIGIN = {
     "command": "test",
@@ -57,7 +57,7 @@ def _entry(controller: str, run: int, offset: int) -> dict:
         return None if k % 5 == 4 else NUMBERS[k % len(NUMBERS)]
 
     robots = [
-        {key: stat(key, robot, offset + 3 * robot + i) for i, key in enumerate(STAT_KEYS)}
+        {key: stat(key, robot, offset + 3 * robot + i) for i, key in enumerate(robot_keys())}
         for robot in (1, 2, 3)
     ]
     label = "FIS, ünïcode" if controller == "fis" else None  # None: the controller's name

@@ -7,7 +7,6 @@ from __future__ import annotations
 import copy
 import itertools
 import math
-import re
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +22,7 @@ from fpfm_cli.config.fis import default_fis
 from fpfm_cli.experiment import controllers
 from fpfm_cli.experiment.loading import expanded, parse_experiment
 from fpfm_cli.report import store_report, sweep_report
-from fpfm_cli.results.metrics import RUN_VALUE, STAT_KEYS
+from fpfm_cli.results.statistics import robot_keys, run_statistics, swept
 from fpfm_cli.runtime.errors import FpfmError
 from fpfm_cli.runtime.text import number
 from fpfm_cli.studies import sweep
@@ -312,11 +311,7 @@ def test_a_cells_yaml_loads_as_the_same_settings():
 
 
 def _robot(**stats):
-    return dict.fromkeys(STAT_KEYS) | stats
-
-
-def test_every_per_robot_statistic_has_a_per_run_value():
-    assert set(STAT_KEYS) - {"robot"} <= set(sweep_report.STATISTICS)
+    return dict.fromkeys(robot_keys()) | stats
 
 
 def test_a_runs_value_combines_its_robots_by_what_the_statistic_is():
@@ -328,7 +323,7 @@ def test_a_runs_value_combines_its_robots_by_what_the_statistic_is():
         _robot(avg_E_f=None, max_E_t=0.8, min_clearance=0.3, collision_steps=0, collided=False,
                success=True, longest_stuck=None, arrival_time=40.0, stuck_time=2.0),
     ]  # fmt: skip
-    value = sweep_report.run_statistics({"robots": robots})
+    value = run_statistics({"robots": robots})
     assert value["avg_E_f"] == pytest.approx(0.02)  # mean of the robots that define it
     assert value["max_E_t"] == 0.9 and value["min_clearance"] == 0.1
     assert value["collision_steps"] == 3 and value["collided"] == 1.0
@@ -337,22 +332,7 @@ def test_a_runs_value_combines_its_robots_by_what_the_statistic_is():
     assert math.isnan(value["arrival_time"])  # one robot never arrived
     assert math.isnan(value["dheading_near_obstacles"])  # no robot defines it
     both = [r | {"arrival_time": 45.0} for r in robots]
-    assert sweep_report.run_statistics({"robots": both})["arrival_time"] == 45.0
-
-
-def test_one_table_says_how_every_per_robot_statistic_combines_and_the_docs_agree():
-    assert set(RUN_VALUE) == set(STAT_KEYS) - {"robot"}
-    words = {"mean over robots": "mean", "max over robots": "max", "min over robots": "min",
-             "sum over robots": "sum", "fraction of the robots": "mean",
-             "1 if any robot": "any", "the last robot's arrival": "last_arrival"}  # fmt: skip
-    documented = {}
-    text = (Path(__file__).parents[1] / "docs/sweeps.md").read_text()
-    for line in text.split("## What a run's value is")[1].split("\n\n")[2].splitlines()[2:]:
-        names, rule = (part.strip() for part in line.strip("|").split("|"))
-        for name in re.findall(r"`(\w+)`", names):
-            documented[name] = next((r for w, r in words.items() if rule.startswith(w)), None)
-    assert documented.pop("stall") is None  # a run-level fact: the longest stuck episode > 5 s
-    assert documented == RUN_VALUE
+    assert run_statistics({"robots": both})["arrival_time"] == 45.0
 
 
 def test_the_store_table_and_the_sweep_combine_a_runs_robots_the_same_way():
@@ -360,7 +340,7 @@ def test_the_store_table_and_the_sweep_combine_a_runs_robots_the_same_way():
                      accuracy_f=99.5, min_clearance=0.3 - 0.1 * k, stuck_time=2.0 * k + 1,
                      collided=False, success=True) for k in range(3)]  # fmt: skip
     store_run = store_report._per_run(pd.DataFrame([r | {"run": 1} for r in robots]))
-    sweep_run = sweep_report.run_statistics({"robots": robots})
+    sweep_run = run_statistics({"robots": robots})
     assert store_run.loc[1, "stuck_time"] == sweep_run["stuck_time"] == 3.0  # (1 + 3 + 5) / 3
     assert store_run.loc[1, "min_clearance"] == sweep_run["min_clearance"] == pytest.approx(0.1)
     assert store_run.loc[1, "avg_E_t"] == pytest.approx(sweep_run["avg_E_t"]) == 0.2
@@ -409,7 +389,7 @@ def test_a_three_axis_sweep_with_a_categorical_and_a_fis_axis_maps_the_metric(
     fixed = runs[runs["controller"] == "fixed"]
     assert not fixed[fixed["k"] == 0.3]["avg_E_t"].equals(fixed[fixed["k"] == 0.6]["avg_E_t"])
     summary = pd.read_csv(folder / "sweep.csv")
-    assert len(summary) == 8 * 2 * len(sweep_report.STATISTICS)
+    assert len(summary) == 8 * 2 * len(swept())
     # The summary's mean is the mean of the per-run rows; its interval is stats'.
     mine = sweep_report.of_measure(summary, "avg_E_f")
     again = runs.groupby([*labels, "controller"], sort=False)["avg_E_f"]
@@ -470,7 +450,7 @@ def test_an_unknown_metric_lists_the_valid_ones_before_any_run(study, write_yaml
     assert result.exit_code == 2
     assert result.stderr.splitlines() == [
         "error: --metric 'avg_Ef': expected a per-run statistic, one of "
-        + ", ".join(sweep_report.STATISTICS)
+        + ", ".join(s.name for s in swept())
     ]
     assert not (tmp_path / "mini").exists()
 

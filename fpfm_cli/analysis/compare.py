@@ -36,8 +36,8 @@ import pandas as pd
 
 from fpfm_cli.analysis import stats, tables
 from fpfm_cli.results.metrics import worst_robot
+from fpfm_cli.results.statistics import STALL
 
-STALL = 5.0  # s: a stuck episode longer than this is a stall
 JITTER_NOTE = (
     "A robot blocked at an entrance jitters in place; the net-displacement test "
     "counts that as stuck, but a robot that creeps forward between pushes can still "

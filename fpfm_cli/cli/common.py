@@ -143,27 +143,23 @@ def _fmt(value: Any, digits: int = 4) -> str:
     return str(value)
 
 
-RESULT_COLUMNS = (
-    ("max E_t", "max_E_t", 3), ("avg E_t", "avg_E_t", 3), ("avg E_f", "avg_E_f", 3),
-    ("acc_t %", "accuracy_t", 2), ("clr", "min_clearance", 3), ("stuck s", "stuck_time", 1),
-    ("contact", "collision_steps", 0),
-)  # fmt: skip
-
-
 def print_results(results: list[dict[str, Any]]) -> None:
     """Each run's statistics per robot, one table row each."""
     from rich.table import Table
 
+    from fpfm_cli.results.statistics import console_columns
+
+    columns = console_columns()
     kinds = ", ".join(sorted({r["controller"] for r in results}))
     table = Table(
         title=f"{kinds}: per run × robot (metres, seconds; contact: steps"
         " in which the body touched an obstacle or another robot)"
     )
-    for name in ("run", "robot", *(c[0] for c in RESULT_COLUMNS)):
+    for name in ("run", "robot", *(c[0] for c in columns)):
         table.add_column(name, justify="right", no_wrap=True)
     for r in results:
         for rob in r["robots"]:
             cells = [str(r["run"]), f"R{rob['robot']}"]
-            cells += [_fmt(rob[key], digits) for _, key, digits in RESULT_COLUMNS]
+            cells += [_fmt(rob.get(key), digits) for _, key, digits in columns]
             table.add_row(*cells)
     console.print(table)

@@ -344,7 +344,7 @@ def sweep(
                         f"{markup(str(exc))}); run fpfm report once that is fixed"
                     )
     summary = Table(title=f"{base.name}: where the claim holds (all robot-runs arrive, no stall)")
-    first = sweep_report.STATISTICS[metrics[0]]
+    first = sweep_report.by_name()[metrics[0]]
     for col in ("controller", "cells held", "mean success [%]", f"mean {first.heading}"):
         summary.add_column(col, justify="right")
     success = sweep_report.of_measure(table, "success")

@@ -12,16 +12,9 @@ import pandas as pd
 
 from fpfm_cli.analysis.stats import PERCENT, mean_interval
 from fpfm_cli.report.markdown import escape, markdown_table
-from fpfm_cli.report.sweep_report import STATISTICS
+from fpfm_cli.results import statistics
 from fpfm_cli.results.folder import SETTINGS, STORE, Store
-from fpfm_cli.results.metrics import RUN_VALUE
 
-# (column, heading, decimals, how a run's robots combine: metrics.RUN_VALUE, as in sweeps):
-# per run, then over runs; headings and decimals as sweep.md's (sweep_report.STATISTICS)
-MEASURES = tuple(
-    (c, STATISTICS[c].heading, STATISTICS[c].decimals, RUN_VALUE[c])
-    for c in ("avg_E_t", "avg_E_f", "accuracy_t", "accuracy_f", "min_clearance", "stuck_time")
-)
 GROUP = ["settings", "seed", "controller"]
 DIFFERENCES_SHOWN = 6
 DERIVED = ("controller.fis.", "controller.gains.")  # written out in every stored settings
@@ -53,7 +46,7 @@ def differences(settings: dict[str, Any], reference: dict[str, Any]) -> list[str
 
 def _per_run(rows: pd.DataFrame) -> pd.DataFrame:
     """One row per run: each measure over the run's robots, contact and arrivals."""
-    how = {column: combine for column, _, _, combine in MEASURES}
+    how = {s.name: s.run for s in statistics.reported()}  # as in sweeps
     runs = rows.groupby("run")
     out = runs.agg(how)
     out["contact"] = runs["collided"].agg(lambda c: bool(c.astype(bool).any()))
@@ -107,8 +100,8 @@ def group_table(
             above = [r for c, r in tabled if c == controller] if (name, seed) == current else []
             row["tables above"] = f"runs {run_ranges(above)}" if above else ""
         row["runs"] = runs_text(runs.index)
-        for column, heading, decimals, _ in MEASURES:
-            row[heading] = mean_interval(runs[column].dropna()).text(decimals)
+        for s in statistics.reported():
+            row[s.heading] = mean_interval(runs[s.name].dropna()).text(s.decimals)
         row["arrived (robot-runs)"] = f"{runs['arrived'].sum()}/{runs['robots'].sum()}"
         row["contact (runs)"] = f"{int(runs['contact'].sum())}/{len(runs)}"
         row["written by"] = _origin(rows)

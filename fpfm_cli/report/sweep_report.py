@@ -3,10 +3,10 @@
 
 Definitions (``sweep_runs.csv``, ``sweep.csv``, ``sweep.md``):
 
-- A run's value of a per-robot statistic (:data:`STATISTICS`) combines its robots by
-  :data:`.metrics.RUN_VALUE` (the mean of averages and fractions, the max of maxima, the min of
-  minima, …; robots for which it is undefined skipped); ``stall`` is 1 if the longest stuck
-  episode exceeds ``compare.STALL``. (compare.md takes a run's worst robot instead.)
+- A run's value of a statistic is :func:`.statistics.run_statistics`' (its robots reduced by
+  the statistic's record: the mean of averages and fractions, the max of maxima, the min of
+  minima, …; robots for which it is undefined skipped). (compare.md takes a run's worst robot
+  instead.)
 - ``sweep_runs.csv``: one row per cell × controller × run: the axis values, controller, run,
   seed, the cell's settings hash (``cells/<settings>.yaml`` is its YAML), then every
   statistic.
@@ -32,9 +32,9 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from fpfm_cli.analysis import compare, stats
-from fpfm_cli.analysis.run_statistics import BINARY, STATISTICS, run_statistics
 from fpfm_cli.config import Experiment
 from fpfm_cli.report.markdown import frame_label, markdown_table
+from fpfm_cli.results.statistics import by_name, run_statistics, swept
 from fpfm_cli.runtime.files import atomic_savefig, atomic_write, atomic_write_text
 from fpfm_cli.runtime.text import counted, number
 from fpfm_cli.studies.sweep import KIND, Axis, Cell, Value, cell_text, kind_axis
@@ -71,12 +71,13 @@ def cell_summary(axes: list[Axis], groups: list[Group], rows: pd.DataFrame) -> p
             "runs": len(runs),
             "holds": bool((part["success"] == 1).all() and (part["stall"] == 0).all()),
         }
-        for name in STATISTICS:
-            ci = stats.run_interval(part[name].to_numpy(dtype=float), zero_one=name in BINARY)
+        for statistic in swept():
+            values = part[statistic.name].to_numpy(dtype=float)
+            ci = stats.run_interval(values, zero_one=statistic.zero_one)
             out.append(
                 head
                 | {
-                    "measure": name,
+                    "measure": statistic.name,
                     "n": ci.n,
                     "mean": ci.mean,
                     "ci_low": ci.low,
@@ -244,7 +245,7 @@ def _ci_text(rows: pd.DataFrame, decimals: int) -> list[str]:
 
 
 def _metric_section(summary: pd.DataFrame, axes: list[Axis], name: str, drawn: bool) -> list[str]:
-    stat = STATISTICS[name]
+    stat = by_name()[name]
     table = of_measure(summary, name)
     lines = [f"## {stat.heading} (`{name}`)", "", "Mean over runs [95 % interval] per cell.", ""]
     lines += _tables(table.assign(text=_ci_text(table, stat.decimals)), axes, "text", name)
@@ -376,7 +377,7 @@ def _limits(values: pd.Series) -> tuple[float, float]:
 def plot_metric(summary: pd.DataFrame, axes: list[Axis], name: str) -> Figure | None:
     """The mean of statistic ``name`` per cell: a heat map per panel (one axis: a line per
     controller with its 95 % interval); None beyond :data:`MAX_PANELS` panels."""
-    stat = STATISTICS[name]
+    stat = by_name()[name]
     table = of_measure(summary, name)
     groups = panels(table, axes)
     if len(groups) > MAX_PANELS:

@@ -11,10 +11,18 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    create_model,
+    field_validator,
+    model_validator,
+)
 
 from fpfm_cli.config.metrics import MetricSettings
-from fpfm_cli.results import metrics
+from fpfm_cli.results import statistics
 from fpfm_cli.results.trace import REQUIRED, file_sha256, trace_problems
 from fpfm_cli.runtime.errors import FpfmError, problem, yaml_path
 
@@ -28,11 +36,18 @@ STORE = "store"  # <experiment>/store/: results.parquet, results.csv, settings/<
 PARQUET, CSV, SETTINGS = "results.parquet", "results.csv", "settings"
 EARLIER = "earlier"  # <experiment>/earlier/<hash>-seed<S>/: an earlier setting's traces
 KEY = ("controller", "settings", "seed", "run", "robot")  # one store row per key
-# every store column, in order: the experiment, KEY, the controller's label, the statistics of
-# metrics.STAT_KEYS (but robot, a key), then where the row came from
-STATISTICS = tuple(k for k in metrics.STAT_KEYS if k != "robot")
+# every store column, in order, with its kind: the experiment, KEY, the controller's label, the
+# per-robot statistics (:func:`.statistics.per_robot`), then where the row came from
+STATISTICS = tuple(s.name for s in statistics.per_robot())
 ORIGIN = ("trace", "command", "sweep", "source", "written", "fpfm", "code", "libm")
-COLUMNS = ("experiment", *KEY, "label", *STATISTICS, *ORIGIN)
+KINDS: dict[str, str] = (
+    dict.fromkeys(("experiment", "controller", "settings"), "text")
+    | dict.fromkeys(("seed", "run", "robot"), "integer")
+    | {"label": "text"}
+    | {s.name: s.dtype for s in statistics.per_robot()}
+    | dict.fromkeys(ORIGIN, "text")
+)
+COLUMNS = tuple(KINDS)
 FORMAT_KEY, FORMAT = "fpfm_store_format", 1  # results.parquet's metadata: its columns' version
 UNHASHED = (("runs",), ("seed",), ("description",), ("paper",), ("controller", "kind"))
 
@@ -125,11 +140,11 @@ def store_table(folder: Path) -> pa.Table | None:
         raise FpfmError(
             problem(str(path), FORMAT_KEY, f"store format {FORMAT} (this fpfm's)", found) + REBUILD
         )
-    missing = [c for c in COLUMNS if c not in table.column_names]
-    if missing:
+    wrong = _column_problems(table.schema)
+    if wrong:
         expected = f"the columns of store format {FORMAT} (docs/results.md)"
-        found_columns = f"no {', '.join(missing)}"
-        raise FpfmError(problem(str(path), "columns", expected, found_columns) + REBUILD)
+        raise FpfmError(problem(str(path), "columns", expected, "; ".join(wrong)) + REBUILD)
+    table = _with_every_statistic(table)
     for name in sorted(set(table["settings"].to_pylist())):
         source = root / SETTINGS / f"{name}.yaml"
         if not source.is_file():
@@ -139,12 +154,57 @@ def store_table(folder: Path) -> pa.Table | None:
     return table
 
 
+def _column_problems(schema: pa.Schema) -> list[str]:
+    """What keeps a store's columns from :data:`KINDS`: a missing column (but a statistic: a
+    store written before it was added lacks it), an unknown one, one of another type."""
+    import pyarrow as pa
+
+    fits = {
+        "text": lambda t: pa.types.is_string(t) or pa.types.is_large_string(t),
+        "integer": pa.types.is_integer,
+        "boolean": pa.types.is_boolean,
+        "float": pa.types.is_floating,
+    }
+    missing = [c for c in COLUMNS if c not in schema.names and c not in STATISTICS]
+    unknown = [c for c in schema.names if c not in KINDS and not c.startswith("__index_level_")]
+    typed = [
+        f"{field.name} of type {field.type} (expected {KINDS[field.name]})"
+        for field in schema
+        if field.name in KINDS
+        and not (pa.types.is_null(field.type) or fits[KINDS[field.name]](field.type))
+    ]
+    return (
+        ([f"no {', '.join(missing)}"] if missing else [])
+        + ([f"unknown {', '.join(unknown)}"] if unknown else [])
+        + typed
+    )
+
+
+def _with_every_statistic(table: pa.Table) -> pa.Table:
+    """``table`` with a null column for each statistic it lacks, in :data:`COLUMNS` order."""
+    import pyarrow as pa
+
+    types = {"integer": pa.int64(), "boolean": pa.bool_(), "float": pa.float64()}
+    for name in STATISTICS:
+        if name not in table.column_names:
+            table = table.append_column(
+                pa.field(name, types[KINDS[name]]), pa.nulls(len(table), types[KINDS[name]])
+            )
+    return table.select(list(COLUMNS))
+
+
 def load_store(folder: Path) -> Store | None:
     """``folder/store`` (None if the folder has none), checked (:func:`store_table`), its rows
     as pandas reads them (``pandas.read_parquet``: the dtypes and ``attrs`` of the file's
-    pandas metadata)."""
+    pandas metadata; a statistic the file lacks as nulls, a boolean one nullable)."""
     table = store_table(folder)
-    return None if table is None else Store(table.to_pandas(), Path(folder) / STORE)
+    if table is None:
+        return None
+    import pandas as pd
+    import pyarrow as pa
+
+    rows = table.to_pandas(types_mapper={pa.bool_(): pd.BooleanDtype()}.get)
+    return Store(rows, Path(folder) / STORE)
 
 
 # --- summary.json schema (what the report relies on; the runner may write more) --------------
@@ -175,29 +235,12 @@ Number = float  # finite: strict JSON has no NaN/Infinity; an undefined statisti
 _Strict = ConfigDict(strict=True)
 
 
-class _RobotStats(BaseModel):
-    """One robot of one run (:data:`fpfm_cli.results.metrics.STAT_KEYS`); null = undefined."""
+class _Robot(BaseModel):
+    """One robot of one run: ``robot``, then the fields :func:`_robot_fields` adds."""
 
     model_config = ConfigDict(strict=True, extra="allow")
 
     robot: int = Field(ge=1)
-    max_E_t: Number = Field(ge=0)
-    avg_E_t: Number = Field(ge=0)
-    accuracy_t: Number
-    min_E_f: Number | None
-    max_E_f: Number | None
-    avg_E_f: Number | None
-    accuracy_f: Number | None
-    min_clearance: Number | None
-    min_robot_distance: Number | None
-    collision_steps: int = Field(ge=0)
-    collided: bool
-    stuck_time: Number = Field(ge=0)
-    longest_stuck: Number = Field(ge=0)
-    omega_reversals_per_s: Number = Field(ge=0)
-    dheading_near_obstacles: Number | None
-    success: bool
-    arrival_time: Number | None
 
     @field_validator("*", mode="before")
     @classmethod
@@ -206,10 +249,28 @@ class _RobotStats(BaseModel):
         if (
             isinstance(value, int)
             and not isinstance(value, bool)
-            and info.field_name not in ("robot", "collision_steps")
+            and KINDS.get(info.field_name) == "float"
         ):
             return float(value)
         return value
+
+
+def _robot_fields() -> dict[str, Any]:
+    """summary.json's field of each per-robot statistic (null = undefined; a statistic that
+    older summaries lack may be absent: it reads as undefined)."""
+    types: dict[str, type] = {"float": Number, "integer": int, "boolean": bool}
+    fields: dict[str, Any] = {}
+    for s in statistics.per_robot():
+        kind: Any = types[s.dtype] | None if s.nullable else types[s.dtype]
+        default: Any = ... if s.required else None
+        fields[s.name] = (kind, Field(default, ge=s.minimum))
+    return fields
+
+
+if TYPE_CHECKING:
+    _RobotStats = _Robot
+else:
+    _RobotStats = create_model("_RobotStats", __base__=_Robot, **_robot_fields())
 
 
 class _TraceCheck(BaseModel):

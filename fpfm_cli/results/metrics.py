@@ -1,4 +1,7 @@
-"""Per-robot statistics of a run: the paper's E_t, E_f and accuracy, and the facts it omits.
+"""The computations of the per-robot statistics: the paper's E_t, E_f and accuracy, and the
+facts it omits. Each statistic is one function of a :class:`RunTrace`, named after the
+quantity; its record (label, unit, how a run's robots reduce, …) is in
+:mod:`fpfm_cli.results.statistics`, which calls it.
 
 Definitions — the paper's (Section 5.1, Tables 1–2) where it gives one, ours where it is silent:
 
@@ -15,46 +18,18 @@ Definitions — the paper's (Section 5.1, Tables 1–2) where it gives one, ours
 - Accuracy = ``100 · (1 − mean(E) / L)``, L the length of the reference path. The paper prints
   percentages only; this definition with L ≈ 5 m reproduces all six of Section 5.1
   (4.96 m ≤ L ≤ 5.01 m fits every one, see ``fpfm_cli/data/paper.yaml``).
-- Per robot per run: ``max_E_t``, ``avg_E_t`` (mean over steps), ``accuracy_t``; ``min_E_f``,
-  ``max_E_f``, ``avg_E_f``, ``accuracy_f``.
-- Safety: ``min_clearance`` = min of the trace's body clearance (m, negative = overlap);
-  ``min_robot_distance`` = min centre distance to any other robot; ``collision_steps`` = steps
-  flagged ``collided``; ``collided`` = any such step.
-- Stuck: a step is stuck when ``E_t > stuck_e_t`` and the robot barely moves: ``|v| <
-  stuck_speed``, or its net displacement over the trailing ``stuck_window`` is below
-  ``stuck_speed`` × window (a blocked robot that jitters back and forth at the entrance of a
-  passage has |v| > 0 but goes nowhere); ``stuck_time`` = dt × stuck steps, ``longest_stuck`` =
-  dt × the longest run of consecutive stuck steps.
-- Oscillation: ``omega_reversals_per_s`` = sign changes of ω between consecutive samples with
-  ``|ω| > omega_deadband`` (samples inside the deadband are skipped) per second of run, the run
-  lasting dt × steps; ``dheading_near_obstacles`` = mean ``|wrap(θ_k − θ_{k−1})|`` [rad per step]
-  over the steps that start with ``d_obs < r_obs`` (None for a controller that logs no ``d_obs``).
-- Gates: ``passed_gates`` = the robot's path (its positions joined step by step) crosses every
-  segment of ``gates`` (e.g. the gap between two posts), None without gates.
-- Success: the final target is the robot's target at ``reference_end_time`` (no success if
-  the trace ends earlier); ``arrival_time`` = first t ≤ reference_end_time + success_grace with
-  ``|p_R − final target| ≤ success_tolerance``; ``success`` = arrived, never in contact
-  (``collided``: within 1 mm of an obstacle or another body) and through every gate.
 
-Statistics that are undefined (no formation neighbour, never near an obstacle, no obstacle at
-all, a single robot, never arrived) are ``None``. Everything is vectorised over steps; the only
-Python loops run over robots or pairs.
-
-A run's value of a per-robot statistic (sweep_runs.csv, sweep.md, report.md's store table) is
-:data:`RUN_VALUE`'s combination of its robots, those that leave it undefined skipped: the
-mean of averages and of fractions, the max of maxima, the min of minima (:func:`run_value`).
-compare.md asks instead whether a claim holds for every robot and takes the run's worst robot
-(:func:`worst_robot`); the two agree on maxima and minima.
-
-The thresholds are :class:`fpfm_cli.config.metrics.MetricSettings`, an experiment's
-``metrics:`` section.
+Every function returns one value per robot, NaN where the statistic is undefined (no formation
+neighbour, never near an obstacle, a single robot, never arrived). Everything is vectorised
+over steps; the only Python loops run over robots or pairs. The thresholds are
+:class:`fpfm_cli.config.metrics.MetricSettings`, an experiment's ``metrics:`` section.
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -64,81 +39,14 @@ from fpfm_cli.config.metrics import FormationError, MetricSettings
 if TYPE_CHECKING:
     import pandas as pd
 
-STAT_KEYS = (
-    "robot",
-    "max_E_t",
-    "avg_E_t",
-    "accuracy_t",
-    "min_E_f",
-    "max_E_f",
-    "avg_E_f",
-    "accuracy_f",
-    "min_clearance",
-    "min_robot_distance",
-    "collision_steps",
-    "collided",
-    "stuck_time",
-    "longest_stuck",
-    "omega_reversals_per_s",
-    "dheading_near_obstacles",
-    "passed_gates",
-    "success",
-    "arrival_time",
-)
-
-
-# How a run's robots combine into the run's value of each per-robot statistic (names of
-# pandas' reductions where pandas has the rule, so a store's rows aggregate by the same table):
-# "mean" for averages over the run and fractions of robots (True = 1), "max" of maxima, "min"
-# of minima, "sum" of counts, "any" robot, "last_arrival" the last robot's arrival (undefined
-# unless every robot arrived).
-RUN_VALUE: dict[str, str] = {
-    "max_E_t": "max",
-    "avg_E_t": "mean",
-    "accuracy_t": "mean",
-    "min_E_f": "min",
-    "max_E_f": "max",
-    "avg_E_f": "mean",
-    "accuracy_f": "mean",
-    "min_clearance": "min",
-    "min_robot_distance": "min",
-    "collision_steps": "sum",
-    "collided": "any",
-    "stuck_time": "mean",
-    "longest_stuck": "max",
-    "omega_reversals_per_s": "mean",
-    "dheading_near_obstacles": "mean",
-    "passed_gates": "mean",
-    "success": "mean",
-    "arrival_time": "last_arrival",
-}
-_REDUCE: dict[str, Callable[[list[float]], float]] = {
-    "mean": lambda v: sum(v) / len(v),
-    "max": max,
-    "min": min,
-    "sum": sum,
-    "any": lambda v: float(any(v)),
-    "last_arrival": max,
-}
-
-
-def run_value(robots: Sequence[dict[str, Any]], statistic: str) -> float:
-    """A run's value of a per-robot statistic: its robots combined by :data:`RUN_VALUE`
-    (NaN when no robot defines it; ``last_arrival`` also when a robot never arrived)."""
-    rule = RUN_VALUE[statistic]
-    values = [float(r[statistic]) for r in robots if r[statistic] is not None]
-    if not values or (rule == "last_arrival" and len(values) < len(robots)):
-        return math.nan
-    return float(_REDUCE[rule](values))
-
 
 def worst_robot(
     robots: Sequence[dict[str, Any]], statistic: str, higher_is_better: bool
 ) -> float | None:
     """compare.md's view of a run: its worst robot for ``statistic``, the min where higher is
     better, else the max (None when no robot defines it). A claim about every robot is decided
-    on this view; :func:`run_value` maps the typical robot."""
-    values = [r[statistic] for r in robots if r[statistic] is not None]
+    on this view; a run's value of :mod:`fpfm_cli.results.statistics` maps the typical robot."""
+    values = [r[statistic] for r in robots if r.get(statistic) is not None]
     if not values:
         return None
     return min(values) if higher_is_better else max(values)
@@ -320,12 +228,6 @@ def _crosses(panel: _Panel, gate: tuple[tuple[float, float], tuple[float, float]
     return (across_gate & across_move & moved).any(axis=0)
 
 
-def _num(value: Any) -> float | None:
-    """A JSON-ready float, None when undefined (NaN) or unbounded (inf)."""
-    value = float(value)
-    return value if np.isfinite(value) else None
-
-
 def _net_speed(panel: _Panel, window: int, dt: float) -> np.ndarray:
     """(steps, robots) net displacement rate over the trailing ``window`` steps (fewer at the
     start; the first step has no history and gets +inf: only |v| can make it stuck)."""
@@ -337,54 +239,162 @@ def _net_speed(panel: _Panel, window: int, dt: float) -> np.ndarray:
     return np.divide(moved, span, out=np.full_like(moved, np.inf), where=span > 0)
 
 
-def robot_statistics(
-    trace: pd.DataFrame | Mapping[str, np.ndarray],
-    geometry: dict[str, Any],
-    settings: MetricSettings,
-) -> list[dict[str, Any]]:
-    """One dict per robot with the keys of :data:`STAT_KEYS` (Tables 1–2 and ours), JSON-ready."""
-    panel = _panel(trace)
-    dt, length = float(geometry["dt"]), float(geometry["path_length"])
-    e_t, e_f = (
-        _tracking_error(panel),
-        _formation_error(panel, geometry, settings.formation_error),
-    )  # E_f: NaN column = none
-    slow = (np.abs(panel["v"]) < settings.stuck_speed) | (
-        _net_speed(panel, max(1, round(settings.stuck_window / dt)), dt) < settings.stuck_speed
-    )
-    stuck = (e_t > settings.stuck_e_t) & slow
-    collisions = (panel["collided"] > 0).sum(axis=0)
-    arrived, arrival_t = _arrival(panel, geometry, settings)
-    reversals = _sign_changes(panel["omega"], settings.omega_deadband) / (panel.shape[0] * dt)
-    columns = {
-        "max_E_t": e_t.max(axis=0),
-        "avg_E_t": e_t.mean(axis=0),
-        "accuracy_t": accuracy(e_t.mean(axis=0), length),
-        "min_E_f": e_f.min(axis=0),
-        "max_E_f": e_f.max(axis=0),
-        "avg_E_f": e_f.mean(axis=0),
-        "accuracy_f": accuracy(e_f.mean(axis=0), length),
-        "min_clearance": panel["clearance"].min(axis=0),
-        "min_robot_distance": _nearest_robot(panel)[0].min(axis=0),
-        "stuck_time": stuck.sum(axis=0) * dt,
-        "longest_stuck": _longest_runs(stuck) * dt,
-        "omega_reversals_per_s": reversals,
-        "dheading_near_obstacles": _heading_change_near_obstacles(panel, float(geometry["r_obs"])),
-    }
-    gated = [_crosses(panel, gate) for gate in settings.gates]
-    passed = np.logical_and.reduce(gated) if gated else np.ones(panel.shape[1], dtype=bool)
-    rows = []
-    for i, robot in enumerate(panel.robots):
-        row = {key: _num(values[i]) for key, values in columns.items()} | {
-            "robot": int(robot),
-            "collision_steps": int(collisions[i]),
-            "collided": bool(collisions[i] > 0),
-            "passed_gates": bool(passed[i]) if gated else None,
-            "success": bool(arrived[i] and collisions[i] == 0 and passed[i]),
-            "arrival_time": float(arrival_t[i]) if arrived[i] else None,
-        }
-        rows.append({key: row[key] for key in STAT_KEYS})
-    return rows
+class RunTrace:
+    """A run's trace as (steps, robots) arrays with its geometry and metric settings, and the
+    quantities several statistics share (each computed once)."""
+
+    def __init__(
+        self,
+        trace: pd.DataFrame | Mapping[str, np.ndarray],
+        geometry: dict[str, Any],
+        settings: MetricSettings,
+    ) -> None:
+        self.panel = _panel(trace)
+        self.geometry = geometry
+        self.settings = settings
+        self.dt = float(geometry["dt"])
+        self.path_length = float(geometry["path_length"])
+
+    @property
+    def robots(self) -> np.ndarray:
+        """(N,) the robot ids, in the order of every statistic's values."""
+        return self.panel.robots
+
+    @cached_property
+    def E_t(self) -> np.ndarray:
+        """(steps, robots) tracking error."""
+        return _tracking_error(self.panel)
+
+    @cached_property
+    def E_f(self) -> np.ndarray:
+        """(steps, robots) formation error (NaN column: no formation neighbour)."""
+        return _formation_error(self.panel, self.geometry, self.settings.formation_error)
+
+    @cached_property
+    def stuck(self) -> np.ndarray:
+        """(steps, robots) stuck steps: E_t > stuck_e_t while |v| or the net displacement over
+        the trailing stuck_window is below stuck_speed."""
+        s = self.settings
+        window = max(1, round(s.stuck_window / self.dt))
+        slow = (np.abs(self.panel["v"]) < s.stuck_speed) | (
+            _net_speed(self.panel, window, self.dt) < s.stuck_speed
+        )
+        return (self.E_t > s.stuck_e_t) & slow
+
+    @cached_property
+    def contact_steps(self) -> np.ndarray:
+        """(robots,) steps flagged ``collided``."""
+        return (self.panel["collided"] > 0).sum(axis=0)
+
+    @cached_property
+    def gates(self) -> np.ndarray | None:
+        """(robots,) the path crosses every gate segment; None without gates."""
+        gated = [_crosses(self.panel, gate) for gate in self.settings.gates]
+        return np.logical_and.reduce(gated) if gated else None
+
+    @cached_property
+    def arrival(self) -> tuple[np.ndarray, np.ndarray]:
+        """(robots,) arrived in time, and when (first t; meaningless where not arrived)."""
+        return _arrival(self.panel, self.geometry, self.settings)
+
+
+def max_tracking_error(run: RunTrace) -> np.ndarray:
+    """max over steps of E_t [m] (Table 1)."""
+    return run.E_t.max(axis=0)
+
+
+def mean_tracking_error(run: RunTrace) -> np.ndarray:
+    """mean over steps of E_t [m] (Table 1)."""
+    return run.E_t.mean(axis=0)
+
+
+def tracking_accuracy(run: RunTrace) -> np.ndarray:
+    """Tracking accuracy [%] = 100 · (1 − mean(E_t) / L) (Section 5.1)."""
+    return np.asarray(accuracy(run.E_t.mean(axis=0), run.path_length))
+
+
+def min_formation_error(run: RunTrace) -> np.ndarray:
+    """min over steps of E_f [m] (Table 2)."""
+    return run.E_f.min(axis=0)
+
+
+def max_formation_error(run: RunTrace) -> np.ndarray:
+    """max over steps of E_f [m] (Table 2)."""
+    return run.E_f.max(axis=0)
+
+
+def mean_formation_error(run: RunTrace) -> np.ndarray:
+    """mean over steps of E_f [m] (Table 2)."""
+    return run.E_f.mean(axis=0)
+
+
+def formation_accuracy(run: RunTrace) -> np.ndarray:
+    """Formation accuracy [%] = 100 · (1 − mean(E_f) / L) (Section 5.1)."""
+    return np.asarray(accuracy(run.E_f.mean(axis=0), run.path_length))
+
+
+def min_clearance(run: RunTrace) -> np.ndarray:
+    """min of the trace's body clearance [m] (negative: overlap)."""
+    return run.panel["clearance"].min(axis=0)
+
+
+def min_robot_distance(run: RunTrace) -> np.ndarray:
+    """min centre distance to any other robot [m] (inf, undefined, for a single robot)."""
+    return _nearest_robot(run.panel)[0].min(axis=0)
+
+
+def collision_steps(run: RunTrace) -> np.ndarray:
+    """Steps flagged ``collided`` (a body within 1 mm of an obstacle or another body)."""
+    return run.contact_steps
+
+
+def collided(run: RunTrace) -> np.ndarray:
+    """Any step flagged ``collided``."""
+    return run.contact_steps > 0
+
+
+def stuck_time(run: RunTrace) -> np.ndarray:
+    """dt × stuck steps [s] (:attr:`RunTrace.stuck`)."""
+    return run.stuck.sum(axis=0) * run.dt
+
+
+def longest_stuck(run: RunTrace) -> np.ndarray:
+    """dt × the longest run of consecutive stuck steps [s]."""
+    return _longest_runs(run.stuck) * run.dt
+
+
+def omega_reversals(run: RunTrace) -> np.ndarray:
+    """Sign changes of ω between consecutive samples with |ω| > omega_deadband (samples inside
+    the deadband skipped) per second of run, the run lasting dt × steps [1/s]."""
+    changes = _sign_changes(run.panel["omega"], run.settings.omega_deadband)
+    return changes / (run.panel.shape[0] * run.dt)
+
+
+def heading_change_near_obstacles(run: RunTrace) -> np.ndarray:
+    """mean |wrap(θ_k − θ_{k−1})| [rad per step] over the steps that start with d_obs < r_obs
+    (NaN for a controller that logs no ``d_obs``)."""
+    return _heading_change_near_obstacles(run.panel, float(run.geometry["r_obs"]))
+
+
+def passed_gates(run: RunTrace) -> np.ndarray:
+    """The robot's path (its positions joined step by step) crosses every segment of
+    ``gates`` (e.g. the gap between two posts); NaN without gates."""
+    return np.full(len(run.robots), np.nan) if run.gates is None else run.gates
+
+
+def success(run: RunTrace) -> np.ndarray:
+    """Arrived (:func:`arrival_time`), never in contact and through every gate."""
+    arrived, _ = run.arrival
+    through = True if run.gates is None else run.gates
+    return arrived & (run.contact_steps == 0) & through
+
+
+def arrival_time(run: RunTrace) -> np.ndarray:
+    """First t ≤ reference_end_time + success_grace with |p_R − final target| ≤
+    success_tolerance [s], the final target the robot's target at reference_end_time (NaN if
+    never, or if the trace ends earlier)."""
+    arrived, when = run.arrival
+    return np.where(arrived, when, np.nan)
 
 
 def formation_timeline(

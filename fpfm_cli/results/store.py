@@ -3,7 +3,7 @@
 ``<experiment>/store/results.parquet`` (and its twin ``results.csv``) has one row per
 controller × settings hash × seed × run × robot (:data:`~fpfm_cli.results.folder.KEY`)
 with the controller's label, every statistic of
-:func:`fpfm_cli.results.metrics.robot_statistics`, the trace that holds the run (when one was
+:func:`fpfm_cli.results.statistics.robot_statistics`, the trace that holds the run (when one was
 kept) and where the row came from (:data:`~fpfm_cli.results.folder.COLUMNS`);
 ``store/settings/<hash>.yaml`` is the resolved YAML each hash stands for. A command adds rows:
 a row with the key of an earlier one replaces it, unless the new row has no trace and the
@@ -56,7 +56,7 @@ from fpfm_cli.results.folder import (
     FORMAT,
     FORMAT_KEY,
     KEY,
-    ORIGIN,
+    KINDS,
     PARQUET,
     SETTINGS,
     STATISTICS,
@@ -74,9 +74,9 @@ from fpfm_cli.runtime.files import naming
 from fpfm_cli.runtime.provenance import provenance
 
 SUMMARY = "summary.json"
-BOOLEAN = ("collided", "passed_gates", "success")  # null: undefined (passed_gates: no gates)
-INTEGER = ("seed", "run", "robot", "collision_steps")
-TEXT = ("experiment", "controller", "settings", "label", *ORIGIN)
+BOOLEAN, INTEGER, TEXT = (  # null: undefined (passed_gates: no gates)
+    tuple(c for c in COLUMNS if KINDS[c] == kind) for kind in ("boolean", "integer", "text")
+)
 RECOVERED = "summary"  # the command of a row added from a summary.json the store lacked
 # libyaml's emitter where PyYAML has it: yaml.safe_dump's text, 0.03 s faster for one setting
 _DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)

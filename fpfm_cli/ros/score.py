@@ -16,7 +16,7 @@ AnyReader) gives each robot's ``nav_msgs/msg/Odometry`` in its own odom frame. S
    a simulated run; d_obs (for |Δθ| near obstacles) is the robot's own ``fis_inputs`` topic if
    the bag has it (an fpfm export, or a robot running fpfm's controller), else the distance
    from the robot's centre to the nearest obstacle; gains come from ``gains`` if present.
-4. **Statistics** of :func:`fpfm_cli.results.metrics.robot_statistics`, written with the
+4. **Statistics** of :func:`fpfm_cli.results.statistics.robot_statistics`, written with the
    trace into a results folder that ``fpfm report`` reads like any other.
 """
 
@@ -33,7 +33,7 @@ from fpfm_cli.config import Experiment
 from fpfm_cli.experiment.loading import read_yaml
 from fpfm_cli.experiment.scene import Scene, build_scene, geometry_record
 from fpfm_cli.results.folder import load_summary
-from fpfm_cli.results.metrics import robot_statistics
+from fpfm_cli.results.statistics import robot_statistics
 from fpfm_cli.results.summary import summary_record, write_summary
 from fpfm_cli.results.trace import TraceWriter, read_trace
 from fpfm_cli.ros.frames import frame_origin, to_world

@@ -29,7 +29,7 @@ from fpfm_cli.experiment import controllers
 from fpfm_cli.experiment.controllers import Kind
 from fpfm_cli.experiment.scene import Scene, build_scene, geometry_record, lidar_model
 from fpfm_cli.interfaces import BatchController, Controller
-from fpfm_cli.results.metrics import robot_statistics
+from fpfm_cli.results.statistics import robot_statistics
 from fpfm_cli.results.trace import (
     MemoryTraces,
     TraceWriter,

@@ -49,11 +49,11 @@ from typing import Any
 import numpy as np
 import yaml
 
-from fpfm_cli.analysis.run_statistics import STATISTICS
 from fpfm_cli.config import Experiment
 from fpfm_cli.experiment.limits import MAX_AXIS_VALUES
 from fpfm_cli.experiment.loading import cell_key, expanded, parse_experiment, resolved_dict
 from fpfm_cli.results import folder as results
+from fpfm_cli.results.statistics import swept
 from fpfm_cli.runs.runner import RunJob
 from fpfm_cli.runtime.errors import FpfmError, yaml_path
 from fpfm_cli.runtime.files import atomic_write_json, atomic_write_text
@@ -208,11 +208,12 @@ def parse_vary(argument: str) -> Axis:
 
 
 def parse_metrics(names: list[str]) -> list[str]:
-    """``--metric`` names: distinct per-run statistics (:data:`STATISTICS`)."""
+    """``--metric`` names: distinct per-run statistics (:func:`.statistics.swept`)."""
+    known = [s.name for s in swept()]
     for name in names:
-        if name not in STATISTICS:
+        if name not in known:
             raise FpfmError(
-                f"--metric {name!r}: expected a per-run statistic, one of {', '.join(STATISTICS)}"
+                f"--metric {name!r}: expected a per-run statistic, one of {', '.join(known)}"
             )
     if len(set(names)) < len(names):
         raise FpfmError(f"--metric: expected distinct names, found {', '.join(names)}")
