@@ -75,7 +75,8 @@ def test_a_statistic_added_in_one_place_appears_everywhere_and_old_stores_load(
     _with_toy(tmp_path, "report", mini)
     assert "mean speed [m/s]" in (mini / "report.md").read_text()
     run = _with_toy(tmp_path, "run", exp, "--seed", "7", "--jobs", "1", "--out", out)
-    assert "speed" in run.stdout.splitlines()[2]  # the table's header
+    (header,) = [line for line in run.stdout.splitlines() if "max E_t" in line]
+    assert header.split("┃")[-2].strip() == "speed"  # the table's last column
     summary = json.loads((mini / "summary.json").read_text())
     (entry,) = summary["runs"]
     found = [robot["mean_speed"] for robot in entry["robots"]]

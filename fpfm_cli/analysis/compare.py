@@ -11,7 +11,7 @@ Definitions (``compare.csv``, ``compare_claims.csv``, ``compare.md``):
   ``dheading_near_obstacles``, ``avg_E_t`` and ``avg_E_f``; the min of ``min_clearance`` and
   ``min_robot_distance``. Robots for which a statistic is undefined (never near an obstacle, no
   other robot) are skipped. (Sweeps and report.md's store table combine a run's robots by
-  :data:`.metrics.RUN_VALUE` instead: the typical robot, not the worst.)
+  each statistic's record in :mod:`.statistics` instead: the typical robot, not the worst.)
 - Per run also: ``success`` = the fraction of its robots that arrived in time, through every
   gate, without a contact; ``collision`` = 1 if a robot was in contact; ``stall`` = 1 if the
   longest stuck episode exceeds :data:`STALL` seconds.
