@@ -11,7 +11,7 @@ Definitions (``compare.csv``, ``compare_claims.csv``, ``compare.md``):
   ``dheading_near_obstacles``, ``avg_E_t`` and ``avg_E_f``; the min of ``min_clearance`` and
   ``min_robot_distance``. Robots for which a statistic is undefined (never near an obstacle, no
   other robot) are skipped. (Sweeps and report.md's store table combine a run's robots by
-  :data:`.metrics.RUN_VALUE` instead: the typical robot, not the worst.)
+  each statistic's record in :mod:`.statistics` instead: the typical robot, not the worst.)
 - Per run also: ``success`` = the fraction of its robots that arrived in time, through every
   gate, without a contact; ``collision`` = 1 if a robot was in contact; ``stall`` = 1 if the
   longest stuck episode exceeds :data:`STALL` seconds.
@@ -36,8 +36,8 @@ import pandas as pd
 
 from fpfm_cli.analysis import stats, tables
 from fpfm_cli.results.metrics import worst_robot
+from fpfm_cli.results.statistics import STALL
 
-STALL = 5.0  # s: a stuck episode longer than this is a stall
 JITTER_NOTE = (
     "A robot blocked at an entrance jitters in place; the net-displacement test "
     "counts that as stuck, but a robot that creeps forward between pushes can still "

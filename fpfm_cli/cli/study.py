@@ -213,7 +213,7 @@ def sweep(
         )
     base, metrics, table = done.plan.base, done.plan.metrics, done.table
     summary = Table(title=f"{base.name}: where the claim holds (all robot-runs arrive, no stall)")
-    first = sweep_report.STATISTICS[metrics[0]]
+    first = sweep_report.by_name()[metrics[0]]
     for col in ("controller", "cells held", "mean success [%]", f"mean {first.heading}"):
         summary.add_column(col, justify="right")
     success = sweep_report.of_measure(table, "success")

@@ -50,7 +50,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import yaml
 
-from fpfm_cli.analysis.run_statistics import STATISTICS
 from fpfm_cli.config import Experiment
 from fpfm_cli.experiment.controllers import Kind
 from fpfm_cli.experiment.grid import KIND, Axis, Cell, KeyPath, Target, Value, cell_text
@@ -63,6 +62,7 @@ from fpfm_cli.experiment.loading import (
     resolved_dict,
 )
 from fpfm_cli.results import folder as results
+from fpfm_cli.results.statistics import swept
 from fpfm_cli.runs import engines
 from fpfm_cli.runs.engines import Engine, Progress
 from fpfm_cli.runs.runner import RunJob
@@ -168,11 +168,12 @@ def parse_vary(argument: str) -> Axis:
 
 
 def parse_metrics(names: list[str]) -> list[str]:
-    """``--metric`` names: distinct per-run statistics (:data:`STATISTICS`)."""
+    """``--metric`` names: distinct per-run statistics (:func:`.statistics.swept`)."""
+    known = [s.name for s in swept()]
     for name in names:
-        if name not in STATISTICS:
+        if name not in known:
             raise FpfmError(
-                f"--metric {name!r}: expected a per-run statistic, one of {', '.join(STATISTICS)}"
+                f"--metric {name!r}: expected a per-run statistic, one of {', '.join(known)}"
             )
     if len(set(names)) < len(names):
         raise FpfmError(f"--metric: expected distinct names, found {', '.join(names)}")
