@@ -10,7 +10,7 @@ from typing import Any
 import pytest
 
 from fpfm_cli.config import Experiment
-from fpfm_cli.experiment import schema_doc
+from fpfm_cli.experiment import controllers, schema_doc
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 
@@ -40,8 +40,14 @@ def _json_paths(node: dict[str, Any], defs: dict[str, Any], prefix: tuple[str, .
 
 @pytest.fixture(scope="module")
 def json_paths() -> dict:
+    """The experiment's paths and, under ``controller``, those of each built-in controller's
+    own settings model (its registry entry's)."""
     schema = Experiment.model_json_schema(by_alias=True)
-    return _json_paths(schema, schema["$defs"], ())
+    paths = _json_paths(schema, schema["$defs"], ())
+    for entry in controllers.CONTROLLERS.values():
+        own = controllers.settings_model(entry).model_json_schema(by_alias=True)
+        paths |= _json_paths(own, own.get("$defs", {}), ("controller",))
+    return paths
 
 
 def test_every_key_of_the_models_is_in_the_reference(json_paths) -> None:
@@ -101,7 +107,7 @@ def test_schema_command_prints_one_key_and_every_key(cli) -> None:
     one = cli("schema", "controller.r_obs")
     assert one.exit_code == 0, one.output
     assert one.output.splitlines()[:4] == [
-        "controller.r_obs",
+        "controller.r_obs  (kind: fis, fixed)",
         "  type:    a number > 0",
         "  default: 0.3",
         "  units:   m",
@@ -109,7 +115,7 @@ def test_schema_command_prints_one_key_and_every_key(cli) -> None:
     every = cli("schema")
     printed = {line for line in every.output.splitlines() if line and not line.startswith(" ")}
     assert {k.path for k in schema_doc.every_key()} <= {
-        line.split("  (type")[0] for line in printed
+        line.split("  (")[0] for line in printed
     }
 
 

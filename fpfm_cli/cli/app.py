@@ -135,7 +135,7 @@ def run(
         check_counts(runs, jobs, seed)
         if controller is not None:
             controllers.resolve(controller, "--controller")
-        path, exp = load_file(file)
+        path, exp = load_file(file, () if controller is None else (controller,))
         updates: dict[str, Any] = {}
         if runs is not None:
             updates["runs"] = runs

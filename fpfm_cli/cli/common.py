@@ -8,6 +8,7 @@ and on nothing of the others.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -57,13 +58,14 @@ SchedulerOpt = Annotated[
 ]
 
 
-def load_file(file: str) -> tuple[Path, Experiment]:
-    """The experiment FILE names (a path, ./experiments/FILE.yaml or a bundled name), checked."""
+def load_file(file: str, kinds: Sequence[str] = ()) -> tuple[Path, Experiment]:
+    """The experiment FILE names (a path, ./experiments/FILE.yaml or a bundled name), checked
+    for the controllers ``kinds`` that run (none: its controller.kind)."""
     from fpfm_cli.experiment.catalog import resolve_experiment
     from fpfm_cli.experiment.loading import parse_experiment, read_yaml
 
     path = resolve_experiment(file)
-    return path, parse_experiment(read_yaml(path), str(path))
+    return path, parse_experiment(read_yaml(path), str(path), kinds)
 
 
 def positive(name: str, value: int | None) -> None:

@@ -31,18 +31,18 @@ FileArg = Annotated[
 def _load(file: str | None) -> "tuple[FisSpec, str]":
     """The FIS in force and a one-line description of where it comes from."""
     if file is None:
-        from fpfm_cli.config import ControllerSpec, Formation
+        from fpfm_cli.config import Formation, PotentialField
         from fpfm_cli.config.fis import default_fis
 
         r_form = Formation.model_fields["r_form"].default  # the experiment schema's defaults
-        r_tar = ControllerSpec.model_fields["r_tar"].default
-        r_obs = ControllerSpec.model_fields["r_obs"].default
+        r_tar = PotentialField.model_fields["r_tar"].default
+        r_obs = PotentialField.model_fields["r_obs"].default
         return default_fis(r_form, r_tar, r_obs), (
             f"default FIS (fpfm's breakpoints, r_form = {r_form} m, "
             f"r_tar = {r_tar} m, r_obs = {r_obs} m)"
         )
     _, experiment = load_file(file)
-    c = experiment.controller
+    c = experiment.controller.settings(PotentialField)
     return experiment.fis, (
         f"FIS of {file} (r_form = {experiment.formation.r_form} m, r_tar = {c.r_tar} m, "
         f"r_obs = {c.r_obs} m)"

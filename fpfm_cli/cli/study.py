@@ -160,7 +160,7 @@ def compare(
         check_counts(runs, jobs, seed)
         kinds = parse_controllers(controllers)
         gains = None if fixed_gains is None else parse_gains(fixed_gains)
-        path, exp = load_file(file)
+        path, exp = load_file(file, kinds)
         exp = _overridden(exp, runs, seed, gains)
         check_command(f"--runs {exp.runs} × {len(kinds)} controllers", exp, exp.runs * len(kinds))
         console.print(
@@ -260,19 +260,17 @@ def sweep(
         axes = [grid.parse_vary(v) for v in vary]
         path = resolve_experiment(file)
         raw = read_yaml(path) | {k: v for k, v in (("runs", runs), ("seed", seed)) if v is not None}
-        base = parse_experiment(raw, str(path))
+        axes_kind = sweep_report.kind_axis(axes)
+        if axes_kind and controllers is not None:
+            raise FpfmError(
+                "--controllers: not with --vary controller.kind=... (each cell runs its "
+                "own controller.kind)"
+            )
+        kinds = None if axes_kind else parse_controllers(controllers or "fis,fixed")
+        base = parse_experiment(raw, str(path), kinds or ())
         axes = grid.check_axes(axes, expanded(base))
-        if sweep_report.kind_axis(axes):
-            if controllers is not None:
-                raise FpfmError(
-                    "--controllers: not with --vary controller.kind=... (each cell runs its "
-                    "own controller.kind)"
-                )
-            kinds = None
-        else:
-            kinds = parse_controllers(controllers or "fis,fixed")
         check_grid(" ".join(f"--vary {a.argument!r}" for a in axes), [len(a.values) for a in axes])
-        cells = grid.build_cells(raw, axes, str(path))
+        cells = grid.build_cells(raw, axes, str(path), kinds or ())
         per_cell = 1 if kinds is None else len(kinds)
         n_cells = len(cells) * per_cell
         cell_seconds = sum(run_seconds(c.experiment) * c.experiment.runs for c in cells)

@@ -4,7 +4,13 @@ Pure data: importing it loads pydantic and numpy, never numba, the simulator, th
 or the analysis. Reading and checking a file is :mod:`fpfm_cli.experiment.loading`.
 """
 
-from fpfm_cli.config.experiment import ControllerSpec, Experiment, Formation, Gains
+from fpfm_cli.config.experiment import (
+    ControllerSpec,
+    Experiment,
+    Formation,
+    Gains,
+    PotentialField,
+)
 from fpfm_cli.config.world import Circle, Obstacle, Polygon, Wall
 
 __all__ = [
@@ -15,5 +21,6 @@ __all__ = [
     "Gains",
     "Obstacle",
     "Polygon",
+    "PotentialField",
     "Wall",
 ]

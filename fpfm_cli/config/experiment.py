@@ -8,9 +8,9 @@ path of the field, what was expected and what was found (:class:`FpfmError`).
 from __future__ import annotations
 
 import re
-from typing import Annotated, Any, Literal, get_args
+from typing import Annotated, Any, Literal, TypeVar, get_args
 
-from pydantic import Field, PrivateAttr, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator, model_validator
 
 from fpfm_cli.config.base import Finite, NonNegFloat, Point, PositiveFloat, Strict
 from fpfm_cli.config.fis import FisSpec
@@ -246,14 +246,10 @@ class Perception(Strict):
     )
 
 
-class ControllerSpec(Strict):
-    """The FIS-PFM controller (paper Section 3), the fixed-gain baseline, or one of your own."""
+class PotentialField(Strict):
+    """The settings of the potential-field controllers ``fis`` and ``fixed`` (paper Section 3):
+    the FIS-PFM and the fixed-gain baseline of Eq. (4)."""
 
-    kind: str = Field(
-        "fis",
-        description="a registered controller (fis, fixed) or package.module:attr naming a"
-        " ControllerEntry or factory (docs/controllers.md)",
-    )
     r_tar: PositiveFloat = Field(0.3, description="target tracking range r^T of Eq. (1) [m]")
     r_obs: PositiveFloat = Field(0.3, description="obstacle detecting range r^O of Eq. (2) [m]")
     k_v: PositiveFloat = Field(
@@ -282,6 +278,29 @@ class ControllerSpec(Strict):
         " list (fpfm fis show prints the FIS in force)",
     )
 
+
+Settings = TypeVar("Settings", bound=BaseModel)
+
+
+class ControllerSpec(Strict):
+    """Which controller every robot runs, and the settings of the controllers that run.
+
+    Beside ``kind``, the keys are the settings of the controllers in force, each controller's
+    own model (a registry entry's ``settings``: the potential-field ones for ``fis`` and
+    ``fixed``) validating its keys when the experiment is loaded
+    (:func:`fpfm_cli.experiment.loading.parse_experiment`); they stay here as the YAML gave
+    them, and :meth:`settings` reads them with a model's defaults filled in.
+    """
+
+    model_config = ConfigDict(extra="allow")
+
+    kind: str = Field(
+        "fis",
+        description="a registered controller (fis, fixed) or package.module:attr naming a"
+        " ControllerEntry or factory (docs/controllers.md); the other keys of this section"
+        " are the settings of the controllers that run (below: those of fis and fixed)",
+    )
+
     @field_validator("kind")
     @classmethod
     def _kind_form(cls, kind: str) -> str:
@@ -289,6 +308,12 @@ class ControllerSpec(Strict):
         if not (NAME.match(kind) or SPEC.match(kind)):
             raise ValueError(f"expected a controller name or package.module:attr, found {kind!r}")
         return kind
+
+    def settings(self, model: type[Settings]) -> Settings:
+        """The settings ``model`` declares, from this section's keys (its defaults for the keys
+        the YAML leaves out); pydantic's ValidationError if a value is not valid."""
+        given = self.model_extra or {}
+        return model.model_validate({k: v for k, v in given.items() if k in model.model_fields})
 
 
 # --- experiment ---------------------------------------------------------------------------
@@ -324,6 +349,8 @@ class Experiment(Strict):
         MetricSettings(), description="thresholds of the statistics the paper leaves open"
     )
     _fis_override: dict[str, Any] | None = PrivateAttr(None)  # the YAML's controller.fis
+    _fis: FisSpec | None = PrivateAttr(None)  # the FIS in force (resolved at load time)
+    _in_force: tuple[str, ...] = PrivateAttr(())  # the controllers that run (set at load time)
 
     @model_validator(mode="before")
     @classmethod
@@ -350,7 +377,13 @@ class Experiment(Strict):
         return round(self.duration / self.dt)
 
     @property
+    def in_force(self) -> tuple[str, ...]:
+        """The controllers whose settings this experiment's runs use: those the command runs
+        (``--controller``, ``--controllers``), else ``controller.kind``."""
+        return self._in_force or (self.controller.kind,)
+
+    @property
     def fis(self) -> FisSpec:
         """The FIS in force (resolved at load time)."""
-        assert self.controller.fis is not None
-        return self.controller.fis
+        assert self._fis is not None
+        return self._fis

@@ -20,12 +20,14 @@ import pickle
 import re
 import sys
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeAlias
 
-from fpfm_cli.config import Gains
+from pydantic import BaseModel, ConfigDict, create_model
+
+from fpfm_cli.config import Gains, PotentialField
 from fpfm_cli.config.experiment import NAME, SPEC
 from fpfm_cli.control.controller import (
     ControllerParams,
@@ -46,6 +48,7 @@ if TYPE_CHECKING:
 
 Factory: TypeAlias = Callable[["Experiment", "Scene"], Controller]
 RESERVED = frozenset(STATE_COLUMNS + WORLD_COLUMNS)  # trace columns the simulator writes
+RESERVED_SETTINGS = ("kind",)  # controller.kind picks the controller: no setting of one
 
 
 @dataclass(frozen=True)
@@ -59,7 +62,9 @@ class ControllerEntry:
     diagnostic named ``k_tar``, ``k_obs`` or ``k_form`` is drawn in the gains figure.
     ``about(experiment)`` is a short text of its settings that reports print beside the label.
     ``name`` is the ``package.module:attr`` its runs are stored under however it is given
-    (:func:`name_of` finds one when it is empty).
+    (:func:`name_of` finds one when it is empty). ``settings`` are the keys it reads under
+    ``controller:`` in the YAML: a pydantic model, or a mapping of names to defaults (each
+    value then of its default's type); the factory reads them with :func:`settings_of`.
     """
 
     factory: Factory
@@ -67,10 +72,18 @@ class ControllerEntry:
     diagnostics: tuple[str, ...] = ()
     about: Callable[[Experiment], str] | None = None
     name: str = ""  # the package.module:attr it is stored under (default: found, name_of)
+    settings: type[BaseModel] | Mapping[str, Any] | None = None
 
     def __post_init__(self) -> None:
         if self.name and not SPEC.match(self.name):
             raise ValueError(f"name: expected package.module:attr, found {self.name!r}")
+        names = list(settings_model(self).model_fields)
+        taken = [n for n in names if n in RESERVED_SETTINGS or not NAME.match(n)]
+        if taken:
+            raise ValueError(
+                f"settings: expected identifiers other than {', '.join(RESERVED_SETTINGS)}, "
+                f"found {taken}"
+            )
         bad = [d for d in self.diagnostics if not NAME.match(d) or d in RESERVED]
         if bad or len(set(self.diagnostics)) < len(self.diagnostics):
             raise ValueError(
@@ -80,6 +93,41 @@ class ControllerEntry:
 
 
 Kind: TypeAlias = "str | ControllerEntry | Factory"
+
+
+class _Settings(BaseModel):
+    """A controller's settings given as a mapping of defaults: strict, like the schema."""
+
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+def settings_model(entry: ControllerEntry) -> type[BaseModel]:
+    """The model of ``entry``'s settings (one without fields if it declares none; for a
+    mapping of defaults, each value of its default's type)."""
+    declared = entry.settings
+    if declared is None:
+        return _Settings
+    if isinstance(declared, Mapping):
+        fields: dict[str, Any] = {name: (type(value), value) for name, value in declared.items()}
+        return create_model("Settings", __base__=_Settings, **fields)
+    return declared
+
+
+def settings_of(exp: Experiment, kind: Kind) -> Any:
+    """The settings of controller ``kind`` from ``exp``'s ``controller:`` keys, its defaults
+    for the keys the YAML leaves out (validated when the experiment was loaded)."""
+    return exp.controller.settings(settings_model(resolve(kind)))
+
+
+def pfm(exp: Experiment) -> PotentialField:
+    """The potential-field controllers' settings (``fis`` and ``fixed``): every experiment has
+    them, since fpfm compare may run those controllers against any YAML."""
+    return exp.controller.settings(PotentialField)
+
+
+def uses_potential_field(kinds: tuple[str, ...] | list[str]) -> bool:
+    """Whether one of ``kinds`` is a potential-field controller (its settings the PFM's)."""
+    return any(issubclass(settings_model(resolve(kind)), PotentialField) for kind in kinds)
 
 
 # --- the built-in controllers: Eq. (4) with FIS-tuned or constant gains ---------------------
@@ -98,13 +146,13 @@ def free_space_gains(exp: Experiment) -> Gains:
 
 def fixed_gains(exp: Experiment) -> Gains:
     """The baseline's gains: the YAML's, or the FIS free-space output."""
-    gains = exp.controller.gains
+    gains = pfm(exp).gains
     return free_space_gains(exp) if gains == "fis_free_space" else gains
 
 
 def potential_field(exp: Experiment, scene: Scene, gains: GainSchedule) -> PotentialFieldController:
     """The controller of Eq. (4) with the experiment's settings and the gain schedule ``gains``."""
-    c = exp.controller
+    c = pfm(exp)
     rows = scene.pairs.copy()
     rows[:, :2] -= 1  # robot numbers -> observation rows
     params = ControllerParams(
@@ -140,14 +188,16 @@ def _fis_about(_exp: Experiment) -> str:
 
 def _fixed_about(exp: Experiment) -> str:
     gains = ", ".join(f"{name}={value:.4g}" for name, value in fixed_gains(exp))
-    free = exp.controller.gains == "fis_free_space"
+    free = pfm(exp).gains == "fis_free_space"
     return f"{gains} ({'the FIS output in free space' if free else 'controller.gains'})"
 
 
 # The built-in controllers by name. A new one is one entry here.
 CONTROLLERS: dict[str, ControllerEntry] = {
-    "fis": ControllerEntry(_fis, "FIS", POTENTIAL_FIELD, _fis_about),
-    "fixed": ControllerEntry(_fixed, "fixed gains", POTENTIAL_FIELD, _fixed_about),
+    "fis": ControllerEntry(_fis, "FIS", POTENTIAL_FIELD, _fis_about, settings=PotentialField),
+    "fixed": ControllerEntry(
+        _fixed, "fixed gains", POTENTIAL_FIELD, _fixed_about, settings=PotentialField
+    ),
 }
 CHOICES = f"{', '.join(CONTROLLERS)} or package.module:attr"  # for help and error texts
 

@@ -8,14 +8,15 @@ import json
 import math
 import re
 import reprlib
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, get_args
 
 import yaml
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 from pydantic_core.core_schema import ErrorType
 
-from fpfm_cli.config.experiment import Experiment, PathSpec, union_tags
+from fpfm_cli.config.experiment import Experiment, PathSpec, PotentialField, union_tags
 from fpfm_cli.config.fis import resolve_fis, spec_to_dict
 from fpfm_cli.config.world import Obstacle
 from fpfm_cli.experiment import controllers, limits
@@ -35,14 +36,19 @@ Marks = dict[Loc, tuple[int, int]]  # YAML path -> (line, column), 1-based
 
 
 def validation_lines(
-    source: str, exc: ValidationError, prefix: Loc = (), marks: YamlMarks | None = None
+    source: str,
+    exc: ValidationError,
+    prefix: Loc = (),
+    marks: YamlMarks | None = None,
+    settings: type[BaseModel] = PotentialField,
 ) -> list[str]:
     """One line per problem: file, field path, what was expected, what was found, and where
-    the field stands in the file. A value no member of a plain union accepts is one line."""
+    the field stands in the file. A value no member of a plain union accepts is one line.
+    ``settings``: the controller settings model the keys under ``controller`` belong to."""
     from fpfm_cli.experiment import schema_doc
 
     errors = exc.errors(include_url=False)
-    places = [schema_doc.place(prefix + tuple(err["loc"])) for err in errors]
+    places = [schema_doc.place(prefix + tuple(err["loc"]), settings=settings) for err in errors]
     # errors below a union member's root: the input was meant for that member
     meant = {at.union for at in places if at.union is not None and len(at.loc) > len(at.union)}
     lines: list[str] = []
@@ -50,9 +56,9 @@ def validation_lines(
         if at.union is not None and len(at.loc) == len(at.union):
             if at.union in meant:
                 continue
-            text = _expected(schema_doc.place(at.union), err)
+            text = _expected(schema_doc.place(at.union, settings=settings), err)
         else:
-            text = _message(err, at)
+            text = _message(err, at, settings)
         line = located(source, text, marks)
         if line not in lines:
             lines.append(line)
@@ -65,13 +71,13 @@ def _expected(at: schema_doc.Place, err: Any, expected: str | None = None) -> st
     return text + (f", found {_found(err['input'])}" if "input" in err else "")
 
 
-def _message(err: Any, at: schema_doc.Place) -> str:
+def _message(err: Any, at: schema_doc.Place, settings: type[BaseModel]) -> str:
     """The problem of one pydantic error in fpfm's words (never pydantic's)."""
     from fpfm_cli.experiment import schema_doc
 
     kind, where, ctx = err["type"], yaml_path(at.loc), err.get("ctx") or {}
     if kind == "extra_forbidden":
-        parent = schema_doc.place(at.raw[:-1]).model
+        parent = schema_doc.place(at.raw[:-1], settings=settings).model
         names = schema_doc.field_names(parent) if parent else []
         hint = schema_doc.suggest(str(at.loc[-1]), names)
         text = f"{where}: unknown key"
@@ -79,7 +85,7 @@ def _message(err: Any, at: schema_doc.Place) -> str:
             return f"{text}, did you mean {hint!r}?"
         return f"{text} (expected one of {', '.join(names)})" if names else text
     if kind == "missing" and isinstance(at.loc[-1], int):
-        parent = schema_doc.place(at.raw[:-1])
+        parent = schema_doc.place(at.raw[:-1], settings=settings)
         return f"{yaml_path(parent.loc)}: expected {parent.expected()}, found too few items"
     if kind == "missing":
         return f"{where}: required field is missing (expected {at.expected()})"
@@ -288,9 +294,15 @@ def read_yaml(path: Path) -> YamlMapping:
     return YamlMapping(data, marks)
 
 
-def parse_experiment(data: dict[str, Any], source: str) -> Experiment:
+def parse_experiment(data: dict[str, Any], source: str, kinds: Sequence[str] = ()) -> Experiment:
     """Validate a settings mapping, resolve defaults (duration, FIS) and check the scene. The
-    lines of a :class:`YamlMapping` give each problem's line and column in the file."""
+    lines of a :class:`YamlMapping` give each problem's line and column in the file.
+
+    ``kinds``: the controllers the command runs (``--controller``, ``--controllers``; none:
+    ``controller.kind``), whose settings the runs use. The keys under ``controller:`` are
+    validated by the settings model of each controller that may run against this file: the
+    built-in ones (so a bundled YAML serves any fpfm compare), ``controller.kind`` and
+    ``kinds``; a key none of them declares is unknown."""
     marks = data.marks if isinstance(data, YamlMapping) else None
     data = dict(data)
     controller = data.get("controller")
@@ -307,24 +319,71 @@ def parse_experiment(data: dict[str, Any], source: str) -> Experiment:
         text = f"controller.fis: expected a mapping, found {type(fis_override).__name__}"
         raise FpfmError(located(source, text, marks))
     try:
-        c = exp.controller
+        entry = controllers.resolve(exp.controller.kind, "controller.kind")
+    except FpfmError as exc:
+        raise FpfmError([located(source, line, marks) for line in exc.lines]) from None
+    models = _settings_models([entry, *map(controllers.resolve, kinds)])
+    _check_settings(exp, models, source, marks)
+    try:
+        c = controllers.pfm(exp)
         fis = resolve_fis(fis_override, exp.formation.r_form, c.r_tar, c.r_obs)
     except ValidationError as exc:
         raise FpfmError(validation_lines(source, exc, ("controller", "fis"), marks)) from None
-    exp.controller.fis = fis
-    exp._fis_override = fis_override
-    problems = _bool_problems(data, resolved_dict(exp))
+    exp._fis, exp._fis_override = fis, fis_override
+    exp._in_force = tuple(kinds)
+    resolved = resolved_dict(exp)
+    resolved["controller"] |= _controller_settings(exp, models)  # every key the file gives
+    problems = _bool_problems(data, resolved)
     if problems:
         raise FpfmError([located(source, p, marks) for p in problems])
-    try:
-        controllers.resolve(exp.controller.kind, "controller.kind")
-    except FpfmError as exc:
-        raise FpfmError([located(source, line, marks) for line in exc.lines]) from None
     _bound(exp, source)
     problems = check_scene(exp)
     if problems:
         raise FpfmError([located(source, p, marks) for p in problems])
     return exp
+
+
+def _settings_models(entries: list[controllers.ControllerEntry]) -> list[type[BaseModel]]:
+    """The settings models of the built-in controllers and of ``entries``, each once."""
+    every = [*controllers.CONTROLLERS.values(), *entries]
+    return list(dict.fromkeys(controllers.settings_model(e) for e in every))
+
+
+def _check_settings(
+    exp: Experiment, models: list[type[BaseModel]], source: str, marks: YamlMarks | None
+) -> None:
+    """:class:`FpfmError` for a ``controller:`` key no model declares ("did you mean") and for
+    a value a model refuses, one line each."""
+    from fpfm_cli.experiment import schema_doc
+
+    names = ["kind", *dict.fromkeys(n for m in models for n in schema_doc.field_names(m))]
+    lines = []
+    for key in exp.controller.model_extra or {}:
+        if key not in names:
+            hint = schema_doc.suggest(str(key), names)
+            text = f"controller.{key}: unknown key" + (
+                f", did you mean {hint!r}?" if hint else f" (expected one of {', '.join(names)})"
+            )
+            lines.append(located(source, text, marks))
+    for model in models:
+        try:
+            exp.controller.settings(model)
+        except ValidationError as exc:
+            found = validation_lines(source, exc, ("controller",), marks, model)
+            lines += [line for line in found if line not in lines]
+    if lines:
+        raise FpfmError(lines)
+
+
+def _controller_settings(exp: Experiment, models: list[type[BaseModel]]) -> dict[str, Any]:
+    """``controller.kind`` and the settings of ``models`` with their defaults filled in,
+    JSON-ready; ``fis`` (the PFM's) the YAML's own override only (None if none)."""
+    out: dict[str, Any] = {"kind": exp.controller.kind}
+    for model in models:
+        out |= exp.controller.settings(model).model_dump(mode="json", by_alias=True)
+    if "fis" in out:
+        out["fis"] = exp._fis_override
+    return out
 
 
 def _bool_problems(raw: Any, resolved: Any, where: str = "") -> list[str]:
@@ -385,28 +444,35 @@ def _bound(exp: Experiment, source: str) -> None:
     limits.check_run(source, exp)
 
 
-def load_experiment(name_or_path: str | Path) -> Experiment:
-    """Load and validate an experiment YAML (a path, or a bundled experiment's name)."""
+def load_experiment(name_or_path: str | Path, kinds: Sequence[str] = ()) -> Experiment:
+    """Load and validate an experiment YAML (a path, or a bundled experiment's name) for the
+    controllers ``kinds`` (none: its ``controller.kind``; :func:`parse_experiment`)."""
     path = resolve_experiment(str(name_or_path))
-    return parse_experiment(read_yaml(path), str(path))
+    return parse_experiment(read_yaml(path), str(path), kinds)
 
 
 def resolved_dict(exp: Experiment) -> dict[str, Any]:
-    """The experiment with every default filled in, JSON/YAML-ready, except the FIS: its sets
-    derive from r_form, r_tar and r_obs, so ``controller.fis`` holds only the YAML's own
-    override (None if none) and editing those ranges in the output still moves the sets."""
+    """The experiment with every default filled in, JSON/YAML-ready; under ``controller`` the
+    kind and the settings of the controllers in force (:attr:`Experiment.in_force`) only. The
+    FIS is the exception: its sets derive from r_form, r_tar and r_obs, so ``controller.fis``
+    holds only the YAML's own override (None if none) and editing those ranges in the output
+    still moves the sets."""
     data = exp.model_dump(mode="json", by_alias=True)
-    data["controller"]["fis"] = exp._fis_override
+    entries = list(dict.fromkeys(map(controllers.resolve, exp.in_force)))
+    models = list(dict.fromkeys(map(controllers.settings_model, entries)))
+    data["controller"] = _controller_settings(exp, models)
     return data
 
 
 def expanded(exp: Experiment) -> dict[str, Any]:
-    """The resolved experiment with its derived sections written out: ``controller.fis`` the
-    whole FIS in force, ``controller.gains`` the baseline's gains (``fis_free_space``
-    computed). The paths of ``--vary`` name settings of this mapping."""
+    """The resolved experiment with its derived sections written out when a potential-field
+    controller is in force: ``controller.fis`` the whole FIS in force, ``controller.gains`` the
+    baseline's gains (``fis_free_space`` computed). The paths of ``--vary`` name settings of
+    this mapping."""
     data = resolved_dict(exp)
-    data["controller"]["fis"] = spec_to_dict(exp.fis)
-    data["controller"]["gains"] = controllers.fixed_gains(exp).model_dump()
+    if controllers.uses_potential_field(exp.in_force):
+        data["controller"]["fis"] = spec_to_dict(exp.fis)
+        data["controller"]["gains"] = controllers.fixed_gains(exp).model_dump()
     return data
 
 

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from fpfm_cli.config import Experiment, Obstacle
+from fpfm_cli.config import Experiment, Obstacle, PotentialField
 from fpfm_cli.sim.contact import CONTACT_GAP
 from fpfm_cli.sim.formation import formation_offsets, formation_pairs
 from fpfm_cli.sim.geometry import Shapes, distance_to_shapes, polygon_is_simple
@@ -202,7 +202,9 @@ def _fmt(p: np.ndarray) -> str:
 
 
 def geometry_record(exp: Experiment, scene: Scene) -> dict[str, Any]:
-    """The scene in plain numbers, for summary.json and the report's figures."""
+    """The scene in plain numbers, for summary.json and the report's figures (``r_obs`` and
+    ``r_tar`` the potential-field controllers' ranges, which the figures draw)."""
+    pfm = exp.controller.settings(PotentialField)
     return {
         "dt": exp.dt,
         "duration": exp.duration,
@@ -212,8 +214,8 @@ def geometry_record(exp: Experiment, scene: Scene) -> dict[str, Any]:
         "path_length": scene.path.length,
         "reference_end_time": scene.reference_end_time,
         "r_form": exp.formation.r_form,
-        "r_obs": exp.controller.r_obs,
-        "r_tar": exp.controller.r_tar,
+        "r_obs": pfm.r_obs,
+        "r_tar": pfm.r_tar,
         "formation_pairs": [[int(i), int(j), float(d)] for i, j, d in scene.pairs],
         "reference_polyline": scene.path.points.tolist(),
         "obstacles": {

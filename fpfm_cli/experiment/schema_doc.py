@@ -18,7 +18,7 @@ from pydantic import BaseModel
 from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
 
-from fpfm_cli.config.experiment import Experiment, Formation
+from fpfm_cli.config.experiment import ControllerSpec, Experiment, Formation, PotentialField
 
 NAME = "<name>"  # a mapping key the user chooses (a FIS variable, a set)
 _UNITS = re.compile(r"\s*\[([^\[\],]+)\]$")
@@ -27,7 +27,8 @@ _UNITS = re.compile(r"\s*\[([^\[\],]+)\]$")
 @dataclass(frozen=True)
 class Key:
     """One YAML key: its path (``world.obstacles[].radius``), for a member of a tagged list the
-    ``type`` it belongs to, and what the reference prints about it."""
+    ``type`` it belongs to, for a controller's setting the ``kind``s it belongs to, and what
+    the reference prints about it."""
 
     path: str
     variant: str
@@ -35,6 +36,14 @@ class Key:
     default: str
     units: str
     description: str
+    kinds: str = ""  # under controller: the controllers whose setting it is ("fis, fixed")
+
+    @property
+    def belongs(self) -> str:
+        """`` (type: circle)``, `` (kind: fis, fixed)`` or nothing."""
+        if self.variant:
+            return f" (type: {self.variant})"
+        return f" (kind: {self.kinds})" if self.kinds else ""
 
     @property
     def parts(self) -> tuple[str, ...]:
@@ -116,6 +125,8 @@ def type_text(tp: Any, meta: list[Any] | None = None) -> str:
     if origin is dict:
         key, value = get_args(tp)
         return f"a mapping of {_bare(type_text(key))} to {_bare(type_text(value))}{_length(meta)}"
+    if tp is ControllerSpec:
+        return "a mapping (kind and the settings of the controllers that run)"
     if isinstance(tp, type) and issubclass(tp, BaseModel):
         return f"a mapping ({', '.join(field_names(tp))})"
     return getattr(tp, "__name__", str(tp))
@@ -166,10 +177,21 @@ def _sections(tp: Any) -> list[tuple[str, type[BaseModel]]]:
     return []
 
 
+def controller_settings() -> dict[type[BaseModel], list[str]]:
+    """The settings models of the built-in controllers, each with the names of its kinds."""
+    from fpfm_cli.experiment import controllers
+
+    out: dict[type[BaseModel], list[str]] = {}
+    for name, entry in controllers.CONTROLLERS.items():
+        out.setdefault(controllers.settings_model(entry), []).append(name)
+    return out
+
+
 def every_key(
-    model: type[BaseModel] = Experiment, prefix: str = "", variant: str = ""
+    model: type[BaseModel] = Experiment, prefix: str = "", variant: str = "", kinds: str = ""
 ) -> list[Key]:
-    """Every key of ``model`` and of the sections below it, in the models' order."""
+    """Every key of ``model`` and of the sections below it, in the models' order; under
+    ``controller`` the keys of each built-in controller's settings."""
     out: list[Key] = []
     for name, field in model.model_fields.items():
         key = field.alias or name
@@ -187,10 +209,14 @@ def every_key(
                 _default(field),
                 units.group(1) if units else "",
                 _UNITS.sub("", description),
+                kinds,
             )
         )
         for suffix, sub in sections:
-            out += every_key(sub, path + suffix, tag(sub) or "")
+            out += every_key(sub, path + suffix, tag(sub) or "", kinds)
+    if model is ControllerSpec:
+        for settings, names in controller_settings().items():
+            out += every_key(settings, prefix, variant, ", ".join(names))
     return out
 
 
@@ -219,7 +245,7 @@ def similar_path(path: str) -> str | None:
 
 def entry_text(key: Key, width: int = 80) -> str:
     """One key as the terminal shows it: its path, then type, default, units, description."""
-    head = key.path + (f"  (type: {key.variant})" if key.variant else "")
+    head = key.path + (f" {key.belongs}" if key.belongs else "")
     lines = [head, f"  type:    {key.type}", f"  default: {key.default}"]
     if key.units:
         lines.append(f"  units:   {key.units}")
@@ -264,8 +290,13 @@ def _member(members: list[Any], part: str) -> Any | None:
     return None
 
 
-def place(loc: tuple[str | int, ...], model: type[BaseModel] = Experiment) -> Place:
-    """Follow a pydantic error location through the schema (unknown parts are kept as given)."""
+def place(
+    loc: tuple[str | int, ...],
+    model: type[BaseModel] = Experiment,
+    settings: type[BaseModel] = PotentialField,
+) -> Place:
+    """Follow a pydantic error location through the schema (unknown parts are kept as given);
+    under ``controller`` a key not ``kind`` is one of the controller's ``settings``."""
     tp: Any = model
     meta: list[Any] = []
     kept: list[str | int] = []
@@ -283,6 +314,8 @@ def place(loc: tuple[str | int, ...], model: type[BaseModel] = Experiment) -> Pl
             tp, meta = m, []
             continue
         origin = get_origin(tp)
+        if tp is ControllerSpec and part not in tp.model_fields:
+            tp = settings
         if isinstance(tp, type) and issubclass(tp, BaseModel) and isinstance(part, str):
             fields = {f.alias or n: f for n, f in tp.model_fields.items()}
             field = fields.get(part)
@@ -349,7 +382,7 @@ def markdown() -> str:
             title = f"`{section}`" if section else "Top level"
             lines += ["", f"## {title}", "", "| key | type | default | units | description |"]
             lines.append("|---|---|---|---|---|")
-        path = f"`{key.path}`" + (f" (type: {key.variant})" if key.variant else "")
+        path = f"`{key.path}`" + key.belongs
         cells = (path, key.type, f"`{key.default}`", key.units, key.description)
         lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
     lines += ["", "## Formation shapes", ""]

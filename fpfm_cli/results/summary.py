@@ -11,7 +11,7 @@ from typing import Any
 from fpfm_cli import __version__
 from fpfm_cli.config import Experiment
 from fpfm_cli.config.fis import spec_to_dict
-from fpfm_cli.experiment.controllers import fixed_gains
+from fpfm_cli.experiment.controllers import fixed_gains, uses_potential_field
 from fpfm_cli.experiment.loading import resolved_dict
 from fpfm_cli.experiment.scene import build_scene, geometry_record
 from fpfm_cli.runtime.files import atomic_write_json
@@ -32,18 +32,21 @@ def versions() -> dict[str, str]:
 
 
 def summary_record(exp: Experiment, source: str, runs: list[dict[str, Any]]) -> dict[str, Any]:
-    """The content of summary.json."""
+    """The content of summary.json: ``settings`` hold the controllers in force
+    (:func:`.resolved_dict`), ``fis`` and ``fixed_gains`` (the FIS and the baseline's gains the
+    runs used) are there when a potential-field controller is one of them."""
     scene = build_scene(exp)
-    settings = resolved_dict(exp)
+    derived: dict[str, Any] = {}
+    if uses_potential_field(exp.in_force):
+        derived = {"fis": spec_to_dict(exp.fis), "fixed_gains": fixed_gains(exp).model_dump()}
     return {
         "fpfm_version": __version__,
         "versions": versions(),
         "experiment": exp.name,
         "source": source,
         "description": exp.description,
-        "settings": settings,
-        "fis": spec_to_dict(exp.fis),
-        "fixed_gains": fixed_gains(exp).model_dump(),
+        "settings": resolved_dict(exp),
+        **derived,
         "geometry": geometry_record(exp, scene),
         "runs": runs,
     }

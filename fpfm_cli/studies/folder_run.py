@@ -52,8 +52,11 @@ class StoredRun:
 
     @cached_property
     def experiment(self) -> Experiment:
-        """The experiment as it was run (the summary's resolved settings, the run's seed)."""
-        exp = parse_experiment(self.summary["settings"], str(self.folder / "summary.json"))
+        """The experiment as it was run (the summary's resolved settings for the simulated
+        controllers it holds, the run's seed)."""
+        names = (run["controller"] for run in self.summary["runs"])
+        kinds = [n for n in dict.fromkeys(names) if n in CONTROLLERS or SPEC.match(n)]
+        exp = parse_experiment(self.summary["settings"], str(self.folder / "summary.json"), kinds)
         return exp.model_copy(update={"seed": int(self.entry["seed"])})
 
 

@@ -41,7 +41,7 @@ import itertools
 import json
 import math
 import re
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -394,9 +394,15 @@ def _concerns(line: str, axes: list[Axis], source: str) -> list[Axis]:
     return hit or axes
 
 
-def _parse_cell(data: dict[str, Any], axes: list[Axis], values: tuple[Value, ...], source: str):
+def _parse_cell(
+    data: dict[str, Any],
+    axes: list[Axis],
+    values: tuple[Value, ...],
+    source: str,
+    kinds: Sequence[str],
+):
     try:
-        return parse_experiment(copy.deepcopy(data), source)
+        return parse_experiment(copy.deepcopy(data), source, kinds)
     except FpfmError as exc:
         named = _concerns(exc.lines[0], axes, source)
         problems = "; ".join(line.removeprefix(f"{source}: ") for line in exc.lines)
@@ -443,6 +449,7 @@ def _cell(
     values: tuple[Value, ...],
     source: str,
     whole: set[KeyPath],
+    kinds: Sequence[str],
 ) -> Cell:
     """One grid point: the YAML with its values set (derived units written out first). A unit
     the YAML does not give stays derived when the values leave it as the cell derives it (to
@@ -454,7 +461,7 @@ def _cell(
     _set_targets(data, direct, whole)
     notes = []
     if derived:
-        view = expanded(_parse_cell(data, axes, values, source))
+        view = expanded(_parse_cell(data, axes, values, source, kinds))
         for unit in dict.fromkeys(derived_unit(t.path) for t, _ in derived):
             assert unit is not None
             written = copy.deepcopy(_lookup(view, unit))
@@ -468,18 +475,21 @@ def _cell(
                 notes.append(note)
             set_value(data, unit, written)
             _set_targets(data, mine, whole)
-    experiment = _parse_cell(data, axes, values, source)
+    experiment = _parse_cell(data, axes, values, source, kinds)
     text = cell_text(axes, values)
     return Cell(values, experiment, text, settings_hash(experiment), tuple(notes))
 
 
-def build_cells(raw: dict[str, Any], axes: list[Axis], source: str) -> list[Cell]:
+def build_cells(
+    raw: dict[str, Any], axes: list[Axis], source: str, kinds: Sequence[str] = ()
+) -> list[Cell]:
     """Every grid point's experiment (first axis slowest), each validated like a user's file
-    (a value goes in as a whole number where the base experiment has an integer)."""
-    view = expanded(parse_experiment(copy.deepcopy(raw), source))
+    for the controllers ``kinds`` (none: its own controller.kind; a value goes in as a whole
+    number where the base experiment has an integer)."""
+    view = expanded(parse_experiment(copy.deepcopy(raw), source, kinds))
     whole = {t.path for a in axes for t in a.targets if type(_lookup(view, t.path)) is int}
     return [
-        _cell(raw, axes, values, source, whole)
+        _cell(raw, axes, values, source, whole, kinds)
         for values in itertools.product(*(axis.values for axis in axes))
     ]
 
