@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from fpfm_cli.experiment import controllers
 from fpfm_cli.experiment.loading import load_experiment
 from fpfm_cli.experiment.scene import build_scene
 from fpfm_cli.sim.geometry import distance_to_shapes
@@ -36,6 +37,6 @@ def test_close_posts_leave_a_gap_for_one_body_and_gate_it() -> None:
     gap = abs(y1 - y2) - r1 - r2
     body = 2 * exp.robot.radius
     assert x1 == x2 and body < gap < 2 * body
-    assert exp.controller.r_obs < gap / 2  # on the centre line the posts are out of range
+    assert controllers.pfm(exp).r_obs < gap / 2  # on the centre line the posts are out of range
     (gx1, gy1), (gx2, gy2) = exp.metrics.gates[0]
     assert gx1 == gx2 == x1 and sorted([gy1, gy2]) == pytest.approx([-gap / 2, gap / 2])

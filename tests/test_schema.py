@@ -114,9 +114,7 @@ def test_schema_command_prints_one_key_and_every_key(cli) -> None:
     ]
     every = cli("schema")
     printed = {line for line in every.output.splitlines() if line and not line.startswith(" ")}
-    assert {k.path for k in schema_doc.every_key()} <= {
-        line.split("  (")[0] for line in printed
-    }
+    assert {k.path for k in schema_doc.every_key()} <= {line.split("  (")[0] for line in printed}
 
 
 def test_schema_command_unknown_key(cli) -> None:

@@ -306,8 +306,14 @@ def test_compare_puts_its_controllers_first_and_run_keeps_the_order(cli, write_y
     assert _controllers(folder) == ["fis", "fixed"]
     # ... and a controller new to the folder comes last
     run = ("run", exp, "--runs", "1", "--jobs", "1", "--out", out)
+    assert cli(*run, "--controller", "fixed").exit_code == 0
+    assert _controllers(folder) == ["fis", "fixed"]
+    # a controller of your own has settings of its own (docs/controllers.md): another group,
+    # the earlier one kept in earlier/
     assert cli(*run, "--controller", "examples.my_controller:make").exit_code == 0
-    assert _controllers(folder) == ["fis", "fixed", "examples.my_controller:make"]
+    assert _controllers(folder) == ["examples.my_controller:make"]
+    (earlier,) = (folder / "earlier").iterdir()
+    assert _controllers(earlier) == ["fis", "fixed"]
 
 
 def test_rows_name_their_controllers_label_and_an_absolute_source(

@@ -150,7 +150,7 @@ def test_values_take_the_type_of_their_setting():
     cells = sweep.build_cells(TWO_POSTS, axes, "two.yaml")
     assert len(cells) == 2**4
     last = cells[-1].experiment
-    assert (last.formation.shape, last.robot.contact, last.controller.perception.model) == (
+    assert (last.formation.shape, last.robot.contact, controllers.pfm(last).perception.model) == (
         "wedge", False, "grouped",
     )  # fmt: skip
     assert type(last.lidar.beams) is int and last.lidar.beams == 720
@@ -229,7 +229,7 @@ def test_a_fis_path_sets_one_breakpoint_of_the_variable_each_cell_derives():
     for cell in cells:
         danger, r_obs = cell.values
         exp = cell.experiment
-        fis = default_fis(exp.formation.r_form, exp.controller.r_tar, r_obs)  # as derived
+        fis = default_fis(exp.formation.r_form, controllers.pfm(exp).r_tar, r_obs)  # as derived
         derived = fis.inputs["d_obs"].sets
         got = exp.fis.inputs["d_obs"].sets
         assert got["Danger"].params == [*derived["Danger"].params[:3], danger]
@@ -269,7 +269,7 @@ def test_gains_left_to_the_fis_are_written_out_before_one_is_varied():
     # The default FIS on target, in free space, neighbours at r_form: rules 1, 6, 8, 11 fire
     # fully, k_obs and k_form are S = trapmf(0, 0, .1, .3) whose centroid is 13/120.
     for cell, k_tar in zip(cells, (0.2, 0.6), strict=True):
-        gains = cell.experiment.controller.gains
+        gains = controllers.pfm(cell.experiment).gains
         assert gains.k_tar == k_tar
         assert gains.k_obs == pytest.approx(13 / 120, abs=1e-6)
         assert gains.k_form == pytest.approx(13 / 120, abs=1e-6)
@@ -289,7 +289,7 @@ def test_a_derived_value_swept_to_itself_keeps_the_settings_of_the_base():
     same = cells[-1]  # both values as the cell derives them
     assert same.settings == sweep.settings_hash(base) and same.notes == ()
     assert same.experiment.fis == base.fis and same.experiment._fis_override is None
-    assert same.experiment.controller.gains == base.controller.gains
+    assert controllers.pfm(same.experiment).gains == controllers.pfm(base).gains
     assert len({c.settings for c in cells}) == 4  # the other three each their own settings
     assert len(cells[0].notes) == 2 and len(cells[1].notes) == 1 and len(cells[2].notes) == 1
 
