@@ -30,8 +30,10 @@ FileArg = Annotated[
 
 def _load(file: str | None) -> "tuple[FisSpec, str]":
     """The FIS in force and a one-line description of where it comes from."""
+    from fpfm_cli.config import PotentialField
+
     if file is None:
-        from fpfm_cli.config import Formation, PotentialField
+        from fpfm_cli.config import Formation
         from fpfm_cli.config.fis import default_fis
 
         r_form = Formation.model_fields["r_form"].default  # the experiment schema's defaults

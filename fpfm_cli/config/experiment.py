@@ -288,8 +288,8 @@ class ControllerSpec(Strict):
     Beside ``kind``, the keys are the settings of the controllers in force, each controller's
     own model (a registry entry's ``settings``: the potential-field ones for ``fis`` and
     ``fixed``) validating its keys when the experiment is loaded
-    (:func:`fpfm_cli.experiment.loading.parse_experiment`); they stay here as the YAML gave
-    them, and :meth:`settings` reads them with a model's defaults filled in.
+    (:func:`fpfm_cli.experiment.loading.parse_experiment`, which fills in their defaults;
+    ``fis``, the PFM's FIS override, is kept apart); :meth:`settings` reads them.
     """
 
     model_config = ConfigDict(extra="allow")

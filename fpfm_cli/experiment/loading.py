@@ -16,7 +16,13 @@ import yaml
 from pydantic import BaseModel, ValidationError
 from pydantic_core.core_schema import ErrorType
 
-from fpfm_cli.config.experiment import Experiment, PathSpec, PotentialField, union_tags
+from fpfm_cli.config.experiment import (
+    ControllerSpec,
+    Experiment,
+    PathSpec,
+    PotentialField,
+    union_tags,
+)
 from fpfm_cli.config.fis import resolve_fis, spec_to_dict
 from fpfm_cli.config.world import Obstacle
 from fpfm_cli.experiment import controllers, limits
@@ -324,6 +330,8 @@ def parse_experiment(data: dict[str, Any], source: str, kinds: Sequence[str] = (
         raise FpfmError([located(source, line, marks) for line in exc.lines]) from None
     models = _settings_models([entry, *map(controllers.resolve, kinds)])
     _check_settings(exp, models, source, marks)
+    given = {k: v for k, v in _controller_settings(exp, models).items() if k != "fis"}
+    exp.controller = ControllerSpec(**given)  # defaults filled: one experiment, one value
     try:
         c = controllers.pfm(exp)
         fis = resolve_fis(fis_override, exp.formation.r_form, c.r_tar, c.r_obs)
