@@ -94,7 +94,7 @@ def plan(
     applied, within the work limits."""
     check_counts(runs, None, seed)
     kinds = names(controllers)
-    where, exp = load(experiment, source)
+    where, exp = load(experiment, source, kinds)
     exp = overridden(exp, runs, seed)
     if fixed_gains is not None:
         exp = exp.model_copy(

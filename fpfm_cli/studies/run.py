@@ -29,13 +29,18 @@ if TYPE_CHECKING:
 FROM_PYTHON = "<python>"  # the source recorded for an Experiment given as an object
 
 
-def load(experiment: str | Path | Experiment, source: str | None = None) -> tuple[str, Experiment]:
+def load(
+    experiment: str | Path | Experiment, source: str | None = None, kinds: Sequence[Kind] = ()
+) -> tuple[str, Experiment]:
     """``experiment`` (a YAML path, a bundled name, or an :class:`Experiment`) and where it came
-    from: the file, or ``source`` (default :data:`FROM_PYTHON`) for an object."""
+    from: the file, or ``source`` (default :data:`FROM_PYTHON`) for an object. ``kinds``: the
+    controllers that will run (the settings of those given by name are valid under
+    ``controller:``)."""
     if isinstance(experiment, Experiment):
         return source or FROM_PYTHON, experiment
     path = resolve_experiment(str(experiment))
-    return str(path), parse_experiment(read_yaml(path), str(path))
+    named = [k for k in kinds if isinstance(k, str)]  # an entry or factory object brings none
+    return str(path), parse_experiment(read_yaml(path), str(path), named)
 
 
 def overridden(exp: Experiment, runs: int | None, seed: int | None) -> Experiment:
@@ -139,7 +144,7 @@ def plan(
     check_counts(runs, None, seed)
     if controller is not None:
         controllers.resolve(controller, "--controller")
-    where, exp = load(experiment, source)
+    where, exp = load(experiment, source, () if controller is None else (controller,))
     exp = overridden(exp, runs, seed)
     check_command(f"--runs {exp.runs}", exp, exp.runs)
     return Plan(exp, where, (controller or exp.controller.kind,), Path(out) / exp.name)

@@ -355,9 +355,15 @@ def _concerns(line: str, axes: list[Axis], source: str) -> list[Axis]:
     return hit or axes
 
 
-def _parse_cell(data: dict[str, Any], axes: list[Axis], values: tuple[Value, ...], source: str):
+def _parse_cell(
+    data: dict[str, Any],
+    axes: list[Axis],
+    values: tuple[Value, ...],
+    source: str,
+    kinds: Sequence[str],
+):
     try:
-        return parse_experiment(copy.deepcopy(data), source)
+        return parse_experiment(copy.deepcopy(data), source, kinds)
     except FpfmError as exc:
         named = _concerns(exc.lines[0], axes, source)
         problems = "; ".join(line.removeprefix(f"{source}: ") for line in exc.lines)
@@ -404,6 +410,7 @@ def _cell(
     values: tuple[Value, ...],
     source: str,
     whole: set[KeyPath],
+    kinds: Sequence[str],
 ) -> Cell:
     """One grid point: the YAML with its values set (derived units written out first). A unit
     the YAML does not give stays derived when the values leave it as the cell derives it (to
@@ -415,7 +422,7 @@ def _cell(
     _set_targets(data, direct, whole)
     notes = []
     if derived:
-        view = expanded(_parse_cell(data, axes, values, source))
+        view = expanded(_parse_cell(data, axes, values, source, kinds))
         for unit in dict.fromkeys(derived_unit(t.path) for t, _ in derived):
             assert unit is not None
             written = copy.deepcopy(_lookup(view, unit))
@@ -429,18 +436,21 @@ def _cell(
                 notes.append(note)
             set_value(data, unit, written)
             _set_targets(data, mine, whole)
-    experiment = _parse_cell(data, axes, values, source)
+    experiment = _parse_cell(data, axes, values, source, kinds)
     text = cell_text(axes, values)
     return Cell(values, experiment, text, settings_hash(experiment), tuple(notes))
 
 
-def build_cells(raw: dict[str, Any], axes: list[Axis], source: str) -> list[Cell]:
+def build_cells(
+    raw: dict[str, Any], axes: list[Axis], source: str, kinds: Sequence[str] = ()
+) -> list[Cell]:
     """Every grid point's experiment (first axis slowest), each validated like a user's file
-    (a value goes in as a whole number where the base experiment has an integer)."""
-    view = expanded(parse_experiment(copy.deepcopy(raw), source))
+    for the controllers ``kinds`` (none: its own controller.kind; a value goes in as a whole
+    number where the base experiment has an integer)."""
+    view = expanded(parse_experiment(copy.deepcopy(raw), source, kinds))
     whole = {t.path for a in axes for t in a.targets if type(_lookup(view, t.path)) is int}
     return [
-        _cell(raw, axes, values, source, whole)
+        _cell(raw, axes, values, source, whole, kinds)
         for values in itertools.product(*(axis.values for axis in axes))
     ]
 
@@ -578,9 +588,14 @@ class Swept:
 
 
 def _base(
-    experiment: str | Path | Experiment, runs: int | None, seed: int | None, source: str | None
+    experiment: str | Path | Experiment,
+    runs: int | None,
+    seed: int | None,
+    source: str | None,
+    kinds: Sequence[Kind],
 ) -> tuple[str, dict[str, Any], Experiment]:
-    """Where the base came from, its YAML (with ``runs``, ``seed``) and its experiment."""
+    """Where the base came from, its YAML (with ``runs``, ``seed``) and its experiment, whose
+    ``controller:`` may hold the settings of ``kinds``."""
     from fpfm_cli.studies.run import FROM_PYTHON
 
     if isinstance(experiment, Experiment):
@@ -591,7 +606,7 @@ def _base(
         path = resolve_experiment(str(experiment))
         where, raw = str(path), read_yaml(path)
     raw = raw | {k: v for k, v in (("runs", runs), ("seed", seed)) if v is not None}
-    return where, raw, parse_experiment(raw, where)
+    return where, raw, parse_experiment(raw, where, [k for k in kinds if isinstance(k, str)])
 
 
 def _plan(
@@ -611,8 +626,6 @@ def _plan(
     check_counts(runs, None, seed)
     chosen_metrics = parse_metrics(list(metrics))
     axes = [parse_vary(v) for v in vary]
-    where, raw, base = _base(experiment, runs, seed, source)
-    axes = check_axes(axes, expanded(base))
     kinds: list[str] | None
     if any(t.path == KIND for a in axes for t in a.targets):
         if controllers is not None:
@@ -623,8 +636,10 @@ def _plan(
         kinds = None
     else:
         kinds = names(controllers if controllers is not None else "fis,fixed")
+    where, raw, base = _base(experiment, runs, seed, source, kinds or ())
+    axes = check_axes(axes, expanded(base))
     check_grid(" ".join(f"--vary {a.argument!r}" for a in axes), [len(a.values) for a in axes])
-    cells = build_cells(raw, axes, where)
+    cells = build_cells(raw, axes, where, kinds or ())
     per_cell = 1 if kinds is None else len(kinds)
     n_cells = len(cells) * per_cell
     cell_seconds = sum(run_seconds(c.experiment) * c.experiment.runs for c in cells)
