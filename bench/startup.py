@@ -2,20 +2,20 @@
 
 Run from the repository root (the first round of runs fills the kernel caches)::
 
-    python bench/startup.py                    # 7 alternating repeats, both kernel modes
-    python bench/startup.py --kernels aot      # the compiled kernel module only
+    python bench/startup.py                         # 7 alternating repeats of this tree
+    python bench/startup.py --before ../old-checkout  # and another tree's, alternating
 
 Times, each a fresh process, alternating: ``python -c pass`` (the interpreter), ``fpfm --help``
 and ``fpfm run --help``, ``fpfm run`` of the bundled narrow passage cut to 1 s (10 steps) and 1
-run, and the same 10-step run with the default 5 runs, each with the kernels compiled ahead of
-time (``FPFM_KERNELS=aot``) and with numba's JIT and its cache (``FPFM_KERNELS=jit``). Wall
-time and CPU time (user + sys, children included: on a shared machine wall time also counts
-waiting for a core). Then one process of each mode split into its phases: ``import
-fpfm_cli.cli.app`` (typer and rich: the command line), the kernels (importing the simulator's and
-controller's modules and one kernel call: loading the compiled module, or numba's import, its
-one-off target set-up and one cached kernel), the other modules ``fpfm run`` imports (pyarrow,
-loading, the runner, the store), and the command itself (with the JIT the other kernels' cache
-loads; the run, the trace files, the results store).
+run, and the same 10-step run with the default 5 runs, each for this tree and, with
+``--before``, for the fpfm of another checkout (put first on ``PYTHONPATH``). Wall time and
+CPU time (user + sys, children included: on a shared machine wall time also counts waiting
+for a core). Then one process of each tree split into its phases: ``import fpfm_cli.cli.app``
+(typer and rich: the command line), the kernels (importing the simulator's and controller's
+modules and one kernel call: numba's import, its one-off target set-up and one cached
+kernel), the other modules ``fpfm run`` imports (pyarrow, loading, the runner, the store),
+and the command itself (the other kernels' cache loads, the run, the trace files, the
+results store).
 """
 
 from __future__ import annotations
@@ -76,9 +76,11 @@ def timed(command: list[str], env: dict[str, str]) -> tuple[float, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=7)
-    parser.add_argument("--kernels", default="aot,jit", help="FPFM_KERNELS modes to alternate")
+    parser.add_argument("--before", type=Path, help="another checkout to alternate with")
     args = parser.parse_args()
-    modes = args.kernels.split(",")
+    trees: dict[str, dict[str, str]] = {"this tree": {}}
+    if args.before is not None:
+        trees["before"] = {"PYTHONPATH": str(args.before.resolve())}
     tmp = Path(tempfile.mkdtemp())
     path = resolve_experiment("narrow_passage")
     data = yaml.safe_load(path.read_text(encoding="utf-8")) | {"duration": 1.0}
@@ -91,8 +93,7 @@ def main() -> None:
         "fpfm --help": ([sys.executable, "-m", "fpfm_cli", "--help"], {}),
         "fpfm run --help": ([*fpfm, "--help"], {}),
     }
-    for mode in modes:
-        env = {"FPFM_KERNELS": mode}
+    for mode, env in trees.items():
         commands[f"fpfm run, 10 steps, 1 run, {mode}"] = (
             [*fpfm, str(one), "--out", str(tmp / "a")],
             env,
@@ -116,15 +117,15 @@ def main() -> None:
         wall = statistics.median(v[0] for v in values)
         cpu = statistics.median(v[1] for v in values)
         print(f"{label:34s} wall {wall:.2f} s  cpu {cpu:.2f} s")
-    phases: dict[str, list[list[float]]] = {mode: [] for mode in modes}
+    phases: dict[str, list[list[float]]] = {mode: [] for mode in trees}
     for _ in range(args.repeats):
-        for mode in modes:
+        for mode, env in trees.items():
             done = subprocess.run(
                 [sys.executable, "-c", PHASES, "run", str(one), "--out", str(tmp / "c")],
                 capture_output=True,
                 text=True,
                 check=True,
-                env=os.environ | {"FPFM_KERNELS": mode},
+                env=os.environ | env,
             )
             phases[mode].append([float(v) for v in done.stderr.strip().splitlines()[-1].split()])
     names = ("import fpfm_cli.cli.app", "the kernels", "run's other modules", "the command")

@@ -40,10 +40,6 @@ TOP_LEVEL = {"": "runtime", "interfaces": "interfaces", "data": "runtime", "__ma
 MOUNTS = {"app": {"study", "fis", "media", "tune", "common"}, "__main__": {"app"}}  # the app
 
 
-# a program that runtime.kernels runs in a subprocess to build the kernels; nothing imports it
-PROGRAMS = {"runtime.kernel_build"}
-
-
 def _module(path: Path) -> str:
     parts = path.relative_to(PACKAGE).with_suffix("").parts
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
@@ -117,8 +113,6 @@ def test_every_folder_is_a_layer() -> None:
 @pytest.mark.parametrize("module", sorted(MODULES))
 def test_imports_point_down(module: str) -> None:
     layer = _layer(module)
-    if module in PROGRAMS:
-        return
     for name in GRAPH[module]:
         target = _internal(name)
         if target is None or target == module or target == "":

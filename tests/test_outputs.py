@@ -12,9 +12,9 @@ import pytest
 import yaml
 from conftest import MINIMAL
 
-from fpfm_cli import _private
 from fpfm_cli.results.transaction import FolderLock, Staged, locked, recover, transaction
 from fpfm_cli.runtime.errors import FpfmError
+from fpfm_cli.runtime.kernels import private
 
 
 def test_a_held_lock_refuses_a_second_holder_naming_the_pid(tmp_path: Path) -> None:
@@ -159,16 +159,23 @@ def test_an_interrupted_sweep_keeps_only_whole_cells(tmp_path: Path) -> None:
 
 def test_cache_folder_of_another_user_or_open_to_others_is_refused(tmp_path: Path) -> None:
     mine = tmp_path / "mine"
-    assert _private(mine) and mine.stat().st_mode & 0o777 == 0o700
+    assert private(mine) and mine.stat().st_mode & 0o777 == 0o700
     shared = tmp_path / "shared"
     shared.mkdir(mode=0o777)
     shared.chmod(0o777)
-    assert not _private(shared)
+    assert not private(shared)
     if os.getuid() == 0:  # root can hand a folder to another user
         planted = tmp_path / "planted"
         planted.mkdir(mode=0o700)
         os.chown(planted, 65534, 65534)
-        assert not _private(planted)
+        assert not private(planted)
+
+
+# the first kernel call configures numba, then imports it: where does its cache go?
+FIRST_KERNEL_CALL = (
+    "from fpfm_cli.sim.unicycle import wrap_angle; import numba\n"
+    "wrap_angle(1.0); print(numba.config.CACHE_DIR)"
+)
 
 
 def test_unwritable_numba_cache_dir_falls_back_with_one_warning(tmp_path: Path) -> None:
@@ -176,7 +183,7 @@ def test_unwritable_numba_cache_dir_falls_back_with_one_warning(tmp_path: Path) 
     blocker.write_text("")
     env = dict(os.environ, NUMBA_CACHE_DIR=str(blocker / "cache"), TMPDIR=str(tmp_path))
     done = subprocess.run(
-        [sys.executable, "-c", "import fpfm_cli, os; print(os.environ['NUMBA_CACHE_DIR'])"],
+        [sys.executable, "-c", FIRST_KERNEL_CALL],
         env=env,
         capture_output=True,
         text=True,

@@ -4,12 +4,12 @@ list, init (and the groups mounted from their own modules)."""
 # No `from __future__ import annotations`: typer reads every command's annotations at each
 # start, and evaluating them from strings re-runs each typer.Option (0.01 s of a start).
 
-import importlib
 import json
 import math
 import os
 import shutil
 import textwrap
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -38,33 +38,85 @@ from fpfm_cli.runtime.errors import FpfmError, markup, user_errors
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 
-def _wrap_at_spaces_only() -> None:
-    """Help text breaks only at spaces: an option (--no-noise), a path or an example is never
-    split. click's help wrapper (vendored by typer) breaks at hyphens and inside long words and
-    takes no setting for it, so the wrapper class it looks up at each call is replaced by one
-    that does not."""
-    module = importlib.import_module(
-        typer.Context.formatter_class.__module__.rsplit(".", 1)[0] + "._textwrap"
-    )
-    base = module.TextWrapper
+def _wrap(text: str, width: int, indent: str = "") -> str:
+    """``text`` wrapped at ``width`` columns breaking at spaces only (an option such as
+    --no-noise, a path or an example is never split), its paragraphs kept; a paragraph
+    opened by a ``\\b`` line stays as written, as click's own wrapper keeps it."""
+    paragraphs = []
+    for block in textwrap.dedent(text.expandtabs()).strip("\n").split("\n\n"):
+        lines = block.splitlines()
+        if lines and lines[0].strip() == "\b":
+            paragraphs.append("\n".join(indent + line for line in lines[1:]))
+            continue
+        lead = indent + " " * (len(lines[0]) - len(lines[0].lstrip())) if lines else indent
+        paragraphs.append(
+            textwrap.fill(
+                " ".join(line.strip() for line in lines),
+                width,
+                initial_indent=lead,
+                subsequent_indent=lead,
+                break_on_hyphens=False,
+                break_long_words=False,
+            )
+        )
+    return "\n\n".join(paragraphs)
 
-    class SpacesOnly(base):  # type: ignore[misc, valid-type]
-        def __init__(self, *args: Any, **kwargs: Any) -> None:
-            super().__init__(*args, **kwargs, break_on_hyphens=False, break_long_words=False)
 
-        def _handle_long_word(self, *args: Any) -> None:  # click's own always cuts the word
-            textwrap.TextWrapper._handle_long_word(self, *args)
-
-    if base.__name__ != "SpacesOnly":
-        module.TextWrapper = SpacesOnly  # type: ignore[attr-defined]
+_ClickFormatter: Any = typer.Context.formatter_class  # click's, as typer ships it
 
 
-_wrap_at_spaces_only()
+class HelpFormatter(_ClickFormatter):
+    """click's help layout, its text wrapped by :func:`_wrap` (click's wrapper breaks at
+    hyphens and inside long words and takes no setting for it)."""
+
+    def write_text(self, text: str) -> None:
+        self.write(_wrap(text, self.width, " " * self.current_indent) + "\n")
+
+    def write_dl(
+        self, rows: Iterable[tuple[str, str]], col_max: int = 30, col_spacing: int = 2
+    ) -> None:
+        rows = list(rows)
+        first_col = min(max((len(term) for term, _ in rows), default=0), col_max) + col_spacing
+        indent = " " * self.current_indent
+        for term, text in rows:
+            self.write(indent + term)
+            if not text:
+                self.write("\n")
+                continue
+            if len(term) <= first_col - col_spacing:
+                self.write(" " * (first_col - len(term)))
+            else:
+                self.write("\n" + " " * (first_col + self.current_indent))
+            lines = _wrap(text, max(self.width - first_col - 2, 10)).splitlines() or [""]
+            self.write(lines[0] + "\n")
+            for line in lines[1:]:
+                self.write(" " * (first_col + self.current_indent) + line + "\n")
+
+
+class HelpContext(typer.Context):
+    """A context whose help is written by :class:`HelpFormatter` (click's documented
+    ``formatter_class``)."""
+
+    formatter_class = HelpFormatter
+
+
+def _plain_help(command: Any) -> Any:
+    """``command`` and its subcommands write their help with :class:`HelpFormatter`."""
+    command.context_class = HelpContext
+    for sub in getattr(command, "commands", {}).values():
+        _plain_help(sub)
+    return command
 
 
 class Commands(TyperGroup):
     """A command group whose list shows each command's first sentence whole (wrapped at the
     terminal's width, at most 80 columns), not cut to fit one line."""
+
+    context_class = HelpContext
+
+    def get_command(self, ctx: Any, name: str) -> Any:
+        command = super().get_command(ctx, name)
+        return None if command is None else _plain_help(command)
 
     def format_commands(self, ctx: Any, formatter: Any) -> None:
         rows = [
@@ -88,10 +140,8 @@ app = typer.Typer(
 def _print_version(value: bool) -> None:
     if value:
         from fpfm_cli import __version__
-        from fpfm_cli.runtime.kernels import fallback_note
 
-        note = fallback_note()  # the kernels fell back to numba's JIT: why
-        typer.echo(f"fpfm {__version__}" + (f"\n{note}" if note else ""))
+        typer.echo(f"fpfm {__version__}")
         raise typer.Exit()
 
 

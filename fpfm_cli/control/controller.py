@@ -65,7 +65,7 @@ class FixedGains:
         return np.broadcast_to(self.gains, (len(distances), 3))
 
 
-@kernel("(f8[:, :], f8[:, :], f8[:, :, :], f8[:])")
+@kernel()
 def fis_inputs(
     pose: np.ndarray, target: np.ndarray, view: np.ndarray, d_obs: np.ndarray
 ) -> np.ndarray:
@@ -90,7 +90,7 @@ def fis_inputs(
     return out
 
 
-@kernel("(f8[:, :, :], f8[:, :, :], f8[:, :, :, :], f8[:, :])")
+@kernel()
 def fis_inputs_runs(
     pose: np.ndarray, target: np.ndarray, view: np.ndarray, d_obs: np.ndarray
 ) -> np.ndarray:
@@ -101,7 +101,7 @@ def fis_inputs_runs(
     return out
 
 
-@kernel("(f8[:, :], f8[:], f8, f8, f8, f8)")
+@kernel()
 def to_velocity(
     u: np.ndarray, theta: np.ndarray, k_v: float, k_omega: float, v_max: float, omega_max: float
 ) -> tuple[np.ndarray, np.ndarray]:

@@ -25,11 +25,7 @@ from fpfm_cli.runtime.kernels import kernel
 EPS = np.finfo(float).eps
 
 
-@kernel(
-    "(f8[:, :], f8[:], f8[:], f8[:, :], f8[:, :, :], f8[:, :, :], i8[:, :], f8[:], i8[:, :], "
-    "i8[:, :], i8[:], f8[:], f8[:, :], f8[:, :, :], i8[:], b1[:], i8[:], f8[:], i8[:], "
-    "i8[:], f8[:, :], f8[:, :, :], f8[:])"
-)
+@kernel()
 def mamdani(
     x: np.ndarray,
     lo: np.ndarray,

@@ -21,14 +21,14 @@ def _add_clipped(total: np.ndarray, i: int, fx: float, fy: float, clip: float) -
     total[i, 1] += fy * scale
 
 
-@kernel("(f8, f8, f8)")
+@kernel()
 def repulsion(d: float, r: float, eps: float) -> float:
     """The magnitude (1/d^2)(1/d - 1/r) - (d - r) shared by Eqs. (2) and (3) for d < r."""
     d = max(d, eps)
     return (1.0 / (d * d)) * (1.0 / d - 1.0 / r) - (d - r) if d < r else 0.0
 
 
-@kernel("(f8[:, :], f8[:, :], f8, f8)")
+@kernel()
 def target_force(p_r: np.ndarray, p_t: np.ndarray, r_tar: float, eps: float) -> np.ndarray:
     """Eq. (1): -(p_R - p_T) / r^T within the tracking range, the unit vector to p_T outside."""
     if p_t.shape != p_r.shape:
@@ -42,7 +42,7 @@ def target_force(p_r: np.ndarray, p_t: np.ndarray, r_tar: float, eps: float) -> 
     return f
 
 
-@kernel("(i8, i8[:], f8[:], f8[:, :], f8, f8, f8)")
+@kernel()
 def obstacle_force(
     n: int, robot: np.ndarray, distance: np.ndarray, away: np.ndarray,
     r_obs: float, eps: float, clip: float,
@@ -59,7 +59,7 @@ def obstacle_force(
     return total
 
 
-@kernel("(f8[:, :], f8[:, :, :], f8[:, :], f8, f8, f8)")
+@kernel()
 def formation_force(
     p_r: np.ndarray,
     view: np.ndarray,
@@ -98,10 +98,7 @@ def formation_force(
     return total
 
 
-@kernel(
-    "(f8[:, :], f8[:, :], f8[:, :], f8[:, :, :], f8[:, :], i8[:], f8[:], f8[:, :], f8, f8, "
-    "f8, f8, f8)"
-)
+@kernel()
 def control_input(
     k: np.ndarray, p_r: np.ndarray, p_t: np.ndarray, view: np.ndarray, pairs: np.ndarray,
     robot: np.ndarray, distance: np.ndarray, away: np.ndarray,
@@ -120,10 +117,7 @@ def control_input(
     return u
 
 
-@kernel(
-    "(f8[:, :, :], f8[:, :, :], f8[:, :, :], f8[:, :, :, :], f8[:, :], i8[:], f8[:], "
-    "f8[:, :], i8[:], f8, f8, f8, f8, f8)"
-)
+@kernel()
 def control_input_runs(
     k: np.ndarray, p_r: np.ndarray, p_t: np.ndarray, view: np.ndarray, pairs: np.ndarray,
     robot: np.ndarray, distance: np.ndarray, away: np.ndarray, starts: np.ndarray,

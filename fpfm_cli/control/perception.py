@@ -48,7 +48,7 @@ def _neighbour_offsets(scan_pose: np.ndarray, view: np.ndarray, i: int) -> np.nd
     return rel[np.argsort(dist, kind="mergesort")[:MAX_NEIGHBOURS_CHECKED]]  # ties: lower index
 
 
-@kernel("(f8[:, :], f8, f8[:])")
+@kernel()
 def group_minima(
     ranges: np.ndarray, jump: float, limit: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -97,7 +97,7 @@ def _direction(scan_pose: np.ndarray, angles: np.ndarray, i: int, b: int) -> tup
     return np.cos(phi), np.sin(phi)
 
 
-@kernel("(f8[:, :], f8[:, :], f8[:, :], f8[:], f8, f8[:, :, :], b1, f8, f8, f8)")
+@kernel()
 def _perceive(
     pose: np.ndarray, scan_pose: np.ndarray, scan: np.ndarray, angles: np.ndarray,
     range_min: float, view: np.ndarray, per_beam: bool, jump: float, reach: float,
@@ -185,7 +185,7 @@ def _perceive(
     return robot[:count].copy(), near, unit, d_obs
 
 
-@kernel("(f8[:, :, :], f8[:, :, :], f8[:, :, :], f8[:], f8, f8[:, :, :, :], b1, f8, f8, f8)")
+@kernel()
 def _perceive_runs(
     pose: np.ndarray, scan_pose: np.ndarray, scan: np.ndarray, angles: np.ndarray,
     range_min: float, view: np.ndarray, per_beam: bool, jump: float, reach: float,

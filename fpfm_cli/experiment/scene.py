@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from fpfm_cli.config import Experiment, Obstacle
+from fpfm_cli.runtime.kernels import interpreted
 from fpfm_cli.sim.contact import CONTACT_GAP
 from fpfm_cli.sim.formation import formation_offsets, formation_pairs
 from fpfm_cli.sim.geometry import Shapes, distance_to_shapes, polygon_is_simple
@@ -168,7 +169,8 @@ def _start_problems(exp: Experiment, scene: Scene) -> list[str]:
     radius = exp.robot.radius
     reach = scene.jitter[:, 0] * math.sqrt(2)
     for k, ob in enumerate(exp.world.obstacles):
-        clear = distance_to_shapes(scene.starts[:, :2], obstacle_shapes(ob)) - radius - reach
+        with interpreted():  # a few points: not worth importing numba (fpfm validate)
+            clear = distance_to_shapes(scene.starts[:, :2], obstacle_shapes(ob)) - radius - reach
         for i in np.flatnonzero(clear < 0):
             problems.append(
                 f"{_start_field(exp, int(i))}: expected a start clear of obstacles, found robot "

@@ -95,7 +95,7 @@ def _constraints(
     return m
 
 
-@kernel("(f8[:, :],)")
+@kernel()
 def chunk_bounds(segments: np.ndarray) -> np.ndarray:
     """(ceil(S / CHUNK), 3) bounding circles [cx, cy, r] of each :data:`CHUNK` consecutive
     segments: the centre of their end points' box, the farthest end point's distance."""
@@ -111,7 +111,7 @@ def chunk_bounds(segments: np.ndarray) -> np.ndarray:
     return out
 
 
-@kernel("(f8[:, :], f8[:, :], f8, f8[:, :], f8[:, :])")
+@kernel()
 def resolve_contacts(
     pose: np.ndarray, moved: np.ndarray, radius: float, circles: np.ndarray,
     segments: np.ndarray,
@@ -195,7 +195,7 @@ def _push_out(
     return moved
 
 
-@kernel("(f8[:, :], f8[:], f8)")
+@kernel()
 def in_contact(pose: np.ndarray, clear: np.ndarray, radius: float) -> np.ndarray:
     """(N,) bool: the body is within :data:`CONTACT_GAP` of an obstacle (``clear`` is its
     clearance) or of another robot's body, or overlaps one."""
@@ -211,7 +211,7 @@ def in_contact(pose: np.ndarray, clear: np.ndarray, radius: float) -> np.ndarray
     return out
 
 
-@kernel("(f8[:, :, :], f8[:, :, :], f8, f8[:, :], f8[:, :], f8[:, :])")
+@kernel()
 def resolve_contacts_runs(
     pose: np.ndarray, moved: np.ndarray, radius: float, circles: np.ndarray,
     segments: np.ndarray, bounds: np.ndarray,
@@ -224,7 +224,7 @@ def resolve_contacts_runs(
     return out
 
 
-@kernel("(f8[:, :, :], f8[:, :], f8)")
+@kernel()
 def in_contact_runs(pose: np.ndarray, clear: np.ndarray, radius: float) -> np.ndarray:
     """:func:`in_contact` of each of R independent runs: (R, N) from poses (R, N, 3)."""
     out = np.empty(clear.shape, dtype=np.bool_)

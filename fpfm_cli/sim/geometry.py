@@ -247,7 +247,7 @@ def _winding(ab: np.ndarray, e: int, py: float, cross: float) -> int:
     return direction if side == direction else 0
 
 
-@kernel("(f8[:, :], f8[:, :], f8[:, :, :], f8[:], i8, i8[:], f8[:, :], i8[:])")
+@kernel()
 def _distances(
     p: np.ndarray, circles: np.ndarray, ab: np.ndarray, inv_len2: np.ndarray, n_plain: int,
     poly_starts: np.ndarray, blocks: np.ndarray, block_start: np.ndarray,
@@ -430,7 +430,7 @@ def _test_beams(
             best[b] = max(best[b], x + y)
 
 
-@kernel("(f8[:],)")
+@kernel()
 def angle_order(wrapped: np.ndarray) -> np.ndarray:
     """The order that sorts ``wrapped`` (as a stable argsort would). A LiDAR's wrapped beam
     angles are one rotation of a strictly increasing list, found in O(B); any other row
@@ -449,7 +449,7 @@ def angle_order(wrapped: np.ndarray) -> np.ndarray:
     return order
 
 
-@kernel("(f8[:, :], f8[:, :], f8[:, :], f8[:, :, :], f8[:, :, :], f8[:], i8, f8, f8[:, :], i8[:])")
+@kernel()
 def _ray_cast(
     o: np.ndarray, angles: np.ndarray, shared: np.ndarray, extra: np.ndarray, ab: np.ndarray,
     length: np.ndarray, n_plain: int, max_range: float, blocks: np.ndarray,

@@ -132,7 +132,7 @@ class LidarModel:
         return self.range_max + NOISE_REACH * float(self.sigma_at(np.array(self.range_max)))
 
 
-@kernel("(f8[:, :], f8[:, :], b1, f8, f8, f8, f8)")
+@kernel()
 def measured(
     ranges: np.ndarray,
     noise: np.ndarray,

@@ -13,13 +13,13 @@ from fpfm_cli.runtime.kernels import kernel
 STRAIGHT_OMEGA = 1e-9
 
 
-@kernel("(f8,)")
+@kernel()
 def wrap_angle(a: float) -> float:
     """Wrap an angle to [-pi, pi)."""
     return (a + np.pi) % (2 * np.pi) - np.pi
 
 
-@kernel("(f8[:], f8[:], f8, f8, f8)")
+@kernel()
 def saturate(
     v: np.ndarray, omega: np.ndarray, v_max: float, omega_max: float, wheel_separation: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -36,7 +36,7 @@ def saturate(
     return v_out, omega_out
 
 
-@kernel("(f8[:, :], f8[:], f8[:], f8)")
+@kernel()
 def integrate(pose: np.ndarray, v: np.ndarray, omega: np.ndarray, dt: float) -> np.ndarray:
     """Pose (N, 3) after ``dt`` at constant (v, omega): the exact arc, a line when omega ~ 0."""
     out = np.empty((len(pose), 3))
