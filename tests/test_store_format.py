@@ -1,9 +1,10 @@
-"""The results store's files are those pandas wrote (docs/results.md): ``results.store`` writes
-them with pyarrow and the csv module, and a second writer, pandas itself
+"""The results store's files hold what pandas would write (docs/results.md): ``results.store``
+writes them with pyarrow's public writer and the csv module, and a second writer, pandas itself
 (``DataFrame.astype`` to the documented column types, ``to_parquet``, ``to_csv``), gives the
-same Parquet schema, pandas metadata and format version, the same values in the same order, and
-the same CSV bytes, for rows that exercise every type, null, and number formatting; and each
-settings file is the text of PyYAML's own emitter."""
+same Parquet columns and types, the same values in the same order, the same frame read back,
+and the same CSV bytes, for rows that exercise every type, null, and number formatting; a
+store pandas wrote (as fpfm's earlier writer did, pandas' metadata included) still loads; and
+each settings file is the text of PyYAML's own emitter."""
 
 from __future__ import annotations
 
@@ -111,15 +112,12 @@ def written(tmp_path, monkeypatch) -> tuple[Path, Path, Path, Path]:
     return (ours / "results.parquet", ours / "results.csv", *_pandas_store(tmp_path / "pd", rows))
 
 
-def test_the_parquet_schema_and_metadata_are_those_pandas_writes(written):
+def test_the_parquet_columns_and_format_are_recorded(written):
     ours, _, theirs, _ = written
     a, b = pq.read_schema(ours), pq.read_schema(theirs)
     assert a.names == b.names == list(COLUMNS)
     assert a.types == b.types
-    assert a.metadata.keys() == b.metadata.keys() == {b"pandas", b"PANDAS_ATTRS"}
-    assert json.loads(a.metadata[b"pandas"]) == json.loads(b.metadata[b"pandas"])
-    assert json.loads(a.metadata[b"PANDAS_ATTRS"]) == {FORMAT_KEY: FORMAT}
-    assert a.metadata[b"PANDAS_ATTRS"] == b.metadata[b"PANDAS_ATTRS"]
+    assert a.metadata == {FORMAT_KEY.encode(): str(FORMAT).encode()}  # no pandas metadata
 
 
 def test_the_values_are_those_pandas_writes_column_by_column(written):
@@ -128,13 +126,31 @@ def test_the_values_are_those_pandas_writes_column_by_column(written):
     for column in COLUMNS:  # repr: bit for bit (-0.0 is not 0.0), nulls where pandas has them
         assert a[column].type == b[column].type, column
         assert list(map(repr, a[column].to_pylist())) == list(map(repr, b[column].to_pylist()))
-    frame, reference = pd.read_parquet(ours), pd.read_parquet(theirs)
-    pd.testing.assert_frame_equal(frame, reference, check_exact=True)
-    assert frame.attrs == reference.attrs == {FORMAT_KEY: FORMAT}
-    stored = load_store(ours.parent.parent)  # what fpfm report reads: the same frame
+    reference = pd.read_parquet(theirs)
+    stored = load_store(ours.parent.parent)  # what fpfm report reads: pandas' frame, dtypes
     assert stored is not None
     pd.testing.assert_frame_equal(stored.rows, reference, check_exact=True)
-    assert stored.rows.attrs == reference.attrs
+    frame = pd.read_parquet(ours)  # pandas alone: booleans with nulls as objects, not boolean
+    frame = frame.astype({c: "boolean" for c in store.BOOLEAN})
+    pd.testing.assert_frame_equal(frame, reference, check_exact=True)
+
+
+def test_a_store_pandas_wrote_still_loads(written, tmp_path):
+    """The earlier writer's files (pandas' metadata, the format in ``DataFrame.attrs``)."""
+    ours, _, theirs, csv = written
+    old = tmp_path / "old" / "store"
+    old.mkdir(parents=True)
+    theirs.rename(old / "results.parquet")
+    csv.rename(old / "results.csv")
+    (ours.parent / "settings").rename(old / "settings")
+    assert json.loads(pq.read_schema(old / "results.parquet").metadata[b"PANDAS_ATTRS"]) == {
+        FORMAT_KEY: FORMAT
+    }
+    stored = load_store(old.parent)
+    assert stored is not None
+    pd.testing.assert_frame_equal(
+        stored.rows, pd.read_parquet(old / "results.parquet"), check_exact=True
+    )
 
 
 def test_the_csv_is_byte_for_byte_the_one_pandas_writes(written):

@@ -117,10 +117,13 @@ def store_table(folder: Path) -> pa.Table | None:
     try:
         with pq.ParquetFile(path) as parquet:  # pq.read_table's datasets would import pandas
             table = parquet.read()
-        attrs = json.loads((table.schema.metadata or {}).get(b"PANDAS_ATTRS", b"{}"))
+        metadata = table.schema.metadata or {}
+        # an earlier writer recorded the format in pandas' metadata (DataFrame.attrs)
+        old = json.loads(metadata.get(b"PANDAS_ATTRS", b"{}")).get(FORMAT_KEY, FORMAT)
+        found = json.loads(metadata.get(FORMAT_KEY.encode(), str(old).encode()))
     except (OSError, ValueError) as exc:
         raise FpfmError(problem(str(path), "", "a Parquet results store", str(exc))) from None
-    found = attrs.get(FORMAT_KEY, FORMAT)  # unrecorded: the columns tell
+    # unrecorded: the columns tell
     if found != FORMAT:
         raise FpfmError(
             problem(str(path), FORMAT_KEY, f"store format {FORMAT} (this fpfm's)", found) + REBUILD
@@ -141,10 +144,15 @@ def store_table(folder: Path) -> pa.Table | None:
 
 def load_store(folder: Path) -> Store | None:
     """``folder/store`` (None if the folder has none), checked (:func:`store_table`), its rows
-    as pandas reads them (``pandas.read_parquet``: the dtypes and ``attrs`` of the file's
-    pandas metadata)."""
+    as pandas reads them, the booleans as pandas' nullable ``boolean``."""
+    import pandas as pd
+    import pyarrow as pa
+
     table = store_table(folder)
-    return None if table is None else Store(table.to_pandas(), Path(folder) / STORE)
+    if table is None:
+        return None
+    rows = table.to_pandas(types_mapper={pa.bool_(): pd.BooleanDtype()}.get)
+    return Store(rows, Path(folder) / STORE)
 
 
 # --- summary.json schema (what the report relies on; the runner may write more) --------------

@@ -32,13 +32,11 @@ interrupted command leaves the previous store exactly as it was.
 from __future__ import annotations
 
 import csv
-import json
 import math
 import os
 import shutil
 from collections.abc import Iterable, Sequence
 from datetime import UTC, datetime
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
@@ -83,47 +81,19 @@ _DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 Key = tuple[str, str, int, int, int]  # the values of KEY
 
 
-def _kind(column: str) -> tuple[pa.DataType, str, str]:
-    """A column's Arrow type, and its pandas type and dtype for the file's pandas metadata."""
+def _kind(column: str) -> pa.DataType:
+    """A column's Arrow type."""
     if column in TEXT:
-        return pa.large_string(), "object", "str"
+        return pa.large_string()
     if column in INTEGER:
-        return pa.int64(), "int64", "int64"
+        return pa.int64()
     if column in BOOLEAN:
-        return pa.bool_(), "bool", "boolean"  # pandas' nullable boolean
-    return pa.float64(), "float64", "float64"
+        return pa.bool_()
+    return pa.float64()
 
 
-def _pandas_metadata() -> dict[bytes, bytes]:
-    """The schema metadata ``DataFrame.to_parquet`` writes (the pandas metadata format of
-    pandas' "Parquet" docs, the store format as ``DataFrame.attrs``), so that pandas reads the
-    columns back with their dtypes and ``attrs``, as from a store that pandas wrote."""
-    try:
-        pandas_version = metadata.version("pandas")
-    except metadata.PackageNotFoundError:
-        pandas_version = None
-    attributes = {FORMAT_KEY: FORMAT}
-    columns = [
-        {"name": c, "field_name": c, "pandas_type": pandas_type, "numpy_type": dtype,
-         "metadata": None}
-        for c in COLUMNS
-        for _, pandas_type, dtype in [_kind(c)]
-    ]  # fmt: skip
-    described = {
-        "index_columns": [],
-        "column_indexes": [],
-        "columns": columns,
-        "attributes": attributes,
-        "creator": {"library": "pyarrow", "version": pa.__version__},
-        "pandas_version": pandas_version,
-    }
-    return {
-        b"pandas": json.dumps(described).encode(),
-        b"PANDAS_ATTRS": json.dumps(attributes).encode(),
-    }
-
-
-SCHEMA = pa.schema([(c, _kind(c)[0]) for c in COLUMNS])  # results.parquet's, in COLUMNS order
+# results.parquet's, in COLUMNS order, its format version in the file's schema metadata
+SCHEMA = pa.schema([(c, _kind(c)) for c in COLUMNS], metadata={FORMAT_KEY: str(FORMAT)})
 Row = tuple[Any, ...]  # one store row: the values of COLUMNS (None: null)
 _KEY_AT = tuple(COLUMNS.index(c) for c in KEY)
 _COMPARED = tuple(COLUMNS.index(c) for c in (*STATISTICS, "fpfm", "code", "libm"))
@@ -236,10 +206,10 @@ def _merged(previous: list[Row], new: list[Row]) -> list[Row]:
 
 
 def _table(rows: list[Row]) -> pa.Table:
-    """The rows as results.parquet's table, with pandas' metadata."""
+    """The rows as results.parquet's table."""
     columns = list(zip(*rows, strict=True)) if rows else [()] * len(COLUMNS)
     arrays = [_column(values, field.type) for values, field in zip(columns, SCHEMA, strict=True)]
-    return pa.Table.from_arrays(arrays, schema=SCHEMA.with_metadata(_pandas_metadata()))
+    return pa.Table.from_arrays(arrays, schema=SCHEMA)
 
 
 def _link(source: Path, destination: Path) -> None:

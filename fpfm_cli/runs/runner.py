@@ -376,6 +376,7 @@ def execute(
         controllers.check_picklable([job.controller for job in jobs])
         context = multiprocessing.get_context("fork")
         queue = context.Queue()
+        others = set(multiprocessing.active_children())  # any child but the pool's workers
         pool = ProcessPoolExecutor(
             min(workers, len(tasks)),
             mp_context=context,
@@ -409,7 +410,7 @@ def execute(
             _drain(queue, steps, until=lambda: reported >= total)
             return results  # type: ignore[return-value]
         finally:
-            _stop(pool)
+            _stop(pool, [p for p in multiprocessing.active_children() if p not in others])
             queue.close()
     except Interrupted as exc:
         exc.done, exc.total = finished, len(jobs)
@@ -428,9 +429,9 @@ def _drain(
             return
 
 
-def _stop(pool: ProcessPoolExecutor) -> None:
-    """Cancel the queued jobs and end the workers now (SIGTERM, then SIGKILL after 1 s)."""
-    processes = list((pool._processes or {}).values())  # no public handle before Python 3.14
+def _stop(pool: ProcessPoolExecutor, processes: list[multiprocessing.process.BaseProcess]) -> None:
+    """Cancel the queued jobs and end the workers, ``processes``, now (SIGTERM, then SIGKILL
+    after 1 s)."""
     pool.shutdown(wait=False, cancel_futures=True)
     for process in processes:
         if process.is_alive():
