@@ -1,8 +1,10 @@
 """What `fpfm` imports, in a fresh interpreter: the command line loads typer and rich alone, so
 ``fpfm --help`` starts fast; ``fpfm run`` (twice, the second merging into the first's store)
 never loads pandas, matplotlib, scikit-fuzzy or scipy, which only the readers (``fpfm report``,
-the analysis) and the reference FIS use. Checked in sys.modules and by a finder that names the
-module whose import first asked for each package; nothing is timed."""
+the analysis) and the reference FIS use; ``fpfm --help``, ``validate``, ``schema``, ``scene``
+and ``list`` never load numba, each in a fresh interpreter of its own. Checked in sys.modules
+and by a finder that names the module whose import first asked for each package; nothing is
+timed."""
 
 from __future__ import annotations
 
@@ -10,6 +12,7 @@ import json
 import subprocess
 import sys
 
+import pytest
 import yaml
 from conftest import MINIMAL
 
@@ -84,3 +87,30 @@ def test_fpfm_help_and_run_import_only_what_they_use(tmp_path):
     # numba's first kernel call imports scipy.linalg to probe for BLAS (numba's own import);
     # fpfm never does
     assert "scipy" not in run or importer["scipy"].startswith("numba"), importer
+
+
+NO_NUMBA = [
+    ["--help"],
+    ["validate", "narrow_passage"],
+    ["schema"],
+    ["scene", "narrow_passage", "--out", "scene.png"],
+    ["list"],
+]
+
+
+@pytest.mark.parametrize("argv", NO_NUMBA, ids=" ".join)
+def test_commands_that_run_nothing_never_import_numba(argv, tmp_path):
+    code = (
+        "import sys\n"
+        "from fpfm_cli.cli.app import app\n"
+        "try:\n"
+        "    app(sys.argv[1:])\n"
+        "except SystemExit as exc:\n"
+        "    assert not exc.code, exc.code\n"
+        "print(sorted({m.partition('.')[0] for m in sys.modules} & {'numba', 'llvmlite'}))"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code, *argv], capture_output=True, text=True, cwd=tmp_path
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().splitlines()[-1] == "[]"
