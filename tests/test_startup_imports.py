@@ -114,3 +114,33 @@ def test_commands_that_run_nothing_never_import_numba(argv, tmp_path):
     )
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip().splitlines()[-1] == "[]"
+
+
+INTERPRETED = r"""
+import sys
+import numpy as np
+from fpfm_cli.experiment.catalog import bundled
+from fpfm_cli.experiment.loading import load_experiment
+from fpfm_cli.experiment.scene import obstacle_shapes
+from fpfm_cli.runtime.kernels import interpreted
+from fpfm_cli.sim.geometry import distance_to_shapes
+
+points = np.random.default_rng(0).uniform(-1.0, 7.0, (200, 2))
+worlds = [load_experiment(path).world for path in bundled().values()]
+shapes = [obstacle_shapes(ob) for world in worlds for ob in world.obstacles]
+with interpreted():
+    python = [distance_to_shapes(points, s) for s in shapes]
+assert "numba" not in sys.modules
+compiled = [distance_to_shapes(points, s) for s in shapes]
+assert "numba" in sys.modules
+print(len(shapes), all(a.tobytes() == b.tobytes() for a, b in zip(python, compiled)))
+"""
+
+
+def test_validate_s_distances_run_as_python_are_the_compiled_kernel_s_bits():
+    """``kernels.interpreted`` (validate's start checks without numba) against the compiled
+    kernel, on every bundled obstacle."""
+    done = subprocess.run([sys.executable, "-c", INTERPRETED], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    count, same = done.stdout.split()
+    assert int(count) >= 4 and same == "True"
