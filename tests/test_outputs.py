@@ -173,8 +173,8 @@ def test_cache_folder_of_another_user_or_open_to_others_is_refused(tmp_path: Pat
 
 # the first kernel call configures numba, then imports it: where does its cache go?
 FIRST_KERNEL_CALL = (
-    "from fpfm_cli.sim.unicycle import wrap_angle; import numba\n"
-    "wrap_angle(1.0); print(numba.config.CACHE_DIR)"
+    "from fpfm_cli.sim.unicycle import wrap_angle\n"
+    "wrap_angle(1.0); import numba; print(numba.config.CACHE_DIR)"
 )
 
 
