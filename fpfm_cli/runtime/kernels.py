@@ -14,6 +14,7 @@ run as the Python they are written in instead.
 
 from __future__ import annotations
 
+import functools
 import os
 import stat
 import sys
@@ -30,17 +31,12 @@ KERNEL_PACKAGES = ("sim", "control")
 
 
 class Kernel:
-    """A kernel declared before numba was imported; its first call compiles every such one."""
+    """A kernel declared before numba was imported; its first call makes every such one a
+    numba dispatcher (:func:`_compile_declared`)."""
 
     def __init__(self, func: Callable[..., Any], inline: Literal["never", "always"]) -> None:
+        functools.update_wrapper(self, func)
         self.py_func, self.inline = func, inline
-        self.__wrapped__ = func
-        self.__doc__, self.__name__, self.__qualname__ = (
-            func.__doc__,
-            func.__name__,
-            func.__qualname__,
-        )
-        self.__module__ = func.__module__
         self.dispatcher: Callable[..., Any] | None = None
 
     def __call__(self, *args: Any, **kwargs: Any) -> Any:
@@ -93,12 +89,11 @@ def _compile_declared() -> None:
     _njit = njit
     for declared in _DECLARED:
         declared.dispatcher = njit(cache=True, inline=declared.inline)(declared.py_func)
-    swap = {id(k): k.dispatcher for k in _DECLARED}
     for name, module in list(sys.modules.items()):
         if name.startswith("fpfm_cli.") and module is not None:
             found = [(n, v) for n, v in vars(module).items() if isinstance(v, Kernel)]
             for attr, declared in found:
-                setattr(module, attr, swap[id(declared)])
+                setattr(module, attr, declared.dispatcher)
 
 
 def _writable(directory: Path) -> bool:
