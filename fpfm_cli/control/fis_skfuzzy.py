@@ -44,7 +44,7 @@ class ReferenceFis:
                 spec.outputs[name].grid(res), name, defuzzify_method="centroid"
             )
             _add_terms(outputs[name], spec.outputs[name])
-        rules = [
+        self._rules = rules = [
             ctrl.Rule(
                 reduce(and_, [inputs[var][term] for var, term in rule.if_.items()]),
                 [outputs[var][term] % float(rule.weight) for var, term in rule.then.items()],
@@ -60,7 +60,8 @@ class ReferenceFis:
         self._lo = np.array([spec.inputs[n].universe[0] for n in INPUT_NAMES])
         self._hi = np.array([spec.inputs[n].universe[1] for n in INPUT_NAMES])
         self._mid = {n: sum(spec.outputs[n].universe) / 2 for n in OUTPUT_NAMES}
-        self._sim = ctrl.ControlSystemSimulation(ctrl.ControlSystem(rules))
+        self._system = ctrl.ControlSystem(rules)
+        self._sim = ctrl.ControlSystemSimulation(self._system)
 
     def evaluate(self, x: np.ndarray) -> np.ndarray:
         """Gains ``(n, 3)`` for distances ``(n, 4)``, one scikit-fuzzy computation per row."""
@@ -74,12 +75,27 @@ class ReferenceFis:
 
     __call__ = evaluate
 
-    def _evaluate_row(self, row: np.ndarray) -> list[float]:
-        sim = self._sim
+    def firing(self, x: np.ndarray) -> np.ndarray:
+        """Rule strengths ``(n, rules)`` for distances ``(n, 4)``: scikit-fuzzy's
+        ``aggregate_firing`` of each rule times its weight (what its consequents are cut at)."""
+        x = np.clip(np.asarray(x, dtype=float), self._lo, self._hi)
+        # a simulation of its own that never flushes its per-input state within these rows
+        sim = ctrl.ControlSystemSimulation(self._system, flush_after_run=len(x) + 1)
+        out = np.empty((len(x), len(self._rules)))
+        for k, row in enumerate(x):
+            self._compute(sim, row)
+            out[k] = [r.aggregate_firing[sim] for r in self._rules]
+        return out * np.array([rule.weight for rule in self.spec.rules])
+
+    def _compute(self, sim: ctrl.ControlSystemSimulation, row: np.ndarray) -> None:
         for i, name in self._used:
             sim.input[name] = float(row[i])
+        sim.compute()
+
+    def _evaluate_row(self, row: np.ndarray) -> list[float]:
+        sim = self._sim
         # on a cache hit skfuzzy only overwrites the outputs it has, so a dropped output
         # would keep the previous row's value: start from an empty dict
         sim.output.clear()
-        sim.compute()
+        self._compute(sim, row)
         return [float(sim.output.get(name, self._mid[name])) for name in OUTPUT_NAMES]

@@ -1,0 +1,154 @@
+"""Rule activity (analysis.rule_activity) against scikit-fuzzy's rule firing and closed forms."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from fpfm_cli.analysis.rule_activity import (
+    ACTIVE,
+    firing_strengths,
+    folder_activity,
+    pooled,
+    trace_activity,
+)
+from fpfm_cli.config.fis import INPUT_NAMES, FisSpec, Rule, default_fis
+from fpfm_cli.control.fis_skfuzzy import ReferenceFis
+from fpfm_cli.report.rule_activity_table import rule_activity_table
+from fpfm_cli.results.trace import trace_columns
+from fpfm_cli.runtime.errors import FpfmError
+
+radius = st.floats(0.05, 2.0)
+distance = st.one_of(st.floats(-0.5, 5.0), st.just(math.inf))
+
+
+@st.composite
+def specs(draw: st.DrawFn) -> FisSpec:
+    """The default FIS at drawn radii, with Figure 4's rules or drawn rules of 1-4 clauses
+    (min over inputs) and weights."""
+    spec = default_fis(draw(radius), draw(radius), draw(radius))
+    if draw(st.booleans()):
+        return spec
+    terms = [(v, t) for v in INPUT_NAMES for t in spec.inputs[v].sets]
+    rules = []
+    for _ in range(draw(st.integers(1, 8))):
+        clauses = draw(
+            st.lists(st.sampled_from(terms), min_size=1, max_size=4, unique_by=lambda c: c[0])
+        )
+        weight = draw(st.floats(0.05, 1.0))
+        rules.append(Rule(if_=dict(clauses), then={"k_obs": "M"}, weight=weight))
+    return spec.model_copy(update={"rules": rules})
+
+
+@settings(max_examples=40)
+@given(specs(), st.lists(st.tuples(distance, distance, distance, distance), min_size=1, max_size=6))
+def test_strengths_are_scikit_fuzzys_rule_firing(spec: FisSpec, rows: list) -> None:
+    x = np.array(rows, dtype=float)
+    expected = ReferenceFis(spec).firing(x)
+    np.testing.assert_allclose(firing_strengths(spec, x), expected, rtol=0, atol=1e-12)
+
+
+def test_strengths_at_hand_picked_points_have_their_closed_forms() -> None:
+    # r_obs = 0.3: d_obs on [0.1, 0.5], Danger trap(0.1, 0.1, 0.15, 0.2), Caution tri(0.15, 0.2,
+    # 0.3), Safety trap(0.2, 0.3, 0.5, 0.5); r_tar = 0.3: Target trap(0, 0, 0.15, 0.3), Nearby
+    # trap(0.15, 0.3, 0.45, 0.6); r_form = 0.5: Danger trap(0, 0, 0.2, 0.4), Swarm tri(0.3,
+    # 0.5, 0.7), Remote trap(0.6, 0.8, 1, 1). Every breakpoint is a grid point.
+    spec = default_fis(0.5, 0.3, 0.3)
+    x = np.array(
+        [
+            [0.225, 0.175, 0.35, 0.5],  # halfway between sets
+            [2.0, math.inf, 3.0, 3.0],  # far from everything: Remote, Safety, Remote
+            [0.0, 0.19, 0.1, 0.65],
+        ]
+    )
+    expected = np.array(
+        [
+            [0.5, 0.5, 0, 0.5, 0.5, 0, 0.25, 0.25, 0, 0, 1, 0],
+            [0, 0, 1, 0, 0, 1, 0, 0, 1, 0, 0, 1],
+            [1, 0, 0, 0.2, 0.8, 0, 1, 0, 0, 0, 0.25, 0.25],
+        ]
+    )
+    np.testing.assert_allclose(firing_strengths(spec, x), expected, atol=1e-12)
+    # a weighted rule of two clauses: weight × min
+    two = spec.model_copy(
+        update={
+            "rules": [
+                Rule(if_={"d_obs": "Danger", "d_tar": "Target"}, then={"k_obs": "L"}, weight=0.5)
+            ]
+        }
+    )
+    np.testing.assert_allclose(firing_strengths(two, x)[:, 0], [0.25, 0.0, 0.1], atol=1e-12)
+
+
+def test_bad_inputs_are_refused() -> None:
+    spec = default_fis(0.5)
+    with pytest.raises(ValueError, match="NaN"):
+        firing_strengths(spec, np.array([[0.1, math.nan, 0.5, 0.5]]))
+    with pytest.raises(ValueError, match="shape"):
+        firing_strengths(spec, np.zeros((2, 3)))
+
+
+def test_activity_counts_steps_near_obstacles_and_pools() -> None:
+    spec = default_fis(0.5, 0.3, 0.3)
+    # robot 1: two steps, the first near an obstacle (d_obs 0.175 < r_obs); robot 2: far
+    trace = {
+        "robot": np.array([1, 2, 1, 2]),
+        "d_tar": np.array([0.225, 2.0, 2.0, 2.0]),
+        "d_obs": np.array([0.175, math.inf, 0.6, math.inf]),
+        "d_neb1": np.array([0.35, 3.0, 3.0, 3.0]),
+        "d_neb2": np.array([0.5, 3.0, 3.0, 3.0]),
+    }
+    robots = trace_activity(spec, trace, r_obs=0.3)
+    one, two = robots[1], robots[2]
+    assert (one.steps, one.near_steps, two.steps, two.near_steps) == (2, 1, 2, 0)
+    danger = 3  # rule 4: d_obs is Danger
+    assert one.mean[danger] == pytest.approx(0.25)
+    assert one.share[danger] == 0.5 and one.near_share[danger] == 1.0
+    assert one.near_mean[danger] == pytest.approx(0.5)
+    assert np.isnan(two.near_mean).all() and np.isnan(two.near_share).all()
+    both = pooled(robots.values())
+    assert (both.steps, both.near_steps) == (4, 1)
+    assert both.share[5] == 0.75  # rule 6, Safety: every step but the near one
+    np.testing.assert_allclose(both.mean, (one.strength + two.strength) / 4)
+
+
+def test_the_table_lists_every_rule_with_its_antecedent() -> None:
+    spec = default_fis(0.5, 0.3, 0.3)
+    trace = {
+        "robot": np.array([1]),
+        **{n: np.array([v]) for n, v in zip(INPUT_NAMES, [0.225, 0.175, 0.35, 0.5], strict=True)},
+    }
+    table = rule_activity_table(spec, trace_activity(spec, trace, 0.3)[1])
+    lines = table.splitlines()
+    assert len(lines) == 2 + 12
+    assert lines[0].startswith("| rule | if | mean strength | share > 0.1 |")
+    assert lines[2 + 3] == "| 4 | d_obs is Danger | 0.500 | 1.000 | 0.500 | 1.000 |"
+    assert f"share > {ACTIVE:g} near obstacles" in lines[0]
+
+
+def test_a_run_folder_has_the_activity_of_its_logged_inputs(write_yaml, cli, tmp_path) -> None:
+    from tests.conftest import MINIMAL
+
+    out = tmp_path / "out"
+    result = cli("run", write_yaml(MINIMAL), "--runs", "1", "-j", "1", "--out", out)
+    assert result.exit_code == 0, result.output
+    found = folder_activity(out / "mini")
+    assert {key[:2] for key in found.robots} == {("fis", 1)}
+    assert found.r_obs == 0.3
+    columns = trace_columns(out / "mini" / "runs" / "fis-seed1.csv")
+    x = np.column_stack([columns[n] for n in INPUT_NAMES])
+    assert found.of().steps == len(x)
+    # independent: scikit-fuzzy on every 25th row of robot 1
+    rows = (columns["robot"] == 1).nonzero()[0][::25]
+    expected = ReferenceFis(found.spec).firing(x[rows]).mean(axis=0)
+    again = trace_activity(found.spec, {k: v[rows] for k, v in columns.items()}, found.r_obs)
+    np.testing.assert_allclose(again[1].mean, expected, atol=1e-12)
+
+
+def test_a_folder_without_fis_inputs_is_one_error(tmp_path) -> None:
+    with pytest.raises(FpfmError, match=r"summary\.json"):
+        folder_activity(tmp_path)
