@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from pydantic import ValidationError
 
 from fpfm_cli.analysis.rule_activity import (
     ACTIVE,
@@ -16,7 +17,7 @@ from fpfm_cli.analysis.rule_activity import (
     pooled,
     trace_activity,
 )
-from fpfm_cli.config.fis import INPUT_NAMES, FisSpec, Rule, default_fis
+from fpfm_cli.config.fis import INPUT_NAMES, FisSpec, Rule, default_fis, resolve_fis
 from fpfm_cli.control.fis_skfuzzy import ReferenceFis
 from fpfm_cli.report.rule_activity_table import rule_activity_table
 from fpfm_cli.results.trace import trace_columns
@@ -152,3 +153,51 @@ def test_a_run_folder_has_the_activity_of_its_logged_inputs(write_yaml, cli, tmp
 def test_a_folder_without_fis_inputs_is_one_error(tmp_path) -> None:
     with pytest.raises(FpfmError, match=r"summary\.json"):
         folder_activity(tmp_path)
+
+
+# -- the d_obs sets' placement (controller.fis.d_obs_sets) ---------------------------------
+
+
+@pytest.mark.parametrize("r_obs", [0.14, 0.25, 0.3, 0.6])
+def test_paper_universe_sets_do_not_depend_on_r_obs(r_obs: float) -> None:
+    spec = resolve_fis({"d_obs_sets": "paper_universe"}, 0.5, 0.3, r_obs)
+    d_obs = spec.inputs["d_obs"]
+    assert d_obs.universe == (0.1, 0.5)
+    assert {k: v.params for k, v in d_obs.sets.items()} == {
+        "Danger": [0.1, 0.1, 0.2, 0.3],
+        "Caution": [0.2, 0.3, 0.4],
+        "Safety": [0.3, 0.4, 0.5, 0.5],
+    }
+    # everything else is the default FIS; "scaled" is the default itself
+    assert spec.model_copy(update={"inputs": {}}) == default_fis(0.5, 0.3, r_obs).model_copy(
+        update={"inputs": {}}
+    )
+    assert resolve_fis({"d_obs_sets": "scaled"}, 0.5, 0.3, r_obs) == resolve_fis(
+        None, 0.5, 0.3, r_obs
+    )
+    # Danger is reached where robots pass the narrow passage (d_obs >= 0.21 m): 0.9 at 0.21 m
+    x = np.array([[1.0, 0.21, 0.5, 0.5]])
+    assert firing_strengths(spec, x)[0, 3] == pytest.approx(0.9, abs=1e-12)
+
+
+@pytest.mark.parametrize("value", ["paper", 3, ["scaled"]])
+def test_a_bad_d_obs_placement_names_the_field(value: object) -> None:
+    with pytest.raises(ValidationError) as err:
+        resolve_fis({"d_obs_sets": value}, 0.5)
+    [error] = err.value.errors()
+    assert error["loc"] == ("d_obs_sets",)
+    assert error["msg"] == "one of scaled or paper_universe"
+
+
+def test_the_placement_is_read_from_the_yaml(write_yaml, cli) -> None:
+    from tests.conftest import MINIMAL
+
+    good = {**MINIMAL, "controller": {"fis": {"d_obs_sets": "paper_universe"}}}
+    result = cli("validate", "--resolved", write_yaml(good))
+    assert result.exit_code == 0, result.output
+    assert "paper_universe" in result.output
+    bad = {**MINIMAL, "controller": {"fis": {"d_obs_sets": "nowhere"}}}
+    result = cli("validate", write_yaml(bad, "bad.yaml"))
+    assert result.exit_code == 2
+    [line] = result.output.strip().splitlines()
+    assert "controller.fis.d_obs_sets" in line and "paper_universe" in line

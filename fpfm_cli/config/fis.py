@@ -302,13 +302,35 @@ def _obstacle_distance(r_obs: float) -> FuzzyVariable:
     )
 
 
-def default_fis(r_form: float, r_tar: float = 0.3, r_obs: float = 0.3) -> FisSpec:
+def _obstacle_distance_paper() -> FuzzyVariable:
+    """d_obs on the paper's universe [0.1, 0.5] m whatever r_obs, in thirds: Danger full to
+    0.2 m and gone at 0.3 m, Caution peaking at 0.3 m, Safety full from 0.4 m
+    (docs/reconstruction.md, "Where d_obs falls")."""
+    return _variable(
+        0.1,
+        0.5,
+        Danger=_trap(0.1, 0.1, 0.2, 0.3),
+        Caution=_tri(0.2, 0.3, 0.4),
+        Safety=_trap(0.3, 0.4, 0.5, 0.5),
+    )
+
+
+D_OBS_SETS = {  # controller.fis.d_obs_sets: where d_obs's sets sit
+    "scaled": _obstacle_distance,  # scaled to r_obs (the default)
+    "paper_universe": lambda r_obs: _obstacle_distance_paper(),  # fixed on [0.1, 0.5] m
+}
+
+
+def default_fis(
+    r_form: float, r_tar: float = 0.3, r_obs: float = 0.3, d_obs_sets: str = "scaled"
+) -> FisSpec:
     """fpfm's default FIS (docs/reconstruction.md, "FIS") with the 12 rules of Figure 4.
 
     Every input's sets derive from the range the paper ties it to: d_tar's from ``r_tar`` (r^T,
     "Target ... as determined by r^T"), d_obs's from ``r_obs`` (r^O, the detecting range),
     d_neb1/d_neb2's from ``r_form`` (r^F, "Swarm ... within the required range r^F") on
-    ``[0, 2 r_form]``.
+    ``[0, 2 r_form]``. ``d_obs_sets`` (a key of :data:`D_OBS_SETS`) ``"paper_universe"``
+    places d_obs's sets on the paper's universe instead, independent of ``r_obs``.
     """
     for name, value in (("r_form", r_form), ("r_tar", r_tar), ("r_obs", r_obs)):
         if not (np.isfinite(value) and value > 0):
@@ -317,7 +339,7 @@ def default_fis(r_form: float, r_tar: float = 0.3, r_obs: float = 0.3) -> FisSpe
     # survive. The set names, d_obs's extent and the rules are the paper's.
     inputs = {
         "d_tar": _target_distance(float(r_tar)),
-        "d_obs": _obstacle_distance(float(r_obs)),
+        "d_obs": D_OBS_SETS[d_obs_sets](float(r_obs)),
         "d_neb1": _neighbour_distance(float(r_form)),
         "d_neb2": _neighbour_distance(float(r_form)),
     }
@@ -361,15 +383,22 @@ def resolve_fis(
     """The default FIS for ``r_form``, ``r_tar``, ``r_obs`` with a config's ``controller.fis``
     section applied.
 
-    ``inputs``/``outputs`` replace the variables they name (whole), ``rules`` replaces the
-    rule list, ``resolution`` the resolution. Errors are a pydantic ``ValidationError`` with
-    ``loc`` relative to the fis section.
+    ``d_obs_sets`` picks the default d_obs sets (:data:`D_OBS_SETS`: ``scaled``, the default,
+    or ``paper_universe``), ``inputs``/``outputs`` replace the variables they name (whole),
+    ``rules`` replaces the rule list, ``resolution`` the resolution. Errors are a pydantic
+    ``ValidationError`` with ``loc`` relative to the fis section.
     """
-    merged = spec_to_dict(default_fis(r_form, r_tar, r_obs))
     if override is None:
-        return FisSpec.model_validate(merged)
+        return FisSpec.model_validate(spec_to_dict(default_fis(r_form, r_tar, r_obs)))
     if not isinstance(override, dict):
         return FisSpec.model_validate(override)  # raises: not a mapping
+    override = dict(override)
+    placement = override.pop("d_obs_sets", "scaled")
+    if not isinstance(placement, str) or placement not in D_OBS_SETS:
+        expected = " or ".join(D_OBS_SETS)
+        error = _error(("d_obs_sets",), f"one of {expected}", placement)
+        raise ValidationError.from_exception_data("FisSpec", [error])
+    merged = spec_to_dict(default_fis(r_form, r_tar, r_obs, placement))
     for key, value in override.items():
         if key in ("inputs", "outputs") and isinstance(value, dict):
             merged[key] = {**merged[key], **value}
