@@ -150,9 +150,27 @@ def test_a_run_folder_has_the_activity_of_its_logged_inputs(write_yaml, cli, tmp
     np.testing.assert_allclose(again[1].mean, expected, atol=1e-12)
 
 
-def test_a_folder_without_fis_inputs_is_one_error(tmp_path) -> None:
+def test_a_folder_without_fis_inputs_is_one_error(write_yaml, cli, tmp_path) -> None:
+    import json
+
+    from tests.conftest import MINIMAL
+
     with pytest.raises(FpfmError, match=r"summary\.json"):
         folder_activity(tmp_path)
+    out = tmp_path / "out"
+    assert cli("run", write_yaml(MINIMAL), "--runs", "1", "-j", "1", "--out", out).exit_code == 0
+    path = out / "mini" / "summary.json"
+    summary = json.loads(path.read_text())
+    for change, message in [
+        (lambda s: s.pop("fis"), "fis: expected the FIS in force"),
+        (lambda s: s["settings"]["controller"].pop("r_obs"), "r_obs: expected a distance > 0"),
+        (lambda s: [r.update(diagnostics=[]) for r in s["runs"]], "runs: expected runs whose"),
+    ]:
+        broken = json.loads(json.dumps(summary))
+        change(broken)
+        path.write_text(json.dumps(broken))
+        with pytest.raises(FpfmError, match=message):
+            folder_activity(out / "mini")
 
 
 # -- the d_obs sets' placement (controller.fis.d_obs_sets) ---------------------------------

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydantic import ValidationError
 
 from fpfm_cli.config.fis import INPUT_NAMES, FisSpec, FuzzyVariable
 from fpfm_cli.results.folder import load_summary
@@ -162,16 +163,27 @@ def folder_activity(folder: Path) -> FolderActivity:
     fixed controllers'), with summary.json's FIS and r_obs; :class:`FpfmError` if none does."""
     source = Path(folder) / "summary.json"
     summary = load_summary(source)
-    spec = FisSpec.model_validate(summary["fis"])
-    r_obs = float(summary["settings"]["controller"]["r_obs"])
+    try:
+        spec = FisSpec.model_validate(summary.get("fis"))
+    except ValidationError:
+        raise FpfmError(
+            problem(str(source), "fis", "the FIS in force (fpfm run writes it)")
+        ) from None
+    r_obs = summary["settings"].get("controller", {}).get("r_obs")
+    if not isinstance(r_obs, int | float) or not r_obs > 0:
+        where = "settings.controller.r_obs"
+        raise FpfmError(problem(str(source), where, "a distance > 0", r_obs))
     robots = {}
     for run in summary["runs"]:
-        if not set(INPUT_NAMES) <= set(run.get("diagnostics") or ()):
+        declared = run.get("diagnostics")  # None in summaries written before it was recorded
+        if declared is not None and not set(INPUT_NAMES) <= set(declared):
             continue
         columns = trace_columns(Path(folder) / run["trace"])
+        if not set(INPUT_NAMES) <= set(columns):
+            continue
         for robot, item in trace_activity(spec, columns, r_obs).items():
             robots[run["controller"], int(run["run"]), robot] = item
     if not robots:
         expected = "runs whose traces log d_tar, d_obs, d_neb1, d_neb2 (fis or fixed)"
         raise FpfmError(problem(str(source), "runs", expected, "none"))
-    return FolderActivity(spec, r_obs, robots)
+    return FolderActivity(spec, float(r_obs), robots)
