@@ -23,6 +23,7 @@ from fpfm_cli.cli.common import (
     OutOpt,
     Shown,
     console,
+    exit_if_pipe_closed,
     load_file,
     note,
     print_results,
@@ -96,7 +97,7 @@ def _print_version(value: bool) -> None:
         raise typer.Exit()
 
 
-@app.callback()
+@app.callback(result_callback=exit_if_pipe_closed)
 def main(
     version: Annotated[
         bool,

@@ -8,6 +8,7 @@ and on nothing of the others.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
@@ -20,8 +21,32 @@ if TYPE_CHECKING:
 
     from fpfm_cli.config import Experiment
 
-console = Console(soft_wrap=True)  # a long path stays whole (the terminal wraps it)
-err_console = Console(stderr=True, soft_wrap=True)
+PIPE_CLOSED = 128 + 13  # the exit code once a reader closed the output (128 + SIGPIPE)
+
+
+class ReaderMayLeave(Console):
+    """A console whose reader may go away (``fpfm run … | head -1``): from then on it prints
+    nothing and the command carries on, its work published; :func:`exit_if_pipe_closed` then
+    ends it with :data:`PIPE_CLOSED`. (rich's own reaction exits with 1 at once, inside
+    whatever was running, which discarded a run's folder.)"""
+
+    closed = False  # any console's reader left
+
+    def on_broken_pipe(self) -> None:
+        self.quiet = True
+        ReaderMayLeave.closed = True
+        # what is still buffered for the pipe goes nowhere, not to a traceback at exit
+        os.dup2(os.open(os.devnull, os.O_WRONLY), self.file.fileno())
+
+
+def exit_if_pipe_closed(*_: Any, **__: Any) -> None:
+    """After a command that finished: exit :data:`PIPE_CLOSED` if a reader left early."""
+    if ReaderMayLeave.closed:
+        raise typer.Exit(PIPE_CLOSED)
+
+
+console = ReaderMayLeave(soft_wrap=True)  # a long path stays whole (the terminal wraps it)
+err_console = ReaderMayLeave(stderr=True, soft_wrap=True)
 
 
 def complete_experiment(incomplete: str) -> list[str]:
