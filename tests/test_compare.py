@@ -52,6 +52,7 @@ def compared(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
         result = runner.invoke(mounted, ["compare", str(path), "--jobs", jobs,
                                          "--out", str(root / f"j{jobs}")])  # fmt: skip
         assert result.exit_code == 0, result.output
+        (root / f"j{jobs}.out").write_text(result.stdout)
     for kind in ("fis", "fixed"):
         result = runner.invoke(app, ["run", str(path), "--controller", kind, "--jobs", "1",
                                      "--out", str(root / f"run-{kind}")])  # fmt: skip
@@ -113,6 +114,23 @@ def test_markdown_states_gains_intervals_verdict_and_rule(compared):
     assert "Stalls (stuck episodes over 5 s), a count shown beside" in text
     assert "Perception and contact: " in text
     assert "](compare_trajectories.png)" in text
+
+
+def test_console_prints_each_verdict_with_its_deciding_differences(compared):
+    printed = (compared["root"] / "j1.out").read_text()
+    claims = pd.read_csv(compared["j1"] / compare_report.CLAIMS_FILE)
+    frame = pd.read_csv(compared["j1"] / "compare.csv")
+    for _, claim in claims.iterrows():
+        assert f"against fixed gains\nverdict: {claim['verdict']} (20 runs paired" in printed
+        for decided in claim["decided_by"].split("; "):
+            measure, outcome = decided.split("=")
+            row = frame[(frame["controller"] == DIFF) & (frame["measure"] == measure)].iloc[0]
+            places = compare.ALL[measure].decimals
+            interval = f"[{row['ci_low']:+.{places}f}, {row['ci_high']:+.{places}f}]"
+            line = next(
+                x for x in printed.splitlines() if x.startswith(f"  {compare.ALL[measure].label}:")
+            )
+            assert f"{row['mean']:+.{places}f} {interval}" in line and line.endswith(f": {outcome}")
 
 
 def test_jobs_do_not_change_results(compared):

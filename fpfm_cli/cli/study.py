@@ -111,6 +111,7 @@ def compare(
 ) -> None:
     """Run every controller on the same seeds; add them to the folder's traces and store;
     write compare.md/.csv."""
+    from fpfm_cli.report.compare_report import console_verdicts
     from fpfm_cli.runs.engines import chosen
     from fpfm_cli.studies.compare import compare as compare_study
     from fpfm_cli.studies.compare import names
@@ -129,10 +130,12 @@ def compare(
         gains = None if fixed_gains is None else parse_gains(fixed_gains)
         with chosen(jobs, note=note) as engine:
             done = compare_study(file, kinds, runs, seed, gains, out, engine, Shown(header))
-    rows = done.table
-    console.print(compare_console_table(done.plan.experiment.name, rows))
+    rows, name = done.table, done.plan.experiment.name
+    console.print(compare_console_table(name, rows))
     for _, r in rows[rows["gains"] != ""].iterrows():
         console.print(f"{markup(r['label'])}: {markup(r['gains'])}")
+    for line in console_verdicts(done.frame, name):
+        console.print(markup(line))
     console.print(
         f"traces: {markup(done.folder / 'runs')}   "
         f"wrote: {markup(', '.join(map(str, done.written)))}"

@@ -170,13 +170,40 @@ def _verdict_against(frame: pd.DataFrame, experiment: str, baseline: str) -> lis
         "",
     ]
     for key, r in deciding.iterrows():
-        m = ALL[key]
-        unit = f" {m.unit}" if m.unit else ""
-        lines.append(
-            f"- {m.label}: {interval_text(key, r, sign=True)}{unit}, Wilcoxon "
-            f"{p_text(r['p_value'])}, margin ±{m.margin:g}{unit}: **{r['outcome']}**."
-        )
+        lines.append(f"- {measured_difference(key, r)}: **{r['outcome']}**.")
     return [*lines, ""]
+
+
+def measured_difference(measure: str, row: pd.Series) -> str:
+    """A difference row as "label: mean [low, high] unit, Wilcoxon p, margin ±m unit"."""
+    m = ALL[measure]
+    unit = f" {m.unit}" if m.unit else ""
+    return (
+        f"{m.label}: {interval_text(measure, row, sign=True)}{unit}, Wilcoxon "
+        f"{p_text(row['p_value'])}, margin ±{m.margin:g}{unit}"
+    )
+
+
+def console_verdicts(frame: pd.DataFrame, experiment: str) -> list[str]:
+    """``fpfm compare``'s verdict lines: per baseline the claim and its verdict, then each
+    deciding measure's difference (mean [interval]), Wilcoxon's p, margin and outcome."""
+    controllers = _controllers(frame)
+    if len(controllers) < 2:
+        return []
+    subject, lines = frame_label(frame, controllers[0]), []
+    for baseline in controllers[1:]:
+        diff = _difference(frame, baseline)
+        deciding = diff[diff["decides"].astype(bool)]
+        pairs = int(deciding["n"].min())
+        few = f"; fewer than {stats.MIN_PAIRS} decide nothing" if pairs < stats.MIN_PAIRS else ""
+        versus = frame_label(frame, baseline)
+        lines += [
+            f"claim: {subject} lets the robots {claim_of(experiment).text}, against {versus}",
+            f"verdict: {deciding['verdict'].iloc[0]} ({pairs} runs paired by seed{few}); "
+            f"deciding measures, {subject} − {versus} (mean [{stats.PERCENT} interval]):",
+        ]
+        lines += [f"  {measured_difference(k, r)}: {r['outcome']}" for k, r in deciding.iterrows()]
+    return lines
 
 
 def _controllers_note(summary: dict[str, Any], labels: dict[str, str]) -> str:
