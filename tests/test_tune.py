@@ -18,6 +18,7 @@ from typer.testing import CliRunner
 from fpfm_cli.cli.tune import tune as tune_command
 from fpfm_cli.experiment.loading import load_experiment, parse_experiment
 from fpfm_cli.runs.runner import RunJob, simulate
+from fpfm_cli.runtime.text import counted
 from fpfm_cli.studies import tune
 
 optuna = pytest.importorskip("optuna")
@@ -135,6 +136,42 @@ def test_tune_end_to_end_writes_a_yaml_that_validates_and_runs(tune_cli, tmp_pat
     assert set(written["controller"]["fis"]["inputs"]) == {"d_tar", "d_obs", "d_neb1", "d_neb2"}
 
 
+def journal_trials(folder) -> dict[str, list]:
+    """The finished trials of each controller's study in ``folder``'s journal."""
+    storage = optuna.storages.JournalStorage(
+        optuna.storages.journal.JournalFileBackend(str(folder / "study.journal"))
+    )
+    return {
+        kind: optuna.load_study(study_name=s.study_name, storage=storage).get_trials(
+            states=(optuna.trial.TrialState.COMPLETE,)
+        )
+        for s in optuna.get_all_study_summaries(storage)
+        for kind in tune.KINDS
+        if f"-{kind}-" in s.study_name
+    }
+
+
+def test_console_explains_the_score_and_prints_the_winners(tune_cli, tmp_path):
+    result = tune_cli("--trials", 3)
+    assert result.exit_code == 0, result.output
+    lines = result.stdout.splitlines()
+    assert lines[0].startswith(
+        "tuning on narrow_passage, close_obstacles: 3 trials × 2 scenarios × 1 seed per "
+        "controller (nsga2); held out: 2 seeds"
+    )
+    assert lines[1].startswith("score = avg E_t / 0.1 m + avg E_f / 0.05 m + stuck time / 10 s")
+    assert "(lower is better" in lines[1]
+    for kind, trials in journal_trials(tmp_path / "tune").items():
+        feasible = [t for t in trials if t.user_attrs["collision_runs"] == 0] or trials
+        best = min(feasible, key=lambda t: sum(t.values[i] / scale for i, scale in
+                                               enumerate(tune.SCALES.values())))  # fmt: skip
+        (line,) = [x for x in lines if x.startswith(f"winner, {tune.LABELS[kind]}: ")]
+        assert f"avg E_t {best.values[0]:.4f} m, avg E_f {best.values[1]:.4f} m" in line
+        contacts = counted(round(best.user_attrs["collision_runs"]), "run")
+        assert f"stuck time {best.values[2]:.1f} s; {contacts} with a contact)" in line
+    assert not any("resuming" in x for x in lines)
+
+
 def test_resume_continues_the_same_study(tune_cli, tmp_path):
     assert tune_cli("--trials", 2).exit_code == 0
     storage = optuna.storages.JournalStorage(
@@ -144,7 +181,10 @@ def test_resume_continues_the_same_study(tune_cli, tmp_path):
         s.study_name for s in optuna.get_all_study_summaries(storage) if "-fis-" in s.study_name
     )
     before = [t.params for t in optuna.load_study(study_name=name, storage=storage).trials]
-    assert tune_cli("--trials", 4).exit_code == 0
+    resumed = tune_cli("--trials", 4)
+    assert resumed.exit_code == 0
+    assert f"fis: resuming study {name} (" in resumed.stdout
+    assert "study.journal) with 2 finished trials" in resumed.stdout
     after = optuna.load_study(study_name=name, storage=storage).trials
     assert len(after) == 4
     assert [t.params for t in after[:2]] == before  # the first two kept, two new ones added

@@ -39,15 +39,19 @@ def tune(
     """Tune FIS breakpoints and fixed gains; write tune.md, pareto.png and tuned YAMLs."""
     from fpfm_cli.cli.common import Shown, console, note
     from fpfm_cli.runs.engines import chosen
+    from fpfm_cli.runtime.text import counted
+    from fpfm_cli.studies.tune import LABELS, score_definition, trial_text
     from fpfm_cli.studies.tune import tune as tune_study
 
     def header(plan: Any) -> None:
         names = ", ".join(s.name for s in plan.scenarios)
         console.print(
-            f"tuning on {names}: {plan.trials} trials × {len(plan.scenarios)} scenarios × "
-            f"{plan.runs} seeds per controller ({plan.sampler}); held out: {plan.heldout} seeds "
-            f"(base seed {plan.seed + 1}); study {markup(plan.storage)}"
+            f"tuning on {markup(names)}: {counted(plan.trials, 'trial')} × "
+            f"{counted(len(plan.scenarios), 'scenario')} × {counted(plan.runs, 'seed')} per "
+            f"controller ({plan.sampler}); held out: {counted(plan.heldout, 'seed')} (base seed "
+            f"{plan.seed + 1}); study {markup(plan.storage)}"
         )
+        console.print(markup(score_definition()))
 
     with user_errors(), chosen(jobs, scheduler, note=note) as engine:
         done = tune_study(
@@ -62,6 +66,8 @@ def tune(
             out,
             engine,
             Shown(header),
-            lambda line: console.print(line),
+            lambda line: console.print(markup(line)),
         )
+    for kind, values in done.best.items():
+        console.print(f"winner, {LABELS[kind]}: {markup(trial_text(values))}")
     console.print(f"wrote: {markup(', '.join(map(str, done.written)))}")

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from fpfm_cli.analysis.compare import per_run
+from fpfm_cli.analysis.compare import ALL, per_run
 from fpfm_cli.config import Experiment
 from fpfm_cli.config.fis import FuzzyVariable
 from fpfm_cli.experiment.catalog import PAPER_EXPERIMENTS, resolve_experiment
@@ -43,6 +43,7 @@ from fpfm_cli.runs.engines import Engine, Progress
 from fpfm_cli.runs.runner import RunJob
 from fpfm_cli.runtime.errors import FpfmError
 from fpfm_cli.runtime.optional import require
+from fpfm_cli.runtime.text import counted
 
 TUNED_INPUTS = ("d_tar", "d_obs", "d_neb1")  # d_neb2 takes d_neb1's sets
 INCREMENT = (0.1, 1.0)  # range of each increment; equal increments = the hand-made FIS
@@ -170,6 +171,28 @@ def objectives(runs_by_scenario: dict[str, list[dict[str, Any]]]) -> dict[str, f
     return out
 
 
+def score_definition() -> str:
+    """What :func:`score` is, in words (lower is better)."""
+    terms = " + ".join(f"{ALL[m].label} / {v:g}{_unit(m)}" for m, v in SCALES.items())
+    return (
+        f"score = {terms} + {COLLISION_PENALTY:g} per run with a contact (lower is better; "
+        "each objective ½ (mean over scenarios + worst scenario) of a run's worst robot)"
+    )
+
+
+def _unit(measure: str) -> str:
+    return f" {ALL[measure].unit}" if ALL[measure].unit else ""
+
+
+def trial_text(values: dict[str, Any]) -> str:
+    """A trial's key numbers: its score, objectives and runs with a contact."""
+    objectives = ", ".join(
+        f"{ALL[m].label} {values[m]:.{ALL[m].decimals}f}{_unit(m)}" for m in OBJECTIVES
+    )
+    contacts = counted(round(values["collision_runs"]), "run")
+    return f"score {values['score']:.3f} ({objectives}; {contacts} with a contact)"
+
+
 def score(values: dict[str, float]) -> float:
     """``Σ objective / scale`` plus :data:`COLLISION_PENALTY` per run with a contact."""
     return (
@@ -281,8 +304,8 @@ def run_study(
             )
         best = min(complete(study), key=lambda t: t.user_attrs["score"])
         report(
-            f"{kind}: {len(complete(study))}/{trials} trials, best score "
-            f"{best.user_attrs['score']:.3f} (trial {best.number})"
+            f"{kind}: {len(complete(study))}/{trials} trials; best so far trial {best.number}: "
+            + trial_text(best.user_attrs)
         )
 
 
@@ -325,12 +348,14 @@ class TunePlan:
 @dataclass(frozen=True)
 class Tuned:
     """A finished tuning: its plan, the winners' parameters per controller kind (the FIS's
-    increments, the fixed gains), the held-out runs per label (:data:`LABELS`: controller →
-    scenario → runs), every complete trial's and the Pareto front's values per label, and the
-    files written (tuned YAMLs, tune.md, tune.csv, pareto.png)."""
+    increments, the fixed gains) and their values (objectives, ``collision_runs``, ``score``),
+    the held-out runs per label (:data:`LABELS`: controller → scenario → runs), every
+    complete trial's and the Pareto front's values per label, and the files written (tuned
+    YAMLs, tune.md, tune.csv, pareto.png)."""
 
     plan: TunePlan
     winners: dict[str, dict[str, float]]
+    best: dict[str, dict[str, float]]
     heldout: dict[str, dict[str, list[dict[str, Any]]]]
     trials: dict[str, list[dict[str, Any]]]
     fronts: dict[str, list[dict[str, Any]]]
@@ -344,10 +369,11 @@ def _header(plan: TunePlan, winners: dict[str, dict[str, float]]) -> list[str]:
     return [
         "# fpfm tune: tuned FIS against tuned fixed gains",
         "",
-        f"Sampler {plan.sampler}; budget {trials} trials per controller × {len(chosen)} "
-        f"scenarios × {runs} seeds (base seed {plan.seed}, runs 1–{runs}, common to every "
-        f"candidate) = {trials * len(chosen) * runs} runs each; population {plan.population}. "
-        f"Held out: {plan.heldout} seeds per scenario (base seed {plan.seed + 1}).",
+        f"Sampler {plan.sampler}; budget {counted(trials, 'trial')} per controller × "
+        f"{counted(len(chosen), 'scenario')} × {counted(runs, 'seed')} (base seed {plan.seed}, "
+        f"runs 1–{runs}, common to every candidate) = {counted(trials * len(chosen) * runs, 'run')}"
+        f" each; population {plan.population}. Held out: {counted(plan.heldout, 'seed')} per "
+        f"scenario (base seed {plan.seed + 1}).",
         "",
         f"Scenarios: {', '.join(s.name for s in chosen)}"
         + ("" if plan.duration is None else f" (duration {plan.duration:g} s)")
@@ -410,11 +436,17 @@ def tune(
     (progress or engines.Silent()).planned(plan)
     run, report = engine or engines.Pool(), say or (lambda _line: None)
     first = chosen[0].experiment("fis", None, seed, 1)
-    winners, trials_of, fronts = {}, {}, {}
+    winners, best, trials_of, fronts = {}, {}, {}, {}
     for kind in KINDS:
         study = open_study(plan.storage, kind, sampler, seed, population, len(space(first, kind)))
+        if finished := len(complete(study)):
+            report(
+                f"{kind}: resuming study {study.study_name} ({plan.storage}) with "
+                f"{counted(finished, 'finished trial')}"
+            )
         run_study(study, chosen, kind, sampler, trials, seed, runs, population, run, report)
-        winners[kind] = winner(study).params
+        found = winner(study)
+        winners[kind], best[kind] = found.params, found.user_attrs
         trials_of[LABELS[kind]] = [t.user_attrs for t in complete(study)]
         fronts[LABELS[kind]] = [t.user_attrs for t in pareto(complete(study))]
     hand, tuned_fis = evaluate(chosen, "fis", [None, winners["fis"]], seed + 1, heldout, run)
@@ -438,4 +470,4 @@ def tune(
         tune_report.difference_table(tuned_fis, hand),
     )
     written += tune_report.write_tune(out, text, table, tune_report.plot_pareto(trials_of, fronts))
-    return Tuned(plan, winners, results, trials_of, fronts, written)
+    return Tuned(plan, winners, best, results, trials_of, fronts, written)
