@@ -172,6 +172,17 @@ def test_console_explains_the_score_and_prints_the_winners(tune_cli, tmp_path):
     assert not any("resuming" in x for x in lines)
 
 
+def test_tune_md_names_its_scenarios_and_writes_p_as_compare_does(tune_cli, tmp_path):
+    assert tune_cli("--trials", 2).exit_code == 0
+    text = (tmp_path / "tune" / "tune.md").read_text()
+    assert "all four" not in text and "| all: narrow_passage, close_obstacles | tuned FIS |" in text
+    assert "nan" not in text and "| measure | difference | Wilcoxon |" in text
+    assert "× 2 scenarios × 1 seed (base seed" in text
+    cells = [row.split("|")[3].strip() for row in text.splitlines() if row.startswith("| avg E")]
+    cells = [c for c in cells if c.startswith("p")]
+    assert cells and all(c == "p —" or c.startswith(("p = ", "p < ")) for c in cells)
+
+
 def test_resume_continues_the_same_study(tune_cli, tmp_path):
     assert tune_cli("--trials", 2).exit_code == 0
     storage = optuna.storages.JournalStorage(

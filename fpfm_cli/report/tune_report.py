@@ -14,6 +14,7 @@ from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from fpfm_cli.analysis import stats
 from fpfm_cli.analysis.compare import ALL, per_run
+from fpfm_cli.report.compare_report import p_text
 from fpfm_cli.report.markdown import markdown_table
 from fpfm_cli.runtime.files import atomic_savefig, atomic_write, atomic_write_text
 from fpfm_cli.runtime.text import counted
@@ -37,12 +38,14 @@ def interval(values: list[float], measure: str) -> stats.Interval:
 
 
 def heldout_table(results: dict[str, Runs]) -> pd.DataFrame:
-    """Per scenario and over all of them, per controller: each measure as mean [low, high]."""
+    """Per scenario and, of several, over all of them (named), per controller: each measure as
+    mean [low, high]."""
     rows = []
     scenarios = list(next(iter(results.values())))
-    for scope in [*scenarios, "all four"]:
+    every = f"all: {', '.join(scenarios)}"
+    for scope in scenarios + ([every] if len(scenarios) > 1 else []):
         for label, runs in results.items():
-            chosen = runs if scope == "all four" else {scope: runs[scope]}
+            chosen = runs if scope == every else {scope: runs[scope]}
             row = {"scenario": scope, "controller": label}
             for m in MEASURES:
                 row[ALL[m].heading] = interval(_values(chosen, m), m).text(ALL[m].decimals)
@@ -51,7 +54,8 @@ def heldout_table(results: dict[str, Runs]) -> pd.DataFrame:
 
 
 def difference_table(a: Runs, b: Runs) -> pd.DataFrame:
-    """Paired (same scenario, same seed) differences a − b over all runs: mean [interval], p."""
+    """Paired (same scenario, same seed) differences a − b over all runs: mean [interval],
+    Wilcoxon's p as compare.md writes it."""
     rows = []
     for m in MEASURES[:4]:
         pair = stats.paired(_values(a, m), _values(b, m))
@@ -59,7 +63,7 @@ def difference_table(a: Runs, b: Runs) -> pd.DataFrame:
             {
                 "measure": ALL[m].heading,
                 "difference": pair.difference.text(ALL[m].decimals, sign=True),
-                "Wilcoxon p": f"{pair.p_value:.3g}",
+                "Wilcoxon": p_text(pair.p_value),
             }
         )
     return pd.DataFrame(rows)
