@@ -40,6 +40,11 @@ def test_local_cluster_sweep_is_byte_identical_to_the_process_pool(write_yaml, t
         out = tmp_path / name
         result = runner.invoke(app, ["sweep", str(path), *VARY, *engine, "--out", str(out)])
         assert result.exit_code == 0, result.output
+        said = "Dask: scheduler tcp://127.0.0.1:"
+        assert (said in result.stderr) == (name == "dask")
+        if name == "dask":
+            assert "2 workers (checked and warmed up)" in result.stderr
+            assert "16 runs on 2 workers: 16 done" in result.stderr  # the bar
         (folder,) = (out / "mini").glob("sweep-lidar.sigma-controller.r_obs-*")
         outputs[name] = {
             p.relative_to(folder): p.read_bytes()
@@ -122,6 +127,14 @@ def test_a_worker_with_other_versions_is_refused():
         cluster.check_workers(
             {"tcp://a:1": mine, "tcp://b:2": mine | {"fpfm": "0.0.0"}}, "tcp://s:8786"
         )
+
+
+def test_a_closed_port_fails_at_once_in_one_line(monkeypatch):
+    monkeypatch.setattr(cluster, "CONNECT_TIMEOUT", 0.5)  # distributed's own timeout, public
+    with pytest.raises(FpfmError) as caught, cluster.connect("tcp://127.0.0.1:9"):
+        pass
+    (line,) = caught.value.lines
+    assert line.startswith("--scheduler tcp://127.0.0.1:9: cannot connect within 0.5 s (")
 
 
 def test_without_distributed_the_error_names_the_extra(monkeypatch):

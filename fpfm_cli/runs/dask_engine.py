@@ -27,10 +27,12 @@ from fpfm_cli.experiment.loading import cell_key
 from fpfm_cli.runs.runner import RunJob, batch_key, check_names, simulate, simulate_batch
 from fpfm_cli.runtime.errors import FpfmError, Interrupted, check_interrupted
 from fpfm_cli.runtime.optional import require
+from fpfm_cli.runtime.text import counted
 
 MAX_BATCH = 1000  # runs per task at most
 TASKS_PER_WORKER = 4  # aim for this many tasks per worker, so the load evens out
 WORKER_TIMEOUT = 60.0  # s to wait for a first worker of a remote scheduler
+CONNECT_TIMEOUT = 5.0  # s to reach a remote scheduler (a closed port fails after this)
 _LOCAL = re.compile(r"^local:(\d+)$")
 _REMOTE = re.compile(r"^(tcp|tls)://[^\s:/]+:\d+$")
 
@@ -74,12 +76,21 @@ def check_workers(found: dict[str, dict[str, str]], scheduler: str) -> None:
 
 
 @contextlib.contextmanager
-def connect(scheduler: str, warm: RunJob | None = None) -> Iterator[Any]:
+def connect(
+    scheduler: str, warm: RunJob | None = None, note: Callable[[str], None] | None = None
+) -> Iterator[Any]:
     """A :class:`distributed.Client` on ``scheduler`` (see :func:`parse_scheduler`), its
-    workers checked and warmed up on ``warm``; closed (and a local cluster stopped) on exit."""
+    workers checked and warmed up on ``warm``; closed (and a local cluster stopped) on exit.
+    ``note(line)`` says what it starts or reaches, then the scheduler's address and workers."""
     distributed = require("distributed", "cluster")
     target = parse_scheduler(scheduler)
+    tell = note or (lambda _line: None)
     cluster = None
+    tell(
+        f"Dask: starting a local cluster of {counted(target, 'worker')} (a process each)"
+        if isinstance(target, int)
+        else f"Dask: connecting to the scheduler {scheduler}"
+    )
     try:
         if isinstance(target, int):
             cluster = distributed.LocalCluster(
@@ -91,9 +102,12 @@ def connect(scheduler: str, warm: RunJob | None = None) -> Iterator[Any]:
             )
             client = distributed.Client(cluster)
         else:
-            client = distributed.Client(target, timeout=WORKER_TIMEOUT)
-    except OSError as exc:
-        raise FpfmError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+            client = distributed.Client(target, timeout=CONNECT_TIMEOUT)
+    except OSError as exc:  # a refused or unanswered connection: distributed's timeout
+        raise FpfmError(
+            f"--scheduler {scheduler}: cannot connect within {CONNECT_TIMEOUT:g} s ({exc}); "
+            f"is `dask scheduler` running there?"
+        ) from None
     try:
         try:
             client.wait_for_workers(1, timeout=WORKER_TIMEOUT)
@@ -105,6 +119,11 @@ def connect(scheduler: str, warm: RunJob | None = None) -> Iterator[Any]:
         check_workers(client.run(stack_versions), scheduler)
         if warm is not None:
             client.run(warm_up, warm)
+        info = client.scheduler_info()
+        tell(
+            f"Dask: scheduler {info['address']}, {counted(len(info['workers']), 'worker')} "
+            "(checked and warmed up); progress moves as tasks finish"
+        )
         yield client
     finally:
         client.close()

@@ -88,13 +88,13 @@ class Pool:
 class Dask:
     """A Dask cluster (:mod:`.dask_engine`): ``tcp://HOST:PORT`` or ``local:N``. It connects at
     the first jobs (its workers warmed up on the first of them), and a job's steps count when
-    its task's results arrive; :meth:`close` disconnects."""
+    its task's results arrive; ``note`` hears where it connected; :meth:`close` disconnects."""
 
-    def __init__(self, scheduler: str) -> None:
+    def __init__(self, scheduler: str, note: Callable[[str], None] | None = None) -> None:
         from fpfm_cli.runs.dask_engine import parse_scheduler
 
         parse_scheduler(scheduler)  # a bad address fails before anything runs
-        self.scheduler = scheduler
+        self.scheduler, self.note = scheduler, note
         self._client: contextlib.ExitStack | None = None
         self.client: Any = None
 
@@ -112,7 +112,7 @@ class Dask:
         if self.client is None:
             self._client = contextlib.ExitStack()
             self.client = self._client.enter_context(
-                dask_engine.connect(self.scheduler, warm=jobs[0])
+                dask_engine.connect(self.scheduler, warm=jobs[0], note=self.note)
             )
         if on_start is not None:
             on_start(max(1, len(self.client.scheduler_info().get("workers", {}))))
@@ -143,7 +143,7 @@ def chosen(
     if scheduler is None:
         yield Pool(jobs, note)
         return
-    engine = Dask(scheduler)
+    engine = Dask(scheduler, note)
     try:
         yield engine
     finally:
