@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from fpfm_cli.experiment.catalog import bundled, resolve_experiment
+from fpfm_cli.experiment.catalog import bundled, paper_text, resolve_experiment
 from fpfm_cli.runtime.errors import FpfmError
 
 PAPER = {"narrow_passage", "close_obstacles", "local_minimum_line", "local_minimum_sine"}
@@ -56,6 +56,20 @@ def test_list_shows_sections(cli):
     result = cli("list")
     assert result.exit_code == 0
     assert "narrow_passage" in result.output and "5.1" in result.output
+    assert "section 5.3, figure 13 " in result.output and "figures 13" not in result.output
+    assert "section 5.1, figures 7-9," in result.output
+
+
+@pytest.mark.parametrize(
+    ("paper", "text"),
+    [
+        ({"section": "5.3", "figures": "13"}, "section 5.3, figure 13"),
+        ({"figures": "7-9", "tables": "1-2"}, "figures 7-9, tables 1-2"),
+        ({"figures": "7, 8", "tables": 2}, "figures 7, 8, table 2"),
+    ],
+)
+def test_paper_reference_in_the_singular_before_one_item(paper, text):
+    assert paper_text(paper) == text
 
 
 def test_init_copies_and_refuses_to_overwrite(cli, tmp_path):

@@ -129,6 +129,13 @@ def test_an_interrupted_trace_leaves_nothing_behind(tmp_path):
     assert list((tmp_path / "runs").iterdir()) == []
 
 
+def test_one_run_is_counted_in_the_singular(cli, write_yaml, tmp_path):
+    result = cli("run", write_yaml(MINIMAL), "--runs", 1, "--out", tmp_path)
+    assert result.exit_code == 0, result.output
+    assert "3 robots, 1 run × 50 steps, controller fis" in result.stdout
+    assert "1 run on 1 worker: 1 done" in result.stderr and "1 runs" not in result.output
+
+
 def test_an_unwritable_output_folder_is_one_error_line(cli, write_yaml, tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")

@@ -128,13 +128,15 @@ def run(
 ) -> None:
     """Simulate the experiment's seeded runs; add them to the folder's traces and store."""
     from fpfm_cli.runs.engines import chosen
+    from fpfm_cli.runtime.text import counted
     from fpfm_cli.studies.run import run as run_study
 
     def header(plan: Any) -> None:
         exp = plan.experiment
         console.print(
             f"[bold]{markup(exp.name)}[/] from {markup(plan.source)}: {exp.n_robots} robots, "
-            f"{exp.runs} runs × {exp.steps} steps, controller {plan.controllers[0]}"
+            f"{counted(exp.runs, 'run')} × {counted(exp.steps, 'step')}, controller "
+            f"{markup(plan.controllers[0])}"
         )
 
     with user_errors():
@@ -373,7 +375,7 @@ def list_experiments() -> None:
     """The bundled experiments, with their paper section and figures."""
     from rich.table import Table
 
-    from fpfm_cli.experiment.catalog import bundled
+    from fpfm_cli.experiment.catalog import bundled, paper_text
     from fpfm_cli.experiment.loading import read_yaml
 
     table = Table(title="bundled experiments (fpfm run NAME)")
@@ -381,8 +383,7 @@ def list_experiments() -> None:
         table.add_column(col)
     for name, path in bundled().items():
         data = read_yaml(path)
-        paper = data.get("paper", {})
-        ref = ", ".join(f"{k} {v}" for k, v in paper.items())
+        ref = paper_text(data.get("paper", {}))
         table.add_row(markup(name), markup(ref), markup(data.get("description", "")))
     console.print(table)
 

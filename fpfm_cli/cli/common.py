@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 from rich.console import Console
 
+from fpfm_cli.runtime.text import counted
+
 if TYPE_CHECKING:
     from rich.progress import Progress
 
@@ -118,7 +120,7 @@ class Shown:
             self.header(plan)
 
     def started(self, runs: int, workers: int, steps: int) -> None:
-        self.label = f"{runs} runs on {workers} worker{'s' if workers > 1 else ''}"
+        self.label = f"{counted(runs, 'run')} on {counted(workers, 'worker')}"
         self.bar = progress_bar()
         self.bar.start()
         # until the first steps arrive: the first use after an install compiles the kernels

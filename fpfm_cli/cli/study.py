@@ -26,6 +26,7 @@ from fpfm_cli.cli.common import (
 )
 from fpfm_cli.experiment.limits import check_counts
 from fpfm_cli.runtime.errors import FpfmError, markup, user_errors
+from fpfm_cli.runtime.text import counted
 
 if TYPE_CHECKING:  # the commands import what they use: fpfm --help needs none of these
     import pandas as pd
@@ -120,8 +121,8 @@ def compare(
         exp = plan.experiment
         console.print(
             f"[bold]{markup(exp.name)}[/] from {markup(plan.source)}: {exp.n_robots} robots, "
-            f"{exp.runs} runs × {exp.steps} steps × controllers {', '.join(plan.controllers)} "
-            "(same seeds)"
+            f"{counted(exp.runs, 'run')} × {counted(exp.steps, 'step')} × controllers "
+            f"{markup(', '.join(plan.controllers))} (same seeds)"
         )
 
     with user_errors():

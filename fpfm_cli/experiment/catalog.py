@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import difflib
+import re
 from importlib import resources
 from pathlib import Path
 
@@ -16,6 +17,16 @@ PAPER_EXPERIMENTS = (
     "local_minimum_line",
     "local_minimum_sine",
 )
+
+
+def paper_text(paper: dict[str, object]) -> str:
+    """An experiment's ``paper:`` as one phrase: ``section 5.3, figure 13`` (a key in the
+    singular before one item), ``figures 7-9, tables 1-2``."""
+    one = re.compile(r"[\w.]+")
+    return ", ".join(
+        f"{key.removesuffix('s') if one.fullmatch(str(value)) else key} {value}"
+        for key, value in paper.items()
+    )
 
 
 def bundled() -> dict[str, Path]:
