@@ -72,6 +72,22 @@ def test_paper_reference_in_the_singular_before_one_item(paper, text):
     assert paper_text(paper) == text
 
 
+def test_a_bare_unknown_name_is_no_bundled_experiment_and_a_path_is_a_missing_file(
+    cli, tmp_path, monkeypatch
+):
+    monkeypatch.chdir(tmp_path)
+    result = cli("init", "narrow_pasage")
+    assert result.exit_code == 2
+    assert result.stderr.startswith(
+        "error: narrow_pasage: no bundled experiment of that name (did you mean "
+        "'narrow_passage'?); bundled: close_obstacles, "
+    )
+    assert "file not found" not in result.stderr and not list(tmp_path.iterdir())
+    for path in ("narrow_pasage.yaml", "sub/narrow_passage.yaml"):
+        assert f"error: {path}: file not found" in cli("init", path).stderr
+    assert cli("init", "sub/narrow_passage").stderr == "error: sub/narrow_passage: file not found\n"
+
+
 def test_init_copies_and_refuses_to_overwrite(cli, tmp_path):
     assert cli("init", "narrow_passage", tmp_path).exit_code == 0
     copy = tmp_path / "narrow_passage.yaml"

@@ -399,8 +399,8 @@ def init(
 
     with user_errors():
         key = Path(name).name.removesuffix(".yaml")
-        shipped = bundled()
-        source = shipped.get(key) or resolve_experiment(f"{key}.yaml")
+        source = bundled().get(key) if name == key else None
+        source = source or resolve_experiment(name)
         dest = directory / f"{key}.yaml"
         if dest.exists() and not force:
             raise FpfmError(f"{dest}: already exists (use --force to overwrite)")

@@ -40,7 +40,9 @@ def bundled() -> dict[str, Path]:
 
 
 def resolve_experiment(name_or_path: str) -> Path:
-    """Resolve ``name_or_path``: an existing path, ./experiments/NAME.yaml, then the bundle."""
+    """Resolve ``name_or_path``: an existing path, ./experiments/NAME.yaml, then the bundle.
+    A bare name (no folder, no .yaml) that is none of them is "no bundled experiment of that
+    name"; only a path is "file not found"."""
     path = Path(name_or_path)
     if path.exists():
         return path
@@ -55,6 +57,11 @@ def resolve_experiment(name_or_path: str) -> Path:
         names = list(shipped)
         near = difflib.get_close_matches(name, names, n=1)
         hint = f" (did you mean {near[0]!r}?)" if near else ""
+        if name == name_or_path:
+            raise FpfmError(
+                f"{name_or_path}: no bundled experiment of that name{hint}; bundled: "
+                f"{', '.join(names)} (or give a YAML file's path)"
+            )
         raise FpfmError(
             f"{name_or_path}: file not found and no bundled experiment of that name{hint};"
             f" bundled: {', '.join(names)}"
