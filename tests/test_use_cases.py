@@ -5,6 +5,8 @@ results, and the README's Python snippets run as written."""
 from __future__ import annotations
 
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pandas as pd
@@ -141,7 +143,30 @@ def test_the_readme_python_snippets_run(tmp_path, monkeypatch):
     snippets = _readme_python()
     assert len(snippets) == 2 and "api.compare" in snippets[0] and "api.sweep" in snippets[0]
     monkeypatch.chdir(tmp_path)
-    for code in snippets:
-        exec(compile(code, "README.md", "exec"), {})  # the README's own examples
+    spaces: list[dict] = [{} for _ in snippets]
+    for code, space in zip(snippets, spaces, strict=True):
+        exec(compile(code, "README.md", "exec"), space)  # the README's own examples
     assert (tmp_path / "scratch" / "narrow_passage" / "compare.md").is_file()
     assert list((tmp_path / "scratch" / "narrow_passage").glob("sweep-*/sweep.md"))
+    # the seed from Python: api.run's seed=, and the experiment's for a RunJob
+    assert [e["seed"] for e in spaces[0]["run"].entries] == [7, 7]
+    assert spaces[1]["entry"]["seed"] == 7
+    alone = (tmp_path / "scratch" / "runs" / "fis-seed1.csv").read_bytes()
+    (kept,) = spaces[0]["run"].folder.glob("earlier/*-seed7/runs/fis-seed1.csv")  # compare's
+    assert alone == kept.read_bytes()  # seed 2020 moved api.run's seed-7 runs aside
+
+
+def test_the_controllers_doc_snippet_runs_as_a_script_from_the_repository_root(tmp_path):
+    text = (REPO / "docs" / "controllers.md").read_text(encoding="utf-8")
+    section = text[text.index("From Python, `RunJob` takes") :]
+    code = re.search(r"```python\n(.*?)```", section, flags=re.S)
+    assert code is not None
+    root = tmp_path / "root"  # stands for the repository root: examples/ in it
+    (root / "sub").mkdir(parents=True)
+    (root / "examples").symlink_to(REPO / "examples")
+    (root / "sub" / "script.py").write_text(code.group(1))
+    done = subprocess.run(
+        [sys.executable, "sub/script.py"], cwd=root, capture_output=True, text=True
+    )  # python puts sub/, not the current folder, on sys.path
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith("examples.my_controller:make go-to-target ")
