@@ -7,6 +7,7 @@ and on nothing of the others.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 from collections.abc import Callable
@@ -37,8 +38,10 @@ class ReaderMayLeave(Console):
     def on_broken_pipe(self) -> None:
         self.quiet = True
         ReaderMayLeave.closed = True
-        # what is still buffered for the pipe goes nowhere, not to a traceback at exit
-        os.dup2(os.open(os.devnull, os.O_WRONLY), self.file.fileno())
+        # what is still buffered for the pipe goes nowhere, not to a traceback at exit (a
+        # stream without a file descriptor has nothing to flush)
+        with contextlib.suppress(OSError, ValueError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), self.file.fileno())
 
 
 def exit_if_pipe_closed(*_: Any, **__: Any) -> None:
