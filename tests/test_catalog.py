@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from fpfm_cli.experiment.catalog import bundled, resolve_experiment
+from fpfm_cli.experiment.catalog import bundled, paper_text, resolve_experiment
 from fpfm_cli.runtime.errors import FpfmError
 
 PAPER = {"narrow_passage", "close_obstacles", "local_minimum_line", "local_minimum_sine"}
@@ -56,6 +56,36 @@ def test_list_shows_sections(cli):
     result = cli("list")
     assert result.exit_code == 0
     assert "narrow_passage" in result.output and "5.1" in result.output
+    assert "section 5.3, figure 13 " in result.output and "figures 13" not in result.output
+    assert "section 5.1, figures 7-9," in result.output
+
+
+@pytest.mark.parametrize(
+    ("paper", "text"),
+    [
+        ({"section": "5.3", "figures": "13"}, "section 5.3, figure 13"),
+        ({"figures": "7-9", "tables": "1-2"}, "figures 7-9, tables 1-2"),
+        ({"figures": "7, 8", "tables": 2}, "figures 7, 8, table 2"),
+    ],
+)
+def test_paper_reference_in_the_singular_before_one_item(paper, text):
+    assert paper_text(paper) == text
+
+
+def test_a_bare_unknown_name_is_no_bundled_experiment_and_a_path_is_a_missing_file(
+    cli, tmp_path, monkeypatch
+):
+    monkeypatch.chdir(tmp_path)
+    result = cli("init", "narrow_pasage")
+    assert result.exit_code == 2
+    assert result.stderr.startswith(
+        "error: narrow_pasage: no bundled experiment of that name (did you mean "
+        "'narrow_passage'?); bundled: close_obstacles, "
+    )
+    assert "file not found" not in result.stderr and not list(tmp_path.iterdir())
+    for path in ("narrow_pasage.yaml", "sub/narrow_passage.yaml"):
+        assert f"error: {path}: file not found" in cli("init", path).stderr
+    assert cli("init", "sub/narrow_passage").stderr == "error: sub/narrow_passage: file not found\n"
 
 
 def test_init_copies_and_refuses_to_overwrite(cli, tmp_path):

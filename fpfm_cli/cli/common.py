@@ -7,7 +7,9 @@ and on nothing of the others.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
@@ -15,13 +17,41 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 from rich.console import Console
 
+from fpfm_cli.runtime.text import counted
+
 if TYPE_CHECKING:
     from rich.progress import Progress
 
     from fpfm_cli.config import Experiment
 
-console = Console(soft_wrap=True)  # a long path stays whole (the terminal wraps it)
-err_console = Console(stderr=True, soft_wrap=True)
+PIPE_CLOSED = 128 + 13  # the exit code once a reader closed the output (128 + SIGPIPE)
+
+
+class ReaderMayLeave(Console):
+    """A console whose reader may go away (``fpfm run … | head -1``): from then on it prints
+    nothing and the command carries on, its work published; :func:`exit_if_pipe_closed` then
+    ends it with :data:`PIPE_CLOSED`. (rich's own reaction exits with 1 at once, inside
+    whatever was running, which discarded a run's folder.)"""
+
+    closed = False  # any console's reader left
+
+    def on_broken_pipe(self) -> None:
+        self.quiet = True
+        ReaderMayLeave.closed = True
+        # what is still buffered for the pipe goes nowhere, not to a traceback at exit (a
+        # stream without a file descriptor has nothing to flush)
+        with contextlib.suppress(OSError, ValueError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), self.file.fileno())
+
+
+def exit_if_pipe_closed(*_: Any, **__: Any) -> None:
+    """After a command that finished: exit :data:`PIPE_CLOSED` if a reader left early."""
+    if ReaderMayLeave.closed:
+        raise typer.Exit(PIPE_CLOSED)
+
+
+console = ReaderMayLeave(soft_wrap=True)  # a long path stays whole (the terminal wraps it)
+err_console = ReaderMayLeave(stderr=True, soft_wrap=True)
 
 
 def complete_experiment(incomplete: str) -> list[str]:
@@ -94,7 +124,7 @@ class Shown:
             self.header(plan)
 
     def started(self, runs: int, workers: int, steps: int) -> None:
-        self.label = f"{runs} runs on {workers} worker{'s' if workers > 1 else ''}"
+        self.label = f"{counted(runs, 'run')} on {counted(workers, 'worker')}"
         self.bar = progress_bar()
         self.bar.start()
         # until the first steps arrive: the first use after an install compiles the kernels

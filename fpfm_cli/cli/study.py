@@ -26,6 +26,7 @@ from fpfm_cli.cli.common import (
 )
 from fpfm_cli.experiment.limits import check_counts
 from fpfm_cli.runtime.errors import FpfmError, markup, user_errors
+from fpfm_cli.runtime.text import counted
 
 if TYPE_CHECKING:  # the commands import what they use: fpfm --help needs none of these
     import pandas as pd
@@ -111,6 +112,7 @@ def compare(
 ) -> None:
     """Run every controller on the same seeds; add them to the folder's traces and store;
     write compare.md/.csv."""
+    from fpfm_cli.report.compare_report import console_verdicts
     from fpfm_cli.runs.engines import chosen
     from fpfm_cli.studies.compare import compare as compare_study
     from fpfm_cli.studies.compare import names
@@ -119,8 +121,8 @@ def compare(
         exp = plan.experiment
         console.print(
             f"[bold]{markup(exp.name)}[/] from {markup(plan.source)}: {exp.n_robots} robots, "
-            f"{exp.runs} runs × {exp.steps} steps × controllers {', '.join(plan.controllers)} "
-            "(same seeds)"
+            f"{counted(exp.runs, 'run')} × {counted(exp.steps, 'step')} × controllers "
+            f"{markup(', '.join(plan.controllers))} (same seeds)"
         )
 
     with user_errors():
@@ -129,10 +131,12 @@ def compare(
         gains = None if fixed_gains is None else parse_gains(fixed_gains)
         with chosen(jobs, note=note) as engine:
             done = compare_study(file, kinds, runs, seed, gains, out, engine, Shown(header))
-    rows = done.table
-    console.print(compare_console_table(done.plan.experiment.name, rows))
+    rows, name = done.table, done.plan.experiment.name
+    console.print(compare_console_table(name, rows))
     for _, r in rows[rows["gains"] != ""].iterrows():
         console.print(f"{markup(r['label'])}: {markup(r['gains'])}")
+    for line in console_verdicts(done.frame, name):
+        console.print(markup(line))
     console.print(
         f"traces: {markup(done.folder / 'runs')}   "
         f"wrote: {markup(', '.join(map(str, done.written)))}"
