@@ -158,3 +158,13 @@ def test_import_config_loads_no_numba() -> None:
     loaded = ast.literal_eval(out.stdout)
     assert not [m for m in loaded if m.startswith("numba")]
     assert all(m.startswith("fpfm_cli.config") for m in loaded), loaded
+
+
+def test_the_tests_mirror_the_layers() -> None:
+    tests = Path(__file__).resolve().parent
+    folders = {
+        p.name for p in tests.iterdir() if p.is_dir() and p.name not in ("data", "__pycache__")
+    }
+    assert folders <= set(LAYERS) - {"interfaces"}, folders - set(LAYERS)
+    top = {p.name for p in tests.glob("test_*.py")}
+    assert top == {"test_layers.py", "test_packaging.py", "test_reference_trace.py"}, top

@@ -4,7 +4,7 @@ and the formation pictures it shows (``docs/img/formation-<shape>.png``)::
     python tools/gen_experiments_doc.py
 
 Run it after changing the schema (a field, its type, default or description) or a formation
-shape; ``tests/test_schema.py`` fails while the committed file is out of date.
+shape; ``tests/config/test_schema.py`` fails while the committed file is out of date.
 """
 
 from __future__ import annotations

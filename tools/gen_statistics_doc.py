@@ -3,7 +3,7 @@ statistics' records (``fpfm_cli/results/statistics.py``)::
 
     python tools/gen_statistics_doc.py
 
-Run it after adding or changing a statistic; ``tests/test_statistics.py`` fails while a
+Run it after adding or changing a statistic; ``tests/results/test_statistics.py`` fails while a
 committed table is out of date.
 """
 

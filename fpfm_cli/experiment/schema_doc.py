@@ -363,7 +363,7 @@ def markdown() -> str:
         "# Experiment files: every key",
         "",
         "<!-- generated from the pydantic models by `python tools/gen_experiments_doc.py`;"
-        " tests/test_schema.py checks it is current -->",
+        " tests/config/test_schema.py checks it is current -->",
         "",
         "An experiment is one YAML file. Only `name` and `reference.path` are required; every"
         " other key has the default below. `fpfm schema KEY` prints one key's entry"

@@ -21,7 +21,7 @@ from the body's surface is skipped: each of its gaps exceeds ``reach``. A projec
 move (only possible from an overlap, ``g < 0``) drops the broad phase and starts that robot
 again over every constraint. Pushing out uses ``reach`` = 0 (it only acts on ``g < 0``). The
 constraints kept are a subsequence, in the same order, of the full list, and the ones left
-out never act: the results are those of the full list, bit for bit (tests/test_contact.py).
+out never act: the results are those of the full list, bit for bit (tests/sim/test_contact.py).
 
 numba kernels without fastmath, math.* functions only: the arithmetic does not depend on the
 CPU (docs/reconstruction.md, "Contact").

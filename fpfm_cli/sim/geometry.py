@@ -469,7 +469,7 @@ def _ray_cast(
     the exact test only accepts beams within ~1e-15 rad of the edge's interval, which its
     own widened interval holds with _MARGIN to spare: the same beams hit, at the same
     inverse distances (``best`` keeps a maximum, in any order). So the blocks change which
-    misses are tested, never a bit of the result (tests/test_geometry_blocks.py)."""
+    misses are tested, never a bit of the result (tests/sim/test_geometry_blocks.py)."""
     n_rows, n_beams = angles.shape
     n_shared = len(shared)
     out = np.empty((n_rows, n_beams))

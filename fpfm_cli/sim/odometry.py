@@ -14,7 +14,7 @@ Per step of ``dt`` with the realised ``(v, ω)`` of each robot (no wheel slip):
 
 On a straight drive at speed v the heading error is a random walk (plus ``b t``), so the
 lateral error ``y_n = v dt Σ_i η_i (n − i + ½)`` has variance
-``v² gyro_noise² dt³ (n³/3 − n/12) → v² gyro_noise² t³ / 3`` (tests/test_odometry.py).
+``v² gyro_noise² dt³ (n³/3 − n/12) → v² gyro_noise² t³ / 3`` (tests/sim/test_odometry.py).
 Cosines and sines are libm's (``math``), element by element: the same bits on any CPU.
 """
 

@@ -10,7 +10,6 @@ import sys
 
 import pytest
 from conftest import MINIMAL
-from test_compare import study_app
 from typer.testing import CliRunner
 
 from fpfm_cli.experiment.loading import parse_experiment
@@ -18,6 +17,7 @@ from fpfm_cli.runs import dask_engine as cluster
 from fpfm_cli.runs.runner import RunJob
 from fpfm_cli.runtime.errors import FpfmError, Interrupted
 from fpfm_cli.studies import sweep
+from tests.analysis.test_compare import study_app
 
 pytest.importorskip("distributed")
 

@@ -9,13 +9,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from test_metrics import DT, geometry, make_trace
 
 from fpfm_cli.analysis import tables
 from fpfm_cli.config.metrics import MetricSettings
 from fpfm_cli.report.paper_report import build_report, write_index
 from fpfm_cli.results.statistics import robot_statistics
 from fpfm_cli.runtime.errors import FpfmError
+from tests.results.test_metrics import DT, geometry, make_trace
 
 STEPS = 300
 GEOMETRY = geometry(

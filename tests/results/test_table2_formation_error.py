@@ -15,7 +15,7 @@ import pytest
 
 from fpfm_cli.analysis.paper_values import load_paper_reference
 from fpfm_cli.results.metrics import error_series
-from tests.test_metrics import geometry, make_trace
+from tests.results.test_metrics import geometry, make_trace
 
 BODY = 0.21  # two TurtleBot3 Burgers touch at this centre distance
 

@@ -14,7 +14,6 @@ import pandas as pd
 import pytest
 import yaml
 from conftest import MINIMAL
-from test_compare import study_app
 from typer.testing import CliRunner
 
 from fpfm_cli.analysis import compare, stats
@@ -26,6 +25,7 @@ from fpfm_cli.results.statistics import robot_keys, run_statistics, swept
 from fpfm_cli.runtime.errors import FpfmError
 from fpfm_cli.runtime.text import number
 from fpfm_cli.studies import sweep
+from tests.analysis.test_compare import study_app
 
 TWO_POSTS = copy.deepcopy(MINIMAL) | {"world": {"obstacles": [
     {"type": "circle", "center": [1.5, 0.4], "radius": 0.1},
@@ -698,7 +698,7 @@ def test_an_undefined_metric_is_a_dash_in_the_console(study, write_yaml, tmp_pat
 
 
 def test_the_error_example_of_the_docs_is_what_fpfm_prints(study, tmp_path):
-    text = (Path(__file__).parents[1] / "docs/sweeps.md").read_text()
+    text = (Path(__file__).parents[2] / "docs/sweeps.md").read_text()
     command, printed = text.split("### Errors")[1].split("```")[1].strip().splitlines()
     result = study(*command.removeprefix("$ fpfm ").split(), "--out", tmp_path)
     assert result.exit_code == 2 and result.stderr.splitlines() == [printed]

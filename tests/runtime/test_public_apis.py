@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-PACKAGE = Path(__file__).resolve().parents[1] / "fpfm_cli"
+PACKAGE = Path(__file__).resolve().parents[2] / "fpfm_cli"
 LIBRARIES = ("numba", "llvmlite", "pandas", "pyarrow", "click", "typer", "multiprocessing")
 # names of private parts that fpfm patched or read before: never again, however reached
 FORBIDDEN = re.compile(

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fpfm_cli.report.plots import plot_pairwise_distance, plot_trajectories
-from tests.test_metrics import geometry, make_trace
+from tests.results.test_metrics import geometry, make_trace
 
 
 def _touching_trace():

@@ -42,7 +42,7 @@ def closed_pipe(
             stderr=write if both else subprocess.PIPE,
             stdin=subprocess.DEVNULL,
             cwd=cwd,
-            env=os.environ | {"PYTHONPATH": str(Path(__file__).parents[1])},
+            env=os.environ | {"PYTHONPATH": str(Path(__file__).parents[2])},
             text=True,
         )
     finally:

@@ -141,7 +141,7 @@ def _timelines(summary: dict) -> list[dict]:
         pytest.param("close_obstacles", 0.25, marks=pytest.mark.xfail(strict=True, reason=(
             "Figure 11: pairwise distances 'reduce to reach 0.2 m'; measured over 40 runs at"
             " base seeds 1-4 and 2020: mean closest pair 0.364-0.371 m (95 % upper bounds <="
-            " 0.381 m); Eq. (3) holds two robots ~0.38 m apart (tests/test_close_pairs.py)"))),
+            " 0.381 m); Eq. (3) holds two robots ~0.38 m apart (tests/sim/test_close_pairs.py)"))),
     ],
 )  # fmt: skip
 def test_formation_squeezes_then_is_regained(summaries, name, closer_than):

@@ -12,7 +12,7 @@ import pytest
 from fpfm_cli.config import Experiment
 from fpfm_cli.experiment import controllers, schema_doc
 
-DOCS = Path(__file__).resolve().parents[1] / "docs"
+DOCS = Path(__file__).resolve().parents[2] / "docs"
 
 
 def _json_paths(node: dict[str, Any], defs: dict[str, Any], prefix: tuple[str, ...]) -> dict:

@@ -17,7 +17,7 @@ from fpfm_cli.results.folder import hashed_settings, settings_hash
 from fpfm_cli.results.summary import summary_record
 from fpfm_cli.runtime.errors import FpfmError
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 EXAMPLE = "examples.my_controller:make"
 # settings_hash(expanded(load_experiment("narrow_passage"))) before controllers owned their
 # settings (the commit before it): fis and fixed runs must keep it

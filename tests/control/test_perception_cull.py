@@ -1,5 +1,5 @@
 """Perception's angular cull of the neighbour test and its skip of +inf beams change no bit:
-checked against the direct computation of tests/test_perception_bounds.py (every beam's
+checked against the direct computation of tests/control/test_perception_bounds.py (every beam's
 direction and distance), where the cull decides: beams at a neighbour's range all round it,
 headings far from [-π, π], scans that see nothing but the neighbours."""
 
@@ -8,9 +8,9 @@ from __future__ import annotations
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from test_perception_bounds import ANGLES, JUMP, R_OBS, REACH, direct, random_case
 
 from fpfm_cli.control.perception import perceive
+from tests.control.test_perception_bounds import ANGLES, JUMP, R_OBS, REACH, direct, random_case
 
 
 def check(pose, scan_pose, scan, view, model):  # type: ignore[no-untyped-def]

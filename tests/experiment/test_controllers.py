@@ -26,7 +26,7 @@ from fpfm_cli.runs import runner
 from fpfm_cli.runs.engines import Pool
 from fpfm_cli.runtime.errors import FpfmError
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 EXAMPLE = "examples.my_controller:make"
 
 

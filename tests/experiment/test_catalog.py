@@ -13,7 +13,7 @@ from fpfm_cli.experiment.catalog import bundled, paper_text, resolve_experiment
 from fpfm_cli.runtime.errors import FpfmError
 
 PAPER = {"narrow_passage", "close_obstacles", "local_minimum_line", "local_minimum_sine"}
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 def fpfm(*args: str, cwd: Path) -> subprocess.CompletedProcess:

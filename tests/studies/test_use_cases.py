@@ -19,7 +19,7 @@ from fpfm_cli.runs import engines
 from fpfm_cli.runs.runner import RunJob
 from fpfm_cli.runtime.errors import FpfmError
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 PROVENANCE = ("written", "code")  # store columns: when and by which code digest
 
 

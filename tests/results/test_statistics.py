@@ -21,7 +21,7 @@ from fpfm_cli.results import folder, statistics, statistics_doc, store
 from fpfm_cli.results.folder import REBUILD, load_store
 
 SHORT = MINIMAL | {"duration": 1.0, "runs": 1}
-DOCS = Path(__file__).parents[1] / "docs"
+DOCS = Path(__file__).parents[2] / "docs"
 
 # fpfm's CLI with one statistic more: its record added to the registry before any other module
 # of fpfm reads it, as a record in statistics.py would be. Its function is independent of

@@ -9,11 +9,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_report import GEOMETRY, synthetic_run
 
 from fpfm_cli.config.metrics import MetricSettings
 from fpfm_cli.report.paper_report import build_report
 from fpfm_cli.results.statistics import robot_statistics
+from tests.report.test_report import GEOMETRY, synthetic_run
 
 
 def experiment(folder: Path, runs: int) -> Path:
