@@ -1,8 +1,8 @@
 """What every command shares: the consoles, argument types, input checks, loading an
 experiment, and a study's progress as a bar (:class:`Shown`).
 
-Each command group (``cli``, ``study_cli``, ``fis_cli``, ``media_cli``) builds on this module
-and on nothing of the others.
+Each command group (``app``, ``study``, ``fis``, ``media``, ``tune``) builds on this module and
+on nothing of the others.
 """
 
 from __future__ import annotations
@@ -128,7 +128,7 @@ class Shown:
         self.bar = progress_bar()
         self.bar.start()
         # until the first steps arrive: the first use after an install compiles the kernels
-        starting = f"{self.label}: starting (first use compiles, ~30 s)"
+        starting = f"{self.label}: starting (the first use after an install compiles, ~40 s)"
         self.task = self.bar.add_task(starting, total=steps)
 
     def stepped(self, n: int) -> None:
