@@ -10,6 +10,11 @@ import yaml
 from hypothesis import settings
 from typer.testing import CliRunner
 
+from fpfm_cli.runtime.kernels import configure_numba
+
+# numba's environment as fpfm's first kernel call sets it, before a test module imports numba
+configure_numba()
+
 # The first call of a numba kernel compiles it (seconds on a fresh install): no deadlines.
 settings.register_profile("fpfm", deadline=None)
 settings.load_profile("fpfm")

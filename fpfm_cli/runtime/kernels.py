@@ -15,6 +15,7 @@ run as the Python they are written in instead.
 from __future__ import annotations
 
 import functools
+import hashlib
 import os
 import stat
 import sys
@@ -51,6 +52,7 @@ class Kernel:
 _DECLARED: list[Kernel] = []
 _njit: Callable[..., Any] | None = None  # numba.njit once numba is imported
 _interpreting = False
+_configured = False  # configure_numba ran
 
 
 @contextmanager
@@ -118,19 +120,22 @@ def private(directory: Path) -> bool:
     return stat.S_ISDIR(info.st_mode) and mine and not info.st_mode & 0o022 and _writable(directory)
 
 
-def _cache_fallback() -> Path | None:
-    """numba caches the compiled kernels in ``__pycache__`` next to the sources, else in the
-    user's cache directory, and cannot cache if neither is writable (a read-only install and
-    home): then ``fpfm-numba-cache-<uid>`` in the temporary directory if it is private to this
-    user, else a fresh private one. A ``NUMBA_CACHE_DIR`` that cannot be written falls back
-    the same way, with one warning. None: numba's own choice will do."""
+def _cache_root() -> Path:
+    """Where fpfm's kernel caches live: a writable ``NUMBA_CACHE_DIR``, else ``__pycache__``
+    in the package, else the user's cache (``~/.cache/numba``), else (a read-only install and
+    home) ``fpfm-numba-cache-<uid>`` in the temporary directory if it is private to this user,
+    else a fresh private one. A ``NUMBA_CACHE_DIR`` that cannot be written falls back the same
+    way, with one warning."""
     given = os.environ.get("NUMBA_CACHE_DIR")
     if given and _writable(Path(given)):
-        return None
-    in_tree = [PACKAGE / sub / "__pycache__" for sub in KERNEL_PACKAGES]
-    user = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "numba"
-    if not given and (all(_writable(d) for d in in_tree) or _writable(user)):
-        return None
+        return Path(given)
+    if not given:
+        for candidate in (
+            PACKAGE / "__pycache__",
+            Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "numba",
+        ):
+            if _writable(candidate):
+                return candidate
     user_id = os.getuid() if hasattr(os, "getuid") else os.getpid()
     fallback = Path(tempfile.gettempdir()) / f"fpfm-numba-cache-{user_id}"
     if not private(fallback):
@@ -144,12 +149,42 @@ def _cache_fallback() -> Path | None:
     return fallback
 
 
+def sources_digest() -> str:
+    """16 hex digits naming the kernels' code: every source of ``sim/`` and ``control/``, this
+    module, numba's version and the SVML setting. numba's cache checks only a kernel's own
+    file, while a kernel carries the machine code of the kernels it calls from other files:
+    keying the cache folder by all of them never loads a kernel built from other sources."""
+    from importlib.metadata import version
+
+    digest = hashlib.sha256()
+    sources = [PACKAGE / "runtime" / "kernels.py"]
+    sources += sorted(p for sub in KERNEL_PACKAGES for p in (PACKAGE / sub).glob("*.py"))
+    for path in sources:
+        digest.update(path.relative_to(PACKAGE).as_posix().encode() + b"\0" + path.read_bytes())
+    for part in (version("numba"), os.environ.get("NUMBA_DISABLE_INTEL_SVML", "")):
+        digest.update(b"\0" + part.encode())
+    return digest.hexdigest()[:16]
+
+
 def configure_numba() -> None:
     """numba's environment for fpfm's kernels, set before numba is imported (numba reads it
-    then; an earlier import of numba keeps its own): a writable cache (:func:`_cache_fallback`)
-    and the same bits on any x86-64 CPU, numba never vectorising math calls with Intel's SVML
-    (when ``icc_rt`` is installed), whose rounding differs from libm's."""
-    fallback = _cache_fallback()
-    if fallback is not None:
-        os.environ["NUMBA_CACHE_DIR"] = str(fallback)
+    then): the same bits on any x86-64 CPU, numba never vectorising math calls with Intel's
+    SVML (when ``icc_rt`` is installed), whose rounding differs from libm's; and the cache in
+    a folder of its own for these sources (:func:`sources_digest`) under :func:`_cache_root`.
+    numba imported before (by a notebook or another library) keeps the settings it read; then
+    one warning says so. Called once, by the first kernel call (or earlier by a program that
+    imports numba itself, as the tests do)."""
+    global _configured
+    if _configured:
+        return
+    _configured = True
     os.environ.setdefault("NUMBA_DISABLE_INTEL_SVML", "1")
+    if "numba" in sys.modules:
+        print(
+            "fpfm: warning: numba was imported before fpfm's kernels: its cache folder and "
+            "SVML setting are numba's own (import fpfm_cli first, or set "
+            "NUMBA_DISABLE_INTEL_SVML=1 before numba, for the CLI's bits)",
+            file=sys.stderr,
+        )
+        return
+    os.environ["NUMBA_CACHE_DIR"] = str(_cache_root() / f"fpfm-kernels-{sources_digest()}")

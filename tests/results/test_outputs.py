@@ -190,5 +190,34 @@ def test_unwritable_numba_cache_dir_falls_back_with_one_warning(tmp_path: Path) 
     )
     assert done.returncode == 0
     assert done.stderr.count("warning") == 1 and "is not writable" in done.stderr
-    fallback = Path(done.stdout.strip())
+    cache = Path(done.stdout.strip())  # the fallback's folder for these kernel sources
+    fallback = cache.parent
+    assert cache.name.startswith("fpfm-kernels-")
     assert fallback.parent == tmp_path and fallback.stat().st_mode & 0o777 == 0o700
+
+
+def test_the_kernel_cache_folder_is_keyed_by_every_kernel_source(
+    tmp_path: Path, monkeypatch
+) -> None:
+    """numba's cache checks only a kernel's own file, but a kernel carries the code of the
+    kernels it calls from other files: an edit of any of them must name another folder."""
+    import shutil
+
+    from fpfm_cli.runtime import kernels
+
+    package = tmp_path / "fpfm_cli"
+    for sub in kernels.KERNEL_PACKAGES:
+        shutil.copytree(kernels.PACKAGE / sub, package / sub)
+    (package / "runtime").mkdir()
+    shutil.copy(kernels.PACKAGE / "runtime" / "kernels.py", package / "runtime")
+    monkeypatch.setattr(kernels, "PACKAGE", package)
+    before = kernels.sources_digest()
+    callee = package / "sim" / "geometry.py"  # called by lidar.py's and contact.py's kernels
+    callee.write_text(callee.read_text() + "\n# an edit\n")
+    assert kernels.sources_digest() != before
+    monkeypatch.setenv("NUMBA_DISABLE_INTEL_SVML", "0")
+    assert kernels.sources_digest() not in (before,)
+    out = subprocess.run(
+        [sys.executable, "-c", FIRST_KERNEL_CALL], capture_output=True, text=True, check=True
+    )
+    assert Path(out.stdout.strip()).name.startswith("fpfm-kernels-")
