@@ -227,7 +227,8 @@ def validate(
         if resolved:
             data = resolved_dict(exp)
             text = json.dumps(data, indent=2) if as_json else yaml.safe_dump(data, sort_keys=False)
-            if not as_json and data["controller"]["fis"] is None:
+            derived = "fis" in data["controller"] and data["controller"]["fis"] is None
+            if not as_json and derived:  # a potential-field controller in force
                 text = (
                     f"# controller.fis: derived from formation.r_form, controller.r_tar and"
                     f" controller.r_obs (fpfm fis show {file} prints it)\n"

@@ -452,6 +452,20 @@ def _bound(exp: Experiment, source: str) -> None:
     limits.check_run(source, exp)
 
 
+def with_controllers(exp: Experiment, kinds: Sequence[str]) -> Experiment:
+    """``exp`` (an experiment already loaded) to be run by the controllers ``kinds``: their
+    settings checked (the defaults for keys it lacks) and recorded as the ones in force, as
+    :func:`parse_experiment` does for a file (what summary.json and the settings hash hold)."""
+    for kind in kinds:
+        try:
+            controllers.settings_of(exp, kind)
+        except ValidationError as exc:
+            raise FpfmError(validation_lines(f"controller {kind}", exc, ("controller",))) from None
+    copy = exp.model_copy()
+    copy._in_force = tuple(kinds)
+    return copy
+
+
 def load_experiment(name_or_path: str | Path, kinds: Sequence[str] = ()) -> Experiment:
     """Load and validate an experiment YAML (a path, or a bundled experiment's name) for the
     controllers ``kinds`` (none: its ``controller.kind``; :func:`parse_experiment`)."""

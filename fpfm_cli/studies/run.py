@@ -18,7 +18,7 @@ from fpfm_cli.experiment import controllers
 from fpfm_cli.experiment.catalog import resolve_experiment
 from fpfm_cli.experiment.controllers import Kind
 from fpfm_cli.experiment.limits import check_command, check_counts
-from fpfm_cli.experiment.loading import parse_experiment, read_yaml
+from fpfm_cli.experiment.loading import parse_experiment, read_yaml, with_controllers
 from fpfm_cli.runs import engines
 from fpfm_cli.runs.engines import Engine, Entry, Progress, Silent
 from fpfm_cli.runs.runner import RunJob
@@ -36,10 +36,10 @@ def load(
     from: the file, or ``source`` (default :data:`FROM_PYTHON`) for an object. ``kinds``: the
     controllers that will run (the settings of those given by name are valid under
     ``controller:``)."""
-    if isinstance(experiment, Experiment):
-        return source or FROM_PYTHON, experiment
-    path = resolve_experiment(str(experiment))
     named = [k for k in kinds if isinstance(k, str)]  # an entry or factory object brings none
+    if isinstance(experiment, Experiment):
+        return source or FROM_PYTHON, with_controllers(experiment, named) if named else experiment
+    path = resolve_experiment(str(experiment))
     return str(path), parse_experiment(read_yaml(path), str(path), named)
 
 

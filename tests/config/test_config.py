@@ -188,3 +188,18 @@ def test_every_bundled_experiment_validates(cli):
     result = cli("validate", *names)
     assert result.exit_code == 0, result.output
     assert result.output.count("OK") == len(names)
+
+
+def test_resolved_of_a_controller_of_your_own_prints_its_settings(cli, write_yaml) -> None:
+    path = write_yaml(
+        {
+            "name": "mine",
+            "duration": 5.0,
+            "reference": {"path": {"type": "line", "start": [0, 0], "end": [2, 0]}, "speed": 0.1},
+            "controller": {"kind": "examples.my_controller:make"},
+        }
+    )
+    result = cli("validate", path, "--resolved")
+    assert result.exit_code == 0, result.output  # a KeyError traceback before
+    controller = yaml.safe_load(result.stdout)["controller"]
+    assert controller == {"kind": "examples.my_controller:make", "avoid_distance": 0.3}

@@ -170,3 +170,21 @@ def test_the_controllers_doc_snippet_runs_as_a_script_from_the_repository_root(t
     )  # python puts sub/, not the current folder, on sys.path
     assert done.returncode == 0, done.stderr
     assert done.stdout.startswith("examples.my_controller:make go-to-target ")
+
+
+def test_an_experiment_object_records_the_settings_of_the_controller_that_runs(
+    tmp_path: Path, write_yaml
+) -> None:
+    """Loaded for a controller of your own, then run with fis from Python: summary.json and the
+    settings hash hold the potential field's settings, as `fpfm run --controller fis` does."""
+    from fpfm_cli.experiment.loading import load_experiment
+    from fpfm_cli.results.folder import settings_hash, summary_settings
+
+    path = write_yaml(MINIMAL | {"runs": 1, "controller": {"kind": "examples.my_controller:make"}})
+    exp = load_experiment(path)
+    done = api.run(exp, controller="fis", out=tmp_path / "py", engine=engines.Inline())
+    summary = yaml.safe_load((done.folder / "summary.json").read_text())
+    assert {"r_obs", "gains"} <= set(summary["settings"]["controller"]) and "fis" in summary
+    cli = api.run(path, controller="fis", out=tmp_path / "cli", engine=engines.Inline())
+    cli_summary = yaml.safe_load((cli.folder / "summary.json").read_text())
+    assert settings_hash(summary_settings(summary)) == settings_hash(summary_settings(cli_summary))
