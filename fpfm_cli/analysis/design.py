@@ -143,9 +143,10 @@ def look(
     The boundary ``c`` (on the normal scale, two-sided) gives each one-sided test the nominal
     level ``1 − Φ(c)``, converted to Student's t with ``n − 1`` degrees of freedom:
 
-    - **supported**: the mean difference is significantly favourable (> 0);
-    - **not supported**: significantly unfavourable (< 0), or equivalent: significantly
-      inside (−δ, +δ) by both one-sided tests (TOST);
+    - **not supported**: equivalent, significantly inside (−δ, +δ) by both one-sided tests
+      (TOST: a difference too small to matter, whatever its sign; decided first, as
+      docs/statistics.md's "the same"), or significantly unfavourable (< 0);
+    - **supported**: otherwise, the mean difference significantly favourable (> 0);
     - **inconclusive**: otherwise — continue to the next block, or, at the last look, stop
       without a decision.
     """
@@ -165,10 +166,10 @@ def look(
         return shift / se
 
     better, above, below = t_of(mean), t_of(mean + margin), t_of(margin - mean)
-    if better >= critical:
-        decision = "supported"
-    elif -better >= critical or min(above, below) >= critical:
+    if min(above, below) >= critical or -better >= critical:
         decision = "not supported"
+    elif better >= critical:
+        decision = "supported"
     else:
         decision = "inconclusive"
     return Look(n, mean, better, (above, below), critical, decision)
@@ -198,12 +199,14 @@ def sequential(
 
 def holm(p_values: Sequence[float]) -> np.ndarray:
     """Holm's step-down adjusted p-values (in the given order): with ``p_(1) ≤ … ≤ p_(m)``,
-    ``p̃_(i) = max_{j ≤ i} min(1, (m − j + 1) p_(j))``; reject where ``p̃ ≤ α``."""
+    ``p̃_(i) = max_{j ≤ i} min(1, (m − j + 1) p_(j))``; reject where ``p̃ ≤ α``. An undefined
+    p-value (NaN: a test that could not be made) is not one of the ``m`` tests and stays NaN."""
     p = np.asarray(p_values, dtype=float)
-    m = len(p)
-    order = np.argsort(p, kind="stable")
+    adjusted = np.full(len(p), np.nan)
+    made = np.flatnonzero(~np.isnan(p))
+    m = len(made)
+    order = made[np.argsort(p[made], kind="stable")]
     scaled = np.minimum(1.0, (m - np.arange(m)) * p[order])
-    adjusted = np.empty(m)
     adjusted[order] = np.maximum.accumulate(scaled)
     return adjusted
 

@@ -137,3 +137,16 @@ def test_the_design_keeps_its_level_under_the_null() -> None:
         for _ in range(2000)
     )
     assert supported / 2000 < 0.025 + 3 * math.sqrt(0.025 * 0.975 / 2000)
+
+
+def test_an_equivalent_difference_is_not_supported_however_significant() -> None:
+    """docs/statistics.md: "the same" (inside ±δ) decides first, whatever the difference."""
+    rng = np.random.default_rng(3)
+    differences = 0.002 + 0.0005 * rng.standard_normal(40)  # > 0 at t ~ 25, yet |d| << δ
+    assert design.look(differences, margin=0.01, boundary=2.0).decision == "not supported"
+
+
+def test_holm_leaves_an_undefined_test_out_of_m() -> None:
+    adjusted = design.holm([float("nan"), 0.01, 0.04])
+    assert np.isnan(adjusted[0])
+    np.testing.assert_allclose(adjusted[1:], [0.02, 0.04])
