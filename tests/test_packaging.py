@@ -19,3 +19,22 @@ def test_every_subpackage_is_listed_in_pyproject():
         if "__pycache__" not in init.parts
     }
     assert found <= listed, f"missing from [tool.setuptools] packages: {sorted(found - listed)}"
+
+
+def test_runs_write_where_git_ignores_and_commit_nothing_there():
+    """Following the README in a clone (fpfm run, fpfm report -> reports/) leaves git status
+    clean: reports/ is ignored and holds no tracked file; the example results are docs/results/."""
+    import shutil
+    import subprocess
+
+    import pytest
+
+    if shutil.which("git") is None or not (ROOT / ".git").exists():
+        pytest.skip("not a git checkout")
+    git = ["git", "-C", str(ROOT)]
+    for path in ("reports/narrow_passage/summary.json", "reports/index.md", "reports/x/runs/a.csv"):
+        assert subprocess.run([*git, "check-ignore", "-q", path]).returncode == 0, path
+    tracked = subprocess.run([*git, "ls-files", "reports"], capture_output=True, text=True)
+    assert tracked.stdout == ""
+    example = subprocess.run([*git, "ls-files", "docs/results"], capture_output=True, text=True)
+    assert "docs/results/narrow_passage/report.md" in example.stdout.split()

@@ -1,45 +1,59 @@
 #!/usr/bin/env bash
-# Regenerate every number the README and reports/ quote, with the commands the README prints
-# next to them. About 15-25 minutes on 2 cores. Run from the repository root.
+# Regenerate every number the README quotes, with the commands the README prints next to them,
+# into docs/results/ (the committed example results; runs of your own go to reports/).
+# About 15-25 minutes on 2 cores. Run from the repository root; FPFM_RESULTS=DIR writes elsewhere.
 set -euo pipefail
+R="${FPFM_RESULTS:-docs/results}"
 EXPERIMENTS="narrow_passage close_obstacles local_minimum_line local_minimum_sine"
 log() { printf '\n== %s  (%s)\n' "$*" "$(date +%T)"; }
+mkdir -p "$R"
+{
+  echo "# Where these results were made"
+  echo
+  echo "- date: $(date -u +%Y-%m-%dT%H:%MZ)"
+  echo "- machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs)"
+  echo "- fpfm: $(fpfm --version | head -1), $(python --version)"
+  echo "- load average at the start: $(cut -d' ' -f1-3 /proc/loadavg)"
+} > "$R/MACHINE.md"
+start=$SECONDS
 
-log "FIS against fixed gains, 20 paired runs each -> reports/<e>/compare.*, reports/compare_overview.md"
-for e in $EXPERIMENTS; do fpfm compare "$e" --jobs 2; done
-log "Tables 1-2 and figures -> reports/narrow_passage/report.md"
-fpfm report narrow_passage
+log "FIS against fixed gains, 20 paired runs each -> $R/<e>/compare.*, $R/compare_overview.md"
+for e in $EXPERIMENTS; do fpfm compare "$e" --jobs 2 --out "$R"; done
+log "Tables 1-2 and figures -> $R/narrow_passage/report.md"
+fpfm report narrow_passage --reports "$R"
 
-log "The same with grouped perception -> reports/grouped/"
-mkdir -p reports/grouped-yaml
+log "The same with grouped perception -> $R/grouped/"
+mkdir -p "$R/grouped-yaml"
 for e in $EXPERIMENTS; do
-  fpfm validate "$e" --resolved > "reports/grouped-yaml/$e.yaml"
-  python - "reports/grouped-yaml/$e.yaml" <<'PY'
+  fpfm validate "$e" --resolved > "$R/grouped-yaml/$e.yaml"
+  python - "$R/grouped-yaml/$e.yaml" <<'PY'
 import sys, yaml
 path = sys.argv[1]
 data = yaml.safe_load(open(path))
 data.setdefault("controller", {}).setdefault("perception", {})["model"] = "grouped"
 yaml.safe_dump(data, open(path, "w"), sort_keys=False)
 PY
-  fpfm compare "reports/grouped-yaml/$e.yaml" --jobs 2 --out reports/grouped
+  fpfm compare "$R/grouped-yaml/$e.yaml" --jobs 2 --out "$R/grouped"
 done
 
-log "Naive fixed gains 0.5/0.5/0.5 -> reports/naive/"
-for e in $EXPERIMENTS; do fpfm compare "$e" --jobs 2 --fixed-gains 0.5,0.5,0.5 --out reports/naive; done
+log "Naive fixed gains 0.5/0.5/0.5 -> $R/naive/"
+for e in $EXPERIMENTS; do fpfm compare "$e" --jobs 2 --fixed-gains 0.5,0.5,0.5 --out "$R/naive"; done
 
-log "Eq. (3)'s jump: blend sweep -> reports/blend/"
-fpfm sweep narrow_passage --runs 20 --jobs 2 --vary controller.blend=0,0.05,0.1,0.2 --out reports/blend
+log "Eq. (3)'s jump: blend sweep -> $R/blend/"
+fpfm sweep narrow_passage --runs 20 --jobs 2 --vary controller.blend=0,0.05,0.1,0.2 --out "$R/blend"
 
-log "Geometry of the narrow passage -> reports/narrow_passage/sweep-wall_y-controller.r_obs/"
-fpfm sweep narrow_passage --jobs 2 --vary controller.r_obs=0.15:0.35:5 \
+log "Geometry of the narrow passage -> $R/narrow_passage/sweep-wall_y-controller.r_obs/"
+fpfm sweep narrow_passage --jobs 2 --out "$R" --vary controller.r_obs=0.15:0.35:5 \
     --vary 'wall_y:world.obstacles[0].center[1]&-world.obstacles[1].center[1]=0.45:0.65:5'
 
-log "WLAN delay and loss -> reports/<e>/sweep-comms.delay-comms.drop/"
+log "WLAN delay and loss -> $R/<e>/sweep-comms.delay-comms.drop/"
 for e in $EXPERIMENTS; do
-  fpfm sweep "$e" --runs 10 --jobs 2 --vary comms.delay=0,0.1,0.2,0.5 --vary comms.drop=0,0.1
+  fpfm sweep "$e" --runs 10 --jobs 2 --out "$R" --vary comms.delay=0,0.1,0.2,0.5 --vary comms.drop=0,0.1
 done
 
-log "The README's replay -> reports/narrow_passage/animations/fis-seed1.gif (docs/animate.md)"
-fpfm animate reports/narrow_passage --width 640 --speed 5 --show forces \
-    --out reports/narrow_passage/animations/fis-seed1.gif
+log "The README's replay -> $R/narrow_passage/animations/fis-seed1.gif (docs/animate.md)"
+fpfm animate "$R/narrow_passage" --width 640 --speed 5 --show forces \
+    --out "$R/narrow_passage/animations/fis-seed1.gif"
+echo "- wall time of this script: $(( (SECONDS - start) / 60 )) min $(( (SECONDS - start) % 60 )) s" \
+  >> "$R/MACHINE.md"
 log done
