@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Regenerate every number the README quotes, with the commands the README prints next to them,
 # into docs/results/ (the committed example results; runs of your own go to reports/).
-# About 15-25 minutes on 2 cores. Run from the repository root; FPFM_RESULTS=DIR writes elsewhere.
+# About 6 minutes on 2 cores (docs/results/MACHINE.md). Run from the repository root;
+# FPFM_RESULTS=DIR writes elsewhere.
 set -euo pipefail
 R="${FPFM_RESULTS:-docs/results}"
 EXPERIMENTS="narrow_passage close_obstacles local_minimum_line local_minimum_sine"
