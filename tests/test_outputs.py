@@ -13,7 +13,14 @@ import yaml
 from conftest import MINIMAL
 
 from fpfm_cli import _private
-from fpfm_cli.results.transaction import FolderLock, Staged, locked, recover, transaction
+from fpfm_cli.results.transaction import (
+    FolderLock,
+    Staged,
+    locked,
+    mark,
+    recover,
+    transaction,
+)
 from fpfm_cli.runtime.errors import FpfmError
 
 
@@ -66,6 +73,8 @@ def test_recovery_from_a_crash_between_the_two_renames(tmp_path: Path) -> None:
     staging = Staged(folder).path
     (staging / "sweep-x").mkdir(parents=True)  # carried over before the crash
     (staging / "sweep-x" / "sweep.md").write_text("sweep")
+    mark(old)  # both made by fpfm (the old version was a published folder)
+    mark(staging)
     recover(folder)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["exp"]
     assert (folder / "runs" / "a.csv").read_text() == "old"

@@ -394,16 +394,16 @@ def init(
 ) -> None:
     """Copy a bundled experiment into DIRECTORY to edit it."""
     from fpfm_cli.experiment.catalog import bundled, resolve_experiment
+    from fpfm_cli.runtime.files import atomic_write_text
 
     with user_errors():
         key = Path(name).name.removesuffix(".yaml")
         shipped = bundled()
         source = shipped.get(key) or resolve_experiment(f"{key}.yaml")
         dest = directory / f"{key}.yaml"
-        if dest.exists() and not force:
+        if os.path.lexists(dest) and not force:  # a dangling link too: never followed
             raise FpfmError(f"{dest}: already exists (use --force to overwrite)")
-        directory.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(source, dest)
+        atomic_write_text(dest, source.read_text(encoding="utf-8"))  # replaces a link itself
     console.print(f"wrote {markup(dest)}; edit it, then: fpfm run {markup(dest)}")
 
 

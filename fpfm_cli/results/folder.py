@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -49,6 +50,7 @@ KINDS: dict[str, str] = (
 )
 COLUMNS = tuple(KINDS)
 FORMAT_KEY, FORMAT = "fpfm_store_format", 1  # results.parquet's metadata: its columns' version
+HASH = re.compile(r"^[0-9a-f]{12}$")  # settings_hash's 12 hex digits: a store's settings value
 UNHASHED = (("runs",), ("seed",), ("description",), ("paper",), ("controller", "kind"))
 
 
@@ -101,6 +103,8 @@ class Store:
     def settings(self, name: str) -> dict[str, Any]:
         """The hashed_settings of hash ``name`` (``settings/<name>.yaml``); :class:`FpfmError`
         naming the file if it cannot be read."""
+        if not HASH.match(name):
+            raise FpfmError(problem(str(self.root), "settings", "a settings hash", name))
         source = self.root / SETTINGS / f"{name}.yaml"
         expected = "the settings of a stored hash"
         try:
@@ -145,7 +149,10 @@ def store_table(folder: Path) -> pa.Table | None:
         expected = f"the columns of store format {FORMAT} (docs/results.md)"
         raise FpfmError(problem(str(path), "columns", expected, "; ".join(wrong)) + REBUILD)
     table = _with_every_statistic(table)
-    for name in sorted(set(table["settings"].to_pylist())):
+    for name in sorted(set(table["settings"].to_pylist()), key=str):
+        if not isinstance(name, str) or not HASH.match(name):  # a value, never a path
+            expected = "settings hashes of 12 hex digits (docs/results.md)"
+            raise FpfmError(problem(str(path), "settings", expected, name) + REBUILD)
         source = root / SETTINGS / f"{name}.yaml"
         if not source.is_file():
             raise FpfmError(

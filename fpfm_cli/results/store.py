@@ -422,7 +422,7 @@ def append_runs(
     ]
     staged = Staged(target)
     try:
-        staged.path.mkdir(parents=True)
+        staged.make()
         _write_store(target, staged.path, folder, new, list(settings.values()))
         staged.publish()
     finally:

@@ -9,6 +9,14 @@ sub-folders of the previous ``P/NAME`` other than ``runs/``, ``store/`` and ``ea
 which is then exchanged with ``P/NAME`` in one ``renameat2`` call (two renames where the
 system has none), and the previous version is deleted. SIGINT and
 SIGTERM are held back during the publication. See docs/outputs.md.
+
+No link is followed and nothing of another user is touched: the folder, its lock and its
+debris must be the user's own and no symbolic link (:func:`own`, else one line); the lock is
+opened with ``O_NOFOLLOW``; every folder a transaction leaves beside ``P/NAME`` holds
+:data:`MARK` (a staging folder from its creation, a previous version from just before the
+exchange; the published folder loses it), and recovery moves or deletes only debris that
+holds it (an empty folder of the user's is removed too: a staging folder cut before its mark
+was written).
 """
 
 from __future__ import annotations
@@ -18,6 +26,7 @@ import errno
 import fcntl
 import os
 import shutil
+import stat
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -31,10 +40,84 @@ REPLACED = frozenset({"runs", "store", "earlier"})
 SHARED_WAIT = 30.0  # s a writer of a file shared by all experiments (index.md) waits for it
 _RENAME_EXCHANGE = 2
 _AT_FDCWD = -100
+MARK = ".fpfm-folder"  # in every folder a transaction makes: recovery touches only these
+MARK_TEXT = "made by fpfm's folder transaction (docs/outputs.md); recovery moves only these\n"
+
+
+def own(path: Path, what: str) -> os.stat_result | None:
+    """``path``'s lstat if it exists, is no symbolic link and is the user's own, None if it
+    does not exist; else :class:`FpfmError` saying which (fpfm never follows, moves or writes
+    another user's entry)."""
+    try:
+        found = os.lstat(path)
+    except FileNotFoundError:
+        return None
+    if stat.S_ISLNK(found.st_mode):
+        raise FpfmError(
+            f"{path}: {what} is a symbolic link; fpfm follows none where it writes "
+            "(remove it or choose another --out)"
+        )
+    if found.st_uid != os.geteuid():
+        raise FpfmError(
+            f"{path}: {what} belongs to user id {found.st_uid}, not to you; fpfm writes only "
+            "entries of its own (remove it or choose another --out)"
+        )
+    return found
 
 
 def _debris(folder: Path, kind: str) -> list[Path]:
-    return sorted(folder.parent.glob(f".{folder.name}.{kind}-*"))
+    """The entries ``.NAME.<kind>-*`` beside ``folder``, each checked by :func:`own`."""
+    found = sorted(folder.parent.glob(f".{folder.name}.{kind}-*"))
+    for path in found:
+        entry = own(path, "the debris of an interrupted fpfm command")
+        if entry is not None and not stat.S_ISDIR(entry.st_mode):
+            raise FpfmError(
+                f"{path}: expected the debris folder of an interrupted fpfm command, found a "
+                "file (remove it)"
+            )
+    return found
+
+
+def marked(folder: Path) -> bool:
+    """Whether ``folder`` holds :data:`MARK` as a file of the user's own (fpfm made it)."""
+    try:
+        found = os.lstat(folder / MARK)
+    except (FileNotFoundError, NotADirectoryError):
+        return False
+    return stat.S_ISREG(found.st_mode) and found.st_uid == os.geteuid()
+
+
+def mark(folder: Path) -> None:
+    """Write :data:`MARK` into ``folder`` (exclusively: no link followed) unless it holds it."""
+    if marked(folder):
+        return
+    fd = os.open(folder / MARK, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644)
+    try:
+        os.write(fd, MARK_TEXT.encode())
+    finally:
+        os.close(fd)
+
+
+def _unmark(folder: Path) -> None:
+    """Remove :data:`MARK` from a published folder (a crash may leave it: harmless)."""
+    (folder / MARK).unlink(missing_ok=True)
+
+
+def _open_lock(path: Path) -> int:
+    """The lock file, opened without following a link; :class:`FpfmError` for another
+    user's file, a link or anything but a regular file."""
+    own(path, "the lock file")
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            own(path, "the lock file")  # a link planted meanwhile: refused in its words
+        raise
+    found = os.fstat(fd)
+    if not stat.S_ISREG(found.st_mode) or found.st_uid != os.geteuid():
+        os.close(fd)
+        raise FpfmError(f"{path}: expected a lock file of your own, found another kind of file")
+    return fd
 
 
 class FolderLock:
@@ -49,9 +132,10 @@ class FolderLock:
         """Take the lock (trying again for up to ``wait`` seconds while another process holds
         it), or raise :class:`FpfmError` naming the process that holds it."""
         deadline = time.monotonic() + wait
+        own(self.folder, "the output")
         try:
             self.folder.parent.mkdir(parents=True, exist_ok=True)
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            fd = _open_lock(self.path)
         except PermissionError:
             raise FpfmError(
                 f"{self.folder.parent}: folder is not writable (choose another --out)"
@@ -72,13 +156,13 @@ class FolderLock:
                     f"{self.path}); wait for it to finish or choose another --out"
                 ) from None
             try:
-                same = os.fstat(fd).st_ino == os.stat(self.path).st_ino
+                same = os.fstat(fd).st_ino == os.lstat(self.path).st_ino
             except FileNotFoundError:  # its owner released (and unlinked) it meanwhile
                 same = False
             if same:
                 break
             os.close(fd)
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            fd = _open_lock(self.path)
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
         self._fd = fd
@@ -108,11 +192,24 @@ def recover(folder: Path) -> None:
     """Undo what an interrupted command left beside ``folder`` (call holding its lock).
 
     A previous version whose replacement never arrived is restored; sub-folders that were
-    on their way into a new version go back into ``folder``; the rest is deleted.
+    on their way into a new version go back into ``folder``; the rest is deleted. Only debris
+    fpfm made (:func:`marked`) is moved or deleted; an empty folder is removed; any other
+    entry is refused in one line (:func:`own`, or here).
     """
+    own(folder, "the output")
+    for debris in _debris(folder, "old") + _debris(folder, "staging"):
+        if not marked(debris):
+            try:
+                os.rmdir(debris)  # cut before its mark was written: empty
+            except OSError:
+                raise FpfmError(
+                    f"{debris}: expected the debris of an fpfm command (holding {MARK}), found "
+                    "a folder fpfm did not make; move it away"
+                ) from None
     for old in _debris(folder, "old"):
-        if not folder.exists():
+        if not os.path.lexists(folder):
             os.rename(old, folder)
+            _unmark(folder)
     for debris in _debris(folder, "old") + _debris(folder, "staging"):
         if folder.is_dir():
             _carry(debris, folder)
@@ -120,9 +217,14 @@ def recover(folder: Path) -> None:
 
 
 def _carry(source: Path, destination: Path) -> None:
-    """Move the sub-folders of ``source`` that a publication keeps into ``destination``."""
+    """Move the sub-folders of ``source`` that a publication keeps into ``destination`` (real
+    folders only: a link is left to be deleted with ``source``)."""
     for sub in source.iterdir():
-        if sub.is_dir() and sub.name not in REPLACED and not (destination / sub.name).exists():
+        if (
+            stat.S_ISDIR(sub.lstat().st_mode)
+            and sub.name not in REPLACED
+            and not os.path.lexists(destination / sub.name)
+        ):
             os.rename(sub, destination / sub.name)
 
 
@@ -148,12 +250,20 @@ class Staged:
         self.target = Path(target)
         self.path = self.target.parent / f".{self.target.name}.staging-{os.getpid()}"
 
+    def make(self) -> Path:
+        """Create the staging folder (exclusively) with its :data:`MARK`; returns its path."""
+        self.path.mkdir(parents=True)
+        mark(self.path)
+        return self.path
+
     def publish(self) -> None:
         """Replace ``target`` by the staging folder, carrying over the kept sub-folders."""
         with held_signals():
-            if not self.target.exists():
+            if own(self.target, "the output") is None:
                 os.rename(self.path, self.target)
+                _unmark(self.target)
                 return
+            mark(self.target)  # about to become debris: recovery may then move it
             _carry(self.target, self.path)
             if _exchange(self.path, self.target):
                 previous = self.path
@@ -161,6 +271,7 @@ class Staged:
                 previous = self.target.parent / f".{self.target.name}.old-{os.getpid()}"
                 os.rename(self.target, previous)
                 os.rename(self.path, self.target)
+            _unmark(self.target)
             shutil.rmtree(previous, ignore_errors=True)
 
 
@@ -171,7 +282,7 @@ def transaction(target: Path) -> Iterator[Path]:
     with locked(target):
         staged = Staged(target)
         try:
-            staged.path.mkdir()
+            staged.make()
             yield staged.path
             staged.publish()
         finally:

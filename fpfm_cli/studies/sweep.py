@@ -698,7 +698,7 @@ def sweep(
         wall = time.perf_counter() - start
         staged = Staged(folder)
         try:
-            staged.path.mkdir(parents=True)
+            staged.make()
             written, table = sweep_report.write_sweep(
                 staged.path, base, where, axes, cells, store.runs(), chosen_metrics
             )

@@ -1,0 +1,179 @@
+"""Attacks on fpfm's writers and readers, with real ``fpfm`` processes (docs/outputs.md,
+"attacks and their answers"): planted links and another user's entries are refused in one
+line and left as they were; replays import no code; every writer publishes whole or not at
+all; input is bounded; a controller of your own fails in one line.
+
+Another user is simulated as root does it: an entry ``os.lchown``-ed to another uid.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+from conftest import MINIMAL
+
+FPFM = [sys.executable, "-m", "fpfm_cli"]
+OTHER_UID = 54321  # a user id that is not ours
+as_root = pytest.mark.skipif(os.geteuid() != 0, reason="giving a file to another user needs root")
+
+
+def fpfm(*args: object, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [*FPFM, *map(str, args)], capture_output=True, text=True, cwd=cwd, timeout=600
+    )
+
+
+def refused(done: subprocess.CompletedProcess, *words: str) -> None:
+    """Exit 2 with one line on stderr holding ``words``, no traceback."""
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == 2, done.stderr
+    assert len(lines) == 1 and lines[0].startswith("error: "), done.stderr
+    for word in words:
+        assert word in lines[0], lines[0]
+
+
+def tree(root: Path) -> dict[str, bytes | str]:
+    """Every entry under ``root`` (links not followed): a file's bytes, a link's target."""
+    found: dict[str, bytes | str] = {}
+    for path in sorted(root.rglob("*")):
+        name = str(path.relative_to(root))
+        if path.is_symlink():
+            found[name] = f"-> {os.readlink(path)}"
+        elif path.is_file():
+            found[name] = path.read_bytes()
+        else:
+            found[name] = "dir"
+    return found
+
+
+@pytest.fixture(scope="module")
+def published(tmp_path_factory) -> tuple[Path, Path]:
+    """``fpfm run mini.yaml --out out`` once: the experiment file and the ``out`` folder."""
+    root = tmp_path_factory.mktemp("published")
+    experiment = root / "mini.yaml"
+    experiment.write_text(yaml.safe_dump(MINIMAL))
+    done = fpfm("run", experiment, "--jobs", "1", "--out", root / "out")
+    assert done.returncode == 0, done.stderr
+    return experiment, root / "out"
+
+
+@pytest.fixture
+def fresh(published, tmp_path) -> tuple[Path, Path]:
+    """A copy of the published folder to attack."""
+    experiment, out = published
+    shutil.copytree(out, tmp_path / "out", symlinks=True)
+    return experiment, tmp_path / "out"
+
+
+def victim(tmp_path: Path) -> Path:
+    """Someone's folder elsewhere, with files a planted link points fpfm at."""
+    elsewhere = tmp_path / "elsewhere"
+    for sub in ("photos", "projectA", "sweep-x"):
+        (elsewhere / sub).mkdir(parents=True)
+        (elsewhere / sub / "keep.txt").write_text(f"{sub}\n")
+    (elsewhere / "victim.txt").write_text("precious\n")
+    return elsewhere
+
+
+# --- 1. no link followed -------------------------------------------------------------------
+
+
+def test_a_lock_planted_as_a_link_is_refused_and_its_target_kept(fresh, tmp_path) -> None:
+    experiment, out = fresh
+    elsewhere = victim(tmp_path)
+    before = tree(elsewhere), tree(out / "mini")
+    (out / ".mini.lock").symlink_to(elsewhere / "victim.txt")
+    refused(fpfm("run", experiment, "--out", out), ".mini.lock", "symbolic link")
+    assert (tree(elsewhere), tree(out / "mini")) == before
+
+
+@pytest.mark.parametrize("kind", ["staging-99999", "old-99998"])
+def test_debris_planted_as_a_link_moves_nothing(fresh, tmp_path, kind: str) -> None:
+    experiment, out = fresh
+    elsewhere = victim(tmp_path)
+    before = tree(elsewhere), tree(out / "mini")
+    (out / f".mini.{kind}").symlink_to(elsewhere, target_is_directory=True)
+    refused(fpfm("run", experiment, "--out", out), f".mini.{kind}", "symbolic link")
+    assert (tree(elsewhere), tree(out / "mini")) == before
+
+
+def test_a_results_folder_that_is_a_link_is_refused_not_replaced(published, tmp_path) -> None:
+    experiment, _ = published
+    elsewhere = victim(tmp_path)
+    before = tree(elsewhere)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "mini").symlink_to(elsewhere, target_is_directory=True)
+    refused(fpfm("run", experiment, "--out", out), "mini", "symbolic link")
+    assert (out / "mini").is_symlink() and tree(elsewhere) == before
+
+
+def test_debris_fpfm_did_not_make_is_refused(fresh) -> None:
+    experiment, out = fresh
+    mine = out / ".mini.staging-4242"
+    (mine / "projectA").mkdir(parents=True)
+    before = tree(out)
+    refused(fpfm("run", experiment, "--out", out), ".mini.staging-4242", "did not make")
+    assert tree(out) == before
+
+
+def test_the_debris_of_a_killed_run_is_still_recovered(fresh) -> None:
+    """A staging folder fpfm made (its mark inside) and an empty one cut before its mark."""
+    from fpfm_cli.results.transaction import MARK
+
+    experiment, out = fresh
+    made = out / ".mini.staging-4242"
+    (made / "sweep-a").mkdir(parents=True)
+    (made / MARK).write_text("made by fpfm\n")
+    (out / ".mini.staging-4243").mkdir()
+    done = fpfm("run", experiment, "--out", out)
+    assert done.returncode == 0, done.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["mini"]
+    assert (out / "mini" / "sweep-a").is_dir()
+
+
+@as_root
+@pytest.mark.parametrize("entry", [".mini.lock", ".mini.staging-99999", "mini"])
+def test_an_entry_of_another_user_is_refused(fresh, entry: str) -> None:
+    experiment, out = fresh
+    path = out / entry
+    if entry.endswith(".lock"):
+        path.write_text("1\n")
+    elif not path.exists():
+        path.mkdir()
+    for p in [path, *(path.rglob("*") if path.is_dir() else [])]:
+        os.lchown(p, OTHER_UID, OTHER_UID)
+    before = tree(out)
+    refused(fpfm("run", experiment, "--out", out), entry, f"user id {OTHER_UID}")
+    assert tree(out) == before
+
+
+def test_a_store_row_naming_a_path_is_a_bad_value(fresh) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    experiment, out = fresh
+    path = out / "mini" / "store" / "results.parquet"
+    table = pq.read_table(path)
+    at = table.schema.get_field_index("settings")
+    bad = pa.array(["../../../../mini"] * len(table)).cast(table.schema.field(at).type)
+    pq.write_table(table.set_column(at, table.schema.field(at), bad), path)
+    refused(fpfm("report", out / "mini"), "results.parquet", "settings", "../../../../mini")
+    refused(fpfm("run", experiment, "--out", out), "results.parquet", "settings")
+
+
+def test_init_follows_no_dangling_link(tmp_path) -> None:
+    target = tmp_path / "planted" / "created.yaml"
+    (tmp_path / "planted").mkdir()
+    link = tmp_path / "narrow_passage.yaml"
+    link.symlink_to(target)
+    refused(fpfm("init", "narrow_passage", tmp_path), "already exists")
+    assert fpfm("init", "narrow_passage", tmp_path, "--force").returncode == 0
+    assert not target.exists() and not link.is_symlink()
+    assert "name: narrow_passage" in link.read_text()
