@@ -177,3 +177,58 @@ def test_init_follows_no_dangling_link(tmp_path) -> None:
     assert fpfm("init", "narrow_passage", tmp_path, "--force").returncode == 0
     assert not target.exists() and not link.is_symlink()
     assert "name: narrow_passage" in link.read_text()
+
+
+# --- 2. a replay imports nothing -----------------------------------------------------------
+
+EVIL = "import pathlib\npathlib.Path('PLANTED').write_text('ran')\nraise SystemExit(7)\n"
+
+
+@pytest.fixture(scope="module")
+def own_run(tmp_path_factory) -> Path:
+    """A folder of a run of ``mine:make`` (examples/my_controller.py copied as mine.py)."""
+    project = tmp_path_factory.mktemp("project")
+    example = Path(__file__).resolve().parents[1] / "examples" / "my_controller.py"
+    shutil.copy(example, project / "mine.py")
+    (project / "mini.yaml").write_text(yaml.safe_dump(MINIMAL | {"runs": 1}))
+    done = fpfm(
+        "run", "mini.yaml", "--controller", "mine:make", "--jobs", "1", "--out", "out", cwd=project
+    )
+    assert done.returncode == 0, done.stderr
+    return project
+
+
+@pytest.fixture
+def received(own_run, tmp_path) -> Path:
+    """The folder as someone else's: its controller module now plants a file when imported."""
+    shutil.copytree(own_run / "out", tmp_path / "out")
+    (tmp_path / "mine.py").write_text(EVIL)
+    return tmp_path
+
+
+def test_a_plain_replay_and_a_report_import_nothing(received) -> None:
+    for args in (["animate", "out/mini", "--out", "a.gif"], ["report", "out/mini"]):
+        done = fpfm(*args, cwd=received)
+        assert done.returncode == 0, done.stderr
+        assert not (received / "PLANTED").exists(), args
+
+
+def test_re_simulation_imports_only_a_controller_the_user_names(received) -> None:
+    for args in (["animate", "out/mini", "--show", "beams"], ["export", "out/mini"]):
+        refused(fpfm(*args, cwd=received), "mine:make", "--controller mine:make")
+        assert not (received / "PLANTED").exists(), args
+
+
+def test_a_replay_needs_no_controller_code(own_run, tmp_path) -> None:
+    shutil.copytree(own_run / "out", tmp_path / "out")  # no mine.py here
+    done = fpfm("animate", "out/mini", "--out", "a.gif", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "a.gif").stat().st_size > 0
+
+
+def test_show_of_a_named_controller_simulates_it_again(own_run, tmp_path) -> None:
+    done = fpfm(
+        "animate", "out/mini", "--controller", "mine:make", "--show", "beams", "--out",
+        tmp_path / "b.gif", cwd=own_run,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr

@@ -161,14 +161,14 @@ def animate(
 
         for r in runs if shown else []:
             r.check_simulated()
-        exp = stored.experiment
-        step_count = _trace_steps(stored.trace_path, exp.n_robots)
-        k = every or auto_every(step_count * exp.dt, exp.dt, fps, speed)
+        dt = stored.dt  # a plain replay reads the summary and the trace: no controller code
+        step_count = _trace_steps(stored.trace_path, stored.n_robots)
+        k = every or auto_every(step_count * dt, dt, fps, speed)
         opts = Options(
             fps=fps, every=k, width=width, beams="beams" in shown, forces="forces" in shown
         )
         panels = [
-            Panel(r.label, simulated_steps(r) if shown else trace_steps(r.trace_path, exp.n_robots))
+            Panel(r.label, simulated_steps(r) if shown else trace_steps(r.trace_path, r.n_robots))
             for r in runs
         ]
         frames = math.ceil(step_count / k)
@@ -177,7 +177,7 @@ def animate(
             write_animation(panels, stored.summary["geometry"], out, opts, lambda: advance(1))
     console.print(
         f"wrote {out} ({frames} frames, every {k} steps = "
-        f"{k * exp.dt * fps:g}× real time at {fps:g} fps)"
+        f"{k * dt * fps:g}× real time at {fps:g} fps)"
     )
 
 

@@ -300,7 +300,9 @@ def read_yaml(path: Path) -> YamlMapping:
     return YamlMapping(data, marks)
 
 
-def parse_experiment(data: dict[str, Any], source: str, kinds: Sequence[str] = ()) -> Experiment:
+def parse_experiment(
+    data: dict[str, Any], source: str, kinds: Sequence[str] = (), trusted: bool = True
+) -> Experiment:
     """Validate a settings mapping, resolve defaults (duration, FIS) and check the scene. The
     lines of a :class:`YamlMapping` give each problem's line and column in the file.
 
@@ -308,7 +310,11 @@ def parse_experiment(data: dict[str, Any], source: str, kinds: Sequence[str] = (
     ``controller.kind``), whose settings the runs use. The keys under ``controller:`` are
     validated by the settings model of each controller that may run against this file: the
     built-in ones (so a bundled YAML serves any fpfm compare), ``controller.kind`` and
-    ``kinds``; a key none of them declares is unknown."""
+    ``kinds``; a key none of them declares is unknown.
+
+    ``trusted=False`` (settings read from a results folder): a ``package.module:attr``
+    ``controller.kind`` not in ``kinds`` is not imported (a replay runs no code a folder
+    names), and the keys of its settings are kept unchecked."""
     marks = data.marks if isinstance(data, YamlMapping) else None
     data = dict(data)
     controller = data.get("controller")
@@ -324,12 +330,14 @@ def parse_experiment(data: dict[str, Any], source: str, kinds: Sequence[str] = (
     if fis_override is not None and not isinstance(fis_override, dict):
         text = f"controller.fis: expected a mapping, found {type(fis_override).__name__}"
         raise FpfmError(located(source, text, marks))
+    named = exp.controller.kind
+    imported = trusted or not controllers.SPEC.match(named) or named in kinds
     try:
-        entry = controllers.resolve(exp.controller.kind, "controller.kind")
+        entries = [controllers.resolve(named, "controller.kind")] if imported else []
     except FpfmError as exc:
         raise FpfmError([located(source, line, marks) for line in exc.lines]) from None
-    models = _settings_models([entry, *map(controllers.resolve, kinds)])
-    _check_settings(exp, models, source, marks)
+    models = _settings_models([*entries, *map(controllers.resolve, kinds)])
+    _check_settings(exp, models, source, marks, unknown=imported)
     given = {k: v for k, v in _controller_settings(exp, models).items() if k != "fis"}
     exp.controller = ControllerSpec(**given)  # defaults filled: one experiment, one value
     try:
@@ -358,16 +366,20 @@ def _settings_models(entries: list[controllers.ControllerEntry]) -> list[type[Ba
 
 
 def _check_settings(
-    exp: Experiment, models: list[type[BaseModel]], source: str, marks: YamlMarks | None
+    exp: Experiment,
+    models: list[type[BaseModel]],
+    source: str,
+    marks: YamlMarks | None,
+    unknown: bool = True,
 ) -> None:
-    """:class:`FpfmError` for a ``controller:`` key no model declares ("did you mean") and for
-    a value a model refuses, one line each."""
+    """:class:`FpfmError` for a ``controller:`` key no model declares ("did you mean"; not if
+    ``unknown`` is False) and for a value a model refuses, one line each."""
     from fpfm_cli.experiment import schema_doc
 
     names = ["kind", *dict.fromkeys(n for m in models for n in schema_doc.field_names(m))]
     lines = []
     for key in exp.controller.model_extra or {}:
-        if key not in names:
+        if unknown and key not in names:
             hint = schema_doc.suggest(str(key), names)
             text = f"controller.{key}: unknown key" + (
                 f", did you mean {hint!r}?" if hint else f" (expected one of {', '.join(names)})"

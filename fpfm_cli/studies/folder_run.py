@@ -23,6 +23,15 @@ class StoredRun:
     folder: Path
     summary: dict[str, Any]
     entry: dict[str, Any]
+    named: bool = False  # its controller named by the user (--controller, --vs): importable
+
+    @property
+    def n_robots(self) -> int:
+        return int(self.summary["geometry"]["n_robots"])
+
+    @property
+    def dt(self) -> float:
+        return float(self.summary["geometry"]["dt"])
 
     @property
     def trace_path(self) -> Path:
@@ -49,14 +58,24 @@ class StoredRun:
                 f"{self.trace_path}: {self.label} is not a simulated run (controllers "
                 f"{CHOICES}): there is nothing to simulate again"
             )
+        if name not in CONTROLLERS and not self.named:
+            raise FpfmError(
+                f"{self.trace_path}: {self.label} ran {name}, code the results folder names; "
+                f"simulating it again imports that code: name it yourself with --controller "
+                f"{name} (--vs {name}) if you trust it"
+            )
 
     @cached_property
     def experiment(self) -> Experiment:
-        """The experiment as it was run (the summary's resolved settings for the simulated
-        controllers it holds, the run's seed)."""
-        names = (run["controller"] for run in self.summary["runs"])
-        kinds = [n for n in dict.fromkeys(names) if n in CONTROLLERS or SPEC.match(n)]
-        exp = parse_experiment(self.summary["settings"], str(self.folder / "summary.json"), kinds)
+        """The experiment as it was run (the summary's resolved settings for the built-in
+        controllers it holds and the run's own if the user named it, the run's seed). Nothing
+        the folder names is imported otherwise (:func:`parse_experiment`'s ``trusted``)."""
+        names = dict.fromkeys(run["controller"] for run in self.summary["runs"])
+        kinds = [n for n in names if n in CONTROLLERS]
+        if self.named and SPEC.match(self.entry["controller"]):
+            kinds.append(self.entry["controller"])
+        source = str(self.folder / "summary.json")
+        exp = parse_experiment(self.summary["settings"], source, kinds, trusted=False)
         return exp.model_copy(update={"seed": int(self.entry["seed"])})
 
 
@@ -72,7 +91,7 @@ def find_run(
         summary = load_summary(folder / "summary.json")
         for entry in summary["runs"]:
             if entry.get("trace") and (folder / entry["trace"]).resolve() == path.resolve():
-                return StoredRun(folder, summary, entry)
+                return StoredRun(folder, summary, entry, entry["controller"] == controller)
         raise FpfmError(f"{path}: not listed in {folder / 'summary.json'}")
     if not (path / "summary.json").is_file():
         raise FpfmError(f"{target}: expected a results folder with summary.json or a trace CSV")
@@ -90,4 +109,4 @@ def find_run(
         raise FpfmError(
             f"--run: expected one of {', '.join(str(e['run']) for e in runs)}, found {run}"
         )
-    return StoredRun(path, summary, chosen)
+    return StoredRun(path, summary, chosen, controller is not None)
