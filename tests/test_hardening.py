@@ -232,3 +232,81 @@ def test_show_of_a_named_controller_simulates_it_again(own_run, tmp_path) -> Non
         tmp_path / "b.gif", cwd=own_run,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
+
+
+# --- 3. one transaction for every writer ---------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def bag(published, tmp_path_factory) -> Path:
+    """The published fis run 1 as a ROS 2 bag (``fpfm export``)."""
+    _, out = published
+    bags = tmp_path_factory.mktemp("bags")
+    done = fpfm("export", out / "mini", "--out", bags)
+    assert done.returncode == 0, done.stderr
+    (found,) = bags.iterdir()
+    return found
+
+
+def _score(experiment: Path, bag: Path, out: Path, run: int) -> subprocess.Popen:
+    return subprocess.Popen(
+        [*FPFM, "score", bag, "--experiment", experiment, "--run", str(run), "--out", out],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _runs(folder: Path) -> list[int]:
+    import json
+
+    return sorted(e["run"] for e in json.loads((folder / "summary.json").read_text())["runs"])
+
+
+def test_two_scores_into_one_folder_lose_no_run(published, bag, tmp_path) -> None:
+    experiment, _ = published
+    first, second = (_score(experiment, bag, tmp_path, k) for k in (1, 2))
+    codes = {1: first.wait(), 2: second.wait()}
+    assert set(codes.values()) <= {0, 2}, (first.stderr.read(), second.stderr.read())
+    assert _runs(tmp_path / "mini-bag") == [k for k, code in codes.items() if code == 0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mini-bag"]
+
+
+def test_kill_9_while_score_replaces_a_trace_keeps_the_old_one(published, bag, tmp_path) -> None:
+    import signal
+    import time
+
+    experiment, _ = published
+    assert _score(experiment, bag, tmp_path, 1).wait() == 0
+    before = tree(tmp_path / "mini-bag")
+    process = _score(experiment, bag, tmp_path, 1)
+    deadline = time.monotonic() + 120
+    while not list(tmp_path.glob(".mini-bag.staging-*/runs/*")) and time.monotonic() < deadline:
+        time.sleep(0.01)  # the staging folder holds the kept trace: the new one is on its way
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    assert tree(tmp_path / "mini-bag") == before
+    assert _score(experiment, bag, tmp_path, 2).wait() == 0  # recovers, then adds run 2
+    assert _runs(tmp_path / "mini-bag") == [1, 2]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mini-bag"]
+
+
+def test_report_publishes_whole_and_keeps_the_folder(fresh) -> None:
+    _, out = fresh
+    folder = out / "mini"
+    (folder / "sweep-x").mkdir()
+    (folder / "sweep-x" / "sweep.md").write_text("kept\n")
+    (folder / "compare.md").write_text("kept\n")
+    before = tree(folder)
+    assert fpfm("report", folder).returncode == 0
+    after = tree(folder)
+    assert {k: v for k, v in after.items() if k in before} == before
+    assert "report.md" in after and sorted(p.name for p in out.iterdir()) == ["index.md", "mini"]
+
+
+def test_sweep_refuses_a_damaged_store_before_any_cell(fresh) -> None:
+    experiment, out = fresh
+    (out / "mini" / "store" / "results.parquet").write_bytes(b"not parquet")
+    done = fpfm("sweep", experiment, "--vary", "controller.r_obs=0.2,0.3", "--out", out)
+    refused(done, "results.parquet")
+    assert not list((out / "mini").glob("sweep-*"))

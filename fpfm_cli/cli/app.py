@@ -353,13 +353,13 @@ def report(
 ) -> None:
     """Tables 1–2, figures and report.md from the traces (never reruns)."""
     from fpfm_cli.report.paper_report import build_report, write_index
-    from fpfm_cli.results.transaction import SHARED_WAIT, locked
+    from fpfm_cli.results.transaction import SHARED_WAIT, locked, transaction
 
     with user_errors():
         dirs = _report_dirs(targets or [], reports)
         for d in dirs:
-            with locked(d):
-                written = build_report(d)
+            with transaction(d, keep=True) as staging:  # published whole, or not at all
+                written = build_report(staging)
             console.print(f"{markup(d)}: wrote {', '.join(markup(p.name) for p in written)}")
         for root in sorted({d.parent for d in dirs}):
             with locked(root / "index.md", wait=SHARED_WAIT):

@@ -267,9 +267,14 @@ def score(
             mapping = TopicMap.default(exp.n_robots)
         if t0 is not None:
             mapping = TopicMap(mapping.robots, t0)
+        from fpfm_cli.results.transaction import SHARED_WAIT, transaction
+
         folder = out / f"{exp.name}-{label}"
-        summary, entry, robots = score_bag(bag, exp, str(path), mapping, folder, label, run)
-        written = build_report(folder)
+        # the folder's other runs kept, this one added with its report: whole or not at all
+        with transaction(folder, wait=SHARED_WAIT, keep=True) as staging:
+            _, entry, robots = score_bag(bag, exp, str(path), mapping, staging, label, run)
+            written = build_report(staging)
+        summary = folder / "summary.json"
     for r in robots:
         console.print(
             f"{r.topic}: {r.samples} messages, largest gap {r.largest_gap:.3f} s, "

@@ -50,7 +50,7 @@ def own(path: Path, what: str) -> os.stat_result | None:
     another user's entry)."""
     try:
         found = os.lstat(path)
-    except FileNotFoundError:
+    except (FileNotFoundError, NotADirectoryError):  # its parent is a file: said when made
         return None
     if stat.S_ISLNK(found.st_mode):
         raise FpfmError(
@@ -259,30 +259,66 @@ class Staged:
     def publish(self) -> None:
         """Replace ``target`` by the staging folder, carrying over the kept sub-folders."""
         with held_signals():
-            if own(self.target, "the output") is None:
-                os.rename(self.path, self.target)
-                _unmark(self.target)
-                return
-            mark(self.target)  # about to become debris: recovery may then move it
-            _carry(self.target, self.path)
-            if _exchange(self.path, self.target):
-                previous = self.path
-            else:
-                previous = self.target.parent / f".{self.target.name}.old-{os.getpid()}"
-                os.rename(self.target, previous)
-                os.rename(self.path, self.target)
+            if own(self.target, "the output") is not None:
+                mark(self.target)  # about to become debris: recovery may then move it
+                _carry(self.target, self.path)
+            replace_folder(self.path, self.target)
             _unmark(self.target)
-            shutil.rmtree(previous, ignore_errors=True)
+
+
+def replace_folder(source: Path, target: Path) -> None:
+    """Put the folder ``source`` at ``target`` in one exchange (two renames where the system
+    has none; :func:`recover` repairs a crash between them) and delete the previous
+    ``target``; SIGINT and SIGTERM held meanwhile."""
+    with held_signals():
+        if own(target, "the output") is None:
+            os.rename(source, target)
+            return
+        if _exchange(source, target):
+            previous = Path(source)
+        else:
+            previous = target.parent / f".{target.name}.old-{os.getpid()}"
+            os.rename(target, previous)
+            os.rename(source, target)
+        shutil.rmtree(previous, ignore_errors=True)
+
+
+def _link_files(source: Path, destination: Path) -> None:
+    """Hard-link (copy where the file system cannot) the files of ``source`` into
+    ``destination``: its own files and the sub-folders a publication replaces (the others
+    are carried over when it publishes); no link followed, the :data:`MARK` left out."""
+    for top in [source, *(source / name for name in sorted(REPLACED))]:
+        found = own(top, "a results folder")
+        if found is None or not stat.S_ISDIR(found.st_mode):
+            continue
+        for root, dirs, files in os.walk(top):
+            here = Path(root)
+            into = destination / here.relative_to(source)
+            into.mkdir(parents=True, exist_ok=True)
+            if here == source:
+                dirs.clear()  # the sub-folders: REPLACED ones walked themselves, others carried
+            for name in files:
+                if here == source and name == MARK:
+                    continue
+                try:
+                    os.link(here / name, into / name, follow_symlinks=False)
+                except OSError:
+                    shutil.copy2(here / name, into / name, follow_symlinks=False)
 
 
 @contextmanager
-def transaction(target: Path) -> Iterator[Path]:
-    """Lock ``target``, yield a fresh staging folder to fill; publish it if the block ends
-    normally, delete it otherwise (the previous ``target`` is then untouched)."""
-    with locked(target):
+def transaction(target: Path, wait: float = 0.0, keep: bool = False) -> Iterator[Path]:
+    """Lock ``target`` (waiting up to ``wait`` s), yield a fresh staging folder to fill;
+    publish it if the block ends normally, delete it otherwise (the previous ``target`` is
+    then untouched). ``keep``: the staging folder starts with every file of ``target``
+    (hard links: a writer replaces files, never edits one), for a writer that changes a few
+    (``fpfm score``, ``fpfm report``)."""
+    with locked(target, wait):
         staged = Staged(target)
         try:
             staged.make()
+            if keep and own(target, "the output") is not None:
+                _link_files(target, staged.path)
             yield staged.path
             staged.publish()
         finally:

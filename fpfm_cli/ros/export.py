@@ -25,7 +25,6 @@ written in time order.
 
 from __future__ import annotations
 
-import shutil
 import tempfile
 from collections.abc import Callable
 from contextlib import ExitStack
@@ -38,6 +37,7 @@ from fpfm_cli.experiment.controllers import file_stem
 from fpfm_cli.experiment.scene import build_scene, geometry_record
 from fpfm_cli.interfaces import Command, Controller, Observation
 from fpfm_cli.results.trace import TraceWriter
+from fpfm_cli.results.transaction import replace_folder
 from fpfm_cli.ros import messages as m
 from fpfm_cli.ros.frames import in_frame
 from fpfm_cli.runs.runner import run_into, run_streams, start_poses
@@ -266,7 +266,5 @@ def export_run(
                 f"{stored.trace_path}: simulating {stored.label} again gives another trace "
                 "(made by another fpfm version, or edited); no bag written"
             )
-        if dest.exists():
-            shutil.rmtree(dest)
-        bag_dir.rename(dest)
+        replace_folder(bag_dir, dest)  # the previous bag until the new one is whole
     return dest

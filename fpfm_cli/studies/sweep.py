@@ -668,6 +668,7 @@ def sweep(
     report.md. Finished cells are kept in ``cells/``: the same sweep again resumes."""
     from fpfm_cli.report import sweep_report
     from fpfm_cli.results import store as results_store
+    from fpfm_cli.results.folder import store_table
     from fpfm_cli.results.transaction import Staged, locked, recover
 
     cells, axes, kinds, chosen_metrics, where, base, folder = _plan(
@@ -676,6 +677,7 @@ def sweep(
     told = progress or engines.Silent()
     experiment_dir = folder.parent
     with locked(experiment_dir):
+        store_table(experiment_dir)  # a damaged store refused before any cell runs
         recover(folder)
         try:  # before any run: a folder that cannot be made fails now, not after the runs
             (folder / "cells").mkdir(parents=True, exist_ok=True)
