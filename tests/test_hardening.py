@@ -310,3 +310,51 @@ def test_sweep_refuses_a_damaged_store_before_any_cell(fresh) -> None:
     done = fpfm("sweep", experiment, "--vary", "controller.r_obs=0.2,0.3", "--out", out)
     refused(done, "results.parquet")
     assert not list((out / "mini").glob("sweep-*"))
+
+
+# --- 4. bounded input ----------------------------------------------------------------------
+
+
+def test_validate_reads_no_fifo_nor_device(tmp_path) -> None:
+    fifo = tmp_path / "fifo.yaml"
+    os.mkfifo(fifo)  # no writer: an open without O_NONBLOCK would wait for one forever
+    refused(fpfm("validate", fifo), "fifo.yaml", "expected a regular file, found a FIFO")
+    refused(fpfm("validate", "/dev/zero"), "/dev/zero", "found a device")
+
+
+def test_a_flat_list_of_1_2_million_values_is_refused_unread(tmp_path) -> None:
+    from fpfm_cli.experiment.loading import MAX_YAML_BYTES
+
+    path = tmp_path / "big.yaml"
+    path.write_text("name: x\nvals: [" + ", ".join(["0"] * 1_200_000) + "]\n")
+    refused(fpfm("validate", path), "big.yaml", f"at most {MAX_YAML_BYTES:,} bytes")
+
+
+def test_values_are_counted_while_composing(write_yaml) -> None:
+    """Under the byte cap, a file of more values than MAX_YAML_TEXT_NODES stops composing at
+    the first value past it (no whole-document node tree first)."""
+    from fpfm_cli.experiment import loading
+    from fpfm_cli.runtime.errors import FpfmError
+
+    n = loading.MAX_YAML_TEXT_NODES
+    path = write_yaml("vals: [" + ",".join(["0"] * n) + "]\n")  # n + 2 values with the mapping
+    assert path.stat().st_size < loading.MAX_YAML_BYTES
+    with pytest.raises(FpfmError, match=f"more than {n:,} values written"):
+        loading.read_yaml(path)
+    loader = loading._Loader("[" + ",".join(["0"] * (n - 2)) + "]\n")  # n - 1 values: composed
+    assert len(loader.get_single_node().value) == n - 2
+    assert loader.composed == n - 1
+
+
+def test_seeds_and_names_are_bounded_at_validation(tmp_path) -> None:
+    from fpfm_cli.config.experiment import MAX_NAME, MAX_SEED
+
+    big = 9223372036854775808
+    experiment = tmp_path / "mini.yaml"
+    experiment.write_text(yaml.safe_dump(MINIMAL | {"seed": big}))
+    refused(fpfm("validate", experiment), "seed", f"<= {MAX_SEED}", str(big))
+    experiment.write_text(yaml.safe_dump(MINIMAL | {"name": "a" * 300}))
+    refused(fpfm("validate", experiment), "name", f"at most {MAX_NAME} characters, found 300")
+    experiment.write_text(yaml.safe_dump(MINIMAL))
+    refused(fpfm("run", experiment, "--seed", big, "--out", tmp_path / "o"), "--seed", str(big))
+    assert not (tmp_path / "o").exists()  # refused before running

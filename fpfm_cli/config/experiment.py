@@ -27,6 +27,8 @@ from fpfm_cli.config.world import World
 
 NAME = re.compile(r"^[A-Za-z_]\w*$")  # a registered controller, a diagnostic column
 SPEC = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")  # package.module:attr
+MAX_NAME = 100  # characters of an experiment's name: it names files (.NAME.staging-PID, ...)
+MAX_SEED = 2**62 - 1  # a base seed: the store's int64 with room for the seeds derived from it
 
 
 class RobotModel(Strict):
@@ -330,8 +332,11 @@ class ControllerSpec(Strict):
 class Experiment(Strict):
     """One experiment: world, robots, reference, controller and seeds."""
 
-    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")] = Field(
-        description="letters, digits, _ . - (first a letter or digit); names the output folder"
+    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$", max_length=MAX_NAME)] = (
+        Field(
+            description="letters, digits, _ . - (first a letter or digit; at most 100); names the"
+            " output folder"
+        )
     )
     description: str = Field("", description="free text (fpfm list shows it)")
     paper: dict[str, str] = Field({}, description="paper section, figures, tables (free text)")
@@ -340,7 +345,7 @@ class Experiment(Strict):
         None, description="simulated time; none: path length / speed + 20 s [s]"
     )
     runs: Annotated[int, Field(ge=1, strict=True)] = Field(5, description="seeded runs")
-    seed: Annotated[int, Field(ge=0, strict=True)] = Field(
+    seed: Annotated[int, Field(ge=0, le=MAX_SEED, strict=True)] = Field(
         0, description="base seed: run k draws from SeedSequence(seed, spawn_key=(k,))"
     )
     robots: Robots = Field(Robots(), description="how many robots and where they start")

@@ -116,11 +116,13 @@ def positive(name: str, value: int | None) -> None:
 
 
 def check_counts(runs: int | None, jobs: int | None, seed: int | None) -> None:
-    """--runs and --jobs >= 1, --seed >= 0 (each when given)."""
+    """--runs and --jobs >= 1, 0 <= --seed <= MAX_SEED (each when given)."""
     positive("--runs", runs)
     positive("--jobs", jobs)
-    if seed is not None and seed < 0:
-        raise FpfmError(f"--seed: expected a whole number >= 0, found {seed}")
+    from fpfm_cli.config.experiment import MAX_SEED  # the schema's bound (pydantic: not at start)
+
+    if seed is not None and not 0 <= seed <= MAX_SEED:
+        raise FpfmError(f"--seed: expected a whole number in 0..{MAX_SEED}, found {seed}")
 
 
 def check_command(what: str, exp: Experiment, runs: int, seconds: float | None = None) -> None:

@@ -29,6 +29,7 @@ from fpfm_cli.experiment import controllers, limits
 from fpfm_cli.experiment.catalog import resolve_experiment
 from fpfm_cli.experiment.scene import check_scene
 from fpfm_cli.runtime.errors import FpfmError, problem, yaml_path
+from fpfm_cli.runtime.files import read_text
 from fpfm_cli.runtime.provenance import provenance
 from fpfm_cli.sim.target_path import SINE_SAMPLES_PER_METRE, ReferencePath
 
@@ -111,6 +112,11 @@ def _message(err: Any, at: schema_doc.Place, settings: type[BaseModel]) -> str:
         bound = "at least" if kind == "too_short" else "at most"
         limit = ctx.get("min_length" if kind == "too_short" else "max_length")
         return f"{where}: expected {bound} {limit} item{'s' * (limit != 1)}, found {count}"
+    if kind == "string_too_long":  # a name that names files
+        found = len(err["input"])
+        return f"{where}: expected at most {ctx.get('max_length')} characters, found {found}"
+    if kind == "less_than_equal" and isinstance(ctx.get("le"), int):  # a seed: every digit
+        return f"{where}: expected a whole number <= {ctx['le']}, found {err['input']}"
     if kind not in _BUILT_IN_ERRORS:  # fpfm's own validators word their message themselves
         return _expected(at, err, err["msg"])
     return _expected(at, err, None if at.type is not None else "a valid setting")
@@ -146,10 +152,23 @@ def _found(value: Any) -> str:
 
 
 MAX_YAML_NODES = 1_000_000  # values in a file once its aliases are expanded
+MAX_YAML_TEXT_NODES = 100_000  # values written in a file (composing one takes ~30 µs)
+MAX_YAML_BYTES = 1 << 20  # 1 MiB: a bundled experiment is ~2 KB
 
 
 class _Loader(yaml.SafeLoader):
-    """PyYAML's safe loader that refuses duplicate keys."""
+    """PyYAML's safe loader that refuses duplicate keys and stops composing past
+    :data:`MAX_YAML_TEXT_NODES` values."""
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self.composed = 0
+
+    def compose_node(self, parent: yaml.Node | None, index: int) -> yaml.Node | None:
+        self.composed += 1
+        if self.composed > MAX_YAML_TEXT_NODES:
+            raise ValueError(f"more than {MAX_YAML_TEXT_NODES:,} values written in it")
+        return super().compose_node(parent, index)
 
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
         seen: dict[Any, int] = {}
@@ -270,13 +289,9 @@ def _parse_yaml(text: str) -> tuple[Any, YamlMarks | None]:
 def read_yaml(path: Path) -> YamlMapping:
     """Read a YAML mapping, turning every I/O and syntax problem into an FpfmError."""
     source = str(path)
-    if not path.exists():
-        raise FpfmError(f"{source}: file not found")
-    if path.is_dir():
-        raise FpfmError(f"{source}: expected a YAML file, found a directory")
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
+        text = read_text(path, MAX_YAML_BYTES).decode("utf-8")
+    except UnicodeDecodeError as exc:
         raise FpfmError(f"{source}: cannot read file ({exc.__class__.__name__}: {exc})") from None
     try:
         data, marks = _parse_yaml(text)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import stat
 import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -18,6 +19,36 @@ from typing import IO, Any
 from fpfm_cli.runtime.errors import FpfmError
 
 FILE_MODE = 0o644  # mkstemp creates 0600; outputs are meant to be shared
+
+
+KINDS = {stat.S_IFDIR: "a directory", stat.S_IFIFO: "a FIFO", stat.S_IFCHR: "a device"}
+
+
+def read_text(path: Path, limit: int) -> bytes:
+    """The bytes of the regular file ``path``, at most ``limit`` of them: :class:`FpfmError`
+    (one line) for a missing file, a directory, FIFO, device or socket (never opened to block
+    or read without end), a larger file or one that cannot be read."""
+    source = str(path)
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)  # a FIFO: no wait
+    except FileNotFoundError:
+        raise FpfmError(f"{source}: file not found") from None
+    except OSError as exc:
+        raise FpfmError(f"{source}: cannot read file ({exc.strerror})") from None
+    try:
+        kind = stat.S_IFMT(os.fstat(fd).st_mode)
+        if kind != stat.S_IFREG:
+            found = KINDS.get(kind, "no regular file")
+            raise FpfmError(f"{source}: expected a regular file, found {found}")
+        with os.fdopen(os.dup(fd), "rb") as fh:
+            data = fh.read(limit + 1)
+    except OSError as exc:
+        raise FpfmError(f"{source}: cannot read file ({exc.strerror})") from None
+    finally:
+        os.close(fd)
+    if len(data) > limit:
+        raise FpfmError(f"{source}: expected a file of at most {limit:,} bytes, found more")
+    return data
 
 
 @contextmanager
