@@ -30,10 +30,11 @@ def fpfm(*args: object, cwd: Path | None = None) -> subprocess.CompletedProcess:
 
 
 def refused(done: subprocess.CompletedProcess, *words: str) -> None:
-    """Exit 2 with one line on stderr holding ``words``, no traceback."""
-    lines = done.stderr.strip().splitlines()
+    """Exit 2 with one error line on stderr (beside a progress bar) holding ``words``, no
+    traceback."""
+    lines = [line for line in done.stderr.splitlines() if line.startswith("error")]
     assert done.returncode == 2, done.stderr
-    assert len(lines) == 1 and lines[0].startswith("error: "), done.stderr
+    assert len(lines) == 1 and "Traceback" not in done.stderr, done.stderr
     for word in words:
         assert word in lines[0], lines[0]
 
@@ -358,3 +359,83 @@ def test_seeds_and_names_are_bounded_at_validation(tmp_path) -> None:
     experiment.write_text(yaml.safe_dump(MINIMAL))
     refused(fpfm("run", experiment, "--seed", big, "--out", tmp_path / "o"), "--seed", str(big))
     assert not (tmp_path / "o").exists()  # refused before running
+
+
+# --- 5. a controller of your own fails in one line -----------------------------------------
+
+BAD = """
+import os, sys
+import numpy as np
+from fpfm_cli.interfaces import Command
+
+
+def team(step):
+    return lambda experiment, scene: step
+
+
+def _nan(obs):
+    v = np.zeros(len(obs.pose))
+    v[1] = np.nan
+    return Command(v, np.zeros(len(obs.pose)))
+
+
+def _interrupt(obs):
+    raise KeyboardInterrupt
+
+
+nan = team(_nan)
+shape = team(lambda obs: Command(np.zeros(len(obs.pose) + 1), np.zeros(len(obs.pose))))
+scalars = team(lambda obs: Command(0.0, 0.0))
+none = team(lambda obs: None)
+ragged = team(lambda obs: Command(np.zeros(len(obs.pose)), np.zeros(len(obs.pose)), {"d": 1}))
+exit3 = team(lambda obs: sys.exit(3))
+hard_exit = team(lambda obs: os._exit(0))
+interrupt = team(_interrupt)
+"""
+
+
+@pytest.mark.parametrize(
+    ("attr", "words"),
+    [
+        ("nan", "v[1] = nan, expected finite numbers"),
+        ("shape", "v of shape (4,), expected (3,)"),
+        ("scalars", "v of shape (), expected (3,)"),
+        ("none", "returned a NoneType, expected a Command"),
+        ("ragged", "diagnostics['d'] of shape ()"),
+        ("exit3", "called sys.exit(3)"),
+        ("hard_exit", "did it call os._exit?"),
+        ("interrupt", "raised KeyboardInterrupt"),
+    ],
+)
+def test_a_wrong_controller_is_one_line_naming_it(tmp_path, attr: str, words: str) -> None:
+    (tmp_path / "bad.py").write_text(BAD)
+    (tmp_path / "mini.yaml").write_text(yaml.safe_dump(MINIMAL | {"runs": 1}))
+    done = fpfm("run", "mini.yaml", "--controller", f"bad:{attr}", "--out", "out", cwd=tmp_path)
+    refused(done, f"controller bad:{attr}", words)
+    assert not [p.name for p in (tmp_path / "out").iterdir()]  # no lock, staging, results
+
+
+def test_ctrl_c_during_a_sleeping_controller_is_an_interruption(tmp_path) -> None:
+    import signal
+    import time
+
+    (tmp_path / "slow.py").write_text(
+        "import time\nfrom bad import team\n"
+        "def _sleep(obs):\n    open('asleep', 'w').close()\n    time.sleep(60)\n"
+        "sleepy = team(_sleep)\n"
+    )
+    (tmp_path / "bad.py").write_text(BAD)
+    (tmp_path / "mini.yaml").write_text(yaml.safe_dump(MINIMAL | {"runs": 1}))
+    process = subprocess.Popen(
+        [*FPFM, "run", "mini.yaml", "--controller", "slow:sleepy", "--out", "out"],
+        cwd=tmp_path, stderr=subprocess.PIPE, text=True, start_new_session=True,
+    )  # fmt: skip
+    deadline = time.monotonic() + 120
+    while not (tmp_path / "asleep").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    os.killpg(process.pid, signal.SIGINT)  # Ctrl-C: the whole group
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130, err
+    (line,) = [x for x in err.splitlines() if x.startswith(("interrupted", "error"))]
+    assert line.startswith("interrupted") and "raised" not in line
+    assert not [p.name for p in (tmp_path / "out").iterdir()]

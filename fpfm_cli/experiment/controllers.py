@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeAlias
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, create_model
 
 from fpfm_cli.config import Gains, PotentialField
@@ -39,7 +40,7 @@ from fpfm_cli.control.controller import (
 from fpfm_cli.control.diagnostics import POTENTIAL_FIELD
 from fpfm_cli.control.fis import FastFis
 from fpfm_cli.interfaces import Command, Controller, Observation
-from fpfm_cli.runtime.errors import FpfmError
+from fpfm_cli.runtime.errors import FpfmError, Interrupted
 from fpfm_cli.sim.row import STATE_COLUMNS, WORLD_COLUMNS
 
 if TYPE_CHECKING:
@@ -336,6 +337,28 @@ def build(exp: Experiment, scene: Scene, kind: Kind) -> Controller:
     return controller if is_builtin(kind) else Guarded(controller, name)
 
 
+def command_problem(cmd: object, n: int) -> str | None:
+    """What keeps ``cmd`` from being a command of ``n`` robots (Command of finite (n,) ``v``
+    and ``omega``, a mapping of (n,) numeric diagnostics), None if nothing."""
+    if not isinstance(cmd, Command):
+        return f"a {type(cmd).__name__}, expected a Command(v, omega, diagnostics)"
+    values = {"v": cmd.v, "omega": cmd.omega}
+    if not isinstance(cmd.diagnostics, Mapping):
+        return f"diagnostics of type {type(cmd.diagnostics).__name__}, expected a dict"
+    values |= {f"diagnostics[{k!r}]": d for k, d in cmd.diagnostics.items()}
+    for name, value in values.items():
+        try:
+            array = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            return f"{name} of type {type(value).__name__}, expected an array of {n} numbers"
+        if array.shape != (n,):
+            return f"{name} of shape {array.shape}, expected ({n},): one value per robot"
+        if name in ("v", "omega") and not np.isfinite(array).all():
+            bad = int(np.flatnonzero(~np.isfinite(array))[0])
+            return f"{name}[{bad}] = {array[bad]}, expected finite numbers"
+    return None
+
+
 def _where(exc: Exception) -> str:
     """``Type: message (file.py:line)``, the line the exception was raised at."""
     frames = traceback.extract_tb(exc.__traceback__)
@@ -344,22 +367,34 @@ def _where(exc: Exception) -> str:
 
 
 class Guarded:
-    """A controller of your own: an exception it raises becomes one line naming it, the time
-    and the line; it is called run by run (no ``batch``, even one it inherits from a built-in
-    controller: its own ``__call__`` is what runs); every other attribute is the controller's."""
+    """A controller of your own: whatever goes wrong in it is one line naming it and the time:
+    an exception it raises (with its line), ``sys.exit`` or KeyboardInterrupt from it, and a
+    return that is not a :class:`Command` of finite (N,) ``v`` and ``omega`` and (N,)
+    diagnostics (:func:`command_problem`). It is called run by run (no ``batch``, even one it
+    inherits from a built-in controller: its own ``__call__`` is what runs); every other
+    attribute is the controller's. fpfm's own signals (:class:`.errors.Interrupted`) pass."""
 
     def __init__(self, controller: Controller, name: str) -> None:
         self.controller, self.name = controller, name
 
     def __call__(self, obs: Observation) -> Command:
+        at = f"controller {self.name} at t = {obs.t:g} s"
         try:
-            return self.controller(obs)
-        except FpfmError:
+            cmd = self.controller(obs)
+        except (FpfmError, Interrupted):
             raise
+        except SystemExit as exc:
+            raise FpfmError(f"{at}: called sys.exit({exc.code!r}); return a Command") from None
+        except KeyboardInterrupt:
+            raise FpfmError(f"{at}: raised KeyboardInterrupt; return a Command") from None
         except Exception as exc:
             raise FpfmError(
                 f"controller {self.name} raised at t = {obs.t:g} s: {_where(exc)}"
             ) from None
+        wrong = command_problem(cmd, len(obs.pose))
+        if wrong:
+            raise FpfmError(f"{at}: returned {wrong}")
+        return cmd
 
     def __getattr__(self, attr: str) -> Any:
         if attr in ("controller", "batch"):  # not set yet (a copy being made); run by run

@@ -363,7 +363,11 @@ def execute(
 
     try:
         tasks = batches(jobs, workers, batch)
-        if workers <= 1 or len(tasks) <= 1:
+        own = sorted(
+            {j.controller for j in jobs if isinstance(j.controller, str)}
+            - set(controllers.CONTROLLERS)
+        )
+        if (workers <= 1 or len(tasks) <= 1) and not own:  # code of your own: in a worker
             for task in tasks:
                 for k, result in zip(
                     task, simulate_batch([jobs[k] for k in task], steps), strict=True
@@ -397,10 +401,15 @@ def execute(
                     try:
                         entries = future.result()
                     except BrokenProcessPool:
-                        raise RunFailed(
+                        died = (
                             f"a worker process died (killed, or out of memory) after "
                             f"{finished} of {len(jobs)} runs had finished"
-                        ) from None
+                        )
+                        if own:  # an os._exit in the controller, most likely
+                            raise FpfmError(
+                                f"controller {', '.join(own)}: {died}; did it call os._exit?"
+                            ) from None
+                        raise RunFailed(died) from None
                     for k, result in zip(futures[future], entries, strict=True):
                         results[k] = result
                         finished += 1
