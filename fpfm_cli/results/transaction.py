@@ -40,7 +40,7 @@ REPLACED = frozenset({"runs", "store", "earlier"})
 SHARED_WAIT = 30.0  # s a writer of a file shared by all experiments (index.md) waits for it
 _RENAME_EXCHANGE = 2
 _AT_FDCWD = -100
-MARK = ".fpfm-folder"  # in every folder a transaction makes: recovery touches only these
+MARK = ".fpfm-folder"  # in each folder a transaction leaves beside its target: recovery's
 MARK_TEXT = "made by fpfm's folder transaction (docs/outputs.md); recovery moves only these\n"
 
 
@@ -312,14 +312,20 @@ def transaction(target: Path, wait: float = 0.0, keep: bool = False) -> Iterator
     publish it if the block ends normally, delete it otherwise (the previous ``target`` is
     then untouched). ``keep``: the staging folder starts with every file of ``target``
     (hard links: a writer replaces files, never edits one), for a writer that changes a few
-    (``fpfm score``, ``fpfm report``)."""
+    (``fpfm score``, ``fpfm report``); its errors then name ``target``'s files."""
     with locked(target, wait):
         staged = Staged(target)
         try:
             staged.make()
             if keep and own(target, "the output") is not None:
                 _link_files(target, staged.path)
-            yield staged.path
+            try:
+                yield staged.path
+            except FpfmError as exc:  # about a kept file: named where the user has it
+                if not keep:
+                    raise
+                lines = [line.replace(str(staged.path), str(target)) for line in exc.lines]
+                raise type(exc)(lines) from None
             staged.publish()
         finally:
             if staged.path.exists():
