@@ -407,13 +407,13 @@ def report(
 ) -> None:
     """Tables 1–2, figures and report.md from the traces (never reruns)."""
     from fpfm_cli.report.paper_report import build_report, write_index
-    from fpfm_cli.results.transaction import SHARED_WAIT, locked
+    from fpfm_cli.results.transaction import SHARED_WAIT, locked, transaction
 
     with user_errors():
         dirs = _report_dirs(targets or [], reports)
         for d in dirs:
-            with locked(d):
-                written = build_report(d)
+            with transaction(d, keep=True) as staging:  # published whole, or not at all
+                written = build_report(staging)
             console.print(f"{markup(d)}: wrote {', '.join(markup(p.name) for p in written)}")
         for root in sorted({d.parent for d in dirs}):
             with locked(root / "index.md", wait=SHARED_WAIT):
@@ -447,16 +447,16 @@ def init(
 ) -> None:
     """Copy a bundled experiment into DIRECTORY to edit it."""
     from fpfm_cli.experiment.catalog import bundled, resolve_experiment
+    from fpfm_cli.runtime.files import atomic_write_text
 
     with user_errors():
         key = Path(name).name.removesuffix(".yaml")
         source = bundled().get(key) if name == key else None
         source = source or resolve_experiment(name)
         dest = directory / f"{key}.yaml"
-        if dest.exists() and not force:
+        if os.path.lexists(dest) and not force:  # a dangling link too: never followed
             raise FpfmError(f"{dest}: already exists (use --force to overwrite)")
-        directory.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(source, dest)
+        atomic_write_text(dest, source.read_text(encoding="utf-8"))  # replaces a link itself
     console.print(f"wrote {markup(dest)}; edit it, then: fpfm run {markup(dest)}")
 
 

@@ -161,14 +161,14 @@ def animate(
 
         for r in runs if shown else []:
             r.check_simulated()
-        exp = stored.experiment
-        step_count = _trace_steps(stored.trace_path, exp.n_robots)
-        k = every or auto_every(step_count * exp.dt, exp.dt, fps, speed)
+        dt = stored.dt  # a plain replay reads the summary and the trace: no controller code
+        step_count = _trace_steps(stored.trace_path, stored.n_robots)
+        k = every or auto_every(step_count * dt, dt, fps, speed)
         opts = Options(
             fps=fps, every=k, width=width, beams="beams" in shown, forces="forces" in shown
         )
         panels = [
-            Panel(r.label, simulated_steps(r) if shown else trace_steps(r.trace_path, exp.n_robots))
+            Panel(r.label, simulated_steps(r) if shown else trace_steps(r.trace_path, r.n_robots))
             for r in runs
         ]
         frames = math.ceil(step_count / k)
@@ -177,7 +177,7 @@ def animate(
             write_animation(panels, stored.summary["geometry"], out, opts, lambda: advance(1))
     console.print(
         f"wrote {out} ({frames} frames, every {k} steps = "
-        f"{k * exp.dt * fps:g}× real time at {fps:g} fps)"
+        f"{k * dt * fps:g}× real time at {fps:g} fps)"
     )
 
 
@@ -267,9 +267,14 @@ def score(
             mapping = TopicMap.default(exp.n_robots)
         if t0 is not None:
             mapping = TopicMap(mapping.robots, t0)
+        from fpfm_cli.results.transaction import SHARED_WAIT, transaction
+
         folder = out / f"{exp.name}-{label}"
-        summary, entry, robots = score_bag(bag, exp, str(path), mapping, folder, label, run)
-        written = build_report(folder)
+        # the folder's other runs kept, this one added with its report: whole or not at all
+        with transaction(folder, wait=SHARED_WAIT, keep=True) as staging:
+            _, entry, robots = score_bag(bag, exp, str(path), mapping, staging, label, run)
+            written = build_report(staging)
+        summary = folder / "summary.json"
     for r in robots:
         console.print(
             f"{r.topic}: {r.samples} messages, largest gap {r.largest_gap:.3f} s, "

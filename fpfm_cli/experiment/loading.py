@@ -29,6 +29,7 @@ from fpfm_cli.experiment import controllers, limits
 from fpfm_cli.experiment.catalog import resolve_experiment
 from fpfm_cli.experiment.scene import check_scene
 from fpfm_cli.runtime.errors import FpfmError, problem, yaml_path
+from fpfm_cli.runtime.files import read_text
 from fpfm_cli.runtime.provenance import provenance
 from fpfm_cli.sim.target_path import SINE_SAMPLES_PER_METRE, ReferencePath
 
@@ -111,6 +112,11 @@ def _message(err: Any, at: schema_doc.Place, settings: type[BaseModel]) -> str:
         bound = "at least" if kind == "too_short" else "at most"
         limit = ctx.get("min_length" if kind == "too_short" else "max_length")
         return f"{where}: expected {bound} {limit} item{'s' * (limit != 1)}, found {count}"
+    if kind == "string_too_long":  # a name that names files
+        found = len(err["input"])
+        return f"{where}: expected at most {ctx.get('max_length')} characters, found {found}"
+    if kind == "less_than_equal" and isinstance(ctx.get("le"), int):  # a seed: every digit
+        return f"{where}: expected a whole number <= {ctx['le']}, found {err['input']}"
     if kind not in _BUILT_IN_ERRORS:  # fpfm's own validators word their message themselves
         return _expected(at, err, err["msg"])
     return _expected(at, err, None if at.type is not None else "a valid setting")
@@ -146,10 +152,23 @@ def _found(value: Any) -> str:
 
 
 MAX_YAML_NODES = 1_000_000  # values in a file once its aliases are expanded
+MAX_YAML_TEXT_NODES = 100_000  # values written in a file (composing one takes ~30 µs)
+MAX_YAML_BYTES = 1 << 20  # 1 MiB: a bundled experiment is ~2 KB
 
 
 class _Loader(yaml.SafeLoader):
-    """PyYAML's safe loader that refuses duplicate keys."""
+    """PyYAML's safe loader that refuses duplicate keys and stops composing past
+    :data:`MAX_YAML_TEXT_NODES` values."""
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self.composed = 0
+
+    def compose_node(self, parent: yaml.Node | None, index: int) -> yaml.Node | None:
+        self.composed += 1
+        if self.composed > MAX_YAML_TEXT_NODES:
+            raise ValueError(f"more than {MAX_YAML_TEXT_NODES:,} values written in it")
+        return super().compose_node(parent, index)
 
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
         seen: dict[Any, int] = {}
@@ -270,13 +289,9 @@ def _parse_yaml(text: str) -> tuple[Any, YamlMarks | None]:
 def read_yaml(path: Path) -> YamlMapping:
     """Read a YAML mapping, turning every I/O and syntax problem into an FpfmError."""
     source = str(path)
-    if not path.exists():
-        raise FpfmError(f"{source}: file not found")
-    if path.is_dir():
-        raise FpfmError(f"{source}: expected a YAML file, found a directory")
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
+        text = read_text(path, MAX_YAML_BYTES).decode("utf-8")
+    except UnicodeDecodeError as exc:
         raise FpfmError(f"{source}: cannot read file ({exc.__class__.__name__}: {exc})") from None
     try:
         data, marks = _parse_yaml(text)
@@ -300,7 +315,9 @@ def read_yaml(path: Path) -> YamlMapping:
     return YamlMapping(data, marks)
 
 
-def parse_experiment(data: dict[str, Any], source: str, kinds: Sequence[str] = ()) -> Experiment:
+def parse_experiment(
+    data: dict[str, Any], source: str, kinds: Sequence[str] = (), trusted: bool = True
+) -> Experiment:
     """Validate a settings mapping, resolve defaults (duration, FIS) and check the scene. The
     lines of a :class:`YamlMapping` give each problem's line and column in the file.
 
@@ -308,7 +325,11 @@ def parse_experiment(data: dict[str, Any], source: str, kinds: Sequence[str] = (
     ``controller.kind``), whose settings the runs use. The keys under ``controller:`` are
     validated by the settings model of each controller that may run against this file: the
     built-in ones (so a bundled YAML serves any fpfm compare), ``controller.kind`` and
-    ``kinds``; a key none of them declares is unknown."""
+    ``kinds``; a key none of them declares is unknown.
+
+    ``trusted=False`` (settings read from a results folder): a ``package.module:attr``
+    ``controller.kind`` not in ``kinds`` is not imported (a replay runs no code a folder
+    names), and the keys of its settings are kept unchecked."""
     marks = data.marks if isinstance(data, YamlMapping) else None
     data = dict(data)
     controller = data.get("controller")
@@ -324,12 +345,14 @@ def parse_experiment(data: dict[str, Any], source: str, kinds: Sequence[str] = (
     if fis_override is not None and not isinstance(fis_override, dict):
         text = f"controller.fis: expected a mapping, found {type(fis_override).__name__}"
         raise FpfmError(located(source, text, marks))
+    named = exp.controller.kind
+    imported = trusted or not controllers.SPEC.match(named) or named in kinds
     try:
-        entry = controllers.resolve(exp.controller.kind, "controller.kind")
+        entries = [controllers.resolve(named, "controller.kind")] if imported else []
     except FpfmError as exc:
         raise FpfmError([located(source, line, marks) for line in exc.lines]) from None
-    models = _settings_models([entry, *map(controllers.resolve, kinds)])
-    _check_settings(exp, models, source, marks)
+    models = _settings_models([*entries, *map(controllers.resolve, kinds)])
+    _check_settings(exp, models, source, marks, unknown=imported)
     given = {k: v for k, v in _controller_settings(exp, models).items() if k != "fis"}
     exp.controller = ControllerSpec(**given)  # defaults filled: one experiment, one value
     try:
@@ -358,16 +381,20 @@ def _settings_models(entries: list[controllers.ControllerEntry]) -> list[type[Ba
 
 
 def _check_settings(
-    exp: Experiment, models: list[type[BaseModel]], source: str, marks: YamlMarks | None
+    exp: Experiment,
+    models: list[type[BaseModel]],
+    source: str,
+    marks: YamlMarks | None,
+    unknown: bool = True,
 ) -> None:
-    """:class:`FpfmError` for a ``controller:`` key no model declares ("did you mean") and for
-    a value a model refuses, one line each."""
+    """:class:`FpfmError` for a ``controller:`` key no model declares ("did you mean"; not if
+    ``unknown`` is False) and for a value a model refuses, one line each."""
     from fpfm_cli.experiment import schema_doc
 
     names = ["kind", *dict.fromkeys(n for m in models for n in schema_doc.field_names(m))]
     lines = []
     for key in exp.controller.model_extra or {}:
-        if key not in names:
+        if unknown and key not in names:
             hint = schema_doc.suggest(str(key), names)
             text = f"controller.{key}: unknown key" + (
                 f", did you mean {hint!r}?" if hint else f" (expected one of {', '.join(names)})"

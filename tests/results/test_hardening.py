@@ -1,0 +1,441 @@
+"""Attacks on fpfm's writers and readers, with real ``fpfm`` processes (docs/outputs.md,
+"attacks and their answers"): planted links and another user's entries are refused in one
+line and left as they were; replays import no code; every writer publishes whole or not at
+all; input is bounded; a controller of your own fails in one line.
+
+Another user is simulated as root does it: an entry ``os.lchown``-ed to another uid.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+from conftest import MINIMAL
+
+FPFM = [sys.executable, "-m", "fpfm_cli"]
+OTHER_UID = 54321  # a user id that is not ours
+as_root = pytest.mark.skipif(os.geteuid() != 0, reason="giving a file to another user needs root")
+
+
+def fpfm(*args: object, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [*FPFM, *map(str, args)], capture_output=True, text=True, cwd=cwd, timeout=600
+    )
+
+
+def refused(done: subprocess.CompletedProcess, *words: str) -> None:
+    """Exit 2 with one error line on stderr (beside a progress bar) holding ``words``, no
+    traceback."""
+    lines = [line for line in done.stderr.splitlines() if line.startswith("error")]
+    assert done.returncode == 2, done.stderr
+    assert len(lines) == 1 and "Traceback" not in done.stderr, done.stderr
+    for word in words:
+        assert word in lines[0], lines[0]
+
+
+def tree(root: Path) -> dict[str, bytes | str]:
+    """Every entry under ``root`` (links not followed): a file's bytes, a link's target."""
+    found: dict[str, bytes | str] = {}
+    for path in sorted(root.rglob("*")):
+        name = str(path.relative_to(root))
+        if path.is_symlink():
+            found[name] = f"-> {os.readlink(path)}"
+        elif path.is_file():
+            found[name] = path.read_bytes()
+        else:
+            found[name] = "dir"
+    return found
+
+
+@pytest.fixture(scope="module")
+def published(tmp_path_factory) -> tuple[Path, Path]:
+    """``fpfm run mini.yaml --out out`` once: the experiment file and the ``out`` folder."""
+    root = tmp_path_factory.mktemp("published")
+    experiment = root / "mini.yaml"
+    experiment.write_text(yaml.safe_dump(MINIMAL))
+    done = fpfm("run", experiment, "--jobs", "1", "--out", root / "out")
+    assert done.returncode == 0, done.stderr
+    return experiment, root / "out"
+
+
+@pytest.fixture
+def fresh(published, tmp_path) -> tuple[Path, Path]:
+    """A copy of the published folder to attack."""
+    experiment, out = published
+    shutil.copytree(out, tmp_path / "out", symlinks=True)
+    return experiment, tmp_path / "out"
+
+
+def victim(tmp_path: Path) -> Path:
+    """Someone's folder elsewhere, with files a planted link points fpfm at."""
+    elsewhere = tmp_path / "elsewhere"
+    for sub in ("photos", "projectA", "sweep-x"):
+        (elsewhere / sub).mkdir(parents=True)
+        (elsewhere / sub / "keep.txt").write_text(f"{sub}\n")
+    (elsewhere / "victim.txt").write_text("precious\n")
+    return elsewhere
+
+
+# --- 1. no link followed -------------------------------------------------------------------
+
+
+def test_a_lock_planted_as_a_link_is_refused_and_its_target_kept(fresh, tmp_path) -> None:
+    experiment, out = fresh
+    elsewhere = victim(tmp_path)
+    before = tree(elsewhere), tree(out / "mini")
+    (out / ".mini.lock").symlink_to(elsewhere / "victim.txt")
+    refused(fpfm("run", experiment, "--out", out), ".mini.lock", "symbolic link")
+    assert (tree(elsewhere), tree(out / "mini")) == before
+
+
+@pytest.mark.parametrize("kind", ["staging-99999", "old-99998"])
+def test_debris_planted_as_a_link_moves_nothing(fresh, tmp_path, kind: str) -> None:
+    experiment, out = fresh
+    elsewhere = victim(tmp_path)
+    before = tree(elsewhere), tree(out / "mini")
+    (out / f".mini.{kind}").symlink_to(elsewhere, target_is_directory=True)
+    refused(fpfm("run", experiment, "--out", out), f".mini.{kind}", "symbolic link")
+    assert (tree(elsewhere), tree(out / "mini")) == before
+
+
+def test_a_results_folder_that_is_a_link_is_refused_not_replaced(published, tmp_path) -> None:
+    experiment, _ = published
+    elsewhere = victim(tmp_path)
+    before = tree(elsewhere)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "mini").symlink_to(elsewhere, target_is_directory=True)
+    refused(fpfm("run", experiment, "--out", out), "mini", "symbolic link")
+    assert (out / "mini").is_symlink() and tree(elsewhere) == before
+
+
+def test_debris_fpfm_did_not_make_is_refused(fresh) -> None:
+    experiment, out = fresh
+    mine = out / ".mini.staging-4242"
+    (mine / "projectA").mkdir(parents=True)
+    before = tree(out)
+    refused(fpfm("run", experiment, "--out", out), ".mini.staging-4242", "did not make")
+    assert tree(out) == before
+
+
+def test_the_debris_of_a_killed_run_is_still_recovered(fresh) -> None:
+    """A staging folder fpfm made (its mark inside) and an empty one cut before its mark."""
+    from fpfm_cli.results.transaction import MARK
+
+    experiment, out = fresh
+    made = out / ".mini.staging-4242"
+    (made / "sweep-a").mkdir(parents=True)
+    (made / MARK).write_text("made by fpfm\n")
+    (out / ".mini.staging-4243").mkdir()
+    done = fpfm("run", experiment, "--out", out)
+    assert done.returncode == 0, done.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["mini"]
+    assert (out / "mini" / "sweep-a").is_dir()
+
+
+@as_root
+@pytest.mark.parametrize("entry", [".mini.lock", ".mini.staging-99999", "mini"])
+def test_an_entry_of_another_user_is_refused(fresh, entry: str) -> None:
+    experiment, out = fresh
+    path = out / entry
+    if entry.endswith(".lock"):
+        path.write_text("1\n")
+    elif not path.exists():
+        path.mkdir()
+    for p in [path, *(path.rglob("*") if path.is_dir() else [])]:
+        os.lchown(p, OTHER_UID, OTHER_UID)
+    before = tree(out)
+    refused(fpfm("run", experiment, "--out", out), entry, f"user id {OTHER_UID}")
+    assert tree(out) == before
+
+
+def test_a_store_row_naming_a_path_is_a_bad_value(fresh) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    experiment, out = fresh
+    path = out / "mini" / "store" / "results.parquet"
+    table = pq.read_table(path)
+    at = table.schema.get_field_index("settings")
+    bad = pa.array(["../../../../mini"] * len(table)).cast(table.schema.field(at).type)
+    pq.write_table(table.set_column(at, table.schema.field(at), bad), path)
+    refused(fpfm("report", out / "mini"), "results.parquet", "settings", "../../../../mini")
+    refused(fpfm("run", experiment, "--out", out), "results.parquet", "settings")
+
+
+def test_init_follows_no_dangling_link(tmp_path) -> None:
+    target = tmp_path / "planted" / "created.yaml"
+    (tmp_path / "planted").mkdir()
+    link = tmp_path / "narrow_passage.yaml"
+    link.symlink_to(target)
+    refused(fpfm("init", "narrow_passage", tmp_path), "already exists")
+    assert fpfm("init", "narrow_passage", tmp_path, "--force").returncode == 0
+    assert not target.exists() and not link.is_symlink()
+    assert "name: narrow_passage" in link.read_text()
+
+
+# --- 2. a replay imports nothing -----------------------------------------------------------
+
+EVIL = "import pathlib\npathlib.Path('PLANTED').write_text('ran')\nraise SystemExit(7)\n"
+
+
+@pytest.fixture(scope="module")
+def own_run(tmp_path_factory) -> Path:
+    """A folder of a run of ``mine:make`` (examples/my_controller.py copied as mine.py)."""
+    project = tmp_path_factory.mktemp("project")
+    example = Path(__file__).resolve().parents[2] / "examples" / "my_controller.py"
+    shutil.copy(example, project / "mine.py")
+    (project / "mini.yaml").write_text(yaml.safe_dump(MINIMAL | {"runs": 1}))
+    done = fpfm(
+        "run", "mini.yaml", "--controller", "mine:make", "--jobs", "1", "--out", "out", cwd=project
+    )
+    assert done.returncode == 0, done.stderr
+    return project
+
+
+@pytest.fixture
+def received(own_run, tmp_path) -> Path:
+    """The folder as someone else's: its controller module now plants a file when imported."""
+    shutil.copytree(own_run / "out", tmp_path / "out")
+    (tmp_path / "mine.py").write_text(EVIL)
+    return tmp_path
+
+
+def test_a_plain_replay_and_a_report_import_nothing(received) -> None:
+    for args in (["animate", "out/mini", "--out", "a.gif"], ["report", "out/mini"]):
+        done = fpfm(*args, cwd=received)
+        assert done.returncode == 0, done.stderr
+        assert not (received / "PLANTED").exists(), args
+
+
+def test_re_simulation_imports_only_a_controller_the_user_names(received) -> None:
+    for args in (["animate", "out/mini", "--show", "beams"], ["export", "out/mini"]):
+        refused(fpfm(*args, cwd=received), "mine:make", "--controller mine:make")
+        assert not (received / "PLANTED").exists(), args
+
+
+def test_a_replay_needs_no_controller_code(own_run, tmp_path) -> None:
+    shutil.copytree(own_run / "out", tmp_path / "out")  # no mine.py here
+    done = fpfm("animate", "out/mini", "--out", "a.gif", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "a.gif").stat().st_size > 0
+
+
+def test_show_of_a_named_controller_simulates_it_again(own_run, tmp_path) -> None:
+    done = fpfm(
+        "animate", "out/mini", "--controller", "mine:make", "--show", "beams", "--out",
+        tmp_path / "b.gif", cwd=own_run,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+
+
+# --- 3. one transaction for every writer ---------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def bag(published, tmp_path_factory) -> Path:
+    """The published fis run 1 as a ROS 2 bag (``fpfm export``)."""
+    _, out = published
+    bags = tmp_path_factory.mktemp("bags")
+    done = fpfm("export", out / "mini", "--out", bags)
+    assert done.returncode == 0, done.stderr
+    (found,) = bags.iterdir()
+    return found
+
+
+def _score(experiment: Path, bag: Path, out: Path, run: int) -> subprocess.Popen:
+    return subprocess.Popen(
+        [*FPFM, "score", bag, "--experiment", experiment, "--run", str(run), "--out", out],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _runs(folder: Path) -> list[int]:
+    import json
+
+    return sorted(e["run"] for e in json.loads((folder / "summary.json").read_text())["runs"])
+
+
+def test_two_scores_into_one_folder_lose_no_run(published, bag, tmp_path) -> None:
+    experiment, _ = published
+    first, second = (_score(experiment, bag, tmp_path, k) for k in (1, 2))
+    codes = {1: first.wait(), 2: second.wait()}
+    assert set(codes.values()) <= {0, 2}, (first.stderr.read(), second.stderr.read())
+    assert _runs(tmp_path / "mini-bag") == [k for k, code in codes.items() if code == 0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mini-bag"]
+
+
+def test_kill_9_while_score_replaces_a_trace_keeps_the_old_one(published, bag, tmp_path) -> None:
+    import signal
+    import time
+
+    experiment, _ = published
+    assert _score(experiment, bag, tmp_path, 1).wait() == 0
+    before = tree(tmp_path / "mini-bag")
+    process = _score(experiment, bag, tmp_path, 1)
+    deadline = time.monotonic() + 120
+    while not list(tmp_path.glob(".mini-bag.staging-*/runs/*")) and time.monotonic() < deadline:
+        time.sleep(0.01)  # the staging folder holds the kept trace: the new one is on its way
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    assert tree(tmp_path / "mini-bag") == before
+    assert _score(experiment, bag, tmp_path, 2).wait() == 0  # recovers, then adds run 2
+    assert _runs(tmp_path / "mini-bag") == [1, 2]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mini-bag"]
+
+
+def test_report_publishes_whole_and_keeps_the_folder(fresh) -> None:
+    _, out = fresh
+    folder = out / "mini"
+    (folder / "sweep-x").mkdir()
+    (folder / "sweep-x" / "sweep.md").write_text("kept\n")
+    (folder / "compare.md").write_text("kept\n")
+    before = tree(folder)
+    assert fpfm("report", folder).returncode == 0
+    after = tree(folder)
+    assert {k: v for k, v in after.items() if k in before} == before
+    assert "report.md" in after and sorted(p.name for p in out.iterdir()) == ["index.md", "mini"]
+
+
+def test_sweep_refuses_a_damaged_store_before_any_cell(fresh) -> None:
+    experiment, out = fresh
+    (out / "mini" / "store" / "results.parquet").write_bytes(b"not parquet")
+    done = fpfm("sweep", experiment, "--vary", "controller.r_obs=0.2,0.3", "--out", out)
+    refused(done, "results.parquet")
+    assert not list((out / "mini").glob("sweep-*"))
+
+
+# --- 4. bounded input ----------------------------------------------------------------------
+
+
+def test_validate_reads_no_fifo_nor_device(tmp_path) -> None:
+    fifo = tmp_path / "fifo.yaml"
+    os.mkfifo(fifo)  # no writer: an open without O_NONBLOCK would wait for one forever
+    refused(fpfm("validate", fifo), "fifo.yaml", "expected a regular file, found a FIFO")
+    refused(fpfm("validate", "/dev/zero"), "/dev/zero", "found a device")
+
+
+def test_a_flat_list_of_1_2_million_values_is_refused_unread(tmp_path) -> None:
+    from fpfm_cli.experiment.loading import MAX_YAML_BYTES
+
+    path = tmp_path / "big.yaml"
+    path.write_text("name: x\nvals: [" + ", ".join(["0"] * 1_200_000) + "]\n")
+    refused(fpfm("validate", path), "big.yaml", f"at most {MAX_YAML_BYTES:,} bytes")
+
+
+def test_values_are_counted_while_composing(write_yaml) -> None:
+    """Under the byte cap, a file of more values than MAX_YAML_TEXT_NODES stops composing at
+    the first value past it (no whole-document node tree first)."""
+    from fpfm_cli.experiment import loading
+    from fpfm_cli.runtime.errors import FpfmError
+
+    n = loading.MAX_YAML_TEXT_NODES
+    path = write_yaml("vals: [" + ",".join(["0"] * n) + "]\n")  # n + 2 values with the mapping
+    assert path.stat().st_size < loading.MAX_YAML_BYTES
+    with pytest.raises(FpfmError, match=f"more than {n:,} values written"):
+        loading.read_yaml(path)
+    loader = loading._Loader("[" + ",".join(["0"] * (n - 2)) + "]\n")  # n - 1 values: composed
+    assert len(loader.get_single_node().value) == n - 2
+    assert loader.composed == n - 1
+
+
+def test_seeds_and_names_are_bounded_at_validation(tmp_path) -> None:
+    from fpfm_cli.config.experiment import MAX_NAME, MAX_SEED
+
+    big = 9223372036854775808
+    experiment = tmp_path / "mini.yaml"
+    experiment.write_text(yaml.safe_dump(MINIMAL | {"seed": big}))
+    refused(fpfm("validate", experiment), "seed", f"<= {MAX_SEED}", str(big))
+    experiment.write_text(yaml.safe_dump(MINIMAL | {"name": "a" * 300}))
+    refused(fpfm("validate", experiment), "name", f"at most {MAX_NAME} characters, found 300")
+    experiment.write_text(yaml.safe_dump(MINIMAL))
+    refused(fpfm("run", experiment, "--seed", big, "--out", tmp_path / "o"), "--seed", str(big))
+    assert not (tmp_path / "o").exists()  # refused before running
+
+
+# --- 5. a controller of your own fails in one line -----------------------------------------
+
+BAD = """
+import os, sys
+import numpy as np
+from fpfm_cli.interfaces import Command
+
+
+def team(step):
+    return lambda experiment, scene: step
+
+
+def _nan(obs):
+    v = np.zeros(len(obs.pose))
+    v[1] = np.nan
+    return Command(v, np.zeros(len(obs.pose)))
+
+
+def _interrupt(obs):
+    raise KeyboardInterrupt
+
+
+nan = team(_nan)
+shape = team(lambda obs: Command(np.zeros(len(obs.pose) + 1), np.zeros(len(obs.pose))))
+scalars = team(lambda obs: Command(0.0, 0.0))
+none = team(lambda obs: None)
+ragged = team(lambda obs: Command(np.zeros(len(obs.pose)), np.zeros(len(obs.pose)), {"d": 1}))
+exit3 = team(lambda obs: sys.exit(3))
+hard_exit = team(lambda obs: os._exit(0))
+interrupt = team(_interrupt)
+"""
+
+
+@pytest.mark.parametrize(
+    ("attr", "words"),
+    [
+        ("nan", "v[1] = nan, expected finite numbers"),
+        ("shape", "v of shape (4,), expected (3,)"),
+        ("scalars", "v of shape (), expected (3,)"),
+        ("none", "returned a NoneType, expected a Command"),
+        ("ragged", "diagnostics['d'] of shape ()"),
+        ("exit3", "called sys.exit(3)"),
+        ("hard_exit", "did it call os._exit?"),
+        ("interrupt", "raised KeyboardInterrupt"),
+    ],
+)
+def test_a_wrong_controller_is_one_line_naming_it(tmp_path, attr: str, words: str) -> None:
+    (tmp_path / "bad.py").write_text(BAD)
+    (tmp_path / "mini.yaml").write_text(yaml.safe_dump(MINIMAL | {"runs": 1}))
+    done = fpfm("run", "mini.yaml", "--controller", f"bad:{attr}", "--out", "out", cwd=tmp_path)
+    refused(done, f"controller bad:{attr}", words)
+    assert not [p.name for p in (tmp_path / "out").iterdir()]  # no lock, staging, results
+
+
+def test_ctrl_c_during_a_sleeping_controller_is_an_interruption(tmp_path) -> None:
+    import signal
+    import time
+
+    (tmp_path / "slow.py").write_text(
+        "import time\nfrom bad import team\n"
+        "def _sleep(obs):\n    open('asleep', 'w').close()\n    time.sleep(60)\n"
+        "sleepy = team(_sleep)\n"
+    )
+    (tmp_path / "bad.py").write_text(BAD)
+    (tmp_path / "mini.yaml").write_text(yaml.safe_dump(MINIMAL | {"runs": 1}))
+    process = subprocess.Popen(
+        [*FPFM, "run", "mini.yaml", "--controller", "slow:sleepy", "--out", "out"],
+        cwd=tmp_path, stderr=subprocess.PIPE, text=True, start_new_session=True,
+    )  # fmt: skip
+    deadline = time.monotonic() + 120
+    while not (tmp_path / "asleep").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    os.killpg(process.pid, signal.SIGINT)  # Ctrl-C: the whole group
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130, err
+    (line,) = [x for x in err.splitlines() if x.startswith(("interrupted", "error"))]
+    assert line.startswith("interrupted") and "raised" not in line
+    assert not [p.name for p in (tmp_path / "out").iterdir()]
