@@ -110,9 +110,10 @@ def _writable(directory: Path) -> bool:
 
 def private(directory: Path) -> bool:
     """Whether ``directory`` is ours alone: made with mode 0700 if missing, else owned by this
-    user and writable by nobody else (numba's cache is pickled: a planted one runs code)."""
+    user, writable by nobody else and no symbolic link (numba's cache is pickled: a planted
+    one runs code)."""
     try:
-        directory.mkdir(mode=0o700, exist_ok=True)
+        directory.mkdir(mode=0o700, parents=True, exist_ok=True)
         info = os.lstat(directory)
     except OSError:
         return False
@@ -121,20 +122,21 @@ def private(directory: Path) -> bool:
 
 
 def _cache_root() -> Path:
-    """Where fpfm's kernel caches live: a writable ``NUMBA_CACHE_DIR``, else ``__pycache__``
-    in the package, else the user's cache (``~/.cache/numba``), else (a read-only install and
-    home) ``fpfm-numba-cache-<uid>`` in the temporary directory if it is private to this user,
-    else a fresh private one. A ``NUMBA_CACHE_DIR`` that cannot be written falls back the same
-    way, with one warning."""
+    """Where fpfm's kernel caches live: ``NUMBA_CACHE_DIR``, else ``__pycache__`` in the
+    package, else the user's cache (``~/.cache/numba``), the first that is this user's alone
+    (:func:`private`: a folder another user can write could hold planted machine code); else
+    ``fpfm-numba-cache-<uid>`` in the temporary directory if it is private to this user, else
+    a fresh private one. A ``NUMBA_CACHE_DIR`` that is not private falls back the same way,
+    with one warning."""
     given = os.environ.get("NUMBA_CACHE_DIR")
-    if given and _writable(Path(given)):
+    if given and private(Path(given)):
         return Path(given)
     if not given:
         for candidate in (
             PACKAGE / "__pycache__",
             Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "numba",
         ):
-            if _writable(candidate):
+            if private(candidate):
                 return candidate
     user_id = os.getuid() if hasattr(os, "getuid") else os.getpid()
     fallback = Path(tempfile.gettempdir()) / f"fpfm-numba-cache-{user_id}"
@@ -142,7 +144,8 @@ def _cache_root() -> Path:
         fallback = Path(tempfile.mkdtemp(prefix=f"fpfm-numba-cache-{user_id}-"))
     if given:
         print(
-            f"fpfm: warning: NUMBA_CACHE_DIR={given} is not writable; caching compiled "
+            f"fpfm: warning: NUMBA_CACHE_DIR={given} is not writable, or not this user's "
+            f"alone (owned by another user, writable by others, or a link); caching compiled "
             f"kernels in {fallback}",
             file=sys.stderr,
         )

@@ -230,3 +230,19 @@ def test_the_kernel_cache_folder_is_keyed_by_every_kernel_source(
         [sys.executable, "-c", FIRST_KERNEL_CALL], capture_output=True, text=True, check=True
     )
     assert Path(out.stdout.strip()).name.startswith("fpfm-kernels-")
+
+
+def test_a_numba_cache_dir_another_user_can_write_is_not_used(tmp_path: Path) -> None:
+    """A shared NUMBA_CACHE_DIR that another user made (or anyone may write) could hold
+    planted machine code: fpfm caches in a private folder instead, with one warning."""
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    shared.chmod(0o777)  # as /var/tmp/fpfm-numba pre-created by someone else, open to all
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(shared), TMPDIR=str(tmp_path))
+    done = subprocess.run(
+        [sys.executable, "-c", FIRST_KERNEL_CALL], env=env, capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stderr.count("warning") == 1 and "not this user's alone" in done.stderr
+    used = Path(done.stdout.strip())
+    assert shared not in used.parents and list(shared.iterdir()) == []
