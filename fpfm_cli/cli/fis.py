@@ -224,3 +224,32 @@ def plot(
         fig = plot_membership(spec, f"Membership functions: {origin}")
         atomic_savefig(fig, out, dpi=100)
         typer.echo(str(out))
+
+
+@fis_app.command()
+def rules(
+    folder: Annotated[Path, typer.Argument(help="a results folder (summary.json and runs/)")],
+    controller: Annotated[
+        str | None, typer.Option(help="only this controller's runs [each in turn]")
+    ] = None,
+) -> None:
+    """How strongly each rule of Figure 4 fired in a folder's runs: mean firing strength and
+    share of steps above 0.1, overall and while d_obs < r_obs (from the traces' FIS inputs)."""
+    from fpfm_cli.analysis.rule_activity import folder_activity
+    from fpfm_cli.report.rule_activity_table import rule_activity_table
+    from fpfm_cli.runtime.text import counted
+
+    with user_errors():
+        found = folder_activity(folder)
+        chosen = found.controllers if controller is None else [controller]
+        if controller is not None and controller not in found.controllers:
+            expected = f"one of {', '.join(found.controllers)}"
+            raise FpfmError(f"--controller: expected {expected}, found {controller!r}")
+        for name in chosen:
+            item = found.of(name)
+            runs = {run for c, run, _ in found.robots if c == name}
+            typer.echo(
+                f"\n{name}: {counted(len(runs), 'run')}, {counted(item.steps, 'robot-step')}, "
+                f"{item.near_steps:,} of them near obstacles (d_obs < r_obs = {found.r_obs:g} m)\n"
+            )
+            typer.echo(rule_activity_table(found.spec, item))

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from pydantic import ValidationError
@@ -219,3 +220,26 @@ def test_the_placement_is_read_from_the_yaml(write_yaml, cli) -> None:
     assert result.exit_code == 2
     [line] = result.output.strip().splitlines()
     assert "controller.fis.d_obs_sets" in line and "paper_universe" in line
+
+
+def test_fpfm_fis_rules_prints_each_controllers_table_as_folder_activity_computes_it(
+    cli, tmp_path
+) -> None:
+    from fpfm_cli.analysis.rule_activity import folder_activity
+    from tests.conftest import MINIMAL
+
+    (tmp_path / "mini.yaml").write_text(yaml.safe_dump(MINIMAL))
+    assert cli("compare", tmp_path / "mini.yaml", "--runs", "2", "--out", tmp_path).exit_code == 0
+    folder = tmp_path / "mini"
+    result = cli("fis", "rules", folder)
+    assert result.exit_code == 0, result.output
+    found = folder_activity(folder)
+    for name in ("fis", "fixed"):
+        item = found.of(name)
+        assert f"{name}: 2 runs, {item.steps:,} robot-steps" in result.stdout
+    rows = [line for line in result.stdout.splitlines() if line.startswith("| 4 |")]
+    assert len(rows) == 2 and all("d_obs is Danger" in row for row in rows)
+    mean = float(rows[0].split("|")[3])
+    assert mean == pytest.approx(found.of("fis").mean[3], abs=5e-4)
+    missing = cli("fis", "rules", folder, "--controller", "mine")
+    assert missing.exit_code == 2 and "--controller: expected one of fis, fixed" in missing.output
