@@ -40,21 +40,6 @@ def steps_of(jobs: list[RunJob]) -> int:
     return sum(job.experiment.steps + 1 for job in jobs)
 
 
-class Inline:
-    """Every job in this process, one batch after another (:func:`.runner.execute` on 1)."""
-
-    def map(
-        self,
-        jobs: list[RunJob],
-        on_done: OnDone | None = None,
-        on_steps: OnSteps | None = None,
-        on_start: OnStart | None = None,
-    ) -> list[Entry]:
-        if on_start is not None:
-            on_start(1)
-        return runner.execute(jobs, 1, on_done=on_done, on_steps=on_steps)
-
-
 class Pool:
     """This machine's worker processes (:func:`.runner.execute`): ``jobs`` of them (None: the
     CPUs, and work of at most :data:`.runner.IN_PROCESS_STEPS` steps in this process, which a
@@ -83,6 +68,16 @@ class Pool:
         if on_start is not None:
             on_start(workers)
         return runner.execute(jobs, workers, on_done=on_done, on_steps=on_steps)
+
+
+class Inline(Pool):
+    """Every job in this process, one batch after another (:func:`.runner.execute` on 1)."""
+
+    def __init__(self) -> None:
+        super().__init__(1)
+
+    def workers(self, job_list: list[RunJob]) -> int:
+        return 1
 
 
 class Dask:
