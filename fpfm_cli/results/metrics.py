@@ -310,7 +310,7 @@ def mean_tracking_error(run: RunTrace) -> np.ndarray:
 
 def tracking_accuracy(run: RunTrace) -> np.ndarray:
     """Tracking accuracy [%] = 100 · (1 − mean(E_t) / L) (Section 5.1)."""
-    return np.asarray(accuracy(run.E_t.mean(axis=0), run.path_length))
+    return np.asarray(accuracy(mean_tracking_error(run), run.path_length))
 
 
 def min_formation_error(run: RunTrace) -> np.ndarray:
@@ -330,7 +330,7 @@ def mean_formation_error(run: RunTrace) -> np.ndarray:
 
 def formation_accuracy(run: RunTrace) -> np.ndarray:
     """Formation accuracy [%] = 100 · (1 − mean(E_f) / L) (Section 5.1)."""
-    return np.asarray(accuracy(run.E_f.mean(axis=0), run.path_length))
+    return np.asarray(accuracy(mean_formation_error(run), run.path_length))
 
 
 def min_clearance(run: RunTrace) -> np.ndarray:
