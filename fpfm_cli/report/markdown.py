@@ -8,6 +8,7 @@ from typing import Any
 import pandas as pd
 
 from fpfm_cli.analysis import tables
+from fpfm_cli.runtime.text import escape
 
 LABELS = {
     "max_E_t": "Max. E_t",
@@ -18,10 +19,6 @@ LABELS = {
     "accuracy_t": "tracking accuracy [%]",
     "accuracy_f": "formation accuracy [%]",
 }
-
-
-def escape(text: str) -> str:
-    return text.replace("|", "\\|")
 
 
 def cell(value: Any, decimals: int) -> str:

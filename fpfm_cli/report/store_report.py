@@ -11,9 +11,10 @@ from typing import Any
 import pandas as pd
 
 from fpfm_cli.analysis.stats import PERCENT, mean_interval
-from fpfm_cli.report.markdown import escape, markdown_table
+from fpfm_cli.report.markdown import markdown_table
 from fpfm_cli.results import statistics
 from fpfm_cli.results.folder import SETTINGS, STORE, Store
+from fpfm_cli.runtime.text import escape
 
 GROUP = ["settings", "seed", "controller"]
 DIFFERENCES_SHOWN = 6

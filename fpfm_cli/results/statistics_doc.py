@@ -9,6 +9,7 @@ from collections.abc import Callable
 
 from fpfm_cli.results import statistics
 from fpfm_cli.results.statistics import Statistic
+from fpfm_cli.runtime.text import escape
 
 BEGIN = "<!-- statistics table: written by tools/gen_statistics_doc.py -->"
 END = "<!-- end of the statistics table -->"
@@ -22,11 +23,6 @@ _IN_WORDS = {
 }
 
 
-def _cell(text: str) -> str:
-    """``text`` as a Markdown table cell."""
-    return text.replace("|", "\\|")
-
-
 def _robot_unit(s: Statistic) -> str:
     return {"boolean": "true/false", "integer": "steps"}.get(s.dtype, s.unit)
 
@@ -35,7 +31,7 @@ def columns_table() -> str:
     """docs/results.md's table: the store's statistic columns (one robot of one run)."""
     lines = ["| column | type | unit | meaning |", "|---|---|---|---|"]
     lines += [
-        f"| `{s.name}` | {s.dtype} | {_robot_unit(s)} | {_cell(s.description)} |"
+        f"| `{s.name}` | {s.dtype} | {_robot_unit(s)} | {escape(s.description)} |"
         for s in statistics.per_robot()
     ]
     return "\n".join(lines)
@@ -53,7 +49,7 @@ def run_value_table() -> str:
     """docs/sweeps.md's table: each statistic's run value, in the sweep's order."""
     lines = ["| statistic | a run's value | sweep.md's heading |", "|---|---|---|"]
     lines += [
-        f"| `{s.name}` | {_cell(_run_rule(s))} | {_cell(s.heading)} |" for s in statistics.swept()
+        f"| `{s.name}` | {escape(_run_rule(s))} | {escape(s.heading)} |" for s in statistics.swept()
     ]
     return "\n".join(lines)
 

@@ -19,3 +19,8 @@ def number(value: Any) -> str:
 def counted(n: int, noun: str) -> str:
     """``1 run``, ``2 runs``."""
     return f"{n:,} {noun}{'' if n == 1 else 's'}"
+
+
+def escape(text: str) -> str:
+    """``text`` as a Markdown table cell (its pipes escaped)."""
+    return text.replace("|", "\\|")
