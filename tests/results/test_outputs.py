@@ -223,9 +223,10 @@ def test_the_kernel_cache_folder_is_keyed_by_every_kernel_source(
     before = kernels.sources_digest()
     callee = package / "sim" / "geometry.py"  # called by lidar.py's and contact.py's kernels
     callee.write_text(callee.read_text() + "\n# an edit\n")
-    assert kernels.sources_digest() != before
-    monkeypatch.setenv("NUMBA_DISABLE_INTEL_SVML", "0")
-    assert kernels.sources_digest() not in (before,)
+    edited = kernels.sources_digest()
+    assert edited != before
+    monkeypatch.setenv("NUMBA_DISABLE_INTEL_SVML", "0")  # SVML's rounding is other machine code
+    assert kernels.sources_digest() not in (before, edited)
     out = subprocess.run(
         [sys.executable, "-c", FIRST_KERNEL_CALL], capture_output=True, text=True, check=True
     )
