@@ -317,21 +317,22 @@ def _obstacle_distance_paper() -> FuzzyVariable:
 
 
 D_OBS_SETS = {  # controller.fis.d_obs_sets: where d_obs's sets sit
-    "scaled": _obstacle_distance,  # scaled to r_obs (the default)
     "paper_universe": lambda r_obs: _obstacle_distance_paper(),  # fixed on [0.1, 0.5] m
+    "scaled": _obstacle_distance,  # scaled to r_obs
 }
+D_OBS_DEFAULT = "paper_universe"  # docs/reconstruction.md, "Where d_obs falls"
 
 
 def default_fis(
-    r_form: float, r_tar: float = 0.3, r_obs: float = 0.3, d_obs_sets: str = "scaled"
+    r_form: float, r_tar: float = 0.3, r_obs: float = 0.3, d_obs_sets: str = D_OBS_DEFAULT
 ) -> FisSpec:
     """fpfm's default FIS (docs/reconstruction.md, "FIS") with the 12 rules of Figure 4.
 
-    Every input's sets derive from the range the paper ties it to: d_tar's from ``r_tar`` (r^T,
-    "Target ... as determined by r^T"), d_obs's from ``r_obs`` (r^O, the detecting range),
-    d_neb1/d_neb2's from ``r_form`` (r^F, "Swarm ... within the required range r^F") on
-    ``[0, 2 r_form]``. ``d_obs_sets`` (a key of :data:`D_OBS_SETS`) ``"paper_universe"``
-    places d_obs's sets on the paper's universe instead, independent of ``r_obs``.
+    The inputs' sets sit where the paper puts them: d_tar's from ``r_tar`` (r^T, "Target ... as
+    determined by r^T"), d_obs's on the paper's universe, 0.1-0.5 m "according to the ... LiDAR
+    sensor" whatever r_obs (``d_obs_sets``, a key of :data:`D_OBS_SETS`: ``"scaled"`` scales
+    them to ``r_obs``, the detecting range r^O, instead), d_neb1/d_neb2's from ``r_form``
+    (r^F, "Swarm ... within the required range r^F") on ``[0, 2 r_form]``.
     """
     for name, value in (("r_form", r_form), ("r_tar", r_tar), ("r_obs", r_obs)):
         if not (np.isfinite(value) and value > 0):
@@ -384,8 +385,8 @@ def resolve_fis(
     """The default FIS for ``r_form``, ``r_tar``, ``r_obs`` with a config's ``controller.fis``
     section applied.
 
-    ``d_obs_sets`` picks the default d_obs sets (:data:`D_OBS_SETS`: ``scaled``, the default,
-    or ``paper_universe``), ``inputs``/``outputs`` replace the variables they name (whole),
+    ``d_obs_sets`` picks the default d_obs sets (:data:`D_OBS_SETS`: ``paper_universe``, the
+    default, or ``scaled``), ``inputs``/``outputs`` replace the variables they name (whole),
     ``rules`` replaces the rule list, ``resolution`` the resolution. Errors are a pydantic
     ``ValidationError`` with ``loc`` relative to the fis section.
     """
@@ -394,7 +395,7 @@ def resolve_fis(
     if not isinstance(override, dict):
         return FisSpec.model_validate(override)  # raises: not a mapping
     override = dict(override)
-    placement = override.pop("d_obs_sets", "scaled")
+    placement = override.pop("d_obs_sets", D_OBS_DEFAULT)
     if not isinstance(placement, str) or placement not in D_OBS_SETS:
         expected = " or ".join(D_OBS_SETS)
         error = _error(("d_obs_sets",), f"one of {expected}", placement)

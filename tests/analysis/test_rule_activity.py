@@ -59,7 +59,7 @@ def test_strengths_at_hand_picked_points_have_their_closed_forms() -> None:
     # 0.3), Safety trap(0.2, 0.3, 0.5, 0.5); r_tar = 0.3: Target trap(0, 0, 0.15, 0.3), Nearby
     # trap(0.15, 0.3, 0.45, 0.6); r_form = 0.5: Danger trap(0, 0, 0.2, 0.4), Swarm tri(0.3,
     # 0.5, 0.7), Remote trap(0.6, 0.8, 1, 1). Every breakpoint is a grid point.
-    spec = default_fis(0.5, 0.3, 0.3)
+    spec = default_fis(0.5, 0.3, 0.3, "scaled")
     x = np.array(
         [
             [0.225, 0.175, 0.35, 0.5],  # halfway between sets
@@ -95,7 +95,7 @@ def test_bad_inputs_are_refused() -> None:
 
 
 def test_activity_counts_steps_near_obstacles_and_pools() -> None:
-    spec = default_fis(0.5, 0.3, 0.3)
+    spec = default_fis(0.5, 0.3, 0.3, "scaled")
     # robot 1: two steps, the first near an obstacle (d_obs 0.175 < r_obs); robot 2: far
     trace = {
         "robot": np.array([1, 2, 1, 2]),
@@ -119,7 +119,7 @@ def test_activity_counts_steps_near_obstacles_and_pools() -> None:
 
 
 def test_the_table_lists_every_rule_with_its_antecedent() -> None:
-    spec = default_fis(0.5, 0.3, 0.3)
+    spec = default_fis(0.5, 0.3, 0.3, "scaled")
     trace = {
         "robot": np.array([1]),
         **{n: np.array([v]) for n, v in zip(INPUT_NAMES, [0.225, 0.175, 0.35, 0.5], strict=True)},
@@ -187,13 +187,11 @@ def test_paper_universe_sets_do_not_depend_on_r_obs(r_obs: float) -> None:
         "Caution": [0.2, 0.3, 0.4],
         "Safety": [0.3, 0.4, 0.5, 0.5],
     }
-    # everything else is the default FIS; "scaled" is the default itself
-    assert spec.model_copy(update={"inputs": {}}) == default_fis(0.5, 0.3, r_obs).model_copy(
-        update={"inputs": {}}
-    )
-    assert resolve_fis({"d_obs_sets": "scaled"}, 0.5, 0.3, r_obs) == resolve_fis(
-        None, 0.5, 0.3, r_obs
-    )
+    # everything else is the "scaled" FIS; "paper_universe" is the default itself
+    scaled = resolve_fis({"d_obs_sets": "scaled"}, 0.5, 0.3, r_obs)
+    assert spec.model_copy(update={"inputs": {}}) == scaled.model_copy(update={"inputs": {}})
+    assert spec == resolve_fis(None, 0.5, 0.3, r_obs) == default_fis(0.5, 0.3, r_obs)
+    assert scaled.inputs["d_obs"].sets["Safety"].params[1] == pytest.approx(r_obs)
     # Danger is reached where robots pass the narrow passage (d_obs >= 0.21 m): 0.9 at 0.21 m
     x = np.array([[1.0, 0.21, 0.5, 0.5]])
     assert firing_strengths(spec, x)[0, 3] == pytest.approx(0.9, abs=1e-12)
@@ -205,7 +203,7 @@ def test_a_bad_d_obs_placement_names_the_field(value: object) -> None:
         resolve_fis({"d_obs_sets": value}, 0.5)
     [error] = err.value.errors()
     assert error["loc"] == ("d_obs_sets",)
-    assert error["msg"] == "one of scaled or paper_universe"
+    assert error["msg"] == "one of paper_universe or scaled"
 
 
 def test_the_placement_is_read_from_the_yaml(write_yaml, cli) -> None:

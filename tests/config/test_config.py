@@ -157,6 +157,10 @@ def test_editing_the_ranges_of_resolved_output_moves_the_fis_sets(cli, write_yam
     fis = load_experiment(write_yaml(resolved, "edited.yaml")).fis
     assert fis.inputs["d_neb1"].sets["Swarm"].params == pytest.approx([0.48, 0.8, 1.12])
     assert fis.inputs["d_tar"].sets["Target"].params == pytest.approx([0, 0, 0.2, 0.4])
+    # d_obs's sets sit on the paper's universe whatever r_obs; "scaled" follows r_obs
+    assert fis.inputs["d_obs"].sets["Safety"].params == pytest.approx([0.3, 0.4, 0.5, 0.5])
+    resolved["controller"]["fis"] = {"d_obs_sets": "scaled"}
+    fis = load_experiment(write_yaml(resolved, "scaled.yaml")).fis
     assert fis.inputs["d_obs"].sets["Safety"].params[1] == pytest.approx(0.35)
 
 

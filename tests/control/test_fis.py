@@ -595,7 +595,7 @@ def test_a_rows_gains_do_not_depend_on_the_batch():
 def test_target_and_safety_regions_follow_r_tar_and_r_obs(r_tar: float, r_obs: float) -> None:
     # "Target, where the robot is close to its target as determined by r^T": Target > 0 exactly
     # inside r_tar; "Safety, where the obstacle is ... not detected": Safety = 1 from r_obs on
-    spec = default_fis(R_FORM, r_tar, r_obs)
+    spec = default_fis(R_FORM, r_tar, r_obs, "scaled")  # the paper's universe ignores r_obs
     target, safety = spec.inputs["d_tar"].sets["Target"], spec.inputs["d_obs"].sets["Safety"]
     inside, outside = np.linspace(0, r_tar, 50, endpoint=False), np.linspace(r_tar, 3 * r_tar, 50)
     assert (target.sample(inside) > 0).all() and (target.sample(outside) == 0).all()
