@@ -19,9 +19,10 @@ from fpfm_cli.runtime.errors import FpfmError
 
 REPO = Path(__file__).resolve().parents[2]
 EXAMPLE = "examples.my_controller:make"
-# settings_hash(expanded(load_experiment("narrow_passage"))) before controllers owned their
-# settings (the commit before it): fis and fixed runs must keep it
-NARROW_PASSAGE_HASH = "e0d95df956f1"
+# settings_hash(expanded(load_experiment("narrow_passage"))): fis and fixed runs must keep it
+# whichever controllers a command loads (it changes only with the settings themselves: last
+# when d_obs's sets moved to the paper's universe)
+NARROW_PASSAGE_HASH = "4208c6d8bb60"
 
 
 @pytest.fixture(autouse=True)

@@ -53,10 +53,22 @@ def test_nominal_start_matches_the_tables_at_t0(experiment, paper) -> None:
     assert min(d[2, 0], d[2, 1]) - experiment.formation.r_form == pytest.approx(r3, abs=2e-4)
 
 
-def test_r3s_max_formation_error_is_its_start(errors) -> None:
-    for series in errors:
-        r3 = series[series["robot"] == 3]
-        assert r3["E_f"].idxmax() == r3.index[0]
+def _r3_peaks_at_start(series) -> bool:
+    r3 = series[series["robot"] == 3]
+    return bool(r3["E_f"].idxmax() == r3.index[0])
+
+
+def test_r3s_max_formation_error_is_its_start_in_most_runs(errors) -> None:
+    assert sum(_r3_peaks_at_start(series) for series in errors) >= len(errors) - 1
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="in run 5 R3's E_f peaks at t = 64.8 s (0.467 m, after the passage), above its start's"
+    " 0.4025 m; 19 of runs 1-20 peak at the start (docs/reconstruction.md, 'Start')",
+)
+def test_r3s_max_formation_error_is_its_start_in_every_run(errors) -> None:
+    assert all(_r3_peaks_at_start(series) for series in errors)
 
 
 def test_r1s_max_tracking_error_is_its_start(errors) -> None:

@@ -481,9 +481,9 @@ def test_written_out_derived_settings_share_the_hash_and_only_real_differences_a
 def test_the_settings_a_yaml_changed_are_listed_before_those_derived_from_them():
     from fpfm_cli.report.store_report import differences
 
-    base, moved = expanded(_experiment()), expanded(_experiment(controller={"r_obs": 0.25}))
-    found = differences(moved, base)
-    assert found[0] == "controller.r_obs = 0.25 (0.3)"
+    base, moved = expanded(_experiment()), expanded(_experiment(controller={"r_tar": 0.25}))
+    found = differences(moved, base)  # d_tar's sets derive from r_tar
+    assert found[0] == "controller.r_tar = 0.25 (0.3)"
     assert len(found) > 1 and all(d.startswith("controller.fis.") for d in found[1:])
 
 

@@ -282,7 +282,7 @@ def test_a_derived_value_swept_to_itself_keeps_the_settings_of_the_base():
     base = parse_experiment(copy.deepcopy(TWO_POSTS), "two")
     derived = sweep._lookup(VIEW, sweep.parse_path(DANGER))
     k_tar = VIEW["controller"]["gains"]["k_tar"]  # the FIS's output in free space
-    axes = [sweep.parse_vary(f"{DANGER}=0.16,{derived}"),
+    axes = [sweep.parse_vary(f"{DANGER}=0.25,{derived}"),
             sweep.parse_vary(f"controller.gains.k_tar=0.3,{number(k_tar)}")]  # fmt: skip
     cells = sweep.build_cells(TWO_POSTS, sweep.check_axes(axes, VIEW), "two.yaml")
     same = cells[-1]  # both values as the cell derives them
@@ -295,12 +295,12 @@ def test_a_derived_value_swept_to_itself_keeps_the_settings_of_the_base():
 
 def test_a_cells_yaml_loads_as_the_same_settings():
     axes = sweep.check_axes(
-        [sweep.parse_vary(f"{DANGER}=0.18"), sweep.parse_vary("controller.gains.k_obs=0.3")],
+        [sweep.parse_vary(f"{DANGER}=0.25"), sweep.parse_vary("controller.gains.k_obs=0.3")],
         VIEW,
     )
     (cell,) = sweep.build_cells(TWO_POSTS, axes, "two.yaml")
     text = sweep.cell_yaml(cell)
-    assert text.startswith(f"# sweep cell {DANGER} = 0.18, controller.gains.k_obs = 0.3")
+    assert text.startswith(f"# sweep cell {DANGER} = 0.25, controller.gains.k_obs = 0.3")
     assert "# controller.gains: fis_free_space, written out" in text
     again = parse_experiment(yaml.safe_load(text), "cell.yaml")
     assert sweep.settings_hash(again) == cell.settings
@@ -363,7 +363,7 @@ def _folder(out, labels):
     return folder
 
 
-THREE = ("--vary", "formation.shape=line,wedge", "--vary", f"{DANGER}=0.16,0.2",
+THREE = ("--vary", "formation.shape=line,wedge", "--vary", f"{DANGER}=0.25,0.3",
          "--vary", "k:controller.gains.k_tar=0.3,0.6")  # fmt: skip
 
 
@@ -380,7 +380,7 @@ def test_a_three_axis_sweep_with_a_categorical_and_a_fis_axis_maps_the_metric(
     assert list(runs.columns[:5]) == [*labels, "controller", "run"]
     assert len(runs) == 8 * 2 * 2  # cells × controllers × runs
     assert runs[labels].drop_duplicates().values.tolist() == [
-        [s, d, k] for s in ("line", "wedge") for d in (0.16, 0.2) for k in (0.3, 0.6)
+        [s, d, k] for s in ("line", "wedge") for d in (0.25, 0.3) for k in (0.3, 0.6)
     ]
     # The FIS does not read controller.gains: its runs are the same for both values of k.
     fis = runs[runs["controller"] == "fis"]
