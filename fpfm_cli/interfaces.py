@@ -21,8 +21,8 @@ class Observation:
     """Everything the robots could know at time ``t`` (one row per robot).
 
     - ``t`` [s]: simulated time, ``k · dt`` at step k.
-    - ``pose`` (N, 3): own true pose x, y [m] and heading theta [rad, wrapped to ±π], world
-      frame (odometry without drift).
+    - ``pose`` (N, 3): own pose x, y [m] and heading theta [rad, wrapped to ±π], world frame:
+      the true pose, or with the experiment's ``odometry:`` the robot's dead-reckoned estimate.
     - ``scan`` (N, B): the latest LiDAR ranges [m] from the robot's centre, B beams (360 for
       the LDS-01), with the experiment's noise; held between scans (``lidar.rate``). ROS REP
       117: ``+inf`` no hit within range_max, ``-inf`` closer than ``range_min``. Obstacles and
@@ -36,8 +36,8 @@ class Observation:
       point at ``t``, world frame.
     - ``neighbours`` (N, N, 2) [m]: ``[i, j]`` = position x, y of robot j as robot i last
       received it (``comms.delay`` old, older when messages were lost; the start positions
-      before anything arrived). It includes the robot itself: ``[i, i]`` is robot i's own
-      true position now.
+      before anything arrived; estimates, with odometry). It includes the robot itself:
+      ``[i, i]`` is robot i's own position now (``pose[i, :2]``).
     """
 
     t: float

@@ -23,6 +23,7 @@ from fpfm_cli.config.base import (
 )
 from fpfm_cli.config.fis import FisSpec
 from fpfm_cli.config.metrics import MetricSettings
+from fpfm_cli.config.odometry import Odometry
 from fpfm_cli.config.world import World
 
 NAME = re.compile(r"^[A-Za-z_]\w*$")  # a registered controller, a diagnostic column
@@ -355,6 +356,11 @@ class Experiment(Strict):
     reference: Reference = Field(description="the moving reference point the formation follows")
     formation: Formation = Field(Formation(), description="the formation's slots and neighbours")
     comms: Comms = Field(Comms(), description="position broadcasts between robots")
+    odometry: Odometry | None = Field(
+        None,
+        description="each robot's dead-reckoned pose, what its controller and its broadcasts"
+        " use (odometry: {} for the TurtleBot3 Burger's figures); none: the true pose",
+    )
     controller: ControllerSpec = Field(
         ControllerSpec(), description="the controller of every robot"
     )
@@ -371,6 +377,12 @@ class Experiment(Strict):
         if isinstance(data, dict) and isinstance(data.get("robots"), int):
             data = {**data, "robots": {"count": data["robots"]}}
         return data
+
+    @model_validator(mode="after")
+    def _estimate_needs_odometry(self) -> Experiment:
+        if self.metrics.pose == "estimate" and self.odometry is None:
+            raise ValueError("metrics.pose: estimate needs an odometry: section (odometry: {})")
+        return self
 
     @property
     def n_robots(self) -> int:

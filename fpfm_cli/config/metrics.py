@@ -9,6 +9,7 @@ from pydantic import Field
 from fpfm_cli.config.base import Point, PositiveFloat, Strict
 
 FormationError = Literal["nearest", "assigned", "mean", "sum", "max"]
+Pose = Literal["truth", "estimate"]
 
 
 class MetricSettings(Strict):
@@ -53,4 +54,11 @@ class MetricSettings(Strict):
         description="E_f of robot i: |d_ij - d*_ij| for its nearest formation neighbour j "
         "(nearest, the FIS's d_neb1), for the next robot (assigned: R1->R2, ..., RN->R1), or the "
         "mean, sum or max over its formation neighbours",
+    )
+    pose: Pose = Field(
+        "truth",
+        description="the positions E_t and E_f (and their Table 1-2 statistics) are computed "
+        "from: truth, the simulated pose; estimate, the robots' odometry as the paper's robots "
+        "measured them (needs odometry:). Stuck time, arrival and contact use the truth either "
+        "way",
     )

@@ -41,14 +41,15 @@ from fpfm_cli.control.diagnostics import POTENTIAL_FIELD
 from fpfm_cli.control.fis import FastFis
 from fpfm_cli.interfaces import Command, Controller, Observation
 from fpfm_cli.runtime.errors import FpfmError, Interrupted
-from fpfm_cli.sim.row import STATE_COLUMNS, WORLD_COLUMNS
+from fpfm_cli.sim.row import ESTIMATE_COLUMNS, STATE_COLUMNS, WORLD_COLUMNS
 
 if TYPE_CHECKING:
     from fpfm_cli.config import Experiment
     from fpfm_cli.experiment.scene import Scene
 
 Factory: TypeAlias = Callable[["Experiment", "Scene"], Controller]
-RESERVED = frozenset(STATE_COLUMNS + WORLD_COLUMNS)  # trace columns the simulator writes
+# trace columns the simulator writes
+RESERVED = frozenset(STATE_COLUMNS + ESTIMATE_COLUMNS + WORLD_COLUMNS)
 RESERVED_SETTINGS = ("kind",)  # controller.kind picks the controller: no setting of one
 
 

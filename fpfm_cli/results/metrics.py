@@ -6,7 +6,9 @@ quantity; its record (label, unit, how a run's robots reduce, …) is in
 Definitions — the paper's (Section 5.1, Tables 1–2) where it gives one, ours where it is silent:
 
 - Tracking error ``E_t(t) = |p_R(t) − p_T(t)|``: robot to its own moving target (Table 1).
-- Formation error of robot i: ``E_f(t) = |d_ij(t) − d*_ij|`` on true positions for one formation
+  ``p_R`` is the true position, or with ``metrics.pose: estimate`` the robot's odometry (as the
+  paper's robots measured it); so are the positions of E_f. Everything else uses the truth.
+- Formation error of robot i: ``E_f(t) = |d_ij(t) − d*_ij|`` on the positions above for one formation
   neighbour j, ``d*_ij`` the pair's desired distance (``r_form`` for the paper's triangle). The
   paper does not say how it attributes E_f to a robot; ``formation_error`` picks j (or combines
   the neighbours): ``nearest`` (default) the nearest formation neighbour, the FIS's ``d_neb1``;
@@ -59,13 +61,19 @@ class _Panel:
     trace: pd.DataFrame | Mapping[str, np.ndarray]
     order: np.ndarray  # row order that makes the trace step-major, robot-minor
     robots: np.ndarray  # (N,) sorted robot ids
+    pose: tuple[str, str] = ("x", "y")  # the columns read as x and y
 
     @property
     def shape(self) -> tuple[int, int]:
         return len(self.order) // len(self.robots), len(self.robots)
 
     def __getitem__(self, column: str) -> np.ndarray:
+        column = {"x": self.pose[0], "y": self.pose[1]}.get(column, column)
         return np.asarray(self.trace[column], dtype=float)[self.order].reshape(self.shape)
+
+    def estimated(self) -> _Panel:
+        """The panel whose x and y are the odometry's estimate (``x_hat``, ``y_hat``)."""
+        return _Panel(self.trace, self.order, self.robots, ("x_hat", "y_hat"))
 
     @property
     def t(self) -> np.ndarray:
@@ -250,6 +258,8 @@ class RunTrace:
         settings: MetricSettings,
     ) -> None:
         self.panel = _panel(trace)
+        # the positions E_t and E_f are measured from (MetricSettings.pose)
+        self.measured = self.panel.estimated() if settings.pose == "estimate" else self.panel
         self.geometry = geometry
         self.settings = settings
         self.dt = float(geometry["dt"])
@@ -262,24 +272,26 @@ class RunTrace:
 
     @cached_property
     def E_t(self) -> np.ndarray:
-        """(steps, robots) tracking error."""
-        return _tracking_error(self.panel)
+        """(steps, robots) tracking error, from the pose of ``metrics.pose``."""
+        return _tracking_error(self.measured)
 
     @cached_property
     def E_f(self) -> np.ndarray:
-        """(steps, robots) formation error (NaN column: no formation neighbour)."""
-        return _formation_error(self.panel, self.geometry, self.settings.formation_error)
+        """(steps, robots) formation error from the pose of ``metrics.pose`` (NaN column: no
+        formation neighbour)."""
+        return _formation_error(self.measured, self.geometry, self.settings.formation_error)
 
     @cached_property
     def stuck(self) -> np.ndarray:
-        """(steps, robots) stuck steps: E_t > stuck_e_t while |v| or the net displacement over
-        the trailing stuck_window is below stuck_speed."""
+        """(steps, robots) stuck steps: the true E_t > stuck_e_t while |v| or the net
+        displacement over the trailing stuck_window is below stuck_speed."""
         s = self.settings
         window = max(1, round(s.stuck_window / self.dt))
         slow = (np.abs(self.panel["v"]) < s.stuck_speed) | (
             _net_speed(self.panel, window, self.dt) < s.stuck_speed
         )
-        return (self.E_t > s.stuck_e_t) & slow
+        far = self.E_t if self.measured is self.panel else _tracking_error(self.panel)
+        return (far > s.stuck_e_t) & slow
 
     @cached_property
     def contact_steps(self) -> np.ndarray:

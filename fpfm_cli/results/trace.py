@@ -18,15 +18,16 @@ import numpy as np
 from fpfm_cli.control.diagnostics import POTENTIAL_FIELD
 from fpfm_cli.runtime.errors import FpfmError
 from fpfm_cli.runtime.files import replacing
-from fpfm_cli.sim.row import STATE_COLUMNS, WORLD_COLUMNS
+from fpfm_cli.sim.row import ESTIMATE_COLUMNS, STATE_COLUMNS, WORLD_COLUMNS
 
 if TYPE_CHECKING:
     import pandas as pd
 
 
-def columns(diagnostics: tuple[str, ...]) -> tuple[str, ...]:
-    """The columns of a trace whose controller declares ``diagnostics``."""
-    return (*STATE_COLUMNS, *diagnostics, *WORLD_COLUMNS)
+def columns(diagnostics: tuple[str, ...], estimate: bool = False) -> tuple[str, ...]:
+    """The columns of a trace whose controller declares ``diagnostics``; with ``estimate`` (the
+    experiment has odometry) the pose estimate's after the state."""
+    return (*STATE_COLUMNS, *(ESTIMATE_COLUMNS if estimate else ()), *diagnostics, *WORLD_COLUMNS)
 
 
 COLUMNS = columns(POTENTIAL_FIELD)

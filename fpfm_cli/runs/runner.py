@@ -1,7 +1,8 @@
 """Seeded runs of an experiment, in parallel processes, written as traces and summary.json.
 
 Run k of an experiment with base seed S draws from ``SeedSequence(S, spawn_key=(k,))``,
-split into one stream per noise source (start jitter, LiDAR, communication). A run's
+split into one stream per noise source (start jitter, LiDAR, communication, and the
+odometry's gyro as the fourth child, so turning odometry on leaves the others). A run's
 trace therefore depends only on the YAML, the controller and (S, k): never on how many
 runs there are, which controller ran before, or how many worker processes share the work.
 """
@@ -45,6 +46,7 @@ from fpfm_cli.runtime.errors import (
     check_interrupted,
     held_signals,
 )
+from fpfm_cli.sim.odometry import OdometryModel
 from fpfm_cli.sim.simulation import Body, Noise, PerRun, Simulation, StepSink
 
 PROGRESS_EVERY = 100  # steps between progress reports from a run
@@ -99,6 +101,17 @@ def build_simulation(exp: Experiment, scene: Scene) -> Simulation:
         scan_every=max(1, round(1.0 / (lid.rate * exp.dt))),
         comms_delay=delay,
         comms_drop=exp.comms.drop,
+        odometry=odometry_model(exp),
+    )
+
+
+def odometry_model(exp: Experiment) -> OdometryModel | None:
+    """The robots' odometry (the wheel separation is the robot's), None without ``odometry:``."""
+    o = exp.odometry
+    if o is None:
+        return None
+    return OdometryModel(
+        o.ticks_per_rev, o.wheel_radius, exp.robot.wheel_separation, o.gyro_noise, o.gyro_bias
     )
 
 
@@ -106,6 +119,18 @@ def run_streams(seed: int, run: int) -> tuple[np.random.Generator, ...]:
     """Independent generators (start jitter, LiDAR, comms) of run ``run``."""
     children = np.random.SeedSequence(seed, spawn_key=(run,)).spawn(3)
     return tuple(np.random.default_rng(s) for s in children)
+
+
+def run_noise(
+    exp: Experiment, run: int, lidar: np.random.Generator, comms: np.random.Generator
+) -> Noise:
+    """Run ``run``'s :class:`Noise` from its LiDAR and comms streams (:func:`run_streams`) and,
+    with odometry, its gyro's: the run's SeedSequence's fourth child (spawn key (run, 3), what
+    ``spawn(4)[3]`` gives), drawn from nothing else."""
+    gyro = None
+    if exp.odometry is not None:
+        gyro = np.random.default_rng(np.random.SeedSequence(exp.seed, spawn_key=(run, 3)))
+    return Noise(lidar if exp.lidar.noisy else None, comms, gyro)
 
 
 def start_poses(scene: Scene, rng: np.random.Generator) -> np.ndarray:
@@ -172,7 +197,7 @@ def run_into(
     """
     scene = build_scene(exp)
     start_rng, lidar_rng, comms_rng = run_streams(exp.seed, run)
-    noise = Noise(lidar_rng if exp.lidar.noisy else None, comms_rng)
+    noise = run_noise(exp, run, lidar_rng, comms_rng)
     built = controllers.build(exp, scene, kind)
     controller = _as_batch([built if watch is None else watch(built)])
     start = start_poses(scene, start_rng)
@@ -223,7 +248,9 @@ def simulate(job: RunJob, report: Callable[[int], None] | None = None) -> dict[s
     if job.out_dir is None:
         return _simulate_together([job], report)[0]
     path = job.out_dir / job.trace_name
-    logged = columns(controllers.resolve(job.controller, "controller").diagnostics)
+    logged = columns(
+        controllers.resolve(job.controller, "controller").diagnostics, exp.odometry is not None
+    )
     with _declared(job), TraceWriter(path, exp.n_robots, logged) as sink:
         counted = _Counted(sink, report)
         scene = run_into(exp, job.controller, job.run, counted)
@@ -272,7 +299,18 @@ def simulate_batch(
 
 def _simulate_together(jobs: list[RunJob], report: Callable[[int], None]) -> list[dict[str, Any]]:
     """In-memory jobs of one experiment and controller as one batch (see :func:`simulate_batch`)."""
+    scene, traces = batch_traces(jobs, report)
+    geometry = geometry_record(jobs[0].experiment, scene)
+    return [_entry(job, traces.arrays(r), geometry, None) for r, job in enumerate(jobs)]
+
+
+def batch_traces(
+    jobs: list[RunJob], report: Callable[[int], None] | None = None
+) -> tuple[Scene, MemoryTraces]:
+    """The scene and the in-memory traces of ``jobs``, runs of one experiment and controller
+    advanced together (:meth:`Simulation.run_batch`); trace r is job r's."""
     exp, kind = jobs[0].experiment, jobs[0].controller
+    report = report or (lambda _steps: None)
     scene = build_scene(exp)
     built = controllers.build(exp, scene, kind)
     controller = _as_batch([built])
@@ -280,15 +318,17 @@ def _simulate_together(jobs: list[RunJob], report: Callable[[int], None]) -> lis
         controller = PerRun([built, *(controllers.build(exp, scene, kind) for _ in jobs[1:])])
     streams = [run_streams(exp.seed, job.run) for job in jobs]
     starts = np.stack([start_poses(scene, start_rng) for start_rng, _, _ in streams])
-    noises = [Noise(lidar if exp.lidar.noisy else None, comms) for _, lidar, comms in streams]
-    logged = columns(controllers.resolve(kind, "controller").diagnostics)
+    noises = [
+        run_noise(exp, job.run, lidar, comms)
+        for job, (_, lidar, comms) in zip(jobs, streams, strict=True)
+    ]
+    logged = columns(controllers.resolve(kind, "controller").diagnostics, exp.odometry is not None)
     traces = MemoryTraces(len(jobs), exp.n_robots, logged)
     counted = _Counted(traces, lambda steps: report(steps * len(jobs)))
     with _declared(jobs[0]):
         build_simulation(exp, scene).run_batch(starts, controller, exp.steps, noises, counted)
     counted.finish()
-    geometry = geometry_record(exp, scene)
-    return [_entry(job, traces.arrays(r), geometry, None) for r, job in enumerate(jobs)]
+    return scene, traces
 
 
 def batches(jobs: list[RunJob], workers: int, size: int = BATCH_RUNS) -> list[list[int]]:

@@ -17,6 +17,8 @@ from fpfm_cli.sim.comms import Broadcasts
 from fpfm_cli.sim.contact import in_contact_runs, resolve_contacts_runs
 from fpfm_cli.sim.geometry import Shapes, distance_to_shapes
 from fpfm_cli.sim.lidar import LidarModel
+from fpfm_cli.sim.odometry import Odometry, OdometryModel
+from fpfm_cli.sim.row import ESTIMATE_COLUMNS
 from fpfm_cli.sim.unicycle import integrate, saturate
 
 STATE_COLUMNS = ("x", "y", "theta", "v", "omega", "target_x", "target_y")
@@ -43,10 +45,12 @@ class Body:
 
 @dataclass(frozen=True)
 class Noise:
-    """The random streams of one run, one per noise source."""
+    """The random streams of one run, one per noise source (``odometry``: the gyro's, needed
+    when the simulation has odometry)."""
 
     lidar: np.random.Generator | None
     comms: np.random.Generator
+    odometry: np.random.Generator | None = None
 
 
 StepSink = Callable[[float, dict[str, np.ndarray]], None]  # (t, column -> (N,))
@@ -96,6 +100,11 @@ class Simulation:
     :meth:`run_batch` advances R independent runs of the same world together (one kernel
     call per stage and step for all R × N robots); every kernel computes a run's rows from
     that run's state alone, so each run's trace is the one it has when run alone.
+
+    With ``odometry``, each robot's controller and broadcasts get its dead-reckoned pose
+    (:mod:`fpfm_cli.sim.odometry`, from the true start pose) instead of the true one, and the
+    trace logs it (``x_hat``, ``y_hat``, ``theta_hat``); the LiDAR still scans from the true
+    pose.
     """
 
     def __init__(
@@ -108,6 +117,7 @@ class Simulation:
         scan_every: int = 1,
         comms_delay: int = 0,
         comms_drop: float = 0.0,
+        odometry: OdometryModel | None = None,
     ) -> None:
         self.shapes = shapes
         self.lidar = lidar
@@ -117,6 +127,7 @@ class Simulation:
         self.scan_every = max(1, scan_every)
         self.comms_delay = comms_delay
         self.comms_drop = comms_drop
+        self.odometry = odometry
 
     def clearance(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Body clearance to obstacles and whether each robot is in contact with (within 1 mm
@@ -179,8 +190,15 @@ class Simulation:
                 f"run_batch: expected starts (R, N, 3) and R noises, found "
                 f"{pose.shape} and {len(noises)}"
             )
+        odometry = None
+        if self.odometry is not None:
+            gyros = [z.odometry for z in noises]
+            if any(g is None for g in gyros):
+                raise ValueError("run_batch: odometry needs every run's Noise.odometry stream")
+            odometry = Odometry(self.odometry, pose, gyros)  # type: ignore[arg-type]
+        belief = pose.copy()  # each robot's own pose as it knows it
         comms = Broadcasts(
-            pose[..., :2], self.comms_delay, self.comms_drop, [z.comms for z in noises]
+            belief[..., :2], self.comms_delay, self.comms_drop, [z.comms for z in noises]
         )
         noisy = noises[0].lidar is not None
         lidar_rngs = [z.lidar for z in noises]
@@ -194,12 +212,12 @@ class Simulation:
                 targets = np.broadcast_to(self.targets(chunk)[:, None], (len(chunk), n_runs, n, 2))
             if k % self.scan_every == 0:
                 scan = self.lidar.scan(pose, self.shapes, b.radius, lidar_rngs, noisy=noisy)
-                scan_pose = pose.copy()
+                scan_pose = belief.copy()
             target = targets[k % TARGET_CHUNK]
-            view = comms.exchange(pose[..., :2])
+            view = comms.exchange(belief[..., :2])
             assert scan is not None and scan_pose is not None  # step 0 scans
             obs = Observation(
-                t, pose.copy(), scan, scan_pose, angles, self.lidar.range_min, target, view
+                t, belief.copy(), scan, scan_pose, angles, self.lidar.range_min, target, view
             )
             cmd = controller.batch(obs)
             v, omega = saturate(
@@ -221,10 +239,17 @@ class Simulation:
                 target[..., 1],
             )
             row = dict(zip(STATE_COLUMNS, columns, strict=True))
+            if odometry is not None:
+                row.update(zip(ESTIMATE_COLUMNS, np.moveaxis(belief, -1, 0), strict=True))
             row.update(cmd.diagnostics)
             row["clearance"] = clear
             row["collided"] = collided
             sink(t, row)
             if k < steps:
                 pose = self.move(pose, v, omega)
+                if odometry is None:
+                    belief = pose
+                else:
+                    belief = odometry.step(v, omega, self.dt)
+                    belief[..., 2] = (belief[..., 2] + np.pi) % (2 * np.pi) - np.pi  # as θ
         return pose

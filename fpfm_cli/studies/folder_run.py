@@ -40,9 +40,12 @@ class StoredRun:
     @property
     def columns(self) -> tuple[str, ...]:
         """The trace's columns: those of the diagnostics its controller declared (all the
-        potential-field columns in summaries written before runs recorded them)."""
+        potential-field columns in summaries written before runs recorded them), and the
+        pose estimate's if the experiment had odometry."""
         declared = self.entry.get("diagnostics")
-        return COLUMNS if declared is None else columns(tuple(declared))
+        if declared is None:
+            return COLUMNS
+        return columns(tuple(declared), self.summary["settings"].get("odometry") is not None)
 
     @property
     def label(self) -> str:

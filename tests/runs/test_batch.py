@@ -17,7 +17,7 @@ from fpfm_cli.experiment import controllers
 from fpfm_cli.experiment.loading import parse_experiment
 from fpfm_cli.experiment.scene import build_scene
 from fpfm_cli.interfaces import Command, Observation
-from fpfm_cli.results.trace import POTENTIAL_FIELD, MemoryTrace, MemoryTraces
+from fpfm_cli.results.trace import POTENTIAL_FIELD, MemoryTrace, MemoryTraces, columns
 from fpfm_cli.runs import runner
 from fpfm_cli.runtime.errors import FpfmError
 from fpfm_cli.sim.simulation import Noise, PerRun
@@ -39,6 +39,8 @@ VARIANTS = {
     "per_beam": {},
     "grouped": {"controller": {"perception": {"model": "grouped"}}},
     "noise-free, no loss": {"lidar": {"noise": "none"}, "comms": {"drop": 0.0, "delay_steps": 0}},
+    # the gyro 20 times the Burger's: the estimates drift apart within the 8 s
+    "odometry": {"odometry": {"gyro_noise": 0.0035, "gyro_bias": 0.0035}},
 }
 
 
@@ -50,7 +52,7 @@ def _experiment(variant: str):
 
 
 def _alone(exp, kind: str, run: int) -> np.ndarray:
-    memory = MemoryTrace(exp.n_robots)
+    memory = MemoryTrace(exp.n_robots, columns(POTENTIAL_FIELD, exp.odometry is not None))
     runner.run_into(exp, kind, run, memory)
     return memory.frame().to_numpy()
 
@@ -63,8 +65,9 @@ def test_every_run_of_a_batch_has_its_trace_from_alone(variant, order):
     for kind in ("fis", "fixed"):
         streams = [runner.run_streams(exp.seed, k) for k in order]
         starts = np.stack([runner.start_poses(scene, s[0]) for s in streams])
-        noises = [Noise(s[1] if exp.lidar.noisy else None, s[2]) for s in streams]
-        traces = MemoryTraces(len(order), exp.n_robots)
+        noises = [runner.run_noise(exp, k, s[1], s[2]) for k, s in zip(order, streams)]
+        logged = columns(POTENTIAL_FIELD, exp.odometry is not None)
+        traces = MemoryTraces(len(order), exp.n_robots, logged)
         controller = controllers.build(exp, scene, kind)
         runner.build_simulation(exp, scene).run_batch(starts, controller, exp.steps, noises, traces)
         for r, k in enumerate(order):
@@ -72,8 +75,9 @@ def test_every_run_of_a_batch_has_its_trace_from_alone(variant, order):
             assert batched.tobytes() == _alone(exp, kind, k).tobytes(), (kind, k, order)
 
 
-def test_batched_entries_equal_single_ones_and_the_runs_differ():
-    exp = _experiment("per_beam")
+@pytest.mark.parametrize("variant", ["per_beam", "odometry"])
+def test_batched_entries_equal_single_ones_and_the_runs_differ(variant):
+    exp = _experiment(variant)
     jobs = [runner.RunJob(exp, kind, k, None) for kind in ("fis", "fixed") for k in (4, 1, 3)]
     alone = [runner.simulate(job) for job in jobs]
     assert runner.simulate_batch(jobs) == alone
@@ -213,3 +217,27 @@ def test_two_controllers_with_one_name_are_refused():
     with pytest.raises(FpfmError, match="two different controllers have this name"):
         runner.execute(jobs, 1)
     assert len(runner.execute([jobs[0], runner.RunJob(exp, other, 2, None)], 1)) == 2  # equal
+
+
+def test_odometry_runs_are_the_same_on_any_number_of_workers(tmp_path):
+    """With odometry on, a run's trace file and entry do not depend on --jobs or on batching
+    (file runs alone, in-memory ones together), and its estimate drifts from the truth."""
+    from fpfm_cli.results.trace import read_trace
+
+    exp = _experiment("odometry")
+    texts, entries = [], []
+    for workers in (1, 2):
+        out = tmp_path / str(workers)
+        jobs = [runner.RunJob(exp, "fis", k, out) for k in (2, 5)]
+        jobs += [runner.RunJob(exp, "fis", k, None) for k in (2, 5)]
+        entries.append(runner.execute(jobs, workers))
+        texts.append([(out / "runs" / f"fis-seed{k}.csv").read_bytes() for k in (2, 5)])
+    assert texts[0] == texts[1] and entries[0] == entries[1]
+    files, memory = entries[0][:2], entries[0][2:]
+    for on_file, in_memory in zip(files, memory, strict=True):  # %.12g text against floats
+        for a, b in zip(on_file["robots"], in_memory["robots"], strict=True):
+            assert a.keys() == b.keys()
+            for key, value in a.items():
+                assert value == (b[key] if value is None else pytest.approx(b[key], rel=1e-9))
+    trace = read_trace(tmp_path / "1" / "runs" / "fis-seed2.csv")
+    assert (np.hypot(trace.x_hat - trace.x, trace.y_hat - trace.y).iloc[-3:] > 1e-4).all()

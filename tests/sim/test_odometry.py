@@ -1,16 +1,29 @@
 """Odometry (sim.odometry) against closed forms: the lateral drift of a straight drive, the
-gyro bias's drift, the encoders' quantisation."""
+gyro bias's drift, the encoders' quantisation; R runs at once as each alone."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
+from fpfm_cli.config import Experiment
+from fpfm_cli.runs.runner import odometry_model
 from fpfm_cli.sim.odometry import Odometry, OdometryModel
 
 V, DT, STEPS, ROBOTS = 0.2, 0.1, 300, 4000
+
+
+def burger(**changes: float) -> OdometryModel:
+    """The TurtleBot3 Burger's figures (the schema's defaults, as the runner reads them), with
+    ``changes``."""
+    line = {"type": "line", "start": [0, 0], "end": [1, 0]}
+    exp = Experiment.model_validate({"name": "b", "reference": {"path": line}, "odometry": {}})
+    model = odometry_model(exp)
+    assert model is not None
+    return dataclasses.replace(model, **changes)
 
 
 def drive(model: OdometryModel, seed: int, v: float, omega: float, steps: int = STEPS):
@@ -21,7 +34,7 @@ def drive(model: OdometryModel, seed: int, v: float, omega: float, steps: int = 
 
 
 def test_the_lateral_drift_of_a_straight_drive_grows_with_t_cubed() -> None:
-    model = OdometryModel(gyro_bias=0.0, gyro_noise=0.05 * math.pi / 180)
+    model = burger(gyro_bias=0.0, gyro_noise=0.05 * math.pi / 180)
     _, poses = drive(model, seed=23, v=V, omega=0.0)
     sigma = model.gyro_noise
     for n in (50, 150, 300):
@@ -35,7 +48,7 @@ def test_the_lateral_drift_of_a_straight_drive_grows_with_t_cubed() -> None:
 
 
 def test_a_gyro_bias_bends_the_path_into_an_arc() -> None:
-    model = OdometryModel(gyro_noise=0.0)
+    model = burger(gyro_noise=0.0)
     odometry, poses = drive(model, seed=4, v=V, omega=0.0)
     t, a = STEPS * DT, odometry.bias * DT
     # θ̂ = b t; steps of v dt along (j - 1/2) a: y = v dt sin²(n a / 2) / sin(a / 2) (≈ v b t²/2)
@@ -47,7 +60,7 @@ def test_a_gyro_bias_bends_the_path_into_an_arc() -> None:
 
 
 def test_the_encoders_count_whole_ticks() -> None:
-    model = OdometryModel(gyro_noise=0.0, gyro_bias=0.0)
+    model = burger(gyro_noise=0.0, gyro_bias=0.0)
     _, poses = drive(model, seed=1, v=V, omega=0.0, steps=10)
     tick = 2 * math.pi * model.wheel_radius / model.ticks_per_rev  # 50.6 µm of travel
     # floor of the wheel angle in ticks: the estimate lags the true distance by < one tick
@@ -60,8 +73,20 @@ def test_the_encoders_count_whole_ticks() -> None:
 
 
 def test_the_drift_is_seeded() -> None:
-    model = OdometryModel()
+    model = burger()
     a = drive(model, seed=7, v=V, omega=0.3, steps=20)[1]
     b = drive(model, seed=7, v=V, omega=0.3, steps=20)[1]
     c = drive(model, seed=8, v=V, omega=0.3, steps=20)[1]
     assert np.array_equal(a, b) and not np.array_equal(a, c)
+
+
+def test_runs_at_once_are_each_as_alone() -> None:
+    model, robots = burger(), 3
+    starts = np.random.default_rng(5).uniform(-1, 1, (4, robots, 3))
+    commands = np.random.default_rng(6).uniform(-0.3, 0.3, (20, 2, 4, robots))
+    together = Odometry(model, starts, [np.random.default_rng(s) for s in range(4)])
+    alone = [Odometry(model, starts[r], np.random.default_rng(r)) for r in range(4)]
+    for v, omega in commands:
+        poses = together.step(v, omega, DT)
+        for r, one in enumerate(alone):
+            assert poses[r].tobytes() == one.step(v[r], omega[r], DT).tobytes()
