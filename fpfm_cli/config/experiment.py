@@ -10,7 +10,15 @@ from __future__ import annotations
 import re
 from typing import Annotated, Any, Literal, TypeVar, get_args
 
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PrivateAttr,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
 from fpfm_cli.config.base import (
     Coordinate,
@@ -378,11 +386,15 @@ class Experiment(Strict):
             data = {**data, "robots": {"count": data["robots"]}}
         return data
 
-    @model_validator(mode="after")
-    def _estimate_needs_odometry(self) -> Experiment:
-        if self.metrics.pose == "estimate" and self.odometry is None:
-            raise ValueError("metrics.pose: estimate needs an odometry: section (odometry: {})")
-        return self
+    @field_validator("metrics")
+    @classmethod
+    def _estimate_needs_odometry(
+        cls, metrics: MetricSettings, info: ValidationInfo
+    ) -> MetricSettings:
+        # odometry is validated first; missing from info.data, it failed (its own error)
+        if metrics.pose == "estimate" and "odometry" in info.data and not info.data["odometry"]:
+            raise ValueError("pose: estimate needs an odometry: section (odometry: {})")
+        return metrics
 
     @property
     def n_robots(self) -> int:

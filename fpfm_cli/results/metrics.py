@@ -8,7 +8,7 @@ Definitions — the paper's (Section 5.1, Tables 1–2) where it gives one, ours
 - Tracking error ``E_t(t) = |p_R(t) − p_T(t)|``: robot to its own moving target (Table 1).
   ``p_R`` is the true position, or with ``metrics.pose: estimate`` the robot's odometry (as the
   paper's robots measured it); so are the positions of E_f. Everything else uses the truth.
-- Formation error of robot i: ``E_f(t) = |d_ij(t) − d*_ij|`` on the positions above for one formation
+- Formation error of robot i: ``E_f(t) = |d_ij(t) − d*_ij|`` on those positions for one formation
   neighbour j, ``d*_ij`` the pair's desired distance (``r_form`` for the paper's triangle). The
   paper does not say how it attributes E_f to a robot; ``formation_error`` picks j (or combines
   the neighbours): ``nearest`` (default) the nearest formation neighbour, the FIS's ``d_neb1``;

@@ -106,12 +106,18 @@ def build_simulation(exp: Experiment, scene: Scene) -> Simulation:
 
 
 def odometry_model(exp: Experiment) -> OdometryModel | None:
-    """The robots' odometry (the wheel separation is the robot's), None without ``odometry:``."""
+    """The robots' odometry (the wheel separation is the robot's; the gyro's figures in
+    radians), None without ``odometry:``."""
     o = exp.odometry
     if o is None:
         return None
+    rad = math.pi / 180
     return OdometryModel(
-        o.ticks_per_rev, o.wheel_radius, exp.robot.wheel_separation, o.gyro_noise, o.gyro_bias
+        o.ticks_per_rev,
+        o.wheel_radius,
+        exp.robot.wheel_separation,
+        o.gyro_noise * rad,
+        o.gyro_bias * rad,
     )
 
 

@@ -85,7 +85,7 @@ class Odometry:
         return np.concatenate([g.normal(0.0, sigma, self._n) for g in self._rngs])
 
     def step(self, v: np.ndarray, omega: np.ndarray, dt: float) -> np.ndarray:
-        """Advance by one step of the realised speeds ``v``, ``omega`` (the poses' shape without
+        """Advance by one step of the applied speeds ``v``, ``omega`` (the poses' shape without
         the last axis); the estimate."""
         m = self.model
         v, omega = np.asarray(v, dtype=float), np.asarray(omega, dtype=float)

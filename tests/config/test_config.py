@@ -38,6 +38,16 @@ def test_defaults_are_the_documented_ones(write_yaml):
     assert exp.controller.kind == "fis" and len(exp.fis.rules) == 12
 
 
+def test_odometry_is_off_unless_given_and_then_the_burgers(write_yaml):
+    exp = load_experiment(write_yaml(MINIMAL))
+    assert exp.odometry is None and exp.metrics.pose == "truth"
+    on = load_experiment(write_yaml(with_("odometry", {}) | {"metrics": {"pose": "estimate"}}))
+    assert on.odometry is not None and on.metrics.pose == "estimate"
+    o = on.odometry
+    assert (o.ticks_per_rev, o.wheel_radius) == (4096, 0.033)
+    assert (o.gyro_noise, o.gyro_bias) == (0.01, 0.01)  # deg/s/√Hz, deg/s
+
+
 def test_duration_defaults_to_path_time_plus_20_s(write_yaml):
     data = copy.deepcopy(MINIMAL)
     del data["duration"]
@@ -80,6 +90,11 @@ BROKEN = [
     (with_("lidar", {"rate": 4.0}), "lidar.rate", "whole number of dt"),
     (with_("comms", {"delay": 0.04}), "comms.delay", "whole number of dt"),
     (with_("duration", 0.01), "duration", "at least one step"),
+    (with_("odometry", {"ticks_per_rev": 0.5}), "odometry.ticks_per_rev", "a whole number >= 1"),
+    (with_("odometry", {"gyro_bias": -1}), "odometry.gyro_bias", "a number >= 0"),
+    (with_("odometry", {"gyro": 1}), "odometry.gyro", "did you mean"),
+    (with_("metrics", {"pose": True}), "metrics.pose", "one of truth, estimate"),
+    (with_("metrics", {"pose": "estimate"}), "metrics", "needs an odometry: section"),
 ]
 
 

@@ -11,7 +11,7 @@ from fpfm_cli.results.trace import read_trace
 from fpfm_cli.runs import runner
 
 LINE = {"type": "line", "start": [0, 0], "end": [1.5, 0]}
-ODOMETRY = {"gyro_noise": 0.01, "gyro_bias": 0.01}  # 57 times the Burger's: it drifts
+ODOMETRY = {"gyro_noise": 0.5, "gyro_bias": 0.5}  # 50 times the Burger's: it drifts
 
 
 def _run(tmp_path, pose: str) -> tuple[dict, object]:

@@ -16,7 +16,8 @@ from fpfm_cli.runs import runner
 from fpfm_cli.sim.row import ESTIMATE_COLUMNS
 
 V, K, DT = 0.2, 2.0, 0.1
-SIGMA = 0.5 * math.pi / 180  # rad/s/√Hz: 50 times the Burger's, so the drift is clear
+NOISE = 0.5  # deg/s/√Hz: 50 times the Burger's, so the drift is clear
+SIGMA = NOISE * math.pi / 180  # rad/s/√Hz
 
 
 class _Straight:
@@ -52,7 +53,7 @@ def test_the_drift_of_a_straight_drive_has_the_closed_form_variance() -> None:
     (sim.odometry); the robot steers its estimate straight, so the true robot drifts and the
     estimate stays near the line (an OU heading: Var ŷ ≈ V² σ² t / K², under 1 % of it)."""
     runs, steps = 1000, 300
-    exp = _one_robot(steps * DT, {"gyro_noise": SIGMA, "gyro_bias": 0.0})
+    exp = _one_robot(steps * DT, {"gyro_noise": NOISE, "gyro_bias": 0.0})
     _, traces = runner.batch_traces([runner.RunJob(exp, STRAIGHT, k, None) for k in range(runs)])
     y = np.array([traces.arrays(r)["y"] for r in range(runs)])  # (runs, steps + 1)
     y_hat = np.array([traces.arrays(r)["y_hat"] for r in range(runs)])
@@ -109,7 +110,9 @@ def test_the_estimate_is_traced_only_with_odometry(tmp_path) -> None:
 
 def test_the_gyro_stream_is_the_fourth_child_and_leaves_the_others() -> None:
     line = {"type": "line", "start": [0, 0], "end": [1, 0]}
-    exp = parse_experiment({"name": "s", "seed": 7, "reference": {"path": line}, "odometry": {}}, "s")
+    exp = parse_experiment(
+        {"name": "s", "seed": 7, "reference": {"path": line}, "odometry": {}}, "s"
+    )
     children = np.random.SeedSequence(7, spawn_key=(3,)).spawn(4)
     streams = runner.run_streams(7, 3)
     noise = runner.run_noise(exp, 3, streams[1], streams[2])
