@@ -10,7 +10,15 @@ from __future__ import annotations
 import re
 from typing import Annotated, Any, Literal, TypeVar, get_args
 
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PrivateAttr,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
 from fpfm_cli.config.base import (
     Coordinate,
@@ -23,6 +31,7 @@ from fpfm_cli.config.base import (
 )
 from fpfm_cli.config.fis import FisSpec
 from fpfm_cli.config.metrics import MetricSettings
+from fpfm_cli.config.odometry import Odometry
 from fpfm_cli.config.world import World
 
 NAME = re.compile(r"^[A-Za-z_]\w*$")  # a registered controller, a diagnostic column
@@ -355,6 +364,11 @@ class Experiment(Strict):
     reference: Reference = Field(description="the moving reference point the formation follows")
     formation: Formation = Field(Formation(), description="the formation's slots and neighbours")
     comms: Comms = Field(Comms(), description="position broadcasts between robots")
+    odometry: Odometry | None = Field(
+        None,
+        description="each robot's dead-reckoned pose, what its controller and its broadcasts"
+        " use (odometry: {} for the TurtleBot3 Burger's figures); none: the true pose",
+    )
     controller: ControllerSpec = Field(
         ControllerSpec(), description="the controller of every robot"
     )
@@ -371,6 +385,16 @@ class Experiment(Strict):
         if isinstance(data, dict) and isinstance(data.get("robots"), int):
             data = {**data, "robots": {"count": data["robots"]}}
         return data
+
+    @field_validator("metrics")
+    @classmethod
+    def _estimate_needs_odometry(
+        cls, metrics: MetricSettings, info: ValidationInfo
+    ) -> MetricSettings:
+        # odometry is validated first; missing from info.data, it failed (its own error)
+        if metrics.pose == "estimate" and "odometry" in info.data and not info.data["odometry"]:
+            raise ValueError("pose: estimate needs an odometry: section (odometry: {})")
+        return metrics
 
     @property
     def n_robots(self) -> int:
