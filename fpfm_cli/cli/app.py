@@ -29,6 +29,7 @@ from fpfm_cli.cli.common import (
     print_results,
 )
 from fpfm_cli.cli.fis import fis_app
+from fpfm_cli.cli.ros2 import ros2_app
 from fpfm_cli.cli.study import compare, sweep
 from fpfm_cli.cli.tune import tune
 from fpfm_cli.experiment.limits import check_counts
@@ -467,3 +468,4 @@ app.add_typer(fis_app, name="fis", cls=Commands)
 app.command()(media_cli.animate)
 app.command()(media_cli.export)
 app.command()(media_cli.score)
+app.add_typer(ros2_app, name="ros2", cls=Commands)
