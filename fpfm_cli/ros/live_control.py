@@ -55,7 +55,7 @@ from fpfm_cli.ros.live import (
 )
 from fpfm_cli.ros.live_sim import DIAGNOSTICS
 from fpfm_cli.ros.score import TopicMap
-from fpfm_cli.runtime.errors import FpfmError
+from fpfm_cli.runtime.errors import FpfmError, Interrupted
 from fpfm_cli.sim.unicycle import saturate
 
 STALE_ODOM = 0.5  # [s] (wall time) an odometry older than this stops the robots
@@ -145,6 +145,7 @@ class Team:
         self.stopped_at = -np.inf  # wall time zero velocity was last sent for stale inputs
         self.period = 1.0 / exp.lidar.rate
         self.done = False
+        self.step = 0  # the last step acted on
         self.body = exp.robot
         odom, scan = message("nav_msgs/msg/Odometry"), message("sensor_msgs/msg/LaserScan")
         twist, floats = (
@@ -247,9 +248,12 @@ class Team:
         self.done = tick >= self.exp.steps
 
     def _stale(self, now: float, why: str) -> None:
-        if now - self.stopped_at >= 1.0:
+        """Zero velocity, at most once per dt; said once per stale spell."""
+        if now - self.stopped_at < self.exp.dt:
+            return
+        if now - self.stopped_at > 2 * self.exp.dt:
             self.note(f"stale inputs ({why}): zero velocity")
-            self.stopped_at = now
+        self.stopped_at = now
         self.stop()
 
     def observation(self, t: float, pose: np.ndarray) -> Observation:
@@ -271,6 +275,7 @@ class Team:
         )
 
     def _act(self, t: float, pose: np.ndarray) -> None:
+        self.step = round(t / self.exp.dt)
         cmd: Command = self.controller(self.observation(t, pose))
         b = self.body
         v, omega = saturate(
@@ -334,6 +339,10 @@ def control(
             while not team.done:
                 live.executor.spin_once(timeout_sec=SLICE)
                 team.poll()
+        except Interrupted as exc:
+            exc.done, exc.total, exc.unit = team.step, exp.steps, "steps"
+            exc.kept = "robots stopped (zero velocity sent)"
+            raise
         finally:
             team.stop()
             live.spin(0.3)  # reliable delivery of the zero commands before the node goes

@@ -12,9 +12,10 @@ on ``/tb3_i/cmd_vel`` (geometry_msgs/Twist), which the simulator saturates and a
 
 - **lockstep**: step k ends once every robot's command has arrived after step k's messages
   went out (the first one after them counts) and, where ``/tb3_i/gains`` or
-  ``/tb3_i/fis_inputs`` has a publisher, those too (logged as the trace's diagnostics). The run is then a function of the commands;
-  the simulation waits for a controller as long as it takes (the last messages go out again
-  every :data:`REPUBLISH` s for one that starts late).
+  ``/tb3_i/fis_inputs`` has a publisher, those too (logged as the trace's diagnostics). The
+  run is then a function of the commands; the simulation waits for a controller as long as
+  it takes (the last messages go out again every :data:`REPUBLISH` s for one that starts
+  late).
 - **realtime**: step k lasts dt of wall-clock time; the command applied is the last one
   received (zero before the first), as Gazebo holds one. The latency of each command, from
   the step's messages out to the first command in after them, is measured (:class:`Latency`).
@@ -49,7 +50,7 @@ from fpfm_cli.ros.live import Live, RobotTopics, copied, message, nanoseconds, n
 from fpfm_cli.ros.live import ranges as float32_ranges
 from fpfm_cli.ros.score import LABEL
 from fpfm_cli.runs.runner import run_into
-from fpfm_cli.runtime.errors import FpfmError
+from fpfm_cli.runtime.errors import FpfmError, Interrupted
 from fpfm_cli.sim.unicycle import saturate
 
 REPUBLISH = 0.5  # [s] of waiting in lockstep before a step's messages go out again
@@ -99,6 +100,7 @@ class Bridge:
         self.measuring = False  # latencies of this step are measured (every robot commanded)
         self.sent = 0.0  # wall time this step's messages went out
         self.start: float | None = None  # realtime: wall time of step 0
+        self.step = 0  # the step being served
         self.latency = Latency()
         self._scan: np.ndarray | None = None
         self._scan_msgs: list[Any] = []
@@ -205,6 +207,7 @@ class Bridge:
 
     def __call__(self, obs: Observation) -> Command:
         ns = nanoseconds(obs.t)
+        self.step = round(obs.t / self.exp.dt)
         new_scan = obs.scan is not self._scan
         self._scan = obs.scan
         self.fresh = set()
@@ -281,8 +284,12 @@ def serve(
         entry = ControllerEntry(factory, label, POTENTIAL_FIELD)
         name = f"runs/{label}-seed{run}.csv"
         ready()
-        with TraceWriter(staging / name, exp.n_robots, columns(POTENTIAL_FIELD)) as sink:
-            run_into(exp, entry, run, sink)
+        try:
+            with TraceWriter(staging / name, exp.n_robots, columns(POTENTIAL_FIELD)) as sink:
+                run_into(exp, entry, run, sink)
+        except Interrupted as exc:
+            exc.done, exc.total, exc.unit = bridges[0].step if bridges else 0, exp.steps, "steps"
+            raise
         latency = bridges[0].latency.record()
         result = {
             "controller": label,
