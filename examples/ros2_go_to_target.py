@@ -67,7 +67,8 @@ def main() -> None:
 
         node.create_subscription(Odometry, f"/tb3_{i}/odom", on_odom, reliable)
     try:
-        rclpy.spin(node)
+        while True:  # short waits: rclpy.spin would block a signal until the next message
+            rclpy.spin_once(node, timeout_sec=0.1)
     except KeyboardInterrupt:
         pass
     finally:

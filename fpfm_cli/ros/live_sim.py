@@ -16,8 +16,9 @@ on ``/tb3_i/cmd_vel`` (geometry_msgs/Twist), which the simulator saturates and a
   run is then a function of the commands; the simulation waits for a controller as long as
   it takes (the last messages go out again every :data:`REPUBLISH` s for one that starts
   late).
-- **realtime**: step k lasts dt of wall-clock time; the command applied is the last one
-  received (zero before the first), as Gazebo holds one. The latency of each command, from
+- **realtime**: step 0 waits for every robot's first command as in lockstep; from then on
+  step k lasts dt of wall-clock time and applies the last command received, as Gazebo holds
+  one. The latency of each command, from
   the step's messages out to the first command in after them, is measured (:class:`Latency`).
 
 The run is written as fpfm writes a simulated one: the trace, summary.json and the results
@@ -214,17 +215,18 @@ class Bridge:
         self.measuring = len(self.heard) == len(self.topics)  # not the wait for a late starter
         self.sent = time.monotonic()
         self._publish(obs, ns, new_scan)
-        if self.realtime:
+        if self.realtime and self.start is not None:
             self._hold(obs.t)
-        else:
+        else:  # lockstep, and realtime's step 0: every robot's first command
             self._wait(obs, ns)
+            if self.realtime:
+                self.start = time.monotonic() - self.exp.dt
         diagnostics = {k: v.copy() for k, v in self.diagnostics.items()}
         return Command(self.v.copy(), self.omega.copy(), diagnostics)
 
     def _hold(self, t: float) -> None:
         now = time.monotonic()
-        if self.start is None:
-            self.start = now - t
+        assert self.start is not None
         end = self.start + t + self.exp.dt
         if end < now:  # late: the step's own work took longer than dt; do not rush to catch up
             self.latency.overruns += 1
