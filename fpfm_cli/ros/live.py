@@ -21,6 +21,7 @@ import contextlib
 import importlib
 import math
 import os
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
@@ -41,10 +42,9 @@ BURGER_OMEGA_MAX = 2.84  # [rad/s]
 def rclpy() -> Any:
     """``rclpy``, or one line naming the extra to install."""
     module = require("rclpy", EXTRA)
-    for name in ("sensor_msgs.msg", "nav_msgs.msg", "geometry_msgs.msg", "rosgraph_msgs.msg"):
-        require(name, EXTRA)
+    for package in ("sensor_msgs", "nav_msgs", "geometry_msgs", "std_msgs", "rosgraph_msgs"):
+        require(f"{package}.msg", EXTRA)
     require("visualization_msgs.msg", EXTRA)
-    require("std_msgs.msg", EXTRA)
     return module
 
 
@@ -131,10 +131,9 @@ class Live:
 
     def spin(self, seconds: float) -> None:
         """Handle what arrives for ``seconds`` (at least once; in slices of :data:`SLICE`)."""
-        clock = importlib.import_module("time")
-        end = clock.monotonic() + seconds
+        end = time.monotonic() + seconds
         while True:
-            left = end - clock.monotonic()
+            left = end - time.monotonic()
             self.executor.spin_once(timeout_sec=max(0.0, min(SLICE, left)))
             if left <= 0:
                 return
