@@ -106,34 +106,30 @@ class Bridge:
         self._scan: np.ndarray | None = None
         self._scan_msgs: list[Any] = []
         self._odom = [self._odometry(t) for t in self.topics]
-        n_ = live.node
-        laser = message("sensor_msgs/msg/LaserScan")
-        self.scan_pub = [n_.create_publisher(laser, t.scan, live.sensor) for t in self.topics]
-        odom_type = message("nav_msgs/msg/Odometry")
-        self.odom_pub = [n_.create_publisher(odom_type, t.odom, live.reliable) for t in self.topics]
-        self.clock_pub = n_.create_publisher(
-            message("rosgraph_msgs/msg/Clock"), "/clock", live.clock
+        made = live.node
+        laser, odometry = message("sensor_msgs/msg/LaserScan"), message("nav_msgs/msg/Odometry")
+        self.scan_pub = [made.create_publisher(laser, t.scan, live.sensor) for t in self.topics]
+        self.odom_pub = [
+            made.create_publisher(odometry, t.odom, live.reliable) for t in self.topics
+        ]
+        clock, markers = (
+            message("rosgraph_msgs/msg/Clock"),
+            message("visualization_msgs/msg/MarkerArray"),
         )
-        self.clock = message("rosgraph_msgs/msg/Clock")()
-        markers = n_.create_publisher(
-            message("visualization_msgs/msg/MarkerArray"), "/obstacles", live.latched
-        )
-        markers.publish(
-            copied(
-                obstacle_markers(geometry_record(exp, scene)),
-                message("visualization_msgs/msg/MarkerArray"),
-            )
-        )
-        twist, floats = (
-            message("geometry_msgs/msg/Twist"),
-            message("std_msgs/msg/Float64MultiArray"),
-        )
+        self.clock_pub, self.clock = made.create_publisher(clock, "/clock", live.clock), clock()
+        latched = made.create_publisher(markers, "/obstacles", live.latched)
+        latched.publish(copied(obstacle_markers(geometry_record(exp, scene)), markers))
+        twist = message("geometry_msgs/msg/Twist")
+        floats = message("std_msgs/msg/Float64MultiArray")
         for i, t in enumerate(self.topics):
-            n_.create_subscription(twist, t.cmd_vel, self._on_command(i, t.cmd_vel), live.reliable)
+            made.create_subscription(
+                twist, t.cmd_vel, self._on_command(i, t.cmd_vel), live.reliable
+            )
             for topic, names in DIAGNOSTICS:
                 name = t.beside(topic)
-                n_.create_subscription(floats, name, self._on_floats(i, name, names), live.reliable)
-        self.scan_every = max(1, round(1.0 / (exp.lidar.rate * exp.dt)))
+                made.create_subscription(
+                    floats, name, self._on_floats(i, name, names), live.reliable
+                )
 
     def _odometry(self, topics: RobotTopics) -> Any:
         msg = message("nav_msgs/msg/Odometry")()
