@@ -43,7 +43,10 @@ TOP_LEVEL = {
     "__main__": "cli",
     "api": "cli",
 }
-MOUNTS = {"app": {"study", "fis", "media", "tune", "common"}, "__main__": {"app"}}  # the app
+MOUNTS = {  # the app
+    "app": {"study", "fis", "media", "tune", "worlds", "common"},
+    "__main__": {"app"},
+}
 
 
 def _module(path: Path) -> str:

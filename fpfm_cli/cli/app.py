@@ -31,6 +31,7 @@ from fpfm_cli.cli.common import (
 from fpfm_cli.cli.fis import fis_app
 from fpfm_cli.cli.study import compare, sweep
 from fpfm_cli.cli.tune import tune
+from fpfm_cli.cli.worlds import worlds_app
 from fpfm_cli.experiment.limits import check_counts
 from fpfm_cli.runtime.errors import FpfmError, markup, user_errors
 
@@ -464,6 +465,7 @@ app.command()(compare)
 app.command()(sweep)
 app.command()(tune)
 app.add_typer(fis_app, name="fis", cls=Commands)
+app.add_typer(worlds_app, name="worlds", cls=Commands)
 app.command()(media_cli.animate)
 app.command()(media_cli.export)
 app.command()(media_cli.score)
