@@ -51,7 +51,7 @@ def worlds_sheet(samples: Sequence[Sample], title: str, columns: int = 3) -> Fig
         for (x1, y1), (x2, y2) in sample.gates:
             ax.plot([x1, x2], [y1, y2], color=_GATE, lw=1.5, zorder=2.5)
         ax.set_title(sample.title, fontsize="small")
-        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_aspect("equal", adjustable="box")
         ax.grid(alpha=0.3)
     for ax in axes[len(samples) :]:
         ax.set_visible(False)
