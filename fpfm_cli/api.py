@@ -12,6 +12,7 @@ from fpfm_cli.config import Experiment
 from fpfm_cli.runs.engines import Dask, Engine, Inline, Pool, Progress
 from fpfm_cli.studies.compare import Compared, compare
 from fpfm_cli.studies.run import Published, run
+from fpfm_cli.studies.suite import Suite, suite
 from fpfm_cli.studies.sweep import Swept, sweep
 from fpfm_cli.studies.tune import Tuned, tune
 
@@ -24,10 +25,12 @@ __all__ = [
     "Pool",
     "Progress",
     "Published",
+    "Suite",
     "Swept",
     "Tuned",
     "compare",
     "run",
+    "suite",
     "sweep",
     "tune",
 ]
