@@ -4,7 +4,9 @@ Both sides run the same controller in memory on the same engine (this process, o
 ``engines.Inline``), through ``studies.suite``'s jobs and ``runner.simulate_batch``. N seeds of
 one world advance as batches (up to ``runner.BATCH_RUNS`` runs per kernel call); N worlds have
 N obstacle sets, and the kernels take one set per batch, so each world is a batch of one.
-Reported: CPU seconds (``time.process_time``) of each side, alternating, and their ratio.
+A third side, the N seeds one run at a time (``runner.execute(batch=1)``), separates what
+batching buys from what the worlds' own geometry costs. Reported: CPU seconds
+(``time.process_time``) of each side, alternating (medians), and the ratios.
 
     python bench/suite.py [--family narrow_passage] [--n 50] [--repeats 2]
 """
@@ -17,7 +19,7 @@ import time
 from _common import machine_lines, median
 
 from fpfm_cli.runs import engines
-from fpfm_cli.runs.runner import RunJob
+from fpfm_cli.runs.runner import RunJob, execute
 from fpfm_cli.studies.suite import plan
 
 
@@ -33,19 +35,26 @@ def main() -> None:
     one = chosen.experiments[0].model_copy(update={"runs": args.n})
     seeds = [RunJob(one, args.controller, k, None) for k in range(1, args.n + 1)]
     engines.run(engines.Inline(), seeds[:1])  # the kernels loaded (or compiled) before timing
-    times: dict[str, list[float]] = {"worlds": [], "seeds": []}
+    sides = {
+        "worlds": lambda: engines.run(engines.Inline(), worlds),
+        "seeds": lambda: engines.run(engines.Inline(), seeds),
+        "seeds, one at a time": lambda: execute(seeds, 1, batch=1),
+    }
+    times: dict[str, list[float]] = {side: [] for side in sides}
     for _ in range(args.repeats):
-        for side, jobs in (("worlds", worlds), ("seeds", seeds)):
+        for side, call in sides.items():
             start = time.process_time()
-            engines.run(engines.Inline(), jobs)
+            call()
             times[side].append(time.process_time() - start)
     for line in machine_lines():
         print(line)
     steps = sum(job.experiment.steps + 1 for job in worlds)
     w, s = median(times["worlds"]), median(times["seeds"])
-    print(f"{args.n} worlds × 1 seed ({steps:,} steps): CPU {w:.1f} s {times['worlds']}")
-    print(f"{args.n} seeds of {one.name}: CPU {s:.1f} s {times['seeds']}")
-    print(f"ratio worlds / seeds: {w / s:.2f}")
+    alone = median(times["seeds, one at a time"])
+    for side, found in times.items():
+        print(f"{side}: CPU {median(found):.1f} s [{', '.join(f'{t:.1f}' for t in found)}]")
+    print(f"{args.n} worlds × 1 seed ({steps:,} steps) / {args.n} seeds of {one.name}: {w / s:.2f}")
+    print(f"{args.n} worlds / the seeds one at a time: {w / alone:.2f}")
 
 
 if __name__ == "__main__":
