@@ -6,8 +6,9 @@ the world around its reference path: a ``passage`` between two walls, a ``pair``
 a gap, ``posts`` on the path, ``clutter`` beside it, the ``path``'s shape and the ``start``
 spread. World k of a family draws from ``SeedSequence(seed, spawn_key=(k,))``, so it is the
 same world whatever the number of worlds generated; a draw that is not feasible (a start
-inside an obstacle, clutter within ``clutter.clear`` of the path, a narrowest gap below the
-body diameter + ``margin``) is redrawn from the same stream, at most :data:`MAX_DRAWS` times.
+inside an obstacle, a post past the path's end, a narrowest gap below the body diameter +
+``margin``) is redrawn from the same stream, at most :data:`MAX_DRAWS` times; clutter is only
+placed clear of the path, the starts and the other obstacles.
 Every world is validated by :func:`.loading.parse_experiment`, as a user's file is.
 """
 
