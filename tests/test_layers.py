@@ -44,7 +44,7 @@ TOP_LEVEL = {
     "api": "cli",
 }
 MOUNTS = {  # the app
-    "app": {"study", "fis", "media", "tune", "ros2", "common"},
+    "app": {"study", "fis", "media", "tune", "ros2", "worlds", "common"},
     "__main__": {"app"},
 }
 
