@@ -12,7 +12,11 @@ correction over a claim's measures, and the fixed-n alternative from a power ana
   differences and the practical equivalence margin (docs/statistics.md's rule, each test
   one-sided at the look's nominal level).
 - :func:`sequential`: the looks over blocks of pairs up to the first decision.
-- :func:`holm`: Holm's (1979) step-down adjusted p-values.
+- :func:`holm`: Holm's (1979) step-down adjusted p-values; :func:`holm_levels`: the
+  step-down's levels at a look of a sequential design (each step's boundary spent at
+  ``α / r``, r hypotheses left: Maurer & Bretz 2013).
+- :class:`Design`: blocks of pairs up to a cap (one look: the fixed-n design), its
+  boundaries, levels and α spent.
 - :func:`paired_power` and :func:`pairs_for_power`: the fixed-n paired t-test.
 """
 
@@ -121,6 +125,66 @@ def obrien_fleming(k: int, alpha: float = ALPHA) -> np.ndarray:
 
 
 @dataclass(frozen=True)
+class Design:
+    """A group-sequential design fixed before any result: looks after every ``block`` pairs up
+    to ``max_pairs``, each spending the Lan–DeMets O'Brien–Fleming-type α up to its
+    information fraction ``k / K`` (:func:`spending_boundaries`). One look
+    (``block == max_pairs``) is the fixed-n design: boundary ``z_{1−α/2}``."""
+
+    block: int
+    max_pairs: int
+    alpha: float = ALPHA
+
+    def __post_init__(self) -> None:
+        if not (self.block >= 1 and self.max_pairs >= self.block):
+            raise ValueError(f"block >= 1 and max_pairs >= block, got {self}")
+        if self.max_pairs % self.block:
+            raise ValueError(f"max_pairs a multiple of block, got {self}")
+        if not 0 < self.alpha < 1:
+            raise ValueError(f"alpha in (0, 1), got {self.alpha!r}")
+
+    @classmethod
+    def fixed(cls, pairs: int, alpha: float = ALPHA) -> Design:
+        """The fixed-n design: one look at ``pairs`` pairs."""
+        return cls(pairs, pairs, alpha)
+
+    @property
+    def looks(self) -> int:
+        return self.max_pairs // self.block
+
+    @property
+    def is_fixed(self) -> bool:
+        return self.looks == 1
+
+    def pairs(self, k: int) -> int:
+        """The pairs of look ``k`` (1-based)."""
+        return k * self.block
+
+    def boundaries(self, share: float = 1.0) -> np.ndarray:
+        """``c_1 … c_K`` on |Z| of the design at level ``share × alpha``."""
+        return spending_boundaries(self.looks, share * self.alpha)
+
+    def level(self, k: int, share: float = 1.0) -> float:
+        """The two-sided nominal level ``2 Φ(−c_k)`` of look ``k`` at ``share × alpha``."""
+        return float(2 * sps.norm.sf(self.boundaries(share)[k - 1]))
+
+    def spent(self) -> np.ndarray:
+        """The α spent by each look, cumulative (:func:`spent`)."""
+        return spent((np.arange(1, self.looks + 1) / self.looks).tolist(), self.alpha)
+
+    def record(self) -> dict[str, object]:
+        """The design as stored beside its runs (``design.json``) and printed."""
+        return {
+            "block": self.block,
+            "max_pairs": self.max_pairs,
+            "alpha": self.alpha,
+            "spending": "Lan-DeMets O'Brien-Fleming",
+            "boundaries": [round(float(c), 6) for c in self.boundaries()],
+            "alpha_spent": [round(float(a), 6) for a in self.spent()],
+        }
+
+
+@dataclass(frozen=True)
 class Look:
     """One look of a group-sequential design at paired differences."""
 
@@ -130,6 +194,21 @@ class Look:
     t_within: tuple[float, float]  # of mean > −margin and mean < +margin (equivalence)
     critical: float  # the t quantile the look's boundary converts to
     decision: str  # supported / not supported / inconclusive
+
+    @property
+    def p_value(self) -> float:
+        """Two-sided paired t-test p of mean = 0 (1 when every difference is 0)."""
+        return float(2 * sps.t.sf(abs(self.t_better), self.pairs - 1))
+
+    @property
+    def equivalent(self) -> bool:
+        """Both one-sided tests of the margin reject at the look's level (TOST)."""
+        return min(self.t_within) >= self.critical
+
+    @property
+    def non_inferior(self) -> bool:
+        """The mean is significantly above −margin (the favourable side of −δ)."""
+        return self.t_within[0] >= self.critical
 
 
 def look(
@@ -209,6 +288,34 @@ def holm(p_values: Sequence[float]) -> np.ndarray:
     scaled = np.minimum(1.0, (m - np.arange(m)) * p[order])
     adjusted[order] = np.maximum.accumulate(scaled)
     return adjusted
+
+
+def holm_levels(p_values: Sequence[float], design: Design, k: int) -> np.ndarray:
+    """The level each p-value (in the given order) is held to at look ``k`` by Holm's step-down
+    over a sequential design: the j-th smallest of the ``m`` made tests (NaN: not made, level
+    NaN) at the look's nominal level of the design spent at ``α / (m − j + 1)``; it rejects
+    while ``p ≤`` its level, stepping down in order of p (Maurer & Bretz 2013, the
+    group-sequential Holm procedure: each hypothesis a Bonferroni-weighted sequential test,
+    its level passed on when it is rejected)."""
+    p = np.asarray(p_values, dtype=float)
+    levels = np.full(len(p), np.nan)
+    made = np.flatnonzero(~np.isnan(p))
+    order = made[np.argsort(p[made], kind="stable")]
+    for j, i in enumerate(order):
+        levels[i] = design.level(k, 1.0 / (len(made) - j))
+    return levels
+
+
+def holm_rejected(p_values: Sequence[float], levels: Sequence[float]) -> np.ndarray:
+    """Which tests Holm's step-down rejects: in order of p, each while ``p ≤`` its level."""
+    p = np.asarray(p_values, dtype=float)
+    rejected = np.zeros(len(p), dtype=bool)
+    made = np.flatnonzero(~np.isnan(p))
+    for i in made[np.argsort(p[made], kind="stable")]:
+        if not p[i] <= levels[i]:
+            break
+        rejected[i] = True
+    return rejected
 
 
 def paired_power(n: int, effect: float, sd: float, alpha: float = ALPHA) -> float:
