@@ -98,7 +98,18 @@ def compare_console_table(experiment: str, rows: "pd.DataFrame") -> "Table":
 def compare(
     file: FileArg,
     controllers: ControllersOpt = "fis,fixed",
-    runs: Annotated[int, typer.Option(help="seeded runs per controller, paired by seed")] = 20,
+    runs: Annotated[
+        int | None,
+        typer.Option(help="a fixed n: this many runs per controller, paired by seed, one look"),
+    ] = None,
+    block: Annotated[
+        int | None,
+        typer.Option(help="pairs per look of the sequential design [default: 20]"),
+    ] = None,
+    max_pairs: Annotated[
+        int | None,
+        typer.Option(help="the design's cap, a multiple of --block [default: 80]"),
+    ] = None,
     jobs: JobsOpt = None,
     out: OutOpt = Path("reports"),
     fixed_gains: Annotated[
@@ -110,18 +121,24 @@ def compare(
     ] = None,
     seed: SeedOpt = None,
 ) -> None:
-    """Run every controller on the same seeds; add them to the folder's traces and store;
-    write compare.md/.csv."""
+    """Run every controller on the same seeds, block by block of a design fixed before any
+    result, until each claim is decided; add them to the folder's traces and store; write
+    compare.md/.csv."""
     from fpfm_cli.report.compare_report import console_verdicts
     from fpfm_cli.runs.engines import chosen
     from fpfm_cli.studies.compare import compare as compare_study
     from fpfm_cli.studies.compare import names
 
     def header(plan: Any) -> None:
-        exp = plan.experiment
+        exp, design = plan.experiment, plan.design
+        runs = (
+            counted(exp.runs, "run")
+            if design.is_fixed
+            else f"up to {exp.runs} runs in blocks of {design.block}"
+        )
         console.print(
             f"[bold]{markup(exp.name)}[/] from {markup(plan.source)}: {exp.n_robots} robots, "
-            f"{counted(exp.runs, 'run')} × {counted(exp.steps, 'step')} × controllers "
+            f"{runs} × {counted(exp.steps, 'step')} × controllers "
             f"{markup(', '.join(plan.controllers))} (same seeds)"
         )
 
@@ -130,11 +147,18 @@ def compare(
         kinds = names(controllers)
         gains = None if fixed_gains is None else parse_gains(fixed_gains)
         with chosen(jobs, note=note) as engine:
-            done = compare_study(file, kinds, runs, seed, gains, out, engine, Shown(header))
+            done = compare_study(
+                file, kinds, runs, seed, gains, out, engine, Shown(header), None, block, max_pairs
+            )
     rows, name = done.table, done.plan.experiment.name
     console.print(compare_console_table(name, rows))
     for _, r in rows[rows["gains"] != ""].iterrows():
         console.print(f"{markup(r['label'])}: {markup(r['gains'])}")
+    design = done.design
+    console.print(
+        f"design: {'fixed n' if design.is_fixed else 'group-sequential'}, blocks of "
+        f"{design.block} pairs up to {design.max_pairs}; ran {counted(done.looks, 'look')}"
+    )
     for line in console_verdicts(done.frame, name):
         console.print(markup(line))
     console.print(

@@ -1,8 +1,9 @@
-"""compare.md/.csv, compare_claims.csv, the comparison figure and the overview of every
-experiment, from the measures and verdicts of :mod:`fpfm_cli.analysis.compare`."""
+"""compare.md/.csv, compare_claims.csv, design.json, the comparison figure and the overview of
+every experiment, from the measures and verdicts of :mod:`fpfm_cli.analysis.compare`."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
@@ -19,36 +20,129 @@ from fpfm_cli.analysis.compare import (
     claim_of,
     claims_frame,
     compare_frame,
+    default_design,
     difference_name,
     is_difference,
+    load_claims,
+    margin_of,
 )
+from fpfm_cli.analysis.design import Design
 from fpfm_cli.report import plots
 from fpfm_cli.report.markdown import frame_label, headline, markdown_table, model_text
-from fpfm_cli.results.folder import load_summary, load_trace
+from fpfm_cli.report.rule_activity_table import activity_sections
+from fpfm_cli.results.folder import group_name, load_summary, load_trace, summary_settings
+from fpfm_cli.runtime.errors import FpfmError, problem
 from fpfm_cli.runtime.files import atomic_savefig, atomic_write, atomic_write_text
 
 FIGURE = "compare_trajectories.png"
 CLAIMS_FILE = "compare_claims.csv"
 OVERVIEW = "compare_overview.md"
+DESIGN_FILE = "design.json"  # settings group (hash-seed) -> the design its comparison ran
+
+
+# --- design.json ------------------------------------------------------------------------------
+
+
+def _designs(folder: Path) -> dict[str, dict[str, Any]]:
+    path = Path(folder) / DESIGN_FILE
+    if not path.is_file():
+        return {}
+    try:
+        found = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as error:
+        expected = "the designs of fpfm compare (JSON)"
+        raise FpfmError(problem(str(path), "", expected, str(error))) from None
+    if not isinstance(found, dict):
+        raise FpfmError(problem(str(path), "", "a mapping settings group -> design"))
+    return found
+
+
+def stored_design(folder: Path, group: str) -> Design | None:
+    """The design ``folder``'s comparison of settings group ``group`` ran (None: none)."""
+    record = _designs(folder).get(group)
+    if record is None:
+        return None
+    try:
+        return Design(int(record["block"]), int(record["max_pairs"]), float(record["alpha"]))
+    except (KeyError, TypeError, ValueError):
+        raise FpfmError(
+            problem(str(Path(folder) / DESIGN_FILE), group, "block, max_pairs, alpha", record)
+        ) from None
+
+
+def check_design(folder: Path, group: str, design: Design) -> None:
+    """:class:`FpfmError` unless ``design`` is the one the folder's earlier comparison of
+    these settings and seed ran (a design is fixed before any result: changing it after the
+    looks were seen would spend α again)."""
+    found = stored_design(folder, group)
+    if found is not None and found != design:
+        given = (
+            f"--runs {found.block}"
+            if found.is_fixed
+            else (f"--block {found.block} --max-pairs {found.max_pairs}")
+        )
+        raise FpfmError(
+            f"{Path(folder) / DESIGN_FILE}: {group}: expected the design these runs were "
+            f"compared with ({given}), found block {design.block}, max pairs "
+            f"{design.max_pairs}; a new design needs new runs (another --seed or --out)"
+        )
+
+
+def write_design(staging: Path, group: str, design: Design, previous: Path) -> Path:
+    """Write ``staging/design.json``: ``previous``'s designs with ``group``'s set."""
+    designs = _designs(previous) | {group: design.record()}
+    return atomic_write_text(Path(staging) / DESIGN_FILE, json.dumps(designs, indent=2) + "\n")
+
+
+def design_of_folder(folder: Path, summary: dict[str, Any]) -> Design | None:
+    """The stored design of the summary's settings group in ``folder`` (None: none)."""
+    return stored_design(folder, group_name(summary_settings(summary)))
 
 
 # --- compare.md -------------------------------------------------------------------------------
 
 RULE = (
-    f"How a verdict is reached: per measure, the per-seed differences A − B (the first "
-    f"controller against a baseline) give a mean "
-    f"with a {stats.PERCENT} BCa bootstrap interval ({stats.RESAMPLES:,} resamples, "
-    f"generator seed {stats.SEED}). A is *the same* when that interval lies inside "
-    "± the measure's margin, else *better* or *worse* when it lies wholly on A's "
-    "favourable or unfavourable side of 0 and Wilcoxon's signed-rank test of the same "
-    "differences agrees (p < 0.05), else *inconclusive*. The claim is **not "
-    "supported** when A is worse on a deciding measure or the same on all of them, "
-    "**supported** when it is better on one and no interval reaches a disadvantage beyond "
-    "the margin, and **inconclusive** otherwise, or with fewer than "
-    f"{stats.MIN_PAIRS} paired runs. Counts of runs "
-    "(collisions, stalls) carry a Wilson interval and decide only as paired 0/1 "
-    "differences. See docs/statistics.md."
+    "How a verdict is reached: the design above is fixed before any result. At look k the "
+    "first k × block runs of each controller pair by seed; per measure the per-seed "
+    "differences A − B (the first controller against a baseline) give a two-sided paired "
+    "t-test of mean 0 (p) and the two one-sided tests of ± the measure's margin (TOST). A is "
+    "*the same* when TOST rejects at the look's level (half of it per side), else *better* or "
+    "*worse* when the t-test rejects, over the claim's measures by Holm's step-down (the "
+    "j-th smallest p of m held to the look's level of the design spent at α / (m − j + 1)), "
+    "else *inconclusive*. The claim is **not supported** when A is worse on a deciding "
+    "measure or the same on all of them, **supported** when it is better on one and "
+    "significantly above −margin on every one, and **inconclusive** otherwise (or with "
+    f"fewer than {stats.MIN_PAIRS} pairs); an inconclusive look runs the next block, up to "
+    "the cap. Intervals are descriptive (BCa bootstrap of the mean difference over the "
+    "look's pairs). See docs/statistics.md."
 )
+
+
+def design_lines(design: Design, decided: dict[str, int]) -> list[str]:
+    """compare.md's design: block, cap, each look's pairs, boundary, level and α spent, and
+    the look each claim (baseline label → look) stopped at."""
+    kind = (
+        f"fixed n: one look at {design.block} pairs (`--runs {design.block}`)"
+        if design.is_fixed
+        else f"group-sequential: blocks of {design.block} pairs up to {design.max_pairs} "
+        f"(`--block {design.block} --max-pairs {design.max_pairs}`)"
+    )
+    table = pd.DataFrame(
+        {
+            "pairs": [design.pairs(k) for k in range(1, design.looks + 1)],
+            "boundary on |Z|": [f"{c:.3f}" for c in design.boundaries()],
+            "two-sided level": [f"{design.level(k):.5f}" for k in range(1, design.looks + 1)],
+            "α spent (cumulative)": [f"{a:.5f}" for a in design.spent()],
+        },
+        index=[f"look {k}" for k in range(1, design.looks + 1)],
+    )
+    stops = "; ".join(f"against {b}: look {k}" for b, k in decided.items())
+    return [
+        f"Design ({kind}), α = {design.alpha:g} two-sided, Lan–DeMets O'Brien–Fleming "
+        f"spending; stored in `{DESIGN_FILE}`, so that a rerun continues it. Stopped {stops}.",
+        "",
+        markdown_table(table),
+    ]
 
 
 def interval_text(measure: str, row: pd.Series, sign: bool = False) -> str:
@@ -65,7 +159,7 @@ def count_text(row: pd.Series) -> str:
 
 
 def p_text(p: float) -> str:
-    """Wilcoxon's p-value as "p = 0.012", "p < 0.001", or "p —" when every difference is 0."""
+    """A p-value as "p = 0.012", "p < 0.001", or "p —" when there is none."""
     if pd.isna(p):
         return "p —"
     return "p < 0.001" if p < 0.001 else f"p = {p:.3f}"
@@ -91,7 +185,8 @@ def _difference(frame: pd.DataFrame, baseline: str) -> pd.DataFrame:
 
 def measures_table(frame: pd.DataFrame) -> pd.DataFrame:
     """compare.md's table: a row per measure, mean [95 % CI] per controller, then per baseline
-    B the first controller A − B, Wilcoxon's p, the margin and A's outcome."""
+    B the first controller A − B at the deciding look, the t-test's p (and Holm's for a
+    deciding measure), the margin and A's outcome."""
     out = pd.DataFrame(index=[m.heading for m in ALL.values()])
     controllers = _controllers(frame)
     labels = {c: frame_label(frame, c) for c in controllers}
@@ -107,9 +202,13 @@ def measures_table(frame: pd.DataFrame) -> pd.DataFrame:
         a_minus_b = f"{labels[controllers[0]]} − {labels[b]}"
         tag = "" if len(baselines) == 1 else f" ({labels[b]})"
         out[a_minus_b] = [interval_text(k, diff.loc[k], sign=True) for k in ALL]
-        out[f"Wilcoxon{tag}"] = [p_text(diff.loc[k, "p_value"]) for k in ALL]
+        out[f"t-test p, Holm p{tag}"] = [
+            p_text(diff.loc[k, "p_value"])
+            + (f", Holm {p_text(diff.loc[k, 'p_holm'])[2:]}" if diff.loc[k, "decides"] else "")
+            for k in ALL
+        ]
         if b == baselines[0]:
-            out["margin"] = [f"±{m.margin:g}" for m in ALL.values()]
+            out["margin"] = [f"±{margin_of(k):g}" for k in ALL]
         out[f"{labels[controllers[0]]} is{tag}"] = [
             diff.loc[k, "outcome"] + (" (decides)" if diff.loc[k, "decides"] else "") for k in ALL
         ]
@@ -155,13 +254,14 @@ def _verdict_against(frame: pd.DataFrame, experiment: str, baseline: str) -> lis
     lines = [
         f"**Claim: {subject} lets the robots {claim_of(experiment).text}, against "
         f"{versus}.** Verdict: "
-        f"**{deciding['verdict'].iloc[0]}** (runs paired by seed: {pairs}).",
+        f"**{deciding['verdict'].iloc[0]}** (look {int(deciding['look'].iloc[0])}, runs "
+        f"paired by seed: {pairs}, boundary |Z| ≥ {float(deciding['boundary'].iloc[0]):.3f}).",
         "",
     ]
     if pairs < stats.MIN_PAIRS:
         lines += [
             f"Fewer than {stats.MIN_PAIRS} pairs decide nothing (here {pairs}; "
-            "`fpfm compare` runs 20 by default).",
+            "`fpfm compare` runs blocks of 20 by default).",
             "",
         ]
     lines += [
@@ -175,18 +275,19 @@ def _verdict_against(frame: pd.DataFrame, experiment: str, baseline: str) -> lis
 
 
 def measured_difference(measure: str, row: pd.Series) -> str:
-    """A difference row as "label: mean [low, high] unit, Wilcoxon p, margin ±m unit"."""
+    """A difference row as "label: mean [low, high] unit, t-test p, Holm p (level), margin"."""
     m = ALL[measure]
     unit = f" {m.unit}" if m.unit else ""
     return (
-        f"{m.label}: {interval_text(measure, row, sign=True)}{unit}, Wilcoxon "
-        f"{p_text(row['p_value'])}, margin ±{m.margin:g}{unit}"
+        f"{m.label}: {interval_text(measure, row, sign=True)}{unit}, t-test "
+        f"{p_text(row['p_value'])}, Holm {p_text(row['p_holm'])} (level "
+        f"{row['level']:.4f}), margin ±{margin_of(measure):g}{unit}"
     )
 
 
 def console_verdicts(frame: pd.DataFrame, experiment: str) -> list[str]:
-    """``fpfm compare``'s verdict lines: per baseline the claim and its verdict, then each
-    deciding measure's difference (mean [interval]), Wilcoxon's p, margin and outcome."""
+    """``fpfm compare``'s verdict lines: per baseline the claim, its verdict and look, then each
+    deciding measure's difference (mean [interval]), p, Holm's p, margin and outcome."""
     controllers = _controllers(frame)
     if len(controllers) < 2:
         return []
@@ -199,11 +300,16 @@ def console_verdicts(frame: pd.DataFrame, experiment: str) -> list[str]:
         versus = frame_label(frame, baseline)
         lines += [
             f"claim: {subject} lets the robots {claim_of(experiment).text}, against {versus}",
-            f"verdict: {deciding['verdict'].iloc[0]} ({pairs} runs paired by seed{few}); "
+            f"verdict: {deciding['verdict'].iloc[0]} (look {int(deciding['look'].iloc[0])}: "
+            f"{pairs} runs paired by seed{few}); "
             f"deciding measures, {subject} − {versus} (mean [{stats.PERCENT} interval]):",
         ]
         lines += [f"  {measured_difference(k, r)}: {r['outcome']}" for k, r in deciding.iterrows()]
     return lines
+
+
+def _labels(summary: dict[str, Any]) -> dict[str, str]:
+    return {c: tables.label(summary, c) for c in tables.controllers(summary)}
 
 
 def _controllers_note(summary: dict[str, Any], labels: dict[str, str]) -> str:
@@ -215,12 +321,22 @@ def _controllers_note(summary: dict[str, Any], labels: dict[str, str]) -> str:
     return f"Controllers: {'; '.join(parts)}."
 
 
-def _markdown_text(summary: dict[str, Any], frame: pd.DataFrame) -> str:
+def _decided_looks(frame: pd.DataFrame) -> dict[str, int]:
+    """Baseline label → the look its claim stopped at."""
+    return {
+        frame_label(frame, b): int(_difference(frame, b)["look"].iloc[0]) for b in _baselines(frame)
+    }
+
+
+def _markdown_text(
+    summary: dict[str, Any], frame: pd.DataFrame, design: Design, activity: list[str]
+) -> str:
     name = summary["experiment"]
     controllers = _controllers(frame)
     labels = {c: tables.label(summary, c) for c in controllers}
     runs = tables.controller_runs(summary, controllers[0])
     metric = summary["settings"].get("metrics", {})
+    reasons = load_claims().reasons
     lines = [
         f"# {name}: {' against '.join(labels.values())}",
         "",
@@ -246,7 +362,13 @@ def _markdown_text(summary: dict[str, Any], frame: pd.DataFrame) -> str:
         markdown_table(measures_table(frame)),
         "## Verdict",
         "",
+        *design_lines(design, _decided_looks(frame)),
         *verdict_lines(frame, name),
+        "Margins (`fpfm_cli/data/claims.yaml`): "
+        + "; ".join(f"{ALL[k].label} ±{margin_of(k):g}: {r}" for k, r in reasons.items())
+        + ".",
+        "",
+        *activity,
         "## Definitions",
         "",
         f"Stuck: E_t > {metric.get('stuck_e_t', '?')} m while |v| < "
@@ -309,10 +431,12 @@ def write_compare(
 ) -> list[Path]:
     """Write compare.csv, compare_claims.csv, compare.md and the trajectory figure of
     ``exp_dir``; return them. ``summary`` and ``traces`` (controller → run → trace) are read
-    from the folder unless the caller has them already."""
+    from the folder unless the caller has them already; the design is the folder's
+    ``design.json``'s for the summary's settings (else the fixed n of the pairs there)."""
     folder = Path(exp_dir)
     summary = load_summary(folder / "summary.json") if summary is None else summary
-    frame = compare_frame(summary)
+    design = design_of_folder(folder, summary) or default_design(summary)
+    frame = compare_frame(summary, design)
     if traces is None:
         traces = {
             c: {
@@ -325,7 +449,10 @@ def write_compare(
         atomic_write(folder / "compare.csv", lambda fh: frame.to_csv(fh, index=False)),
         atomic_write(folder / CLAIMS_FILE, lambda fh: claims_frame(frame).to_csv(fh, index=False)),
         atomic_savefig(plot_comparison(traces, summary), folder / FIGURE, dpi=130),
-        atomic_write_text(folder / "compare.md", _markdown_text(summary, frame)),
+        atomic_write_text(
+            folder / "compare.md",
+            _markdown_text(summary, frame, design, activity_sections(folder, _labels(summary))),
+        ),
     ]
 
 

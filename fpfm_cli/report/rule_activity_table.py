@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pandas as pd
 
-from fpfm_cli.analysis.rule_activity import ACTIVE, Activity
+from fpfm_cli.analysis.rule_activity import ACTIVE, Activity, folder_activity
 from fpfm_cli.config.fis import FisSpec
 from fpfm_cli.report.markdown import markdown_table
+from fpfm_cli.runtime.errors import FpfmError
 
 
 def antecedent(spec: FisSpec, number: int) -> str:
@@ -29,3 +32,31 @@ def rule_activity_table(spec: FisSpec, item: Activity, decimals: int = 3) -> str
         }
     )
     return markdown_table(frame, decimals, index=False)
+
+
+def activity_sections(folder: Path, labels: dict[str, str] | None = None) -> list[str]:
+    """report.md's and compare.md's "Rule activity": per controller of ``folder`` whose traces
+    log the FIS inputs, :func:`rule_activity_table` of its runs and robots pooled
+    (:func:`.rule_activity.folder_activity`); a line saying why when none does."""
+    lines = ["## Rule activity", ""]
+    try:
+        found = folder_activity(folder)
+    except FpfmError as error:
+        return [*lines, f"No rule activity: {error}", ""]
+    lines += [
+        f"How strongly each rule of Figure 4 fired over every robot-step of the runs "
+        f"(FIS inputs from the traces): mean firing strength and share of steps above "
+        f"{ACTIVE:g}, overall and near obstacles (d_obs < r_obs = {found.r_obs:g} m). A fixed-"
+        "gain run logs the inputs its robots would have given the FIS.",
+        "",
+    ]
+    for controller in found.controllers:
+        item = found.of(controller)
+        name = (labels or {}).get(controller, controller)
+        lines += [
+            f"### {name} (`{controller}`): {item.steps} robot-steps, {item.near_steps} near "
+            "obstacles",
+            "",
+            rule_activity_table(found.spec, item),
+        ]
+    return lines

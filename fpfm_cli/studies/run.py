@@ -110,12 +110,15 @@ def record(
     first: Sequence[str] = (),
     check: Callable[[list[dict[str, Any]]], None] | None = None,
     write: Callable[[Path], list[Path]] | None = None,
+    reuse: bool = False,
 ) -> Published:
     """Run ``plan``'s jobs on ``engine`` (default :class:`.engines.Pool`) and publish its
     folder in one transaction: the runs of other settings or seeds carried over, the new ones
     added to summary.json and the store under ``command``. ``check(kept)`` may refuse before any
     run; ``write(staging)`` adds files from the staged summary. Controllers are stored in the
-    order ``first``, then as they come (:func:`.store.record`)."""
+    order ``first``, then as they come (:func:`.store.record`). ``reuse``: a job whose
+    controller and run number the folder keeps (same settings and seed) is not run again:
+    its stored run is the one the same settings and seed would give."""
     from fpfm_cli.results import store
     from fpfm_cli.results.transaction import transaction
 
@@ -123,7 +126,11 @@ def record(
         kept = store.carry_over(plan.folder, staging, plan.experiment)
         if check is not None:
             check(kept)
-        entries = engines.run(engine or engines.Pool(), plan.jobs(staging), progress)
+        jobs = plan.jobs(staging)
+        if reuse:
+            stored = {(run["controller"], run["run"]) for run in kept}
+            jobs = [job for job in jobs if (job.name, job.run) not in stored]
+        entries = engines.run(engine or engines.Pool(), jobs, progress)
         store.record(
             plan.folder, staging, plan.experiment, plan.source, kept, entries, command, first
         )
