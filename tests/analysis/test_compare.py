@@ -49,7 +49,7 @@ def compared(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     path.write_text(yaml.safe_dump(MINIMAL))
     mounted, runner = study_app(), CliRunner()
     for jobs in ("1", "2"):
-        result = runner.invoke(mounted, ["compare", str(path), "--jobs", jobs,
+        result = runner.invoke(mounted, ["compare", str(path), "--jobs", jobs, "--runs", "20",
                                          "--out", str(root / f"j{jobs}")])  # fmt: skip
         assert result.exit_code == 0, result.output
         (root / f"j{jobs}.out").write_text(result.stdout)
@@ -72,7 +72,7 @@ def test_twenty_paired_runs_by_default_in_tidy_tables(compared):
     assert (table.groupby("controller")["measure"].apply(list) == [list(compare.ALL)] * 3).all()
     assert table["n"].isin([0, 20]).all() and (table["experiment"] == "mini").all()  # 0: undefined
     claims = pd.read_csv(folder / compare_report.CLAIMS_FILE)
-    assert claims.loc[0, "claim"] == compare.GENERIC.text and claims.loc[0, "pairs"] == 20
+    assert claims.loc[0, "claim"] == compare.load_claims().generic.text and claims.loc[0, "pairs"] == 20
     assert claims.loc[0, "verdict"] in stats.VERDICTS
     assert (table.loc[table["controller"] == DIFF, "verdict"]
             == claims.loc[0, "verdict"]).all()  # fmt: skip
@@ -106,10 +106,11 @@ def test_numbers_equal_an_independent_computation(compared):
 def test_markdown_states_gains_intervals_verdict_and_rule(compared):
     text = (compared["j1"] / "compare.md").read_text()
     assert "fixed gains (`fixed`: k_tar=" in text and "the FIS output in free space" in text
-    claim = f"FIS lets the robots {compare.GENERIC.text}, against fixed gains"
+    claim = f"FIS lets the robots {compare.load_claims().generic.text}, against fixed gains"
     assert claim in text  # "mini" has no paper claim
-    assert "Verdict: **" in text and "(runs paired by seed: 20)" in text
-    assert "| FIS − fixed gains | Wilcoxon | margin | FIS is |" in text and " (decides) |" in text
+    assert "Verdict: **" in text and "runs paired by seed: 20, boundary" in text
+    assert "| FIS − fixed gains | t-test p, Holm p | margin | FIS is |" in text
+    assert " (decides) |" in text and "## Rule activity" in text
     assert compare_report.RULE in text and "docs/statistics.md" in text
     assert "Stalls (stuck episodes over 5 s), a count shown beside" in text
     assert "Perception and contact: " in text
@@ -121,7 +122,7 @@ def test_console_prints_each_verdict_with_its_deciding_differences(compared):
     claims = pd.read_csv(compared["j1"] / compare_report.CLAIMS_FILE)
     frame = pd.read_csv(compared["j1"] / "compare.csv")
     for _, claim in claims.iterrows():
-        assert f"against fixed gains\nverdict: {claim['verdict']} (20 runs paired" in printed
+        assert f"against fixed gains\nverdict: {claim['verdict']} (look 1: 20 runs paired" in printed
         for decided in claim["decided_by"].split("; "):
             measure, outcome = decided.split("=")
             row = frame[(frame["controller"] == DIFF) & (frame["measure"] == measure)].iloc[0]
@@ -291,7 +292,7 @@ def test_claims_table_names_the_deciding_measures():
         {
             "experiment": "close_obstacles",
             "difference": DIFF,
-            "claim": compare.CLAIMS["close_obstacles"].text,
+            "claim": compare.claim_of("close_obstacles").text,
             "verdict": "not supported",
             "pairs": 20,
             "decided_by": "success=same; collision=same; stuck_time=same; longest_stuck=same",
