@@ -32,6 +32,7 @@ from fpfm_cli.report.markdown import (
     model_text,
     runs_by_controller,
 )
+from fpfm_cli.report.rule_activity_table import activity_sections
 from fpfm_cli.report.store_report import run_ranges, store_section
 from fpfm_cli.report.verdict import verdict_section
 from fpfm_cli.results import metrics
@@ -381,6 +382,8 @@ def _report_text(exp: Results, t1: pd.DataFrame, t2: pd.DataFrame) -> str:
     lines += _band_section(exp, [s1, s2], [t1, t2])
     lines += _intervals_section(exp, [t1, t2])
     lines += verdict_section(exp)
+    labels = {c: tables.label(exp.summary, c) for c in tables.controllers(exp.summary)}
+    lines += activity_sections(exp.folder, labels)
     lines += _figures_section(exp)
     if exp.store is not None:
         tabled = [(run["controller"], run["run"]) for run in summary["runs"]]

@@ -72,7 +72,8 @@ def test_twenty_paired_runs_by_default_in_tidy_tables(compared):
     assert (table.groupby("controller")["measure"].apply(list) == [list(compare.ALL)] * 3).all()
     assert table["n"].isin([0, 20]).all() and (table["experiment"] == "mini").all()  # 0: undefined
     claims = pd.read_csv(folder / compare_report.CLAIMS_FILE)
-    assert claims.loc[0, "claim"] == compare.load_claims().generic.text and claims.loc[0, "pairs"] == 20
+    assert claims.loc[0, "claim"] == compare.load_claims().generic.text
+    assert claims.loc[0, "pairs"] == 20
     assert claims.loc[0, "verdict"] in stats.VERDICTS
     assert (table.loc[table["controller"] == DIFF, "verdict"]
             == claims.loc[0, "verdict"]).all()  # fmt: skip
@@ -122,7 +123,8 @@ def test_console_prints_each_verdict_with_its_deciding_differences(compared):
     claims = pd.read_csv(compared["j1"] / compare_report.CLAIMS_FILE)
     frame = pd.read_csv(compared["j1"] / "compare.csv")
     for _, claim in claims.iterrows():
-        assert f"against fixed gains\nverdict: {claim['verdict']} (look 1: 20 runs paired" in printed
+        verdict = f"against fixed gains\nverdict: {claim['verdict']} (look 1: 20 runs paired"
+        assert verdict in printed
         for decided in claim["decided_by"].split("; "):
             measure, outcome = decided.split("=")
             row = frame[(frame["controller"] == DIFF) & (frame["measure"] == measure)].iloc[0]

@@ -138,3 +138,20 @@ def test_claims_data_gives_every_measure_a_margin_and_a_reason() -> None:
     assert compare.claim_of("close_obstacles").measures == (
         "success", "stuck_time", "longest_stuck", "collision")  # fmt: skip
     assert compare.claim_of("anything") == claims.generic
+
+
+def test_report_and_compare_show_the_rule_activity_of_folder_activity(tmp_path: Path) -> None:
+    from fpfm_cli.analysis.rule_activity import folder_activity
+    from fpfm_cli.report.paper_report import build_report
+    from fpfm_cli.report.rule_activity_table import rule_activity_table
+
+    path = tmp_path / "mini.yaml"
+    path.write_text(yaml.safe_dump(MINIMAL | {"duration": 2.0}))
+    done = compare_study(path, ["fis", "fixed"], runs=2, out=tmp_path, engine=Inline())
+    build_report(done.folder)
+    found = folder_activity(done.folder)
+    for name in ("compare.md", "report.md"):
+        text = (done.folder / name).read_text()
+        assert "## Rule activity" in text
+        for controller in ("fis", "fixed"):
+            assert rule_activity_table(found.spec, found.of(controller)) in text
