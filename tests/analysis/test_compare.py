@@ -297,7 +297,13 @@ def test_claims_table_names_the_deciding_measures():
             "claim": compare.claim_of("close_obstacles").text,
             "verdict": "not supported",
             "pairs": 20,
+            "look": 1,
+            "boundary": pytest.approx(1.959964),
             "decided_by": "success=same; collision=same; stuck_time=same; longest_stuck=same",
+            # Holm's levels at one look are alpha / r (ties in the given order)
+            "tests": "success: p=1, Holm p=1, level 0.0125, same; collision: p=1, Holm p=1, "
+            "level 0.05, same; stuck_time: p=1, Holm p=1, level 0.01667, same; "
+            "longest_stuck: p=1, Holm p=1, level 0.025, same",
         }
     ]
 
