@@ -14,6 +14,8 @@ An axis is one ``--vary`` argument, ``[LABEL:]PATH[&PATH...]=VALUES``:
   first written out as that cell derives it, then the axis value is set; the cell's YAML
   says so (:attr:`Cell.notes`). Values that leave the unit as derived leave it unwritten (one
   settings hash for the same settings).
+- ``controller.fis.d_obs_sets`` (``scaled`` or ``paper_universe``: where d_obs's sets sit) is
+  set in the YAML as written, and the FIS derived from it (:data:`FIS_CHOICES`).
 - ``&`` ties several paths into one axis (they all take the axis value); a path prefixed with
   ``-`` takes the negated value. The narrow passage's walls move apart symmetrically with
   ``wall_y:world.obstacles[0].center[1]&-world.obstacles[1].center[1]=0.5,0.55,0.6``.
@@ -183,15 +185,30 @@ def parse_metrics(names: list[str]) -> list[str]:
 # --- settings the YAML leaves to a derivation ---------------------------------------------
 
 
+FIS_CHOICES = {"d_obs_sets": "scaled"}  # keys of controller.fis that choose the derivation
+# (config.fis.resolve_fis) and their defaults: set in the YAML as written, never written out
+
+
 def derived_unit(path: KeyPath) -> KeyPath | None:
     """The part of a derived section that a cell writes out whole before setting ``path``: a
     FIS variable (an override replaces a whole variable), the rule list, the resolution, or
     the gains; None for a setting written as it is."""
     if len(path) > 2 and path[:2] == ("controller", "gains"):
         return path[:2]
-    if len(path) > 2 and path[:2] == ("controller", "fis"):
+    if len(path) > 2 and path[:2] == ("controller", "fis") and path[2] not in FIS_CHOICES:
         return path[:4] if path[2] in ("inputs", "outputs") else path[:3]
     return None
+
+
+def setting_view(exp: Experiment) -> dict[str, Any]:
+    """The settings ``--vary`` names: :func:`expanded` with the choices of the FIS's derivation
+    in force (:data:`FIS_CHOICES`, e.g. ``controller.fis.d_obs_sets``)."""
+    view = expanded(exp)
+    fis = view["controller"].get("fis")
+    if isinstance(fis, dict):
+        given = exp._fis_override if isinstance(exp._fis_override, dict) else {}
+        fis |= {key: given.get(key, default) for key, default in FIS_CHOICES.items()}
+    return view
 
 
 def _find(data: Any, path: KeyPath) -> tuple[bool, Any]:
@@ -447,7 +464,7 @@ def build_cells(
     """Every grid point's experiment (first axis slowest), each validated like a user's file
     for the controllers ``kinds`` (none: its own controller.kind; a value goes in as a whole
     number where the base experiment has an integer)."""
-    view = expanded(parse_experiment(copy.deepcopy(raw), source, kinds))
+    view = setting_view(parse_experiment(copy.deepcopy(raw), source, kinds))
     whole = {t.path for a in axes for t in a.targets if type(_lookup(view, t.path)) is int}
     return [
         _cell(raw, axes, values, source, whole, kinds)
@@ -541,6 +558,36 @@ class CellStore:
         return [(cell, c, self.done[g]) for g, (cell, c) in enumerate(self.groups)]
 
 
+def cell_store(
+    folder: Path, cells: list[Cell], controllers: list[str] | None, what: str = "sweep"
+) -> CellStore:
+    """The :class:`CellStore` of ``folder/cells``, the folder made now (before any run: one
+    that cannot be made fails at once, not after the runs)."""
+    try:
+        (folder / "cells").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise FpfmError(f"{folder}: cannot create the {what}'s folder ({exc.strerror})") from None
+    return CellStore(folder / "cells", cells, controllers)
+
+
+def run_cells(
+    store: CellStore, engine: Engine | None, progress: Progress, what: str = "sweep"
+) -> tuple[int, float]:
+    """The runs of the cells ``store`` does not keep, on ``engine`` (default the process
+    pool), each finished cell × controller kept as it completes; (runs, wall time [s]). An
+    interruption says how many cells × controllers are kept for the next ``what`` to resume."""
+    job_list = store.pending_jobs()
+    start = time.perf_counter()
+    try:
+        engines.run(engine or engines.Pool(), job_list, progress, on_done=store.on_done)
+    except Interrupted as exc:
+        exc.done, exc.total = store.kept, len(store.groups)
+        exc.unit = "cells × controllers"
+        exc.kept = f"those kept in {store.folder}; run the same {what} to resume"
+        raise
+    return len(job_list), time.perf_counter() - start
+
+
 # --- the use-case ---------------------------------------------------------------------------
 
 DEFAULT_METRICS = ("success", "stuck_time")
@@ -587,7 +634,7 @@ class Swept:
         return self.plan.folder
 
 
-def _base(
+def base_experiment(
     experiment: str | Path | Experiment,
     runs: int | None,
     seed: int | None,
@@ -636,8 +683,8 @@ def _plan(
         kinds = None
     else:
         kinds = names(controllers if controllers is not None else "fis,fixed")
-    where, raw, base = _base(experiment, runs, seed, source, kinds or ())
-    axes = check_axes(axes, expanded(base))
+    where, raw, base = base_experiment(experiment, runs, seed, source, kinds or ())
+    axes = check_axes(axes, setting_view(base))
     check_grid(" ".join(f"--vary {a.argument!r}" for a in axes), [len(a.values) for a in axes])
     cells = build_cells(raw, axes, where, kinds or ())
     per_cell = 1 if kinds is None else len(kinds)
@@ -679,25 +726,10 @@ def sweep(
     with locked(experiment_dir):
         store_table(experiment_dir)  # a damaged store refused before any cell runs
         recover(folder)
-        try:  # before any run: a folder that cannot be made fails now, not after the runs
-            (folder / "cells").mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise FpfmError(
-                f"{folder}: cannot create the sweep's folder ({exc.strerror})"
-            ) from None
-        store = CellStore(folder / "cells", cells, kinds)
+        store = cell_store(folder, cells, kinds)
         plan = SweepPlan(base, where, axes, cells, kinds, chosen_metrics, folder, store)
         told.planned(plan)
-        job_list = store.pending_jobs()
-        start = time.perf_counter()
-        try:
-            engines.run(engine or engines.Pool(), job_list, told, on_done=store.on_done)
-        except Interrupted as exc:
-            exc.done, exc.total = store.kept, plan.cells_by_controller
-            exc.unit = "cells × controllers"
-            exc.kept = f"those kept in {folder / 'cells'}; run the same sweep to resume"
-            raise
-        wall = time.perf_counter() - start
+        ran, wall = run_cells(store, engine, told)
         staged = Staged(folder)
         try:
             staged.make()
@@ -725,4 +757,4 @@ def sweep(
                 written.append(report_md)
             except FpfmError as exc:  # the sweep's results stand; the old report is kept
                 warning = str(exc)
-    return Swept(plan, written, table, len(job_list), wall, warning)
+    return Swept(plan, written, table, ran, wall, warning)
