@@ -43,7 +43,7 @@ TOP_LEVEL = {
     "__main__": "cli",
     "api": "cli",
 }
-MOUNTS = {"app": {"study", "fis", "media", "tune", "common"}, "__main__": {"app"}}  # the app
+MOUNTS = {"app": {"study", "fis", "media", "robustness", "tune", "common"}, "__main__": {"app"}}  # the app
 
 
 def _module(path: Path) -> str:

@@ -29,6 +29,7 @@ from fpfm_cli.cli.common import (
     print_results,
 )
 from fpfm_cli.cli.fis import fis_app
+from fpfm_cli.cli.robustness import robustness
 from fpfm_cli.cli.study import compare, sweep
 from fpfm_cli.cli.tune import tune
 from fpfm_cli.experiment.limits import check_counts
@@ -462,6 +463,7 @@ def init(
 
 app.command()(compare)
 app.command()(sweep)
+app.command()(robustness)
 app.command()(tune)
 app.add_typer(fis_app, name="fis", cls=Commands)
 app.command()(media_cli.animate)

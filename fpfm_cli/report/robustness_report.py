@@ -50,8 +50,8 @@ class ChoiceRow:
 @dataclass(frozen=True)
 class Study:
     """What the report says besides the verdicts: the experiment and where it came from, the
-    seeds (``runs`` pairs from base ``seed``), the joint sample's seed, the choices and the
-    measure of the figure."""
+    seeds (``runs`` pairs from base ``seed``), the joint sample's seed, the choices, the
+    measure of the figure and the file the choices came from."""
 
     experiment: str
     source: str
@@ -60,6 +60,7 @@ class Study:
     joint_seed: int
     choices: tuple[ChoiceRow, ...]
     measure: str
+    choices_file: str
 
 
 def universe_rows(frame: pd.DataFrame) -> pd.DataFrame:
@@ -136,10 +137,12 @@ def plot_curve(study: Study, frame: pd.DataFrame) -> Figure:
         )  # fmt: skip
     better = "higher" if measure.higher_is_better else "lower"
     label = str(rows["label"].iloc[0])
-    top.set_ylabel(f"{label}:\n{_heading(study.measure)}\n({better} favours the first)")
+    subject = label.split(" − ")[0]
+    top.set_ylabel(f"{label}:\n{_heading(study.measure)}\n({better}: {subject} better)")
     top.set_title(
-        f"{study.experiment}: {label}, {counted(study.runs, 'pair')} per universe "
-        f"(base seed {study.seed}); {counted(n, 'universe')}, sorted by the difference",
+        f"{study.experiment}: {label} across the reconstruction's free choices\n"
+        f"{counted(study.runs, 'pair')} per universe (base seed {study.seed}), "
+        f"{counted(n, 'universe')} sorted by the difference; 95 % intervals",
         fontsize=10,
     )
     top.legend(loc="best", fontsize=8)
@@ -226,7 +229,7 @@ def robustness_markdown(study: Study, frame: pd.DataFrame) -> str:
         "## The free choices",
         "",
         "Each alternative alone, and jointly in the sampled universes "
-        "(`fpfm_cli/data/robustness.yaml`; docs/robustness.md).",
+        f"(`{escape(study.choices_file)}`; docs/robustness.md).",
         "",
         _choices_table(study),
     ]

@@ -40,7 +40,6 @@ if TYPE_CHECKING:
     import pandas as pd
 
     from fpfm_cli.report.robustness_report import Study
-    from fpfm_cli.studies.sweep import CellStore
 
 CHOICES_FILE = "robustness.yaml"  # in fpfm_cli/data
 FOLDER = "robustness"  # under the experiment's folder
@@ -90,7 +89,12 @@ class Universe:
     @property
     def text(self) -> str:
         """``defaults`` or ``r_form = 0.4; dt = 0.05``."""
-        return "; ".join(a.text for a in self.alternatives) or DEFAULTS
+        return universe_text(self.alternatives)
+
+
+def universe_text(alternatives: Sequence[Alternative]) -> str:
+    """``defaults`` or ``r_form = 0.4; dt = 0.05``."""
+    return "; ".join(a.text for a in alternatives) or DEFAULTS
 
 
 # --- the free choices -------------------------------------------------------------------------
@@ -147,52 +151,49 @@ def figure_measure(experiment: str, data: Any, where: str) -> str:
     return str(found)
 
 
+def _choice(entry: dict[str, Any], experiment: str, view: dict[str, Any], place: str) -> Choice:
+    """One entry of the choices file as a :class:`Choice` of ``experiment`` (settings ``view``)."""
+    try:
+        axes = sweep.check_axes(
+            [sweep.parse_vary(a) for a in _arguments(entry, experiment, place)], view
+        )
+    except FpfmError as exc:
+        raise FpfmError(f"{place}: {exc}") from None
+    columns = list(zip(*(a.values for a in axes), strict=False))  # one per alternative
+    labels = entry.get("labels") or ["/".join(map(number, values)) for values in columns]
+    if len({len(a.values) for a in axes}) > 1 or len(labels) != len(columns):
+        raise FpfmError(f"{place}: expected as many values in each argument and labels as values")
+    default = [sweep._lookup(view, a.targets[0].path) for a in axes]
+    alternatives = tuple(
+        Alternative(
+            entry["name"],
+            str(label),
+            tuple(dataclasses.replace(a, values=(v,)) for a, v in zip(axes, values, strict=True)),
+        )
+        for label, values in zip(labels, columns, strict=True)
+        if not all(_same(v, d) for v, d in zip(values, default, strict=True))
+    )
+    paths = tuple(t.text for a in axes for t in a.targets)
+    default_text = "/".join(map(number, default))
+    return Choice(entry["name"], entry["reason"].strip(), paths, default_text, alternatives)
+
+
 def choices(base: Experiment, data: Any, where: str) -> list[Choice]:
     """The free choices of the choices file's ``data`` (:func:`read_choices`) for ``base``:
     each choice's arguments checked and typed against its settings like ``--vary``
     (:func:`.sweep.check_axes`), zipped into alternatives; an alternative equal to ``base``'s
     own setting left out; no path in two choices."""
     view = sweep.setting_view(base)
-    found, owner = [], {}
+    found: list[Choice] = []
+    owner: dict[str, str] = {}
     for k, entry in enumerate(_entries(data, where)):
-        name, place = entry["name"], f"{where}: choices[{k}] ({entry['name']})"
-        try:
-            axes = sweep.check_axes(
-                [sweep.parse_vary(a) for a in _arguments(entry, base.name, place)], view
-            )
-        except FpfmError as exc:
-            raise FpfmError(f"{place}: {exc}") from None
-        counts = {len(a.values) for a in axes}
-        labels = entry.get("labels") or [
-            "/".join(number(v) for v in values)
-            for values in zip(*(a.values for a in axes), strict=True)
-        ]
-        if len(counts) > 1 or len(labels) != len(axes[0].values):
-            raise FpfmError(
-                f"{place}: expected as many values in each argument and labels as values"
-            )
-        for target in (t for a in axes for t in a.targets):
-            if target.path in owner:
-                raise FpfmError(f"{place}: {target.text} is also set by {owner[target.path]!r}")
-            owner[target.path] = name
-        default = [sweep._lookup(view, a.targets[0].path) for a in axes]
-        alternatives = tuple(
-            Alternative(
-                name,
-                str(label),
-                tuple(
-                    dataclasses.replace(a, values=(v,)) for a, v in zip(axes, values, strict=True)
-                ),
-            )
-            for label, *values in zip(labels, *(a.values for a in axes), strict=True)
-            if not all(_same(v, d) for v, d in zip(values, default, strict=True))
-        )
-        paths = tuple(t.text for a in axes for t in a.targets)
-        found.append(
-            Choice(
-                name, entry["reason"].strip(), paths, "/".join(map(number, default)), alternatives
-            )
-        )
+        place = f"{where}: choices[{k}] ({entry['name']})"
+        choice = _choice(entry, base.name, view, place)
+        for path in choice.paths:
+            if path in owner:
+                raise FpfmError(f"{place}: {path} is also set by {owner[path]!r}")
+            owner[path] = choice.name
+        found.append(choice)
     return found
 
 
@@ -208,7 +209,8 @@ def joint_sample(found: Sequence[Choice], count: int, seed: int) -> list[tuple[A
     if count >= possible:
         every = itertools.product(*options)
         return [tuple(a for a in combo if a is not None) for combo in every if _joint(combo)]
-    rng, seen, drawn = np.random.default_rng(seed), set(), []
+    rng, seen = np.random.default_rng(seed), set()
+    drawn: list[tuple[Alternative, ...]] = []
     while len(drawn) < count:
         picks = tuple(int(rng.integers(len(o))) for o in options)
         combo = tuple(o[p] for o, p in zip(options, picks, strict=True))
@@ -233,13 +235,13 @@ def universes(
     """The defaults, each alternative alone, then ``joint`` sampled combinations
     (:func:`joint_sample`), each a cell of the YAML ``raw`` validated for ``kinds``; a
     universe with the settings of an earlier one is left out."""
-    chosen = [(DEFAULTS, ())]
+    chosen: list[tuple[str, tuple[Alternative, ...]]] = [(DEFAULTS, ())]
     chosen += [(ONE_AT_A_TIME, (a,)) for c in found for a in c.alternatives]
     chosen += [(JOINT, combo) for combo in joint_sample(found, joint, joint_seed)]
     out: list[Universe] = []
     seen: set[str] = set()
     for kind, alternatives in chosen:
-        text = "; ".join(a.text for a in alternatives) or DEFAULTS
+        text = universe_text(alternatives)
         axes = [axis for a in alternatives for axis in a.axes]
         try:
             cell = sweep.build_cells(raw, axes, where, kinds)[0]
@@ -291,20 +293,21 @@ def verdict_frame(
 
 @dataclass(frozen=True)
 class RobustnessPlan:
-    """What a robustness study is about to do: the base experiment and where it came from, the
-    choices, the universes, the controllers, the joint sample's seed, the figure's measure,
-    the study's folder and its store of finished universes × controllers
-    (:attr:`.sweep.CellStore.kept` of them from an earlier run)."""
+    """What a robustness study is about to do: the base experiment (``runs`` and ``seed``
+    applied) and where it came from, the choices and the file they came from, the universes,
+    the controllers, the joint sample's seed, the figure's measure, the study's folder, and how
+    many universes × controllers are kept from an earlier run (set once the folder is read)."""
 
     base: Experiment
     source: str
     choices: list[Choice]
+    choices_file: str
     universes: list[Universe]
     controllers: tuple[str, ...]
     joint_seed: int
     measure: str
     folder: Path
-    store: CellStore
+    kept: int = 0
 
     @property
     def runs(self) -> int:
@@ -321,7 +324,14 @@ class RobustnessPlan:
         )
         base = self.base
         return Study(
-            base.name, self.source, base.runs, base.seed, self.joint_seed, rows, self.measure
+            base.name,
+            self.source,
+            base.runs,
+            base.seed,
+            self.joint_seed,
+            rows,
+            self.measure,
+            self.choices_file,
         )
 
 
@@ -356,24 +366,27 @@ def plan(
     seed: int | None = None,
     out: Path = Path("reports"),
     source: str | None = None,
-) -> tuple[str, Experiment, list[Choice], list[Universe], str, Path]:
-    """Everything checked before the study's folder is touched: (where the experiment came
-    from, the base experiment with ``runs`` and ``seed``, the choices, the universes, the
-    figure's measure, the study's folder), within the work limits."""
+    choices_file: Path | None = None,
+) -> RobustnessPlan:
+    """Everything checked before the study's folder is touched, within the work limits.
+    ``choices_file``: the free choices (default ``fpfm_cli/data/robustness.yaml``)."""
     from fpfm_cli.experiment.limits import check_command, check_counts, run_seconds
 
     check_counts(runs, None, seed)
     if joint < 0:
         raise FpfmError(f"--joint: expected a whole number >= 0, found {joint}")
     where, raw, base = sweep.base_experiment(experiment, runs, seed, source, CONTROLLERS)
-    data_file, data = read_choices()
+    data_file, data = read_choices(choices_file)
     found = choices(base, data, data_file)
-    measure = figure_measure(base.name, data, data_file)
     done = universes(raw, where, found, joint, joint_seed)
     seconds = sum(run_seconds(u.cell.experiment) for u in done) * runs * len(CONTROLLERS)
     what = f"{len(done)} universes × {len(CONTROLLERS)} controllers × {runs} runs"
     check_command(what, base, len(done) * len(CONTROLLERS) * runs, seconds=seconds)
-    return where, base, found, done, measure, Path(out) / base.name / FOLDER
+    measure = figure_measure(base.name, data, data_file)
+    folder = Path(out) / base.name / FOLDER
+    return RobustnessPlan(
+        base, where, found, data_file, done, CONTROLLERS, joint_seed, measure, folder
+    )
 
 
 def robustness(
@@ -386,31 +399,28 @@ def robustness(
     engine: Engine | None = None,
     progress: Progress | None = None,
     source: str | None = None,
+    choices_file: Path | None = None,
 ) -> Robust:
     """``fpfm robustness``: run the FIS and the fixed gains on the same ``runs`` seeds in every
     universe (:func:`universes`: the defaults, each choice's alternatives alone, ``joint``
     sampled combinations); write robustness.md, robustness.csv and robustness.png in
     ``out/<name>/robustness``. Finished universes are kept in ``cells/``: the same study again
-    resumes."""
+    resumes. ``choices_file``: the free choices (default ``fpfm_cli/data/robustness.yaml``)."""
     from fpfm_cli.report.robustness_report import write_robustness
     from fpfm_cli.results.transaction import Staged, locked, recover
 
-    where, base, found, done, measure, folder = plan(
-        experiment, runs, joint, joint_seed, seed, out, source
-    )
-    told = progress or engines.Silent()
+    chosen = plan(experiment, runs, joint, joint_seed, seed, out, source, choices_file)
+    told, folder, kinds = progress or engines.Silent(), chosen.folder, chosen.controllers
     with locked(folder.parent):
         recover(folder)
-        store = sweep.cell_store(folder, [u.cell for u in done], list(CONTROLLERS), FOLDER)
-        chosen = RobustnessPlan(
-            base, where, found, done, CONTROLLERS, joint_seed, measure, folder, store
-        )
+        store = sweep.cell_store(folder, [u.cell for u in chosen.universes], list(kinds), FOLDER)
+        chosen = dataclasses.replace(chosen, kept=store.kept)
         told.planned(chosen)
         ran, wall = sweep.run_cells(store, engine, told, "robustness study")
         by_universe: dict[int, list[list[dict[str, Any]]]] = {}
         for k, (_, _, entries) in enumerate(store.runs()):
-            by_universe.setdefault(k // len(CONTROLLERS), []).append(entries)
-        frame = verdict_frame(base.name, found, done, by_universe)
+            by_universe.setdefault(k // len(kinds), []).append(entries)
+        frame = verdict_frame(chosen.base.name, chosen.choices, chosen.universes, by_universe)
         staged = Staged(folder)
         try:
             staged.make()
