@@ -43,7 +43,8 @@ TOP_LEVEL = {
     "__main__": "cli",
     "api": "cli",
 }
-MOUNTS = {"app": {"study", "fis", "media", "robustness", "tune", "common"}, "__main__": {"app"}}  # the app
+# the app mounts the command groups
+MOUNTS = {"app": {"study", "fis", "media", "robustness", "tune", "common"}, "__main__": {"app"}}
 
 
 def _module(path: Path) -> str:

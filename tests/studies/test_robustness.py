@@ -171,3 +171,23 @@ def test_an_interrupted_study_resumes_with_the_cells_it_kept(
     assert (folder / "robustness.csv").read_bytes() == (
         tmp_path / "p" / "mini" / "robustness" / "robustness.csv"
     ).read_bytes()
+
+
+def test_from_python_the_same_files_as_the_command(cli, write_yaml, tmp_path):
+    from fpfm_cli import api
+
+    exp, choices = write_yaml(MINIMAL), write_yaml(TINY, "c.yaml")
+    assert _study(cli, exp, choices, tmp_path / "cli").exit_code == 0
+    done = api.robustness(
+        exp, runs=2, joint=1, choices_file=choices, out=tmp_path / "py", engine=api.Inline()
+    )
+    assert done.ran == 16 and list(done.verdicts["universe"]) == [0, 1, 2, 3]
+    for name in ("robustness.csv", "robustness.md"):
+        cli_file = tmp_path / "cli" / "mini" / "robustness" / name
+        assert (done.folder / name).read_bytes() == cli_file.read_bytes(), name
+
+
+def test_a_negative_joint_count_is_one_line(cli, write_yaml):
+    result = cli("robustness", write_yaml(MINIMAL), "--joint", "-1")
+    assert result.exit_code == 2
+    assert result.output.strip() == "error: --joint: expected a whole number >= 0, found -1"
