@@ -191,3 +191,16 @@ def test_a_negative_joint_count_is_one_line(cli, write_yaml):
     result = cli("robustness", write_yaml(MINIMAL), "--joint", "-1")
     assert result.exit_code == 2
     assert result.output.strip() == "error: --joint: expected a whole number >= 0, found -1"
+
+
+def test_the_d_obs_placement_is_a_setting_of_vary():
+    raw = copy.deepcopy(MINIMAL)
+    base = sweep.parse_experiment(copy.deepcopy(raw), "mini")
+    axes = sweep.check_axes(
+        [sweep.parse_vary("controller.fis.d_obs_sets=scaled,paper_universe")],
+        sweep.setting_view(base),
+    )
+    scaled, paper = sweep.build_cells(raw, axes, "mini")
+    assert scaled.settings == sweep.settings_hash(base)  # the default: the same settings
+    danger = paper.experiment.fis.inputs["d_obs"].sets["Danger"]
+    assert danger.params == [0.1, 0.1, 0.2, 0.3]  # docs/reconstruction.md: thirds of 0.1-0.5
