@@ -43,8 +43,8 @@ TOP_LEVEL = {
     "__main__": "cli",
     "api": "cli",
 }
-MOUNTS = {  # the app
-    "app": {"study", "fis", "media", "tune", "ros2", "worlds", "common"},
+MOUNTS = {  # the app mounts the command groups
+    "app": {"study", "fis", "media", "robustness", "tune", "ros2", "worlds", "common"},
     "__main__": {"app"},
 }
 
