@@ -237,7 +237,9 @@ def validate(
         else:
             typer.echo(
                 f"OK {path}: {exp.name}: {exp.n_robots} robots, "
-                f"{len(exp.world.obstacles)} obstacles, {exp.steps} steps of {exp.dt} s, "
+                f"{len(exp.world.obstacles)} obstacles"
+                + (f", a map of {len(exp.occupancy.cells)} rectangles" if exp.occupancy else "")
+                + f", {exp.steps} steps of {exp.dt} s, "
                 f"{exp.runs} runs"
             )
     if failed:

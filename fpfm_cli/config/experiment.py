@@ -23,6 +23,7 @@ from fpfm_cli.config.base import (
 )
 from fpfm_cli.config.fis import FisSpec
 from fpfm_cli.config.metrics import MetricSettings
+from fpfm_cli.config.occupancy import OccupancyGrid
 from fpfm_cli.config.world import World
 
 NAME = re.compile(r"^[A-Za-z_]\w*$")  # a registered controller, a diagnostic column
@@ -364,6 +365,7 @@ class Experiment(Strict):
     _fis_override: dict[str, Any] | None = PrivateAttr(None)  # the YAML's controller.fis
     _fis: FisSpec | None = PrivateAttr(None)  # the FIS in force (resolved at load time)
     _in_force: tuple[str, ...] = PrivateAttr(())  # the controllers that run (set at load time)
+    _occupancy: OccupancyGrid | None = PrivateAttr(None)  # world.map, read at load time
 
     @model_validator(mode="before")
     @classmethod
@@ -400,3 +402,10 @@ class Experiment(Strict):
         """The FIS in force (resolved at load time)."""
         assert self._fis is not None
         return self._fis
+
+    @property
+    def occupancy(self) -> OccupancyGrid | None:
+        """The grid of ``world.map`` (read at load time), None without a map."""
+        if self.world.map is not None and self._occupancy is None:
+            raise ValueError("world.map: not read yet (load the experiment with load_experiment)")
+        return self._occupancy

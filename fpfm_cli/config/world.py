@@ -90,7 +90,8 @@ Obstacle = Annotated[Circle | Wall | Box | Polygon, Field(discriminator="type")]
 
 
 class World(Strict):
-    """Obstacles and optional arena bounds [xmin, ymin, xmax, ymax] (drawn as walls)."""
+    """Obstacles, an optional occupancy-grid map and optional arena bounds [xmin, ymin, xmax,
+    ymax] (drawn as walls)."""
 
     bounds: tuple[Finite, Finite, Finite, Finite] | None = Field(
         None, description="arena xmin, ymin, xmax, ymax, drawn as four walls [m]"
@@ -98,6 +99,12 @@ class World(Strict):
     obstacles: list[Obstacle] = Field(
         default_factory=list,
         description="each a mapping whose type is circle, wall, box or polygon",
+    )
+    map: Annotated[str, Field(min_length=1)] | None = Field(
+        None,
+        description="a ROS map_server map file (map.yaml and its PGM or PNG image) whose"
+        " occupied and unknown cells are obstacles, besides the obstacles; a relative path"
+        " starts at the experiment file's folder",
     )
 
     @field_validator("bounds")

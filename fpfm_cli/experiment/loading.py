@@ -24,9 +24,11 @@ from fpfm_cli.config.experiment import (
     union_tags,
 )
 from fpfm_cli.config.fis import resolve_fis, spec_to_dict
+from fpfm_cli.config.occupancy import MapFile, OccupancyGrid
 from fpfm_cli.config.world import Obstacle
 from fpfm_cli.experiment import controllers, limits
 from fpfm_cli.experiment.catalog import resolve_experiment
+from fpfm_cli.experiment.occupancy import read_grid
 from fpfm_cli.experiment.scene import check_scene
 from fpfm_cli.runtime.errors import FpfmError, problem, yaml_path
 from fpfm_cli.runtime.files import read_text
@@ -48,14 +50,16 @@ def validation_lines(
     prefix: Loc = (),
     marks: YamlMarks | None = None,
     settings: type[BaseModel] = PotentialField,
+    model: type[BaseModel] = Experiment,
 ) -> list[str]:
     """One line per problem: file, field path, what was expected, what was found, and where
     the field stands in the file. A value no member of a plain union accepts is one line.
-    ``settings``: the controller settings model the keys under ``controller`` belong to."""
+    ``settings``: the controller settings model the keys under ``controller`` belong to;
+    ``model``: the file's schema (an experiment; a map file)."""
     from fpfm_cli.experiment import schema_doc
 
     errors = exc.errors(include_url=False)
-    places = [schema_doc.place(prefix + tuple(err["loc"]), settings=settings) for err in errors]
+    places = [schema_doc.place(prefix + tuple(err["loc"]), model, settings) for err in errors]
     # errors below a union member's root: the input was meant for that member
     meant = {at.union for at in places if at.union is not None and len(at.loc) > len(at.union)}
     lines: list[str] = []
@@ -63,9 +67,9 @@ def validation_lines(
         if at.union is not None and len(at.loc) == len(at.union):
             if at.union in meant:
                 continue
-            text = _expected(schema_doc.place(at.union, settings=settings), err)
+            text = _expected(schema_doc.place(at.union, model, settings), err)
         else:
-            text = _message(err, at, settings)
+            text = _message(err, at, settings, model)
         line = located(source, text, marks)
         if line not in lines:
             lines.append(line)
@@ -78,13 +82,15 @@ def _expected(at: schema_doc.Place, err: Any, expected: str | None = None) -> st
     return text + (f", found {_found(err['input'])}" if "input" in err else "")
 
 
-def _message(err: Any, at: schema_doc.Place, settings: type[BaseModel]) -> str:
+def _message(
+    err: Any, at: schema_doc.Place, settings: type[BaseModel], model: type[BaseModel]
+) -> str:
     """The problem of one pydantic error in fpfm's words (never pydantic's)."""
     from fpfm_cli.experiment import schema_doc
 
     kind, where, ctx = err["type"], yaml_path(at.loc), err.get("ctx") or {}
     if kind == "extra_forbidden":
-        parent = schema_doc.place(at.raw[:-1], settings=settings).model
+        parent = schema_doc.place(at.raw[:-1], model, settings).model
         names = schema_doc.field_names(parent) if parent else []
         hint = schema_doc.suggest(str(at.loc[-1]), names)
         text = f"{where}: unknown key"
@@ -92,7 +98,7 @@ def _message(err: Any, at: schema_doc.Place, settings: type[BaseModel]) -> str:
             return f"{text}, did you mean {hint!r}?"
         return f"{text} (expected one of {', '.join(names)})" if names else text
     if kind == "missing" and isinstance(at.loc[-1], int):
-        parent = schema_doc.place(at.raw[:-1], settings=settings)
+        parent = schema_doc.place(at.raw[:-1], model, settings)
         return f"{yaml_path(parent.loc)}: expected {parent.expected()}, found too few items"
     if kind == "missing":
         return f"{where}: required field is missing (expected {at.expected()})"
@@ -286,8 +292,11 @@ def _parse_yaml(text: str) -> tuple[Any, YamlMarks | None]:
         loader.dispose()
 
 
-def read_yaml(path: Path) -> YamlMapping:
-    """Read a YAML mapping, turning every I/O and syntax problem into an FpfmError."""
+def read_yaml(
+    path: Path, content: str = "an experiment mapping (name, reference, ...)"
+) -> YamlMapping:
+    """Read a YAML mapping, turning every I/O and syntax problem into an FpfmError
+    (``content``: what an empty file should have held)."""
     source = str(path)
     try:
         text = read_text(path, MAX_YAML_BYTES).decode("utf-8")
@@ -305,9 +314,7 @@ def read_yaml(path: Path) -> YamlMapping:
         what = getattr(exc, "problem", None) or str(exc).splitlines()[0]
         raise FpfmError(f"{source}: not valid YAML: {at}{what}") from None
     if data is None:
-        raise FpfmError(
-            f"{source}: file is empty: expected an experiment mapping (name, reference, ...)"
-        )
+        raise FpfmError(f"{source}: file is empty: expected {content}")
     if not isinstance(data, dict):
         raise FpfmError(
             problem(source, "", "a mapping of settings at the top level", type(data).__name__)
@@ -368,10 +375,36 @@ def parse_experiment(
     if problems:
         raise FpfmError([located(source, p, marks) for p in problems])
     _bound(exp, source)
+    exp._occupancy = read_map(exp.world.map, source, marks)
+    if exp._occupancy is not None:  # runs and replays need no experiment file to find it
+        exp.world.map = exp._occupancy.source
     problems = check_scene(exp)
     if problems:
         raise FpfmError([located(source, p, marks) for p in problems])
     return exp
+
+
+def read_map(name: str | None, source: str, marks: YamlMarks | None) -> OccupancyGrid | None:
+    """The grid of ``world.map`` ``name`` (a path relative to the experiment file ``source``'s
+    folder); None without one. Problems of the map file name it and its field."""
+    if name is None:
+        return None
+    path = (Path(source).parent / name).absolute()
+    try:
+        data = read_yaml(path, "a map_server map (image, resolution, origin, ...)")
+    except FpfmError as exc:
+        raise FpfmError(located(source, f"world.map: {exc.lines[0]}", marks)) from None
+    try:
+        spec = MapFile.model_validate(dict(data))
+    except ValidationError as exc:
+        raise FpfmError(validation_lines(str(path), exc, marks=data.marks, model=MapFile)) from None
+    try:
+        return read_grid(spec, path)
+    except FpfmError as exc:  # its lines name the map file: add where ``image`` stands in it
+        lines = [
+            located(str(path), line.removeprefix(f"{path}: "), data.marks) for line in exc.lines
+        ]
+        raise FpfmError(lines) from None
 
 
 def _settings_models(entries: list[controllers.ControllerEntry]) -> list[type[BaseModel]]:
@@ -529,5 +562,7 @@ def cell_key(exp: Experiment, controller: str) -> str:
     """What a cell's results depend on: the resolved experiment, its FIS as derived, the
     controller, fpfm's code and the platform's libm (:func:`.provenance`)."""
     record = [resolved_dict(exp), spec_to_dict(exp.fis), controller, provenance()]
+    if exp.occupancy is not None:  # the map's contents, not only its path
+        record.append(exp.occupancy.digest)
     text = json.dumps(record, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:20]

@@ -23,7 +23,8 @@ def obstacle_shapes(obstacle: Obstacle) -> Shapes:
 
 
 def world_shapes(exp: Experiment) -> Shapes:
-    """All obstacles of the world plus the arena bounds as four walls."""
+    """All obstacles of the world, then the map's rectangles, plus the arena bounds as four
+    walls."""
     circles: list[np.ndarray] = []
     segments: list[Any] = []
     polygons: list[np.ndarray] = []
@@ -32,6 +33,8 @@ def world_shapes(exp: Experiment) -> Shapes:
         circles.extend(sh.circles)
         segments.extend(sh.plain_segments)
         polygons.extend(sh.polygons)
+    if exp.occupancy is not None:
+        polygons.extend(exp.occupancy.outline().polygons)
     if exp.world.bounds is not None:
         x0, y0, x1, y1 = exp.world.bounds
         corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
@@ -176,6 +179,16 @@ def _start_problems(exp: Experiment, scene: Scene) -> list[str]:
                 f"{_start_field(exp, int(i))}: expected a start clear of obstacles, found robot "
                 f"{i + 1} at {_fmt(scene.starts[i, :2])} overlapping "
                 f"world.obstacles[{k}] ({ob.type})"
+            )
+    if exp.occupancy is not None:
+        with interpreted():
+            grid = Shapes.build(*exp.occupancy.outline())
+            clear = distance_to_shapes(scene.starts[:, :2], grid) - radius - reach
+        for i in np.flatnonzero(clear < 0):
+            problems.append(
+                f"{_start_field(exp, int(i))}: expected a start on free cells of world.map, "
+                f"found robot {i + 1} at {_fmt(scene.starts[i, :2])} overlapping a cell that is"
+                f" occupied or unknown in {exp.occupancy.source}"
             )
     if exp.world.bounds is not None:
         x0, y0, x1, y1 = exp.world.bounds
