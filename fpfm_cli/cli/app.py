@@ -447,19 +447,24 @@ def init(
     directory: Annotated[Path, typer.Argument(help="where to put it")] = Path("."),
     force: Annotated[bool, typer.Option(help="overwrite an existing file")] = False,
 ) -> None:
-    """Copy a bundled experiment into DIRECTORY to edit it."""
+    """Copy a bundled experiment (and the map it names) into DIRECTORY to edit it."""
     from fpfm_cli.experiment.catalog import bundled, resolve_experiment
-    from fpfm_cli.runtime.files import atomic_write_text
+    from fpfm_cli.experiment.loading import map_files
+    from fpfm_cli.runtime.files import replacing
 
     with user_errors():
         key = Path(name).name.removesuffix(".yaml")
         source = bundled().get(key) if name == key else None
         source = source or resolve_experiment(name)
-        dest = directory / f"{key}.yaml"
-        if os.path.lexists(dest) and not force:  # a dangling link too: never followed
-            raise FpfmError(f"{dest}: already exists (use --force to overwrite)")
-        atomic_write_text(dest, source.read_text(encoding="utf-8"))  # replaces a link itself
-    console.print(f"wrote {markup(dest)}; edit it, then: fpfm run {markup(dest)}")
+        copies = [(source, directory / f"{key}.yaml")]
+        copies += [(source.parent / f, directory / f) for f in map_files(source)]
+        for _, dest in copies:
+            if os.path.lexists(dest) and not force:  # a dangling link too: never followed
+                raise FpfmError(f"{dest}: already exists (use --force to overwrite)")
+        for origin, dest in copies:
+            with replacing(dest) as temporary:  # replaces a link itself
+                shutil.copyfile(origin, temporary)
+    console.print(f"wrote {markup(copies[0][1])}; edit it, then: fpfm run {markup(copies[0][1])}")
 
 
 app.command()(compare)

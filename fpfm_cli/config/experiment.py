@@ -351,7 +351,7 @@ class Experiment(Strict):
     )
     robots: Robots = Field(Robots(), description="how many robots and where they start")
     robot: RobotModel = Field(RobotModel(), description="the TurtleBot3 Burger's limits")
-    world: World = Field(World(), description="obstacles and arena bounds")
+    world: World = Field(World(), description="obstacles, an occupancy-grid map and arena bounds")
     lidar: Lidar = Field(Lidar(), description="the LDS-01 LiDAR of every robot")
     reference: Reference = Field(description="the moving reference point the formation follows")
     formation: Formation = Field(Formation(), description="the formation's slots and neighbours")

@@ -157,6 +157,7 @@ def _found(value: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
+MAP_CONTENT = "a map_server map (image, resolution, origin, ...)"  # what a map file holds
 MAX_YAML_NODES = 1_000_000  # values in a file once its aliases are expanded
 MAX_YAML_TEXT_NODES = 100_000  # values written in a file (composing one takes ~30 µs)
 MAX_YAML_BYTES = 1 << 20  # 1 MiB: a bundled experiment is ~2 KB
@@ -391,7 +392,7 @@ def read_map(name: str | None, source: str, marks: YamlMarks | None) -> Occupanc
         return None
     path = (Path(source).parent / name).absolute()
     try:
-        data = read_yaml(path, "a map_server map (image, resolution, origin, ...)")
+        data = read_yaml(path, MAP_CONTENT)
     except FpfmError as exc:
         raise FpfmError(located(source, f"world.map: {exc.lines[0]}", marks)) from None
     try:
@@ -405,6 +406,20 @@ def read_map(name: str | None, source: str, marks: YamlMarks | None) -> Occupanc
             located(str(path), line.removeprefix(f"{path}: "), data.marks) for line in exc.lines
         ]
         raise FpfmError(lines) from None
+
+
+def map_files(path: Path) -> list[Path]:
+    """The files the experiment file ``path``'s ``world.map`` names by relative paths (the map
+    file, and its image if relative too), relative to the experiment's folder: what a copy of
+    the experiment needs beside it."""
+    world = read_yaml(path).get("world")
+    name = world.get("map") if isinstance(world, dict) else None
+    if not isinstance(name, str) or Path(name).is_absolute():
+        return []
+    image = read_yaml(path.parent / name, MAP_CONTENT).get("image")
+    if not isinstance(image, str) or Path(image).is_absolute():
+        return [Path(name)]
+    return [Path(name), Path(name).parent / image]
 
 
 def _settings_models(entries: list[controllers.ControllerEntry]) -> list[type[BaseModel]]:

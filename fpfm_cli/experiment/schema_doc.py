@@ -19,6 +19,7 @@ from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
 
 from fpfm_cli.config.experiment import ControllerSpec, Experiment, Formation, PotentialField
+from fpfm_cli.config.occupancy import MapFile
 
 NAME = "<name>"  # a mapping key the user chooses (a FIS variable, a set)
 _UNITS = re.compile(r"\s*\[([^\[\],]+)\]$")
@@ -356,6 +357,21 @@ def _cell(text: str) -> str:
     return text.replace("|", "\\|") or " "
 
 
+def _table_head() -> list[str]:
+    return ["| key | type | default | units | description |", "|---|---|---|---|---|"]
+
+
+def _row(key: Key) -> str:
+    cells = (
+        f"`{key.path}`" + key.belongs,
+        key.type,
+        f"`{key.default}`",
+        key.units,
+        key.description,
+    )
+    return "| " + " | ".join(_cell(c) for c in cells) + " |"
+
+
 def markdown() -> str:
     """``docs/experiments.md``: every key of an experiment YAML, section by section, and a
     picture of each formation shape."""
@@ -380,11 +396,14 @@ def markdown() -> str:
         if section != heading:
             heading = section
             title = f"`{section}`" if section else "Top level"
-            lines += ["", f"## {title}", "", "| key | type | default | units | description |"]
-            lines.append("|---|---|---|---|---|")
-        path = f"`{key.path}`" + key.belongs
-        cells = (path, key.type, f"`{key.default}`", key.units, key.description)
-        lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
+            lines += ["", f"## {title}", "", *_table_head()]
+        lines.append(_row(key))
+    lines += ["", "## Map files (`world.map`)", ""]
+    lines.append(
+        "A ROS map_server map file, map_server's keys; its cells that are not free (occupied"
+        " and unknown) are obstacles ([worlds-map.md](worlds-map.md))."
+    )
+    lines += ["", *_table_head(), *map(_row, every_key(MapFile))]
     lines += ["", "## Formation shapes", ""]
     lines.append(
         "Slots in the path frame (x forward along the path, y to its left), centred on the"

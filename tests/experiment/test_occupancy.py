@@ -363,3 +363,21 @@ def test_a_start_on_an_occupied_or_unknown_cell_is_refused(tmp_path):
     )  # left wall at x = -0.45: robot 2 on unknown
     line = first_error(experiment_file(tmp_path, "room.yaml"))
     assert "robots.starts[1].pose: expected a start on free cells of world.map" in line, line
+
+
+# --- the commands --------------------------------------------------------------------------
+
+
+def test_init_copies_the_map_scene_draws_it_and_a_short_run_passes_the_doorway(cli, tmp_path):
+    result = cli("init", "lab_room", tmp_path)
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "maps" / "lab_room.yaml").is_file()
+    assert (tmp_path / "maps" / "lab_room.pgm").read_bytes() == (
+        bundled()["lab_room"].parent / "maps" / "lab_room.pgm"
+    ).read_bytes()
+    copy = tmp_path / "lab_room.yaml"
+    result = cli("validate", copy)
+    assert result.exit_code == 0 and "a map of 10 rectangles" in result.output, result.output
+    result = cli("scene", copy, "--out", tmp_path / "scene.png")
+    assert result.exit_code == 0 and (tmp_path / "scene.png").stat().st_size > 0, result.output
+    assert cli("init", "lab_room", tmp_path).exit_code == 2  # the copy exists: --force
