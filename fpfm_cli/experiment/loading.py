@@ -553,8 +553,10 @@ def resolved_dict(exp: Experiment) -> dict[str, Any]:
     kind and the settings of the controllers in force (:attr:`Experiment.in_force`) only. The
     FIS is the exception: its sets derive from r_form, r_tar and r_obs, so ``controller.fis``
     holds only the YAML's own override (None if none) and editing those ranges in the output
-    still moves the sets."""
+    still moves the sets; ``world.map`` only if the world has one."""
     data = exp.model_dump(mode="json", by_alias=True)
+    if data["world"]["map"] is None:  # a world without a map keeps its settings hash
+        del data["world"]["map"]
     entries = list(dict.fromkeys(map(controllers.resolve, exp.in_force)))
     models = list(dict.fromkeys(map(controllers.settings_model, entries)))
     data["controller"] = _controller_settings(exp, models)

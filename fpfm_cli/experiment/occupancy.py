@@ -39,6 +39,7 @@ if TYPE_CHECKING:
 
 MAX_IMAGE_BYTES = 64 << 20  # a 4000 × 4000 PGM is 16 MB
 MAX_CELLS = 16_000_000  # 4000 × 4000 cells: 200 m square at 5 cm
+MAX_RECTANGLES = 20_000  # ~10 ms of CPU per step (docs/worlds-map.md, "Cost")
 FREE, OCCUPIED, UNKNOWN = 0, 100, -1  # nav_msgs/OccupancyGrid values
 _WIDE = ("I", "I;16", "I;16B", "I;16L")  # Pillow's modes of a 16-bit grey image
 
@@ -68,8 +69,14 @@ def read_grid(spec: MapFile, source: Path) -> OccupancyGrid:
     if shade is None:
         raise FpfmError(f"{bad} (pixel format {image.mode})")
     free = published(spec, shade, opaque)[::-1] == FREE  # image row 0 is the top
+    cells = rectangles(~free)
+    if len(cells) > MAX_RECTANGLES:
+        raise FpfmError(
+            f"{source}: image: expected at most {MAX_RECTANGLES:,} rectangles of cells that are"
+            f" not free, found {len(cells):,} in {path} (remove speckle from the map)"
+        )
     digest = hashlib.sha256(spec.model_dump_json().encode() + data).hexdigest()
-    return OccupancyGrid(str(source), spec, free, rectangles(~free), digest)
+    return OccupancyGrid(str(source), spec, free, cells, digest)
 
 
 def _shade(image: Image, with_alpha: bool) -> tuple[np.ndarray | None, np.ndarray]:

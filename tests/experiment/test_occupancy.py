@@ -381,3 +381,12 @@ def test_init_copies_the_map_scene_draws_it_and_a_short_run_passes_the_doorway(c
     result = cli("scene", copy, "--out", tmp_path / "scene.png")
     assert result.exit_code == 0 and (tmp_path / "scene.png").stat().st_size > 0, result.output
     assert cli("init", "lab_room", tmp_path).exit_code == 2  # the copy exists: --force
+
+
+def test_a_map_of_too_many_rectangles_is_refused(tmp_path, monkeypatch):
+    from fpfm_cli.experiment import occupancy
+
+    monkeypatch.setattr(occupancy, "MAX_RECTANGLES", 5)
+    write_map(tmp_path, draw_room())
+    line = first_error(experiment_file(tmp_path, "room.yaml"))
+    assert "room.yaml: image: expected at most 5 rectangles" in line, line
