@@ -31,6 +31,7 @@ from fpfm_cli.config.base import (
 )
 from fpfm_cli.config.fis import FisSpec
 from fpfm_cli.config.metrics import MetricSettings
+from fpfm_cli.config.occupancy import OccupancyGrid
 from fpfm_cli.config.odometry import Odometry
 from fpfm_cli.config.world import World
 
@@ -359,7 +360,7 @@ class Experiment(Strict):
     )
     robots: Robots = Field(Robots(), description="how many robots and where they start")
     robot: RobotModel = Field(RobotModel(), description="the TurtleBot3 Burger's limits")
-    world: World = Field(World(), description="obstacles and arena bounds")
+    world: World = Field(World(), description="obstacles, an occupancy-grid map and arena bounds")
     lidar: Lidar = Field(Lidar(), description="the LDS-01 LiDAR of every robot")
     reference: Reference = Field(description="the moving reference point the formation follows")
     formation: Formation = Field(Formation(), description="the formation's slots and neighbours")
@@ -378,6 +379,7 @@ class Experiment(Strict):
     _fis_override: dict[str, Any] | None = PrivateAttr(None)  # the YAML's controller.fis
     _fis: FisSpec | None = PrivateAttr(None)  # the FIS in force (resolved at load time)
     _in_force: tuple[str, ...] = PrivateAttr(())  # the controllers that run (set at load time)
+    _occupancy: OccupancyGrid | None = PrivateAttr(None)  # world.map, read at load time
 
     @model_validator(mode="before")
     @classmethod
@@ -424,3 +426,10 @@ class Experiment(Strict):
         """The FIS in force (resolved at load time)."""
         assert self._fis is not None
         return self._fis
+
+    @property
+    def occupancy(self) -> OccupancyGrid | None:
+        """The grid of ``world.map`` (read at load time), None without a map."""
+        if self.world.map is not None and self._occupancy is None:
+            raise ValueError("world.map: not read yet (load the experiment with load_experiment)")
+        return self._occupancy
