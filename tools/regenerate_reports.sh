@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Regenerate every number the README quotes, with the commands the README prints next to them,
 # into docs/results/ (the committed example results; runs of your own go to reports/).
-# About 6 minutes on 2 cores (docs/results/MACHINE.md). Run from the repository root;
+# Its wall time on 2 cores is in docs/results/MACHINE.md. Run from the repository root;
 # FPFM_RESULTS=DIR writes elsewhere.
 set -euo pipefail
 R="${FPFM_RESULTS:-docs/results}"
@@ -18,10 +18,20 @@ mkdir -p "$R"
 } > "$R/MACHINE.md"
 start=$SECONDS
 
-log "FIS against fixed gains, 20 paired runs each -> $R/<e>/compare.*, $R/compare_overview.md"
+log "FIS against fixed gains, blocks of 20 pairs up to 80 -> $R/<e>/compare.*, $R/compare_overview.md"
 for e in $EXPERIMENTS; do fpfm compare "$e" --jobs 2 --out "$R"; done
 log "Tables 1-2 and figures -> $R/narrow_passage/report.md"
 fpfm report narrow_passage --reports "$R"
+log "The same design at two more base seeds -> $R/seed-2021/, $R/seed-7/"
+for s in 2021 7; do
+  for e in $EXPERIMENTS; do fpfm compare "$e" --jobs 2 --seed "$s" --out "$R/seed-$s"; done
+done
+
+log "Every claim under the reconstruction's free choices -> $R/<e>/robustness/"
+for e in $EXPERIMENTS; do fpfm robustness "$e" --jobs 2 --out "$R"; done
+
+log "Generated worlds: 50 of each family, FIS against fixed gains -> $R/worlds/<family>/"
+for e in $EXPERIMENTS; do fpfm worlds compare "$e:50" --jobs 2 --out "$R/worlds/$e"; done
 
 log "The same with grouped perception -> $R/grouped/"
 mkdir -p "$R/grouped-yaml"
@@ -34,11 +44,13 @@ data = yaml.safe_load(open(path))
 data.setdefault("controller", {}).setdefault("perception", {})["model"] = "grouped"
 yaml.safe_dump(data, open(path, "w"), sort_keys=False)
 PY
-  fpfm compare "$R/grouped-yaml/$e.yaml" --jobs 2 --out "$R/grouped"
+  fpfm compare "$R/grouped-yaml/$e.yaml" --jobs 2 --runs 20 --out "$R/grouped"
 done
 
-log "Naive fixed gains 0.5/0.5/0.5 -> $R/naive/"
-for e in $EXPERIMENTS; do fpfm compare "$e" --jobs 2 --fixed-gains 0.5,0.5,0.5 --out "$R/naive"; done
+log "Naive fixed gains 0.5/0.5/0.5, 20 pairs -> $R/naive/"
+for e in $EXPERIMENTS; do
+  fpfm compare "$e" --jobs 2 --runs 20 --fixed-gains 0.5,0.5,0.5 --out "$R/naive"
+done
 
 log "Eq. (3)'s jump: blend sweep -> $R/blend/"
 fpfm sweep narrow_passage --runs 20 --jobs 2 --vary controller.blend=0,0.05,0.1,0.2 --out "$R/blend"

@@ -54,11 +54,12 @@ choices:
         - controller.r_obs=0.11,0.145
   - name: d_obs sets
     reason: >-
-      The paper's membership figures are lost; d_obs's sets are scaled to r_obs by default,
-      and paper_universe places them in thirds of the paper's 0.1-0.5 universe, where the
-      obstacle rules fire (docs/reconstruction.md, "Where d_obs falls").
+      The paper's membership figures are lost; d_obs's sets sit in thirds of the paper's
+      0.1-0.5 m universe by default (paper_universe, where the obstacle rules fire), and
+      scaled places them by r_obs, where Danger is never reached (docs/reconstruction.md,
+      "Where d_obs falls").
     vary:
-      - controller.fis.d_obs_sets=paper_universe
+      - controller.fis.d_obs_sets=scaled
   - name: perception
     reason: >-
       Eq. (4) sums over "the maximum number of obstacles ... 360": every LiDAR reading is one
