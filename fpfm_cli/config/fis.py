@@ -26,6 +26,7 @@ scikit-fuzzy's own crossing points lose precision (the cut is close to the round
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from itertools import pairwise
 from typing import Any, Literal
 
@@ -38,6 +39,14 @@ from fpfm_cli.config.base import Finite
 
 INPUT_NAMES = ("d_tar", "d_obs", "d_neb1", "d_neb2")
 OUTPUT_NAMES = ("k_tar", "k_obs", "k_form")
+# The rule groups, by the inputs their clauses read (Figure 2's panels: (a) d_tar, (b) d_obs,
+# (c) d_neb1 and d_neb2; Figure 4's rules 1-3, 4-6 and 7-12).
+RULE_GROUPS: dict[str, tuple[str, ...]] = {
+    "target": ("d_tar",),
+    "obstacle": ("d_obs",),
+    "neighbour": ("d_neb1", "d_neb2"),
+}
+NO_DROP = "none"
 MAX_OUTPUT_SETS = 8  # FastFis precomputes every overlapping subset of an output's sets
 
 
@@ -156,8 +165,20 @@ class Rule(BaseModel):
         return f"{number}. If {cond} then {then} ({self.weight:g})"
 
 
+def dropped_groups(drop: str) -> tuple[str, ...]:
+    """The rule groups of a ``drop`` setting (``none``, or groups joined by ``+``)."""
+    return () if drop == NO_DROP else tuple(drop.split("+"))
+
+
+def drop_setting(groups: Iterable[str]) -> str:
+    """The ``drop`` setting of ``groups``: in :data:`RULE_GROUPS` order, each once."""
+    chosen = set(groups)
+    return "+".join(g for g in RULE_GROUPS if g in chosen) or NO_DROP
+
+
 class FisSpec(BaseModel):
-    """The whole FIS: four inputs, three outputs, the rules and the sampling resolution."""
+    """The whole FIS: four inputs, three outputs, the rules and the sampling resolution, and
+    the rule groups dropped (held at free space)."""
 
     model_config = ConfigDict(extra="forbid")
 
@@ -165,6 +186,33 @@ class FisSpec(BaseModel):
     outputs: dict[str, FuzzyVariable] = Field(description="k_tar, k_obs, k_form")
     rules: list[Rule] = Field(min_length=1, description="Figure 4's rules, in order")
     resolution: int = Field(1001, ge=101, le=100_001, description="samples of each universe")
+    drop: str = Field(
+        NO_DROP,
+        description="rule groups that no longer tune (an ablation): none, or target (d_tar),"
+        " obstacle (d_obs), neighbour (d_neb1, d_neb2) joined by + (obstacle+neighbour; a list"
+        " also); their clauses read their inputs at free_space",
+    )
+    free_space: dict[str, Finite] | None = Field(
+        None,
+        description="the inputs in formation in free space, where a dropped group's inputs are"
+        " held and the baseline's fis_free_space gains are read; derived: d_tar 0, d_obs the"
+        " top of its universe, d_neb1 and d_neb2 r_form [m]",
+    )
+
+    @field_validator("drop", mode="before")
+    @classmethod
+    def _check_drop(cls, drop: Any) -> str:
+        if isinstance(drop, str):
+            groups: Any = list(dropped_groups(drop))
+        else:
+            groups = drop if isinstance(drop, list | tuple) else [drop]
+        if not all(isinstance(g, str) and g in RULE_GROUPS for g in groups):
+            raise PydanticCustomError(
+                "drop",
+                "none, or rule groups {groups} joined by + (or a list of them)",
+                {"groups": ", ".join(RULE_GROUPS)},
+            )
+        return drop_setting(groups)
 
     @model_validator(mode="after")
     def _check_consistency(self) -> FisSpec:
@@ -173,10 +221,21 @@ class FisSpec(BaseModel):
             *_variable_errors("outputs", self.outputs, OUTPUT_NAMES),
             *_empty_set_errors(self),
             *_rule_errors(self),
+            *_free_space_errors(self),
         ]
         if errors:
             raise ValidationError.from_exception_data("FisSpec", errors)
         return self
+
+    @property
+    def held(self) -> dict[str, float]:
+        """The inputs the dropped groups hold, each at its free-space value."""
+        assert self.free_space is not None or self.drop == NO_DROP  # checked when validated
+        return {
+            name: self.free_space[name]  # type: ignore[index]
+            for group in dropped_groups(self.drop)
+            for name in RULE_GROUPS[group]
+        }
 
 
 def _error(loc: tuple[str | int, ...], message: str, found: Any) -> InitErrorDetails:
@@ -221,6 +280,17 @@ def _empty_set_errors(spec: FisSpec) -> list[InitErrorDetails]:
                 if not mf.sample(x).any()
             ]
     return errors
+
+
+def _free_space_errors(spec: FisSpec) -> list[InitErrorDetails]:
+    if spec.free_space is None:
+        if spec.drop == NO_DROP:
+            return []
+        return [_error(("free_space",), "the inputs' free-space values to drop rules", None)]
+    names = ", ".join(INPUT_NAMES)
+    if sorted(spec.free_space) != sorted(INPUT_NAMES):
+        return [_error(("free_space",), f"a value for each of {names}", spec.free_space)]
+    return []
 
 
 def _rule_errors(spec: FisSpec) -> list[InitErrorDetails]:
@@ -370,7 +440,22 @@ def default_fis(
         _rule({"d_neb2": "Swarm"}, k_form="S"),
         _rule({"d_neb2": "Remote"}, k_form="M"),
     ]
-    return FisSpec(inputs=inputs, outputs=outputs, rules=rules)
+    spec = FisSpec(inputs=inputs, outputs=outputs, rules=rules)
+    return spec.model_copy(update={"free_space": free_space(spec, r_form)})
+
+
+def free_space(spec: FisSpec, r_form: float) -> dict[str, float]:
+    """The inputs in formation in free space: on target (d_tar = 0), no obstacle in range
+    (d_obs at the top of its universe, where an unseen obstacle's ``inf`` is clipped to) and
+    both neighbours at ``r_form``, the state the robots spend most of a run in."""
+    top = float(spec.inputs["d_obs"].universe[1])
+    return {"d_tar": 0.0, "d_obs": top, "d_neb1": float(r_form), "d_neb2": float(r_form)}
+
+
+def dropping(spec: FisSpec, *groups: str) -> FisSpec:
+    """``spec`` with the rule groups ``groups`` dropped as well."""
+    drop = drop_setting([*dropped_groups(spec.drop), *groups])
+    return FisSpec.model_validate({**spec_to_dict(spec), "drop": drop})
 
 
 def spec_to_dict(spec: FisSpec) -> dict[str, Any]:
@@ -386,7 +471,8 @@ def resolve_fis(
 
     ``d_obs_sets`` picks the default d_obs sets (:data:`D_OBS_SETS`: ``scaled``, the default,
     or ``paper_universe``), ``inputs``/``outputs`` replace the variables they name (whole),
-    ``rules`` replaces the rule list, ``resolution`` the resolution. Errors are a pydantic
+    ``rules`` replaces the rule list, ``resolution`` the resolution, ``drop`` the dropped
+    rule groups; ``free_space`` is derived from the FIS in force unless given. Errors are a pydantic
     ``ValidationError`` with ``loc`` relative to the fis section.
     """
     if override is None:
@@ -405,4 +491,7 @@ def resolve_fis(
             merged[key] = {**merged[key], **value}
         else:
             merged[key] = value
-    return FisSpec.model_validate(merged)
+    spec = FisSpec.model_validate(merged)
+    if "free_space" in override:
+        return spec
+    return spec.model_copy(update={"free_space": free_space(spec, r_form)})  # of its d_obs

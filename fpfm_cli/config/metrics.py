@@ -9,6 +9,7 @@ from pydantic import Field
 from fpfm_cli.config.base import Point, PositiveFloat, Strict
 
 FormationError = Literal["nearest", "assigned", "mean", "sum", "max"]
+Window = Literal["whole_run", "path_end"]
 
 
 class MetricSettings(Strict):
@@ -53,4 +54,22 @@ class MetricSettings(Strict):
         description="E_f of robot i: |d_ij - d*_ij| for its nearest formation neighbour j "
         "(nearest, the FIS's d_neb1), for the next robot (assigned: R1->R2, ..., RN->R1), or the "
         "mean, sum or max over its formation neighbours",
+    )
+    window: Window = Field(
+        "whole_run",
+        description="the steps E_t and E_f are summarised over (Tables 1-2: min, max, avg, "
+        "accuracy): whole_run, to the end of the run as the paper's robots ran to t_max, or "
+        "path_end, to the step at which the reference reaches the end of its path",
+    )
+    near_region: list[Point] | None = Field(
+        None,
+        min_length=3,
+        description="a polygon [[x1, y1], [x2, y2], ...] within which a robot is near "
+        "obstacles for the rates per metre (reversals_near_per_m, turning_near_per_m); none: "
+        "while d_obs < r_obs, in metres",
+    )
+    near_floor: PositiveFloat = Field(
+        0.1,
+        description="the least distance the rates per metre near obstacles divide by, so that "
+        "a robot stalled near an obstacle is not calm for travelling ~0 m [m]",
     )

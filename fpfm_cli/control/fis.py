@@ -28,6 +28,10 @@ class FastFis:
 
     Input terms are indexed ``v * T_in + t`` and output terms ``o * T + t`` (``T`` the most
     sets of any output; missing ones are all-zero padding).
+
+    A dropped rule group (``spec.drop``) reads its inputs at their free-space values
+    (``spec.held``): they are set before the kernel runs, so its clauses fire as they do in
+    formation in free space whatever the robot sees.
     """
 
     def __init__(self, spec: FisSpec):
@@ -41,6 +45,9 @@ class FastFis:
                 mfs[o, t] = mf.sample(grids[o])
         self._mid = grids[:, [0, -1]].mean(axis=1)
         self._out_grid, self._out_mf = grids, mfs
+        held = spec.held
+        self._held = np.array([name in held for name in INPUT_NAMES])
+        self._held_at = np.array([held.get(name, 0.0) for name in INPUT_NAMES])
         self._build_inputs(spec)
         self._build_rules(spec)
         self._build_subsets(grids, mfs)
@@ -144,12 +151,15 @@ class FastFis:
     # -- evaluation ------------------------------------------------------------------
     def evaluate(self, x: np.ndarray) -> np.ndarray:
         """Gains ``(n, 3)`` [k_tar, k_obs, k_form] for distances ``(n, 4)`` [d_tar, d_obs,
-        d_neb1, d_neb2]; inputs are clipped to their universes (``inf`` → upper end)."""
+        d_neb1, d_neb2]; inputs are clipped to their universes (``inf`` → upper end), a
+        dropped group's held at free space."""
         x = np.asarray(x, dtype=float)
         if x.ndim != 2 or x.shape[1] != len(INPUT_NAMES):
             raise ValueError(f"expected inputs of shape (n, 4), got {x.shape}")
         if x.size and np.isnan(x.min()):
             raise ValueError("FIS input is NaN")
+        if self._held.any():
+            x = np.where(self._held, self._held_at, x)
         return fis_kernel.mamdani(
             np.ascontiguousarray(x),
             self._lo,

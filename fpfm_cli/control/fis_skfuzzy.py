@@ -4,6 +4,11 @@
 inputs clipped to their universes, NaN rejected, and an output that no rule fired (which
 scikit-fuzzy silently leaves out of ``simulation.output``) set to its universe's midpoint.
 Each instance owns its ``ControlSystemSimulation``: not thread-safe, milliseconds per row.
+
+A dropped rule group (``spec.drop``) is built the other way round from FastFis, which holds
+the group's inputs: each clause on a held input tests a constant set, the clause's
+membership at the free-space value (scikit-fuzzy's ``interp_membership``) over the whole
+universe, so the input's value no longer matters.
 """
 
 from __future__ import annotations
@@ -28,6 +33,17 @@ def _add_terms(variable: ctrl.Antecedent | ctrl.Consequent, spec: FuzzyVariable)
             variable[name] = _MF[mf.mf](variable.universe, mf.params)
 
 
+FREE = "@free_space"  # suffix of a held input's constant sets
+
+
+def _add_free_space_terms(variable: ctrl.Antecedent, value: float) -> None:
+    """Beside each set of ``variable``, one constant at its membership at ``value``."""
+    for name in list(variable.terms):
+        mf = variable[name].mf
+        level = fuzz.interp_membership(variable.universe, mf, value)
+        variable[f"{name}{FREE}"] = np.full_like(mf, level)
+
+
 class ReferenceFis:
     """scikit-fuzzy Mamdani system (min AND, min implication, max aggregation, centroid)."""
 
@@ -44,9 +60,18 @@ class ReferenceFis:
                 spec.outputs[name].grid(res), name, defuzzify_method="centroid"
             )
             _add_terms(outputs[name], spec.outputs[name])
+        held = spec.held
+        for name, value in held.items():
+            _add_free_space_terms(inputs[name], value)
         self._rules = rules = [
             ctrl.Rule(
-                reduce(and_, [inputs[var][term] for var, term in rule.if_.items()]),
+                reduce(
+                    and_,
+                    [
+                        inputs[var][f"{term}{FREE}" if var in held else term]
+                        for var, term in rule.if_.items()
+                    ],
+                ),
                 [outputs[var][term] % float(rule.weight) for var, term in rule.then.items()],
             )
             for rule in spec.rules

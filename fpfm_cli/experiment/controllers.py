@@ -14,7 +14,6 @@ these. docs/controllers.md has the reference and a complete example.
 from __future__ import annotations
 
 import importlib
-import math
 import os
 import pickle
 import re
@@ -30,6 +29,7 @@ from pydantic import BaseModel, ConfigDict, create_model
 
 from fpfm_cli.config import Gains, PotentialField
 from fpfm_cli.config.experiment import NAME, SPEC
+from fpfm_cli.config.fis import NO_DROP, RULE_GROUPS, dropping
 from fpfm_cli.control.controller import (
     ControllerParams,
     FisGains,
@@ -135,13 +135,15 @@ def uses_potential_field(kinds: tuple[str, ...] | list[str]) -> bool:
 
 
 def free_space_gains(exp: Experiment) -> Gains:
-    """The FIS's output in formation in free space: on target, no obstacle, neighbours at r_form.
+    """The FIS's output in formation in free space (``controller.fis.free_space``: on target,
+    no obstacle, neighbours at r_form).
 
     That is the state the robots spend most of a run in (free-space E_t is ~0.02 m), so the
-    baseline pulls as hard as the FIS does there.
+    baseline pulls as hard as the FIS does there. Dropping rule groups leaves it unchanged:
+    they are held at the same point.
     """
-    r_form = exp.formation.r_form
-    out = FastFis(exp.fis).evaluate_one(d_tar=0.0, d_obs=math.inf, d_neb1=r_form, d_neb2=r_form)
+    assert exp.fis.free_space is not None  # derived when the experiment was loaded
+    out = FastFis(exp.fis).evaluate_one(**exp.fis.free_space)
     return Gains(k_tar=out["k_tar"], k_obs=out["k_obs"], k_form=out["k_form"])
 
 
@@ -183,8 +185,25 @@ def _fixed(exp: Experiment, scene: Scene) -> PotentialFieldController:
     return potential_field(exp, scene, FixedGains(g.k_tar, g.k_obs, g.k_form))
 
 
-def _fis_about(_exp: Experiment) -> str:
-    return "FIS-tuned"
+@dataclass(frozen=True)
+class FisDropping:
+    """The factory of the FIS controller with rule group ``group`` dropped as well as the
+    YAML's ``controller.fis.drop`` (:func:`fpfm_cli.config.fis.dropping`): the group's inputs
+    held at free space (docs/reconstruction.md, "Rule ablation")."""
+
+    group: str
+
+    def __call__(self, exp: Experiment, scene: Scene) -> PotentialFieldController:
+        return potential_field(exp, scene, FisGains(FastFis(dropping(exp.fis, self.group))))
+
+    def about(self, exp: Experiment) -> str:
+        return _fis_about(exp, dropping(exp.fis, self.group).drop)
+
+
+def _fis_about(exp: Experiment, drop: str | None = None) -> str:
+    drop = exp.fis.drop if drop is None else drop
+    held = "" if drop == NO_DROP else f", {drop.replace('+', ' and ')} rules held at free space"
+    return f"FIS-tuned{held}"
 
 
 def _fixed_about(exp: Experiment) -> str:
@@ -199,6 +218,15 @@ CONTROLLERS: dict[str, ControllerEntry] = {
     "fixed": ControllerEntry(
         _fixed, "fixed gains", POTENTIAL_FIELD, _fixed_about, settings=PotentialField
     ),
+} | {  # rule ablation: fis_no_target, fis_no_obstacle, fis_no_neighbour
+    f"fis_no_{group}": ControllerEntry(
+        FisDropping(group),
+        f"FIS without {group} rules",
+        POTENTIAL_FIELD,
+        FisDropping(group).about,
+        settings=PotentialField,
+    )
+    for group in RULE_GROUPS
 }
 CHOICES = f"{', '.join(CONTROLLERS)} or package.module:attr"  # for help and error texts
 

@@ -52,17 +52,40 @@ COLUMNS = tuple(KINDS)
 FORMAT_KEY, FORMAT = "fpfm_store_format", 1  # results.parquet's metadata: its columns' version
 HASH = re.compile(r"^[0-9a-f]{12}$")  # settings_hash's 12 hex digits: a store's settings value
 UNHASHED = (("runs",), ("seed",), ("description",), ("paper",), ("controller", "kind"))
+# Settings added after runs were first stored, each at the value that reproduces the runs and
+# statistics stored before it: hashed only when they differ from it, so those runs keep their
+# settings hash. controller.fis.free_space is read only by a dropped rule group (the
+# baseline's fis_free_space gains are hashed as controller.gains).
+NEUTRAL: dict[tuple[str, ...], Any] = {
+    ("metrics", "window"): "whole_run",
+    ("metrics", "near_region"): None,
+    ("metrics", "near_floor"): 0.1,
+    ("controller", "fis", "drop"): "none",
+}
+
+
+def _pop(settings: dict[str, Any], path: tuple[str, ...], only: Any = ...) -> None:
+    """Remove ``path`` from ``settings`` (where present; if ``only`` is given, where it holds
+    that value)."""
+    parent = settings
+    for part in path[:-1]:
+        parent = parent.get(part) or {}
+    if path[-1] in parent and (only is ... or parent[path[-1]] == only):
+        del parent[path[-1]]
 
 
 def hashed_settings(settings: dict[str, Any]) -> dict[str, Any]:
     """The resolved settings without what is not a setting of the runs themselves
-    (:data:`UNHASHED`: the run count, the seed and the controller are keys of their own)."""
+    (:data:`UNHASHED`: the run count, the seed and the controller are keys of their own) and
+    without the later settings at their :data:`NEUTRAL` values."""
     out = copy.deepcopy(settings)
     for path in UNHASHED:
-        parent = out
-        for part in path[:-1]:
-            parent = parent.get(part, {})
-        parent.pop(path[-1], None)
+        _pop(out, path)
+    for path, value in NEUTRAL.items():
+        _pop(out, path, value)
+    fis = (out.get("controller") or {}).get("fis") or {}
+    if "drop" not in fis:
+        fis.pop("free_space", None)
     return out
 
 

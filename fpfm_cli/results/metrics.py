@@ -19,6 +19,17 @@ Definitions — the paper's (Section 5.1, Tables 1–2) where it gives one, ours
   percentages only; this definition with L ≈ 5 m reproduces all six of Section 5.1
   (4.96 m ≤ L ≤ 5.01 m fits every one, see ``fpfm_cli/data/paper.yaml``).
 
+- Oscillation near obstacles (claim (1), "the robots do not oscillate around the obstacles"):
+  ω reversals and heading change |Δθ| on the moves that start near obstacles (d_obs < r_obs,
+  or inside ``metrics.near_region``), per metre those moves travel. Per metre, not per second,
+  so that a robot that stalls in front of an obstacle while its ω chatters is not calm; the
+  distance is floored at ``metrics.near_floor`` (0.1 m) so that a robot that travels ~0 m
+  there has its reversals counted over 0.1 m, not divided by ~0 (a finite, large rate rather
+  than NaN, which would leave it out of a run's mean).
+- Tables 1–2's statistics are taken over ``metrics.window``: the whole run, or the steps up
+  to the reference's arrival at the end of its path (docs/reconstruction.md, "Averaging
+  window").
+
 Every function returns one value per robot, NaN where the statistic is undefined (no formation
 neighbour, never near an obstacle, a single robot, never arrived). Everything is vectorised
 over steps; the only Python loops run over robots or pairs. The thresholds are
@@ -173,12 +184,27 @@ def _longest_runs(mask: np.ndarray) -> np.ndarray:
     return longest
 
 
-def _sign_changes(omega: np.ndarray, deadband: float) -> np.ndarray:
-    """Sign changes per column between consecutive samples with |ω| > deadband."""
-    row, col = np.nonzero(np.abs(omega.T) > deadband)
-    sign = np.sign(omega.T[row, col])
-    change = (row[1:] == row[:-1]) & (sign[1:] != sign[:-1])
-    return np.bincount(row[1:][change], minlength=omega.shape[1])
+def _reversals(omega: np.ndarray, deadband: float) -> np.ndarray:
+    """(steps, robots): sample k has |ω| > deadband and the sign opposite to the last earlier
+    sample with |ω| > deadband (samples inside the deadband skipped)."""
+    kept = np.abs(omega) > deadband
+    k = np.arange(len(omega))[:, None]
+    last = np.maximum.accumulate(np.where(kept, k, -1), axis=0)  # last kept sample ≤ k
+    before = np.vstack([np.full((1, omega.shape[1]), -1), last[:-1]])  # … < k
+    earlier = np.take_along_axis(np.sign(omega), np.maximum(before, 0), axis=0)
+    return kept & (before >= 0) & (np.sign(omega) != earlier)
+
+
+def _inside(x: np.ndarray, y: np.ndarray, polygon: Sequence[tuple[float, float]]) -> np.ndarray:
+    """Points (x, y) inside ``polygon`` (even-odd rule: a horizontal ray crosses its edges an
+    odd number of times)."""
+    inside = np.zeros(np.shape(x), dtype=bool)
+    for (ax, ay), (bx, by) in zip(polygon, [*polygon[1:], polygon[0]], strict=True):
+        straddles = (ay > y) != (by > y)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            x_cross = ax + (y - ay) * (bx - ax) / (by - ay)
+        inside ^= straddles & (x < x_cross)
+    return inside
 
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
@@ -293,19 +319,52 @@ class RunTrace:
         return np.logical_and.reduce(gated) if gated else None
 
     @cached_property
+    def window(self) -> slice:
+        """The steps E_t and E_f are summarised over (``metrics.window``): all, or those up
+        to the one at which the reference reaches the end of its path."""
+        if self.settings.window == "whole_run":
+            return slice(None)
+        end = float(self.geometry["reference_end_time"])
+        return slice(0, int(np.searchsorted(self.panel.t, end + self.dt / 2)))
+
+    @cached_property
+    def near(self) -> np.ndarray | None:
+        """(steps, robots) near obstacles: inside ``metrics.near_region``, else d_obs < r_obs;
+        None without a region for a controller that logs no ``d_obs``."""
+        region = self.settings.near_region
+        if region is not None:
+            return _inside(self.panel["x"], self.panel["y"], region)
+        if "d_obs" not in self.panel.trace:
+            return None
+        return self.panel["d_obs"] < float(self.geometry["r_obs"])
+
+    def per_metre_near(self, amount: np.ndarray) -> np.ndarray:
+        """(robots,) Σ ``amount`` (steps − 1, robots) over the moves k → k+1 that start near
+        obstacles, divided by the distance those moves travel or ``metrics.near_floor``,
+        whichever is larger (NaN: never near)."""
+        if self.near is None:
+            return np.full(len(self.robots), np.nan)
+        near = self.near[:-1]
+        moved = np.hypot(np.diff(self.panel["x"], axis=0), np.diff(self.panel["y"], axis=0))
+        travelled = np.where(near, moved, 0.0).sum(axis=0)
+        total = np.where(near, amount, 0.0).sum(axis=0)
+        ratio = total / np.maximum(travelled, self.settings.near_floor)
+        return np.where(near.any(axis=0), ratio, np.nan)
+
+    @cached_property
     def arrival(self) -> tuple[np.ndarray, np.ndarray]:
         """(robots,) arrived in time, and when (first t; meaningless where not arrived)."""
         return _arrival(self.panel, self.geometry, self.settings)
 
 
 def max_tracking_error(run: RunTrace) -> np.ndarray:
-    """max over steps of E_t [m] (Table 1)."""
-    return run.E_t.max(axis=0)
+    """max of E_t over the window's steps [m] (Table 1; :attr:`RunTrace.window`)."""
+    return run.E_t[run.window].max(axis=0)
 
 
 def mean_tracking_error(run: RunTrace) -> np.ndarray:
-    """mean over steps of E_t [m] (Table 1)."""
-    return run.E_t.mean(axis=0)
+    """mean of E_t over the window's steps [m] (Table 1)."""
+    return run.E_t[run.window].mean(axis=0)
 
 
 def tracking_accuracy(run: RunTrace) -> np.ndarray:
@@ -314,18 +373,18 @@ def tracking_accuracy(run: RunTrace) -> np.ndarray:
 
 
 def min_formation_error(run: RunTrace) -> np.ndarray:
-    """min over steps of E_f [m] (Table 2)."""
-    return run.E_f.min(axis=0)
+    """min of E_f over the window's steps [m] (Table 2)."""
+    return run.E_f[run.window].min(axis=0)
 
 
 def max_formation_error(run: RunTrace) -> np.ndarray:
-    """max over steps of E_f [m] (Table 2)."""
-    return run.E_f.max(axis=0)
+    """max of E_f over the window's steps [m] (Table 2)."""
+    return run.E_f[run.window].max(axis=0)
 
 
 def mean_formation_error(run: RunTrace) -> np.ndarray:
-    """mean over steps of E_f [m] (Table 2)."""
-    return run.E_f.mean(axis=0)
+    """mean of E_f over the window's steps [m] (Table 2)."""
+    return run.E_f[run.window].mean(axis=0)
 
 
 def formation_accuracy(run: RunTrace) -> np.ndarray:
@@ -366,8 +425,22 @@ def longest_stuck(run: RunTrace) -> np.ndarray:
 def omega_reversals(run: RunTrace) -> np.ndarray:
     """Sign changes of ω between consecutive samples with |ω| > omega_deadband (samples inside
     the deadband skipped) per second of run, the run lasting dt × steps [1/s]."""
-    changes = _sign_changes(run.panel["omega"], run.settings.omega_deadband)
+    changes = _reversals(run.panel["omega"], run.settings.omega_deadband).sum(axis=0)
     return changes / (run.panel.shape[0] * run.dt)
+
+
+def reversals_near_obstacles(run: RunTrace) -> np.ndarray:
+    """ω reversals (:func:`omega_reversals`' sign changes, each at the sample that reverses)
+    on the moves that start near obstacles, per metre those moves travel, the distance floored
+    at ``near_floor`` [1/m] (:meth:`RunTrace.per_metre_near`; NaN if never near)."""
+    reversed_at = _reversals(run.panel["omega"], run.settings.omega_deadband)
+    return run.per_metre_near(reversed_at[1:])
+
+
+def turning_near_obstacles(run: RunTrace) -> np.ndarray:
+    """Σ |wrap(θ_{k+1} − θ_k)| over the moves that start near obstacles, per metre they travel,
+    the distance floored at ``near_floor`` [rad/m] (NaN if never near)."""
+    return run.per_metre_near(np.abs(_wrap(np.diff(run.panel["theta"], axis=0))))
 
 
 def heading_change_near_obstacles(run: RunTrace) -> np.ndarray:

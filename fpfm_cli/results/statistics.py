@@ -139,6 +139,15 @@ STATISTICS: tuple[Statistic, ...] = (
               "|Δθ| per step near obstacles", "rad", 4, "float",
               "mean |Δθ| per step while d_obs < r_obs; null if never near one",
               required=True, sweep_at=16),
+    Statistic("reversals_near_per_m", metrics.reversals_near_obstacles, "mean",
+              "ω reversals near obstacles", "1/m", 2, "float",
+              "sign changes of ω outside the dead band while near obstacles (d_obs < r_obs, or "
+              "inside `metrics.near_region`) per metre travelled there (at least "
+              "`metrics.near_floor`); null if never near one", minimum=0, sweep_at=16),
+    Statistic("turning_near_per_m", metrics.turning_near_obstacles, "mean",
+              "heading change near obstacles", "rad/m", 3, "float",
+              "Σ |Δθ| while near obstacles per metre travelled there (at least "
+              "`metrics.near_floor`); null if never near one", minimum=0, sweep_at=16),
     Statistic("passed_gates", metrics.passed_gates, "mean", "through every gate",
               "fraction of robots", 2, "boolean",
               "the path crosses every `metrics.gates` segment; null without gates", True,

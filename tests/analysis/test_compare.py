@@ -165,7 +165,7 @@ def test_fixed_gains_option(study, write_yaml, tmp_path):
     (("--fixed-gains", "a,b,c"), "--fixed-gains: expected K_TAR,K_OBS,K_FORM"),
     (("--fixed-gains", "-1,0,0"), "--fixed-gains: expected K_TAR,K_OBS,K_FORM"),
     (("--fixed-gains", "nan,0,0"), "--fixed-gains: expected K_TAR,K_OBS,K_FORM"),
-    (("--controllers", "fis,pid"), "--controllers: expected fis, fixed or package.module"),
+    (("--controllers", "fis,pid"), "--controllers: expected fis, fixed, fis_no_target"),
     (("--controllers", "fis,fis"), "--controllers: expected distinct controllers"),
     (("--runs", "0"), "--runs: expected a whole number >= 1"),
 ])  # fmt: skip

@@ -107,7 +107,7 @@ def test_schema_command_prints_one_key_and_every_key(cli) -> None:
     one = cli("schema", "controller.r_obs")
     assert one.exit_code == 0, one.output
     assert one.output.splitlines()[:4] == [
-        "controller.r_obs  (kind: fis, fixed)",
+        "controller.r_obs  (kind: fis, fixed, fis_no_target, fis_no_obstacle, fis_no_neighbour)",
         "  type:    a number > 0",
         "  default: 0.3",
         "  units:   m",

@@ -20,9 +20,11 @@ from fpfm_cli.cli.fis import fis_app
 from fpfm_cli.config.fis import (
     INPUT_NAMES,
     OUTPUT_NAMES,
+    RULE_GROUPS,
     FisSpec,
     MembershipFunction,
     default_fis,
+    dropping,
     resolve_fis,
     spec_to_dict,
 )
@@ -455,6 +457,95 @@ def test_an_override_replaces_only_what_it_names():
     assert spec.inputs["d_tar"] == DEFAULT.inputs["d_tar"] and spec.rules == DEFAULT.rules
     assert spec.resolution == 501
     assert resolve_fis(None, R_FORM) == DEFAULT
+
+
+# -- rule ablation: a dropped group's inputs held at free space ------------------------------
+
+GROUP_SETS = st.sets(st.sampled_from(sorted(RULE_GROUPS)), min_size=1)
+
+
+def held_inputs(spec: FisSpec, x: np.ndarray) -> np.ndarray:
+    """``x`` with the columns of ``spec``'s dropped groups at their free-space values."""
+    out = x.copy()
+    for name, value in spec.held.items():
+        out[:, INPUT_NAMES.index(name)] = value
+    return out
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(specs(), GROUP_SETS, st.integers(0, 2**16))
+def test_dropped_groups_match_skfuzzy_with_constant_clauses(spec, groups, seed):
+    """FastFis holds the dropped inputs; ReferenceFis instead tests each of their clauses
+    against a constant set (its membership at free space). Random sets, rules mixing inputs,
+    weights: within 1e-9 wherever a rule of the output fires at >= 1e-9 (as above)."""
+    dropped = dropping(spec, *groups)
+    x = random_inputs(spec, 12, seed)
+    fast, ref = FastFis(dropped).evaluate(x), ReferenceFis(dropped).evaluate(x)
+    firm = strongest_rule(spec, held_inputs(dropped, x)) >= 1e-9
+    assert np.abs(fast - ref)[firm].max(initial=0) < 1e-9
+    assert np.abs(fast - ref).max() < 1e-2
+
+
+def test_default_fis_with_a_group_dropped_matches_skfuzzy():
+    x = random_inputs(DEFAULT, 300, seed=23)
+    for group in RULE_GROUPS:
+        dropped = dropping(DEFAULT, group)
+        diff = np.abs(FastFis(dropped).evaluate(x) - ReferenceFis(dropped).evaluate(x))
+        assert diff.max() < 1e-9, (group, diff.max(axis=0))
+
+
+def test_a_dropped_group_no_longer_tunes_and_free_space_is_unchanged():
+    free = np.array([[DEFAULT.free_space[name] for name in INPUT_NAMES]])
+    assert DEFAULT.free_space == {"d_tar": 0.0, "d_obs": 0.5, "d_neb1": R_FORM, "d_neb2": R_FORM}
+    x = random_inputs(DEFAULT, 200, seed=5)
+    for group, names in RULE_GROUPS.items():
+        fis = FastFis(dropping(DEFAULT, group))
+        moved = x.copy()
+        for name in names:  # the dropped inputs' values do not matter
+            moved[:, INPUT_NAMES.index(name)] = np.random.default_rng(1).uniform(0, 2, len(x))
+        assert np.array_equal(fis.evaluate(moved), fis.evaluate(x))
+        assert np.array_equal(fis.evaluate(free), FAST.evaluate(free))  # bit for bit
+    every = FastFis(dropping(DEFAULT, *RULE_GROUPS))  # nothing tunes: the fixed baseline
+    assert np.array_equal(every.evaluate(x), np.repeat(FAST.evaluate(free), len(x), axis=0))
+
+
+@pytest.mark.parametrize(
+    ("drop", "setting"),
+    [
+        ("none", "none"),
+        ([], "none"),
+        ("obstacle", "obstacle"),
+        ("neighbour+target", "target+neighbour"),
+        (["obstacle", "target", "obstacle"], "target+obstacle"),
+    ],
+)
+def test_drop_is_spelled_with_plus_or_as_a_list(drop, setting):
+    spec = resolve_fis({"drop": drop}, R_FORM)
+    assert spec.drop == setting
+    assert resolve_fis({"drop": setting}, R_FORM) == spec
+
+
+@pytest.mark.parametrize("drop", ["obstacles", "obstacle,target", ["none"], 3, "none+target"])
+def test_a_bad_drop_names_the_groups(drop):
+    with pytest.raises(ValidationError) as info:
+        resolve_fis({"drop": drop}, R_FORM)
+    (error,) = info.value.errors()
+    assert error["loc"] == ("drop",)
+    assert "target, obstacle, neighbour joined by +" in error["msg"]
+
+
+def test_free_space_follows_the_d_obs_universe_unless_given():
+    d_obs = {"universe": [0.1, 1.5], "sets": {"Safety": trap(0.2, 0.4, 1.5, 1.5)}}
+    rules = [rule({"d_obs": "Safety"}, {"k_obs": "S"})]
+    spec = resolve_fis({"inputs": {"d_obs": d_obs}, "rules": rules}, R_FORM)
+    assert spec.free_space is not None and spec.free_space["d_obs"] == 1.5
+    given = {"d_tar": 0.1, "d_obs": 0.3, "d_neb1": 0.4, "d_neb2": 0.6}
+    assert resolve_fis({"free_space": given}, R_FORM).free_space == given
+    with pytest.raises(ValidationError, match="a value for each of d_tar"):
+        resolve_fis({"free_space": {"d_tar": 0.0}}, R_FORM)
+    bare = {k: v for k, v in spec_to_dict(DEFAULT).items() if k != "free_space"}
+    with pytest.raises(ValidationError, match="free-space values to drop rules"):
+        FisSpec.model_validate(bare | {"drop": "obstacle"})
 
 
 # -- fpfm fis -------------------------------------------------------------------------------

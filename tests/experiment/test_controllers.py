@@ -124,7 +124,7 @@ UNDECLARED = (
     ("nosuchmodule_xyz:make", None, "--controllers: no module 'nosuchmodule_xyz'"),
     ("examples.my_controller:nope", None, "--controllers: examples.my_controller has no "
                                           "attribute 'nope'"),
-    ("pid", None, "--controllers: expected fis, fixed or package.module:attr, found 'pid'"),
+    ("pid", None, f"--controllers: expected {controllers.CHOICES}, found 'pid'"),
     ("raising_ctl:make", BAD_MODULE, "controller raising_ctl:make: its factory raised "
                                      "RuntimeError: no wheels (raising_ctl.py:2)"),
     ("failing_ctl:make", FAILING, "controller failing_ctl:make raised at t = 0 s: "
@@ -166,7 +166,7 @@ def test_yaml_kind_is_checked_against_the_registry_with_its_place(write_yaml, cl
     )
     unknown = write_yaml(MINIMAL | {"controller": {"kind": "pid"}})
     (line,) = cli("validate", unknown).stderr.splitlines()
-    assert line.endswith(f"controller.kind: expected fis, fixed or package.module:attr, found "
+    assert line.endswith(f"controller.kind: expected {controllers.CHOICES}, found "
                          f"'pid' {_value_place(unknown, 'kind')}")  # fmt: skip
 
 

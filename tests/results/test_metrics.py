@@ -313,6 +313,107 @@ def test_heading_change_near_obstacles_is_wrapped() -> None:
     assert single(20, theta=column(theta))["dheading_near_obstacles"] is None
 
 
+# --- oscillation near obstacles, per metre ------------------------------------------------
+
+
+def _weave(steps: int, flip: int, speed: float, near_steps: int) -> dict[str, np.ndarray]:
+    """One robot along x at ``speed`` whose ω = ±0.5 rad/s flips sign every ``flip`` steps, θ
+    its integral, near an obstacle (d_obs = 0.2 m < r_obs) for the first ``near_steps``."""
+    k = np.arange(steps)
+    omega = np.where((k // flip) % 2 == 0, 0.5, -0.5)
+    theta = np.concatenate([[0.0], np.cumsum(omega[:-1] * DT)])
+    d_obs = np.where(k < near_steps, 0.2, np.inf)
+    return {"x": speed * DT * k, "omega": omega, "theta": theta, "d_obs": d_obs}
+
+
+def _robot_rates(series: dict[str, np.ndarray], **settings_: object) -> dict:
+    x = column(series["x"])
+    trace = make_trace(
+        x, 0 * x, **{k: column(v) for k, v in series.items() if k != "x"}, target_x=x
+    )
+    return stats_of(trace, geometry(formation_pairs=[], n_robots=1), **settings_)[0]
+
+
+def test_a_weaving_robot_reverses_per_metre_as_counted() -> None:
+    # the moves 0..49 start near: 0.5 m travelled, the reversals at samples 5, 10, ..., 50
+    # (10) and Σ|Δθ| = 50 × 0.5 rad/s × 0.1 s = 2.5 rad
+    row = _robot_rates(_weave(100, 5, 0.1, near_steps=50))
+    assert row["reversals_near_per_m"] == pytest.approx(10 / 0.5)
+    assert row["turning_near_per_m"] == pytest.approx(2.5 / 0.5)
+    everywhere = _robot_rates(_weave(100, 5, 0.1, near_steps=100))  # 19 over 0.99 m
+    assert everywhere["reversals_near_per_m"] == pytest.approx(19 / 0.99)
+    assert everywhere["turning_near_per_m"] == pytest.approx(99 * 0.05 / 0.99)
+
+
+def test_a_stalled_robot_is_not_calm_near_obstacles() -> None:
+    # ω chatters (flips every 2 steps: 49 reversals) while it does not move: its reversals
+    # count over the 0.1 m floor, not over 0 m, and it scores far worse than a robot that
+    # weaves the same way while passing at 0.1 m/s (49 over 0.99 m)
+    stalled = _robot_rates(_weave(100, 2, 0.0, near_steps=100))
+    passing = _robot_rates(_weave(100, 2, 0.1, near_steps=100))
+    assert stalled["reversals_near_per_m"] == pytest.approx(49 / 0.1)
+    assert stalled["turning_near_per_m"] == pytest.approx(99 * 0.05 / 0.1)
+    assert passing["reversals_near_per_m"] == pytest.approx(49 / 0.99)
+    floored = _robot_rates(_weave(100, 2, 0.0, near_steps=100), near_floor=0.5)
+    assert floored["reversals_near_per_m"] == pytest.approx(49 / 0.5)
+    # per second the two are the same: the whole-run rate cannot tell them apart
+    assert stalled["omega_reversals_per_s"] == passing["omega_reversals_per_s"]
+
+
+def test_never_near_leaves_the_rates_undefined() -> None:
+    row = _robot_rates(_weave(100, 5, 0.1, near_steps=0))
+    assert row["reversals_near_per_m"] is None and row["turning_near_per_m"] is None
+
+
+def test_a_near_region_replaces_d_obs() -> None:
+    # no obstacle seen; the region x < 0.495 holds the moves 0..49 (x_49 = 0.49 m)
+    series = _weave(100, 5, 0.1, near_steps=0)
+    region = [(-1.0, -1.0), (0.495, -1.0), (0.495, 1.0), (-1.0, 1.0)]
+    row = _robot_rates(series, near_region=region)
+    assert row["reversals_near_per_m"] == pytest.approx(10 / 0.5)
+    assert row["turning_near_per_m"] == pytest.approx(2.5 / 0.5)
+
+
+def test_inside_a_region_agrees_with_shapely() -> None:
+    shapely = pytest.importorskip("shapely")
+    from fpfm_cli.results.metrics import _inside
+
+    region = [(0.0, 0.0), (2.0, 0.0), (2.0, 2.0), (1.0, 0.7), (0.0, 2.0)]  # not convex
+    points = np.random.default_rng(23).uniform(-0.5, 2.5, (2000, 2))
+    polygon = shapely.Polygon(region)
+    expected = shapely.contains_xy(polygon, points[:, 0], points[:, 1])
+    assert (_inside(points[:, 0], points[:, 1], region) == expected).all()
+
+
+@pytest.mark.parametrize("points", [[(0, 0), (1, 1)], [(0, 0)]])
+def test_a_near_region_needs_three_points(points: list) -> None:
+    with pytest.raises(ValidationError):
+        MetricSettings(near_region=points)
+
+
+# --- the averaging window -------------------------------------------------------------------
+
+
+def test_the_window_path_end_stops_at_the_reference_end_time() -> None:
+    # E_t = 0.1 m until the reference reaches its end at t = 10 s (steps 0..100), 0 after
+    # (steps 101..199); the triangle's sides are 0.6 m (E_f 0.1 m) then 0.5 m
+    steps = 200
+    t = np.arange(steps) * DT
+    e = np.where(t <= 10.0 + 1e-9, 0.1, 0.0)
+    x, y = triangle(0.5 + e, steps)
+    trace = make_trace(x, y, target_x=x + e[:, None])
+    whole = stats_of(trace)[0]
+    to_end = stats_of(trace, window="path_end")[0]
+    assert whole["avg_E_t"] == pytest.approx(0.1 * 101 / 200)
+    assert to_end["avg_E_t"] == pytest.approx(0.1)
+    assert to_end["min_E_f"] == pytest.approx(0.1) and whole["min_E_f"] == pytest.approx(0.0)
+    assert to_end["accuracy_t"] == pytest.approx(100 * (1 - 0.1 / 5.0))
+    assert to_end["max_E_t"] == whole["max_E_t"]
+    # a trace that stops before the reference's end: every step
+    short = stats_of(trace.iloc[: 3 * 50], window="path_end")[0]
+    assert short["avg_E_t"] == pytest.approx(0.1)
+
+
 # --- success --------------------------------------------------------------------------------
 
 
