@@ -12,10 +12,22 @@ from typing import Any
 
 import pandas as pd
 
+from fpfm_cli.config.metrics import MetricSettings
 from fpfm_cli.results.metrics import accuracy
 
 TABLE1 = ("max_E_t", "avg_E_t", "accuracy_t")
 TABLE2 = ("min_E_f", "max_E_f", "avg_E_f", "accuracy_f")
+WINDOWS = {  # metrics.window: the steps Tables 1-2 summarise
+    "whole_run": "over the whole run",
+    "path_end": "up to the reference's arrival at the end of its path",
+}
+
+
+def window_note(settings: MetricSettings) -> str:
+    """Which steps the tables' E_t and E_f are taken over, as their captions say it."""
+    return f"E_t and E_f {WINDOWS[settings.window]}, `metrics.window: {settings.window}`"
+
+
 _KEYS = ("run", "robot")
 _ACCURACY_OF = {"avg_E_t": "accuracy_t", "avg_E_f": "accuracy_f"}
 

@@ -101,7 +101,8 @@ def _table_section(
     lines = [
         f"## Table {number}",
         "",
-        f"Computed (`{exp.controller}`{_of(exp)}, {_tabled(computed)}), m:",
+        f"Computed (`{exp.controller}`{_of(exp)}, {_tabled(computed)}; "
+        f"{tables.window_note(exp.settings)}), m:",
         "",
         markdown_table(tables.wide(computed, shown)),
     ]

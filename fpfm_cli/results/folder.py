@@ -51,7 +51,13 @@ KINDS: dict[str, str] = (
 COLUMNS = tuple(KINDS)
 FORMAT_KEY, FORMAT = "fpfm_store_format", 1  # results.parquet's metadata: its columns' version
 HASH = re.compile(r"^[0-9a-f]{12}$")  # settings_hash's 12 hex digits: a store's settings value
-UNHASHED = (("runs",), ("seed",), ("description",), ("paper",), ("controller", "kind"))
+UNHASHED: tuple[tuple[str, ...], ...] = (
+    ("runs",),
+    ("seed",),
+    ("description",),
+    ("paper",),
+    ("controller", "kind"),
+)
 # Settings added after runs were first stored, each at the value that reproduces the runs and
 # statistics stored before it: hashed only when they differ from it, so those runs keep their
 # settings hash. controller.fis.free_space is read only by a dropped rule group (the

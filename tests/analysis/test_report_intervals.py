@@ -51,7 +51,8 @@ def _section(text: str, heading: str) -> str:
 def test_tables_lay_out_the_first_five_runs_and_the_csv_keeps_all(seven: Path):
     text = (seven / "report.md").read_text()
     table1 = _section(text, "## Table 1")
-    assert "Computed (`fis`, runs 1–5), m:" in table1
+    window = "E_t and E_f over the whole run, `metrics.window: whole_run`"
+    assert f"Computed (`fis`, runs 1–5; {window}), m:" in table1
     assert "| Run 5 |" in table1 and "| Run 6 |" not in _section(text, "## Table 2")
     assert (seven / "table1.csv").read_text().count("\n") == 1 + 7 * 3
 

@@ -16,12 +16,14 @@ import pytest
 from conftest import MINIMAL
 
 from fpfm_cli.config import Experiment
+from fpfm_cli.config.fis import INPUT_NAMES, OUTPUT_NAMES
+from fpfm_cli.control.fis import FastFis
 from fpfm_cli.experiment import controllers
 from fpfm_cli.experiment.loading import parse_experiment
 from fpfm_cli.experiment.scene import Scene, build_scene
 from fpfm_cli.interfaces import Command, Observation
 from fpfm_cli.results.summary import summary_record
-from fpfm_cli.results.trace import REQUIRED
+from fpfm_cli.results.trace import REQUIRED, trace_columns
 from fpfm_cli.runs import runner
 from fpfm_cli.runs.engines import Pool
 from fpfm_cli.runtime.errors import FpfmError
@@ -268,6 +270,35 @@ def test_formation_pairs_are_robot_numbers_in_python_and_summary(tmp_path):
     stored = record["geometry"]["formation_pairs"]
     assert [p[:2] for p in stored] == pairs[:, :2].tolist() == [[1, 2], [1, 3], [2, 3]]
     assert [p[2] for p in stored] == pytest.approx([0.5] * 3)  # the triangle's side r_form
+
+
+def test_every_rule_group_dropped_is_the_fixed_baseline_and_one_group_is_not(tmp_path):
+    # nothing tunes: the FIS gives its free-space output, the baseline's gains, at every step,
+    # so the runs are the same bit for bit; with the obstacle rules alone dropped, k_obs is
+    # the free-space value throughout while the full FIS raises it near the post
+    exp = parse_experiment(MINIMAL | {"duration": 20.0}, "mini")
+    every = parse_experiment(
+        MINIMAL | {"duration": 20.0, "controller": {"fis": {"drop": "target+obstacle+neighbour"}}},
+        "mini",
+    )
+    runs = {"every": (every, "fis"), "fixed": (exp, "fixed"), "fis": (exp, "fis"),
+            "no_obstacle": (exp, "fis_no_obstacle")}  # fmt: skip
+    read = {}
+    for name, (e, kind) in runs.items():
+        runner.simulate(runner.RunJob(e, kind, 1, tmp_path / name))
+        (path,) = (tmp_path / name / "runs").glob("*.csv")
+        read[name] = path.read_bytes(), trace_columns(path)
+    assert read["every"][0] == read["fixed"][0]
+    trace = read["no_obstacle"][1]
+    assert (trace["d_obs"] < 0.3).any()  # the post was seen, yet its rules did not tune:
+    seen = np.column_stack([trace[name] for name in INPUT_NAMES])
+    held = seen.copy()
+    held[:, 1] = exp.fis.free_space["d_obs"]
+    gains = np.column_stack([trace[name] for name in OUTPUT_NAMES])
+    np.testing.assert_allclose(gains, FastFis(exp.fis).evaluate(held), atol=1e-9)
+    free = controllers.free_space_gains(exp).k_obs
+    assert trace["k_obs"].max() == pytest.approx(free)
+    assert read["fis"][1]["k_obs"].max() > 2 * free
 
 
 def test_a_lambda_factory_is_refused_for_worker_processes_but_runs_in_one(tmp_path):

@@ -156,6 +156,16 @@ def test_values_take_the_type_of_their_setting():
     assert len({c.settings for c in cells}) == len(cells)  # every cell its own settings
 
 
+def test_rule_groups_are_dropped_by_an_axis():
+    axes = sweep.check_axes(
+        [sweep.parse_vary("controller.fis.drop=none,obstacle,target+neighbour")], VIEW
+    )
+    cells = sweep.build_cells(TWO_POSTS, axes, "two.yaml")
+    assert [c.experiment.fis.drop for c in cells] == ["none", "obstacle", "target+neighbour"]
+    assert cells[0].settings == sweep.settings_hash(parse_experiment(TWO_POSTS, "two.yaml"))
+    assert len({c.settings for c in cells}) == 3
+
+
 def test_cells_set_values_negated_and_create_missing_sections():
     axes = [sweep.parse_vary(f"{GAP}=0.3,0.5"), sweep.parse_vary("lidar.sigma=0,0.02")]
     axes = sweep.check_axes(axes, VIEW)
