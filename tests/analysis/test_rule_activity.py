@@ -187,10 +187,11 @@ def test_paper_universe_sets_do_not_depend_on_r_obs(r_obs: float) -> None:
         "Caution": [0.2, 0.3, 0.4],
         "Safety": [0.3, 0.4, 0.5, 0.5],
     }
-    # everything else is the default FIS; "scaled" is the default itself
-    assert spec.model_copy(update={"inputs": {}}) == default_fis(0.5, 0.3, r_obs).model_copy(
-        update={"inputs": {}}
-    )
+    # everything else is the default FIS (free space at the top of d_obs's universe); "scaled"
+    # is the default itself
+    others = {"inputs": {}, "free_space": None}
+    assert spec.model_copy(update=others) == default_fis(0.5, 0.3, r_obs).model_copy(update=others)
+    assert spec.free_space is not None and spec.free_space["d_obs"] == 0.5
     assert resolve_fis({"d_obs_sets": "scaled"}, 0.5, 0.3, r_obs) == resolve_fis(
         None, 0.5, 0.3, r_obs
     )
