@@ -10,6 +10,7 @@ from fpfm_cli.config.base import Point, PositiveFloat, Strict
 
 FormationError = Literal["nearest", "assigned", "mean", "sum", "max"]
 Pose = Literal["truth", "estimate"]
+Window = Literal["whole_run", "path_end"]
 
 
 class MetricSettings(Strict):
@@ -61,4 +62,22 @@ class MetricSettings(Strict):
         "from: truth, the simulated pose; estimate, the robots' odometry as the paper's robots "
         "measured them (needs odometry:). Stuck time, arrival and contact use the truth either "
         "way",
+    )
+    window: Window = Field(
+        "whole_run",
+        description="the steps E_t and E_f are summarised over (Tables 1-2: min, max, avg, "
+        "accuracy): whole_run, to the end of the run as the paper's robots ran to t_max, or "
+        "path_end, to the step at which the reference reaches the end of its path",
+    )
+    near_region: list[Point] | None = Field(
+        None,
+        min_length=3,
+        description="a polygon [[x1, y1], [x2, y2], ...] within which a robot is near "
+        "obstacles for the rates per metre (reversals_near_per_m, turning_near_per_m); none: "
+        "while d_obs < r_obs, in metres",
+    )
+    near_floor: PositiveFloat = Field(
+        0.1,
+        description="the least distance the rates per metre near obstacles divide by, so that "
+        "a robot stalled near an obstacle is not calm for travelling ~0 m [m]",
     )

@@ -187,10 +187,13 @@ def test_paper_universe_sets_do_not_depend_on_r_obs(r_obs: float) -> None:
         "Caution": [0.2, 0.3, 0.4],
         "Safety": [0.3, 0.4, 0.5, 0.5],
     }
-    # everything else is the "scaled" FIS; "paper_universe" is the default itself
+    # everything else is the "scaled" FIS (free space at the top of each d_obs universe);
+    # "paper_universe" is the default itself
     scaled = resolve_fis({"d_obs_sets": "scaled"}, 0.5, 0.3, r_obs)
-    assert spec.model_copy(update={"inputs": {}}) == scaled.model_copy(update={"inputs": {}})
-    assert spec == resolve_fis(None, 0.5, 0.3, r_obs) == default_fis(0.5, 0.3, r_obs)
+    others = {"inputs": {}, "free_space": None}
+    assert spec.model_copy(update=others) == scaled.model_copy(update=others)
+    assert spec.free_space is not None and spec.free_space["d_obs"] == 0.5
+    assert spec == resolve_fis(None, 0.5, 0.3, r_obs)
     assert scaled.inputs["d_obs"].sets["Safety"].params[1] == pytest.approx(r_obs)
     # Danger is reached where robots pass the narrow passage (d_obs >= 0.21 m): 0.9 at 0.21 m
     x = np.array([[1.0, 0.21, 0.5, 0.5]])
