@@ -73,6 +73,8 @@ MEASURES = {  # per-robot statistics; a run's value is its worst robot's
     "longest_stuck": Measure("longest stuck episode", "s", 1),
     "omega_reversals_per_s": Measure("ω reversals", "1/s", 3),
     "dheading_near_obstacles": Measure("mean |Δθ| per step near obstacles", "rad", 4),
+    "reversals_near_per_m": Measure("ω reversals near obstacles per metre", "1/m", 1),
+    "turning_near_per_m": Measure("heading change near obstacles per metre", "rad/m", 1),
     "avg_E_t": Measure("avg E_t", "m", 4),
     "avg_E_f": Measure("avg E_f", "m", 4),
     "min_clearance": Measure("min clearance", "m", 3, higher_is_better=True),

@@ -66,7 +66,7 @@ CONSOLE_COLUMNS = (
     "success",
     "collision runs",
     "longest stuck [s]",
-    "ω reversals [1/s]",
+    "ω reversals near obstacles [1/m]",
     "min clearance [m]",
 )
 
@@ -88,8 +88,8 @@ def compare_console_table(experiment: str, rows: "pd.DataFrame") -> "Table":
             f"{r['successes']}/{r['robot_runs']}",
             f"{r['collision_runs']}/{r['runs']}",
             f"{_fmt(r['longest_stuck_mean'], 1)} / {_fmt(r['longest_stuck_worst'], 1)}",
-            f"{_fmt(r['omega_reversals_per_s_mean'], 3)} / "
-            f"{_fmt(r['omega_reversals_per_s_worst'], 3)}",
+            f"{_fmt(r['reversals_near_per_m_mean'], 1)} / "
+            f"{_fmt(r['reversals_near_per_m_worst'], 1)}",
             f"{_fmt(r['min_clearance_mean'], 3)} / {_fmt(r['min_clearance_worst'], 3)}",
         )
     return table

@@ -24,6 +24,12 @@ margins:
   dheading_near_obstacles:
     margin: 0.01
     reason: "typical values 0.19-0.24 rad per step: about a twentieth of them"
+  reversals_near_per_m:
+    margin: 3.0
+    reason: "typical values 36-75 /m (5 FIS runs of each paper scenario): under a tenth of them"
+  turning_near_per_m:
+    margin: 3.0
+    reason: "typical values 27-74 rad/m (5 FIS runs of each paper scenario): about a tenth"
   avg_E_t:
     margin: 0.01
     reason: "1 cm; E_t averages 0.1-0.2 m"
@@ -39,7 +45,9 @@ margins:
 claims:  # experiment -> the claim (the FIS lets the robots ...) and its deciding measures
   narrow_passage:
     text: "pass a narrow passage without oscillating"
-    measures: [success, stuck_time, longest_stuck, omega_reversals_per_s]
+    # oscillation near the walls per metre travelled there: Eq. (3)'s chatter in free space
+    # does not count, and a robot stalled at the walls is not calm (docs/statistics.md)
+    measures: [success, stuck_time, longest_stuck, reversals_near_per_m, turning_near_per_m]
   close_obstacles:
     text: "pass between two closely placed obstacles"
     measures: [success, stuck_time, longest_stuck, collision]

@@ -464,7 +464,7 @@ _OVERVIEW_MEASURES = (
     "stall",
     "stuck_time",
     "longest_stuck",
-    "omega_reversals_per_s",
+    "reversals_near_per_m",
     "min_clearance",
     "avg_E_t",
 )

@@ -53,6 +53,7 @@ import numpy as np
 import yaml
 
 from fpfm_cli.config import Experiment
+from fpfm_cli.config.fis import D_OBS_DEFAULT
 from fpfm_cli.experiment.controllers import Kind
 from fpfm_cli.experiment.grid import KIND, Axis, Cell, KeyPath, Target, Value, cell_text
 from fpfm_cli.experiment.limits import MAX_AXIS_VALUES
@@ -185,7 +186,7 @@ def parse_metrics(names: list[str]) -> list[str]:
 # --- settings the YAML leaves to a derivation ---------------------------------------------
 
 
-FIS_CHOICES = {"d_obs_sets": "scaled"}  # keys of controller.fis that choose the derivation
+FIS_CHOICES = {"d_obs_sets": D_OBS_DEFAULT}  # keys of controller.fis that choose the derivation
 # (config.fis.resolve_fis) and their defaults: set in the YAML as written, never written out
 
 

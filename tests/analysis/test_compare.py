@@ -192,6 +192,8 @@ def _robot(**given: float) -> dict:
         "longest_stuck": 1.0,
         "omega_reversals_per_s": 3.0,
         "dheading_near_obstacles": 0.2,
+        "reversals_near_per_m": 50.0,
+        "turning_near_per_m": 40.0,
         "avg_E_t": 0.1,
         "avg_E_f": 0.04,
         "min_clearance": 0.1,

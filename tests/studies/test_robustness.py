@@ -128,9 +128,11 @@ def test_a_tiny_study_end_to_end_and_its_defaults_against_fpfm_compare(cli, writ
     got = got[got["universe"] == 0].reset_index(drop=True)
     for column in ("measure", "n", "outcome", "decides", "verdict"):
         assert list(got[column]) == list(expected[column]), column
+    # compare keeps trace files, whose statistics are of their 12-digit numbers; the study's
+    # runs stay in memory at full precision (results/trace.py): equal to about 1e-12
     for column in ("mean", "ci_low", "ci_high", "p_value"):
         for a, b in zip(got[column], expected[column], strict=True):
-            assert (math.isnan(a) and math.isnan(b)) or a == pytest.approx(b, abs=1e-12), column
+            assert (math.isnan(a) and math.isnan(b)) or a == pytest.approx(b, rel=1e-9), column
     assert "![specification curve](robustness.png)" in (folder / "robustness.md").read_text()
 
 
@@ -197,10 +199,11 @@ def test_the_d_obs_placement_is_a_setting_of_vary():
     raw = copy.deepcopy(MINIMAL)
     base = sweep.parse_experiment(copy.deepcopy(raw), "mini")
     axes = sweep.check_axes(
-        [sweep.parse_vary("controller.fis.d_obs_sets=scaled,paper_universe")],
+        [sweep.parse_vary("controller.fis.d_obs_sets=paper_universe,scaled")],
         sweep.setting_view(base),
     )
-    scaled, paper = sweep.build_cells(raw, axes, "mini")
-    assert scaled.settings == sweep.settings_hash(base)  # the default: the same settings
+    paper, scaled = sweep.build_cells(raw, axes, "mini")
+    assert paper.settings == sweep.settings_hash(base)  # the default: the same settings
     danger = paper.experiment.fis.inputs["d_obs"].sets["Danger"]
     assert danger.params == [0.1, 0.1, 0.2, 0.3]  # docs/reconstruction.md: thirds of 0.1-0.5
+    assert scaled.experiment.fis.inputs["d_obs"].sets["Danger"].params != danger.params
