@@ -17,10 +17,12 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 from rich.console import Console
 
+from fpfm_cli.runtime.errors import markup
 from fpfm_cli.runtime.text import counted
 
 if TYPE_CHECKING:
     from rich.progress import Progress
+    from rich.table import Table
 
     from fpfm_cli.config import Experiment
 
@@ -161,23 +163,71 @@ def _fmt(value: Any, digits: int = 4) -> str:
     return str(value)
 
 
-def print_results(results: list[dict[str, Any]]) -> None:
-    """Each run's statistics per robot, one table row each."""
+def fitted_widths(longest: Sequence[int], shortest: Sequence[int], room: int) -> list[int]:
+    """Column widths within ``room`` characters: each column starts at ``longest`` and the one
+    with the most to spare loses a character until the total fits or every column is at its
+    ``shortest``; if that is still too wide, the columns after the first (the rows' names,
+    never cut) fold their cells onto more lines."""
+    widths = list(longest)
+    for floor in (shortest, [shortest[0], *[1] * (len(widths) - 1)]):
+        while sum(widths) > room:
+            i = max(range(len(widths)), key=lambda k: widths[k] - floor[k])
+            if widths[i] <= floor[i]:
+                break
+            widths[i] -= 1
+    return widths
+
+
+def fitted_table(
+    title: str,
+    headings: Sequence[str],
+    rows: Sequence[Sequence[str]],
+    width: int,
+    caption: str | None = None,
+) -> Table:
+    """A console table ``width`` characters wide whose cells are never cut: a column is as
+    wide as its widest cell's longest line at least, headings wrap between their words (every
+    text is printed literally, not as rich markup)."""
+    from rich.cells import cell_len
     from rich.table import Table
 
-    from fpfm_cli.results.statistics import console_columns
+    table = Table(title=markup(title), caption=None if caption is None else markup(caption))
+    columns = list(zip(*rows, strict=True)) if rows else [() for _ in headings]
+    widest = [max((cell_len(t) for c in col for t in c.splitlines()), default=0) for col in columns]
+    word = [max(map(cell_len, h.split()), default=0) for h in headings]
+    longest = [max(w, cell_len(h)) for w, h in zip(widest, headings, strict=True)]
+    shortest = [max(w, v) for w, v in zip(widest, word, strict=True)]
+    room = width - 3 * len(headings) - 1  # a border and two padding characters per column
+    widths = fitted_widths(longest, shortest, room)
+    narrow = sum(widths) > room  # a console too narrow: the rows' names stay whole
+    for i, (heading, w) in enumerate(zip(headings, widths, strict=True)):
+        if i == 0 and narrow:
+            table.add_column(markup(heading), justify="right", min_width=w, no_wrap=True)
+        else:
+            table.add_column(markup(heading), justify="right", width=w, overflow="fold")
+    for cells in rows:
+        table.add_row(*map(markup, cells))
+    return table
+
+
+def print_results(results: list[dict[str, Any]]) -> None:
+    """Each run's statistics per robot, one table row each; the abbreviated headings
+    explained below it."""
+    from fpfm_cli.results.statistics import by_name, console_columns
 
     columns = console_columns()
     kinds = ", ".join(sorted({r["controller"] for r in results}))
-    table = Table(
-        title=f"{kinds}: per run × robot (metres, seconds; contact: steps"
-        " in which the body touched an obstacle or another robot)"
+    rows = [
+        [str(r["run"]), f"R{rob['robot']}"]
+        + [_fmt(rob.get(key), digits) for _, key, digits in columns]
+        for r in results
+        for rob in r["robots"]
+    ]
+    statistics = by_name()
+    legend = "; ".join(
+        f"{h} [{s.unit}]" if h == s.label else f"{h}: {s.heading}"
+        for h, s in ((h, statistics[key]) for h, key, _ in columns)
     )
-    for name in ("run", "robot", *(c[0] for c in columns)):
-        table.add_column(name, justify="right", no_wrap=True)
-    for r in results:
-        for rob in r["robots"]:
-            cells = [str(r["run"]), f"R{rob['robot']}"]
-            cells += [_fmt(rob.get(key), digits) for _, key, digits in columns]
-            table.add_row(*cells)
-    console.print(table)
+    title = f"{kinds}: per run × robot"
+    headings = ("run", "robot", *(c[0] for c in columns))
+    console.print(fitted_table(title, headings, rows, console.width, legend), soft_wrap=False)

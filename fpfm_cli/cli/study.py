@@ -22,6 +22,7 @@ from fpfm_cli.cli.common import (
     Shown,
     console,
     err_console,
+    fitted_table,
     note,
 )
 from fpfm_cli.experiment.limits import check_counts
@@ -71,28 +72,27 @@ CONSOLE_COLUMNS = (
 )
 
 
-def compare_console_table(experiment: str, rows: "pd.DataFrame") -> "Table":
-    """``fpfm compare``'s console table of :func:`~fpfm_cli.analysis.compare.compare_table`'s
-    rows: each controller's label whole (never cut), the numbers wrapped to fit."""
-    from rich.cells import cell_len
-    from rich.table import Table
+MEAN_WORST = (("longest_stuck", 1), ("omega_reversals_per_s", 3), ("min_clearance", 3))
 
-    table = Table(title=markup(f"{experiment}: mean over runs / worst run (a run's worst robot)"))
-    longest = max((cell_len(label) for label in rows["label"]), default=0)
-    table.add_column("controller", justify="right", no_wrap=True, min_width=longest)
-    for col in CONSOLE_COLUMNS:
-        table.add_column(markup(col), justify="right", overflow="fold")
-    for _, r in rows.iterrows():
-        table.add_row(
-            markup(r["label"]),
+
+def compare_console_table(experiment: str, rows: "pd.DataFrame", width: int) -> "Table":
+    """``fpfm compare``'s console table of :func:`~fpfm_cli.analysis.compare.compare_table`'s
+    rows, ``width`` characters wide: each label and number whole (the headings wrap; a
+    mean above its worst run)."""
+    cells = [
+        [
+            r["label"],
             f"{r['successes']}/{r['robot_runs']}",
             f"{r['collision_runs']}/{r['runs']}",
-            f"{_fmt(r['longest_stuck_mean'], 1)} / {_fmt(r['longest_stuck_worst'], 1)}",
-            f"{_fmt(r['omega_reversals_per_s_mean'], 3)} / "
-            f"{_fmt(r['omega_reversals_per_s_worst'], 3)}",
-            f"{_fmt(r['min_clearance_mean'], 3)} / {_fmt(r['min_clearance_worst'], 3)}",
-        )
-    return table
+            *(
+                f"{_fmt(r[f'{key}_mean'], digits)} /\n{_fmt(r[f'{key}_worst'], digits)}"
+                for key, digits in MEAN_WORST
+            ),
+        ]
+        for _, r in rows.iterrows()
+    ]
+    title = f"{experiment}: mean over runs / worst run (a run's worst robot)"
+    return fitted_table(title, ("controller", *CONSOLE_COLUMNS), cells, width)
 
 
 def compare(
@@ -132,7 +132,7 @@ def compare(
         with chosen(jobs, note=note) as engine:
             done = compare_study(file, kinds, runs, seed, gains, out, engine, Shown(header))
     rows, name = done.table, done.plan.experiment.name
-    console.print(compare_console_table(name, rows))
+    console.print(compare_console_table(name, rows, console.width), soft_wrap=False)
     for _, r in rows[rows["gains"] != ""].iterrows():
         console.print(f"{markup(r['label'])}: {markup(r['gains'])}")
     for line in console_verdicts(done.frame, name):
@@ -141,6 +141,31 @@ def compare(
         f"traces: {markup(done.folder / 'runs')}   "
         f"wrote: {markup(', '.join(map(str, done.written)))}"
     )
+
+
+def sweep_console_table(experiment: str, table: "pd.DataFrame", metric: str, width: int) -> "Table":
+    """``fpfm sweep``'s console table of sweep.csv's rows (``table``), ``width`` characters
+    wide: per controller the cells held, the mean success and the mean of ``metric``."""
+    from fpfm_cli.report import sweep_report
+
+    first = sweep_report.by_name()[metric]
+    success = sweep_report.of_measure(table, "success")
+    chosen_rows = sweep_report.of_measure(table, metric)
+    cells = []
+    for kind in dict.fromkeys(success["controller"]):
+        rows = success[success["controller"] == kind]
+        mean = chosen_rows.loc[chosen_rows["controller"] == kind, "mean"].mean()
+        cells.append(
+            [
+                rows["label"].iloc[0],
+                f"{int(rows['holds'].sum())}/{len(rows)}",
+                f"{100 * rows['mean'].mean():.1f}",
+                _fmt(mean, first.decimals),
+            ]
+        )
+    headings = ("controller", "cells held", "mean success [%]", f"mean {first.heading}")
+    title = f"{experiment}: where the claim holds (all robot-runs arrive, no stall)"
+    return fitted_table(title, headings, cells, width)
 
 
 def sweep(
@@ -175,8 +200,6 @@ def sweep(
 ) -> None:
     """Run the grid of --vary values × seeds × controllers; write sweep_runs.csv, sweep.csv,
     sweep.md and heat maps."""
-    from rich.table import Table
-
     from fpfm_cli.report import sweep_report
     from fpfm_cli.runs.engines import chosen
     from fpfm_cli.studies import sweep as grid
@@ -215,22 +238,8 @@ def sweep(
             f"warning: {markup(done.folder.parent / 'report.md')} predates this sweep (not "
             f"rebuilt: {markup(done.report_warning)}); run fpfm report once that is fixed"
         )
-    base, metrics, table = done.plan.base, done.plan.metrics, done.table
-    summary = Table(title=f"{base.name}: where the claim holds (all robot-runs arrive, no stall)")
-    first = sweep_report.by_name()[metrics[0]]
-    for col in ("controller", "cells held", "mean success [%]", f"mean {first.heading}"):
-        summary.add_column(col, justify="right")
-    success = sweep_report.of_measure(table, "success")
-    chosen_rows = sweep_report.of_measure(table, metrics[0])
-    for kind in dict.fromkeys(success["controller"]):
-        rows = success[success["controller"] == kind]
-        summary.add_row(
-            rows["label"].iloc[0],
-            f"{int(rows['holds'].sum())}/{len(rows)}",
-            f"{100 * rows['mean'].mean():.1f}",
-            _fmt(chosen_rows.loc[chosen_rows["controller"] == kind, "mean"].mean(), first.decimals),
-        )
-    console.print(summary)
+    name, metric = done.plan.base.name, done.plan.metrics[0]
+    console.print(sweep_console_table(name, done.table, metric, console.width), soft_wrap=False)
     ran = (
         f"{sweep_report.counted(done.ran, 'run')} in {done.seconds:.1f} s"
         if done.ran

@@ -94,7 +94,7 @@ def test_the_compare_console_table_never_cuts_a_label(width):
     labels = ["FIS", "go-to-target [v2] with a long name"]
     rows = pd.DataFrame([row | {"label": label} for label in labels])  # fmt: skip
     console = Console(width=width, record=True)
-    console.print(compare_console_table("mini", rows))
+    console.print(compare_console_table("mini", rows, width))
     text = console.export_text()
     cells = [line.split("│")[1].strip() for line in text.splitlines() if "│" in line]
     assert set(labels) <= set(cells), text
