@@ -238,8 +238,10 @@ def sweep(
             f"warning: {markup(done.folder.parent / 'report.md')} predates this sweep (not "
             f"rebuilt: {markup(done.report_warning)}); run fpfm report once that is fixed"
         )
-    name, metric = done.plan.base.name, done.plan.metrics[0]
-    console.print(sweep_console_table(name, done.table, metric, console.width), soft_wrap=False)
+    table = sweep_console_table(
+        done.plan.base.name, done.table, done.plan.metrics[0], console.width
+    )
+    console.print(table, soft_wrap=False)
     ran = (
         f"{sweep_report.counted(done.ran, 'run')} in {done.seconds:.1f} s"
         if done.ran
