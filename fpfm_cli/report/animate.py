@@ -19,12 +19,13 @@ from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, BinaryIO
+from typing import TYPE_CHECKING, Any, BinaryIO, cast
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Polygon
 
 from fpfm_cli.runtime.errors import FpfmError
@@ -42,6 +43,7 @@ BEAM_EVERY = 4  # draw every k-th beam
 TRAIL_SECONDS = 15.0
 MAX_CONTACTS = 200  # contact marks kept (the most recent)
 DPI = 100
+PLOT_WIDTH = 0.76  # of the frame's width for the panels; the legend to their right
 FORMATS = (".gif", ".mp4")
 
 
@@ -293,8 +295,79 @@ def _layout(geometry: dict[str, Any], panels: int, width: int) -> tuple[int, int
     aspect = (y1 - y0) / (x1 - x0)
     columns = panels if aspect > 0.8 else 1  # wide worlds stack, tall ones sit side by side
     rows = math.ceil(panels / columns)
-    height = width / columns * aspect * rows + 30 * rows
+    height = width * PLOT_WIDTH / columns * aspect * rows + 50 * rows  # + title and x label
     return width - width % 2, int(height) - int(height) % 2, columns
+
+
+def _robots(first: int, n: int) -> str:
+    """The robots drawn in colour ``first``: "R1", or "R1, R7, …" beyond the palette."""
+    names = [f"R{i + 1}" for i in range(first, n, len(COLORS))]
+    return ", ".join(names[:2]) + (", …" if len(names) > 2 else "")
+
+
+def legend_handles(n: int, opts: Options) -> list[Any]:
+    """What a frame draws, once each: every robot by its colour, its heading, target, trail and
+    contacts, the beams and the force terms of Eq. (4) when drawn."""
+    handles: list[Any] = [  # robots that share a colour share an entry
+        Line2D([], [], ls="", marker="o", ms=6, color=COLORS[i], label=_robots(i, n))
+        for i in range(min(n, len(COLORS)))
+    ]
+    handles += [
+        Line2D([], [], color="#000000", lw=1.2, label="heading"),
+        Line2D([], [], ls="", marker="+", ms=7, color="#444444", label="target"),
+        Line2D([], [], ls="--", lw=0.8, color="#666666", label="reference path"),
+        Line2D([], [], ls="", marker="x", ms=6, color="#ff0000", label="contact"),
+    ]
+    if opts.beams:
+        handles.append(Line2D([], [], lw=0.8, color="#ff9900", label="LiDAR beams"))
+    if opts.forces:
+        names = ("$k_{tar} f^T$", "$k_{obs} \\sum f^O$", "$k_{form} \\sum f^F$")
+        handles += [
+            Line2D([], [], lw=1.5, color=c, label=name)
+            for c, name in zip(FORCE_COLORS, names, strict=True)
+        ]
+    return handles
+
+
+def frame_figure(
+    titles: list[str],
+    geometry: dict[str, Any],
+    n: int,
+    opts: Options,
+    size: tuple[int, int],
+    columns: int,
+) -> tuple[Figure, list[_View]]:
+    """The figure of one panel per title with its static parts: axes in metres and one
+    legend for all the panels, beside the last panel of the first row."""
+    width, height = size
+    fig = Figure(figsize=(width / DPI, height / DPI), dpi=DPI)
+    FigureCanvasAgg(fig)
+    rows = math.ceil(len(titles) / columns)
+    axes = [fig.add_subplot(rows, columns, k + 1) for k in range(len(titles))]
+    fig.subplots_adjust(  # room for the x label below and the title above, in pixels
+        left=0.08,
+        right=0.08 + PLOT_WIDTH,
+        bottom=36 / height,
+        top=1 - 20 / height,
+        hspace=0.5,
+        wspace=0.2,
+    )
+    trail = max(2, round(TRAIL_SECONDS / float(geometry["dt"])))
+    views = [
+        _View(ax, geometry, n, title, opts, trail) for ax, title in zip(axes, titles, strict=True)
+    ]
+    for ax in axes:
+        ax.set_xlabel("x [m]", fontsize=7, labelpad=1)
+        ax.set_ylabel("y [m]", fontsize=7, labelpad=1)
+    axes[min(columns, len(axes)) - 1].legend(
+        handles=legend_handles(n, opts),
+        loc="upper left",
+        bbox_to_anchor=(1.01, 1.0),
+        fontsize=6,
+        frameon=False,
+        borderaxespad=0.0,
+    )
+    return fig, views
 
 
 def frames(
@@ -305,22 +378,12 @@ def frames(
     columns: int,
 ) -> Iterator[np.ndarray]:
     """RGB frames (H, W, 3) of the panels, every ``opts.every``-th step, drawn one at a time."""
-    width, height = size
-    fig = Figure(figsize=(width / DPI, height / DPI), dpi=DPI)
-    canvas = FigureCanvasAgg(fig)
-    rows = math.ceil(len(panels) / columns)
-    axes = [fig.add_subplot(rows, columns, k + 1) for k in range(len(panels))]
-    fig.subplots_adjust(
-        left=0.05, right=0.99, bottom=0.08 / rows, top=1 - 0.12 / rows, hspace=0.35, wspace=0.15
-    )
     views: list[_View] = []
-    trail = max(2, round(TRAIL_SECONDS / float(geometry["dt"])))
     for k, group in enumerate(zip(*(p.steps for p in panels), strict=False)):
         if not views:
-            views = [
-                _View(ax, geometry, len(group[0].pose), p.title, opts, trail)
-                for ax, p in zip(axes, panels, strict=True)
-            ]
+            titles = [p.title for p in panels]
+            fig, views = frame_figure(titles, geometry, len(group[0].pose), opts, size, columns)
+            canvas = cast(FigureCanvasAgg, fig.canvas)  # frame_figure's
             canvas.draw()  # everything static, once
             background = canvas.copy_from_bbox(fig.bbox)
         for view, step in zip(views, group, strict=True):

@@ -29,9 +29,9 @@ _OBSTACLE: dict[str, Any] = {"facecolor": "0.6", "edgecolor": "0.25", "linewidth
 _CONTACT: dict[str, Any] = {"marker": "x", "color": "red", "s": 18, "lw": 1.0, "zorder": 6}
 _CONTACT_KEY: dict[str, Any] = {"marker": "x", "color": "red", "markersize": 5}
 _GAINS = {
-    "k_tar": r"$k_{tar}$ (target)",
-    "k_obs": r"$k_{obs}$ (obstacle)",
-    "k_form": r"$k_{form}$ (formation)",
+    "k_tar": r"$k_{tar}$ (target) [–]",
+    "k_obs": r"$k_{obs}$ (obstacle) [–]",
+    "k_form": r"$k_{form}$ (formation) [–]",
 }
 
 
@@ -250,7 +250,7 @@ def plot_membership(spec: FisSpec, title: str) -> Figure:
     FigureCanvasAgg(fig)
     axes = fig.subplots(2, 4)
     panels = [(n, spec.inputs[n], "m") for n in INPUT_NAMES]
-    panels += [(n, spec.outputs[n], "gain") for n in OUTPUT_NAMES]
+    panels += [(n, spec.outputs[n], "–") for n in OUTPUT_NAMES]  # gains: dimensionless
     for ax, (name, var, unit) in zip(axes.flat, panels, strict=False):
         x = var.grid(spec.resolution)
         for set_name, mf in var.sets.items():
@@ -258,7 +258,7 @@ def plot_membership(spec: FisSpec, title: str) -> Figure:
         ax.set_xlim(*var.universe)
         ax.set_ylim(0, 1.05)
         ax.set_xlabel(f"{name} [{unit}]")
-        ax.set_ylabel("membership")
+        ax.set_ylabel("membership [–]")
         ax.legend(fontsize="small")
     axes.flat[-1].set_axis_off()
     fig.suptitle(title)

@@ -34,12 +34,14 @@ from matplotlib.figure import Figure
 from fpfm_cli.analysis import compare, stats
 from fpfm_cli.config import Experiment
 from fpfm_cli.experiment.grid import KIND, Axis, Cell, Value, cell_text, kind_axis
+from fpfm_cli.experiment.schema_doc import lookup
 from fpfm_cli.report.markdown import frame_label, markdown_table
 from fpfm_cli.results.statistics import by_name, run_statistics, swept
 from fpfm_cli.runtime.files import atomic_savefig, atomic_write, atomic_write_text
 from fpfm_cli.runtime.text import counted, number
 
 MAX_PANELS = 24  # heat maps in one figure; more is unreadable (sweep.md's tables instead)
+ANY = "every value\n(identical)"  # the one tick of an axis a controller ignores
 ANNOTATE_UP_TO = 12  # values written into heat-map cells up to this many rows and columns
 
 
@@ -334,20 +336,52 @@ def sweep_markdown(
 # --- figures ---------------------------------------------------------------------------------
 
 
+def axis_heading(axis: Axis) -> str:
+    """An axis's label with the unit of the key it sets (``gap [m]``); ``[–]`` for a number
+    without one (a gain), none for names (``formation.shape``)."""
+    if not all(isinstance(v, float) for v in axis.values):
+        return axis.label
+    path = axis.targets[0].text
+    keys = lookup(path)
+    unit = keys[0].units if keys else ""
+    if not unit and ".fis.inputs." in f".{path}":  # a FIS input's breakpoints: a distance
+        unit = "m"
+    return f"{axis.label} [{unit or '–'}]"
+
+
+def ignored_axes(summary: pd.DataFrame, axes: list[Axis]) -> dict[str, set[str]]:
+    """Per controller, the axes along which every statistic of its cells is the same: it
+    does not read what they set (a FIS-only axis for the fixed gains), so its cells there
+    are one cell drawn once, not repeated."""
+    out: dict[str, set[str]] = {}
+    for controller, rows in summary.groupby("controller", sort=False):
+        out[str(controller)] = set()
+        for axis in axes:
+            if len(axis.values) < 2 or any(t.path == KIND for t in axis.targets):
+                continue
+            others = [a.label for a in axes if a is not axis] + ["measure"]
+            spread = rows.groupby(others, sort=False, dropna=False)["mean"].nunique(dropna=False)
+            if (spread <= 1).all():
+                out[str(controller)].add(axis.label)
+    return out
+
+
 def _heat_panel(
     ax: Axes,
-    grid: np.ndarray,
+    grid: pd.DataFrame,
     axes: list[Axis],
     limits: tuple[float, float],
     cmap: str,
     digits: int,
 ) -> Any:
-    """One heat map: columns the first axis, rows the second; values written in small grids."""
+    """One heat map: columns the first axis, rows the second, ``grid``'s index and columns
+    their values (:data:`ANY` for an axis the controller ignores); values written in small grids."""
+    values = grid.to_numpy(dtype=float)
     image = ax.imshow(
-        grid, origin="lower", cmap=cmap, vmin=limits[0], vmax=limits[1], aspect="auto"
+        values, origin="lower", cmap=cmap, vmin=limits[0], vmax=limits[1], aspect="auto"
     )
-    if max(grid.shape) <= ANNOTATE_UP_TO:
-        for (i, j), value in np.ndenumerate(grid):
+    if max(values.shape) <= ANNOTATE_UP_TO:
+        for (i, j), value in np.ndenumerate(values):
             if math.isnan(value):
                 continue
             r, g, b, _ = image.cmap(image.norm(value))
@@ -360,9 +394,9 @@ def _heat_panel(
                 fontsize="small",
                 color="black" if 0.299 * r + 0.587 * g + 0.114 * b > 0.5 else "white",
             )
-    ax.set_xticks(range(len(axes[0].values)), [number(v) for v in axes[0].values])
-    ax.set_yticks(range(len(axes[1].values)), [number(v) for v in axes[1].values])
-    ax.set(xlabel=axes[0].label, ylabel=axes[1].label)
+    ax.set_xticks(range(len(grid.columns)), [number(v) for v in grid.columns])
+    ax.set_yticks(range(len(grid.index)), [number(v) for v in grid.index])
+    ax.set(xlabel=axis_heading(axes[0]), ylabel=axis_heading(axes[1]))
     return image
 
 
@@ -374,46 +408,70 @@ def _limits(values: pd.Series) -> tuple[float, float]:
     return (low, high) if high > low else (low - 0.5, high + 0.5)
 
 
-def plot_metric(summary: pd.DataFrame, axes: list[Axis], name: str) -> Figure | None:
+def _collapsed(grid: pd.DataFrame, axes: list[Axis], ignored: set[str]) -> pd.DataFrame:
+    """``grid`` with an ignored first or second axis as one column or row, :data:`ANY`."""
+    if axes[0].label in ignored:
+        grid = grid.iloc[:, :1].set_axis([ANY], axis=1)
+    if axes[1].label in ignored:
+        grid = grid.iloc[:1].set_axis([ANY], axis=0)
+    return grid
+
+
+def plot_metric(
+    summary: pd.DataFrame, axes: list[Axis], name: str, experiment: str = ""
+) -> Figure | None:
     """The mean of statistic ``name`` per cell: a heat map per panel (one axis: a line per
-    controller with its 95 % interval); None beyond :data:`MAX_PANELS` panels."""
+    controller with its 95 % interval), titled by ``experiment``, the statistic and the runs
+    per cell; None beyond :data:`MAX_PANELS` panels."""
     stat = by_name()[name]
     table = of_measure(summary, name)
     groups = panels(table, axes)
     if len(groups) > MAX_PANELS:
         return None
+    runs = sorted(set(table["runs"])) if "runs" in table else []
+    per_cell = "" if not runs else f"{'/'.join(map(str, runs))} runs per cell"
+    if len(runs) == 1:
+        per_cell = f"{counted(runs[0], 'run')} per cell"
+    what = stat.label
+    if name == "success":  # what a robot needs for it
+        what += " (" + stat.description.replace("`", "").replace(", through", ",") + ")"
+    title = ", ".join(t for t in (f"{experiment}: {what}" if experiment else what, per_cell) if t)
     if len(axes) == 1:
         fig = Figure(figsize=(7.0, 4.0), layout="constrained")
         ax = fig.subplots()
         x = np.arange(len(axes[0].values))
-        for title, rows in groups:
+        for label, rows in groups:
             rows = rows.set_index(axes[0].label).reindex(list(axes[0].values))
             mean = rows["mean"].to_numpy(dtype=float)
             err = np.abs(rows[["ci_low", "ci_high"]].to_numpy(dtype=float).T - mean)
-            ax.errorbar(x, mean, yerr=np.nan_to_num(err), fmt="o-", capsize=3, label=title)
+            ax.errorbar(x, mean, yerr=np.nan_to_num(err), fmt="o-", capsize=3, label=label)
         ax.set_xticks(x, [number(v) for v in axes[0].values])
-        ax.set(xlabel=axes[0].label, ylabel=stat.heading)
+        ax.set(xlabel=axis_heading(axes[0]), ylabel=stat.heading)
+        ax.set_title(title, fontsize="medium", wrap=True)
         ax.grid(alpha=0.3)
-        if any(title for title, _ in groups):
+        if any(label for label, _ in groups):
             ax.legend(frameon=False)
         return fig
     columns = min(len(groups), 4)
     if not kind_axis(axes) and len(axes) > 2:
         columns = min(table["controller"].nunique(), 4)
     rows_n = math.ceil(len(groups) / columns)
-    fig = Figure(figsize=(1.5 + 5.0 * columns, 0.5 + 4.0 * rows_n), layout="constrained")
+    fig = Figure(figsize=(1.5 + 5.0 * columns, 1.0 + 4.0 * rows_n), layout="constrained")
     grid_axes = fig.subplots(rows_n, columns, squeeze=False).ravel()
     limits = _limits(table["mean"])
     cmap = "RdYlGn" if stat.higher_is_better else "RdYlGn_r"
+    ignored = ignored_axes(summary, axes)
     image = None
-    for ax, (title, rows) in zip(grid_axes, groups, strict=False):
-        grid = _grid(rows, axes, "mean").to_numpy(dtype=float)
+    for ax, (label, rows) in zip(grid_axes, groups, strict=False):
+        same = set() if kind_axis(axes) else ignored.get(str(rows["controller"].iloc[0]), set())
+        grid = _collapsed(_grid(rows, axes, "mean"), axes, same)
         image = _heat_panel(ax, grid, axes, limits, cmap, stat.decimals)
-        ax.set_title(title)
+        ax.set_title(label)
     for ax in grid_axes[len(groups) :]:
         ax.set_visible(False)
     assert image is not None  # at least one panel
     fig.colorbar(image, ax=list(grid_axes[: len(groups)]), label=f"{stat.heading}, mean over runs")
+    fig.suptitle(title, wrap=True)
     return fig
 
 
@@ -437,7 +495,7 @@ def write_sweep(
     ]
     drawn = set()
     for name in metrics:
-        fig = plot_metric(summary, axes, name)
+        fig = plot_metric(summary, axes, name, exp.name)
         if fig is not None:
             written.append(atomic_savefig(fig, out / f"sweep_{name}.png", dpi=130))
             drawn.add(name)

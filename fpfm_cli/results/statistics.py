@@ -143,7 +143,7 @@ STATISTICS: tuple[Statistic, ...] = (
               "fraction of robots", 2, "boolean",
               "the path crosses every `metrics.gates` segment; null without gates", True,
               sweep_at=17),
-    Statistic("success", metrics.success, "mean", "arrived", "fraction of robots", 2, "boolean",
+    Statistic("success", metrics.success, "mean", "success", "fraction of robots", 2, "boolean",
               "arrived within `success_tolerance` in time, no contact, through every gate",
               True, nullable=False, required=True, sweep_at=0),
     Statistic("arrival_time", metrics.arrival_time, "last_arrival",

@@ -113,8 +113,9 @@ def test_contacts_are_marked_red(results):
         return next(animate.frames([animate.Panel("x", [step])], geometry, opts, size[:2],
                                    size[2]))  # fmt: skip
 
-    assert _red_pixels(draw([False, False, False])) == 0
-    assert _red_pixels(draw([False, True, False])) > 20
+    legend = _red_pixels(draw([False, False, False]))  # the legend's contact ×
+    assert legend < 40
+    assert _red_pixels(draw([False, True, False])) > legend + 20
 
 
 def test_beams_forces_and_a_second_controller(results, cli, tmp_path):
