@@ -338,40 +338,98 @@ def parse_experiment(
         controller = dict(controller)
         fis_override = controller.pop("fis")
         data["controller"] = controller
+    lines: list[str] = []  # every problem of the file, reported together
     try:
         exp = Experiment.model_validate(data)
     except ValidationError as exc:
-        raise FpfmError(validation_lines(source, exc, marks=marks)) from None
+        lines = validation_lines(source, exc, marks=marks)
+        repaired = _without_problems(data, exc)
+        if repaired is None:
+            raise FpfmError(lines) from None
+        exp = repaired
     if fis_override is not None and not isinstance(fis_override, dict):
         text = f"controller.fis: expected a mapping, found {type(fis_override).__name__}"
-        raise FpfmError(located(source, text, marks))
+        lines.append(located(source, text, marks))
+        fis_override = None
     named = exp.controller.kind
     imported = trusted or not controllers.SPEC.match(named) or named in kinds
+    entries, known = [], True
     try:
         entries = [controllers.resolve(named, "controller.kind")] if imported else []
     except FpfmError as exc:
-        raise FpfmError([located(source, line, marks) for line in exc.lines]) from None
+        lines += [located(source, line, marks) for line in exc.lines]
+        known = False
     models = _settings_models([*entries, *map(controllers.resolve, kinds)])
-    _check_settings(exp, models, source, marks, unknown=imported)
+    try:
+        _check_settings(exp, models, source, marks, unknown=imported)
+    except FpfmError as exc:
+        lines += exc.lines
+        known = False
+    if not known:  # the controller's settings cannot be resolved: the other sections' true/false
+        plain = {k: v for k, v in data.items() if k != "controller"}
+        found = _bool_problems(plain, exp.model_dump(mode="json", by_alias=True))
+        raise FpfmError([*lines, *(located(source, p, marks) for p in found)])
     given = {k: v for k, v in _controller_settings(exp, models).items() if k != "fis"}
     exp.controller = ControllerSpec(**given)  # defaults filled: one experiment, one value
     try:
         c = controllers.pfm(exp)
         fis = resolve_fis(fis_override, exp.formation.r_form, c.r_tar, c.r_obs)
     except ValidationError as exc:
-        raise FpfmError(validation_lines(source, exc, ("controller", "fis"), marks)) from None
+        lines += validation_lines(source, exc, ("controller", "fis"), marks)
+        raise FpfmError(lines) from None
     exp._fis, exp._fis_override = fis, fis_override
     exp._in_force = tuple(kinds)
     resolved = resolved_dict(exp)
     resolved["controller"] |= _controller_settings(exp, models)  # every key the file gives
-    problems = _bool_problems(data, resolved)
-    if problems:
-        raise FpfmError([located(source, p, marks) for p in problems])
+    lines += [located(source, p, marks) for p in _bool_problems(data, resolved)]
+    if lines:
+        raise FpfmError(lines)
     _bound(exp, source)
     problems = check_scene(exp)
     if problems:
         raise FpfmError([located(source, p, marks) for p in problems])
     return exp
+
+
+def _without_problems(data: dict[str, Any], exc: ValidationError) -> Experiment | None:
+    """The experiment of ``data`` without what ``exc`` refused (each refused key dropped, a
+    refused list item dropped whole), to find the file's further problems; None if what is
+    left is still refused (a required key missing)."""
+    import copy
+
+    left = copy.deepcopy(data)
+    for error in exc.errors():
+        loc = list(error["loc"])
+        if any(isinstance(part, int) for part in loc):  # the list item the problem is in
+            loc = loc[: max(i for i, part in enumerate(loc) if isinstance(part, int)) + 1]
+        node: Any = left
+        for part in loc[:-1]:
+            inside = isinstance(node, dict) and part in node
+            inside = inside or (
+                isinstance(node, list) and isinstance(part, int) and part < len(node)
+            )
+            node = node[part] if inside else node  # a union's tag in the path: skipped
+        last = loc[-1] if loc else None
+        if isinstance(node, dict) and last in node:
+            del node[last]
+        elif isinstance(node, list) and isinstance(last, int) and last < len(node):
+            node[last] = None  # dropped below, once every index is resolved
+    _drop_none_items(left)
+    try:
+        return Experiment.model_validate(left)
+    except ValidationError:
+        return None
+
+
+def _drop_none_items(node: Any) -> None:
+    """Remove the list items :func:`_without_problems` marked, in place."""
+    if isinstance(node, dict):
+        for value in node.values():
+            _drop_none_items(value)
+    elif isinstance(node, list):
+        node[:] = [item for item in node if item is not None]
+        for item in node:
+            _drop_none_items(item)
 
 
 def _settings_models(entries: list[controllers.ControllerEntry]) -> list[type[BaseModel]]:
@@ -425,7 +483,7 @@ def _bool_problems(raw: Any, resolved: Any, where: str = "") -> list[str]:
     """Where the YAML gives true/false for what the schema read as a number."""
     if isinstance(raw, bool):
         if isinstance(resolved, int | float) and not isinstance(resolved, bool):
-            return [problem(where, "", "a number", raw).removeprefix(": ")]
+            return [f"{where}: expected a number, found {str(raw).lower()}"]  # YAML's spelling
         return []
     pairs: list[tuple[str, Any, Any]] = []
     if isinstance(raw, dict) and isinstance(resolved, dict):

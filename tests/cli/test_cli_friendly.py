@@ -303,3 +303,26 @@ def test_settings_read_as_written(value, text) -> None:
     from fpfm_cli.runtime.text import number
 
     assert number(value) == text
+
+
+FIVE_PROBLEMS = """\
+name: mini
+duration: 5.0
+robots: 3
+lidar: {sigma: true}
+controller: {kind: fiss, r_obs: -1}
+world: {obstacles: [{type: circle, center: [1.5, 0.0], radius: -0.1}]}
+reference: {path: {type: line, start: [0, 0], end: [2, 0]}, speed: 0.1, foo: 1}
+"""
+
+
+def test_validate_reports_every_problem_of_a_file_in_yamls_spelling(cli, write_yaml) -> None:
+    result = cli("validate", write_yaml(FIVE_PROBLEMS))
+    assert result.exit_code == 2
+    lines = result.stderr.splitlines()
+    assert len(lines) == 5, lines
+    fields = ["world.obstacles[0].radius", "reference.foo", "controller.kind",
+              "controller.r_obs", "lidar.sigma"]  # fmt: skip
+    assert all(any(f": {field}: " in line for line in lines) for field in fields), lines
+    assert any("lidar.sigma: expected a number, found true (line 4" in line for line in lines)
+    assert "True" not in result.stderr

@@ -48,7 +48,7 @@ BAD_FILES = [  # (YAML text or mapping, what the one line must say)
     ("name: x\nname: y\n", "duplicate key 'name'"),
     (yaml.safe_dump(MINIMAL) + "duration: 7.0\n", "duplicate key 'duration'"),
     ("a: &a [*a]\n", "recursive alias"),
-    (_with(dt=True), "dt: expected a number, found True"),
+    (_with(dt=True), "dt: expected a number, found true"),
     (_with(lidar__sigma=True), "lidar.sigma: expected a number"),
     (_with(dt=1.0e-320), "duration / dt: expected a finite number of steps"),
     (_with(duration=1.0e308), "duration / dt: expected a finite number of steps"),
