@@ -215,7 +215,7 @@ def validate(
     """Check experiment files; print one OK line each, or one line per problem (exit 2)."""
     import yaml
 
-    from fpfm_cli.experiment.loading import resolved_dict
+    from fpfm_cli.experiment.loading import expanded, resolved_dict
 
     failed: list[str] = []
     for file in files:
@@ -225,13 +225,14 @@ def validate(
             failed += exc.lines
             continue
         if resolved:
-            data = resolved_dict(exp)
+            derived = resolved_dict(exp)["controller"].get("fis", {}) is None
+            data = expanded(exp)  # the derived FIS and gains written out
             text = json.dumps(data, indent=2) if as_json else yaml.safe_dump(data, sort_keys=False)
-            derived = "fis" in data["controller"] and data["controller"]["fis"] is None
             if not as_json and derived:  # a potential-field controller in force
                 text = (
-                    f"# controller.fis: derived from formation.r_form, controller.r_tar and"
-                    f" controller.r_obs (fpfm fis show {file} prints it)\n"
+                    "# controller.fis: derived from formation.r_form, controller.r_tar and "
+                    "controller.r_obs;\n# controller.gains: the FIS's output in free space "
+                    "(both written out as in force)\n"
                 ) + text
             typer.echo(text)
         else:

@@ -137,27 +137,22 @@ def test_validate_errors_exit_2_without_traceback(cli, write_yaml):
     assert result.output.count("error:") == 1
 
 
-def test_resolved_round_trips(cli, write_yaml, tmp_path):
+def test_resolved_writes_out_the_derived_fis_and_gains_and_round_trips(cli, write_yaml):
+    from fpfm_cli.config.fis import spec_to_dict
+    from fpfm_cli.experiment.controllers import fixed_gains
+
     result = cli("validate", write_yaml(MINIMAL), "--resolved")
     assert result.exit_code == 0, result.output
     resolved = yaml.safe_load(result.output)
-    assert resolved["lidar"]["beams"] == 360 and resolved["controller"]["fis"] is None
+    first = load_experiment(write_yaml(MINIMAL))
+    assert resolved["lidar"]["beams"] == 360
+    assert resolved["controller"]["fis"] == spec_to_dict(first.fis)  # not null
+    assert resolved["controller"]["gains"] == fixed_gains(first).model_dump()  # not a name
     assert result.output.startswith("# controller.fis: derived from formation.r_form")
     again = load_experiment(write_yaml(resolved, "again.yaml"))
-    assert again == load_experiment(write_yaml(MINIMAL))
+    assert again.fis == first.fis and fixed_gains(again) == fixed_gains(first)
     as_json = json.loads(cli("validate", write_yaml(MINIMAL), "--resolved", "--json").output)
     assert as_json == resolved
-
-
-def test_editing_the_ranges_of_resolved_output_moves_the_fis_sets(cli, write_yaml):
-    # the FIS derives from r_form, r_tar, r_obs: resolving must not freeze it
-    resolved = yaml.safe_load(cli("validate", write_yaml(MINIMAL), "--resolved").output)
-    resolved["formation"]["r_form"] = 0.8
-    resolved["controller"] |= {"r_tar": 0.4, "r_obs": 0.35}
-    fis = load_experiment(write_yaml(resolved, "edited.yaml")).fis
-    assert fis.inputs["d_neb1"].sets["Swarm"].params == pytest.approx([0.48, 0.8, 1.12])
-    assert fis.inputs["d_tar"].sets["Target"].params == pytest.approx([0, 0, 0.2, 0.4])
-    assert fis.inputs["d_obs"].sets["Safety"].params[1] == pytest.approx(0.35)
 
 
 def test_a_fis_override_survives_resolving(cli, write_yaml):
@@ -175,7 +170,7 @@ def test_a_fis_override_survives_resolving(cli, write_yaml):
     }
     data = MINIMAL | {"controller": {"fis": override}}
     resolved = yaml.safe_load(cli("validate", write_yaml(data), "--resolved").output)
-    assert resolved["controller"]["fis"] == override
+    assert resolved["controller"]["fis"]["inputs"]["d_obs"] == override["inputs"]["d_obs"]
     again = load_experiment(write_yaml(resolved, "again.yaml"))
     assert again.fis == load_experiment(write_yaml(data)).fis
 
