@@ -27,6 +27,7 @@ import numpy as np
 from fpfm_cli.config import Experiment
 from fpfm_cli.experiment import controllers
 from fpfm_cli.experiment.controllers import Kind
+from fpfm_cli.experiment.limits import check_counts
 from fpfm_cli.experiment.scene import Scene, build_scene, geometry_record, lidar_model
 from fpfm_cli.interfaces import BatchController, Controller
 from fpfm_cli.results.statistics import robot_statistics
@@ -59,12 +60,22 @@ IN_PROCESS_STEPS = 2000
 @dataclass(frozen=True)
 class RunJob:
     """One seeded run of one controller: a registry name, ``module:attr``, or (from Python) a
-    factory ``(experiment, scene) -> controller`` or a :class:`ControllerEntry`."""
+    factory ``(experiment, scene) -> controller`` or a :class:`ControllerEntry`. ``seed``, if
+    given, is the base seed in place of the experiment's (``--seed``; run k of seed S is the
+    same run however it is started)."""
 
     experiment: Experiment
     controller: Kind
     run: int
     out_dir: Path | None  # None: keep the trace in memory, write nothing
+    seed: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.seed is None or self.seed == self.experiment.seed:
+            return
+        check_counts(None, None, self.seed)
+        seeded = self.experiment.model_copy(update={"seed": self.seed})
+        object.__setattr__(self, "experiment", seeded)  # every reader sees the one seed
 
     @property
     def name(self) -> str:

@@ -148,7 +148,7 @@ def test_the_readme_python_snippets_run(tmp_path, monkeypatch):
         exec(compile(code, "README.md", "exec"), space)  # the README's own examples
     assert (tmp_path / "scratch" / "narrow_passage" / "compare.md").is_file()
     assert list((tmp_path / "scratch" / "narrow_passage").glob("sweep-*/sweep.md"))
-    # the seed from Python: api.run's seed=, and the experiment's for a RunJob
+    # the seed from Python: api.run's seed= and RunJob's seed=
     assert [e["seed"] for e in spaces[0]["run"].entries] == [7, 7]
     assert spaces[1]["entry"]["seed"] == 7
     alone = (tmp_path / "scratch" / "runs" / "fis-seed1.csv").read_bytes()
