@@ -413,11 +413,11 @@ def report(
     with user_errors():
         dirs = _report_dirs(targets or [], reports)
         for d in dirs:
-            with transaction(d, keep=True) as staging:  # published whole, or not at all
+            with transaction(d, keep=True, option="--reports") as staging:  # whole or not
                 written = build_report(staging)
             console.print(f"{markup(d)}: wrote {', '.join(markup(p.name) for p in written)}")
         for root in sorted({d.parent for d in dirs}):
-            with locked(root / "index.md", wait=SHARED_WAIT):
+            with locked(root / "index.md", wait=SHARED_WAIT, option="--reports"):
                 index = write_index(root)
             console.print(f"index: {markup(index)}")
 

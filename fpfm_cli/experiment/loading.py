@@ -190,6 +190,20 @@ class _Loader(yaml.SafeLoader):
         return super().construct_mapping(node, deep=deep)
 
 
+def _sexagesimal_as_text(loader: _Loader, node: yaml.ScalarNode) -> Any:
+    """YAML 1.1's base-60 numbers (``1:30`` = 90) read as the text written, as YAML 1.2 reads
+    them: a time written ``1:30`` is then refused as not a number, not taken as 90 s."""
+    if ":" in str(node.value):
+        return loader.construct_scalar(node)
+    if node.tag.endswith(":int"):
+        return loader.construct_yaml_int(node)
+    return loader.construct_yaml_float(node)
+
+
+_Loader.add_constructor("tag:yaml.org,2002:int", _sexagesimal_as_text)
+_Loader.add_constructor("tag:yaml.org,2002:float", _sexagesimal_as_text)
+
+
 def _expanded_size(root: yaml.Node) -> int:
     """Number of values ``root`` stands for with every alias expanded (memoised: a billion-
     value alias bomb is counted in a few steps); ValueError for a recursive alias."""

@@ -9,7 +9,7 @@ import json
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import yaml
 from pydantic import (
@@ -226,6 +226,10 @@ class _Obstacles(BaseModel):
     segments: list[tuple[float, float, float, float]] = []
 
 
+_RobotId = Annotated[int, Field(ge=1)]
+_Distance = Annotated[float, Field(gt=0)]
+
+
 class _Geometry(BaseModel):
     dt: float = Field(gt=0)
     duration: float = Field(gt=0)
@@ -236,7 +240,7 @@ class _Geometry(BaseModel):
     r_form: float = Field(gt=0)
     r_obs: float = Field(gt=0)
     r_tar: float = Field(gt=0)
-    formation_pairs: list[tuple[int, int, float]]
+    formation_pairs: list[tuple[_RobotId, _RobotId, _Distance]]  # i, j, d*_ij > 0 (Eq. (3))
     reference_polyline: list[tuple[float, float]] = Field(min_length=1)
     obstacles: _Obstacles
 

@@ -123,7 +123,8 @@ def _open_lock(path: Path) -> int:
 class FolderLock:
     """An exclusive lock on an output folder, held from :meth:`acquire` to :meth:`release`."""
 
-    def __init__(self, folder: Path) -> None:
+    def __init__(self, folder: Path, option: str = "--out") -> None:
+        self.option = option  # the command's option that chose the folder
         self.folder = Path(folder)
         self.path = self.folder.parent / f".{self.folder.name}.lock"
         self._fd: int | None = None
@@ -138,8 +139,11 @@ class FolderLock:
             fd = _open_lock(self.path)
         except PermissionError:
             raise FpfmError(
-                f"{self.folder.parent}: folder is not writable (choose another --out)"
+                f"{self.folder.parent}: folder is not writable (choose another {self.option})"
             ) from None
+        except (FileExistsError, NotADirectoryError):  # a file where a folder must be
+            file = next(p for p in (self.folder, *self.folder.parents) if p.exists())
+            raise FpfmError(f"{file}: expected a folder for {self.option}, found a file") from None
         while True:
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -153,7 +157,7 @@ class FolderLock:
                     raise
                 raise FpfmError(
                     f"{self.folder}: in use by another fpfm process (pid {owner}, lock "
-                    f"{self.path}); wait for it to finish or choose another --out"
+                    f"{self.path}); wait for it to finish or choose another {self.option}"
                 ) from None
             try:
                 same = os.fstat(fd).st_ino == os.lstat(self.path).st_ino
@@ -176,10 +180,11 @@ class FolderLock:
 
 
 @contextmanager
-def locked(folder: Path, wait: float = 0.0) -> Iterator[Path]:
+def locked(folder: Path, wait: float = 0.0, option: str = "--out") -> Iterator[Path]:
     """Hold the lock of ``folder`` (waiting up to ``wait`` s for it) and clean its debris
-    first; yields ``folder``. A file of its own (``reports/index.md``) is locked the same way."""
-    lock = FolderLock(folder)
+    first; yields ``folder``. A file of its own (``reports/index.md``) is locked the same way.
+    ``option``: the command's option that chose the folder, for its errors."""
+    lock = FolderLock(folder, option)
     lock.acquire(wait)
     try:
         recover(Path(folder))
@@ -307,13 +312,16 @@ def _link_files(source: Path, destination: Path) -> None:
 
 
 @contextmanager
-def transaction(target: Path, wait: float = 0.0, keep: bool = False) -> Iterator[Path]:
+def transaction(
+    target: Path, wait: float = 0.0, keep: bool = False, option: str = "--out"
+) -> Iterator[Path]:
     """Lock ``target`` (waiting up to ``wait`` s), yield a fresh staging folder to fill;
     publish it if the block ends normally, delete it otherwise (the previous ``target`` is
     then untouched). ``keep``: the staging folder starts with every file of ``target``
     (hard links: a writer replaces files, never edits one), for a writer that changes a few
-    (``fpfm score``, ``fpfm report``); its errors then name ``target``'s files."""
-    with locked(target, wait):
+    (``fpfm score``, ``fpfm report``); its errors then name ``target``'s files. ``option``:
+    the command's option that chose ``target``."""
+    with locked(target, wait, option):
         staged = Staged(target)
         try:
             staged.make()

@@ -53,6 +53,11 @@ class StoredRun:
         """An :class:`FpfmError` unless the run came from fpfm's simulator (a scored recording
         cannot be simulated again)."""
         name = self.entry["controller"]
+        if "bag" in self.entry:  # fpfm score's, whatever its label (--label fis)
+            raise FpfmError(
+                f"{self.trace_path}: {self.label} is a recording scored from "
+                f"{self.entry['bag']}, not a simulated run: there is nothing to simulate again"
+            )
         if name not in CONTROLLERS and not SPEC.match(name):
             raise FpfmError(
                 f"{self.trace_path}: {self.label} is not a simulated run (controllers "

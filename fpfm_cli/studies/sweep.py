@@ -98,7 +98,7 @@ def _token(text: str) -> Value:
         value = float(text)
     except ValueError:
         if not text:
-            raise ValueError("an empty value") from None
+            raise ValueError("a value between every two commas") from None
         return text
     if not math.isfinite(value):
         raise ValueError(f"finite numbers, found {text!r}")
@@ -130,6 +130,8 @@ def parse_values(text: str) -> tuple[Value, ...]:
             values: list[Value] = [
                 float(number(v)) for v in np.linspace(float(start), float(stop), int(count))
             ]
+        elif not text.strip():  # nothing after the =
+            raise ValueError
         else:
             values = [_token(v.strip()) for v in text.split(",")]
     except OverflowError:
@@ -138,7 +140,9 @@ def parse_values(text: str) -> tuple[Value, ...]:
             f"{MAX_AXIS_VALUES:,} (each cell is validated, ~5 ms each)"
         ) from None
     except ValueError as exc:
-        why = str(exc) if str(exc).startswith(("finite", "an empty")) else expected
+        why = expected
+        if str(exc).startswith(("finite", "a value between")):
+            why = str(exc) if str(exc).startswith("finite") else f"{exc}, found {text!r}"
         raise ValueError(f"values: expected {why}") from None
     if not all(isinstance(v, str) or math.isfinite(v) for v in values):
         raise ValueError(f"values: expected finite numbers, found {text!r}")

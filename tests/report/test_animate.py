@@ -178,7 +178,7 @@ def test_a_scored_recording_replays(results, cli, tmp_path):
         result = cli(command[0], tmp_path / "mini-bag", *command[1:])  # nothing to simulate
         assert result.exit_code == 2
         (line,) = result.output.strip().splitlines()
-        assert "is not a simulated run" in line
+        assert "is a recording scored from" in line and "not a simulated run" in line
 
 
 @pytest.fixture

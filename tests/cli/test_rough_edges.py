@@ -1,0 +1,78 @@
+"""Smaller rough edges of issue 27, each one line naming what is wrong (real processes where
+a command's exit matters)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import pytest
+import yaml
+from conftest import MINIMAL
+
+from fpfm_cli.results import transaction
+from fpfm_cli.results.folder import load_summary
+from fpfm_cli.runtime.errors import FpfmError
+from fpfm_cli.studies.sweep import parse_values
+from tests.results.test_hardening import fpfm, published, refused  # noqa: F401 (a fixture)
+
+
+def test_run_out_naming_a_file_says_so(tmp_path) -> None:
+    (tmp_path / "mini.yaml").write_text(yaml.safe_dump(MINIMAL))
+    (tmp_path / "taken.yaml").write_text("mine\n")
+    done = fpfm("run", tmp_path / "mini.yaml", "--out", tmp_path / "taken.yaml")
+    refused(done, "taken.yaml: expected a folder for --out, found a file")
+    assert (tmp_path / "taken.yaml").read_text() == "mine\n"
+
+
+@pytest.mark.parametrize(("text", "expected"), [
+    ("", "values: expected comma-separated values or START:STOP:COUNT"),
+    ("0.1,,0.2", "values: expected a value between every two commas, found '0.1,,0.2'"),
+])  # fmt: skip
+def test_a_vary_without_values_says_what_is_expected(text, expected) -> None:
+    with pytest.raises(ValueError) as err:
+        parse_values(text)
+    assert str(err.value).startswith(expected) and "an empty value" not in str(err.value)
+
+
+def test_a_yaml_1_1_base_60_number_is_not_read_as_seconds(cli, write_yaml) -> None:
+    text = yaml.safe_dump(MINIMAL).replace("duration: 5.0", "duration: 1:30")
+    result = cli("validate", write_yaml(text))
+    assert result.exit_code == 2
+    assert "duration: expected a number > 0, found '1:30'" in result.stderr
+
+
+def test_a_summary_with_a_negative_desired_distance_is_refused(published, tmp_path) -> None:  # noqa: F811
+    _, out = published
+    folder = tmp_path / "mini"
+    shutil.copytree(out / "mini", folder)
+    summary = json.loads((folder / "summary.json").read_text())
+    summary["geometry"]["formation_pairs"] = [[1, 2, -5.0]]
+    (folder / "summary.json").write_text(json.dumps(summary))
+    with pytest.raises(FpfmError, match="formation_pairs"):
+        load_summary(folder / "summary.json")
+    refused(fpfm("report", folder), "formation_pairs")
+
+
+def test_a_folder_report_cannot_write_names_reports(monkeypatch, tmp_path) -> None:
+    def read_only(path):
+        raise PermissionError(13, "Permission denied", str(path))
+
+    monkeypatch.setattr(transaction, "_open_lock", read_only)
+    with pytest.raises(FpfmError) as err, transaction.locked(tmp_path / "x", option="--reports"):
+        pass
+    assert "choose another --reports" in str(err.value)
+
+
+def test_a_scored_run_labelled_fis_is_not_taken_for_a_simulated_one(published, tmp_path) -> None:  # noqa: F811
+    pytest.importorskip("rosbags")
+    experiment, out = published
+    assert fpfm("export", out / "mini", "--out", tmp_path / "bags").returncode == 0
+    (bag,) = (tmp_path / "bags").iterdir()
+    done = fpfm("score", bag, "--experiment", experiment, "--label", "fis",
+                "--out", tmp_path / "scored")  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    (folder,) = (tmp_path / "scored").iterdir()
+    for args in (["export", folder, "--out", tmp_path / "again"],
+                 ["animate", folder, "--show", "beams", "--out", tmp_path / "x.gif"]):  # fmt: skip
+        refused(fpfm(*args), "is a recording scored from", "not a simulated run")
