@@ -26,8 +26,8 @@ written in time order.
 from __future__ import annotations
 
 import tempfile
-from collections.abc import Callable
-from contextlib import ExitStack
+from collections.abc import Callable, Iterator
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -216,6 +216,18 @@ def bag_name(stored: StoredRun) -> str:
     return f"{stored.summary['experiment']}-{file_stem(e['controller'])}-seed{e['run']}"
 
 
+@contextmanager
+def _named(dest: Path) -> Iterator[None]:
+    """An OSError while the bag and its check trace are staged (disk full) as one line naming
+    the bag, not the staging files (the writer names none); nothing is written."""
+    try:
+        yield
+    except OSError as exc:
+        raise FpfmError(
+            f"{dest}: {exc.strerror or exc} while writing the bag; no bag written"
+        ) from None
+
+
 def export_run(
     stored: StoredRun,
     out_dir: Path,
@@ -243,7 +255,7 @@ def export_run(
     with tempfile.TemporaryDirectory(dir=dest.parent, prefix=f".{dest.name}.") as tmp:
         bag_dir, trace_path = Path(tmp) / dest.name, Path(tmp) / "trace.csv"
         writer = rosbag2.Writer(bag_dir, version=version, storage_plugin=rosbag2.StoragePlugin.MCAP)
-        with ExitStack() as stack:
+        with _named(dest), ExitStack() as stack:  # the writer closed inside
             stack.enter_context(writer)
             bag = _Bag(writer, stored, starts)
             bag.static(geometry_record(exp, scene))

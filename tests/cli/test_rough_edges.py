@@ -76,3 +76,21 @@ def test_a_scored_run_labelled_fis_is_not_taken_for_a_simulated_one(published, t
     for args in (["export", folder, "--out", tmp_path / "again"],
                  ["animate", folder, "--show", "beams", "--out", tmp_path / "x.gif"]):  # fmt: skip
         refused(fpfm(*args), "is a recording scored from", "not a simulated run")
+
+
+def test_disk_full_in_export_names_the_bag(published, cli, monkeypatch, tmp_path) -> None:  # noqa: F811
+    import errno
+
+    pytest.importorskip("rosbags")
+    from fpfm_cli.ros import export
+
+    def full(*_args, **_kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")  # as the writer raises it
+
+    monkeypatch.setattr(export._Bag, "step", full)
+    _, out = published
+    result = cli("export", out / "mini", "--out", tmp_path / "bags")
+    assert result.exit_code == 2, result.stderr
+    (line,) = [x for x in result.stderr.splitlines() if x.startswith("error")]  # beside the bar
+    assert line.startswith(f"error: {tmp_path / 'bags'}/mini-fis-seed1: No space left on device")
+    assert "?" not in line and not list((tmp_path / "bags").iterdir())
