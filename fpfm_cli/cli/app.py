@@ -373,6 +373,17 @@ def _is_results(folder: Path) -> bool:
     return (folder / "summary.json").exists() or (folder / "store" / "results.parquet").exists()
 
 
+def _check_report_work(folder: Path) -> None:
+    """Refuse a folder whose report would exceed the budget (experiment.limits.check_report)."""
+    from fpfm_cli.experiment.limits import check_report
+    from fpfm_cli.results.folder import load_summary
+
+    if (folder / "summary.json").is_file():
+        geometry = load_summary(folder / "summary.json")["geometry"]
+        steps = geometry["duration"] / geometry["dt"]
+        check_report(str(folder / "summary.json"), geometry["n_robots"], steps)
+
+
 def _report_dirs(targets: list[str], root: Path) -> list[Path]:
     if not targets:
         dirs = sorted(p for p in root.glob("*/") if _is_results(p))
@@ -412,6 +423,8 @@ def report(
 
     with user_errors():
         dirs = _report_dirs(targets or [], reports)
+        for d in dirs:  # each estimated before any is drawn
+            _check_report_work(d)
         for d in dirs:
             with transaction(d, keep=True, option="--reports") as staging:  # whole or not
                 written = build_report(staging)

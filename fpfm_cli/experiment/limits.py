@@ -26,6 +26,10 @@ SUMMARY_ROBOT_BYTES = 4096  # one robot-run's statistics in summary.json, in mem
 PATH_POINT_BYTES = 6 * 16  # a sampled path point: points, differences, lengths, headings
 FIS_TABLE_BYTES = 2 * 5 * 8  # per subset and grid point: a 4-column table and the sorted m
 SECONDS_PER_ROBOT_STEP = 45e-6  # at 360 beams; grows with the beams
+# fpfm report draws every robot pair's distance at every step (pairwise_distance.png): a
+# 100-robot run of 1,201 steps took 86 s and 591 MB (issue 27), ~1.5e-5 s per pair-step
+SECONDS_PER_PAIR_STEP = 1.5e-5
+REPORT_SECONDS_BUDGET = 300.0  # one results folder's report
 MAX_AXIS_VALUES = 1000  # values of one --vary axis (each cell is validated, ~5 ms)
 MAX_CELLS = 10_000  # cells of a sweep grid: ~1 min of validation alone
 
@@ -106,6 +110,28 @@ def check_run(source: str, exp: Experiment) -> None:
             f"{source}: {hint}",
             f"{gib(sum(parts.values()))} per run ({what} {gib(need)})",
             f"{gib(MEMORY_BUDGET)} per run",
+        )
+
+
+def report_seconds(n_robots: int, steps: float) -> float:
+    """Estimated seconds of a folder's report: its pairwise-distance figure, every pair of
+    ``n_robots`` at each of ``steps + 1`` steps."""
+    return n_robots * (n_robots - 1) / 2 * (steps + 1) * SECONDS_PER_PAIR_STEP
+
+
+def check_report(source: str, n_robots: int, steps: float) -> None:
+    """A report of a run of ``n_robots`` and ``steps`` fits :data:`REPORT_SECONDS_BUDGET` (and
+    its pairs the memory budget), checked before anything is drawn."""
+    seconds = report_seconds(n_robots, steps)
+    need = (steps + 1) * n_robots * (n_robots * PAIR_BYTES + TRACE_ROW_BYTES)
+    if seconds > REPORT_SECONDS_BUDGET or need > MEMORY_BUDGET:
+        pairs = math.floor(REPORT_SECONDS_BUDGET / ((steps + 1) * SECONDS_PER_PAIR_STEP))
+        most = math.floor((1 + math.sqrt(1 + 8 * max(pairs, 0))) / 2)
+        raise _refuse(
+            f"{source}: a report of {n_robots} robots × {steps + 1:.0f} steps",
+            f"~{seconds:,.0f} s and {gib(need)} (every robot pair's distance drawn)",
+            f"{REPORT_SECONDS_BUDGET:.0f} s and {gib(MEMORY_BUDGET)} ({most} robots at "
+            f"{steps + 1:.0f} steps)",
         )
 
 

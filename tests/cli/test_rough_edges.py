@@ -94,3 +94,23 @@ def test_disk_full_in_export_names_the_bag(published, cli, monkeypatch, tmp_path
     (line,) = [x for x in result.stderr.splitlines() if x.startswith("error")]  # beside the bar
     assert line.startswith(f"error: {tmp_path / 'bags'}/mini-fis-seed1: No space left on device")
     assert "?" not in line and not list((tmp_path / "bags").iterdir())
+
+
+def test_a_report_too_big_to_draw_is_refused_before_drawing(published, tmp_path) -> None:  # noqa: F811
+    _, out = published
+    folder = tmp_path / "mini"
+    shutil.copytree(out / "mini", folder)
+    summary = json.loads((folder / "summary.json").read_text())
+    summary["geometry"]["duration"] = 1e6  # 1e7 steps of 0.1 s: ~450 s of drawing, 18 GB
+    (folder / "summary.json").write_text(json.dumps(summary))
+    before = sorted(p.name for p in folder.iterdir())
+    refused(fpfm("report", folder), "a report of 3 robots × 10000001 steps", "at most 300 s")
+    assert sorted(p.name for p in folder.iterdir()) == before  # nothing drawn or written
+
+
+def test_a_400_robot_report_is_over_the_budget_and_a_100_robot_one_within() -> None:
+    from fpfm_cli.experiment.limits import check_report
+
+    check_report("s.json", 100, 1200)  # 86 s measured (issue 27)
+    with pytest.raises(FpfmError, match="400 robots × 1201 steps: would need ~1,438 s"):
+        check_report("s.json", 400, 1200)
