@@ -223,8 +223,11 @@ def plot_pairwise_distance(
 
 
 def has_gains(trace: pd.DataFrame) -> bool:
-    """Whether the trace's controller logs the gains k_tar, k_obs, k_form of Eq. (4)."""
-    return set(_GAINS) <= set(trace.columns)
+    """Whether the trace's controller logs the gains k_tar, k_obs, k_form of Eq. (4): its
+    columns with a value (a scored recording without a gains topic holds them empty)."""
+    if not set(_GAINS) <= set(trace.columns):
+        return False
+    return bool(np.isfinite(trace[list(_GAINS)].to_numpy(dtype=float)).any())
 
 
 def plot_gains(trace: pd.DataFrame, title: str = "") -> Figure:

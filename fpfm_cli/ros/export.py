@@ -77,6 +77,12 @@ class _Bag:
         self.store = m.typestore()
         self.robots = [m.namespace(i + 1) for i in range(self.exp.n_robots)]
         self._conn: dict[str, tuple[Any, str]] = {}
+        # the arrays the run's trace logs (a controller without gains logs none: no NaN topic)
+        self.arrays = [
+            (topic, names)
+            for topic, names in (("gains", GAINS), ("fis_inputs", FIS_INPUTS))
+            if set(names) <= set(stored.columns)
+        ]
         latched = m.qos(True)
         for name, msgtype, qos in (
             ("/tf_static", "tf2_msgs/msg/TFMessage", latched),
@@ -90,8 +96,7 @@ class _Bag:
                 ("odom", "nav_msgs/msg/Odometry"),
                 ("cmd_vel", "geometry_msgs/msg/Twist"),
                 ("target", "geometry_msgs/msg/PoseStamped"),
-                ("gains", "std_msgs/msg/Float64MultiArray"),
-                ("fis_inputs", "std_msgs/msg/Float64MultiArray"),
+                *((topic, "std_msgs/msg/Float64MultiArray") for topic, _ in self.arrays),
             ):
                 self._add(f"/{ns}/{topic}", msgtype, m.qos(False))
 
@@ -141,7 +146,6 @@ class _Bag:
         """Odometry, command, target, gains and FIS inputs of every robot, and ``/tf``."""
         ns_t = nanoseconds(t)
         world = np.column_stack([row["x"], row["y"], row["theta"]])
-        nan = np.full(len(world), np.nan)
         tfs = []
         for i, ns in enumerate(self.robots):
             x, y, theta = in_frame(self.starts[i], world[i])
@@ -164,8 +168,8 @@ class _Bag:
             stamped = m.make("geometry_msgs/msg/PoseStamped", header=m.header(ns_t, m.WORLD))
             stamped.pose = target
             self._write(f"/{ns}/target", ns_t, stamped)
-            for topic, names in (("gains", GAINS), ("fis_inputs", FIS_INPUTS)):
-                values = np.array([row.get(name, nan)[i] for name in names])
+            for topic, names in self.arrays:
+                values = np.array([row[name][i] for name in names])
                 self._write(f"/{ns}/{topic}", ns_t, m.float_array(",".join(names), values))
         self._write("/tf", ns_t, m.make("tf2_msgs/msg/TFMessage", transforms=tfs))
 

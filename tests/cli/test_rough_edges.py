@@ -114,3 +114,29 @@ def test_a_400_robot_report_is_over_the_budget_and_a_100_robot_one_within() -> N
     check_report("s.json", 100, 1200)  # 86 s measured (issue 27)
     with pytest.raises(FpfmError, match="400 robots × 1201 steps: would need ~1,438 s"):
         check_report("s.json", 400, 1200)
+
+
+def test_a_controller_without_gains_exports_no_gains_and_its_score_draws_none(
+    cli, write_yaml, tmp_path, monkeypatch
+) -> None:
+    pytest.importorskip("rosbags")
+    from pathlib import Path
+
+    from rosbags.highlevel import AnyReader
+
+    monkeypatch.chdir(Path(__file__).resolve().parents[2])  # examples/ importable
+    experiment = write_yaml(MINIMAL)
+    own = "examples.my_controller:make"
+    ran = cli("run", experiment, "--controller", own, "--runs", "1", "--out", tmp_path / "out")
+    assert ran.exit_code == 0, ran.output
+    exported = cli("export", tmp_path / "out/mini", "--controller", own, "--out", tmp_path / "b")
+    assert exported.exit_code == 0, exported.output
+    (bag,) = (tmp_path / "b").iterdir()
+    with AnyReader([bag]) as reader:
+        topics = {c.topic for c in reader.connections}
+    assert "/tb3_0/odom" in topics and not [t for t in topics if t.endswith("/gains")]
+    scored = cli("score", bag, "--experiment", experiment, "--out", tmp_path / "s")
+    assert scored.exit_code == 0, scored.output
+    (folder,) = (tmp_path / "s").iterdir()
+    assert cli("report", folder).exit_code == 0
+    assert not (folder / "gains.png").exists()
