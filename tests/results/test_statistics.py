@@ -75,8 +75,9 @@ def test_a_statistic_added_in_one_place_appears_everywhere_and_old_stores_load(
     _with_toy(tmp_path, "report", mini)
     assert "mean speed [m/s]" in (mini / "report.md").read_text()
     run = _with_toy(tmp_path, "run", exp, "--seed", "7", "--jobs", "1", "--out", out)
-    (header,) = [line for line in run.stdout.splitlines() if "max E_t" in line]
-    assert header.split("┃")[-2].strip() == "speed"  # the table's last column
+    header = [line for line in run.stdout.splitlines() if line.startswith("┃")]  # may wrap
+    assert " ".join(line.split("┃")[-2].strip() for line in header).strip() == "speed"
+    assert "speed: mean speed [m/s]" in " ".join(run.stdout.split())  # the legend
     summary = json.loads((mini / "summary.json").read_text())
     (entry,) = summary["runs"]
     found = [robot["mean_speed"] for robot in entry["robots"]]
