@@ -218,7 +218,7 @@ def validate(
     """Check experiment files; print one OK line each, or one line per problem (exit 2)."""
     import yaml
 
-    from fpfm_cli.experiment.loading import resolved_dict
+    from fpfm_cli.experiment.loading import expanded, resolved_dict
 
     failed: list[str] = []
     for file in files:
@@ -228,13 +228,14 @@ def validate(
             failed += exc.lines
             continue
         if resolved:
-            data = resolved_dict(exp)
+            derived = resolved_dict(exp)["controller"].get("fis", {}) is None
+            data = expanded(exp)  # the derived FIS and gains written out
             text = json.dumps(data, indent=2) if as_json else yaml.safe_dump(data, sort_keys=False)
-            derived = "fis" in data["controller"] and data["controller"]["fis"] is None
             if not as_json and derived:  # a potential-field controller in force
                 text = (
-                    f"# controller.fis: derived from formation.r_form, controller.r_tar and"
-                    f" controller.r_obs (fpfm fis show {file} prints it)\n"
+                    "# controller.fis: derived from formation.r_form, controller.r_tar and "
+                    "controller.r_obs;\n# controller.gains: the FIS's output in free space "
+                    "(both written out as in force)\n"
                 ) + text
             typer.echo(text)
         else:
@@ -377,6 +378,17 @@ def _is_results(folder: Path) -> bool:
     return (folder / "summary.json").exists() or (folder / "store" / "results.parquet").exists()
 
 
+def _check_report_work(folder: Path) -> None:
+    """Refuse a folder whose report would exceed the budget (experiment.limits.check_report)."""
+    from fpfm_cli.experiment.limits import check_report
+    from fpfm_cli.results.folder import load_summary
+
+    if (folder / "summary.json").is_file():
+        geometry = load_summary(folder / "summary.json")["geometry"]
+        steps = geometry["duration"] / geometry["dt"]
+        check_report(str(folder / "summary.json"), geometry["n_robots"], steps)
+
+
 def _report_dirs(targets: list[str], root: Path) -> list[Path]:
     if not targets:
         dirs = sorted(p for p in root.glob("*/") if _is_results(p))
@@ -416,12 +428,14 @@ def report(
 
     with user_errors():
         dirs = _report_dirs(targets or [], reports)
+        for d in dirs:  # each estimated before any is drawn
+            _check_report_work(d)
         for d in dirs:
-            with transaction(d, keep=True) as staging:  # published whole, or not at all
+            with transaction(d, keep=True, option="--reports") as staging:  # whole or not
                 written = build_report(staging)
             console.print(f"{markup(d)}: wrote {', '.join(markup(p.name) for p in written)}")
         for root in sorted({d.parent for d in dirs}):
-            with locked(root / "index.md", wait=SHARED_WAIT):
+            with locked(root / "index.md", wait=SHARED_WAIT, option="--reports"):
                 index = write_index(root)
             console.print(f"index: {markup(index)}")
 

@@ -26,8 +26,8 @@ written in time order.
 from __future__ import annotations
 
 import tempfile
-from collections.abc import Callable
-from contextlib import ExitStack
+from collections.abc import Callable, Iterator
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -77,6 +77,12 @@ class _Bag:
         self.store = m.typestore()
         self.robots = [m.namespace(i + 1) for i in range(self.exp.n_robots)]
         self._conn: dict[str, tuple[Any, str]] = {}
+        # the arrays the run's trace logs (a controller without gains logs none: no NaN topic)
+        self.arrays = [
+            (topic, names)
+            for topic, names in (("gains", GAINS), ("fis_inputs", FIS_INPUTS))
+            if set(names) <= set(stored.columns)
+        ]
         latched = m.qos(True)
         for name, msgtype, qos in (
             ("/tf_static", "tf2_msgs/msg/TFMessage", latched),
@@ -90,8 +96,7 @@ class _Bag:
                 ("odom", "nav_msgs/msg/Odometry"),
                 ("cmd_vel", "geometry_msgs/msg/Twist"),
                 ("target", "geometry_msgs/msg/PoseStamped"),
-                ("gains", "std_msgs/msg/Float64MultiArray"),
-                ("fis_inputs", "std_msgs/msg/Float64MultiArray"),
+                *((topic, "std_msgs/msg/Float64MultiArray") for topic, _ in self.arrays),
             ):
                 self._add(f"/{ns}/{topic}", msgtype, m.qos(False))
 
@@ -141,7 +146,6 @@ class _Bag:
         """Odometry, command, target, gains and FIS inputs of every robot, and ``/tf``."""
         ns_t = nanoseconds(t)
         world = np.column_stack([row["x"], row["y"], row["theta"]])
-        nan = np.full(len(world), np.nan)
         tfs = []
         for i, ns in enumerate(self.robots):
             x, y, theta = in_frame(self.starts[i], world[i])
@@ -164,8 +168,8 @@ class _Bag:
             stamped = m.make("geometry_msgs/msg/PoseStamped", header=m.header(ns_t, m.WORLD))
             stamped.pose = target
             self._write(f"/{ns}/target", ns_t, stamped)
-            for topic, names in (("gains", GAINS), ("fis_inputs", FIS_INPUTS)):
-                values = np.array([row.get(name, nan)[i] for name in names])
+            for topic, names in self.arrays:
+                values = np.array([row[name][i] for name in names])
                 self._write(f"/{ns}/{topic}", ns_t, m.float_array(",".join(names), values))
         self._write("/tf", ns_t, m.make("tf2_msgs/msg/TFMessage", transforms=tfs))
 
@@ -216,6 +220,18 @@ def bag_name(stored: StoredRun) -> str:
     return f"{stored.summary['experiment']}-{file_stem(e['controller'])}-seed{e['run']}"
 
 
+@contextmanager
+def _named(dest: Path) -> Iterator[None]:
+    """An OSError while the bag and its check trace are staged (disk full) as one line naming
+    the bag, not the staging files (the writer names none); nothing is written."""
+    try:
+        yield
+    except OSError as exc:
+        raise FpfmError(
+            f"{dest}: {exc.strerror or exc} while writing the bag; no bag written"
+        ) from None
+
+
 def export_run(
     stored: StoredRun,
     out_dir: Path,
@@ -243,7 +259,7 @@ def export_run(
     with tempfile.TemporaryDirectory(dir=dest.parent, prefix=f".{dest.name}.") as tmp:
         bag_dir, trace_path = Path(tmp) / dest.name, Path(tmp) / "trace.csv"
         writer = rosbag2.Writer(bag_dir, version=version, storage_plugin=rosbag2.StoragePlugin.MCAP)
-        with ExitStack() as stack:
+        with _named(dest), ExitStack() as stack:  # the writer closed inside
             stack.enter_context(writer)
             bag = _Bag(writer, stored, starts)
             bag.static(geometry_record(exp, scene))
