@@ -212,12 +212,12 @@ def test_a_bad_d_obs_placement_names_the_field(value: object) -> None:
 def test_the_placement_is_read_from_the_yaml(write_yaml, cli) -> None:
     from tests.conftest import MINIMAL
 
-    good = {**MINIMAL, "controller": {"fis": {"d_obs_sets": "paper_universe"}}}
+    good = {**MINIMAL, "controller": {"fis": {"d_obs_sets": "scaled"}}}
     result = cli("validate", "--resolved", write_yaml(good))
     assert result.exit_code == 0, result.output
-    scaled = yaml.safe_load(cli("validate", "--resolved", write_yaml(MINIMAL, "s.yaml")).output)
+    paper = yaml.safe_load(cli("validate", "--resolved", write_yaml(MINIMAL, "s.yaml")).output)
     d_obs = yaml.safe_load(result.output)["controller"]["fis"]["inputs"]["d_obs"]
-    assert d_obs != scaled["controller"]["fis"]["inputs"]["d_obs"]  # the placement in force
+    assert d_obs != paper["controller"]["fis"]["inputs"]["d_obs"]  # the placement in force
     bad = {**MINIMAL, "controller": {"fis": {"d_obs_sets": "nowhere"}}}
     result = cli("validate", write_yaml(bad, "bad.yaml"))
     assert result.exit_code == 2

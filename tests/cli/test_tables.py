@@ -48,13 +48,13 @@ def test_the_run_table_keeps_every_number_whole(monkeypatch):
 def test_the_compare_table_keeps_every_number_whole():
     row = dict(successes=60, robot_runs=60, collision_runs=10, runs=20,
                longest_stuck_mean=112.25, longest_stuck_worst=200.0,
-               omega_reversals_per_s_mean=10.125, omega_reversals_per_s_worst=20.5,
+               reversals_near_per_m_mean=10.125, reversals_near_per_m_worst=20.5,
                min_clearance_mean=-0.1, min_clearance_worst=-0.05)  # fmt: skip
     rows = pd.DataFrame([row | {"label": label} for label in ("FIS", "fixed gains")])
     shown = Console(width=80, record=True)
     shown.print(compare_console_table("mini", rows, 80))
     text = shown.export_text()
-    numbers = {"60/60", "10/20", "112.2", "200.0", "10.125", "20.500", "-0.100", "-0.050"}
+    numbers = {"60/60", "10/20", "112.2", "200.0", "10.1", "20.5", "-0.100", "-0.050"}
     _check(text, 80, numbers, {"FIS", "fixed gains"})
 
 

@@ -90,8 +90,8 @@ def test_the_compare_console_table_never_cuts_a_label(width):
     from fpfm_cli.cli.study import compare_console_table
 
     row = dict(successes=6, robot_runs=6, collision_runs=0, runs=2, longest_stuck_mean=12.25,
-               longest_stuck_worst=20.0, omega_reversals_per_s_mean=0.125,
-               omega_reversals_per_s_worst=0.5, min_clearance_mean=0.1,
+               longest_stuck_worst=20.0, reversals_near_per_m_mean=0.125,
+               reversals_near_per_m_worst=0.5, min_clearance_mean=0.1,
                min_clearance_worst=0.05)  # fmt: skip
     labels = ["FIS", "go-to-target [v2] with a long name"]
     rows = pd.DataFrame([row | {"label": label} for label in labels])  # fmt: skip
@@ -101,7 +101,7 @@ def test_the_compare_console_table_never_cuts_a_label(width):
     cells = [line.split("│")[1].strip() for line in text.splitlines() if "│" in line]
     assert set(labels) <= set(cells), text
     if width == 80:  # the headers' units are text, not rich markup
-        assert all(unit in text for unit in ("[s]", "[1/s]", "[m]")), text
+        assert all(unit in text for unit in ("[s]", "[1/m]", "[m]")), text
 
 
 def test_run_takes_a_custom_controller_and_draws_no_gains(cli, write_yaml, tmp_path, in_repo):

@@ -297,8 +297,9 @@ def test_compare_puts_its_controllers_first_and_run_keeps_the_order(cli, write_y
     compare = ("compare", exp, "--jobs", "1", "--out", out, "--controllers")
     assert cli(*compare, "fixed,fis", "--runs", "2").exit_code == 0
     assert _controllers(folder) == ["fixed", "fis"]
-    # fewer runs: the kept fixed run 2 stays, yet the claim is about fis as asked
-    assert cli(*compare, "fis,fixed", "--runs", "1").exit_code == 0
+    # the same design (design.json refuses another --runs on these seeds), the claim now
+    # about fis as asked
+    assert cli(*compare, "fis,fixed", "--runs", "2").exit_code == 0
     assert _controllers(folder) == ["fis", "fixed"]
     assert "against" in (folder / "compare.md").read_text()
     # fpfm run replacing every run of the first controller keeps it first
