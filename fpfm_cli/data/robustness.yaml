@@ -76,6 +76,21 @@ choices:
       - controller.gains.k_obs=0.017
       - controller.gains.k_form=0.299
     labels: [tuned]
+  - name: averaging window
+    reason: >-
+      Tables 1-2 do not say over which steps E_t and E_f are averaged; the default is the whole
+      run (the formation settles at the end); path_end stops where the reference path ends.
+    vary:
+      - metrics.window=path_end
+  - name: odometry
+    reason: >-
+      The paper's robots know their pose from wheel odometry; the default is the simulated
+      pose. With odometry (TurtleBot3 encoders and gyro, seeded drift) the controller and the
+      broadcasts use each robot's estimate; the errors are still measured from the true pose
+      (metrics.pose: estimate measures them as the paper's robots did).
+    vary:
+      - odometry=true
+    labels: [wheel odometry]
   - name: comms delay
     reason: >-
       The paper's robots broadcast positions over WLAN and it names delays as a limit, but

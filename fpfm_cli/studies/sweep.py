@@ -16,6 +16,8 @@ An axis is one ``--vary`` argument, ``[LABEL:]PATH[&PATH...]=VALUES``:
   settings hash for the same settings).
 - ``controller.fis.d_obs_sets`` (``scaled`` or ``paper_universe``: where d_obs's sets sit) is
   set in the YAML as written, and the FIS derived from it (:data:`FIS_CHOICES`).
+- An optional section the YAML leaves out (:data:`SWITCHES`: ``odometry``) is the setting
+  ``false``; ``odometry=true`` gives it with its defaults (``odometry: {}``).
 - ``&`` ties several paths into one axis (they all take the axis value); a path prefixed with
   ``-`` takes the negated value. The narrow passage's walls move apart symmetrically with
   ``wall_y:world.obstacles[0].center[1]&-world.obstacles[1].center[1]=0.5,0.55,0.6``.
@@ -205,10 +207,17 @@ def derived_unit(path: KeyPath) -> KeyPath | None:
     return None
 
 
+SWITCHES = ("odometry",)  # optional sections: ``--vary odometry=true`` gives one its defaults
+
+
 def setting_view(exp: Experiment) -> dict[str, Any]:
     """The settings ``--vary`` names: :func:`expanded` with the choices of the FIS's derivation
-    in force (:data:`FIS_CHOICES`, e.g. ``controller.fis.d_obs_sets``)."""
+    in force (:data:`FIS_CHOICES`, e.g. ``controller.fis.d_obs_sets``), and each optional
+    section of :data:`SWITCHES` the YAML leaves out as ``false``."""
     view = expanded(exp)
+    for section in SWITCHES:
+        if view.get(section) is None:
+            view[section] = False
     fis = view["controller"].get("fis")
     if isinstance(fis, dict):
         given = exp._fis_override if isinstance(exp._fis_override, dict) else {}
@@ -400,6 +409,8 @@ def _set_targets(
         v = -float(value) if target.negate else value  # check_axes: numbers only
         if target.path in whole and isinstance(v, float) and v.is_integer():
             v = int(v)
+        if len(target.path) == 1 and target.path[0] in SWITCHES and isinstance(v, bool):
+            v = {} if v else None  # an optional section on (its defaults) or left out
         set_value(data, target.path, v)
 
 

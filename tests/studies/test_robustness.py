@@ -207,3 +207,14 @@ def test_the_d_obs_placement_is_a_setting_of_vary():
     danger = paper.experiment.fis.inputs["d_obs"].sets["Danger"]
     assert danger.params == [0.1, 0.1, 0.2, 0.3]  # docs/reconstruction.md: thirds of 0.1-0.5
     assert scaled.experiment.fis.inputs["d_obs"].sets["Danger"].params != danger.params
+
+
+def test_an_optional_section_is_switched_on_with_its_defaults():
+    raw = copy.deepcopy(MINIMAL)
+    base = sweep.parse_experiment(copy.deepcopy(raw), "mini")
+    assert base.odometry is None and sweep.setting_view(base)["odometry"] is False
+    axes = sweep.check_axes([sweep.parse_vary("odometry=false,true")], sweep.setting_view(base))
+    off, on = sweep.build_cells(raw, axes, "mini")
+    assert off.settings == sweep.settings_hash(base) and off.experiment.odometry is None
+    assert on.experiment.odometry == type(on.experiment.odometry)()  # every default
+    assert "odometry:" in sweep.cell_yaml(on) and on.settings != off.settings
