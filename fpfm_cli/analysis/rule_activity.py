@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
-from fpfm_cli.config.fis import INPUT_NAMES, FisSpec, FuzzyVariable
+from fpfm_cli.config.fis import INPUT_NAMES, RULE_GROUPS, FisSpec, FuzzyVariable, dropping
 from fpfm_cli.results.folder import load_summary
 from fpfm_cli.results.trace import trace_columns
 from fpfm_cli.runtime.errors import FpfmError, problem
@@ -42,12 +42,15 @@ def memberships(variable: FuzzyVariable, resolution: int, x: np.ndarray) -> dict
 
 def firing_strengths(spec: FisSpec, x: np.ndarray) -> np.ndarray:
     """Strengths ``(n, rules)`` of the rules of ``spec`` for inputs ``(n, 4)`` [d_tar, d_obs,
-    d_neb1, d_neb2]: ``weight × min`` over each rule's clauses."""
-    x = np.asarray(x, dtype=float)
+    d_neb1, d_neb2]: ``weight × min`` over each rule's clauses, the inputs of the rule groups
+    ``spec`` drops held at free space (:attr:`FisSpec.held`), as the controller reads them."""
+    x = np.array(x, dtype=float)
     if x.ndim != 2 or x.shape[1] != len(INPUT_NAMES):
         raise ValueError(f"expected inputs of shape (n, 4), got {x.shape}")
     if np.isnan(x).any():
         raise ValueError("FIS input is NaN")
+    for name, value in spec.held.items():  # a dropped group reads its inputs at free space
+        x[:, INPUT_NAMES.index(name)] = value
     mu = {
         name: memberships(spec.inputs[name], spec.resolution, x[:, i])
         for i, name in enumerate(INPUT_NAMES)
@@ -140,10 +143,17 @@ def trace_activity(spec: FisSpec, trace: Mapping[str, Any], r_obs: float) -> dic
     return {int(k): activity(strengths[robot == k], near[robot == k]) for k in np.unique(robot)}
 
 
+def spec_in_force(spec: FisSpec, controller: str) -> FisSpec:
+    """The FIS a run of ``controller`` evaluated: ``spec`` with the rule group of an ablation
+    (``fis_no_<group>``, :mod:`fpfm_cli.experiment.controllers`) dropped as well."""
+    group = controller.removeprefix("fis_no_")
+    return dropping(spec, group) if controller != group and group in RULE_GROUPS else spec
+
+
 @dataclass(frozen=True)
 class FolderActivity:
-    """The rule activity of a results folder: the FIS in force and, per (controller, run,
-    robot), an :class:`Activity`."""
+    """The rule activity of a results folder: the FIS in force (summary.json's, before an
+    ablation drops a group) and, per (controller, run, robot), an :class:`Activity`."""
 
     spec: FisSpec
     r_obs: float
@@ -181,7 +191,8 @@ def folder_activity(folder: Path) -> FolderActivity:
         columns = trace_columns(Path(folder) / run["trace"])
         if not set(INPUT_NAMES) <= set(columns):
             continue
-        for robot, item in trace_activity(spec, columns, r_obs).items():
+        in_force = spec_in_force(spec, run["controller"])
+        for robot, item in trace_activity(in_force, columns, r_obs).items():
             robots[run["controller"], int(run["run"]), robot] = item
     if not robots:
         expected = "runs whose traces log d_tar, d_obs, d_neb1, d_neb2 (fis or fixed)"

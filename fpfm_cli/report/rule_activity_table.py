@@ -47,7 +47,8 @@ def activity_sections(folder: Path, labels: dict[str, str] | None = None) -> lis
         f"How strongly each rule of Figure 4 fired over every robot-step of the runs "
         f"(FIS inputs from the traces): mean firing strength and share of steps above "
         f"{ACTIVE:g}, overall and near obstacles (d_obs < r_obs = {found.r_obs:g} m). A fixed-"
-        "gain run logs the inputs its robots would have given the FIS.",
+        "gain run logs the inputs its robots would have given the FIS; a rule ablation's runs "
+        "are read with the inputs of its dropped rules held at free space, as it read them.",
         "",
     ]
     for controller in found.controllers:

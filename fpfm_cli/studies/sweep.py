@@ -406,7 +406,7 @@ def _set_targets(
     data: dict[str, Any], settings: list[tuple[Target, Value]], whole: set[KeyPath]
 ) -> None:
     for target, value in settings:
-        v = -float(value) if target.negate else value  # check_axes: numbers only
+        v: Any = -float(value) if target.negate else value  # check_axes: numbers only
         if target.path in whole and isinstance(v, float) and v.is_integer():
             v = int(v)
         if len(target.path) == 1 and target.path[0] in SWITCHES and isinstance(v, bool):

@@ -16,11 +16,13 @@ from fpfm_cli.analysis.rule_activity import (
     firing_strengths,
     folder_activity,
     pooled,
+    spec_in_force,
     trace_activity,
 )
 from fpfm_cli.config.fis import INPUT_NAMES, FisSpec, Rule, default_fis, resolve_fis
 from fpfm_cli.control.fis_skfuzzy import ReferenceFis
 from fpfm_cli.report.rule_activity_table import rule_activity_table
+from fpfm_cli.results.folder import load_summary
 from fpfm_cli.results.trace import trace_columns
 from fpfm_cli.runtime.errors import FpfmError
 
@@ -149,6 +151,37 @@ def test_a_run_folder_has_the_activity_of_its_logged_inputs(write_yaml, cli, tmp
     expected = ReferenceFis(found.spec).firing(x[rows]).mean(axis=0)
     again = trace_activity(found.spec, {k: v[rows] for k, v in columns.items()}, found.r_obs)
     np.testing.assert_allclose(again[1].mean, expected, atol=1e-12)
+
+
+def test_an_ablations_runs_are_read_with_its_dropped_inputs_held(write_yaml, cli, tmp_path):
+    from tests.conftest import MINIMAL
+
+    out = tmp_path / "out"
+    result = cli("compare", write_yaml(MINIMAL), "--runs", "2", "-j", "1", "--out", out,
+                 "--controllers", "fis,fis_no_obstacle")  # fmt: skip
+    assert result.exit_code == 0, result.output
+    found = folder_activity(out / "mini")
+    held = found.of("fis_no_obstacle")
+    # d_obs held at the top of its universe: the Danger and Caution rules never fire (a
+    # closed form: both sets are 0 at 0.5 m), whatever the robots saw
+    top = found.spec.inputs["d_obs"].universe[1]
+    for k, rule in enumerate(found.spec.rules):
+        if rule.if_.get("d_obs") in ("Danger", "Caution"):
+            assert held.mean[k] == 0.0 and held.share[k] == 0.0, rule
+    # independent: scikit-fuzzy on the trace's rows with d_obs replaced by the held value
+    run = next(r for r in load_summary(out / "mini" / "summary.json")["runs"]
+           if r["controller"] == "fis_no_obstacle")  # fmt: skip
+    columns = trace_columns(out / "mini" / run["trace"])
+    rows = (columns["robot"] == 1).nonzero()[0][::25]
+    x = np.column_stack([columns[n][rows] for n in INPUT_NAMES])
+    x[:, INPUT_NAMES.index("d_obs")] = top
+    expected = ReferenceFis(found.spec).firing(x).mean(axis=0)
+    got = trace_activity(
+        spec_in_force(found.spec, "fis_no_obstacle"),
+        {k: v[rows] for k, v in columns.items()},
+        found.r_obs,
+    )
+    np.testing.assert_allclose(got[1].mean, expected, atol=1e-12)
 
 
 def test_a_folder_without_fis_inputs_is_one_error(write_yaml, cli, tmp_path) -> None:
