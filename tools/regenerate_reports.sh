@@ -33,6 +33,12 @@ for e in $EXPERIMENTS; do fpfm robustness "$e" --jobs 2 --out "$R"; done
 log "Generated worlds: 50 of each family, FIS against fixed gains -> $R/worlds/<family>/"
 for e in $EXPERIMENTS; do fpfm worlds compare "$e:50" --jobs 2 --out "$R/worlds/$e"; done
 
+log "Rule ablation: the FIS against itself without each rule group, 20 pairs -> $R/ablation/"
+for e in $EXPERIMENTS; do
+  fpfm compare "$e" --jobs 2 --runs 20 --out "$R/ablation" \
+      --controllers fis,fis_no_target,fis_no_obstacle,fis_no_neighbour,fixed
+done
+
 log "The same with grouped perception -> $R/grouped/"
 mkdir -p "$R/grouped-yaml"
 for e in $EXPERIMENTS; do
@@ -67,6 +73,10 @@ done
 log "The README's replay -> $R/narrow_passage/animations/fis-seed1.gif (docs/animate.md)"
 fpfm animate "$R/narrow_passage" --width 640 --speed 5 --show forces \
     --out "$R/narrow_passage/animations/fis-seed1.gif"
+log "Tuned FIS against tuned fixed gains (a new study: the old one is replaced) -> $R/tune/"
+rm -rf "$R/tune"
+fpfm tune --trials 64 --runs 3 --heldout 20 --population 16 --jobs 2 --out "$R/tune"
+
 echo "- wall time of this script: $(( (SECONDS - start) / 60 )) min $(( (SECONDS - start) % 60 )) s" \
   >> "$R/MACHINE.md"
 log done
