@@ -18,6 +18,7 @@ from typer.core import TyperGroup
 
 from fpfm_cli.cli import media as media_cli
 from fpfm_cli.cli.common import (
+    CONTROLLER_CHOICES,
     FileArg,
     JobsOpt,
     OutOpt,
@@ -174,7 +175,7 @@ def run(
     seed: Annotated[int | None, typer.Option(help="base seed [YAML: seed]")] = None,
     controller: Annotated[
         str | None,
-        typer.Option(help="fis, fixed or package.module:attr [YAML: controller.kind]"),
+        typer.Option(help=f"{CONTROLLER_CHOICES} [YAML: controller.kind]"),
     ] = None,
     jobs: JobsOpt = None,
     out: OutOpt = Path("reports"),
@@ -233,8 +234,9 @@ def validate(
             text = json.dumps(data, indent=2) if as_json else yaml.safe_dump(data, sort_keys=False)
             if not as_json and derived:  # a potential-field controller in force
                 text = (
-                    "# controller.fis: derived from formation.r_form, controller.r_tar and "
-                    "controller.r_obs;\n# controller.gains: the FIS's output in free space "
+                    "# controller.fis: derived from formation.r_form and controller.r_tar (and "
+                    "controller.r_obs under d_obs_sets: scaled);\n# controller.gains: the "
+                    "FIS's output in free space "
                     "(both written out as in force)\n"
                 ) + text
             typer.echo(text)

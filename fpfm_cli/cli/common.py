@@ -27,6 +27,11 @@ if TYPE_CHECKING:
     from fpfm_cli.config import Experiment
 
 PIPE_CLOSED = 128 + 13  # the exit code once a reader closed the output (128 + SIGPIPE)
+# experiment.controllers.CHOICES, spelled here so that --help need not import the registry
+# (tests/cli/test_startup_imports.py checks they agree)
+CONTROLLER_CHOICES = (
+    "fis, fixed, fis_no_target, fis_no_obstacle, fis_no_neighbour or package.module:attr"
+)
 
 
 class ReaderMayLeave(Console):

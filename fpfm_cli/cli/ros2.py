@@ -9,7 +9,15 @@ from typing import Annotated
 
 import typer
 
-from fpfm_cli.cli.common import FileArg, SeedOpt, console, err_console, load_file, print_results
+from fpfm_cli.cli.common import (
+    CONTROLLER_CHOICES,
+    FileArg,
+    SeedOpt,
+    console,
+    err_console,
+    load_file,
+    print_results,
+)
 from fpfm_cli.runtime.errors import markup, user_errors
 
 ros2_app = typer.Typer(
@@ -73,7 +81,7 @@ def control(
     file: FileArg,
     controller: Annotated[
         str | None,
-        typer.Option(help="fis, fixed or package.module:attr [YAML: controller.kind]"),
+        typer.Option(help=f"{CONTROLLER_CHOICES} [YAML: controller.kind]"),
     ] = None,
     robots: Annotated[
         str | None, typer.Option(help="the robots to drive, e.g. tb3_0,tb3_2 [all]")

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from fpfm_cli.cli.common import (
+    CONTROLLER_CHOICES,
     FileArg,
     JobsOpt,
     OutOpt,
@@ -38,8 +39,8 @@ if TYPE_CHECKING:  # the commands import what they use: fpfm --help needs none o
 ControllersOpt = Annotated[
     str,
     typer.Option(
-        help="comma-separated controllers to run on the same seeds: fis, fixed, "
-        "package.module:attr (the first is the one the claim is about)"
+        help=f"comma-separated controllers to run on the same seeds: {CONTROLLER_CHOICES} "
+        "(the first is the one the claim is about)"
     ),
 ]
 

@@ -144,3 +144,10 @@ def test_validate_s_distances_run_as_python_are_the_compiled_kernel_s_bits():
     assert done.returncode == 0, done.stderr
     count, same = done.stdout.split()
     assert int(count) >= 4 and same == "True"
+
+
+def test_the_help_texts_name_every_built_in_controller():
+    from fpfm_cli.cli.common import CONTROLLER_CHOICES
+    from fpfm_cli.experiment.controllers import CHOICES
+
+    assert CONTROLLER_CHOICES == CHOICES
