@@ -8,6 +8,11 @@ R="${FPFM_RESULTS:-docs/results}"
 EXPERIMENTS="narrow_passage close_obstacles local_minimum_line local_minimum_sine"
 log() { printf '\n== %s  (%s)\n' "$*" "$(date +%T)"; }
 mkdir -p "$R"
+# from scratch: results of earlier code would be carried over or resumed, not regenerated
+for d in $EXPERIMENTS seed-2021 seed-7 worlds ablation grouped grouped-yaml naive blend tune; do
+  rm -rf "${R:?}/$d"
+done
+rm -f "$R/compare_overview.md"
 {
   echo "# Where these results were made"
   echo
@@ -73,8 +78,7 @@ done
 log "The README's replay -> $R/narrow_passage/animations/fis-seed1.gif (docs/animate.md)"
 fpfm animate "$R/narrow_passage" --width 640 --speed 5 --show forces \
     --out "$R/narrow_passage/animations/fis-seed1.gif"
-log "Tuned FIS against tuned fixed gains (a new study: the old one is replaced) -> $R/tune/"
-rm -rf "$R/tune"
+log "Tuned FIS against tuned fixed gains -> $R/tune/"
 fpfm tune --trials 64 --runs 3 --heldout 20 --population 16 --jobs 2 --out "$R/tune"
 
 echo "- wall time of this script: $(( (SECONDS - start) / 60 )) min $(( (SECONDS - start) % 60 )) s" \

@@ -504,9 +504,9 @@ def overview_text(root: Path) -> str:
     found, stale = {}, []
     for path in sorted(Path(root).glob("*/compare.csv")):
         frame = pd.read_csv(path)
-        if "measure" in frame.columns:
+        if "measure" in frame.columns and set(_OVERVIEW_MEASURES) <= set(frame["measure"]):
             found[path.parent.name] = frame
-        else:
+        else:  # written before the intervals, or before a measure the overview shows
             stale.append(path.parent.name)
     if not found and not stale:
         return "No comparisons yet (run `fpfm compare FILE`).\n"
@@ -529,7 +529,8 @@ def overview_text(root: Path) -> str:
         ]
     lines += [v for name, frame in found.items() for v in _overview_verdicts(name, frame)]
     lines += [
-        f"- **{name}**: compare.csv predates the intervals; rerun `fpfm compare {name}`."
+        f"- **{name}**: compare.csv predates the measures shown here; rerun "
+        f"`fpfm compare {name}`."
         for name in stale
     ]
     return "\n".join(lines) + "\n"

@@ -331,10 +331,17 @@ def test_overview_gathers_every_experiment_and_names_old_tables(tmp_path: Path):
                                           index=False)  # fmt: skip
     (tmp_path / "old").mkdir()
     (tmp_path / "old/compare.csv").write_text("controller,gains,runs\nfis,FIS-tuned,5\n")
+    older = compare.compare_frame(summary)  # before a measure the overview shows
+    (tmp_path / "older").mkdir()
+    older[older["measure"] != "reversals_near_per_m"].to_csv(tmp_path / "older/compare.csv")
     text = compare_report.overview_text(tmp_path)
     assert "| local_minimum_line — FIS | 1.00 [1.00, 1.00] | 0/20 | 0/20 |" in text
     assert (
         "- **local_minimum_line** — FIS lets the robots escape local minima, against fixed "
         "gains: **supported** (20 pairs; "
     ) in text and "stuck time -3.0 [-3.0, -3.0] s better" in text
-    assert "- **old**: compare.csv predates the intervals; rerun `fpfm compare old`." in text
+    for name in ("old", "older"):
+        assert (
+            f"- **{name}**: compare.csv predates the measures shown here; rerun "
+            f"`fpfm compare {name}`."
+        ) in text
