@@ -21,6 +21,7 @@ from fpfm_cli.cli.common import (
     SchedulerOpt,
     SeedOpt,
     Shown,
+    complete_experiment,
     console,
     err_console,
     fitted_table,
@@ -97,11 +98,21 @@ def compare_console_table(experiment: str, rows: "pd.DataFrame", width: int) -> 
 
 
 def compare(
-    file: FileArg,
+    file: Annotated[
+        str | None,
+        typer.Argument(
+            help="experiment YAML, or the name of a bundled one (or --suite instead)",
+            autocompletion=complete_experiment,
+            show_default=False,
+        ),
+    ] = None,
     controllers: ControllersOpt = "fis,fixed",
     runs: Annotated[
         int | None,
-        typer.Option(help="a fixed n: this many runs per controller, paired by seed, one look"),
+        typer.Option(
+            help="a fixed n: this many runs per controller, paired by seed, one look "
+            "(--suite: seeds per world [1])"
+        ),
     ] = None,
     block: Annotated[
         int | None,
@@ -121,10 +132,22 @@ def compare(
         ),
     ] = None,
     seed: SeedOpt = None,
+    suite: Annotated[
+        str | None,
+        typer.Option(
+            help="SPEC[:N]: compare over a family's first N worlds (default 50) × --runs "
+            "seeds instead, in memory, into OUT/worlds/NAME (fpfm worlds compare)"
+        ),
+    ] = None,
 ) -> None:
     """Run every controller on the same seeds, block by block of a design fixed before any
     result, until each claim is decided; add them to the folder's traces and store; write
-    compare.md/.csv."""
+    compare.md/.csv. With --suite, over generated worlds (docs/worlds.md)."""
+    if suite is not None or file is None:
+        _compare_suite(
+            file, suite, controllers, runs, block, max_pairs, jobs, out, fixed_gains, seed
+        )
+        return
     from fpfm_cli.report.compare_report import console_verdicts
     from fpfm_cli.runs.engines import chosen
     from fpfm_cli.studies.compare import compare as compare_study
@@ -165,6 +188,37 @@ def compare(
     console.print(
         f"traces: {markup(done.folder / 'runs')}   "
         f"wrote: {markup(', '.join(map(str, done.written)))}"
+    )
+
+
+def _compare_suite(
+    file: str | None,
+    suite: str | None,
+    controllers: str,
+    runs: int | None,
+    block: int | None,
+    max_pairs: int | None,
+    jobs: int | None,
+    out: Path,
+    fixed_gains: str | None,
+    seed: int | None,
+) -> None:
+    """``fpfm compare --suite``: :func:`.worlds.compare_suite` into ``out/worlds/NAME``."""
+    from fpfm_cli.cli.worlds import compare_suite
+    from fpfm_cli.experiment.worlds import parse_suite
+
+    with user_errors():
+        if suite is None:
+            raise FpfmError("compare: give an experiment FILE, or --suite SPEC[:N]")
+        given = {"FILE": file, "--block": block, "--max-pairs": max_pairs,
+                 "--fixed-gains": fixed_gains}  # fmt: skip
+        extra = [name for name, value in given.items() if value is not None]
+        if extra:
+            raise FpfmError(f"--suite: runs no design on one experiment; drop {', '.join(extra)}")
+        name, _ = parse_suite(suite)
+    folder = out / "worlds" / Path(name).stem
+    compare_suite(
+        suite, controllers, 1 if runs is None else runs, seed, jobs, None, "gap_ratio", folder
     )
 
 

@@ -163,6 +163,22 @@ def compare(
     """Run the controllers over the family's worlds × seeds in memory; print the verdict
     over worlds; write suite.csv (each world's result and descriptors), suite_compare.csv,
     suite_claims.csv and difficulty.png."""
+    compare_suite(suite, controllers, runs, seed, jobs, scheduler, by, out)
+
+
+def compare_suite(
+    suite: str,
+    controllers: str,
+    runs: int,
+    seed: int | None,
+    jobs: int | None,
+    scheduler: str | None,
+    by: str,
+    out: Path | None,
+) -> None:
+    """``fpfm worlds compare`` (and ``fpfm compare --suite``): the suite ``SPEC[:N]``'s worlds
+    × ``runs`` seeds for every controller, in memory; its files in ``out`` (default
+    reports/worlds/NAME) and its verdicts on the console."""
     from fpfm_cli.experiment.difficulty import LABELS
     from fpfm_cli.experiment.limits import check_counts
     from fpfm_cli.experiment.worlds import parse_suite

@@ -68,3 +68,23 @@ def test_bad_input_is_one_line_exit_2(tmp_path: Path) -> None:
         assert len(lines) == 1 and "Traceback" not in result.output, (args, result.output)
     result = runner.invoke(app, ["worlds", "generate", str(spec)])
     assert "passage.walll: unknown key, did you mean 'wall'?" in result.output
+
+
+def test_compare_suite_is_fpfm_worlds_compare(tmp_path: Path) -> None:
+    suite = ["--suite", "local_minimum_line:2", "--jobs", "1"]
+    result = runner.invoke(app, ["compare", *suite, "--out", str(tmp_path / "c")])
+    assert result.exit_code == 0, result.output
+    alone = runner.invoke(app, ["worlds", "compare", "local_minimum_line:2", "--jobs", "1",
+                                "--out", str(tmp_path / "w")])  # fmt: skip
+    assert alone.exit_code == 0, alone.output
+    for name in ("suite.csv", "suite_compare.csv", "suite_claims.csv"):
+        got = (tmp_path / "c" / "worlds" / "local_minimum_line" / name).read_bytes()
+        assert got == (tmp_path / "w" / name).read_bytes(), name
+    for args, expected in (
+        (["compare"], "error: compare: give an experiment FILE, or --suite SPEC[:N]"),
+        (["compare", "narrow_passage", *suite], "drop FILE"),
+        (["compare", *suite, "--max-pairs", "40"], "drop --max-pairs"),
+    ):
+        result = runner.invoke(app, args)
+        assert result.exit_code == 2 and len(result.output.strip().splitlines()) == 1, args
+        assert expected in result.output, (args, result.output)
