@@ -18,8 +18,8 @@ Definitions (``compare.csv``, ``compare_claims.csv``, ``compare.md``):
 - ``compare.csv`` (tidy): one row per experiment × controller × measure with the mean over runs,
   its 95 % interval (bootstrap; Wilson for the run counts ``collision`` and ``stall``) and the
   worst run; rows of controller ``A-B`` (:func:`difference_name`: ``fis-fixed`` by default)
-  hold the mean of the per-seed differences A − B with their bootstrap interval, the Wilcoxon
-  p-value, A's outcome and the claim's verdict (:mod:`fpfm_cli.analysis.stats`).
+  hold the mean of the per-seed differences A − B with their bootstrap interval, the paired
+  t-test's p, Holm's p, the level held to, A's outcome and the claim's verdict (:func:`decide`).
   ``compare_claims.csv``: one row per claim and baseline.
 - For the console's table, :func:`controller_row` aggregates runs as mean / worst run, and a
   controller *holds* (passes the scenario) when every robot-run succeeded and no run stalled.

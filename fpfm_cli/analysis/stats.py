@@ -10,9 +10,9 @@ FIS and the baseline form pairs by run index (see ``docs/statistics.md``).
   which, unlike a bootstrap, stays open at 0/n and n/n; :func:`run_interval` picks one of the
   two for a per-run value.
 - :func:`paired`: the mean of the per-pair differences with its bootstrap interval, and the
-  two-sided Wilcoxon signed-rank p-value of the same differences.
-- :func:`outcome` and :func:`verdict`: the decision rule on those intervals with a practical
-  equivalence margin per measure.
+  two-sided Wilcoxon signed-rank p-value of the same differences (tune.md's tables).
+- :func:`verdict`: a claim's verdict from its measures' outcomes, which
+  :mod:`fpfm_cli.analysis.compare` decides by the design's tests (:mod:`.design`).
 """
 
 from __future__ import annotations
@@ -120,40 +120,6 @@ def paired(a: Sequence[float], b: Sequence[float], resamples: int = RESAMPLES) -
             warnings.simplefilter("ignore", UserWarning)
             p = float(sps.wilcoxon(d, zero_method="wilcox").pvalue)
     return Paired(mean_interval(d, resamples), p)
-
-
-def outcome(
-    difference: Interval, margin: float, higher_is_better: bool, p_value: float = math.nan
-) -> str:
-    """better / same / worse / inconclusive for the first of a pair, from the interval of the
-    mean difference, the practical equivalence margin ``margin`` (> 0) and the paired
-    Wilcoxon test's ``p_value``:
-
-    - ``same``: the interval lies inside (−margin, +margin): any difference is negligible;
-    - ``better`` / ``worse``: otherwise, the interval lies wholly on the favourable /
-      unfavourable side of 0 *and* the Wilcoxon test agrees (p < 1 − :data:`CONFIDENCE`):
-      two tests, one on the mean and one on the ranks, so that a BCa interval of a few
-      sparse differences (three pairs at +1 s, seventeen at 0) does not decide alone;
-    - ``inconclusive``: otherwise (or too few pairs, fewer than :data:`MIN_PAIRS`).
-    """
-    if difference.n < MIN_PAIRS or math.isnan(difference.low):
-        return "inconclusive"
-    low, high = difference.oriented(higher_is_better)
-    if -margin < low and high < margin:
-        return "same"
-    significant = not p_value >= 1 - CONFIDENCE  # NaN (no test) does not veto
-    if low > 0 and significant:
-        return "better"
-    if high < 0 and significant:
-        return "worse"
-    return "inconclusive"
-
-
-def non_inferior(difference: Interval, margin: float, higher_is_better: bool) -> bool:
-    """The interval excludes a disadvantage larger than ``margin`` (enough pairs, defined)."""
-    if difference.n < MIN_PAIRS or math.isnan(difference.low):
-        return False
-    return difference.oriented(higher_is_better)[0] > -margin
 
 
 def verdict(outcomes: Sequence[str], non_inferiors: Sequence[bool]) -> str:

@@ -281,7 +281,7 @@ def measured_difference(measure: str, row: pd.Series) -> str:
     return (
         f"{m.label}: {interval_text(measure, row, sign=True)}{unit}, t-test "
         f"{p_text(row['p_value'])}, Holm {p_text(row['p_holm'])} (level "
-        f"{row['level']:.4f}), margin ±{margin_of(measure):g}{unit}"
+        f"{row['level']:.3g}), margin ±{margin_of(measure):g}{unit}"
     )
 
 
@@ -529,8 +529,7 @@ def overview_text(root: Path) -> str:
         ]
     lines += [v for name, frame in found.items() for v in _overview_verdicts(name, frame)]
     lines += [
-        f"- **{name}**: compare.csv predates the measures shown here; rerun "
-        f"`fpfm compare {name}`."
+        f"- **{name}**: compare.csv predates the measures shown here; rerun `fpfm compare {name}`."
         for name in stale
     ]
     return "\n".join(lines) + "\n"

@@ -7,7 +7,7 @@ Definitions:
   (``defaults``, ``one at a time``, ``joint``), its choices (one column per free choice: the
   alternative, empty at the default), then ``fpfm compare``'s paired-difference row of that
   measure (compare.csv's columns: the mean of the per-seed differences with its 95 %
-  interval, the margin, Wilcoxon's p, the outcome, whether it decides the claim, and the
+  interval, the margin, the paired t-test's p, the outcome, whether it decides the claim, and the
   claim's verdict in that universe).
 - ``robustness.png``, the specification curve (Simonsohn, Simmons & Nelson 2020): above, each
   universe's mean difference of one measure (:attr:`Study.measure`) with its 95 % interval,

@@ -59,39 +59,6 @@ def test_paired_difference_and_exact_wilcoxon_p_value():
     assert math.isnan(stats.paired(b, b).p_value)  # no non-zero difference: no test
 
 
-@pytest.mark.parametrize(("low", "high", "higher_is_better", "expected"), [
-    (-0.5, 0.5, False, "same"),
-    (0.2, 0.8, True, "same"),  # better, but by less than the margin
-    (0.2, 1.5, True, "better"),
-    (0.2, 1.5, False, "worse"),
-    (-1.5, -0.2, False, "better"),
-    (-1.5, 0.2, False, "inconclusive"),
-    (-0.2, 1.5, True, "inconclusive"),
-])  # fmt: skip
-def test_outcome_rule(low: float, high: float, higher_is_better: bool, expected: str):
-    difference = stats.Interval(20, (low + high) / 2, low, high)
-    assert stats.outcome(difference, 1.0, higher_is_better) == expected
-
-
-def test_better_or_worse_needs_the_wilcoxon_test_to_agree():
-    """Three pairs at +1 and seventeen at 0: the BCa interval excludes 0, but the signed-rank
-    test does not reject (three positive ranks out of three are not enough: p > 0.05), so the
-    outcome is inconclusive."""
-    test = stats.paired([1.0] * 3 + [0.0] * 17, [0.0] * 20)
-    assert test.difference.low > 0 and test.p_value > 0.05
-    assert stats.outcome(test.difference, 0.1, True, test.p_value) == "inconclusive"
-    shifted = stats.paired(np.arange(20.0) + 5, np.arange(20.0))
-    assert stats.outcome(shifted.difference, 1.0, True, shifted.p_value) == "better"
-
-
-def test_too_few_pairs_or_no_interval_are_inconclusive():
-    few = stats.Interval(stats.MIN_PAIRS - 1, 5.0, 4.0, 6.0)
-    undefined = stats.Interval(20, 5.0, math.nan, math.nan)
-    for difference in (few, undefined):
-        assert stats.outcome(difference, 1.0, True) == "inconclusive"
-        assert not stats.non_inferior(difference, 1.0, True)
-
-
 @pytest.mark.parametrize(("outcomes", "non_inferior", "expected"), [
     (["same", "same"], [True, True], "not supported"),
     (["better", "same"], [True, True], "supported"),
