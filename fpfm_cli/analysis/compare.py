@@ -8,7 +8,8 @@ Definitions (``compare.csv``, ``compare_claims.csv``, ``compare.md``):
 
 - A run's value of a statistic is that of its worst robot (:func:`.metrics.worst_robot`): the
   max of ``stuck_time``, ``longest_stuck``, ``omega_reversals_per_s``,
-  ``dheading_near_obstacles``, ``avg_E_t`` and ``avg_E_f``; the min of ``min_clearance`` and
+  ``dheading_near_obstacles``, ``reversals_near_per_m``, ``turning_near_per_m``, ``avg_E_t`` and
+  ``avg_E_f``; the min of ``min_clearance`` and
   ``min_robot_distance``. Robots for which a statistic is undefined (never near an obstacle, no
   other robot) are skipped. (Sweeps and report.md's store table combine a run's robots by
   each statistic's record in :mod:`.statistics` instead: the typical robot, not the worst.)

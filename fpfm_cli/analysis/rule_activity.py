@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
-from fpfm_cli.config.fis import INPUT_NAMES, RULE_GROUPS, FisSpec, FuzzyVariable, dropping
+from fpfm_cli.config.fis import INPUT_NAMES, FisSpec, FuzzyVariable, dropping
 from fpfm_cli.results.folder import load_summary
 from fpfm_cli.results.trace import trace_columns
 from fpfm_cli.runtime.errors import FpfmError, problem
@@ -145,9 +145,12 @@ def trace_activity(spec: FisSpec, trace: Mapping[str, Any], r_obs: float) -> dic
 
 def spec_in_force(spec: FisSpec, controller: str) -> FisSpec:
     """The FIS a run of ``controller`` evaluated: ``spec`` with the rule group of an ablation
-    (``fis_no_<group>``, :mod:`fpfm_cli.experiment.controllers`) dropped as well."""
-    group = controller.removeprefix("fis_no_")
-    return dropping(spec, group) if controller != group and group in RULE_GROUPS else spec
+    (a :class:`~fpfm_cli.experiment.controllers.FisDropping` entry) dropped as well."""
+    from fpfm_cli.experiment.controllers import CONTROLLERS, FisDropping
+
+    entry = CONTROLLERS.get(controller)
+    factory = entry.factory if entry is not None else None
+    return dropping(spec, factory.group) if isinstance(factory, FisDropping) else spec
 
 
 @dataclass(frozen=True)

@@ -53,10 +53,6 @@ class Interval:
             return f"{self.mean:{form}}"
         return f"{self.mean:{form}} [{self.low:{form}}, {self.high:{form}}]"
 
-    def oriented(self, higher_is_better: bool) -> tuple[float, float]:
-        """(low, high) on the favourable scale: positive = better for the first of a pair."""
-        return (self.low, self.high) if higher_is_better else (-self.high, -self.low)
-
 
 def mean_interval(values: Sequence[float], resamples: int = RESAMPLES) -> Interval:
     """Mean of ``values`` with its 95 % BCa bootstrap interval.

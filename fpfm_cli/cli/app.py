@@ -229,16 +229,18 @@ def validate(
             failed += exc.lines
             continue
         if resolved:
-            derived = resolved_dict(exp)["controller"].get("fis", {}) is None
+            given = resolved_dict(exp)["controller"]
             data = expanded(exp)  # the derived FIS and gains written out
             text = json.dumps(data, indent=2) if as_json else yaml.safe_dump(data, sort_keys=False)
-            if not as_json and derived:  # a potential-field controller in force
-                text = (
-                    "# controller.fis: derived from formation.r_form and controller.r_tar (and "
-                    "controller.r_obs under d_obs_sets: scaled);\n# controller.gains: the "
-                    "FIS's output in free space "
-                    "(both written out as in force)\n"
-                ) + text
+            notes = [
+                *(["controller.fis: derived from formation.r_form and controller.r_tar"
+                   " (d_obs's sets from controller.r_obs under d_obs_sets: scaled)"]
+                  if "fis" in given and given["fis"] is None else []),
+                *(["controller.gains: the FIS's output in free space"]
+                  if given.get("gains") == "fis_free_space" else []),
+            ]  # fmt: skip
+            if not as_json and notes:  # written out as in force: editing r_form moves nothing
+                text = "".join(f"# {n}, written out as in force\n" for n in notes) + text
             typer.echo(text)
         else:
             typer.echo(

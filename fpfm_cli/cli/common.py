@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 from rich.console import Console
 
-from fpfm_cli.runtime.errors import markup
+from fpfm_cli.runtime.errors import FpfmError, markup, user_errors
 from fpfm_cli.runtime.text import counted
 
 if TYPE_CHECKING:
@@ -236,3 +236,64 @@ def print_results(results: list[dict[str, Any]]) -> None:
     title = f"{kinds}: per run × robot"
     headings = ("run", "robot", *(c[0] for c in columns))
     console.print(fitted_table(title, headings, rows, console.width, legend), soft_wrap=False)
+
+
+def compare_suite(
+    suite: str,
+    controllers: str,
+    runs: int,
+    seed: int | None,
+    jobs: int | None,
+    scheduler: str | None,
+    by: str,
+    out: Path | None,
+    root: Path = Path("reports"),
+) -> None:
+    """``fpfm worlds compare`` (and ``fpfm compare --suite``): the suite ``SPEC[:N]``'s worlds
+    × ``runs`` seeds for every controller, in memory; its files in ``out`` (default
+    ``root``/worlds/NAME, NAME the family's) and its verdicts on the console."""
+    from fpfm_cli.experiment.difficulty import LABELS
+    from fpfm_cli.experiment.limits import check_counts
+    from fpfm_cli.experiment.worlds import parse_suite
+    from fpfm_cli.report.worlds_sheet import difficulty_figure
+    from fpfm_cli.runs.engines import chosen
+    from fpfm_cli.runtime.files import atomic_savefig
+    from fpfm_cli.studies import suite as suites
+
+    def header(plan: Any) -> None:
+        console.print(
+            f"[bold]{markup(plan.spec.family.name)}[/] from {markup(plan.spec.source)}: "
+            f"{counted(len(plan.worlds), 'world')} × {counted(plan.runs, 'seed')} × controllers "
+            f"{markup(', '.join(plan.controllers))} (paired by world and seed)"
+        )
+
+    with user_errors():
+        check_counts(runs, jobs, seed)
+        if by not in LABELS:
+            raise FpfmError(f"--by: expected one of {', '.join(LABELS)}, found {by!r}")
+        name, n = parse_suite(suite)
+        with chosen(jobs, scheduler, note=note) as engine:
+            shown = Shown(header)
+            with err_console.status(f"drawing the worlds of {name}"):
+                plan = suites.plan(name, n, controllers, runs, seed)
+            shown.planned(plan)
+            done = suites.perform(plan, engine, shown)
+        folder = out or root / "worlds" / plan.spec.family.name
+        written = done.write(folder)
+        figure = difficulty_figure(
+            done.frame, by, LABELS[by], f"{plan.spec.family.name}: {len(plan.worlds)} worlds"
+        )
+        written.append(atomic_savefig(figure, folder / "difficulty.png", dpi=110))
+    for _, row in done.verdicts.iterrows():
+        console.print(
+            f"{markup(row['difference'])}: {markup(row['claim'])}: [bold]{row['verdict']}[/]"
+            f" over {row['pairs']} (world, seed) pairs ({markup(row['decided_by'])})"
+        )
+    rates = done.frame.groupby("controller", sort=False)[["success", "stuck_time"]].mean()
+    for controller, r in rates.iterrows():
+        stuck = "—" if math.isnan(r["stuck_time"]) else f"{r['stuck_time']:.1f} s"
+        console.print(
+            f"{markup(str(controller))}: success {r['success']:.2f}, stuck time {stuck}"
+            " (means over worlds × seeds)"
+        )
+    console.print(f"wrote: {markup(', '.join(map(str, written)))}")

@@ -21,6 +21,7 @@ from fpfm_cli.cli.common import (
     SchedulerOpt,
     SeedOpt,
     Shown,
+    compare_suite,
     complete_experiment,
     console,
     err_console,
@@ -203,10 +204,7 @@ def _compare_suite(
     fixed_gains: str | None,
     seed: int | None,
 ) -> None:
-    """``fpfm compare --suite``: :func:`.worlds.compare_suite` into ``out/worlds/NAME``."""
-    from fpfm_cli.cli.worlds import compare_suite
-    from fpfm_cli.experiment.worlds import parse_suite
-
+    """``fpfm compare --suite``: :func:`.common.compare_suite` into ``out/worlds/NAME``."""
     with user_errors():
         if suite is None:
             raise FpfmError("compare: give an experiment FILE, or --suite SPEC[:N]")
@@ -215,11 +213,8 @@ def _compare_suite(
         extra = [name for name, value in given.items() if value is not None]
         if extra:
             raise FpfmError(f"--suite: runs no design on one experiment; drop {', '.join(extra)}")
-        name, _ = parse_suite(suite)
-    folder = out / "worlds" / Path(name).stem
-    compare_suite(
-        suite, controllers, 1 if runs is None else runs, seed, jobs, None, "gap_ratio", folder
-    )
+    compare_suite(suite, controllers, 1 if runs is None else runs, seed, jobs, None, "gap_ratio",
+                  None, out)  # fmt: skip
 
 
 def sweep_console_table(experiment: str, table: "pd.DataFrame", metric: str, width: int) -> "Table":

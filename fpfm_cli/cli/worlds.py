@@ -7,13 +7,19 @@ Mounted on the main app by ``fpfm_cli.cli.app``.
 # No `from __future__ import annotations`: typer reads every command's annotations at each
 # start, and evaluating them from strings re-runs each typer.Option (0.01 s of a start).
 
-import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from fpfm_cli.cli.common import JobsOpt, SchedulerOpt, SeedOpt, Shown, console, err_console, note
+from fpfm_cli.cli.common import (
+    JobsOpt,
+    SchedulerOpt,
+    SeedOpt,
+    compare_suite,
+    console,
+    err_console,
+)
 from fpfm_cli.runtime.errors import FpfmError, markup, user_errors
 from fpfm_cli.runtime.text import counted
 
@@ -164,63 +170,3 @@ def compare(
     over worlds; write suite.csv (each world's result and descriptors), suite_compare.csv,
     suite_claims.csv and difficulty.png."""
     compare_suite(suite, controllers, runs, seed, jobs, scheduler, by, out)
-
-
-def compare_suite(
-    suite: str,
-    controllers: str,
-    runs: int,
-    seed: int | None,
-    jobs: int | None,
-    scheduler: str | None,
-    by: str,
-    out: Path | None,
-) -> None:
-    """``fpfm worlds compare`` (and ``fpfm compare --suite``): the suite ``SPEC[:N]``'s worlds
-    × ``runs`` seeds for every controller, in memory; its files in ``out`` (default
-    reports/worlds/NAME) and its verdicts on the console."""
-    from fpfm_cli.experiment.difficulty import LABELS
-    from fpfm_cli.experiment.limits import check_counts
-    from fpfm_cli.experiment.worlds import parse_suite
-    from fpfm_cli.report.worlds_sheet import difficulty_figure
-    from fpfm_cli.runs.engines import chosen
-    from fpfm_cli.runtime.files import atomic_savefig
-    from fpfm_cli.studies import suite as suites
-
-    def header(plan: Any) -> None:
-        console.print(
-            f"[bold]{markup(plan.spec.family.name)}[/] from {markup(plan.spec.source)}: "
-            f"{counted(len(plan.worlds), 'world')} × {counted(plan.runs, 'seed')} × controllers "
-            f"{markup(', '.join(plan.controllers))} (paired by world and seed)"
-        )
-
-    with user_errors():
-        check_counts(runs, jobs, seed)
-        if by not in LABELS:
-            raise FpfmError(f"--by: expected one of {', '.join(LABELS)}, found {by!r}")
-        name, n = parse_suite(suite)
-        with chosen(jobs, scheduler, note=note) as engine:
-            shown = Shown(header)
-            with _status(f"drawing the worlds of {name}"):
-                plan = suites.plan(name, n, controllers, runs, seed)
-            shown.planned(plan)
-            done = suites.perform(plan, engine, shown)
-        folder = out or Path("reports") / "worlds" / plan.spec.family.name
-        written = done.write(folder)
-        figure = difficulty_figure(
-            done.frame, by, LABELS[by], f"{plan.spec.family.name}: {len(plan.worlds)} worlds"
-        )
-        written.append(atomic_savefig(figure, folder / "difficulty.png", dpi=110))
-    for _, row in done.verdicts.iterrows():
-        console.print(
-            f"{markup(row['difference'])}: {markup(row['claim'])}: [bold]{row['verdict']}[/]"
-            f" over {row['pairs']} (world, seed) pairs ({markup(row['decided_by'])})"
-        )
-    rates = done.frame.groupby("controller", sort=False)[["success", "stuck_time"]].mean()
-    for controller, r in rates.iterrows():
-        stuck = "—" if math.isnan(r["stuck_time"]) else f"{r['stuck_time']:.1f} s"
-        console.print(
-            f"{markup(str(controller))}: success {r['success']:.2f}, stuck time {stuck}"
-            " (means over worlds × seeds)"
-        )
-    console.print(f"wrote: {markup(', '.join(map(str, written)))}")

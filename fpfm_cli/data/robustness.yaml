@@ -76,12 +76,6 @@ choices:
       - controller.gains.k_obs=0.017
       - controller.gains.k_form=0.299
     labels: [tuned]
-  - name: averaging window
-    reason: >-
-      Tables 1-2 do not say over which steps E_t and E_f are averaged; the default is the whole
-      run (the formation settles at the end); path_end stops where the reference path ends.
-    vary:
-      - metrics.window=path_end
   - name: odometry
     reason: >-
       The paper's robots know their pose from wheel odometry; the default is the simulated

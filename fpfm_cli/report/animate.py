@@ -315,6 +315,7 @@ def legend_handles(n: int, opts: Options) -> list[Any]:
     handles += [
         Line2D([], [], color="#000000", lw=1.2, label="heading"),
         Line2D([], [], ls="", marker="+", ms=7, color="#444444", label="target"),
+        Line2D([], [], lw=1.2, color="#888888", label="trail (colour of its robot)"),
         Line2D([], [], ls="--", lw=0.8, color="#666666", label="reference path"),
         Line2D([], [], ls="", marker="x", ms=6, color="#ff0000", label="contact"),
     ]

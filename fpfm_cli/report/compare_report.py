@@ -131,8 +131,8 @@ def design_lines(design: Design, decided: dict[str, int]) -> list[str]:
         {
             "pairs": [design.pairs(k) for k in range(1, design.looks + 1)],
             "boundary on |Z|": [f"{c:.3f}" for c in design.boundaries()],
-            "two-sided level": [f"{design.level(k):.5f}" for k in range(1, design.looks + 1)],
-            "α spent (cumulative)": [f"{a:.5f}" for a in design.spent()],
+            "two-sided level": [f"{design.level(k):.3g}" for k in range(1, design.looks + 1)],
+            "α spent (cumulative)": [f"{a:.3g}" for a in design.spent()],
         },
         index=[f"look {k}" for k in range(1, design.looks + 1)],
     )

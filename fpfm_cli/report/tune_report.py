@@ -55,7 +55,7 @@ def heldout_table(results: dict[str, Runs]) -> pd.DataFrame:
 
 def difference_table(a: Runs, b: Runs) -> pd.DataFrame:
     """Paired (same scenario, same seed) differences a − b over all runs: mean [interval],
-    Wilcoxon's p as compare.md writes it."""
+    the Wilcoxon signed-rank p (written as compare.md writes its p-values)."""
     rows = []
     for m in MEASURES[:4]:
         pair = stats.paired(_values(a, m), _values(b, m))

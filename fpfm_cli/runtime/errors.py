@@ -61,7 +61,9 @@ class Interrupted(Exception):
 def problem(source: str, where: str, expected: str, found: object | None = None) -> str:
     """Format one problem as ``file: field: expected …, found …``."""
     text = f"{source}: {where}: expected {expected}" if where else f"{source}: expected {expected}"
-    if found is not None:
+    if isinstance(found, bool):  # spelled as YAML spells it
+        text += f", found {'true' if found else 'false'}"
+    elif found is not None:
         text += f", found {found!r}"
     return text
 

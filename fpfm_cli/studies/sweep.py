@@ -256,6 +256,12 @@ def _check_target(target: Target, view: dict[str, Any]) -> str | None:
     """Why ``target`` is not one setting of the expanded experiment (None if it is)."""
     if target.path[0] in RESERVED:
         return f"{target.text}: set it with {RESERVED[target.path[0]]}, not --vary"
+    section = target.path[0]
+    if len(target.path) > 1 and section in SWITCHES and view.get(section) is False:
+        return (
+            f"{target.text}: {section} is off in this experiment: give `{section}: {{}}` in the "
+            f"YAML to vary its keys, or vary {section}=true"
+        )
     node: Any = view
     for k, part in enumerate(target.path):
         here = yaml_path(target.path[:k]) or "the experiment"

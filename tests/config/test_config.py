@@ -168,6 +168,13 @@ def test_resolved_writes_out_the_derived_fis_and_gains_and_round_trips(cli, writ
     assert again.fis == first.fis and fixed_gains(again) == fixed_gains(first)
     as_json = json.loads(cli("validate", write_yaml(MINIMAL), "--resolved", "--json").output)
     assert as_json == resolved
+    assert "# controller.gains: the FIS's output in free space" in result.output
+    # gains the YAML gives are not called derived
+    given = {**MINIMAL, "controller": {"gains": {"k_tar": 0.5, "k_obs": 0.5, "k_form": 0.5}}}
+    output = cli("validate", write_yaml(given, "given.yaml"), "--resolved").output
+    assert (
+        "controller.fis: derived" in output and "controller.gains:" not in output.split("\nname")[0]
+    )
 
 
 def test_a_fis_override_survives_resolving(cli, write_yaml):

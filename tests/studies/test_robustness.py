@@ -218,3 +218,8 @@ def test_an_optional_section_is_switched_on_with_its_defaults():
     assert off.settings == sweep.settings_hash(base) and off.experiment.odometry is None
     assert on.experiment.odometry == type(on.experiment.odometry)()  # every default
     assert "odometry:" in sweep.cell_yaml(on) and on.settings != off.settings
+    off_key = sweep.parse_vary("odometry.gyro_bias=0.01,0.02")
+    with pytest.raises(
+        FpfmError, match=r"odometry is off in this experiment: give `odometry: \{\}`"
+    ):
+        sweep.check_axes([off_key], sweep.setting_view(base))
