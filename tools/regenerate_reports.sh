@@ -36,7 +36,7 @@ log "Every claim under the reconstruction's free choices -> $R/<e>/robustness/"
 for e in $EXPERIMENTS; do fpfm robustness "$e" --jobs 2 --out "$R"; done
 
 log "Generated worlds: 50 of each family, FIS against fixed gains -> $R/worlds/<family>/"
-for e in $EXPERIMENTS; do fpfm worlds compare "$e:50" --jobs 2 --out "$R/worlds/$e"; done
+for e in $EXPERIMENTS; do fpfm compare --suite "$e:50" --jobs 2 --out "$R"; done
 
 log "Rule ablation: the FIS against itself without each rule group, 20 pairs -> $R/ablation/"
 for e in $EXPERIMENTS; do
