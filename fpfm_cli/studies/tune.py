@@ -38,7 +38,8 @@ from fpfm_cli.config.fis import FuzzyVariable
 from fpfm_cli.experiment.catalog import PAPER_EXPERIMENTS, resolve_experiment
 from fpfm_cli.experiment.controllers import free_space_gains
 from fpfm_cli.experiment.limits import positive
-from fpfm_cli.experiment.loading import parse_experiment, read_yaml
+from fpfm_cli.experiment.loading import expanded, parse_experiment, read_yaml
+from fpfm_cli.results.transaction import locked
 from fpfm_cli.runs.engines import Engine, Progress
 from fpfm_cli.runs.runner import RunJob
 from fpfm_cli.runtime.errors import FpfmError
@@ -227,10 +228,39 @@ def evaluate(
     return out
 
 
+def study_key(
+    scenarios: Sequence[Scenario], kind: str, sampler: str, runs: int, seed: int, population: int
+) -> str:
+    """8 hex digits over what a study's trials depend on: each scenario's settings as tuned
+    (its settings hash with ``kind`` at its defaults, ``runs`` runs of base seed ``seed``,
+    the duration override), the search space, the sampler and its population."""
+    import hashlib
+    import json
+
+    from fpfm_cli.results.folder import settings_hash
+
+    first = scenarios[0].experiment(kind, None, seed, runs)
+    record = [
+        kind,
+        sampler,
+        population,
+        runs,
+        seed,
+        [
+            (s.name, settings_hash(expanded(s.experiment(kind, None, seed, runs))))
+            for s in scenarios
+        ],
+        sorted(space(first, kind).items()),
+    ]
+    return hashlib.sha256(json.dumps(record).encode()).hexdigest()[:8]
+
+
 def open_study(
-    storage: Path, kind: str, sampler: str, seed: int, population: int, dims: int
+    storage: Path, kind: str, sampler: str, seed: int, population: int, dims: int, key: str
 ) -> Any:
-    """The persistent study of ``kind`` in the journal file ``storage`` (created or resumed)."""
+    """The persistent study of ``kind`` in the journal file ``storage`` (created or resumed),
+    named by its settings' ``key`` (:func:`study_key`); a journal that holds a study of
+    ``kind`` with other settings is refused in one line (its trials answer another question)."""
     optuna = require("optuna", "tune")
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     from optuna.storages import JournalStorage
@@ -248,7 +278,16 @@ def open_study(
             warn_independent_sampling=False,
         )
         directions = ["minimize"]
-    name = f"fpfm-{kind}-{sampler}-d{dims}"
+    name = f"fpfm-{kind}-{sampler}-d{dims}-{key}"
+    others = [
+        n for n in optuna.get_all_study_names(storage=backend) if n.startswith(f"fpfm-{kind}-")
+    ]
+    if others and name not in others:
+        raise FpfmError(
+            f"{storage}: holds the {kind} study {others[0]} of other settings (scenarios, runs, "
+            f"seed, duration, sampler or population); expected {name}'s to resume it: tune into "
+            "another --out"
+        )
     try:
         return optuna.create_study(
             study_name=name,
@@ -409,11 +448,7 @@ def tune(
     on ``heldout`` seeds of ``seed + 1``; write the tuned YAMLs, tune.md, tune.csv and
     pareto.png under ``out`` (the study's journal there resumes). ``say(line)`` after each
     batch of trials."""
-    import yaml
-
-    from fpfm_cli.report import tune_report
     from fpfm_cli.runs import engines
-    from fpfm_cli.runtime.files import atomic_write_text
 
     if sampler not in SAMPLERS:
         raise FpfmError(f"--sampler: expected nsga2 or cmaes, found {sampler!r}")
@@ -434,11 +469,25 @@ def tune(
         chosen, sampler, trials, runs, heldout, population, seed, duration, out / "study.journal"
     )
     (progress or engines.Silent()).planned(plan)
-    run, report = engine or engines.Pool(), say or (lambda _line: None)
+    with locked(out):  # one tune at a time on a journal
+        return _tune(plan, engine or engines.Pool(), say or (lambda _line: None))
+
+
+def _tune(plan: TunePlan, run: Engine, report: Callable[[str], None]) -> Tuned:
+    """:func:`tune` holding its folder's lock."""
+    import yaml
+
+    from fpfm_cli.report import tune_report
+    from fpfm_cli.runtime.files import atomic_write_text
+
+    chosen, sampler, trials, runs = plan.scenarios, plan.sampler, plan.trials, plan.runs
+    heldout, population, seed, out = plan.heldout, plan.population, plan.seed, plan.storage.parent
     first = chosen[0].experiment("fis", None, seed, 1)
     winners, best, trials_of, fronts = {}, {}, {}, {}
     for kind in KINDS:
-        study = open_study(plan.storage, kind, sampler, seed, population, len(space(first, kind)))
+        key = study_key(chosen, kind, sampler, runs, seed, population)
+        dims = len(space(first, kind))
+        study = open_study(plan.storage, kind, sampler, seed, population, dims, key)
         if finished := len(complete(study)):
             report(
                 f"{kind}: resuming study {study.study_name} ({plan.storage}) with "

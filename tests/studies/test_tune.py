@@ -233,3 +233,30 @@ def test_pareto_figure_names_each_study_once_with_units_and_zero_stuck_time_on_t
     assert "[m]" in ax.get_xlabel() and "[s]" in ax.get_ylabel()
     low, high = ax.get_ylim()
     assert low < 2.0 and high > 90.0  # the 0 s trial (drawn at 2 s) and the top one inside
+
+
+def test_a_tune_of_other_settings_into_the_same_folder_is_refused(tune_cli, tmp_path):
+    assert tune_cli("--trials", 2).exit_code == 0
+    journal = (tmp_path / "tune" / "study.journal").read_bytes()
+    for change in (("--seed", "7"), ("--duration", "4"), ("--population", "4")):
+        result = tune_cli("--trials", 2, *change)
+        assert result.exit_code == 2, (change, result.output)
+        [line] = [x for x in result.output.splitlines() if x.startswith("error:")]
+        assert "study.journal: holds the fis study fpfm-fis-" in line and "another --out" in line
+        assert "Traceback" not in result.output
+    assert (tmp_path / "tune" / "study.journal").read_bytes() == journal  # nothing added
+
+
+def test_a_second_tune_on_the_folder_at_once_is_one_line(tune_cli, tmp_path):
+    from fpfm_cli.results.transaction import FolderLock
+
+    (tmp_path / "tune").mkdir()
+    held = FolderLock(tmp_path / "tune", "--out")
+    held.acquire(0)
+    try:
+        result = tune_cli("--trials", 2)
+    finally:
+        held.release()
+    assert result.exit_code == 2
+    assert "in use by another fpfm process" in result.output
+    assert not (tmp_path / "tune" / "study.journal").exists()
