@@ -66,7 +66,7 @@ done
 log "Eq. (3)'s jump: blend sweep -> $R/blend/"
 fpfm sweep narrow_passage --runs 20 --jobs 2 --vary controller.blend=0,0.05,0.1,0.2 --out "$R/blend"
 
-log "Geometry of the narrow passage -> $R/narrow_passage/sweep-wall_y-controller.r_obs/"
+log "Geometry of the narrow passage -> $R/narrow_passage/sweep-controller.r_obs-wall_y-<id>/"
 fpfm sweep narrow_passage --jobs 2 --out "$R" --vary controller.r_obs=0.15:0.35:5 \
     --vary 'wall_y:world.obstacles[0].center[1]&-world.obstacles[1].center[1]=0.45:0.65:5'
 
