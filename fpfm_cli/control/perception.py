@@ -105,7 +105,8 @@ def _perceive(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
     """:func:`perceive` on checked arrays: (robot, distance, away, d_obs) of :class:`Obstacles`.
 
-    Per finite beam of range r and direction e (from the scan pose s): it is dropped when
+    Per finite beam of range r >= 0 (a scan's readings: -inf below range_min, never negative)
+    and direction e (from the scan pose s): it is dropped when
     |r e - q|^2 = r^2 - 2 r (e . q) + |q|^2 <= reach^2 for a neighbour's broadcast offset q;
     its obstacle point is s + r e, at distance |p - s - r e| from the robot's position p. A
     beam's direction and distance are computed only where they can matter: by the triangle

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pandas as pd
 import pytest
 import yaml
 from hypothesis import given, settings
@@ -205,6 +206,15 @@ def test_a_folder_without_fis_inputs_is_one_error(write_yaml, cli, tmp_path) -> 
         path.write_text(json.dumps(broken))
         with pytest.raises(FpfmError, match=message):
             folder_activity(out / "mini")
+    # a run whose trace has the FIS columns but nothing in them (a ROS 2 controller's run in
+    # fpfm ros2 sim) has no activity, and its NaN steps are not read as FIS inputs
+    path.write_text(json.dumps(summary))
+    trace = out / "mini" / summary["runs"][0]["trace"]
+    frame = pd.read_csv(trace)
+    frame.loc[:, list(INPUT_NAMES)] = np.nan
+    frame.to_csv(trace, index=False, na_rep="nan")
+    with pytest.raises(FpfmError, match="runs: expected runs whose"):
+        folder_activity(out / "mini")
 
 
 # -- the d_obs sets' placement (controller.fis.d_obs_sets) ---------------------------------

@@ -57,7 +57,9 @@ def random_case(rng: np.random.Generator):
             if i != j:
                 q = view[i, j] - scan_pose[i, :2]
                 b = round((math.atan2(q[1], q[0]) - scan_pose[i, 2]) / (2 * np.pi / 360)) % 360
-                scan[i, b] = math.hypot(*q) + rng.uniform(-REACH, REACH)
+                # a LiDAR reading is never negative (ROS and the simulated LDS-01 give -inf
+                # below range_min; the kernel's bounds assume r >= 0)
+                scan[i, b] = max(0.12, math.hypot(*q) + rng.uniform(-REACH, REACH))
     b = int(rng.integers(360))  # and one beam surely on a neighbour 0.2 m away (< r_obs)
     a = scan_pose[0, 2] + ANGLES[b]
     view[0, 1] = scan_pose[0, :2] + 0.2 * np.array([math.cos(a), math.sin(a)])

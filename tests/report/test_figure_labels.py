@@ -138,7 +138,8 @@ def test_the_animation_names_each_robot_colour_and_arrow_once():
                                   (720, 400), 1)  # fmt: skip
     (legend,) = [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
     texts = [t.get_text() for t in legend.get_texts()]
-    assert texts[:2] == ["R1, R7", "R2, R8"] and len(texts) == 6 + 4 + 3
+    assert texts[:2] == ["R1, R7", "R2, R8"] and len(texts) == 6 + 5 + 3  # + heading, target,
+    assert "trail (colour of its robot)" in texts  # trail, path, contact; the 3 forces
     assert all(ax.get_xlabel() == "x [m]" and ax.get_ylabel() == "y [m]" for ax in fig.axes)
 
 
