@@ -262,7 +262,9 @@ def plot_membership(spec: FisSpec, title: str) -> Figure:
         ax.set_ylim(0, 1.05)
         ax.set_xlabel(f"{name} [{unit}]")
         ax.set_ylabel("membership [–]")
-        ax.legend(fontsize="small")
+        # above the panel, in one row: inside it the box sat over the S set of k_tar
+        ax.legend(fontsize="small", loc="lower center", bbox_to_anchor=(0.5, 1.0),
+                  ncol=len(var.sets), frameon=False)  # fmt: skip
     axes.flat[-1].set_axis_off()
     fig.suptitle(title)
     return fig

@@ -159,3 +159,12 @@ def test_the_sweep_heat_map_names_the_experiment_and_runs_and_draws_an_ignored_a
     assert panels["fixed"].images[0].get_array().tolist() == [[1.0, 2.0]]
     assert panels["fixed"].get_xlabel() == "gap [m]"
     assert panels["fixed"].get_ylabel().endswith("Danger.params[3] [m]")
+
+
+def test_the_membership_legends_sit_above_their_panels():
+    fig = plot_membership(default_fis(0.5), "FIS")
+    fig.canvas.draw()
+    for ax in fig.axes:
+        legend = ax.get_legend()
+        if legend is not None:  # nothing drawn over a set's line
+            assert legend.get_window_extent().y0 >= ax.get_window_extent().y1 - 1
