@@ -28,11 +28,29 @@ STATISTICS = (
 SAME = ("collision_steps", "collided", "success")
 
 
-def fpfm(*args: str, env: dict[str, str], cwd: Path) -> subprocess.Popen:
-    return subprocess.Popen(
-        [sys.executable, "-m", "fpfm_cli", *args], cwd=cwd, env=env,
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
+BOUND = 900  # [s] the longest one process may take (a first run compiles the kernels)
+
+
+def fpfm(*args: str, env: dict[str, str], cwd: Path, log: str) -> subprocess.Popen:
+    """``python -m fpfm_cli ARGS`` in ``cwd``, its output in ``cwd/log`` (never a full pipe)."""
+    with open(cwd / log, "w") as out:
+        return subprocess.Popen([sys.executable, "-m", "fpfm_cli", *args], cwd=cwd, env=env,
+                                stdout=out, stderr=subprocess.STDOUT)  # fmt: skip
+
+
+def ended(proc: subprocess.Popen, what: str, cwd: Path, log: str) -> None:
+    """Wait for ``proc`` (at most :data:`BOUND` s); exit naming ``what`` and its log on failure."""
+    try:
+        code = proc.wait(timeout=BOUND)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        code = None
+    if code != 0:
+        sys.exit(f"{what} failed ({code}): {(cwd / log).read_text()[-2000:]}")
+
+
+def cell(value: object) -> str:
+    return "—" if value is None else f"{value:.4g}"
 
 
 def robots(folder: Path) -> tuple[list[dict], dict]:
@@ -50,33 +68,34 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as scratch:
         root = Path(scratch)
         run = fpfm("run", args.experiment, "--runs", "1", "--jobs", "1", "--out", "alone",
-                   env=env, cwd=root)  # fmt: skip
-        if run.wait() != 0:
-            sys.exit(f"fpfm run failed: {run.stderr.read() if run.stderr else ''}")
+                   env=env, cwd=root, log="run.log")  # fmt: skip
+        ended(run, "fpfm run", root, "run.log")
         alone, _ = robots(root / "alone")
         found = {}
         for mode in args.modes.split(","):
             sim = fpfm("ros2", "sim", args.experiment, f"--{mode}", "--out", mode, env=env,
-                       cwd=root)  # fmt: skip
-            control = fpfm("ros2", "control", args.experiment, env=env, cwd=root)
-            if sim.wait() != 0:
-                control.kill()
-                sys.exit(f"ros2 sim --{mode} failed: {sim.stderr.read() if sim.stderr else ''}")
-            control.terminate()
-            control.wait()
+                       cwd=root, log=f"sim-{mode}.log")  # fmt: skip
+            control = fpfm("ros2", "control", args.experiment, env=env, cwd=root,
+                           log=f"control-{mode}.log")  # fmt: skip
+            try:
+                ended(sim, f"ros2 sim --{mode}", root, f"sim-{mode}.log")
+            finally:
+                if control.poll() is None:
+                    control.terminate()
+                    control.wait(timeout=BOUND)
             found[mode] = robots(root / mode)
     modes = list(found)
     print(f"| statistic | in-process (R1, R2, R3) | {' | '.join(modes)} |")
     print("|---|---|" + "---|" * len(modes))
     for key in STATISTICS:
-        if alone[0].get(key) is None:
+        if all(r.get(key) is None for r in alone):
             continue
-        values = ", ".join(f"{r[key]:.4g}" for r in alone)
+        values = ", ".join(cell(r.get(key)) for r in alone)
         diffs = []
         for mode in modes:
             ros, _ = found[mode]
             pairs = [(a[key], b[key]) for a, b in zip(alone, ros, strict=True)
-                     if a[key] is not None and b[key] is not None]  # fmt: skip
+                     if a.get(key) is not None and b.get(key) is not None]  # fmt: skip
             diffs.append(f"{max(abs(a - b) for a, b in pairs):.2g}" if pairs else "—")
         print(f"| {key} | {values} | {' | '.join(diffs)} |")
     for key in SAME:

@@ -79,7 +79,7 @@ log "The README's replay -> $R/narrow_passage/animations/fis-seed1.gif (docs/ani
 fpfm animate "$R/narrow_passage" --width 640 --speed 5 --show forces \
     --out "$R/narrow_passage/animations/fis-seed1.gif"
 log "Tuned FIS against tuned fixed gains -> $R/tune/"
-fpfm tune --trials 64 --runs 3 --heldout 20 --population 16 --jobs 2 --out "$R/tune"
+fpfm tune --trials 64 --runs 3 --heldout 20 --heldout-worlds 50 --population 16 --jobs 2 --out "$R/tune"
 
 echo "- wall time of this script: $(( (SECONDS - start) / 60 )) min $(( (SECONDS - start) % 60 )) s" \
   >> "$R/MACHINE.md"

@@ -173,8 +173,9 @@ class FolderActivity:
 
 def folder_activity(folder: Path) -> FolderActivity:
     """Rule activity of every run in ``folder`` whose trace logs the FIS inputs (the fis and
-    fixed controllers'; steps whose inputs are not logged, NaN, left out), with summary.json's
-    FIS and r_obs; :class:`FpfmError` if none does."""
+    fixed controllers'; a run whose input columns are all NaN, a ROS 2 controller's, left out),
+    with summary.json's FIS and r_obs; :class:`FpfmError` if none does, or if a trace has NaN
+    inputs at some steps only."""
     source = Path(folder) / "summary.json"
     summary = load_summary(source)
     try:
@@ -195,10 +196,14 @@ def folder_activity(folder: Path) -> FolderActivity:
         columns = trace_columns(Path(folder) / run["trace"])
         if not set(INPUT_NAMES) <= set(columns):
             continue
-        logged = ~np.isnan(np.column_stack([columns[name] for name in INPUT_NAMES])).any(axis=1)
-        if not logged.any():  # the columns are there but empty (a ROS 2 controller's run)
+        missing = np.isnan(np.column_stack([columns[name] for name in INPUT_NAMES])).any(axis=1)
+        if missing.all():  # the columns are there but empty (a ROS 2 controller's run)
             continue
-        columns = {name: values[logged] for name, values in columns.items()}
+        if missing.any():
+            raise FpfmError(
+                f"{Path(folder) / run['trace']}: expected the FIS inputs at every step, found "
+                f"NaN in {int(missing.sum())} of {len(missing)} rows"
+            )
         in_force = spec_in_force(spec, run["controller"])
         for robot, item in trace_activity(in_force, columns, r_obs).items():
             robots[run["controller"], int(run["run"]), robot] = item

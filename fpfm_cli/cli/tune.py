@@ -24,6 +24,10 @@ def tune(
     trials: Annotated[int, typer.Option(help="trials per controller (the same budget)")] = 40,
     runs: Annotated[int, typer.Option(help="tuning seeds per scenario (runs 1..N)")] = 3,
     heldout: Annotated[int, typer.Option(help="held-out seeds per scenario (base seed + 1)")] = 20,
+    heldout_worlds: Annotated[
+        int,
+        typer.Option(help="re-score the winners on worlds 1..K of each scenario's family too"),
+    ] = 0,
     population: Annotated[int, typer.Option(help="trials evaluated together per batch")] = 8,
     seed: Annotated[int, typer.Option(help="base seed of the tuning runs and the sampler")] = 2020,
     scenarios: Annotated[
@@ -49,7 +53,13 @@ def tune(
             f"tuning on {markup(names)}: {counted(plan.trials, 'trial')} × "
             f"{counted(len(plan.scenarios), 'scenario')} × {counted(plan.runs, 'seed')} per "
             f"controller ({plan.sampler}); held out: {counted(plan.heldout, 'seed')} (base seed "
-            f"{plan.seed + 1}); study {markup(plan.storage)}"
+            f"{plan.seed + 1})"
+            + (
+                f" and {counted(plan.heldout_worlds, 'world')} per scenario"
+                if plan.heldout_worlds
+                else ""
+            )
+            + f"; study {markup(plan.storage)}"
         )
         console.print(markup(score_definition()))
 
@@ -67,6 +77,7 @@ def tune(
             engine,
             Shown(header),
             lambda line: console.print(markup(line)),
+            heldout_worlds,
         )
     for kind, values in done.best.items():
         console.print(f"winner, {LABELS[kind]}: {markup(trial_text(values))}")

@@ -142,38 +142,41 @@ def plot_pareto(
     return fig
 
 
-def tune_markdown(
-    header: list[str], heldout: pd.DataFrame, difference: pd.DataFrame, vs_hand: pd.DataFrame
-) -> str:
-    """The whole ``tune.md``."""
-    return "\n".join(
-        [
-            *header,
-            "",
-            "## Held-out seeds",
-            "",
-            "Each run's value is its worst robot's; mean [95 % interval] over the runs "
-            "(BCa bootstrap; runs with a contact: Wilson).",
-            "",
-            markdown_table(heldout, index=False),
-            "## Tuned FIS − tuned fixed gains (paired by scenario and seed)",
-            "",
-            markdown_table(difference, index=False),
-            "## Tuned FIS − hand-made FIS (paired by scenario and seed)",
-            "",
-            markdown_table(vs_hand, index=False),
-            "## Trials",
-            "",
-            "![Pareto front](pareto.png)",
-            "",
-        ]
-    )
+def heldout_sections(what: str, paired_by: str, results: dict[str, Runs]) -> list[str]:
+    """tune.md's sections of one re-scoring (held-out ``what``: seeds, worlds): the table of
+    each controller (labels of ``results``: tuned FIS, hand-made FIS, tuned fixed gains) and the
+    paired differences tuned FIS − tuned fixed gains and tuned FIS − hand-made FIS."""
+    tuned, hand, fixed = results.values()
+    return [
+        f"## Held-out {what}",
+        "",
+        "Each run's value is its worst robot's; mean [95 % interval] over the runs "
+        "(BCa bootstrap; runs with a contact: Wilson).",
+        "",
+        markdown_table(heldout_table(results), index=False),
+        f"## Tuned FIS − tuned fixed gains, held-out {what} (paired by {paired_by})",
+        "",
+        markdown_table(difference_table(tuned, fixed), index=False),
+        f"## Tuned FIS − hand-made FIS, held-out {what} (paired by {paired_by})",
+        "",
+        markdown_table(difference_table(tuned, hand), index=False),
+    ]
+
+
+def tune_markdown(header: list[str], sections: list[str]) -> str:
+    """The whole ``tune.md``: the header, the re-scorings' sections, the Pareto figure."""
+    return "\n".join([*header, "", *sections, "## Trials", "", "![Pareto front](pareto.png)", ""])
+
+
+def write_table(path: Path, table: pd.DataFrame) -> Path:
+    """A held-out table as CSV (``heldout.csv``, ``heldout_worlds.csv``)."""
+    return atomic_write(path, lambda fh: table.to_csv(fh, index=False))
 
 
 def write_tune(out: Path, text: str, heldout: pd.DataFrame, figure: Figure) -> list[Path]:
     """Write tune.md, heldout.csv and pareto.png into ``out``."""
     return [
-        atomic_write(out / "heldout.csv", lambda fh: heldout.to_csv(fh, index=False)),
+        write_table(out / "heldout.csv", heldout),
         atomic_savefig(figure, out / "pareto.png", dpi=130),
         atomic_write_text(out / "tune.md", text),
     ]

@@ -155,6 +155,38 @@ def load_scenarios(names: tuple[str, ...], duration: float | None) -> list[Scena
     return out
 
 
+def world_scenarios(
+    scenarios: Sequence[Scenario], count: int, duration: float | None
+) -> dict[str, list[Scenario]]:
+    """Scenario name → worlds 1..``count`` of its bundled family (``fpfm worlds list``: a family
+    of each paper scenario), as scenarios the winners are re-scored on: worlds no trial saw."""
+    from fpfm_cli.experiment.worlds import generate, load_family, resolve_family
+
+    out = {}
+    for s in scenarios:
+        try:
+            resolve_family(s.name)
+        except FpfmError:
+            raise FpfmError(
+                f"--heldout-worlds: no family of worlds named {s.name!r} (fpfm worlds list); "
+                "expected scenarios that have one"
+            ) from None
+        family = load_family(s.name)
+        made = []
+        for w in generate(family, count):
+            where = f"{family.source} (world {w.index})"
+            made.append(Scenario(copy.deepcopy(w.experiment), where, w.parsed(where), duration))
+        out[s.name] = made
+    return out
+
+
+def by_family(
+    runs: dict[str, list[dict[str, Any]]], worlds: dict[str, list[Scenario]]
+) -> dict[str, list[dict[str, Any]]]:
+    """World name → runs, regrouped as family (scenario) name → the runs of all its worlds."""
+    return {name: [r for w in made for r in runs[w.name]] for name, made in worlds.items()}
+
+
 def objectives(runs_by_scenario: dict[str, list[dict[str, Any]]]) -> dict[str, float]:
     """Each of :data:`OBJECTIVES` as ½ (mean over scenarios + worst scenario) of the scenario's
     mean over runs (a run's worst robot); ``collision_runs``; ``score``."""
@@ -255,18 +287,43 @@ def study_key(
     return hashlib.sha256(json.dumps(record).encode()).hexdigest()[:8]
 
 
-def open_study(
-    storage: Path, kind: str, sampler: str, seed: int, population: int, dims: int, key: str
-) -> Any:
-    """The persistent study of ``kind`` in the journal file ``storage`` (created or resumed),
-    named by its settings' ``key`` (:func:`study_key`); a journal that holds a study of
-    ``kind`` with other settings is refused in one line (its trials answer another question)."""
+def _journal(storage: Path) -> Any:
+    """The Optuna journal storage in the file ``storage``."""
     optuna = require("optuna", "tune")
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
 
-    backend = JournalStorage(JournalFileBackend(str(storage)))
+    return JournalStorage(JournalFileBackend(str(storage)))
+
+
+def study_name(kind: str, sampler: str, dims: int, key: str) -> str:
+    """The name of ``kind``'s study in the journal: its sampler, dimensions and settings key."""
+    return f"fpfm-{kind}-{sampler}-d{dims}-{key}"
+
+
+def refuse_other_studies(storage: Path, names: dict[str, str]) -> None:
+    """One line if the journal ``storage`` holds a study of a kind in ``names`` (kind → this
+    tune's study name) under another name: other settings, or an fpfm before studies were keyed;
+    its trials answer another question."""
+    if not storage.exists():
+        return
+    held = require("optuna", "tune").get_all_study_names(storage=_journal(storage))
+    for kind, name in names.items():
+        others = [n for n in held if n.startswith(f"fpfm-{kind}-") and n != name]
+        if others and name not in held:
+            raise FpfmError(
+                f"{storage}: holds the {kind} study {others[0]}, of other settings (scenarios, "
+                f"runs, seed, duration, sampler or population) or of an earlier fpfm; expected "
+                f"{name} to resume: tune into another --out"
+            )
+
+
+def open_study(storage: Path, name: str, sampler: str, seed: int, population: int) -> Any:
+    """The persistent study ``name`` (:func:`study_name`) in the journal file ``storage``,
+    created or resumed (call :func:`refuse_other_studies` first)."""
+    optuna = require("optuna", "tune")
+    backend = _journal(storage)
     if sampler == "nsga2":
         chosen = optuna.samplers.NSGAIISampler(population_size=population, seed=seed)
         directions = ["minimize"] * len(OBJECTIVES)
@@ -278,16 +335,6 @@ def open_study(
             warn_independent_sampling=False,
         )
         directions = ["minimize"]
-    name = f"fpfm-{kind}-{sampler}-d{dims}-{key}"
-    others = [
-        n for n in optuna.get_all_study_names(storage=backend) if n.startswith(f"fpfm-{kind}-")
-    ]
-    if others and name not in others:
-        raise FpfmError(
-            f"{storage}: holds the {kind} study {others[0]} of other settings (scenarios, runs, "
-            f"seed, duration, sampler or population); expected {name}'s to resume it: tune into "
-            "another --out"
-        )
     try:
         return optuna.create_study(
             study_name=name,
@@ -382,6 +429,7 @@ class TunePlan:
     seed: int
     duration: float | None
     storage: Path
+    heldout_worlds: int = 0  # worlds of each scenario's family the winners are re-scored on
 
 
 @dataclass(frozen=True)
@@ -399,6 +447,7 @@ class Tuned:
     trials: dict[str, list[dict[str, Any]]]
     fronts: dict[str, list[dict[str, Any]]]
     written: list[Path]
+    worlds: dict[str, dict[str, list[dict[str, Any]]]] | None = None  # as heldout, per family
 
 
 def _header(plan: TunePlan, winners: dict[str, dict[str, float]]) -> list[str]:
@@ -412,7 +461,13 @@ def _header(plan: TunePlan, winners: dict[str, dict[str, float]]) -> list[str]:
         f"{counted(len(chosen), 'scenario')} × {counted(runs, 'seed')} (base seed {plan.seed}, "
         f"runs 1–{runs}, common to every candidate) = {counted(trials * len(chosen) * runs, 'run')}"
         f" each; population {plan.population}. Held out: {counted(plan.heldout, 'seed')} per "
-        f"scenario (base seed {plan.seed + 1}).",
+        f"scenario (base seed {plan.seed + 1})"
+        + (
+            f", and worlds 1–{plan.heldout_worlds} of each scenario's family (`fpfm worlds`), "
+            "one seed each, that no trial saw."
+            if plan.heldout_worlds
+            else "."
+        ),
         "",
         f"Scenarios: {', '.join(s.name for s in chosen)}"
         + ("" if plan.duration is None else f" (duration {plan.duration:g} s)")
@@ -442,12 +497,14 @@ def tune(
     engine: Engine | None = None,
     progress: Progress | None = None,
     say: Callable[[str], None] | None = None,
+    heldout_worlds: int = 0,
 ) -> Tuned:
     """``fpfm tune``: tune the FIS's breakpoints and, with the same budget, the fixed gains on
     ``scenarios`` (seeds 1..``runs`` of ``seed``); re-score the winners and the hand-made FIS
     on ``heldout`` seeds of ``seed + 1``; write the tuned YAMLs, tune.md, tune.csv and
-    pareto.png under ``out`` (the study's journal there resumes). ``say(line)`` after each
-    batch of trials."""
+    pareto.png under ``out`` (the study's journal there resumes); with ``heldout_worlds`` K
+    also on worlds 1..K of each scenario's family (one seed each, base seed ``seed + 1``).
+    ``say(line)`` after each batch of trials."""
     from fpfm_cli.runs import engines
 
     if sampler not in SAMPLERS:
@@ -461,19 +518,36 @@ def tune(
         positive(name, value)
     if duration is not None and not duration > 0:
         raise FpfmError(f"--duration: expected a time > 0 s, found {duration}")
+    if heldout_worlds < 0:
+        raise FpfmError(f"--heldout-worlds: expected a whole number >= 0, found {heldout_worlds}")
     require("optuna", "tune")
     chosen = load_scenarios(tuple(scenarios), duration)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     plan = TunePlan(
-        chosen, sampler, trials, runs, heldout, population, seed, duration, out / "study.journal"
+        chosen,
+        sampler,
+        trials,
+        runs,
+        heldout,
+        population,
+        seed,
+        duration,
+        out / "study.journal",
+        heldout_worlds,
     )
+    worlds = world_scenarios(chosen, heldout_worlds, duration) if heldout_worlds else None
     (progress or engines.Silent()).planned(plan)
     with locked(out):  # one tune at a time on a journal
-        return _tune(plan, engine or engines.Pool(), say or (lambda _line: None))
+        return _tune(plan, worlds, engine or engines.Pool(), say or (lambda _line: None))
 
 
-def _tune(plan: TunePlan, run: Engine, report: Callable[[str], None]) -> Tuned:
+def _tune(
+    plan: TunePlan,
+    worlds: dict[str, list[Scenario]] | None,
+    run: Engine,
+    report: Callable[[str], None],
+) -> Tuned:
     """:func:`tune` holding its folder's lock."""
     import yaml
 
@@ -484,10 +558,21 @@ def _tune(plan: TunePlan, run: Engine, report: Callable[[str], None]) -> Tuned:
     heldout, population, seed, out = plan.heldout, plan.population, plan.seed, plan.storage.parent
     first = chosen[0].experiment("fis", None, seed, 1)
     winners, best, trials_of, fronts = {}, {}, {}, {}
-    for kind in KINDS:
-        key = study_key(chosen, kind, sampler, runs, seed, population)
-        dims = len(space(first, kind))
-        study = open_study(plan.storage, kind, sampler, seed, population, dims, key)
+    names = {
+        kind: study_name(
+            kind,
+            sampler,
+            len(space(first, kind)),
+            study_key(chosen, kind, sampler, runs, seed, population),
+        )
+        for kind in KINDS
+    }
+    refuse_other_studies(plan.storage, names)  # before any study is created or trial runs
+    studies = {
+        kind: open_study(plan.storage, name, sampler, seed, population)
+        for kind, name in names.items()
+    }
+    for kind, study in studies.items():
         if finished := len(complete(study)):
             report(
                 f"{kind}: resuming study {study.study_name} ({plan.storage}) with "
@@ -501,6 +586,7 @@ def _tune(plan: TunePlan, run: Engine, report: Callable[[str], None]) -> Tuned:
     hand, tuned_fis = evaluate(chosen, "fis", [None, winners["fis"]], seed + 1, heldout, run)
     (tuned_fixed,) = evaluate(chosen, "fixed", [winners["fixed"]], seed + 1, heldout, run)
     results = {LABELS["fis"]: tuned_fis, LABELS["hand"]: hand, LABELS["fixed"]: tuned_fixed}
+    # heldout_sections reads the labels in this order: tuned FIS, hand-made FIS, tuned fixed
     written = [
         atomic_write_text(
             out / f"tuned_{kind}" / f"{s.name}.yaml",
@@ -512,11 +598,21 @@ def _tune(plan: TunePlan, run: Engine, report: Callable[[str], None]) -> Tuned:
         for s in chosen
     ]
     table = tune_report.heldout_table(results)
-    text = tune_report.tune_markdown(
-        _header(plan, winners),
-        table,
-        tune_report.difference_table(tuned_fis, tuned_fixed),
-        tune_report.difference_table(tuned_fis, hand),
-    )
+    sections = tune_report.heldout_sections("seeds", "scenario and seed", results)
+    on_worlds = None
+    if worlds is not None:
+        every = [w for made in worlds.values() for w in made]
+        hand_w, fis_w = evaluate(every, "fis", [None, winners["fis"]], seed + 1, 1, run)
+        (fixed_w,) = evaluate(every, "fixed", [winners["fixed"]], seed + 1, 1, run)
+        on_worlds = {  # in the order of results: tuned FIS, hand-made FIS, tuned fixed gains
+            LABELS["fis"]: by_family(fis_w, worlds),
+            LABELS["hand"]: by_family(hand_w, worlds),
+            LABELS["fixed"]: by_family(fixed_w, worlds),
+        }
+        sections += tune_report.heldout_sections("worlds", "world (one seed each)", on_worlds)
+    text = tune_report.tune_markdown(_header(plan, winners), sections)
     written += tune_report.write_tune(out, text, table, tune_report.plot_pareto(trials_of, fronts))
-    return Tuned(plan, winners, best, results, trials_of, fronts, written)
+    if on_worlds is not None:
+        worlds_table = tune_report.heldout_table(on_worlds)
+        written.append(tune_report.write_table(out / "heldout_worlds.csv", worlds_table))
+    return Tuned(plan, winners, best, results, trials_of, fronts, written, on_worlds)

@@ -215,6 +215,13 @@ def test_a_folder_without_fis_inputs_is_one_error(write_yaml, cli, tmp_path) -> 
     frame.to_csv(trace, index=False, na_rep="nan")
     with pytest.raises(FpfmError, match="runs: expected runs whose"):
         folder_activity(out / "mini")
+    frame = pd.read_csv(trace)  # some steps only: a damaged trace, named in one line
+    frame.loc[:, list(INPUT_NAMES)] = 0.3
+    frame.loc[:4, "d_obs"] = np.nan
+    frame.to_csv(trace, index=False, na_rep="nan")
+    with pytest.raises(FpfmError, match=r"fis-seed1\.csv: expected the FIS inputs at every step, "
+                                        r"found NaN in 5 of"):  # fmt: skip
+        folder_activity(out / "mini")
 
 
 # -- the d_obs sets' placement (controller.fis.d_obs_sets) ---------------------------------

@@ -7,6 +7,7 @@ from __future__ import annotations
 import copy
 import sys
 
+import pandas as pd
 import pytest
 import typer
 import yaml
@@ -260,3 +261,23 @@ def test_a_second_tune_on_the_folder_at_once_is_one_line(tune_cli, tmp_path):
     assert result.exit_code == 2
     assert "in use by another fpfm process" in result.output
     assert not (tmp_path / "tune" / "study.journal").exists()
+
+
+def test_the_winners_are_re_scored_on_worlds_no_trial_saw(tune_cli, tmp_path):
+    result = tune_cli("--trials", 2, "--heldout-worlds", 2)
+    assert result.exit_code == 0, result.output
+    out = tmp_path / "tune"
+    text = (out / "tune.md").read_text()
+    assert "and worlds 1–2 of each scenario's family (`fpfm worlds`), one seed each" in text
+    assert "## Held-out worlds" in text and "(paired by world (one seed each))" in text
+    table = pd.read_csv(out / "heldout_worlds.csv")
+    assert list(table["scenario"].unique())[:2] == ["narrow_passage", "close_obstacles"]
+    assert set(table["controller"]) == set(tune.LABELS.values())
+    # the held-out seeds' table is unchanged by it
+    assert "## Held-out seeds" in text and (out / "heldout.csv").exists()
+
+
+def test_held_out_worlds_need_a_family_of_each_scenario(tune_cli):
+    result = tune_cli("--trials", 2, "--heldout-worlds", 1, "--scenarios", "lab_room")
+    assert result.exit_code == 2
+    assert "--heldout-worlds: no family of worlds named 'lab_room'" in result.output
