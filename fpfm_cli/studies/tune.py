@@ -42,7 +42,7 @@ from fpfm_cli.experiment.loading import expanded, parse_experiment, read_yaml
 from fpfm_cli.results.transaction import locked
 from fpfm_cli.runs.engines import Engine, Progress
 from fpfm_cli.runs.runner import RunJob
-from fpfm_cli.runtime.errors import FpfmError
+from fpfm_cli.runtime.errors import FpfmError, Interrupted
 from fpfm_cli.runtime.optional import require
 from fpfm_cli.runtime.text import counted
 
@@ -539,7 +539,11 @@ def tune(
     worlds = world_scenarios(chosen, heldout_worlds, duration) if heldout_worlds else None
     (progress or engines.Silent()).planned(plan)
     with locked(out):  # one tune at a time on a journal
-        return _tune(plan, worlds, engine or engines.Pool(), say or (lambda _line: None))
+        try:
+            return _tune(plan, worlds, engine or engines.Pool(), say or (lambda _line: None))
+        except Interrupted as exc:  # the journal keeps every finished trial
+            exc.kept = f"the finished trials are kept in {plan.storage}; the same tune resumes them"
+            raise
 
 
 def _tune(

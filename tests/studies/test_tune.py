@@ -281,3 +281,18 @@ def test_held_out_worlds_need_a_family_of_each_scenario(tune_cli):
     result = tune_cli("--trials", 2, "--heldout-worlds", 1, "--scenarios", "lab_room")
     assert result.exit_code == 2
     assert "--heldout-worlds: no family of worlds named 'lab_room'" in result.output
+
+
+def test_an_interrupted_tune_says_its_finished_trials_are_kept(tune_cli, tmp_path, monkeypatch):
+    import signal
+
+    from fpfm_cli.runtime.errors import Interrupted
+
+    def interrupted(*_args, **_kwargs):
+        raise Interrupted(signal.SIGINT, 3, 8, "runs")
+
+    monkeypatch.setattr(tune, "run_study", interrupted)
+    result = tune_cli("--trials", 2)
+    assert result.exit_code == 130, result.output
+    line = "interrupted: 3 of 8 runs finished; the finished trials are kept in "
+    assert line in result.output and "study.journal; the same tune resumes them" in result.output
