@@ -70,3 +70,10 @@ def test_obstacle_markers_copied_into_rclpy_messages():
         assert [(p.x, p.y) for p in b.points] == [(p.x, p.y) for p in a.points]
         assert (b.pose.position.x, b.scale.x, b.color.a) == (a.pose.position.x, a.scale.x,
                                                              a.color.a)  # fmt: skip
+
+
+def test_every_ros_test_keeps_dds_on_loopback():
+    import os
+
+    assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert 1 <= int(os.environ["ROS_DOMAIN_ID"]) <= 101
