@@ -82,3 +82,16 @@ def base_seed(request: pytest.FixtureRequest) -> int:
 
 def pytest_report_header(config: pytest.Config) -> str:
     return f"fpfm base seed: {_base_seed(config)}"
+
+
+ROS_TESTS = Path(__file__).parent / "ros"
+
+
+@pytest.fixture(autouse=True)
+def _loopback_dds(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every test under tests/ros keeps DDS on this machine: discovery on loopback only and a
+    domain of this test process's own (tests/ros/test_live_dds.py sets one per test on top),
+    even one that only builds messages or refuses a missing extra."""
+    if ROS_TESTS in Path(request.node.path).parents:
+        monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        monkeypatch.setenv("ROS_DOMAIN_ID", str(1 + os.getpid() % 101))
