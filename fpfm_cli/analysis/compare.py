@@ -511,12 +511,25 @@ def compare_frame(summary: dict[str, Any], design: Design | None = None) -> pd.D
                     worst=worst,
                 )
             )
-    subject = present[0]
-    for baseline, decision in decisions(summary, design).items():
-        name = difference_name(subject, baseline)
-        label = f"{tables.label(summary, subject)} − {tables.label(summary, baseline)}"
-        rows += [row | {"label": label} for row in _difference_rows(experiment, decision, name)]
+    rows += _paired_rows(summary, design)
     return pd.DataFrame(rows, columns=list(COLUMNS))
+
+
+def difference_frame(summary: dict[str, Any], design: Design | None = None) -> pd.DataFrame:
+    """compare.csv's paired-difference rows alone (first controller − each other one, at the
+    look that decided, with the verdicts): what a claim's verdict needs, without every
+    controller's own intervals."""
+    return pd.DataFrame(_paired_rows(summary, design), columns=list(COLUMNS))
+
+
+def _paired_rows(summary: dict[str, Any], design: Design | None) -> list[dict[str, Any]]:
+    experiment, present = summary["experiment"], tables.controllers(summary)
+    rows = []
+    for baseline, decision in decisions(summary, design).items():
+        name = difference_name(present[0], baseline)
+        label = f"{tables.label(summary, present[0])} − {tables.label(summary, baseline)}"
+        rows += [row | {"label": label} for row in _difference_rows(experiment, decision, name)]
+    return rows
 
 
 def _tests_text(part: pd.DataFrame) -> str:

@@ -38,7 +38,8 @@ DEFAULT_MAX_PAIRS = 80  # the cap: four looks
 
 def design_of(runs: int | None, block: int | None, max_pairs: int | None) -> Design:
     """The design ``fpfm compare`` runs: fixed n (one look) with ``runs``, else blocks of
-    ``block`` pairs up to ``max_pairs`` (:data:`DEFAULT_BLOCK`, :data:`DEFAULT_MAX_PAIRS`)."""
+    ``block`` pairs up to ``max_pairs`` (:data:`DEFAULT_BLOCK`; without ``max_pairs``, the
+    multiple of ``block`` nearest :data:`DEFAULT_MAX_PAIRS`)."""
     if runs is not None and (block is not None or max_pairs is not None):
         raise FpfmError(
             "--runs: expected either --runs N (a fixed n) or --block/--max-pairs (blocks up "
@@ -50,7 +51,8 @@ def design_of(runs: int | None, block: int | None, max_pairs: int | None) -> Des
     if runs is not None:
         return Design.fixed(runs)
     block = DEFAULT_BLOCK if block is None else block
-    cap = max(block, DEFAULT_MAX_PAIRS) if max_pairs is None else max_pairs
+    # without --max-pairs: the whole blocks nearest the default cap (--block 30: 90 pairs)
+    cap = block * max(1, round(DEFAULT_MAX_PAIRS / block)) if max_pairs is None else max_pairs
     if cap < block or cap % block:
         raise FpfmError(f"--max-pairs: expected a multiple of --block {block}, found {cap}")
     return Design(block, cap)

@@ -260,12 +260,11 @@ def universes(
 def universe_verdicts(experiment: str, runs: Sequence[list[dict[str, Any]]]) -> pd.DataFrame:
     """The claim's verdict in one universe from the runs of each controller (the claim's
     subject first, paired by run number): ``fpfm compare``'s paired-difference rows of
-    ``compare.csv`` (:func:`.analysis.compare.compare_frame`), one per measure, each with
+    ``compare.csv`` (:func:`.analysis.compare.difference_frame`), one per measure, each with
     the claim's verdict and whether it decides it."""
-    from fpfm_cli.analysis.compare import compare_frame, is_difference
+    from fpfm_cli.analysis.compare import difference_frame
 
-    frame = compare_frame({"experiment": experiment, "runs": [r for rs in runs for r in rs]})
-    return frame[is_difference(frame)].reset_index(drop=True)
+    return difference_frame({"experiment": experiment, "runs": [r for rs in runs for r in rs]})
 
 
 def verdict_frame(

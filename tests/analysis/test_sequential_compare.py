@@ -78,6 +78,9 @@ def test_a_decided_claim_keeps_its_look_and_the_frame_says_which() -> None:
 def test_design_options() -> None:
     assert design_of(None, None, None) == Design(20, 80)
     assert design_of(30, None, None) == Design(30, 30) and Design(30, 30).is_fixed
+    # --block alone: the whole blocks nearest the default cap of 80, never refused
+    assert design_of(None, 30, None) == Design(30, 90)
+    assert design_of(None, 25, None) == Design(25, 75) and design_of(None, 100, None).looks == 1
     for args in ((20, 10, None), (None, 20, 50), (None, 0, None)):
         with pytest.raises(FpfmError):
             design_of(*args)
