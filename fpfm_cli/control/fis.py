@@ -45,9 +45,6 @@ class FastFis:
                 mfs[o, t] = mf.sample(grids[o])
         self._mid = grids[:, [0, -1]].mean(axis=1)
         self._out_grid, self._out_mf = grids, mfs
-        held = spec.held
-        self._held = np.array([name in held for name in INPUT_NAMES])
-        self._held_at = np.array([held.get(name, 0.0) for name in INPUT_NAMES])
         self._build_inputs(spec)
         self._build_rules(spec)
         self._build_subsets(grids, mfs)
@@ -60,6 +57,11 @@ class FastFis:
         res, variables = self._res, [spec.inputs[name] for name in INPUT_NAMES]
         self._lo = np.array([v.universe[0] for v in variables])
         self._hi = np.array([v.universe[1] for v in variables])
+        # a dropped group's inputs: the kernel's clip to [lo, hi] with lo = hi = the held value
+        # (clipped to its universe) gives that value whatever the robot measured
+        for i, name in enumerate(INPUT_NAMES):
+            if name in spec.held:
+                self._lo[i] = self._hi[i] = min(max(spec.held[name], self._lo[i]), self._hi[i])
         self._n_in_terms = n_terms = max(len(v.sets) for v in variables)
         self._in_grid = grids = np.array([v.grid(res) for v in variables])  # (4, R)
         mfs = np.zeros((len(variables), res, n_terms))
@@ -158,8 +160,6 @@ class FastFis:
             raise ValueError(f"expected inputs of shape (n, 4), got {x.shape}")
         if x.size and np.isnan(x.min()):
             raise ValueError("FIS input is NaN")
-        if self._held.any():
-            x = np.where(self._held, self._held_at, x)
         return fis_kernel.mamdani(
             np.ascontiguousarray(x),
             self._lo,
