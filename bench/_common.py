@@ -29,7 +29,7 @@ from fpfm_cli.experiment.controllers import build as build_controller
 from fpfm_cli.experiment.scene import build_scene
 from fpfm_cli.interfaces import Command, Observation
 from fpfm_cli.results.trace import MemoryTrace
-from fpfm_cli.runs.runner import build_simulation, run_streams, start_poses
+from fpfm_cli.runs.runner import build_simulation, run_noise, run_streams, start_poses
 from fpfm_cli.sim.simulation import Noise, Simulation
 
 # --------------------------------------------------------------------------------------------
@@ -114,12 +114,11 @@ class PreparedRun:
 def prepare_run(exp: Experiment, controller: str = "fis", run: int = 1) -> PreparedRun:
     """What ``runner.simulate`` builds before it calls ``Simulation.run`` (same streams)."""
     scene = build_scene(exp)
-    start_rng, lidar_rng, comms_rng = run_streams(exp.seed, run)
-    noisy = exp.lidar.noise != "none" and exp.lidar.sigma > 0
-    noise = Noise(lidar_rng if noisy else None, comms_rng)
+    streams = run_streams(exp.seed, run)
     sim = build_simulation(exp, scene)
     ctrl = build_controller(exp, scene, controller)
-    return PreparedRun(sim, ctrl, start_poses(scene, start_rng), noise, exp.steps, exp.n_robots)
+    start = start_poses(scene, streams[0])
+    return PreparedRun(sim, ctrl, start, run_noise(exp, streams), exp.steps, exp.n_robots)
 
 
 def time_run(prepared: PreparedRun, sink: MemoryTrace | None = None) -> float:

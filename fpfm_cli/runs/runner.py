@@ -133,21 +133,17 @@ def odometry_model(exp: Experiment) -> OdometryModel | None:
 
 
 def run_streams(seed: int, run: int) -> tuple[np.random.Generator, ...]:
-    """Independent generators (start jitter, LiDAR, comms) of run ``run``."""
-    children = np.random.SeedSequence(seed, spawn_key=(run,)).spawn(3)
+    """Independent generators (start jitter, LiDAR, comms, gyro) of run ``run``: the children
+    of ``SeedSequence(seed, spawn_key=(run,))`` (the first three as before the gyro's)."""
+    children = np.random.SeedSequence(seed, spawn_key=(run,)).spawn(4)
     return tuple(np.random.default_rng(s) for s in children)
 
 
-def run_noise(
-    exp: Experiment, run: int, lidar: np.random.Generator, comms: np.random.Generator
-) -> Noise:
-    """Run ``run``'s :class:`Noise` from its LiDAR and comms streams (:func:`run_streams`) and,
-    with odometry, its gyro's: the run's SeedSequence's fourth child (spawn key (run, 3), what
-    ``spawn(4)[3]`` gives), drawn from nothing else."""
-    gyro = None
-    if exp.odometry is not None:
-        gyro = np.random.default_rng(np.random.SeedSequence(exp.seed, spawn_key=(run, 3)))
-    return Noise(lidar if exp.lidar.noisy else None, comms, gyro)
+def run_noise(exp: Experiment, streams: tuple[np.random.Generator, ...]) -> Noise:
+    """A run's :class:`Noise` from its :func:`run_streams`: LiDAR (if noisy), comms, and the
+    gyro's with odometry."""
+    _, lidar, comms, gyro = streams
+    return Noise(lidar if exp.lidar.noisy else None, comms, gyro if exp.odometry else None)
 
 
 def start_poses(scene: Scene, rng: np.random.Generator) -> np.ndarray:
@@ -213,11 +209,11 @@ def run_into(
     return the wrapped controller's commands unchanged. Returns the scene.
     """
     scene = build_scene(exp)
-    start_rng, lidar_rng, comms_rng = run_streams(exp.seed, run)
-    noise = run_noise(exp, run, lidar_rng, comms_rng)
+    streams = run_streams(exp.seed, run)
+    noise = run_noise(exp, streams)
     built = controllers.build(exp, scene, kind)
     controller = _as_batch([built if watch is None else watch(built)])
-    start = start_poses(scene, start_rng)
+    start = start_poses(scene, streams[0])
     build_simulation(exp, scene).run(start, controller, exp.steps, noise, sink)
     return scene
 
@@ -334,11 +330,8 @@ def batch_traces(
     if controller is not built:  # called run by run: one instance per run
         controller = PerRun([built, *(controllers.build(exp, scene, kind) for _ in jobs[1:])])
     streams = [run_streams(exp.seed, job.run) for job in jobs]
-    starts = np.stack([start_poses(scene, start_rng) for start_rng, _, _ in streams])
-    noises = [
-        run_noise(exp, job.run, lidar, comms)
-        for job, (_, lidar, comms) in zip(jobs, streams, strict=True)
-    ]
+    starts = np.stack([start_poses(scene, s[0]) for s in streams])
+    noises = [run_noise(exp, s) for s in streams]
     logged = columns(controllers.resolve(kind, "controller").diagnostics, exp.odometry is not None)
     traces = MemoryTraces(len(jobs), exp.n_robots, logged)
     counted = _Counted(traces, lambda steps: report(steps * len(jobs)))

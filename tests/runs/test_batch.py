@@ -65,7 +65,7 @@ def test_every_run_of_a_batch_has_its_trace_from_alone(variant, order):
     for kind in ("fis", "fixed"):
         streams = [runner.run_streams(exp.seed, k) for k in order]
         starts = np.stack([runner.start_poses(scene, s[0]) for s in streams])
-        noises = [runner.run_noise(exp, k, s[1], s[2]) for k, s in zip(order, streams, strict=True)]
+        noises = [runner.run_noise(exp, s) for s in streams]
         logged = columns(POTENTIAL_FIELD, exp.odometry is not None)
         traces = MemoryTraces(len(order), exp.n_robots, logged)
         controller = controllers.build(exp, scene, kind)

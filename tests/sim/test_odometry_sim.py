@@ -114,9 +114,10 @@ def test_the_gyro_stream_is_the_fourth_child_and_leaves_the_others() -> None:
         {"name": "s", "seed": 7, "reference": {"path": line}, "odometry": {}}, "s"
     )
     children = np.random.SeedSequence(7, spawn_key=(3,)).spawn(4)
+    before = np.random.SeedSequence(7, spawn_key=(3,)).spawn(3)  # the streams before odometry
     streams = runner.run_streams(7, 3)
-    noise = runner.run_noise(exp, 3, streams[1], streams[2])
-    assert noise.odometry is not None
+    noise = runner.run_noise(exp, streams)
+    assert noise.odometry is streams[3]
     fresh = [np.random.default_rng(c).random(4).tolist() for c in children]
-    assert [g.random(4).tolist() for g in streams] == fresh[:3]
-    assert noise.odometry.random(4).tolist() == fresh[3]
+    assert [np.random.default_rng(c).random(4).tolist() for c in before] == fresh[:3]
+    assert [g.random(4).tolist() for g in streams] == fresh
