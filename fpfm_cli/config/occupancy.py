@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Annotated, Literal
 
 import numpy as np
@@ -81,14 +82,21 @@ class OccupancyGrid:
     digest: str  # SHA-256 of the settings and the image's bytes
 
     def corners(self) -> np.ndarray:
-        """(M, 4, 2) counter-clockwise world corners of each rectangle."""
+        """(M, 4, 2) counter-clockwise world corners of each rectangle (read-only; computed
+        once per map, though every scene of every run asks for them)."""
+        return self._corners
+
+    @cached_property
+    def _corners(self) -> np.ndarray:
         res = self.spec.resolution
         x0, y0, x1, y1 = (self.cells.T * res).astype(np.float64)
         local = np.stack([[x0, y0], [x1, y0], [x1, y1], [x0, y1]]).transpose(2, 0, 1)
         ox, oy, yaw = self.spec.origin
         c, s = math.cos(yaw), math.sin(yaw)
         x, y = local[..., 0], local[..., 1]
-        return np.stack([x * c - y * s + ox, x * s + y * c + oy], axis=-1)
+        corners = np.stack([x * c - y * s + ox, x * s + y * c + oy], axis=-1)
+        corners.setflags(write=False)
+        return corners
 
     def outline(self) -> Outline:
         """The rectangles as polygons (the obstacles' :class:`Outline`)."""

@@ -76,9 +76,6 @@ class Inline(Pool):
     def __init__(self) -> None:
         super().__init__(1)
 
-    def workers(self, job_list: list[RunJob]) -> int:
-        return 1
-
 
 class Dask:
     """A Dask cluster (:mod:`.dask_engine`): ``tcp://HOST:PORT`` or ``local:N``. It connects at

@@ -86,11 +86,12 @@ class Odometry:
 
     def step(self, v: np.ndarray, omega: np.ndarray, dt: float) -> np.ndarray:
         """Advance by one step of the applied speeds ``v``, ``omega`` (the poses' shape without
-        the last axis); the estimate."""
+        the last axis); the estimate, its heading wrapped to [-π, π) as the simulator's."""
         m = self.model
         v, omega = np.asarray(v, dtype=float), np.asarray(omega, dtype=float)
         half = omega * (m.wheel_separation / 2)
-        self._wheel += np.stack([v - half, v + half], axis=-1) * (dt / m.wheel_radius)
+        self._wheel[..., 0] += (v - half) * (dt / m.wheel_radius)
+        self._wheel[..., 1] += (v + half) * (dt / m.wheel_radius)
         ticks = np.floor(self._wheel * (m.ticks_per_rev / (2 * math.pi)))
         turned = (ticks - self._ticks) * (2 * math.pi / m.ticks_per_rev)
         self._ticks = ticks
@@ -100,5 +101,7 @@ class Odometry:
         cos, sin = _cos_sin(self.pose[..., 2] + dtheta / 2)
         self.pose[..., 0] += distance * cos
         self.pose[..., 1] += distance * sin
-        self.pose[..., 2] += dtheta
-        return self.pose.copy()
+        self.pose[..., 2] += dtheta  # unwrapped inside: the integral of the gyro
+        estimate = self.pose.copy()
+        estimate[..., 2] = (estimate[..., 2] + np.pi) % (2 * np.pi) - np.pi
+        return estimate

@@ -196,7 +196,7 @@ class Simulation:
             if any(g is None for g in gyros):
                 raise ValueError("run_batch: odometry needs every run's Noise.odometry stream")
             odometry = Odometry(self.odometry, pose, gyros)  # type: ignore[arg-type]
-        belief = pose.copy()  # each robot's own pose as it knows it
+        belief = pose if odometry is None else pose.copy()  # each robot's pose as it knows it
         comms = Broadcasts(
             belief[..., :2], self.comms_delay, self.comms_drop, [z.comms for z in noises]
         )
@@ -247,9 +247,5 @@ class Simulation:
             sink(t, row)
             if k < steps:
                 pose = self.move(pose, v, omega)
-                if odometry is None:
-                    belief = pose
-                else:
-                    belief = odometry.step(v, omega, self.dt)
-                    belief[..., 2] = (belief[..., 2] + np.pi) % (2 * np.pi) - np.pi  # as θ
+                belief = pose if odometry is None else odometry.step(v, omega, self.dt)
         return pose

@@ -52,7 +52,8 @@ def test_a_gyro_bias_bends_the_path_into_an_arc() -> None:
     odometry, poses = drive(model, seed=4, v=V, omega=0.0)
     t, a = STEPS * DT, odometry.bias * DT
     # θ̂ = b t; steps of v dt along (j - 1/2) a: y = v dt sin²(n a / 2) / sin(a / 2) (≈ v b t²/2)
-    np.testing.assert_allclose(poses[-1, :, 2], odometry.bias * t, rtol=1e-12)
+    np.testing.assert_allclose(odometry.pose[:, 2], odometry.bias * t, rtol=1e-12)  # unwrapped
+    np.testing.assert_allclose(poses[-1, :, 2], odometry.bias * t, rtol=0, atol=1e-15)
     arc = V * DT * np.sin(STEPS * a / 2) ** 2 / np.sin(a / 2)
     tick = 2 * math.pi * model.wheel_radius / model.ticks_per_rev
     np.testing.assert_allclose(poses[-1, :, 1], arc, rtol=0, atol=2 * tick)
