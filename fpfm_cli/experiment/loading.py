@@ -545,7 +545,7 @@ def _bool_problems(raw: Any, resolved: Any, where: str = "") -> list[str]:
     """Where the YAML gives true/false for what the schema read as a number."""
     if isinstance(raw, bool):
         if isinstance(resolved, int | float) and not isinstance(resolved, bool):
-            return [f"{where}: expected a number, found {str(raw).lower()}"]  # YAML's spelling
+            return [problem(where, "", "a number", raw).removeprefix(": ")]
         return []
     pairs: list[tuple[str, Any, Any]] = []
     if isinstance(raw, dict) and isinstance(resolved, dict):

@@ -20,6 +20,7 @@ from pydantic_core import PydanticUndefined
 
 from fpfm_cli.config.experiment import ControllerSpec, Experiment, Formation, PotentialField
 from fpfm_cli.config.occupancy import MapFile
+from fpfm_cli.runtime.text import escape
 
 NAME = "<name>"  # a mapping key the user chooses (a FIS variable, a set)
 _UNITS = re.compile(r"\s*\[([^\[\],]+)\]$")
@@ -354,7 +355,7 @@ def _shape_notes() -> dict[str, str]:
 
 
 def _cell(text: str) -> str:
-    return text.replace("|", "\\|") or " "
+    return escape(text) or " "
 
 
 def _table_head() -> list[str]:
