@@ -58,7 +58,7 @@ def path_track(path: ReferencePath, step: float = CELL) -> np.ndarray:
     return path.at(s)[0]
 
 
-def _polyline(points: np.ndarray) -> Shapes:
+def polyline(points: np.ndarray) -> Shapes:
     """``points`` as plain segments (an unsigned distance to the polyline)."""
     return Shapes.build(segments=np.hstack([points[:-1], points[1:]]))
 
@@ -89,7 +89,7 @@ def descriptors(exp: Experiment) -> dict[str, float]:
     scene = build_scene(exp)
     radius = exp.robot.radius
     path = scene.path
-    coarse = _polyline(path_track(path, TRACK_STEP))
+    coarse = polyline(path_track(path, TRACK_STEP))
     lo = path.points.min(axis=0) - CORRIDOR - CELL
     hi = path.points.max(axis=0) + CORRIDOR + CELL
     xs = np.arange(lo[0], hi[0], CELL)

@@ -30,8 +30,9 @@ from fpfm_cli.config import Experiment
 from fpfm_cli.config.base import NonNegFloat, PositiveFloat, Strict
 from fpfm_cli.config.experiment import MAX_SEED, Reference
 from fpfm_cli.experiment.catalog import resolve_experiment
+from fpfm_cli.experiment.difficulty import polyline
 from fpfm_cli.experiment.loading import YamlMapping, located, parse_experiment, read_yaml
-from fpfm_cli.experiment.scene import build_scene, world_shapes
+from fpfm_cli.experiment.scene import build_scene
 from fpfm_cli.runtime.errors import FpfmError, yaml_path
 from fpfm_cli.runtime.kernels import interpreted
 from fpfm_cli.sim.geometry import Shapes, distance_to_shapes
@@ -481,10 +482,10 @@ def _clutter(family: Family, exp: Experiment, d: _Drawer, margin: float) -> list
     area = 2.0 * max(c.within - c.clear, 0.0) * path.length
     count = min(int(d.rng.poisson(density * area)), MAX_CLUTTER)
     d.drawn["clutter.count"] = count
-    track = Shapes.build(segments=np.hstack([path.points[:-1], path.points[1:]]))
+    track = polyline(path.points)
     reach = scene.jitter[:, 0] * math.sqrt(2) + radius + margin
     placed: list[dict[str, Any]] = []
-    shapes = world_shapes(exp)
+    shapes = scene.shapes
     for k in range(count):
         r = d(f"clutter.radius[{k}]", c.radius)
         for _ in range(PLACE_TRIES):
