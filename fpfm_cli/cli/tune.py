@@ -66,18 +66,18 @@ def tune(
     with user_errors(), chosen(jobs, scheduler, note=note) as engine:
         done = tune_study(
             tuple(s.strip() for s in scenarios.split(",")),
-            sampler,
-            trials,
-            runs,
-            heldout,
-            population,
-            seed,
-            duration,
-            out,
-            engine,
-            Shown(header),
-            lambda line: console.print(markup(line)),
-            heldout_worlds,
+            sampler=sampler,
+            trials=trials,
+            runs=runs,
+            heldout=heldout,
+            population=population,
+            seed=seed,
+            duration=duration,
+            out=out,
+            engine=engine,
+            progress=Shown(header),
+            say=lambda line: console.print(markup(line)),
+            heldout_worlds=heldout_worlds,
         )
     for kind, values in done.best.items():
         console.print(f"winner, {LABELS[kind]}: {markup(trial_text(values))}")

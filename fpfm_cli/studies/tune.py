@@ -486,6 +486,7 @@ def _header(plan: TunePlan, winners: dict[str, dict[str, float]]) -> list[str]:
 
 def tune(
     scenarios: Sequence[str] = PAPER_EXPERIMENTS,
+    *,
     sampler: str = "nsga2",
     trials: int = 40,
     runs: int = 3,
@@ -587,10 +588,15 @@ def _tune(
         winners[kind], best[kind] = found.params, found.user_attrs
         trials_of[LABELS[kind]] = [t.user_attrs for t in complete(study)]
         fronts[LABELS[kind]] = [t.user_attrs for t in pareto(complete(study))]
-    hand, tuned_fis = evaluate(chosen, "fis", [None, winners["fis"]], seed + 1, heldout, run)
-    (tuned_fixed,) = evaluate(chosen, "fixed", [winners["fixed"]], seed + 1, heldout, run)
-    results = {LABELS["fis"]: tuned_fis, LABELS["hand"]: hand, LABELS["fixed"]: tuned_fixed}
-    # heldout_sections reads the labels in this order: tuned FIS, hand-made FIS, tuned fixed
+
+    def rescore(scenarios: list[Scenario], runs: int) -> dict[str, dict[str, list[Any]]]:
+        """Label → scenario → runs of the winners and the hand-made FIS on base seed + 1, in
+        the order heldout_sections reads: tuned FIS, hand-made FIS, tuned fixed gains."""
+        hand, tuned = evaluate(scenarios, "fis", [None, winners["fis"]], seed + 1, runs, run)
+        (fixed,) = evaluate(scenarios, "fixed", [winners["fixed"]], seed + 1, runs, run)
+        return {LABELS["fis"]: tuned, LABELS["hand"]: hand, LABELS["fixed"]: fixed}
+
+    results = rescore(chosen, heldout)
     written = [
         atomic_write_text(
             out / f"tuned_{kind}" / f"{s.name}.yaml",
@@ -606,13 +612,7 @@ def _tune(
     on_worlds = None
     if worlds is not None:
         every = [w for made in worlds.values() for w in made]
-        hand_w, fis_w = evaluate(every, "fis", [None, winners["fis"]], seed + 1, 1, run)
-        (fixed_w,) = evaluate(every, "fixed", [winners["fixed"]], seed + 1, 1, run)
-        on_worlds = {  # in the order of results: tuned FIS, hand-made FIS, tuned fixed gains
-            LABELS["fis"]: by_family(fis_w, worlds),
-            LABELS["hand"]: by_family(hand_w, worlds),
-            LABELS["fixed"]: by_family(fixed_w, worlds),
-        }
+        on_worlds = {label: by_family(r, worlds) for label, r in rescore(every, 1).items()}
         sections += tune_report.heldout_sections("worlds", "world (one seed each)", on_worlds)
     text = tune_report.tune_markdown(_header(plan, winners), sections)
     written += tune_report.write_tune(out, text, table, tune_report.plot_pareto(trials_of, fronts))
