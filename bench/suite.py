@@ -1,11 +1,11 @@
 """Suite throughput: a family's N worlds × 1 seed against N seeded runs of one world.
 
 Both sides run the same controller in memory on the same engine (this process, one worker:
-``engines.Inline``), through ``studies.suite``'s jobs and ``runner.simulate_batch``. N seeds of
-one world advance as batches (up to ``runner.BATCH_RUNS`` runs per kernel call); N worlds have
-N obstacle sets, and the kernels take one set per batch, so each world is a batch of one.
-A third side, the N seeds one run at a time (``runner.execute(batch=1)``), separates what
-batching buys from what the worlds' own geometry costs. Reported: CPU seconds
+``engines.Inline``), through ``studies.suite``'s jobs and ``runner.simulate_batch``. Both
+advance as batches of up to ``runner.BATCH_RUNS`` runs: the N seeds in one world, the N worlds
+each in its own (the stages that see the obstacles call their kernel once per world of the
+batch, every other stage once per batch). A third side, the N seeds one run at a time
+(``runner.execute(batch=1)``), shows what batching buys. Reported: CPU seconds
 (``time.process_time``) of each side, alternating (medians), and the ratios.
 
     python bench/suite.py [--family narrow_passage] [--n 50] [--repeats 2]

@@ -647,6 +647,20 @@ def expanded(exp: Experiment) -> dict[str, Any]:
     return data
 
 
+# What may differ between the runs of one batch (runs.runner.batch_key): the world (obstacles,
+# map, path, starts) and what reads a run but does not move a robot.
+PER_RUN_SETTINGS = ("name", "description", "paper", "runs", "seed", "world", "reference", "robots")
+PER_RUN_SETTINGS += ("metrics",)
+
+
+def batch_settings(exp: Experiment) -> str:
+    """What the runs of one batch must share: the resolved experiment but its
+    :data:`PER_RUN_SETTINGS`, with its FIS as derived, its robot count and steps. Runs of
+    experiments with equal batch settings advance together, each in its own world."""
+    data = {k: v for k, v in resolved_dict(exp).items() if k not in PER_RUN_SETTINGS}
+    return json.dumps([data, spec_to_dict(exp.fis), exp.n_robots, exp.steps], sort_keys=True)
+
+
 def cell_key(exp: Experiment, controller: str) -> str:
     """What a cell's results depend on: the resolved experiment, its FIS as derived, the
     controller, fpfm's code and the platform's libm (:func:`.provenance`)."""

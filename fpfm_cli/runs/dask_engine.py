@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
-import itertools
 import math
 import re
 from collections.abc import Callable, Iterator
@@ -24,7 +23,7 @@ from typing import Any
 
 from fpfm_cli import __version__
 from fpfm_cli.experiment.loading import cell_key
-from fpfm_cli.runs.runner import RunJob, batch_key, check_names, simulate, simulate_batch
+from fpfm_cli.runs.runner import RunJob, batch_keys, check_names, simulate, simulate_batch
 from fpfm_cli.runtime.errors import FpfmError, Interrupted, check_interrupted
 from fpfm_cli.runtime.optional import require
 from fpfm_cli.runtime.text import counted
@@ -133,16 +132,15 @@ def connect(
 
 def batches(jobs: list[RunJob], workers: int) -> list[list[int]]:
     """Job indices grouped into tasks of about ``len(jobs) / (4 workers)`` runs, clamped to
-    1..:data:`MAX_BATCH`: consecutive runs of one cell × controller (one
-    :func:`~fpfm_cli.runs.runner.batch_key`) stay together, small cells share a task, a large one is
-    split so that every worker gets work."""
+    1..:data:`MAX_BATCH`: the runs of one batch key
+    (:func:`~fpfm_cli.runs.runner.batch_keys`) stay together, small cells share a task, a large
+    one is split so that every worker gets work."""
     size = max(1, min(MAX_BATCH, math.ceil(len(jobs) / (TASKS_PER_WORKER * max(1, workers)))))
-    groups = [
-        [k for k, _ in group]
-        for _, group in itertools.groupby(enumerate(jobs), key=lambda kj: batch_key(kj[1]))
-    ]
+    groups: dict[Any, list[int]] = {}
+    for k, key in enumerate(batch_keys(jobs)):
+        groups.setdefault(key, []).append(k)
     out: list[list[int]] = []
-    for group in groups:
+    for group in groups.values():
         if out and len(out[-1]) + len(group) <= size:
             out[-1].extend(group)
             continue

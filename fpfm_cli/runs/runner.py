@@ -29,6 +29,7 @@ from fpfm_cli.config import Experiment
 from fpfm_cli.experiment import controllers
 from fpfm_cli.experiment.controllers import Kind
 from fpfm_cli.experiment.limits import check_counts
+from fpfm_cli.experiment.loading import batch_settings
 from fpfm_cli.experiment.scene import Scene, build_scene, geometry_record, lidar_model
 from fpfm_cli.interfaces import BatchController, Controller
 from fpfm_cli.results.statistics import robot_statistics
@@ -48,10 +49,10 @@ from fpfm_cli.runtime.errors import (
     held_signals,
 )
 from fpfm_cli.sim.odometry import OdometryModel
-from fpfm_cli.sim.simulation import Body, Noise, PerRun, Simulation, StepSink
+from fpfm_cli.sim.simulation import Body, Noise, PerRun, Simulation, Site, StepSink
 
 PROGRESS_EVERY = 100  # steps between progress reports from a run
-# In-memory runs of one experiment and controller advance together in batches of up to this
+# In-memory runs of one batch key (batch_keys) advance together in batches of up to this
 # many (runner.batches): the step's Python overhead is shared, the kernels' work is not.
 BATCH_RUNS = 32
 # Without --jobs, work of at most this many steps runs in the calling process: each worker of
@@ -277,18 +278,28 @@ def _kind_key(job: RunJob) -> Any:
     return job.controller if isinstance(job.controller, str) else id(job.controller)
 
 
-def batch_key(job: RunJob) -> Any:
-    """The key under which in-memory jobs run together: one experiment (the same object) and
-    one controller; None for a job with a trace file."""
-    return None if job.out_dir is not None else (id(job.experiment), job.name, _kind_key(job))
+def batch_keys(jobs: list[RunJob]) -> list[Any]:
+    """The key under which each in-memory job runs with others: one controller, and
+    experiments that differ at most in their worlds (:func:`.experiment.loading.batch_settings`,
+    read once per experiment object); None for a job with a trace file."""
+    settings: dict[int, str] = {}
+    keys: list[Any] = []
+    for job in jobs:
+        exp = job.experiment
+        if job.out_dir is None and id(exp) not in settings:
+            settings[id(exp)] = batch_settings(exp)
+        keys.append(
+            None if job.out_dir is not None else (settings[id(exp)], job.name, _kind_key(job))
+        )
+    return keys
 
 
 def simulate_batch(
     jobs: list[RunJob], report: Callable[[int], None] | None = None, size: int = BATCH_RUNS
 ) -> list[dict[str, Any]]:
-    """Run ``jobs``: consecutive in-memory runs of one experiment (the same object) and
-    controller together, at most ``size`` at a time (:meth:`Simulation.run_batch`: one kernel
-    call per stage and step for all of them); their summary entries, in order.
+    """Run ``jobs``: consecutive in-memory runs of one :func:`batch_keys` key together, at
+    most ``size`` at a time (:meth:`Simulation.run_batch`: one kernel call per stage and step
+    for all of them, each run in its own world); their summary entries, in order.
 
     Each run draws from its own streams and gets the entry :func:`simulate` gives it alone.
     Jobs with a trace file run one by one. Only the built-in controllers take all runs'
@@ -297,10 +308,11 @@ def simulate_batch(
     """
     report = report or (lambda _steps: None)
     results: list[dict[str, Any]] = []
+    keys = batch_keys(jobs)
     start = 0
     for k in range(1, len(jobs) + 1):
-        key = batch_key(jobs[start])
-        if k < len(jobs) and k - start < size and key is not None and batch_key(jobs[k]) == key:
+        key = keys[start]
+        if k < len(jobs) and k - start < size and key is not None and keys[k] == key:
             continue
         if key is not None:
             results += _simulate_together(jobs[start:k], report)
@@ -311,44 +323,58 @@ def simulate_batch(
 
 
 def _simulate_together(jobs: list[RunJob], report: Callable[[int], None]) -> list[dict[str, Any]]:
-    """In-memory jobs of one experiment and controller as one batch (see :func:`simulate_batch`)."""
-    scene, traces = batch_traces(jobs, report)
-    geometry = geometry_record(jobs[0].experiment, scene)
-    return [_entry(job, traces.arrays(r), geometry, None) for r, job in enumerate(jobs)]
+    """In-memory jobs of one batch key as one batch (see :func:`simulate_batch`)."""
+    scenes, traces = batch_traces(jobs, report)
+    geometry = {id(exp): geometry_record(exp, scenes[id(exp)]) for exp in _experiments(jobs)}
+    return [
+        _entry(job, traces.arrays(r), geometry[id(job.experiment)], None)
+        for r, job in enumerate(jobs)
+    ]
+
+
+def _experiments(jobs: list[RunJob]) -> list[Experiment]:
+    """The distinct experiment objects of ``jobs``, in order."""
+    return list({id(job.experiment): job.experiment for job in jobs}.values())
 
 
 def batch_traces(
     jobs: list[RunJob], report: Callable[[int], None] | None = None
-) -> tuple[Scene, MemoryTraces]:
-    """The scene and the in-memory traces of ``jobs``, runs of one experiment and controller
-    advanced together (:meth:`Simulation.run_batch`); trace r is job r's."""
+) -> tuple[dict[int, Scene], MemoryTraces]:
+    """The scenes (by experiment object) and the in-memory traces of ``jobs``, runs of one
+    :func:`batch_keys` key advanced together, each in its experiment's world
+    (:meth:`Simulation.run_batch`); trace r is job r's."""
     exp, kind = jobs[0].experiment, jobs[0].controller
     report = report or (lambda _steps: None)
-    scene = build_scene(exp)
-    built = controllers.build(exp, scene, kind)
-    controller = _as_batch([built])
-    if controller is not built:  # called run by run: one instance per run
-        controller = PerRun([built, *(controllers.build(exp, scene, kind) for _ in jobs[1:])])
-    streams = [run_streams(exp.seed, job.run) for job in jobs]
-    starts = np.stack([start_poses(scene, s[0]) for s in streams])
+    scenes = {id(e): build_scene(e) for e in _experiments(jobs)}
+    sites = {key: Site(scene.shapes, scene.targets) for key, scene in scenes.items()}
+    built = [controllers.build(exp, scenes[id(exp)], kind)]
+    controller = _as_batch(built)
+    if controller is not built[0]:  # called run by run: one instance per run
+        built += [controllers.build(j.experiment, scenes[id(j.experiment)], kind) for j in jobs[1:]]
+        controller = PerRun(built)
+    streams = [run_streams(job.experiment.seed, job.run) for job in jobs]
+    starts = np.stack(
+        [start_poses(scenes[id(j.experiment)], s[0]) for j, s in zip(jobs, streams, strict=True)]
+    )
     noises = [run_noise(exp, s) for s in streams]
     logged = columns(controllers.resolve(kind, "controller").diagnostics, exp.odometry is not None)
     traces = MemoryTraces(len(jobs), exp.n_robots, logged)
     counted = _Counted(traces, lambda steps: report(steps * len(jobs)))
     with _declared(jobs[0]):
-        build_simulation(exp, scene).run_batch(starts, controller, exp.steps, noises, counted)
+        build_simulation(exp, scenes[id(exp)]).run_batch(
+            starts, controller, exp.steps, noises, counted, [sites[id(j.experiment)] for j in jobs]
+        )
     counted.finish()
-    return scene, traces
+    return scenes, traces
 
 
 def batches(jobs: list[RunJob], workers: int, size: int = BATCH_RUNS) -> list[list[int]]:
-    """Job indices grouped into the tasks of :func:`execute`: in-memory jobs of one experiment
-    (the same object) and controller in batches of at most ``size`` (fewer when that keeps
-    every worker busy), every other job alone."""
+    """Job indices grouped into the tasks of :func:`execute`: in-memory jobs of one
+    :func:`batch_keys` key in batches of at most ``size`` (fewer when that keeps every worker
+    busy), every other job alone."""
     groups: dict[Any, list[int]] = {}
     tasks: list[list[int]] = []
-    for k, job in enumerate(jobs):
-        key = batch_key(job)
+    for k, key in enumerate(batch_keys(jobs)):
         if key is not None:
             groups.setdefault(key, []).append(k)
         else:
@@ -390,7 +416,7 @@ def execute(
 ) -> list[dict[str, Any]]:
     """Run ``jobs`` on ``workers`` processes (in this process for 1); results in job order.
 
-    In-memory jobs of one experiment and controller run in batches of up to ``batch``
+    In-memory jobs of one :func:`batch_keys` key run in batches of up to ``batch``
     (:func:`batches`, :func:`simulate_batch`); results do not depend on the batching.
     ``on_done(k, result)`` is called once per finished job k, ``on_steps(n)`` as steps
     complete (for progress bars); neither affects the results. On SIGINT/SIGTERM

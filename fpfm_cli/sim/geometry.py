@@ -26,9 +26,10 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -123,6 +124,31 @@ class Shapes:
     def plain_segments(self) -> np.ndarray:
         """(S0, 4) the zero-thickness walls, without the polygon edges (for drawing)."""
         return self.segments[: self._rays.n_plain]
+
+
+# The obstacles of a batch of runs: one world for every run, or run r's at [r]
+Worlds = Shapes | Sequence[Shapes]
+T = TypeVar("T")
+
+
+def stretches(items: Sequence[T]) -> list[tuple[T, slice]]:
+    """Each maximal stretch of consecutive equal items (the same object): (item, its slice)."""
+    found, start = [], 0
+    for k in range(1, len(items) + 1):
+        if k == len(items) or items[k] is not items[start]:
+            found.append((items[start], slice(start, k)))
+            start = k
+    return found
+
+
+def world_spans(worlds: Worlds, n_runs: int) -> list[tuple[Shapes, slice]]:
+    """The runs 0..n_runs-1 of a batch by world: (shapes, slice of runs) for each stretch of
+    consecutive runs in one world; one stretch of all of them for one :class:`Shapes`."""
+    if isinstance(worlds, Shapes):
+        return [(worlds, slice(0, n_runs))]
+    if len(worlds) != n_runs:
+        raise ValueError(f"expected the shapes of {n_runs} runs, found {len(worlds)}")
+    return stretches(worlds)
 
 
 @dataclass(frozen=True)

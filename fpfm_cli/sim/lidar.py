@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from fpfm_cli.runtime.kernels import kernel
-from fpfm_cli.sim.geometry import Shapes, ray_cast
+from fpfm_cli.sim.geometry import Worlds, ray_cast, world_spans
 
 NoiseModel = Literal["none", "gaussian", "lds01"]
 NOISE_MODELS: tuple[str, ...] = ("none", "gaussian", "lds01")
@@ -77,7 +77,7 @@ class LidarModel:
     def scan(
         self,
         poses: ArrayLike,
-        shapes: Shapes,
+        shapes: Worlds,
         radius: float | ArrayLike,
         rng: np.random.Generator | Sequence[np.random.Generator | None] | None,
         noisy: bool = True,
@@ -85,8 +85,9 @@ class LidarModel:
         """(N, B) ranges seen from each robot centre (poses (N, 3) [x, y, theta]); for a
         batch of R independent runs, poses (R, N, 3) and one ``rng`` per run give (R, N, B).
 
-        Each robot sees ``shapes`` and the bodies of the other robots of its run (circles of
-        ``radius``, a float or (N,), at their positions), never its own. With noise, exactly
+        Each robot sees ``shapes`` (one :class:`Shapes`, or run r's at ``shapes[r]``) and the
+        bodies of the other robots of its run (circles of ``radius``, a float or (N,), at
+        their positions), never its own. With noise, exactly
         one ``rng.standard_normal((N, B))`` is drawn per call and run whatever the scene, so
         the random stream does not depend on what was hit, nor a run's scan on the batch it
         is in; without noise (``noise="none"`` or ``noisy=False``) nothing is drawn and
@@ -110,13 +111,12 @@ class LidarModel:
         bodies[:, own, own, 2] = 0.0  # a robot does not see itself
         flat = runs.reshape(-1, 3)
         angles = flat[:, 2:] + self.angles
-        ranges = ray_cast(
-            flat[:, :2],
-            angles,
-            shapes,
-            bodies.reshape(-1, n, 3),
-            self.reach if noisy else self.range_max,
-        )
+        bodies = bodies.reshape(-1, n, 3)
+        ranges = np.empty((n_runs * n, self.beams))
+        for world, span in world_spans(shapes, n_runs):
+            rows = slice(span.start * n, span.stop * n)
+            reach = self.reach if noisy else self.range_max
+            ranges[rows] = ray_cast(flat[rows, :2], angles[rows], world, bodies[rows], reach)
         noise = np.empty((n_runs * n if noisy else 0, self.beams))
         for r, g in enumerate(rngs if noisy else ()):
             g.standard_normal(out=noise[r * n : (r + 1) * n])  # type: ignore[union-attr]

@@ -15,7 +15,7 @@ import numpy as np
 from fpfm_cli.interfaces import BatchController, Command, Controller, Observation
 from fpfm_cli.sim.comms import Broadcasts
 from fpfm_cli.sim.contact import in_contact_runs, resolve_contacts_runs
-from fpfm_cli.sim.geometry import Shapes, distance_to_shapes
+from fpfm_cli.sim.geometry import Shapes, Worlds, distance_to_shapes, stretches, world_spans
 from fpfm_cli.sim.lidar import LidarModel
 from fpfm_cli.sim.odometry import Odometry, OdometryModel
 from fpfm_cli.sim.row import ESTIMATE_COLUMNS
@@ -55,6 +55,15 @@ class Noise:
 
 StepSink = Callable[[float, dict[str, np.ndarray]], None]  # (t, column -> (N,))
 BatchSink = Callable[[float, dict[str, np.ndarray]], None]  # (t, column -> (R, N))
+Targets = Callable[[np.ndarray], np.ndarray]  # times (T,) -> targets (T, N, 2)
+
+
+@dataclass(frozen=True)
+class Site:
+    """One static world of a batch's runs: its obstacles and its robots' moving targets."""
+
+    shapes: Shapes
+    targets: Targets
 
 
 class PerRun:
@@ -97,9 +106,10 @@ class PerRun:
 class Simulation:
     """N unicycle robots with LiDARs in a static world, following moving targets.
 
-    :meth:`run_batch` advances R independent runs of the same world together (one kernel
-    call per stage and step for all R × N robots); every kernel computes a run's rows from
-    that run's state alone, so each run's trace is the one it has when run alone.
+    :meth:`run_batch` advances R independent runs together, in one world or each in its own
+    (one call per stage and step for all R × N robots; the stages that see the obstacles call
+    their kernel once per stretch of runs in one world); every kernel computes a run's rows
+    from that run's state alone, so each run's trace is the one it has when run alone.
 
     With ``odometry``, each robot's controller and broadcasts get its dead-reckoned pose
     (:mod:`fpfm_cli.sim.odometry`, from the true start pose) instead of the true one, and the
@@ -112,7 +122,7 @@ class Simulation:
         shapes: Shapes,
         lidar: LidarModel,
         body: Body,
-        targets: Callable[[np.ndarray], np.ndarray],  # times (T,) -> targets (T, N, 2)
+        targets: Targets,
         dt: float,
         scan_every: int = 1,
         comms_delay: int = 0,
@@ -129,27 +139,36 @@ class Simulation:
         self.comms_drop = comms_drop
         self.odometry = odometry
 
-    def clearance(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def clearance(
+        self, pose: np.ndarray, worlds: Worlds | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Body clearance to obstacles and whether each robot is in contact with (within 1 mm
         of, or overlapping) an obstacle or another robot of its run: (N,) each for poses
-        (N, 3), (R, N) for (R, N, 3)."""
+        (N, 3), (R, N) for (R, N, 3); the obstacles ``worlds`` (one :class:`Shapes` or run r's
+        at [r]), default the simulation's."""
         runs = pose if pose.ndim == 3 else pose[None]
-        clear = distance_to_shapes(runs[..., :2].reshape(-1, 2), self.shapes) - self.body.radius
-        clear = clear.reshape(runs.shape[:2])
+        clear = np.empty(runs.shape[:2])
+        for shapes, span in world_spans(self.shapes if worlds is None else worlds, len(runs)):
+            points = runs[span, :, :2].reshape(-1, 2)
+            clear[span] = distance_to_shapes(points, shapes).reshape(-1, runs.shape[1])
+        clear -= self.body.radius
         collided = in_contact_runs(runs, clear, self.body.radius)
         return (clear, collided) if pose.ndim == 3 else (clear[0], collided[0])
 
-    def move(self, pose: np.ndarray, v: np.ndarray, omega: np.ndarray) -> np.ndarray:
-        """Poses (R, N, 3) after one step of (v, omega) (R, N), contacts resolved if the body
-        has them."""
+    def move(
+        self, pose: np.ndarray, v: np.ndarray, omega: np.ndarray, worlds: Worlds | None = None
+    ) -> np.ndarray:
+        """Poses (R, N, 3) after one step of (v, omega) (R, N), contacts with the obstacles
+        ``worlds`` (as :meth:`clearance`'s) resolved if the body has them."""
         moved = integrate(pose.reshape(-1, 3), v.ravel(), omega.ravel(), self.dt)
         moved = moved.reshape(pose.shape)
         if not self.body.contact:
             return moved
-        shapes = self.shapes
-        return resolve_contacts_runs(
-            pose, moved, self.body.radius, shapes.circles, shapes.segments, shapes.contact_bounds
-        )
+        for s, span in world_spans(self.shapes if worlds is None else worlds, len(pose)):
+            moved[span] = resolve_contacts_runs(
+                pose[span], moved[span], self.body.radius, s.circles, s.segments, s.contact_bounds
+            )
+        return moved
 
     def run(
         self,
@@ -179,10 +198,13 @@ class Simulation:
         steps: int,
         noises: Sequence[Noise],
         sink: BatchSink,
+        sites: Sequence[Site] | None = None,
     ) -> np.ndarray:
         """:meth:`run` of R independent runs at once: ``starts`` (R, N, 3), run r drawing from
-        ``noises[r]``; ``controller.batch`` gets observations with a leading run axis and
-        ``sink`` rows of (R, N) arrays. Returns the final poses (R, N, 3)."""
+        ``noises[r]`` in world ``sites[r]`` (default: every run in the simulation's own;
+        consecutive runs in one world share its kernel calls); ``controller.batch`` gets
+        observations with a leading run axis and ``sink`` rows of (R, N) arrays. Returns the
+        final poses (R, N, 3)."""
         pose = np.array(starts, dtype=float)
         n_runs, n = pose.shape[:2]
         if pose.shape != (n_runs, n, 3) or len(noises) != n_runs:
@@ -200,6 +222,10 @@ class Simulation:
         comms = Broadcasts(
             belief[..., :2], self.comms_delay, self.comms_drop, [z.comms for z in noises]
         )
+        if sites is not None and len(sites) != n_runs:
+            raise ValueError(f"run_batch: expected {n_runs} sites, found {len(sites)}")
+        sites = sites or [Site(self.shapes, self.targets)] * n_runs
+        worlds = [site.shapes for site in sites]
         noisy = noises[0].lidar is not None
         lidar_rngs = [z.lidar for z in noises]
         angles = self.lidar.angles
@@ -209,9 +235,11 @@ class Simulation:
             t = k * self.dt
             if k % TARGET_CHUNK == 0:
                 chunk = np.arange(k, min(k + TARGET_CHUNK, steps + 1)) * self.dt
-                targets = np.broadcast_to(self.targets(chunk)[:, None], (len(chunk), n_runs, n, 2))
+                targets = np.empty((len(chunk), n_runs, n, 2))
+                for site, span in stretches(sites):
+                    targets[:, span] = site.targets(chunk)[:, None]
             if k % self.scan_every == 0:
-                scan = self.lidar.scan(pose, self.shapes, b.radius, lidar_rngs, noisy=noisy)
+                scan = self.lidar.scan(pose, worlds, b.radius, lidar_rngs, noisy=noisy)
                 scan_pose = belief.copy()
             target = targets[k % TARGET_CHUNK]
             view = comms.exchange(belief[..., :2])
@@ -228,7 +256,7 @@ class Simulation:
                 b.wheel_separation or 0.0,
             )
             v, omega = v.reshape(n_runs, n), omega.reshape(n_runs, n)
-            clear, collided = self.clearance(pose)
+            clear, collided = self.clearance(pose, worlds)
             columns = (
                 pose[..., 0],
                 pose[..., 1],
@@ -246,6 +274,6 @@ class Simulation:
             row["collided"] = collided
             sink(t, row)
             if k < steps:
-                pose = self.move(pose, v, omega)
+                pose = self.move(pose, v, omega, worlds)
                 belief = pose if odometry is None else odometry.step(v, omega, self.dt)
         return pose

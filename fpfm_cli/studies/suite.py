@@ -4,9 +4,9 @@
 Every controller runs world w's seeds 1..runs with the same noise streams, so the pairs are
 (world, seed). The verdict over worlds is :mod:`.analysis.compare`'s, on the claim of the
 family's paper experiment, its pairs the suite's (world, seed) pairs: with one seed per world
-(the default), one pair per world. Runs of one world and controller are batched together
-(:func:`.runs.runner.simulate_batch`); worlds with different obstacles run in separate
-batches (the kernels take one set of shapes per batch).
+(the default), one pair per world. The runs of one controller are batched together across
+worlds (:func:`.runs.runner.batch_keys`: each run in its own world, the worlds' experiments
+otherwise alike).
 """
 
 from __future__ import annotations

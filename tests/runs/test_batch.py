@@ -147,6 +147,52 @@ def test_execute_groups_in_memory_runs_and_keeps_file_runs_alone(tmp_path):
     assert runner.execute(jobs, 2) == [runner.simulate(job) for job in jobs]
 
 
+# Three worlds the runs of one batch may share: other obstacles, another path, other starts
+WORLDS = [
+    {},
+    {"world": {"obstacles": [{"type": "box", "center": [0.9, -0.3], "size": [0.3, 0.2]}]}},
+    {
+        "reference": {"path": {"type": "line", "start": [0, 0.1], "end": [2, 0.3]}, "speed": 0.15},
+        "robots": {"starts": [{"pose": [-0.3, y, 0.1]} for y in (-0.3, 0.1, 0.5)]},
+        "name": "busy-c",
+        "seed": 11,
+    },
+]
+
+
+def _world(k: int):
+    return parse_experiment(copy.deepcopy(BUSY) | WORLDS[k], f"world {k}")
+
+
+def test_runs_in_different_worlds_share_a_batch_and_each_has_its_trace_from_alone():
+    worlds = [_world(k) for k in range(3)]
+    order = [(0, 1), (1, 1), (2, 2), (0, 3), (1, 2), (2, 1)]  # (world, run), interleaved
+    jobs = [runner.RunJob(worlds[w], "fis", k, None) for w, k in order]
+    assert len(set(runner.batch_keys(jobs))) == 1
+    assert runner.batches(jobs, workers=1) == [list(range(len(jobs)))]
+    _, traces = runner.batch_traces(jobs)
+    for r, (w, k) in enumerate(order):
+        assert traces.frame(r).to_numpy().tobytes() == _alone(worlds[w], "fis", k).tobytes()
+    assert runner.simulate_batch(jobs) == [runner.simulate(job) for job in jobs]
+
+
+@pytest.mark.parametrize(
+    ("change", "shared"),
+    [
+        ({"world": {"obstacles": []}}, True),
+        ({"seed": 3, "runs": 2, "name": "other", "metrics": {"window": "path_end"}}, True),
+        ({"duration": 9.0}, False),  # other steps
+        ({"lidar": {"noise": "gaussian"}}, False),
+        ({"controller": {"fis": {"drop": "target"}}}, False),  # another FIS
+        ({"formation": {"shape": "line", "r_form": 0.3}}, False),  # other neighbours
+    ],
+)
+def test_a_batch_holds_experiments_that_differ_only_in_their_worlds(change, shared):
+    base, other = _world(0), parse_experiment(copy.deepcopy(BUSY) | change, "other")
+    keys = runner.batch_keys([runner.RunJob(e, "fis", 1, None) for e in (base, other)])
+    assert (keys[0] == keys[1]) is shared
+
+
 def test_trace_columns_read_the_numbers_pandas_reads(tmp_path):
     """`fpfm run` computes a run's statistics from its trace file without pandas."""
     from fpfm_cli.results.trace import read_trace, trace_columns
