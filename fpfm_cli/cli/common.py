@@ -77,6 +77,14 @@ FileArg = Annotated[
         help="experiment YAML, or the name of a bundled one", autocompletion=complete_experiment
     ),
 ]
+FileOrSuiteArg = Annotated[  # give None a default: with --suite there is no FILE
+    str | None,
+    typer.Argument(
+        help="experiment YAML, or the name of a bundled one (or --suite instead)",
+        autocompletion=complete_experiment,
+        show_default=False,
+    ),
+]
 OutOpt = Annotated[Path, typer.Option("--out", help="output folder")]
 JobsOpt = Annotated[int | None, typer.Option("--jobs", "-j", help="worker processes [CPUs]")]
 

@@ -14,7 +14,7 @@ import typer
 
 from fpfm_cli.cli.common import (
     CONTROLLER_CHOICES,
-    FileArg,
+    FileOrSuiteArg,
     JobsOpt,
     OutOpt,
     RunsOpt,
@@ -22,7 +22,6 @@ from fpfm_cli.cli.common import (
     SeedOpt,
     Shown,
     compare_suite,
-    complete_experiment,
     console,
     err_console,
     fitted_table,
@@ -99,14 +98,7 @@ def compare_console_table(experiment: str, rows: "pd.DataFrame", width: int) -> 
 
 
 def compare(
-    file: Annotated[
-        str | None,
-        typer.Argument(
-            help="experiment YAML, or the name of a bundled one (or --suite instead)",
-            autocompletion=complete_experiment,
-            show_default=False,
-        ),
-    ] = None,
+    file: FileOrSuiteArg = None,
     controllers: ControllersOpt = "fis,fixed",
     runs: Annotated[
         int | None,
@@ -243,7 +235,6 @@ def sweep_console_table(experiment: str, table: "pd.DataFrame", metric: str, wid
 
 
 def sweep(
-    file: FileArg,
     vary: Annotated[
         list[str],
         typer.Option(
@@ -252,6 +243,7 @@ def sweep(
             " (& ties paths to one axis, - negates one; repeat for more axes)"
         ),
     ],
+    file: FileOrSuiteArg = None,
     controllers: Annotated[
         str | None,
         typer.Option(
@@ -271,6 +263,13 @@ def sweep(
     out: OutOpt = Path("reports"),
     seed: SeedOpt = None,
     scheduler: SchedulerOpt = None,
+    suite: Annotated[
+        str | None,
+        typer.Option(
+            help="SPEC[:N]: run every cell in each of a family's first N worlds (default 50) × "
+            "--runs seeds (default 1) instead, into OUT/worlds/NAME (docs/worlds.md)"
+        ),
+    ] = None,
 ) -> None:
     """Run the grid of --vary values × seeds × controllers; write sweep_runs.csv, sweep.csv,
     sweep.md and heat maps."""
@@ -280,10 +279,12 @@ def sweep(
 
     def header(plan: Any) -> None:
         base, kinds, count = plan.base, plan.controllers, sweep_report.counted
-        n_cells, kept = plan.cells_by_controller, plan.store.kept
+        n_cells, kept = plan.cells_by_controller * plan.worlds, plan.store.kept
+        worlds = "" if plan.suite is None else f"{count(plan.worlds, 'world')} × "
+        name = base.name if plan.suite is None else f"{plan.suite.spec.family.name} worlds"
         console.print(
-            f"[bold]{markup(base.name)}[/] from {markup(plan.source)}: "
-            f"{count(len(plan.cells), 'cell')} × {count(base.runs, 'run')} × "
+            f"[bold]{markup(name)}[/] from {markup(plan.source)}: "
+            f"{count(len(plan.cells), 'cell')} × {worlds}{count(base.runs, 'run')} × "
             + ("each cell's controller" if kinds is None else count(len(kinds), "controller"))
             + f" = {count(n_cells * base.runs, 'run')} of {base.steps} steps"
             + (
@@ -295,6 +296,8 @@ def sweep(
 
     with user_errors():
         check_counts(runs, jobs, seed)
+        if file is None and suite is None:
+            raise FpfmError("sweep: give an experiment FILE, or --suite SPEC[:N]")
         with chosen(jobs, scheduler, note=note) as engine:
             done = grid.sweep(
                 file,
@@ -306,15 +309,15 @@ def sweep(
                 out,
                 engine,
                 Shown(header),
+                suite=suite,
             )
     if done.report_warning is not None:
         err_console.print(
             f"warning: {markup(done.folder.parent / 'report.md')} predates this sweep (not "
             f"rebuilt: {markup(done.report_warning)}); run fpfm report once that is fixed"
         )
-    table = sweep_console_table(
-        done.plan.base.name, done.table, done.plan.metrics[0], console.width
-    )
+    name = done.plan.base.name if suite is None else f"{done.plan.suite.spec.family.name} worlds"
+    table = sweep_console_table(name, done.table, done.plan.metrics[0], console.width)
     console.print(table, soft_wrap=False)
     ran = (
         f"{sweep_report.counted(done.ran, 'run')} in {done.seconds:.1f} s"

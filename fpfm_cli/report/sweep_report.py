@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -40,6 +41,16 @@ from fpfm_cli.results.statistics import by_name, run_statistics, swept
 from fpfm_cli.runtime.files import atomic_savefig, atomic_write, atomic_write_text
 from fpfm_cli.runtime.text import counted, number
 
+
+@dataclass(frozen=True)
+class Worlds:
+    """A sweep over a family's worlds: the family, how many worlds, the claim it tests."""
+
+    family: str
+    count: int
+    claim: str
+
+
 MAX_PANELS = 24  # heat maps in one figure; more is unreadable (sweep.md's tables instead)
 ANY = "every value\n(identical)"  # the one tick of an axis a controller ignores
 ANNOTATE_UP_TO = 12  # values written into heat-map cells up to this many rows and columns
@@ -49,10 +60,12 @@ Group = tuple[Cell, str, list[dict[str, Any]]]  # a cell, a controller, its runs
 
 
 def run_rows(axes: list[Axis], groups: list[Group]) -> pd.DataFrame:
-    """``sweep_runs.csv``: one row per cell × controller × run."""
+    """``sweep_runs.csv``: one row per cell × controller × run (and its ``world`` in a suite's
+    sweep, its run number the (world, seed) pair's)."""
     rows = [
         dict(zip((a.label for a in axes), cell.values, strict=True))
         | {"controller": c, "run": run["run"], "seed": run["seed"], "settings": cell.settings}
+        | ({"world": run["world"]} if "world" in run else {})
         | run_statistics(run)
         for cell, c, runs in groups
         for run in runs
@@ -266,26 +279,38 @@ def sweep_markdown(
     summary: pd.DataFrame,
     metrics: list[str],
     drawn: set[str],
+    worlds: Worlds | None = None,
 ) -> str:
     """``sweep.md``: the grid, where the claim holds per controller, the chosen metrics per
-    cell with their intervals, the figures."""
+    cell with their intervals, the figures; with ``worlds``, each cell over the worlds."""
     success = of_measure(summary, "success")
     controllers = list(dict.fromkeys(success["controller"]))
     runs = int(success["runs"].sum())
-    claim = compare.claim_of(exp.name)
+    claim = compare.claim_of(exp.name if worlds is None else worlds.claim)
     per_cell = (
         "each cell's own `controller.kind`"
         if kind_axis(axes)
         else f"{counted(len(controllers), 'controller')} ({', '.join(controllers)})"
     )
     numbered = "run 1" if exp.runs == 1 else f"runs 1–{exp.runs}"
+    seeds = (
+        f"{counted(exp.runs, 'run')} (base seed {exp.seed}, {numbered}, the same noise streams "
+        "in every cell)"
+    )
+    if worlds is not None:
+        seeds = (
+            f"{counted(worlds.count, 'world')} of the family "
+            f"`{worlds.family}` × {counted(exp.runs, 'seed')} each (base seed "
+            f"{exp.seed}, {numbered}; every cell in every world, on the same noise streams; "
+            "its statistics over the (world, seed) runs, docs/worlds.md)"
+        )
+    title = exp.name if worlds is None else f"{worlds.family} worlds"
     lines = [
-        f"# {exp.name}: sweep",
+        f"# {title}: sweep",
         "",
         f"Source `{source}`. Grid: "
         + " × ".join(str(len(a.values)) for a in axes)
-        + f" = {counted(len(cells), 'cell')} × {counted(exp.runs, 'run')} (base seed "
-        f"{exp.seed}, {numbered}, the same noise streams in every cell) × {per_cell} = "
+        + f" = {counted(len(cells), 'cell')} × {seeds} × {per_cell} = "
         f"{counted(runs, 'run')}.",
         "",
         "Axes:",
@@ -483,9 +508,11 @@ def write_sweep(
     cells: list[Cell],
     groups: list[Group],
     metrics: list[str],
+    worlds: Worlds | None = None,
 ) -> tuple[list[Path], pd.DataFrame]:
     """Write sweep_runs.csv, sweep.csv, a figure per metric and sweep.md into ``out_dir``;
-    returns the paths and the summary (sweep.csv's table)."""
+    returns the paths and the summary (sweep.csv's table). With ``worlds``, ``groups`` hold
+    each cell's runs over the worlds."""
     out = Path(out_dir)
     rows = run_rows(axes, groups)
     summary = cell_summary(axes, groups, rows)
@@ -499,6 +526,6 @@ def write_sweep(
         if fig is not None:
             written.append(atomic_savefig(fig, out / f"sweep_{name}.png", dpi=130))
             drawn.add(name)
-    text = sweep_markdown(exp, source, axes, cells, summary, metrics, drawn)
+    text = sweep_markdown(exp, source, axes, cells, summary, metrics, drawn, worlds)
     written.append(atomic_write_text(out / "sweep.md", text))
     return written, summary

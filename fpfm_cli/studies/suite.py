@@ -11,10 +11,12 @@ otherwise alike).
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
@@ -22,6 +24,7 @@ from fpfm_cli.analysis.compare import ALL, claims_frame, compare_frame, per_run
 from fpfm_cli.config import Experiment
 from fpfm_cli.experiment.controllers import Kind
 from fpfm_cli.experiment.difficulty import NAMES
+from fpfm_cli.experiment.grid import Cell
 from fpfm_cli.experiment.limits import check_command, check_counts
 from fpfm_cli.experiment.worlds import Spec, World, generate, load_family
 from fpfm_cli.runs import engines
@@ -29,8 +32,17 @@ from fpfm_cli.runs.engines import Engine, Progress, Silent
 from fpfm_cli.runs.runner import RunJob
 from fpfm_cli.studies.compare import DEFAULT_CONTROLLERS, names
 
+if TYPE_CHECKING:
+    from fpfm_cli.report.sweep_report import Worlds
+
 DEFAULT_WORLDS = 50
 DEFAULT_RUNS = 1
+Group = tuple[Cell, str, list[dict[str, Any]]]  # a grid cell, a controller, its runs' entries
+
+
+def world_source(spec: Spec, world: World) -> str:
+    """Where a world came from, as its errors name it: ``SPEC (world 7)``."""
+    return f"{spec.source} (world {world.index})"
 
 
 @dataclass(frozen=True)
@@ -43,6 +55,43 @@ class SuitePlan:
     experiments: tuple[Experiment, ...]
     controllers: tuple[str, ...]
     runs: int
+
+    def sources(self) -> list[str]:
+        """Where each world came from, as its errors name it: ``SPEC (world 7)``."""
+        return [world_source(self.spec, w) for w in self.worlds]
+
+    def raws(self) -> list[dict[str, Any]]:
+        """Each world's YAML mapping, its runs and seed the suite's (a sweep's base)."""
+        return [
+            w.experiment | {"runs": self.runs, "seed": exp.seed}
+            for w, exp in zip(self.worlds, self.experiments, strict=True)
+        ]
+
+    def pooled(self, groups: Sequence[Group]) -> list[Group]:
+        """A grid run in every world as one grid over the suite. ``groups`` are world-major
+        (world 1's cells × controllers, then world 2's, …); per cell × controller the runs of
+        every world, numbered as (world, seed) pairs as :func:`perform` numbers them and
+        tagged with their ``world``; the cell world 1's, its settings hash one of all the
+        worlds' cells."""
+        per_world = len(groups) // len(self.worlds)
+        out: list[Group] = []
+        for j in range(per_world):
+            parts = groups[j::per_world]
+            runs = [
+                entry | {"run": i * self.runs + entry["run"], "world": self.worlds[i].name}
+                for i, (_, _, entries) in enumerate(parts)
+                for entry in entries
+            ]
+            digest = hashlib.sha256(" ".join(c.settings for c, _, _ in parts).encode())
+            cell = dataclasses.replace(parts[0][0], settings=digest.hexdigest()[:12])
+            out.append((cell, parts[0][1], runs))
+        return out
+
+    def about(self) -> Worlds:
+        """What a report says of the suite's worlds."""
+        from fpfm_cli.report.sweep_report import Worlds
+
+        return Worlds(self.spec.family.name, len(self.worlds), self.spec.claim)
 
     def jobs(self) -> list[RunJob]:
         """Every world × controller × seed, in memory."""
@@ -110,9 +159,7 @@ def plan(
     made = generate(family, worlds or DEFAULT_WORLDS, on_world=on_world)
     runs = runs or DEFAULT_RUNS
     updates: dict[str, Any] = {"runs": runs} | ({} if seed is None else {"seed": seed})
-    experiments = tuple(
-        w.parsed(f"{family.source} (world {w.index})").model_copy(update=updates) for w in made
-    )
+    experiments = tuple(w.parsed(world_source(family, w)).model_copy(update=updates) for w in made)
     from fpfm_cli.experiment.loading import with_controllers
 
     experiments = tuple(with_controllers(exp, kinds) for exp in experiments)

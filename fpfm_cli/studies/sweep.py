@@ -78,6 +78,8 @@ from fpfm_cli.runtime.text import number
 if TYPE_CHECKING:
     import pandas as pd
 
+    from fpfm_cli.studies.suite import SuitePlan
+
 RESERVED = {"runs": "--runs", "seed": "--seed"}
 _NAME = r"[A-Za-z_][A-Za-z0-9_]*"
 _PATH = re.compile(rf"^{_NAME}(\[\d+\])*(\.{_NAME}(\[\d+\])*)*$")
@@ -630,11 +632,17 @@ class SweepPlan:
     metrics: list[str]
     folder: Path
     store: CellStore
+    suite: SuitePlan | None = None  # with --suite: its worlds, each running every cell
 
     @property
     def cells_by_controller(self) -> int:
         """Cells × controllers."""
         return len(self.cells) * (1 if self.controllers is None else len(self.controllers))
+
+    @property
+    def worlds(self) -> int:
+        """The worlds each cell runs in: the suite's, else 1."""
+        return 1 if self.suite is None else len(self.suite.worlds)
 
 
 @dataclass(frozen=True)
@@ -654,6 +662,28 @@ class Swept:
     @property
     def folder(self) -> Path:
         return self.plan.folder
+
+
+@dataclass(frozen=True)
+class _Grid:
+    """A sweep's plan before its folder is read: :class:`SweepPlan`'s fields but the store,
+    and ``every``, the cells of every world (world-major; ``cells`` without a suite)."""
+
+    base: Experiment
+    source: str
+    axes: list[Axis]
+    cells: list[Cell]
+    every: list[Cell]
+    controllers: list[str] | None
+    metrics: list[str]
+    folder: Path
+    suite: SuitePlan | None
+
+    def plan(self, store: CellStore) -> SweepPlan:
+        g = self
+        return SweepPlan(
+            g.base, g.source, g.axes, g.cells, g.controllers, g.metrics, g.folder, store, g.suite
+        )
 
 
 def base_experiment(
@@ -679,7 +709,7 @@ def base_experiment(
 
 
 def _plan(
-    experiment: str | Path | Experiment,
+    experiment: str | Path | Experiment | None,
     vary: Iterable[str],
     controllers: str | Sequence[Kind] | None,
     metrics: Iterable[str],
@@ -687,7 +717,8 @@ def _plan(
     seed: int | None,
     out: Path,
     source: str | None,
-) -> tuple[list[Cell], list[Axis], list[str] | None, list[str], str, Experiment, Path]:
+    suite: str | None = None,
+) -> _Grid:
     """Everything checked before the sweep's folder is touched."""
     from fpfm_cli.experiment.limits import check_command, check_counts, check_grid, run_seconds
     from fpfm_cli.studies.compare import names
@@ -705,21 +736,56 @@ def _plan(
         kinds = None
     else:
         kinds = names(controllers if controllers is not None else "fis,fixed")
-    where, raw, base = base_experiment(experiment, runs, seed, source, kinds or ())
+    chosen_suite = None
+    if suite is None:
+        where, raw, base = base_experiment(experiment, runs, seed, source, kinds or ())
+        bases = [(raw, where)]
+    else:
+        chosen_suite = _suite(experiment, suite, kinds, runs, seed)
+        where, base = chosen_suite.spec.source, chosen_suite.experiments[0]
+        bases = list(zip(chosen_suite.raws(), chosen_suite.sources(), strict=True))
     axes = check_axes(axes, setting_view(base))
     check_grid(" ".join(f"--vary {a.argument!r}" for a in axes), [len(a.values) for a in axes])
-    cells = build_cells(raw, axes, where, kinds or ())
+    every = [build_cells(raw, axes, where_w, kinds or ()) for raw, where_w in bases]
+    cells = [cell for world in every for cell in world]
     per_cell = 1 if kinds is None else len(kinds)
     n_cells = len(cells) * per_cell
     cell_seconds = sum(run_seconds(c.experiment) * c.experiment.runs for c in cells)
-    what = f"{n_cells} cells × {base.runs} runs"
+    worlds = "" if chosen_suite is None else f" × {len(bases)} worlds"
+    what = f"{len(every[0]) * per_cell} cells{worlds} × {base.runs} runs"
     check_command(what, base, n_cells * base.runs, seconds=cell_seconds * per_cell)
-    folder = Path(out) / base.name / folder_name(base, axes, kinds)
-    return cells, axes, kinds, chosen_metrics, where, base, folder
+    if chosen_suite is None:
+        folder = Path(out) / base.name / folder_name(base, axes, kinds)
+    else:
+        family = chosen_suite.spec.family.name
+        name = f"{folder_name(base, axes, kinds)}-{len(bases)}worlds"
+        folder = Path(out) / "worlds" / family / name
+    return _Grid(base, where, axes, every[0], cells, kinds, chosen_metrics, folder, chosen_suite)
+
+
+def _suite(
+    experiment: str | Path | Experiment | None,
+    suite: str,
+    kinds: list[str] | None,
+    runs: int | None,
+    seed: int | None,
+) -> SuitePlan:
+    """The suite ``SPEC[:N]`` a sweep runs each cell in (:func:`.suite.plan`)."""
+    from fpfm_cli.experiment.worlds import parse_suite
+    from fpfm_cli.studies import suite as suites
+
+    if experiment is not None:
+        raise FpfmError("--suite: the worlds are the suite's; drop the experiment FILE")
+    if kinds is None:
+        raise FpfmError(
+            "--suite: not with --vary controller.kind=... (name the controllers with --controllers)"
+        )
+    name, n = parse_suite(suite)
+    return suites.plan(name, n, kinds, runs, seed)
 
 
 def sweep(
-    experiment: str | Path | Experiment,
+    experiment: str | Path | Experiment | None,
     vary: Iterable[str],
     controllers: str | Sequence[Kind] | None = None,
     metrics: Iterable[str] = DEFAULT_METRICS,
@@ -729,43 +795,51 @@ def sweep(
     engine: Engine | None = None,
     progress: Progress | None = None,
     source: str | None = None,
+    suite: str | None = None,
 ) -> Swept:
     """``fpfm sweep``: run the grid of ``vary`` (``--vary`` arguments) × seeds × controllers
     (``"fis,fixed"`` or a list; default fis and fixed, with a ``controller.kind`` axis each
     cell's own); write sweep_runs.csv, sweep.csv, sweep.md and a heat map per metric in the
     sweep's folder under ``out/<name>``, add the runs to the store, and rebuild an existing
-    report.md. Finished cells are kept in ``cells/``: the same sweep again resumes."""
+    report.md. Finished cells are kept in ``cells/``: the same sweep again resumes.
+
+    With ``suite`` (``SPEC[:N]``, ``experiment`` None) every cell runs in each of the
+    family's first N worlds × ``runs`` seeds (default 1) and its statistics are over those
+    (world, seed) runs; the sweep's folder is under ``out/worlds/<family>``, and there is no
+    results store or report.md to update."""
     from fpfm_cli.report import sweep_report
     from fpfm_cli.results import store as results_store
     from fpfm_cli.results.folder import store_table
     from fpfm_cli.results.transaction import Staged, locked, recover
 
-    cells, axes, kinds, chosen_metrics, where, base, folder = _plan(
-        experiment, vary, controllers, metrics, runs, seed, out, source
-    )
-    told = progress or engines.Silent()
+    grid = _plan(experiment, vary, controllers, metrics, runs, seed, out, source, suite)
+    folder, told = grid.folder, progress or engines.Silent()
     experiment_dir = folder.parent
     with locked(experiment_dir):
         store_table(experiment_dir)  # a damaged store refused before any cell runs
         recover(folder)
-        store = cell_store(folder, cells, kinds)
-        plan = SweepPlan(base, where, axes, cells, kinds, chosen_metrics, folder, store)
+        store = cell_store(folder, grid.every, grid.controllers)
+        plan = grid.plan(store)
         told.planned(plan)
         ran, wall = run_cells(store, engine, told)
+        groups = store.runs() if plan.suite is None else plan.suite.pooled(store.runs())
         staged = Staged(folder)
         try:
             staged.make()
             written, table = sweep_report.write_sweep(
-                staged.path, base, where, axes, cells, store.runs(), chosen_metrics
-            )
+                staged.path, plan.base, plan.source, plan.axes, plan.cells, groups,
+                plan.metrics, None if plan.suite is None else plan.suite.about(),
+            )  # fmt: skip
             staged.publish()
         finally:
             recover(folder)
+        if plan.suite is not None:  # a suite's worlds have no experiment folder or store
+            return Swept(plan, [folder / p.name for p in written], table, ran, wall)
         parquet = results_store.append_runs(
             experiment_dir,
             [(cell.experiment, entries) for cell, _, entries in store.runs()],
             "sweep",
-            where,
+            plan.source,
             sweep=folder.name,
         )
         written = [*(folder / p.name for p in written), parquet.parent]
