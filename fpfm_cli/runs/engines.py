@@ -40,6 +40,15 @@ def steps_of(jobs: list[RunJob]) -> int:
     return sum(job.experiment.steps + 1 for job in jobs)
 
 
+def capped(n: int, option: str, note: Callable[[str], None] | None = None) -> int:
+    """``n`` worker processes on this machine (asked for by ``option``, e.g. ``--jobs 8``), at
+    most its CPU count (``note`` says so)."""
+    cpus = runner.cpu_count()
+    if n > cpus and note is not None:
+        note(f"note: {option} capped at {cpus} (the CPU count)")
+    return min(n, cpus)
+
+
 class Pool:
     """This machine's worker processes (:func:`.runner.execute`): ``jobs`` of them (None: the
     CPUs, and work of at most :data:`.runner.IN_PROCESS_STEPS` steps in this process, which a
@@ -52,10 +61,10 @@ class Pool:
         """The worker processes ``job_list`` gets."""
         if self.jobs is None and steps_of(job_list) <= runner.IN_PROCESS_STEPS:
             return 1
-        cpus = runner.cpu_count()
-        if self.jobs is not None and self.jobs > cpus and self.note is not None:
-            self.note(f"note: --jobs {self.jobs} capped at {cpus} (the CPU count)")
-        return max(1, min(self.jobs or cpus, cpus, len(job_list)))
+        wanted = (
+            capped(self.jobs, f"--jobs {self.jobs}", self.note) if self.jobs else runner.cpu_count()
+        )
+        return max(1, min(wanted, len(job_list)))
 
     def map(
         self,
@@ -85,7 +94,9 @@ class Dask:
     def __init__(self, scheduler: str, note: Callable[[str], None] | None = None) -> None:
         from fpfm_cli.runs.dask_engine import parse_scheduler
 
-        parse_scheduler(scheduler)  # a bad address fails before anything runs
+        target = parse_scheduler(scheduler)  # a bad address fails before anything runs
+        if isinstance(target, int):  # local:N starts N processes here: no more than the CPUs
+            scheduler = f"local:{capped(target, f'--scheduler {scheduler}', note)}"
         self.scheduler, self.note = scheduler, note
         self._client: contextlib.ExitStack | None = None
         self.client: Any = None
