@@ -500,10 +500,13 @@ def _overview_verdicts(name: str, frame: pd.DataFrame) -> list[str]:
 def overview_text(root: Path) -> str:
     """Markdown: one row per experiment × controller of every ``root/*/compare.csv`` (mean
     [95 % CI], counts k/n runs), then each experiment's verdicts with their deciding
-    differences."""
+    differences. Hidden folders (another command's staging or debris) are not read."""
     found, stale = {}, []
-    for path in sorted(Path(root).glob("*/compare.csv")):
-        frame = pd.read_csv(path)
+    for path in sorted(Path(root).glob("[!.]*/compare.csv")):  # no command's hidden staging
+        try:
+            frame = pd.read_csv(path)
+        except FileNotFoundError:  # its folder replaced since the scan: the next writer sees it
+            continue
         if "measure" in frame.columns and set(_OVERVIEW_MEASURES) <= set(frame["measure"]):
             found[path.parent.name] = frame
         else:  # written before the intervals, or before a measure the overview shows
