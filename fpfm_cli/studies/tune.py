@@ -23,6 +23,7 @@ winner among the feasible Pareto front, is ``Σ objective / scale`` (:data:`SCAL
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import math
 from collections.abc import Callable, Sequence
@@ -288,13 +289,55 @@ def study_key(
 
 
 def _journal(storage: Path) -> Any:
-    """The Optuna journal storage in the file ``storage``."""
+    """The Optuna journal storage in the file ``storage``, for the tune that holds its folder's
+    lock (:func:`tune`), so no other process writes it: Optuna's own lock of the file, which a
+    killed tune leaves behind, is released, and a line a killed or failed append cut short is
+    removed. An append that fails (a full disk) names the file and leaves it whole."""
     optuna = require("optuna", "tune")
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     from optuna.storages import JournalStorage
-    from optuna.storages.journal import JournalFileBackend
+    from optuna.storages.journal import JournalFileBackend, JournalFileOpenLock
 
-    return JournalStorage(JournalFileBackend(str(storage)))
+    path = Path(storage).resolve()
+    lock = JournalFileOpenLock(str(path))
+    with contextlib.suppress(RuntimeError):  # no lock left behind
+        lock.release()
+    _whole_lines(path)
+
+    class Journal(JournalFileBackend):
+        def append_logs(self, logs: list[dict[str, Any]]) -> None:
+            try:
+                super().append_logs(logs)
+            except OSError as exc:
+                _whole_lines(path)
+                raise FpfmError(
+                    f"{storage}: {exc.strerror or exc}; the trials it held are kept, the same "
+                    "tune resumes them"
+                ) from None
+
+    return JournalStorage(Journal(str(path), lock_obj=lock))
+
+
+def _whole_lines(path: Path) -> None:
+    """Cut the file ``path`` after its last newline: an append cut short leaves a partial
+    JSON line, which Optuna would read with the next line appended to it."""
+    with contextlib.suppress(FileNotFoundError), open(path, "rb+") as fh:
+        data = fh.read()
+        if not data.endswith(b"\n"):
+            fh.truncate(data.rfind(b"\n") + 1)
+
+
+def fail_dead_trials(study: Any) -> int:
+    """Trials left RUNNING by a tune that was killed (the folder's lock admits one tune, so
+    none is running) are failed, their parameters queued to run first: the study goes on as
+    if they had not started. Returns how many."""
+    from optuna.trial import TrialState
+
+    dead = study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
+    for trial in dead:
+        study.enqueue_trial(trial.params, skip_if_exists=False)
+        study.tell(trial.number, state=TrialState.FAIL)
+    return len(dead)
 
 
 def study_name(kind: str, sampler: str, dims: int, key: str) -> str:
@@ -578,10 +621,16 @@ def _tune(
         for kind, name in names.items()
     }
     for kind, study in studies.items():
+        dead = fail_dead_trials(study)
         if finished := len(complete(study)):
             report(
                 f"{kind}: resuming study {study.study_name} ({plan.storage}) with "
                 f"{counted(finished, 'finished trial')}"
+                + (
+                    f"; {counted(dead, 'trial')} a killed tune left unfinished run again"
+                    if dead
+                    else ""
+                )
             )
         run_study(study, chosen, kind, sampler, trials, seed, runs, population, run, report)
         found = winner(study)

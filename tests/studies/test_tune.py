@@ -296,3 +296,84 @@ def test_an_interrupted_tune_says_its_finished_trials_are_kept(tune_cli, tmp_pat
     assert result.exit_code == 130, result.output
     line = "interrupted: 3 of 8 runs finished; the finished trials are kept in "
     assert line in result.output and "study.journal; the same tune resumes them" in result.output
+
+
+TUNE_ARGS = ["--scenarios", "narrow_passage,close_obstacles", "--duration", "3", "--runs", "1",
+             "--heldout", "2", "--population", "2", "--trials", "4", "--jobs", "1"]  # fmt: skip
+
+
+def _states(journal) -> dict[str, list[str]]:
+    storage = optuna.storages.JournalStorage(
+        optuna.storages.journal.JournalFileBackend(str(journal))
+    )
+    return {
+        name.split("-")[1]: [t.state.name for t in optuna.load_study(study_name=name,
+                                                                     storage=storage).trials]
+        for name in optuna.get_all_study_names(storage)
+    }  # fmt: skip
+
+
+def test_a_tune_killed_mid_study_resumes_to_the_uninterrupted_result(tmp_path):
+    """kill -9 during a batch leaves its trials RUNNING (and, with fpfm before this, Optuna's lock
+    dangling for a relative --out); the rerun runs those trials again and ends as a tune that
+    was never killed: the same held-out table, no trial left RUNNING."""
+    import subprocess
+    import time
+
+    def fpfm_tune(out: str) -> subprocess.Popen:
+        return subprocess.Popen([sys.executable, "-m", "fpfm_cli", "tune", *TUNE_ARGS, "--out",
+                                 out], cwd=tmp_path, stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True)  # fmt: skip
+
+    whole = fpfm_tune("whole")
+    killed = fpfm_tune("killed")
+    journal = tmp_path / "killed" / "study.journal"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and (
+        not journal.exists() or journal.read_text().count('"state":1') < 2
+    ):
+        time.sleep(0.01)  # the first batch done: the second is on its way
+    killed.kill()
+    killed.wait()
+    assert whole.wait(timeout=300) == 0, whole.stdout.read()
+    (tmp_path / "killed" / "study.journal.lock").symlink_to("killed/study.journal")  # dangles
+    with journal.open("a") as fh:
+        fh.write('{"op_code":5,"worker_id":"cut')  # an append cut short
+    resumed = subprocess.run([sys.executable, "-m", "fpfm_cli", "tune", *TUNE_ARGS, "--out",
+                              "killed"], cwd=tmp_path, capture_output=True, text=True,
+                             timeout=120)  # fmt: skip
+    assert resumed.returncode == 0, resumed.stdout + resumed.stderr
+    assert "resuming study" in resumed.stdout and "Traceback" not in resumed.stderr
+    assert (tmp_path / "killed" / "heldout.csv").read_text() == (
+        tmp_path / "whole" / "heldout.csv"
+    ).read_text()
+    states = _states(journal)
+    assert all(s.count("COMPLETE") == 4 and "RUNNING" not in s for s in states.values()), states
+    assert not (tmp_path / "killed" / "study.journal.lock").is_symlink()
+
+
+def test_a_full_disk_in_the_journal_names_it_and_keeps_it_whole(tune_cli, tmp_path, monkeypatch):
+    import errno
+
+    from optuna.storages.journal import JournalFileBackend
+
+    appended = JournalFileBackend.append_logs
+    calls = {"n": 0}
+
+    def full(self, logs):
+        calls["n"] += 1
+        if calls["n"] < 80:  # some trials finished first
+            return appended(self, logs)
+        with open(tmp_path / "tune" / "study.journal", "ab") as fh:
+            fh.write(b'{"op_code":5,"work')  # some bytes fit, then the disk is full
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(JournalFileBackend, "append_logs", full)
+    result = tune_cli("--trials", 4)
+    assert result.exit_code == 2, result.output
+    [line] = [x for x in result.output.splitlines() if x.startswith("error")]
+    assert f"{tmp_path / 'tune' / 'study.journal'}: No space left on device" in line
+    assert (tmp_path / "tune" / "study.journal").read_bytes().endswith(b"\n")
+    monkeypatch.setattr(JournalFileBackend, "append_logs", appended)
+    resumed = tune_cli("--trials", 4)
+    assert resumed.exit_code == 0 and "resuming study" in resumed.stdout, resumed.output
