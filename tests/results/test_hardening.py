@@ -439,3 +439,55 @@ def test_ctrl_c_during_a_sleeping_controller_is_an_interruption(tmp_path) -> Non
     (line,) = [x for x in err.splitlines() if x.startswith(("interrupted", "error"))]
     assert line.startswith("interrupted") and "raised" not in line
     assert not [p.name for p in (tmp_path / "out").iterdir()]
+
+
+# --- 6. shared machines and shared folders -------------------------------------------------
+
+
+def test_a_local_dask_cluster_is_capped_at_the_cpu_count_as_jobs_are() -> None:
+    from fpfm_cli.runs.engines import Dask, Pool
+    from fpfm_cli.runs.runner import cpu_count
+
+    notes: list[str] = []
+    assert Dask("local:40", notes.append).scheduler == f"local:{min(40, cpu_count())}"
+    assert Pool(40, notes.append).workers([None] * 50) == min(40, cpu_count())  # type: ignore[list-item]
+    if cpu_count() < 40:
+        assert notes == [f"note: --scheduler local:40 capped at {cpu_count()} (the CPU count)",
+                         f"note: --jobs 40 capped at {cpu_count()} (the CPU count)"]  # fmt: skip
+
+
+def test_concurrent_compares_keep_each_others_overview_and_skip_hidden_folders(tmp_path) -> None:
+    out = tmp_path / "out"
+    staging = out / ".other.staging-99999"  # another command's folder on its way
+    staging.mkdir(parents=True)
+    (staging / "compare.csv").write_text("not, a, compare\n")
+    names = ["a", "b", "c"]
+    for name in names:
+        (tmp_path / f"{name}.yaml").write_text(
+            yaml.safe_dump(MINIMAL | {"name": name, "duration": 2.0})
+        )
+    started = [
+        subprocess.Popen(
+            [
+                *FPFM,
+                "compare",
+                tmp_path / f"{name}.yaml",
+                "--runs",
+                "1",
+                "--jobs",
+                "1",
+                "--out",
+                out,
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for name in names
+    ]
+    for process in started:
+        _, err = process.communicate(timeout=300)
+        assert process.returncode == 0, err
+    overview = (out / "compare_overview.md").read_text()
+    assert all(f"**{name}**" in overview or f"{name} —" in overview for name in names), overview
+    assert ".other" not in overview
