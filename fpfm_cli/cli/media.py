@@ -253,7 +253,7 @@ def score(
     summary.json, Tables 1-2, figures and report.md as a simulated run, in
     OUT/<experiment>-<label>/."""
     from fpfm_cli.report.paper_report import build_report
-    from fpfm_cli.ros.score import RobotTopics, TopicMap, score_bag
+    from fpfm_cli.ros.score import RobotTopics, TopicMap, bag_time, score_bag
 
     with user_errors():
         if odom is not None and topics is not None:
@@ -266,7 +266,7 @@ def score(
         else:
             mapping = TopicMap.default(exp.n_robots)
         if t0 is not None:
-            mapping = TopicMap(mapping.robots, t0)
+            mapping = TopicMap(mapping.robots, bag_time(t0, "--t0"))
         from fpfm_cli.results.transaction import SHARED_WAIT, transaction
 
         folder = out / f"{exp.name}-{label}"

@@ -22,7 +22,10 @@ AnyReader) gives each robot's ``nav_msgs/msg/Odometry`` in its own odom frame. S
 
 from __future__ import annotations
 
+import math
+import os
 import re
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -44,6 +47,13 @@ from fpfm_cli.runtime.optional import require
 from fpfm_cli.sim.geometry import distance_to_shapes
 
 LABEL = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+MAX_BAG_TIME = (2**63 - 1) / 1e9  # [s] the last time of a bag's int64 nanosecond stamps
+ODOMETRY = "nav_msgs/msg/Odometry"
+ARRAY = "std_msgs/msg/Float64MultiArray"
+RECORDED = {
+    "fis_inputs": ("d_tar", "d_obs", "d_neb1", "d_neb2"),
+    "gains": ("k_tar", "k_obs", "k_form"),
+}
 
 
 @dataclass(frozen=True)
@@ -88,18 +98,29 @@ class TopicMap:
                 raise FpfmError(problem(source, f"robots[{k}].odom", "a topic name", entry))
             offset = entry.get("frame_offset")
             if offset is not None and not (
-                isinstance(offset, list)
-                and len(offset) == 3
-                and all(isinstance(v, int | float) for v in offset)
+                isinstance(offset, list) and len(offset) == 3 and all(map(_finite, offset))
             ):
                 raise FpfmError(
                     problem(source, f"robots[{k}].frame_offset", "[x, y, theta]", offset)
                 )
             out.append(RobotTopics(entry["odom"], None if offset is None else tuple(offset)))
         t0 = data.get("t0")
-        if t0 is not None and not isinstance(t0, int | float):
-            raise FpfmError(problem(source, "t0", "a bag time in seconds", t0))
-        return cls(out, None if t0 is None else float(t0))
+        return cls(out, None if t0 is None else bag_time(t0, f"{source}: t0"))
+
+
+def _finite(value: object) -> bool:
+    """A finite number (not true/false)."""
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def bag_time(value: object, where: str) -> float:
+    """``value`` as a bag time [s], or one line: a finite time that nanoseconds since 1970 in a
+    64-bit integer hold, as the bag's stamps."""
+    if not (_finite(value) and 0 <= value <= MAX_BAG_TIME):  # type: ignore[operator]
+        raise FpfmError(
+            f"{where}: expected a bag time of 0 to {MAX_BAG_TIME:.4g} s, found {value!r}"
+        )
+    return float(value)  # type: ignore[arg-type]
 
 
 @dataclass
@@ -133,11 +154,31 @@ def _frame(name: str) -> str:
     return name.lstrip("/")
 
 
+def _readable(bag: Path) -> None:
+    """One line unless ``bag`` is a regular file or a folder of regular files (a FIFO or a
+    device would block or never end)."""
+    paths = [bag, *(sorted(bag.iterdir()) if bag.is_dir() else [])]
+    for path in paths:
+        try:
+            mode = os.stat(path).st_mode
+        except OSError as exc:
+            raise FpfmError(f"{path}: {exc.strerror}") from None
+        if not (stat.S_ISREG(mode) or (path == bag and stat.S_ISDIR(mode))):
+            raise FpfmError(problem(str(path), "", "a bag file or folder of files", "another kind"))
+
+
 def read_bag(bag: Path, topics: TopicMap) -> tuple[dict[str, _Series], dict[str, np.ndarray]]:
-    """The mapped topics' samples, and ``world → frame`` poses found on /tf_static or /tf."""
+    """The mapped topics' samples, and ``world → frame`` poses found on /tf_static or /tf; one
+    line for a topic of another type, an array of another length, a pose or twist that is not
+    finite, or a bag rosbags cannot read."""
     highlevel = require("rosbags.highlevel", "ros")
-    wanted = {r.odom for r in topics.robots} | {r.fis_inputs for r in topics.robots}
-    wanted |= {r.gains for r in topics.robots}
+    _readable(Path(bag))
+    odoms = {r.odom for r in topics.robots}
+    types = {r.odom: ODOMETRY for r in topics.robots}
+    types |= {getattr(r, attr): ARRAY for r in topics.robots for attr in RECORDED}
+    lengths = {
+        getattr(r, attr): len(names) for r in topics.robots for attr, names in RECORDED.items()
+    }
     series: dict[str, _Series] = {}
     frames: dict[str, np.ndarray] = {}
     try:
@@ -151,17 +192,20 @@ def read_bag(bag: Path, topics: TopicMap) -> tuple[dict[str, _Series], dict[str,
         present = {c.topic for c in reader.connections}
         missing = [r.odom for r in topics.robots if r.odom not in present]
         if missing:
-            odoms = sorted(c.topic for c in reader.connections if c.msgtype.endswith("Odometry"))
+            found = sorted(c.topic for c in reader.connections if c.msgtype == ODOMETRY)
             raise FpfmError(
                 problem(
                     str(bag),
                     "odom topics",
                     "topics in the bag",
-                    f"no {missing}; odometry topics: {odoms}",
+                    f"no {missing}; odometry topics: {found}",
                 )
             )
+        for c in reader.connections:
+            if c.topic in types and c.msgtype != types[c.topic]:
+                raise FpfmError(problem(str(bag), c.topic, f"{types[c.topic]} messages", c.msgtype))
         conns = [
-            c for c in reader.connections if c.topic in wanted or c.topic in ("/tf", "/tf_static")
+            c for c in reader.connections if c.topic in types or c.topic in ("/tf", "/tf_static")
         ]
         for conn, received, raw in reader.messages(connections=conns):
             msg = reader.deserialize(raw, conn.msgtype)
@@ -173,16 +217,36 @@ def read_bag(bag: Path, topics: TopicMap) -> tuple[dict[str, _Series], dict[str,
                         frames[child] = np.array([t.x, t.y, yaw(q)])
                 continue
             s = series.setdefault(conn.topic, _Series())
-            if conn.topic in {r.odom for r in topics.robots}:
+            if conn.topic in odoms:
                 p, tw = msg.pose.pose, msg.twist.twist
                 s.frame = _frame(msg.header.frame_id)
                 s.stamps.append(_stamp(msg))
-                s.values.append(
-                    [p.position.x, p.position.y, yaw(p.orientation), tw.linear.x, tw.angular.z]
-                )
+                values = [p.position.x, p.position.y, yaw(p.orientation), tw.linear.x, tw.angular.z]
             else:  # Float64MultiArray: no header, the bag's receive time is the only stamp
                 s.stamps.append(received)
-                s.values.append(list(msg.data))
+                values = list(msg.data)
+                if len(values) != lengths[conn.topic]:
+                    raise FpfmError(
+                        problem(
+                            str(bag),
+                            f"{conn.topic} message {len(s.stamps)}",
+                            f"{lengths[conn.topic]} values",
+                            len(values),
+                        )
+                    )
+            if not all(map(math.isfinite, values)):
+                raise FpfmError(
+                    problem(
+                        str(bag), f"{conn.topic} message {len(s.stamps)}", "finite values", values
+                    )
+                )
+            s.values.append(values)
+    except FpfmError:
+        raise
+    except Exception as exc:  # a damaged record: rosbags raises several types
+        raise FpfmError(
+            problem(str(bag), "", "a readable bag", f"{type(exc).__name__}: {exc}")
+        ) from None
     finally:
         reader.close()
     return series, frames
@@ -210,6 +274,9 @@ def aligned_trace(bag: Path, exp: Experiment, topics: TopicMap, scene: Scene) ->
         raise FpfmError(
             f"odom topics: expected {n} (the experiment's robots), found {len(topics.robots)}"
         )
+    odoms = [r.odom for r in topics.robots]
+    if twice := sorted({t for t in odoms if odoms.count(t) > 1}):
+        raise FpfmError(f"odom topics: expected one per robot, found {twice[0]} for several")
     series, frames = read_bag(bag, topics)
     odom = [series[r.odom].arrays() for r in topics.robots]
     for r, (stamps, _) in zip(topics.robots, odom, strict=True):
@@ -218,9 +285,10 @@ def aligned_trace(bag: Path, exp: Experiment, topics: TopicMap, scene: Scene) ->
     t0 = max(int(s[0]) for s, _ in odom) if topics.t0 is None else round(topics.t0 * 1e9)
     end = min(int(s[-1]) for s, _ in odom)
     steps = min(exp.steps, int(np.floor((end - t0) / (exp.dt * 1e9) + 1e-9)))
-    if steps < 1:
+    if steps < exp.steps:
         raise FpfmError(
-            problem(str(bag), "t0", "a time before the last odometry message", (end - t0) / 1e9)
+            f"{bag}: every robot reports for {max(0, end - t0) / 1e9:.3f} s after t0, the "
+            f"experiment lasts {exp.duration:g} s (an earlier --t0, or a shorter duration:)"
         )
     t = np.arange(steps + 1) * exp.dt
     grid = np.array([round(v * 1e9) for v in t], dtype=np.float64)  # [ns] after t0
@@ -282,12 +350,8 @@ def _columns(
         "clearance": clearance,
         "collided": collided,
     }
-    recorded = (
-        ("fis_inputs", ("d_tar", "d_obs", "d_neb1", "d_neb2")),
-        ("gains", ("k_tar", "k_obs", "k_form")),
-    )
     for i, r in enumerate(topics.robots):
-        for attr, names in recorded:
+        for attr, names in RECORDED.items():
             s = series.get(getattr(r, attr))
             if s is None or len(s.stamps) < 2:
                 continue

@@ -1,0 +1,132 @@
+"""`fpfm score` validates a bag and its topic map before writing anything: each bad input is one
+line, exit 2, and no results folder (issue 27's attacks on score; docs/outputs.md)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+from conftest import MINIMAL
+
+pytest.importorskip("rosbags")
+
+FPFM = [sys.executable, "-m", "fpfm_cli"]
+EXPERIMENT = MINIMAL | {"name": "mini", "duration": 2.0, "runs": 1}
+EPOCH = 1_700_000_000  # [s] the recordings' bag time of t = 0
+
+
+def write_bag(path, seconds=3.0, odom_type="nav_msgs/msg/Odometry", gains=None, nan_at=None):
+    """An MCAP recording of 3 robots' /tb3_{i}/odom at 20 Hz from EPOCH for ``seconds``, on their
+    start poses' line; ``gains`` per message (a list) on /tb3_0/gains; robot 1's pose NaN at
+    message ``nan_at``."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    ty = store.types
+    with Writer(path, version=8, storage_plugin=StoragePlugin.MCAP) as writer:
+        conns = [writer.add_connection(f"/tb3_{i}/odom", odom_type, typestore=store)
+                 for i in range(3)]  # fmt: skip
+        gain = gains and writer.add_connection(
+            "/tb3_0/gains", "std_msgs/msg/Float64MultiArray", typestore=store
+        )
+        for k in range(int(seconds * 20) + 1):
+            ns = EPOCH * 10**9 + k * 50_000_000
+            stamp = ty["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9)
+            for i, conn in enumerate(conns):
+                if odom_type == "std_msgs/msg/String":
+                    msg = ty["std_msgs/msg/String"](data="x")
+                else:
+                    x = np.nan if (i, k) == (0, nan_at) else -0.7 + 0.005 * k
+                    point = ty["geometry_msgs/msg/Point"](x=x, y=0.3 * (i - 1), z=0.0)
+                    quat = ty["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
+                    v3 = ty["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+                    msg = ty["nav_msgs/msg/Odometry"](
+                        header=ty["std_msgs/msg/Header"](stamp=stamp, frame_id="odom"),
+                        child_frame_id="base_footprint",
+                        pose=ty["geometry_msgs/msg/PoseWithCovariance"](
+                            pose=ty["geometry_msgs/msg/Pose"](position=point, orientation=quat),
+                            covariance=np.zeros(36)),
+                        twist=ty["geometry_msgs/msg/TwistWithCovariance"](
+                            twist=ty["geometry_msgs/msg/Twist"](linear=v3, angular=v3),
+                            covariance=np.zeros(36)))  # fmt: skip
+                writer.write(conn, ns, store.serialize_cdr(msg, conn.msgtype))
+            if gain:
+                data = np.array(gains[k % len(gains)], dtype=np.float64)
+                msg = ty["std_msgs/msg/Float64MultiArray"](
+                    layout=ty["std_msgs/msg/MultiArrayLayout"](dim=[], data_offset=0), data=data
+                )
+                writer.write(gain, ns, store.serialize_cdr(msg, gain.msgtype))
+    return path
+
+
+def score(tmp_path, bag, *args) -> subprocess.CompletedProcess:
+    experiment = tmp_path / "mini.yaml"
+    experiment.write_text(yaml.safe_dump(EXPERIMENT))
+    return subprocess.run([*FPFM, "score", bag, "--experiment", experiment, *map(str, args),
+                           "--out", tmp_path / "out"], capture_output=True, text=True,
+                          timeout=120)  # fmt: skip
+
+
+def refused(done: subprocess.CompletedProcess, tmp_path, *words: str) -> None:
+    lines = [x for x in done.stderr.splitlines() if x.startswith("error")]
+    assert done.returncode == 2, done.stderr
+    assert len(lines) == 1 and "Traceback" not in done.stderr, done.stderr
+    for word in words:
+        assert word in lines[0], lines[0]
+    assert not (tmp_path / "out").exists() or not list((tmp_path / "out").iterdir())
+
+
+def test_a_good_recording_scores(tmp_path) -> None:
+    done = score(tmp_path, write_bag(tmp_path / "bag", gains=[[1.0, 2.0, 3.0]]))
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "out" / "mini-bag" / "summary.json").is_file()
+
+
+@pytest.mark.parametrize(
+    ("bag", "words"),
+    [
+        ({"odom_type": "std_msgs/msg/String"}, ["/tb3_0/odom", "nav_msgs/msg/Odometry messages"]),
+        ({"gains": [[]]}, ["/tb3_0/gains message 1", "expected 3 values, found 0"]),
+        ({"gains": [[1.0]]}, ["expected 3 values, found 1"]),
+        ({"gains": [[1.0, 2.0, 3.0], [1.0, 2.0]]}, ["message 2", "found 2"]),
+        ({"nan_at": 5}, ["/tb3_0/odom message 6", "expected finite values"]),
+        ({"seconds": 1.0}, ["reports for 1.000 s after t0", "lasts 2 s"]),
+    ],
+)
+def test_a_bad_bag_is_one_line_and_writes_nothing(tmp_path, bag, words) -> None:
+    refused(score(tmp_path, write_bag(tmp_path / "bag", **bag)), tmp_path, *words)
+
+
+@pytest.mark.parametrize("t0", ["nan", "inf", "1e300", "-1e300"])
+def test_a_t0_that_is_no_bag_time_is_one_line(tmp_path, t0) -> None:
+    bag = write_bag(tmp_path / "bag")
+    refused(score(tmp_path, bag, "--t0", t0), tmp_path, "--t0", "expected a bag time")
+
+
+@pytest.mark.parametrize(
+    ("robots", "t0", "words"),
+    [
+        ([{"odom": f"/tb3_{i}/odom"} for i in range(3)], ".nan", ["t0", "expected a bag time"]),
+        ([{"odom": "/tb3_0/odom", "frame_offset": [".nan", 0, 0]}] * 3, None, ["frame_offset"]),
+        ([{"odom": "/tb3_0/odom", "frame_offset": [".inf", 0, 0]}] * 3, None, ["frame_offset"]),
+        ([{"odom": "/tb3_0/odom", "frame_offset": ["true", 0, 0]}] * 3, None, ["frame_offset"]),
+        ([{"odom": "/tb3_0/odom"}] * 3, None, ["one per robot", "/tb3_0/odom"]),
+    ],
+)
+def test_a_bad_topic_map_is_one_line(tmp_path, robots, t0, words) -> None:
+    bag = write_bag(tmp_path / "bag")
+    text = yaml.safe_dump({"robots": robots}).replace("'.nan'", ".nan").replace("'.inf'", ".inf")
+    text = text.replace("'true'", "true") + (f"t0: {t0}\n" if t0 else "")
+    (tmp_path / "topics.yaml").write_text(text)
+    refused(score(tmp_path, bag, "--topics", tmp_path / "topics.yaml"), tmp_path, *words)
+
+
+def test_a_fifo_as_bag_is_one_line_at_once(tmp_path) -> None:
+    fifo = tmp_path / "bag.mcap"
+    os.mkfifo(fifo)  # no writer: opening it would wait for one
+    refused(score(tmp_path, fifo), tmp_path, "bag.mcap", "a bag file or folder of files")
