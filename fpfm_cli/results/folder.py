@@ -351,8 +351,16 @@ class _Summary(BaseModel):
     experiment: str
     description: str = ""
     geometry: _Geometry
-    settings: dict[str, Any] = {}
+    settings: dict[str, Any]
     runs: list[_Run] = Field(min_length=1)
+
+    @field_validator("settings")
+    @classmethod
+    def _seeded(cls, settings: dict[str, Any]) -> dict[str, Any]:
+        seed = settings.get("seed", 0)  # absent in hand-made summaries, which need none
+        if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+            raise ValueError(f"seed: expected a whole number >= 0, found {seed!r}")
+        return settings
 
     @model_validator(mode="after")
     def _consistent(self) -> _Summary:

@@ -251,6 +251,8 @@ def _change_one_digit(text: str) -> str:
         (lambda s: s["runs"][0]["robots"][0].update(success=1), "success: Input should be"),
         (lambda s: s["runs"].append(s["runs"][0]), "each (controller, run) once"),
         (lambda s: s["runs"][0].update(trace="../../etc/passwd"), "trace: String should match"),
+        (lambda s: s.pop("settings"), "summary.json: settings: Field required"),
+        (lambda s: s["settings"].update(seed="x"), "settings: seed: expected a whole number"),
     ],
 )
 def test_report_refuses_a_bad_summary(
