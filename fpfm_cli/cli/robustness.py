@@ -12,15 +12,19 @@ from typing import Annotated, Any
 
 import typer
 
-from fpfm_cli.cli.common import FileArg, JobsOpt, OutOpt, SchedulerOpt, SeedOpt
-from fpfm_cli.runtime.errors import markup, user_errors
+from fpfm_cli.cli.common import FileOrSuiteArg, JobsOpt, OutOpt, SchedulerOpt, SeedOpt
+from fpfm_cli.runtime.errors import FpfmError, markup, user_errors
 
 
 def robustness(
-    file: FileArg,
+    file: FileOrSuiteArg = None,
     runs: Annotated[
-        int, typer.Option(help="seeded runs per controller and universe, paired by seed")
-    ] = 20,
+        int | None,
+        typer.Option(
+            help="seeded runs per controller and universe, paired by seed [default: 20; "
+            "--suite: seeds per world, 1]"
+        ),
+    ] = None,
     joint: Annotated[
         int, typer.Option(help="universes of several choices at once, sampled at random")
     ] = 8,
@@ -33,6 +37,13 @@ def robustness(
     out: OutOpt = Path("reports"),
     seed: SeedOpt = None,
     scheduler: SchedulerOpt = None,
+    suite: Annotated[
+        str | None,
+        typer.Option(
+            help="SPEC[:N]: run every universe in each of a family's first N worlds (default "
+            "50) × --runs seeds instead, into OUT/worlds/NAME/robustness (docs/worlds.md)"
+        ),
+    ] = None,
 ) -> None:
     """Run the FIS and the fixed gains in each universe of the reconstruction's free choices
     (one at a time and jointly); write robustness.md/.csv/.png."""
@@ -45,20 +56,25 @@ def robustness(
 
     def header(plan: Any) -> None:
         base, kept = plan.base, plan.kept
+        name = base.name if plan.suite is None else f"{plan.suite.spec.family.name} worlds"
+        worlds = "" if plan.suite is None else f"{counted(plan.worlds, 'world')} × "
         console.print(
-            f"[bold]{markup(base.name)}[/] from {markup(plan.source)}: "
+            f"[bold]{markup(name)}[/] from {markup(plan.source)}: "
             f"{counted(len(plan.choices), 'free choice')}, "
             f"{counted(len(plan.universes), 'universe')} × {', '.join(plan.controllers)} × "
-            f"{counted(base.runs, 'seed')} = {counted(plan.runs, 'run')}"
+            f"{worlds}{counted(base.runs, 'seed')} = {counted(plan.runs, 'run')}"
             + (f"; {kept} universes × controllers kept from an earlier run" if kept else "")
         )
 
     with user_errors():
         check_counts(runs, jobs, seed)
+        if file is None and suite is None:
+            raise FpfmError("robustness: give an experiment FILE, or --suite SPEC[:N]")
         with chosen(jobs, scheduler, note=note) as engine:
             done = robustness_study(
-                file, runs, joint, joint_seed, seed, out, engine, Shown(header), None, choices
-            )
+                file, runs, joint, joint_seed, seed, out, engine, Shown(header), None, choices,
+                suite,
+            )  # fmt: skip
     console.print(f"the claim is {markup(stability_text(done.frame))}")
     ran = (
         f"{counted(done.ran, 'run')} in {done.seconds:.1f} s" if done.ran else "nothing left to run"

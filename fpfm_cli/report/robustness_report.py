@@ -28,6 +28,7 @@ from matplotlib.figure import Figure
 from fpfm_cli.analysis.compare import ALL, claim_of
 from fpfm_cli.analysis.stats import VERDICTS, Interval
 from fpfm_cli.report.markdown import markdown_table
+from fpfm_cli.report.sweep_report import Worlds
 from fpfm_cli.runtime.files import atomic_savefig, atomic_write, atomic_write_text
 from fpfm_cli.runtime.text import counted, escape
 
@@ -61,6 +62,7 @@ class Study:
     choices: tuple[ChoiceRow, ...]
     measure: str
     choices_file: str
+    worlds: Worlds | None = None  # a study over a family's worlds: runs are (world, seed) pairs
 
 
 def universe_rows(frame: pd.DataFrame) -> pd.DataFrame:
@@ -203,11 +205,19 @@ def robustness_markdown(study: Study, frame: pd.DataFrame) -> str:
     label = str(frame["label"].iloc[0])
     defaults = universe_rows(frame)
     default = defaults.loc[defaults["kind"] == "defaults", "verdict"]
+    worlds = study.worlds
+    seeds = f"{counted(study.runs, 'seed')} (runs 1–{study.runs}, base seed {study.seed})"
+    if worlds is not None:
+        seeds = (
+            f"{counted(study.runs, 'pair')} (the family's first {counted(worlds.count, 'world')} "
+            f"× {counted(study.runs // worlds.count, 'seed')} each, base seed {study.seed}, "
+            "paired by world and seed)"
+        )
+    claim = claim_of(study.experiment if worlds is None else worlds.claim)
     lines = [
         f"# Robustness: {escape(study.experiment)}",
         "",
-        f"Claim: *{claim_of(study.experiment).text}*, {label} on the same "
-        f"{counted(study.runs, 'seed')} (runs 1–{study.runs}, base seed {study.seed}) in each "
+        f"Claim: *{claim.text}*, {label} on the same {seeds} in each "
         f"universe of the reconstruction's free choices, decided in each as `fpfm compare` "
         f"decides it (docs/statistics.md). Source: `{escape(study.source)}`.",
         "",

@@ -40,6 +40,7 @@ if TYPE_CHECKING:
     import pandas as pd
 
     from fpfm_cli.report.robustness_report import Study
+    from fpfm_cli.studies.suite import SuitePlan
 
 CHOICES_FILE = "robustness.yaml"  # in fpfm_cli/data
 FOLDER = "robustness"  # under the experiment's folder
@@ -178,9 +179,10 @@ def _choice(entry: dict[str, Any], experiment: str, view: dict[str, Any], place:
     return Choice(entry["name"], entry["reason"].strip(), paths, default_text, alternatives)
 
 
-def choices(base: Experiment, data: Any, where: str) -> list[Choice]:
-    """The free choices of the choices file's ``data`` (:func:`read_choices`) for ``base``:
-    each choice's arguments checked and typed against its settings like ``--vary``
+def choices(base: Experiment, data: Any, where: str, name: str | None = None) -> list[Choice]:
+    """The free choices of the choices file's ``data`` (:func:`read_choices`) for ``base``
+    (its ``by_experiment`` entries those of ``name``, default ``base``'s): each choice's
+    arguments checked and typed against its settings like ``--vary``
     (:func:`.sweep.check_axes`), zipped into alternatives; an alternative equal to ``base``'s
     own setting left out; no path in two choices."""
     view = sweep.setting_view(base)
@@ -188,7 +190,7 @@ def choices(base: Experiment, data: Any, where: str) -> list[Choice]:
     owner: dict[str, str] = {}
     for k, entry in enumerate(_entries(data, where)):
         place = f"{where}: choices[{k}] ({entry['name']})"
-        choice = _choice(entry, base.name, view, place)
+        choice = _choice(entry, name or base.name, view, place)
         for path in choice.paths:
             if path in owner:
                 raise FpfmError(f"{place}: {path} is also set by {owner[path]!r}")
@@ -241,17 +243,34 @@ def universes(
     out: list[Universe] = []
     seen: set[str] = set()
     for kind, alternatives in chosen:
-        text = universe_text(alternatives)
-        axes = [axis for a in alternatives for axis in a.axes]
-        try:
-            cell = sweep.build_cells(raw, axes, where, kinds)[0]
-        except FpfmError as exc:
-            raise FpfmError(f"robustness universe {text}: {exc}") from None
+        cell = _universe_cell(raw, where, alternatives, kinds)
         if cell.settings not in seen:
             seen.add(cell.settings)
-            cell = dataclasses.replace(cell, text=text)
             out.append(Universe(len(out), kind, tuple(alternatives), cell))
     return out
+
+
+def _universe_cell(
+    raw: dict[str, Any], where: str, alternatives: Sequence[Alternative], kinds: Sequence[str]
+) -> Cell:
+    """The YAML ``raw`` with ``alternatives`` set, validated for ``kinds``: a universe's cell."""
+    text = universe_text(alternatives)
+    axes = [axis for a in alternatives for axis in a.axes]
+    try:
+        cell = sweep.build_cells(raw, axes, where, kinds)[0]
+    except FpfmError as exc:
+        raise FpfmError(f"robustness universe {text}: {exc}") from None
+    return dataclasses.replace(cell, text=text)
+
+
+def in_world(
+    done: Sequence[Universe], raw: dict[str, Any], where: str, kinds: Sequence[str]
+) -> list[Universe]:
+    """The universes ``done`` (a first world's) in another world, the YAML ``raw``: the same
+    alternatives, each a cell of ``raw``."""
+    return [
+        dataclasses.replace(u, cell=_universe_cell(raw, where, u.alternatives, kinds)) for u in done
+    ]
 
 
 # --- the verdicts ---------------------------------------------------------------------------
@@ -307,11 +326,28 @@ class RobustnessPlan:
     measure: str
     folder: Path
     kept: int = 0
+    suite: SuitePlan | None = None  # with --suite: its worlds, each running every universe
+    every: tuple[Cell, ...] = ()  # with --suite: every world's universes, world-major
+
+    @property
+    def worlds(self) -> int:
+        """The worlds each universe runs in: the suite's, else 1."""
+        return 1 if self.suite is None else len(self.suite.worlds)
+
+    @property
+    def cells(self) -> list[Cell]:
+        """The sweep cells to run: each universe's (in every world, world-major)."""
+        return list(self.every) or [u.cell for u in self.universes]
+
+    @property
+    def claim(self) -> str:
+        """The experiment whose claim is decided (a suite's: its family's)."""
+        return self.base.name if self.suite is None else self.suite.spec.claim
 
     @property
     def runs(self) -> int:
-        """All runs: universes × controllers × seeds."""
-        return len(self.universes) * len(self.controllers) * self.base.runs
+        """All runs: universes × controllers × worlds × seeds."""
+        return len(self.universes) * len(self.controllers) * self.worlds * self.base.runs
 
     def study(self) -> Study:
         """What the report says besides the verdicts."""
@@ -321,16 +357,17 @@ class RobustnessPlan:
             ChoiceRow(c.name, c.paths, c.default, tuple(a.label for a in c.alternatives), c.reason)
             for c in self.choices
         )
-        base = self.base
+        base, worlds = self.base, None if self.suite is None else self.suite.about()
         return Study(
-            base.name,
+            base.name if worlds is None else f"{worlds.family} worlds",
             self.source,
-            base.runs,
+            base.runs * self.worlds,
             base.seed,
             self.joint_seed,
             rows,
             self.measure,
             self.choices_file,
+            worlds,
         )
 
 
@@ -358,39 +395,72 @@ class Robust:
 
 
 def plan(
-    experiment: str | Path | Experiment,
-    runs: int = DEFAULT_RUNS,
+    experiment: str | Path | Experiment | None,
+    runs: int | None = DEFAULT_RUNS,
     joint: int = DEFAULT_JOINT,
     joint_seed: int = DEFAULT_JOINT_SEED,
     seed: int | None = None,
     out: Path = Path("reports"),
     source: str | None = None,
     choices_file: Path | None = None,
+    suite: str | None = None,
 ) -> RobustnessPlan:
     """Everything checked before the study's folder is touched, within the work limits.
-    ``choices_file``: the free choices (default ``fpfm_cli/data/robustness.yaml``)."""
+    ``choices_file``: the free choices (default ``fpfm_cli/data/robustness.yaml``). With
+    ``suite`` (``SPEC[:N]``, ``experiment`` None), every universe runs in each of the family's
+    first N worlds × ``runs`` seeds (default 1), the claim its family's."""
     from fpfm_cli.experiment.limits import check_command, check_counts, run_seconds
 
     check_counts(runs, None, seed)
     if joint < 0:
         raise FpfmError(f"--joint: expected a whole number >= 0, found {joint}")
-    where, raw, base = sweep.base_experiment(experiment, runs, seed, source, CONTROLLERS)
+    chosen_suite = None if suite is None else _suite(experiment, suite, runs, seed)
+    if chosen_suite is None:
+        where, raw, base = sweep.base_experiment(
+            experiment, runs or DEFAULT_RUNS, seed, source, CONTROLLERS
+        )
+        bases = [(raw, where)]
+    else:
+        where, base = chosen_suite.spec.source, chosen_suite.experiments[0]
+        bases = list(zip(chosen_suite.raws(), chosen_suite.sources(), strict=True))
+    name = base.name if chosen_suite is None else chosen_suite.spec.claim
     data_file, data = read_choices(choices_file)
-    found = choices(base, data, data_file)
-    done = universes(raw, where, found, joint, joint_seed)
-    seconds = sum(run_seconds(u.cell.experiment) for u in done) * runs * len(CONTROLLERS)
-    what = f"{len(done)} universes × {len(CONTROLLERS)} controllers × {runs} runs"
-    check_command(what, base, len(done) * len(CONTROLLERS) * runs, seconds=seconds)
-    measure = figure_measure(base.name, data, data_file)
-    folder = Path(out) / base.name / FOLDER
+    found = choices(base, data, data_file, name)
+    done = universes(*bases[0], found, joint, joint_seed)
+    every = [done, *(in_world(done, raw, w, CONTROLLERS) for raw, w in bases[1:])]
+    cells = tuple(u.cell for world in every for u in world) if chosen_suite else ()
+    seconds = sum(run_seconds(u.cell.experiment) for w in every for u in w) * base.runs
+    worlds = "" if chosen_suite is None else f" × {len(bases)} worlds"
+    what = f"{len(done)} universes × {len(CONTROLLERS)} controllers{worlds} × {base.runs} runs"
+    total = len(done) * len(CONTROLLERS) * len(bases) * base.runs
+    check_command(what, base, total, seconds=seconds * len(CONTROLLERS))
+    measure = figure_measure(name, data, data_file)
+    if chosen_suite is None:
+        folder = Path(out) / base.name / FOLDER
+    else:
+        folder = Path(out) / "worlds" / chosen_suite.spec.family.name / FOLDER
     return RobustnessPlan(
-        base, where, found, data_file, done, CONTROLLERS, joint_seed, measure, folder
-    )
+        base, where, found, data_file, done, CONTROLLERS, joint_seed, measure, folder,
+        suite=chosen_suite, every=cells,
+    )  # fmt: skip
+
+
+def _suite(
+    experiment: str | Path | Experiment | None, suite: str, runs: int | None, seed: int | None
+) -> SuitePlan:
+    """The suite ``SPEC[:N]`` a robustness study runs each universe in (:func:`.suite.plan`)."""
+    from fpfm_cli.experiment.worlds import parse_suite
+    from fpfm_cli.studies import suite as suites
+
+    if experiment is not None:
+        raise FpfmError("--suite: the worlds are the suite's; drop the experiment FILE")
+    name, n = parse_suite(suite)
+    return suites.plan(name, n, CONTROLLERS, runs, seed)
 
 
 def robustness(
     experiment: str | Path | Experiment,
-    runs: int = DEFAULT_RUNS,
+    runs: int | None = DEFAULT_RUNS,
     joint: int = DEFAULT_JOINT,
     joint_seed: int = DEFAULT_JOINT_SEED,
     seed: int | None = None,
@@ -399,27 +469,31 @@ def robustness(
     progress: Progress | None = None,
     source: str | None = None,
     choices_file: Path | None = None,
+    suite: str | None = None,
 ) -> Robust:
     """``fpfm robustness``: run the FIS and the fixed gains on the same ``runs`` seeds in every
     universe (:func:`universes`: the defaults, each choice's alternatives alone, ``joint``
     sampled combinations); write robustness.md, robustness.csv and robustness.png in
     ``out/<name>/robustness``. Finished universes are kept in ``cells/``: the same study again
-    resumes. ``choices_file``: the free choices (default ``fpfm_cli/data/robustness.yaml``)."""
+    resumes. ``choices_file``: the free choices (default ``fpfm_cli/data/robustness.yaml``).
+    With ``suite`` (``SPEC[:N]``), each universe over the family's worlds (:func:`plan`), into
+    ``out/worlds/<family>/robustness``."""
     from fpfm_cli.report.robustness_report import write_robustness
     from fpfm_cli.results.transaction import Staged, locked, recover
 
-    chosen = plan(experiment, runs, joint, joint_seed, seed, out, source, choices_file)
+    chosen = plan(experiment, runs, joint, joint_seed, seed, out, source, choices_file, suite)
     told, folder, kinds = progress or engines.Silent(), chosen.folder, chosen.controllers
     with locked(folder.parent):
         recover(folder)
-        store = sweep.cell_store(folder, [u.cell for u in chosen.universes], list(kinds), FOLDER)
+        store = sweep.cell_store(folder, chosen.cells, list(kinds), FOLDER)
         chosen = dataclasses.replace(chosen, kept=store.kept)
         told.planned(chosen)
         ran, wall = sweep.run_cells(store, engine, told, "robustness study")
+        groups = store.runs() if chosen.suite is None else chosen.suite.pooled(store.runs())
         by_universe: dict[int, list[list[dict[str, Any]]]] = {}
-        for k, (_, _, entries) in enumerate(store.runs()):
+        for k, (_, _, entries) in enumerate(groups):
             by_universe.setdefault(k // len(kinds), []).append(entries)
-        frame = verdict_frame(chosen.base.name, chosen.choices, chosen.universes, by_universe)
+        frame = verdict_frame(chosen.claim, chosen.choices, chosen.universes, by_universe)
         staged = Staged(folder)
         try:
             staged.make()
