@@ -14,7 +14,7 @@ import typer
 
 from fpfm_cli.cli.common import JobsOpt, SchedulerOpt
 from fpfm_cli.experiment.catalog import PAPER_EXPERIMENTS
-from fpfm_cli.runtime.errors import markup, user_errors
+from fpfm_cli.runtime.errors import FpfmError, markup, user_errors
 
 
 def tune(
@@ -31,8 +31,16 @@ def tune(
     population: Annotated[int, typer.Option(help="trials evaluated together per batch")] = 8,
     seed: Annotated[int, typer.Option(help="base seed of the tuning runs and the sampler")] = 2020,
     scenarios: Annotated[
-        str, typer.Option(help="comma-separated experiments", show_default="the paper's four")
-    ] = ",".join(PAPER_EXPERIMENTS),
+        str | None,
+        typer.Option(help="comma-separated experiments", show_default="the paper's four"),
+    ] = None,
+    suite: Annotated[
+        str | None,
+        typer.Option(
+            help="SPEC[:N][,SPEC[:N]...]: tune on each family's worlds 1..N (default 10) "
+            "instead of --scenarios; --heldout-worlds K then re-scores on worlds N+1..N+K"
+        ),
+    ] = None,
     duration: Annotated[
         float | None, typer.Option(help="simulated time [s] of every run [YAML: duration]")
     ] = None,
@@ -49,23 +57,30 @@ def tune(
 
     def header(plan: Any) -> None:
         names = ", ".join(s.name for s in plan.scenarios)
+        if plan.families is not None:
+            names = ", ".join(
+                f"{counted(len(w), 'world')} of {f}" for f, w in plan.families.items()
+            )
         console.print(
             f"tuning on {markup(names)}: {counted(plan.trials, 'trial')} × "
             f"{counted(len(plan.scenarios), 'scenario')} × {counted(plan.runs, 'seed')} per "
             f"controller ({plan.sampler}); held out: {counted(plan.heldout, 'seed')} (base seed "
             f"{plan.seed + 1})"
             + (
-                f" and {counted(plan.heldout_worlds, 'world')} per scenario"
+                f" and {counted(plan.heldout_worlds, 'world')} per "
+                + ("scenario" if plan.families is None else "family, unseen")
                 if plan.heldout_worlds
                 else ""
             )
             + f"; study {markup(plan.storage)}"
         )
-        console.print(markup(score_definition()))
+        console.print(markup(score_definition(plan.families is not None)))
 
     with user_errors(), chosen(jobs, scheduler, note=note) as engine:
+        if suite is not None and scenarios is not None:
+            raise FpfmError("--suite: the scenarios are the suite's worlds; drop --scenarios")
         done = tune_study(
-            tuple(s.strip() for s in scenarios.split(",")),
+            tuple(s.strip() for s in (scenarios or ",".join(PAPER_EXPERIMENTS)).split(",")),
             sampler=sampler,
             trials=trials,
             runs=runs,
@@ -78,6 +93,7 @@ def tune(
             progress=Shown(header),
             say=lambda line: console.print(markup(line)),
             heldout_worlds=heldout_worlds,
+            suite=suite,
         )
     for kind, values in done.best.items():
         console.print(f"winner, {LABELS[kind]}: {markup(trial_text(values))}")

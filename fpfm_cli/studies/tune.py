@@ -55,6 +55,7 @@ SCALES = {"avg_E_t": 0.1, "avg_E_f": 0.05, "stuck_time": 10.0}  # m, m, s: typic
 COLLISION_PENALTY = 10.0
 KINDS = ("fis", "fixed")
 SAMPLERS = ("nsga2", "cmaes")
+SUITE_WORLDS = 10  # worlds of a family a suite tunes on unless SPEC:N says
 
 
 def interior(var: FuzzyVariable) -> list[float]:
@@ -157,28 +158,51 @@ def load_scenarios(names: tuple[str, ...], duration: float | None) -> list[Scena
 
 
 def world_scenarios(
-    scenarios: Sequence[Scenario], count: int, duration: float | None
+    families: Sequence[str], count: int, duration: float | None, skip: int = 0
 ) -> dict[str, list[Scenario]]:
-    """Scenario name → worlds 1..``count`` of its bundled family (``fpfm worlds list``: a family
-    of each paper scenario), as scenarios the winners are re-scored on: worlds no trial saw."""
+    """Family name → its worlds ``skip`` + 1 .. ``skip`` + ``count`` (``fpfm worlds list``: a
+    family of each paper scenario, or a spec file) as scenarios: the worlds a suite tunes on,
+    or worlds no trial saw that the winners are re-scored on."""
     from fpfm_cli.experiment.worlds import generate, load_family, resolve_family
+    from fpfm_cli.studies.suite import world_source
 
     out = {}
-    for s in scenarios:
+    for name in families:
         try:
-            resolve_family(s.name)
+            resolve_family(name)
         except FpfmError:
             raise FpfmError(
-                f"--heldout-worlds: no family of worlds named {s.name!r} (fpfm worlds list); "
+                f"--heldout-worlds: no family of worlds named {name!r} (fpfm worlds list); "
                 "expected scenarios that have one"
             ) from None
-        family = load_family(s.name)
+        family = load_family(name)
         made = []
-        for w in generate(family, count):
-            where = f"{family.source} (world {w.index})"
+        for w in generate(family, skip + count)[skip:]:
+            where = world_source(family, w)
             made.append(Scenario(copy.deepcopy(w.experiment), where, w.parsed(where), duration))
-        out[s.name] = made
+        out[family.family.name] = made
     return out
+
+
+def suite_scenarios(
+    suite: str, duration: float | None
+) -> tuple[dict[str, list[Scenario]], list[Scenario]]:
+    """``--suite SPEC[:N][,SPEC[:N]...]``: family name → its worlds 1..N (default
+    :data:`SUITE_WORLDS`) to tune on, and each family's base experiment as a scenario (what
+    the tuned YAMLs are written for)."""
+    from fpfm_cli.experiment.worlds import load_family, parse_suite
+
+    trained: dict[str, list[Scenario]] = {}
+    bases = []
+    for part in suite.split(","):
+        name, n = parse_suite(part.strip())
+        family = load_family(name)
+        if family.family.name in trained:
+            raise FpfmError(f"--suite: family {family.family.name} named twice")
+        trained |= world_scenarios([name], n or SUITE_WORLDS, duration)
+        raw = copy.deepcopy(family.base)
+        bases.append(Scenario(raw, family.source, parse_experiment(raw, family.source), duration))
+    return trained, bases
 
 
 def by_family(
@@ -190,7 +214,8 @@ def by_family(
 
 def objectives(runs_by_scenario: dict[str, list[dict[str, Any]]]) -> dict[str, float]:
     """Each of :data:`OBJECTIVES` as ½ (mean over scenarios + worst scenario) of the scenario's
-    mean over runs (a run's worst robot); ``collision_runs``; ``score``."""
+    mean over runs (a run's worst robot; a family's scenario the runs of all its worlds);
+    ``collision_runs``; ``score``."""
     out: dict[str, float] = {}
     for measure in OBJECTIVES:
         means = []
@@ -205,12 +230,14 @@ def objectives(runs_by_scenario: dict[str, list[dict[str, Any]]]) -> dict[str, f
     return out
 
 
-def score_definition() -> str:
-    """What :func:`score` is, in words (lower is better)."""
+def score_definition(families: bool = False) -> str:
+    """What :func:`score` is, in words (lower is better); over ``families`` of worlds, or
+    scenarios."""
     terms = " + ".join(f"{ALL[m].label} / {v:g}{_unit(m)}" for m, v in SCALES.items())
+    over = "families + worst family" if families else "scenarios + worst scenario"
     return (
         f"score = {terms} + {COLLISION_PENALTY:g} per run with a contact (lower is better; "
-        "each objective ½ (mean over scenarios + worst scenario) of a run's worst robot)"
+        f"each objective ½ (mean over {over}) of a run's worst robot)"
     )
 
 
@@ -242,9 +269,10 @@ def evaluate(
     seed: int,
     runs: int,
     engine: Engine,
+    families: dict[str, list[Scenario]] | None = None,
 ) -> list[dict[str, list[dict[str, Any]]]]:
     """Run every candidate on every scenario (common seeds) in one batch; per candidate the
-    runs of each scenario."""
+    runs of each scenario (with ``families``, of each family: the runs of all its worlds)."""
     jobs, where = [], []
     for c, params in enumerate(candidates):
         for s in scenarios:
@@ -258,7 +286,7 @@ def evaluate(
     ]
     for (c, name), result in zip(where, results, strict=True):
         out[c][name].append(result)
-    return out
+    return out if families is None else [by_family(runs, families) for runs in out]
 
 
 def study_key(
@@ -408,9 +436,11 @@ def run_study(
     population: int,
     engine: Engine,
     report: Callable[[str], None],
+    families: dict[str, list[Scenario]] | None = None,
 ) -> None:
     """Ask, evaluate in batches of ``population`` and tell until ``trials`` are complete
-    (a resumed study continues: finished trials count). The first trial is the untuned one."""
+    (a resumed study continues: finished trials count). The first trial is the untuned one.
+    With ``families``, the objectives are over them (:func:`evaluate`)."""
     import optuna
     from optuna.trial import TrialState
 
@@ -421,7 +451,8 @@ def run_study(
         study.enqueue_trial(hand_made(base, kind))
     while (left := trials - len(complete(study))) > 0:
         batch = [study.ask(distributions) for _ in range(min(population, left))]
-        results = evaluate(scenarios, kind, [t.params for t in batch], seed, runs, engine)
+        params = [t.params for t in batch]
+        results = evaluate(scenarios, kind, params, seed, runs, engine, families)
         for trial, runs_by_scenario in zip(batch, results, strict=True):
             values = objectives(runs_by_scenario)
             for key, value in values.items():
@@ -473,6 +504,15 @@ class TunePlan:
     duration: float | None
     storage: Path
     heldout_worlds: int = 0  # worlds of each scenario's family the winners are re-scored on
+    # with --suite: family → its worlds tuned on (``scenarios`` all of them), and each
+    # family's base experiment (the tuned YAMLs are written for it)
+    families: dict[str, list[Scenario]] | None = None
+    bases: list[Scenario] | None = None
+
+    @property
+    def groups(self) -> list[str]:
+        """What the objectives are over: the scenarios, or with a suite its families."""
+        return [s.name for s in self.scenarios] if self.families is None else list(self.families)
 
 
 @dataclass(frozen=True)
@@ -497,6 +537,13 @@ def _header(plan: TunePlan, winners: dict[str, dict[str, float]]) -> list[str]:
     """tune.md's opening: the budget, the scenarios, the objectives, the winners."""
     chosen, trials, runs = plan.scenarios, plan.trials, plan.runs
     gains = ", ".join(f"{k} = {v:.4f}" for k, v in winners["fixed"].items())
+    k = plan.heldout_worlds
+    unseen = f"worlds 1–{k}" if plan.families is None else f"the {counted(k, 'world')} after"
+    scenarios = f"Scenarios: {', '.join(s.name for s in chosen)}"
+    if plan.families is not None:
+        scenarios = "Scenarios: the generated worlds of " + ", ".join(
+            f"{family} (worlds 1–{len(made)})" for family, made in plan.families.items()
+        )
     return [
         "# fpfm tune: tuned FIS against tuned fixed gains",
         "",
@@ -504,27 +551,33 @@ def _header(plan: TunePlan, winners: dict[str, dict[str, float]]) -> list[str]:
         f"{counted(len(chosen), 'scenario')} × {counted(runs, 'seed')} (base seed {plan.seed}, "
         f"runs 1–{runs}, common to every candidate) = {counted(trials * len(chosen) * runs, 'run')}"
         f" each; population {plan.population}. Held out: {counted(plan.heldout, 'seed')} per "
-        f"scenario (base seed {plan.seed + 1})"
+        f"{'scenario' if plan.families is None else 'world tuned on'} (base seed {plan.seed + 1})"
         + (
-            f", and worlds 1–{plan.heldout_worlds} of each scenario's family (`fpfm worlds`), "
-            "one seed each, that no trial saw."
+            f", and {unseen} of each scenario's family "
+            + ("" if plan.families is None else "(after those tuned on) ")
+            + "(`fpfm worlds`), one seed each, that no trial saw."
             if plan.heldout_worlds
             else "."
         ),
         "",
-        f"Scenarios: {', '.join(s.name for s in chosen)}"
-        + ("" if plan.duration is None else f" (duration {plan.duration:g} s)")
-        + ".",
+        scenarios + ("" if plan.duration is None else f" (duration {plan.duration:g} s)") + ".",
         "",
-        "Objectives: avg E_t, avg E_f, stuck time, each ½ (mean over scenarios + worst "
-        "scenario) of a run's worst robot; runs with a contact a constraint. Winner: the "
+        f"Objectives: avg E_t, avg E_f, stuck time, each ½ (mean over {_over(plan)} + worst "
+        f"{_over(plan, 1)}) of a run's worst robot; runs with a contact a constraint. Winner: the "
         "feasible Pareto trial with the least Σ objective / scale (scales "
         + ", ".join(f"{k} {v:g}" for k, v in SCALES.items())
         + ").",
         "",
         f"Tuned fixed gains: {gains}. Tuned FIS: `tuned_fis/<scenario>.yaml` "
-        "(controller.fis), `fpfm run` accepts it.",
+        + ("" if plan.families is None else "(a family's: its base experiment's) ")
+        + "(controller.fis), `fpfm run` accepts it.",
     ]
+
+
+def _over(plan: TunePlan, count: int = 2) -> str:
+    """What the objectives are over, in words: scenarios, or a suite's families."""
+    word = "scenario" if plan.families is None else "family (the runs of its worlds)"
+    return word if count == 1 else ("scenarios" if plan.families is None else "families")
 
 
 def tune(
@@ -542,13 +595,19 @@ def tune(
     progress: Progress | None = None,
     say: Callable[[str], None] | None = None,
     heldout_worlds: int = 0,
+    suite: str | None = None,
 ) -> Tuned:
     """``fpfm tune``: tune the FIS's breakpoints and, with the same budget, the fixed gains on
     ``scenarios`` (seeds 1..``runs`` of ``seed``); re-score the winners and the hand-made FIS
     on ``heldout`` seeds of ``seed + 1``; write the tuned YAMLs, tune.md, tune.csv and
     pareto.png under ``out`` (the study's journal there resumes); with ``heldout_worlds`` K
     also on worlds 1..K of each scenario's family (one seed each, base seed ``seed + 1``).
-    ``say(line)`` after each batch of trials."""
+    ``say(line)`` after each batch of trials.
+
+    With ``suite`` (``SPEC[:N][,SPEC[:N]...]``, in place of ``scenarios``) the candidates are
+    tuned on each family's worlds 1..N (default :data:`SUITE_WORLDS`), the objectives over
+    the families (a family's runs those of all its worlds), and ``heldout_worlds`` K re-scores
+    the winners on each family's worlds N+1..N+K: worlds of the same kind no trial saw."""
     from fpfm_cli.runs import engines
 
     if sampler not in SAMPLERS:
@@ -565,7 +624,12 @@ def tune(
     if heldout_worlds < 0:
         raise FpfmError(f"--heldout-worlds: expected a whole number >= 0, found {heldout_worlds}")
     require("optuna", "tune")
-    chosen = load_scenarios(tuple(scenarios), duration)
+    families = bases = None
+    if suite is None:
+        chosen = load_scenarios(tuple(scenarios), duration)
+    else:
+        families, bases = suite_scenarios(suite, duration)
+        chosen = [w for made in families.values() for w in made]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     plan = TunePlan(
@@ -579,8 +643,10 @@ def tune(
         duration,
         out / "study.journal",
         heldout_worlds,
+        families,
+        bases,
     )
-    worlds = world_scenarios(chosen, heldout_worlds, duration) if heldout_worlds else None
+    worlds = _heldout_worlds(plan) if heldout_worlds else None
     (progress or engines.Silent()).planned(plan)
     with locked(out):  # one tune at a time on a journal
         try:
@@ -588,6 +654,18 @@ def tune(
         except Interrupted as exc:  # the journal keeps every finished trial
             exc.kept = f"the finished trials are kept in {plan.storage}; the same tune resumes them"
             raise
+
+
+def _heldout_worlds(plan: TunePlan) -> dict[str, list[Scenario]]:
+    """Family → the worlds the winners are re-scored on: worlds 1..K of each scenario's family,
+    or with a suite the K worlds of each family after those tuned on."""
+    k, duration = plan.heldout_worlds, plan.duration
+    if plan.families is None or plan.bases is None:
+        return world_scenarios([s.name for s in plan.scenarios], k, duration)
+    out: dict[str, list[Scenario]] = {}
+    for base, tuned in zip(plan.bases, plan.families.values(), strict=True):
+        out |= world_scenarios([base.source], k, duration, skip=len(tuned))
+    return out
 
 
 def _tune(
@@ -632,20 +710,27 @@ def _tune(
                     else ""
                 )
             )
-        run_study(study, chosen, kind, sampler, trials, seed, runs, population, run, report)
+        run_study(
+            study, chosen, kind, sampler, trials, seed, runs, population, run, report,
+            plan.families,
+        )  # fmt: skip
         found = winner(study)
         winners[kind], best[kind] = found.params, found.user_attrs
         trials_of[LABELS[kind]] = [t.user_attrs for t in complete(study)]
         fronts[LABELS[kind]] = [t.user_attrs for t in pareto(complete(study))]
 
-    def rescore(scenarios: list[Scenario], runs: int) -> dict[str, dict[str, list[Any]]]:
-        """Label → scenario → runs of the winners and the hand-made FIS on base seed + 1, in
-        the order heldout_sections reads: tuned FIS, hand-made FIS, tuned fixed gains."""
-        hand, tuned = evaluate(scenarios, "fis", [None, winners["fis"]], seed + 1, runs, run)
-        (fixed,) = evaluate(scenarios, "fixed", [winners["fixed"]], seed + 1, runs, run)
-        return {LABELS["fis"]: tuned, LABELS["hand"]: hand, LABELS["fixed"]: fixed}
+    def rescore(
+        scenarios: list[Scenario], runs: int, families: dict[str, list[Scenario]] | None
+    ) -> dict[str, dict[str, list[Any]]]:
+        """Label → scenario (of ``families``: family) → runs of the winners and the hand-made
+        FIS on base seed + 1, in the order heldout_sections reads: tuned FIS, hand-made FIS,
+        tuned fixed gains."""
+        fis, fixed = [None, winners["fis"]], [winners["fixed"]]
+        hand, tuned = evaluate(scenarios, "fis", fis, seed + 1, runs, run, families)
+        (fixed_runs,) = evaluate(scenarios, "fixed", fixed, seed + 1, runs, run, families)
+        return {LABELS["fis"]: tuned, LABELS["hand"]: hand, LABELS["fixed"]: fixed_runs}
 
-    results = rescore(chosen, heldout)
+    results = rescore(chosen, heldout, plan.families)
     written = [
         atomic_write_text(
             out / f"tuned_{kind}" / f"{s.name}.yaml",
@@ -654,14 +739,14 @@ def _tune(
             ),
         )
         for kind in KINDS
-        for s in chosen
+        for s in plan.bases or chosen
     ]
     table = tune_report.heldout_table(results)
     sections = tune_report.heldout_sections("seeds", "scenario and seed", results)
     on_worlds = None
     if worlds is not None:
         every = [w for made in worlds.values() for w in made]
-        on_worlds = {label: by_family(r, worlds) for label, r in rescore(every, 1).items()}
+        on_worlds = rescore(every, 1, worlds)
         sections += tune_report.heldout_sections("worlds", "world (one seed each)", on_worlds)
     text = tune_report.tune_markdown(_header(plan, winners), sections)
     written += tune_report.write_tune(out, text, table, tune_report.plot_pareto(trials_of, fronts))

@@ -336,7 +336,9 @@ def test_a_tune_killed_mid_study_resumes_to_the_uninterrupted_result(tmp_path):
     killed.kill()
     killed.wait()
     assert whole.wait(timeout=300) == 0, whole.stdout.read()
-    (tmp_path / "killed" / "study.journal.lock").symlink_to("killed/study.journal")  # dangles
+    lock = tmp_path / "killed" / "study.journal.lock"
+    lock.unlink(missing_ok=True)  # the kill may have left Optuna's own link, or none
+    lock.symlink_to("killed/study.journal")  # dangles, as a relative --out's did
     with journal.open("a") as fh:
         fh.write('{"op_code":5,"worker_id":"cut')  # an append cut short
     resumed = subprocess.run([sys.executable, "-m", "fpfm_cli", "tune", *TUNE_ARGS, "--out",
@@ -377,3 +379,49 @@ def test_a_full_disk_in_the_journal_names_it_and_keeps_it_whole(tune_cli, tmp_pa
     monkeypatch.setattr(JournalFileBackend, "append_logs", appended)
     resumed = tune_cli("--trials", 4)
     assert resumed.exit_code == 0 and "resuming study" in resumed.stdout, resumed.output
+
+
+def test_a_suite_tunes_on_its_worlds_and_re_scores_on_the_worlds_after_them(tmp_path):
+    from fpfm_cli.experiment.worlds import generate, load_family
+    from fpfm_cli.runs import engines
+    from fpfm_cli.runs.runner import RunJob
+
+    done = tune.tune(suite="narrow_passage:2,close_obstacles:1", trials=2, runs=1, heldout=1,
+                     population=2, duration=3.0, out=tmp_path / "t", engine=engines.Inline(),
+                     heldout_worlds=1)  # fmt: skip
+    plan = done.plan
+    assert {f: [w.name for w in made] for f, made in (plan.families or {}).items()} == {
+        "narrow_passage": ["narrow_passage-001", "narrow_passage-002"],
+        "close_obstacles": ["close_obstacles-001"],
+    }
+    assert len(plan.scenarios) == 3  # every world tuned on
+    # the objectives and the held-out seeds are over the families
+    assert list(done.heldout[tune.LABELS["hand"]]) == ["narrow_passage", "close_obstacles"]
+    assert len(done.heldout[tune.LABELS["hand"]]["narrow_passage"]) == 2  # 2 worlds × 1 seed
+    # held out: world 3 of narrow_passage and world 2 of close_obstacles, which no trial saw
+    assert done.worlds is not None
+    for family, index in (("narrow_passage", 3), ("close_obstacles", 2)):
+        world = generate(load_family(family), index)[index - 1]
+        exp = world.parsed().model_copy(update={"duration": 3.0, "seed": 2021})
+        alone = engines.run(engines.Inline(), [RunJob(exp, "fis", 1, None)])[0]
+        (run,) = done.worlds[tune.LABELS["hand"]][family]
+        assert run["robots"] == alone["robots"]
+    names = sorted(p.name for p in (tmp_path / "t" / "tuned_fis").iterdir())
+    assert names == ["close_obstacles.yaml", "narrow_passage.yaml"]
+    text = (tmp_path / "t" / "tune.md").read_text()
+    assert (
+        "the generated worlds of narrow_passage (worlds 1–2), close_obstacles (worlds 1–1)" in text
+    )
+    assert "the 1 world after of each scenario's family (after those tuned on)" in text
+
+
+def test_a_suite_and_scenarios_together_are_one_line(tmp_path):
+    from typer.testing import CliRunner
+
+    from fpfm_cli.cli.app import app
+
+    result = CliRunner().invoke(
+        app, ["tune", "--suite", "narrow_passage:2", "--scenarios", "narrow_passage",
+              "--out", str(tmp_path)],
+    )  # fmt: skip
+    assert result.exit_code == 2 and "drop --scenarios" in result.output, result.output
