@@ -9,7 +9,7 @@ EXPERIMENTS="narrow_passage close_obstacles local_minimum_line local_minimum_sin
 log() { printf '\n== %s  (%s)\n' "$*" "$(date +%T)"; }
 mkdir -p "$R"
 # from scratch: results of earlier code would be carried over or resumed, not regenerated
-for d in $EXPERIMENTS seed-2021 seed-7 worlds ablation grouped grouped-yaml naive blend tune; do
+for d in $EXPERIMENTS seed-2021 seed-7 worlds ablation grouped grouped-yaml naive blend tune tune-suite; do
   rm -rf "${R:?}/$d"
 done
 rm -f "$R/compare_overview.md"
@@ -37,6 +37,8 @@ for e in $EXPERIMENTS; do fpfm robustness "$e" --jobs 2 --out "$R"; done
 
 log "Generated worlds: 50 of each family, FIS against fixed gains -> $R/worlds/<family>/"
 for e in $EXPERIMENTS; do fpfm compare --suite "$e:50" --jobs 2 --out "$R"; done
+log "Every claim under the free choices on 20 generated worlds -> $R/worlds/<family>/robustness/"
+for e in $EXPERIMENTS; do fpfm robustness --suite "$e:20" --jobs 2 --out "$R"; done
 
 log "Rule ablation: the FIS against itself without each rule group, 20 pairs -> $R/ablation/"
 for e in $EXPERIMENTS; do
@@ -80,6 +82,9 @@ fpfm animate "$R/narrow_passage" --width 640 --speed 5 --show forces \
     --out "$R/narrow_passage/animations/fis-seed1.gif"
 log "Tuned FIS against tuned fixed gains -> $R/tune/"
 fpfm tune --trials 64 --runs 3 --heldout 20 --heldout-worlds 50 --population 16 --jobs 2 --out "$R/tune"
+log "Tuned on 10 generated worlds per family, re-scored on the 50 after them -> $R/tune-suite/"
+fpfm tune --suite narrow_passage:10,close_obstacles:10,local_minimum_line:10,local_minimum_sine:10 \
+    --trials 32 --runs 1 --heldout 1 --heldout-worlds 50 --population 16 --jobs 2 --out "$R/tune-suite"
 
 echo "- wall time of this script: $(( (SECONDS - start) / 60 )) min $(( (SECONDS - start) % 60 )) s" \
   >> "$R/MACHINE.md"
