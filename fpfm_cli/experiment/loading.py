@@ -647,18 +647,21 @@ def expanded(exp: Experiment) -> dict[str, Any]:
     return data
 
 
-# What may differ between the runs of one batch (runs.runner.batch_key): the world (obstacles,
-# map, path, starts) and what reads a run but does not move a robot.
-PER_RUN_SETTINGS = ("name", "description", "paper", "runs", "seed", "world", "reference", "robots")
-PER_RUN_SETTINGS += ("metrics",)
+# What may differ between the runs of one batch (runs.runner.batch_keys): the world (obstacles,
+# map, path, starts), the duration, and what reads a run but does not move a robot.
+PER_RUN_SETTINGS = (
+    *("name", "description", "paper", "runs", "seed", "duration"),
+    *("world", "reference", "robots", "metrics"),
+)
 
 
 def batch_settings(exp: Experiment) -> str:
     """What the runs of one batch must share: the resolved experiment but its
-    :data:`PER_RUN_SETTINGS`, with its FIS as derived, its robot count and steps. Runs of
-    experiments with equal batch settings advance together, each in its own world."""
+    :data:`PER_RUN_SETTINGS`, with its FIS as derived and its robot count. Runs of
+    experiments with equal batch settings advance together, each in its own world, for as
+    long as the longest."""
     data = {k: v for k, v in resolved_dict(exp).items() if k not in PER_RUN_SETTINGS}
-    return json.dumps([data, spec_to_dict(exp.fis), exp.n_robots, exp.steps], sort_keys=True)
+    return json.dumps([data, spec_to_dict(exp.fis), exp.n_robots], sort_keys=True)
 
 
 def cell_key(exp: Experiment, controller: str) -> str:

@@ -123,26 +123,29 @@ class MemoryTraces:
         self._rows.append(row)
         self._stacked = None
 
-    def arrays(self, run: int) -> dict[str, np.ndarray]:
-        """Run ``run``'s trace as arrays, one per column of a trace file (no pandas)."""
+    def arrays(self, run: int, steps: int | None = None) -> dict[str, np.ndarray]:
+        """Run ``run``'s trace as arrays, one per column of a trace file (no pandas): its
+        rows of steps 0..``steps`` (default every row logged)."""
         if self._stacked is None:  # (steps, R, N) per column, once for all runs
             nan = np.full(self._shape, np.nan)
             self._stacked = {
                 c: np.stack([np.asarray(r.get(c, nan)) for r in self._rows])
                 for c in self.columns[2:]
             }
-        n, steps = self._shape[1], len(self._t)
-        data = {"t": np.repeat(self._t, n), "robot": np.tile(np.arange(1, n + 1), steps)}
+        n, rows = self._shape[1], len(self._t) if steps is None else steps + 1
+        t = self._t[:rows]
+        data = {"t": np.repeat(t, n), "robot": np.tile(np.arange(1, n + 1), len(t))}
         for c in self.columns[2:]:
-            data[c] = self._stacked[c][:, run].ravel()
+            data[c] = self._stacked[c][: len(t), run].ravel()
         data["collided"] = data["collided"].astype(int)
         return data
 
-    def frame(self, run: int) -> pd.DataFrame:
-        """Run ``run``'s trace as a DataFrame with the columns of a trace file."""
+    def frame(self, run: int, steps: int | None = None) -> pd.DataFrame:
+        """Run ``run``'s trace as a DataFrame with the columns of a trace file (its rows of
+        steps 0..``steps``, default every row logged)."""
         import pandas as pd
 
-        return pd.DataFrame(self.arrays(run), columns=list(self.columns))
+        return pd.DataFrame(self.arrays(run, steps), columns=list(self.columns))
 
 
 class MemoryTrace(MemoryTraces):

@@ -15,7 +15,8 @@ import math
 import multiprocessing
 import os
 import signal
-from collections.abc import Callable, Iterator
+import sys
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -156,19 +157,26 @@ def start_poses(scene: Scene, rng: np.random.Generator) -> np.ndarray:
 
 
 class _Counted:
-    """A step sink that also reports progress every ``PROGRESS_EVERY`` steps."""
+    """A step sink that also reports progress every ``PROGRESS_EVERY`` steps: the rows of the
+    runs it logs, run r's up to ``rows[r]`` (a batch's shorter runs stop counting at their end;
+    default one run)."""
 
-    def __init__(self, sink: StepSink, report: Callable[[int], None]) -> None:
-        self.sink, self.report, self.steps = sink, report, 0
+    def __init__(
+        self, sink: StepSink, report: Callable[[int], None], rows: Sequence[int] = (sys.maxsize,)
+    ) -> None:
+        self.sink, self.report, self.rows = sink, report, rows
+        self.steps = self.told = 0
 
     def __call__(self, t: float, row: dict[str, np.ndarray]) -> None:
         self.sink(t, row)
         self.steps += 1
         if self.steps % PROGRESS_EVERY == 0:
-            self.report(PROGRESS_EVERY)
+            self.finish()
 
     def finish(self) -> None:
-        self.report(self.steps % PROGRESS_EVERY)
+        done = sum(min(self.steps, n) for n in self.rows)
+        self.report(done - self.told)
+        self.told = done
 
 
 _PROGRESS: Any = None  # in a worker process: the queue its progress goes to
@@ -280,17 +288,21 @@ def _kind_key(job: RunJob) -> Any:
 
 def batch_keys(jobs: list[RunJob]) -> list[Any]:
     """The key under which each in-memory job runs with others: one controller, and
-    experiments that differ at most in their worlds (:func:`.experiment.loading.batch_settings`,
-    read once per experiment object); None for a job with a trace file."""
+    experiments that differ at most in their worlds and durations
+    (:func:`.experiment.loading.batch_settings`, read once per experiment object); a
+    controller of one's own only with runs of its own length (it is never called past a
+    run's end); None for a job with a trace file."""
     settings: dict[int, str] = {}
     keys: list[Any] = []
     for job in jobs:
         exp = job.experiment
-        if job.out_dir is None and id(exp) not in settings:
+        if job.out_dir is not None:
+            keys.append(None)
+            continue
+        if id(exp) not in settings:
             settings[id(exp)] = batch_settings(exp)
-        keys.append(
-            None if job.out_dir is not None else (settings[id(exp)], job.name, _kind_key(job))
-        )
+        length = None if job.name in controllers.CONTROLLERS else exp.steps
+        keys.append((settings[id(exp)], length, job.name, _kind_key(job)))
     return keys
 
 
@@ -327,7 +339,7 @@ def _simulate_together(jobs: list[RunJob], report: Callable[[int], None]) -> lis
     scenes, traces = batch_traces(jobs, report)
     geometry = {id(exp): geometry_record(exp, scenes[id(exp)]) for exp in _experiments(jobs)}
     return [
-        _entry(job, traces.arrays(r), geometry[id(job.experiment)], None)
+        _entry(job, traces.arrays(r, job.experiment.steps), geometry[id(job.experiment)], None)
         for r, job in enumerate(jobs)
     ]
 
@@ -342,7 +354,8 @@ def batch_traces(
 ) -> tuple[dict[int, Scene], MemoryTraces]:
     """The scenes (by experiment object) and the in-memory traces of ``jobs``, runs of one
     :func:`batch_keys` key advanced together, each in its experiment's world
-    (:meth:`Simulation.run_batch`); trace r is job r's."""
+    (:meth:`Simulation.run_batch`), as long as the longest; trace r's rows 0..steps are job r's
+    (later rows do not change earlier ones)."""
     exp, kind = jobs[0].experiment, jobs[0].controller
     report = report or (lambda _steps: None)
     scenes = {id(e): build_scene(e) for e in _experiments(jobs)}
@@ -359,10 +372,11 @@ def batch_traces(
     noises = [run_noise(exp, s) for s in streams]
     logged = columns(controllers.resolve(kind, "controller").diagnostics, exp.odometry is not None)
     traces = MemoryTraces(len(jobs), exp.n_robots, logged)
-    counted = _Counted(traces, lambda steps: report(steps * len(jobs)))
+    steps = [job.experiment.steps for job in jobs]
+    counted = _Counted(traces, report, [n + 1 for n in steps])
     with _declared(jobs[0]):
         build_simulation(exp, scenes[id(exp)]).run_batch(
-            starts, controller, exp.steps, noises, counted, [sites[id(j.experiment)] for j in jobs]
+            starts, controller, max(steps), noises, counted, [sites[id(j.experiment)] for j in jobs]
         )
     counted.finish()
     return scenes, traces

@@ -181,7 +181,7 @@ def test_runs_in_different_worlds_share_a_batch_and_each_has_its_trace_from_alon
     [
         ({"world": {"obstacles": []}}, True),
         ({"seed": 3, "runs": 2, "name": "other", "metrics": {"window": "path_end"}}, True),
-        ({"duration": 9.0}, False),  # other steps
+        ({"duration": 9.0}, True),  # run to the longer one's end, each trace cut at its own
         ({"lidar": {"noise": "gaussian"}}, False),
         ({"controller": {"fis": {"drop": "target"}}}, False),  # another FIS
         ({"formation": {"shape": "line", "r_form": 0.3}}, False),  # other neighbours
@@ -191,6 +191,19 @@ def test_a_batch_holds_experiments_that_differ_only_in_their_worlds(change, shar
     base, other = _world(0), parse_experiment(copy.deepcopy(BUSY) | change, "other")
     keys = runner.batch_keys([runner.RunJob(e, "fis", 1, None) for e in (base, other)])
     assert (keys[0] == keys[1]) is shared
+
+
+def test_runs_of_other_lengths_share_a_batch_each_cut_at_its_own_end():
+    short = parse_experiment(copy.deepcopy(BUSY) | WORLDS[1] | {"duration": 5.0}, "short")
+    long = _world(2)
+    jobs = [runner.RunJob(e, "fis", k, None) for e, k in ((long, 1), (short, 2), (long, 3))]
+    assert len(set(runner.batch_keys(jobs))) == 1
+    told: list[int] = []
+    assert runner.simulate_batch(jobs, told.append) == [runner.simulate(job) for job in jobs]
+    assert sum(told) == 2 * (long.steps + 1) + short.steps + 1  # no step past a run's end
+    # a controller of one's own is never called past its run's end: only runs of one length
+    own = [runner.RunJob(e, SLOW, 1, None) for e in (long, short)]
+    assert len(set(runner.batch_keys(own))) == 2
 
 
 def test_trace_columns_read_the_numbers_pandas_reads(tmp_path):
