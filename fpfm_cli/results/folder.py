@@ -35,6 +35,7 @@ if TYPE_CHECKING:  # pandas is imported by the readers only: fpfm run writes wit
 
 STORE = "store"  # <experiment>/store/: results.parquet, results.csv, settings/<hash>.yaml
 PARQUET, CSV, SETTINGS = "results.parquet", "results.csv", "settings"
+WORLDS, WORLDS_CSV = "worlds.parquet", "worlds.csv"  # store/: each hash's world descriptors
 EARLIER = "earlier"  # <experiment>/earlier/<hash>-seed<S>/: an earlier setting's traces
 KEY = ("controller", "settings", "seed", "run", "robot")  # one store row per key
 # every store column, in order, with its kind: the experiment, KEY, the controller's label, the

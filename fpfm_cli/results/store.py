@@ -5,7 +5,9 @@ controller × settings hash × seed × run × robot (:data:`~fpfm_cli.results.fo
 with the controller's label, every statistic of
 :func:`fpfm_cli.results.statistics.robot_statistics`, the trace that holds the run (when one was
 kept) and where the row came from (:data:`~fpfm_cli.results.folder.COLUMNS`);
-``store/settings/<hash>.yaml`` is the resolved YAML each hash stands for. A command adds rows:
+``store/settings/<hash>.yaml`` is the resolved YAML each hash stands for, and
+``store/worlds.parquet`` (twin ``worlds.csv``) the difficulty descriptors of its world
+(:func:`fpfm_cli.experiment.difficulty.descriptors`), one row per hash. A command adds rows:
 a row with the key of an earlier one replaces it, unless the new row has no trace and the
 stored one has a trace or the same result (:func:`_merged`); every other row is kept, and a
 run of a summary.json the store lacks gets a row (docs/results.md).
@@ -32,6 +34,7 @@ interrupted command leaves the previous store exactly as it was.
 from __future__ import annotations
 
 import csv
+import json
 import math
 import os
 import shutil
@@ -46,6 +49,7 @@ import pyarrow.parquet as pq
 import yaml
 
 from fpfm_cli.config import Experiment
+from fpfm_cli.experiment import difficulty
 from fpfm_cli.experiment.loading import expanded
 from fpfm_cli.results.folder import (
     COLUMNS,
@@ -53,12 +57,15 @@ from fpfm_cli.results.folder import (
     EARLIER,
     FORMAT,
     FORMAT_KEY,
+    HASH,
     KEY,
     KINDS,
     PARQUET,
     SETTINGS,
     STATISTICS,
     STORE,
+    WORLDS,
+    WORLDS_CSV,
     group_name,
     hashed_settings,
     load_summary,
@@ -212,6 +219,61 @@ def _table(rows: list[Row]) -> pa.Table:
     return pa.Table.from_arrays(arrays, schema=SCHEMA)
 
 
+# worlds.parquet's columns: the settings hash, then the descriptors
+WORLD_SCHEMA = pa.schema(
+    [("settings", pa.large_string()), *((name, pa.float64()) for name in difficulty.NAMES)],
+    metadata={FORMAT_KEY: str(FORMAT)},
+)
+World = dict[str, float]  # a world's descriptors by name
+
+
+def described(batches: Iterable[tuple[Experiment, dict[str, Any]]]) -> dict[str, World]:
+    """The descriptors of each (experiment, ``expanded`` settings) by settings hash, computed
+    once per world: cells of a sweep that change no geometry share it."""
+    seen: dict[str, World] = {}
+    out: dict[str, World] = {}
+    for exp, settings in batches:
+        geometry = [settings[k] for k in ("world", "reference", "formation", "robot", "robots")]
+        key = json.dumps([*geometry, settings["metrics"]["gates"]], sort_keys=True, default=str)
+        if key not in seen:
+            seen[key] = difficulty.descriptors(exp)
+        out[settings_hash(settings)] = seen[key]
+    return out
+
+
+def _stored_worlds(previous: Path) -> dict[str, World]:
+    """``previous/worlds.parquet``'s descriptors by hash. The table is derived from the
+    settings: one this fpfm cannot read as it writes it is dropped, and each hash gets its row
+    again when a command next writes runs of it (docs/results.md)."""
+    path = previous / WORLDS
+    try:
+        with pq.ParquetFile(path) as parquet:
+            table = parquet.read()
+    except (OSError, ValueError):  # none yet, or damaged
+        return {}
+    if not table.schema.equals(WORLD_SCHEMA, check_metadata=False):
+        return {}
+    values = zip(*(table[name].to_pylist() for name in difficulty.NAMES), strict=True)
+    worlds = {}
+    for name, row in zip(table["settings"].to_pylist(), values, strict=True):
+        a_hash = isinstance(name, str) and HASH.match(name)  # a value, never a path
+        if a_hash and None not in row and (previous / SETTINGS / f"{name}.yaml").is_file():
+            worlds[name] = dict(zip(difficulty.NAMES, row, strict=True))
+    return worlds
+
+
+def _write_worlds(destination: Path, worlds: dict[str, World]) -> None:
+    """worlds.parquet and worlds.csv: a row per hash, sorted."""
+    rows = [(name, *(worlds[name][k] for k in difficulty.NAMES)) for name in sorted(worlds)]
+    columns = list(zip(*rows, strict=True)) if rows else [()] * len(WORLD_SCHEMA)
+    arrays = [_column(v, f.type) for v, f in zip(columns, WORLD_SCHEMA, strict=True)]
+    with naming(destination / WORLDS):
+        table = pa.Table.from_arrays(arrays, schema=WORLD_SCHEMA)
+        pq.write_table(table, destination / WORLDS, compression="snappy")
+    with naming(destination / WORLDS_CSV):
+        _write_csv(rows, destination / WORLDS_CSV, WORLD_SCHEMA.names)
+
+
 def _link(source: Path, destination: Path) -> None:
     """A hard link (a copy where the file system has none): published files never change."""
     destination.parent.mkdir(parents=True, exist_ok=True)
@@ -299,12 +361,17 @@ def _summaries(folder: Path) -> tuple[dict[tuple[str, str, int, int], str], list
 
 
 def _write_store(
-    previous: Path, destination: Path, folder: Path, new: list[Row], settings: list[dict]
+    previous: Path,
+    destination: Path,
+    folder: Path,
+    new: list[Row],
+    experiments: list[tuple[Experiment, dict[str, Any]]],
 ) -> None:
-    """Write into ``destination`` the store ``previous`` plus the rows ``new`` and the hashed
-    ``settings`` they come from, plus a row for every run of ``folder``'s summaries (as it will
-    be published) that the store lacks (a folder written before it had a store); traces are
-    looked up in ``folder``."""
+    """Write into ``destination`` the store ``previous`` plus the rows ``new``, the hashed
+    settings of the (experiment, ``expanded`` settings) they come from and the descriptors of
+    their worlds that ``previous`` lacks, plus a row for every run of
+    ``folder``'s summaries (as it will be published) that the store lacks (a folder written
+    before it had a store); traces are looked up in ``folder``."""
     old = store_table(previous.parent)
     stored = [] if old is None else list(zip(*(old[c].to_pylist() for c in COLUMNS), strict=True))
     rows = _merged(stored, new)
@@ -316,7 +383,7 @@ def _write_store(
     if (previous / SETTINGS).is_dir():
         for path in sorted((previous / SETTINGS).glob("*.yaml")):
             _link(path, destination / SETTINGS / path.name)
-    for resolved in [*settings, *summarised]:
+    for resolved in [*(settings for _, settings in experiments), *summarised]:
         path = destination / SETTINGS / f"{settings_hash(resolved)}.yaml"
         if not path.exists():
             text = yaml.dump(hashed_settings(resolved), Dumper=_DUMPER, sort_keys=False)
@@ -326,15 +393,18 @@ def _write_store(
         pq.write_table(_table(rows), destination / PARQUET, compression="snappy")
     with naming(destination / CSV):
         _write_csv(rows, destination / CSV)
+    worlds = _stored_worlds(previous)
+    worlds |= described((e, s) for e, s in experiments if settings_hash(s) not in worlds)
+    _write_worlds(destination, worlds)
 
 
-def _write_csv(rows: list[Row], path: Path) -> None:
+def _write_csv(rows: list[Row], path: Path, header: Sequence[str] = COLUMNS) -> None:
     """The rows as CSV in ``DataFrame.to_csv``'s text: a header, floats as ``repr`` (the
     shortest text that reads back the same number), True/False, nulls empty, text quoted where
     it must be. (``pyarrow.csv`` writes 0.0 as 0 and true/false.)"""
     with path.open("w", encoding="utf-8", newline="") as out:
         writer = csv.writer(out, lineterminator=os.linesep)
-        writer.writerow(COLUMNS)
+        writer.writerow(header)
         writer.writerows(rows)
 
 
@@ -361,7 +431,7 @@ def record(
     (staging / STORE).mkdir()
     settings = expanded(exp)  # it evaluates the FIS: once
     new_rows = rows(exp, new, command, source, settings=settings)
-    _write_store(target / STORE, staging / STORE, staging, new_rows, [settings])
+    _write_store(target / STORE, staging / STORE, staging, new_rows, [(exp, settings)])
 
 
 def append_runs(
@@ -381,14 +451,14 @@ def append_runs(
     batches = [(exp, runs) for exp, runs in batches if runs]
     if not batches:
         return target / PARQUET
-    settings: dict[int, dict[str, Any]] = {}  # a cell's experiment recurs per controller
+    settings: dict[int, tuple[Experiment, dict[str, Any]]] = {}  # one per cell, not controller
     for exp, _ in batches:
         if id(exp) not in settings:
-            settings[id(exp)] = expanded(exp)
+            settings[id(exp)] = exp, expanded(exp)
     new = [
         row
         for exp, runs in batches
-        for row in rows(exp, runs, command, source, sweep, settings[id(exp)])
+        for row in rows(exp, runs, command, source, sweep, settings[id(exp)][1])
     ]
     staged = Staged(target)
     try:

@@ -187,6 +187,55 @@ def test_the_store_has_every_statistic_and_the_settings_it_hashes(tmp_path):
     assert settings_hash(expanded(load_experiment(stored))) == name
 
 
+def _worlds(folder: Path) -> pd.DataFrame:
+    parquet = pd.read_parquet(folder / "store" / "worlds.parquet")
+    csv = pd.read_csv(folder / "store" / "worlds.csv")
+    pd.testing.assert_frame_equal(parquet, csv, check_dtype=False)  # the twins agree
+    return parquet.set_index("settings")
+
+
+def test_each_settings_hash_has_its_worlds_descriptors(tmp_path):
+    duckdb = pytest.importorskip("duckdb")
+    folder = tmp_path / "mini"
+    on_path = _experiment()  # the post at (1.5, 0), r = 0.1, on the line y = 0
+    beside = _experiment(
+        world={"obstacles": [{"type": "circle", "center": [1.5, 0.5], "radius": 0.1}]}
+    )
+    other_gain = _experiment(controller={"r_obs": 0.2})  # another hash, the same world
+    _append(folder, on_path, _entry("fis", 1, 0, 1.0))
+    _append(folder, beside, _entry("fis", 1, 0, 1.0))
+    _append(folder, other_gain, _entry("fis", 1, 0, 1.0))
+    worlds = _worlds(folder)
+    hashes = [settings_hash(expanded(e)) for e in (on_path, beside, other_gain)]
+    assert sorted(worlds.index) == sorted(hashes)
+    first, second, third = (worlds.loc[h] for h in hashes)
+    # closed forms: the post covers the path by its radius, or stands 0.5 - 0.1 m beside it
+    assert first.path_clearance == pytest.approx(-0.1, abs=0.002)
+    assert (first.obstacles_on_path, first.obstacles) == (1.0, 1.0)
+    assert second.path_clearance == pytest.approx(0.4, abs=0.002)
+    assert second.obstacles_on_path == 0.0
+    assert third.to_dict() == first.to_dict()
+    query = (
+        f"SELECT count(*) AS n, count(w.gap_ratio) AS described FROM "
+        f"'{folder}/store/results.parquet' JOIN '{folder}/store/worlds.parquet' w USING (settings)"
+    )
+    ((n, found),) = duckdb.sql(query).fetchall()
+    assert n == found == len(_rows(folder))  # every row joins its world
+
+
+def test_a_damaged_worlds_table_is_rebuilt_for_the_settings_written_next(tmp_path):
+    folder = tmp_path / "mini"
+    exp, beside = _experiment(), _experiment(world={"obstacles": []})
+    _append(folder, exp, _entry("fis", 1, 0, 1.0))
+    rows = _rows(folder)
+    (folder / "store" / "worlds.parquet").write_bytes(b"not parquet")
+    _append(folder, beside, _entry("fis", 1, 0, 1.0))
+    assert list(_worlds(folder).index) == [settings_hash(expanded(beside))]
+    assert len(_rows(folder)) == 2 * len(rows)  # the results themselves are all kept
+    _append(folder, exp, _entry("fis", 2, 0, 1.0))
+    assert len(_worlds(folder)) == 2
+
+
 def test_the_settings_hash_ignores_what_is_a_key_or_a_count():
     base = expanded(_experiment())
     same = expanded(
