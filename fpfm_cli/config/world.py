@@ -106,6 +106,12 @@ class World(Strict):
         " occupied and unknown cells are obstacles, besides the obstacles; a relative path"
         " starts at the experiment file's folder",
     )
+    map_sha256: Annotated[str, Field(pattern=r"^[0-9a-f]{64}$")] | None = Field(
+        None,
+        description="the SHA-256 of world.map's settings and image, which fpfm writes into"
+        " resolved settings (summary.json, the store's settings) so that they name the map's"
+        " contents, not only its path; given, the map read must have it",
+    )
 
     @field_validator("bounds")
     @classmethod

@@ -408,12 +408,31 @@ def parse_experiment(
         raise FpfmError(lines)
     _bound(exp, source)
     exp._occupancy = read_map(exp.world.map, source, marks)
+    _check_map_digest(exp, source, marks)
     if exp._occupancy is not None:  # runs and replays need no experiment file to find it
         exp.world.map = exp._occupancy.source
+        exp.world.map_sha256 = exp._occupancy.digest  # the settings name the map's contents
     problems = check_scene(exp)
     if problems:
         raise FpfmError([located(source, p, marks) for p in problems])
     return exp
+
+
+def _check_map_digest(exp: Experiment, source: str, marks: YamlMarks | None) -> None:
+    """``world.map_sha256``, if given, is the digest of the map read (``OccupancyGrid.digest``):
+    settings written with one map do not run, or replay, on an edited one."""
+    given, grid = exp.world.map_sha256, exp._occupancy
+    if given is None or (grid is not None and given == grid.digest):
+        return
+    if grid is None:
+        text = "world.map_sha256: expected it only with world.map (the map's digest)"
+    else:
+        text = (
+            f"world.map_sha256: expected the SHA-256 of {grid.source} and its image as read now"
+            f" ({grid.digest[:12]}…), found {given[:12]}…: the map changed since these"
+            " settings were written"
+        )
+    raise FpfmError(located(source, text, marks))
 
 
 def read_map(name: str | None, source: str, marks: YamlMarks | None) -> OccupancyGrid | None:
@@ -625,10 +644,10 @@ def resolved_dict(exp: Experiment) -> dict[str, Any]:
     kind and the settings of the controllers in force (:attr:`Experiment.in_force`) only. The
     FIS is the exception: its sets derive from r_form, r_tar and r_obs, so ``controller.fis``
     holds only the YAML's own override (None if none) and editing those ranges in the output
-    still moves the sets; ``world.map`` only if the world has one."""
+    still moves the sets; ``world.map`` and ``world.map_sha256`` only if the world has one."""
     data = exp.model_dump(mode="json", by_alias=True)
     if data["world"]["map"] is None:  # a world without a map keeps its settings hash
-        del data["world"]["map"]
+        del data["world"]["map"], data["world"]["map_sha256"]
     entries = list(dict.fromkeys(map(controllers.resolve, exp.in_force)))
     models = list(dict.fromkeys(map(controllers.settings_model, entries)))
     data["controller"] = _controller_settings(exp, models)
@@ -668,7 +687,5 @@ def cell_key(exp: Experiment, controller: str) -> str:
     """What a cell's results depend on: the resolved experiment, its FIS as derived, the
     controller, fpfm's code and the platform's libm (:func:`.provenance`)."""
     record = [resolved_dict(exp), spec_to_dict(exp.fis), controller, provenance()]
-    if exp.occupancy is not None:  # the map's contents, not only its path
-        record.append(exp.occupancy.digest)
-    text = json.dumps(record, sort_keys=True)
+    text = json.dumps(record, sort_keys=True)  # world.map_sha256: the map's contents
     return hashlib.sha256(text.encode()).hexdigest()[:20]

@@ -118,6 +118,14 @@ def shapely_range(origin: np.ndarray, angle: float, walls: object, reach: float)
     return math.inf if meet.is_empty else Point(origin).distance(meet)
 
 
+def on_a_face_line(origin: np.ndarray) -> bool:
+    """On the line of a wall's face: a beam along it grazes the face, which shapely counts as a
+    hit and the ray caster as a miss (a tie of measure zero: y = 0.3 at theta = 0)."""
+    xs = {x for w in WALLS for x in (w[0], w[2])}
+    ys = {y for w in WALLS for y in (w[1], w[3])}
+    return any(abs(origin[0] - x) < 1e-9 for x in xs) or any(abs(origin[1] - y) < 1e-9 for y in ys)
+
+
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(inside_room, min_size=3, max_size=3), st.floats(0, 2 * math.pi))
 def test_ray_casts_agree_with_the_room_written_as_boxes(room, origins, theta):
@@ -125,7 +133,7 @@ def test_ray_casts_agree_with_the_room_written_as_boxes(room, origins, theta):
     rounding, one cell at the very most (the grid's rectangles add vertices on the walls)."""
     walls = unary_union([shapely_box(*w) for w in WALLS])
     origins = np.array(origins)
-    free = np.array([walls.distance(Point(o)) > 0 for o in origins])
+    free = np.array([walls.distance(Point(o)) > 0 and not on_a_face_line(o) for o in origins])
     origins = origins[free]
     angles = theta + np.arange(BEAMS)[None, :] * (2 * math.pi / BEAMS) + 0 * origins[:, :1]
     got = ray_cast(origins, angles, room[0], max_range=12.0)
@@ -326,6 +334,32 @@ def test_map_paths_start_at_their_files_folder(tmp_path):
     )
     exp = load_experiment(str(experiment_file(tmp_path, "maps/lab.yaml")))
     assert exp.world.map == str((tmp_path / "maps" / "lab.yaml").absolute())
+
+
+def test_settings_name_the_maps_contents_and_refuse_an_edited_map(tmp_path):
+    """The resolved settings carry world.map_sha256: an edited image gives another settings
+    hash (its runs do not replace the old map's in a store), and settings written with the old
+    map are refused in one line on the edited one."""
+    from fpfm_cli.experiment.loading import expanded, resolved_dict
+    from fpfm_cli.results.folder import settings_hash
+
+    write_map(tmp_path, draw_room())
+    source = experiment_file(tmp_path, "room.yaml")
+    before = load_experiment(str(source))
+    resolved = tmp_path / "resolved.yaml"
+    resolved.write_text(yaml.safe_dump(resolved_dict(before)))
+    assert load_experiment(str(resolved)).world.map_sha256 == before.world.map_sha256
+    draw_room(post=False).save(tmp_path / "room.pgm")  # the round pillar taken away
+    after = load_experiment(str(source))
+    assert after.world.map_sha256 != before.world.map_sha256
+    assert settings_hash(expanded(after)) != settings_hash(expanded(before))
+    line = first_error(resolved)
+    assert "resolved.yaml: world.map_sha256: expected the SHA-256 of " in line, line
+    assert "the map changed since these settings were written" in line, line
+    without = experiment_file(tmp_path, "room.yaml")
+    text = without.read_text().replace("map: room.yaml", f"map_sha256: '{'0' * 64}'")
+    without.write_text(text)
+    assert "world.map_sha256: expected it only with world.map" in first_error(without)
 
 
 @pytest.mark.parametrize(
