@@ -277,6 +277,13 @@ def sweep(
     from fpfm_cli.runs.engines import chosen
     from fpfm_cli.studies import sweep as grid
 
+    def steps(plan: Any) -> str:
+        """The runs' steps: world 1's, or the range over the suite's worlds."""
+        if plan.suite is None:
+            return f"{plan.base.steps:,}"
+        low, high = (f(e.steps for e in plan.suite.experiments) for f in (min, max))
+        return f"{low:,}" if low == high else f"{low:,}–{high:,}"
+
     def header(plan: Any) -> None:
         base, kinds, count = plan.base, plan.controllers, sweep_report.counted
         n_cells, kept = plan.cells_by_controller * plan.worlds, plan.store.kept
@@ -286,7 +293,7 @@ def sweep(
             f"[bold]{markup(name)}[/] from {markup(plan.source)}: "
             f"{count(len(plan.cells), 'cell')} × {worlds}{count(base.runs, 'run')} × "
             + ("each cell's controller" if kinds is None else count(len(kinds), "controller"))
-            + f" = {count(n_cells * base.runs, 'run')} of {base.steps} steps"
+            + f" = {count(n_cells * base.runs, 'run')} of {steps(plan)} steps"
             + (
                 f"; {kept} of {n_cells} cells × controllers kept from an earlier run of this sweep"
                 if kept

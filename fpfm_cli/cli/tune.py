@@ -63,7 +63,8 @@ def tune(
             )
         console.print(
             f"tuning on {markup(names)}: {counted(plan.trials, 'trial')} × "
-            f"{counted(len(plan.scenarios), 'scenario')} × {counted(plan.runs, 'seed')} per "
+            f"{counted(len(plan.scenarios), 'scenario' if plan.families is None else 'world')}"
+            f" × {counted(plan.runs, 'seed')} per "
             f"controller ({plan.sampler}); held out: {counted(plan.heldout, 'seed')} (base seed "
             f"{plan.seed + 1})"
             + (

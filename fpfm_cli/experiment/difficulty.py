@@ -28,6 +28,7 @@ from fpfm_cli.experiment.scene import build_scene, obstacle_shapes
 from fpfm_cli.sim.geometry import Shapes, distance_to_shapes
 from fpfm_cli.sim.target_path import ReferencePath
 
+VERSION = 1  # of the descriptors' definitions: stored descriptors of another are computed again
 CORRIDOR = 1.0  # m: the routes counted stay this close to the reference path
 NEAR = 0.5  # m: "near the path" of the free-space fraction (r_form of the paper's triangle)
 CELL = 0.01  # m: the grid's spacing; the narrowest gap is exact to about one cell

@@ -17,6 +17,7 @@ from __future__ import annotations
 import copy
 import difflib
 import math
+import re
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -40,6 +41,7 @@ from fpfm_cli.sim.target_path import ReferencePath
 
 BUNDLED = Path(__file__).resolve().parent.parent / "data" / "worlds"
 MAX_DRAWS = 200  # draws of one world before the family is refused as infeasible
+MAX_WORLDS = 5_000  # a suite's or generate's worlds: ~0.1 s each to draw and check
 MAX_CLUTTER = 200  # clutter posts of one world
 PLACE_TRIES = 50  # positions tried for one clutter post
 END_MARGIN = 0.3  # posts stand at least this far before the path's end [m]
@@ -320,7 +322,11 @@ def load_family(name_or_path: str | Path) -> Spec:
         )
     base = read_yaml(base_path)
     parse_experiment(base, str(base_path))  # the base itself must be valid
-    spec = Spec(family, str(path), copy.deepcopy(base), str(base_path))
+    base = copy.deepcopy(base)
+    world = base.get("world") or {}
+    if isinstance(world.get("map"), str):  # the worlds are parsed, and written, elsewhere
+        world["map"] = str((base_path.parent / world["map"]).resolve())
+    spec = Spec(family, str(path), base, str(base_path))
     _check_applies(spec, data)
     return spec
 
@@ -602,8 +608,8 @@ def generate(
     spec: Spec, n: int, first: int = 1, on_world: Callable[[World], None] | None = None
 ) -> list[World]:
     """Worlds ``first`` .. ``first + n - 1`` of the family; ``on_world`` hears each."""
-    if n < 1:
-        raise FpfmError(f"--n: expected a whole number >= 1, found {n}")
+    if not 1 <= n <= MAX_WORLDS:
+        raise FpfmError(f"--n: expected a whole number from 1 to {MAX_WORLDS:,}, found {n}")
     worlds = []
     for k in range(first, first + n):
         worlds.append(world(spec, k))
@@ -615,8 +621,12 @@ def generate(
 def parse_suite(text: str) -> tuple[str, int | None]:
     """``SPEC[:N]`` → (SPEC, N or None)."""
     head, colon, tail = text.rpartition(":")
-    if colon and tail.isdigit() and head:
-        if int(tail) < 1:
-            raise FpfmError(f"{text}: expected SPEC[:N] with N >= 1, found N = {tail}")
+    if not text:
+        raise FpfmError("--suite: expected SPEC[:N] (a family name or spec file), found ''")
+    if colon and head and re.fullmatch(r"[-+]?\d+", tail):
+        if not 1 <= int(tail) <= MAX_WORLDS:
+            raise FpfmError(
+                f"{text}: expected SPEC[:N] with N from 1 to {MAX_WORLDS:,}, found N = {tail}"
+            )
         return head, int(tail)
     return text, None

@@ -222,7 +222,7 @@ def _table(rows: list[Row]) -> pa.Table:
 # worlds.parquet's columns: the settings hash, then the descriptors
 WORLD_SCHEMA = pa.schema(
     [("settings", pa.large_string()), *((name, pa.float64()) for name in difficulty.NAMES)],
-    metadata={FORMAT_KEY: str(FORMAT)},
+    metadata={"fpfm_difficulty": str(difficulty.VERSION)},
 )
 World = dict[str, float]  # a world's descriptors by name
 
@@ -243,8 +243,9 @@ def described(batches: Iterable[tuple[Experiment, dict[str, Any]]]) -> dict[str,
 
 def _stored_worlds(previous: Path) -> dict[str, World]:
     """``previous/worlds.parquet``'s descriptors by hash. The table is derived from the
-    settings: one this fpfm cannot read as it writes it is dropped, and each hash gets its row
-    again when a command next writes runs of it (docs/results.md)."""
+    settings: one this fpfm cannot read as it writes it, or of another
+    :data:`.difficulty.VERSION`, is dropped, and each hash gets its row again when a command
+    next writes runs of it (docs/results.md)."""
     path = previous / WORLDS
     try:
         with pq.ParquetFile(path) as parquet:
@@ -253,6 +254,8 @@ def _stored_worlds(previous: Path) -> dict[str, World]:
         return {}
     if not table.schema.equals(WORLD_SCHEMA, check_metadata=False):
         return {}
+    if (table.schema.metadata or {}).get(b"fpfm_difficulty") != str(difficulty.VERSION).encode():
+        return {}  # descriptors defined otherwise
     values = zip(*(table[name].to_pylist() for name in difficulty.NAMES), strict=True)
     worlds = {}
     for name, row in zip(table["settings"].to_pylist(), values, strict=True):

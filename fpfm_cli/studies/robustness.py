@@ -396,7 +396,7 @@ class Robust:
 
 def plan(
     experiment: str | Path | Experiment | None,
-    runs: int | None = DEFAULT_RUNS,
+    runs: int | None = None,
     joint: int = DEFAULT_JOINT,
     joint_seed: int = DEFAULT_JOINT_SEED,
     seed: int | None = None,
@@ -408,9 +408,12 @@ def plan(
     """Everything checked before the study's folder is touched, within the work limits.
     ``choices_file``: the free choices (default ``fpfm_cli/data/robustness.yaml``). With
     ``suite`` (``SPEC[:N]``, ``experiment`` None), every universe runs in each of the family's
-    first N worlds × ``runs`` seeds (default 1), the claim its family's."""
+    first N worlds × ``runs`` seeds (default 1; for an experiment :data:`DEFAULT_RUNS`), the
+    claim its family's."""
     from fpfm_cli.experiment.limits import check_command, check_counts, run_seconds
 
+    if experiment is None and suite is None:
+        raise FpfmError("expected an experiment FILE or --suite SPEC[:N]")
     check_counts(runs, None, seed)
     if joint < 0:
         raise FpfmError(f"--joint: expected a whole number >= 0, found {joint}")
@@ -459,8 +462,8 @@ def _suite(
 
 
 def robustness(
-    experiment: str | Path | Experiment,
-    runs: int | None = DEFAULT_RUNS,
+    experiment: str | Path | Experiment | None,
+    runs: int | None = None,
     joint: int = DEFAULT_JOINT,
     joint_seed: int = DEFAULT_JOINT_SEED,
     seed: int | None = None,

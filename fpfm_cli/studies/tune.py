@@ -177,7 +177,7 @@ def world_scenarios(
             ) from None
         family = load_family(name)
         made = []
-        for w in generate(family, skip + count)[skip:]:
+        for w in generate(family, count, first=skip + 1):
             where = world_source(family, w)
             made.append(Scenario(copy.deepcopy(w.experiment), where, w.parsed(where), duration))
         out[family.family.name] = made
@@ -537,8 +537,12 @@ def _header(plan: TunePlan, winners: dict[str, dict[str, float]]) -> list[str]:
     """tune.md's opening: the budget, the scenarios, the objectives, the winners."""
     chosen, trials, runs = plan.scenarios, plan.trials, plan.runs
     gains = ", ".join(f"{k} = {v:.4f}" for k, v in winners["fixed"].items())
-    k = plan.heldout_worlds
-    unseen = f"worlds 1–{k}" if plan.families is None else f"the {counted(k, 'world')} after"
+    k, suite = plan.heldout_worlds, plan.families is not None
+    unseen = (
+        f"the {counted(k, 'world')} of each family after those tuned on"
+        if suite
+        else f"worlds 1–{k} of each scenario's family"
+    )
     scenarios = f"Scenarios: {', '.join(s.name for s in chosen)}"
     if plan.families is not None:
         scenarios = "Scenarios: the generated worlds of " + ", ".join(
@@ -548,17 +552,12 @@ def _header(plan: TunePlan, winners: dict[str, dict[str, float]]) -> list[str]:
         "# fpfm tune: tuned FIS against tuned fixed gains",
         "",
         f"Sampler {plan.sampler}; budget {counted(trials, 'trial')} per controller × "
-        f"{counted(len(chosen), 'scenario')} × {counted(runs, 'seed')} (base seed {plan.seed}, "
-        f"runs 1–{runs}, common to every candidate) = {counted(trials * len(chosen) * runs, 'run')}"
-        f" each; population {plan.population}. Held out: {counted(plan.heldout, 'seed')} per "
-        f"{'scenario' if plan.families is None else 'world tuned on'} (base seed {plan.seed + 1})"
-        + (
-            f", and {unseen} of each scenario's family "
-            + ("" if plan.families is None else "(after those tuned on) ")
-            + "(`fpfm worlds`), one seed each, that no trial saw."
-            if plan.heldout_worlds
-            else "."
-        ),
+        f"{counted(len(chosen), 'world' if suite else 'scenario')} × {counted(runs, 'seed')} "
+        f"(base seed {plan.seed}, runs 1–{runs}, common to every candidate) = "
+        f"{counted(trials * len(chosen) * runs, 'run')} each; population {plan.population}. "
+        f"Held out: {counted(plan.heldout, 'seed')} per "
+        f"{'world tuned on' if suite else 'scenario'} (base seed {plan.seed + 1})"
+        + (f", and {unseen} (`fpfm worlds`), one seed each, that no trial saw." if k else "."),
         "",
         scenarios + ("" if plan.duration is None else f" (duration {plan.duration:g} s)") + ".",
         "",

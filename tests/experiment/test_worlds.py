@@ -143,3 +143,27 @@ def test_draws() -> None:
     assert parse_draw({"choice": [0.2, 0.4]}).sample(rng) in (0.2, 0.4)
     assert parse_suite("narrow_passage:12") == ("narrow_passage", 12)
     assert parse_suite("dir/fam.yaml") == ("dir/fam.yaml", None)
+
+
+def test_a_family_elsewhere_of_a_base_with_its_own_map_generates_worlds_that_run(
+    tmp_path: Path,
+) -> None:
+    import shutil
+
+    from fpfm_cli.experiment.loading import parse_experiment
+
+    shutil.copytree(Path(__file__).parents[2] / "experiments" / "maps", tmp_path / "exp" / "maps")
+    shutil.copy(Path(__file__).parents[2] / "experiments" / "lab_room.yaml", tmp_path / "exp")
+    (tmp_path / "specs").mkdir()
+    spec = tmp_path / "specs" / "lab.yaml"
+    spec.write_text("name: lab\nbase: ../exp/lab_room.yaml\nstart: {spread: 0.02}\n")
+    (made,) = generate(load_family(spec), 1)
+    assert made.experiment["world"]["map"] == str(tmp_path / "exp" / "maps" / "lab_room.yaml")
+    exp = parse_experiment(made.experiment, str(tmp_path / "elsewhere" / "w.yaml"))
+    assert exp.occupancy is not None
+
+
+@pytest.mark.parametrize("text", ["", "narrow_passage:0", "narrow_passage:-2", "x:5001"])
+def test_a_bad_suite_is_one_line(text: str) -> None:
+    with pytest.raises(FpfmError, match=r"expected SPEC\[:N\]"):
+        parse_suite(text)

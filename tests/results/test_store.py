@@ -234,6 +234,13 @@ def test_a_damaged_worlds_table_is_rebuilt_for_the_settings_written_next(tmp_pat
     assert len(_rows(folder)) == 2 * len(rows)  # the results themselves are all kept
     _append(folder, exp, _entry("fis", 2, 0, 1.0))
     assert len(_worlds(folder)) == 2
+    import pyarrow.parquet as pq
+
+    path = folder / "store" / "worlds.parquet"
+    old = pq.read_table(path)  # descriptors of another definition: computed again
+    pq.write_table(old.replace_schema_metadata({"fpfm_difficulty": "0"}), path)
+    _append(folder, beside, _entry("fis", 2, 0, 1.0))
+    assert list(_worlds(folder).index) == [settings_hash(expanded(beside))]
 
 
 def test_the_settings_hash_ignores_what_is_a_key_or_a_count():
