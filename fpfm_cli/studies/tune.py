@@ -629,6 +629,7 @@ def tune(
     else:
         families, bases = suite_scenarios(suite, duration)
         chosen = [w for made in families.values() for w in made]
+    _check_budget(chosen, families, trials, runs, heldout, heldout_worlds, duration)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     plan = TunePlan(
@@ -653,6 +654,39 @@ def tune(
         except Interrupted as exc:  # the journal keeps every finished trial
             exc.kept = f"the finished trials are kept in {plan.storage}; the same tune resumes them"
             raise
+
+
+def _check_budget(
+    chosen: list[Scenario],
+    families: dict[str, list[Scenario]] | None,
+    trials: int,
+    runs: int,
+    heldout: int,
+    heldout_worlds: int,
+    duration: float | None,
+) -> None:
+    """The study fits the CPU-time budget (:func:`.limits.check_command`): both controllers'
+    trials on every scenario (or world) and seed, then the winners and the hand-made FIS on the
+    held-out seeds and worlds — before any world is generated for those."""
+    from fpfm_cli.experiment.limits import check_command, run_seconds
+    from fpfm_cli.experiment.worlds import MAX_WORLDS
+
+    if heldout_worlds > MAX_WORLDS:
+        most = f"at most {MAX_WORLDS:,}"
+        raise FpfmError(f"--heldout-worlds: expected {most}, found {heldout_worlds}")
+
+    def seconds(s: Scenario) -> float:
+        scale = 1.0 if duration is None else duration / s.base.duration
+        return run_seconds(s.base) * scale
+
+    one_pass = sum(seconds(s) for s in chosen)  # every scenario (world) once
+    groups = len(chosen) if families is None else len(families)
+    scored = 3  # the winners of both controllers and the hand-made FIS
+    total = (2 * trials * runs + scored * heldout) * one_pass
+    total += scored * heldout_worlds * groups * one_pass / len(chosen)
+    n = (2 * trials * runs + scored * heldout) * len(chosen) + scored * heldout_worlds * groups
+    what = f"--trials {trials} × 2 controllers × {counted(len(chosen), 'scenario')} × --runs {runs}"
+    check_command(what, chosen[0].base, n, seconds=total)
 
 
 def _heldout_worlds(plan: TunePlan) -> dict[str, list[Scenario]]:
