@@ -208,6 +208,14 @@ def test_bad_sampler_is_one_line(tune_cli):
     assert "--sampler: expected nsga2 or cmaes" in result.output
 
 
+def test_a_study_past_the_cpu_budget_is_one_line_before_any_trial(tune_cli, tmp_path):
+    result = tune_cli("--trials", 10**8)
+    assert result.exit_code == 2
+    line = " ".join(result.output.split())
+    assert f"--trials {10**8} × 2 controllers" in line and "at most 24 CPU hours" in line, line
+    assert not list(tmp_path.rglob("study.journal"))
+
+
 def test_without_optuna_the_error_names_the_extra(tune_cli, monkeypatch):
     monkeypatch.setitem(sys.modules, "optuna", None)
     result = tune_cli("--trials", 1)
