@@ -341,7 +341,7 @@ def _check_applies(spec: Spec, data: YamlMapping) -> None:
         allowed = {"line": {"length"}, "sine": {"length", "amplitude", "wavelength"}}.get(
             kind, set()
         )
-        for key in draw.model_fields_set - allowed:
+        for key in sorted(draw.model_fields_set - allowed):
             lines.append(f"path.{key}: expected a field of a {kind} path's shape, found {key!r}")
     start = spec.family.start
     if start is not None and start.behind is not None and "starts" in spec.base.get("robots", {}):
@@ -530,8 +530,9 @@ def _attempt(spec: Spec, index: int, d: _Drawer) -> tuple[dict[str, Any], int]:
     )
     reference = data["reference"]
     if family.path is not None:
-        for key in family.path.model_fields_set:
-            reference["path"][key] = d(f"path.{key}", getattr(family.path, key))
+        for key in type(family.path).model_fields:  # in their order: a set's is the hash seed's
+            if key in family.path.model_fields_set:
+                reference["path"][key] = d(f"path.{key}", getattr(family.path, key))
         data.pop("duration", None)  # the default: the path's length / speed + 20 s
         if reference["path"]["type"] == "line" and "length" in family.path.model_fields_set:
             start = np.asarray(reference["path"]["start"], dtype=float)

@@ -167,3 +167,28 @@ def test_a_family_elsewhere_of_a_base_with_its_own_map_generates_worlds_that_run
 def test_a_bad_suite_is_one_line(text: str) -> None:
     with pytest.raises(FpfmError, match=r"expected SPEC\[:N\]"):
         parse_suite(text)
+
+
+def test_worlds_do_not_depend_on_the_processs_hash_seed() -> None:
+    """Two processes with other PYTHONHASHSEEDs draw the same worlds (the sine family draws
+    two path fields: drawn in a set's order, they swapped with the hash seed)."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import json; from fpfm_cli.experiment.worlds import load_family, generate; "
+        "print(json.dumps([w.experiment for w in generate(load_family("
+        "'local_minimum_sine'), 2)]))"
+    )
+    made = [
+        json.loads(
+            subprocess.run(
+                [sys.executable, "-c", code], env=os.environ | {"PYTHONHASHSEED": seed},
+                capture_output=True, text=True, check=True,
+            ).stdout
+        )
+        for seed in ("0", "1", "3")
+    ]  # fmt: skip
+    assert made[0] == made[1] == made[2]
