@@ -16,6 +16,7 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    TypeAdapter,
     ValidationError,
     create_model,
     field_validator,
@@ -345,6 +346,37 @@ class _Run(BaseModel):
         if ids != list(range(1, len(ids) + 1)):
             raise ValueError(f"robots numbered 1..{len(ids)} in order, found {ids}")
         return robots
+
+
+class _CellRun(_Run):
+    """A run a sweep's cell keeps: summary.json's entry without a trace."""
+
+    trace: None = None
+    trace_check: None = None
+
+
+_CELL_RUNS = TypeAdapter(list[_CellRun])
+
+
+def cell_runs_problem(runs: Any, controller: str, seed: int, n_robots: int) -> str | None:
+    """Why ``runs`` are not the run entries of a sweep's cell (each as summary.json checks it,
+    without a trace, numbered 1..N in order, of ``controller``, base ``seed`` and
+    ``n_robots`` robots), or None."""
+    try:
+        found = _CELL_RUNS.validate_python(runs)
+    except ValidationError as exc:
+        e = exc.errors()[0]
+        return f"{yaml_path(('runs', *e['loc']))}: {e['msg'].removeprefix('Value error, ')}"
+    numbers = [run.run for run in found]
+    if numbers != list(range(1, len(found) + 1)):
+        return f"runs numbered 1..{len(found)} in order, found {numbers}"
+    other = sorted({(run.controller, run.seed) for run in found} - {(controller, seed)})
+    if other:
+        return f"runs of {controller} with seed {seed}, found {other[0][0]} with seed {other[0][1]}"
+    robots = sorted({len(run.robots) for run in found})
+    if robots != [n_robots]:
+        return f"statistics of {n_robots} robots in every run, found {robots}"
+    return None
 
 
 class _Summary(BaseModel):

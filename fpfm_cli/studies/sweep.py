@@ -45,6 +45,7 @@ import itertools
 import json
 import math
 import re
+import sys
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -56,7 +57,7 @@ import yaml
 
 from fpfm_cli.config import Experiment
 from fpfm_cli.config.fis import D_OBS_DEFAULT
-from fpfm_cli.experiment.controllers import Kind
+from fpfm_cli.experiment.controllers import Kind, name_of
 from fpfm_cli.experiment.grid import KIND, Axis, Cell, KeyPath, Target, Value, cell_text
 from fpfm_cli.experiment.limits import MAX_AXIS_VALUES
 from fpfm_cli.experiment.loading import (
@@ -72,7 +73,7 @@ from fpfm_cli.runs import engines
 from fpfm_cli.runs.engines import Engine, Progress
 from fpfm_cli.runs.runner import RunJob
 from fpfm_cli.runtime.errors import FpfmError, Interrupted, yaml_path
-from fpfm_cli.runtime.files import atomic_write_json, atomic_write_text
+from fpfm_cli.runtime.files import atomic_write_json, atomic_write_text, finite_json
 from fpfm_cli.runtime.text import number
 
 if TYPE_CHECKING:
@@ -526,9 +527,9 @@ class CellStore:
         ]
         self.keys = [cell_key(cell.experiment, c) for cell, c in self.groups]
         self.done: dict[int, list[dict[str, Any]]] = {}
-        for g, (cell, _) in enumerate(self.groups):
-            runs = self._read(self.folder / f"{self.keys[g]}.json")
-            if runs is not None and len(runs) == cell.experiment.runs:
+        for g, (cell, c) in enumerate(self.groups):
+            runs = self._read(self.folder / f"{self.keys[g]}.json", cell, c)
+            if runs is not None:
                 self.done[g] = runs
         self._jobs = [
             (g, RunJob(cell.experiment, c, k, None))
@@ -539,12 +540,25 @@ class CellStore:
         self._partial: dict[int, dict[int, dict[str, Any]]] = {}
 
     @staticmethod
-    def _read(path: Path) -> list[dict[str, Any]] | None:
+    def _read(path: Path, cell: Cell, controller: str) -> list[dict[str, Any]] | None:
+        """The runs ``path`` keeps of ``cell`` × ``controller``, checked field by field and
+        against its checksum; None if it is absent, or else (damaged, edited, a link) with one
+        warning naming it: the cell runs again."""
         try:
-            runs = json.loads(path.read_text(encoding="utf-8"))["runs"]
-        except (OSError, ValueError, KeyError, TypeError):
-            return None  # absent or damaged: run the cell again
-        return runs if isinstance(runs, list) else None
+            why = "a symbolic link" if path.is_symlink() else None
+            record = None if why else json.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            return None
+        except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
+            why, record = getattr(exc, "strerror", None) or str(exc), None
+        why = why or _cell_problem(record, cell.experiment, name_of(controller))
+        if why is None:
+            return record["runs"]
+        print(
+            f"warning: {path}: not a cell as fpfm wrote it ({why}); running it again",
+            file=sys.stderr,
+        )
+        return None
 
     def pending_jobs(self) -> list[RunJob]:
         """The runs of the cells not kept, in table order."""
@@ -561,14 +575,14 @@ class CellStore:
             yaml_file = self.folder / f"{cell.settings}.yaml"
             if not yaml_file.exists():
                 atomic_write_text(yaml_file, cell_yaml(cell))
+            record = {
+                "controller": controller,
+                "values": list(cell.values),
+                "settings": cell.settings,
+                "runs": self.done[g],
+            }
             atomic_write_json(
-                self.folder / f"{self.keys[g]}.json",
-                {
-                    "controller": controller,
-                    "values": list(cell.values),
-                    "settings": cell.settings,
-                    "runs": self.done[g],
-                },
+                self.folder / f"{self.keys[g]}.json", record | {"sha256": _checksum(record)}
             )
             del self._partial[g]
 
@@ -580,6 +594,29 @@ class CellStore:
     def runs(self) -> list[tuple[Cell, str, list[dict[str, Any]]]]:
         """(cell, controller, its runs' summary entries) per cell × controller, table order."""
         return [(cell, c, self.done[g]) for g, (cell, c) in enumerate(self.groups)]
+
+
+CELL_FIELDS = ("controller", "values", "settings", "runs")  # a cell file's, beside its sha256
+
+
+def _checksum(record: dict[str, Any]) -> str:
+    """SHA-256 of a cell file's :data:`CELL_FIELDS` as strict JSON writes them."""
+    clean = finite_json({k: record.get(k) for k in CELL_FIELDS})
+    return hashlib.sha256(json.dumps(clean, sort_keys=True).encode()).hexdigest()
+
+
+def _cell_problem(record: Any, exp: Experiment, controller: str) -> str | None:
+    """Why ``record`` (a cell file's JSON) is not ``exp.runs`` finished runs of ``controller``
+    as written (its runs as summary.json checks them, its checksum), or None."""
+    if not isinstance(record, dict):
+        return f"a JSON object, found a {type(record).__name__}"
+    runs = record.get("runs")
+    why = results.cell_runs_problem(runs, controller, exp.seed, exp.n_robots)
+    if why is None and len(runs) != exp.runs:
+        why = f"{exp.runs} runs, found {len(runs)}"
+    if why is None and record.get("sha256") != _checksum(record):
+        why = "the checksum it was written with: it was changed since"
+    return why
 
 
 def cell_store(

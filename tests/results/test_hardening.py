@@ -313,6 +313,53 @@ def test_sweep_refuses_a_damaged_store_before_any_cell(fresh) -> None:
     assert not list((out / "mini").glob("sweep-*"))
 
 
+SWEEP = ("--vary", "lidar.sigma=0.01", "--runs", "2", "--jobs", "1")
+
+
+@pytest.fixture(scope="module")
+def swept(published, tmp_path_factory) -> Path:
+    """``fpfm sweep`` of one cell × fis, fixed once: its ``out`` folder."""
+    experiment, _ = published
+    out = tmp_path_factory.mktemp("swept") / "out"
+    done = fpfm("sweep", experiment, *SWEEP, "--out", out)
+    assert done.returncode == 0, done.stderr
+    return out
+
+
+CELL_EDITS = {
+    "runs [{}]": lambda cell: cell | {"runs": [{}]},
+    "no robots": lambda cell: cell | {"runs": [r | {"robots": []} for r in cell["runs"]]},
+    "run numbers twice": lambda cell: cell | {"runs": [r | {"run": 1} for r in cell["runs"]]},
+    "a changed statistic": lambda cell: cell | {"runs": [_edited(r) for r in cell["runs"]]},
+    "no checksum": lambda cell: {k: v for k, v in cell.items() if k != "sha256"},
+    "not JSON": lambda cell: "{",
+}
+
+
+def _edited(run: dict) -> dict:
+    return run | {"robots": [run["robots"][0] | {"avg_E_t": 0.001}, *run["robots"][1:]]}
+
+
+@pytest.mark.parametrize("edit", CELL_EDITS)
+def test_an_edited_sweep_cell_is_run_again_with_one_warning(published, swept, tmp_path, edit):
+    import json
+
+    experiment, _ = published
+    out = tmp_path / "out"
+    shutil.copytree(swept, out)
+    (folder,) = (out / "mini").glob("sweep-*")
+    before = tree(folder)
+    cell = sorted((folder / "cells").glob("*.json"))[0]
+    edited = CELL_EDITS[edit](json.loads(cell.read_text()))
+    cell.write_text(edited if isinstance(edited, str) else json.dumps(edited))
+    done = fpfm("sweep", experiment, *SWEEP, "--out", out)
+    assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr
+    warnings = [line for line in done.stderr.splitlines() if line.startswith("warning")]
+    assert len(warnings) == 1 and str(cell) in warnings[0], done.stderr
+    assert "running it again" in warnings[0] and "2 runs in" in done.stdout
+    assert tree(folder) == before  # the cell as it was, the same tables
+
+
 # --- 4. bounded input ----------------------------------------------------------------------
 
 
