@@ -159,8 +159,10 @@ def animate(
         if check_output(out).suffix.lower() == ".mp4":
             require("imageio_ffmpeg", "video")
 
-        for r in runs if shown else []:
-            r.check_simulated()
+        for r in runs:
+            r.check_trace()
+            if shown:
+                r.check_simulated()
         dt = stored.dt  # a plain replay reads the summary and the trace: no controller code
         step_count = _trace_steps(stored.trace_path, stored.n_robots)
         k = every or auto_every(step_count * dt, dt, fps, speed)
@@ -183,8 +185,6 @@ def animate(
 
 def _trace_steps(path: Path, n_robots: int) -> int:
     """The number of steps in a trace CSV (its rows, read without keeping them)."""
-    if not path.is_file():
-        raise FpfmError(f"{path}: no such trace file (listed in summary.json)")
     with path.open() as fh:
         return max(0, sum(1 for _ in fh) - 1) // n_robots
 

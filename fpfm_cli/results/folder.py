@@ -478,11 +478,26 @@ def load_trace(
         check = run.get("trace_check")
         steps = round(float(geometry["duration"]) / float(geometry["dt"]))
         why = trace_problems(trace, int(geometry["n_robots"]), steps, float(geometry["dt"]), check)
-        if not why and check is not None and file_sha256(path) != check["sha256"]:
-            why = [
-                f"the file recorded in summary.json (sha256 {check['sha256'][:12]}…); it was "
-                "changed after it was written"
-            ]
         if why:
             raise FpfmError(problem(str(path), "", "the trace summary.json describes: " + why[0]))
+        check_trace_file(path, run)
     return trace
+
+
+def check_trace_file(path: Path, run: dict[str, Any]) -> None:
+    """:class:`FpfmError` unless ``path`` is the trace file ``run`` (its summary.json entry)
+    records: the SHA-256 of its ``trace_check``. An entry without one is refused: its trace
+    could be any file of the right shape."""
+    if not path.is_file():
+        raise FpfmError(f"{path}: no such trace file (listed in summary.json)")
+    check = run.get("trace_check")
+    if check is None:
+        raise FpfmError(
+            f"{path}: summary.json records no checksum of it (trace_check: written by an fpfm "
+            "before trace checks, or edited), so it cannot be checked; make the run again"
+        )
+    if file_sha256(path) != check["sha256"]:
+        raise FpfmError(
+            f"{path}: expected the trace summary.json describes: the file recorded in "
+            f"summary.json (sha256 {check['sha256'][:12]}…); it was changed after it was written"
+        )

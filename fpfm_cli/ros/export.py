@@ -248,8 +248,7 @@ def export_run(
     if version not in BAG_VERSIONS:
         raise FpfmError(f"--bag-version: expected 8 or 9, found {version}")
     stored.check_simulated()
-    if not stored.trace_path.is_file():
-        raise FpfmError(f"{stored.trace_path}: no such trace file (listed in summary.json)")
+    stored.check_trace()
     exp, entry = stored.experiment, stored.entry
     scene = build_scene(exp)
     starts = start_poses(scene, run_streams(exp.seed, int(entry["run"]))[0])

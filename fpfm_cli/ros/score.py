@@ -392,6 +392,7 @@ def score_bag(
         "run": run,
         "seed": exp.seed,
         "trace": name,
+        "trace_check": writer.record,
         "robots": stats,
         "bag": str(bag),
         "topics": [r.odom for r in topics.robots],

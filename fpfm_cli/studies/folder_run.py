@@ -11,7 +11,7 @@ from fpfm_cli.analysis.tables import analysed_controller
 from fpfm_cli.config import Experiment
 from fpfm_cli.experiment.controllers import CHOICES, CONTROLLERS, SPEC
 from fpfm_cli.experiment.loading import parse_experiment
-from fpfm_cli.results.folder import load_summary
+from fpfm_cli.results.folder import check_trace_file, load_summary
 from fpfm_cli.results.trace import COLUMNS, columns
 from fpfm_cli.runtime.errors import FpfmError
 
@@ -51,6 +51,11 @@ class StoredRun:
     def label(self) -> str:
         """``<experiment> <controller> run <k>``."""
         return f"{self.summary['experiment']} {self.entry['controller']} run {self.entry['run']}"
+
+    def check_trace(self) -> None:
+        """An :class:`FpfmError` unless the trace file is the one summary.json records
+        (:func:`.folder.check_trace_file`)."""
+        check_trace_file(self.trace_path, self.entry)
 
     def check_simulated(self) -> None:
         """An :class:`FpfmError` unless the run came from fpfm's simulator (a scored recording

@@ -13,7 +13,7 @@ import pytest
 from fpfm_cli.config.metrics import MetricSettings
 from fpfm_cli.report.paper_report import build_report
 from fpfm_cli.results.statistics import robot_statistics
-from tests.report.test_report import GEOMETRY, synthetic_run
+from tests.report.test_report import GEOMETRY, synthetic_run, trace_check
 
 
 def experiment(folder: Path, runs: int) -> Path:
@@ -29,6 +29,7 @@ def experiment(folder: Path, runs: int) -> Path:
                 "run": k,
                 "seed": 3,
                 "trace": f"runs/fis-seed{k}.csv",
+                "trace_check": trace_check(folder / f"runs/fis-seed{k}.csv", trace),
                 "robots": robot_statistics(trace, GEOMETRY, MetricSettings()),
             }
         )

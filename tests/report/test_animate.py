@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import itertools
+import json
 import math
 
 import numpy as np
@@ -11,6 +12,7 @@ import pytest
 from conftest import MINIMAL
 
 from fpfm_cli.report import animate
+from fpfm_cli.results.trace import file_sha256
 from fpfm_cli.studies.replay import Step
 
 Image = pytest.importorskip("PIL.Image")
@@ -142,6 +144,13 @@ def test_forces_need_a_trace_the_simulation_reproduces(results, cli, tmp_path):
     fields[2] = str(float(fields[2]) + 0.01)  # x of one robot at one step
     lines[20] = ",".join(fields)
     trace.write_text("\n".join(lines) + "\n")
+    result = cli("animate", folder, "--show", "forces", "--out", tmp_path / "x.gif")
+    assert result.exit_code == 2 and "changed after it was written" in result.output
+    # as another fpfm would have written it: its checksum recorded, the simulation differs
+    summary = json.loads((folder / "summary.json").read_text())
+    (entry,) = (e for e in summary["runs"] if e["trace"] == "runs/fis-seed1.csv")
+    entry["trace_check"]["sha256"] = file_sha256(trace)
+    (folder / "summary.json").write_text(json.dumps(summary))
     result = cli("animate", folder, "--show", "forces", "--out", tmp_path / "x.gif")
     assert result.exit_code == 2
     assert "another trace at t = 0.6 s" in result.output

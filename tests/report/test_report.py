@@ -14,6 +14,7 @@ from fpfm_cli.analysis import tables
 from fpfm_cli.config.metrics import MetricSettings
 from fpfm_cli.report.paper_report import build_report, write_index
 from fpfm_cli.results.statistics import robot_statistics
+from fpfm_cli.results.trace import file_sha256
 from fpfm_cli.runtime.errors import FpfmError
 from tests.results.test_metrics import DT, geometry, make_trace
 
@@ -63,6 +64,17 @@ def synthetic_run(seed: int, collide: bool = False) -> pd.DataFrame:
     )
 
 
+def trace_check(path: Path, trace: pd.DataFrame) -> dict:
+    """The ``trace_check`` fpfm records with a trace file: rows, time range, SHA-256."""
+    t = trace["t"]
+    return {
+        "rows": len(trace),
+        "t_first": t.iloc[0],
+        "t_last": t.iloc[-1],
+        "sha256": file_sha256(path),
+    }
+
+
 def make_experiment(
     folder: Path, name: str = "narrow_passage", controllers: tuple[str, ...] = ("fis", "fixed")
 ) -> Path:
@@ -82,6 +94,7 @@ def make_experiment(
                     "run": run,
                     "seed": seed,
                     "trace": relative,
+                    "trace_check": trace_check(folder / relative, trace),
                     "robots": robot_statistics(trace, GEOMETRY, MetricSettings()),
                 }
             )

@@ -292,6 +292,51 @@ def test_kill_9_while_score_replaces_a_trace_keeps_the_old_one(published, bag, t
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mini-bag"]
 
 
+def _nudged(trace: Path) -> None:
+    """One pose of ``trace`` moved by 1 cm: the same shape, another trace."""
+    import pandas as pd
+
+    frame = pd.read_csv(trace)
+    frame.loc[0, "x"] += 0.01
+    frame.to_csv(trace, index=False)
+
+
+def test_a_scored_run_carries_its_trace_check(published, bag, tmp_path) -> None:
+    import json
+
+    from fpfm_cli.results.trace import file_sha256
+
+    experiment, _ = published
+    assert _score(experiment, bag, tmp_path, 1).wait() == 0
+    folder = tmp_path / "mini-bag"
+    (entry,) = json.loads((folder / "summary.json").read_text())["runs"]
+    assert entry["trace_check"]["sha256"] == file_sha256(folder / entry["trace"])
+    _nudged(folder / entry["trace"])
+    refused(fpfm("report", folder), entry["trace"], "changed after it was written")
+
+
+@pytest.mark.parametrize("command", ["report", "animate", "export"])
+def test_a_trace_whose_checksum_is_deleted_is_refused(fresh, tmp_path, command: str) -> None:
+    import json
+
+    _, out = fresh
+    folder = out / "mini"
+    summary = json.loads((folder / "summary.json").read_text())
+    for entry in summary["runs"]:
+        del entry["trace_check"]
+    (folder / "summary.json").write_text(json.dumps(summary))
+    _nudged(folder / summary["runs"][0]["trace"])
+    before = tree(out)
+    elsewhere = {
+        "report": [],
+        "animate": ["--out", tmp_path / "a.gif"],
+        "export": ["--out", tmp_path],
+    }
+    done = fpfm(command, folder, *elsewhere[command])
+    refused(done, summary["runs"][0]["trace"], "records no checksum")
+    assert tree(out) == before
+
+
 def test_report_publishes_whole_and_keeps_the_folder(fresh) -> None:
     _, out = fresh
     folder = out / "mini"

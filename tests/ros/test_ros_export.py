@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import json
 import math
 from collections import Counter
 from pathlib import Path
@@ -14,6 +15,7 @@ from conftest import MINIMAL
 
 from fpfm_cli.experiment.loading import parse_experiment
 from fpfm_cli.experiment.scene import build_scene
+from fpfm_cli.results.trace import file_sha256
 from fpfm_cli.runs import runner
 from fpfm_cli.sim.lidar import LidarModel
 
@@ -193,6 +195,13 @@ def test_a_trace_that_the_simulation_does_not_reproduce_is_refused(cli, write_ya
     lines = trace.read_text().splitlines()
     lines[5] = lines[5].replace(",", ",1", 1)  # one edited value
     trace.write_text("\n".join(lines) + "\n")
+    result = cli("export", tmp_path / "bagged", "--out", tmp_path / "bags")
+    assert result.exit_code == 2 and "changed after it was written" in result.output
+    # as another fpfm would have written it: its checksum recorded, the simulation differs
+    summary = json.loads((tmp_path / "bagged/summary.json").read_text())
+    (entry,) = (e for e in summary["runs"] if e["trace"] == "runs/fis-seed1.csv")
+    entry["trace_check"]["sha256"] = file_sha256(trace)
+    (tmp_path / "bagged/summary.json").write_text(json.dumps(summary))
     result = cli("export", tmp_path / "bagged", "--out", tmp_path / "bags")
     assert result.exit_code == 2
     assert "another trace" in result.output and "Traceback" not in result.output
