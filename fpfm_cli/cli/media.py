@@ -120,17 +120,14 @@ def animate(
     trails, contacts; streamed frame by frame."""
     import math
 
+    from fpfm_cli.experiment.limits import check_animation, check_video_options
     from fpfm_cli.studies.folder_run import find_run
 
     with user_errors():
         shown = _parse_show(show)
-        for name, value, low in (("--fps", fps, 0), ("--speed", speed, 0)):
-            if value is not None and not (math.isfinite(value) and value > low):
-                raise FpfmError(f"{name}: expected a number > {low}, found {value}")
+        check_video_options(fps, speed, width)
         if every is not None and every < 1:
             raise FpfmError(f"--every: expected a whole number >= 1, found {every}")
-        if width < 160:
-            raise FpfmError(f"--width: expected at least 160 px, found {width}")
         from fpfm_cli.experiment.controllers import file_stem
         from fpfm_cli.results.folder import group_name, summary_settings
 
@@ -151,6 +148,7 @@ def animate(
             Panel,
             auto_every,
             check_output,
+            frame_layout,
             write_animation,
         )
         from fpfm_cli.studies.replay import simulated_steps, trace_steps
@@ -165,7 +163,7 @@ def animate(
                 r.check_simulated()
         dt = stored.dt  # a plain replay reads the summary and the trace: no controller code
         step_count = _trace_steps(stored.trace_path, stored.n_robots)
-        k = every or auto_every(step_count * dt, dt, fps, speed)
+        k = min(every or auto_every(step_count * dt, dt, fps, speed), max(1, step_count))
         opts = Options(
             fps=fps, every=k, width=width, beams="beams" in shown, forces="forces" in shown
         )
@@ -174,6 +172,8 @@ def animate(
             for r in runs
         ]
         frames = math.ceil(step_count / k)
+        size = frame_layout(stored.summary["geometry"], len(runs), width)
+        check_animation(str(out), frames, size[:2], out.suffix.lower())
         label = f"{' vs '.join(r.label for r in runs)}: {frames} frames"
         with _lock_if(inside, root), _progress(label, frames) as advance:
             write_animation(panels, stored.summary["geometry"], out, opts, lambda: advance(1))

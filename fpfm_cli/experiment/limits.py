@@ -30,6 +30,15 @@ SECONDS_PER_ROBOT_STEP = 45e-6  # at 360 beams; grows with the beams
 # 100-robot run of 1,201 steps took 86 s and 591 MB (issue 27), ~1.5e-5 s per pair-step
 SECONDS_PER_PAIR_STEP = 1.5e-5
 REPORT_SECONDS_BUDGET = 300.0  # one results folder's report
+# fpfm animate: a GIF frame lasts whole hundredths of a second (and at most 655 s); drawing a
+# frame took ~7 ms at 720 × 232 px and ~70 ms at 4000 × 1062 px (3 robots), peak memory grew
+# ~19 bytes per pixel for a GIF and ~160 for an MP4 (x264 keeps frames to look ahead)
+FPS_RANGE = (0.1, 100.0)
+MAX_SPEED = 1e6  # × real time
+WIDTH_RANGE = (160, 7680)  # [px]
+SECONDS_PER_FRAME, SECONDS_PER_FRAME_PIXEL = 5e-3, 16e-9
+FRAME_PIXEL_BYTES = {".gif": 24, ".mp4": 160}
+ANIMATION_SECONDS_BUDGET = 600.0
 MAX_AXIS_VALUES = 1000  # values of one --vary axis (each cell is validated, ~5 ms)
 MAX_CELLS = 10_000  # cells of a sweep grid: ~1 min of validation alone
 
@@ -132,6 +141,37 @@ def check_report(source: str, n_robots: int, steps: float) -> None:
             f"~{seconds:,.0f} s and {gib(need)} (every robot pair's distance drawn)",
             f"{REPORT_SECONDS_BUDGET:.0f} s and {gib(MEMORY_BUDGET)} ({most} robots at "
             f"{steps + 1:.0f} steps)",
+        )
+
+
+def check_video_options(fps: float, speed: float | None, width: int) -> None:
+    """``--fps``, ``--speed`` and ``--width`` of ``fpfm animate`` within their ranges."""
+    low, high = FPS_RANGE
+    if not low <= fps <= high:  # NaN too
+        raise FpfmError(
+            f"--fps: expected a number from {low:g} to {high:g} (a GIF frame lasts whole "
+            f"hundredths of a second), found {fps:g}"
+        )
+    if speed is not None and not 0 < speed <= MAX_SPEED:
+        raise FpfmError(f"--speed: expected a number > 0 and <= {MAX_SPEED:g}, found {speed:g}")
+    if not WIDTH_RANGE[0] <= width <= WIDTH_RANGE[1]:
+        raise FpfmError(
+            f"--width: expected {WIDTH_RANGE[0]} to {WIDTH_RANGE[1]} px, found {width:,}"
+        )
+
+
+def check_animation(what: str, frames: int, size: tuple[int, int], suffix: str) -> None:
+    """A video of ``frames`` frames of ``size`` (width, height) px fits
+    :data:`ANIMATION_SECONDS_BUDGET` and a frame (in a ``suffix`` file) the memory budget."""
+    pixels = size[0] * size[1]
+    seconds = frames * (SECONDS_PER_FRAME + pixels * SECONDS_PER_FRAME_PIXEL)
+    need = pixels * FRAME_PIXEL_BYTES[suffix]
+    if seconds > ANIMATION_SECONDS_BUDGET or need > MEMORY_BUDGET:
+        raise _refuse(
+            f"{what}: {frames:,} frames of {size[0]:,} × {size[1]:,} px",
+            f"~{seconds:,.0f} s and {gib(need)} to draw",
+            f"{ANIMATION_SECONDS_BUDGET:.0f} s and {gib(MEMORY_BUDGET)}: draw fewer frames "
+            "(a larger --every or --speed) or smaller ones (--width)",
         )
 
 

@@ -68,9 +68,9 @@ class Options:
 
 def auto_every(duration: float, dt: float, fps: float, speed: float | None) -> int:
     """Steps per frame for a playback ``speed`` (× real time; default: 4, or faster so that the
-    video lasts at most 30 s)."""
+    video lasts at most 30 s), at most the ``duration``'s steps (one frame)."""
     speed = speed or max(4.0, duration / 30.0)
-    return max(1, round(speed / (fps * dt)))
+    return max(1, round(min(speed / (fps * dt), duration / dt)))
 
 
 def _extent(
@@ -289,7 +289,7 @@ class _Mp4Writer:
         self.gen.close()
 
 
-def _layout(geometry: dict[str, Any], panels: int, width: int) -> tuple[int, int, int]:
+def frame_layout(geometry: dict[str, Any], panels: int, width: int) -> tuple[int, int, int]:
     """Frame (width, height) in even pixels and the panel grid's columns."""
     x0, x1, y0, y1 = _extent(geometry)
     aspect = (y1 - y0) / (x1 - x0)
@@ -415,7 +415,7 @@ def write_animation(
 ) -> Path:
     """Draw the panels into ``path`` (.gif or .mp4), atomically; return ``path``."""
     path = check_output(path)
-    size = _layout(geometry, len(panels), opts.width)
+    size = frame_layout(geometry, len(panels), opts.width)
     done = on_frame or (lambda: None)
     with replacing(path) as tmp:
         if path.suffix.lower() == ".mp4":

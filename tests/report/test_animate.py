@@ -54,7 +54,7 @@ def test_gif_decodes_to_the_drawn_frames_in_the_web_palette(results, cli, tmp_pa
     stored = find_run(str(results), "fis", 2)
     geometry = stored.summary["geometry"]
     opts = animate.Options(every=3)
-    width, height, columns = animate._layout(geometry, 1, opts.width)
+    width, height, columns = animate.frame_layout(geometry, 1, opts.width)
     panel = animate.Panel(stored.label, trace_steps(stored.trace_path, 3))
     drawn = animate.frames([panel], geometry, opts, (width, height), columns)
     for frame, gif in zip(drawn, decoded, strict=True):
@@ -91,7 +91,7 @@ def test_frames_are_drawn_as_the_steps_arrive(results):
 
     geometry = find_run(str(results)).summary["geometry"]
     opts = animate.Options(every=10, width=320)
-    size = animate._layout(geometry, 1, opts.width)
+    size = animate.frame_layout(geometry, 1, opts.width)
     frames = animate.frames([animate.Panel("x", endless())], geometry, opts, size[:2], size[2])
     for _ in range(4):
         next(frames)
@@ -107,7 +107,7 @@ def test_contacts_are_marked_red(results):
 
     geometry = find_run(str(results)).summary["geometry"]
     opts = animate.Options(every=1, width=320)
-    size = animate._layout(geometry, 1, opts.width)
+    size = animate.frame_layout(geometry, 1, opts.width)
     pose = np.array([[0.5, 0.0, 0.0], [1.0, 0.3, 0.0], [1.0, -0.3, 0.0]])
 
     def draw(collided):
@@ -160,7 +160,7 @@ def test_forces_need_a_trace_the_simulation_reproduces(results, cli, tmp_path):
 @pytest.mark.parametrize(("args", "expected"), [
     (["--out", "x.png"], "--out: expected a .gif or .mp4 file"),
     (["--show", "lasers"], "--show: expected a comma-separated subset of beams, forces"),
-    (["--fps", "0"], "--fps: expected a number > 0"),
+    (["--fps", "0"], "--fps: expected a number from 0.1 to 100"),
     (["--vs", "nope"], "--vs: expected one of fis, fixed, found 'nope'"),
 ])  # fmt: skip
 def test_bad_options_are_one_line(results, cli, tmp_path, args, expected):

@@ -439,6 +439,33 @@ def test_values_are_counted_while_composing(write_yaml) -> None:
     assert loader.composed == n - 1
 
 
+@pytest.mark.parametrize(
+    ("option", "words"),
+    [
+        (["--fps", "1e-9"], "--fps: expected a number from 0.1 to 100"),
+        (["--width", "100000"], "--width: expected 160 to 7680 px"),
+        (["--speed", "1e300"], "--speed: expected a number > 0 and <= 1e+06"),
+        (["--width", "7680", "--out", "x.mp4"], "draw fewer frames"),  # 2.3 GiB a frame
+    ],
+)
+def test_animate_options_and_work_are_bounded(published, tmp_path, option, words) -> None:
+    pytest.importorskip("PIL")
+    _, out = published
+    args = ["--out", "x.gif", *option] if "--out" not in option else option
+    done = fpfm("animate", out / "mini", *args, cwd=tmp_path)
+    refused(done, words)
+    assert not list(tmp_path.iterdir())
+
+
+def test_an_animation_of_too_many_frames_is_refused() -> None:
+    from fpfm_cli.experiment.limits import check_animation
+    from fpfm_cli.runtime.errors import FpfmError
+
+    check_animation("x.gif", 1000, (720, 232), ".gif")
+    with pytest.raises(FpfmError, match=r"100,000 frames of 1,920 × 620 px: would need ~2,405 s"):
+        check_animation("x.gif", 100_000, (1920, 620), ".gif")
+
+
 def test_seeds_and_names_are_bounded_at_validation(tmp_path) -> None:
     from fpfm_cli.config.experiment import MAX_NAME, MAX_SEED
 
