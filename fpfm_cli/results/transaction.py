@@ -32,7 +32,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from fpfm_cli.runtime.errors import FpfmError, held_signals
+from fpfm_cli.runtime.errors import FpfmError, held_signals, standing
 
 # sub-folders a publication replaces (its staging folder builds them whole: fpfm_cli.results.store);
 # the others (sweeps) are carried over
@@ -261,14 +261,17 @@ class Staged:
         mark(self.path)
         return self.path
 
-    def publish(self) -> None:
-        """Replace ``target`` by the staging folder, carrying over the kept sub-folders."""
+    def publish(self, left: str = "the command stopped there") -> None:
+        """Replace ``target`` by the staging folder, carrying over the kept sub-folders; a
+        signal meanwhile, or later, is :class:`.Interrupted` saying it is published and
+        what is ``left`` undone."""
         with held_signals():
             if own(self.target, "the output") is not None:
                 mark(self.target)  # about to become debris: recovery may then move it
                 _carry(self.target, self.path)
             replace_folder(self.path, self.target)
             _unmark(self.target)
+            standing(after=f"publishing {self.target} (whole)", kept=left)
 
 
 def replace_folder(source: Path, target: Path) -> None:

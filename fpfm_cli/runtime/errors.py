@@ -32,7 +32,8 @@ class RunFailed(FpfmError):
 
 class Interrupted(Exception):
     """SIGINT or SIGTERM arrived; ``done`` of ``total`` work items had finished, ``kept`` says
-    what was written."""
+    what was written; ``after``, if given, what had finished (in place of the counts). Fields
+    a command declared with :func:`standing` replace the defaults."""
 
     def __init__(
         self,
@@ -41,8 +42,12 @@ class Interrupted(Exception):
         total: int = 0,
         unit: str = "runs",
         kept: str = "nothing written",
+        after: str | None = None,
     ) -> None:
         self.signum, self.done, self.total, self.unit, self.kept = signum, done, total, unit, kept
+        self.after = after
+        for name, value in _standing.items():
+            setattr(self, name, value)
         super().__init__(signum)
 
     def __str__(self) -> str:  # the counts are filled in as the exception travels up
@@ -53,6 +58,8 @@ class Interrupted(Exception):
         return 128 + self.signum
 
     def line(self) -> str:
+        if self.after is not None:
+            return f"interrupted after {self.after}; {self.kept}"
         if not self.total:
             return f"interrupted before any of the {self.unit} started; {self.kept}"
         return f"interrupted: {self.done} of {self.total} {self.unit} finished; {self.kept}"
@@ -71,6 +78,16 @@ def problem(source: str, where: str, expected: str, found: object | None = None)
 WATCHED = frozenset({signal.SIGINT, signal.SIGTERM})
 _received: list[int] = []
 _holding = [0]  # depth of held_signals blocks
+_standing: dict[str, object] = {}  # what an interruption now leaves (:func:`standing`)
+
+
+def standing(**fields: object) -> None:
+    """Declare what an :class:`Interrupted` raised from now on reports (its ``done``,
+    ``total``, ``unit``, ``kept``, ``after``): a command's state past the work its own
+    handlers count, e.g. a sweep whose cells have all run. Until the next call, or the end of
+    :func:`interruptible`."""
+    _standing.clear()
+    _standing.update(fields)
 
 
 def _raise_interrupted(signum: int, _frame: object) -> None:
@@ -90,6 +107,7 @@ def check_interrupted() -> None:
 def interruptible() -> Iterator[None]:
     """SIGINT and SIGTERM raise :class:`Interrupted` in the main thread while inside."""
     _received.clear()
+    _standing.clear()
     try:
         previous = {s: signal.signal(s, _raise_interrupted) for s in WATCHED}
     except ValueError:  # not the main thread: leave the handlers alone
@@ -101,6 +119,7 @@ def interruptible() -> Iterator[None]:
         for s, handler in previous.items():
             signal.signal(s, handler)
         _received.clear()
+        _standing.clear()
 
 
 @contextmanager
@@ -127,15 +146,18 @@ def user_errors() -> Iterator[None]:
 @contextmanager
 def held_signals() -> Iterator[None]:
     """Defer SIGINT and SIGTERM until the block is done (a publication is never cut; a
-    process forked inside starts with them blocked). One that arrived is recorded for
-    :func:`check_interrupted`."""
+    process forked inside starts with them blocked): one that arrived meanwhile raises
+    :class:`Interrupted` when the outermost such block ends normally."""
     _holding[0] += 1  # a signal that arrived just before runs its handler inside: no raise
+    arrived = len(_received)
     previous = signal.pthread_sigmask(signal.SIG_BLOCK, WATCHED)
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)  # its handler may run here
         _holding[0] -= 1
+    if not _holding[0] and len(_received) > arrived:
+        raise Interrupted(_received[-1])
 
 
 def markup(value: object) -> str:

@@ -53,12 +53,14 @@ def read_text(path: Path, limit: int) -> bytes:
 
 @contextmanager
 def naming(path: Path) -> Iterator[None]:
-    """Re-raise an ``OSError`` that names no file as one naming ``path``."""
+    """Re-raise an ``OSError`` that names no file as one naming ``path`` (and saying its
+    errno's words, where a library's message wraps them)."""
     try:
         yield
     except OSError as exc:
         if exc.filename is None:
-            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
+            why = os.strerror(exc.errno) if exc.errno else exc.strerror or str(exc)
+            raise OSError(exc.errno, why, str(path)) from exc
         raise
 
 

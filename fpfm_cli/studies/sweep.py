@@ -72,7 +72,7 @@ from fpfm_cli.results.statistics import swept
 from fpfm_cli.runs import engines
 from fpfm_cli.runs.engines import Engine, Progress
 from fpfm_cli.runs.runner import RunJob
-from fpfm_cli.runtime.errors import FpfmError, Interrupted, yaml_path
+from fpfm_cli.runtime.errors import FpfmError, Interrupted, standing, yaml_path
 from fpfm_cli.runtime.files import atomic_write_json, atomic_write_text, finite_json
 from fpfm_cli.runtime.text import number
 
@@ -636,20 +636,44 @@ def run_cells(
 ) -> tuple[int, float]:
     """The runs of the cells ``store`` does not keep, on ``engine`` (default the process
     pool), each finished cell × controller kept as it completes; (runs, wall time [s]). An
-    interruption says how many cells × controllers are kept for the next ``what`` to resume."""
+    interruption says how many cells × controllers are kept for the next ``what`` to resume
+    (after the runs: that all are, and the same ``what`` publishes them)."""
     job_list = store.pending_jobs()
     start = time.perf_counter()
+    unit, n = "cells × controllers", len(store.groups)
     try:
         engines.run(engine or engines.Pool(), job_list, progress, on_done=store.on_done)
     except Interrupted as exc:
-        exc.done, exc.total = store.kept, len(store.groups)
-        exc.unit = "cells × controllers"
+        exc.done, exc.total, exc.unit = store.kept, n, unit
         exc.kept = f"those kept in {store.folder}; run the same {what} to resume"
         raise
+    kept = f"all kept in {store.folder}; the same {what} publishes them, running none again"
+    standing(done=n, total=n, unit=unit, kept=kept)
     return len(job_list), time.perf_counter() - start
 
 
 # --- the use-case ---------------------------------------------------------------------------
+
+UNSTORED = "the results store not updated: the same sweep updates it, running no cell"
+
+
+def _add_to_store(experiment_dir: Path, folder: Path, store: CellStore, source: str) -> Path:
+    """Add the published sweep ``folder``'s runs to the results store (its Parquet file); one
+    line, if that fails, saying that the sweep is published and the store not updated."""
+    from fpfm_cli.results import store as results_store
+
+    try:
+        return results_store.append_runs(
+            experiment_dir,
+            [(cell.experiment, entries) for cell, _, entries in store.runs()],
+            "sweep",
+            source,
+            sweep=folder.name,
+        )
+    except OSError as exc:  # a full disk
+        why = f"{exc.filename or experiment_dir / results.STORE}: {exc.strerror or exc}"
+        raise FpfmError(f"{folder}: published, but {why}; {UNSTORED}") from None
+
 
 DEFAULT_METRICS = ("success", "stuck_time")
 
@@ -845,7 +869,6 @@ def sweep(
     (world, seed) runs; the sweep's folder is under ``out/worlds/<family>``, and there is no
     results store or report.md to update."""
     from fpfm_cli.report import sweep_report
-    from fpfm_cli.results import store as results_store
     from fpfm_cli.results.folder import store_table
     from fpfm_cli.results.transaction import Staged, locked, recover
 
@@ -867,22 +890,17 @@ def sweep(
                 staged.path, plan.base, plan.source, plan.axes, plan.cells, groups,
                 plan.metrics, None if plan.suite is None else plan.suite.about(),
             )  # fmt: skip
-            staged.publish()
+            staged.publish(UNSTORED if plan.suite is None else "nothing else was left")
         finally:
             recover(folder)
         if plan.suite is not None:  # a suite's worlds have no experiment folder or store
             return Swept(plan, [folder / p.name for p in written], table, ran, wall)
-        parquet = results_store.append_runs(
-            experiment_dir,
-            [(cell.experiment, entries) for cell, _, entries in store.runs()],
-            "sweep",
-            plan.source,
-            sweep=folder.name,
-        )
+        parquet = _add_to_store(experiment_dir, folder, store, plan.source)
         written = [*(folder / p.name for p in written), parquet.parent]
         warning = None
         report_md = experiment_dir / "report.md"
         if report_md.exists():  # rebuilt from the store, as fpfm report would
+            standing(after=f"publishing {folder} and the store", kept=f"{report_md} not rebuilt")
             from fpfm_cli.report.paper_report import build_report
 
             try:

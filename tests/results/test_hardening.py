@@ -405,6 +405,97 @@ def test_an_edited_sweep_cell_is_run_again_with_one_warning(published, swept, tm
     assert tree(folder) == before  # the cell as it was, the same tables
 
 
+def test_sigterm_after_a_sweeps_runs_says_every_cell_is_kept(published, tmp_path) -> None:
+    import signal
+    import time
+
+    experiment, _ = published
+    out = tmp_path / "out"
+    command = [*FPFM, "sweep", experiment, *SWEEP, "--out", out]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while len(list(out.glob("mini/sweep-*/cells/*.json"))) < 2 and time.monotonic() < deadline:
+        time.sleep(0.01)  # both cells × controllers kept: the runs are over
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate()
+    assert process.returncode == 143, stderr
+    (line,) = [x for x in stderr.splitlines() if x.startswith("interrupted")]
+    assert line.startswith("interrupted: 2 of 2 cells × controllers finished; "), line
+    again = fpfm("sweep", experiment, *SWEEP, "--out", out)
+    assert again.returncode == 0 and "nothing left to run" in again.stdout, again.stderr
+
+
+def test_a_signal_during_a_publication_is_reported_once_it_is_published(
+    tmp_path, monkeypatch
+) -> None:
+    """In process: the signal arrives inside the rename (held), and is raised after it."""
+    import signal
+
+    from fpfm_cli.results import transaction
+    from fpfm_cli.runtime.errors import Interrupted, interruptible
+
+    rename = transaction.replace_folder
+
+    def signalled(source: Path, target: Path) -> None:
+        os.kill(os.getpid(), signal.SIGTERM)
+        rename(source, target)
+
+    monkeypatch.setattr(transaction, "replace_folder", signalled)
+    staged = transaction.Staged(tmp_path / "mini")
+    (staged.make() / "summary.json").write_text("{}")
+    with pytest.raises(Interrupted) as caught, interruptible():
+        staged.publish()
+    assert caught.value.code == 143 and (tmp_path / "mini" / "summary.json").exists()
+    assert caught.value.line() == (
+        f"interrupted after publishing {tmp_path / 'mini'} (whole); the command stopped there"
+    )
+
+
+@pytest.mark.skipif(shutil.which("strace") is None, reason="needs strace to time the signal")
+def test_sigterm_at_the_publications_rename_is_reported_once_published(fresh) -> None:
+    """A real process: strace delivers SIGTERM as ``fpfm run`` swaps its folder in."""
+    experiment, out = fresh
+    inject = ["strace", "-f", "-qq", "-o", os.devnull, "-e", "trace=renameat2,rename"]
+    inject += ["-e", "inject=renameat2:signal=SIGTERM:when=1"]
+    done = subprocess.run(
+        [*inject, *FPFM, "run", experiment, "--jobs", "1", "--out", str(out)],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    if "PTRACE" in done.stderr or "ptrace" in done.stderr:
+        pytest.skip("ptrace is not permitted here")
+    assert done.returncode == 143, done.stderr
+    (line,) = [x for x in done.stderr.splitlines() if x.startswith("interrupted")]
+    assert line == f"interrupted after publishing {out / 'mini'} (whole); the command stopped there"
+    assert (out / "mini" / "summary.json").exists() and not list(out.glob(".mini.*"))
+
+
+def test_a_full_disk_at_the_store_says_the_sweep_is_published(
+    published, cli, tmp_path, monkeypatch
+) -> None:
+    import errno
+
+    from fpfm_cli.results import store
+
+    experiment, _ = published
+    out = tmp_path / "out"
+
+    def full(*_args, **_kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device", str(out / "mini/store"))
+
+    with monkeypatch.context() as patched:
+        patched.setattr(store, "_write_store", full)
+        done = cli("sweep", experiment, *SWEEP, "--out", out)
+    assert done.exit_code == 2
+    (line,) = [x for x in done.stderr.splitlines() if x.startswith("error")]
+    (folder,) = (out / "mini").glob("sweep-*")
+    assert line.startswith(f"error: {folder}: published, but {out / 'mini/store'}: No space")
+    assert "the results store not updated: the same sweep updates it, running no cell" in line
+    assert (folder / "sweep.md").exists() and not (out / "mini" / "store").exists()
+    again = cli("sweep", experiment, *SWEEP, "--out", out)
+    assert again.exit_code == 0 and "nothing left to run" in again.stdout
+    assert (out / "mini" / "store" / "results.parquet").exists()
+
+
 # --- 4. bounded input ----------------------------------------------------------------------
 
 
