@@ -296,6 +296,12 @@ def resolve(kind: Kind, where: str = "controller") -> ControllerEntry:
     if not SPEC.match(kind):
         raise FpfmError(f"{where}: expected {CHOICES}, found {kind!r}")
     found = _imported(kind, where)
+    for registered, entry in CONTROLLERS.items():  # fpfm's own, under another name
+        if found is entry.factory:
+            raise FpfmError(
+                f"{where}: {kind} is the factory of the built-in controller {registered!r}: "
+                f"name it {registered}"
+            )
     if isinstance(found, ControllerEntry):
         return found
     if not callable(found):

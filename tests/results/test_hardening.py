@@ -625,6 +625,15 @@ def test_a_wrong_controller_is_one_line_naming_it(tmp_path, attr: str, words: st
     assert not [p.name for p in (tmp_path / "out").iterdir()]  # no lock, staging, results
 
 
+def test_fpfms_own_factory_by_its_module_path_is_one_line_naming_it(tmp_path) -> None:
+    """It was run and then refused for diagnostics its bare factory does not declare."""
+    (tmp_path / "mini.yaml").write_text(yaml.safe_dump(MINIMAL | {"runs": 1}))
+    spec = "fpfm_cli.experiment.controllers:_fis"
+    done = fpfm("run", "mini.yaml", "--controller", spec, "--out", "out", cwd=tmp_path)
+    refused(done, f"--controller: {spec} is the factory of the built-in controller 'fis'")
+    assert not (tmp_path / "out").exists()
+
+
 def test_ctrl_c_during_a_sleeping_controller_is_an_interruption(tmp_path) -> None:
     import signal
     import time
