@@ -39,6 +39,7 @@ from fpfm_cli.results.folder import load_summary
 from fpfm_cli.results.statistics import robot_statistics
 from fpfm_cli.results.summary import summary_record, write_summary
 from fpfm_cli.results.trace import TraceWriter, read_trace
+from fpfm_cli.ros.bag_bounds import check_bag
 from fpfm_cli.ros.frames import frame_origin, to_world
 from fpfm_cli.ros.messages import WORLD, namespace, yaw
 from fpfm_cli.runs.runner import build_simulation
@@ -173,6 +174,7 @@ def read_bag(bag: Path, topics: TopicMap) -> tuple[dict[str, _Series], dict[str,
     finite, or a bag rosbags cannot read."""
     highlevel = require("rosbags.highlevel", "ros")
     _readable(Path(bag))
+    check_bag(Path(bag))  # before rosbags decompresses anything
     odoms = {r.odom for r in topics.robots}
     types = {r.odom: ODOMETRY for r in topics.robots}
     types |= {getattr(r, attr): ARRAY for r in topics.robots for attr in RECORDED}

@@ -4,8 +4,11 @@ line, exit 2, and no results folder (issue 27's attacks on score; docs/outputs.m
 from __future__ import annotations
 
 import os
+import struct
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -130,3 +133,61 @@ def test_a_fifo_as_bag_is_one_line_at_once(tmp_path) -> None:
     fifo = tmp_path / "bag.mcap"
     os.mkfifo(fifo)  # no writer: opening it would wait for one
     refused(score(tmp_path, fifo), tmp_path, "bag.mcap", "a bag file or folder of files")
+
+
+def _records(data: bytes) -> list[tuple[int, bytes]]:
+    """An MCAP file's records after its magic: (opcode, body), footer included."""
+    found, at = [], 8
+    while at < len(data) - 8:
+        (length,) = struct.unpack_from("<Q", data, at + 1)
+        found.append((data[at], data[at + 9 : at + 9 + length]))
+        at += 9 + length
+    return found
+
+
+def _record(opcode: int, body: bytes) -> bytes:
+    return bytes([opcode]) + struct.pack("<Q", len(body)) + body
+
+
+def zstd_bomb(good: Path, path: Path, zeros: int, declared: int) -> Path:
+    """``good``'s schemas and channels, then a zstd chunk of ``zeros`` zero bytes that
+    declares ``declared`` of them (a few KB on disk)."""
+    try:  # as rosbags imports it
+        from compression import zstd
+    except ImportError:
+        from backports import zstd
+
+    magic = good.read_bytes()[:8]
+    head = b"".join(_record(op, body) for op, body in _records(good.read_bytes()) if op in (3, 4))
+    data = zstd.compress(bytes(zeros))
+    chunk = struct.pack("<QQQI", 0, 2**62, declared, 0) + struct.pack("<I", 4) + b"zstd"
+    chunk += struct.pack("<Q", len(data)) + data
+    footer = _record(0x0F, bytes(4)) + _record(0x02, bytes(20))
+    path.write_bytes(magic + _record(1, _records(good.read_bytes())[0][1]) + head
+                     + _record(6, chunk) + footer + magic)  # fmt: skip
+    return path
+
+
+@pytest.mark.parametrize(
+    ("declared", "words"),
+    [
+        (10**8, ["declares 100,000,000 bytes from", "1000 times its compressed size"]),
+        (10**5, ["declares 100,000 bytes, decompresses to more"]),
+    ],
+)
+def test_a_zstd_bomb_is_one_line_at_once(tmp_path, declared, words) -> None:
+    """A few KB whose chunk decompresses to 1e8 zeros (it took 24 s and 7.3 GB)."""
+    (good,) = write_bag(tmp_path / "bag").glob("*.mcap")
+    bomb = zstd_bomb(good, tmp_path / "bomb.mcap", 10**8, declared)
+    start = time.monotonic()
+    refused(score(tmp_path, bomb), tmp_path, "bomb.mcap: chunk at byte", *words)
+    assert time.monotonic() - start < 20
+
+
+def test_a_record_longer_than_the_bag_is_one_line(tmp_path) -> None:
+    (good,) = write_bag(tmp_path / "bag").glob("*.mcap")
+    data = bytearray(good.read_bytes())
+    struct.pack_into("<Q", data, 8 + 1, 2**63)  # the header record's length
+    (tmp_path / "long.mcap").write_bytes(data)
+    words = ["long.mcap: record at byte 8 declares 9,223,372,036,854,775,808 bytes, more than"]
+    refused(score(tmp_path, tmp_path / "long.mcap"), tmp_path, *words)
