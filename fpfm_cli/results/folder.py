@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,6 +51,9 @@ KINDS: dict[str, str] = (
     | dict.fromkeys(ORIGIN, "text")
 )
 COLUMNS = tuple(KINDS)
+# the columns every row has a value in (a statistic may be null: undefined for a robot, or
+# absent from the rows of a store written before fpfm added it)
+NOT_NULL = ("experiment", *KEY, "label", "command", "source")
 FORMAT_KEY, FORMAT = "fpfm_store_format", 1  # results.parquet's metadata: its columns' version
 HASH = re.compile(r"^[0-9a-f]{12}$")  # settings_hash's 12 hex digits: a store's settings value
 UNHASHED: tuple[tuple[str, ...], ...] = (
@@ -183,6 +187,14 @@ def store_table(folder: Path) -> pa.Table | None:
     if wrong:
         expected = f"the columns of store format {FORMAT} (docs/results.md)"
         raise FpfmError(problem(str(path), "columns", expected, "; ".join(wrong)) + REBUILD)
+    nulls = [
+        f"{c} null in {table[c].null_count:,} of {len(table):,} rows"
+        for c in NOT_NULL
+        if c in table.column_names and table[c].null_count
+    ]
+    if nulls:
+        expected = "a value in every row (docs/results.md)"
+        raise FpfmError(f"{path}: {nulls[0]}: expected {expected}{REBUILD}")
     table = _with_every_statistic(table)
     for name in sorted(set(table["settings"].to_pylist()), key=str):
         if not isinstance(name, str) or not HASH.match(name):  # a value, never a path
@@ -275,6 +287,15 @@ class _Geometry(BaseModel):
     formation_pairs: list[tuple[_RobotId, _RobotId, _Distance]]  # i, j, d*_ij > 0 (Eq. (3))
     reference_polyline: list[tuple[float, float]] = Field(min_length=1)
     obstacles: _Obstacles
+
+    @model_validator(mode="after")
+    def _steps(self) -> _Geometry:
+        if not math.isfinite(self.duration / self.dt):  # a replay or report counts them
+            raise ValueError(
+                f"duration / dt: expected a finite number of steps, found {self.duration!r} / "
+                f"{self.dt!r}"
+            )
+        return self
 
 
 Number = float  # finite: strict JSON has no NaN/Infinity; an undefined statistic is null

@@ -27,6 +27,7 @@ import fcntl
 import os
 import shutil
 import stat
+import sys
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -98,6 +99,49 @@ def mark(folder: Path) -> None:
         os.close(fd)
 
 
+_TOLD: set[Path] = set()  # debris this process has warned of (a command recovers twice)
+
+
+def discard(folder: Path, warn: bool = True) -> None:
+    """Delete a folder fpfm made, its :data:`MARK` last (so a folder it cannot delete whole
+    stays known as fpfm's debris, for :func:`recover`); if something cannot be deleted (a
+    folder of it made read-only), one warning (``warn``) saying what is left and why."""
+    failed: list[OSError] = []
+
+    def note(_function: object, path: str, error: object) -> None:
+        exc = error[1] if isinstance(error, tuple) else error
+        failed.append(OSError(exc.errno, exc.strerror, path))  # type: ignore[union-attr]
+
+    handler = {"onexc": note} if sys.version_info >= (3, 12) else {"onerror": note}
+    try:
+        entries = [e for e in os.scandir(folder) if e.name != MARK]
+    except FileNotFoundError:
+        return
+    for entry in entries:
+        try:
+            if entry.is_dir(follow_symlinks=False):
+                shutil.rmtree(entry.path, **handler)  # type: ignore[call-overload]
+            else:
+                os.unlink(entry.path)
+        except OSError as exc:
+            failed.append(exc)
+    if not failed:
+        try:
+            (folder / MARK).unlink(missing_ok=True)
+            os.rmdir(folder)
+        except OSError as exc:
+            failed.append(exc)
+    if failed and warn and folder not in _TOLD:
+        _TOLD.add(folder)
+        exc = failed[0]
+        print(
+            f"warning: {folder}: left behind: {exc.filename or folder} could not be deleted "
+            f"({exc.strerror or exc}); make it writable and the next fpfm command here deletes "
+            "it",
+            file=sys.stderr,
+        )
+
+
 def _unmark(folder: Path) -> None:
     """Remove :data:`MARK` from a published folder (a crash may leave it: harmless)."""
     (folder / MARK).unlink(missing_ok=True)
@@ -137,13 +181,16 @@ class FolderLock:
         try:
             self.folder.parent.mkdir(parents=True, exist_ok=True)
             fd = _open_lock(self.path)
-        except PermissionError:
-            raise FpfmError(
-                f"{self.folder.parent}: folder is not writable (choose another {self.option})"
-            ) from None
         except (FileExistsError, NotADirectoryError):  # a file where a folder must be
             file = next(p for p in (self.folder, *self.folder.parents) if p.exists())
             raise FpfmError(f"{file}: expected a folder for {self.option}, found a file") from None
+        except OSError as exc:
+            if exc.errno not in (errno.EACCES, errno.EPERM, errno.EROFS):
+                raise
+            raise FpfmError(
+                f"{self.folder.parent}: folder is not writable ({exc.strerror}; choose another "
+                f"{self.option})"
+            ) from None
         while True:
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -218,7 +265,7 @@ def recover(folder: Path) -> None:
     for debris in _debris(folder, "old") + _debris(folder, "staging"):
         if folder.is_dir():
             _carry(debris, folder)
-        shutil.rmtree(debris, ignore_errors=True)
+        discard(debris)
 
 
 def _carry(source: Path, destination: Path) -> None:
@@ -254,6 +301,7 @@ class Staged:
     def __init__(self, target: Path) -> None:
         self.target = Path(target)
         self.path = self.target.parent / f".{self.target.name}.staging-{os.getpid()}"
+        self.published = False  # after it, ``path`` holds the previous version (if undeletable)
 
     def make(self) -> Path:
         """Create the staging folder (exclusively) with its :data:`MARK`; returns its path."""
@@ -270,6 +318,7 @@ class Staged:
                 mark(self.target)  # about to become debris: recovery may then move it
                 _carry(self.target, self.path)
             replace_folder(self.path, self.target)
+            self.published = True
             _unmark(self.target)
             standing(after=f"publishing {self.target} (whole)", kept=left)
 
@@ -288,7 +337,7 @@ def replace_folder(source: Path, target: Path) -> None:
             previous = target.parent / f".{target.name}.old-{os.getpid()}"
             os.rename(target, previous)
             os.rename(source, target)
-        shutil.rmtree(previous, ignore_errors=True)
+        discard(previous, warn=False)  # what is left: said by the recovery that follows
 
 
 def _link_files(source: Path, destination: Path) -> None:
@@ -337,7 +386,16 @@ def transaction(
                     raise
                 lines = [line.replace(str(staged.path), str(target)) for line in exc.lines]
                 raise type(exc)(lines) from None
+            except OSError as exc:  # writing the staging folder: a full disk
+                name = Path(str(exc.filename or ""))
+                if not name.is_relative_to(staged.path):
+                    raise
+                file = target / name.relative_to(staged.path)
+                raise FpfmError(
+                    f"{file}: {exc.strerror or exc}; nothing written, {target} left as it was"
+                ) from None
             staged.publish()
         finally:
-            if staged.path.exists():
-                shutil.rmtree(staged.path, ignore_errors=True)
+            if not staged.published:
+                discard(staged.path)
+        recover(target)  # the previous version, if it could not be deleted: one warning

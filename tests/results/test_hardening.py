@@ -169,6 +169,41 @@ def test_a_store_row_naming_a_path_is_a_bad_value(fresh) -> None:
     refused(fpfm("run", experiment, "--out", out), "results.parquet", "settings")
 
 
+@pytest.mark.parametrize(
+    ("column", "kind", "words"),
+    [
+        ("seed", "strings", "seed of type string (expected integer)"),
+        ("seed", "nulls", "seed null in 6 of 6 rows: expected a value in every row"),
+        ("controller", "one null", "controller null in 1 of 6 rows"),
+    ],
+)
+def test_a_store_column_of_strings_or_nulls_is_refused_before_any_run(
+    fresh, column: str, kind: str, words: str
+) -> None:
+    """run and sweep ran everything, then a TypeError; report read nulls as undefined."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    experiment, out = fresh
+    path = out / "mini" / "store" / "results.parquet"
+    table = pq.read_table(path)
+    at = table.schema.get_field_index(column)
+    values = table[column].to_pylist()
+    bad = {
+        "strings": pa.array(["x"] * len(table)),
+        "nulls": pa.nulls(len(table), table.schema.field(at).type),
+        "one null": pa.array([None, *values[1:]], table.schema.field(at).type),
+    }[kind]
+    pq.write_table(table.set_column(at, pa.field(column, bad.type), bad), path)
+    before = tree(out)
+    refused(fpfm("report", out / "mini"), f"{path}: ", words)
+    for command in (["run", experiment], ["sweep", experiment, *SWEEP]):
+        done = fpfm(*command, "--out", out)
+        refused(done, f"{path}: ", words)
+        assert "runs on" not in done.stderr  # before any run
+    assert tree(out) == before
+
+
 def test_init_follows_no_dangling_link(tmp_path) -> None:
     target = tmp_path / "planted" / "created.yaml"
     (tmp_path / "planted").mkdir()
@@ -273,6 +308,30 @@ def test_two_scores_into_one_folder_lose_no_run(published, bag, tmp_path) -> Non
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mini-bag"]
 
 
+def test_a_score_into_a_folder_a_run_is_writing_waits_for_its_lock(published, bag, tmp_path):
+    """It said "wrote …", exit 0, and the run's publication then discarded it."""
+    import time
+
+    experiment, _ = published
+    running = tmp_path / "mini-bag.yaml"  # its folder, out/mini-bag, is the score's
+    running.write_text(yaml.safe_dump(MINIMAL | {"name": "mini-bag", "runs": 12}))
+    out = tmp_path / "out"
+    run = subprocess.Popen(
+        [*FPFM, "run", running, "--jobs", "1", "--out", out], stderr=subprocess.PIPE, text=True
+    )
+    deadline = time.monotonic() + 60
+    while not (out / ".mini-bag.lock").exists() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    score = _score(experiment, bag, out, 1)
+    _, stderr = score.communicate(timeout=120)
+    assert run.wait(timeout=120) == 0, run.stderr.read()
+    refused(
+        subprocess.CompletedProcess([], score.returncode, "", stderr),
+        "mini-bag/summary.json: holds experiment 'mini-bag', not 'mini'",
+    )  # it waited for the run's lock, then read the run's folder
+    assert _runs(out / "mini-bag") == list(range(1, 13))
+
+
 def test_kill_9_while_score_replaces_a_trace_keeps_the_old_one(published, bag, tmp_path) -> None:
     import signal
     import time
@@ -299,6 +358,32 @@ def _nudged(trace: Path) -> None:
     frame = pd.read_csv(trace)
     frame.loc[0, "x"] += 0.01
     frame.to_csv(trace, index=False)
+
+
+def test_a_full_disk_during_score_keeps_the_folder_as_it_was(published, bag, tmp_path) -> None:
+    """summary.json and the tables described a run whose figures were not written."""
+    experiment, _ = published
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=8m", "tmpfs", disk])
+    if mounted.returncode != 0:
+        pytest.skip("cannot mount a tmpfs here (needs root)")
+    try:
+        assert _score(experiment, bag, disk, 1).wait() == 0
+        before = tree(disk)
+        left = shutil.disk_usage(disk).free - 40 * 1024  # the trace fits, the figures do not
+        subprocess.run(["fallocate", "-l", str(left), disk / "filler"], check=True)
+        score = _score(experiment, bag, disk, 2)
+        _, stderr = score.communicate(timeout=120)
+        (disk / "filler").unlink()
+        refused(
+            subprocess.CompletedProcess([], score.returncode, "", stderr),
+            f"{disk / 'mini-bag'}/", "No space left on device",
+            f"nothing written, {disk / 'mini-bag'} left as it was",
+        )  # fmt: skip
+        assert tree(disk) == before and _runs(disk / "mini-bag") == [1]
+    finally:
+        subprocess.run(["umount", disk], check=True)
 
 
 def test_a_scored_run_carries_its_trace_check(published, bag, tmp_path) -> None:
@@ -334,6 +419,49 @@ def test_a_trace_whose_checksum_is_deleted_is_refused(fresh, tmp_path, command: 
     }
     done = fpfm(command, folder, *elsewhere[command])
     refused(done, summary["runs"][0]["trace"], "records no checksum")
+    assert tree(out) == before
+
+
+def _read_only(folder: Path, on: bool) -> None:
+    """``folder``'s entries made undeletable: mode 0555, or as root (whom modes do not stop)
+    the immutable attribute."""
+    if os.geteuid() != 0:
+        folder.chmod(0o555 if on else 0o755)
+    elif subprocess.run(["chattr", "+i" if on else "-i", folder]).returncode:
+        pytest.skip("chattr is not supported here")
+
+
+def test_a_read_only_store_leaves_debris_it_names_once(fresh) -> None:
+    """It left .mini.staging-<pid> that every recovery failed to delete, silently."""
+    experiment, out = fresh
+    _read_only(out / "mini" / "store", True)
+    try:
+        done = fpfm("run", experiment, "--jobs", "1", "--out", out)
+        (debris,) = out.glob(".mini.staging-*")
+        again = fpfm("run", experiment, "--jobs", "1", "--out", out)
+    finally:
+        for store in out.glob(".mini.*/store"):
+            _read_only(store, False)
+    for ran in (done, again):
+        assert ran.returncode == 0, ran.stderr
+        (line,) = [x for x in ran.stderr.splitlines() if x.startswith("warning")]
+        assert line.startswith(f"warning: {debris}: left behind: {debris}/store/"), line
+        assert "make it writable and the next fpfm command here deletes it" in line
+    assert (debris / ".fpfm-folder").is_file()  # still known as fpfm's: recovered next time
+    done = fpfm("run", experiment, "--jobs", "1", "--out", out)
+    assert done.returncode == 0 and "warning" not in done.stderr, done.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["mini"]
+
+
+def test_report_on_a_read_only_folder_names_its_own_option(fresh) -> None:
+    _, out = fresh
+    before = tree(out)
+    _read_only(out, True)
+    try:
+        done = fpfm("report", out / "mini")
+    finally:
+        _read_only(out, False)
+    refused(done, f"{out}: folder is not writable", "choose another --reports")
     assert tree(out) == before
 
 
@@ -497,6 +625,30 @@ def test_a_full_disk_at_the_store_says_the_sweep_is_published(
 
 
 # --- 4. bounded input ----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "commands"),
+    [("dt", 1e-320, ("report", "animate", "export")), ("duration", 1e308, ("report",))],
+)
+def test_a_summary_of_infinitely_many_steps_is_one_line(fresh, field, value, commands) -> None:
+    """report's estimate said "inf steps … (1 robots at inf steps)"; animate an OverflowError."""
+    import json
+
+    _, out = fresh
+    path = out / "mini" / "summary.json"
+    summary = json.loads(path.read_text())
+    summary["geometry"][field] = value
+    path.write_text(json.dumps(summary))
+    before = tree(out)
+    found = f"{summary['geometry']['duration']!r} / {summary['geometry']['dt']!r}"
+    for command in commands:
+        extra = {"animate": ["--out", out / "a.gif"], "export": ["--out", out / "bags"]}
+        refused(
+            fpfm(command, out / "mini", *extra.get(command, [])),
+            f"{path}: geometry: duration / dt: expected a finite number of steps, found {found}",
+        )
+    assert tree(out) == before
 
 
 def test_validate_reads_no_fifo_nor_device(tmp_path) -> None:
