@@ -191,3 +191,35 @@ def test_a_record_longer_than_the_bag_is_one_line(tmp_path) -> None:
     (tmp_path / "long.mcap").write_bytes(data)
     words = ["long.mcap: record at byte 8 declares 9,223,372,036,854,775,808 bytes, more than"]
     refused(score(tmp_path, tmp_path / "long.mcap"), tmp_path, *words)
+
+
+def ros1_bomb(path: Path, zeros: int, declared: int) -> Path:
+    """A ROS 1 bag (format 2.0) of a bag header and one bz2 chunk of ``zeros`` zero bytes
+    that declares ``declared`` of them."""
+    import bz2
+
+    def record(fields: dict[bytes, bytes], data: bytes) -> bytes:
+        header = b"".join(
+            struct.pack("<I", len(name) + 1 + len(value)) + name + b"=" + value
+            for name, value in fields.items()
+        )
+        return struct.pack("<I", len(header)) + header + struct.pack("<I", len(data)) + data
+
+    head = {b"op": b"\x03", b"index_pos": bytes(8), b"conn_count": bytes(4)}
+    chunk = {b"op": b"\x05", b"compression": b"bz2", b"size": struct.pack("<I", declared)}
+    path.write_bytes(
+        b"#ROSBAG V2.0\n" + record(head, b" " * 4000) + record(chunk, bz2.compress(bytes(zeros)))
+    )
+    return path
+
+
+@pytest.mark.parametrize(
+    ("declared", "words"),
+    [
+        (10**7, ["declares 10,000,000 bytes from"]),
+        (10**5, ["declares 100,000 bytes, decompresses"]),
+    ],
+)
+def test_a_ros1_bz2_bomb_is_one_line_at_once(tmp_path, declared, words) -> None:
+    bomb = ros1_bomb(tmp_path / "bomb.bag", 10**7, declared)
+    refused(score(tmp_path, bomb), tmp_path, "bomb.bag: chunk at byte 4", *words)
