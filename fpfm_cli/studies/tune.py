@@ -177,7 +177,7 @@ def world_scenarios(
             ) from None
         family = load_family(name)
         made = []
-        for w in generate(family, skip + count)[skip:]:
+        for w in generate(family, count, first=skip + 1):
             where = world_source(family, w)
             made.append(Scenario(copy.deepcopy(w.experiment), where, w.parsed(where), duration))
         out[family.family.name] = made
@@ -537,8 +537,12 @@ def _header(plan: TunePlan, winners: dict[str, dict[str, float]]) -> list[str]:
     """tune.md's opening: the budget, the scenarios, the objectives, the winners."""
     chosen, trials, runs = plan.scenarios, plan.trials, plan.runs
     gains = ", ".join(f"{k} = {v:.4f}" for k, v in winners["fixed"].items())
-    k = plan.heldout_worlds
-    unseen = f"worlds 1–{k}" if plan.families is None else f"the {counted(k, 'world')} after"
+    k, suite = plan.heldout_worlds, plan.families is not None
+    unseen = (
+        f"the {counted(k, 'world')} of each family after those tuned on"
+        if suite
+        else f"worlds 1–{k} of each scenario's family"
+    )
     scenarios = f"Scenarios: {', '.join(s.name for s in chosen)}"
     if plan.families is not None:
         scenarios = "Scenarios: the generated worlds of " + ", ".join(
@@ -548,17 +552,12 @@ def _header(plan: TunePlan, winners: dict[str, dict[str, float]]) -> list[str]:
         "# fpfm tune: tuned FIS against tuned fixed gains",
         "",
         f"Sampler {plan.sampler}; budget {counted(trials, 'trial')} per controller × "
-        f"{counted(len(chosen), 'scenario')} × {counted(runs, 'seed')} (base seed {plan.seed}, "
-        f"runs 1–{runs}, common to every candidate) = {counted(trials * len(chosen) * runs, 'run')}"
-        f" each; population {plan.population}. Held out: {counted(plan.heldout, 'seed')} per "
-        f"{'scenario' if plan.families is None else 'world tuned on'} (base seed {plan.seed + 1})"
-        + (
-            f", and {unseen} of each scenario's family "
-            + ("" if plan.families is None else "(after those tuned on) ")
-            + "(`fpfm worlds`), one seed each, that no trial saw."
-            if plan.heldout_worlds
-            else "."
-        ),
+        f"{counted(len(chosen), 'world' if suite else 'scenario')} × {counted(runs, 'seed')} "
+        f"(base seed {plan.seed}, runs 1–{runs}, common to every candidate) = "
+        f"{counted(trials * len(chosen) * runs, 'run')} each; population {plan.population}. "
+        f"Held out: {counted(plan.heldout, 'seed')} per "
+        f"{'world tuned on' if suite else 'scenario'} (base seed {plan.seed + 1})"
+        + (f", and {unseen} (`fpfm worlds`), one seed each, that no trial saw." if k else "."),
         "",
         scenarios + ("" if plan.duration is None else f" (duration {plan.duration:g} s)") + ".",
         "",
@@ -630,6 +629,7 @@ def tune(
     else:
         families, bases = suite_scenarios(suite, duration)
         chosen = [w for made in families.values() for w in made]
+    _check_budget(chosen, families, trials, runs, heldout, heldout_worlds, duration)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     plan = TunePlan(
@@ -654,6 +654,39 @@ def tune(
         except Interrupted as exc:  # the journal keeps every finished trial
             exc.kept = f"the finished trials are kept in {plan.storage}; the same tune resumes them"
             raise
+
+
+def _check_budget(
+    chosen: list[Scenario],
+    families: dict[str, list[Scenario]] | None,
+    trials: int,
+    runs: int,
+    heldout: int,
+    heldout_worlds: int,
+    duration: float | None,
+) -> None:
+    """The study fits the CPU-time budget (:func:`.limits.check_command`): both controllers'
+    trials on every scenario (or world) and seed, then the winners and the hand-made FIS on the
+    held-out seeds and worlds — before any world is generated for those."""
+    from fpfm_cli.experiment.limits import check_command, run_seconds
+    from fpfm_cli.experiment.worlds import MAX_WORLDS
+
+    if heldout_worlds > MAX_WORLDS:
+        most = f"at most {MAX_WORLDS:,}"
+        raise FpfmError(f"--heldout-worlds: expected {most}, found {heldout_worlds}")
+
+    def seconds(s: Scenario) -> float:
+        scale = 1.0 if duration is None else duration / s.base.duration
+        return run_seconds(s.base) * scale
+
+    one_pass = sum(seconds(s) for s in chosen)  # every scenario (world) once
+    groups = len(chosen) if families is None else len(families)
+    scored = 3  # the winners of both controllers and the hand-made FIS
+    total = (2 * trials * runs + scored * heldout) * one_pass
+    total += scored * heldout_worlds * groups * one_pass / len(chosen)
+    n = (2 * trials * runs + scored * heldout) * len(chosen) + scored * heldout_worlds * groups
+    what = f"--trials {trials} × 2 controllers × {counted(len(chosen), 'scenario')} × --runs {runs}"
+    check_command(what, chosen[0].base, n, seconds=total)
 
 
 def _heldout_worlds(plan: TunePlan) -> dict[str, list[Scenario]]:
