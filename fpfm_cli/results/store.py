@@ -466,7 +466,10 @@ def append_runs(
     staged = Staged(target)
     try:
         staged.make()
-        _write_store(target, staged.path, folder, new, list(settings.values()))
+        try:
+            _write_store(target, staged.path, folder, new, list(settings.values()))
+        except OSError as exc:  # a full disk: named where the file would be
+            raise (staged.renamed(exc) or exc) from None
         staged.publish()
     finally:
         recover(target)

@@ -309,6 +309,14 @@ class Staged:
         mark(self.path)
         return self.path
 
+    def renamed(self, exc: OSError) -> OSError | None:
+        """``exc`` naming its file where it would be in ``target``, if it names one in the
+        staging folder (else None)."""
+        name = Path(str(exc.filename or ""))
+        if not name.is_relative_to(self.path):
+            return None
+        return OSError(exc.errno, exc.strerror, str(self.target / name.relative_to(self.path)))
+
     def publish(self, left: str = "the command stopped there") -> None:
         """Replace ``target`` by the staging folder, carrying over the kept sub-folders; a
         signal meanwhile, or later, is :class:`.Interrupted` saying it is published and
@@ -387,12 +395,12 @@ def transaction(
                 lines = [line.replace(str(staged.path), str(target)) for line in exc.lines]
                 raise type(exc)(lines) from None
             except OSError as exc:  # writing the staging folder: a full disk
-                name = Path(str(exc.filename or ""))
-                if not name.is_relative_to(staged.path):
+                named = staged.renamed(exc)
+                if named is None:
                     raise
-                file = target / name.relative_to(staged.path)
                 raise FpfmError(
-                    f"{file}: {exc.strerror or exc}; nothing written, {target} left as it was"
+                    f"{named.filename}: {exc.strerror or exc}; nothing written, {target} left "
+                    "as it was"
                 ) from None
             staged.publish()
         finally:
