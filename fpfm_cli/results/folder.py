@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,6 +17,7 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    TypeAdapter,
     ValidationError,
     create_model,
     field_validator,
@@ -50,6 +52,9 @@ KINDS: dict[str, str] = (
     | dict.fromkeys(ORIGIN, "text")
 )
 COLUMNS = tuple(KINDS)
+# the columns every row has a value in (a statistic may be null: undefined for a robot, or
+# absent from the rows of a store written before fpfm added it)
+NOT_NULL = ("experiment", *KEY, "label", "command", "source")
 FORMAT_KEY, FORMAT = "fpfm_store_format", 1  # results.parquet's metadata: its columns' version
 HASH = re.compile(r"^[0-9a-f]{12}$")  # settings_hash's 12 hex digits: a store's settings value
 UNHASHED: tuple[tuple[str, ...], ...] = (
@@ -183,6 +188,14 @@ def store_table(folder: Path) -> pa.Table | None:
     if wrong:
         expected = f"the columns of store format {FORMAT} (docs/results.md)"
         raise FpfmError(problem(str(path), "columns", expected, "; ".join(wrong)) + REBUILD)
+    nulls = [
+        f"{c} null in {table[c].null_count:,} of {len(table):,} rows"
+        for c in NOT_NULL
+        if c in table.column_names and table[c].null_count
+    ]
+    if nulls:
+        expected = "a value in every row (docs/results.md)"
+        raise FpfmError(f"{path}: {nulls[0]}: expected {expected}{REBUILD}")
     table = _with_every_statistic(table)
     for name in sorted(set(table["settings"].to_pylist()), key=str):
         if not isinstance(name, str) or not HASH.match(name):  # a value, never a path
@@ -276,6 +289,15 @@ class _Geometry(BaseModel):
     reference_polyline: list[tuple[float, float]] = Field(min_length=1)
     obstacles: _Obstacles
 
+    @model_validator(mode="after")
+    def _steps(self) -> _Geometry:
+        if not math.isfinite(self.duration / self.dt):  # a replay or report counts them
+            raise ValueError(
+                f"duration / dt: expected a finite number of steps, found {self.duration!r} / "
+                f"{self.dt!r}"
+            )
+        return self
+
 
 Number = float  # finite: strict JSON has no NaN/Infinity; an undefined statistic is null
 _Strict = ConfigDict(strict=True)
@@ -346,6 +368,37 @@ class _Run(BaseModel):
         if ids != list(range(1, len(ids) + 1)):
             raise ValueError(f"robots numbered 1..{len(ids)} in order, found {ids}")
         return robots
+
+
+class _CellRun(_Run):
+    """A run a sweep's cell keeps: summary.json's entry without a trace."""
+
+    trace: None = None
+    trace_check: None = None
+
+
+_CELL_RUNS = TypeAdapter(list[_CellRun])
+
+
+def cell_runs_problem(runs: Any, controller: str, seed: int, n_robots: int) -> str | None:
+    """Why ``runs`` are not the run entries of a sweep's cell (each as summary.json checks it,
+    without a trace, numbered 1..N in order, of ``controller``, base ``seed`` and
+    ``n_robots`` robots), or None."""
+    try:
+        found = _CELL_RUNS.validate_python(runs)
+    except ValidationError as exc:
+        e = exc.errors()[0]
+        return f"{yaml_path(('runs', *e['loc']))}: {e['msg'].removeprefix('Value error, ')}"
+    numbers = [run.run for run in found]
+    if numbers != list(range(1, len(found) + 1)):
+        return f"runs numbered 1..{len(found)} in order, found {numbers}"
+    other = sorted({(run.controller, run.seed) for run in found} - {(controller, seed)})
+    if other:
+        return f"runs of {controller} with seed {seed}, found {other[0][0]} with seed {other[0][1]}"
+    robots = sorted({len(run.robots) for run in found})
+    if robots != [n_robots]:
+        return f"statistics of {n_robots} robots in every run, found {robots}"
+    return None
 
 
 class _Summary(BaseModel):
@@ -447,11 +500,26 @@ def load_trace(
         check = run.get("trace_check")
         steps = round(float(geometry["duration"]) / float(geometry["dt"]))
         why = trace_problems(trace, int(geometry["n_robots"]), steps, float(geometry["dt"]), check)
-        if not why and check is not None and file_sha256(path) != check["sha256"]:
-            why = [
-                f"the file recorded in summary.json (sha256 {check['sha256'][:12]}…); it was "
-                "changed after it was written"
-            ]
         if why:
             raise FpfmError(problem(str(path), "", "the trace summary.json describes: " + why[0]))
+        check_trace_file(path, run)
     return trace
+
+
+def check_trace_file(path: Path, run: dict[str, Any]) -> None:
+    """:class:`FpfmError` unless ``path`` is the trace file ``run`` (its summary.json entry)
+    records: the SHA-256 of its ``trace_check``. An entry without one is refused: its trace
+    could be any file of the right shape."""
+    if not path.is_file():
+        raise FpfmError(f"{path}: no such trace file (listed in summary.json)")
+    check = run.get("trace_check")
+    if check is None:
+        raise FpfmError(
+            f"{path}: summary.json records no checksum of it (trace_check: written by an fpfm "
+            "before trace checks, or edited), so it cannot be checked; make the run again"
+        )
+    if file_sha256(path) != check["sha256"]:
+        raise FpfmError(
+            f"{path}: expected the trace summary.json describes: the file recorded in "
+            f"summary.json (sha256 {check['sha256'][:12]}…); it was changed after it was written"
+        )

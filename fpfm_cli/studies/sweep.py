@@ -45,6 +45,7 @@ import itertools
 import json
 import math
 import re
+import sys
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -56,7 +57,7 @@ import yaml
 
 from fpfm_cli.config import Experiment
 from fpfm_cli.config.fis import D_OBS_DEFAULT
-from fpfm_cli.experiment.controllers import Kind
+from fpfm_cli.experiment.controllers import Kind, name_of
 from fpfm_cli.experiment.grid import KIND, Axis, Cell, KeyPath, Target, Value, cell_text
 from fpfm_cli.experiment.limits import MAX_AXIS_VALUES
 from fpfm_cli.experiment.loading import (
@@ -71,8 +72,8 @@ from fpfm_cli.results.statistics import swept
 from fpfm_cli.runs import engines
 from fpfm_cli.runs.engines import Engine, Progress
 from fpfm_cli.runs.runner import RunJob
-from fpfm_cli.runtime.errors import FpfmError, Interrupted, yaml_path
-from fpfm_cli.runtime.files import atomic_write_json, atomic_write_text
+from fpfm_cli.runtime.errors import FpfmError, Interrupted, standing, yaml_path
+from fpfm_cli.runtime.files import atomic_write_json, atomic_write_text, finite_json
 from fpfm_cli.runtime.text import number
 
 if TYPE_CHECKING:
@@ -526,9 +527,9 @@ class CellStore:
         ]
         self.keys = [cell_key(cell.experiment, c) for cell, c in self.groups]
         self.done: dict[int, list[dict[str, Any]]] = {}
-        for g, (cell, _) in enumerate(self.groups):
-            runs = self._read(self.folder / f"{self.keys[g]}.json")
-            if runs is not None and len(runs) == cell.experiment.runs:
+        for g, (cell, c) in enumerate(self.groups):
+            runs = self._read(self.folder / f"{self.keys[g]}.json", cell, c)
+            if runs is not None:
                 self.done[g] = runs
         self._jobs = [
             (g, RunJob(cell.experiment, c, k, None))
@@ -539,12 +540,25 @@ class CellStore:
         self._partial: dict[int, dict[int, dict[str, Any]]] = {}
 
     @staticmethod
-    def _read(path: Path) -> list[dict[str, Any]] | None:
+    def _read(path: Path, cell: Cell, controller: str) -> list[dict[str, Any]] | None:
+        """The runs ``path`` keeps of ``cell`` × ``controller``, checked field by field and
+        against its checksum; None if it is absent, or else (damaged, edited, a link) with one
+        warning naming it: the cell runs again."""
         try:
-            runs = json.loads(path.read_text(encoding="utf-8"))["runs"]
-        except (OSError, ValueError, KeyError, TypeError):
-            return None  # absent or damaged: run the cell again
-        return runs if isinstance(runs, list) else None
+            why = "a symbolic link" if path.is_symlink() else None
+            record = None if why else json.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            return None
+        except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
+            why, record = getattr(exc, "strerror", None) or str(exc), None
+        why = why or _cell_problem(record, cell.experiment, name_of(controller))
+        if why is None:
+            return record["runs"]
+        print(
+            f"warning: {path}: not a cell as fpfm wrote it ({why}); running it again",
+            file=sys.stderr,
+        )
+        return None
 
     def pending_jobs(self) -> list[RunJob]:
         """The runs of the cells not kept, in table order."""
@@ -561,14 +575,14 @@ class CellStore:
             yaml_file = self.folder / f"{cell.settings}.yaml"
             if not yaml_file.exists():
                 atomic_write_text(yaml_file, cell_yaml(cell))
+            record = {
+                "controller": controller,
+                "values": list(cell.values),
+                "settings": cell.settings,
+                "runs": self.done[g],
+            }
             atomic_write_json(
-                self.folder / f"{self.keys[g]}.json",
-                {
-                    "controller": controller,
-                    "values": list(cell.values),
-                    "settings": cell.settings,
-                    "runs": self.done[g],
-                },
+                self.folder / f"{self.keys[g]}.json", record | {"sha256": _checksum(record)}
             )
             del self._partial[g]
 
@@ -580,6 +594,29 @@ class CellStore:
     def runs(self) -> list[tuple[Cell, str, list[dict[str, Any]]]]:
         """(cell, controller, its runs' summary entries) per cell × controller, table order."""
         return [(cell, c, self.done[g]) for g, (cell, c) in enumerate(self.groups)]
+
+
+CELL_FIELDS = ("controller", "values", "settings", "runs")  # a cell file's, beside its sha256
+
+
+def _checksum(record: dict[str, Any]) -> str:
+    """SHA-256 of a cell file's :data:`CELL_FIELDS` as strict JSON writes them."""
+    clean = finite_json({k: record.get(k) for k in CELL_FIELDS})
+    return hashlib.sha256(json.dumps(clean, sort_keys=True).encode()).hexdigest()
+
+
+def _cell_problem(record: Any, exp: Experiment, controller: str) -> str | None:
+    """Why ``record`` (a cell file's JSON) is not ``exp.runs`` finished runs of ``controller``
+    as written (its runs as summary.json checks them, its checksum), or None."""
+    if not isinstance(record, dict):
+        return f"a JSON object, found a {type(record).__name__}"
+    runs = record.get("runs")
+    why = results.cell_runs_problem(runs, controller, exp.seed, exp.n_robots)
+    if why is None and len(runs) != exp.runs:
+        why = f"{exp.runs} runs, found {len(runs)}"
+    if why is None and record.get("sha256") != _checksum(record):
+        why = "the checksum it was written with: it was changed since"
+    return why
 
 
 def cell_store(
@@ -599,20 +636,44 @@ def run_cells(
 ) -> tuple[int, float]:
     """The runs of the cells ``store`` does not keep, on ``engine`` (default the process
     pool), each finished cell × controller kept as it completes; (runs, wall time [s]). An
-    interruption says how many cells × controllers are kept for the next ``what`` to resume."""
+    interruption says how many cells × controllers are kept for the next ``what`` to resume
+    (after the runs: that all are, and the same ``what`` publishes them)."""
     job_list = store.pending_jobs()
     start = time.perf_counter()
+    unit, n = "cells × controllers", len(store.groups)
     try:
         engines.run(engine or engines.Pool(), job_list, progress, on_done=store.on_done)
     except Interrupted as exc:
-        exc.done, exc.total = store.kept, len(store.groups)
-        exc.unit = "cells × controllers"
+        exc.done, exc.total, exc.unit = store.kept, n, unit
         exc.kept = f"those kept in {store.folder}; run the same {what} to resume"
         raise
+    kept = f"all kept in {store.folder}; the same {what} publishes them, running none again"
+    standing(done=n, total=n, unit=unit, kept=kept)
     return len(job_list), time.perf_counter() - start
 
 
 # --- the use-case ---------------------------------------------------------------------------
+
+UNSTORED = "the results store not updated: the same sweep updates it, running no cell"
+
+
+def _add_to_store(experiment_dir: Path, folder: Path, store: CellStore, source: str) -> Path:
+    """Add the published sweep ``folder``'s runs to the results store (its Parquet file); one
+    line, if that fails, saying that the sweep is published and the store not updated."""
+    from fpfm_cli.results import store as results_store
+
+    try:
+        return results_store.append_runs(
+            experiment_dir,
+            [(cell.experiment, entries) for cell, _, entries in store.runs()],
+            "sweep",
+            source,
+            sweep=folder.name,
+        )
+    except OSError as exc:  # a full disk
+        why = f"{exc.filename or experiment_dir / results.STORE}: {exc.strerror or exc}"
+        raise FpfmError(f"{folder}: published, but {why}; {UNSTORED}") from None
+
 
 DEFAULT_METRICS = ("success", "stuck_time")
 
@@ -808,7 +869,6 @@ def sweep(
     (world, seed) runs; the sweep's folder is under ``out/worlds/<family>``, and there is no
     results store or report.md to update."""
     from fpfm_cli.report import sweep_report
-    from fpfm_cli.results import store as results_store
     from fpfm_cli.results.folder import store_table
     from fpfm_cli.results.transaction import Staged, locked, recover
 
@@ -830,22 +890,17 @@ def sweep(
                 staged.path, plan.base, plan.source, plan.axes, plan.cells, groups,
                 plan.metrics, None if plan.suite is None else plan.suite.about(),
             )  # fmt: skip
-            staged.publish()
+            staged.publish(UNSTORED if plan.suite is None else "nothing else was left")
         finally:
             recover(folder)
         if plan.suite is not None:  # a suite's worlds have no experiment folder or store
             return Swept(plan, [folder / p.name for p in written], table, ran, wall)
-        parquet = results_store.append_runs(
-            experiment_dir,
-            [(cell.experiment, entries) for cell, _, entries in store.runs()],
-            "sweep",
-            plan.source,
-            sweep=folder.name,
-        )
+        parquet = _add_to_store(experiment_dir, folder, store, plan.source)
         written = [*(folder / p.name for p in written), parquet.parent]
         warning = None
         report_md = experiment_dir / "report.md"
         if report_md.exists():  # rebuilt from the store, as fpfm report would
+            standing(after=f"publishing {folder} and the store", kept=f"{report_md} not rebuilt")
             from fpfm_cli.report.paper_report import build_report
 
             try:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import itertools
+import json
 import math
 
 import numpy as np
@@ -11,6 +12,7 @@ import pytest
 from conftest import MINIMAL
 
 from fpfm_cli.report import animate
+from fpfm_cli.results.trace import file_sha256
 from fpfm_cli.studies.replay import Step
 
 Image = pytest.importorskip("PIL.Image")
@@ -52,7 +54,7 @@ def test_gif_decodes_to_the_drawn_frames_in_the_web_palette(results, cli, tmp_pa
     stored = find_run(str(results), "fis", 2)
     geometry = stored.summary["geometry"]
     opts = animate.Options(every=3)
-    width, height, columns = animate._layout(geometry, 1, opts.width)
+    width, height, columns = animate.frame_layout(geometry, 1, opts.width)
     panel = animate.Panel(stored.label, trace_steps(stored.trace_path, 3))
     drawn = animate.frames([panel], geometry, opts, (width, height), columns)
     for frame, gif in zip(drawn, decoded, strict=True):
@@ -89,7 +91,7 @@ def test_frames_are_drawn_as_the_steps_arrive(results):
 
     geometry = find_run(str(results)).summary["geometry"]
     opts = animate.Options(every=10, width=320)
-    size = animate._layout(geometry, 1, opts.width)
+    size = animate.frame_layout(geometry, 1, opts.width)
     frames = animate.frames([animate.Panel("x", endless())], geometry, opts, size[:2], size[2])
     for _ in range(4):
         next(frames)
@@ -105,7 +107,7 @@ def test_contacts_are_marked_red(results):
 
     geometry = find_run(str(results)).summary["geometry"]
     opts = animate.Options(every=1, width=320)
-    size = animate._layout(geometry, 1, opts.width)
+    size = animate.frame_layout(geometry, 1, opts.width)
     pose = np.array([[0.5, 0.0, 0.0], [1.0, 0.3, 0.0], [1.0, -0.3, 0.0]])
 
     def draw(collided):
@@ -143,6 +145,13 @@ def test_forces_need_a_trace_the_simulation_reproduces(results, cli, tmp_path):
     lines[20] = ",".join(fields)
     trace.write_text("\n".join(lines) + "\n")
     result = cli("animate", folder, "--show", "forces", "--out", tmp_path / "x.gif")
+    assert result.exit_code == 2 and "changed after it was written" in result.output
+    # as another fpfm would have written it: its checksum recorded, the simulation differs
+    summary = json.loads((folder / "summary.json").read_text())
+    (entry,) = (e for e in summary["runs"] if e["trace"] == "runs/fis-seed1.csv")
+    entry["trace_check"]["sha256"] = file_sha256(trace)
+    (folder / "summary.json").write_text(json.dumps(summary))
+    result = cli("animate", folder, "--show", "forces", "--out", tmp_path / "x.gif")
     assert result.exit_code == 2
     assert "another trace at t = 0.6 s" in result.output
     assert not (tmp_path / "x.gif").exists()
@@ -151,7 +160,7 @@ def test_forces_need_a_trace_the_simulation_reproduces(results, cli, tmp_path):
 @pytest.mark.parametrize(("args", "expected"), [
     (["--out", "x.png"], "--out: expected a .gif or .mp4 file"),
     (["--show", "lasers"], "--show: expected a comma-separated subset of beams, forces"),
-    (["--fps", "0"], "--fps: expected a number > 0"),
+    (["--fps", "0"], "--fps: expected a number from 0.1 to 100"),
     (["--vs", "nope"], "--vs: expected one of fis, fixed, found 'nope'"),
 ])  # fmt: skip
 def test_bad_options_are_one_line(results, cli, tmp_path, args, expected):

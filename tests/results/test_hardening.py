@@ -169,6 +169,41 @@ def test_a_store_row_naming_a_path_is_a_bad_value(fresh) -> None:
     refused(fpfm("run", experiment, "--out", out), "results.parquet", "settings")
 
 
+@pytest.mark.parametrize(
+    ("column", "kind", "words"),
+    [
+        ("seed", "strings", "seed of type string (expected integer)"),
+        ("seed", "nulls", "seed null in 6 of 6 rows: expected a value in every row"),
+        ("controller", "one null", "controller null in 1 of 6 rows"),
+    ],
+)
+def test_a_store_column_of_strings_or_nulls_is_refused_before_any_run(
+    fresh, column: str, kind: str, words: str
+) -> None:
+    """run and sweep ran everything, then a TypeError; report read nulls as undefined."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    experiment, out = fresh
+    path = out / "mini" / "store" / "results.parquet"
+    table = pq.read_table(path)
+    at = table.schema.get_field_index(column)
+    values = table[column].to_pylist()
+    bad = {
+        "strings": pa.array(["x"] * len(table)),
+        "nulls": pa.nulls(len(table), table.schema.field(at).type),
+        "one null": pa.array([None, *values[1:]], table.schema.field(at).type),
+    }[kind]
+    pq.write_table(table.set_column(at, pa.field(column, bad.type), bad), path)
+    before = tree(out)
+    refused(fpfm("report", out / "mini"), f"{path}: ", words)
+    for command in (["run", experiment], ["sweep", experiment, *SWEEP]):
+        done = fpfm(*command, "--out", out)
+        refused(done, f"{path}: ", words)
+        assert "runs on" not in done.stderr  # before any run
+    assert tree(out) == before
+
+
 def test_init_follows_no_dangling_link(tmp_path) -> None:
     target = tmp_path / "planted" / "created.yaml"
     (tmp_path / "planted").mkdir()
@@ -273,6 +308,30 @@ def test_two_scores_into_one_folder_lose_no_run(published, bag, tmp_path) -> Non
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mini-bag"]
 
 
+def test_a_score_into_a_folder_a_run_is_writing_waits_for_its_lock(published, bag, tmp_path):
+    """It said "wrote …", exit 0, and the run's publication then discarded it."""
+    import time
+
+    experiment, _ = published
+    running = tmp_path / "mini-bag.yaml"  # its folder, out/mini-bag, is the score's
+    running.write_text(yaml.safe_dump(MINIMAL | {"name": "mini-bag", "runs": 12}))
+    out = tmp_path / "out"
+    run = subprocess.Popen(
+        [*FPFM, "run", running, "--jobs", "1", "--out", out], stderr=subprocess.PIPE, text=True
+    )
+    deadline = time.monotonic() + 60
+    while not (out / ".mini-bag.lock").exists() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    score = _score(experiment, bag, out, 1)
+    _, stderr = score.communicate(timeout=120)
+    assert run.wait(timeout=120) == 0, run.stderr.read()
+    refused(
+        subprocess.CompletedProcess([], score.returncode, "", stderr),
+        "mini-bag/summary.json: holds experiment 'mini-bag', not 'mini'",
+    )  # it waited for the run's lock, then read the run's folder
+    assert _runs(out / "mini-bag") == list(range(1, 13))
+
+
 def test_kill_9_while_score_replaces_a_trace_keeps_the_old_one(published, bag, tmp_path) -> None:
     import signal
     import time
@@ -290,6 +349,120 @@ def test_kill_9_while_score_replaces_a_trace_keeps_the_old_one(published, bag, t
     assert _score(experiment, bag, tmp_path, 2).wait() == 0  # recovers, then adds run 2
     assert _runs(tmp_path / "mini-bag") == [1, 2]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mini-bag"]
+
+
+def _nudged(trace: Path) -> None:
+    """One pose of ``trace`` moved by 1 cm: the same shape, another trace."""
+    import pandas as pd
+
+    frame = pd.read_csv(trace)
+    frame.loc[0, "x"] += 0.01
+    frame.to_csv(trace, index=False)
+
+
+def test_a_full_disk_during_score_keeps_the_folder_as_it_was(published, bag, tmp_path) -> None:
+    """summary.json and the tables described a run whose figures were not written."""
+    experiment, _ = published
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=8m", "tmpfs", disk])
+    if mounted.returncode != 0:
+        pytest.skip("cannot mount a tmpfs here (needs root)")
+    try:
+        assert _score(experiment, bag, disk, 1).wait() == 0
+        before = tree(disk)
+        left = shutil.disk_usage(disk).free - 40 * 1024  # the trace fits, the figures do not
+        subprocess.run(["fallocate", "-l", str(left), disk / "filler"], check=True)
+        score = _score(experiment, bag, disk, 2)
+        _, stderr = score.communicate(timeout=120)
+        (disk / "filler").unlink()
+        refused(
+            subprocess.CompletedProcess([], score.returncode, "", stderr),
+            f"{disk / 'mini-bag'}/", "No space left on device",
+            f"nothing written, {disk / 'mini-bag'} left as it was",
+        )  # fmt: skip
+        assert tree(disk) == before and _runs(disk / "mini-bag") == [1]
+    finally:
+        subprocess.run(["umount", disk], check=True)
+
+
+def test_a_scored_run_carries_its_trace_check(published, bag, tmp_path) -> None:
+    import json
+
+    from fpfm_cli.results.trace import file_sha256
+
+    experiment, _ = published
+    assert _score(experiment, bag, tmp_path, 1).wait() == 0
+    folder = tmp_path / "mini-bag"
+    (entry,) = json.loads((folder / "summary.json").read_text())["runs"]
+    assert entry["trace_check"]["sha256"] == file_sha256(folder / entry["trace"])
+    _nudged(folder / entry["trace"])
+    refused(fpfm("report", folder), entry["trace"], "changed after it was written")
+
+
+@pytest.mark.parametrize("command", ["report", "animate", "export"])
+def test_a_trace_whose_checksum_is_deleted_is_refused(fresh, tmp_path, command: str) -> None:
+    import json
+
+    _, out = fresh
+    folder = out / "mini"
+    summary = json.loads((folder / "summary.json").read_text())
+    for entry in summary["runs"]:
+        del entry["trace_check"]
+    (folder / "summary.json").write_text(json.dumps(summary))
+    _nudged(folder / summary["runs"][0]["trace"])
+    before = tree(out)
+    elsewhere = {
+        "report": [],
+        "animate": ["--out", tmp_path / "a.gif"],
+        "export": ["--out", tmp_path],
+    }
+    done = fpfm(command, folder, *elsewhere[command])
+    refused(done, summary["runs"][0]["trace"], "records no checksum")
+    assert tree(out) == before
+
+
+def _read_only(folder: Path, on: bool) -> None:
+    """``folder``'s entries made undeletable: mode 0555, or as root (whom modes do not stop)
+    the immutable attribute."""
+    if os.geteuid() != 0:
+        folder.chmod(0o555 if on else 0o755)
+    elif subprocess.run(["chattr", "+i" if on else "-i", folder]).returncode:
+        pytest.skip("chattr is not supported here")
+
+
+def test_a_read_only_store_leaves_debris_it_names_once(fresh) -> None:
+    """It left .mini.staging-<pid> that every recovery failed to delete, silently."""
+    experiment, out = fresh
+    _read_only(out / "mini" / "store", True)
+    try:
+        done = fpfm("run", experiment, "--jobs", "1", "--out", out)
+        (debris,) = out.glob(".mini.staging-*")
+        again = fpfm("run", experiment, "--jobs", "1", "--out", out)
+    finally:
+        for store in out.glob(".mini.*/store"):
+            _read_only(store, False)
+    for ran in (done, again):
+        assert ran.returncode == 0, ran.stderr
+        (line,) = [x for x in ran.stderr.splitlines() if x.startswith("warning")]
+        assert line.startswith(f"warning: {debris}: left behind: {debris}/store/"), line
+        assert "make it writable and the next fpfm command here deletes it" in line
+    assert (debris / ".fpfm-folder").is_file()  # still known as fpfm's: recovered next time
+    done = fpfm("run", experiment, "--jobs", "1", "--out", out)
+    assert done.returncode == 0 and "warning" not in done.stderr, done.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["mini"]
+
+
+def test_report_on_a_read_only_folder_names_its_own_option(fresh) -> None:
+    _, out = fresh
+    before = tree(out)
+    _read_only(out, True)
+    try:
+        done = fpfm("report", out / "mini")
+    finally:
+        _read_only(out, False)
+    refused(done, f"{out}: folder is not writable", "choose another --reports")
+    assert tree(out) == before
 
 
 def test_report_publishes_whole_and_keeps_the_folder(fresh) -> None:
@@ -313,7 +486,169 @@ def test_sweep_refuses_a_damaged_store_before_any_cell(fresh) -> None:
     assert not list((out / "mini").glob("sweep-*"))
 
 
+SWEEP = ("--vary", "lidar.sigma=0.01", "--runs", "2", "--jobs", "1")
+
+
+@pytest.fixture(scope="module")
+def swept(published, tmp_path_factory) -> Path:
+    """``fpfm sweep`` of one cell × fis, fixed once: its ``out`` folder."""
+    experiment, _ = published
+    out = tmp_path_factory.mktemp("swept") / "out"
+    done = fpfm("sweep", experiment, *SWEEP, "--out", out)
+    assert done.returncode == 0, done.stderr
+    return out
+
+
+CELL_EDITS = {
+    "runs [{}]": lambda cell: cell | {"runs": [{}]},
+    "no robots": lambda cell: cell | {"runs": [r | {"robots": []} for r in cell["runs"]]},
+    "run numbers twice": lambda cell: cell | {"runs": [r | {"run": 1} for r in cell["runs"]]},
+    "a changed statistic": lambda cell: cell | {"runs": [_edited(r) for r in cell["runs"]]},
+    "no checksum": lambda cell: {k: v for k, v in cell.items() if k != "sha256"},
+    "not JSON": lambda cell: "{",
+}
+
+
+def _edited(run: dict) -> dict:
+    return run | {"robots": [run["robots"][0] | {"avg_E_t": 0.001}, *run["robots"][1:]]}
+
+
+@pytest.mark.parametrize("edit", CELL_EDITS)
+def test_an_edited_sweep_cell_is_run_again_with_one_warning(published, swept, tmp_path, edit):
+    import json
+
+    experiment, _ = published
+    out = tmp_path / "out"
+    shutil.copytree(swept, out)
+    (folder,) = (out / "mini").glob("sweep-*")
+    before = tree(folder)
+    cell = sorted((folder / "cells").glob("*.json"))[0]
+    edited = CELL_EDITS[edit](json.loads(cell.read_text()))
+    cell.write_text(edited if isinstance(edited, str) else json.dumps(edited))
+    done = fpfm("sweep", experiment, *SWEEP, "--out", out)
+    assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr
+    warnings = [line for line in done.stderr.splitlines() if line.startswith("warning")]
+    assert len(warnings) == 1 and str(cell) in warnings[0], done.stderr
+    assert "running it again" in warnings[0] and "2 runs in" in done.stdout
+    assert tree(folder) == before  # the cell as it was, the same tables
+
+
+def test_sigterm_after_a_sweeps_runs_says_every_cell_is_kept(published, tmp_path) -> None:
+    import signal
+    import time
+
+    experiment, _ = published
+    out = tmp_path / "out"
+    command = [*FPFM, "sweep", experiment, *SWEEP, "--out", out]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while len(list(out.glob("mini/sweep-*/cells/*.json"))) < 2 and time.monotonic() < deadline:
+        time.sleep(0.01)  # both cells × controllers kept: the runs are over
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate()
+    assert process.returncode == 143, stderr
+    (line,) = [x for x in stderr.splitlines() if x.startswith("interrupted")]
+    assert line.startswith("interrupted: 2 of 2 cells × controllers finished; "), line
+    again = fpfm("sweep", experiment, *SWEEP, "--out", out)
+    assert again.returncode == 0 and "nothing left to run" in again.stdout, again.stderr
+
+
+def test_a_signal_during_a_publication_is_reported_once_it_is_published(
+    tmp_path, monkeypatch
+) -> None:
+    """In process: the signal arrives inside the rename (held), and is raised after it."""
+    import signal
+
+    from fpfm_cli.results import transaction
+    from fpfm_cli.runtime.errors import Interrupted, interruptible
+
+    rename = transaction.replace_folder
+
+    def signalled(source: Path, target: Path) -> None:
+        os.kill(os.getpid(), signal.SIGTERM)
+        rename(source, target)
+
+    monkeypatch.setattr(transaction, "replace_folder", signalled)
+    staged = transaction.Staged(tmp_path / "mini")
+    (staged.make() / "summary.json").write_text("{}")
+    with pytest.raises(Interrupted) as caught, interruptible():
+        staged.publish()
+    assert caught.value.code == 143 and (tmp_path / "mini" / "summary.json").exists()
+    assert caught.value.line() == (
+        f"interrupted after publishing {tmp_path / 'mini'} (whole); the command stopped there"
+    )
+
+
+@pytest.mark.skipif(shutil.which("strace") is None, reason="needs strace to time the signal")
+def test_sigterm_at_the_publications_rename_is_reported_once_published(fresh) -> None:
+    """A real process: strace delivers SIGTERM as ``fpfm run`` swaps its folder in."""
+    experiment, out = fresh
+    inject = ["strace", "-f", "-qq", "-o", os.devnull, "-e", "trace=renameat2,rename"]
+    inject += ["-e", "inject=renameat2:signal=SIGTERM:when=1"]
+    done = subprocess.run(
+        [*inject, *FPFM, "run", experiment, "--jobs", "1", "--out", str(out)],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    if "PTRACE" in done.stderr or "ptrace" in done.stderr:
+        pytest.skip("ptrace is not permitted here")
+    assert done.returncode == 143, done.stderr
+    (line,) = [x for x in done.stderr.splitlines() if x.startswith("interrupted")]
+    assert line == f"interrupted after publishing {out / 'mini'} (whole); the command stopped there"
+    assert (out / "mini" / "summary.json").exists() and not list(out.glob(".mini.*"))
+
+
+def test_a_full_disk_at_the_store_says_the_sweep_is_published(
+    published, cli, tmp_path, monkeypatch
+) -> None:
+    import errno
+
+    from fpfm_cli.results import store
+
+    experiment, _ = published
+    out = tmp_path / "out"
+
+    def full(*_args, **_kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device", str(out / "mini/store"))
+
+    with monkeypatch.context() as patched:
+        patched.setattr(store, "_write_store", full)
+        done = cli("sweep", experiment, *SWEEP, "--out", out)
+    assert done.exit_code == 2
+    (line,) = [x for x in done.stderr.splitlines() if x.startswith("error")]
+    (folder,) = (out / "mini").glob("sweep-*")
+    assert line.startswith(f"error: {folder}: published, but {out / 'mini/store'}: No space")
+    assert "the results store not updated: the same sweep updates it, running no cell" in line
+    assert (folder / "sweep.md").exists() and not (out / "mini" / "store").exists()
+    again = cli("sweep", experiment, *SWEEP, "--out", out)
+    assert again.exit_code == 0 and "nothing left to run" in again.stdout
+    assert (out / "mini" / "store" / "results.parquet").exists()
+
+
 # --- 4. bounded input ----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "commands"),
+    [("dt", 1e-320, ("report", "animate", "export")), ("duration", 1e308, ("report",))],
+)
+def test_a_summary_of_infinitely_many_steps_is_one_line(fresh, field, value, commands) -> None:
+    """report's estimate said "inf steps … (1 robots at inf steps)"; animate an OverflowError."""
+    import json
+
+    _, out = fresh
+    path = out / "mini" / "summary.json"
+    summary = json.loads(path.read_text())
+    summary["geometry"][field] = value
+    path.write_text(json.dumps(summary))
+    before = tree(out)
+    found = f"{summary['geometry']['duration']!r} / {summary['geometry']['dt']!r}"
+    for command in commands:
+        extra = {"animate": ["--out", out / "a.gif"], "export": ["--out", out / "bags"]}
+        refused(
+            fpfm(command, out / "mini", *extra.get(command, [])),
+            f"{path}: geometry: duration / dt: expected a finite number of steps, found {found}",
+        )
+    assert tree(out) == before
 
 
 def test_validate_reads_no_fifo_nor_device(tmp_path) -> None:
@@ -345,6 +680,33 @@ def test_values_are_counted_while_composing(write_yaml) -> None:
     loader = loading._Loader("[" + ",".join(["0"] * (n - 2)) + "]\n")  # n - 1 values: composed
     assert len(loader.get_single_node().value) == n - 2
     assert loader.composed == n - 1
+
+
+@pytest.mark.parametrize(
+    ("option", "words"),
+    [
+        (["--fps", "1e-9"], "--fps: expected a number from 0.1 to 100"),
+        (["--width", "100000"], "--width: expected 160 to 7680 px"),
+        (["--speed", "1e300"], "--speed: expected a number > 0 and <= 1e+06"),
+        (["--width", "7680", "--out", "x.mp4"], "draw fewer frames"),  # 2.3 GiB a frame
+    ],
+)
+def test_animate_options_and_work_are_bounded(published, tmp_path, option, words) -> None:
+    pytest.importorskip("PIL")
+    _, out = published
+    args = ["--out", "x.gif", *option] if "--out" not in option else option
+    done = fpfm("animate", out / "mini", *args, cwd=tmp_path)
+    refused(done, words)
+    assert not list(tmp_path.iterdir())
+
+
+def test_an_animation_of_too_many_frames_is_refused() -> None:
+    from fpfm_cli.experiment.limits import check_animation
+    from fpfm_cli.runtime.errors import FpfmError
+
+    check_animation("x.gif", 1000, (720, 232), ".gif")
+    with pytest.raises(FpfmError, match=r"100,000 frames of 1,920 × 620 px: would need ~2,405 s"):
+        check_animation("x.gif", 100_000, (1920, 620), ".gif")
 
 
 def test_seeds_and_names_are_bounded_at_validation(tmp_path) -> None:
@@ -413,6 +775,15 @@ def test_a_wrong_controller_is_one_line_naming_it(tmp_path, attr: str, words: st
     done = fpfm("run", "mini.yaml", "--controller", f"bad:{attr}", "--out", "out", cwd=tmp_path)
     refused(done, f"controller bad:{attr}", words)
     assert not [p.name for p in (tmp_path / "out").iterdir()]  # no lock, staging, results
+
+
+def test_fpfms_own_factory_by_its_module_path_is_one_line_naming_it(tmp_path) -> None:
+    """It was run and then refused for diagnostics its bare factory does not declare."""
+    (tmp_path / "mini.yaml").write_text(yaml.safe_dump(MINIMAL | {"runs": 1}))
+    spec = "fpfm_cli.experiment.controllers:_fis"
+    done = fpfm("run", "mini.yaml", "--controller", spec, "--out", "out", cwd=tmp_path)
+    refused(done, f"--controller: {spec} is the factory of the built-in controller 'fis'")
+    assert not (tmp_path / "out").exists()
 
 
 def test_ctrl_c_during_a_sleeping_controller_is_an_interruption(tmp_path) -> None:
