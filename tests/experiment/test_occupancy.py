@@ -161,11 +161,13 @@ def test_a_drawn_round_pillar_lies_within_half_a_cell_diagonal_of_the_circle(roo
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     st.lists(inside_room, min_size=2, max_size=2),
-    st.lists(st.tuples(st.floats(-0.3, 0.3), st.floats(-0.3, 0.3)), min_size=2, max_size=2),
+    st.lists(st.tuples(st.floats(-0.07, 0.07), st.floats(-0.07, 0.07)), min_size=2, max_size=2),
 )
 def test_contact_and_clearance_agree_with_the_room_written_as_boxes(room, starts, moves):
     """A body pushed into the walls stops where it stops against the boxes; its clearance is
-    the boxes' (exact: the walls lie on cell edges)."""
+    the boxes' (exact: the walls lie on cell edges). A push moves its centre less than its
+    radius (a step moves it 0.022 m at most), so it never reaches a wall's far side: beyond
+    the 0.1 m walls the map is unknown (an obstacle) and the boxes hold nothing."""
     radius = 0.105
     boxes = room_shapes()
     pose = np.array([[x, y, 0.0] for x, y in starts])

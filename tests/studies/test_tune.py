@@ -338,9 +338,10 @@ def test_a_tune_killed_mid_study_resumes_to_the_uninterrupted_result(tmp_path):
     journal = tmp_path / "killed" / "study.journal"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and (
-        not journal.exists() or journal.read_text().count('"state":1') < 2
+        not journal.exists() or journal.read_text().count('"op_code":4') < 4
     ):
-        time.sleep(0.01)  # the first batch done: the second is on its way
+        time.sleep(0.01)  # the second batch's trials created (asked)...
+    time.sleep(0.2)  # ...and their parameters written: killed while they run
     killed.kill()
     killed.wait()
     assert whole.wait(timeout=300) == 0, whole.stdout.read()
@@ -420,7 +421,7 @@ def test_a_suite_tunes_on_its_worlds_and_re_scores_on_the_worlds_after_them(tmp_
     assert (
         "the generated worlds of narrow_passage (worlds 1–2), close_obstacles (worlds 1–1)" in text
     )
-    assert "the 1 world after of each scenario's family (after those tuned on)" in text
+    assert "the 1 world of each family after those tuned on" in text
 
 
 def test_a_suite_and_scenarios_together_are_one_line(tmp_path):
