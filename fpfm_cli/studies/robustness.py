@@ -412,12 +412,12 @@ def plan(
     claim its family's."""
     from fpfm_cli.experiment.limits import check_command, check_counts, run_seconds
 
-    if experiment is None and suite is None:
-        raise FpfmError("expected an experiment FILE or --suite SPEC[:N]")
     check_counts(runs, None, seed)
     if joint < 0:
         raise FpfmError(f"--joint: expected a whole number >= 0, found {joint}")
-    chosen_suite = None if suite is None else _suite(experiment, suite, runs, seed)
+    from fpfm_cli.studies import suite as suites
+
+    chosen_suite = suites.instead_of_file(experiment, suite, CONTROLLERS, runs, seed)
     if chosen_suite is None:
         where, raw, base = sweep.base_experiment(
             experiment, runs or DEFAULT_RUNS, seed, source, CONTROLLERS
@@ -446,19 +446,6 @@ def plan(
         base, where, found, data_file, done, CONTROLLERS, joint_seed, measure, folder,
         suite=chosen_suite, every=cells,
     )  # fmt: skip
-
-
-def _suite(
-    experiment: str | Path | Experiment | None, suite: str, runs: int | None, seed: int | None
-) -> SuitePlan:
-    """The suite ``SPEC[:N]`` a robustness study runs each universe in (:func:`.suite.plan`)."""
-    from fpfm_cli.experiment.worlds import parse_suite
-    from fpfm_cli.studies import suite as suites
-
-    if experiment is not None:
-        raise FpfmError("--suite: the worlds are the suite's; drop the experiment FILE")
-    name, n = parse_suite(suite)
-    return suites.plan(name, n, CONTROLLERS, runs, seed)
 
 
 def robustness(

@@ -30,6 +30,7 @@ from fpfm_cli.experiment.worlds import Spec, World, generate, load_family
 from fpfm_cli.runs import engines
 from fpfm_cli.runs.engines import Engine, Progress, Silent
 from fpfm_cli.runs.runner import RunJob
+from fpfm_cli.runtime.errors import FpfmError
 from fpfm_cli.studies.compare import DEFAULT_CONTROLLERS, names
 
 if TYPE_CHECKING:
@@ -168,6 +169,27 @@ def plan(
         f"{len(made)} worlds × {len(kinds)} controllers × --runs {runs}", experiments[0], total
     )
     return SuitePlan(family, tuple(made), experiments, kinds, runs)
+
+
+def instead_of_file(
+    experiment: object | None,
+    suite: str | None,
+    controllers: str | Sequence[Kind],
+    runs: int | None,
+    seed: int | None,
+) -> SuitePlan | None:
+    """The suite ``SPEC[:N]`` a study (sweep, robustness) runs in place of its experiment FILE
+    (:func:`plan`); None without ``suite``. One of the two, not both."""
+    from fpfm_cli.experiment.worlds import parse_suite
+
+    if suite is None:
+        if experiment is None:
+            raise FpfmError("expected an experiment FILE or --suite SPEC[:N]")
+        return None
+    if experiment is not None:
+        raise FpfmError("--suite: the worlds are the suite's; drop the experiment FILE")
+    name, n = parse_suite(suite)
+    return plan(name, n, controllers, runs, seed)
 
 
 def perform(

@@ -797,12 +797,17 @@ def _plan(
         kinds = None
     else:
         kinds = names(controllers if controllers is not None else "fis,fixed")
-    chosen_suite = None
-    if suite is None:
+    if suite is not None and kinds is None:
+        raise FpfmError(
+            "--suite: not with --vary controller.kind=... (name the controllers with --controllers)"
+        )
+    from fpfm_cli.studies import suite as suites
+
+    chosen_suite = suites.instead_of_file(experiment, suite, kinds or (), runs, seed)
+    if chosen_suite is None:
         where, raw, base = base_experiment(experiment, runs, seed, source, kinds or ())
         bases = [(raw, where)]
     else:
-        chosen_suite = _suite(experiment, suite, kinds, runs, seed)
         where, base = chosen_suite.spec.source, chosen_suite.experiments[0]
         bases = list(zip(chosen_suite.raws(), chosen_suite.sources(), strict=True))
     axes = check_axes(axes, setting_view(base))
@@ -822,27 +827,6 @@ def _plan(
         name = f"{folder_name(base, axes, kinds)}-{len(bases)}worlds"
         folder = Path(out) / "worlds" / family / name
     return _Grid(base, where, axes, every[0], cells, kinds, chosen_metrics, folder, chosen_suite)
-
-
-def _suite(
-    experiment: str | Path | Experiment | None,
-    suite: str,
-    kinds: list[str] | None,
-    runs: int | None,
-    seed: int | None,
-) -> SuitePlan:
-    """The suite ``SPEC[:N]`` a sweep runs each cell in (:func:`.suite.plan`)."""
-    from fpfm_cli.experiment.worlds import parse_suite
-    from fpfm_cli.studies import suite as suites
-
-    if experiment is not None:
-        raise FpfmError("--suite: the worlds are the suite's; drop the experiment FILE")
-    if kinds is None:
-        raise FpfmError(
-            "--suite: not with --vary controller.kind=... (name the controllers with --controllers)"
-        )
-    name, n = parse_suite(suite)
-    return suites.plan(name, n, kinds, runs, seed)
 
 
 def sweep(
