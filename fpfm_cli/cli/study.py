@@ -323,7 +323,8 @@ def sweep(
             f"warning: {markup(done.folder.parent / 'report.md')} predates this sweep (not "
             f"rebuilt: {markup(done.report_warning)}); run fpfm report once that is fixed"
         )
-    name = done.plan.base.name if suite is None else f"{done.plan.suite.spec.family.name} worlds"
+    worlds = done.plan.suite
+    name = done.plan.base.name if worlds is None else f"{worlds.spec.family.name} worlds"
     table = sweep_console_table(name, done.table, done.plan.metrics[0], console.width)
     console.print(table, soft_wrap=False)
     ran = (

@@ -373,7 +373,7 @@ class _Run(BaseModel):
 class _CellRun(_Run):
     """A run a sweep's cell keeps: summary.json's entry without a trace."""
 
-    trace: None = None
+    trace: None = None  # type: ignore[assignment]  # narrower than _Run's: a cell keeps no trace
     trace_check: None = None
 
 

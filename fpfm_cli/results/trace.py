@@ -158,9 +158,9 @@ class MemoryTrace(MemoryTraces):
     def __call__(self, t: float, row: dict[str, np.ndarray]) -> None:
         super().__call__(t, {k: np.asarray(v)[None] for k, v in row.items()})
 
-    def frame(self, run: int = 0) -> pd.DataFrame:
+    def frame(self, run: int = 0, steps: int | None = None) -> pd.DataFrame:
         """The trace as a DataFrame with the columns of a trace file."""
-        return super().frame(run)
+        return super().frame(run, steps)
 
 
 class UndeclaredDiagnostics(FpfmError):

@@ -120,7 +120,7 @@ def discard(folder: Path, warn: bool = True) -> None:
     for entry in entries:
         try:
             if entry.is_dir(follow_symlinks=False):
-                shutil.rmtree(entry.path, **handler)  # type: ignore[call-overload]
+                shutil.rmtree(entry.path, **handler)  # type: ignore[arg-type]
             else:
                 os.unlink(entry.path)
         except OSError as exc:
@@ -133,10 +133,10 @@ def discard(folder: Path, warn: bool = True) -> None:
             failed.append(exc)
     if failed and warn and folder not in _TOLD:
         _TOLD.add(folder)
-        exc = failed[0]
+        first = failed[0]
         print(
-            f"warning: {folder}: left behind: {exc.filename or folder} could not be deleted "
-            f"({exc.strerror or exc}); make it writable and the next fpfm command here deletes "
+            f"warning: {folder}: left behind: {first.filename or folder} could not be deleted "
+            f"({first.strerror or first}); make it writable and the next fpfm command here deletes "
             "it",
             file=sys.stderr,
         )

@@ -41,7 +41,7 @@ def _decompressed_length(data: bytes, compression: str, most: int) -> int:
         )  # as rosbags imports it
         return len(zstd.ZstdDecompressor().decompress(data, max_length=most))
     if compression == "lz4":
-        from lz4.frame import LZ4FrameDecompressor
+        from lz4.frame import LZ4FrameDecompressor  # type: ignore[import-untyped]
 
         return len(LZ4FrameDecompressor().decompress(data, max_length=most))
     if compression == "bz2":

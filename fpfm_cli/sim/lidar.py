@@ -111,12 +111,12 @@ class LidarModel:
         bodies[:, own, own, 2] = 0.0  # a robot does not see itself
         flat = runs.reshape(-1, 3)
         angles = flat[:, 2:] + self.angles
-        bodies = bodies.reshape(-1, n, 3)
+        seen = bodies.reshape(-1, n, 3)
         ranges = np.empty((n_runs * n, self.beams))
         for world, span in world_spans(shapes, n_runs):
             rows = slice(span.start * n, span.stop * n)
             reach = self.reach if noisy else self.range_max
-            ranges[rows] = ray_cast(flat[rows, :2], angles[rows], world, bodies[rows], reach)
+            ranges[rows] = ray_cast(flat[rows, :2], angles[rows], world, seen[rows], reach)
         noise = np.empty((n_runs * n if noisy else 0, self.beams))
         for r, g in enumerate(rngs if noisy else ()):
             g.standard_normal(out=noise[r * n : (r + 1) * n])  # type: ignore[union-attr]

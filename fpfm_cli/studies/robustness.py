@@ -419,6 +419,7 @@ def plan(
 
     chosen_suite = suites.instead_of_file(experiment, suite, CONTROLLERS, runs, seed)
     if chosen_suite is None:
+        assert experiment is not None  # instead_of_file: a FILE without a suite
         where, raw, base = sweep.base_experiment(
             experiment, runs or DEFAULT_RUNS, seed, source, CONTROLLERS
         )

@@ -552,7 +552,7 @@ class CellStore:
         except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
             why, record = getattr(exc, "strerror", None) or str(exc), None
         why = why or _cell_problem(record, cell.experiment, name_of(controller))
-        if why is None:
+        if why is None and record is not None:
             return record["runs"]
         print(
             f"warning: {path}: not a cell as fpfm wrote it ({why}); running it again",
@@ -610,7 +610,7 @@ def _cell_problem(record: Any, exp: Experiment, controller: str) -> str | None:
     as written (its runs as summary.json checks them, its checksum), or None."""
     if not isinstance(record, dict):
         return f"a JSON object, found a {type(record).__name__}"
-    runs = record.get("runs")
+    runs: Any = record.get("runs")
     why = results.cell_runs_problem(runs, controller, exp.seed, exp.n_robots)
     if why is None and len(runs) != exp.runs:
         why = f"{exp.runs} runs, found {len(runs)}"
@@ -805,6 +805,7 @@ def _plan(
 
     chosen_suite = suites.instead_of_file(experiment, suite, kinds or (), runs, seed)
     if chosen_suite is None:
+        assert experiment is not None  # instead_of_file: a FILE without a suite
         where, raw, base = base_experiment(experiment, runs, seed, source, kinds or ())
         bases = [(raw, where)]
     else:

@@ -676,7 +676,7 @@ def _check_budget(
         raise FpfmError(f"--heldout-worlds: expected {most}, found {heldout_worlds}")
 
     def seconds(s: Scenario) -> float:
-        scale = 1.0 if duration is None else duration / s.base.duration
+        scale = 1.0 if duration is None else duration / (s.base.steps * s.base.dt)
         return run_seconds(s.base) * scale
 
     one_pass = sum(seconds(s) for s in chosen)  # every scenario (world) once
