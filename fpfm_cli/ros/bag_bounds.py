@@ -27,7 +27,8 @@ FOOTER, CHUNK = 0x02, 0x06  # MCAP opcodes
 ROS1_CHUNK = b"\x05"  # a ROS 1 record's op field
 MAX_CHUNK_BYTES = 256 * 2**20  # a chunk decompressed (writers make ~1-4 MiB chunks)
 MAX_HEADER_BYTES = 16 * 2**20  # a ROS 1 record header (a connection's message definitions)
-MAX_RATIO = 1000  # decompressed / compressed bytes past 1 MiB (ROS messages compress ~3-20x)
+MAX_RATIO = 1000  # decompressed / compressed bytes past RATIO_FROM (ROS messages: ~3-20x)
+RATIO_FROM = 16 * 2**20  # below it any ratio: a uniform map or costmap compresses ~5000x
 _CHUNK_HEAD = struct.Struct("<QQQI")  # MCAP: start and end time, uncompressed size, its CRC
 
 
@@ -52,10 +53,11 @@ def _decompressed_length(data: bytes, compression: str, most: int) -> int:
 def _check_chunk(offset: int, declared: int, data: bytes, compression: str) -> None:
     """The chunk at byte ``offset`` declaring ``declared`` bytes from ``data`` is within the
     bounds and decompresses to exactly that."""
-    if declared > MAX_CHUNK_BYTES or (declared > 2**20 and declared > MAX_RATIO * len(data)):
+    if declared > MAX_CHUNK_BYTES or (declared > RATIO_FROM and declared > MAX_RATIO * len(data)):
         raise ValueError(
             f"chunk at byte {offset} declares {declared:,} bytes from {len(data):,} compressed; "
-            f"at most {MAX_CHUNK_BYTES:,} and {MAX_RATIO} times its compressed size"
+            f"at most {MAX_CHUNK_BYTES:,}, and past {RATIO_FROM:,} at most {MAX_RATIO} times its"
+            " compressed size"
         )
     got = _decompressed_length(data, compression, declared + 1)
     if got != declared:
@@ -180,8 +182,46 @@ def check_file(path: Path) -> None:
         raise FpfmError(f"{path}: a damaged chunk ({type(exc).__name__}: {exc})") from None
 
 
+def _check_compression_mode(bag: Path) -> None:
+    """A rosbag2 folder compressed by file or by message is refused: rosbags decompresses those
+    whole, with no bound this module could check first (a 155 KB file-mode bag wrote 4.97 GB)."""
+    import yaml
+
+    metadata = bag / "metadata.yaml"
+    compressed = [p for p in bag.iterdir() if p.suffix in (".zstd", ".lz4", ".bz2")]
+    mode = fmt = ""
+    if metadata.is_file():
+        try:
+            info = yaml.safe_load(metadata.read_text(encoding="utf-8"))
+            about = info["rosbag2_bagfile_information"]
+            mode, fmt = (
+                str(about.get("compression_mode") or ""),
+                str(about.get("compression_format") or ""),
+            )
+        except (OSError, UnicodeDecodeError, yaml.YAMLError, KeyError, TypeError):
+            pass  # the reader names a damaged metadata.yaml
+    if mode.lower() in ("file", "message") or compressed:
+        found = (
+            f"compression_mode {mode} ({fmt})"
+            if mode
+            else f"a compressed file {compressed[0].name}"
+        )
+        raise FpfmError(
+            f"{bag}: {found}: expected an uncompressed or chunk-compressed bag (rosbags would"
+            " decompress it without a bound); convert it first, e.g. ros2 bag convert"
+        )
+
+
 def check_bag(bag: Path) -> None:
-    """:func:`check_file` for ``bag`` or each file of a rosbag2 folder."""
+    """:func:`check_file` for ``bag`` or each file of a rosbag2 folder (not compressed by file
+    or by message)."""
+    if bag.is_dir():
+        _check_compression_mode(bag)
+    elif bag.suffix in (".zstd", ".lz4", ".bz2"):
+        raise FpfmError(
+            f"{bag}: a compressed bag file: expected an uncompressed or chunk-compressed bag"
+            " (rosbags would decompress it without a bound); decompress it first"
+        )
     paths = sorted(p for p in bag.iterdir() if p.is_file()) if bag.is_dir() else [bag]
     for path in paths:
         check_file(path)

@@ -41,7 +41,7 @@ from fpfm_cli.results.transaction import replace_folder
 from fpfm_cli.ros import messages as m
 from fpfm_cli.ros.frames import in_frame
 from fpfm_cli.runs.runner import run_into, run_streams, start_poses
-from fpfm_cli.runtime.errors import FpfmError
+from fpfm_cli.runtime.errors import FpfmError, held_signals, standing
 from fpfm_cli.runtime.optional import require
 from fpfm_cli.studies.folder_run import StoredRun
 
@@ -281,5 +281,7 @@ def export_run(
                 f"{stored.trace_path}: simulating {stored.label} again gives another trace "
                 "(made by another fpfm version, or edited); no bag written"
             )
-        replace_folder(bag_dir, dest)  # the previous bag until the new one is whole
+        with held_signals():  # a signal meanwhile is reported once the bag is in place
+            replace_folder(bag_dir, dest)  # the previous bag until the new one is whole
+            standing(after=f"writing {dest} (whole)", kept="the command stopped there")
     return dest

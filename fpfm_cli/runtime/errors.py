@@ -154,8 +154,10 @@ def held_signals() -> Iterator[None]:
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)  # its handler may run here
-        _holding[0] -= 1
+        try:
+            signal.pthread_sigmask(signal.SIG_SETMASK, previous)  # its handler may run here
+        finally:  # (outside interruptible(), Python's own KeyboardInterrupt raises here)
+            _holding[0] -= 1
     if not _holding[0] and len(_received) > arrived:
         raise Interrupted(_received[-1])
 

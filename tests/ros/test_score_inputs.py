@@ -216,10 +216,37 @@ def ros1_bomb(path: Path, zeros: int, declared: int) -> Path:
 @pytest.mark.parametrize(
     ("declared", "words"),
     [
-        (10**7, ["declares 10,000,000 bytes from"]),
+        (10**8, ["declares 100,000,000 bytes from"]),
         (10**5, ["declares 100,000 bytes, decompresses"]),
     ],
 )
 def test_a_ros1_bz2_bomb_is_one_line_at_once(tmp_path, declared, words) -> None:
-    bomb = ros1_bomb(tmp_path / "bomb.bag", 10**7, declared)
+    bomb = ros1_bomb(tmp_path / "bomb.bag", 10**8, declared)
     refused(score(tmp_path, bomb), tmp_path, "bomb.bag: chunk at byte 4", *words)
+
+
+def test_a_uniform_map_chunk_compressed_thousands_of_times_is_read(tmp_path) -> None:
+    """A latched 2000 x 2000 all-unknown map compresses ~5000x into one zstd chunk: a valid
+    bag, below the size past which the ratio is bounded."""
+    from fpfm_cli.ros.bag_bounds import RATIO_FROM, _check_chunk
+
+    zstd = pytest.importorskip("backports.zstd")
+    size = 4_005_289  # bytes of the map's messages in one chunk
+    data = zstd.compress(bytes(size))
+    assert size > 1000 * len(data) and size < RATIO_FROM
+    _check_chunk(43, size, data, "zstd")  # no error
+
+
+@pytest.mark.parametrize("mode", ["file", "message"])
+def test_a_rosbag2_compressed_by_file_or_message_is_refused_in_one_line(tmp_path, mode) -> None:
+    """rosbags decompresses these whole (a 155 KB file-mode bag wrote 4.97 GB): refused."""
+    import yaml
+
+    folder = write_bag(tmp_path / "bag")
+    meta = yaml.safe_load((folder / "metadata.yaml").read_text())
+    about = meta["rosbag2_bagfile_information"]
+    about |= {"compression_mode": mode, "compression_format": "zstd"}
+    (folder / "metadata.yaml").write_text(yaml.safe_dump(meta))
+    refused(
+        score(tmp_path, folder), tmp_path, f"compression_mode {mode} (zstd)", "ros2 bag convert"
+    )
