@@ -126,8 +126,6 @@ class Shapes:
         return self.segments[: self._rays.n_plain]
 
 
-# The obstacles of a batch of runs: one world for every run, or run r's at [r]
-Worlds = Shapes | Sequence[Shapes]
 T = TypeVar("T")
 
 
@@ -141,14 +139,28 @@ def stretches(items: Sequence[T]) -> list[tuple[T, slice]]:
     return found
 
 
-def world_spans(worlds: Worlds, n_runs: int) -> list[tuple[Shapes, slice]]:
+@dataclass(frozen=True)
+class Spans:
+    """The runs 0..n_runs-1 of a batch by world, found once (:func:`world_spans`): a batch's
+    every step reuses them."""
+
+    n_runs: int
+    spans: tuple[tuple[Shapes, slice], ...]
+
+
+# The obstacles of a batch of runs: one world for every run, run r's at [r], or their Spans
+Worlds = Shapes | Sequence[Shapes] | Spans
+
+
+def world_spans(worlds: Worlds, n_runs: int) -> Sequence[tuple[Shapes, slice]]:
     """The runs 0..n_runs-1 of a batch by world: (shapes, slice of runs) for each stretch of
     consecutive runs in one world; one stretch of all of them for one :class:`Shapes`."""
     if isinstance(worlds, Shapes):
         return [(worlds, slice(0, n_runs))]
-    if len(worlds) != n_runs:
-        raise ValueError(f"expected the shapes of {n_runs} runs, found {len(worlds)}")
-    return stretches(worlds)
+    found = worlds.n_runs if isinstance(worlds, Spans) else len(worlds)
+    if found != n_runs:
+        raise ValueError(f"expected the shapes of {n_runs} runs, found {found}")
+    return worlds.spans if isinstance(worlds, Spans) else stretches(worlds)
 
 
 @dataclass(frozen=True)

@@ -113,9 +113,9 @@ class LidarModel:
         angles = flat[:, 2:] + self.angles
         seen = bodies.reshape(-1, n, 3)
         ranges = np.empty((n_runs * n, self.beams))
+        reach = self.reach if noisy else self.range_max
         for world, span in world_spans(shapes, n_runs):
             rows = slice(span.start * n, span.stop * n)
-            reach = self.reach if noisy else self.range_max
             ranges[rows] = ray_cast(flat[rows, :2], angles[rows], world, seen[rows], reach)
         noise = np.empty((n_runs * n if noisy else 0, self.beams))
         for r, g in enumerate(rngs if noisy else ()):

@@ -15,7 +15,14 @@ import numpy as np
 from fpfm_cli.interfaces import BatchController, Command, Controller, Observation
 from fpfm_cli.sim.comms import Broadcasts
 from fpfm_cli.sim.contact import in_contact_runs, resolve_contacts_runs
-from fpfm_cli.sim.geometry import Shapes, Worlds, distance_to_shapes, stretches, world_spans
+from fpfm_cli.sim.geometry import (
+    Shapes,
+    Spans,
+    Worlds,
+    distance_to_shapes,
+    stretches,
+    world_spans,
+)
 from fpfm_cli.sim.lidar import LidarModel
 from fpfm_cli.sim.odometry import Odometry, OdometryModel
 from fpfm_cli.sim.row import ESTIMATE_COLUMNS
@@ -225,7 +232,8 @@ class Simulation:
         if sites is not None and len(sites) != n_runs:
             raise ValueError(f"run_batch: expected {n_runs} sites, found {len(sites)}")
         sites = sites or [Site(self.shapes, self.targets)] * n_runs
-        worlds = [site.shapes for site in sites]
+        per_run = [site.shapes for site in sites]
+        worlds = Spans(n_runs, tuple(world_spans(per_run, n_runs)))  # once, not every step
         noisy = noises[0].lidar is not None
         lidar_rngs = [z.lidar for z in noises]
         angles = self.lidar.angles
