@@ -24,6 +24,7 @@ from pydantic import (
     model_validator,
 )
 
+from fpfm_cli.config.experiment import MAX_SEED
 from fpfm_cli.config.metrics import MetricSettings
 from fpfm_cli.results import statistics
 from fpfm_cli.results.trace import REQUIRED, file_sha256, trace_problems
@@ -412,8 +413,8 @@ class _Summary(BaseModel):
     @classmethod
     def _seeded(cls, settings: dict[str, Any]) -> dict[str, Any]:
         seed = settings.get("seed", 0)  # absent in hand-made summaries, which need none
-        if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
-            raise ValueError(f"seed: expected a whole number >= 0, found {seed!r}")
+        if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed <= MAX_SEED:
+            raise ValueError(f"seed: expected a whole number from 0 to {MAX_SEED}, found {seed!r}")
         return settings
 
     @model_validator(mode="after")

@@ -227,17 +227,23 @@ WORLD_SCHEMA = pa.schema(
 World = dict[str, float]  # a world's descriptors by name
 
 
-def described(batches: Iterable[tuple[Experiment, dict[str, Any]]]) -> dict[str, World]:
-    """The descriptors of each (experiment, ``expanded`` settings) by settings hash, computed
-    once per world: cells of a sweep that change no geometry share it."""
+def described(
+    batches: Iterable[tuple[Experiment, dict[str, Any]]], known: dict[str, World]
+) -> dict[str, World]:
+    """``known`` plus the descriptors of each (experiment, ``expanded`` settings) whose
+    settings hash it lacks, computed once per world: cells of a sweep that change no geometry
+    share it."""
     seen: dict[str, World] = {}
-    out: dict[str, World] = {}
+    out = dict(known)
     for exp, settings in batches:
+        name = settings_hash(settings)
+        if name in out:
+            continue
         geometry = [settings[k] for k in ("world", "reference", "formation", "robot", "robots")]
         key = json.dumps([*geometry, settings["metrics"]["gates"]], sort_keys=True, default=str)
         if key not in seen:
             seen[key] = difficulty.descriptors(exp)
-        out[settings_hash(settings)] = seen[key]
+        out[name] = seen[key]
     return out
 
 
@@ -396,9 +402,7 @@ def _write_store(
         pq.write_table(_table(rows), destination / PARQUET, compression="snappy")
     with naming(destination / CSV):
         _write_csv(rows, destination / CSV)
-    worlds = _stored_worlds(previous)
-    worlds |= described((e, s) for e, s in experiments if settings_hash(s) not in worlds)
-    _write_worlds(destination, worlds)
+    _write_worlds(destination, described(experiments, _stored_worlds(previous)))
 
 
 def _write_csv(rows: list[Row], path: Path, header: Sequence[str] = COLUMNS) -> None:

@@ -304,10 +304,7 @@ class Staged:
         self.published = False  # after it, ``path`` holds the previous version (if undeletable)
 
     def make(self) -> Path:
-        """Create the staging folder (exclusively) with its :data:`MARK`; returns its path. An
-        interruption from now on reports the command's own counts again (not an earlier
-        publication's :func:`standing`)."""
-        standing()
+        """Create the staging folder (exclusively) with its :data:`MARK`; returns its path."""
         self.path.mkdir(parents=True)
         mark(self.path)
         return self.path

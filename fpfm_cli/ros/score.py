@@ -286,12 +286,12 @@ def aligned_trace(bag: Path, exp: Experiment, topics: TopicMap, scene: Scene) ->
             raise FpfmError(problem(str(bag), r.odom, "at least 2 odometry messages", len(stamps)))
     t0 = max(int(s[0]) for s, _ in odom) if topics.t0 is None else round(topics.t0 * 1e9)
     end = min(int(s[-1]) for s, _ in odom)
-    steps = min(exp.steps, int(np.floor((end - t0) / (exp.dt * 1e9) + 1e-9)))
-    if steps < exp.steps:
+    if int(np.floor((end - t0) / (exp.dt * 1e9) + 1e-9)) < exp.steps:
         raise FpfmError(
             f"{bag}: every robot reports for {max(0, end - t0) / 1e9:.3f} s after t0, the "
             f"experiment lasts {exp.duration:g} s (an earlier --t0, or a shorter duration:)"
         )
+    steps = exp.steps
     t = np.arange(steps + 1) * exp.dt
     grid = np.array([round(v * 1e9) for v in t], dtype=np.float64)  # [ns] after t0
     pose = np.empty((steps + 1, n, 3))

@@ -15,6 +15,7 @@ from typing import Any, Protocol
 
 from fpfm_cli.runs import runner
 from fpfm_cli.runs.runner import RunJob
+from fpfm_cli.runtime.errors import standing
 
 Entry = dict[str, Any]  # a run's summary entry (runner.simulate)
 OnDone = Callable[[int, Entry], None]
@@ -195,6 +196,7 @@ def run(
     told. No jobs: nothing starts."""
     if not jobs:
         return []
+    standing()  # an interruption during these runs reports their counts, not an earlier state
     told = progress or Silent()
     total = steps_of(jobs)
 

@@ -509,11 +509,6 @@ class TunePlan:
     families: dict[str, list[Scenario]] | None = None
     bases: list[Scenario] | None = None
 
-    @property
-    def groups(self) -> list[str]:
-        """What the objectives are over: the scenarios, or with a suite its families."""
-        return [s.name for s in self.scenarios] if self.families is None else list(self.families)
-
 
 @dataclass(frozen=True)
 class Tuned:
